@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Set-up and the two everyday commands of crashfmu. Each creates or refreshes the project's
+# virtual environment (.venv) first, so a fresh clone needs nothing but Python 3.11.
+#   ./dev.sh demo      the main job: see the whole thing work (writes to ./out)
+#   ./dev.sh test      the whole test suite
+#   ./dev.sh bench     the benchmarks (slow; figures for the notes)
+set -euo pipefail
+cd "$(dirname "$0")"
+PYTHON=${PYTHON:-python3.11}
+command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
+
+venv() {
+    if [ ! -x .venv/bin/python ]; then
+        "$PYTHON" -m venv .venv
+    fi
+    # Reinstall only when the declared dependencies changed since the last install.
+    stamp=.venv/.crashfmu-installed
+    if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+        .venv/bin/python -m pip install --quiet --upgrade pip
+        .venv/bin/python -m pip install --quiet -e '.[test]'
+        touch "$stamp"
+    fi
+}
+
+case "${1:-}" in
+    demo)  venv; shift; exec .venv/bin/crashfmu demo "$@" ;;
+    test)  venv; shift; exec .venv/bin/python -m pytest "$@" ;;
+    bench) venv; shift; exec .venv/bin/python benchmarks/run_all.py "$@" ;;
+    *) echo "usage: ./dev.sh demo | test | bench  [extra arguments]" >&2; exit 2 ;;
+esac

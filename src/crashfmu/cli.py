@@ -1,0 +1,124 @@
+"""Command line of crashfmu: thin subcommands over the library.
+
+``main(argv)`` parses, calls one library function and prints; a refused input prints one
+line on stderr and exits 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .closed_form import Inversion
+from .model.parameters import PARAMETERS, CrashParameters
+from .units import parse_quantity
+
+__all__ = ["main", "parameters_from_args"]
+
+_KINDS = {"mass": "mass", "speed": "speed", "x_max": "length", "e": "dimensionless",
+          "g": "acceleration"}
+_EXAMPLES = {"mass": "1500", "speed": "50km/h", "x_max": "636mm", "e": "0.157", "g": "9.81"}
+
+
+def add_parameter_options(parser: argparse.ArgumentParser) -> None:
+    """Options for the model parameters, derived from the one parameter table."""
+    group = parser.add_argument_group("crash parameters (defaults: the paper's vehicle)")
+    for name, p in PARAMETERS.items():
+        group.add_argument(
+            f"--{name.replace('_', '-')}", dest=name, default=None, metavar="VALUE",
+            help=f"{p.description} [{p.unit}], allowed {p.allowed}; default {p.default:g}"
+                 f" (e.g. {_EXAMPLES[name]})")
+    group.add_argument("--rebound", default=None, metavar="SPEED",
+                       help="measured rebound speed |v'| instead of --e [m/s or km/h], "
+                            "e.g. 2.18")
+
+
+def parameters_from_args(args: argparse.Namespace) -> CrashParameters:
+    """Validated parameters from parsed options (units read from the text)."""
+    values: dict[str, float] = {}
+    for name, p in PARAMETERS.items():
+        raw = getattr(args, name)
+        values[name] = p.default if raw is None else parse_quantity(raw, _KINDS[name], name)
+    if args.rebound is not None:
+        if args.e is not None:
+            raise ValueError("give either --e or --rebound, not both")
+        rebound = parse_quantity(args.rebound, "speed", "rebound")
+        return CrashParameters.from_rebound(values["mass"], values["speed"],
+                                            values["x_max"], rebound, g=values["g"])
+    return CrashParameters(**values)
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def _invert(args: argparse.Namespace) -> int:
+    params = parameters_from_args(args)
+    inversion = Inversion.from_parameters(params)
+    rows = [(n, float(v), u, d) for n, v, u, d in inversion.summary()]
+    if args.json:
+        payload: dict[str, Any] = {n: {"value": v, "unit": u, "meaning": d}
+                                   for n, v, u, d in rows}
+        print(json.dumps(payload, indent=2))
+    else:
+        print(f"crashfmu invert: {params.mass:g} kg at {params.speed:.4g} m/s "
+              f"({params.speed * 3.6:.4g} km/h), x_max {params.x_max * 1000:.4g} mm, "
+              f"e {params.e:.4g}")
+        width = max(len(n) for n, *_ in rows)
+        for name, value, unit, meaning in rows:
+            print(f"  {name:<{width}}  {_fmt(value):>12}  {unit:<6} {meaning}")
+        if params.g != 0.0:
+            print("  (g is ignored here: the closed form above is the free impact; "
+                  "see crashfmu compare for the drop-weight variant)")
+    if args.plot:
+        from .figures import crash_figure
+
+        t = np.linspace(0.0, 1.25 * float(inversion.t_end), 1201)
+        path = crash_figure(
+            {"closed form": inversion.history(t)}, args.plot,
+            title=(f"Closed-form crash pulse: {params.mass:g} kg at "
+                   f"{params.speed * 3.6:.4g} km/h, x_max {params.x_max * 1000:.4g} mm, "
+                   f"e {params.e:.3g}"),
+            markers={"t_m": float(inversion.t_max), "t_end": float(inversion.t_end)},
+            velocity_unit=args.velocity_unit)
+        print(f"figure written to {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``crashfmu`` and its subcommands."""
+    parser = argparse.ArgumentParser(
+        prog="crashfmu",
+        description="Spring-mass frontal crash pulse: closed-form inversion and FMU.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    invert = sub.add_parser("invert", help="crash course from mass, speed, crush and "
+                                           "restitution (the paper's closed form)")
+    add_parameter_options(invert)
+    invert.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    invert.add_argument("--plot", metavar="FILE.png", default=None,
+                        help="write acceleration, velocity and crush over time")
+    invert.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
+                        help="unit of velocity in the figure (default m/s)")
+    invert.set_defaults(run=_invert)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``crashfmu`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args))
+    except ValueError as error:
+        print(f"crashfmu {args.command}: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

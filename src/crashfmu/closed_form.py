@@ -1,0 +1,283 @@
+"""The paper's closed-form inversion of a frontal impact (Luo et al. 2023, Eqs 1-9).
+
+From mass m, impact speed v, maximum crush x_max and restitution e (or rebound speed v'),
+the spring-mass model gives the whole crash course in closed form:
+
+* loading, 0 <= t <= t_m = pi / (2 w), w = v / x_max (Eq 6):
+  a = -v w sin(w t), v(t) = v cos(w t), x = (v / w) sin(w t);
+* unloading, t_m <= t <= t_end = t_m + pi / (2 w'), w' = w / e (Eq 7, with the ERRATA
+  fix of the stray "c"): a = -v w cos(w' tau), v(t) = -(v w / w') sin(w' tau),
+  x = (v w / w'^2)(cos(w' tau) - 1) + x_max, tau = t - t_m;
+* after separation the mass leaves at v' = -e v and the crush stays at C = x_max (1 - e^2).
+
+Everything is vectorised: parameters may be arrays (a thousand cases in one call), and
+``history`` evaluates every case at every time (result shape ``cases + times``).
+Only numpy is used; nothing here knows of FMI or files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .model.parameters import PARAMETERS, CrashParameters, out_of_range_message
+
+__all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array"]
+
+#: Standard gravity [m/s^2], used to express decelerations in g.
+G_STANDARD = 9.80665
+
+#: Units of the columns of a ``History`` record.
+HISTORY_UNITS = {"time": "s", "a": "m/s2", "v": "m/s", "x": "m", "crush": "m", "F": "N",
+                 "phase": ""}
+
+FloatArray = NDArray[np.float64]
+
+
+def check_array(name: str, values: ArrayLike) -> FloatArray:
+    """Return ``values`` as a float array if every element is allowed for ``name``.
+
+    Raises ValueError naming the parameter, the first offending value and the range.
+    """
+    array = np.asarray(values, dtype=float)
+    p = PARAMETERS[name]
+    with np.errstate(invalid="ignore"):
+        above = array > p.low if p.low_open else array >= p.low
+        below = array < p.high if p.high_open else array <= p.high
+        ok = np.isfinite(array) & above & below
+    if not np.all(ok):
+        bad = array[~ok].flat[0] if array.ndim else array
+        where = "" if array.ndim == 0 else f" (element {int(np.flatnonzero(~ok.ravel())[0])})"
+        raise ValueError(out_of_range_message(name, float(bad)) + where)
+    return array
+
+
+@dataclass(frozen=True)
+class History:
+    """Time histories of a crash, columns as in fmpy's results (``time`` first).
+
+    Arrays have shape ``cases + times``; units are in ``HISTORY_UNITS``.
+    """
+
+    time: FloatArray
+    a: FloatArray
+    v: FloatArray
+    x: FloatArray
+    crush: FloatArray
+    F: FloatArray
+    phase: NDArray[np.int8]
+
+    def to_records(self) -> np.ndarray:
+        """One case as a structured array like ``fmpy.simulate_fmu`` returns."""
+        if self.a.ndim != 1:
+            raise ValueError("to_records needs a single case (one-dimensional history)")
+        names = list(HISTORY_UNITS)
+        dtype = [(n, np.int32 if n == "phase" else np.float64) for n in names]
+        out = np.empty(self.time.shape[-1], dtype=dtype)
+        for n in names:
+            out[n] = getattr(self, n)
+        return out
+
+
+class Inversion:
+    """Closed-form crash course of a free frontal impact (g = 0), for one or many cases.
+
+    Parameters
+    ----------
+    mass : array_like
+        Vehicle mass [kg], > 0.
+    speed : array_like
+        Impact speed [m/s], > 0.
+    x_max : array_like
+        Maximum dynamic crush [m], > 0.
+    e : array_like
+        Coefficient of restitution [1], in (0, 1].
+
+    The four broadcast against each other; ``shape`` is the shape of the cases.
+
+    Raises
+    ------
+    ValueError
+        naming the first parameter and value out of range.
+    """
+
+    def __init__(self, mass: ArrayLike, speed: ArrayLike, x_max: ArrayLike,
+                 e: ArrayLike) -> None:
+        arrays = [check_array(n, v) for n, v in
+                  (("mass", mass), ("speed", speed), ("x_max", x_max), ("e", e))]
+        self.mass, self.speed, self.x_max, self.e = np.broadcast_arrays(*arrays)
+        self.shape: tuple[int, ...] = self.mass.shape
+
+    @classmethod
+    def from_rebound(cls, mass: ArrayLike, speed: ArrayLike, x_max: ArrayLike,
+                     rebound_speed: ArrayLike) -> Inversion:
+        """Build from the measured rebound speed |v'| [m/s] instead of e (Eq 2)."""
+        v = check_array("speed", speed)
+        rebound = np.asarray(rebound_speed, dtype=float)
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(rebound) & (rebound > 0) & (rebound < v)
+        if not np.all(ok):
+            bad = rebound[~ok].flat[0] if rebound.ndim else rebound
+            raise ValueError(
+                f"rebound_speed = {float(bad)!r} m/s is not allowed: the rebound speed "
+                f"(magnitude of the velocity at separation) must be a finite number above "
+                f"0 and below the impact speed ({np.max(v):g} m/s)")
+        return cls(mass, v, x_max, rebound / v)
+
+    @classmethod
+    def from_parameters(cls, params: CrashParameters) -> Inversion:
+        """The closed form of one validated parameter set (its g is not used)."""
+        return cls(params.mass, params.speed, params.x_max, params.e)
+
+    # Derived quantities, each [unit] as in the paper.
+    @property
+    def omega(self) -> FloatArray:
+        """Loading circular frequency w = v / x_max [rad/s] (Eq 5)."""
+        return self.speed / self.x_max
+
+    @property
+    def omega_unload(self) -> FloatArray:
+        """Unloading circular frequency w' = w / e [rad/s] (Eq 8)."""
+        return self.omega / self.e
+
+    @property
+    def k(self) -> FloatArray:
+        """Loading stiffness m v^2 / x_max^2 [N/m] (Eq 5)."""
+        return self.mass * self.omega ** 2
+
+    @property
+    def k_unload(self) -> FloatArray:
+        """Unloading stiffness k' = k / e^2 [N/m] (Eq 8)."""
+        return self.k / self.e ** 2
+
+    @property
+    def t_max(self) -> FloatArray:
+        """Time of maximum crush and zero velocity pi / (2 w) [s]."""
+        return np.pi / (2.0 * self.omega)
+
+    @property
+    def t_end(self) -> FloatArray:
+        """Time of separation t_max + pi / (2 w') [s]."""
+        return self.t_max + np.pi / (2.0 * self.omega_unload)
+
+    @property
+    def C(self) -> FloatArray:  # noqa: N802 - the paper's symbol
+        """Residual crush x_max (1 - e^2) [m]."""
+        return self.x_max * (1.0 - self.e ** 2)
+
+    @property
+    def v_rebound(self) -> FloatArray:
+        """Velocity at separation v' = -e v [m/s] (negative: away from the barrier)."""
+        return -self.e * self.speed
+
+    @property
+    def impulse(self) -> FloatArray:
+        """Impulse of the barrier on the vehicle m (v' - v) [N s] (Eqs 1, 9)."""
+        return self.mass * (self.v_rebound - self.speed)
+
+    @property
+    def delta_v(self) -> FloatArray:
+        """Velocity change v (1 + e) [m/s], a positive magnitude."""
+        return self.speed * (1.0 + self.e)
+
+    @property
+    def energy(self) -> FloatArray:
+        """Impact energy m v^2 / 2 [J], equal to the maximum deformation energy."""
+        return 0.5 * self.mass * self.speed ** 2
+
+    @property
+    def energy_lost(self) -> FloatArray:
+        """Energy dissipated E (1 - e^2) [J] (Eq 3)."""
+        return self.energy * (1.0 - self.e ** 2)
+
+    @property
+    def energy_rebound(self) -> FloatArray:
+        """Kinetic energy at separation m v'^2 / 2 [J]."""
+        return 0.5 * self.mass * self.v_rebound ** 2
+
+    @property
+    def peak_force(self) -> FloatArray:
+        """Peak contact force k x_max [N], at t_max."""
+        return self.k * self.x_max
+
+    @property
+    def peak_deceleration(self) -> FloatArray:
+        """Peak deceleration v w [m/s^2], at t_max."""
+        return self.speed * self.omega
+
+    def summary(self) -> list[tuple[str, Any, str, str]]:
+        """Every input and derived quantity as (name, value, unit, meaning) rows."""
+        rows: list[tuple[str, Any, str, str]] = [
+            ("mass", self.mass, "kg", "mass"),
+            ("speed", self.speed, "m/s", "impact speed"),
+            ("x_max", self.x_max, "m", "maximum dynamic crush"),
+            ("e", self.e, "1", "coefficient of restitution"),
+        ]
+        for name, unit, meaning in _DERIVED:
+            rows.append((name, getattr(self, name), unit, meaning))
+        rows.append(("peak_deceleration_g", self.peak_deceleration / G_STANDARD, "g",
+                     f"peak deceleration in g ({G_STANDARD} m/s2)"))
+        return rows
+
+    # ------------------------------------------------------------------ histories
+    def history(self, time: ArrayLike) -> History:
+        """Acceleration, velocity, crush, force and phase at the given times [s].
+
+        ``time`` (any shape, seconds from first contact, >= 0) is shared by every case;
+        each result has shape ``self.shape + time.shape``.
+        """
+        t = np.asarray(time, dtype=float)
+        if not np.all(np.isfinite(t)) or np.any(t < 0):
+            raise ValueError("time must be finite and >= 0 s (seconds since first contact)")
+        extra = (np.newaxis,) * t.ndim
+        v = self.speed[(..., *extra)]
+        w = self.omega[(..., *extra)]
+        e = self.e[(..., *extra)]
+        t_m = np.pi / (2.0 * w)
+        w_u = w / e
+        t_end = t_m + np.pi / (2.0 * w_u)
+        x_max = self.x_max[(..., *extra)]
+        residual = x_max * (1.0 - e * e)
+
+        loading = t < t_m
+        contact = t < t_end
+        # One angle serves both contact phases: with theta = w' tau + pi/2 in unloading,
+        # cos(w' tau) = sin(theta) and sin(w' tau) = -cos(theta), so that
+        # a = -v w sin(theta) throughout contact.
+        theta = np.where(loading, w * t, w_u * (t - t_m) + np.pi / 2)
+        sin_t = np.sin(theta)
+        cos_t = np.cos(theta)
+        acc = np.where(contact, -v * w * sin_t, 0.0)
+        vel = np.where(loading, v * cos_t,
+                       np.where(contact, e * v * cos_t, -e * v))
+        x = np.where(loading, (v / w) * sin_t,
+                     np.where(contact, residual + x_max * e * e * sin_t,
+                              residual - e * v * (t - t_end)))
+        crush = np.where(contact, x, residual)
+        mass = self.mass[(..., *extra)]
+        force = -mass * acc
+        phase = np.where(loading, 1, np.where(contact, 2, 0)).astype(np.int8)
+        shape = acc.shape
+        return History(np.broadcast_to(t, shape), acc, vel, x, crush, force, phase)
+
+
+_DERIVED = (
+    ("omega", "rad/s", "loading frequency v / x_max"),
+    ("k", "N/m", "loading stiffness m v^2 / x_max^2"),
+    ("omega_unload", "rad/s", "unloading frequency omega / e"),
+    ("k_unload", "N/m", "unloading stiffness k / e^2"),
+    ("t_max", "s", "time of maximum crush (v = 0)"),
+    ("t_end", "s", "time of separation"),
+    ("C", "m", "residual crush x_max (1 - e^2)"),
+    ("v_rebound", "m/s", "velocity at separation -e v"),
+    ("delta_v", "m/s", "velocity change v (1 + e)"),
+    ("impulse", "N s", "impulse m (v' - v)"),
+    ("energy", "J", "impact energy m v^2 / 2"),
+    ("energy_lost", "J", "energy dissipated E (1 - e^2)"),
+    ("energy_rebound", "J", "kinetic energy at separation"),
+    ("peak_force", "N", "peak contact force k x_max"),
+    ("peak_deceleration", "m/s2", "peak deceleration v omega"),
+)

@@ -1,0 +1,132 @@
+"""Figures as crash engineers read them: time in ms, acceleration in g, crush in mm.
+
+Every function takes records with ``time`` first (a ``History``, a structured array from
+fmpy or from the reference integration) and writes a PNG; none of them shows a window.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display on CI or servers
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .closed_form import G_STANDARD
+
+__all__ = ["VELOCITY_UNITS", "crash_figure"]
+
+VELOCITY_UNITS = {"m/s": 1.0, "km/h": 3.6}
+_PHASE_COLOURS = {1: ("#f4c7a1", "loading"), 2: ("#b9d7ea", "unloading / reloading"),
+                  0: ("#e6e6e6", "free (separated)")}
+_STYLES = ("-", "--", ":", "-.")
+
+
+def _column(records: Any, name: str) -> np.ndarray:
+    return np.asarray(records[name] if not hasattr(records, name) else getattr(records, name),
+                      dtype=float)
+
+
+def _shade_phases(ax: Any, time_ms: np.ndarray, phase: np.ndarray, labelled: set[int]) -> None:
+    if phase.size == 0:
+        return
+    edges = np.flatnonzero(np.diff(phase)) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges, [phase.size - 1]])
+    for a, b in zip(starts, ends, strict=True):
+        code = int(phase[a])
+        colour, label = _PHASE_COLOURS.get(code, ("white", "?"))
+        ax.axvspan(time_ms[a], time_ms[b], color=colour, alpha=0.45, lw=0,
+                   label=None if code in labelled else label)
+        labelled.add(code)
+
+
+def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
+                 markers: Mapping[str, float] | None = None, velocity_unit: str = "m/s",
+                 phase_from: str | None = None, differences: bool = False,
+                 signals: Sequence[str] = ("a", "v", "crush")) -> Path:
+    """Plot acceleration [g], velocity and crush [mm] of one or more crash histories.
+
+    Parameters
+    ----------
+    series : mapping of label to records
+        Each with ``time`` [s] and the plotted signals in SI units; the first one is the
+        reference for the shading of phases and for ``differences``.
+    path : path of the PNG to write.
+    title : what case this is, shown on top.
+    markers : mapping of label to time [s]
+        Vertical lines, e.g. ``{"t_m": 0.0719, "t_end": 0.0832}``.
+    velocity_unit : "m/s" or "km/h".
+    phase_from : label of the series whose ``phase`` column shades the plot
+        (default: the first series with one).
+    differences : add a panel per signal with each series minus the first.
+    """
+    if velocity_unit not in VELOCITY_UNITS:
+        raise ValueError(f"velocity_unit must be one of {sorted(VELOCITY_UNITS)}")
+    labels = list(series)
+    scale = {"a": (1.0 / G_STANDARD, "acceleration [g]"),
+             "v": (VELOCITY_UNITS[velocity_unit], f"velocity [{velocity_unit}]"),
+             "x": (1000.0, "displacement [mm]"), "crush": (1000.0, "crush [mm]"),
+             "F": (1e-3, "contact force [kN]")}
+    rows = len(signals) * (2 if differences and len(labels) > 1 else 1)
+    fig, axes = plt.subplots(rows, 1, figsize=(8.5, 2.4 * rows + 0.8), sharex=True,
+                             squeeze=False)
+    axes = axes[:, 0]
+    shade_label = phase_from or next(
+        (lab for lab in labels if _has(series[lab], "phase")), None)
+    reference = series[labels[0]]
+    t_ref_ms = _column(reference, "time") * 1000.0
+    for i, signal in enumerate(signals):
+        factor, ylabel = scale[signal]
+        ax = axes[i * (2 if rows > len(signals) else 1)]
+        if shade_label is not None:
+            shaded = series[shade_label]
+            _shade_phases(ax, _column(shaded, "time") * 1000.0,
+                          np.asarray(_column(shaded, "phase")), set() if i == 0 else {0, 1, 2})
+        for j, label in enumerate(labels):
+            rec = series[label]
+            ax.plot(_column(rec, "time") * 1000.0, _column(rec, signal) * factor,
+                    _STYLES[j % len(_STYLES)], lw=1.6 if j == 0 else 1.2, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        if rows > len(signals):
+            dax = axes[i * 2 + 1]
+            ref_values = _column(reference, signal) * factor
+            for j, label in enumerate(labels[1:], start=1):
+                other = np.interp(t_ref_ms, _column(series[label], "time") * 1000.0,
+                                  _column(series[label], signal) * factor)
+                dax.plot(t_ref_ms, other - ref_values, _STYLES[j % len(_STYLES)], lw=1.0,
+                         label=f"{label} - {labels[0]}")
+            dax.set_ylabel(f"difference\n[{ylabel.split('[')[1]}")
+            dax.grid(True, alpha=0.3)
+            dax.legend(loc="best", fontsize=7)
+            dax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    for n, (label, t_mark) in enumerate((markers or {}).items()):
+        for ax in axes:
+            ax.axvline(t_mark * 1000.0, color="k", lw=0.8, ls="--")
+        # Staggered upward from the top edge, so that close markers do not overprint.
+        axes[0].annotate(f"{label} = {t_mark * 1000:.2f} ms", (t_mark * 1000.0, 1.0),
+                         xycoords=("data", "axes fraction"), xytext=(-3, 3 + 11 * n),
+                         textcoords="offset points", fontsize=8, ha="right")
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, 0.955),
+               ncol=min(len(names), 4), fontsize=8, frameon=False)
+    axes[-1].set_xlabel("time since first contact [ms]")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _has(records: Any, name: str) -> bool:
+    if hasattr(records, name):
+        return True
+    names = getattr(getattr(records, "dtype", None), "names", None)
+    return bool(names and name in names)

@@ -1,0 +1,264 @@
+"""The one parameter table of crashfmu, and the checks derived from it.
+
+Every place that needs a parameter's unit, default, allowed range or description reads it
+here: the closed form, the FMU slave, the FMU's model description, the CLI options and the
+error messages. Standard library only, because this module is bundled into the FMU.
+
+The vehicle defaults are the paper's frontal example (Luo et al., AIMS Press 2023, §3.3):
+1500 kg at 50 km/h (13.89 m/s), 0.636 m of maximum crush, restitution 0.157.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = [
+    "CALCULATED",
+    "PARAMETERS",
+    "SIGNALS",
+    "CrashParameters",
+    "Parameter",
+    "Signal",
+    "check_finite",
+    "check_parameter",
+    "out_of_range_message",
+]
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One model parameter: what it is, its unit and the values it may take.
+
+    ``low``/``high`` bound the allowed values; ``low_open``/``high_open`` say whether the
+    bound itself is excluded. Every value must also be finite.
+    """
+
+    name: str
+    unit: str
+    default: float
+    low: float
+    high: float
+    low_open: bool
+    high_open: bool
+    description: str
+
+    @property
+    def allowed(self) -> str:
+        """The allowed range written as an interval, e.g. ``(0, 1]``."""
+        left = "(" if self.low_open else "["
+        right = ")" if self.high_open else "]"
+        return f"{left}{_fmt(self.low)}, {_fmt(self.high)}{right}"
+
+    def contains(self, value: float) -> bool:
+        """True when ``value`` is finite and inside the allowed range."""
+        if not math.isfinite(value):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+
+def _fmt(bound: float) -> str:
+    if math.isinf(bound):
+        return "inf" if bound > 0 else "-inf"
+    return f"{bound:g}"
+
+
+_INF = math.inf
+
+#: The model parameters, in the order the FMU declares them.
+PARAMETERS: dict[str, Parameter] = {
+    p.name: p
+    for p in (
+        Parameter("mass", "kg", 1500.0, 0.0, _INF, True, True,
+                  "vehicle (or impactor) mass"),
+        Parameter("speed", "m/s", 13.89, 0.0, _INF, True, True,
+                  "impact speed, toward the barrier"),
+        Parameter("x_max", "m", 0.636, 0.0, _INF, True, True,
+                  "maximum dynamic crush of a single free impact"),
+        Parameter("e", "1", 0.157, 0.0, 1.0, True, False,
+                  "coefficient of restitution, rebound speed over impact speed"),
+        Parameter("g", "m/s2", 0.0, -_INF, _INF, True, True,
+                  "gravity along the impact axis, positive toward the barrier "
+                  "(9.81 for a drop weight, 0 for a vehicle)"),
+    )
+}
+
+
+@dataclass(frozen=True)
+class Signal:
+    """An input, output or calculated quantity of the model: name, unit, description."""
+
+    name: str
+    unit: str
+    description: str
+
+
+#: Input and outputs of the crash model (FMU names; the drivers' column names too).
+SIGNALS: dict[str, Signal] = {
+    s.name: s
+    for s in (
+        Signal("F_ext", "N", "external force on the mass along the impact axis, "
+                             "positive toward the barrier"),
+        Signal("x", "m", "displacement of the mass from first contact, toward the barrier"),
+        Signal("v", "m/s", "velocity of the mass, positive toward the barrier"),
+        Signal("a", "m/s2", "acceleration of the mass, positive toward the barrier"),
+        Signal("crush", "m", "deformation of the structure; keeps the permanent set "
+                             "after separation"),
+        Signal("F", "N", "contact force between mass and barrier, >= 0"),
+        Signal("phase", "", "0 free, 1 loading, 2 unloading or reloading"),
+    )
+}
+
+#: Quantities derived from the parameters alone (FMU calculated parameters).
+CALCULATED: dict[str, Signal] = {
+    s.name: s
+    for s in (
+        Signal("k", "N/m", "loading stiffness m v^2 / x_max^2 (paper Eq 5)"),
+        Signal("k_unload", "N/m", "unloading stiffness k / e^2 (from Eq 8)"),
+        Signal("omega", "rad/s", "loading circular frequency v / x_max"),
+        Signal("omega_unload", "rad/s", "unloading circular frequency omega / e (Eq 8)"),
+        Signal("t_max", "s", "time of maximum crush pi / (2 omega)"),
+        Signal("t_end", "s", "time of separation t_max + pi / (2 omega_unload)"),
+        Signal("C", "m", "residual (permanent) crush x_max (1 - e^2)"),
+        Signal("v_rebound", "m/s", "velocity at separation, -e v (negative: away "
+                                   "from the barrier)"),
+    )
+}
+
+
+def out_of_range_message(name: str, value: object) -> str:
+    """The one wording of a refused parameter: name, value and what is allowed."""
+    p = PARAMETERS[name]
+    unit = "" if p.unit == "1" else f" {p.unit}"
+    return (f"{name} = {value!r}{unit} is not allowed: {name} ({p.description}) "
+            f"must be a finite number in {p.allowed}{unit}")
+
+
+def check_parameter(name: str, value: object) -> float:
+    """Return ``value`` as a float if it is allowed for parameter ``name``.
+
+    Raises
+    ------
+    ValueError
+        naming the parameter, the value and the allowed range.
+    """
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(out_of_range_message(name, value)) from None
+    if not PARAMETERS[name].contains(number):
+        raise ValueError(out_of_range_message(name, value))
+    return number
+
+
+def check_finite(name: str, value: object, unit: str) -> float:
+    """Return ``value`` as a float if it is a finite number, else raise ValueError."""
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        number = math.nan
+    if not math.isfinite(number):
+        raise ValueError(f"{name} = {value!r} {unit} is not allowed: "
+                         f"{name} must be a finite number")
+    return number
+
+
+@dataclass(frozen=True)
+class CrashParameters:
+    """Validated parameters of one frontal impact, and what follows from them.
+
+    Parameters
+    ----------
+    mass : float
+        Vehicle or impactor mass [kg], > 0.
+    speed : float
+        Impact speed toward the barrier [m/s], > 0.
+    x_max : float
+        Maximum dynamic crush of a free impact [m], > 0.
+    e : float
+        Coefficient of restitution [1], 0 < e <= 1.
+    g : float
+        Gravity along the impact axis [m/s^2], positive toward the barrier; 0 for a vehicle.
+
+    Raises
+    ------
+    ValueError
+        on construction, for any value outside its range (see ``PARAMETERS``).
+    """
+
+    mass: float = PARAMETERS["mass"].default
+    speed: float = PARAMETERS["speed"].default
+    x_max: float = PARAMETERS["x_max"].default
+    e: float = PARAMETERS["e"].default
+    g: float = PARAMETERS["g"].default
+
+    def __post_init__(self) -> None:
+        for name in PARAMETERS:
+            object.__setattr__(self, name, check_parameter(name, getattr(self, name)))
+
+    @classmethod
+    def from_rebound(cls, mass: float, speed: float, x_max: float, rebound_speed: float,
+                     g: float = 0.0) -> CrashParameters:
+        """Build from a measured rebound speed |v'| [m/s] instead of e (paper Eq 2).
+
+        The rebound speed is a magnitude: it must be finite, > 0 and below the impact
+        speed.
+        """
+        speed = check_parameter("speed", speed)
+        try:
+            rebound = float(rebound_speed)
+        except (TypeError, ValueError):
+            rebound = math.nan
+        if not (math.isfinite(rebound) and 0.0 < rebound < speed):
+            raise ValueError(
+                f"rebound_speed = {rebound_speed!r} m/s is not allowed: the rebound speed "
+                f"(magnitude of the velocity at separation) must be a finite number in "
+                f"(0, {speed:g}) m/s, that is above 0 and below the impact speed")
+        return cls(mass=mass, speed=speed, x_max=x_max, e=rebound / speed, g=g)
+
+    # Derived quantities (paper Eqs 1-9; see ERRATA notes in the docs).
+    @property
+    def omega(self) -> float:
+        """Loading circular frequency v / x_max [rad/s]."""
+        return self.speed / self.x_max
+
+    @property
+    def omega_unload(self) -> float:
+        """Unloading circular frequency omega / e [rad/s]."""
+        return self.omega / self.e
+
+    @property
+    def k(self) -> float:
+        """Loading stiffness m v^2 / x_max^2 [N/m] (Eq 5)."""
+        return self.mass * self.omega ** 2
+
+    @property
+    def k_unload(self) -> float:
+        """Unloading stiffness k / e^2 [N/m]."""
+        return self.k / self.e ** 2
+
+    @property
+    def t_max(self) -> float:
+        """Time of maximum crush pi / (2 omega) [s] (free impact, g = 0)."""
+        return math.pi / (2.0 * self.omega)
+
+    @property
+    def t_end(self) -> float:
+        """Time of separation t_max + pi / (2 omega_unload) [s] (g = 0)."""
+        return self.t_max + math.pi / (2.0 * self.omega_unload)
+
+    @property
+    def C(self) -> float:  # noqa: N802 - the paper's symbol
+        """Residual crush x_max (1 - e^2) [m]."""
+        return self.x_max * (1.0 - self.e ** 2)
+
+    @property
+    def v_rebound(self) -> float:
+        """Velocity at separation -e v [m/s] (negative: away from the barrier)."""
+        return -self.e * self.speed
+
+    def calculated(self) -> dict[str, float]:
+        """All calculated parameters by their FMU names (see ``CALCULATED``)."""
+        return {name: float(getattr(self, name)) for name in CALCULATED}

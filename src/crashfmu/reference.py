@@ -1,0 +1,160 @@
+"""Independent integrations of the equation of motion, to check the other two computations.
+
+``integrate`` solves m x'' = m g + F_ext(t) - F_contact with scipy's ``solve_ivp`` (DOP853)
+and event location at every change of contact phase. It writes the hysteretic contact law
+out again on purpose, without the FMU's stepper: a check that shared the stepper's code
+would only agree with itself.
+
+``linear_phase_response`` integrates one linear phase (a spring about its origin under a
+constant load) with python-control's state-space simulation, a third route to the same
+numbers for the loading and unloading phases.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.integrate import solve_ivp
+
+from .model.parameters import CrashParameters
+
+__all__ = ["REFERENCE_COLUMNS", "integrate", "linear_phase_response"]
+
+REFERENCE_COLUMNS = ("time", "x", "v", "a", "crush", "F", "phase")
+_FREE, _LOADING, _UNLOADING = 0, 1, 2
+
+
+def integrate(params: CrashParameters, time: ArrayLike,
+              f_ext: float | Callable[[float], float] = 0.0,
+              rtol: float = 1e-12) -> np.ndarray:
+    """Integrate the crash from first contact and sample it at ``time`` [s].
+
+    Parameters
+    ----------
+    params : CrashParameters
+        Includes gravity ``g`` [m/s^2] along the impact axis.
+    time : array_like
+        Increasing sample times [s], starting at 0.
+    f_ext : float or callable
+        External force [N] toward the barrier, constant or a function of time.
+    rtol : float
+        Relative tolerance of the integrator; the absolute tolerance is scaled from it
+        by x_max and the impact speed.
+
+    Returns
+    -------
+    numpy structured array with the columns ``REFERENCE_COLUMNS``.
+    """
+    t_eval = np.asarray(time, dtype=float)
+    if t_eval.ndim != 1 or t_eval.size < 1 or t_eval[0] != 0 or np.any(np.diff(t_eval) <= 0):
+        raise ValueError("time must be one-dimensional, increasing and start at 0 s")
+    force_ext = f_ext if callable(f_ext) else (lambda _t, f=float(f_ext): f)
+    m, k, k_u, g = params.mass, params.k, params.k_unload, params.g
+    set_ratio = 1.0 - params.e ** 2
+    scale = np.array([params.x_max, params.speed])
+
+    def contact(x: float, x_peak: float, phase: int) -> float:
+        if phase == _LOADING:
+            return max(k * x, 0.0)
+        if phase == _UNLOADING:
+            return max(k_u * (x - x_peak * set_ratio), 0.0)
+        return 0.0
+
+    out = np.zeros(t_eval.size, dtype=[(c, np.int32 if c == "phase" else np.float64)
+                                        for c in REFERENCE_COLUMNS])
+    out["time"] = t_eval
+    t0, state, x_peak, phase = 0.0, np.array([0.0, params.speed]), 0.0, _LOADING
+    t_stop = float(t_eval[-1])
+    done = 0  # samples written so far
+    for _ in range(10_000):
+        def rhs(t: float, y: np.ndarray, x_peak: float = x_peak, phase: int = phase
+                ) -> list[float]:
+            return [y[1], g + (force_ext(t) - contact(y[0], x_peak, phase)) / m]
+
+        s = x_peak * set_ratio
+        events: list[Callable[..., float]] = []
+        targets: list[int] = []
+        if phase == _LOADING:
+            events.append(_event(1, 0.0, -1))  # velocity down through zero: the turn
+            targets.append(_UNLOADING)
+        elif phase == _UNLOADING:
+            events.append(_event(0, x_peak, +1))  # back on the virgin curve
+            targets.append(_LOADING)
+            events.append(_event(0, s, -1))  # down to the permanent set: separation
+            targets.append(_FREE)
+        else:
+            events.append(_event(0, s, +1))  # back at the structure: re-contact
+            targets.append(_UNLOADING if x_peak > s else _LOADING)
+        if t0 >= t_stop:
+            break
+        sol = solve_ivp(rhs, (t0, t_stop), state, method="DOP853", rtol=rtol,
+                        atol=rtol * scale, events=events, dense_output=True)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed at t = {t0:g} s: {sol.message}")
+        t_end = float(sol.t[-1])
+        # Samples in this segment; the event time itself belongs to the next phase.
+        stop = int(np.searchsorted(t_eval, t_end, side="left" if sol.status == 1 else "right"))
+        if stop > done:
+            y = sol.sol(t_eval[done:stop])
+            for i, ti in enumerate(t_eval[done:stop]):
+                f_c = contact(y[0, i], x_peak if phase != _LOADING else max(x_peak, y[0, i]),
+                              phase)
+                out["F"][done + i] = f_c
+                out["a"][done + i] = g + (force_ext(float(ti)) - f_c) / m
+            out["x"][done:stop] = y[0]
+            out["v"][done:stop] = y[1]
+            out["phase"][done:stop] = phase
+            out["crush"][done:stop] = y[0] if phase != _FREE else s
+            done = stop
+        if sol.status != 1:  # reached t_stop
+            break
+        which = next(i for i, te in enumerate(sol.t_events) if te.size)
+        t0 = float(sol.t_events[which][0])
+        state = np.array(sol.y_events[which][0], dtype=float)
+        if phase == _LOADING:
+            state[1] = 0.0
+            x_peak = max(x_peak, float(state[0]))
+        phase = targets[which]
+        if phase == _FREE:
+            state[0] = s  # land exactly on the boundary the event found
+    else:
+        raise RuntimeError("more than 10000 phase changes: the reference gives up")
+    if done < t_eval.size:
+        raise RuntimeError(f"reference integration stopped at t = {t0:g} s")
+    return out
+
+
+def _event(index: int, level: float, direction: int) -> Callable[[float, np.ndarray], float]:
+    """A terminal solve_ivp event: state component ``index`` crossing ``level``."""
+
+    def event(_t: float, y: np.ndarray) -> float:
+        return float(y[index] - level)
+
+    event.terminal = True  # type: ignore[attr-defined]
+    event.direction = direction  # type: ignore[attr-defined]
+    return event
+
+
+def linear_phase_response(mass: float, stiffness: float, origin: float, x0: float,
+                          v0: float, time: ArrayLike, load: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """x(t) [m] and v(t) [m/s] of m x'' = -stiffness (x - origin) + load, by python-control.
+
+    The phase is a linear time-invariant system with state (x - origin, v); its response
+    from (x0, v0) is simulated with ``control.forced_response`` at ``time`` (from 0).
+    """
+    import control  # python-control; imported here so that the module loads fast
+
+    t = np.asarray(time, dtype=float)
+    w2 = stiffness / mass
+    system = control.ss([[0.0, 1.0], [-w2, 0.0]], [[0.0], [1.0 / mass]], np.eye(2),
+                        np.zeros((2, 1)))
+    response = control.forced_response(system, T=t, U=np.full(t.size, load),
+                                       X0=[x0 - origin, v0])
+    y = np.asarray(response.outputs)
+    if not math.isfinite(float(np.sum(y))):
+        raise RuntimeError("python-control returned a non-finite response")
+    return y[0] + origin, y[1]

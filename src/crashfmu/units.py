@@ -1,0 +1,55 @@
+"""Reading speeds, lengths and forces as crash engineers write them ("50km/h", "636mm")."""
+
+from __future__ import annotations
+
+import math
+import re
+
+__all__ = ["KMH", "parse_quantity"]
+
+#: One km/h in m/s.
+KMH = 1.0 / 3.6
+
+_FACTORS = {
+    "speed": {"m/s": 1.0, "km/h": KMH, "kph": KMH, "mph": 0.44704},
+    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
+    "mass": {"kg": 1.0, "t": 1000.0},
+    "acceleration": {"m/s2": 1.0, "m/s^2": 1.0, "g": 9.80665},
+    "force": {"n": 1.0, "kn": 1e3},
+    "dimensionless": {"": 1.0, "%": 0.01},
+}
+_SI = {"speed": "m/s", "length": "m", "mass": "kg", "acceleration": "m/s2", "force": "N",
+       "dimensionless": ""}
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def parse_quantity(text: str | float, kind: str, name: str) -> float:
+    """Return ``text`` in SI units; a bare number is taken as already in SI.
+
+    ``kind`` is one of speed, length, mass, acceleration, force, dimensionless.
+    Raises ValueError naming ``name``, the text and the units accepted.
+    """
+    if isinstance(text, (int, float)):
+        return float(text)
+    factors = _FACTORS[kind]
+    match = _NUMBER.match(text)
+    unit = match.group(2).lower().replace(" ", "") if match else None
+    if match is None and text.strip().lower() in ("nan", "inf", "-inf", "+inf"):
+        raise ValueError(f"{name} = {text!r} is not allowed: {name} must be a finite number")
+    if unit == "":
+        return float(match.group(1)) if match else math.nan  # a bare number is SI
+    if match is None or unit not in factors:
+        accepted = ", ".join(u for u in factors if u) or "none"
+        raise ValueError(f"{name} = {text!r} is not understood: write a number, in "
+                         f"{_SI[kind] or 'no unit'} or with one of the units {accepted} "
+                         f"(for example {_example(kind)})")
+    value = float(match.group(1)) * factors[unit]
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {text!r} is not a finite number")
+    return value
+
+
+def _example(kind: str) -> str:
+    return {"speed": "50km/h or 13.89", "length": "636mm or 0.636", "mass": "1500",
+            "acceleration": "9.81 or 1g", "force": "2kN", "dimensionless": "0.157 or 15.7%"
+            }[kind]
