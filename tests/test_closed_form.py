@@ -178,3 +178,17 @@ def test_rebound_speed_must_be_below_impact_speed(rebound: float) -> None:
 def test_negative_time_is_refused() -> None:
     with pytest.raises(ValueError, match="time must be finite and >= 0"):
         Inversion(1500.0, 10.0, 0.5, 0.2).history([-0.001, 0.01])
+
+
+def test_kinematics_is_history_without_the_derived_columns() -> None:
+    inv = Inversion([1500.0, 900.0], [13.89, 8.0], [0.636, 0.4], [0.157, 0.6])
+    t = np.linspace(0.0, 0.15, 777)
+    h = inv.history(t)
+    a, v, x = inv.kinematics(t)
+    np.testing.assert_array_equal(a, h.a)
+    np.testing.assert_array_equal(v, h.v)
+    np.testing.assert_array_equal(x, h.x)
+    # After separation the acceleration is exactly zero and the velocity exactly -e v.
+    after = t > float(inv.t_end[1])
+    assert np.all(h.a[1, after] == 0.0)
+    assert np.all(h.v[1, after] == -0.6 * 8.0)

@@ -229,39 +229,103 @@ class Inversion:
         ``time`` (any shape, seconds from first contact, >= 0) is shared by every case;
         each result has shape ``self.shape + time.shape``.
         """
+        t, columns = self._evaluate(time, derived=True)
+        shape = columns["a"].shape
+        return History(np.broadcast_to(t, shape), columns["a"], columns["v"], columns["x"],
+                       columns["crush"], columns["F"], columns["phase"])
+
+    def kinematics(self, time: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Only acceleration [m/s^2], velocity [m/s] and displacement [m] at ``time``.
+
+        The same equations as ``history`` without the derived columns (crush, force,
+        phase), for sweeps that need only these three.
+        """
+        _, columns = self._evaluate(time, derived=False)
+        return columns["a"], columns["v"], columns["x"]
+
+    def _evaluate(self, time: ArrayLike, derived: bool) -> tuple[FloatArray, dict[str, Any]]:
         t = np.asarray(time, dtype=float)
         if not np.all(np.isfinite(t)) or np.any(t < 0):
             raise ValueError("time must be finite and >= 0 s (seconds since first contact)")
-        extra = (np.newaxis,) * t.ndim
-        v = self.speed[(..., *extra)]
-        w = self.omega[(..., *extra)]
-        e = self.e[(..., *extra)]
-        t_m = np.pi / (2.0 * w)
-        w_u = w / e
-        t_end = t_m + np.pi / (2.0 * w_u)
-        x_max = self.x_max[(..., *extra)]
-        residual = x_max * (1.0 - e * e)
+        shape = self.shape + t.shape
+        names = ("a", "v", "x", "crush", "F") if derived else ("a", "v", "x")
+        out: dict[str, Any] = {name: np.empty(shape) for name in names}
+        if derived:
+            out["phase"] = np.empty(shape, dtype=np.int8)
+        samples = max(1, t.size)
+        row_t = t.reshape(1, -1)
+        cases = [c.reshape(-1, 1) for c in (self.mass, self.speed, self.x_max, self.e)]
+        rows = {name: array.reshape(-1, t.size) for name, array in out.items()}
+        # Work through the cases in blocks of about 2**15 samples, so that every
+        # intermediate array stays in the processor's cache.
+        per_block = max(1, 2 ** 15 // samples)
+        for start in range(0, cases[0].shape[0], per_block):
+            block = slice(start, start + per_block)
+            _history_block(row_t, *(c[block] for c in cases),
+                           **{name: rows[name][block] for name in rows})
+        return t, out
 
-        loading = t < t_m
-        contact = t < t_end
-        # One angle serves both contact phases: with theta = w' tau + pi/2 in unloading,
-        # cos(w' tau) = sin(theta) and sin(w' tau) = -cos(theta), so that
-        # a = -v w sin(theta) throughout contact.
-        theta = np.where(loading, w * t, w_u * (t - t_m) + np.pi / 2)
-        sin_t = np.sin(theta)
-        cos_t = np.cos(theta)
-        acc = np.where(contact, -v * w * sin_t, 0.0)
-        vel = np.where(loading, v * cos_t,
-                       np.where(contact, e * v * cos_t, -e * v))
-        x = np.where(loading, (v / w) * sin_t,
-                     np.where(contact, residual + x_max * e * e * sin_t,
-                              residual - e * v * (t - t_end)))
-        crush = np.where(contact, x, residual)
-        mass = self.mass[(..., *extra)]
-        force = -mass * acc
-        phase = np.where(loading, 1, np.where(contact, 2, 0)).astype(np.int8)
-        shape = acc.shape
-        return History(np.broadcast_to(t, shape), acc, vel, x, crush, force, phase)
+
+def _history_block(t: FloatArray, mass: FloatArray, speed: FloatArray, x_max: FloatArray,
+                   e: FloatArray, *, a: FloatArray, v: FloatArray, x: FloatArray,
+                   crush: FloatArray | None = None, F: FloatArray | None = None,
+                   phase: NDArray[np.int8] | None = None) -> None:
+    """Eqs 6-7 and free flight for a block of cases (columns) at times t (one row).
+
+    Written with in-place ufuncs (``out=``, ``where=``): the arithmetic is trivial, so the
+    number of passes over the block sets the speed. ``crush``, ``F`` and ``phase`` are
+    filled only when given.
+    """
+    acc, vel = a, v
+    v = speed  # from here on v is the impact speed, as in the paper's equations
+    w = v / x_max
+    t_m = (np.pi / 2) / w
+    w_u = w / e
+    t_end = t_m + (np.pi / 2) / w_u
+    residual = x_max * (1.0 - e * e)
+    ev = e * v
+    loading = t < t_m
+    contact = t < t_end
+    not_loading = ~loading
+    # Each contact phase turns through a quarter period, so its angle lies in [0, pi/2]
+    # (w t when loading, w' (t - t_m) when unloading). The half-angle tangent gives sine
+    # and cosine from one tan call, well conditioned on that interval and several times
+    # faster than separate sin and cos.
+    half = np.multiply(0.5 * w, t)
+    np.multiply(0.5 * w_u, t - t_m, out=half, where=not_loading)
+    np.minimum(half, np.pi / 4, out=half)
+    q = np.tan(half, out=half)
+    # After separation q = 1 exactly, so that sin = 1 and cos = 0 exactly and the
+    # unloading expressions continue into free flight with no branch of their own.
+    np.copyto(q, 1.0, where=~contact)
+    q2 = q * q
+    d = np.add(q2, 1.0)
+    np.reciprocal(d, out=d)
+    sin_a = np.multiply(q, d)
+    sin_a *= 2.0
+    cos_a = np.subtract(1.0, q2, out=q2)
+    cos_a *= d
+    # loading: a = -v w sin, v = v cos, x = x_max sin                (Eq 6, v / w = x_max)
+    # unloading: a = -v w cos, v = -e v sin, x = C + x_max e^2 cos    (Eq 7, w / w' = e)
+    # separated (sin = 1, cos = 0): a = 0, v = -e v, x = C - e v (t - t_end)
+    np.multiply(-v * w, sin_a, out=acc)
+    np.multiply(-v * w, cos_a, out=acc, where=not_loading)
+    np.multiply(v, cos_a, out=vel)
+    np.multiply(-ev, sin_a, out=vel, where=not_loading)
+    np.multiply(x_max, sin_a, out=x)
+    drift = np.subtract(t, t_end, out=d)
+    np.maximum(drift, 0.0, out=drift)
+    drift *= -ev
+    np.multiply(x_max * e * e, cos_a, out=cos_a)
+    cos_a += residual
+    np.add(cos_a, drift, out=x, where=not_loading)
+    if crush is not None:
+        np.copyto(crush, x)
+        np.copyto(crush, residual, where=~contact)
+    if F is not None:
+        np.multiply(-mass, acc, out=F)
+    if phase is not None:  # 1 loading, 2 unloading, 0 separated
+        np.subtract(2 * contact.view(np.int8), loading.view(np.int8), out=phase)
 
 
 _DERIVED = (
