@@ -97,6 +97,11 @@ def test_refuses_bad_steps_and_forces() -> None:
             model.advance(h)
     with pytest.raises(ValueError, match="F_ext = nan N is not allowed"):
         model.advance(1e-3, math.nan)
+    # A force that drives the state out of floating-point range is refused, too.
+    feather = CrashPulseModel(CrashParameters(mass=1e-10, speed=1.0, x_max=1.0, e=0.5))
+    with pytest.raises(ValueError, match="beyond floating-point range"):
+        feather.advance(1e-3, 1e300)
+    assert feather.x == 0.0
     # Nothing was advanced by the refused calls.
     assert model.time == 0.0
     assert model.x == 0.0

@@ -90,6 +90,14 @@ def _invert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _build(args: argparse.Namespace) -> int:
+    from .fmu.build import build_all
+
+    for path in build_all(args.out):
+        print(f"built {path} ({path.stat().st_size / 1e3:.0f} kB)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``crashfmu`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -106,6 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
     invert.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
                         help="unit of velocity in the figure (default m/s)")
     invert.set_defaults(run=_invert)
+
+    build = sub.add_parser("build", help="build the project's FMUs (CrashPulse.fmu)")
+    build.add_argument("--out", default="build", metavar="DIR",
+                       help="folder to write the .fmu files into (default: ./build)")
+    build.set_defaults(run=_build)
     return parser
 
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .model.parameters import PARAMETERS, CrashParameters, out_of_range_message
+from .model.parameters import PARAMETERS, CrashParameters, check_representable, out_of_range_message
 
 __all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array"]
 
@@ -110,6 +110,14 @@ class Inversion:
                   (("mass", mass), ("speed", speed), ("x_max", x_max), ("e", e))]
         self.mass, self.speed, self.x_max, self.e = np.broadcast_arrays(*arrays)
         self.shape: tuple[int, ...] = self.mass.shape
+        with np.errstate(all="ignore"):
+            k_unload = self.mass * (self.speed / self.x_max) ** 2 / self.e ** 2
+            k = self.mass * (self.speed / self.x_max) ** 2
+            bad = ~(np.isfinite(k_unload) & (k > 0) & (self.speed / self.x_max / self.e > 0))
+        if np.any(bad):
+            i = int(np.flatnonzero(bad.ravel())[0])
+            check_representable(*(float(a.ravel()[i]) for a in
+                                  (self.mass, self.speed, self.x_max, self.e)))
 
     @classmethod
     def from_rebound(cls, mass: ArrayLike, speed: ArrayLike, x_max: ArrayLike,

@@ -113,6 +113,8 @@ class CrashPulseModel:
     def advance(self, h: float, f_ext: float = 0.0) -> None:
         """Step the state exactly by ``h`` seconds with ``F_ext`` held at ``f_ext``.
 
+        The step is atomic: if it raises, the state is what it was before the call.
+
         Raises
         ------
         ValueError
@@ -126,24 +128,34 @@ class CrashPulseModel:
         if not math.isfinite(f_ext):
             check_finite("F_ext", f_ext, "N")
         f = self.weight + f_ext
+        # A failed step leaves the state as it was: nothing computed so far is lost.
+        start = self.x, self.v, self.x_peak, self.phase, self.f_ext
         self.f_ext = f_ext
         remaining = h
-        for _ in range(MAX_EVENTS_PER_STEP):
-            self._settle(f)
-            if self.phase == LOADING:
-                used = self._oscillate(self.k, 0.0, self.omega, f, remaining)
-            elif self.phase == UNLOADING:
-                used = self._oscillate(self.k_unload, self.x_peak * self.set_ratio,
-                                       self.omega_unload, f, remaining)
+        try:
+            for _ in range(MAX_EVENTS_PER_STEP):
+                self._settle(f)
+                if self.phase == LOADING:
+                    used = self._oscillate(self.k, 0.0, self.omega, f, remaining)
+                elif self.phase == UNLOADING:
+                    used = self._oscillate(self.k_unload, self.x_peak * self.set_ratio,
+                                           self.omega_unload, f, remaining)
+                else:
+                    used = self._fly(f, remaining)
+                remaining -= used
+                if remaining <= 0.0:
+                    break
             else:
-                used = self._fly(f, remaining)
-            remaining -= used
-            if remaining <= 0.0:
-                break
-        else:
-            raise RuntimeError(
-                f"more than {MAX_EVENTS_PER_STEP} contact phase changes within one step of "
-                f"{h:g} s at t = {self.time:g} s: take smaller communication steps")
+                raise RuntimeError(
+                    f"more than {MAX_EVENTS_PER_STEP} contact phase changes within one step "
+                    f"of {h:g} s at t = {self.time:g} s: take smaller communication steps")
+            if not math.isfinite(self.x + self.v):
+                raise ValueError(
+                    f"F_ext = {f_ext!r} N over a step of {h:g} s drives the state beyond "
+                    f"floating-point range; the model cannot represent it")
+        except BaseException:
+            self.x, self.v, self.x_peak, self.phase, self.f_ext = start
+            raise
         self.time += h
         self.update_outputs()
 

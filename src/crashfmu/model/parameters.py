@@ -17,12 +17,16 @@ __all__ = [
     "CALCULATED",
     "PARAMETERS",
     "SIGNALS",
+    "STATE",
+    "UNITS",
     "CrashParameters",
     "Parameter",
     "Signal",
     "check_finite",
     "check_parameter",
+    "check_representable",
     "out_of_range_message",
+    "unit_of",
 ]
 
 
@@ -128,6 +132,31 @@ CALCULATED: dict[str, Signal] = {
 }
 
 
+#: Internal state the FMU registers as local variables, so that saved FMU states hold it.
+STATE: dict[str, Signal] = {
+    s.name: s
+    for s in (
+        Signal("x_peak", "m", "largest crush so far; unloading and reloading start there"),
+        Signal("f_ext_applied", "N", "F_ext held over the last step (behind the output a)"),
+    )
+}
+
+#: What each unit is in SI base units (exponents of kg, m, s, rad), for model descriptions.
+UNITS: dict[str, dict[str, int]] = {
+    "1": {}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2},
+    "rad/s": {"rad": 1, "s": -1},
+}
+
+
+def unit_of(name: str) -> str:
+    """The unit of any FMU variable of the crash model, by its name."""
+    for table in (PARAMETERS, SIGNALS, CALCULATED, STATE):
+        if name in table:
+            return table[name].unit
+    raise KeyError(f"no unit is recorded for {name!r}")
+
+
 def out_of_range_message(name: str, value: object) -> str:
     """The one wording of a refused parameter: name, value and what is allowed."""
     p = PARAMETERS[name]
@@ -165,6 +194,27 @@ def check_finite(name: str, value: object, unit: str) -> float:
     return number
 
 
+def check_representable(mass: float, speed: float, x_max: float, e: float) -> None:
+    """Refuse a combination whose stiffnesses or frequencies leave floating-point range.
+
+    Each value can be allowed on its own (5e-324 m/s is > 0) while k = m v^2 / x_max^2
+    underflows to 0 or k / e^2 overflows; the model cannot run on such numbers.
+    """
+    try:
+        omega = speed / x_max
+        derived = {"omega": omega, "omega_unload": omega / e, "k": mass * omega * omega,
+                   "k_unload": mass * omega * omega / (e * e)}
+    except (ZeroDivisionError, OverflowError):
+        derived = {"k_unload": math.nan}
+    for name, value in derived.items():
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(
+                f"mass = {mass!r} kg, speed = {speed!r} m/s, x_max = {x_max!r} m and "
+                f"e = {e!r} together give {name} = {value!r}, outside floating-point "
+                f"range: the stiffnesses k, k_unload and frequencies omega, omega_unload "
+                f"must be finite numbers > 0")
+
+
 @dataclass(frozen=True)
 class CrashParameters:
     """Validated parameters of one frontal impact, and what follows from them.
@@ -197,6 +247,7 @@ class CrashParameters:
     def __post_init__(self) -> None:
         for name in PARAMETERS:
             object.__setattr__(self, name, check_parameter(name, getattr(self, name)))
+        check_representable(self.mass, self.speed, self.x_max, self.e)
 
     @classmethod
     def from_rebound(cls, mass: float, speed: float, x_max: float, rebound_speed: float,

@@ -1,0 +1,183 @@
+"""Building the project's FMUs with pythonfmu, and finishing their model descriptions.
+
+pythonfmu 0.7.0 writes neither units nor ``ModelStructure/InitialUnknowns``; without the
+latter, ``fmpy validate`` rejects an FMU that has calculated parameters. ``build_fmu``
+therefore rewrites ``modelDescription.xml`` after pythonfmu has built the archive (units
+from the parameter table, the schema's element order), and repacks the archive with fixed
+time stamps and a GUID derived from its content, so that the same sources give the same
+bytes.
+
+The build runs pythonfmu in a child process: pythonfmu imports the slave script to read its
+variables and leaves its folder on ``sys.path``, which would let a later load of the FMU in
+the same process run the build's copy of the code instead of the archive's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import html
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.dom import minidom
+from xml.etree import ElementTree as ET
+
+from ..model.parameters import UNITS, unit_of
+
+__all__ = ["MODELS", "FmuSource", "build_all", "build_fmu", "fmu_sources_root"]
+
+_PACKAGE = Path(__file__).resolve().parents[1]
+#: Name under which the model package travels inside an FMU: unique, so that it cannot
+#: shadow an installed package (the FMU's resources come first on the host's sys.path).
+BUNDLED_MODEL_PACKAGE = "crashfmu_model"
+
+
+@dataclass(frozen=True)
+class FmuSource:
+    """Where one FMU's slave lives, relative to the FMU sources folder."""
+
+    model_name: str   #: model identifier and file name, e.g. CrashPulse
+    folder: str       #: folder under fmu_src/ with the slave and its README.md
+    script: str       #: the slave script; its name must be unique among all FMUs
+
+
+MODELS = {
+    "CrashPulse": FmuSource("CrashPulse", "crashpulse", "crashpulse_slave.py"),
+}
+
+
+def fmu_sources_root() -> Path:
+    """The FMU sources: ``fmu_src/`` of the checkout, or the copy inside a wheel."""
+    for candidate in (_PACKAGE.parents[1] / "fmu_src", _PACKAGE / "_fmu_src"):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError("the FMU sources (fmu_src/) were not found beside the package")
+
+
+def build_all(out_dir: str | Path) -> list[Path]:
+    """Build every FMU of the project into ``out_dir``; returns their paths."""
+    return [build_fmu(name, out_dir) for name in MODELS]
+
+
+def build_fmu(model_name: str, out_dir: str | Path) -> Path:
+    """Build one FMU into ``out_dir`` and return the path of the ``.fmu`` file."""
+    if model_name not in MODELS:
+        raise ValueError(f"no FMU named {model_name!r}; known: {', '.join(MODELS)}")
+    source = MODELS[model_name]
+    folder = fmu_sources_root() / source.folder
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="crashfmu_build_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        shutil.copy2(folder / source.script, stage / source.script)
+        bundle = stage / BUNDLED_MODEL_PACKAGE
+        bundle.mkdir()
+        for module in sorted((_PACKAGE / "model").glob("*.py")):
+            shutil.copy2(module, bundle / module.name)
+        docs = Path(tmp) / "documentation"
+        docs.mkdir()
+        _write_documentation(folder / "README.md", docs, model_name)
+        raw = Path(tmp) / "raw"
+        command = [sys.executable, "-m", "pythonfmu", "build", "-f", str(stage / source.script),
+                   "-d", str(raw), "--doc", str(docs), "--handle-state", "--serialize-state",
+                   str(bundle)]
+        done = subprocess.run(command, cwd=stage, capture_output=True, text=True,
+                              check=False, env=_child_env())
+        built = raw / f"{model_name}.fmu"
+        if done.returncode != 0 or not built.is_file():
+            raise RuntimeError(f"pythonfmu could not build {model_name}:\n"
+                               f"{done.stderr.strip() or done.stdout.strip()}")
+        target = out / f"{model_name}.fmu"
+        _finish(built, target)
+    return target
+
+
+def _child_env() -> dict[str, str]:
+    import os
+
+    env = dict(os.environ)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"  # no __pycache__ in the staged sources
+    return env
+
+
+def _write_documentation(readme: Path, docs: Path, model_name: str) -> None:
+    text = readme.read_text(encoding="utf-8")
+    (docs / "README.md").write_text(text, encoding="utf-8")
+    # FMI's entry point for documentation is documentation/index.html.
+    (docs / "index.html").write_text(
+        f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{model_name}</title>"
+        f"</head>\n<body><pre>{html.escape(text)}</pre></body></html>\n", encoding="utf-8")
+
+
+def _finish(built: Path, target: Path) -> None:
+    with zipfile.ZipFile(built) as archive:
+        members = {name: archive.read(name) for name in sorted(archive.namelist())
+                   if not name.endswith("/")}
+    content = hashlib.sha256()
+    for name, data in members.items():
+        if name != "modelDescription.xml":
+            content.update(name.encode())
+            content.update(data)
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
+    members["modelDescription.xml"] = finish_model_description(
+        members["modelDescription.xml"], guid)
+    tmp = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, data in members.items():
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
+            archive.writestr(info, data)
+    tmp.replace(target)
+
+
+def finish_model_description(xml: bytes, guid: str) -> bytes:
+    """Add units and InitialUnknowns to a pythonfmu model description; fix its GUID."""
+    root = ET.fromstring(xml)
+    for element in root.iter():  # drop pythonfmu's indentation; it is redone below
+        if element.text is not None and not element.text.strip():
+            element.text = None
+        element.tail = None
+    root.set("guid", guid)
+    root.attrib.pop("generationDateAndTime", None)  # a date would make builds differ
+    variables = root.find("ModelVariables")
+    if variables is None:
+        raise ValueError("model description without ModelVariables")
+    used: list[str] = []
+    calculated: list[int] = []
+    for index, variable in enumerate(variables.findall("ScalarVariable"), start=1):
+        real = variable.find("Real")
+        if real is not None:
+            unit = unit_of(variable.get("name", ""))
+            real.set("unit", unit)
+            if unit not in used:
+                used.append(unit)
+        if variable.get("causality") == "calculatedParameter":
+            calculated.append(index)
+    definitions = ET.Element("UnitDefinitions")
+    for unit in sorted(used):
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if UNITS[unit]:
+            ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+    # Schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...
+    children = list(root)
+    position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
+    root.insert(position, definitions)
+    structure = root.find("ModelStructure")
+    if structure is None:
+        raise ValueError("model description without ModelStructure")
+    if calculated:
+        unknowns = ET.Element("InitialUnknowns")
+        for index in calculated:
+            ET.SubElement(unknowns, "Unknown", index=str(index))
+        outputs = [i for i, child in enumerate(structure) if child.tag == "Outputs"]
+        structure.insert(outputs[0] + 1 if outputs else 0, unknowns)
+    text = ET.tostring(root, encoding="unicode")
+    pretty = minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+    return pretty

@@ -1,0 +1,170 @@
+"""Hosting one FMU instance step by step through fmpy's ``FMU2Slave``.
+
+For coupling loops written in Python (an occupant model pushing back through ``F_ext``),
+state save and restore, and tests: variables by name, the FMU's log messages collected,
+and fmpy's exceptions left as they are so that a caller sees the FMI status.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+from ctypes import byref
+from pathlib import Path
+from typing import Any
+
+__all__ = ["FmuInstance", "LogMessage"]
+
+_STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class LogMessage(tuple[str, str, str]):
+    """(status, category, text) of one message the FMU logged."""
+
+    __slots__ = ()
+
+    @property
+    def status(self) -> str:
+        return self[0]
+
+    @property
+    def text(self) -> str:
+        return self[2]
+
+
+class FmuInstance:
+    """One co-simulation instance of an FMU, driven by the caller.
+
+    Parameters
+    ----------
+    fmu : path of the .fmu file.
+    instance_name : name given to the instance (and shown in its log messages).
+    unzip_directory : an extracted copy to reuse (several instances may share one);
+        by default the FMU is extracted into a temporary folder removed by ``close``.
+    """
+
+    def __init__(self, fmu: str | Path, instance_name: str = "instance",
+                 unzip_directory: str | Path | None = None) -> None:
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.model_description = read_model_description(str(fmu))
+        self._owns_directory = unzip_directory is None
+        self.unzip_directory = str(unzip_directory or extract(str(fmu)))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self.messages: list[LogMessage] = []
+        self._slave = FMU2Slave(
+            guid=self.model_description.guid, unzipDirectory=self.unzip_directory,
+            modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+            instanceName=instance_name)
+        self._callbacks = self._make_callbacks()
+        self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self.time = 0.0
+
+    def _make_callbacks(self) -> Any:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        def log(_env: Any, _name: bytes, status: int, category: bytes, text: bytes) -> None:
+            self.messages.append(LogMessage((
+                _STATUS[status] if 0 <= status < len(_STATUS) else str(status),
+                (category or b"").decode("utf-8", "replace"),
+                (text or b"").decode("utf-8", "replace"))))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # fmpy formats printf-style messages through this proxy when it has one
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(callbacks))
+        except Exception:  # noqa: BLE001 - plain messages still arrive without it
+            pass
+        return callbacks
+
+    # ------------------------------------------------------------------ variables
+    def _refs(self, names: list[str] | tuple[str, ...]) -> list[int]:
+        try:
+            return [self.variables[n].valueReference for n in names]
+        except KeyError as missing:
+            raise ValueError(f"the FMU has no variable {missing}; it has: "
+                             f"{', '.join(self.variables)}") from None
+
+    def set(self, **values: float) -> None:
+        """Set Real (or, for Integer variables, int) values by name."""
+        for name, value in values.items():
+            ref = self._refs([name])
+            if self.variables[name].type == "Integer":
+                self._slave.setInteger(ref, [int(value)])
+            else:
+                self._slave.setReal(ref, [float(value)])
+
+    def get(self, *names: str) -> dict[str, float]:
+        """Values by name (Real and Integer variables)."""
+        reals = [n for n in names if self.variables[n].type == "Real"] if names else []
+        integers = [n for n in names if n not in reals]
+        out: dict[str, float] = {}
+        if reals:
+            out.update(zip(reals, self._slave.getReal(self._refs(reals)), strict=True))
+        if integers:
+            out.update(zip(integers, self._slave.getInteger(self._refs(integers)),
+                           strict=True))
+        return {n: out[n] for n in names}
+
+    # ------------------------------------------------------------------ life cycle
+    def initialize(self, start_time: float = 0.0, **parameters: float) -> None:
+        """Set parameters (by name) and pass through initialisation mode."""
+        self._slave.setupExperiment(startTime=start_time)
+        self._slave.enterInitializationMode()
+        self.set(**parameters)
+        self._slave.exitInitializationMode()
+        self.time = start_time
+
+    def step(self, h: float) -> None:
+        """One communication step of ``h`` seconds (fmpy raises on a failed status)."""
+        self._slave.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        self.time += h
+
+    def reset(self) -> None:
+        """fmi2Reset: back to the state right after instantiation."""
+        self._slave.reset()
+        self.time = 0.0
+
+    # ------------------------------------------------------------------ FMU state
+    def get_state(self) -> tuple[Any, float]:
+        """Save the FMU state (and the host's clock) for ``set_state``."""
+        return self._slave.getFMUstate(), self.time
+
+    def set_state(self, state: tuple[Any, float]) -> None:
+        """Go back to a state saved by ``get_state`` or ``deserialize``."""
+        self._slave.setFMUstate(state[0])
+        self.time = state[1]
+
+    def serialize(self, state: tuple[Any, float]) -> tuple[bytes, float]:
+        """The bytes of a saved state, to restore in this or another instance."""
+        return bytes(self._slave.serializeFMUstate(state[0])), state[1]
+
+    def deserialize(self, data: tuple[bytes, float]) -> tuple[Any, float]:
+        """A state from ``serialize``'s bytes, for ``set_state``."""
+        return self._slave.deSerializeFMUstate(data[0]), data[1]
+
+    def close(self) -> None:
+        """Terminate, free the instance and remove the extracted copy it made."""
+        # A refused or failed instance may also refuse to terminate; it is freed anyway.
+        with contextlib.suppress(Exception):
+            self._slave.terminate()
+        self._slave.freeInstance()
+        if self._owns_directory:
+            shutil.rmtree(self.unzip_directory, ignore_errors=True)
+
+    def __enter__(self) -> FmuInstance:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,32 @@
+"""Shared fixtures: the project's FMUs, built once per test session into a temporary folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from crashfmu.fmu.build import build_all
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with every FMU the project builds (built by the real build, not a copy)."""
+    out = tmp_path_factory.mktemp("fmus")
+    build_all(out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def crashpulse(fmu_dir: Path) -> Path:
+    """Path of the freshly built CrashPulse.fmu."""
+    return fmu_dir / "CrashPulse.fmu"
+
+
+@pytest.fixture(scope="session")
+def crashpulse_dir(crashpulse: Path, tmp_path_factory: pytest.TempPathFactory
+                   ) -> tuple[Path, Path]:
+    """CrashPulse.fmu and one extracted copy, shared by many short-lived instances."""
+    from fmpy import extract
+
+    return crashpulse, Path(extract(str(crashpulse), str(tmp_path_factory.mktemp("unz"))))

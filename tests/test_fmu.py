@@ -1,0 +1,295 @@
+"""CrashPulse.fmu as hosts meet it: built, validated and stepped by real fmpy.
+
+Agreement is checked against the other two computations: the closed form (one free impact)
+and the independent solve_ivp integration (gravity, second impact, external force).
+"""
+
+from __future__ import annotations
+
+import ast
+import csv
+import hashlib
+import importlib.util
+import math
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from crashfmu import CrashParameters, Inversion
+from crashfmu.fmu import simulate_crashpulse
+from crashfmu.fmu.build import build_fmu
+from crashfmu.fmu.host import FmuInstance
+from crashfmu.model.parameters import CALCULATED, PARAMETERS, SIGNALS
+from crashfmu.reference import integrate
+
+VEHICLE = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
+OUT = ("x", "v", "a", "crush", "F", "phase")
+
+
+def test_fmpy_validate_finds_nothing(crashpulse: Path) -> None:
+    assert validate_fmu(str(crashpulse)) == []
+
+
+def test_model_description_declares_the_contract(crashpulse: Path) -> None:
+    with zipfile.ZipFile(crashpulse) as archive:
+        root = ET.fromstring(archive.read("modelDescription.xml"))
+    variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    for name, p in PARAMETERS.items():
+        assert variables[name].get("causality") == "parameter"
+        assert float(variables[name].find("Real").get("start")) == p.default
+    assert variables["F_ext"].get("causality") == "input"
+    for name in OUT:
+        assert variables[name].get("causality") == "output"
+    assert variables["phase"].find("Integer") is not None
+    for name in CALCULATED:
+        assert variables[name].get("causality") == "calculatedParameter"
+    # A unit on every Real, each one defined in UnitDefinitions.
+    defined = {u.get("name") for u in root.iter("Unit")}
+    for name, v in variables.items():
+        real = v.find("Real")
+        if real is not None:
+            assert real.get("unit") in defined, name
+    assert variables["F_ext"].find("Real").get("unit") == SIGNALS["F_ext"].unit
+    experiment = root.find("DefaultExperiment")
+    assert float(experiment.get("startTime")) == 0.0
+    assert float(experiment.get("stopTime")) == 0.12
+
+
+def test_build_is_reproducible(crashpulse: Path, tmp_path: Path) -> None:
+    again = build_fmu("CrashPulse", tmp_path)
+    assert hashlib.sha256(again.read_bytes()).digest() == hashlib.sha256(
+        crashpulse.read_bytes()).digest()
+
+
+def test_bundled_code_is_standard_library_only_and_shadows_nothing(crashpulse: Path) -> None:
+    with zipfile.ZipFile(crashpulse) as archive:
+        names = archive.namelist()
+        ours = [n for n in names if n.startswith("resources/") and n.endswith(".py")
+                and not n.startswith("resources/pythonfmu/")]
+        sources = {n: archive.read(n).decode() for n in ours}
+    top_level = {n.split("/")[1].removesuffix(".py") for n in ours}
+    assert top_level == {"crashpulse_slave", "crashfmu_model"}
+    for name in top_level:  # nothing installed answers to these names
+        assert importlib.util.find_spec(name) is None, name
+    allowed = set(sys.stdlib_module_names) | {"pythonfmu", "crashfmu_model", "__future__"}
+    for name, text in sources.items():
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Import):
+                modules = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                modules = [node.module or ""]
+            else:
+                continue
+            for module in modules:
+                assert module.split(".")[0] in allowed, f"{name} imports {module}"
+
+
+@pytest.mark.parametrize("step", [1e-6, 1e-5, 1e-4, 1e-3, 1e-2])
+def test_one_impact_matches_closed_form_at_every_step_size(crashpulse: Path,
+                                                           step: float) -> None:
+    r = simulate_crashpulse(crashpulse, VEHICLE, stop_time=0.12, step=step)
+    inv = Inversion.from_parameters(VEHICLE)
+    c = inv.history(r["time"])
+    assert r["time"][-1] == pytest.approx(0.12, abs=1e-12)
+    # The contract: within 1e-9 of x_max, speed and peak deceleration. Exact stepping
+    # leaves only rounding, accumulated over up to 120,000 steps (seen: ~4e-12).
+    assert np.max(np.abs(r["x"] - c.x)) / VEHICLE.x_max < 1e-9
+    assert np.max(np.abs(r["v"] - c.v)) / VEHICLE.speed < 1e-9
+    assert np.max(np.abs(r["a"] - c.a)) / float(inv.peak_deceleration) < 1e-9
+    assert np.max(np.abs(r["crush"] - c.crush)) / VEHICLE.x_max < 1e-9
+    assert np.max(np.abs(r["F"] - c.F)) / float(inv.peak_force) < 1e-9
+
+
+@pytest.mark.parametrize(("params", "f_ext", "stop"), [
+    (CrashParameters.from_rebound(1500.0, 1.11, 11.6e-3, 0.387, g=9.81), 0.0, 0.3),
+    (CrashParameters.from_rebound(16.8, 6.46, 0.07, 1.3, g=9.8), 0.0, 1.0),
+    (VEHICLE, 2.5e4, 0.4),
+    (VEHICLE, -3.0e4, 0.2),
+], ids=["bumper-drop", "drop-weight-bounces", "push-25kN", "pull-30kN"])
+def test_gravity_and_external_force_match_solve_ivp(crashpulse: Path, params: CrashParameters,
+                                                    f_ext: float, stop: float) -> None:
+    r = simulate_crashpulse(crashpulse, params, stop_time=stop, step=1e-4, f_ext=f_ext)
+    ref = integrate(params, r["time"], f_ext=f_ext, rtol=1e-12)
+    # DOP853 at rtol 1e-12 is good to ~1e-10 of scale; each re-contact time is found by
+    # a different root finder in each, so 1e-7 (an event error dt moves x by v dt).
+    assert np.max(np.abs(r["x"] - ref["x"])) / params.x_max < 1e-7
+    assert np.max(np.abs(r["v"] - ref["v"])) / params.speed < 1e-7
+    if params.g:  # the drop weight comes back for more than one hit
+        assert np.count_nonzero(np.diff(r["phase"]) != 0) >= 4
+
+
+def test_fmpy_command_line_runs_it(crashpulse: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run.csv"
+    done = subprocess.run(
+        [str(Path(sys.executable).parent / "fmpy"), "simulate", str(crashpulse),
+         "--start-values", "speed", "10", "e", "0.3", "--output-file", str(out)],
+        capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    with out.open() as f:
+        rows = list(csv.DictReader(f))
+    last = rows[-1]
+    t_end = float(last["time"])
+    assert t_end == pytest.approx(0.12)  # the FMU's DefaultExperiment
+    c = Inversion(1500.0, 10.0, 0.636, 0.3).history([t_end])
+    # The CSV carries the values as fmpy prints them; 1e-9 relative is far coarser
+    # than the printing and far finer than any modelling difference.
+    assert float(last["x"]) == pytest.approx(float(c.x[0]), rel=1e-9)
+    assert float(last["v"]) == pytest.approx(float(c.v[0]), rel=1e-9)
+
+
+def _run(inst: FmuInstance, steps: int, h: float = 1e-4) -> list[dict[str, float]]:
+    out = []
+    for _ in range(steps):
+        inst.step(h)
+        out.append(inst.get(*OUT))
+    return out
+
+
+def test_state_save_restore_and_serialisation(crashpulse: Path) -> None:
+    with FmuInstance(crashpulse, "original") as inst:
+        inst.initialize(speed=12.0, e=0.4, g=9.81)
+        _run(inst, 700)  # in unloading, past the first turn
+        saved = inst.get_state()
+        ahead = _run(inst, 900)  # through separation and free flight
+        inst.set_state(saved)
+        again = _run(inst, 900)
+        assert again == ahead  # bit-identical
+        data = inst.serialize(saved)
+    with FmuInstance(crashpulse, "fresh") as fresh:
+        fresh.initialize()  # the defaults; the state brings its own parameters
+        fresh.set_state(fresh.deserialize(data))
+        assert _run(fresh, 900) == ahead
+
+
+def test_reset_and_independent_instances(crashpulse: Path) -> None:
+    with FmuInstance(crashpulse, "solo-a") as a:
+        a.initialize(speed=9.0)
+        solo_a = _run(a, 300)
+    with FmuInstance(crashpulse, "solo-b") as b:
+        b.initialize(speed=15.0, e=0.8)
+        solo_b = _run(b, 300)
+    with FmuInstance(crashpulse, "a") as a, FmuInstance(crashpulse, "b") as b:
+        a.initialize(speed=9.0)
+        b.initialize(speed=15.0, e=0.8)
+        mixed_a, mixed_b = [], []
+        for _ in range(300):  # interleaved in one process
+            mixed_a += _run(a, 1)
+            mixed_b += _run(b, 1)
+        assert mixed_a == solo_a
+        assert mixed_b == solo_b
+        b.reset()
+        b.initialize(speed=9.0)
+        assert _run(b, 300) == solo_a  # after fmi2Reset, like a fresh instance
+
+
+@pytest.mark.parametrize(("name", "value", "allowed"), [
+    ("mass", -1500.0, "(0, inf) kg"), ("speed", 0.0, "(0, inf) m/s"),
+    ("x_max", math.nan, "(0, inf) m"), ("e", 1.2, "(0, 1]"), ("e", 0.0, "(0, 1]"),
+    ("g", math.inf, "(-inf, inf) m/s2")])
+def test_bad_parameters_are_refused_at_initialisation(crashpulse: Path, name: str,
+                                                      value: float, allowed: str) -> None:
+    # pythonfmu 0.7.0 cannot fail initialisation without a fatal status that later
+    # crashes the host (docs/fmu.md); the refusal is logged at initialisation and every
+    # step is then refused with fmi2Discard and the same message.
+    with FmuInstance(crashpulse, "bad") as inst:
+        inst.initialize(**{name: value})
+        errors = [m.text for m in inst.messages if m.status == "ERROR"]
+        assert len(errors) == 1
+        assert f"{name} = {value!r}" in errors[0]
+        assert allowed in errors[0]
+        for _ in range(2):
+            with pytest.raises(FMICallException, match=r"status 2 \(discard\)"):
+                inst.step(1e-4)
+            assert f"{name} = {value!r}" in inst.messages[-1].text
+    # The host process lives on, and a new instance works as usual.
+    with FmuInstance(crashpulse, "good") as inst:
+        inst.initialize()
+        inst.step(1e-3)
+        assert inst.get("x")["x"] > 0
+
+
+@pytest.mark.parametrize(("h", "f_ext", "says"), [
+    (0.0, 0.0, "step size = 0.0 s"), (-1e-3, 0.0, "step size = -0.001 s"),
+    (math.nan, 0.0, "step size = nan s"), (math.inf, 0.0, "step size = inf s"),
+    (1e-4, math.nan, "F_ext = nan N"), (1e-4, -math.inf, "F_ext = -inf N")])
+def test_bad_steps_are_refused_and_lose_nothing(crashpulse: Path, h: float, f_ext: float,
+                                                says: str) -> None:
+    with FmuInstance(crashpulse, "reference") as ref:
+        ref.initialize()
+        expected = _run(ref, 200)
+    with FmuInstance(crashpulse, "victim") as inst:
+        inst.initialize()
+        got = _run(inst, 100)
+        before = inst.get(*OUT)
+        inst.set(F_ext=f_ext)
+        with pytest.raises(FMICallException, match=r"status 2 \(discard\)"):
+            inst.step(h)
+        assert inst.get(*OUT) == before
+        assert says in inst.messages[-1].text
+        assert inst.messages[-1].status == "ERROR"
+        inst.set(F_ext=0.0)
+        inst.time -= h if math.isfinite(h) else 0.0  # the refused step did not happen
+        got += _run(inst, 100)
+        assert got == expected
+
+
+_HOSTILE = st.one_of(
+    st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e308, -1e308, 5e-324,
+                     -1.0, 1e-12]),
+    st.floats(allow_nan=True, allow_infinity=True))
+_CALLS = st.lists(st.one_of(
+    st.tuples(st.just("step"), st.one_of(_HOSTILE, st.sampled_from([1e-4, 1e-3, 0.05])),
+              st.none()),
+    st.tuples(st.just("set"), st.sampled_from(["F_ext", "mass", "e", "x_max", "speed"]),
+              _HOSTILE),
+    st.tuples(st.just("save"), st.none(), st.none()),
+    st.tuples(st.just("restore"), st.none(), st.none()),
+    st.tuples(st.just("junk-state"), st.binary(max_size=40), st.none()),
+), max_size=25)
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(start=st.dictionaries(st.sampled_from(["mass", "speed", "x_max", "e", "g"]),
+                             _HOSTILE, max_size=2), calls=_CALLS)
+def test_hostile_call_sequences_never_crash_and_always_explain(
+        crashpulse_dir: tuple[Path, Path], start: dict[str, float],
+        calls: list[tuple[str, object, object]]) -> None:
+    fmu, unzipped = crashpulse_dir
+    with FmuInstance(fmu, "hostile", unzip_directory=unzipped) as inst:
+        inst.initialize(**start)
+        saved = None
+        for kind, a, b in calls:
+            heard = len(inst.messages)
+            try:
+                if kind == "step":
+                    inst.step(float(a))  # type: ignore[arg-type]
+                elif kind == "set":
+                    inst.set(**{str(a): float(b)})  # type: ignore[arg-type]
+                elif kind == "save":
+                    saved = inst.get_state()
+                elif kind == "restore" and saved is not None:
+                    inst.set_state(saved)
+                elif kind == "junk-state":
+                    inst.set_state(inst.deserialize((bytes(a), 0.0)))  # type: ignore[arg-type]
+            except FMICallException:
+                # Every refusal carries a message that says why, at ERROR.
+                event(f"refused: {kind}")
+                new = inst.messages[heard:]
+                assert new, f"{kind} {a!r} {b!r} was refused without a message"
+                assert new[-1].status == "ERROR"
+                assert new[-1].text
+            outputs = inst.get(*OUT)
+            if inst.messages and "refused its parameters" in inst.messages[0].text:
+                continue  # a refused instance keeps its start values
+            assert all(math.isfinite(v) for v in outputs.values()), outputs
+            assert outputs["F"] >= 0.0
