@@ -128,7 +128,7 @@ class CrashPulse(Fmi2Slave):
             return False
         try:
             self.model.advance(step_size, self.F_ext)
-        except Exception as error:
+        except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.log(f"CrashPulse refused the step at t = {current_time!r} s: {error}; "
                      f"the state is unchanged", Fmi2Status.error)
             return False
@@ -154,7 +154,7 @@ class CrashPulse(Fmi2Slave):
         self.restoring = True
         try:
             super()._set_fmu_state(state)
-        except Exception as error:
+        except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.log(f"CrashPulse could not restore the state: {error}", Fmi2Status.error)
         finally:
             self.restoring = False
