@@ -9,6 +9,7 @@ project's ``crashfmu.model`` package, bundled under a name no installed package 
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 from crashfmu_model.dynamics import CrashPulseModel
@@ -70,6 +71,10 @@ class CrashPulse(Fmi2Slave):
                 variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
                 description=f"{signal.description} [{signal.unit}]",
                 getter=self._calculated_getter(name)))
+
+        # Getters by value reference, for the hot get_real/get_integer below.
+        self._getters = {kind: [v.getter if isinstance(v, kind) else None
+                                for v in self.vars.values()] for kind in (Real, Integer)}
 
     # --------------------------------------------------------------- variable plumbing
     @staticmethod
@@ -133,6 +138,24 @@ class CrashPulse(Fmi2Slave):
                      f"the state is unchanged", Fmi2Status.error)
             return False
         return True
+
+    # A host reads outputs after every step. pythonfmu's own get_real looks each variable
+    # up and checks its type in Python; a list of getters by value reference is faster.
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._get(Real, vrs, math.nan)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._get(Integer, vrs, 0)
+
+    def _get(self, kind: Any, vrs: list[int], missing: Any) -> list[Any]:
+        getters = self._getters[kind]
+        try:
+            return [getters[vr]() for vr in vrs]
+        except (IndexError, TypeError):  # a reference that is not of this type
+            self.log(f"CrashPulse has no {kind.__name__} variable with value reference "
+                     f"in {list(vrs)!r}", Fmi2Status.error)
+            return [getters[vr]() if 0 <= vr < len(getters) and getters[vr] else missing
+                    for vr in vrs]
 
     # pythonfmu restores a saved state through these two; bytes that are not a state of
     # this model must not raise (see above), so they are logged and leave it unchanged.
