@@ -76,6 +76,9 @@ class CrashPulseModel:
         self.omega_unload = params.omega_unload
         self.set_ratio = 1.0 - params.e * params.e
         self.weight = params.mass * params.g
+        # (h, cos(w h), sin(w h)) of the last step in each spring phase
+        self._trig_loading = (math.nan, 1.0, 0.0)
+        self._trig_unloading = (math.nan, 1.0, 0.0)
         self.reset()
 
     def reset(self) -> None:
@@ -105,8 +108,8 @@ class CrashPulseModel:
 
     def update_outputs(self) -> None:
         """Recompute ``F``, ``a`` and ``crush`` from the state (after a state change)."""
-        self.F = self.contact_force()
-        self.a = (self.weight + self.f_ext - self.F) / self.mass
+        force = self.F = self.contact_force()
+        self.a = (self.weight + self.f_ext - force) / self.mass
         self.crush = self.x if self.phase != FREE else self.x_peak * self.set_ratio
 
     # ------------------------------------------------------------------ stepping
@@ -128,6 +131,11 @@ class CrashPulseModel:
         if not math.isfinite(f_ext):
             check_finite("F_ext", f_ext, "N")
         f = self.weight + f_ext
+        if self._fast(h, f):
+            self.f_ext = f_ext
+            self.time += h
+            self.update_outputs()
+            return
         # A failed step leaves the state as it was: nothing computed so far is lost.
         start = self.x, self.v, self.x_peak, self.phase, self.f_ext
         self.f_ext = f_ext
@@ -159,6 +167,61 @@ class CrashPulseModel:
         self.time += h
         self.update_outputs()
 
+    def _fast(self, h: float, f: float) -> bool:
+        """Take the step at once if no phase change can fall inside it (the common case).
+
+        Commits nothing and returns False when a boundary may be crossed; the exact path
+        then finds the events. Over at most half a turn (w h <= pi) an oscillator moves
+        monotonically while its velocity keeps its sign, so an end point inside the
+        phase's region means the whole step stayed inside.
+        """
+        phase = self.phase
+        x, v = self.x, self.v
+        if phase == FREE:
+            s = self.x_peak * self.set_ratio
+            if not x < s:
+                return False
+            accel = f / self.mass
+            v1 = v + accel * h
+            x1 = x + h * (v + 0.5 * accel * h)
+            # Highest point of the parabola over the step: an end, or its apex.
+            top = x - v * v / (2.0 * accel) if v > 0.0 > v1 else (x1 if v1 >= 0.0 else x)
+            if not (top < s and math.isfinite(x1 + v1)):
+                return False
+            self.x, self.v = x1, v1
+            return True
+        if phase == LOADING:
+            if not v > 0.0:
+                return False
+            w, xe, cache = self.omega, f / self.k, self._trig_loading
+        else:
+            w = self.omega_unload
+            xe = self.x_peak * self.set_ratio + f / self.k_unload
+            cache = self._trig_unloading
+        if cache[0] != h:  # the communication step is usually constant: reuse cos, sin
+            if w * h > math.pi:
+                return False
+            cache = (h, math.cos(w * h), math.sin(w * h))
+            if phase == LOADING:
+                self._trig_loading = cache
+            else:
+                self._trig_unloading = cache
+        _, c, s_ = cache
+        y0 = x - xe
+        u0 = v / w
+        v1 = w * (u0 * c - y0 * s_)
+        x1 = xe + y0 * c + u0 * s_
+        if phase == LOADING:
+            if not (v1 > 0.0 and math.isfinite(x1)):
+                return False
+            self.x = self.x_peak = x1
+        else:
+            if not (v * v1 > 0.0 and self.x_peak * self.set_ratio < x1 < self.x_peak):
+                return False
+            self.x = x1
+        self.v = v1
+        return True
+
     def _settle(self, f: float) -> None:
         """Put the phase in line with where the mass is and where it is heading.
 
@@ -189,7 +252,8 @@ class CrashPulseModel:
 
     def _oscillate(self, stiffness: float, origin: float, w: float, f: float,
                    remaining: float) -> float:
-        """Advance in a spring phase; return the time used (``remaining`` if no event).
+        """Advance exactly in a spring phase to the end of the step or to its next event;
+        return the time used (``remaining`` if no event).
 
         The spring ``F = stiffness (x - origin)`` with the constant load ``f`` is an
         oscillator about ``xe = origin + f / stiffness``: ``y = x - xe`` turns as
@@ -200,25 +264,6 @@ class CrashPulseModel:
         u0 = self.v / w
         wt = w * remaining
         loading = self.phase == LOADING
-        if wt <= math.pi:
-            # Fast path: over at most half a turn the motion is monotone when the velocity
-            # keeps its sign, so no boundary was crossed if the end point lies inside.
-            cos_wt = math.cos(wt)
-            sin_wt = math.sin(wt)
-            y1 = y0 * cos_wt + u0 * sin_wt
-            v1 = w * (u0 * cos_wt - y0 * sin_wt)
-            if loading:
-                if self.v > 0.0 and v1 > 0.0:
-                    self.x = self.x_peak = xe + y1
-                    self.v = v1
-                    return remaining
-            elif self.v * v1 > 0.0:
-                x1 = xe + y1
-                if self.x_peak * self.set_ratio < x1 < self.x_peak:
-                    self.x = x1
-                    self.v = v1
-                    return remaining
-
         radius = math.hypot(y0, u0)
         theta0 = math.atan2(-u0, y0)
         if loading:
