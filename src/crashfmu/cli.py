@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -90,6 +91,59 @@ def _invert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from .fmu.build import ensure_fmus
+    from .harness import run_comparison as run
+    from .harness import write_comparison
+
+    params = parameters_from_args(args)
+    step = parse_quantity(args.step, "time", "step")
+    stop = None if args.stop_time is None else parse_quantity(args.stop_time, "time",
+                                                                "stop-time")
+    out = Path(args.out)
+    fmu = Path(args.fmu) if args.fmu else ensure_fmus(out / "fmus")["CrashPulse"]
+    if not fmu.is_file():
+        raise ValueError(f"--fmu {fmu}: no such file")
+    comparison = run(fmu, params, step=step, stop_time=stop)
+    paths = write_comparison(comparison, out, velocity_unit=args.velocity_unit)
+    samples = comparison.series["fmu"].size
+    print(f"crashfmu compare: {params.mass:g} kg at {params.speed:.4g} m/s "
+          f"({params.speed * 3.6:.4g} km/h), x_max {params.x_max * 1000:.4g} mm, "
+          f"e {params.e:.4g}, g {params.g:g} m/s2; step {comparison.step * 1e3:g} ms, "
+          f"stop {comparison.stop_time * 1e3:.4g} ms, {samples} samples")
+    print(f"  {'reference vs other':<26} {'signal':<6} {'R^2 (Eq 10)':>12} {'1 - R^2':>9} "
+          f"{'max |error|':>12} {'unit':<5} {'max rel':>9}")
+    for m in comparison.metrics:
+        print(f"  {m.reference + ' vs ' + m.other:<26} {m.signal:<6} {m.r2:12.9f} "
+              f"{m.one_minus_r2:9.1e} {m.max_abs:12.3e} {m.unit:<5} {m.max_rel:9.2e}")
+    if comparison.gravity is not None:
+        gap = comparison.gravity
+        print("  the paper's Eqs 11-12 (as printed) vs the exact solution with gravity:")
+        print(f"    peak crush {gap.peak_crush_paper * 1e3:.4f} mm vs "
+              f"{gap.peak_crush_exact * 1e3:.4f} mm; zero velocity at "
+              f"{gap.t_turn_paper * 1e3:.3f} ms vs {gap.t_turn_exact * 1e3:.3f} ms "
+              f"(printed v there: {gap.velocity_at_t_turn_paper:.4f} m/s); "
+              f"max |dx| {gap.max_abs_dx * 1e3:.4f} mm, max |dv| {gap.max_abs_dv:.4f} m/s")
+    for kind, path in paths.items():
+        print(f"  {kind:<4} {path}")
+    if args.tol is not None:
+        worst = max(comparison.metrics, key=lambda m: m.max_rel)
+        if worst.max_rel > args.tol:
+            print(f"crashfmu compare: FAILED: max relative error {worst.max_rel:.3g} "
+                  f"({worst.reference} vs {worst.other}, {worst.signal}) exceeds "
+                  f"--tol {args.tol:g}", file=sys.stderr)
+            return 1
+        print(f"  all max relative errors <= --tol {args.tol:g}")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    run_demo(args.out, velocity_unit=args.velocity_unit)
+    return 0
+
+
 def _build(args: argparse.Namespace) -> int:
     from .fmu.build import build_all
 
@@ -115,6 +169,29 @@ def build_parser() -> argparse.ArgumentParser:
                         help="unit of velocity in the figure (default m/s)")
     invert.set_defaults(run=_invert)
 
+    compare = sub.add_parser("compare", help="FMU vs closed form vs solve_ivp for one crash: "
+                                             "R^2, errors, CSV, JSON and a figure")
+    add_parameter_options(compare)
+    compare.add_argument("--step", default="1e-4", metavar="TIME",
+                         help="communication step [s or ms], default 1e-4 (0.1 ms)")
+    compare.add_argument("--stop-time", default=None, metavar="TIME",
+                         help="end of the run [s or ms]; default 1.5 x t_end")
+    compare.add_argument("--fmu", default=None, metavar="FILE",
+                         help="CrashPulse.fmu to test (default: build it into OUT/fmus)")
+    compare.add_argument("--out", default="out/compare", metavar="DIR",
+                         help="folder for compare.json, compare.csv, compare.png")
+    compare.add_argument("--tol", type=float, default=None, metavar="REL",
+                         help="exit 1 if any max relative error exceeds REL (e.g. 1e-9)")
+    compare.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s")
+    compare.set_defaults(run=_compare)
+
+    demo = sub.add_parser("demo", help="the paper's examples end to end: build, run through "
+                                       "fmpy, compare, report (the main job)")
+    demo.add_argument("--out", default="out/demo", metavar="DIR",
+                      help="folder for the report, figures, CSV and JSON (default out/demo)")
+    demo.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s")
+    demo.set_defaults(run=_demo)
+
     build = sub.add_parser("build", help="build the project's FMUs (CrashPulse.fmu)")
     build.add_argument("--out", default="build", metavar="DIR",
                        help="folder to write the .fmu files into (default: ./build)")
@@ -128,9 +205,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except ValueError as error:
+    except BrokenPipeError:  # the reader went away (e.g. | head): not an error of ours
+        sys.stderr.close()
+        return 0
+    except (ValueError, FileNotFoundError) as error:
         print(f"crashfmu {args.command}: {error}", file=sys.stderr)
         return 2
+    except RuntimeError as error:  # a build or an integration that could not finish
+        print(f"crashfmu {args.command}: {error}", file=sys.stderr)
+        return 1
+    except Exception as error:
+        # fmpy raises FMICallException when the FMU refuses a call; its own log messages,
+        # printed above it, say why.
+        if type(error).__name__ != "FMICallException":
+            raise
+        print(f"crashfmu {args.command}: the FMU refused: {error}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

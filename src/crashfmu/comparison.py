@@ -18,6 +18,16 @@ def _pair(y_true: ArrayLike, y_pred: ArrayLike) -> tuple[np.ndarray, np.ndarray]
     return a, b
 
 
+def unexplained_fraction(y_true: ArrayLike, y_pred: ArrayLike) -> float:
+    """``1 - R^2`` computed directly: sum((y - y_hat)^2) / sum((y - mean(y))^2).
+
+    For near-perfect agreement R^2 rounds to 1.0 in floating point; this keeps the digits.
+    """
+    a, b = _pair(y_true, y_pred)
+    spread = float(np.sum((a - a.mean()) ** 2))
+    return float("nan") if spread == 0.0 else float(np.sum((a - b) ** 2)) / spread
+
+
 def r_squared(y_true: ArrayLike, y_pred: ArrayLike) -> float:
     """Coefficient of determination exactly as the paper's Eq 10.
 
@@ -25,11 +35,7 @@ def r_squared(y_true: ArrayLike, y_pred: ArrayLike) -> float:
     values. 1 is perfect agreement; it can be negative. A constant reference has no
     variance and gives NaN.
     """
-    a, b = _pair(y_true, y_pred)
-    spread = float(np.sum((a - a.mean()) ** 2))
-    if spread == 0.0:
-        return float("nan")
-    return 1.0 - float(np.sum((a - b) ** 2)) / spread
+    return 1.0 - unexplained_fraction(y_true, y_pred)
 
 
 def max_abs_error(y_true: ArrayLike, y_pred: ArrayLike) -> float:

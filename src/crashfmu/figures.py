@@ -90,17 +90,20 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
         for j, label in enumerate(labels):
             rec = series[label]
             ax.plot(_column(rec, "time") * 1000.0, _column(rec, signal) * factor,
-                    _STYLES[j % len(_STYLES)], lw=1.6 if j == 0 else 1.2, label=label)
+                    _STYLES[j % len(_STYLES)], color=f"C{j}", lw=1.6 if j == 0 else 1.2,
+                    label=label)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         if rows > len(signals):
             dax = axes[i * 2 + 1]
             ref_values = _column(reference, signal) * factor
             for j, label in enumerate(labels[1:], start=1):
+                # NaN outside the other series' own span: no extrapolated differences.
                 other = np.interp(t_ref_ms, _column(series[label], "time") * 1000.0,
-                                  _column(series[label], signal) * factor)
-                dax.plot(t_ref_ms, other - ref_values, _STYLES[j % len(_STYLES)], lw=1.0,
-                         label=f"{label} - {labels[0]}")
+                                  _column(series[label], signal) * factor,
+                                  left=np.nan, right=np.nan)
+                dax.plot(t_ref_ms, other - ref_values, _STYLES[j % len(_STYLES)],
+                         color=f"C{j}", lw=1.0, label=f"{label} - {labels[0]}")
             dax.set_ylabel(f"difference\n[{ylabel.split('[')[1]}")
             dax.grid(True, alpha=0.3)
             dax.legend(loc="best", fontsize=7)

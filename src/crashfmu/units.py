@@ -17,9 +17,10 @@ _FACTORS = {
     "acceleration": {"m/s2": 1.0, "m/s^2": 1.0, "g": 9.80665},
     "force": {"n": 1.0, "kn": 1e3},
     "dimensionless": {"": 1.0, "%": 0.01},
+    "time": {"s": 1.0, "ms": 1e-3},
 }
 _SI = {"speed": "m/s", "length": "m", "mass": "kg", "acceleration": "m/s2", "force": "N",
-       "dimensionless": ""}
+       "dimensionless": "", "time": "s"}
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
@@ -51,5 +52,5 @@ def parse_quantity(text: str | float, kind: str, name: str) -> float:
 
 def _example(kind: str) -> str:
     return {"speed": "50km/h or 13.89", "length": "636mm or 0.636", "mass": "1500",
-            "acceleration": "9.81 or 1g", "force": "2kN", "dimensionless": "0.157 or 15.7%"
-            }[kind]
+            "acceleration": "9.81 or 1g", "force": "2kN", "dimensionless": "0.157 or 15.7%",
+            "time": "0.1ms or 1e-4"}[kind]

@@ -59,6 +59,20 @@ def fmu_sources_root() -> Path:
     raise FileNotFoundError("the FMU sources (fmu_src/) were not found beside the package")
 
 
+def ensure_fmus(out_dir: str | Path) -> dict[str, Path]:
+    """Every FMU in ``out_dir``, built again only if missing or older than its sources."""
+    out = Path(out_dir)
+    sources = [*(_PACKAGE / "model").glob("*.py"), *fmu_sources_root().rglob("*")]
+    newest = max(p.stat().st_mtime for p in sources if p.is_file())
+    paths = {}
+    for name in MODELS:
+        path = out / f"{name}.fmu"
+        if not path.is_file() or path.stat().st_mtime < newest:
+            path = build_fmu(name, out)
+        paths[name] = path
+    return paths
+
+
 def build_all(out_dir: str | Path) -> list[Path]:
     """Build every FMU of the project into ``out_dir``; returns their paths."""
     return [build_fmu(name, out_dir) for name in MODELS]

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model.parameters import PARAMETERS, CrashParameters
+from ..model.parameters import CALCULATED, PARAMETERS, CrashParameters
 
 __all__ = ["OUTPUTS", "simulate_crashpulse"]
 
@@ -17,7 +17,7 @@ OUTPUTS = ("x", "v", "a", "crush", "F", "phase")
 
 def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, *,
                         stop_time: float = 0.12, step: float = 1e-4, f_ext: float = 0.0,
-                        **fmpy_options: Any) -> np.ndarray:
+                        calculated: bool = False, **fmpy_options: Any) -> np.ndarray:
     """Run CrashPulse through ``fmpy.simulate_fmu`` with a fixed communication step.
 
     Parameters
@@ -27,6 +27,7 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
     stop_time : end of the run [s].
     step : communication step [s]; also the output interval.
     f_ext : constant external force on the mass [N], positive toward the barrier.
+    calculated : also record the FMU's calculated parameters (k, omega, t_max, ...).
     fmpy_options : passed on to ``fmpy.simulate_fmu`` (e.g. ``logger``, ``debug_logging``).
 
     Returns
@@ -40,5 +41,6 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
         start_values.update({name: float(getattr(params, name)) for name in PARAMETERS})
     result = simulate_fmu(str(fmu), start_time=0.0, stop_time=stop_time, step_size=step,
                           output_interval=step, start_values=start_values,
-                          output=list(OUTPUTS), fmi_type="CoSimulation", **fmpy_options)
+                          output=list(OUTPUTS) + (list(CALCULATED) if calculated else []),
+                          fmi_type="CoSimulation", **fmpy_options)
     return np.asarray(result)

@@ -1,0 +1,185 @@
+"""The main job, ``crashfmu demo``: the whole chain on the paper's two worked examples.
+
+Builds the FMUs if needed, runs the vehicle example (1500 kg, 50 km/h, x_max 0.636 m,
+v' 2.18 m/s) and the bumper example (1500 kg, 1.11 m/s, 11.6 mm, 0.387 m/s; also as the
+paper's drop weight with gravity) through fmpy, compares each with the closed form and a
+solve_ivp integration, and prints the paper's printed values beside the computed ones.
+Figures and a Markdown report go into the output folder.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from .harness import CLOSED, FMU, Comparison, run_comparison, write_comparison
+from .model.parameters import CrashParameters
+
+__all__ = ["PAPER_CASES", "PaperValue", "run_demo"]
+
+G_DROP = 9.81  # the drop weight's gravity [m/s^2]
+
+
+@dataclass(frozen=True)
+class PaperValue:
+    """One quantity as the paper prints it, and how crashfmu computes it."""
+
+    label: str
+    unit: str
+    printed: str          #: as printed in the paper (its §3.3 and §3.4)
+    closed_form: Callable[[CrashParameters], float]
+    from_fmu: Callable[[np.ndarray], float] | None
+    note: str = ""        #: ERRATA correction, if the printed value is a slip
+
+
+def _zero_crossing(r: np.ndarray) -> float:
+    """Time [s] at which the FMU's velocity first passes through zero (interpolated)."""
+    v, t = np.asarray(r["v"]), np.asarray(r["time"])
+    i = int(np.flatnonzero(v <= 0.0)[0])
+    return float(t[i - 1] + (t[i] - t[i - 1]) * v[i - 1] / (v[i - 1] - v[i]))
+
+
+def _rows(omega_printed: str, t_printed: str, omega_u_printed: str, omega_u_note: str,
+          rebound_printed: str, x_max: PaperValue) -> list[PaperValue]:
+    return [
+        x_max,
+        PaperValue("omega", "rad/s", omega_printed, lambda p: p.omega,
+                   lambda r: float(r["omega"][0]), "the FMU's calculated parameter"),
+        PaperValue("t_m", "ms", t_printed, lambda p: p.t_max * 1e3,
+                   lambda r: _zero_crossing(r) * 1e3,
+                   "printed rounded to 2 digits (ERRATA: pi / (2 omega))"),
+        PaperValue("omega'", "rad/s", omega_u_printed, lambda p: p.omega_unload,
+                   lambda r: float(r["omega_unload"][0]), omega_u_note),
+        PaperValue("C", "mm", "not printed", lambda p: p.C * 1e3,
+                   lambda r: float(r["crush"][-1]) * 1e3,
+                   "C = v (1/omega - omega/omega'^2) = x_max (1 - e^2)"),
+        PaperValue("v'", "m/s", rebound_printed, lambda p: p.v_rebound,
+                   lambda r: float(r["v"][-1]), "measured input; computed is -e v"),
+    ]
+
+
+#: The paper's worked examples: parameters, stop time [s], and the values it prints.
+PAPER_CASES = {
+    "vehicle": (
+        "Vehicle, 100 % rigid barrier (paper §3.3)",
+        CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18), 0.12,
+        _rows("21.84", "72 (0.072 s)", "-139.15",
+              "ERRATA: a frequency is positive; 139.13 with v = 50/3.6 exactly", "2.18",
+              PaperValue("x_max", "mm", "0.636 mm", lambda p: p.x_max * 1e3,
+                         lambda r: float(np.max(r["x"])) * 1e3,
+                         "ERRATA: printed 0.636 mm; omega = v / x_max needs 0.636 m"))),
+    "bumper": (
+        "Front bumper, no gravity (paper §3.4 inputs)",
+        CrashParameters.from_rebound(1500.0, 1.11, 11.6e-3, 0.387), 0.03,
+        _rows("95.69", "16 (0.016 s)", "-274.707",
+              "ERRATA: sign, and v = 4/3.6 mixed with 1.11; 274.46 with 1.11", "0.387",
+              PaperValue("x_max", "mm", "11.6 mm", lambda p: p.x_max * 1e3,
+                         lambda r: float(np.max(r["x"])) * 1e3, "measured input"))),
+    "bumper_drop_weight": (
+        "Front bumper as a drop weight with gravity (paper §3.4, Eqs 11-12)",
+        CrashParameters.from_rebound(1500.0, 1.11, 11.6e-3, 0.387, g=G_DROP), 0.12, []),
+}
+
+
+def _fmt(value: float) -> str:
+    return "-" if not math.isfinite(value) else f"{value:.5g}"
+
+
+def _paper_table(comparison: Comparison, rows: list[PaperValue]) -> list[list[str]]:
+    table = []
+    for row in rows:
+        fmu = _fmt(row.from_fmu(comparison.series[FMU])) if row.from_fmu else "-"
+        table.append([f"{row.label} [{row.unit}]", row.printed,
+                      _fmt(row.closed_form(comparison.params)), fmu, row.note])
+    return table
+
+
+def _r2_table(comparison: Comparison) -> list[list[str]]:
+    return [[f"{m.signal} [{m.unit}]", f"{m.r2:.12f}", f"{m.one_minus_r2:.1e}",
+             f"{m.max_rel:.1e}"] for m in comparison.metrics
+            if m.reference == CLOSED and m.other == FMU]
+
+
+def _print_table(head: list[str], rows: list[list[str]], out: TextIO) -> None:
+    widths = [max(len(str(c)) for c in col) for col in zip(head, *rows, strict=True)]
+    for line in (head, *rows):
+        text = "  ".join(f"{c:<{w}}" for c, w in zip(line, widths, strict=True))
+        print(f"  {text}".rstrip(), file=out)
+
+
+def _markdown(head: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def run_demo(out_dir: str | Path = "out/demo", *, velocity_unit: str = "m/s",
+             out: TextIO = sys.stdout) -> Path:
+    """Run the demo, print its tables and return the path of its Markdown report."""
+    from .fmu.build import ensure_fmus
+
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    steps = len(PAPER_CASES) + 2  # build, each case, report
+
+    def progress(i: int, text: str) -> None:
+        print(f"[{i}/{steps}] {text} ({time.perf_counter() - started:.1f} s)", file=out,
+              flush=True)
+
+    progress(1, f"building the FMUs if needed into {folder / 'fmus'}")
+    fmu = ensure_fmus(folder / "fmus")["CrashPulse"]
+    report = ["# crashfmu demo", "",
+              "The paper's worked examples (Luo et al., AIMS Press 2023) run through "
+              "CrashPulse.fmu with fmpy, against the closed form and a solve_ivp "
+              "integration. Printed values are the paper's; slips it contains are corrected "
+              "as noted.", ""]
+    for i, (stem, (title, params, stop, rows)) in enumerate(PAPER_CASES.items(), start=2):
+        progress(i, f"{title}: FMU, closed form and solve_ivp")
+        comparison = run_comparison(fmu, params, step=1e-4, stop_time=stop)
+        paths = write_comparison(comparison, folder, stem, velocity_unit=velocity_unit,
+                                 title=f"{title}: FMU vs closed form vs solve_ivp")
+        print(f"\n{title}", file=out)
+        report += [f"## {title}", "",
+                   f"{params.mass:g} kg at {params.speed:.4g} m/s, x_max "
+                   f"{params.x_max * 1e3:.4g} mm, e = {params.e:.4g}"
+                   + (f", g = {params.g:g} m/s2" if params.g else "") + ".", ""]
+        if rows:
+            head = ["quantity", "paper (printed)", "closed form", "FMU", "note"]
+            table = _paper_table(comparison, rows)
+            _print_table(head, table, out)
+            report += [_markdown(head, table), ""]
+        head = ["signal", "R^2 closed form vs FMU", "1 - R^2", "max rel error"]
+        table = _r2_table(comparison)
+        _print_table(head, table, out)
+        report += [_markdown(head, table), ""]
+        if comparison.gravity is not None:
+            gap = comparison.gravity
+            lines = [
+                f"peak crush: Eqs 11-12 {gap.peak_crush_paper * 1e3:.3f} mm, exact "
+                f"{gap.peak_crush_exact * 1e3:.3f} mm",
+                f"zero velocity: Eqs 11-12 give {gap.velocity_at_t_turn_paper:.3f} m/s at "
+                f"their t_m = {gap.t_turn_paper * 1e3:.2f} ms; exactly zero at "
+                f"{gap.t_turn_exact * 1e3:.2f} ms",
+                f"largest gap over the paper's window: {gap.max_abs_dx * 1e3:.3f} mm in "
+                f"crush, {gap.max_abs_dv:.3f} m/s in velocity"]
+            print("  the paper's Eqs 11-12 as printed, against the exact solution:", file=out)
+            for line in lines:
+                print(f"    {line}", file=out)
+            report += ["The paper's Eqs 11-12 as printed add free fall to the g = 0 "
+                       "solution; against the exact solution of m x'' = -k x + m g:", ""]
+            report += [f"- {line}" for line in lines] + [""]
+        report += [f"![{title}]({paths['png'].name})", ""]
+    progress(steps, "writing the report")
+    path = folder / "report.md"
+    path.write_text("\n".join(report))
+    print(f"\ndone in {time.perf_counter() - started:.1f} s; report, figures, CSV and "
+          f"JSON in {folder}/ (start with {path})", file=out)
+    return path

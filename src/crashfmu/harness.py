@@ -1,0 +1,204 @@
+"""The comparison harness: the FMU against the closed form and an independent integration.
+
+Three computations of the same crash (see the README's "Verification"):
+
+* ``fmu``: CrashPulse.fmu stepped by fmpy, the FMU's own dynamics;
+* ``closed form``: the paper's inversion (with g != 0, the exact closed form with gravity,
+  valid until the second contact);
+* ``reference``: scipy's solve_ivp with event location.
+
+Every reported figure pairs two of them: R^2 (paper Eq 10), the largest absolute error and
+the largest error relative to the reference signal's peak, for x, v, a and F.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .closed_form import Inversion
+from .comparison import max_abs_error, max_rel_error, unexplained_fraction
+from .drop_weight import (
+    GravityComparison,
+    compare_gravity_solutions,
+    exact_drop_weight,
+    paper_drop_weight,
+)
+from .model.parameters import CrashParameters
+
+__all__ = [
+    "SIGNALS",
+    "Comparison",
+    "Metric",
+    "compare_series",
+    "run_comparison",
+    "write_comparison",
+]
+
+#: Signals the harness compares, with their SI units.
+SIGNALS = {"x": "m", "v": "m/s", "a": "m/s2", "F": "N"}
+FMU, CLOSED, REFERENCE = "fmu", "closed form", "reference"
+
+
+@dataclass(frozen=True)
+class Metric:
+    """Agreement of one signal between two computations ("reference" first)."""
+
+    reference: str
+    other: str
+    signal: str
+    r2: float
+    one_minus_r2: float  #: 1 - R^2 computed directly (keeps the digits R^2 rounds away)
+    max_abs: float
+    max_rel: float
+    samples: int
+
+    @property
+    def unit(self) -> str:
+        return SIGNALS[self.signal]
+
+
+@dataclass
+class Comparison:
+    """Histories of one crash by several computations, and their agreement."""
+
+    params: CrashParameters
+    step: float
+    stop_time: float
+    series: dict[str, np.ndarray]
+    metrics: list[Metric]
+    markers: dict[str, float]
+    gravity: GravityComparison | None = None
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def worst_relative_error(self) -> float:
+        """The largest ``max_rel`` over every pair and signal."""
+        return max(m.max_rel for m in self.metrics)
+
+
+def compare_series(series: dict[str, np.ndarray],
+                   pairs: list[tuple[str, str]]) -> list[Metric]:
+    """Metrics for each (reference, other) pair and each signal, on common samples.
+
+    Samples where either history is NaN (a closed form outside its validity) are left out.
+    """
+    out: list[Metric] = []
+    for ref_name, other_name in pairs:
+        ref, other = series[ref_name], series[other_name]
+        if ref.shape != other.shape or not np.array_equal(ref["time"], other["time"]):
+            raise ValueError(f"{ref_name} and {other_name} are not sampled at the same times")
+        for signal in SIGNALS:
+            a, b = np.asarray(ref[signal], float), np.asarray(other[signal], float)
+            ok = np.isfinite(a) & np.isfinite(b)
+            rest = unexplained_fraction(a[ok], b[ok])
+            out.append(Metric(ref_name, other_name, signal, 1.0 - rest, rest,
+                              max_abs_error(a[ok], b[ok]), max_rel_error(a[ok], b[ok]),
+                              int(ok.sum())))
+    return out
+
+
+def _records(time: np.ndarray, **columns: np.ndarray) -> np.ndarray:
+    names = ["time", *columns]
+    out = np.empty(time.size, dtype=[(n, np.int32 if n == "phase" else np.float64)
+                                     for n in names])
+    out["time"] = time
+    for name, values in columns.items():
+        out[name] = values
+    return out
+
+
+def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e-4,
+                   stop_time: float | None = None) -> Comparison:
+    """Run the FMU, the closed form and the reference for one crash and compare them.
+
+    ``stop_time`` defaults to 1.5 t_end of the free impact (long enough to see separation).
+    """
+    from .fmu.simulate import simulate_crashpulse
+    from .reference import integrate
+
+    if not (step > 0 and np.isfinite(step)):
+        raise ValueError(f"step = {step!r} s is not allowed: the communication step must "
+                         f"be a finite number > 0 s")
+    stop = 1.5 * params.t_end if stop_time is None else float(stop_time)
+    if not (stop > 0 and np.isfinite(stop)):
+        raise ValueError(f"stop_time = {stop_time!r} s is not allowed: it must be a finite "
+                         f"number > 0 s")
+    if stop / step > 2e6:
+        raise ValueError(f"stop_time / step = {stop / step:.3g} steps is more than the "
+                         f"harness runs (2e6); take a larger step")
+    fmu_result = simulate_crashpulse(fmu, params, stop_time=stop, step=step, calculated=True)
+    t = np.asarray(fmu_result["time"], dtype=float)
+    series: dict[str, np.ndarray] = {FMU: fmu_result}
+    extra: dict[str, np.ndarray] = {}
+    gravity = None
+    if params.g == 0.0:
+        h = Inversion.from_parameters(params).history(t)
+        markers = {"t_m": params.t_max, "t_end": params.t_end}
+    else:
+        h, events = exact_drop_weight(params, t)
+        markers = {"t_turn": events.t_turn, "t_separation": events.t_separation}
+        gravity = compare_gravity_solutions(params)
+        window = t[t <= params.t_end]
+        paper = paper_drop_weight(params, window)
+        extra["paper Eqs 11-12"] = _records(window, x=paper.x, v=paper.v, a=paper.a,
+                                            crush=paper.crush, F=paper.F)
+    series[CLOSED] = _records(t, x=h.x, v=h.v, a=h.a, crush=h.crush, F=h.F, phase=h.phase)
+    series[REFERENCE] = integrate(params, t)
+    pairs = [(CLOSED, FMU), (REFERENCE, FMU), (CLOSED, REFERENCE)]
+    return Comparison(params, step, stop, series, compare_series(series, pairs), markers,
+                      gravity, extra)
+
+
+def _case_title(params: CrashParameters) -> str:
+    gravity = f", g {params.g:g} m/s2" if params.g else ""
+    return (f"{params.mass:g} kg at {params.speed * 3.6:.4g} km/h, x_max "
+            f"{params.x_max * 1000:.4g} mm, e {params.e:.3g}{gravity}")
+
+
+def write_comparison(comparison: Comparison, out_dir: str | Path, stem: str = "compare",
+                     *, velocity_unit: str = "m/s", title: str | None = None
+                     ) -> dict[str, Path]:
+    """Write the comparison as JSON, CSV (all histories side by side) and a PNG figure."""
+    from .figures import crash_figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / f"{stem}.json", "csv": out / f"{stem}.csv",
+             "png": out / f"{stem}.png"}
+    payload: dict[str, Any] = {
+        "parameters": {n: getattr(comparison.params, n) for n in ("mass", "speed", "x_max",
+                                                                  "e", "g")},
+        "units": {"mass": "kg", "speed": "m/s", "x_max": "m", "e": "1", "g": "m/s2",
+                  **{f"max_abs[{s}]": u for s, u in SIGNALS.items()}},
+        "step_s": comparison.step, "stop_time_s": comparison.stop_time,
+        "metrics": [{"reference": m.reference, "other": m.other, "signal": m.signal,
+                     "unit": m.unit, "r2": m.r2, "one_minus_r2": m.one_minus_r2,
+                     "max_abs": m.max_abs, "max_rel": m.max_rel,
+                     "samples": m.samples} for m in comparison.metrics],
+    }
+    if comparison.gravity is not None:
+        payload["paper_eqs_11_12_vs_exact"] = vars(comparison.gravity)
+    paths["json"].write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    with paths["csv"].open("w", newline="") as f:
+        writer = csv.writer(f)
+        names = list(comparison.series)
+        header = ["time [s]"] + [f"{sig} {name} [{unit}]" for name in names
+                                 for sig, unit in SIGNALS.items()]
+        writer.writerow(header)
+        time = comparison.series[FMU]["time"]
+        for i, t in enumerate(time):
+            writer.writerow([f"{t:.9g}"] + [f"{comparison.series[n][s][i]:.15g}"
+                                            for n in names for s in SIGNALS])
+    # The closed form first: the differences panel shows each computation minus it.
+    series = {name: comparison.series[name] for name in (CLOSED, FMU, REFERENCE)}
+    series.update(comparison.extra)
+    crash_figure(series, paths["png"], title=title or ("FMU vs closed form vs solve_ivp: "
+                                                       + _case_title(comparison.params)),
+                 markers=comparison.markers, velocity_unit=velocity_unit,
+                 phase_from=FMU, differences=True)
+    return paths

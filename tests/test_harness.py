@@ -1,0 +1,134 @@
+"""The comparison harness and the demo: they must see errors, and report the paper's values."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crashfmu import CrashParameters
+from crashfmu.demo import run_demo
+from crashfmu.harness import CLOSED, FMU, compare_series, run_comparison
+
+VEHICLE = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
+
+
+def test_a_planted_one_percent_error_shows(crashpulse: Path) -> None:
+    comparison = run_comparison(crashpulse, VEHICLE, step=1e-4, stop_time=0.12)
+    faulty = comparison.series[FMU].copy()
+    faulty["x"] *= 1.01
+    metrics = {(m.reference, m.other, m.signal): m for m in compare_series(
+        {CLOSED: comparison.series[CLOSED], "faulty": faulty}, [(CLOSED, "faulty")])}
+    x = metrics[(CLOSED, "faulty", "x")]
+    # 1 % of x everywhere: the largest error is 1 % of the peak crush, and R^2 falls by
+    # sum((0.01 x)^2) / sum((x - mean)^2), which for this crush history is ~3e-4.
+    assert x.max_rel == pytest.approx(0.01, rel=1e-6)
+    assert x.max_abs == pytest.approx(0.01 * float(np.max(comparison.series[CLOSED]["x"])),
+                                      rel=1e-6)
+    expected = np.sum((0.01 * faulty["x"] / 1.01) ** 2) / np.sum(
+        (comparison.series[CLOSED]["x"] - comparison.series[CLOSED]["x"].mean()) ** 2)
+    assert x.one_minus_r2 == pytest.approx(expected, rel=1e-6)
+    assert x.r2 < 1 - 1e-4
+    # The untouched signals still agree to rounding.
+    for signal in ("v", "a", "F"):
+        assert metrics[(CLOSED, "faulty", signal)].max_rel < 1e-12
+
+
+def _faulty_fmu(good: Path, target: Path) -> Path:
+    """A copy of CrashPulse.fmu whose bundled physics reports the acceleration 1 % high."""
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(target, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "resources/crashfmu_model/dynamics.py":
+                text = data.decode()
+                line = "self.a = (self.weight + self.f_ext - force) / self.mass"
+                assert line in text  # the plant must really be planted
+                data = text.replace(line, line + " * 1.01").encode()
+            dst.writestr(item, data)
+    return target
+
+
+def _compare(*args: str) -> subprocess.CompletedProcess[str]:
+    # A fresh process each: two FMUs with the same slave script must not meet in one.
+    return subprocess.run([sys.executable, "-m", "crashfmu.cli", "compare", *args],
+                          capture_output=True, text=True, check=False)
+
+
+def test_tol_fails_on_a_faulty_fmu_and_passes_on_the_real_one(crashpulse: Path,
+                                                              tmp_path: Path) -> None:
+    faulty = _faulty_fmu(crashpulse, tmp_path / "Faulty.fmu")
+    bad = _compare("--fmu", str(faulty), "--tol", "1e-6", "--out", str(tmp_path / "bad"))
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    assert "FAILED" in bad.stderr
+    assert ", a) exceeds --tol 1e-06" in bad.stderr
+    good = _compare("--fmu", str(crashpulse), "--tol", "1e-9", "--out",
+                    str(tmp_path / "good"))
+    assert good.returncode == 0, good.stdout + good.stderr
+    assert "all max relative errors <= --tol 1e-09" in good.stdout
+
+
+def test_compare_writes_table_json_csv_and_figure(crashpulse: Path, tmp_path: Path) -> None:
+    done = _compare("--fmu", str(crashpulse), "--speed", "40km/h", "--e", "0.2",
+                    "--g", "9.81", "--step", "0.2ms", "--stop-time", "150ms",
+                    "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    assert "paper's Eqs 11-12 (as printed) vs the exact solution" in done.stdout
+    data = json.loads((tmp_path / "compare.json").read_text())
+    pairs = {(m["reference"], m["other"], m["signal"]) for m in data["metrics"]}
+    assert len(pairs) == 12  # three pairs x four signals
+    assert data["parameters"]["g"] == 9.81
+    with (tmp_path / "compare.csv").open() as f:
+        rows = list(csv.reader(f))
+    assert rows[0][0] == "time [s]"
+    assert "x fmu [m]" in rows[0]
+    assert len(rows) == 1 + round(0.150 / 0.2e-3) + 1
+    assert (tmp_path / "compare.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--step", "0"], "step = 0.0 s is not allowed"),
+    (["--stop-time", "-1"], "stop_time = -1.0 s is not allowed"),
+    (["--fmu", "/nonexistent/CrashPulse.fmu"], "no such file"),
+])
+def test_compare_refuses_bad_input_in_one_line(argv: list[str], message: str,
+                                               tmp_path: Path) -> None:
+    done = _compare(*argv, "--out", str(tmp_path))
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_demo_end_to_end(tmp_path: Path) -> None:
+    printed = io.StringIO()
+    report = run_demo(tmp_path, out=printed)
+    text = printed.getvalue()
+    # The corrected values of the paper's examples (see docs/paper-notes.md), beside the
+    # printed ones they correct.
+    for value in ("21.838", "71.93", "139.13", "620.33", "-2.18", "-139.15",   # vehicle
+                  "95.69", "16.416", "274.46", "10.19", "-0.387", "-274.707"):  # bumper
+        assert value in text, value
+    assert text.count("ERRATA") >= 4
+    r2_rows = [line.split() for line in text.splitlines()
+               if line.strip().startswith(("x [m]", "v [m/s]", "a [m/s2]", "F [N]"))]
+    assert len(r2_rows) == 12  # four signals in each of three cases
+    for row in r2_rows:
+        assert float(row[2]) > 1 - 1e-12  # R^2 closed form vs FMU
+    assert "largest gap over the paper's window" in text
+    body = report.read_text()
+    for image in ("vehicle.png", "bumper.png", "bumper_drop_weight.png"):
+        assert f"({image})" in body
+        assert (tmp_path / image).stat().st_size > 10_000
+    # Up to date FMUs are not rebuilt by a second run.
+    fmu = tmp_path / "fmus" / "CrashPulse.fmu"
+    stamp = fmu.stat().st_mtime_ns
+    run_demo(tmp_path, out=io.StringIO())
+    assert fmu.stat().st_mtime_ns == stamp
+    shutil.rmtree(tmp_path / "fmus")
