@@ -11,8 +11,8 @@ import pytest
 from crashfmu import Inversion
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
-import occupant_coupling  # noqa: E402
-import run_with_fmpy  # noqa: E402
+import occupant_coupling
+import run_with_fmpy
 
 
 def test_run_with_fmpy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

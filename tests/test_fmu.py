@@ -9,7 +9,6 @@ from __future__ import annotations
 import ast
 import csv
 import hashlib
-import importlib.util
 import math
 import subprocess
 import sys
@@ -78,8 +77,13 @@ def test_bundled_code_is_standard_library_only_and_shadows_nothing(crashpulse: P
         sources = {n: archive.read(n).decode() for n in ours}
     top_level = {n.split("/")[1].removesuffix(".py") for n in ours}
     assert top_level == {"crashpulse_slave", "crashfmu_model"}
-    for name in top_level:  # nothing installed answers to these names
-        assert importlib.util.find_spec(name) is None, name
+    # Nothing installed answers to these names. Asked of a fresh interpreter: in this one,
+    # FMUs loaded by earlier tests have put their resources folders on sys.path.
+    probe = subprocess.run(
+        [sys.executable, "-c", "import importlib.util, sys; print([n for n in sys.argv[1:] "
+         "if importlib.util.find_spec(n) is not None])", *sorted(top_level)],
+        capture_output=True, text=True, check=True)
+    assert probe.stdout.strip() == "[]"
     allowed = set(sys.stdlib_module_names) | {"pythonfmu", "crashfmu_model", "__future__"}
     for name, text in sources.items():
         for node in ast.walk(ast.parse(text)):
