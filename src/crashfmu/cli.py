@@ -58,7 +58,95 @@ def _fmt(value: float) -> str:
     return f"{value:.6g}"
 
 
+def _read_pulse_args(args: argparse.Namespace) -> tuple[Any, float, str]:
+    """The pulse named on the command line, filtered as asked, and its impact speed."""
+    from .pulse.filters import cfc_filter
+    from .pulse.readers import read_pulse
+
+    pulse = read_pulse(args.pulse, time_unit=args.time_unit, accel_unit=args.accel_unit,
+                       channel=args.channel)
+    if args.flip_sign:
+        pulse.acceleration = -pulse.acceleration
+    if args.speed is not None:
+        v0 = parse_quantity(args.speed, "speed", "speed")
+    elif pulse.v0 is not None:
+        v0 = pulse.v0
+    else:
+        raise ValueError(f"{args.pulse} does not state the impact speed: give --speed "
+                         f"(e.g. --speed 50km/h)")
+    note = "none (as read)" if pulse.cfc is None else f"CFC {pulse.cfc} in the data"
+    if args.cfc != "none":
+        pulse.acceleration = cfc_filter(pulse.time, pulse.acceleration, int(args.cfc))
+        note = f"CFC {args.cfc} applied"
+    return pulse, v0, note
+
+
+def _metrics(args: argparse.Namespace) -> int:
+    from .pulse.metrics import pulse_metrics
+
+    pulse, v0, note = _read_pulse_args(args)
+    m = pulse_metrics(pulse.time, pulse.acceleration, v0, clip_mode=args.clip)
+    rows = m.rows()
+    if args.json:
+        print(json.dumps({"source": pulse.source, "channel": pulse.channel, "filter": note,
+                          "metrics": {n: {"value": v, "unit": u, "meaning": d}
+                                      for n, v, u, d in rows}}, indent=2))
+        return 0
+    print(f"crashfmu metrics: {pulse.source} [{pulse.channel}], {pulse.time.size} samples "
+          f"from {pulse.time[0] * 1e3:.4g} to {pulse.time[-1] * 1e3:.4g} ms; filter: {note}")
+    width = max(len(n) for n, *_ in rows)
+    for name, value, unit, meaning in rows:
+        shown = "not in record" if value is None else _fmt(value)
+        print(f"  {name:<{width}}  {shown:>13}  {unit:<4} {meaning}")
+    return 0
+
+
+def _invert_pulse(args: argparse.Namespace) -> int:
+    from .pulse.inversion import invert_pulse
+
+    pulse, v0, note = _read_pulse_args(args)
+    mass = parse_quantity(args.mass, "mass", "mass") if args.mass is not None else \
+        PARAMETERS["mass"].default
+    result = invert_pulse(pulse.time, pulse.acceleration, mass, v0)
+    model, fitted = result.read_off, result.fitted
+    print(f"crashfmu invert --pulse: {pulse.source} [{pulse.channel}]; filter: {note}")
+    print(f"  read off the record: v0 {v0:.5g} m/s, x_max {float(model.x_max) * 1e3:.5g} mm, "
+          f"rebound {float(model.v_rebound):.4g} m/s, e {float(model.e):.4g}")
+    print(f"  spring-mass model: omega {float(model.omega):.5g} rad/s, omega' "
+          f"{float(model.omega_unload):.5g} rad/s, t_m {float(model.t_max) * 1e3:.4g} ms "
+          f"(record: {result.t_zero_velocity * 1e3:.4g} ms), t_end "
+          f"{float(model.t_end) * 1e3:.4g} ms, k {float(model.k):.5g} N/m")
+    print(f"  R^2 (Eq 10), record vs model: velocity {result.r2_velocity * 100:.4f} %, "
+          f"displacement {result.r2_displacement * 100:.4f} % (the paper: 98.35 %, "
+          f"97.47 % against its FE model)")
+    if fitted is not None:
+        print(f"  least-squares fit of (x_max, e) to the velocity: x_max "
+              f"{float(fitted.model.x_max) * 1e3:.5g} mm, e {float(fitted.model.e):.4g}; "
+              f"R^2 velocity {fitted.r2_velocity * 100:.4f} %, displacement "
+              f"{fitted.r2_displacement * 100:.4f} %")
+    if args.plot:
+        from .figures import crash_figure
+        from .harness import as_records
+
+        t0 = result.time[0]
+        measured = as_records(result.time - t0, a=np.interp(result.time, pulse.time,
+                                                          pulse.acceleration),
+                            v=result.measured_v, x=result.measured_x)
+        series: dict[str, Any] = {"measured": measured,
+                                  "read-off model": model.history(result.time - t0)}
+        if fitted is not None:
+            series["least-squares fit"] = fitted.model.history(result.time - t0)
+        path = crash_figure(series, args.plot, signals=("a", "v", "x"),
+                            title=f"Pulse inversion: {Path(pulse.source).name}, {mass:g} kg",
+                            markers={"t_m": float(model.t_max), "t_end": float(model.t_end)},
+                            phase_from="read-off model", velocity_unit=args.velocity_unit)
+        print(f"  figure written to {path}")
+    return 0
+
+
 def _invert(args: argparse.Namespace) -> int:
+    if args.pulse is not None:
+        return _invert_pulse(args)
     params = parameters_from_args(args)
     inversion = Inversion.from_parameters(params)
     rows = [(n, float(v), u, d) for n, v, u, d in inversion.summary()]
@@ -152,6 +240,28 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_pulse_options(parser: argparse.ArgumentParser, required: bool) -> None:
+    """Options for reading a measured pulse (CSV or ISO-MME)."""
+    group = parser.add_argument_group("measured pulse")
+    if required:
+        group.add_argument("pulse", metavar="FILE",
+                           help="CSV file, or ISO-MME test (.mme file or its folder)")
+    else:
+        group.add_argument("--pulse", default=None, metavar="FILE",
+                           help="invert a measured pulse (CSV or ISO-MME) instead")
+    group.add_argument("--time-unit", choices=("s", "ms"), default=None,
+                       help="unit of the CSV time column, if its header does not say")
+    group.add_argument("--accel-unit", choices=("g", "m/s2"), default=None,
+                       help="unit of the CSV acceleration column, if its header does not say")
+    group.add_argument("--channel", default=None, metavar="CODE",
+                       help="ISO-MME channel code (default: the vehicle's X acceleration)")
+    group.add_argument("--cfc", choices=("none", "60", "180", "600", "1000"), default="none",
+                       help="SAE J211 filter to apply first (default none)")
+    group.add_argument("--flip-sign", action="store_true",
+                       help="the file has deceleration positive; this tool expects "
+                            "forward-positive acceleration (a frontal pulse negative)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``crashfmu`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -167,7 +277,18 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write acceleration, velocity and crush over time")
     invert.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
                         help="unit of velocity in the figure (default m/s)")
+    add_pulse_options(invert, required=False)
     invert.set_defaults(run=_invert)
+
+    metrics = sub.add_parser("metrics", help="pulse metrics of a measured record: delta-V, "
+                                             "t_m, crush, ESW, TESW, 3 ms clip, OLC")
+    add_pulse_options(metrics, required=True)
+    metrics.add_argument("--speed", default=None, metavar="SPEED",
+                         help="impact speed [m/s or km/h] (ISO-MME tests may state it)")
+    metrics.add_argument("--clip", choices=("cumulative", "continuous"),
+                         default="cumulative", help="3 ms clip definition")
+    metrics.add_argument("--json", action="store_true", help="print JSON")
+    metrics.set_defaults(run=_metrics)
 
     compare = sub.add_parser("compare", help="FMU vs closed form vs solve_ivp for one crash: "
                                              "R^2, errors, CSV, JSON and a figure")

@@ -102,7 +102,7 @@ def compare_series(series: dict[str, np.ndarray],
     return out
 
 
-def _records(time: np.ndarray, **columns: np.ndarray) -> np.ndarray:
+def as_records(time: np.ndarray, **columns: np.ndarray) -> np.ndarray:
     names = ["time", *columns]
     out = np.empty(time.size, dtype=[(n, np.int32 if n == "phase" else np.float64)
                                      for n in names])
@@ -145,9 +145,9 @@ def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e
         gravity = compare_gravity_solutions(params)
         window = t[t <= params.t_end]
         paper = paper_drop_weight(params, window)
-        extra["paper Eqs 11-12"] = _records(window, x=paper.x, v=paper.v, a=paper.a,
+        extra["paper Eqs 11-12"] = as_records(window, x=paper.x, v=paper.v, a=paper.a,
                                             crush=paper.crush, F=paper.F)
-    series[CLOSED] = _records(t, x=h.x, v=h.v, a=h.a, crush=h.crush, F=h.F, phase=h.phase)
+    series[CLOSED] = as_records(t, x=h.x, v=h.v, a=h.a, crush=h.crush, F=h.F, phase=h.phase)
     series[REFERENCE] = integrate(params, t)
     pairs = [(CLOSED, FMU), (REFERENCE, FMU), (CLOSED, REFERENCE)]
     return Comparison(params, step, stop, series, compare_series(series, pairs), markers,

@@ -1,0 +1,320 @@
+"""Crash pulse metrics of a vehicle acceleration record.
+
+Conventions: ``acceleration`` is the vehicle's longitudinal acceleration [m/s^2], positive
+forward (toward the barrier), so a frontal crash pulse is negative; ``v0`` [m/s] is the
+velocity at the first sample. Velocity and displacement are integrated from the record with
+the trapezoidal rule, and between samples the acceleration is taken as linear.
+
+Which g: decelerations reported "in g" use standard gravity 9.80665 m/s^2, except the OLC,
+which Euro NCAP states in g of 9.81 m/s^2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..closed_form import G_STANDARD
+
+__all__ = [
+    "OLC_GRAVITY",
+    "Kinematics",
+    "PulseMetrics",
+    "clip_3ms",
+    "olc",
+    "pulse_metrics",
+    "tesw",
+]
+
+#: g of the Euro NCAP Occupant Load Criterion [m/s^2].
+OLC_GRAVITY = 9.81
+FloatArray = NDArray[np.float64]
+
+
+class Kinematics:
+    """Velocity [m/s] and displacement [m] integrated from an acceleration record.
+
+    ``at(t)`` evaluates both between samples consistently: with the acceleration linear on
+    each interval, velocity is quadratic and displacement cubic there.
+    """
+
+    def __init__(self, time: ArrayLike, acceleration: ArrayLike, v0: float) -> None:
+        self.t = np.asarray(time, dtype=float)
+        self.a = np.asarray(acceleration, dtype=float)
+        if self.t.shape != self.a.shape or self.t.ndim != 1:
+            raise ValueError(f"time and acceleration differ in shape: {self.t.shape} vs "
+                             f"{self.a.shape}")
+        if self.t.size < 3:
+            raise ValueError("a pulse needs at least 3 samples")
+        if not (np.all(np.isfinite(self.a)) and np.all(np.isfinite(self.t))):
+            bad = int(np.flatnonzero(~(np.isfinite(self.a) & np.isfinite(self.t)))[0])
+            raise ValueError(f"sample {bad} is not a finite number (t = {self.t[bad]!r}, "
+                             f"a = {self.a[bad]!r})")
+        if np.any(np.diff(self.t) <= 0):
+            raise ValueError("time must increase from sample to sample")
+        if not np.isfinite(v0):
+            raise ValueError(f"v0 = {v0!r} m/s must be a finite number")
+        self.v0 = float(v0)
+        dt = np.diff(self.t)
+        dv = 0.5 * (self.a[1:] + self.a[:-1]) * dt
+        self.v = self.v0 + np.concatenate([[0.0], np.cumsum(dv)])
+        dx = self.v[:-1] * dt + (2.0 * self.a[:-1] + self.a[1:]) * dt * dt / 6.0
+        self.x = np.concatenate([[0.0], np.cumsum(dx)])
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        """(a, v, x) at time ``t`` within the record."""
+        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 2))
+        tau = t - self.t[i]
+        h = self.t[i + 1] - self.t[i]
+        slope = (self.a[i + 1] - self.a[i]) / h
+        a = self.a[i] + slope * tau
+        v = self.v[i] + self.a[i] * tau + 0.5 * slope * tau * tau
+        x = self.x[i] + self.v[i] * tau + 0.5 * self.a[i] * tau ** 2 + slope * tau ** 3 / 6.0
+        return float(a), float(v), float(x)
+
+    def first_root(self, f: Callable[[float], float], values: FloatArray,
+                   start: float | None = None) -> float | None:
+        """First time after ``start`` where ``f`` changes sign, or None.
+
+        ``values`` are f at the samples (vectorised); they locate the first interval with
+        a sign change, and bisection on ``f`` finds the root inside it.
+        """
+        t = self.t
+        first = 0 if start is None else int(np.searchsorted(t, start, side="right"))
+        if first >= t.size:
+            return None
+        t_lo = t[0] if start is None else start
+        f_lo = f(float(t_lo))
+        ahead = values[first:]
+        signs = np.concatenate([[f_lo], ahead])
+        change = np.flatnonzero((signs[:-1] <= 0.0) != (signs[1:] <= 0.0))
+        if change.size == 0:
+            return None
+        j = int(change[0])
+        lo = float(t_lo) if j == 0 else float(t[first + j - 1])
+        hi = float(t[first + j])
+        f_lo = f(lo)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            f_mid = f(mid)
+            if (f_mid <= 0.0) == (f_lo <= 0.0):
+                lo, f_lo = mid, f_mid
+            else:
+                hi = mid
+            if hi - lo <= 4e-16 * max(1.0, abs(hi)):
+                break
+        return 0.5 * (lo + hi)
+
+
+def _time_above(t: FloatArray, y: FloatArray, level: float) -> float:
+    """Total time [s] that the linearly interpolated y spends at or above ``level``."""
+    y0, y1, dt = y[:-1], y[1:], np.diff(t)
+    hi, lo = np.maximum(y0, y1), np.minimum(y0, y1)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    fraction = np.where(lo >= level, 1.0, np.where(hi < level, 0.0, (hi - level) / span))
+    return float(np.sum(fraction * dt))
+
+
+def _longest_run_above(t: FloatArray, y: FloatArray, level: float) -> float:
+    """Longest single interval [s] over which the interpolated y stays >= ``level``."""
+    longest, start = 0.0, (t[0] if y[0] >= level else None)
+    for i in range(t.size - 1):
+        y0, y1 = y[i], y[i + 1]
+        if (y0 >= level) != (y1 >= level):
+            crossing = t[i] + (level - y0) / (y1 - y0) * (t[i + 1] - t[i])
+            if y1 >= level:
+                start = crossing
+            elif start is not None:
+                longest, start = max(longest, crossing - start), None
+    if start is not None:
+        longest = max(longest, t[-1] - start)
+    return longest
+
+
+def clip_3ms(time: ArrayLike, deceleration: ArrayLike, *, duration: float = 0.003,
+             mode: Literal["cumulative", "continuous"] = "cumulative") -> float:
+    """The 3 ms clip: the highest level the deceleration reaches for ``duration`` [s].
+
+    ``cumulative`` counts every interval at or above the level together; ``continuous``
+    needs one unbroken interval. The result is in the unit of ``deceleration``; the
+    signal is linear between samples and the level is found by bisection.
+    """
+    t = np.asarray(time, dtype=float)
+    y = np.asarray(deceleration, dtype=float)
+    measure = _time_above if mode == "cumulative" else _longest_run_above
+    if mode not in ("cumulative", "continuous"):
+        raise ValueError(f"mode must be 'cumulative' or 'continuous', not {mode!r}")
+    if t[-1] - t[0] < duration:
+        raise ValueError(f"the record ({(t[-1] - t[0]) * 1e3:.4g} ms) is shorter than the "
+                         f"clip duration ({duration * 1e3:g} ms)")
+    lo, hi = float(np.min(y)), float(np.max(y))
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if measure(t, y, mid) >= duration:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * max(1.0, abs(hi)):
+            break
+    return lo
+
+
+def tesw(v0: float, t_m: float, crush: float) -> tuple[float, float]:
+    """Tipped equivalent square wave: the linear deceleration pulse over [0, t_m].
+
+    Its start and end decelerations [m/s^2] are chosen so that it brings ``v0`` [m/s] to
+    zero at ``t_m`` [s] over the dynamic crush ``crush`` [m], as the measured pulse does
+    (Huang, Vehicle Crash Mechanics, 2002). A pulse that rises toward t_m (most barrier
+    pulses, and the spring-mass one) has end > start.
+    """
+    slope = 12.0 * (crush - 0.5 * v0 * t_m) / t_m ** 3
+    start = v0 / t_m - 0.5 * slope * t_m
+    return start, start + slope * t_m
+
+
+def olc(k: Kinematics, free_flight: float = 0.065, restraint: float = 0.235
+        ) -> tuple[float, float, float] | None:
+    """Occupant Load Criterion [m/s^2] and its times t1, t2 [s] (Euro NCAP definition).
+
+    A virtual occupant moves on at v0 until it has moved ``free_flight`` [m] relative to
+    the vehicle (t1). It then decelerates uniformly, and reaches the vehicle's velocity
+    (t2) after another ``restraint`` [m] of relative travel. The OLC is that deceleration.
+    None if the record ends before t2.
+    """
+    v0, t0 = k.v0, float(k.t[0])
+    t1 = k.first_root(lambda t: v0 * (t - t0) - k.at(t)[2] - free_flight,
+                      v0 * (k.t - t0) - k.x - free_flight)
+    if t1 is None:
+        return None
+    x1 = k.at(t1)[2]
+
+    def restraint_gap(t2: float) -> float:
+        _, v2, x2 = k.at(t2)
+        return 0.5 * (v0 + v2) * (t2 - t1) - (x2 - x1) - restraint
+
+    t2 = k.first_root(restraint_gap,
+                      0.5 * (v0 + k.v) * (k.t - t1) - (k.x - x1) - restraint, start=t1)
+    if t2 is None:
+        return None
+    return (v0 - k.at(t2)[1]) / (t2 - t1), t1, t2
+
+
+@dataclass(frozen=True)
+class PulseMetrics:
+    """Key numbers of a crash pulse. Units in the field comments; None: not in the record."""
+
+    v0: float                          #: velocity at the first sample [m/s]
+    delta_v: float                     #: v0 - lowest velocity [m/s]
+    t_zero_velocity: float | None      #: t_m, velocity first zero [s]
+    dynamic_crush: float | None        #: largest displacement, reached at t_m [m]
+    rebound_velocity: float | None     #: lowest velocity at the end of the pulse [m/s] (< 0)
+    restitution: float | None          #: -rebound / v0 [1]
+    t_separation: float | None         #: end of the pulse, when the record runs past it [s]
+    static_crush: float | None         #: displacement at separation [m]
+    peak_deceleration: float           #: largest -a [m/s^2]
+    t_peak: float                      #: its time [s]
+    clip_3ms: float                    #: 3 ms clip of -a [m/s^2]
+    clip_mode: str                     #: "cumulative" or "continuous"
+    average_square_wave: float | None  #: v0 / t_m [m/s^2]
+    equivalent_square_wave: float | None  #: v0^2 / (2 dynamic crush) [m/s^2]
+    tesw_start: float | None           #: TESW deceleration at t = 0 [m/s^2]
+    tesw_end: float | None             #: TESW deceleration at t_m [m/s^2]
+    olc: float | None                  #: Occupant Load Criterion [m/s^2]
+    olc_t1: float | None               #: end of the OLC free flight [s]
+    olc_t2: float | None               #: end of the OLC restraint phase [s]
+
+    def rows(self) -> list[tuple[str, float | None, str, str]]:
+        """(name, value, unit, meaning) for a table; decelerations also in g."""
+        g = G_STANDARD
+
+        def in_g(value: float | None, gravity: float = g) -> float | None:
+            return None if value is None else value / gravity
+
+        return [
+            ("v0", self.v0, "m/s", "velocity at the first sample"),
+            ("delta_v", self.delta_v, "m/s", "velocity change v0 - lowest velocity"),
+            ("t_m", self.t_zero_velocity, "s", "time of zero velocity"),
+            ("dynamic_crush", self.dynamic_crush, "m", "largest displacement"),
+            ("rebound_velocity", self.rebound_velocity, "m/s",
+             "lowest velocity as the pulse ends"),
+            ("restitution", self.restitution, "1", "-rebound velocity / v0"),
+            ("t_separation", self.t_separation, "s", "end of the pulse"),
+            ("static_crush", self.static_crush, "m", "displacement at separation"),
+            ("peak_deceleration", in_g(self.peak_deceleration), "g", f"at "
+             f"t = {self.t_peak * 1e3:.2f} ms (g = {g} m/s2)"),
+            ("clip_3ms", in_g(self.clip_3ms), "g", f"3 ms clip, {self.clip_mode} "
+             f"(g = {g} m/s2)"),
+            ("average_square_wave", in_g(self.average_square_wave), "g",
+             f"ASW = v0 / t_m (g = {g} m/s2)"),
+            ("equivalent_square_wave", in_g(self.equivalent_square_wave), "g",
+             f"ESW = v0^2 / (2 D) (g = {g} m/s2)"),
+            ("tesw_start", in_g(self.tesw_start), "g", "tipped ESW at t = 0"),
+            ("tesw_end", in_g(self.tesw_end), "g", "tipped ESW at t_m"),
+            ("olc", in_g(self.olc, OLC_GRAVITY), "g",
+             f"Occupant Load Criterion, 65 + 235 mm (g = {OLC_GRAVITY} m/s2)"),
+        ]
+
+
+#: The pulse has ended when the deceleration after t_m is down to this part of its peak.
+PULSE_END_FRACTION = 0.02
+
+
+def _rebound(k: Kinematics, t_m: float, peak: float
+             ) -> tuple[float, float | None, float | None]:
+    """Rebound velocity [m/s], and the separation time [s] and static crush [m] when the
+    record runs past the end of the pulse.
+
+    The pulse ends (t_e) when the deceleration after t_m is down to 2 % of its peak. The
+    rebound is the lowest velocity from t_m to t_e plus as much again (slow tails), not
+    over the whole record: after separation, integrated measurement noise is a random
+    walk, and its minimum would bias the rebound speed.
+    """
+    decel = -k.a
+    threshold = PULSE_END_FRACTION * peak
+    t_e = k.first_root(lambda t: -k.at(t)[0] - threshold, decel - threshold, start=t_m)
+    end = float(k.t[-1]) if t_e is None else min(float(k.t[-1]), 2.0 * t_e - t_m)
+    window = np.flatnonzero((k.t >= t_m) & (k.t <= end))
+    if window.size == 0:
+        return k.at(t_m)[1], None, None
+    i = int(window[np.argmin(k.v[window])])
+    if t_e is None or end >= float(k.t[-1]):
+        return float(k.v[i]), None, None
+    return float(k.v[i]), float(k.t[i]), float(k.x[i])
+
+
+def pulse_metrics(time: ArrayLike, acceleration: ArrayLike, v0: float, *,
+                  clip_mode: Literal["cumulative", "continuous"] = "cumulative"
+                  ) -> PulseMetrics:
+    """Every metric of ``PulseMetrics`` for one record (see the module's conventions)."""
+    k = Kinematics(time, acceleration, v0)
+    if not v0 > 0:
+        raise ValueError(f"v0 = {v0!r} m/s is not allowed: the impact speed must be > 0")
+    decel = -k.a
+    peak = int(np.argmax(decel))
+    t_m = k.first_root(lambda t: k.at(t)[1], k.v)
+    crush = rebound = restitution = asw = esw = t_sep = static = None
+    tesw_pair: tuple[float | None, float | None] = (None, None)
+    if t_m is not None:
+        crush = k.at(t_m)[2]
+        rebound, t_sep, static = _rebound(k, t_m, float(decel[peak]))
+        restitution = -rebound / k.v0
+        duration = t_m - float(k.t[0])
+        asw = k.v0 / duration
+        esw = k.v0 ** 2 / (2.0 * crush)
+        tesw_pair = tesw(k.v0, duration, crush)
+    occupant = olc(k)
+    return PulseMetrics(
+        v0=k.v0, delta_v=k.v0 - float(np.min(k.v)), t_zero_velocity=t_m,
+        dynamic_crush=crush, rebound_velocity=rebound, restitution=restitution,
+        t_separation=t_sep, static_crush=static, peak_deceleration=float(decel[peak]),
+        t_peak=float(k.t[peak]), clip_3ms=clip_3ms(k.t, decel, mode=clip_mode),
+        clip_mode=clip_mode, average_square_wave=asw, equivalent_square_wave=esw,
+        tesw_start=tesw_pair[0], tesw_end=tesw_pair[1],
+        olc=None if occupant is None else occupant[0],
+        olc_t1=None if occupant is None else occupant[1],
+        olc_t2=None if occupant is None else occupant[2])
+

@@ -1,0 +1,162 @@
+"""Reading pulses from CSV and ISO-MME, and refusing broken files by name and line.
+
+No real test data can be downloaded here, so the tests write small files in both formats.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crashfmu import Inversion
+from crashfmu.pulse.readers import PulseFileError, read_pulse
+
+G = 9.80665
+INV = Inversion(1500.0, 50 / 3.6, 0.636, 0.157)
+T = np.arange(0.0, 0.15, 1e-4)
+A = INV.history(T).a
+
+
+def write_csv(path: Path, header: str | None, rows: list[str]) -> Path:
+    path.write_text("\n".join(([header] if header else []) + rows) + "\n")
+    return path
+
+
+def csv_rows(scale_t: float = 1e3, scale_a: float = 1 / G, sep: str = ",") -> list[str]:
+    return [f"{t * scale_t:.9g}{sep}{a * scale_a:.12g}" for t, a in zip(T, A, strict=True)]
+
+
+def test_csv_with_units_in_the_header(tmp_path: Path) -> None:
+    p = read_pulse(write_csv(tmp_path / "p.csv", "time [ms],acceleration [g]", csv_rows()))
+    np.testing.assert_allclose(p.time, T, atol=1e-12)
+    np.testing.assert_allclose(p.acceleration, A, rtol=1e-10, atol=1e-9)
+    p2 = read_pulse(write_csv(tmp_path / "q.csv", "t (s);a (m/s2)",
+                              csv_rows(1.0, 1.0, ";")))
+    np.testing.assert_allclose(p2.acceleration, A, rtol=1e-10, atol=1e-9)
+
+
+def test_csv_units_must_be_stated(tmp_path: Path) -> None:
+    path = write_csv(tmp_path / "bare.csv", None, csv_rows(1.0, 1.0))
+    with pytest.raises(PulseFileError, match=r"bare\.csv: the time unit is not stated"):
+        read_pulse(path)
+    p = read_pulse(path, time_unit="s", accel_unit="m/s2")
+    np.testing.assert_allclose(p.acceleration, A, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    (lambda rows: [*rows[:10], "0.5,abc", *rows[10:]], r"line 12: '0.5', 'abc' are not"),
+    (lambda rows: [*rows[:-1], "149.9"], r"line 1501: 1 field\(s\), expected at least 2"),
+    (lambda rows: [*rows[:5], rows[3], *rows[5:]], r"line 7: time .* does not increase"),
+    (lambda rows: [*rows[:3], "1.0,nan", *rows[3:]], r"line 5: .* not two finite numbers"),
+])
+def test_broken_csv_is_refused_with_file_and_line(tmp_path: Path, damage: object,
+                                                  message: str) -> None:
+    rows = damage(csv_rows())  # type: ignore[operator]
+    path = write_csv(tmp_path / "broken.csv", "time [ms],acceleration [g]", rows)
+    with pytest.raises(PulseFileError, match=r"broken\.csv " + message):
+        read_pulse(path)
+
+
+def test_binary_file_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "pulse.csv"
+    path.write_bytes(b"time [ms],a [g]\n0,0\n\x00\x01\x02\xff")
+    with pytest.raises(PulseFileError, match=r"pulse\.csv is not a text file"):
+        read_pulse(path)
+
+
+def _field(name: str, value: object) -> str:
+    return f"{name:<28}:{value}"  # ISO-MME pads the name to a fixed width
+
+
+def write_mme(root: Path, *, samples: int | None = None, drop_last: int = 0,
+              unit: str = "g", velocity: float | None = 50 / 3.6) -> Path:
+    """An ISO-MME test folder: TEST01.mme, Channel/TEST01.001 (vehicle X acceleration)
+    and Channel/TEST01.002 (a seat belt force, to be passed over)."""
+    test = root / "TEST01"
+    (test / "Channel").mkdir(parents=True)
+    mme = [_field("Data format edition number", "1.6"), _field("Laboratory name", "crashfmu"),
+           _field("Title", "synthetic rigid barrier test"),
+           _field("Number of test objects", 1)]
+    if velocity is not None:
+        mme.append(_field("Velocity test object 1", f"{velocity:.6f}"))
+    (test / "TEST01.mme").write_text("\n".join(mme) + "\n")
+    factor = 1 / G if unit == "g" else 1.0
+    values = [f"{a * factor:.12g}" for a in A[: A.size - drop_last]]
+    channel = [_field("Instrumentation standard", "SAE J211"),
+               _field("Name of the channel", "10VEHC0000ACXP / vehicle CG acceleration X"),
+               _field("Channel code", "10VEHC0000ACXP"), _field("Unit", unit),
+               _field("Time of first sample", "0.000000"),
+               _field("Sampling interval", "0.000100"),
+               _field("Number of samples", samples if samples is not None else A.size)]
+    (test / "Channel" / "TEST01.001").write_text("\n".join(channel + values) + "\n")
+    belt = [_field("Name of the channel", "11SEBE0000B3FOP / belt force"),
+            _field("Channel code", "11SEBE0000B3FOP"), _field("Unit", "N"),
+            _field("Time of first sample", "0.0"), _field("Sampling interval", "0.0001"),
+            _field("Number of samples", 3), "1.0", "2.0", "3.0"]
+    (test / "Channel" / "TEST01.002").write_text("\n".join(belt) + "\n")
+    return test
+
+
+def test_iso_mme_test_is_read(tmp_path: Path) -> None:
+    test = write_mme(tmp_path)
+    for where in (test, test / "TEST01.mme"):
+        p = read_pulse(where)
+        assert p.channel == "10VEHC0000ACXP"
+        assert p.v0 == pytest.approx(50 / 3.6, abs=1e-6)
+        np.testing.assert_allclose(p.time, T, atol=1e-12)
+        np.testing.assert_allclose(p.acceleration, A, rtol=1e-10, atol=1e-9)
+    # A channel can be chosen by (part of) its code; one that is no acceleration is refused.
+    with pytest.raises(PulseFileError, match=r"TEST01\.002: acceleration unit 'N' is not"):
+        read_pulse(test, channel="SEBE")
+
+
+def test_broken_iso_mme_is_refused(tmp_path: Path) -> None:
+    short = write_mme(tmp_path / "a", drop_last=7)
+    with pytest.raises(PulseFileError,
+                       match=r"TEST01\.001: the header announces 1500 samples but the file "
+                             r"holds 1493"):
+        read_pulse(short)
+    with pytest.raises(PulseFileError, match=r"channel 'HEAD' not found; the test has "
+                                              r"TEST01\.001: 10VEHC0000ACXP"):
+        read_pulse(write_mme(tmp_path / "b"), channel="HEAD")
+    odd = write_mme(tmp_path / "c", unit="furlong/fortnight2")
+    with pytest.raises(PulseFileError, match="acceleration unit 'furlong/fortnight2'"):
+        read_pulse(odd)
+    bad = write_mme(tmp_path / "d")
+    lines = (bad / "Channel" / "TEST01.001").read_text().splitlines()
+    lines[40] = "12,5 garbage"
+    (bad / "Channel" / "TEST01.001").write_text("\n".join(lines) + "\n")
+    with pytest.raises(PulseFileError, match=r"TEST01\.001 line 41: '12,5 garbage'"):
+        read_pulse(bad)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "crashfmu.cli", *args],
+                          capture_output=True, text=True, check=False)
+
+
+def test_cli_metrics_and_pulse_inversion(tmp_path: Path) -> None:
+    test = write_mme(tmp_path)
+    done = _cli("metrics", str(test), "--cfc", "60")
+    assert done.returncode == 0, done.stderr
+    olc_line = next(ln for ln in done.stdout.splitlines() if ln.split()[:1] == ["olc"])
+    assert float(olc_line.split()[1]) == pytest.approx(28.07, abs=0.02)
+    png = tmp_path / "inversion.png"
+    done = _cli("invert", "--pulse", str(test), "--mass", "1500", "--plot", str(png))
+    assert done.returncode == 0, done.stderr
+    assert "x_max 636" in done.stdout
+    assert "e 0.157" in done.stdout
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    csv_file = write_csv(tmp_path / "bare.csv", None, csv_rows(1.0, 1.0))
+    for argv, message in ((["metrics", str(csv_file)], "the time unit is not stated"),
+                          (["metrics", str(csv_file), "--time-unit", "s", "--accel-unit",
+                            "m/s2"], "does not state the impact speed: give --speed"),
+                          (["metrics", str(tmp_path / "none.csv")], "no such file")):
+        done = _cli(*argv)
+        assert done.returncode == 2
+        assert message in done.stderr
+        assert "Traceback" not in done.stderr
