@@ -122,6 +122,9 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     for row in r2_rows:
         assert float(row[2]) > 1 - 1e-12  # R^2 closed form vs FMU
     assert "largest gap over the paper's window" in text
+    # The vehicle pulse's metrics feed the report: OLC of the paper's pulse, ~28.07 g.
+    olc = next(line.split() for line in text.splitlines() if line.split()[:1] == ["olc"])
+    assert float(olc[1]) == pytest.approx(28.07, abs=0.005)
     body = report.read_text()
     for image in ("vehicle.png", "bumper.png", "bumper_drop_weight.png"):
         assert f"({image})" in body

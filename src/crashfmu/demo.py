@@ -160,6 +160,18 @@ def run_demo(out_dir: str | Path = "out/demo", *, velocity_unit: str = "m/s",
         table = _r2_table(comparison)
         _print_table(head, table, out)
         report += [_markdown(head, table), ""]
+        if stem == "vehicle":
+            from .pulse.metrics import pulse_metrics
+
+            fmu_run = comparison.series[FMU]
+            metrics = pulse_metrics(fmu_run["time"], fmu_run["a"], params.speed)
+            wanted = {"delta_v", "t_m", "dynamic_crush", "equivalent_square_wave",
+                      "tesw_start", "tesw_end", "clip_3ms", "olc"}
+            head = ["pulse metric of the FMU's pulse", "value", "unit", "meaning"]
+            table = [[name, _fmt(float(value)) if value is not None else "-", unit, meaning]
+                     for name, value, unit, meaning in metrics.rows() if name in wanted]
+            _print_table(head, table, out)
+            report += [_markdown(head, table), ""]
         if comparison.gravity is not None:
             gap = comparison.gravity
             lines = [
