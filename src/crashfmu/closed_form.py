@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .model.parameters import PARAMETERS, CrashParameters, check_representable, out_of_range_message
+from .model.parameters import (
+    PARAMETERS,
+    CrashParameters,
+    DerivedQuantities,
+    check_representable,
+    out_of_range_message,
+)
 
 __all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array"]
 
@@ -82,8 +88,11 @@ class History:
         return out
 
 
-class Inversion:
+class Inversion(DerivedQuantities):
     """Closed-form crash course of a free frontal impact (g = 0), for one or many cases.
+
+    The derived quantities (``omega``, ``k``, ``t_max``, ``C``, ``impulse``, ... see
+    ``DerivedQuantities``) are arrays of the cases' shape.
 
     Parameters
     ----------
@@ -139,82 +148,6 @@ class Inversion:
     def from_parameters(cls, params: CrashParameters) -> Inversion:
         """The closed form of one validated parameter set (its g is not used)."""
         return cls(params.mass, params.speed, params.x_max, params.e)
-
-    # Derived quantities, each [unit] as in the paper.
-    @property
-    def omega(self) -> FloatArray:
-        """Loading circular frequency w = v / x_max [rad/s] (Eq 5)."""
-        return self.speed / self.x_max
-
-    @property
-    def omega_unload(self) -> FloatArray:
-        """Unloading circular frequency w' = w / e [rad/s] (Eq 8)."""
-        return self.omega / self.e
-
-    @property
-    def k(self) -> FloatArray:
-        """Loading stiffness m v^2 / x_max^2 [N/m] (Eq 5)."""
-        return self.mass * self.omega ** 2
-
-    @property
-    def k_unload(self) -> FloatArray:
-        """Unloading stiffness k' = k / e^2 [N/m] (Eq 8)."""
-        return self.k / self.e ** 2
-
-    @property
-    def t_max(self) -> FloatArray:
-        """Time of maximum crush and zero velocity pi / (2 w) [s]."""
-        return np.pi / (2.0 * self.omega)
-
-    @property
-    def t_end(self) -> FloatArray:
-        """Time of separation t_max + pi / (2 w') [s]."""
-        return self.t_max + np.pi / (2.0 * self.omega_unload)
-
-    @property
-    def C(self) -> FloatArray:  # noqa: N802 - the paper's symbol
-        """Residual crush x_max (1 - e^2) [m]."""
-        return self.x_max * (1.0 - self.e ** 2)
-
-    @property
-    def v_rebound(self) -> FloatArray:
-        """Velocity at separation v' = -e v [m/s] (negative: away from the barrier)."""
-        return -self.e * self.speed
-
-    @property
-    def impulse(self) -> FloatArray:
-        """Impulse of the barrier on the vehicle m (v' - v) [N s] (Eqs 1, 9)."""
-        return self.mass * (self.v_rebound - self.speed)
-
-    @property
-    def delta_v(self) -> FloatArray:
-        """Velocity change v (1 + e) [m/s], a positive magnitude."""
-        return self.speed * (1.0 + self.e)
-
-    @property
-    def energy(self) -> FloatArray:
-        """Impact energy m v^2 / 2 [J], equal to the maximum deformation energy."""
-        return 0.5 * self.mass * self.speed ** 2
-
-    @property
-    def energy_lost(self) -> FloatArray:
-        """Energy dissipated E (1 - e^2) [J] (Eq 3)."""
-        return self.energy * (1.0 - self.e ** 2)
-
-    @property
-    def energy_rebound(self) -> FloatArray:
-        """Kinetic energy at separation m v'^2 / 2 [J]."""
-        return 0.5 * self.mass * self.v_rebound ** 2
-
-    @property
-    def peak_force(self) -> FloatArray:
-        """Peak contact force k x_max [N], at t_max."""
-        return self.k * self.x_max
-
-    @property
-    def peak_deceleration(self) -> FloatArray:
-        """Peak deceleration v w [m/s^2], at t_max."""
-        return self.speed * self.omega
 
     def summary(self) -> list[tuple[str, Any, str, str]]:
         """Every input and derived quantity as (name, value, unit, meaning) rows."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = [
     "CALCULATED",
@@ -20,6 +21,7 @@ __all__ = [
     "STATE",
     "UNITS",
     "CrashParameters",
+    "DerivedQuantities",
     "Parameter",
     "Signal",
     "check_finite",
@@ -215,8 +217,96 @@ def check_representable(mass: float, speed: float, x_max: float, e: float) -> No
                 f"must be finite numbers > 0")
 
 
+class DerivedQuantities:
+    """What follows from mass, speed, x_max and e (paper Eqs 1-9), written once.
+
+    Plain arithmetic, so the same formulas serve one crash in floats (``CrashParameters``,
+    the FMU) and thousands in numpy arrays (``crashfmu.closed_form.Inversion``).
+    """
+
+    mass: Any
+    speed: Any
+    x_max: Any
+    e: Any
+
+    @property
+    def omega(self) -> Any:
+        """Loading circular frequency v / x_max [rad/s] (Eq 5)."""
+        return self.speed / self.x_max
+
+    @property
+    def omega_unload(self) -> Any:
+        """Unloading circular frequency omega / e [rad/s] (Eq 8)."""
+        return self.omega / self.e
+
+    @property
+    def k(self) -> Any:
+        """Loading stiffness m v^2 / x_max^2 [N/m] (Eq 5)."""
+        return self.mass * self.omega ** 2
+
+    @property
+    def k_unload(self) -> Any:
+        """Unloading stiffness k / e^2 [N/m] (Eq 8)."""
+        return self.k / self.e ** 2
+
+    @property
+    def t_max(self) -> Any:
+        """Time of maximum crush and zero velocity pi / (2 omega) [s] (free impact)."""
+        return math.pi / (2.0 * self.omega)
+
+    @property
+    def t_end(self) -> Any:
+        """Time of separation t_max + pi / (2 omega_unload) [s] (free impact)."""
+        return self.t_max + math.pi / (2.0 * self.omega_unload)
+
+    @property
+    def C(self) -> Any:  # noqa: N802 - the paper's symbol
+        """Residual crush x_max (1 - e^2) [m]."""
+        return self.x_max * (1.0 - self.e ** 2)
+
+    @property
+    def v_rebound(self) -> Any:
+        """Velocity at separation -e v [m/s] (negative: away from the barrier)."""
+        return -self.e * self.speed
+
+    @property
+    def impulse(self) -> Any:
+        """Impulse of the barrier on the vehicle m (v' - v) [N s] (Eqs 1, 9)."""
+        return self.mass * (self.v_rebound - self.speed)
+
+    @property
+    def delta_v(self) -> Any:
+        """Velocity change v (1 + e) [m/s], a positive magnitude."""
+        return self.speed * (1.0 + self.e)
+
+    @property
+    def energy(self) -> Any:
+        """Impact energy m v^2 / 2 [J], equal to the maximum deformation energy."""
+        return 0.5 * self.mass * self.speed ** 2
+
+    @property
+    def energy_lost(self) -> Any:
+        """Energy dissipated E (1 - e^2) [J] (Eq 3)."""
+        return self.energy * (1.0 - self.e ** 2)
+
+    @property
+    def energy_rebound(self) -> Any:
+        """Kinetic energy at separation m v'^2 / 2 [J]."""
+        return 0.5 * self.mass * self.v_rebound ** 2
+
+    @property
+    def peak_force(self) -> Any:
+        """Peak contact force k x_max [N], at t_max."""
+        return self.k * self.x_max
+
+    @property
+    def peak_deceleration(self) -> Any:
+        """Peak deceleration v omega [m/s^2], at t_max."""
+        return self.speed * self.omega
+
+
 @dataclass(frozen=True)
-class CrashParameters:
+class CrashParameters(DerivedQuantities):
     """Validated parameters of one frontal impact, and what follows from them.
 
     Parameters
@@ -268,47 +358,6 @@ class CrashParameters:
                 f"(magnitude of the velocity at separation) must be a finite number in "
                 f"(0, {speed:g}) m/s, that is above 0 and below the impact speed")
         return cls(mass=mass, speed=speed, x_max=x_max, e=rebound / speed, g=g)
-
-    # Derived quantities (paper Eqs 1-9; see ERRATA notes in the docs).
-    @property
-    def omega(self) -> float:
-        """Loading circular frequency v / x_max [rad/s]."""
-        return self.speed / self.x_max
-
-    @property
-    def omega_unload(self) -> float:
-        """Unloading circular frequency omega / e [rad/s]."""
-        return self.omega / self.e
-
-    @property
-    def k(self) -> float:
-        """Loading stiffness m v^2 / x_max^2 [N/m] (Eq 5)."""
-        return self.mass * self.omega ** 2
-
-    @property
-    def k_unload(self) -> float:
-        """Unloading stiffness k / e^2 [N/m]."""
-        return self.k / self.e ** 2
-
-    @property
-    def t_max(self) -> float:
-        """Time of maximum crush pi / (2 omega) [s] (free impact, g = 0)."""
-        return math.pi / (2.0 * self.omega)
-
-    @property
-    def t_end(self) -> float:
-        """Time of separation t_max + pi / (2 omega_unload) [s] (g = 0)."""
-        return self.t_max + math.pi / (2.0 * self.omega_unload)
-
-    @property
-    def C(self) -> float:  # noqa: N802 - the paper's symbol
-        """Residual crush x_max (1 - e^2) [m]."""
-        return self.x_max * (1.0 - self.e ** 2)
-
-    @property
-    def v_rebound(self) -> float:
-        """Velocity at separation -e v [m/s] (negative: away from the barrier)."""
-        return -self.e * self.speed
 
     def calculated(self) -> dict[str, float]:
         """All calculated parameters by their FMU names (see ``CALCULATED``)."""
