@@ -215,7 +215,7 @@ def _compare(args: argparse.Namespace) -> int:
     for kind, path in paths.items():
         print(f"  {kind:<4} {path}")
     if args.tol is not None:
-        worst = max(comparison.metrics, key=lambda m: m.max_rel)
+        worst = comparison.worst()
         if worst.max_rel > args.tol:
             print(f"crashfmu compare: FAILED: max relative error {worst.max_rel:.3g} "
                   f"({worst.reference} vs {worst.other}, {worst.signal}) exceeds "

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .closed_form import History, check_array
+from .closed_form import History
 from .model.parameters import CrashParameters
 
 __all__ = [
@@ -144,7 +144,6 @@ class GravityComparison:
 
 def compare_gravity_solutions(params: CrashParameters, samples: int = 2001) -> GravityComparison:
     """Evaluate both solutions over the paper's window [0, t_end] and report the gaps."""
-    check_array("g", params.g)
     t = np.linspace(0.0, params.t_end, samples)
     paper = paper_drop_weight(params, t)
     exact, ev = exact_drop_weight(params, t)

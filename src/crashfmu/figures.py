@@ -17,12 +17,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .closed_form import G_STANDARD
+from .model.dynamics import FREE, LOADING, PHASE_NAMES, UNLOADING
 
 __all__ = ["VELOCITY_UNITS", "crash_figure"]
 
 VELOCITY_UNITS = {"m/s": 1.0, "km/h": 3.6}
-_PHASE_COLOURS = {1: ("#f4c7a1", "loading"), 2: ("#b9d7ea", "unloading / reloading"),
-                  0: ("#e6e6e6", "free (separated)")}
+_PHASE_COLOURS = {LOADING: "#f4c7a1", UNLOADING: "#b9d7ea", FREE: "#e6e6e6"}
 _STYLES = ("-", "--", ":", "-.")
 
 
@@ -39,7 +39,7 @@ def _shade_phases(ax: Any, time_ms: np.ndarray, phase: np.ndarray, labelled: set
     ends = np.concatenate([edges, [phase.size - 1]])
     for a, b in zip(starts, ends, strict=True):
         code = int(phase[a])
-        colour, label = _PHASE_COLOURS.get(code, ("white", "?"))
+        colour, label = _PHASE_COLOURS.get(code, "white"), PHASE_NAMES.get(code, "?")
         ax.axvspan(time_ms[a], time_ms[b], color=colour, alpha=0.45, lw=0,
                    label=None if code in labelled else label)
         labelled.add(code)

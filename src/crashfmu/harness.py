@@ -76,9 +76,9 @@ class Comparison:
     gravity: GravityComparison | None = None
     extra: dict[str, np.ndarray] = field(default_factory=dict)
 
-    def worst_relative_error(self) -> float:
-        """The largest ``max_rel`` over every pair and signal."""
-        return max(m.max_rel for m in self.metrics)
+    def worst(self) -> Metric:
+        """The metric with the largest ``max_rel`` over every pair and signal."""
+        return max(self.metrics, key=lambda m: m.max_rel)
 
 
 def compare_series(series: dict[str, np.ndarray],
@@ -145,9 +145,8 @@ def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e
         gravity = compare_gravity_solutions(params)
         window = t[t <= params.t_end]
         paper = paper_drop_weight(params, window)
-        extra["paper Eqs 11-12"] = as_records(window, x=paper.x, v=paper.v, a=paper.a,
-                                            crush=paper.crush, F=paper.F)
-    series[CLOSED] = as_records(t, x=h.x, v=h.v, a=h.a, crush=h.crush, F=h.F, phase=h.phase)
+        extra["paper Eqs 11-12"] = paper.to_records()
+    series[CLOSED] = h.to_records()
     series[REFERENCE] = integrate(params, t)
     pairs = [(CLOSED, FMU), (REFERENCE, FMU), (CLOSED, REFERENCE)]
     return Comparison(params, step, stop, series, compare_series(series, pairs), markers,

@@ -32,7 +32,8 @@ __all__ = [
 ]
 
 FREE, LOADING, UNLOADING = 0, 1, 2
-PHASE_NAMES = {FREE: "free", LOADING: "loading", UNLOADING: "unloading/reloading"}
+PHASE_NAMES = {FREE: "free (separated)", LOADING: "loading",
+               UNLOADING: "unloading / reloading"}
 
 #: A step with more phase changes than this is refused: it can only come from a force that
 #: chatters the mass against the structure, and the caller should take smaller steps.
