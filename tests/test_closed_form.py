@@ -198,5 +198,7 @@ def test_values_allowed_alone_but_not_together_are_refused() -> None:
     # 5e-324 m/s is > 0, but k = m v^2 / x_max^2 underflows to 0 and k / e^2 is 0 / 0.
     with pytest.raises(ValueError, match=r"together give .* outside floating-point range"):
         CrashParameters(mass=1500.0, speed=5e-324, x_max=0.636, e=5e-324)
+    with pytest.raises(ValueError, match=r"together give a weight m g = inf N"):
+        CrashParameters(mass=1500.0, g=1e308)
     with pytest.raises(ValueError, match=r"together give omega_unload = inf"):
         Inversion([1500.0, 1500.0], [13.89, 1e200], [0.636, 1e-100], [0.157, 1e-100])

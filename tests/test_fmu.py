@@ -261,7 +261,7 @@ _CALLS = st.lists(st.one_of(
 ), max_size=25)
 
 
-@settings(max_examples=40, deadline=None,
+@settings(max_examples=100, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(start=st.dictionaries(st.sampled_from(["mass", "speed", "x_max", "e", "g"]),
                              _HOSTILE, max_size=2), calls=_CALLS)

@@ -196,12 +196,17 @@ def check_finite(name: str, value: object, unit: str) -> float:
     return number
 
 
-def check_representable(mass: float, speed: float, x_max: float, e: float) -> None:
-    """Refuse a combination whose stiffnesses or frequencies leave floating-point range.
+def check_representable(mass: float, speed: float, x_max: float, e: float,
+                        g: float = 0.0) -> None:
+    """Refuse a combination whose stiffnesses, frequencies or weight leave float range.
 
-    Each value can be allowed on its own (5e-324 m/s is > 0) while k = m v^2 / x_max^2
-    underflows to 0 or k / e^2 overflows; the model cannot run on such numbers.
+    Each value can be allowed on its own (5e-324 m/s is > 0, 1e308 m/s2 is finite) while
+    k = m v^2 / x_max^2 underflows to 0, k / e^2 overflows or the weight m g is infinite;
+    the model cannot run on such numbers.
     """
+    if not math.isfinite(mass * g):
+        raise ValueError(f"mass = {mass!r} kg and g = {g!r} m/s2 together give a weight "
+                         f"m g = {mass * g!r} N, outside floating-point range")
     try:
         omega = speed / x_max
         derived = {"omega": omega, "omega_unload": omega / e, "k": mass * omega * omega,
@@ -337,7 +342,7 @@ class CrashParameters(DerivedQuantities):
     def __post_init__(self) -> None:
         for name in PARAMETERS:
             object.__setattr__(self, name, check_parameter(name, getattr(self, name)))
-        check_representable(self.mass, self.speed, self.x_max, self.e)
+        check_representable(self.mass, self.speed, self.x_max, self.e, self.g)
 
     @classmethod
     def from_rebound(cls, mass: float, speed: float, x_max: float, rebound_speed: float,
