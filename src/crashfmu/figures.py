@@ -49,7 +49,8 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
                  markers: Mapping[str, float] | None = None, velocity_unit: str = "m/s",
                  phase_from: str | None = None, differences: bool = False,
                  signals: Sequence[str] = ("a", "v", "crush")) -> Path:
-    """Plot acceleration [g], velocity and crush [mm] of one or more crash histories.
+    """Plot crash histories: one row per signal, time in ms, acceleration in g, lengths in
+    mm, forces in kN.
 
     Parameters
     ----------
@@ -63,7 +64,8 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
     velocity_unit : "m/s" or "km/h".
     phase_from : label of the series whose ``phase`` column shades the plot
         (default: the first series with one).
-    differences : add a panel per signal with each series minus the first.
+    differences : a second column with each series minus the first, per signal.
+    signals : which columns to plot, from a, v, x, crush, F.
     """
     if velocity_unit not in VELOCITY_UNITS:
         raise ValueError(f"velocity_unit must be one of {sorted(VELOCITY_UNITS)}")
@@ -72,17 +74,16 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
              "v": (VELOCITY_UNITS[velocity_unit], f"velocity [{velocity_unit}]"),
              "x": (1000.0, "displacement [mm]"), "crush": (1000.0, "crush [mm]"),
              "F": (1e-3, "contact force [kN]")}
-    rows = len(signals) * (2 if differences and len(labels) > 1 else 1)
-    fig, axes = plt.subplots(rows, 1, figsize=(8.5, 2.4 * rows + 0.8), sharex=True,
-                             squeeze=False)
-    axes = axes[:, 0]
+    columns = 2 if differences and len(labels) > 1 else 1
+    fig, grid = plt.subplots(len(signals), columns, sharex=True, squeeze=False,
+                             figsize=(8.5 if columns == 1 else 14.0, 2.4 * len(signals) + 1.0))
     shade_label = phase_from or next(
         (lab for lab in labels if _has(series[lab], "phase")), None)
     reference = series[labels[0]]
     t_ref_ms = _column(reference, "time") * 1000.0
     for i, signal in enumerate(signals):
         factor, ylabel = scale[signal]
-        ax = axes[i * (2 if rows > len(signals) else 1)]
+        ax = grid[i, 0]
         if shade_label is not None:
             shaded = series[shade_label]
             _shade_phases(ax, _column(shaded, "time") * 1000.0,
@@ -94,8 +95,8 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
                     label=label)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        if rows > len(signals):
-            dax = axes[i * 2 + 1]
+        if columns == 2:
+            dax = grid[i, 1]
             ref_values = _column(reference, signal) * factor
             for j, label in enumerate(labels[1:], start=1):
                 # NaN outside the other series' own span: no extrapolated differences.
@@ -104,21 +105,23 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
                                   left=np.nan, right=np.nan)
                 dax.plot(t_ref_ms, other - ref_values, _STYLES[j % len(_STYLES)],
                          color=f"C{j}", lw=1.0, label=f"{label} - {labels[0]}")
-            dax.set_ylabel(f"difference\n[{ylabel.split('[')[1]}")
+            dax.set_ylabel(f"{ylabel.split(' [')[0]} difference\n[{ylabel.split('[')[1]}")
             dax.grid(True, alpha=0.3)
-            dax.legend(loc="best", fontsize=7)
             dax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+            if i == 0:
+                dax.set_title(f"each minus {labels[0]}", fontsize=9)
     for n, (label, t_mark) in enumerate((markers or {}).items()):
-        for ax in axes:
+        for ax in grid.flat:
             ax.axvline(t_mark * 1000.0, color="k", lw=0.8, ls="--")
         # Staggered upward from the top edge, so that close markers do not overprint.
-        axes[0].annotate(f"{label} = {t_mark * 1000:.2f} ms", (t_mark * 1000.0, 1.0),
-                         xycoords=("data", "axes fraction"), xytext=(-3, 3 + 11 * n),
-                         textcoords="offset points", fontsize=8, ha="right")
-    handles, names = axes[0].get_legend_handles_labels()
+        grid[0, 0].annotate(f"{label} = {t_mark * 1000:.2f} ms", (t_mark * 1000.0, 1.0),
+                            xycoords=("data", "axes fraction"), xytext=(-3, 3 + 11 * n),
+                            textcoords="offset points", fontsize=8, ha="right")
+    handles, names = grid[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, 0.955),
-               ncol=min(len(names), 4), fontsize=8, frameon=False)
-    axes[-1].set_xlabel("time since first contact [ms]")
+               ncol=min(len(names), 7), fontsize=8, frameon=False)
+    for ax in grid[-1, :]:
+        ax.set_xlabel("time since first contact [ms]")
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 0.92))
     path = Path(path)

@@ -199,5 +199,5 @@ def write_comparison(comparison: Comparison, out_dir: str | Path, stem: str = "c
     crash_figure(series, paths["png"], title=title or ("FMU vs closed form vs solve_ivp: "
                                                        + _case_title(comparison.params)),
                  markers=comparison.markers, velocity_unit=velocity_unit,
-                 phase_from=FMU, differences=True)
+                 phase_from=FMU, differences=True, signals=tuple(SIGNALS))
     return paths
