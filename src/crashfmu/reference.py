@@ -70,6 +70,9 @@ def integrate(params: CrashParameters, time: ArrayLike,
     t_stop = float(t_eval[-1])
     done = 0  # samples written so far
     for _ in range(10_000):
+        if t0 >= t_stop:
+            break
+
         def rhs(t: float, y: np.ndarray, x_peak: float = x_peak, phase: int = phase
                 ) -> list[float]:
             return [y[1], g + (force_ext(t) - contact(y[0], x_peak, phase)) / m]
@@ -88,8 +91,6 @@ def integrate(params: CrashParameters, time: ArrayLike,
         else:
             events.append(_event(0, s, +1))  # back at the structure: re-contact
             targets.append(_UNLOADING if x_peak > s else _LOADING)
-        if t0 >= t_stop:
-            break
         sol = solve_ivp(rhs, (t0, t_stop), state, method="DOP853", rtol=rtol,
                         atol=rtol * scale, events=events, dense_output=True)
         if not sol.success:

@@ -93,11 +93,6 @@ class CrashPulseModel:
         self.update_outputs()
 
     # ------------------------------------------------------------------ outputs
-    @property
-    def permanent_set(self) -> float:
-        """Crush left when the force returns to zero from ``x_peak`` [m]."""
-        return self.x_peak * self.set_ratio
-
     def contact_force(self) -> float:
         """Contact force of the present state [N], >= 0."""
         if self.phase == LOADING:
