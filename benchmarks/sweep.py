@@ -56,7 +56,7 @@ def main() -> None:
         # The bare loop first: it also builds the FMU that the sweeps reuse.
         fmu_out = folder / "bare"
         fmu_out.mkdir()
-        from crashfmu.fmu.build import ensure_fmus
+        from crashfmu.project import ensure_fmus
 
         fmu = str(ensure_fmus(fmu_out)["CrashPulse"])
         batch = [(case_id(c), c) for c in study.cases()]

@@ -26,9 +26,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from crashfmu import CrashParameters
-from crashfmu.fmu.build import build_all
 from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
+from crashfmu.project import build_all
 from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
 from crashfmu.systems.monolithic import integrate_system
 

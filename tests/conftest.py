@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from crashfmu.fmu.build import build_all
+from crashfmu.project import build_all
 
 
 @pytest.fixture(scope="session")

@@ -27,7 +27,7 @@ from crashfmu import CrashParameters, Inversion
 from crashfmu.fmu import simulate_crashpulse
 from crashfmu.fmu.build import build_fmu
 from crashfmu.fmu.host import FmuInstance
-from crashfmu.model.parameters import CALCULATED, PARAMETERS, SIGNALS
+from crashfmu.model.parameters import CALCULATED, INPUTS, PARAMETERS
 from crashfmu.reference import integrate
 
 VEHICLE = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
@@ -57,7 +57,7 @@ def test_model_description_declares_the_contract(any_crashpulse: Path) -> None:
         real = v.find("Real")
         if real is not None:
             assert real.get("unit") in defined, name
-    assert variables["F_ext"].find("Real").get("unit") == SIGNALS["F_ext"].unit
+    assert variables["F_ext"].find("Real").get("unit") == INPUTS["F_ext"].unit
     experiment = root.find("DefaultExperiment")
     assert float(experiment.get("startTime")) == 0.0
     assert float(experiment.get("stopTime")) == 0.12
@@ -70,7 +70,7 @@ def test_build_is_reproducible(crashpulse: Path, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("name", "own"), [
-    ("CrashPulse", {"crashpulse_slave", "crashfmu_model", "crashfmu_crashpulse_kit"}),
+    ("CrashPulse", {"crashpulse_slave", "crashfmu_crashpulse_model", "crashfmu_crashpulse_kit"}),
     ("Occupant", {"occupant_slave", "crashfmu_occupant_model", "crashfmu_occupant_kit"}),
     ("Belt", {"belt_slave", "crashfmu_belt_model", "crashfmu_belt_kit"}),
 ])

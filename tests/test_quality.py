@@ -31,7 +31,7 @@ def test_the_wheel_carries_the_licence_and_the_fmu_sources(tmp_path: Path) -> No
     names = zipfile.ZipFile(wheel).namelist()
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     assert "crashfmu/_fmu_src/crashpulse/crashpulse_slave.py" in names
-    assert "crashfmu/_fmu_src/common/crashfmu_slavekit.py" in names
+    assert "crashfmu/_fmu_src/slavekit/crashfmu_slavekit.py" in names
     assert "crashfmu/_system_models/belt/belt_slave.py" in names
     assert "crashfmu/_system_models/systems/BeltedOccupantTwoWay.toml" in names
     assert "crashfmu/cli.py" in names

@@ -221,7 +221,7 @@ e = [0.0, 0.1, 0.2, 0.3]
 
 def test_the_system_example_study(tmp_path: Path, cluster: object) -> None:
     # The shipped system study: 16 coupled runs; each equals the single run of its case.
-    from crashfmu.fmu.build import ensure_fmus
+    from crashfmu.project import ensure_fmus
     from crashfmu.systems.run import run_system
 
     study = load_study(ROOT / "studies" / "occupant_over_speed_and_slack.toml")

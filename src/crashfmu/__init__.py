@@ -9,16 +9,32 @@ from .closed_form import G_STANDARD, History, Inversion
 from .comparison import agreement, max_abs_error, max_rel_error, nrmse, r_squared
 from .drop_test import drop_energy, drop_height, drop_speed, equal_energy_height, reconstruct_impact
 from .drop_weight import compare_gravity_solutions, exact_drop_weight, paper_drop_weight
+from .model import __version__
 from .model.dynamics import CrashPulseModel
 from .model.parameters import PARAMETERS, CrashParameters
 from .restitution import fit_restitution, paper_restitution
 
-__version__ = "0.1.0"
-
 __all__ = [
-    "G_STANDARD", "PARAMETERS", "CrashParameters", "CrashPulseModel", "History",
-    "Inversion", "agreement", "compare_gravity_solutions", "drop_energy", "drop_height",
-    "drop_speed", "equal_energy_height", "exact_drop_weight", "fit_restitution",
-    "max_abs_error", "max_rel_error", "nrmse", "paper_drop_weight", "paper_restitution",
-    "r_squared", "reconstruct_impact",
+    "G_STANDARD",
+    "PARAMETERS",
+    "CrashParameters",
+    "CrashPulseModel",
+    "History",
+    "Inversion",
+    "__version__",
+    "agreement",
+    "compare_gravity_solutions",
+    "drop_energy",
+    "drop_height",
+    "drop_speed",
+    "equal_energy_height",
+    "exact_drop_weight",
+    "fit_restitution",
+    "max_abs_error",
+    "max_rel_error",
+    "nrmse",
+    "paper_drop_weight",
+    "paper_restitution",
+    "r_squared",
+    "reconstruct_impact",
 ]

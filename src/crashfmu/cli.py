@@ -21,12 +21,12 @@ import numpy as np
 from . import __version__
 from .closed_form import Inversion
 from .model.parameters import PARAMETERS, CrashParameters
+from .registry import MODELS
 from .units import PLAUSIBLE_BARE, bare_number_warning, parse_quantity
 
 __all__ = ["main", "measured_label", "parameters_from_args", "quantity"]
 
-_KINDS = {"mass": "mass", "speed": "speed", "x_max": "length", "e": "dimensionless",
-          "g": "acceleration"}
+_KINDS = MODELS["CrashPulse"].kinds()
 _EXAMPLES = {"mass": "1500", "speed": "50km/h", "x_max": "636mm", "e": "0.157", "g": "9.81"}
 _VELOCITY_UNIT_HELP = "unit of velocity in the figures: m/s or km/h (default m/s)"
 
@@ -378,9 +378,9 @@ def _invert(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from .fmu.build import ensure_fmus
     from .harness import run_comparison as run
     from .harness import write_comparison
+    from .project import ensure_fmus
 
     if args.tol is not None and not (math.isfinite(args.tol) and args.tol >= 0.0):
         raise ValueError(f"--tol {args.tol!r} is not allowed: the tolerance is a relative "
@@ -444,7 +444,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .fmu.build import build_all
+    from .project import build_all
 
     out = _output_folder(args.out, "--out")
     kind = "native C" if args.backend == "c" else "pythonfmu"
@@ -453,42 +453,34 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
-def _assignment(text: str, tables: dict[str, Any]) -> tuple[str, float]:
-    """COMPONENT.PARAM=VALUE from --set, checked against the component's parameter table;
-    the value may carry its unit."""
-    from .model.parameters import check_parameter
+def _assignment(text: str, models: dict[str, str]) -> tuple[str, float]:
+    """COMPONENT.PARAM=VALUE from --set, checked against the component's parameter table
+    (``models``: component -> registered model); the value may carry its unit, of the kind
+    the parameter's unit measures."""
+    from .model.spec import check_parameter, close_match
 
     name, sep, value = (part.strip() for part in text.partition("="))
     if not sep or "." not in name:
         raise ValueError(f"--set {text!r}: write COMPONENT.PARAMETER=VALUE, e.g. "
                          f"belt.slack=30mm or vehicle.speed=56km/h")
     component, _, param = name.partition(".")
-    if component not in tables or param not in tables[component]:
-        known = ", ".join(f"{c}.{p}" for c, table in tables.items() for p in table)
-        raise ValueError(f"--set {name}: the system has no such parameter; it has {known}")
-    number = quantity(value, _SYSTEM_KINDS.get(param, "dimensionless"), name)
-    check_parameter(param, number, tables[component])  # refused here, not mid-run
+    entries = {c: MODELS[m] for c, m in models.items() if m in MODELS}
+    if component not in entries or param not in entries[component].spec.parameters:
+        known = [f"{c}.{p}" for c, e in entries.items() for p in e.spec.parameters]
+        raise ValueError(f"--set {name}: the system has no such parameter"
+                         f"{close_match(name, known)}; it has {', '.join(known)}")
+    model = entries[component]
+    number = quantity(value, model.kinds()[param], name)
+    check_parameter(param, number, model.spec.parameters)  # refused here, not mid-run
     return name, number
 
 
-#: The kind of quantity of each system parameter, for units in --set values.
-_SYSTEM_KINDS = {"mass": "mass", "speed": "speed", "x_max": "length", "g": "acceleration",
-                 "slack": "length", "pretension": "length", "load_limit": "force",
-                 "fire_time": "time", "stiffness": "dimensionless",
-                 "damping": "dimensionless", "e": "dimensionless"}
-
-
 def _system(args: argparse.Namespace) -> int:
-    from .model.belt import BELT_PARAMETERS
-    from .model.occupant import OCCUPANT_PARAMETERS
     from .systems.run import metrics_payload, run_system, write_system_run
     from .systems.ssp import read_ssp
 
     system = read_ssp(args.ssp)  # a file that is no .ssp is refused before anything runs
-    by_model = {"CrashPulse": PARAMETERS, "Occupant": OCCUPANT_PARAMETERS,
-                "Belt": BELT_PARAMETERS}
-    tables = {c: by_model.get(m, {}) for c, m in system.components.items()}
-    overrides = dict(_assignment(text, tables) for text in args.set or [])
+    overrides = dict(_assignment(text, system.components) for text in args.set or [])
     step = quantity(args.step, "time", "step") if args.step is not None else None
     stop = quantity(args.stop, "time", "stop") if args.stop is not None else None
     out = _output_folder(args.out, "--out")
@@ -515,14 +507,19 @@ def _system(args: argparse.Namespace) -> int:
 
 
 def _parameter_units(model: str) -> dict[str, str]:
-    from .model.belt import BELT_PARAMETERS
-    from .model.occupant import OCCUPANT_PARAMETERS
-
+    """The unit of each parameter a study of ``model`` can vary: CrashPulse's, or for one
+    of the project's systems each component's, as ``component.parameter``."""
     if model.endswith(".ssp"):
-        return {f"{c}.{n}": p.unit for c, table in (("vehicle", PARAMETERS),
-                                                     ("occupant", OCCUPANT_PARAMETERS),
-                                                     ("belt", BELT_PARAMETERS))
-                for n, p in table.items()}
+        from .registry import system_sources
+        from .systems.run import parameter_tables
+        from .systems.ssp import load_system_source
+
+        for source in system_sources():
+            system = load_system_source(source)
+            if f"{system.name}.ssp" == Path(model).name:
+                return {f"{c}.{n}": p.unit for c, table in parameter_tables(system).items()
+                        for n, p in table.items()}
+        return {}
     return {n: p.unit for n, p in PARAMETERS.items()}
 
 

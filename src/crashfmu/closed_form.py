@@ -24,21 +24,21 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .model.parameters import (
+    OUTPUTS,
     PARAMETERS,
     CrashParameters,
     DerivedQuantities,
     check_representable,
-    out_of_range_message,
 )
+from .model.spec import G_STANDARD, allowed, out_of_range_message
 
 __all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array"]
 
-#: Standard gravity [m/s^2], used to express decelerations in g.
-G_STANDARD = 9.80665
 
-#: Units of the columns of a ``History`` record.
-HISTORY_UNITS = {"time": "s", "a": "m/s2", "v": "m/s", "x": "m", "crush": "m", "F": "N",
-                 "phase": ""}
+#: Units of the columns of a ``History`` record: time, then CrashPulse's outputs (their
+#: units from its spec) in the order a History holds them.
+HISTORY_UNITS = {"time": "s", **{name: OUTPUTS[name].unit
+                                 for name in ("a", "v", "x", "crush", "F", "phase")}}
 
 FloatArray = NDArray[np.float64]
 
@@ -49,15 +49,11 @@ def check_array(name: str, values: ArrayLike) -> FloatArray:
     Raises ValueError naming the parameter, the first offending value and the range.
     """
     array = np.asarray(values, dtype=float)
-    p = PARAMETERS[name]
-    with np.errstate(invalid="ignore"):
-        above = array > p.low if p.low_open else array >= p.low
-        below = array < p.high if p.high_open else array <= p.high
-        ok = np.isfinite(array) & above & below
+    ok = np.asarray(allowed(PARAMETERS[name], array))
     if not np.all(ok):
         bad = array[~ok].flat[0] if array.ndim else array
         where = "" if array.ndim == 0 else f" (element {int(np.flatnonzero(~ok.ravel())[0])})"
-        raise ValueError(out_of_range_message(name, float(bad)) + where)
+        raise ValueError(out_of_range_message(name, float(bad), PARAMETERS) + where)
     return array
 
 

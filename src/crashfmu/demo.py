@@ -193,7 +193,7 @@ def run_demo(out_dir: str | Path = "out/demo", *, velocity_unit: str = "m/s",
 
     ``command`` is the command line to record in the report (default: this function).
     """
-    from .fmu.build import ensure_fmus
+    from .project import ensure_fmus
 
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .model.spec import G_STANDARD
+
 __all__ = [
     "Reconstruction",
     "drop_energy",
@@ -14,7 +16,8 @@ __all__ = [
     "reconstruct_impact",
 ]
 
-_G = 9.80665  # standard gravity [m/s^2]; the paper's Table 2 uses 9.8
+# Standard gravity by default; the paper's Table 2 uses 9.8.
+_G = G_STANDARD
 
 
 def _positive(name: str, value: float, unit: str) -> float:

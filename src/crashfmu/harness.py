@@ -31,10 +31,10 @@ from .drop_weight import (
     exact_drop_weight,
     paper_drop_weight,
 )
-from .model.parameters import CrashParameters
+from .model.parameters import OUTPUTS, CrashParameters
 
 __all__ = [
-    "SIGNALS",
+    "COMPARED",
     "Comparison",
     "Metric",
     "compare_series",
@@ -43,8 +43,8 @@ __all__ = [
     "write_comparison",
 ]
 
-#: Signals the harness compares, with their SI units.
-SIGNALS = {"x": "m", "v": "m/s", "a": "m/s2", "F": "N"}
+#: The CrashPulse outputs the harness compares, with their SI units (from the spec).
+COMPARED = {name: OUTPUTS[name].unit for name in ("x", "v", "a", "F")}
 FMU, CLOSED, SOLVE_IVP = "FMU", "closed form", "solve_ivp"
 
 
@@ -64,7 +64,7 @@ class Metric:
 
     @property
     def unit(self) -> str:
-        return SIGNALS[self.signal]
+        return COMPARED[self.signal]
 
 
 @dataclass
@@ -96,7 +96,7 @@ def compare_series(series: dict[str, np.ndarray],
         ref, other = series[ref_name], series[other_name]
         if ref.shape != other.shape or not np.array_equal(ref["time"], other["time"]):
             raise ValueError(f"{ref_name} and {other_name} are not sampled at the same times")
-        for signal in SIGNALS:
+        for signal in COMPARED:
             a, b = np.asarray(ref[signal], float), np.asarray(other[signal], float)
             ok = np.isfinite(a) & np.isfinite(b)
             rest = unexplained_fraction(a[ok], b[ok])
@@ -192,7 +192,7 @@ def write_comparison(comparison: Comparison, out_dir: str | Path, stem: str = "c
         "parameters": {n: getattr(comparison.params, n) for n in ("mass", "speed", "x_max",
                                                                   "e", "g")},
         "units": {"mass": "kg", "speed": "m/s", "x_max": "m", "e": "1", "g": "m/s2",
-                  **{f"max_abs[{s}]": u for s, u in SIGNALS.items()}},
+                  **{f"max_abs[{s}]": u for s, u in COMPARED.items()}},
         "step_s": comparison.step, "stop_time_s": comparison.stop_time,
         "metrics": [{"first": m.first, "second": m.second, "signal": m.signal,
                      "unit": m.unit, "r2": m.r2, "one_minus_r2": m.one_minus_r2,
@@ -206,12 +206,12 @@ def write_comparison(comparison: Comparison, out_dir: str | Path, stem: str = "c
         writer = csv.writer(f)
         names = list(comparison.series)
         header = ["time [s]"] + [f"{sig} {name} [{unit}]" for name in names
-                                 for sig, unit in SIGNALS.items()]
+                                 for sig, unit in COMPARED.items()]
         writer.writerow(header)
         time = comparison.series[FMU]["time"]
         for i, t in enumerate(time):
             writer.writerow([f"{t:.9g}"] + [f"{comparison.series[n][s][i]:.15g}"
-                                            for n in names for s in SIGNALS])
+                                            for n in names for s in COMPARED])
     # The closed form first: the differences panel shows each computation minus it.
     series = {name: comparison.series[name] for name in (CLOSED, FMU, SOLVE_IVP)}
     series.update(comparison.extra)
@@ -219,6 +219,6 @@ def write_comparison(comparison: Comparison, out_dir: str | Path, stem: str = "c
     crash_figure(series, paths["png"], title=title or ("FMU vs closed form vs solve_ivp: "
                                                        + _case_title(comparison.params)),
                  markers=comparison.markers, velocity_unit=velocity_unit,
-                 phase_from=FMU, differences=True, signals=tuple(SIGNALS), ends=ends,
+                 phase_from=FMU, differences=True, signals=tuple(COMPARED), ends=ends,
                  note=note)
     return paths

@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["KMH", "PLAUSIBLE_BARE", "bare_number_warning", "parse_quantity"]
+from .model.spec import G_STANDARD
+
+__all__ = ["KMH", "PLAUSIBLE_BARE", "bare_number_warning", "kind_of_unit", "parse_quantity"]
 
 #: One km/h in m/s.
 KMH = 1.0 / 3.6
@@ -14,13 +16,30 @@ _FACTORS = {
     "speed": {"m/s": 1.0, "km/h": KMH, "kph": KMH, "mph": 0.44704},
     "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
     "mass": {"kg": 1.0, "t": 1000.0},
-    "acceleration": {"m/s2": 1.0, "m/s^2": 1.0, "g": 9.80665},
+    "acceleration": {"m/s2": 1.0, "m/s^2": 1.0, "g": G_STANDARD},
     "force": {"n": 1.0, "kn": 1e3},
     "dimensionless": {"": 1.0, "%": 0.01},
     "time": {"s": 1.0, "ms": 1e-3},
+    "stiffness": {"n/m": 1.0, "kn/m": 1e3, "n/mm": 1e3, "kn/mm": 1e6},
+    "damping": {"n.s/m": 1.0, "ns/m": 1.0, "kn.s/m": 1e3, "kns/m": 1e3},
+    "frequency": {"rad/s": 1.0},
 }
 _SI = {"speed": "m/s", "length": "m", "mass": "kg", "acceleration": "m/s2", "force": "N",
-       "dimensionless": "", "time": "s"}
+       "dimensionless": "", "time": "s", "stiffness": "N/m", "damping": "N.s/m",
+       "frequency": "rad/s"}
+#: The kind of quantity of each unit the models' tables use (crashfmu.model.spec.UNITS).
+_KIND_OF_UNIT = {"1": "dimensionless", "": "dimensionless",
+                 **{unit: kind for kind, unit in _SI.items() if unit}}
+
+
+def kind_of_unit(unit: str) -> str:
+    """The kind of quantity a model's unit measures (``"m/s"`` -> ``"speed"``): which units
+    a value of it may be written in."""
+    try:
+        return _KIND_OF_UNIT[unit]
+    except KeyError:
+        raise ValueError(f"the unit {unit!r} is not one crashfmu reads; known: "
+                         f"{', '.join(u for u in _KIND_OF_UNIT if u)}") from None
 #: Above these a bare number (taken in SI) is more likely a unit left out: the largest crush,
 #: speed and time a frontal crash test plausibly has [m, m/s, s]. The paper's own slip was a
 #: crush of 0.636 m printed as 0.636 mm.
@@ -75,4 +94,5 @@ def bare_number_warning(text: str | float, kind: str, name: str) -> str | None:
 def _example(kind: str) -> str:
     return {"speed": "50km/h or 13.89", "length": "636mm or 0.636", "mass": "1500",
             "acceleration": "9.81 or 1g", "force": "2kN", "dimensionless": "0.157 or 15.7%",
-            "time": "0.1ms or 1e-4"}[kind]
+            "time": "0.1ms or 1e-4", "stiffness": "120kN/m or 1.2e5",
+            "damping": "1kNs/m or 1000", "frequency": "21.8"}[kind]

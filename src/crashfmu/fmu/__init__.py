@@ -1,6 +1,6 @@
-"""Building the project's FMUs and running them with fmpy."""
+"""One model as an FMU: building it (pythonfmu or native C), hosting and running it."""
 
-from .build import MODELS, build_all, build_fmu
+from .build import build_fmu
 from .simulate import OUTPUTS, simulate_crashpulse
 
-__all__ = ["MODELS", "OUTPUTS", "build_all", "build_fmu", "simulate_crashpulse"]
+__all__ = ["OUTPUTS", "build_fmu", "simulate_crashpulse"]

@@ -1,8 +1,9 @@
 """Hosting one FMU instance step by step through fmpy's ``FMU2Slave``.
 
-For coupling loops written in Python (an occupant model pushing back through ``F_ext``),
-state save and restore, and tests: variables by name, the FMU's log messages collected,
-and fmpy's exceptions left as they are so that a caller sees the FMI status.
+For coupling loops written in Python (the project's co-simulation master, an occupant model
+pushing back through ``F_ext``), state save and restore, and tests: variables by name, the
+FMU's log messages collected, its declared output dependencies, and fmpy's exceptions left
+as they are so that a caller sees the FMI status.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FmuInstance", "LogMessage"]
+__all__ = ["FmuInstance", "LogMessage", "direct_dependencies"]
 
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -48,11 +49,13 @@ class FmuInstance:
         from fmpy.fmi2 import FMU2Slave
 
         self.model_description = read_model_description(str(fmu))
+        self.name = instance_name
         self._owns_directory = unzip_directory is None
         self.unzip_directory = str(unzip_directory or extract(str(fmu)))
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.messages: list[LogMessage] = []
-        self._slave = FMU2Slave(
+        #: fmpy's wrapper of the instance, for hot loops that call it directly.
+        self.slave = self._slave = FMU2Slave(
             guid=self.model_description.guid, unzipDirectory=self.unzip_directory,
             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
             instanceName=instance_name)
@@ -90,8 +93,22 @@ class FmuInstance:
         try:
             return [self.variables[n].valueReference for n in names]
         except KeyError as missing:
-            raise ValueError(f"the FMU has no variable {missing}; it has: "
+            raise ValueError(f"{self.name} has no variable {missing}; it has: "
                              f"{', '.join(self.variables)}") from None
+
+    def ref(self, name: str) -> int:
+        """The value reference of a variable by name (ValueError naming what it has)."""
+        return self._refs([name])[0]
+
+    def unit(self, name: str) -> str:
+        """The unit a variable declares ("" if none)."""
+        variable = self.variables[name]
+        declared = variable.declaredType.unit if variable.declaredType is not None else None
+        return str(variable.unit or declared or "")
+
+    def errors_since(self, start: int) -> list[str]:
+        """What the FMU logged at ERROR or FATAL since message number ``start``."""
+        return [m.text for m in self.messages[start:] if m.status in ("ERROR", "FATAL")]
 
     def set(self, **values: float) -> None:
         """Set Real (or, for Integer variables, int) values by name."""
@@ -122,6 +139,22 @@ class FmuInstance:
         self.set(**parameters)
         self._slave.exitInitializationMode()
         self.time = start_time
+
+    def initialize_checked(self, values: dict[str, float]) -> None:
+        """``initialize`` with ``values``, and a RuntimeError that quotes the FMU when it
+        refused any of them (the pythonfmu build only logs a refusal; the native build
+        fails the call, which fmpy raises)."""
+        heard = len(self.messages)
+        try:
+            self.initialize(**values)
+        except Exception as error:
+            said = self.errors_since(heard)
+            if not said:
+                raise
+            raise RuntimeError(f"{self.name}: {said[-1]}") from error
+        said = self.errors_since(heard)
+        if said:
+            raise RuntimeError(f"{self.name}: {said[-1]}")
 
     def step(self, h: float) -> None:
         """One communication step of ``h`` seconds (fmpy raises on a failed status)."""
@@ -165,3 +198,29 @@ class FmuInstance:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def direct_dependencies(fmu: str | Path) -> dict[str, set[str]]:
+    """For each output of an FMU, the inputs it depends on directly, as its model
+    description's ModelStructure declares them.
+
+    FMI 2.0: an output whose ``dependencies`` attribute is absent depends on every input;
+    an empty one, on none (fmpy reads both as none, so the XML is read here).
+    """
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    with zipfile.ZipFile(fmu) as archive:
+        root = ET.fromstring(archive.read("modelDescription.xml"))
+    variables = root.findall("ModelVariables/ScalarVariable")
+    inputs = {v.get("name", "") for v in variables if v.get("causality") == "input"}
+    found: dict[str, set[str]] = {}
+    for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
+        output = variables[int(unknown.get("index", "0")) - 1].get("name", "")
+        listed = unknown.get("dependencies")
+        if listed is None:
+            found[output] = set(inputs)
+        else:
+            found[output] = {variables[int(i) - 1].get("name", "") for i in listed.split()}
+            found[output] &= inputs  # a state or parameter is no direct feedthrough
+    return found

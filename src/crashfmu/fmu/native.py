@@ -23,19 +23,14 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
-from ..model.belt import BELT_PARAMETERS
-from ..model.occupant import OCCUPANT_PARAMETERS
-from ..model.parameters import PARAMETERS, Parameter
-from .build import build_fmu, fmu_sources_root, write_archive
+from ..archive import write_archive
+from ..model.spec import Parameter
+from ..registry import ModelEntry, sources_root
+from .build import build_fmu, model_entry
 
-__all__ = ["NATIVE_MODELS", "build_native", "find_compiler"]
+__all__ = ["build_native", "find_compiler"]
 
-#: The models ported to C: their model file in fmu_src/native/ and parameter table.
-NATIVE_MODELS: dict[str, tuple[str, dict[str, Parameter]]] = {
-    "CrashPulse": ("crashpulse_model.c", PARAMETERS),
-    "Occupant": ("occupant_model.c", OCCUPANT_PARAMETERS),
-    "Belt": ("belt_model.c", BELT_PARAMETERS),
-}
+#: The shared FMI 2.0 layer (fmu_src/fmi2/), compiled into every native FMU.
 _LAYER = ("crashfmu_fmi2.c", "crashfmu_fmi2.h")
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
@@ -114,31 +109,34 @@ def _variables_header(root: ET.Element, model_name: str,
     return "\n".join(lines) + "\n"
 
 
-def build_native(model_name: str, out_dir: str | Path) -> Path:
-    """Build ``model_name`` as a native FMU into ``out_dir``; returns the .fmu path.
+def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
+    """Build a model (its registered name or entry) as a native FMU into ``out_dir``;
+    returns the .fmu path.
 
-    Raises ValueError for a model with no C port, RuntimeError when no compiler is found
+    Raises ValueError for a model with no C file, RuntimeError when no compiler is found
     or the compilation fails (with the compiler's message).
     """
-    if model_name not in NATIVE_MODELS:
-        raise ValueError(f"{model_name} has no native C port yet; ported: "
-                         f"{', '.join(NATIVE_MODELS)}")
+    source = model_entry(model)
+    model_name = source.name
+    if source.c_file is None:
+        raise ValueError(f"{model_name} has no C model file, so no native build")
     compiler = find_compiler()
-    native = fmu_sources_root() / "native"
+    layer = sources_root("fmu_src") / "fmi2"
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_native_") as tmp:
         work = Path(tmp)
-        python_fmu = build_fmu(model_name, work / "python")
+        python_fmu = build_fmu(source, work / "python")
         with zipfile.ZipFile(python_fmu) as archive:
             xml = archive.read("modelDescription.xml")
             docs = {n: archive.read(n) for n in archive.namelist()
                     if n.startswith("documentation/") and not n.endswith("/")}
         src = work / "sources"
         src.mkdir()
-        model_file, table = NATIVE_MODELS[model_name]
-        for name in (*_LAYER, model_file):
-            shutil.copy2(native / name, src / name)
+        model_file, table = source.c_file, source.spec.parameters
+        for name in _LAYER:
+            shutil.copy2(layer / name, src / name)
+        shutil.copy2(source.path() / model_file, src / model_file)
         for name in _FMI_HEADERS:
             shutil.copy2(_fmi_headers() / name, src / name)
         compiled = [_LAYER[0], model_file]

@@ -7,12 +7,14 @@ from typing import Any
 
 import numpy as np
 
+from ..model import parameters as crashpulse
 from ..model.parameters import CALCULATED, PARAMETERS, CrashParameters
 
 __all__ = ["OUTPUTS", "simulate_crashpulse"]
 
-#: The outputs of CrashPulse, in the order of the result's columns after ``time``.
-OUTPUTS = ("x", "v", "a", "crush", "F", "phase")
+#: The outputs of CrashPulse (its spec's), in the order of the result's columns after
+#: ``time``.
+OUTPUTS = tuple(crashpulse.OUTPUTS)
 
 
 def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, *,

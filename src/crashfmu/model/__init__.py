@@ -1,5 +1,8 @@
-"""The crash model's parameters and dynamics, standard library only.
+"""The models' physics, their parameter tables and specs: standard library only.
 
-This package is bundled into the FMU (as ``crashfmu_model``), so it imports nothing but the
-standard library and refers to itself by relative imports only.
+This package is bundled into every FMU (as ``crashfmu_<model>_model``), so it imports
+nothing but the standard library and refers to itself by relative imports only. The
+version below is the project's one version: the package, the wheel and every FMU read it.
 """
+
+__version__ = "0.1.0"

@@ -27,9 +27,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .parameters import Parameter, Signal, check_finite, check_parameter
+from .spec import ModelSpec, Parameter, Signal, check_finite, check_parameter
 
-__all__ = ["BELT_INPUTS", "BELT_PARAMETERS", "BELT_SIGNALS", "BeltModel", "BeltParameters"]
+__all__ = ["BELT_INPUTS", "BELT_OUTPUTS", "BELT_PARAMETERS", "SPEC", "BeltModel", "BeltParameters"]
 
 _INF = math.inf
 
@@ -53,24 +53,37 @@ BELT_PARAMETERS: dict[str, Parameter] = {
 }
 
 #: The inputs, in the order the FMU declares them: the vehicle's and the occupant's motion.
-BELT_INPUTS = ("x_vehicle", "v_vehicle", "x_occupant", "v_occupant")
-
-#: Inputs and outputs of the belt (FMU names).
-BELT_SIGNALS: dict[str, Signal] = {
+BELT_INPUTS: dict[str, Signal] = {
     s.name: s
     for s in (
         Signal("x_vehicle", "m", "vehicle displacement, toward the barrier"),
         Signal("v_vehicle", "m/s", "vehicle velocity, toward the barrier"),
         Signal("x_occupant", "m", "occupant displacement, toward the barrier"),
         Signal("v_occupant", "m/s", "occupant velocity, toward the barrier"),
+    )
+}
+
+#: The outputs of the belt (FMU names).
+BELT_OUTPUTS: dict[str, Signal] = {
+    s.name: s
+    for s in (
         Signal("F", "N", "belt tension >= 0: pulls the occupant rearward and the vehicle "
                          "forward"),
         Signal("excursion", "m", "occupant excursion relative to the vehicle, "
                                  "x_occupant - x_vehicle"),
         Signal("payout", "m", "belt paid out by the load limiter"),
-        Signal("time", "s", "time since first contact, for the pretensioner"),
     )
 }
+
+#: The Belt as the world outside its physics sees it. Its tension follows its inputs
+#: directly (an algebraic law), which a master must know to order its evaluation.
+SPEC = ModelSpec(
+    name="Belt",
+    description="Seat belt with slack, pretensioner and load limiter (crashfmu)",
+    parameters=BELT_PARAMETERS, inputs=BELT_INPUTS, outputs=BELT_OUTPUTS,
+    locals={"time": Signal("time", "s", "time since first contact, for the pretensioner")},
+    feedthrough={"F": tuple(BELT_INPUTS), "excursion": ("x_vehicle", "x_occupant")},
+    stop_time=0.15, step_size=1e-4)
 
 
 @dataclass(frozen=True)

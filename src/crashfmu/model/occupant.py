@@ -14,9 +14,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .parameters import Parameter, Signal, check_finite, check_parameter
+from .spec import ModelSpec, Parameter, Signal, check_finite, check_parameter
 
-__all__ = ["OCCUPANT_PARAMETERS", "OCCUPANT_SIGNALS", "OccupantModel", "OccupantParameters"]
+__all__ = ["OCCUPANT_INPUTS", "OCCUPANT_OUTPUTS", "OCCUPANT_PARAMETERS", "SPEC", "OccupantModel",
+           "OccupantParameters"]
 
 _INF = math.inf
 
@@ -32,17 +33,32 @@ OCCUPANT_PARAMETERS: dict[str, Parameter] = {
     )
 }
 
-#: Input and outputs of the occupant (FMU names).
-OCCUPANT_SIGNALS: dict[str, Signal] = {
+#: The input of the occupant (FMU name).
+OCCUPANT_INPUTS: dict[str, Signal] = {
     s.name: s
     for s in (
         Signal("F_belt", "N", "restraint tension on the occupant, >= 0, acting rearward"),
+    )
+}
+
+#: The outputs of the occupant (FMU names).
+OCCUPANT_OUTPUTS: dict[str, Signal] = {
+    s.name: s
+    for s in (
         Signal("x", "m", "occupant displacement in the ground frame, toward the barrier"),
         Signal("v", "m/s", "occupant velocity, positive toward the barrier"),
         Signal("a", "m/s2", "occupant acceleration, positive toward the barrier"),
-        Signal("F_applied", "N", "F_belt held over the last step (behind the output a)"),
     )
 }
+
+#: The Occupant as the world outside its physics sees it.
+SPEC = ModelSpec(
+    name="Occupant",
+    description="Lumped occupant mass restrained by a belt force (crashfmu)",
+    parameters=OCCUPANT_PARAMETERS, inputs=OCCUPANT_INPUTS, outputs=OCCUPANT_OUTPUTS,
+    locals={"F_applied": Signal("F_applied", "N",
+                                "F_belt held over the last step (behind the output a)")},
+    stop_time=0.15, step_size=1e-4)
 
 
 @dataclass(frozen=True)

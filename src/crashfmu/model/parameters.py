@@ -1,4 +1,4 @@
-"""The one parameter table of crashfmu, and the checks derived from it.
+"""The crash model's parameter table and spec (CrashPulse), and the checks derived from it.
 
 Every place that needs a parameter's unit, default, allowed range or description reads it
 here: the closed form, the FMU slave, the FMU's model description, the CLI options and the
@@ -14,62 +14,27 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from .spec import (
+    Calculated,
+    ModelSpec,
+    Parameter,
+    Signal,
+    check_finite,
+    check_parameter,
+)
+
 __all__ = [
     "CALCULATED",
+    "INPUTS",
+    "OUTPUTS",
     "PARAMETERS",
-    "SIGNALS",
+    "SPEC",
     "STATE",
-    "UNITS",
     "CrashParameters",
     "DerivedQuantities",
-    "Parameter",
-    "Signal",
     "check_finite",
-    "check_parameter",
     "check_representable",
-    "out_of_range_message",
-    "unit_of",
 ]
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One model parameter: what it is, its unit and the values it may take.
-
-    ``low``/``high`` bound the allowed values; ``low_open``/``high_open`` say whether the
-    bound itself is excluded. Every value must also be finite.
-    """
-
-    name: str
-    unit: str
-    default: float
-    low: float
-    high: float
-    low_open: bool
-    high_open: bool
-    description: str
-
-    @property
-    def allowed(self) -> str:
-        """The allowed range written as an interval, e.g. ``(0, 1]``."""
-        left = "(" if self.low_open else "["
-        right = ")" if self.high_open else "]"
-        return f"{left}{_fmt(self.low)}, {_fmt(self.high)}{right}"
-
-    def contains(self, value: float) -> bool:
-        """True when ``value`` is finite and inside the allowed range."""
-        if not math.isfinite(value):
-            return False
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
-
-
-def _fmt(bound: float) -> str:
-    if math.isinf(bound):
-        return "inf" if bound > 0 else "-inf"
-    return f"{bound:g}"
-
 
 _INF = math.inf
 
@@ -92,112 +57,68 @@ PARAMETERS: dict[str, Parameter] = {
 }
 
 
-@dataclass(frozen=True)
-class Signal:
-    """An input, output or calculated quantity of the model: name, unit, description."""
-
-    name: str
-    unit: str
-    description: str
-
-
-#: Input and outputs of the crash model (FMU names; the drivers' column names too).
-SIGNALS: dict[str, Signal] = {
+#: The input of the crash model (the coupling force).
+INPUTS: dict[str, Signal] = {
     s.name: s
     for s in (
         Signal("F_ext", "N", "external force on the mass along the impact axis, "
                              "positive toward the barrier"),
+    )
+}
+
+#: The outputs of the crash model (FMU names; the drivers' column names too).
+OUTPUTS: dict[str, Signal] = {
+    s.name: s
+    for s in (
         Signal("x", "m", "displacement of the mass from first contact, toward the barrier"),
         Signal("v", "m/s", "velocity of the mass, positive toward the barrier"),
         Signal("a", "m/s2", "acceleration of the mass, positive toward the barrier"),
         Signal("crush", "m", "deformation of the structure; keeps the permanent set "
                              "after separation"),
         Signal("F", "N", "contact force between mass and barrier, >= 0"),
-        Signal("phase", "", "0 free, 1 loading, 2 unloading or reloading"),
+        Signal("phase", "", "0 free, 1 loading, 2 unloading or reloading", integer=True),
     )
 }
 
-#: Quantities derived from the parameters alone (FMU calculated parameters).
-CALCULATED: dict[str, Signal] = {
-    s.name: s
-    for s in (
-        Signal("k", "N/m", "loading stiffness m v^2 / x_max^2 (paper Eq 5)"),
-        Signal("k_unload", "N/m", "unloading stiffness k / e^2 (from Eq 8)"),
-        Signal("omega", "rad/s", "loading circular frequency v / x_max"),
-        Signal("omega_unload", "rad/s", "unloading circular frequency omega / e (Eq 8)"),
-        Signal("t_max", "s", "time of maximum crush pi / (2 omega)"),
-        Signal("t_end", "s", "time of separation t_max + pi / (2 omega_unload)"),
-        Signal("C", "m", "residual (permanent) crush x_max (1 - e^2)"),
-        Signal("v_rebound", "m/s", "velocity at separation, -e v (negative: away "
-                                   "from the barrier)"),
+#: Quantities derived from the parameters alone (FMU calculated parameters). Each formula
+#: is the one source of its quantity: the Python physics evaluates it (``DerivedQuantities``)
+#: and the native build writes it into C.
+CALCULATED: dict[str, Calculated] = {
+    c.name: c
+    for c in (
+        Calculated("k", "N/m", "mass * (omega * omega)",
+                   "loading stiffness m v^2 / x_max^2 (paper Eq 5)"),
+        Calculated("k_unload", "N/m", "k / (e * e)", "unloading stiffness k / e^2 (from Eq 8)"),
+        Calculated("omega", "rad/s", "speed / x_max", "loading circular frequency v / x_max"),
+        Calculated("omega_unload", "rad/s", "omega / e",
+                   "unloading circular frequency omega / e (Eq 8)"),
+        Calculated("t_max", "s", "pi / (2.0 * omega)", "time of maximum crush pi / (2 omega)"),
+        Calculated("t_end", "s", "t_max + pi / (2.0 * omega_unload)",
+                   "time of separation t_max + pi / (2 omega_unload)"),
+        Calculated("C", "m", "x_max * (1.0 - e * e)", "residual (permanent) crush "
+                                                      "x_max (1 - e^2)"),
+        Calculated("v_rebound", "m/s", "-e * speed", "velocity at separation, -e v "
+                                                     "(negative: away from the barrier)"),
     )
 }
-
 
 #: Internal state the FMU registers as local variables, so that saved FMU states hold it.
 STATE: dict[str, Signal] = {
     s.name: s
     for s in (
         Signal("x_peak", "m", "largest crush so far; unloading and reloading start there"),
-        Signal("f_ext_applied", "N", "F_ext held over the last step (behind the output a)"),
+        Signal("f_ext_applied", "N", "F_ext held over the last step (behind the output a)",
+               attribute="f_ext"),
     )
 }
 
-#: What each unit is in SI base units (exponents of kg, m, s, rad), for model descriptions.
-UNITS: dict[str, dict[str, int]] = {
-    "1": {}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2},
-    "rad/s": {"rad": 1, "s": -1}, "N.s/m": {"kg": 1, "s": -1},
-}
-
-
-def unit_of(name: str, tables: tuple[dict[str, Any], ...] | None = None) -> str:
-    """The unit of an FMU variable by its name, from the crash model's tables or from
-    ``tables`` (another model's parameters and signals)."""
-    for table in tables or (PARAMETERS, SIGNALS, CALCULATED, STATE):
-        if name in table:
-            return str(table[name].unit)
-    raise KeyError(f"no unit is recorded for {name!r}")
-
-
-def out_of_range_message(name: str, value: object,
-                         table: dict[str, Parameter] | None = None) -> str:
-    """The one wording of a refused parameter: name, value and what is allowed."""
-    p = (table or PARAMETERS)[name]
-    unit = "" if p.unit == "1" else f" {p.unit}"
-    return (f"{name} = {value!r}{unit} is not allowed: {name} ({p.description}) "
-            f"must be a finite number in {p.allowed}{unit}")
-
-
-def check_parameter(name: str, value: object,
-                    table: dict[str, Parameter] | None = None) -> float:
-    """Return ``value`` as a float if it is allowed for parameter ``name`` (of the crash
-    model, or of ``table``).
-
-    Raises
-    ------
-    ValueError
-        naming the parameter, the value and the allowed range.
-    """
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(out_of_range_message(name, value, table)) from None
-    if not (table or PARAMETERS)[name].contains(number):
-        raise ValueError(out_of_range_message(name, value, table))
-    return number
-
-
-def check_finite(name: str, value: object, unit: str) -> float:
-    """Return ``value`` as a float if it is a finite number, else raise ValueError."""
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        number = math.nan
-    if not math.isfinite(number):
-        raise ValueError(f"{name} = {value!r} {unit} is not allowed: "
-                         f"{name} must be a finite number")
-    return number
+#: CrashPulse as the world outside its physics sees it.
+SPEC = ModelSpec(
+    name="CrashPulse",
+    description=("Spring-mass frontal crash pulse (Luo et al. 2023): bilinear hysteretic "
+                 "contact stepped exactly; one free impact reproduces the closed form"),
+    parameters=PARAMETERS, inputs=INPUTS, outputs=OUTPUTS, locals=STATE,
+    calculated=CALCULATED, stop_time=0.12, step_size=1e-4)
 
 
 def check_representable(mass: float, speed: float, x_max: float, e: float,
@@ -226,11 +147,34 @@ def check_representable(mass: float, speed: float, x_max: float, e: float,
                 f"must be finite numbers > 0")
 
 
+class _Scope(dict[str, Any]):
+    """The names a formula reads, looked up on the object (parameters and, in turn, other
+    calculated parameters)."""
+
+    def __init__(self, owner: Any) -> None:
+        super().__init__()
+        self.owner = owner
+
+    def __missing__(self, name: str) -> Any:
+        try:
+            return getattr(self.owner, name)
+        except AttributeError:  # not the object's: a global of the formula (pi)
+            raise KeyError(name) from None
+
+
+def _calculated(name: str) -> Any:
+    """A property evaluating the formula of ``CALCULATED[name]`` on the object's values."""
+    c = CALCULATED[name]
+    return property(lambda self: c.evaluate(_Scope(self)),
+                    doc=f"{c.description[0].upper()}{c.description[1:]} [{c.unit}].")
+
+
 class DerivedQuantities:
     """What follows from mass, speed, x_max and e (paper Eqs 1-9), written once.
 
     Plain arithmetic, so the same formulas serve one crash in floats (``CrashParameters``,
-    the FMU) and thousands in numpy arrays (``crashfmu.closed_form.Inversion``).
+    the FMU) and thousands in numpy arrays (``crashfmu.closed_form.Inversion``). The FMU's
+    calculated parameters are the formulas of ``CALCULATED``, evaluated as they stand.
     """
 
     mass: Any
@@ -238,45 +182,14 @@ class DerivedQuantities:
     x_max: Any
     e: Any
 
-    @property
-    def omega(self) -> Any:
-        """Loading circular frequency v / x_max [rad/s] (Eq 5)."""
-        return self.speed / self.x_max
-
-    @property
-    def omega_unload(self) -> Any:
-        """Unloading circular frequency omega / e [rad/s] (Eq 8)."""
-        return self.omega / self.e
-
-    @property
-    def k(self) -> Any:
-        """Loading stiffness m v^2 / x_max^2 [N/m] (Eq 5)."""
-        return self.mass * self.omega ** 2
-
-    @property
-    def k_unload(self) -> Any:
-        """Unloading stiffness k / e^2 [N/m] (Eq 8)."""
-        return self.k / self.e ** 2
-
-    @property
-    def t_max(self) -> Any:
-        """Time of maximum crush and zero velocity pi / (2 omega) [s] (free impact)."""
-        return math.pi / (2.0 * self.omega)
-
-    @property
-    def t_end(self) -> Any:
-        """Time of separation t_max + pi / (2 omega_unload) [s] (free impact)."""
-        return self.t_max + math.pi / (2.0 * self.omega_unload)
-
-    @property
-    def C(self) -> Any:  # noqa: N802 - the paper's symbol
-        """Residual crush x_max (1 - e^2) [m]."""
-        return self.x_max * (1.0 - self.e ** 2)
-
-    @property
-    def v_rebound(self) -> Any:
-        """Velocity at separation -e v [m/s] (negative: away from the barrier)."""
-        return -self.e * self.speed
+    omega = _calculated("omega")
+    omega_unload = _calculated("omega_unload")
+    k = _calculated("k")
+    k_unload = _calculated("k_unload")
+    t_max = _calculated("t_max")
+    t_end = _calculated("t_end")
+    C = _calculated("C")
+    v_rebound = _calculated("v_rebound")
 
     @property
     def impulse(self) -> Any:
@@ -345,7 +258,8 @@ class CrashParameters(DerivedQuantities):
 
     def __post_init__(self) -> None:
         for name in PARAMETERS:
-            object.__setattr__(self, name, check_parameter(name, getattr(self, name)))
+            object.__setattr__(self, name, check_parameter(name, getattr(self, name),
+                                                              PARAMETERS))
         check_representable(self.mass, self.speed, self.x_max, self.e, self.g)
 
     @classmethod
@@ -356,7 +270,7 @@ class CrashParameters(DerivedQuantities):
         The rebound speed is a magnitude: it must be finite, > 0 and below the impact
         speed.
         """
-        speed = check_parameter("speed", speed)
+        speed = check_parameter("speed", speed, PARAMETERS)
         try:
             rebound = float(rebound_speed)
         except (TypeError, ValueError):

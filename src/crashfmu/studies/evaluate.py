@@ -15,14 +15,21 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DIRECT_METRICS", "evaluate_batch", "metric_units"]
+from ..model.parameters import CALCULATED
+from ..model.spec import G_STANDARD
 
-#: Metrics the closed form gives directly, vectorised: name -> (unit, function).
-DIRECT_METRICS = {
-    "peak_deceleration": "g", "t_max": "s", "t_end": "s", "C": "m", "delta_v": "m/s",
-    "k": "N/m", "k_unload": "N/m", "omega": "rad/s", "omega_unload": "rad/s",
-    "v_rebound": "m/s",
-}
+__all__ = ["DIRECT_METRICS", "direct_metrics", "evaluate_batch", "metric_units"]
+
+#: Metrics the closed form gives directly, vectorised (name -> unit): the peak deceleration
+#: and delta-V, and every calculated parameter of CrashPulse.
+DIRECT_METRICS = {"peak_deceleration": "g", "delta_v": "m/s",
+                  **{name: c.unit for name, c in CALCULATED.items()}}
+
+
+def direct_metrics(inv: Any) -> dict[str, Any]:
+    """The ``DIRECT_METRICS`` of a closed-form ``Inversion`` (arrays of its cases)."""
+    return {"peak_deceleration": inv.peak_deceleration / G_STANDARD, "delta_v": inv.delta_v,
+            **{name: getattr(inv, name) for name in CALCULATED}}
 
 _CACHE: dict[str, Any] = {}  # per worker process: extracted FMUs and open instances
 
@@ -52,7 +59,7 @@ def _pulse_row(time_s: np.ndarray, accel: np.ndarray, speed: float,
 
 def _closed_form(cases: list[dict[str, Any]], metrics: list[str],
                  stop: float | None) -> list[dict[str, Any]]:
-    from ..closed_form import G_STANDARD, Inversion
+    from ..closed_form import Inversion
     from ..model.parameters import PARAMETERS
 
     values = {n: np.array([c.get(n, p.default) for c in cases], dtype=float)
@@ -62,10 +69,7 @@ def _closed_form(cases: list[dict[str, Any]], metrics: list[str],
         inv = Inversion(values["mass"], values["speed"], values["x_max"], values["e"])
     except ValueError:
         return [_one_closed_form(c, metrics, stop) for c in cases]  # find who is refused
-    direct = {"peak_deceleration": inv.peak_deceleration / G_STANDARD, "t_max": inv.t_max,
-              "t_end": inv.t_end, "C": inv.C, "delta_v": inv.delta_v, "k": inv.k,
-              "k_unload": inv.k_unload, "omega": inv.omega,
-              "omega_unload": inv.omega_unload, "v_rebound": inv.v_rebound}
+    direct = direct_metrics(inv)
     for name in metrics:
         if name in direct:
             column = np.broadcast_to(direct[name], values["mass"].shape)
@@ -91,7 +95,7 @@ def _one_closed_form(case: dict[str, Any], metrics: list[str],
     calculated = params.calculated()
     row.update({m: calculated[m] for m in metrics if m in calculated})
     if "peak_deceleration" in metrics and "peak_deceleration" not in row:
-        row["peak_deceleration"] = params.peak_deceleration / 9.80665
+        row["peak_deceleration"] = params.peak_deceleration / G_STANDARD
     return row
 
 
@@ -219,8 +223,9 @@ def evaluate_columns(columns: dict[str, np.ndarray], why: np.ndarray,
     """A chunk of a closed-form study, vectorised: the metrics the closed form gives
     directly (``DIRECT_METRICS``) for every case at once, and for each case its status and
     message (a parameter out of range fails that case alone, in the table's words)."""
-    from ..closed_form import G_STANDARD, Inversion
-    from ..model.parameters import PARAMETERS, out_of_range_message
+    from ..closed_form import Inversion
+    from ..model.parameters import PARAMETERS
+    from ..model.spec import allowed, out_of_range_message
 
     size = len(why)
     values = {n: np.broadcast_to(np.asarray(columns.get(n, p.default), dtype=float), (size,))
@@ -231,19 +236,13 @@ def evaluate_columns(columns: dict[str, np.ndarray], why: np.ndarray,
         if name == "g":
             continue
         v = values[name]
-        with np.errstate(invalid="ignore"):
-            above = v > p.low if p.low_open else v >= p.low
-            below = v < p.high if p.high_open else v <= p.high
-        bad = ok & ~(np.isfinite(v) & above & below)
+        bad = ok & ~allowed(p, v)
         for i in np.flatnonzero(bad):
-            message[i] = out_of_range_message(name, float(v[i]))
+            message[i] = out_of_range_message(name, float(v[i]), PARAMETERS)
         ok &= ~bad
     safe = {n: np.where(ok, v, PARAMETERS[n].default) for n, v in values.items()}
     inv = Inversion(safe["mass"], safe["speed"], safe["x_max"], safe["e"])
-    direct = {"peak_deceleration": inv.peak_deceleration / G_STANDARD, "t_max": inv.t_max,
-              "t_end": inv.t_end, "C": inv.C, "delta_v": inv.delta_v, "k": inv.k,
-              "k_unload": inv.k_unload, "omega": inv.omega,
-              "omega_unload": inv.omega_unload, "v_rebound": inv.v_rebound}
+    direct = direct_metrics(inv)
     out: dict[str, Any] = {m: np.where(ok, np.broadcast_to(direct[m], (size,)), np.nan)
                            for m in metrics}
     out["ok"] = ok  # the status, as a mask; the messages of the failed cases by index

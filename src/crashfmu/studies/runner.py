@@ -39,7 +39,7 @@ def _source(study: Study, out: Path) -> str:
     """The FMU or .ssp the study runs, built into ``out/fmus`` when missing or stale."""
     if study.model == "closed-form":
         return ""
-    from ..fmu.build import ensure_fmus
+    from ..project import ensure_fmus
 
     built = ensure_fmus(out / "fmus")
     if study.is_system:

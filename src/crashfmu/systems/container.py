@@ -5,7 +5,7 @@ fixed internal step and exchanges their values itself. Built from an SSP, contai
 its parameter bindings, so the bound values are given through the container's own
 configuration instead: each becomes a parameter of the container (``belt.slack``, ...),
 mapped onto the component's parameter, with the bound value as its start value. The
-container's outputs are the columns of ``crashfmu.systems.master.HISTORY_COLUMNS``.
+container's outputs are the columns the system records (``record_columns``).
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from .master import HISTORY_COLUMNS
+from ..model.spec import UNITS
+from .master import record_columns
 from .ssp import SystemDefinition
 
 __all__ = ["build_container"]
@@ -41,8 +42,6 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
         Unknown,
     )
 
-    from ..model.parameters import UNITS
-
     h = system.step_size if step is None else step
     components, variables = {}, {}
     for name in system.components:
@@ -60,12 +59,12 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
                             description=own.description)
         exposed.append(var)
         mappings[var] = [(components[component], own)]
-    for column, (component, name, unit) in HISTORY_COLUMNS.items():
-        if not component:
-            continue
+    component_outputs = {c: [n for n, v in found.items() if v.causality == "output"]
+                         for c, found in variables.items()}
+    for column, (component, name) in record_columns(system, component_outputs).items():
         own = variables[component][name]
         var = ModelVariable(type="Real", variability="continuous", causality="output",
-                            initial="calculated", name=column, unit=unit,
+                            initial="calculated", name=column, unit=own.unit,
                             description=own.description)
         exposed.append(var)
         mappings[var] = [(components[component], own)]

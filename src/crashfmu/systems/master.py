@@ -1,17 +1,21 @@
 """The project's own co-simulation master on fmpy's ``FMU2Slave``, and libcosim's.
 
-Both run a ``SystemDefinition`` at a fixed communication step and return the same record
-(``HISTORY_COLUMNS``), so that one comparison serves both.
+Both run a ``SystemDefinition`` at a fixed communication step and return the same record:
+``time`` and the columns the system records (``record_columns``), so that one comparison
+serves both. The master knows no model: what to record comes from the system, and the order
+of evaluation from the connections and the FMUs' declared output dependencies.
 
 Coupling schemes (``scheme``):
 
 * ``"jacobi"``: every FMU steps from the values exchanged at the step's start, then the
   outputs are passed on. This is what libcosim, fmpy's ``simulate_ssp`` and the other
-  engines do. The belt's tension depends directly on its inputs, so in this scheme the
-  tension read at t + h is still the one of the motion at t: one step late.
-* ``"resolved"``: vehicle and occupant step with the tension of the step's start; then the
-  belt is given their new motion, so the tension at t + h is that of the motion at t + h.
-  The belt's feedthrough is resolved in the order of evaluation, at no extra FMU call.
+  engines do. An output that depends directly on its FMU's inputs (the belt's tension) is
+  then, at t + h, still the one of the inputs at t: one step late.
+* ``"resolved"``: the FMUs with such a direct feedthrough (``Coupling.feedthrough``) are
+  given the others' new outputs after every step, in the order their feedthroughs chain, so
+  that what they output at t + h follows the state at t + h. Every other FMU steps with the
+  values of the step's start. The feedthrough is resolved in the order of evaluation, at no
+  extra FMU call.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import tempfile
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,21 +34,12 @@ import numpy as np
 
 from .ssp import SystemDefinition, read_ssp
 
-__all__ = ["HISTORY_COLUMNS", "SCHEMES", "SystemInstances", "run_fmpy", "run_libcosim",
-           "system_fmus"]
+__all__ = ["SCHEMES", "Coupling", "SystemInstances", "coupling", "record_columns", "run_fmpy",
+           "run_libcosim", "system_fmus"]
 
 SCHEMES = ("jacobi", "resolved")
 
-#: What a system run records at each communication point (SI units).
-HISTORY_COLUMNS = {
-    "time": ("", "time", "s"),
-    "x_vehicle": ("vehicle", "x", "m"), "v_vehicle": ("vehicle", "v", "m/s"),
-    "a_vehicle": ("vehicle", "a", "m/s2"), "crush": ("vehicle", "crush", "m"),
-    "x_occupant": ("occupant", "x", "m"), "v_occupant": ("occupant", "v", "m/s"),
-    "a_occupant": ("occupant", "a", "m/s2"),
-    "belt_force": ("belt", "F", "N"), "excursion": ("belt", "excursion", "m"),
-    "payout": ("belt", "payout", "m"),
-}
+Connection = tuple[tuple[str, str], tuple[str, str]]
 
 
 def _steps(step: float, stop: float) -> int:
@@ -76,59 +72,69 @@ def system_fmus(ssp: str | Path) -> Iterator[tuple[SystemDefinition, dict[str, P
         shutil.rmtree(folder, ignore_errors=True)
 
 
-class _Component:
-    """One FMU instance on fmpy's FMU2Slave, with its variables by name."""
-
-    def __init__(self, fmu: Path, name: str) -> None:
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
-        md = read_model_description(str(fmu))
-        self.unzipped = extract(str(fmu))
-        self.refs = {v.name: v.valueReference for v in md.modelVariables}
-        self.name = name
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipped,
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=name)
-        self.slave.instantiate()
-
-    def ref(self, variable: str) -> int:
-        try:
-            return self.refs[variable]
-        except KeyError:
-            raise ValueError(f"{self.name} has no variable {variable!r}; it has "
-                             f"{', '.join(self.refs)}") from None
-
-    def initialize(self, values: dict[str, float]) -> None:
-        self.slave.setupExperiment(startTime=0.0)
-        self.slave.enterInitializationMode()
-        for name, value in values.items():
-            self.slave.setReal([self.ref(name)], [float(value)])
-        self.slave.exitInitializationMode()
-        for name, value in values.items():  # a binding that did not take is an error
-            got = self.slave.getReal([self.ref(name)])[0]
-            if got != float(value):
-                raise RuntimeError(f"{self.name}.{name} reads {got!r} after initialisation, "
-                                   f"not the bound {value!r}: the FMU refused it (see its log)")
-
-    def close(self) -> None:
-        try:
-            self.slave.terminate()
-        finally:
-            self.slave.freeInstance()
-            shutil.rmtree(self.unzipped, ignore_errors=True)
+def record_columns(system: SystemDefinition, outputs: dict[str, list[str]]
+                   ) -> dict[str, tuple[str, str]]:
+    """The columns a run of ``system`` records after ``time``: the system's own list, or,
+    if it has none, every output of every component (``outputs``: component -> names) as
+    ``component.variable``."""
+    if system.record:
+        return dict(system.record)
+    return {f"{c}.{name}": (c, name) for c in system.components for name in outputs[c]}
 
 
-def _links(comps: dict[str, _Component],
-           connections: list[tuple[tuple[str, str], tuple[str, str]]]) -> list[Any]:
-    """Connections grouped by source component: (its slave, the references read in one
-    call, and where each value goes)."""
-    grouped: dict[str, tuple[Any, list[int], list[tuple[Any, int]]]] = {}
-    for (a, av), (b, bv) in connections:
-        _, refs, targets = grouped.setdefault(a, (comps[a].slave, [], []))
-        refs.append(comps[a].ref(av))
-        targets.append((comps[b].slave, comps[b].ref(bv)))
-    return list(grouped.values())
+@dataclass(frozen=True)
+class Coupling:
+    """The order of evaluation of a system, from its connections and the FMUs' direct
+    dependencies.
+
+    ``feedthrough``: the components with an output that depends directly on a connected
+    input, in the order their feedthroughs chain (a component before those it feeds).
+    ``into``: for each of them, the connections that end at it; ``rest``: all others.
+    """
+
+    feedthrough: tuple[str, ...]
+    into: dict[str, tuple[Connection, ...]]
+    rest: tuple[Connection, ...]
+
+
+def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]]
+             ) -> Coupling:
+    """The system's ``Coupling``; ``dependencies``: for each component, each output's
+    direct inputs (``crashfmu.fmu.host.direct_dependencies``).
+
+    Raises ValueError for a loop of direct feedthroughs (an algebraic loop), which a fixed
+    order of evaluation cannot resolve.
+    """
+    def drives_output(c: str, variable: str) -> bool:  # an input some output follows
+        return any(variable in deps for deps in dependencies[c].values())
+
+    through = {b for (_, _), (b, bv) in system.connections if drives_output(b, bv)}
+    # A feeds B when a connection from an output of A that follows A's inputs ends at an
+    # input of B that B's outputs follow: A must see its new inputs before B reads it.
+    feeds = {(a, b) for (a, av), (b, bv) in system.connections
+             if a in through and dependencies[a].get(av) and drives_output(b, bv)}
+    order: list[str] = []
+    visiting: set[str] = set()
+
+    def visit(c: str) -> None:
+        if c in order:
+            return
+        if c in visiting:
+            raise ValueError(f"{system.name}: the direct feedthroughs of "
+                             f"{', '.join(sorted(visiting))} form a loop (an algebraic "
+                             f"loop), which no order of evaluation resolves")
+        visiting.add(c)
+        for upstream in sorted(a for a, b in feeds if b == c):
+            visit(upstream)
+        visiting.discard(c)
+        order.append(c)
+
+    for c in system.components:
+        if c in through:
+            visit(c)
+    into = {c: tuple(link for link in system.connections if link[1][0] == c) for c in order}
+    rest = tuple(link for link in system.connections if link[1][0] not in through)
+    return Coupling(tuple(order), into, rest)
 
 
 class SystemInstances:
@@ -136,7 +142,16 @@ class SystemInstances:
     study's worker extracts and instantiates each FMU once."""
 
     def __init__(self, fmus: dict[str, Path]) -> None:
-        self.components = {name: _Component(path, name) for name, path in fmus.items()}
+        from ..fmu.host import FmuInstance, direct_dependencies
+
+        self.components: dict[str, FmuInstance] = {}
+        try:
+            for name, path in fmus.items():
+                self.components[name] = FmuInstance(path, name)
+        except Exception:
+            self.close()
+            raise
+        self.dependencies = {name: direct_dependencies(path) for name, path in fmus.items()}
         self.used = False
 
     def run(self, system: SystemDefinition, *, step: float | None = None,
@@ -144,9 +159,9 @@ class SystemInstances:
         """``run_fmpy`` on these instances (fmi2Reset first, after the first run)."""
         if self.used:
             for comp in self.components.values():
-                comp.slave.reset()
+                comp.reset()
         self.used = True
-        return _run(system, self.components, step, stop, scheme)
+        return _run(system, self, step, stop, scheme)
 
     def close(self) -> None:
         """Free every instance (once: a second call does nothing)."""
@@ -157,10 +172,12 @@ class SystemInstances:
 
 def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | None = None,
              stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
-    """Run the system with the project's master; return the ``HISTORY_COLUMNS`` record.
+    """Run the system with the project's master; return its record (``time`` and the
+    system's recorded columns, SI units).
 
     ``fmus`` maps each component to its .fmu. Raises ValueError for a bad step, stop or
-    scheme; fmpy's FMICallException when an FMU refuses a call.
+    scheme or an algebraic loop; RuntimeError quoting the FMU when it refuses a bound value;
+    fmpy's FMICallException when an FMU refuses a call.
     """
     instances = SystemInstances({name: fmus[name] for name in system.components})
     try:
@@ -169,30 +186,45 @@ def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | N
         instances.close()
 
 
-def _run(system: SystemDefinition, comps: dict[str, _Component], step: float | None,
+def _links(comps: dict[str, Any], connections: tuple[Connection, ...]) -> list[Any]:
+    """Connections grouped by source component: (its slave, the references read in one
+    call, and where each value goes)."""
+    grouped: dict[str, tuple[Any, list[int], list[tuple[Any, int]]]] = {}
+    for (a, av), (b, bv) in connections:
+        _, refs, targets = grouped.setdefault(a, (comps[a].slave, [], []))
+        refs.append(comps[a].ref(av))
+        targets.append((comps[b].slave, comps[b].ref(bv)))
+    return list(grouped.values())
+
+
+def _run(system: SystemDefinition, instances: SystemInstances, step: float | None,
          stop: float | None, scheme: str) -> np.ndarray:
     if scheme not in SCHEMES:
         raise ValueError(f"scheme {scheme!r} is not known; use one of {', '.join(SCHEMES)}")
+    comps = instances.components
     h = system.step_size if step is None else step
     n = _steps(h, system.stop_time if stop is None else stop)
+    plan = coupling(system, instances.dependencies)
     for name, comp in comps.items():
-        comp.initialize(system.bound(name))
-    into_belt = _links(comps, [c for c in system.connections if c[1][0] == "belt"])
-    from_belt = _links(comps, [c for c in system.connections if c[1][0] != "belt"])
-    every_link = _links(comps, list(system.connections))
+        comp.initialize_checked(system.bound(name))
+    into = [_links(comps, plan.into[c]) for c in plan.feedthrough]
+    rest = _links(comps, plan.rest)
+    every_link = _links(comps, tuple(system.connections))
+    outputs = {c: [name for name, v in comp.variables.items() if v.causality == "output"]
+               for c, comp in comps.items()}
+    columns = record_columns(system, outputs)
     # One getReal per component for what is recorded: each FMI call through fmpy
     # costs some microseconds, whatever it reads.
     recorded = []
     for name, comp in comps.items():
-        columns = [col for col, (c, _, _) in HISTORY_COLUMNS.items() if c == name]
-        if columns:
-            recorded.append((comp.slave, [comp.ref(HISTORY_COLUMNS[col][1])
-                                          for col in columns], columns))
-    out = np.empty(n + 1, dtype=[(c, np.float64) for c in HISTORY_COLUMNS])
+        mine = [col for col, (c, _) in columns.items() if c == name]
+        if mine:
+            recorded.append((comp.slave, [comp.ref(columns[col][1]) for col in mine], mine))
+    out = np.empty(n + 1, dtype=[("time", np.float64)] + [(c, np.float64) for c in columns])
 
     def exchange(links: list[Any]) -> None:
-        # Every value is read before any is set: setting the belt's inputs first would
-        # change the tension read after them within the same exchange.
+        # Every value is read before any is set: setting a feedthrough's inputs first would
+        # change what it outputs within the same exchange.
         values = [src.getReal(srefs) for src, srefs, _ in links]
         incoming: dict[Any, tuple[list[int], list[float]]] = {}
         for (_, _, targets), read in zip(links, values, strict=True):
@@ -205,24 +237,30 @@ def _run(system: SystemDefinition, comps: dict[str, _Component], step: float | N
 
     def record(i: int, t: float) -> None:
         out["time"][i] = t
-        for slave, refs, columns in recorded:
-            for col, value in zip(columns, slave.getReal(refs), strict=True):
+        for slave, refs, names in recorded:
+            for col, value in zip(names, slave.getReal(refs), strict=True):
                 out[col][i] = value
 
-    exchange(into_belt)  # the belt sees the motion at t = 0 before anyone reads it
+    def settle() -> None:  # each feedthrough sees what feeds it now, in chain order
+        for links in into:
+            exchange(links)
+
+    settle()
     record(0, 0.0)
-    order = [c for c in comps if c != "belt"] + (["belt"] if "belt" in comps else [])
+    # Feedthroughs step last: their doStep reads the inputs they were last given.
+    order = [c for c in comps if c not in plan.feedthrough] + list(plan.feedthrough)
+    slaves = [comps[c].slave for c in order]
     t = 0.0
     for i in range(1, n + 1):
         if scheme == "jacobi":
             exchange(every_link)
-            for name in order:
-                comps[name].slave.doStep(t, h)
+            for slave in slaves:
+                slave.doStep(t, h)
         else:
-            exchange(from_belt)  # the tension at t, of the motion at t
-            for name in order:
-                comps[name].slave.doStep(t, h)
-            exchange(into_belt)  # the motion at t + h: the tension follows it
+            exchange(rest)  # what the feedthroughs output at t, of the state at t
+            for slave in slaves:
+                slave.doStep(t, h)
+            settle()  # the state at t + h: the feedthroughs follow it
         t = i * h
         record(i, t)
     return out
@@ -231,9 +269,9 @@ def _run(system: SystemDefinition, comps: dict[str, _Component], step: float | N
 def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | None = None,
                  overrides: dict[str, float] | None = None) -> np.ndarray:
     """Run a .ssp with libcosim (its bindings applied by libcosim itself); ``overrides``
-    ("component.param" -> value) are set as initial values on top. Returns the
-    ``HISTORY_COLUMNS`` record from the first communication point on (libcosim shows
-    nothing before its first step).
+    ("component.param" -> value) are set as initial values on top. Returns the same record
+    as ``run_fmpy`` from the first communication point on (libcosim shows nothing before
+    its first step).
 
     libcosim counts time in whole nanoseconds: a step that rounds to 0 ns is refused here
     (libcosim itself accepts it and crashes on the next call).
@@ -253,29 +291,34 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
     execution = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=step_ns)
     index = {name: execution.slave_index_from_instance_name(name)
              for name in system.components}
-    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
-            for name, i in index.items()}
+    variables = {name: {v.name.decode(): v for v in execution.slave_variables(i)}
+                 for name, i in index.items()}
+    refs = {name: {n: v.reference for n, v in found.items()}
+            for name, found in variables.items()}
     for key, value in (overrides or {}).items():
         component, _, param = key.partition(".")
         execution.real_initial_value(index[component], refs[component][param], float(value))
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
+    outputs = {c: [n for n, v in found.items() if _is_output(v)]
+               for c, found in variables.items()}
+    columns = record_columns(system, outputs)
     # libcosim initialises its FMUs in the first step and shows nothing before it: the
     # record starts at the first communication point, t = step.
-    out = np.empty(n, dtype=[(c, np.float64) for c in HISTORY_COLUMNS])
+    out = np.empty(n, dtype=[("time", np.float64)] + [(c, np.float64) for c in columns])
     # One observer call per component for all that is recorded from it.
-    columns = [(index[c], [refs[c][v] for col, (cc, v, _) in HISTORY_COLUMNS.items()
-                           if cc == c],
-                [col for col, (cc, _, _) in HISTORY_COLUMNS.items() if cc == c])
-               for c in system.components]
+    wanted = [(index[c], [refs[c][v] for cc, v in columns.values() if cc == c],
+               [col for col, (cc, _) in columns.items() if cc == c])
+              for c in system.components]
     for i in range(n):
         if not execution.step():
             raise RuntimeError(f"libcosim could not take step {i + 1} (t = {i * h:g} s)")
         out["time"][i] = (i + 1) * step_ns * 1e-9
-        for slave, wanted, names in columns:
-            for col, value in zip(names, observer.last_real_values(slave, wanted),
-                                  strict=True):
-                out[col][i] = value
+        for slave, vrs, names in wanted:
+            if vrs:
+                for col, value in zip(names, observer.last_real_values(slave, vrs),
+                                      strict=True):
+                    out[col][i] = value
         if i == 0:  # initialised now: every bound value must read back
             for key, value in {**system.parameters, **(overrides or {})}.items():
                 component, _, param = key.partition(".")
@@ -284,3 +327,9 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
                     raise RuntimeError(f"{key} reads {got!r} in libcosim, not the bound "
                                        f"{value!r}: the binding did not take")
     return out
+
+
+def _is_output(variable: Any) -> bool:
+    from libcosimpy.CosimEnums import CosimVariableCausality
+
+    return bool(variable.causality == CosimVariableCausality.OUTPUT)

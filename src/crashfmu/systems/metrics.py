@@ -1,7 +1,9 @@
 """What a restraint engineer reads off a coupled run: occupant load, excursion, belt force.
 
-Every function takes the record of a system run (``crashfmu.systems.master.HISTORY_COLUMNS``:
-time [s], vehicle, occupant and belt signals in SI units).
+Every function takes the record of a system run: ``time`` [s] and the columns the system
+records, in SI units. The metrics read the columns of the belted-occupant systems
+(``system_models/systems/``: ``a_occupant``, ``excursion``, ``belt_force``, ``crush``,
+``v_vehicle``, ``v_occupant``); a metric whose columns a system does not record is None.
 
 Ride-down efficiency follows the energy split of Huang, *Vehicle Crash Mechanics* (CRC
 Press 2002): the restraint's force F does the work ``int F v_occupant dt`` on the occupant,
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..closed_form import G_STANDARD
+from ..model.spec import G_STANDARD
 from ..pulse.metrics import clip_3ms
 
 __all__ = ["SYSTEM_METRICS", "ride_down_efficiency", "system_metrics"]
@@ -63,19 +65,29 @@ def ride_down_efficiency(run: np.ndarray, occupant_mass: float,
     return ride_down / energy
 
 
-def system_metrics(run: np.ndarray, occupant_mass: float,
-                   occupant_speed: float) -> dict[str, float | None]:
+def system_metrics(run: np.ndarray, occupant_mass: float | None,
+                   occupant_speed: float | None) -> dict[str, float | None]:
     """Every metric of ``SYSTEM_METRICS`` for one run, in its unit (None: not in the run);
-    the occupant's mass [kg] and initial speed [m/s] give its initial kinetic energy."""
+    the occupant's mass [kg] and initial speed [m/s] give its initial kinetic energy
+    (None: the system has no occupant to share it out)."""
+    has = set(run.dtype.names or ())
     t = np.asarray(run["time"])
-    decel = -np.asarray(run["a_occupant"])
-    pulling = np.flatnonzero(np.asarray(run["belt_force"]) > 0.0)
-    return {
-        "occupant_peak_deceleration": float(np.max(decel)) / G_STANDARD,
-        "occupant_clip_3ms": clip_3ms(t, decel) / G_STANDARD if t[-1] > 0.003 else None,
-        "max_excursion": float(np.max(run["excursion"])),
-        "peak_belt_force": float(np.max(run["belt_force"])),
-        "belt_engage_time": float(t[pulling[0]]) if pulling.size else None,
-        "vehicle_max_crush": float(np.max(run["crush"])),
-        "ride_down_efficiency": ride_down_efficiency(run, occupant_mass, occupant_speed),
-    }
+    found: dict[str, float | None] = dict.fromkeys(SYSTEM_METRICS)
+    if "a_occupant" in has:
+        decel = -np.asarray(run["a_occupant"])
+        found["occupant_peak_deceleration"] = float(np.max(decel)) / G_STANDARD
+        found["occupant_clip_3ms"] = (clip_3ms(t, decel) / G_STANDARD if t[-1] > 0.003
+                                      else None)
+    if "excursion" in has:
+        found["max_excursion"] = float(np.max(run["excursion"]))
+    if "belt_force" in has:
+        pulling = np.flatnonzero(np.asarray(run["belt_force"]) > 0.0)
+        found["peak_belt_force"] = float(np.max(run["belt_force"]))
+        found["belt_engage_time"] = float(t[pulling[0]]) if pulling.size else None
+    if "crush" in has:
+        found["vehicle_max_crush"] = float(np.max(run["crush"]))
+    if {"belt_force", "v_vehicle", "v_occupant"} <= has and occupant_mass is not None \
+            and occupant_speed is not None:
+        found["ride_down_efficiency"] = ride_down_efficiency(run, occupant_mass,
+                                                             occupant_speed)
+    return found

@@ -23,9 +23,13 @@ from scipy.integrate import solve_ivp
 from ..model.belt import BeltParameters
 from ..model.occupant import OccupantParameters
 from ..model.parameters import CrashParameters
-from .master import HISTORY_COLUMNS
 
-__all__ = ["integrate_system"]
+#: The columns of the record, as the belted-occupant systems name them (their TOML's
+#: ``[record]``), so that a co-simulation and this model compare column by column.
+COLUMNS = ("time", "x_vehicle", "v_vehicle", "a_vehicle", "crush", "x_occupant",
+           "v_occupant", "a_occupant", "belt_force", "excursion", "payout")
+
+__all__ = ["COLUMNS", "integrate_system"]
 
 _FREE, _LOADING, _UNLOADING = 0, 1, 2
 _SLACK, _TAUT, _LIMIT = "slack", "taut", "limit"
@@ -37,7 +41,7 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
     """Integrate vehicle, belt and occupant together; sample at ``time`` [s] (from 0).
 
     ``two_way``: the belt's tension also pulls the vehicle forward (its F_ext).
-    Returns a record with the columns of ``crashfmu.systems.master.HISTORY_COLUMNS``.
+    Returns a record with the columns ``COLUMNS``.
     """
     t_eval = np.asarray(time, dtype=float)
     if t_eval.ndim != 1 or t_eval[0] != 0 or np.any(np.diff(t_eval) <= 0):
@@ -46,7 +50,7 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
     e2 = vehicle.e ** 2
     mo = occupant.mass
     kb, cb, limit = belt.stiffness, belt.damping, belt.load_limit
-    out = np.zeros(t_eval.size, dtype=[(c, np.float64) for c in HISTORY_COLUMNS])
+    out = np.zeros(t_eval.size, dtype=[(c, np.float64) for c in COLUMNS])
     out["time"] = t_eval
 
     # The discrete state: vehicle phase and peak crush, belt mode, payout, fired.

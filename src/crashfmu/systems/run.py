@@ -14,12 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from .master import HISTORY_COLUMNS, SCHEMES, run_fmpy, run_libcosim, system_fmus
+from ..model.spec import Parameter, check_parameter, close_match
+from ..registry import MODELS
+from .master import SCHEMES, run_fmpy, run_libcosim, system_fmus
 from .metrics import SYSTEM_METRICS, system_metrics
 from .ssp import SystemDefinition, read_ssp
 
-__all__ = ["ENGINES", "SystemRun", "check_overrides", "metrics_of", "run_system",
-           "with_overrides", "write_system_run"]
+__all__ = ["ENGINES", "SystemRun", "check_overrides", "metrics_of", "parameter_tables",
+           "record_units", "run_system", "with_overrides", "write_system_run"]
 
 ENGINES = ("libcosim", "fmpy")
 
@@ -44,8 +46,8 @@ def run_system(ssp: str | Path, *, engine: str = "libcosim", scheme: str | None 
 
     ``scheme``: "jacobi" (libcosim's only one, and the default) or "resolved" (the fmpy
     master only; see ``crashfmu.systems.master``). ``overrides``: "component.param" ->
-    value on top of the .ssp's bindings; a vehicle speed given without an occupant speed
-    moves the occupant's along, since both start together.
+    value on top of the .ssp's bindings; a parameter that follows another (the occupant's
+    speed follows the vehicle's) moves along with it unless it is given too.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
@@ -68,42 +70,63 @@ def run_system(ssp: str | Path, *, engine: str = "libcosim", scheme: str | None 
 def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None
                    ) -> tuple[SystemDefinition, dict[str, float], list[str]]:
     """The system with some bound values changed, the changes, and notes on them: a
-    vehicle speed given without an occupant speed moves the occupant's along, since both
-    start together."""
+    parameter that follows another (``SystemDefinition.follows``) moves along with it
+    unless it is given too."""
     values = dict(overrides or {})
     notes = []
-    if "vehicle.speed" in values and "occupant.speed" not in values \
-            and "occupant.speed" in system.parameters:
-        values["occupant.speed"] = values["vehicle.speed"]
-        notes.append(f"occupant.speed set to vehicle.speed = {values['vehicle.speed']:g} m/s "
-                     f"(they start together; --set occupant.speed=... to differ)")
+    for follower, source in system.follows.items():
+        if source in values and follower not in values:
+            values[follower] = values[source]
+            notes.append(f"{follower} set to {source} = {values[source]:g} "
+                         f"{_unit(system, source)} (it follows {source}; --set "
+                         f"{follower}=... to differ)")
     return system.with_parameters(values), values, notes
+
+
+def _unit(system: SystemDefinition, key: str) -> str:
+    component, _, param = key.partition(".")
+    model = MODELS.get(system.components.get(component, ""))
+    if model is None or param not in model.spec.parameters:
+        return ""
+    return model.spec.parameters[param].unit
+
+
+def parameter_tables(system: SystemDefinition) -> dict[str, dict[str, Parameter]]:
+    """The parameter table of each component of a system whose model is registered."""
+    return {c: MODELS[m].spec.parameters for c, m in system.components.items() if m in MODELS}
 
 
 def check_overrides(system: SystemDefinition, overrides: dict[str, float]) -> None:
     """Refuse, with the parameter table's words, a value a component would refuse: before
     a run, not as an FMU's refused step halfway through it."""
-    from ..model.belt import BELT_PARAMETERS
-    from ..model.occupant import OCCUPANT_PARAMETERS
-    from ..model.parameters import PARAMETERS, check_parameter
-
-    tables = {"CrashPulse": PARAMETERS, "Occupant": OCCUPANT_PARAMETERS,
-              "Belt": BELT_PARAMETERS}
+    tables = parameter_tables(system)
     for key, value in overrides.items():
         component, _, param = key.partition(".")
-        table = tables.get(system.components.get(component, ""), {})
-        if param not in table:
-            raise ValueError(f"{key} is not a parameter of {system.name}")
-        check_parameter(param, value, table)
+        if component not in tables:
+            raise ValueError(f"{key} is not a parameter of {system.name}: it has no "
+                             f"component {component}{close_match(component, tables)}")
+        if param not in tables[component]:
+            raise ValueError(f"{key} is not a parameter of {system.name}"
+                             f"{close_match(key, _keys(tables))}")
+        check_parameter(param, value, tables[component])
+
+
+def _keys(tables: dict[str, dict[str, Parameter]]) -> list[str]:
+    return [f"{c}.{p}" for c, table in tables.items() for p in table]
 
 
 def metrics_of(system: SystemDefinition, record: np.ndarray) -> dict[str, float | None]:
-    """The system metrics of a run, with the occupant's bound mass and initial speed."""
-    from ..model.occupant import OCCUPANT_PARAMETERS
-
-    occupant = {name: system.parameters.get(f"occupant.{name}", p.default)
-                for name, p in OCCUPANT_PARAMETERS.items()}
-    return system_metrics(record, occupant["mass"], occupant["speed"])
+    """The system metrics of a run, with its occupant's bound mass and initial speed (its
+    model's defaults where nothing is bound); the energy shares are None in a system that
+    names no occupant."""
+    mass = speed = None
+    if system.occupant:
+        table = parameter_tables(system).get(system.occupant, {})
+        bound = system.bound(system.occupant)
+        if "mass" in table and "speed" in table:
+            mass = bound.get("mass", table["mass"].default)
+            speed = bound.get("speed", table["speed"].default)
+    return system_metrics(record, mass, speed)
 
 
 def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = None
@@ -118,7 +141,8 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
              "png": out / f"{stem}.png"}
     with paths["csv"].open("w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow([f"{col} [{unit}]" for col, (_, _, unit) in HISTORY_COLUMNS.items()])
+        units = record_units(run.system, run.record.dtype.names or ())
+        writer.writerow([f"{col} [{unit}]" for col, unit in units.items()])
         for row in run.record:
             writer.writerow([f"{value:.12g}" for value in row])
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
@@ -126,6 +150,21 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
         f"step {run.step * 1e3:g} ms"))
     return paths
+
+
+def record_units(system: SystemDefinition, columns: tuple[str, ...]) -> dict[str, str]:
+    """The unit of each of a run's columns (``time`` first, then what the system records,
+    by default ``component.variable``), from the models' specs; "" for a component whose
+    model is not registered."""
+    units = {"time": "s"}
+    for column in columns[1:]:
+        component, variable = system.record.get(column) or tuple(column.split(".", 1))
+        model = MODELS.get(system.components.get(component, ""))
+        try:
+            units[column] = model.spec.unit_of(variable) if model else ""
+        except KeyError:
+            units[column] = ""
+    return units
 
 
 def metrics_payload(run: SystemRun) -> dict[str, Any]:

@@ -1,10 +1,15 @@
 """Systems of coupled FMUs as SSP 1.0: the definition, writing a .ssp, reading one back.
 
 A system's source is a small TOML file in ``system_models/systems/`` (components, bound
-parameter values, connections). ``write_ssp`` turns it into an SSP 1.0 archive: the
-``SystemStructure.ssd`` with inline ParameterBindings on each component, and the FMUs under
-``resources/``. ``read_ssp`` reads any such archive (or folder, or .ssd) back into the same
-``SystemDefinition``, which is what the project's own master runs.
+parameter values, connections, what a run records). ``write_ssp`` turns it into an SSP 1.0
+archive: the ``SystemStructure.ssd`` with inline ParameterBindings on each component, and
+the FMUs under ``resources/``. ``read_ssp`` reads any such archive (or folder, or .ssd) back
+into the same ``SystemDefinition``, which is what the project's own master runs.
+
+What SSP has no element for travels in an annotation of the system
+(``type="org.crashfmu.system"``), which other tools skip: the recorded columns, the
+parameters that follow another one unless set (an occupant starts at the vehicle's speed),
+and the component whose energy the restraint metrics share out.
 """
 
 from __future__ import annotations
@@ -20,7 +25,10 @@ __all__ = ["SystemDefinition", "load_system_source", "read_ssp", "write_ssp"]
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-_NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV}
+#: The namespace and annotation type of what crashfmu adds to a system (see above).
+CRASHFMU = "urn:crashfmu:system:1"
+ANNOTATION = "org.crashfmu.system"
+_NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "cf": CRASHFMU}
 
 
 @dataclass(frozen=True)
@@ -38,6 +46,15 @@ class SystemDefinition:
     description: str = ""
     sources: dict[str, str] = field(default_factory=dict)  #: component -> FMU in the archive
     container: bool = False  #: crashfmu build also packs it as one container FMU
+    #: What a run records at each communication point: column -> (component, variable).
+    #: Empty: every output of every component, as "component.variable".
+    record: dict[str, tuple[str, str]] = field(default_factory=dict)
+    #: Parameters that take another's value unless set themselves: "occupant.speed" ->
+    #: "vehicle.speed" (both start together).
+    follows: dict[str, str] = field(default_factory=dict)
+    #: The component whose mass and initial speed give the energy the restraint metrics
+    #: share out ("" if the system has none).
+    occupant: str = ""
 
     def with_parameters(self, values: dict[str, float]) -> SystemDefinition:
         """A copy with some bound values changed ("component.param" -> value).
@@ -58,27 +75,56 @@ class SystemDefinition:
         return {k[len(prefix):]: v for k, v in self.parameters.items() if k.startswith(prefix)}
 
 
+def _dotted(text: str, where: str) -> tuple[str, str]:
+    component, dot, variable = str(text).partition(".")
+    if not (dot and component and variable):
+        raise ValueError(f"{where} = {text!r}: write COMPONENT.VARIABLE, e.g. vehicle.x")
+    return component, variable
+
+
 def load_system_source(path: str | Path) -> SystemDefinition:
-    """A system from its TOML source (see ``system_models/systems/``)."""
-    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    connections = []
-    for item in data.get("connections", []):
-        start, end = (tuple(item[k].split(".", 1)) for k in ("from", "to"))
-        connections.append((start, end))
-    return SystemDefinition(
-        name=data["name"], components=dict(data["components"]),
-        parameters={k: float(v) for k, v in data.get("parameters", {}).items()},
-        connections=tuple(connections),
-        stop_time=float(data.get("stop_time", 0.15)),
-        step_size=float(data.get("step_size", 1e-4)),
-        description=str(data.get("description", "")),
-        container=bool(data.get("container", False)))
+    """A system from its TOML source (see ``system_models/systems/``).
+
+    Raises ValueError naming the file and the key for what cannot be right: a component
+    that is not declared, a name that is not COMPONENT.VARIABLE.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        components = dict(data["components"])
+        connections = tuple((_dotted(item["from"], "from"), _dotted(item["to"], "to"))
+                            for item in data.get("connections", []))
+        record = {str(column): _dotted(source, f"[record] {column}")
+                  for column, source in data.get("record", {}).items()}
+        system = SystemDefinition(
+            name=data["name"], components=components,
+            parameters={k: float(v) for k, v in data.get("parameters", {}).items()},
+            connections=connections,
+            stop_time=float(data.get("stop_time", 0.15)),
+            step_size=float(data.get("step_size", 1e-4)),
+            description=str(data.get("description", "")),
+            container=bool(data.get("container", False)), record=record,
+            follows={str(k): str(v) for k, v in data.get("follows", {}).items()},
+            occupant=str(data.get("metrics", {}).get("occupant", "")))
+    except (KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as error:
+        raise ValueError(f"{path}: {error}") from None
+    used = [c for link in system.connections for c, _ in link]
+    used += [c for c, _ in system.record.values()]
+    used += [key.partition(".")[0] for key in (*system.parameters, *system.follows,
+                                               *system.follows.values())]
+    used += [system.occupant] if system.occupant else []
+    unknown = sorted(set(used) - set(system.components))
+    if unknown:
+        raise ValueError(f"{path}: {', '.join(unknown)} is not a component of {system.name} "
+                         f"(its components: {', '.join(system.components)})")
+    return system
 
 
 def _ssd(system: SystemDefinition) -> bytes:
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("ssv", SSV)
+    ET.register_namespace("cf", CRASHFMU)
     root = ET.Element(f"{{{SSD}}}SystemStructureDescription",
                       {"version": "1.0", "name": system.name})
     if system.description:
@@ -113,6 +159,18 @@ def _ssd(system: SystemDefinition) -> bytes:
     for (a, av), (b, bv) in system.connections:
         ET.SubElement(connections, f"{{{SSD}}}Connection", {
             "startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
+    if system.record or system.follows or system.occupant:
+        annotations = ET.SubElement(sys_el, f"{{{SSC}}}Annotations")
+        annotation = ET.SubElement(annotations, f"{{{SSC}}}Annotation", {"type": ANNOTATION})
+        ours = ET.SubElement(annotation, f"{{{CRASHFMU}}}System")
+        for column, (component, variable) in system.record.items():
+            ET.SubElement(ours, f"{{{CRASHFMU}}}Record",
+                          {"column": column, "element": component, "variable": variable})
+        for parameter, source in system.follows.items():
+            ET.SubElement(ours, f"{{{CRASHFMU}}}Follows",
+                          {"parameter": parameter, "source": source})
+        if system.occupant:
+            ET.SubElement(ours, f"{{{CRASHFMU}}}Metrics", {"occupant": system.occupant})
     ET.SubElement(root, f"{{{SSD}}}DefaultExperiment",
                   {"startTime": "0.0", "stopTime": repr(system.stop_time)})
     ET.indent(root)
@@ -126,7 +184,7 @@ def write_ssp(system: SystemDefinition, fmus: dict[str, Path], target: str | Pat
     members = {"SystemStructure.ssd": _ssd(system)}
     for model in sorted(set(system.components.values())):
         members[f"resources/{model}.fmu"] = Path(fmus[model]).read_bytes()
-    from ..fmu.build import write_archive
+    from ..archive import write_archive
 
     return write_archive(members, target)
 
@@ -172,6 +230,18 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     experiment = root.find("ssd:DefaultExperiment", _NS)
     stop = float(experiment.get("stopTime", "0.15")) if experiment is not None else 0.15
+    ours = system.find(f"ssc:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
+    record: dict[str, tuple[str, str]] = {}
+    follows: dict[str, str] = {}
+    occupant = ""
+    if ours is not None:
+        record = {r.get("column", ""): (r.get("element", ""), r.get("variable", ""))
+                  for r in ours.iterfind("cf:Record", _NS)}
+        follows = {f.get("parameter", ""): f.get("source", "")
+                   for f in ours.iterfind("cf:Follows", _NS)}
+        metrics = ours.find("cf:Metrics", _NS)
+        occupant = "" if metrics is None else metrics.get("occupant", "")
     return SystemDefinition(root.get("name", path.stem), components, parameters,
                             connections, stop_time=stop,
-                            description=root.get("description", ""), sources=sources)
+                            description=root.get("description", ""), sources=sources,
+                            record=record, follows=follows, occupant=occupant)

@@ -1,10 +1,13 @@
-"""What every crashfmu pythonfmu slave shares: parameters from a table, refusals that never
-raise into pythonfmu, fast getters, and guarded state restore.
+"""What every crashfmu pythonfmu slave shares: its variables registered from the model's
+spec, refusals that never raise into pythonfmu, fast getters, and guarded state restore.
 
 pythonfmu 0.7.0 turns a Python exception in a slave method into fmi2Fatal and releases the
 instance twice (a later segfault of the host), so nothing here raises: problems are logged
 at ERROR and answered with a refused step (fmi2Discard). Bundled into each FMU under this
 name of its own (crashfmu_<model>_kit); it imports only the standard library and pythonfmu.
+
+A slave is then a few lines: its spec, how to build its physics from parameter values, and
+its step (see ``SpecSlave``).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 _UNREADABLE = "__crashfmu_unreadable_state__"
@@ -26,30 +29,84 @@ def described(table: dict[str, Any], name: str) -> str:
     return f"{entry.description} [{entry.unit}]" if entry.unit else entry.description
 
 
-class ParameterSlave(Fmi2Slave):
-    """A slave whose fixed parameters come from one table and build one model object.
+class SpecSlave(Fmi2Slave):
+    """A slave whose variables all come from its model's spec (``crashfmu.model.spec``).
 
-    Subclasses set ``model_label``, call ``setup(table, build)`` in ``__init__``, register
-    their own variables, call ``index_getters()`` last, and implement ``step(t, h)``,
-    which may raise (ValueError or RuntimeError, for a step the model refuses): the
-    refusal is logged and the step Discarded.
+    Subclasses set ``spec`` (a ``ModelSpec``; the class must bear its name), implement
+    ``build(values)`` (the physics object from parameter values; may raise ValueError for
+    values it refuses) and ``step(t, h)`` (may raise ValueError or RuntimeError for a step
+    the model refuses: the refusal is logged and the step Discarded), and may give
+    ``getters`` for outputs that are computed rather than read off the physics object.
+
+    Inputs are attributes of the slave; outputs and local state are the physics object's
+    attributes (``Signal.attribute`` where the name differs) and are restored from saved
+    states; calculated parameters are the attributes of the physics object's ``params``.
     """
 
-    model_label = "model"
+    spec: Any = None
+    author = "crashfmu"
 
-    def setup(self, table: dict[str, Any], build: Callable[[dict[str, float]], Any]) -> None:
-        self._table, self._build = table, build
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.spec is not None:
+            # pythonfmu reads these from the class when it writes the model description.
+            cls.description = cls.spec.description
+            cls.default_experiment = DefaultExperiment(
+                start_time=0.0, stop_time=cls.spec.stop_time, step_size=cls.spec.step_size)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        spec = self.spec
+        self.model_label = spec.name
+        self._table = spec.parameters
         self.refusal: str | None = None  # why this instance refuses to step, if it does
         self.initialized = False  # fixed parameters are frozen once initialised ...
         self.restoring = False    # ... except while a saved state is put back
-        for name, p in table.items():
+        for name, p in spec.parameters.items():
             setattr(self, name, p.default)
             self.register_variable(Real(
                 name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                description=f"{p.description} [{p.unit}]", setter=self._parameter_setter(name)))
+                description=described(spec.parameters, name),
+                setter=self._parameter_setter(name)))
         # The model exists from the start (with the defaults), so every getter works before
         # initialisation; valid parameters set later rebuild it.
-        self.model = build(self._values())
+        self.model = self.build(self._values())
+        for name in spec.inputs:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(
+                name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                description=described(spec.inputs, name)))
+        computed = self.getters()
+        for causality, table in ((Fmi2Causality.output, spec.outputs),
+                                 (Fmi2Causality.local, spec.locals)):
+            for name, signal in table.items():
+                attribute = signal.attribute or name
+                getter = computed.get(name) or self._reader(attribute)
+                setter = None if name in computed else self._writer(
+                    attribute, int if signal.integer else float)
+                kind = Integer if signal.integer else Real
+                self.register_variable(kind(
+                    name, causality=causality,
+                    variability=(Fmi2Variability.discrete if signal.integer
+                                 else Fmi2Variability.continuous),
+                    initial=Fmi2Initial.exact, description=described(table, name),
+                    getter=getter, setter=setter))
+        for name in spec.calculated:
+            self.register_variable(Real(
+                name, causality=Fmi2Causality.calculatedParameter,
+                variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
+                description=described(spec.calculated, name),
+                getter=self._calculated_reader(name)))
+        # Getters by value reference, for the hot get_real / get_integer below.
+        self._getters = {kind: [v.getter if isinstance(v, kind) else None
+                                for v in self.vars.values()] for kind in (Real, Integer)}
+
+    def build(self, values: dict[str, float]) -> Any:
+        raise NotImplementedError
+
+    def getters(self) -> dict[str, Callable[[], Any]]:
+        """Outputs computed from the present inputs, by name (none by default)."""
+        return {}
 
     def _values(self) -> dict[str, float]:
         return {name: getattr(self, name) for name in self._table}
@@ -62,46 +119,26 @@ class ParameterSlave(Fmi2Slave):
                 return
             setattr(self, name, value)
             try:  # a valid set rebuilds the model; an invalid one is refused at init
-                self.model = self._build(self._values())
+                self.model = self.build(self._values())
             except Exception:  # noqa: BLE001 - refused at initialisation, never raised
                 return
         return set_parameter
 
-    def reader(self, name: str) -> Callable[[], Any]:
+    def _reader(self, name: str) -> Callable[[], Any]:
         """A getter of the model's attribute ``name`` (whatever model is current)."""
         return lambda: getattr(self.model, name)
 
-    def writer(self, name: str, kind: Callable[[Any], Any] = float) -> Callable[[Any], None]:
+    def _writer(self, name: str, kind: Callable[[Any], Any]) -> Callable[[Any], None]:
         """A setter of the model's attribute ``name``, for restoring a saved state."""
         return lambda value: setattr(self.model, name, kind(value))
 
-    def output(self, name: str, description: str, getter: Callable[[], Any],
-               setter: Callable[[Any], None] | None, *, integer: bool = False,
-               causality: Any = Fmi2Causality.output) -> None:
-        """Register an output (or, with ``causality``, a local state variable)."""
-        kind = Integer if integer else Real
-        self.register_variable(kind(
-            name, causality=causality,
-            variability=Fmi2Variability.discrete if integer else Fmi2Variability.continuous,
-            initial=Fmi2Initial.exact, description=description, getter=getter,
-            setter=setter))
-
-    def calculated(self, name: str, description: str, getter: Callable[[], Any]) -> None:
-        """Register a calculated parameter (fixed once the parameters are)."""
-        self.register_variable(Real(
-            name, causality=Fmi2Causality.calculatedParameter,
-            variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
-            description=description, getter=getter))
-
-    def index_getters(self) -> None:
-        """Getters by value reference, for the hot get_real / get_integer below."""
-        self._getters = {kind: [v.getter if isinstance(v, kind) else None
-                                for v in self.vars.values()] for kind in (Real, Integer)}
+    def _calculated_reader(self, name: str) -> Callable[[], Any]:
+        return lambda: getattr(self.model.params, name)
 
     # --------------------------------------------------------------------- FMI calls
     def exit_initialization_mode(self) -> None:
         try:
-            model = self._build(self._values())
+            model = self.build(self._values())
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.refusal = f"{self.model_label} refused its parameters: {error}"
             self.log(f"{self.refusal}; every step will be refused", Fmi2Status.error)

@@ -1,0 +1,64 @@
+"""Building the whole project: every registered model's FMU and every system.
+
+Above both ``crashfmu.fmu`` (one model's FMU) and ``crashfmu.systems`` (SSP archives and
+container FMUs of those FMUs), which therefore know nothing of each other's builds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .fmu.build import build_fmu
+from .registry import MODELS, sources_root, system_sources
+from .systems.container import build_container
+from .systems.ssp import load_system_source, write_ssp
+
+__all__ = ["BACKENDS", "build_all", "ensure_fmus"]
+
+#: How a model's FMU can be built: pythonfmu (Python hosts) or native C (any FMI host).
+BACKENDS = ("python", "c")
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def build_all(out_dir: str | Path, backend: str = "python") -> list[Path]:
+    """Build every registered model into ``out_dir`` (pythonfmu, or native C with
+    ``backend="c"``), and every system of ``system_models/systems/`` as an SSP 1.0 archive
+    of those FMUs beside them (and as one container FMU where its source asks for one);
+    returns their paths."""
+    if backend == "c":
+        from .fmu.native import build_native
+
+        fmus = {name: build_native(name, out_dir) for name, e in MODELS.items() if e.c_file}
+    elif backend == "python":
+        fmus = {name: build_fmu(name, out_dir) for name in MODELS}
+    else:
+        raise ValueError(f"backend {backend!r} is not known; use one of {', '.join(BACKENDS)}")
+    systems = []
+    for source in system_sources():
+        system = load_system_source(source)
+        missing = sorted(set(system.components.values()) - set(fmus))
+        if missing:  # a system of a model that this backend does not build
+            continue
+        systems.append(write_ssp(system, fmus, Path(out_dir) / f"{system.name}.ssp"))
+        if system.container:
+            components = {c: fmus[m] for c, m in system.components.items()}
+            systems.append(build_container(system, components,
+                                           Path(out_dir) / f"{system.name}.fmu"))
+    return [*fmus.values(), *systems]
+
+
+def ensure_fmus(out_dir: str | Path) -> dict[str, Path]:
+    """Every FMU and system in ``out_dir`` by its name (``CrashPulse``, ...,
+    ``BeltedOccupantTwoWay.ssp``), all built again if any is missing or older than the
+    sources."""
+    out = Path(out_dir)
+    sources = [*(_PACKAGE / "model").glob("*.py"), *(_PACKAGE / "systems").glob("*.py"),
+               *sources_root("fmu_src").rglob("*"), *sources_root("system_models").rglob("*")]
+    newest = max(p.stat().st_mtime for p in sources if p.is_file())
+    wanted = [out / f"{name}.fmu" for name in MODELS] + [
+        out / f"{load_system_source(source).name}.ssp" for source in system_sources()]
+    if any(not p.is_file() or p.stat().st_mtime < newest for p in wanted):
+        build_all(out)
+    return {p.stem if p.suffix == ".fmu" else p.name: p
+            for p in sorted(out.glob("*.fmu")) + sorted(out.glob("*.ssp"))}

@@ -1,0 +1,142 @@
+"""The registry of crashfmu's models: the one place that lists them.
+
+Each entry joins a model's spec (its variables, units and ranges, stated once in its
+physics module under ``crashfmu.model``) to its folder: the pythonfmu slave, the C model
+file and the README with the equations, side by side. The builds, the command line, the
+systems and the studies look models up here by name; nothing else names a model.
+
+Adding a model is one folder and one entry (``CONTRIBUTING.md`` gives the steps); a model
+made outside the project (a test's, a user's) is added at run time with ``register``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from .model import belt, occupant, parameters
+from .model.spec import ModelSpec, Parameter, close_match
+from .units import kind_of_unit
+
+__all__ = ["MODELS", "ModelEntry", "entry", "load_physics", "register", "sources_root",
+           "system_sources"]
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def sources_root(root: str) -> Path:
+    """A sources folder (``fmu_src/`` or ``system_models/``) of the checkout, or its copy
+    inside a wheel (``crashfmu/_fmu_src/``)."""
+    for candidate in (_PACKAGE.parents[1] / root, _PACKAGE / f"_{root}"):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError(f"the FMU sources ({root}/) were not found beside the package")
+
+
+@dataclass(frozen=True)
+class ModelEntry:
+    """One model: its spec and where its sources live.
+
+    ``folder`` is relative to the project's sources (``fmu_src/crashpulse``) or absolute;
+    it holds the slave script ``slave``, the C model file ``c_file`` (None: no native
+    build) and ``README.md``. ``physics`` names a module of the folder's own that is bundled
+    beside ``crashfmu.model`` (for models made outside the project); the project's models
+    keep their physics in ``crashfmu.model``.
+    """
+
+    spec: ModelSpec
+    folder: str | Path
+    slave: str
+    c_file: str | None = None
+    physics: str | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def path(self) -> Path:
+        """The model's folder on this machine."""
+        folder = Path(self.folder)
+        if folder.is_absolute():
+            return folder
+        root, _, rest = str(self.folder).partition("/")
+        return sources_root(root) / rest
+
+    @property
+    def package(self) -> str:
+        """The name ``crashfmu.model`` travels under inside this model's FMU. Each FMU has
+        its own: Python caches a module by name for the whole host process, so two FMUs
+        sharing one would run whichever copy came first."""
+        return f"crashfmu_{self.name.lower()}_model"
+
+    @property
+    def kit(self) -> str:
+        """The name the slave kit travels under inside this model's FMU (see ``package``)."""
+        return f"crashfmu_{self.name.lower()}_kit"
+
+    def kinds(self) -> dict[str, str]:
+        """The quantity kind of each parameter (length, speed, force, ...), from its unit:
+        what the command line accepts units for."""
+        return {name: kind_of_unit(p.unit) for name, p in self.spec.parameters.items()}
+
+
+#: The project's models, by name.
+MODELS: dict[str, ModelEntry] = {
+    e.name: e
+    for e in (
+        ModelEntry(parameters.SPEC, "fmu_src/crashpulse", "crashpulse_slave.py",
+                   "crashpulse_model.c"),
+        ModelEntry(occupant.SPEC, "system_models/occupant", "occupant_slave.py",
+                   "occupant_model.c"),
+        ModelEntry(belt.SPEC, "system_models/belt", "belt_slave.py", "belt_model.c"),
+    )
+}
+
+
+def entry(name: str) -> ModelEntry:
+    """A registered model by name; ValueError with the close match if there is none."""
+    try:
+        return MODELS[name]
+    except KeyError:
+        raise ValueError(f"{name}: no such model{close_match(name, MODELS)}; the models are "
+                         f"{', '.join(MODELS)}") from None
+
+
+def register(model: ModelEntry) -> ModelEntry:
+    """Add a model to the registry (a model of a test or a user, in a folder of its own)."""
+    if model.name in MODELS and MODELS[model.name] != model:
+        raise ValueError(f"a model named {model.name} is already registered")
+    MODELS[model.name] = model
+    return model
+
+
+def load_physics(path: str | Path) -> ModelSpec:
+    """The ``SPEC`` of a physics module kept in a model's own folder.
+
+    The module is loaded as a part of ``crashfmu.model``, so that it imports the spec
+    classes relatively (``from .spec import ModelSpec``) here and inside its FMU alike.
+    """
+    path = Path(path)
+    name = f"crashfmu.model.{path.stem}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ValueError(f"{path}: cannot be loaded as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    found = getattr(module, "SPEC", None)
+    if not isinstance(found, ModelSpec):
+        raise ValueError(f"{path}: has no SPEC (a crashfmu.model.spec.ModelSpec)")
+    return found
+
+
+def system_sources() -> list[Path]:
+    """The systems' TOML sources in ``system_models/systems/``."""
+    return sorted((sources_root("system_models") / "systems").glob("*.toml"))
+
+
+def parameter_table(model: str) -> dict[str, Parameter]:
+    """The parameters of a registered model."""
+    return entry(model).spec.parameters
