@@ -1,0 +1,130 @@
+"""What the subcommands share: quantities with units, output folders, the crash parameters
+as options."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import zipfile
+from pathlib import Path
+
+from ..model.parameters import PARAMETERS, CrashParameters
+from ..registry import MODELS
+from ..units import bare_number_warning, parse_quantity
+
+__all__ = ["VELOCITY_UNIT_HELP", "add_parameter_options", "as_given", "crashpulse_file",
+           "figure_path", "fmt", "output_folder", "parameters_from_args", "quantity"]
+
+_KINDS = MODELS["CrashPulse"].kinds()
+_EXAMPLES = {"mass": "1500", "speed": "50km/h", "x_max": "636mm", "e": "0.157", "g": "9.81"}
+VELOCITY_UNIT_HELP = "unit of velocity in the figures: m/s or km/h (default m/s)"
+
+
+def quantity(text: str | float, kind: str, name: str) -> float:
+    """``parse_quantity``, and a warning on stderr when a bare number looks like a unit
+    was left out (a crush of 636 m)."""
+    warning = bare_number_warning(text, kind, name)
+    if warning:
+        print(f"crashfmu: warning: {warning}", file=sys.stderr)
+    return parse_quantity(text, kind, name)
+
+
+def output_folder(path: str, option: str) -> Path:
+    """A folder to write into: refused, in one line, if it is a file or cannot be made."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{option} {path}: is a file; give a folder to write into")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"{option} {path}: cannot be created ({error.strerror})") from None
+    return folder
+
+
+def figure_path(path: str) -> str:
+    """A file to write a figure to; a folder is refused, not silently written beside."""
+    if Path(path).is_dir():
+        raise ValueError(f"--plot {path}: is a folder; give a file name such as "
+                         f"{Path(path) / 'pulse.png'}")
+    return path
+
+
+def crashpulse_file(path: str) -> Path:
+    """An existing, readable CrashPulse FMU, or a one-line refusal saying what it is."""
+    from xml.etree import ElementTree as ET
+
+    fmu = Path(path)
+    if not fmu.exists():
+        raise ValueError(f"--fmu {path}: no such file")
+    if fmu.is_dir():
+        raise ValueError(f"--fmu {path}: is a folder; give the .fmu file")
+    try:
+        with fmu.open("rb") as f:
+            f.read(4)
+        with zipfile.ZipFile(fmu) as archive:
+            description = ET.fromstring(archive.read("modelDescription.xml"))
+    except OSError as error:
+        raise ValueError(f"--fmu {path}: cannot be read ({error.strerror})") from None
+    except (zipfile.BadZipFile, KeyError, ET.ParseError):
+        raise ValueError(f"--fmu {path}: is not an FMU (an FMU is a zip archive with a "
+                         f"modelDescription.xml)") from None
+    name = description.get("modelName")
+    if name != "CrashPulse":
+        raise ValueError(f"--fmu {path}: is an FMU of the model {name!r}; crashfmu compare "
+                         f"runs CrashPulse (build one with crashfmu build)")
+    return fmu
+
+
+def add_parameter_options(parser: argparse.ArgumentParser) -> None:
+    """Options for the model parameters, derived from the one parameter table."""
+    group = parser.add_argument_group("crash parameters (defaults: the paper's vehicle)")
+    for name, p in PARAMETERS.items():
+        group.add_argument(
+            f"--{name.replace('_', '-')}", dest=name, default=None, metavar="VALUE",
+            help=f"{p.description} [{p.unit}], allowed {p.allowed}; default {p.default:g}"
+                 f" (e.g. {_EXAMPLES[name]})")
+    group.add_argument("--rebound", default=None, metavar="SPEED",
+                       help="measured rebound speed |v'| instead of --e [m/s, km/h or "
+                            "mph], e.g. 2.18")
+
+
+def parameters_from_args(args: argparse.Namespace) -> CrashParameters:
+    """Validated parameters from parsed options (units read from the text)."""
+    values: dict[str, float] = {}
+    for name, p in PARAMETERS.items():
+        raw = getattr(args, name)
+        values[name] = p.default if raw is None else quantity(raw, _KINDS[name], name)
+    if args.rebound is not None:
+        if args.e is not None:
+            raise ValueError("give either --e or --rebound, not both")
+        rebound = quantity(args.rebound, "speed", "rebound")
+        return CrashParameters.from_rebound(values["mass"], values["speed"],
+                                            values["x_max"], rebound, g=values["g"])
+    return CrashParameters(**values)
+
+
+def fmt(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def as_given(args: argparse.Namespace, params: CrashParameters) -> str:
+    """The case as the user wrote it: their numbers and units, defaults in SI."""
+    def shown(name: str, unit: str, value: float) -> str:
+        raw = getattr(args, name, None)
+        if raw is None:
+            return f"{value:.4g} {unit}".strip()
+        text = str(raw).strip()
+        try:
+            float(text)
+        except ValueError:
+            return text  # written with its unit
+        return f"{text} {unit}".strip()  # a bare number is SI
+    case = (f"{shown('mass', 'kg', params.mass)} at {shown('speed', 'm/s', params.speed)}, "
+            f"x_max {shown('x_max', 'm', params.x_max)}, ")
+    if getattr(args, "rebound", None) is not None:
+        case += f"v' {shown('rebound', 'm/s', abs(params.v_rebound))}"
+    else:
+        case += f"e {shown('e', '', params.e)}"
+    if params.g:
+        case += f", g {shown('g', 'm/s2', params.g)}"
+    return case

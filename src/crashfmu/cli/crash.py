@@ -1,0 +1,194 @@
+"""``crashfmu invert``, ``compare``, ``demo`` and ``build``: one crash, its FMU, the demo."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+from typing import Any
+
+import numpy as np
+
+from ..closed_form import Inversion
+from .common import (
+    VELOCITY_UNIT_HELP,
+    add_parameter_options,
+    as_given,
+    crashpulse_file,
+    figure_path,
+    fmt,
+    output_folder,
+    parameters_from_args,
+    quantity,
+)
+from .pulse import add_pulse_options, invert_pulse
+
+__all__ = ["add_invert_parser", "add_parsers"]
+
+
+def _invert(args: argparse.Namespace) -> int:
+    if args.plot is not None:
+        args.plot = figure_path(args.plot)
+    if args.pulse is not None:
+        return invert_pulse(args)
+    params = parameters_from_args(args)
+    inversion = Inversion.from_parameters(params)
+    rows = [(n, float(v), u, d) for n, v, u, d in inversion.summary()]
+    if args.json:
+        payload: dict[str, Any] = {n: {"value": v, "unit": u, "meaning": d}
+                                   for n, v, u, d in rows}
+        print(json.dumps(payload, indent=2))
+    else:
+        print(f"crashfmu invert: {params.mass:g} kg at {params.speed:.4g} m/s "
+              f"({params.speed * 3.6:.4g} km/h), x_max {params.x_max * 1000:.4g} mm, "
+              f"e {params.e:.4g}")
+        width = max(len(n) for n, *_ in rows)
+        for name, value, unit, meaning in rows:
+            print(f"  {name:<{width}}  {fmt(value):>12}  {unit:<6} {meaning}")
+        if params.g != 0.0:
+            print("  (g is ignored here: the closed form above is the free impact; "
+                  "see crashfmu compare for the drop-weight variant)")
+    if args.plot:
+        from ..figures import crash_figure
+
+        t = np.linspace(0.0, 1.25 * float(inversion.t_end), 1201)
+        path = crash_figure(
+            {"closed form": inversion.history(t)}, args.plot,
+            title=(f"Closed-form crash pulse: {params.mass:g} kg at "
+                   f"{params.speed * 3.6:.4g} km/h, x_max {params.x_max * 1000:.4g} mm, "
+                   f"e {params.e:.3g}"),
+            markers={"t_m": float(inversion.t_max), "t_end": float(inversion.t_end)},
+            velocity_unit=args.velocity_unit)
+        print(f"figure written to {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from ..harness import run_comparison as run
+    from ..harness import write_comparison
+    from ..project import ensure_fmus
+
+    if args.tol is not None and not (math.isfinite(args.tol) and args.tol >= 0.0):
+        raise ValueError(f"--tol {args.tol!r} is not allowed: the tolerance is a relative "
+                         f"error, a finite number >= 0 (e.g. 1e-9)")
+    params = parameters_from_args(args)
+    step = quantity(args.step, "time", "step")
+    stop = None if args.stop_time is None else quantity(args.stop_time, "time", "stop-time")
+    fmu = crashpulse_file(args.fmu) if args.fmu else None
+    out = output_folder(args.out, "--out")
+    if fmu is None:
+        fmu = ensure_fmus(out / "fmus")["CrashPulse"]
+    comparison = run(fmu, params, step=step, stop_time=stop)
+    case = as_given(args, params)
+    paths = write_comparison(comparison, out, velocity_unit=args.velocity_unit,
+                             title=f"FMU vs closed form vs solve_ivp: {case}")
+    samples = comparison.series["FMU"].size
+    print(f"crashfmu compare: {case}; step {comparison.step * 1e3:g} ms, "
+          f"stop {comparison.stop_time * 1e3:.4g} ms, {samples} samples")
+    print(f"  {'pair':<26} {'signal':<6} {'R^2 (Eq 10)':>12} {'1 - R^2':>9} "
+          f"{'max |error|':>12} {'unit':<5} {'max rel':>9}")
+    for m in comparison.metrics:
+        print(f"  {m.first + ' vs ' + m.second:<26} {m.signal:<6} {m.r2:12.9f} "
+              f"{m.one_minus_r2:9.1e} {m.max_abs:12.3e} {m.unit:<5} {m.max_rel:9.2e}")
+    if comparison.gravity is not None:
+        gap = comparison.gravity
+        print("  the paper's Eqs 11-12 (as printed) vs the exact solution with gravity:")
+        print(f"    peak crush {gap.peak_crush_paper * 1e3:.4f} mm vs "
+              f"{gap.peak_crush_exact * 1e3:.4f} mm; zero velocity at "
+              f"{gap.t_turn_paper * 1e3:.3f} ms vs {gap.t_turn_exact * 1e3:.3f} ms "
+              f"(printed v there: {gap.velocity_at_t_turn_paper:.4f} m/s); "
+              f"max |dx| {gap.max_abs_dx * 1e3:.4f} mm, max |dv| {gap.max_abs_dv:.4f} m/s")
+    for kind, path in paths.items():
+        print(f"  {kind:<4} {path}")
+    if args.tol is not None:
+        # NaN (a signal a step too coarse to sample) cannot be within any tolerance.
+        failed = [m for m in comparison.metrics
+                  if not (math.isfinite(m.max_rel) and math.isfinite(m.r2))
+                  or m.max_rel > args.tol]
+        if failed:
+            worst = max(failed, key=lambda m: m.max_rel if math.isfinite(m.max_rel)
+                        else math.inf)
+            pair = f"({worst.first} vs {worst.second}, {worst.signal})"
+            if math.isfinite(worst.max_rel) and math.isfinite(worst.r2):
+                why = f"max relative error {worst.max_rel:.3g} {pair} exceeds"
+            else:
+                why = (f"R^2 {worst.r2:.3g} and max relative error {worst.max_rel:.3g} "
+                       f"{pair} are not numbers (is the step too coarse?), which fails")
+            print(f"crashfmu compare: FAILED: {why} --tol {args.tol:g}", file=sys.stderr)
+            return 1
+        print(f"  all max relative errors <= --tol {args.tol:g}")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from ..demo import run_demo
+
+    folder = output_folder(args.out, "--out")
+    command = "crashfmu " + " ".join(shlex.quote(a) for a in (args.argv or []))
+    run_demo(folder, velocity_unit=args.velocity_unit, command=command)
+    return 0
+
+
+def _build(args: argparse.Namespace) -> int:
+    from ..project import build_all
+
+    out = output_folder(args.out, "--out")
+    kind = "native C" if args.backend == "c" else "pythonfmu"
+    for path in build_all(out, backend=args.backend):
+        print(f"built {path} ({path.stat().st_size / 1e3:.0f} kB, {kind})")
+    return 0
+
+
+def add_invert_parser(sub: Any) -> None:
+    """The ``invert`` subcommand (first in the help, as the first thing people do)."""
+    invert = sub.add_parser("invert", help="crash course from mass, speed, crush and "
+                                           "restitution (the paper's closed form)")
+    add_parameter_options(invert)
+    invert.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    invert.add_argument("--plot", metavar="FILE.png", default=None,
+                        help="write acceleration, velocity and crush over time")
+    invert.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
+                        help=VELOCITY_UNIT_HELP)
+    add_pulse_options(invert, required=False)
+    invert.set_defaults(run=_invert)
+
+
+def add_parsers(sub: Any) -> None:
+    """The ``compare``, ``demo`` and ``build`` subcommands."""
+    compare = sub.add_parser("compare", help="FMU vs closed form vs solve_ivp for one crash: "
+                                             "R^2, errors, CSV, JSON and a figure")
+    add_parameter_options(compare)
+    compare.add_argument("--step", default="1e-4", metavar="TIME",
+                         help="communication step [s or ms], default 1e-4 (0.1 ms)")
+    compare.add_argument("--stop-time", default=None, metavar="TIME",
+                         help="end of the run [s or ms]; default 1.5 x t_end")
+    compare.add_argument("--fmu", default=None, metavar="FILE",
+                         help="CrashPulse.fmu to test (default: build it into OUT/fmus)")
+    compare.add_argument("--out", default="out/compare", metavar="DIR",
+                         help="folder for compare.json, compare.csv, compare.png "
+                              "(default out/compare)")
+    compare.add_argument("--tol", type=float, default=None, metavar="REL",
+                         help="exit 1 if any max relative error exceeds REL (e.g. 1e-9)")
+    compare.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
+                         help=VELOCITY_UNIT_HELP)
+    compare.set_defaults(run=_compare)
+
+    demo = sub.add_parser("demo", help="the paper's examples end to end: build, run through "
+                                       "fmpy, compare, report (the main job)")
+    demo.add_argument("--out", default="out/demo", metavar="DIR",
+                      help="folder for the report, figures, CSV and JSON (default out/demo)")
+    demo.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
+                      help=VELOCITY_UNIT_HELP)
+    demo.set_defaults(run=_demo)
+
+    build = sub.add_parser("build", help="build the project's FMUs (CrashPulse, Occupant, "
+                                         "Belt) and its systems (.ssp)")
+    build.add_argument("--out", default="build", metavar="DIR",
+                       help="folder to write the .fmu and .ssp files into (default: ./build)")
+    build.add_argument("--backend", choices=("python", "c"), default="python",
+                       help="python: pythonfmu, for Python hosts (fmpy, libcosimpy); c: "
+                            "native builds compiled with the system's C compiler, for any "
+                            "FMI host (default python)")
+    build.set_defaults(run=_build)
