@@ -2,7 +2,7 @@
 # Set-up and the two everyday commands of crashfmu. Each creates or refreshes the project's
 # virtual environment (.venv) first, so a fresh clone needs nothing but Python 3.11.
 #   ./dev.sh demo      the main job: see the whole thing work (writes to ./out)
-#   ./dev.sh test      the whole test suite
+#   ./dev.sh test      the whole test suite (--fast: only the tests not marked slow)
 #   ./dev.sh bench     the benchmarks (slow; figures for the notes)
 #   ./dev.sh sweep S   a pulse study, e.g. ./dev.sh sweep studies/restitution_over_speed.toml
 set -euo pipefail
@@ -39,9 +39,11 @@ pyisomme_venv() {
 
 case "${1:-}" in
     demo)  venv; shift; exec .venv/bin/crashfmu demo "$@" ;;
-    test)  venv; pyisomme_venv; shift; exec .venv/bin/python -m pytest "$@" ;;
+    test)  venv; pyisomme_venv; shift
+           if [ "${1:-}" = "--fast" ]; then shift; set -- -m "not slow" "$@"; fi
+           exec .venv/bin/python -m pytest "$@" ;;
     bench) venv; shift; exec .venv/bin/python benchmarks/run_all.py "$@" ;;
     sweep) venv; shift; exec .venv/bin/crashfmu sweep "$@" ;;
-    *) echo "usage: ./dev.sh demo | test | bench | sweep STUDY.toml  [extra arguments]" >&2
+    *) echo "usage: ./dev.sh demo | test [--fast] | bench | sweep STUDY.toml  [extra arguments]" >&2
        exit 2 ;;
 esac

@@ -15,6 +15,7 @@ import tempfile
 
 import numpy as np
 
+from crashfmu import G_STANDARD
 from crashfmu.fmu import build_fmu
 from crashfmu.fmu.host import FmuInstance
 
@@ -42,15 +43,15 @@ def main(out_dir: str | None = None, *, occupant_mass: float = 75.0, belt_stiffn
     names = ("time", "x_vehicle", "v_vehicle", "a_vehicle", "x_occupant", "v_occupant",
              "a_occupant", "belt_force")
     out = {n: np.array(col) for n, col in zip(names, zip(*rows, strict=True), strict=True)}
-    peak = float(np.max(-out["a_occupant"])) / 9.80665
+    peak = float(np.max(-out["a_occupant"])) / G_STANDARD
     print(f"occupant peak deceleration {peak:.1f} g, vehicle peak "
-          f"{float(np.max(-out['a_vehicle'])) / 9.80665:.1f} g, peak belt force "
+          f"{float(np.max(-out['a_vehicle'])) / G_STANDARD:.1f} g, peak belt force "
           f"{float(np.max(out['belt_force'])) / 1e3:.1f} kN")
     if show:
         import matplotlib.pyplot as plt
 
-        plt.plot(out["time"] * 1e3, -out["a_vehicle"] / 9.80665, label="vehicle")
-        plt.plot(out["time"] * 1e3, -out["a_occupant"] / 9.80665, label="occupant")
+        plt.plot(out["time"] * 1e3, -out["a_vehicle"] / G_STANDARD, label="vehicle")
+        plt.plot(out["time"] * 1e3, -out["a_occupant"] / G_STANDARD, label="occupant")
         plt.xlabel("time [ms]")
         plt.ylabel("deceleration [g]")
         plt.legend()

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import simulate_fmu
 
+from crashfmu import G_STANDARD
 from crashfmu.fmu import build_fmu
 
 
@@ -20,7 +21,7 @@ def main(out_dir: str | None = None) -> np.ndarray:
                           start_values={"speed": 50 / 3.6, "x_max": 0.636, "e": 0.157},
                           output=["x", "v", "a", "crush", "phase"])
     peak = np.argmin(result["a"])
-    print(f"peak deceleration {-result['a'][peak] / 9.80665:.1f} g at "
+    print(f"peak deceleration {-result['a'][peak] / G_STANDARD:.1f} g at "
           f"{result['time'][peak] * 1e3:.1f} ms; rebound {result['v'][-1]:.2f} m/s; "
           f"residual crush {result['crush'][-1] * 1e3:.0f} mm ({Path(fmu).name})")
     return result

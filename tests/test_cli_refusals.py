@@ -163,10 +163,15 @@ def test_a_bare_number_that_looks_like_a_unit_left_out_warns(capsys: pytest.Capt
         assert ("warning" in err) == (argv == ["--speed", "150"]), (argv, err)
 
 
+@pytest.mark.slow
 def test_version_and_a_nan_that_fails_tol(crashpulse: Path, tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "--version"],
                           capture_output=True, text=True, check=False)
-    assert done.stdout.strip() == "crashfmu 0.1.0"
+    # The installed metadata (hatch reads the one version from crashfmu.model) is what
+    # --version must print.
+    from importlib.metadata import version
+
+    assert done.stdout.strip() == f"crashfmu {version('crashfmu')}"
     # A 1 s step samples a, F only at t = 0 and once in free flight: R^2 is NaN there,
     # and a NaN is within no tolerance.
     done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "compare", "--fmu",

@@ -158,6 +158,7 @@ def _locate_events(fmu: FmuInstance, h: float, stop: float, tolerance: float
     return times, rows
 
 
+@pytest.mark.slow
 def test_master_that_bisects_each_event_with_fmu_state(any_crashpulse: Path) -> None:
     # Bisection to 1e-15 s leaves the master a hair before the turn and before the
     # separation; it then steps on at h. The old stepper went wrong in 38 of 40 runs.
@@ -387,6 +388,7 @@ def test_a_small_restitution_keeps_its_rebound(e: float) -> None:
         assert abs(model.x - float(want.x[0])) / params.x_max < CONTRACT
 
 
+@pytest.mark.slow
 def test_tiny_steps_do_not_drift() -> None:
     # 4.2 million steps of 2e-8 s through loading, unloading and into free flight. The
     # old stepper gained ~4e-17 x_max a spring step (1.7e-10 at 1e-8 s steps). Adding

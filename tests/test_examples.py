@@ -50,6 +50,7 @@ def _crashfmu(*args: str) -> subprocess.CompletedProcess[str]:
                           text=True, check=False)
 
 
+@pytest.mark.slow
 def test_readme_pulse_commands_run_on_the_shipped_samples(tmp_path: Path) -> None:
     """The README's measured-pulse commands, on the synthetic samples, give back the closed
     form that made them (examples/pulses/make_samples.py): 1650 kg, 56 km/h, 700 mm, 0.12."""

@@ -62,6 +62,7 @@ def _compare(*args: str) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, check=False)
 
 
+@pytest.mark.slow
 def test_tol_fails_on_a_faulty_fmu_and_passes_on_the_real_one(crashpulse: Path,
                                                               tmp_path: Path) -> None:
     faulty = _faulty_fmu(crashpulse, tmp_path / "Faulty.fmu")
@@ -107,6 +108,7 @@ def test_compare_refuses_bad_input_in_one_line(argv: list[str], message: str,
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.slow
 def test_demo_end_to_end(tmp_path: Path) -> None:
     printed = io.StringIO()
     report = run_demo(tmp_path, out=printed)
@@ -144,7 +146,9 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     assert by_master == pytest.approx(monolithic, rel=5e-3)
     body = report.read_text()
     assert "(belted_occupant.png)" in body
-    assert "Made by crashfmu 0.1.0 with `crashfmu.demo.run_demo(" in body
+    from importlib.metadata import version
+
+    assert f"Made by crashfmu {version('crashfmu')} with `crashfmu.demo.run_demo(" in body
     assert body.count("| closed form vs solve_ivp |") == 12
     for si_unit in ("[s]", "| s |", "| m |"):  # times in ms, lengths in mm throughout
         assert si_unit not in body
@@ -159,6 +163,7 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     shutil.rmtree(tmp_path / "fmus")
 
 
+@pytest.mark.slow
 def test_compare_echoes_the_case_as_written_and_names_computations_one_way(
         crashpulse: Path, tmp_path: Path) -> None:
     # --speed 1.11 is m/s: the title and the table say 1.11 m/s, not 3.996 km/h; and

@@ -191,6 +191,7 @@ def test_a_test_of_many_channels_lists_a_few(tmp_path: Path) -> None:
                    channel="CHST")
 
 
+@pytest.mark.slow
 def test_filtering_a_filtered_channel_twice_is_refused(tmp_path: Path) -> None:
     test = write_mme(tmp_path, code="10VEHCCG0000ACXD", pre_impact=PRE)
     done = _cli("metrics", str(test), "--cfc", "60")

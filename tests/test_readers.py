@@ -102,6 +102,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, check=False)
 
 
+@pytest.mark.slow
 def test_cli_metrics_and_pulse_inversion(tmp_path: Path) -> None:
     test = write_mme(tmp_path)
     done = _cli("metrics", str(test), "--cfc", "60")

@@ -84,6 +84,7 @@ def test_a_partly_bad_grid_records_its_failures_and_equals_single_runs(
         assert row["t_max"] == pytest.approx(params.t_max, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: object) -> None:
     from dask.distributed import Client
 
@@ -114,6 +115,7 @@ def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: ob
     assert all(s == "ok" for s in result.table.column("status").to_pylist())
 
 
+@pytest.mark.slow
 def test_sigint_then_a_rerun_computes_no_stored_case(tmp_path: Path) -> None:
     body = CRASHPULSE.replace("speed = [8.0, 11.0, 14.0]",
                               "speed = { from = 6.0, to = 16.0, steps = 20 }").replace(

@@ -9,7 +9,6 @@ Figures and a Markdown report go into the output folder.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections.abc import Callable
@@ -19,9 +18,10 @@ from typing import TextIO
 
 import numpy as np
 
-from . import __version__
 from .harness import FMU, Comparison, run_comparison, write_comparison
+from .model import __version__
 from .model.parameters import CrashParameters
+from .units import significant
 
 __all__ = ["PAPER_CASES", "PaperValue", "run_demo"]
 
@@ -90,7 +90,7 @@ PAPER_CASES = {
 
 
 def _fmt(value: float) -> str:
-    return "-" if not math.isfinite(value) else f"{value:.5g}"
+    return significant(value, 5)
 
 
 def _paper_table(comparison: Comparison, rows: list[PaperValue]) -> list[list[str]]:

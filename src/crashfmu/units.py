@@ -7,7 +7,8 @@ import re
 
 from .model.spec import G_STANDARD
 
-__all__ = ["KMH", "PLAUSIBLE_BARE", "bare_number_warning", "kind_of_unit", "parse_quantity"]
+__all__ = ["KMH", "PLAUSIBLE_BARE", "bare_number_warning", "kind_of_unit", "parse_quantity",
+           "significant"]
 
 #: One km/h in m/s.
 KMH = 1.0 / 3.6
@@ -96,3 +97,8 @@ def _example(kind: str) -> str:
             "acceleration": "9.81 or 1g", "force": "2kN", "dimensionless": "0.157 or 15.7%",
             "time": "0.1ms or 1e-4", "stiffness": "120kN/m or 1.2e5",
             "damping": "1kNs/m or 1000", "frequency": "21.8"}[kind]
+
+
+def significant(value: float, digits: int = 6) -> str:
+    """A number for a table: ``digits`` significant digits, "-" when it is not finite."""
+    return f"{value:.{digits}g}" if math.isfinite(value) else "-"

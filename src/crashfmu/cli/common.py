@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..model.parameters import PARAMETERS, CrashParameters
 from ..registry import MODELS
-from ..units import bare_number_warning, parse_quantity
+from ..units import bare_number_warning, parse_quantity, significant
 
 __all__ = ["VELOCITY_UNIT_HELP", "add_parameter_options", "as_given", "crashpulse_file",
            "figure_path", "fmt", "output_folder", "parameters_from_args", "quantity"]
@@ -104,7 +104,8 @@ def parameters_from_args(args: argparse.Namespace) -> CrashParameters:
 
 
 def fmt(value: float) -> str:
-    return f"{value:.6g}"
+    """A number in the commands' tables: six significant digits."""
+    return significant(value, 6)
 
 
 def as_given(args: argparse.Namespace, params: CrashParameters) -> str:

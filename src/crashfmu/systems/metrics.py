@@ -25,8 +25,9 @@ __all__ = ["SYSTEM_METRICS", "ride_down_efficiency", "system_metrics"]
 
 #: Name -> (unit, meaning) of every system metric, in the order they are reported.
 SYSTEM_METRICS = {
-    "occupant_peak_deceleration": ("g", "largest occupant deceleration (g = 9.80665 m/s2)"),
-    "occupant_clip_3ms": ("g", "occupant 3 ms clip, cumulative (g = 9.80665 m/s2)"),
+    "occupant_peak_deceleration": ("g", f"largest occupant deceleration (g = {G_STANDARD} "
+                                        f"m/s2)"),
+    "occupant_clip_3ms": ("g", f"occupant 3 ms clip, cumulative (g = {G_STANDARD} m/s2)"),
     "max_excursion": ("m", "largest occupant excursion relative to the vehicle"),
     "peak_belt_force": ("N", "largest belt tension"),
     "belt_engage_time": ("s", "first time the belt pulls"),

@@ -160,7 +160,8 @@ def _ssd(system: SystemDefinition) -> bytes:
         ET.SubElement(connections, f"{{{SSD}}}Connection", {
             "startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
     if system.record or system.follows or system.occupant:
-        annotations = ET.SubElement(sys_el, f"{{{SSC}}}Annotations")
+        # The System's own Annotations element is of SSD's namespace, its entries of SSC's.
+        annotations = ET.SubElement(sys_el, f"{{{SSD}}}Annotations")
         annotation = ET.SubElement(annotations, f"{{{SSC}}}Annotation", {"type": ANNOTATION})
         ours = ET.SubElement(annotation, f"{{{CRASHFMU}}}System")
         for column, (component, variable) in system.record.items():
@@ -230,7 +231,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     experiment = root.find("ssd:DefaultExperiment", _NS)
     stop = float(experiment.get("stopTime", "0.15")) if experiment is not None else 0.15
-    ours = system.find(f"ssc:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
+    ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
     record: dict[str, tuple[str, str]] = {}
     follows: dict[str, str] = {}
     occupant = ""

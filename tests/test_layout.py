@@ -1,0 +1,334 @@
+"""The layout holds: one registry, one folder per model, no import cycle, no upward import,
+and a new model is one folder plus one registry entry (shown with a throwaway model that
+the project's build and generic master take as it is)."""
+
+from __future__ import annotations
+
+import ast
+import itertools
+import textwrap
+from collections import defaultdict
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crashfmu import registry
+from crashfmu.closed_form import Inversion
+from crashfmu.registry import MODELS, ModelEntry, load_physics, register
+
+SRC = Path(__file__).parents[1] / "src" / "crashfmu"
+
+#: The layers of crashfmu, from the ground up. A module may import its own layer and those
+#: below it, never one above (the root package is the public facade of layer 2).
+LAYERS = [
+    {"model"},
+    {"units", "comparison", "archive"},
+    {"registry", "closed_form", "restitution", "reference", "drop_test", "drop_weight",
+     "pulse", "figures", "(root)"},
+    {"fmu"},
+    {"systems", "harness"},
+    {"project"},
+    {"studies", "demo"},
+    {"cli"},
+]
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the crashfmu modules it imports (at the top or inside functions)."""
+    modules = {}
+    for path in SRC.rglob("*.py"):
+        rel = path.relative_to(SRC).with_suffix("")
+        parts = [p for p in rel.parts if p != "__init__"]
+        modules[".".join(["crashfmu", *parts])] = (path, ["crashfmu", *rel.parts[:-1]])
+    graph: dict[str, set[str]] = defaultdict(set)
+    for name, (path, package) in modules.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets: list[str] = []
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = ".".join(package[:len(package) - node.level + 1])
+                stem = f"{base}.{node.module}" if node.module else base
+                targets = [stem] + [f"{stem}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("crashfmu"):
+                targets = [str(node.module)] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names if a.name.startswith("crashfmu")]
+            graph[name] |= {t for t in targets if t in modules and t != name}
+    return graph
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    top = parts[1] if len(parts) > 1 else "(root)"
+    return next(i for i, layer in enumerate(LAYERS) if top in layer)
+
+
+def test_every_module_has_a_layer_and_imports_none_above_it() -> None:
+    upward = [f"{a} (layer {_layer(a)}) imports {b} (layer {_layer(b)})"
+              for a, targets in _import_graph().items() for b in targets
+              if _layer(b) > _layer(a)]
+    assert upward == []
+
+
+def test_the_import_graph_has_no_cycle() -> None:
+    graph = _import_graph()
+    # A package's __init__ imports its own modules; that is no cycle of the design.
+    edges = {a: {b for b in targets if not a.startswith(b + ".")}
+             for a, targets in graph.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles: list[list[str]] = []
+
+    def strongly_connected(v: str) -> None:  # Tarjan
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                strongly_connected(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in list(edges):
+        if v not in index:
+            strongly_connected(v)
+    assert cycles == []
+
+
+def test_the_layer_check_would_see_an_upward_import() -> None:
+    # The check itself can fail: the closed form importing the CLI would be upward.
+    assert _layer("crashfmu.cli.crash") > _layer("crashfmu.closed_form")
+    assert _layer("crashfmu.model.belt") == 0
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_each_registered_model_is_one_folder_with_its_sources(name: str) -> None:
+    model = MODELS[name]
+    folder = model.path()
+    assert (folder / model.slave).is_file()
+    assert (folder / "README.md").is_file()
+    assert model.c_file is not None
+    assert (folder / model.c_file).is_file()
+    # Every parameter has a quantity kind (from its unit), so the CLI reads units for it.
+    assert set(model.kinds()) == set(model.spec.parameters)
+
+
+def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
+    # The builds, the master, the systems' runner and the studies look models up; only the
+    # registry, the physics, the CLI's crash subcommands (which are about CrashPulse), the
+    # drivers of CrashPulse and the monolithic reference name one.
+    allowed = {"registry.py", "model", "cli", "fmu/simulate.py", "harness.py", "demo.py",
+               "systems/monolithic.py", "studies"}
+    found = []
+    for path in SRC.rglob("*.py"):
+        rel = path.relative_to(SRC).as_posix()
+        if rel in allowed or rel.split("/")[0] in allowed:
+            continue
+        text = path.read_text(encoding="utf-8")
+        found += [f"{rel}: {n}" for n in MODELS if f'"{n}"' in text]
+    assert found == []
+
+
+# ---------------------------------------------------------------- a throwaway model
+SPRING_PHYSICS = '''
+"""A linear spring-damper between vehicle and occupant: F = k d + c d' (a test's model)."""
+
+from __future__ import annotations
+
+import math
+
+from .spec import ModelSpec, Parameter, Signal, check_parameter
+
+PARAMETERS = {p.name: p for p in (
+    Parameter("stiffness", "N/m", 5.0e4, 0.0, math.inf, True, True, "spring stiffness"),
+    Parameter("damping", "N.s/m", 500.0, 0.0, math.inf, False, True, "damping"),
+)}
+INPUTS = {s.name: s for s in (
+    Signal("x_vehicle", "m", "vehicle displacement"),
+    Signal("v_vehicle", "m/s", "vehicle velocity"),
+    Signal("x_occupant", "m", "occupant displacement"),
+    Signal("v_occupant", "m/s", "occupant velocity"),
+)}
+SPEC = ModelSpec(
+    name="Spring", description="A linear spring-damper (a test's model)",
+    parameters=PARAMETERS, inputs=INPUTS,
+    outputs={"F": Signal("F", "N", "force on the occupant, rearward")},
+    feedthrough={"F": tuple(INPUTS)})
+
+
+class SpringModel:
+    def __init__(self, values):
+        self.params = {n: check_parameter(n, values[n], PARAMETERS) for n in PARAMETERS}
+
+    def force(self, excursion, rate):
+        return self.params["stiffness"] * excursion + self.params["damping"] * rate
+'''
+
+SPRING_SLAVE = '''
+from crashfmu_spring_kit import SpecSlave
+from crashfmu_spring_model.spring import SPEC, SpringModel
+
+
+class Spring(SpecSlave):
+    spec = SPEC
+    version = "0"
+
+    def build(self, values):
+        return SpringModel(values)
+
+    def getters(self):
+        return {"F": lambda: self.model.force(self.x_occupant - self.x_vehicle,
+                                              self.v_occupant - self.v_vehicle)}
+
+    def step(self, current_time, step_size):
+        pass
+'''
+
+SPRUNG_SYSTEM = '''
+name = "SprungOccupant"
+description = "vehicle pulse -> spring-damper -> occupant (a test's system)"
+stop_time = 0.12
+step_size = 1e-4
+
+[components]
+vehicle = "CrashPulse"
+occupant = "Occupant"
+spring = "Spring"
+
+[parameters]
+"vehicle.speed" = 15.0
+"occupant.speed" = 15.0
+"spring.stiffness" = 4.0e4
+"spring.damping" = 600.0
+
+[record]
+x_vehicle = "vehicle.x"
+v_vehicle = "vehicle.v"
+x_occupant = "occupant.x"
+v_occupant = "occupant.v"
+force = "spring.F"
+
+[[connections]]
+from = "vehicle.x"
+to = "spring.x_vehicle"
+[[connections]]
+from = "vehicle.v"
+to = "spring.v_vehicle"
+[[connections]]
+from = "occupant.x"
+to = "spring.x_occupant"
+[[connections]]
+from = "occupant.v"
+to = "spring.v_occupant"
+[[connections]]
+from = "spring.F"
+to = "occupant.F_belt"
+'''
+
+
+@pytest.fixture
+def spring(tmp_path: Path) -> Iterator[ModelEntry]:
+    """The throwaway model: its folder written by the test, its one registry entry."""
+    folder = tmp_path / "spring"
+    folder.mkdir()
+    (folder / "spring.py").write_text(textwrap.dedent(SPRING_PHYSICS))
+    (folder / "spring_slave.py").write_text(textwrap.dedent(SPRING_SLAVE))
+    (folder / "README.md").write_text("# Spring\n\nF = k d + c d'\n")
+    entry = register(ModelEntry(load_physics(folder / "spring.py"), folder,
+                                "spring_slave.py", physics="spring.py"))
+    yield entry
+    del registry.MODELS[entry.name]  # other tests build every registered model
+
+
+def _reference_excursion(t: np.ndarray, k: float, c: float, mass: float,
+                         vehicle: Inversion) -> np.ndarray:
+    """The occupant's excursion d = x_o - x_v solved independently of every FMU:
+    m d'' + c d' + k d = -m a_vehicle(t), with the vehicle's closed-form pulse."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(time: float, y: np.ndarray) -> list[float]:
+        a_v = float(vehicle.history(np.array([time])).a[0])
+        return [y[1], -(k * y[0] + c * y[1]) / mass - a_v]
+
+    # The pulse has kinks at t_max and t_end: integrate each smooth piece by itself.
+    breaks = [0.0, float(vehicle.t_max), float(vehicle.t_end), float(t[-1])]
+    d = np.empty_like(t)
+    y = [0.0, 0.0]
+    for start, end in itertools.pairwise(breaks):
+        inside = (t >= start) & (t <= end)
+        sol = solve_ivp(rhs, (start, end), y, method="DOP853", rtol=1e-11, atol=1e-13,
+                        dense_output=True)
+        d[inside] = sol.sol(t[inside])[0]
+        y = list(sol.y[:, -1])
+    return d
+
+
+@pytest.mark.slow
+def test_a_new_model_is_one_folder_and_one_entry(spring: ModelEntry, tmp_path: Path) -> None:
+    from crashfmu.fmu.build import build_fmu
+    from crashfmu.model.occupant import OCCUPANT_PARAMETERS
+    from crashfmu.model.parameters import PARAMETERS
+    from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+    from crashfmu.systems.ssp import load_system_source, write_ssp
+
+    out = tmp_path / "build"
+    fmus = {name: build_fmu(name, out) for name in ("CrashPulse", "Occupant", "Spring")}
+    source = tmp_path / "SprungOccupant.toml"
+    source.write_text(SPRUNG_SYSTEM)
+    ssp = write_ssp(load_system_source(source), fmus, out / "SprungOccupant.ssp")
+
+    vehicle = Inversion(PARAMETERS["mass"].default, 15.0, PARAMETERS["x_max"].default,
+                        PARAMETERS["e"].default)
+    k, c, mass = 4.0e4, 600.0, OCCUPANT_PARAMETERS["mass"].default
+    errors = {}
+    with system_fmus(ssp) as (system, paths):
+        for h in (2e-4, 1e-4):
+            run = run_fmpy(system, paths, step=h, scheme="resolved")
+            excursion = run["x_occupant"] - run["x_vehicle"]
+            reference = _reference_excursion(run["time"], k, c, mass, vehicle)
+            errors[h] = float(np.max(np.abs(excursion - reference)))
+            # The spring's output follows its inputs at the same instant, as the resolved
+            # scheme promises: the master found the feedthrough from the FMU's declared
+            # dependencies. (Jacobi would give the force of the step before.)
+            law = k * excursion + c * (run["v_occupant"] - run["v_vehicle"])
+            np.testing.assert_allclose(run["force"], law, rtol=0,
+                                       atol=1e-12 * float(np.max(np.abs(law))))
+        peak = float(np.max(np.abs(reference)))
+        jacobi = run_fmpy(system, paths, step=1e-4, stop=0.05, scheme="jacobi")
+    # Holding the force over a step is a first-order error: halving the step halves it.
+    # Between 1.6 and 2.4 allows the second-order terms at these steps; the finer error
+    # itself is a small share of the peak excursion (the belted systems meet 0.5 % there).
+    assert 1.6 < errors[2e-4] / errors[1e-4] < 2.4, errors
+    assert errors[1e-4] < 5e-3 * peak, (errors, peak)
+    # libcosim takes the same .ssp (bindings, annotation and all) and runs it alike.
+    cosim = run_libcosim(ssp, step=1e-4, stop=0.05)
+    for column in ("x_vehicle", "x_occupant", "force"):
+        scale = float(np.max(np.abs(jacobi[column])))
+        assert np.max(np.abs(cosim[column] - jacobi[column][1:])) <= 1e-9 * scale, column
+
+
+def test_one_version_for_the_package_the_wheel_and_every_fmu(fmu_dir: Path) -> None:
+    # The installed metadata comes from pyproject's dynamic version, which hatch reads from
+    # crashfmu.model; each slave reads the bundled copy of the same file.
+    import zipfile
+    from importlib.metadata import version
+    from xml.etree import ElementTree as ET
+
+    import crashfmu
+
+    assert crashfmu.__version__ == version("crashfmu")
+    for name in MODELS:
+        with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as archive:
+            root = ET.fromstring(archive.read("modelDescription.xml"))
+        assert root.get("version") == version("crashfmu"), name
