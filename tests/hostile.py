@@ -50,7 +50,7 @@ def drive_hostile(inst: FmuInstance, calls: list[tuple[str, object, object]]) ->
             elif kind == "restore" and saved is not None:
                 inst.set_state(saved)
             elif kind == "junk-state":
-                inst.set_state(inst.deserialize((bytes(a), 0.0)))  # type: ignore[arg-type]
+                inst.set_state(inst.deserialize((bytes(a), 0.0)))  # type: ignore[call-overload]
         except FMICallException:
             # Every refusal carries a message that says why, at ERROR.
             event(f"refused: {kind}")

@@ -18,7 +18,8 @@ def run(params: CrashParameters, h: float, t_stop: float, f_ext: float = 0.0
         ) -> dict[str, np.ndarray]:
     model = CrashPulseModel(params)
     n = round(t_stop / h)
-    out = {k: np.empty(n + 1) for k in ("x", "v", "a", "F", "crush", "phase")}
+    out: dict[str, np.ndarray] = {k: np.empty(n + 1) for k in ("x", "v", "a", "F", "crush",
+                                                               "phase")}
     for i in range(n + 1):
         if i:
             model.advance(h, f_ext)

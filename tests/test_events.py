@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,7 +32,7 @@ OUT = ("x", "v", "a", "crush", "F", "phase")
 CONTRACT = 1e-9  # the FMU's accuracy contract, of x_max, impact speed and peak values
 
 
-def scaled_errors(params: CrashParameters, got: dict[str, np.ndarray],
+def scaled_errors(params: CrashParameters, got: Any,
                   want: dict[str, np.ndarray] | np.ndarray) -> dict[str, float]:
     """Largest error of x, v and F, each over its scale (x_max, speed, peak force)."""
     scales = {"x": params.x_max, "v": params.speed, "F": params.peak_force}
@@ -297,7 +298,7 @@ class Scenario:
 
 
 @st.composite
-def scenarios(draw: Callable[..., object], kind: str) -> Scenario:
+def scenarios(draw: Callable[..., Any], kind: str) -> Scenario:
     params = CrashParameters(
         mass=draw(st.floats(1.0, 3000.0)), speed=draw(st.floats(1.0, 30.0)),
         x_max=draw(st.floats(0.01, 1.0)), e=draw(st.floats(0.05, 1.0)),

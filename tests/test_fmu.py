@@ -42,9 +42,14 @@ def test_model_description_declares_the_contract(any_crashpulse: Path) -> None:
     with zipfile.ZipFile(any_crashpulse) as archive:
         root = ET.fromstring(archive.read("modelDescription.xml"))
     variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    def real_of(name: str) -> ET.Element:
+        found = variables[name].find("Real")
+        assert found is not None, name
+        return found
+
     for name, p in PARAMETERS.items():
         assert variables[name].get("causality") == "parameter"
-        assert float(variables[name].find("Real").get("start")) == p.default
+        assert float(real_of(name).get("start", "nan")) == p.default
     assert variables["F_ext"].get("causality") == "input"
     for name in OUT:
         assert variables[name].get("causality") == "output"
@@ -53,14 +58,15 @@ def test_model_description_declares_the_contract(any_crashpulse: Path) -> None:
         assert variables[name].get("causality") == "calculatedParameter"
     # A unit on every Real, each one defined in UnitDefinitions.
     defined = {u.get("name") for u in root.iter("Unit")}
-    for name, v in variables.items():
-        real = v.find("Real")
+    for declared, v in variables.items():
+        real: ET.Element | None = v.find("Real")
         if real is not None:
-            assert real.get("unit") in defined, name
-    assert variables["F_ext"].find("Real").get("unit") == INPUTS["F_ext"].unit
+            assert real.get("unit") in defined, declared
+    assert real_of("F_ext").get("unit") == INPUTS["F_ext"].unit
     experiment = root.find("DefaultExperiment")
-    assert float(experiment.get("startTime")) == 0.0
-    assert float(experiment.get("stopTime")) == 0.12
+    assert experiment is not None
+    assert float(experiment.get("startTime", "nan")) == 0.0
+    assert float(experiment.get("stopTime", "nan")) == 0.12
 
 
 def test_build_is_reproducible(crashpulse: Path, tmp_path: Path) -> None:

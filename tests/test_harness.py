@@ -204,5 +204,5 @@ def test_difference_panels_carry_their_scale_in_the_label() -> None:
     # accident; the label now says it, and no offset text is left.
     assert ax.get_ylabel() == "displacement difference\n[mm x 1e-12]"
     assert ax.yaxis.get_offset_text().get_text() == ""
-    assert max(ax.get_lines()[0].get_ydata()) == pytest.approx(3.2)
+    assert float(np.max(np.asarray(ax.get_lines()[0].get_ydata()))) == pytest.approx(3.2)
     plt.close(fig)

@@ -180,7 +180,7 @@ from crashfmu_spring_kit import SpecSlave
 from crashfmu_spring_model.spring import SPEC, SpringModel
 
 
-class Spring(SpecSlave):
+class Spring(SpecSlave):  # type: ignore[misc]
     spec = SPEC
     version = "0"
 

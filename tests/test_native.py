@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import zipfile
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -162,7 +163,7 @@ def test_no_compiler_is_a_clear_message(monkeypatch: pytest.MonkeyPatch) -> None
         find_compiler()
 
 
-def _scaled_gap(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+def _scaled_gap(a: Any, b: Any) -> dict[str, float]:
     scales = {"x_vehicle": 0.6, "excursion": 0.6, "a_occupant": 300.0, "belt_force": 2e4,
               "payout": 0.6, "crush": 0.6}
     return {c: float(np.max(np.abs(a[c] - b[c]))) / s for c, s in scales.items()}

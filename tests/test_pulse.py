@@ -75,6 +75,7 @@ def test_against_crashmetrics_on_the_paper_vehicle() -> None:
     # Both solve the Euro NCAP definition to floating-point precision on the same
     # interpolation of the record; 1e-6 is far above that and far below any definitional
     # difference (65 vs 60 mm moves the OLC by ~0.5 g).
+    assert m.olc is not None
     assert m.olc / 9.81 == pytest.approx(theirs.value, rel=1e-6)
     assert m.olc / 9.81 == pytest.approx(28.07, abs=0.005)  # the figure
     assert m.olc_t1 == pytest.approx(theirs.t1, rel=1e-6)
@@ -169,6 +170,7 @@ def test_noisy_pulse_filtered_at_cfc60_inverts_back() -> None:
     sigma_x = sigma * math.sqrt(dt * float(inv.t_max) ** 3 / 3)
     assert float(result.read_off.e) == pytest.approx(e, abs=4 * sigma_e)
     assert float(result.read_off.x_max) == pytest.approx(x_max, abs=4 * sigma_x)
+    assert result.fitted is not None
     assert float(result.fitted.model.e) == pytest.approx(e, abs=4 * sigma_e)
     assert result.r2_velocity > 0.9999
     assert result.r2_displacement > 0.9999

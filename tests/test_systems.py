@@ -64,7 +64,7 @@ def test_belt_declares_its_direct_feedthrough(any_fmu_dir: Path) -> None:
     outputs = {u.get("index"): u.get("dependencies") for u in
                root.findall("ModelStructure/Outputs/Unknown")}
     inputs = [index[n] for n in ("x_vehicle", "v_vehicle", "x_occupant", "v_occupant")]
-    assert outputs[index["F"]].split() == inputs
+    assert str(outputs[index["F"]]).split() == inputs
     assert outputs[index["payout"]] == ""
 
 
@@ -308,6 +308,7 @@ def test_ride_down_and_restraint_energy_add_up_to_the_occupant_energy(fmu_dir: P
     assert (stretching + riding_down) / energy == pytest.approx(1.0, abs=1e-4)
     efficiency = ride_down_efficiency(run, occupant.mass, occupant.speed)
     assert efficiency == pytest.approx(riding_down / energy, abs=1e-4)
+    assert efficiency is not None
     assert 0.05 < efficiency < 0.6  # belts carry a fifth or so through the vehicle
 
 

@@ -16,7 +16,7 @@ from crashfmu_crashpulse_model.dynamics import CrashPulseModel
 from crashfmu_crashpulse_model.parameters import SPEC, CrashParameters
 
 
-class CrashPulse(SpecSlave):
+class CrashPulse(SpecSlave):  # type: ignore[misc]  # the kit by its in-FMU name: unseen here
     """Vehicle (or drop weight) against a crushable structure, stepped exactly."""
 
     spec = SPEC

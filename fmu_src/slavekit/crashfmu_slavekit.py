@@ -29,7 +29,7 @@ def described(table: dict[str, Any], name: str) -> str:
     return f"{entry.description} [{entry.unit}]" if entry.unit else entry.description
 
 
-class SpecSlave(Fmi2Slave):
+class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annotations
     """A slave whose variables all come from its model's spec (``crashfmu.model.spec``).
 
     Subclasses set ``spec`` (a ``ModelSpec``; the class must bear its name), implement
@@ -169,7 +169,7 @@ class SpecSlave(Fmi2Slave):
         return self._get(Integer, vrs, 0)
 
     def _get(self, kind: Any, vrs: list[int], missing: Any) -> list[Any]:
-        getters = self._getters[kind]
+        getters: list[Any] = self._getters[kind]
         try:
             return [getters[vr]() for vr in vrs]
         except (IndexError, TypeError):  # a reference that is not of this type

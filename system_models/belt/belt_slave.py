@@ -16,7 +16,7 @@ from crashfmu_belt_model import __version__
 from crashfmu_belt_model.belt import SPEC, BeltModel, BeltParameters
 
 
-class Belt(SpecSlave):
+class Belt(SpecSlave):  # type: ignore[misc]  # the kit by its in-FMU name: unseen here
     """Slack, web stiffness and damping, pretensioner and load limiter."""
 
     spec = SPEC

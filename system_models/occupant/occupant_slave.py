@@ -13,7 +13,7 @@ from crashfmu_occupant_model import __version__
 from crashfmu_occupant_model.occupant import SPEC, OccupantModel, OccupantParameters
 
 
-class Occupant(SpecSlave):
+class Occupant(SpecSlave):  # type: ignore[misc]  # the kit by its in-FMU name: unseen here
     """A lumped occupant mass, x toward the barrier in the ground frame."""
 
     spec = SPEC
