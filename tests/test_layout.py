@@ -332,3 +332,41 @@ def test_one_version_for_the_package_the_wheel_and_every_fmu(fmu_dir: Path) -> N
         with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as archive:
             root = ET.fromstring(archive.read("modelDescription.xml"))
         assert root.get("version") == version("crashfmu"), name
+
+
+def test_the_readme_table_of_crashpulse_says_what_its_spec_says() -> None:
+    # The README's interface table is for people; the spec is the source: every name,
+    # causality, unit and default of the table must be the spec's, and no variable of the
+    # spec's public interface may be missing from it.
+    from crashfmu.model import parameters as crashpulse
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    rows = [line.split("|")[1:-1] for line in readme.splitlines()
+            if line.startswith("| `") and "|" in line[3:]]
+    table: dict[str, tuple[str, str, str]] = {}
+    for names, causality, units, default, _ in (r for r in rows if len(r) == 5):
+        unit_list = [u.strip() for u in units.split(",")]
+        for i, name in enumerate(n.strip(" `") for n in names.split(",")):
+            table[name] = (causality.strip(), unit_list[min(i, len(unit_list) - 1)],
+                           default.strip())
+    spec = crashpulse.SPEC
+    public = {**{n: ("parameter", p.unit, f"{p.default:g}") for n, p in spec.parameters.items()},
+              **{n: ("input", s.unit, "0") for n, s in spec.inputs.items()},
+              **{n: ("output (Integer)" if s.integer else "output", s.unit, "")
+                 for n, s in spec.outputs.items()}}
+    assert table == public
+
+
+@pytest.mark.parametrize("backend", ["fmu_dir", "native_dir"])
+def test_a_refused_bound_value_is_quoted_from_the_fmu(backend: str,
+                                                      request: pytest.FixtureRequest) -> None:
+    # Bound in the .ssp but out of range: the master says which component refused what, in
+    # the FMU's own words, for the build that only logs it (pythonfmu) and the one that
+    # fails the call (native), instead of reading a value back.
+    from crashfmu.systems.master import run_fmpy, system_fmus
+
+    folder = Path(request.getfixturevalue(backend))
+    with system_fmus(folder / "BeltedOccupantOneWay.ssp") as (system, fmus):
+        bad = system.with_parameters({"belt.slack": -0.01})
+        with pytest.raises(RuntimeError, match=r"^belt: .*slack = -0\.01 m is not allowed"):
+            run_fmpy(bad, fmus, stop=0.001)
