@@ -41,8 +41,9 @@ def add_pulse_options(parser: argparse.ArgumentParser, required: bool) -> None:
                        help="CSV column of acceleration, by header name or 0-based number "
                             "(default 1, the second)")
     group.add_argument("--channel", default=None, metavar="CODE",
-                       help="ISO-MME channel code (or part of it), or NHTSA curve number "
-                            "(default: the vehicle's X acceleration, at the CG first)")
+                       help="ISO-MME channel code (or part of it), or NHTSA curve number, "
+                            "or NHTSA curves to average, e.g. 93+94 (default: the vehicle's "
+                            "X acceleration, at the CG first)")
     group.add_argument("--cfc", choices=("none", "60", "180", "600", "1000"), default="none",
                        help="SAE J211 filter to apply to the whole record first (default "
                             "none); refused on a channel whose code says it is filtered")
@@ -126,18 +127,48 @@ def _offset_warning(metrics: Any) -> None:
         print(f"crashfmu: warning: {warning}", file=sys.stderr)
 
 
+def _static_crush_rows(pulse: Any, metrics: Any, models: dict[str, Any]
+                       ) -> list[tuple[str, float | None, str, str]]:
+    from ..pulse.inversion import static_crush_rows
+
+    return static_crush_rows(pulse.static_crush, pulse.static_crush_source, metrics, models)
+
+
+def _print_static_crush(rows: list[tuple[str, float | None, str, str]]) -> None:
+    """The static crush as measured, as the record has it and as the model has it, in mm
+    side by side (docs/pulse.md says what their difference means)."""
+    print("  static crush (residual, after the pulse):")
+    width = max(len(n) for n, *_ in rows)
+    for name, value, _, meaning in rows:
+        shown = "not known" if value is None else f"{value * 1e3:.1f}"
+        print(f"    {name:<{width}}  {shown:>9} mm  {meaning}")
+
+
+def _static_crush_payload(pulse: Any, rows: list[tuple[str, float | None, str, str]]
+                          ) -> dict[str, Any]:
+    payload: dict[str, Any] = {n: {"value": v, "unit": u, "meaning": d}
+                               for n, v, u, d in rows}
+    payload["measured"]["profile"] = {"value": list(pulse.crush_profile), "unit": "m"}
+    return payload
+
+
 def _metrics(args: argparse.Namespace) -> int:
+    from ..pulse.inversion import read_off_model
     from ..pulse.metrics import pulse_metrics
 
     pulse, v0, v0_source, note = read_pulse_args(args)
     m = pulse_metrics(pulse.time, pulse.acceleration, v0, clip_mode=args.clip)
     _offset_warning(m)
     rows = m.rows()
+    # The model's C does not depend on the mass: without one, the default serves.
+    model = read_off_model(m, pulse.mass or PARAMETERS["mass"].default)
+    crush = _static_crush_rows(pulse, m, {"read_off": model})
     if args.json:
         print(json.dumps({"source": pulse.source, "channel": pulse.channel, "filter": note,
                           "v0_source": v0_source,
                           "metrics": {n: {"value": v, "unit": u, "meaning": d}
-                                      for n, v, u, d in rows}}, indent=2))
+                                      for n, v, u, d in rows},
+                          "static_crush": _static_crush_payload(pulse, crush)}, indent=2))
         return 0
     print(f"crashfmu metrics: {pulse.source} [{pulse.channel}], {pulse.time.size} samples "
           f"from {pulse.time[0] * 1e3:.4g} to {pulse.time[-1] * 1e3:.4g} ms; filter: {note}")
@@ -147,6 +178,7 @@ def _metrics(args: argparse.Namespace) -> int:
     for name, value, unit, meaning in rows:
         shown = "not in record" if value is None else fmt(value)
         print(f"  {name:<{width}}  {shown:>13}  {unit:<4} {meaning}")
+    _print_static_crush(crush)
     return 0
 
 
@@ -160,7 +192,8 @@ def measured_label(filter_note: str) -> str:
 
 
 def _inversion_payload(pulse: Any, note: str, mass: tuple[float, str],
-                       v0: tuple[float, str], result: Any) -> dict[str, Any]:
+                       v0: tuple[float, str], result: Any,
+                       crush: list[tuple[str, float | None, str, str]]) -> dict[str, Any]:
     """``invert --pulse --json``: every number with its unit, and where mass and speed came
     from."""
     def r2(fit: Any) -> dict[str, float]:
@@ -181,6 +214,7 @@ def _inversion_payload(pulse: Any, note: str, mass: tuple[float, str],
             "e": {"value": float(fitted.model.e), "unit": "1"}, "r2": r2(fitted)},
         "metrics": {n: {"value": v, "unit": u, "meaning": d}
                     for n, v, u, d in result.metrics.rows()},
+        "static_crush": _static_crush_payload(pulse, crush),
     }
 
 
@@ -202,9 +236,11 @@ def invert_pulse(args: argparse.Namespace) -> int:
     result = invert_record(pulse.time, pulse.acceleration, mass, v0)
     _offset_warning(result.metrics)
     model, fitted = result.read_off, result.fitted
+    crush = _static_crush_rows(pulse, result.metrics, {
+        "read_off": model, "least_squares": None if fitted is None else fitted.model})
     if args.json:
         print(json.dumps(_inversion_payload(pulse, note, (mass, mass_source),
-                                            (v0, v0_source), result), indent=2))
+                                            (v0, v0_source), result, crush), indent=2))
     else:
         print(f"crashfmu invert --pulse: {pulse.source} [{pulse.channel}]; filter: {note}")
         print(f"  mass {mass:g} kg from {mass_source}; v0 {v0:.5g} m/s "
@@ -225,6 +261,7 @@ def invert_pulse(args: argparse.Namespace) -> int:
                   f"R^2 velocity {fitted.r2_velocity * 100:.4f} %, displacement "
                   f"{fitted.r2_displacement * 100:.4f} %, acceleration "
                   f"{fitted.r2_acceleration * 100:.2f} %")
+        _print_static_crush(crush)
     if args.plot:
         from ..figures import crash_figure
         from ..harness import as_records
@@ -254,7 +291,8 @@ def add_parsers(sub: Any) -> None:
     add_pulse_options(metrics, required=True)
     metrics.add_argument("--speed", default=None, metavar="SPEED",
                          help="impact speed [m/s, km/h or mph]; default: the test's own "
-                              "(ISO-MME Velocity test object 1), if it states one")
+                              "(ISO-MME Velocity test object 1, NHTSA EV5 VEHSPD), if it "
+                              "states one")
     metrics.add_argument("--clip", choices=("cumulative", "continuous"),
                          default="cumulative",
                          help="3 ms clip definition (default cumulative)")

@@ -12,6 +12,7 @@ for agreement over the pulse.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,8 @@ from ..closed_form import Inversion
 from ..comparison import r_squared
 from .metrics import Kinematics, PulseMetrics, from_time_zero, pulse_metrics
 
-__all__ = ["PulseFit", "PulseInversion", "invert_pulse"]
+__all__ = ["PulseFit", "PulseInversion", "invert_pulse", "read_off_model",
+           "static_crush_rows"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,8 @@ def invert_pulse(time: ArrayLike, acceleration: ArrayLike, mass: float, v0: floa
     end = metrics.t_separation if metrics.t_separation is not None else float(t[-1])
     window = t <= end
     tw, vw, xw, aw = t[window], k.v[window], k.x[window], a[window]
-    model = Inversion(mass, v0, metrics.dynamic_crush, e)
+    model = read_off_model(metrics, mass)
+    assert model is not None  # its conditions are checked above, with their messages
     h = model.history(tw - tw[0])
     fitted = None
     if fit:
@@ -104,3 +107,39 @@ def _fit(mass: float, v0: float, t: np.ndarray, v: np.ndarray, x_max: float,
                            bounds=([1e-9 * x_max, 1e-6], [1e3 * x_max, 1.0]),
                            x_scale=[x_max, 0.1])
     return Inversion(mass, v0, float(result.x[0]), float(result.x[1]))
+
+
+def read_off_model(metrics: PulseMetrics, mass: float) -> Inversion | None:
+    """The spring-mass model of (v0, dynamic crush, restitution) read off a record, for
+    ``mass`` [kg]; None when the record gives no dynamic crush or a restitution outside
+    (0, 1]. Its kinematics and its residual crush C do not depend on the mass."""
+    e = metrics.restitution
+    if metrics.dynamic_crush is None or e is None or not 0.0 < e <= 1.0:
+        return None
+    return Inversion(mass, metrics.v0, metrics.dynamic_crush, e)
+
+
+def static_crush_rows(measured: float | None, measured_source: str, metrics: PulseMetrics,
+                      models: Mapping[str, Inversion | None]
+                      ) -> list[tuple[str, float | None, str, str]]:
+    """The static (residual) crush three ways, as (name, value [m], unit, meaning) rows:
+    as measured on the vehicle after the test (``measured``, e.g. the mean of an NHTSA
+    crush profile), the record's own displacement at separation, and each spring-mass
+    model's C = x_max (1 - e^2), named ``model_<key>`` after its key in ``models``. None
+    where a value is not to be had."""
+    rows: list[tuple[str, float | None, str, str]] = [
+        ("measured", measured, "m", measured_source or "not stated by the test"),
+        ("pulse", metrics.static_crush, "m",
+         "the record ends before separation" if metrics.t_separation is None else
+         f"the record's displacement at separation (t = "
+         f"{metrics.t_separation * 1e3:.1f} ms, its lowest velocity)"),
+    ]
+    for name, model in models.items():
+        if model is None:
+            rows.append((f"model_{name}", None, "m", "no model: the record gives no "
+                         "dynamic crush and rebound"))
+            continue
+        rows.append((f"model_{name}", float(model.C), "m",
+                     f"the {name.replace('_', '-')} model's C = x_max (1 - e^2), x_max "
+                     f"{float(model.x_max) * 1e3:.1f} mm, e {float(model.e):.4g}"))
+    return rows

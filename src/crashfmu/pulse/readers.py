@@ -22,14 +22,17 @@ says whether the data is already filtered. The test file may state the impact sp
 
 NHTSA: a test's ``vNNNNN.EV5`` file and one file per channel beside it (``vNNNNN.001``,
 ..., tab-separated time [s] and value, no header). The EV5 file has sections that start
-with a line ``--- NAME ---``; its INSTRUMENTATION section has one row per channel, fields
-separated by ``|``: vehicle number, curve number, sensor type, location, attachment, axis,
-x units, y units, and further fields, the last of them the channel's description. NHTSA's
-vehicle axes are fixed to the vehicle with x forward, as ours, so a frontal pulse is
-negative as read.
+with a line ``--- NAME ---``, one row per line, fields separated by ``|`` and counted from
+1 (``EV5_FIELDS``). Its INSTRUMENTATION section has one row per channel: vehicle number,
+curve number, sensor type, location, attachment, axis, x units, y units, and further
+fields, the last of them the channel's description. The TEST row gives the closing speed,
+the row of the channel's vehicle in VEHICLE its speed, test weight and static crush
+profile. NHTSA's vehicle axes are fixed to the vehicle with x forward, as ours, so a
+frontal pulse is negative as read. ``channel="93+94"`` reads the mean of two curves.
 
 A ``.zip`` archive of either test, as NHTSA hands them out, is read as it is: it is
-unpacked into a temporary folder, read, and the folder removed.
+unpacked into a temporary folder, read, and the folder removed. ``nhtsa:10146`` names
+NHTSA test 10146, downloaded once into a cache (``crashfmu.pulse.fetch``).
 """
 
 from __future__ import annotations
@@ -45,10 +48,14 @@ from pathlib import Path
 import numpy as np
 
 from ..closed_form import G_STANDARD
+from ..units import KMH
 from .channel_codes import ChannelCode, ChannelCodeError, parse_channel_code
 
 __all__ = [
     "ACCELERATION_UNITS",
+    "EV5_FIELDS",
+    "NHTSA_SCHEME",
+    "Ev5Field",
     "TIME_UNITS",
     "Pulse",
     "PulseFileError",
@@ -82,6 +89,10 @@ class Pulse:
     v0_source: str = ""
     mass: float | None = None      #: test mass [kg], when the file states it
     mass_source: str = ""
+    static_crush: float | None = None  #: measured after the test [m]: mean of the profile
+    static_crush_source: str = ""
+    crush_profile: tuple[float, ...] = ()  #: static crush at points across the front
+                                           #: [m] (NHTSA's DPD1-DPD6)
     cfc: int | None = None         #: CFC the data already carries, if stated
     filtered: bool | None = None   #: whether the file says it is filtered; None: not said
     filter_note: str = "not stated by the file"
@@ -435,8 +446,10 @@ def _choose_nhtsa_channel(channels: list[_NhtsaChannel]) -> tuple[_NhtsaChannel 
     """Vehicle 1's longitudinal acceleration: at the CG first, then a rear seat
     crossmember (where NCAP tests carry their vehicle accelerometers)."""
     def is_x_acceleration(c: _NhtsaChannel) -> bool:
+        # An occupant's sensors carry its seat position (01, 02, ...) as their location,
+        # a vehicle's do not (NA): a dummy's head X is no vehicle pulse.
         return (c.vehicle in ("1", "01") and c.sensor.startswith("AC")
-                and c.axis.startswith("X"))
+                and c.axis.startswith("X") and not c.location.isdigit())
 
     accelerometers = [c for c in channels if is_x_acceleration(c)]
     at_cg = [c for c in accelerometers if c.location.startswith("CG") or re.search(
@@ -477,11 +490,141 @@ def _read_nhtsa_channel(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return t, np.asarray(values)
 
 
+@dataclass(frozen=True)
+class Ev5Field:
+    """A field of an EV5 row: its section, its number counted from 1, NHTSA's name for it
+    (Test Reference Guide, Volume I, Version 5) and its unit."""
+
+    section: str
+    number: int
+    name: str
+    unit: str
+    meaning: str
+
+    def where(self) -> str:
+        return f"{self.section} field {self.number}"
+
+
+#: The fields crashfmu reads from an EV5 file's TEST row and its vehicle's VEHICLE row,
+#: checked on NHTSA test 10146 (whose closing speed, weight and crush profile its data
+#: folder's README states).
+EV5_FIELDS = {
+    "title": Ev5Field("TEST", 2, "TITLE", "", "the test's title"),
+    "closing_speed": Ev5Field("TEST", 15, "CLSSPD", "km/h", "closing speed"),
+    "test_weight": Ev5Field("VEHICLE", 11, "VEHTWT", "kg", "test weight of the vehicle"),
+    "vehicle_speed": Ev5Field("VEHICLE", 42, "VEHSPD", "km/h", "speed of the vehicle"),
+    **{f"dpd{i}": Ev5Field("VEHICLE", 47 + i, f"DPD{i}", "mm",
+                           f"static crush at point {i} of 6 across the front")
+       for i in range(1, 7)},
+}
+
+
+@dataclass
+class _Ev5Metadata:
+    title: str = ""
+    v0: float | None = None
+    v0_source: str = ""
+    mass: float | None = None
+    mass_source: str = ""
+    static_crush: float | None = None
+    static_crush_source: str = ""
+    profile: tuple[float, ...] = ()
+    notes: dict[str, str] = field(default_factory=dict)
+
+
+def _ev5_value(path: Path, row: tuple[int, list[str]], key: str) -> tuple[float | None, str]:
+    """A number of an EV5 row, and its text; None when the field is empty or the row
+    ends before it. A field that holds something else than a number is refused."""
+    spec = EV5_FIELDS[key]
+    number, fields = row
+    if len(fields) < spec.number or not fields[spec.number - 1]:
+        return None, ""
+    text = fields[spec.number - 1]
+    try:
+        return _number(text), text
+    except ValueError:
+        raise PulseFileError(f"{path} line {number}: {spec.name} ({spec.where()}, "
+                             f"{spec.meaning}) is {text!r}, not a number "
+                             f"[{spec.unit}]") from None
+
+
+def _nhtsa_metadata(path: Path, sections: dict[str, list[tuple[int, str]]],
+                    vehicle: str) -> _Ev5Metadata:
+    """Title, impact speed, test weight and static crush of ``vehicle``, with where each
+    came from. The vehicle's own speed is v0; the closing speed stands in for it only in a
+    test of one vehicle (against a barrier) whose row leaves the speed out."""
+    meta = _Ev5Metadata()
+
+    def rows(section: str) -> list[tuple[int, list[str]]]:
+        return [(n, [f.strip() for f in line.split("|")]) for n, line in
+                sections.get(section, [])]
+
+    def source(key: str, text: str) -> str:
+        spec = EV5_FIELDS[key]
+        return f"{spec.name} ({spec.where()}: {text} {spec.unit}) in {path.name}"
+
+    tests = rows("TEST")
+    closing: float | None = None
+    closing_text = ""
+    if tests:
+        fields = tests[0][1]
+        if len(fields) >= EV5_FIELDS["title"].number:
+            meta.title = fields[EV5_FIELDS["title"].number - 1]
+        closing, closing_text = _ev5_value(path, tests[0], "closing_speed")
+    vehicles = rows("VEHICLE")
+    mine = next((r for r in vehicles if r[1][0].lstrip("0") == vehicle.lstrip("0")), None)
+    if mine is None:
+        meta.notes["EV5 vehicle"] = (f"no VEHICLE row for vehicle {vehicle!r} in "
+                                     f"{path.name}: its speed, weight and crush not read")
+        return meta
+    speed, speed_text = _ev5_value(path, mine, "vehicle_speed")
+    if speed is not None and speed > 0:
+        meta.v0, meta.v0_source = speed * KMH, source("vehicle_speed", speed_text)
+        if closing is not None and closing > 0 and abs(closing - speed) > 0.005 * speed:
+            meta.v0_source += (f"; the closing speed (CLSSPD) is {closing_text} km/h, "
+                               f"another object moved too")
+    elif closing is not None and closing > 0 and len(vehicles) == 1:
+        meta.v0 = closing * KMH
+        meta.v0_source = (source("closing_speed", closing_text) + "; the vehicle's own "
+                          "speed (VEHSPD) is not stated")
+    weight, weight_text = _ev5_value(path, mine, "test_weight")
+    if weight is not None and weight > 0:
+        meta.mass, meta.mass_source = weight, source("test_weight", weight_text)
+    profile = [_ev5_value(path, mine, f"dpd{i}") for i in range(1, 7)]
+    values = [v for v, _ in profile]
+    if all(v is not None for v in values) and any(v for v in values):
+        meta.profile = tuple(float(v) * 1e-3 for v in values if v is not None)
+        meta.static_crush = float(np.mean(meta.profile))
+        first, last = EV5_FIELDS["dpd1"], EV5_FIELDS["dpd6"]
+        meta.static_crush_source = (
+            f"mean of DPD1-DPD6 ({first.section} fields {first.number}-{last.number}: "
+            f"{', '.join(t for _, t in profile)} mm) in {path.name}")
+    else:
+        meta.notes["EV5 static crush"] = "DPD1-DPD6 not all stated (or all zero)"
+    return meta
+
+
+def _nhtsa_curves(path: Path, channel: str | int | None) -> list[int] | None:
+    """The curve numbers ``--channel`` names: one (``93``), or two or more to average
+    (``93+94``); None when it names none."""
+    if channel is None:
+        return None
+    parts = str(channel).split("+")
+    try:
+        return [int(part) for part in parts]
+    except ValueError:
+        raise PulseFileError(f"{path}: --channel {channel!r}: an NHTSA channel is named by "
+                             f"its curve number, e.g. --channel 93, or curves to average, "
+                             f"e.g. --channel 93+94") from None
+
+
 def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> Pulse:
     """Read the vehicle acceleration (or curve ``channel``) of an NHTSA test.
 
-    ``path`` is the test's ``.EV5`` file or the folder holding it. The impact speed and the
-    test mass are not taken from the EV5 file: give them (see docs/pulse.md for why).
+    ``path`` is the test's ``.EV5`` file or the folder holding it. ``channel`` is a curve
+    number, or curves joined by ``+`` (``"93+94"``) for their mean, sample by sample; they
+    must share their time axis. The impact speed, the test mass and the static crush come
+    from the EV5's TEST and VEHICLE rows (``EV5_FIELDS``), when it states them.
     """
     path = Path(path)
     if path.is_dir():
@@ -492,20 +635,51 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
     sections = _nhtsa_sections(path, _text(path).splitlines())
     channels = _nhtsa_channels(path, sections["INSTRUMENTATION"])
     note = ""
-    if channel is not None:
-        try:
-            curve = int(channel)
-        except ValueError:
-            raise PulseFileError(f"{path}: --channel {channel!r}: an NHTSA channel is "
-                                 f"named by its curve number, e.g. --channel 93") from None
-        chosen = next((c for c in channels if c.curve == curve), None)
+    curves = _nhtsa_curves(path, channel)
+    if curves is not None:
+        chosen = [next((c for c in channels if c.curve == curve), None) for curve in curves]
+        if len(set(curves)) != len(curves):
+            raise PulseFileError(f"{path}: --channel {channel!r} names a curve twice")
     else:
-        chosen, note = _choose_nhtsa_channel(channels)
-    if chosen is None:
+        first, note = _choose_nhtsa_channel(channels)
+        chosen = [first]
+    if any(c is None for c in chosen):
         listing = "; ".join(c.label() for c in channels)
-        wanted = (f"curve {channel}" if channel is not None else
-                  "a vehicle X acceleration (at the CG or a rear seat crossmember)")
+        wanted = ("a vehicle X acceleration (at the CG or a rear seat crossmember)"
+                  if curves is None else
+                  f"curve {next(n for n, c in zip(curves, chosen, strict=True) if c is None)}")
         raise PulseFileError(f"{path}: {wanted} not found; the test has {listing}")
+    picked = [c for c in chosen if c is not None]
+    vehicles = {c.vehicle for c in picked}
+    if len(vehicles) > 1:
+        raise PulseFileError(f"{path}: curves {channel} belong to different vehicles "
+                             f"({', '.join(sorted(vehicles))}); average one vehicle's")
+    records = [_nhtsa_samples(path, c) for c in picked]
+    t, values = records[0]
+    for other, (t_other, values_other) in zip(picked[1:], records[1:], strict=True):
+        if not np.array_equal(t, t_other):
+            raise PulseFileError(
+                f"{path}: curves {picked[0].curve} and {other.curve} are sampled at "
+                f"different times ({t.size} samples from {t[0]:g} s, {t_other.size} from "
+                f"{t_other[0]:g} s); only curves on one time axis can be averaged")
+        values = values + values_other
+    values = values / len(records)
+    meta = _nhtsa_metadata(path, sections, picked[0].vehicle)
+    files = [path.with_suffix(f".{c.curve:03d}") for c in picked]
+    label = (f"curve {picked[0].curve}: {picked[0].description}" if len(picked) == 1 else
+             "mean of " + " and ".join(f"curve {c.curve} ({c.description})" for c in picked))
+    return Pulse(t, values, " + ".join(str(f) for f in files), channel=label,
+                 v0=meta.v0, v0_source=meta.v0_source, mass=meta.mass,
+                 mass_source=meta.mass_source, static_crush=meta.static_crush,
+                 static_crush_source=meta.static_crush_source, crush_profile=meta.profile,
+                 filter_note="not stated by the EV5 file", choice_note=note,
+                 info={"EV5": str(path), "Title": meta.title,
+                       "sensor": picked[0].sensor, "location": picked[0].location,
+                       "axis": picked[0].axis, **meta.notes})
+
+
+def _nhtsa_samples(path: Path, chosen: _NhtsaChannel) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of one curve [s, m/s^2], its unit checked and converted."""
     units = chosen.units.replace(" ", "")
     if units not in _NHTSA_ACCELERATION_UNITS:
         raise PulseFileError(f"{path} line {chosen.line}: curve {chosen.curve} is in "
@@ -515,21 +689,22 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
         raise PulseFileError(f"{data}: no such file; {path.name} lists curve "
                              f"{chosen.curve}, whose samples NHTSA ships in {data.name}")
     t, values = _read_nhtsa_channel(data)
-    return Pulse(t, values * _NHTSA_ACCELERATION_UNITS[units], str(data),
-                 channel=f"curve {chosen.curve}: {chosen.description}",
-                 filter_note="not stated by the EV5 file", choice_note=note,
-                 info={"EV5": str(path), "sensor": chosen.sensor,
-                       "location": chosen.location, "axis": chosen.axis})
+    return t, values * _NHTSA_ACCELERATION_UNITS[units]
 
 
 def read_pulse(path: str | Path, *, time_unit: str | None = None,
                accel_unit: str | None = None, channel: str | None = None,
                time_column: str | int = 0, accel_column: str | int = 1) -> Pulse:
     """Read a pulse file: NHTSA for an .EV5 file or a folder holding one, ISO-MME for a
-    .mme file or a folder holding one, CSV otherwise.
+    .mme file or a folder holding one, CSV otherwise; a .zip of either test; and
+    ``nhtsa:NUMBER``, NHTSA's test of that number, downloaded once into the cache.
 
     ``time_column`` and ``accel_column`` pick CSV columns by header name or 0-based index.
     """
+    if str(path).lower().startswith(NHTSA_SCHEME):
+        from .fetch import fetch_nhtsa_test, nhtsa_test_number
+
+        path = fetch_nhtsa_test(nhtsa_test_number(str(path)[len(NHTSA_SCHEME):])).path
     path = Path(path)
     if not path.exists():
         raise PulseFileError(f"{path}: no such file or folder")
@@ -546,6 +721,9 @@ def read_pulse(path: str | Path, *, time_unit: str | None = None,
     return read_csv_pulse(path, time_unit=time_unit, accel_unit=accel_unit,
                           time_column=time_column, accel_column=accel_column)
 
+
+#: ``nhtsa:10146`` names NHTSA's test 10146 wherever a pulse file is asked for.
+NHTSA_SCHEME = "nhtsa:"
 
 #: The most an archive may unpack to [bytes]; a real test with hundreds of channels is
 #: some hundred MB.
@@ -582,7 +760,8 @@ def _read_archive(path: Path, channel: str | None) -> Pulse:
     except OSError as error:
         raise PulseFileError(f"{path}: cannot be unpacked ({error.strerror or error})"
                              ) from None
-    # The samples are in memory; name the archive and the member they came from.
-    member = Path(pulse.source).relative_to(Path(folder))
-    pulse.source = f"{path}:{member.as_posix()}"
+    # The samples are in memory; name the archive and the member(s) they came from.
+    pulse.source = pulse.source.replace(f"{folder}/", f"{path}:")
+    for key, value in pulse.info.items():
+        pulse.info[key] = value.replace(f"{folder}/", f"{path}:")
     return pulse
