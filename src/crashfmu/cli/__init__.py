@@ -3,7 +3,7 @@
 ``main(argv)`` parses, calls one library function and prints; a refused input prints one
 line on stderr and exits 2, never a traceback. Each subcommand lives in a module of its
 own (``crash``: invert, compare, demo, build; ``pulse``: metrics and invert --pulse;
-``system``; ``sweep``), which adds its parser and its function.
+``system``; ``sweep``; ``fetch``), which adds its parser and its function.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ..model import __version__
-from . import crash, pulse, sweep, system
+from . import crash, fetch, pulse, sweep, system
 from .common import parameters_from_args, quantity
 from .pulse import measured_label
 
@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     crash.add_parsers(sub)
     system.add_parsers(sub)
     sweep.add_parsers(sub)
+    fetch.add_parsers(sub)
     return parser
 
 

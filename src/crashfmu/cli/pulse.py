@@ -25,11 +25,13 @@ def add_pulse_options(parser: argparse.ArgumentParser, required: bool) -> None:
         group.add_argument("pulse", metavar="FILE",
                            help="CSV file, ISO-MME test (.mme file or its folder) or "
                                 "NHTSA test (.EV5 file or its folder); either test may "
-                                "also be a .zip")
+                                "also be a .zip; nhtsa:NUMBER downloads NHTSA's test of "
+                                "that number (see crashfmu fetch)")
     else:
         group.add_argument("--pulse", default=None, metavar="FILE",
-                           help="invert a measured pulse (CSV, ISO-MME or NHTSA) instead; "
-                                "--mass and --speed override the test's own values")
+                           help="invert a measured pulse (CSV, ISO-MME or NHTSA, a .zip "
+                                "of a test, or nhtsa:NUMBER) instead; --mass and --speed "
+                                "override the test's own values")
     group.add_argument("--time-unit", choices=("s", "ms"), default=None,
                        help="unit of the CSV time column, if its header does not say")
     group.add_argument("--accel-unit", choices=("g", "m/s2"), default=None,

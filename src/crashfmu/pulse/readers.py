@@ -59,6 +59,7 @@ __all__ = [
     "Ev5Field",
     "Pulse",
     "PulseFileError",
+    "describe_nhtsa_test",
     "read_csv_pulse",
     "read_mme_pulse",
     "read_nhtsa_pulse",
@@ -602,6 +603,29 @@ def _nhtsa_metadata(path: Path, sections: dict[str, list[tuple[int, str]]],
     else:
         meta.notes["EV5 static crush"] = "DPD1-DPD6 not all stated (or all zero)"
     return meta
+
+
+def describe_nhtsa_test(path: str | Path) -> str:
+    """One line on an NHTSA test (its .EV5 file, or the .zip holding it): the title, the
+    number of channels, and vehicle 1's speed, weight and static crush as stated."""
+    path = Path(path)
+    if path.suffix.lower() == ".zip":
+        with zipfile.ZipFile(path) as archive:
+            member = next(n for n in archive.namelist() if n.upper().endswith(".EV5"))
+            ev5 = Path(member)
+            text = archive.read(member).decode("latin-1")
+        where = Path(f"{path}:{member}")
+    else:
+        ev5, text, where = path, _text(path), path
+    sections = _nhtsa_sections(where, text.splitlines())
+    channels = _nhtsa_channels(where, sections["INSTRUMENTATION"])
+    meta = _nhtsa_metadata(Path(ev5.name), sections, "1")
+    stated = [f"{meta.v0 / KMH:.2f} km/h" if meta.v0 else "speed not stated",
+              f"{meta.mass:g} kg" if meta.mass else "weight not stated",
+              f"static crush {meta.static_crush * 1e3:.1f} mm (mean of DPD1-DPD6)"
+              if meta.static_crush else "static crush not stated"]
+    return (f"{meta.title or '(no title)'}; {len(channels)} channels; vehicle 1: "
+            + ", ".join(stated))
 
 
 def _nhtsa_curves(path: Path, channel: str | int | None) -> list[int] | None:
