@@ -268,7 +268,7 @@ def test_cli_on_an_nhtsa_test(tmp_path: Path) -> None:
     ("units", r"curve 93 is in 'NWT', not an acceleration unit"),
     ("channel file", r"v99999\.093: no such file; v99999\.EV5 lists curve 93"),
     ("row", r"v99999\.EV5 line 6: 3 field\(s\) where an INSTRUMENTATION row has at least 8"),
-    ("curve", r"no such curve|curve 7 not found; the test has curve 1"),
+    ("curve", r"curve 7 not found; its vehicle accelerometers are curve 1: "),
     ("sample", r"v99999\.093 line 3: '0.5 x' is not a time \[s\] and a value"),
 ])
 def test_broken_nhtsa_test_is_refused(tmp_path: Path, damage: str, message: str) -> None:

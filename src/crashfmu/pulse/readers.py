@@ -467,6 +467,19 @@ def _choose_nhtsa_channel(channels: list[_NhtsaChannel]) -> tuple[_NhtsaChannel 
     return None, ""
 
 
+def _nhtsa_listing(channels: list[_NhtsaChannel], most: int = 12) -> str:
+    """The curves to choose from, for a message: the vehicles' accelerometers when there
+    are any (a real test has hundreds of curves), else the first ``most``."""
+    vehicle = [c for c in channels
+               if c.sensor.startswith("AC") and not c.location.isdigit() and c.vehicle != "0"]
+    shown = vehicle or channels
+    items = "; ".join(c.label() for c in shown[:most])
+    more = len(shown) - min(len(shown), most)
+    what = "its vehicle accelerometers are" if vehicle else "the test has"
+    return f"{what} {items}" + (f"; and {more} more" if more else "") + \
+        f" ({len(channels)} curves in all)"
+
+
 def _read_nhtsa_channel(path: Path) -> tuple[np.ndarray, np.ndarray]:
     times, values = [], []
     for number, line in enumerate(_text(path).splitlines(), start=1):
@@ -668,11 +681,11 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
         first, note = _choose_nhtsa_channel(channels)
         chosen = [first]
     if any(c is None for c in chosen):
-        listing = "; ".join(c.label() for c in channels)
+        listing = _nhtsa_listing(channels)
         wanted = ("a vehicle X acceleration (at the CG or a rear seat crossmember)"
                   if curves is None else
                   f"curve {next(n for n, c in zip(curves, chosen, strict=True) if c is None)}")
-        raise PulseFileError(f"{path}: {wanted} not found; the test has {listing}")
+        raise PulseFileError(f"{path}: {wanted} not found; {listing}")
     picked = [c for c in chosen if c is not None]
     vehicles = {c.vehicle for c in picked}
     if len(vehicles) > 1:

@@ -1,0 +1,296 @@
+"""A real crash test, NHTSA 10146 (2018 Toyota Camry, NCAP full frontal, 57.09 km/h):
+its metadata, every way to read it, its sign, its two vehicle accelerometers and their
+mean, and its inversion with the mass from the file.
+
+Expected values come from the data folder's README (speed, mass, crush profile, time axis)
+and from reading the channel files here with numpy, not from the code under test. The
+metrics against an independent implementation (pyisomme) are in test_pyisomme.py.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nhtsa_10146 import (
+    CURVES,
+    DATA,
+    EV5,
+    FIRST_TIME,
+    INTERVAL,
+    LAST_TIME,
+    MASS_KG,
+    PROFILE_MM,
+    SPEED_KMH,
+    TITLE,
+    needs_data,
+    zip_of_the_folder,
+)
+
+from crashfmu.closed_form import G_STANDARD
+from crashfmu.pulse.filters import cfc_filter
+from crashfmu.pulse.metrics import Kinematics, from_time_zero, pulse_metrics
+from crashfmu.pulse.readers import EV5_FIELDS, PulseFileError, read_pulse
+
+pytestmark = needs_data
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "crashfmu.cli", *args],
+                          capture_output=True, text=True, check=False)
+
+
+def _columns(curve: str) -> np.ndarray:
+    """A channel file as numpy reads it: time [s], value [g]."""
+    return np.loadtxt(DATA / f"v10146.{curve}", delimiter="\t")
+
+
+def test_the_ev5_fields_are_those_the_data_readme_states() -> None:
+    """Closing speed, vehicle speed, test weight and crush profile at the README's field
+    positions, checked on the real file."""
+    rows: dict[str, list[str]] = {}
+    section = ""
+    for line in EV5.read_text(encoding="latin-1").splitlines():
+        if line.startswith("-----"):
+            section = line.strip("- ")
+        elif section in ("TEST", "VEHICLE"):
+            rows.setdefault(section, line.split("|"))  # the first row: vehicle 1's
+
+    def field(key: str) -> str:
+        spec = EV5_FIELDS[key]
+        return rows[spec.section][spec.number - 1]
+
+    assert field("title") == TITLE
+    assert float(field("closing_speed")) == SPEED_KMH
+    assert float(field("vehicle_speed")) == SPEED_KMH
+    assert float(field("test_weight")) == MASS_KG
+    assert tuple(float(field(f"dpd{i}")) for i in range(1, 7)) == PROFILE_MM
+
+
+def test_the_reader_takes_speed_mass_and_crush_from_the_ev5() -> None:
+    p = read_pulse(EV5, channel="93")
+    # km/h to m/s is the only arithmetic: to rounding.
+    assert p.v0 == pytest.approx(SPEED_KMH / 3.6, rel=1e-15)
+    assert p.mass == MASS_KG
+    assert p.crush_profile == pytest.approx(tuple(d / 1e3 for d in PROFILE_MM), rel=1e-15)
+    assert p.static_crush == pytest.approx(np.mean(PROFILE_MM) / 1e3, rel=1e-15)
+    # Each number says where it came from: NHTSA's name, its row and field, the file.
+    assert p.v0_source == "VEHSPD (VEHICLE field 42: 57.09 km/h) in v10146.EV5"
+    assert p.mass_source == "VEHTWT (VEHICLE field 11: 1719 kg) in v10146.EV5"
+    assert p.static_crush_source.startswith("mean of DPD1-DPD6 (VEHICLE fields 48-53: 380, "
+                                            "466, 511, 518, 489, 370 mm)")
+    assert p.info["Title"] == TITLE
+
+
+@pytest.mark.parametrize("how", ["EV5 file", "folder", "zip, NHTSA's layout",
+                                 "zip with a folder inside"])
+def test_every_way_to_name_the_test_reads_the_same(tmp_path: Path, how: str) -> None:
+    if how.startswith("zip"):
+        where = zip_of_the_folder(tmp_path / "v10146.zip",
+                                  inner_folder="v10146" if "folder" in how else None)
+    else:
+        where = EV5 if how == "EV5 file" else DATA
+    for curve in CURVES:
+        p = read_pulse(where, channel=curve.lstrip("0"))
+        columns = _columns(curve)
+        # numpy's reading of the file, in g, times 9.80665: the same numbers exactly.
+        np.testing.assert_array_equal(p.time, columns[:, 0])
+        np.testing.assert_array_equal(p.acceleration, columns[:, 1] * G_STANDARD)
+        assert p.time[0] == pytest.approx(FIRST_TIME, abs=1e-12)
+        assert p.time[-1] == pytest.approx(LAST_TIME, abs=1e-12)
+        assert np.diff(p.time) == pytest.approx(INTERVAL, abs=1e-9)  # 6 decimals in the file
+        assert (p.v0, p.mass, p.static_crush) == pytest.approx(
+            (SPEED_KMH / 3.6, MASS_KG, np.mean(PROFILE_MM) / 1e3), rel=1e-15)
+        assert p.source.endswith(f"v10146.{curve}")
+        if how.startswith("zip"):  # the archive and its member, not a temporary folder
+            inner = "v10146/" if "folder" in how else ""
+            assert p.source == f"{where}:{inner}v10146.{curve}"
+
+
+def test_the_default_channel_is_a_rear_seat_crossmember_and_says_so() -> None:
+    """No CG accelerometer in this test: the reader takes the first rear seat crossmember
+    X channel (curve 93), not a dummy's head X (curve 1, an occupant's XL channel)."""
+    p = read_pulse(DATA)
+    assert p.channel == "curve 93: LEFT REAR SEAT CROSSMEMBER X"
+    assert "at a rear seat crossmember (no CG channel)" in p.choice_note
+
+
+def test_the_sign_is_forward_positive_as_read() -> None:
+    """NHTSA's x axis points forward: the file's own numbers, integrated here with numpy
+    from t = 0, take away the impact speed and a rebound: no sign change is needed."""
+    columns = _columns("093")
+    after = columns[:, 0] >= 0.0
+    gained = np.trapezoid(columns[after, 1] * G_STANDARD, columns[after, 0])
+    v0 = SPEED_KMH / 3.6
+    # From v0 to a rebound of a few m/s backwards: the velocity change is v0 (1 + e) with
+    # e between 0 and 0.5 for a car into a rigid barrier, and it is negative.
+    assert -1.5 * v0 < gained < -v0
+    assert read_pulse(EV5, channel="93").acceleration[after].sum() < 0
+    flipped = _cli("metrics", str(EV5), "--channel", "93", "--flip-sign")
+    assert flipped.returncode == 2
+    assert "the acceleration is mostly positive" in flipped.stderr
+    assert "you gave --flip-sign: leave it out" in flipped.stderr
+
+
+def test_both_crossmembers_and_their_mean() -> None:
+    """The two rear seat crossmember accelerometers of one car: each read on its own,
+    and --channel 93+94, their mean sample by sample."""
+    left, right = (read_pulse(EV5, channel=c) for c in ("93", "94"))
+    mean = read_pulse(EV5, channel="93+94")
+    assert mean.channel == ("mean of curve 93 (LEFT REAR SEAT CROSSMEMBER X) and curve 94 "
+                            "(RIGHT REAR SEAT CROSSMEMBER X)")
+    np.testing.assert_array_equal(mean.time, left.time)
+    # The mean as numpy takes it of the two files, to rounding of one addition.
+    expected = (_columns("093")[:, 1] + _columns("094")[:, 1]) / 2 * G_STANDARD
+    np.testing.assert_allclose(mean.acceleration, expected, rtol=0, atol=1e-12)
+
+    v0 = SPEED_KMH / 3.6
+    metrics = {}
+    kinematics = {}
+    for name, p in (("left", left), ("right", right), ("mean", mean)):
+        a = cfc_filter(p.time, p.acceleration, 60)
+        metrics[name] = pulse_metrics(p.time, a, v0)
+        kinematics[name] = Kinematics(*from_time_zero(p.time, a)[:2], v0)
+    # Filter and integration are linear: the mean's velocity is the mean of the two
+    # velocities, to rounding (1e-12 m/s over 3000 trapezoids of about 10 m/s).
+    np.testing.assert_allclose(
+        kinematics["mean"].v, (kinematics["left"].v + kinematics["right"].v) / 2,
+        rtol=0, atol=1e-12)
+    # One car, one crossmember: the two sides agree on the car's motion to within what
+    # its yaw and the sensors allow. Measured: delta-V 18.36 and 18.60 m/s, t_m 74.2 and
+    # 73.7 ms, crush 750.6 and 740.8 mm. Bounds: 2 % of delta-V (0.37 m/s), 2 ms and
+    # 20 mm, a tenth of what separates this car from a car of another stiffness class.
+    lm, rm, mm = metrics["left"], metrics["right"], metrics["mean"]
+    assert lm.delta_v == pytest.approx(rm.delta_v, rel=0.02)
+    assert lm.t_zero_velocity == pytest.approx(rm.t_zero_velocity, abs=2e-3)
+    assert lm.dynamic_crush == pytest.approx(rm.dynamic_crush, abs=0.02)
+    # The mean's velocity is the mean of the two, so its crush lies between theirs.
+    crushes = sorted([lm.dynamic_crush, rm.dynamic_crush])  # type: ignore[type-var]
+    assert mm.dynamic_crush is not None
+    assert crushes[0] <= mm.dynamic_crush <= crushes[1]
+
+
+def test_curves_that_cannot_be_averaged_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(PulseFileError, match=r"--channel '93\+93' names a curve twice"):
+        read_pulse(EV5, channel="93+93")
+    with pytest.raises(PulseFileError, match=r"curve 999 not found; its vehicle "
+                                              r"accelerometers are curve 93: LEFT REAR SEAT "
+                                              r"CROSSMEMBER X .*; curve 100: RIGHT REAR SEAT "
+                                              r"CROSSMEMBER XR \[AC NA XG, G'S\] \(634 curves"):
+        read_pulse(EV5, channel="93+999")
+    with pytest.raises(PulseFileError, match=r"line 27: curve 7 is in 'NWT', not an "
+                                              r"acceleration unit"):
+        read_pulse(EV5, channel="93+7")  # a neck load cell
+    with pytest.raises(PulseFileError, match=r"v10146\.095: no such file"):
+        read_pulse(EV5, channel="93+95")  # listed in the EV5, not in the data folder
+    with pytest.raises(PulseFileError, match=r"curves to average, e\.g\. --channel 93\+94"):
+        read_pulse(EV5, channel="93+left")
+    # Curves on different time axes: a copy of the test whose curve 94 starts later.
+    copy = tmp_path / "v10146"
+    copy.mkdir()
+    for name in ("v10146.EV5", "v10146.093"):
+        (copy / name).write_bytes((DATA / name).read_bytes())
+    lines = (DATA / "v10146.094").read_text().splitlines()
+    (copy / "v10146.094").write_text("\n".join(lines[10:]) + "\n")
+    with pytest.raises(PulseFileError, match=r"curves 93 and 94 are sampled at different "
+                                              r"times \(3500 samples from -0\.05 s, 3490"):
+        read_pulse(copy, channel="93+94")
+
+
+@pytest.mark.parametrize(("field", "text", "message"), [
+    ("test_weight", "1719kg", r"line 7: VEHTWT \(VEHICLE field 11, test weight of the "
+                              r"vehicle\) is '1719kg', not a number \[kg\]"),
+    ("closing_speed", "fast", r"line 5: CLSSPD \(TEST field 15, closing speed\) is 'fast'"),
+])
+def test_a_damaged_ev5_field_is_refused_by_line_and_field(tmp_path: Path, field: str,
+                                                          text: str, message: str) -> None:
+    copy = tmp_path / "v10146"
+    copy.mkdir()
+    (copy / "v10146.093").write_bytes((DATA / "v10146.093").read_bytes())
+    spec = EV5_FIELDS[field]
+    lines = EV5.read_text(encoding="latin-1").splitlines()
+    row = next(i for i, line in enumerate(lines) if line.strip("- ") == spec.section) + 1
+    fields = lines[row].split("|")
+    fields[spec.number - 1] = text
+    lines[row] = "|".join(fields)
+    (copy / "v10146.EV5").write_text("\n".join(lines) + "\n", encoding="latin-1")
+    with pytest.raises(PulseFileError, match=message):
+        read_pulse(copy, channel="93")
+
+
+def test_a_test_that_states_no_weight_warns_and_uses_the_default(tmp_path: Path) -> None:
+    copy = tmp_path / "v10146"
+    copy.mkdir()
+    (copy / "v10146.093").write_bytes((DATA / "v10146.093").read_bytes())
+    lines = EV5.read_text(encoding="latin-1").splitlines()
+    row = next(i for i, line in enumerate(lines) if line.strip("- ") == "VEHICLE") + 1
+    fields = lines[row].split("|")
+    fields[EV5_FIELDS["test_weight"].number - 1] = ""
+    lines[row] = "|".join(fields)
+    (copy / "v10146.EV5").write_text("\n".join(lines) + "\n", encoding="latin-1")
+    done = _cli("invert", "--pulse", str(copy), "--channel", "93", "--cfc", "60", "--json")
+    assert done.returncode == 0, done.stderr
+    assert "does not state the test mass" in done.stderr
+    assert json.loads(done.stdout)["mass"]["value"] == 1500.0
+
+
+def test_the_inversion_takes_the_mass_from_the_file() -> None:
+    """The done-when command: the test's mass and speed from the EV5, the model read off
+    the record, R^2 of a, v and x, and the static crush three ways."""
+    done = _cli("invert", "--pulse", str(EV5), "--channel", "93", "--cfc", "60", "--json")
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert out["mass"] == {"value": MASS_KG, "unit": "kg",
+                           "source": "VEHTWT (VEHICLE field 11: 1719 kg) in v10146.EV5"}
+    assert out["v0"]["value"] == pytest.approx(SPEED_KMH / 3.6, rel=1e-15)
+    assert out["v0"]["source"].startswith("VEHSPD (VEHICLE field 42")
+    model = {n: r["value"] for n, r in out["read_off"].items()}
+    # The paper's model of that mass: k = m (v0 / x_max)^2 (Eq 3 with omega = v0 / x_max),
+    # computed here from the file's 1719 kg; and the read-off x_max and e are the
+    # record's dynamic crush and restitution.
+    v0 = SPEED_KMH / 3.6
+    assert model["mass"] == MASS_KG
+    assert model["k"] == pytest.approx(MASS_KG * (v0 / model["x_max"]) ** 2, rel=1e-12)
+    assert model["x_max"] == out["metrics"]["dynamic_crush"]["value"]
+    assert model["e"] == pytest.approx(out["metrics"]["restitution"]["value"], rel=1e-12)
+    # R^2 (Eq 10). The paper's inversion reached 98.35 % in velocity and 97.47 % in
+    # displacement against its FE model; a real test that the read-off model follows
+    # worse than its FE model did would mean the chain (time zero, filter, integration,
+    # read-off) went wrong, so the paper's figures are the bounds. Measured: 99.75 % and
+    # 99.94 %. The half sine follows the acceleration far less well (measured 79 %): the
+    # bound says only that it is worst there, and still better than the record's mean.
+    r2 = out["r2_read_off"]
+    assert r2["velocity"] > 0.9835
+    assert r2["displacement"] > 0.9747
+    assert 0.0 < r2["acceleration"] < min(r2["velocity"], r2["displacement"])
+    fit = out["least_squares"]
+    assert fit["r2"]["velocity"] >= r2["velocity"]  # it minimises the velocity's residual
+    # The static crush three ways, the model's C = x_max (1 - e^2) computed here.
+    crush = {n: r["value"] for n, r in out["static_crush"].items()}
+    assert crush["measured"] == pytest.approx(np.mean(PROFILE_MM) / 1e3, rel=1e-15)
+    assert out["static_crush"]["measured"]["profile"]["value"] == pytest.approx(
+        [d / 1e3 for d in PROFILE_MM], rel=1e-15)
+    assert crush["pulse"] == out["metrics"]["static_crush"]["value"]
+    assert crush["model_read_off"] == pytest.approx(
+        model["x_max"] * (1 - model["e"] ** 2), rel=1e-12)
+    assert crush["model_least_squares"] == pytest.approx(
+        fit["x_max"]["value"] * (1 - fit["e"]["value"] ** 2), rel=1e-12)
+    # What docs/pulse.md says of the unloading law rests on this order: the car kept less
+    # crush than its pulse shows at separation, and the model keeps more than both.
+    assert crush["measured"] < crush["pulse"] < crush["model_read_off"]
+
+
+def test_metrics_need_no_speed_and_say_where_it_came_from() -> None:
+    done = _cli("metrics", str(EV5), "--channel", "93", "--cfc", "60")
+    assert done.returncode == 0, done.stderr
+    assert ("v0 15.858 m/s (57.09 km/h) from VEHSPD (VEHICLE field 42: 57.09 km/h) in "
+            "v10146.EV5") in done.stdout
+    assert "measured" in done.stdout
+    assert "455.7 mm  mean of DPD1-DPD6" in done.stdout
+    # --speed still overrides, and says so.
+    override = _cli("metrics", str(EV5), "--channel", "93", "--speed", "56km/h", "--json")
+    assert json.loads(override.stdout)["v0_source"] == "--speed"
