@@ -1,0 +1,200 @@
+"""crashfmu fetch nhtsa NUMBER and nhtsa:NUMBER, against a local HTTP server.
+
+The server (Python's http.server on 127.0.0.1, started here and stopped by its process id)
+serves, at NHTSA's address layout, a zip archive the test makes from the data folder of
+test 10146. No test contacts NHTSA: every run gets the base address of a local server, or
+of a port on 127.0.0.1 that nothing listens on, and a cache folder of its own.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from nhtsa_10146 import EV5, needs_data, zip_of_the_folder
+
+from crashfmu.pulse.fetch import (
+    BASE_URL_VARIABLE,
+    CACHE_VARIABLE,
+    NHTSA_BASE_URL,
+    FetchError,
+    archive_url,
+    fetch_nhtsa_test,
+    nhtsa_test_number,
+)
+
+
+def _closed_port() -> int:
+    """A port on 127.0.0.1 that nothing listens on (bound, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(autouse=True)
+def _nowhere_but_here(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """No test of this file can reach NHTSA: the base address defaults to a closed local
+    port, and the cache is a fresh folder."""
+    monkeypatch.setenv(BASE_URL_VARIABLE, f"http://127.0.0.1:{_closed_port()}")
+    monkeypatch.setenv(CACHE_VARIABLE, str(tmp_path / "cache"))
+    monkeypatch.setenv("NO_PROXY", "127.0.0.1,localhost")
+
+
+@dataclass
+class Server:
+    url: str
+    root: Path
+    log: Path
+
+    def requests(self) -> list[str]:
+        return [line for line in self.log.read_text().splitlines() if '"GET ' in line]
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[Server]:
+    """http.server on 127.0.0.1 over a folder laid out as NHTSA's database."""
+    root = tmp_path / "www"
+    root.mkdir()
+    log = tmp_path / "server.log"
+    with log.open("w") as err:
+        process = subprocess.Popen(
+            [sys.executable, "-u", "-m", "http.server", "0", "--bind", "127.0.0.1",
+             "--directory", str(root)], stdout=subprocess.PIPE, stderr=err, text=True)
+    try:
+        assert process.stdout is not None
+        first = process.stdout.readline()  # "Serving HTTP on 127.0.0.1 port N (...) ..."
+        port = int(first.split(" port ")[1].split()[0])
+        yield Server(f"http://127.0.0.1:{port}", root, log)
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+        if process.stdout is not None:
+            process.stdout.close()
+
+
+def _serve_10146(server: Server) -> Path:
+    place = server.root / "v10000" / "v10100"
+    place.mkdir(parents=True)
+    return zip_of_the_folder(place / "v10146.zip")
+
+
+def _cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "crashfmu.cli", *args], capture_output=True,
+                          text=True, check=False, env={**os.environ, **(env or {})})
+
+
+def test_the_address_follows_nhtsa_s_layout() -> None:
+    """Folders by ten thousands and by hundreds, five-digit names: 10146 as the data
+    folder's README gives it, 7504 as NHTSA serves it (v00000/v07500/v07504.zip)."""
+    assert archive_url(10146) == f"{NHTSA_BASE_URL}/v10000/v10100/v10146.zip"
+    assert archive_url(10146) == ("https://nrd-static.nhtsa.dot.gov/compress/ev/vehdb/"
+                                  "v10000/v10100/v10146.zip")
+    assert archive_url(7504, "http://mirror/") == "http://mirror/v00000/v07500/v07504.zip"
+    assert archive_url(123456, "http://m") == "http://m/v120000/v123400/v123456.zip"
+    assert nhtsa_test_number(" 10146 ") == 10146
+    for bad in ("abc", "0", "-5", "10146.0", "1e4", "1000000"):
+        with pytest.raises(FetchError, match="a whole number from 1 to 999999"):
+            nhtsa_test_number(bad)
+
+
+@needs_data
+def test_fetch_downloads_once_and_keeps_it(server: Server, tmp_path: Path) -> None:
+    served = _serve_10146(server)
+    env = {BASE_URL_VARIABLE: server.url}
+    done = _cli("fetch", "nhtsa", "10146", "--to", str(tmp_path / "mine"), env=env)
+    assert done.returncode == 0, done.stderr
+    cached = tmp_path / "cache" / "nhtsa" / "v10146.zip"
+    assert cached.read_bytes() == served.read_bytes()
+    assert (tmp_path / "mine" / "v10146.zip").read_bytes() == served.read_bytes()
+    assert f"downloaded from {server.url}/v10000/v10100/v10146.zip" in done.stdout
+    assert ("NCAP - 2018 TOYOTA CAMRY LE 4-DOOR SEDAN; 634 channels; vehicle 1: 57.09 km/h, "
+            "1719 kg, static crush 455.7 mm") in done.stdout
+    assert server.requests() == [server.requests()[0]]
+    assert "GET /v10000/v10100/v10146.zip HTTP/1.1\" 200" in server.requests()[0]
+    again = _cli("fetch", "nhtsa", "10146", env=env)
+    assert again.returncode == 0, again.stderr
+    assert "in the cache already" in again.stdout
+    assert len(server.requests()) == 1  # not downloaded twice
+
+
+@needs_data
+def test_nhtsa_number_reads_as_the_folder_does(server: Server, tmp_path: Path) -> None:
+    """``nhtsa:10146`` wherever a pulse file is asked for: downloaded on first use, read
+    from the cache after, even with no server; the numbers those of the data folder."""
+    _serve_10146(server)
+    env = {BASE_URL_VARIABLE: server.url}
+    args = ["metrics", "--channel", "93", "--cfc", "60", "--json"]
+    by_number = _cli(*args[:1], "nhtsa:10146", *args[1:], env=env)
+    assert by_number.returncode == 0, by_number.stderr
+    by_folder = _cli(*args[:1], str(EV5), *args[1:])
+    ours, folder = json.loads(by_number.stdout), json.loads(by_folder.stdout)
+    assert ours["metrics"] == folder["metrics"]
+    assert ours["static_crush"] == folder["static_crush"]
+    assert ours["source"] == f"{tmp_path / 'cache' / 'nhtsa' / 'v10146.zip'}:v10146.093"
+    # The server gone, the cache serves; invert --pulse takes the number too.
+    inverted = _cli("invert", "--pulse", "nhtsa:10146", "--channel", "93", "--cfc", "60",
+                    "--json", env={BASE_URL_VARIABLE: f"http://127.0.0.1:{_closed_port()}"})
+    assert inverted.returncode == 0, inverted.stderr
+    assert json.loads(inverted.stdout)["mass"]["value"] == 1719.0
+    assert len(server.requests()) == 1
+
+
+def test_no_network_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    port = _closed_port()
+    for argv in (["fetch", "nhtsa", "10146"], ["metrics", "nhtsa:10146"]):
+        done = _cli(*argv, env={BASE_URL_VARIABLE: f"http://127.0.0.1:{port}"})
+        assert done.returncode == 2
+        assert done.stderr.splitlines() == [
+            f"crashfmu {argv[0]}: NHTSA test 10146: cannot connect to 127.0.0.1:{port} (no "
+            f"network, or the server is down?); the address is ${BASE_URL_VARIABLE}"]
+    done = _cli("fetch", "nhtsa", "10146", "--base-url", f"http://127.0.0.1:{port}")
+    assert done.stderr.endswith("the address is --base-url\n")
+    assert not (tmp_path / "cache" / "nhtsa" / "v10146.zip").exists()
+
+
+@needs_data
+def test_a_test_that_does_not_exist_is_one_line_and_exit_2(server: Server,
+                                                           tmp_path: Path) -> None:
+    _serve_10146(server)
+    done = _cli("fetch", "nhtsa", "10147", env={BASE_URL_VARIABLE: server.url})
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [
+        f"crashfmu fetch: NHTSA test 10147: there is no such test at {server.url}/v10000/"
+        f"v10100/v10147.zip (HTTP 404): check the number in NHTSA's Vehicle Crash Test "
+        f"Database"]
+    assert not list((tmp_path / "cache" / "nhtsa").glob("*"))  # no partial file is kept
+
+
+def test_an_answer_that_is_no_test_archive_is_not_kept(server: Server,
+                                                       tmp_path: Path) -> None:
+    """A server may answer 200 with an error page: refused, and not left in the cache."""
+    place = server.root / "v10000" / "v10100"
+    place.mkdir(parents=True)
+    (place / "v10148.zip").write_text("<html>maintenance</html>\n")
+    with pytest.raises(FetchError, match=r"NHTSA test 10148: .*/v10148\.zip answered with "
+                                         r"not a zip archive \(25 bytes\), not the test's "
+                                         r"archive; nothing was kept"):
+        fetch_nhtsa_test(10148, base_url=server.url, progress=False)
+    assert not (tmp_path / "cache" / "nhtsa" / "v10148.zip").exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["fetch", "nhtsa", "abc"], "NHTSA test 'abc': a test is named by its number"),
+    (["fetch", "nhtsa", "0"], "NHTSA test '0': a test is named by its number"),
+    (["metrics", "nhtsa:ten"], "NHTSA test 'ten': a test is named by its number"),
+    (["fetch", "iihs", "10146"], "argument database: invalid choice: 'iihs'"),
+    (["fetch", "nhtsa", "10146", "--base-url", "ftp://example.org/ev"],
+     "base address 'ftp://example.org/ev' (--base-url): give an http:// or https://"),
+])
+def test_bad_requests_are_one_line_and_exit_2(argv: list[str], message: str) -> None:
+    done = _cli(*argv)
+    assert done.returncode == 2
+    assert len(done.stderr.splitlines()) == 1
+    assert message in done.stderr
