@@ -294,3 +294,23 @@ def test_metrics_need_no_speed_and_say_where_it_came_from() -> None:
     # --speed still overrides, and says so.
     override = _cli("metrics", str(EV5), "--channel", "93", "--speed", "56km/h", "--json")
     assert json.loads(override.stdout)["v0_source"] == "--speed"
+
+
+
+@pytest.mark.slow
+def test_the_docs_figure_script_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                     ) -> None:
+    """examples/nhtsa_figure.py, which makes docs/pulse.md's figure and table, into a
+    temporary file: its figure is written and its table holds the CLI's own R^2."""
+    sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
+    try:
+        import nhtsa_figure
+    finally:
+        sys.path.pop(0)
+    png = tmp_path / "figure.png"
+    results = nhtsa_figure.main(str(DATA), png)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    table = capsys.readouterr().out
+    r2 = results["93"]["r2_read_off"]
+    assert f"| R² acceleration, read-off model | {r2['acceleration'] * 100:.2f} %" in table
+    assert set(results) == {"93", "94", "93+94"}

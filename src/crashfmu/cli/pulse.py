@@ -220,6 +220,23 @@ def _inversion_payload(pulse: Any, note: str, mass: tuple[float, str],
     }
 
 
+def _figure_note(result: Any, crush: list[tuple[str, float | None, str, str]]) -> str:
+    """R^2 of a, v and x of each model, and the static crush three ways, under the title
+    of the inversion's figure."""
+    def r2(label: str, fit: Any) -> str:
+        return (f"{label}: a {fit.r2_acceleration * 100:.1f} %, v "
+                f"{fit.r2_velocity * 100:.2f} %, x {fit.r2_displacement * 100:.2f} %")
+
+    parts = [r2("R² read-off model", result)]
+    if result.fitted is not None:
+        parts.append(r2("least-squares fit", result.fitted))
+    labels = {"measured": "measured", "pulse": "record at separation",
+              "model_read_off": "read-off model's C", "model_least_squares": "fit's C"}
+    shown = [f"{labels.get(name, name)} {value * 1e3:.0f} mm" for name, value, *_ in crush
+             if value is not None]
+    return "; ".join(parts) + ("\nstatic crush: " + ", ".join(shown) if shown else "")
+
+
 def invert_pulse(args: argparse.Namespace) -> int:
     """``crashfmu invert --pulse``: the spring-mass model read off a measured record."""
     from ..pulse.inversion import invert_pulse as invert_record
@@ -276,12 +293,14 @@ def invert_pulse(args: argparse.Namespace) -> int:
                                   "read-off model": model.history(result.time - t0)}
         if fitted is not None:
             series["least-squares fit"] = fitted.model.history(result.time - t0)
+        names = " + ".join(Path(part).name for part in pulse.source.split(" + "))
         path = crash_figure(series, args.plot, signals=("a", "v", "x"),
-                            title=f"Pulse inversion: {Path(pulse.source).name}, {mass:g} kg"
+                            title=f"Pulse inversion: {names}, {mass:g} kg"
                                   + (f"\n{pulse.info['Title']}" if pulse.info.get("Title")
                                      else ""),
                             markers={"t_m": float(model.t_max), "t_end": float(model.t_end)},
-                            phase_from="read-off model", velocity_unit=args.velocity_unit)
+                            phase_from="read-off model", velocity_unit=args.velocity_unit,
+                            note=_figure_note(result, crush))
         print(f"  figure written to {path}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
