@@ -95,7 +95,8 @@ CASES = [
     (["metrics", "{sample}", "--channel", "HEAD"], "channel 'HEAD' not found"),
     (["metrics", "{v00001.EV5}", "--speed", "10"], "v00001.001: no such file"),
     (["metrics", "{v00001.EV5}", "--channel", "CG"], "named by its curve number"),
-    (["metrics", "{v00001.EV5}", "--channel", "7"], "curve 7 not found; the test has curve 1"),
+    (["metrics", "{v00001.EV5}", "--channel", "7"],
+     "curve 7 not found; its vehicle accelerometers are curve 1"),
     (["metrics", "{junk.zip}"], "junk.zip: not a zip archive, or a damaged one"),
     (["metrics", "{empty.fmu}"], "empty.fmu is not a text file"),  # a zip by another name
     # systems

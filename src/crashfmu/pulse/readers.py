@@ -477,7 +477,7 @@ def _nhtsa_listing(channels: list[_NhtsaChannel], most: int = 12) -> str:
     more = len(shown) - min(len(shown), most)
     what = "its vehicle accelerometers are" if vehicle else "the test has"
     return f"{what} {items}" + (f"; and {more} more" if more else "") + \
-        f" ({len(channels)} curves in all)"
+        f" ({len(channels)} curve{'s' if len(channels) != 1 else ''} in all)"
 
 
 def _read_nhtsa_channel(path: Path) -> tuple[np.ndarray, np.ndarray]:
