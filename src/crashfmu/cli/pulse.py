@@ -142,8 +142,8 @@ def _print_static_crush(rows: list[tuple[str, float | None, str, str]]) -> None:
     print("  static crush (residual, after the pulse):")
     width = max(len(n) for n, *_ in rows)
     for name, value, _, meaning in rows:
-        shown = "not known" if value is None else f"{value * 1e3:.1f}"
-        print(f"    {name:<{width}}  {shown:>9} mm  {meaning}")
+        shown = "not known" if value is None else f"{value * 1e3:.1f} mm"
+        print(f"    {name:<{width}}  {shown:>12}  {meaning}")
 
 
 def _static_crush_payload(pulse: Any, rows: list[tuple[str, float | None, str, str]]
