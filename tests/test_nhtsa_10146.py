@@ -168,10 +168,14 @@ def test_both_crossmembers_and_their_mean() -> None:
     assert lm.delta_v == pytest.approx(rm.delta_v, rel=0.02)
     assert lm.t_zero_velocity == pytest.approx(rm.t_zero_velocity, abs=2e-3)
     assert lm.dynamic_crush == pytest.approx(rm.dynamic_crush, abs=0.02)
-    # The mean's velocity is the mean of the two, so its crush lies between theirs.
-    crushes = sorted([lm.dynamic_crush, rm.dynamic_crush])  # type: ignore[type-var]
+    # The mean's displacement is the mean of the two, so its largest value is at most the
+    # mean of their largest, and less only by what the half millisecond between their
+    # peaks costs: a Δt² / 8 with a = 30 g, 0.01 mm; bounded at 0.1 mm.
+    assert lm.dynamic_crush is not None
+    assert rm.dynamic_crush is not None
     assert mm.dynamic_crush is not None
-    assert crushes[0] <= mm.dynamic_crush <= crushes[1]
+    both = (lm.dynamic_crush + rm.dynamic_crush) / 2
+    assert both - 1e-4 <= mm.dynamic_crush <= both + 1e-12
 
 
 def test_curves_that_cannot_be_averaged_are_refused(tmp_path: Path) -> None:
