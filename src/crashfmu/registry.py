@@ -16,7 +16,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .model import belt, occupant, parameters
+from .model import airbag, belt, occupant, parameters
 from .model.spec import ModelSpec, Parameter, close_match
 from .units import kind_of_unit
 
@@ -91,6 +91,7 @@ MODELS: dict[str, ModelEntry] = {
         ModelEntry(occupant.SPEC, "system_models/occupant", "occupant_slave.py",
                    "occupant_model.c"),
         ModelEntry(belt.SPEC, "system_models/belt", "belt_slave.py", "belt_model.c"),
+        ModelEntry(airbag.SPEC, "system_models/airbag", "airbag_slave.py", "airbag_model.c"),
     )
 }
 

@@ -1,5 +1,6 @@
-/* Occupant in C: the lumped occupant of crashfmu.model.occupant, ported. m x'' = -F_belt
- * with F_belt held over a step: a parabola, stepped exactly. */
+/* Occupant in C: the lumped occupant of crashfmu.model.occupant, ported.
+ * m x'' = -(F_belt + F_airbag) with the forces held over a step: a parabola, stepped
+ * exactly. F_restraint, their sum, follows the inputs directly. */
 
 #include <math.h>
 #include <stdio.h>
@@ -10,7 +11,7 @@
 
 typedef struct {
     double p[N_PARAMETERS];        /* mass [kg], speed [m/s], in the table's order */
-    double x, v, a, F_applied, F_belt;
+    double x, v, a, F_applied, F_belt, F_airbag;
 } Occupant;
 
 size_t model_size(void) { return sizeof(Occupant); }
@@ -36,16 +37,21 @@ int model_initialize(void *model, char *why, size_t size) {
 int model_do_step(void *model, double h, char *why, size_t size) {
     Occupant *m = (Occupant *)model;
     char number[40];
-    double f = m->F_belt;
-    if (!isfinite(f)) {
+    if (!isfinite(m->F_belt)) {
         snprintf(why, size, "F_belt = %s N is not allowed: F_belt must be a finite number",
-                 crashfmu_repr(f, number));
+                 crashfmu_repr(m->F_belt, number));
         return 1;
     }
+    if (!isfinite(m->F_airbag)) {
+        snprintf(why, size, "F_airbag = %s N is not allowed: F_airbag must be a finite "
+                 "number", crashfmu_repr(m->F_airbag, number));
+        return 1;
+    }
+    double f = m->F_belt + m->F_airbag;
     double accel = -f / m->p[PARAM_mass];
     double x1 = m->x + h * (m->v + 0.5 * accel * h), v1 = m->v + accel * h;
     if (!isfinite(x1 + v1)) {
-        snprintf(why, size, "F_belt = %s N over a step of %g s drives the occupant beyond "
+        snprintf(why, size, "F_belt + F_airbag = %s N over a step of %g s drives the occupant beyond "
                  "floating-point range", crashfmu_repr(f, number), h);
         return 1;
     }
@@ -59,6 +65,8 @@ int model_get_real(const void *model, unsigned int vr, double *value) {
     if (i >= 0) { *value = m->p[i]; return 0; }
     switch (vr) {
     case VR_F_belt: *value = m->F_belt; return 0;
+    case VR_F_airbag: *value = m->F_airbag; return 0;
+    case VR_F_restraint: *value = m->F_belt + m->F_airbag; return 0;
     case VR_x: *value = m->x; return 0;
     case VR_v: *value = m->v; return 0;
     case VR_a: *value = m->a; return 0;
@@ -71,6 +79,7 @@ int model_set_real(void *model, unsigned int vr, double value, int initialized,
                    char *why, size_t size) {
     Occupant *m = (Occupant *)model;
     if (vr == VR_F_belt) { m->F_belt = value; return 0; }
+    if (vr == VR_F_airbag) { m->F_airbag = value; return 0; }
     return crashfmu_set_parameter(m->p, vr, value, initialized, why, size);
 }
 

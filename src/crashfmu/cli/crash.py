@@ -28,6 +28,19 @@ from .pulse import add_pulse_options, invert_pulse
 __all__ = ["add_invert_parser", "add_parsers"]
 
 
+def _five_thirty_rows(inversion: Inversion, speed: float) -> list[tuple[str, float, str, str]]:
+    """The 5-30 rule's rows for the closed-form pulse (none if it never gets there)."""
+    from ..pulse.metrics import five_thirty_time
+
+    rule = five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), speed)
+    if rule is None:
+        return []
+    return [("t_5in", rule[0], "s", "5-30 rule: an unrestrained occupant has moved 127 mm "
+                                    "(5 in) relative to the vehicle"),
+            ("time_to_fire", rule[1], "s", "5-30 rule: required airbag time to fire, "
+                                           "t_5in - 30 ms")]
+
+
 def _invert(args: argparse.Namespace) -> int:
     if args.plot is not None:
         args.plot = figure_path(args.plot)
@@ -36,6 +49,7 @@ def _invert(args: argparse.Namespace) -> int:
     params = parameters_from_args(args)
     inversion = Inversion.from_parameters(params)
     rows = [(n, float(v), u, d) for n, v, u, d in inversion.summary()]
+    rows += _five_thirty_rows(inversion, params.speed)
     if args.json:
         payload: dict[str, Any] = {n: {"value": v, "unit": u, "meaning": d}
                                    for n, v, u, d in rows}

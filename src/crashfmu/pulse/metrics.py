@@ -31,6 +31,8 @@ __all__ = [
     "Kinematics",
     "PulseMetrics",
     "clip_3ms",
+    "five_thirty",
+    "five_thirty_time",
     "from_time_zero",
     "olc",
     "pulse_metrics",
@@ -39,6 +41,9 @@ __all__ = [
 
 #: g of the Euro NCAP Occupant Load Criterion [m/s^2].
 OLC_GRAVITY = 9.81
+#: The 5-30 rule's free travel, 5 in [m], and the time an airbag takes to deploy [s].
+FIVE_THIRTY_TRAVEL = 0.127
+FIVE_THIRTY_DEPLOY = 0.030
 FloatArray = NDArray[np.float64]
 
 
@@ -210,6 +215,57 @@ def olc(k: Kinematics, free_flight: float = 0.065, restraint: float = 0.235
     return (v0 - k.at(t2)[1]) / (t2 - t1), t1, t2
 
 
+def five_thirty(k: Kinematics, travel: float = FIVE_THIRTY_TRAVEL,
+                deploy: float = FIVE_THIRTY_DEPLOY) -> tuple[float, float] | None:
+    """The 5-30 rule: when an airbag must fire, from the vehicle pulse alone.
+
+    An unrestrained occupant moves on at v0 from time zero, so its motion relative to the
+    vehicle is ``v0 (t - t0) - x_vehicle(t)``. The bag must be full when that reaches
+    ``travel`` [m] (5 in, 127 mm), and takes ``deploy`` [s] (30 ms) to get there. Returns
+    (the time the occupant has moved ``travel`` [s], the required time to fire = that
+    minus ``deploy`` [s]; negative: the bag cannot be full in time), or None if the
+    occupant never moves that far within the record.
+    """
+    v0, t0 = k.v0, float(k.t[0])
+    t_travel = k.first_root(lambda t: v0 * (t - t0) - k.at(t)[2] - travel,
+                            v0 * (k.t - t0) - k.x - travel)
+    if t_travel is None:
+        return None
+    return t_travel, t_travel - deploy
+
+
+def five_thirty_time(displacement: Callable[[float], float], v0: float,
+                     travel: float = FIVE_THIRTY_TRAVEL, deploy: float = FIVE_THIRTY_DEPLOY,
+                     horizon: float = 10.0) -> tuple[float, float] | None:
+    """The 5-30 rule (see ``five_thirty``) for a vehicle whose displacement [m] from time
+    zero is the function ``displacement(t)`` of the time [s], e.g. the closed form's.
+
+    While the vehicle is slower than v0 (all of a crash), the occupant's relative motion
+    ``v0 t - x_vehicle(t)`` only grows, so its one crossing of ``travel`` is bracketed by
+    doubling and found by bisection. None if it has not moved that far by ``horizon`` [s].
+    """
+    def ahead(t: float) -> float:
+        return v0 * t - displacement(t) - travel
+
+    if not v0 > 0.0:
+        return None
+    lo, hi = 0.0, travel / v0  # at v0 t = travel the vehicle has moved some way: short
+    while ahead(hi) <= 0.0:
+        lo, hi = hi, 2.0 * hi
+        if hi > horizon:
+            return None
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if ahead(mid) <= 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 4e-16 * max(1.0, hi):
+            break
+    t_travel = 0.5 * (lo + hi)
+    return t_travel, t_travel - deploy
+
+
 @dataclass(frozen=True)
 class PulseMetrics:
     """Key numbers of a crash pulse. Units in the field comments; None: not in the record."""
@@ -233,6 +289,8 @@ class PulseMetrics:
     olc: float | None                  #: Occupant Load Criterion [m/s^2]
     olc_t1: float | None               #: end of the OLC free flight [s]
     olc_t2: float | None               #: end of the OLC restraint phase [s]
+    t_5in: float | None = None         #: 5-30 rule: unrestrained occupant 127 mm forward [s]
+    time_to_fire: float | None = None  #: 5-30 rule: t_5in - 30 ms, the required fire time [s]
     t0: float = 0.0                    #: time zero, where the metrics start [s]
     pre_impact_samples: int = 0        #: samples before t0 in the record
     pre_impact_offset: float | None = None  #: mean acceleration before t0 [m/s^2]
@@ -283,6 +341,10 @@ class PulseMetrics:
             ("tesw_end", in_g(self.tesw_end), "g", "tipped ESW at t_m"),
             ("olc", in_g(self.olc, OLC_GRAVITY), "g",
              f"Occupant Load Criterion, 65 + 235 mm (g = {OLC_GRAVITY} m/s2)"),
+            ("t_5in", self.t_5in, "s", "5-30 rule: an unrestrained occupant has moved "
+             "127 mm (5 in) relative to the vehicle"),
+            ("time_to_fire", self.time_to_fire, "s", "5-30 rule: required airbag time to "
+             "fire, t_5in - 30 ms"),
         ] + ([] if not self.pre_impact_samples else [
             ("pre_impact_offset", in_g(self.pre_impact_offset), "g",
              f"mean acceleration over the {self.pre_impact_samples} samples before time "
@@ -367,6 +429,7 @@ def pulse_metrics(time: ArrayLike, acceleration: ArrayLike, v0: float, *, t0: fl
         esw = k.v0 ** 2 / (2.0 * crush)
         tesw_pair = tesw(k.v0, duration, crush)
     occupant = olc(k)
+    rule = five_thirty(k)
     offset = bias = None
     if a_before.size:
         offset = float(np.mean(a_before))
@@ -383,5 +446,6 @@ def pulse_metrics(time: ArrayLike, acceleration: ArrayLike, v0: float, *, t0: fl
         olc_t1=None if occupant is None else occupant[1],
         olc_t2=None if occupant is None else occupant[2], t0=float(k.t[0]),
         pre_impact_samples=int(a_before.size), pre_impact_offset=offset,
-        pre_impact_bias=bias)
+        pre_impact_bias=bias, t_5in=None if rule is None else rule[0],
+        time_to_fire=None if rule is None else rule[1])
 

@@ -1,0 +1,99 @@
+/* Airbag in C: the lumped frontal airbag of crashfmu.model.airbag, ported: a fill that
+ * grows from the firing time, a gap, stiffness and damping, and vents that hold the force.
+ * The force is the law on the present inputs and the airbag's clock (a direct
+ * feedthrough); doStep checks the inputs of the step's start and moves the clock on. */
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "crashfmu_fmi2.h"
+#include "airbag_variables.h"
+
+typedef struct {
+    double p[N_PARAMETERS];  /* fire_time, fill_time, gap, stiffness, damping, vent_force */
+    double x_vehicle, v_vehicle, x_occupant, v_occupant;  /* inputs */
+    double time;                                          /* state */
+} Airbag;
+
+size_t model_size(void) { return sizeof(Airbag); }
+
+void model_defaults(void *model) {
+    Airbag *m = (Airbag *)model;
+    memset(m, 0, sizeof *m);
+    for (int i = 0; i < N_PARAMETERS; i++) m->p[i] = PARAMETERS[i].start;
+}
+
+int model_initialize(void *model, char *why, size_t size) {
+    Airbag *m = (Airbag *)model;
+    if (crashfmu_check_parameters(PARAMETERS, N_PARAMETERS, m->p, why, size)) return 1;
+    m->time = 0.0;
+    return 0;
+}
+
+static double fill(const Airbag *m) {
+    double share = (m->time - m->p[PARAM_fire_time]) / m->p[PARAM_fill_time];
+    return share < 0.0 ? 0.0 : share > 1.0 ? 1.0 : share;
+}
+
+static double force(const Airbag *m) {
+    double depth = m->x_occupant - m->x_vehicle - m->p[PARAM_gap];
+    if (!(depth > 0.0)) return 0.0;
+    double law = m->p[PARAM_stiffness] * depth
+                 + m->p[PARAM_damping] * (m->v_occupant - m->v_vehicle);
+    double vent = m->p[PARAM_vent_force];
+    double held = law > vent ? vent : law > 0.0 ? law : 0.0;
+    return fill(m) * held;
+}
+
+int model_do_step(void *model, double h, char *why, size_t size) {
+    Airbag *m = (Airbag *)model;
+    char number[40];
+    double excursion = m->x_occupant - m->x_vehicle, rate = m->v_occupant - m->v_vehicle;
+    if (!isfinite(excursion)) {
+        snprintf(why, size, "excursion = %s m is not allowed: excursion must be a finite "
+                 "number", crashfmu_repr(excursion, number));
+        return 1;
+    }
+    if (!isfinite(rate)) {
+        snprintf(why, size, "excursion rate = %s m/s is not allowed: excursion rate must be "
+                 "a finite number", crashfmu_repr(rate, number));
+        return 1;
+    }
+    m->time += h;
+    return 0;
+}
+
+int model_get_real(const void *model, unsigned int vr, double *value) {
+    const Airbag *m = (const Airbag *)model;
+    int i = parameter_index(vr);
+    if (i >= 0) { *value = m->p[i]; return 0; }
+    switch (vr) {
+    case VR_x_vehicle: *value = m->x_vehicle; return 0;
+    case VR_v_vehicle: *value = m->v_vehicle; return 0;
+    case VR_x_occupant: *value = m->x_occupant; return 0;
+    case VR_v_occupant: *value = m->v_occupant; return 0;
+    case VR_F: *value = force(m); return 0;
+    case VR_penetration: *value = m->x_occupant - m->x_vehicle - m->p[PARAM_gap]; return 0;
+    case VR_fill: *value = fill(m); return 0;
+    case VR_time: *value = m->time; return 0;
+    default: return 1;
+    }
+}
+
+int model_set_real(void *model, unsigned int vr, double value, int initialized,
+                   char *why, size_t size) {
+    Airbag *m = (Airbag *)model;
+    switch (vr) {
+    case VR_x_vehicle: m->x_vehicle = value; return 0;
+    case VR_v_vehicle: m->v_vehicle = value; return 0;
+    case VR_x_occupant: m->x_occupant = value; return 0;
+    case VR_v_occupant: m->v_occupant = value; return 0;
+    default: return crashfmu_set_parameter(m->p, vr, value, initialized, why, size);
+    }
+}
+
+int model_get_integer(const void *model, unsigned int vr, int *value) {
+    (void)model; (void)vr; (void)value;
+    return 1;
+}
