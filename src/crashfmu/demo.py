@@ -175,8 +175,10 @@ def _coupled_case(ssp: Path, folder: Path, out: TextIO, end: Callable[[float], N
     for name, (unit, _) in SYSTEM_METRICS.items():
         shown, factor = units.get(unit, (unit, 1.0))
         row = [name, shown]
-        for metrics in (by_cosim.metrics, by_master.metrics, reference):
-            value = metrics[name]
+        values = [m[name] for m in (by_cosim.metrics, by_master.metrics, reference)]
+        if all(value is None for value in values):
+            continue  # a metric of restraints this system does not have (the airbag's)
+        for value in values:
             row.append("-" if value is None else _fmt(float(value) * factor))
         table.append(row)
     _print_table(head, table, out)

@@ -32,11 +32,11 @@ _INF = math.inf
 AIRBAG_PARAMETERS: dict[str, Parameter] = {
     p.name: p
     for p in (
-        Parameter("fire_time", "s", 0.015, 0.0, _INF, False, True,
+        Parameter("fire_time", "s", 0.02, 0.0, _INF, False, True,
                   "time the airbag fires, from first contact"),
         Parameter("fill_time", "s", 0.030, 0.0, _INF, True, True,
                   "time from firing to the full bag (the fill grows linearly)"),
-        Parameter("gap", "m", 0.15, 0.0, _INF, False, True,
+        Parameter("gap", "m", 0.127, 0.0, _INF, False, True,
                   "occupant excursion at which the full bag is met"),
         Parameter("stiffness", "N/m", 6.0e4, 0.0, _INF, False, True,
                   "bag stiffness on the penetration"),

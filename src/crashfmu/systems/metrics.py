@@ -1,9 +1,12 @@
-"""What a restraint engineer reads off a coupled run: occupant load, excursion, belt force.
+"""What a restraint engineer reads off a coupled run: occupant load, excursion, belt and
+airbag forces, and how the occupant's energy was shared out.
 
 Every function takes the record of a system run: ``time`` [s] and the columns the system
-records, in SI units. The metrics read the columns of the belted-occupant systems
-(``system_models/systems/``: ``a_occupant``, ``excursion``, ``belt_force``, ``crush``,
-``v_vehicle``, ``v_occupant``); a metric whose columns a system does not record is None.
+records, in SI units. The metrics read the columns of the occupant systems
+(``system_models/systems/``: ``a_occupant``, ``excursion``, ``belt_force``,
+``airbag_force``, ``crush``, ``v_vehicle``, ``v_occupant``); a metric whose columns a system
+does not record is None. The restraint force on the occupant is the sum of the restraint
+columns it records (``RESTRAINTS``): the belt's alone in a belted system.
 
 Ride-down efficiency follows the energy split of Huang, *Vehicle Crash Mechanics* (CRC
 Press 2002): the restraint's force F does the work ``int F v_occupant dt`` on the occupant,
@@ -12,6 +15,11 @@ which is the occupant's kinetic energy ``m v0^2 / 2`` by the time it comes to re
 restraint absorbs by stretching, ``int F (v_o - v_v) dt``, and what is carried off through
 the vehicle's own motion, ``int F v_v dt`` (the ride-down). The efficiency is the ride-down
 share, up to the occupant's velocity reaching zero.
+
+The same work, restraint by restraint (``int F_r v_occupant dt`` up to rest, over the
+occupant's initial kinetic energy), is each restraint's energy share; in a system with
+both a belt and an airbag the two shares add up to 1, as the occupant's equation of motion
+``m v' = -(F_belt + F_airbag)`` says they must.
 """
 
 from __future__ import annotations
@@ -21,7 +29,12 @@ import numpy as np
 from ..model.spec import G_STANDARD
 from ..pulse.metrics import clip_3ms
 
-__all__ = ["SYSTEM_METRICS", "ride_down_efficiency", "system_metrics"]
+__all__ = ["RESTRAINTS", "SYSTEM_METRICS", "energy_shares", "ride_down_efficiency",
+           "system_metrics"]
+
+#: The record columns of the restraints' forces on the occupant, and the metric of each
+#: one's energy share.
+RESTRAINTS = {"belt_force": "belt_energy_share", "airbag_force": "airbag_energy_share"}
 
 #: Name -> (unit, meaning) of every system metric, in the order they are reported.
 SYSTEM_METRICS = {
@@ -31,6 +44,15 @@ SYSTEM_METRICS = {
     "max_excursion": ("m", "largest occupant excursion relative to the vehicle"),
     "peak_belt_force": ("N", "largest belt tension"),
     "belt_engage_time": ("s", "first time the belt pulls"),
+    "peak_airbag_force": ("N", "largest airbag force"),
+    "airbag_contact_time": ("s", "first time the airbag pushes (the occupant in the "
+                                 "fired bag)"),
+    "belt_energy_share": ("1", "share of the occupant's initial kinetic energy the belt "
+                               "took, to the occupant's rest (systems with belt and "
+                               "airbag)"),
+    "airbag_energy_share": ("1", "share of the occupant's initial kinetic energy the "
+                                 "airbag took, to the occupant's rest (systems with belt "
+                                 "and airbag)"),
     "vehicle_max_crush": ("m", "largest vehicle crush"),
     "ride_down_efficiency": ("1", "share of the occupant's initial kinetic energy carried "
                                   "off through the vehicle's motion, to the occupant's rest "
@@ -42,28 +64,57 @@ def _integral(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
+def _restraint_force(run: np.ndarray) -> np.ndarray:
+    """The restraints' total force on the occupant [N]: the sum of the columns of
+    ``RESTRAINTS`` the run records (the belt's own array when it is the only one)."""
+    columns = [c for c in RESTRAINTS if c in (run.dtype.names or ())]
+    total = np.asarray(run[columns[0]])
+    for column in columns[1:]:
+        total = total + np.asarray(run[column])
+    return total
+
+
+def _work_to_rest(run: np.ndarray, power: np.ndarray, energy: float) -> float | None:
+    """``int power dt`` [J] from the first sample to the occupant's rest, as a share of
+    ``energy`` [J]; None if the occupant does not come to rest within the run."""
+    t, v_o = np.asarray(run["time"]), np.asarray(run["v_occupant"])
+    stops = np.flatnonzero(v_o <= 0.0)
+    if stops.size == 0 or not energy > 0.0:
+        return None
+    # Up to the sample where it stops, interpolating the last interval to v_o = 0.
+    end = int(stops[0])
+    work = _integral(power[:end + 1], t[:end + 1])
+    if end > 0:
+        share = v_o[end - 1] / (v_o[end - 1] - v_o[end])  # of the last interval, to rest
+        last = 0.5 * (power[end - 1] + power[end]) * (t[end] - t[end - 1])
+        work -= (1.0 - share) * last
+    return float(work / energy)
+
+
 def ride_down_efficiency(run: np.ndarray, occupant_mass: float,
                          occupant_speed: float) -> float | None:
     """Ride-down share [1] of the occupant's initial kinetic energy (mass [kg], initial
     speed [m/s]); None if the occupant does not come to rest within the run.
 
-    The belt does no work before the run's first sample (it is slack at first contact),
-    so a record that starts a step late loses nothing here.
+    The restraints do no work before the run's first sample (the belt is slack and the
+    airbag not fired at first contact), so a record that starts a step late loses nothing
+    here.
     """
-    t, v_o = np.asarray(run["time"]), np.asarray(run["v_occupant"])
-    stops = np.flatnonzero(v_o <= 0.0)
     energy = 0.5 * occupant_mass * occupant_speed ** 2
-    if stops.size == 0 or not energy > 0.0:
-        return None
-    # Up to the sample where it stops, interpolating the last interval to v_o = 0.
-    end = int(stops[0])
-    f, v_v = np.asarray(run["belt_force"]), np.asarray(run["v_vehicle"])
-    ride_down = _integral(f[:end + 1] * v_v[:end + 1], t[:end + 1])
-    if end > 0:
-        share = v_o[end - 1] / (v_o[end - 1] - v_o[end])  # of the last interval, to rest
-        last = 0.5 * (f[end - 1] * v_v[end - 1] + f[end] * v_v[end]) * (t[end] - t[end - 1])
-        ride_down -= (1.0 - share) * last
-    return ride_down / energy
+    power = _restraint_force(run) * np.asarray(run["v_vehicle"])
+    return _work_to_rest(run, power, energy)
+
+
+def energy_shares(run: np.ndarray, occupant_mass: float, occupant_speed: float
+                  ) -> dict[str, float | None]:
+    """Each recorded restraint's share [1] of the occupant's initial kinetic energy (mass
+    [kg], initial speed [m/s]): the work ``int F v_occupant dt`` it did on the occupant up
+    to its rest. Keyed by the metric names of ``RESTRAINTS``; None where the occupant does
+    not come to rest within the run."""
+    energy = 0.5 * occupant_mass * occupant_speed ** 2
+    v_o = np.asarray(run["v_occupant"])
+    return {metric: _work_to_rest(run, np.asarray(run[column]) * v_o, energy)
+            for column, metric in RESTRAINTS.items() if column in (run.dtype.names or ())}
 
 
 def system_metrics(run: np.ndarray, occupant_mass: float | None,
@@ -85,10 +136,17 @@ def system_metrics(run: np.ndarray, occupant_mass: float | None,
         pulling = np.flatnonzero(np.asarray(run["belt_force"]) > 0.0)
         found["peak_belt_force"] = float(np.max(run["belt_force"]))
         found["belt_engage_time"] = float(t[pulling[0]]) if pulling.size else None
+    if "airbag_force" in has:
+        pushing = np.flatnonzero(np.asarray(run["airbag_force"]) > 0.0)
+        found["peak_airbag_force"] = float(np.max(run["airbag_force"]))
+        found["airbag_contact_time"] = float(t[pushing[0]]) if pushing.size else None
     if "crush" in has:
         found["vehicle_max_crush"] = float(np.max(run["crush"]))
-    if {"belt_force", "v_vehicle", "v_occupant"} <= has and occupant_mass is not None \
-            and occupant_speed is not None:
-        found["ride_down_efficiency"] = ride_down_efficiency(run, occupant_mass,
-                                                             occupant_speed)
+    energy_known = occupant_mass is not None and occupant_speed is not None
+    if {"belt_force", "v_vehicle", "v_occupant"} <= has and energy_known:
+        found["ride_down_efficiency"] = ride_down_efficiency(
+            run, occupant_mass, occupant_speed)  # type: ignore[arg-type]
+    # The shares of several restraints: one restraint alone takes all of it.
+    if set(RESTRAINTS) <= has and "v_occupant" in has and energy_known:
+        found.update(energy_shares(run, occupant_mass, occupant_speed))  # type: ignore[arg-type]
     return found

@@ -1,10 +1,18 @@
-"""The belted-occupant system as one ODE, integrated by solve_ivp: what nobody co-simulated.
+"""The belted-occupant system, with or without an airbag, as one ODE integrated by
+solve_ivp: what nobody co-simulated.
 
-The same equations as the three FMUs (vehicle contact, belt, occupant), written out again
+The same equations as the FMUs (vehicle contact, belt, airbag, occupant), written out again
 here on purpose, without the FMUs' code: a check that shared it would only agree with
 itself. The vehicle's hysteretic contact (loading, unloading, free), the belt's modes (slack,
-taut, load limiting) and the pretensioner each change the right-hand side; every change is
-an event located by solve_ivp (DOP853), and each mode integrates its own smooth law.
+taut, load limiting), the pretensioner, the airbag's modes (out of contact, on its law, at
+the vent force) and the ends of its fill each change the right-hand side; every change is
+an event located by solve_ivp (DOP853), or a time the integration stops at, and each mode
+integrates its own smooth law.
+
+The airbag, with penetration ``p = x_o - x_v - gap`` and ``fill(t)`` rising linearly from
+0 at its fire time to 1 a fill time later, pushes with ``fill (k p + c p')`` on its law and
+``fill vent_force`` at the vents, and not at all out of contact (``p <= 0``) or when its law
+would pull. The occupant takes the sum of belt and airbag; two way, so does the vehicle.
 
 In load limiting the tension is held at the limit and the payout follows from it:
 ``payout = d - L0 - (limit - c d') / k``. The limiter lets go when that would shrink, i.e.
@@ -20,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
+from ..model.airbag import AirbagParameters
 from ..model.belt import BeltParameters
 from ..model.occupant import OccupantParameters
 from ..model.parameters import CrashParameters
@@ -28,20 +37,25 @@ from ..model.parameters import CrashParameters
 #: ``[record]``), so that a co-simulation and this model compare column by column.
 COLUMNS = ("time", "x_vehicle", "v_vehicle", "a_vehicle", "crush", "x_occupant",
            "v_occupant", "a_occupant", "belt_force", "excursion", "payout")
+#: The columns a run with an airbag records besides (the belt-and-airbag systems' names).
+AIRBAG_COLUMNS = ("airbag_force", "penetration", "fill")
 
-__all__ = ["COLUMNS", "integrate_system"]
+__all__ = ["AIRBAG_COLUMNS", "COLUMNS", "integrate_system"]
 
 _FREE, _LOADING, _UNLOADING = 0, 1, 2
 _SLACK, _TAUT, _LIMIT = "slack", "taut", "limit"
+_OUT, _ON, _VENT = "out", "on", "vent"  # the airbag's modes
 
 
 def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                      belt: BeltParameters, time: ArrayLike, *, two_way: bool,
+                     airbag: AirbagParameters | None = None,
                      rtol: float = 1e-11) -> np.ndarray:
-    """Integrate vehicle, belt and occupant together; sample at ``time`` [s] (from 0).
+    """Integrate vehicle, belt, airbag (if given) and occupant together; sample at
+    ``time`` [s] (from 0).
 
-    ``two_way``: the belt's tension also pulls the vehicle forward (its F_ext).
-    Returns a record with the columns ``COLUMNS``.
+    ``two_way``: the restraints' forces also push the vehicle forward (its F_ext).
+    Returns a record with the columns ``COLUMNS`` (and ``AIRBAG_COLUMNS`` with an airbag).
     """
     t_eval = np.asarray(time, dtype=float)
     if t_eval.ndim != 1 or t_eval[0] != 0 or np.any(np.diff(t_eval) <= 0):
@@ -50,13 +64,27 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
     e2 = vehicle.e ** 2
     mo = occupant.mass
     kb, cb, limit = belt.stiffness, belt.damping, belt.load_limit
-    out = np.zeros(t_eval.size, dtype=[(c, np.float64) for c in COLUMNS])
+    columns = COLUMNS + (AIRBAG_COLUMNS if airbag is not None else ())
+    out = np.zeros(t_eval.size, dtype=[(c, np.float64) for c in columns])
     out["time"] = t_eval
+    bag = airbag if airbag is not None else AirbagParameters()
+    has_bag = airbag is not None
+    k_bag, c_bag, vent = bag.stiffness, bag.damping, bag.vent_force
+    bag_law = _law(k_bag, c_bag, bag.gap)  # k p + c p', p = d - gap
+    depth = _stretch(bag.gap)  # the penetration p
 
-    # The discrete state: vehicle phase and peak crush, belt mode, payout, fired.
+    def fill(t: float) -> float:
+        share = (t - bag.fire_time) / bag.fill_time
+        return min(1.0, max(0.0, share))
+
+    # The discrete state: vehicle phase and peak crush, belt mode, payout, airbag mode.
     y = np.array([0.0, vehicle.speed, 0.0, occupant.speed])
-    phase, x_peak, mode, payout = _LOADING, 0.0, _SLACK, 0.0
+    phase, x_peak, mode, payout, bag_mode = _LOADING, 0.0, _SLACK, 0.0, _OUT
     t0, t_stop, done = 0.0, float(t_eval[-1]), 0
+    # Times the right-hand side changes at by the clock alone: the pretensioner fires, the
+    # airbag starts and ends its fill.
+    breaks = sorted({belt.fire_time} | ({bag.fire_time, bag.fire_time + bag.fill_time}
+                                        if has_bag else set()))
 
     def free_length(t: float, p: float) -> float:
         return belt.slack - (belt.pretension if t >= belt.fire_time else 0.0) + p
@@ -84,9 +112,15 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                 return limit
             return taut(t, s)
 
+        def push(t: float, s: np.ndarray, md: str = bag_mode) -> float:
+            if md == _OUT:
+                return 0.0
+            return fill(t) * (vent if md == _VENT else bag_law(t, s))
+
         def rhs(t: float, s: np.ndarray, ph: int = phase, xp: float = x_peak,
-                tension: Callable[..., float] = tension) -> list[float]:
-            f = tension(t, s)
+                tension: Callable[..., float] = tension,
+                push: Callable[..., float] = push) -> list[float]:
+            f = tension(t, s) + push(t, s)
             av = g + ((f if two_way else 0.0) - spring(s[0], ph, xp)) / mv
             return [s[1], av, s[3], -f / mo]
 
@@ -107,11 +141,22 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                       (_event(_shifted(law, -limit), +1), "limit")]
         else:
             found.append((_event(_limiter_rate(kb, cb, rhs), -1), "release"))
+        if has_bag:
+            # In contact and pushing, whichever comes last: both above zero.
+            in_bag = _smaller(_scaled(depth, max(k_bag, 1.0)), bag_law)
+            if bag_mode == _OUT:
+                found.append((_event(in_bag, +1), "meet"))
+            elif bag_mode == _ON:
+                found += [(_event(in_bag, -1), "leave"),
+                          (_event(_shifted(bag_law, -vent), +1), "vent")]
+            else:  # at the vents the law is above the vent force, so p > 0 too
+                found.append((_event(_shifted(bag_law, -vent), -1), "unvent"))
         events = [event for event, _ in found]
         effects = [effect for _, effect in found]
-        w = max(vehicle.omega / vehicle.e, math.sqrt(kb / mo))
+        w = max(vehicle.omega / vehicle.e, math.sqrt(kb / mo),
+                math.sqrt(k_bag / mo) if has_bag else 0.0)
         max_step = 0.05 / w  # dense output at the steps' accuracy (see reference.py)
-        t_next = belt.fire_time if t0 < belt.fire_time < t_stop else t_stop
+        t_next = next((b for b in breaks if t0 < b < t_stop), t_stop)
         sol = solve_ivp(rhs, (t0, t_next), y, method="DOP853", rtol=rtol,
                         atol=rtol * np.array([vehicle.x_max, vehicle.speed,
                                               vehicle.x_max, vehicle.speed]),
@@ -129,6 +174,10 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                 si = s[:, i]
                 f = max(tension(float(ti), si), 0.0)
                 d2 = rhs(float(ti), si)
+                if has_bag:
+                    out["airbag_force"][done + i] = max(push(float(ti), si), 0.0)
+                    out["penetration"][done + i] = si[2] - si[0] - bag.gap
+                    out["fill"][done + i] = fill(float(ti))
                 row = done + i
                 out["x_vehicle"][row], out["v_vehicle"][row] = si[0], si[1]
                 out["x_occupant"][row], out["v_occupant"][row] = si[2], si[3]
@@ -140,13 +189,15 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                                       si[2] - si[0] - length0 - (limit - cb * (si[3] - si[1]))
                                       / kb)
             done = stop
-        if sol.status != 1:  # reached the pretensioner's firing, or the end
+        if sol.status != 1:  # reached a time of the clock (firing, fill), or the end
             t0, y = t_next, np.array(sol.y[:, -1])
             if phase == _LOADING:
                 x_peak = max(x_peak, float(y[0]))
-            if mode == _LIMIT:  # the payout so far, from the limiter's relation
-                payout = float(y[2] - y[0] - length0 - (limit - cb * (y[3] - y[1])) / kb)
-            mode = _after_fire(y, free_length(t0, payout), belt)
+            if t0 == belt.fire_time:  # the airbag's times change none of the belt's modes
+                if mode == _LIMIT:  # the payout so far, from the limiter's relation
+                    payout = float(y[2] - y[0] - length0
+                                   - (limit - cb * (y[3] - y[1])) / kb)
+                mode = _after_fire(y, free_length(t0, payout), belt)
             continue
         which = next(i for i, te in enumerate(sol.t_events) if te.size)
         t0 = float(sol.t_events[which][0])
@@ -169,6 +220,14 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
             mode = _SLACK
         elif effect == "limit":
             mode = _LIMIT
+        elif effect == "meet":  # met at speed, the law may start above the vent force
+            bag_mode = _VENT if bag_law(t0, y) > vent else _ON
+        elif effect == "leave":
+            bag_mode = _OUT
+        elif effect == "vent":
+            bag_mode = _VENT
+        elif effect == "unvent":
+            bag_mode = _ON
         else:  # release: the payout stays where the limiter left it
             payout = float(y[2] - y[0] - length0 - (limit - cb * (y[3] - y[1])) / kb)
             mode = _TAUT
