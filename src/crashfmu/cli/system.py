@@ -44,7 +44,7 @@ def _system(args: argparse.Namespace) -> int:
     stop = quantity(args.stop, "time", "stop") if args.stop is not None else None
     out = output_folder(args.out, "--out")
     run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step, stop=stop,
-                     overrides=overrides)
+                     overrides=overrides, hold_stiffness=args.hold_stiffness)
     paths = write_system_run(run, out)
     if args.json:
         print(json.dumps(metrics_payload(run), indent=2))
@@ -67,8 +67,8 @@ def _system(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """The ``system`` subcommand."""
-    system = sub.add_parser("system", help="run a coupled system (.ssp): vehicle, belt and "
-                                           "occupant; metrics, CSV and a figure")
+    system = sub.add_parser("system", help="run a coupled system (.ssp): vehicle, belt, "
+                                           "airbag and occupant; metrics, CSV and a figure")
     system.add_argument("ssp", metavar="FILE.ssp",
                         help="an SSP 1.0 system, e.g. build/BeltedOccupantTwoWay.ssp")
     system.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
@@ -83,6 +83,10 @@ def add_parsers(sub: Any) -> None:
     system.add_argument("--scheme", choices=("jacobi", "resolved"), default=None,
                         help="coupling: jacobi (every engine's) or resolved (the belt sees "
                              "the new motion; --engine fmpy only); default jacobi")
+    system.add_argument("--hold-stiffness", action="store_true",
+                        help="a changed vehicle speed or mass keeps the bound structure's "
+                             "stiffness (x_max = v sqrt(m / k), the paper's Eq 5) instead "
+                             "of its x_max")
     system.add_argument("--json", action="store_true", help="print the metrics as JSON")
     system.add_argument("--out", default="out/system", metavar="DIR",
                         help="folder for the CSV, JSON and figure (default out/system)")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,8 +21,9 @@ from .master import SCHEMES, run_fmpy, run_libcosim, system_fmus
 from .metrics import SYSTEM_METRICS, system_metrics
 from .ssp import SystemDefinition, read_ssp
 
-__all__ = ["ENGINES", "SystemRun", "check_overrides", "metrics_of", "parameter_tables",
-           "record_units", "run_system", "with_overrides", "write_system_run"]
+__all__ = ["ENGINES", "SystemRun", "check_overrides", "held_structure", "metrics_of",
+           "parameter_tables", "record_units", "run_system", "with_overrides",
+           "write_system_run"]
 
 ENGINES = ("libcosim", "fmpy")
 
@@ -41,13 +43,16 @@ class SystemRun:
 
 def run_system(ssp: str | Path, *, engine: str = "libcosim", scheme: str | None = None,
                step: float | None = None, stop: float | None = None,
-               overrides: dict[str, float] | None = None) -> SystemRun:
+               overrides: dict[str, float] | None = None,
+               hold_stiffness: bool = False) -> SystemRun:
     """Run a system (.ssp) and compute its metrics.
 
     ``scheme``: "jacobi" (libcosim's only one, and the default) or "resolved" (the fmpy
     master only; see ``crashfmu.systems.master``). ``overrides``: "component.param" ->
     value on top of the .ssp's bindings; a parameter that follows another (the occupant's
-    speed follows the vehicle's) moves along with it unless it is given too.
+    speed follows the vehicle's) moves along with it unless it is given too. A changed
+    vehicle speed or mass holds the bound x_max (and so changes the stiffness), or, with
+    ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
@@ -57,7 +62,8 @@ def run_system(ssp: str | Path, *, engine: str = "libcosim", scheme: str | None 
     if engine == "libcosim" and scheme != "jacobi":
         raise ValueError("libcosim exchanges values once per step (jacobi); the resolved "
                          "scheme needs --engine fmpy")
-    system, values, notes = with_overrides(read_ssp(ssp), overrides)
+    system, values, notes = with_overrides(read_ssp(ssp), overrides,
+                                           hold_stiffness=hold_stiffness)
     h = system.step_size if step is None else step
     if engine == "libcosim":
         record = run_libcosim(ssp, step=h, stop=stop, overrides=values)
@@ -67,11 +73,13 @@ def run_system(ssp: str | Path, *, engine: str = "libcosim", scheme: str | None 
     return SystemRun(system, engine, scheme, h, record, metrics_of(system, record), notes)
 
 
-def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None
+def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None, *,
+                   hold_stiffness: bool = False
                    ) -> tuple[SystemDefinition, dict[str, float], list[str]]:
     """The system with some bound values changed, the changes, and notes on them: a
     parameter that follows another (``SystemDefinition.follows``) moves along with it
-    unless it is given too."""
+    unless it is given too; a changed impact speed or mass says what it does to the
+    structure (``held_structure``)."""
     values = dict(overrides or {})
     notes = []
     for follower, source in system.follows.items():
@@ -80,7 +88,48 @@ def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None
             notes.append(f"{follower} set to {source} = {values[source]:g} "
                          f"{_unit(system, source)} (it follows {source}; --set "
                          f"{follower}=... to differ)")
+    notes += held_structure(system, values, hold_stiffness)
     return system.with_parameters(values), values, notes
+
+
+def held_structure(system: SystemDefinition, values: dict[str, float],
+                   hold_stiffness: bool) -> list[str]:
+    """What a changed speed or mass of a crash-pulse component (one whose spec derives
+    its stiffness ``k`` from ``x_max``, the paper's Eq 5 ``k = m v^2 / x_max^2``) does to
+    its structure, as notes; with ``hold_stiffness``, ``values`` gains the x_max that holds
+    the bound stiffness, ``x_max = v sqrt(m / k)``.
+
+    The model's parameter is x_max, so by default a faster impact crushes the same
+    distance: a stiffer structure, which a study of one vehicle rarely means.
+    """
+    notes = []
+    for component, model in system.components.items():
+        entry = MODELS.get(model)
+        if entry is None or "k" not in entry.spec.calculated or not {
+                "mass", "speed", "x_max"} <= set(entry.spec.parameters):
+            continue
+        names = {p: f"{component}.{p}" for p in ("mass", "speed", "x_max")}
+        if names["x_max"] in values or not (names["speed"] in values
+                                            or names["mass"] in values):
+            continue
+        table = entry.spec.parameters
+        bound = {p: system.parameters.get(n, table[p].default) for p, n in names.items()}
+        now = {p: values.get(n, bound[p]) for p, n in names.items()}
+        values_of = {name: p.default for name, p in table.items()}
+        k_bound = float(entry.spec.calculate({**values_of, **bound})["k"])
+        k_now = float(entry.spec.calculate({**values_of, **now})["k"])
+        x_hold = now["speed"] * math.sqrt(now["mass"] / k_bound)
+        if hold_stiffness:
+            values[names["x_max"]] = x_hold
+            notes.append(f"{names['x_max']} set to {x_hold:.4g} m to hold the bound "
+                         f"stiffness k = {k_bound:.4g} N/m (Eq 5: x_max = v sqrt(m / k))")
+        else:
+            notes.append(f"{names['x_max']} is held at {bound['x_max']:g} m (x_max, not the "
+                         f"stiffness, is the parameter), so the structure's stiffness "
+                         f"k = m v^2 / x_max^2 goes from {k_bound:.4g} to {k_now:.4g} N/m; "
+                         f"to hold k instead, add --hold-stiffness (x_max = v sqrt(m / k) "
+                         f"= {x_hold:.4g} m) or --set {names['x_max']}=...")
+    return notes
 
 
 def _unit(system: SystemDefinition, key: str) -> str:
