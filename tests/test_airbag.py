@@ -175,7 +175,7 @@ def test_airbag_state_save_and_restore(any_fmu_dir: Path) -> None:
         drive(bag, 300)
         saved = bag.get_state()
         ahead = drive(bag, 300)
-        assert 0.0 < max(r[0] for r in ahead)  # the bag pushed in the part compared
+        assert max(r[0] for r in ahead) > 0.0  # the bag pushed in the part compared
         bag.set_state(saved)
         assert drive(bag, 300) == ahead
 
@@ -334,7 +334,8 @@ def test_a_new_speed_says_x_max_is_held_and_offers_the_stiffness(
     note = next(n for n in held["notes"] if n.startswith("vehicle.x_max is held"))
     # Eq 5 by hand: k = m v^2 / x_max^2 = 1400 * 15.56^2 / 0.36 at the bound speed.
     k_bound = 1400.0 * 15.56 ** 2 / 0.6 ** 2
-    assert f"{k_bound:.4g}" in note and "--hold-stiffness" in note
+    assert f"{k_bound:.4g}" in note
+    assert "--hold-stiffness" in note
     assert main(["system", str(ssp), "--engine", "fmpy", "--set", "vehicle.speed=64km/h",
                  "--hold-stiffness", "--stop", "20ms", "--json",
                  "--out", str(tmp_path / "stiff")]) == 0

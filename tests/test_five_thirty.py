@@ -1,0 +1,127 @@
+"""The 5-30 rule: the time an unrestrained occupant has moved 127 mm relative to the
+vehicle, and the airbag's required time to fire, 30 ms before it.
+
+Each check pairs the project's metric with a computation of its own here: scipy's brentq
+on the loading phase written out from the paper's Eqs (``x = v/omega sin(omega t)``,
+``omega = v / x_max``), and, for recorded pulses, scipy's cumulative trapezoid twice with a
+root by linear interpolation.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_trapezoid
+from scipy.optimize import brentq
+
+from crashfmu import CrashParameters, Inversion
+from crashfmu.pulse.metrics import five_thirty_time, pulse_metrics
+from crashfmu.pulse.readers import read_pulse
+
+ROOT = Path(__file__).resolve().parents[1]
+NHTSA_10146 = ROOT.parent / "shared" / "data" / "nhtsa" / "10146"
+TRAVEL, DEPLOY = 0.127, 0.030
+
+
+def _loading_phase_root(params: CrashParameters) -> float:
+    """t where v t - (v / omega) sin(omega t) = 127 mm, by brentq within the loading
+    phase (which must hold the root: checked)."""
+    v = params.speed
+    omega = v / params.x_max  # Eq 5: k = m v^2 / x_max^2, omega^2 = k / m
+    t_max = math.pi / (2.0 * omega)
+
+    def ahead(t: float) -> float:
+        return v * t - (v / omega) * math.sin(omega * t) - TRAVEL
+    assert ahead(t_max) > 0.0, "the root is after the loading phase: not this check"
+    return float(brentq(ahead, 1e-9, t_max, xtol=1e-15, rtol=1e-15))
+
+
+def _trapezoid_root(time: np.ndarray, accel: np.ndarray, v0: float) -> float:
+    """The same root from a record: integrated twice from t = 0 with scipy, the first
+    crossing interpolated linearly."""
+    after = time >= 0.0
+    t, a = time[after], accel[after]
+    assert t[0] == 0.0  # the records here have a sample at time zero
+    v = v0 + cumulative_trapezoid(a, t, initial=0.0)
+    x = cumulative_trapezoid(v, t, initial=0.0)
+    ahead = v0 * t - x - TRAVEL
+    i = int(np.flatnonzero(ahead > 0.0)[0])
+    return float(t[i - 1] - ahead[i - 1] * (t[i] - t[i - 1]) / (ahead[i] - ahead[i - 1]))
+
+
+@pytest.mark.parametrize("params", [
+    CrashParameters(),  # the paper's vehicle: 1500 kg, 50 km/h, 636 mm, e 0.157
+    CrashParameters(mass=1400.0, speed=15.56, x_max=0.6, e=0.12),  # the systems' vehicle
+], ids=["paper", "systems"])
+def test_closed_form_time_to_fire_against_brentq(params: CrashParameters) -> None:
+    want = _loading_phase_root(params)
+    inversion = Inversion.from_parameters(params)
+    rule = five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), params.speed)
+    assert rule is not None
+    # Bisection to the last bits on the same closed form: 1e-12 s.
+    assert rule[0] == pytest.approx(want, abs=1e-12)
+    assert rule[1] == pytest.approx(want - DEPLOY, abs=1e-12)
+    # The metric on the closed form sampled every 0.1 ms: its cubic between samples
+    # against the true sine differs by ~ a h^2 / 8 ~ 4e-7 m, i.e. about 1e-7 s here.
+    t = np.arange(0.0, 0.15, 1e-4)
+    metrics = pulse_metrics(t, inversion.history(t).a, params.speed)
+    assert metrics.t_5in == pytest.approx(want, abs=1e-6)
+    assert metrics.time_to_fire == pytest.approx(want - DEPLOY, abs=1e-6)
+
+
+def test_paper_vehicle_fires_within_the_usual_window() -> None:
+    # A plausibility check, not a proof: a 50 km/h rigid-barrier pulse of 72 ms asks the
+    # bag to fire some 15 to 25 ms in (brentq's root: 49.6 ms - 30 ms).
+    fire = _loading_phase_root(CrashParameters()) - DEPLOY
+    assert 0.015 < fire < 0.025
+
+
+def test_a_pulse_too_soft_for_the_rule_says_none() -> None:
+    # A vehicle that barely slows: it moves on at nearly v0 and the occupant gains only
+    # 2 cm in 0.1 s, short of 127 mm within the record.
+    t = np.arange(0.0, 0.1, 1e-4)
+    metrics = pulse_metrics(t, np.full_like(t, -4.0), 10.0)
+    assert metrics.t_5in is None
+    assert metrics.time_to_fire is None
+
+
+def test_synthetic_pulse_time_to_fire(capsys: pytest.CaptureFixture[str]) -> None:
+    # The example's record (closed form with noise, its lead-in before time zero).
+    pulse = read_pulse(ROOT / "examples" / "pulses" / "synthetic_56kmh.csv")
+    v0 = 56.0 / 3.6
+    metrics = pulse_metrics(pulse.time, pulse.acceleration, v0)
+    want = _trapezoid_root(pulse.time, pulse.acceleration, v0)
+    # Twice-trapezoidal against the metric's exact cubic between samples at 0.1 ms: the
+    # displacements differ by ~ a h^2 ~ 4e-6 m, at ~5 m/s of closing speed ~ 1e-6 s.
+    assert metrics.t_5in == pytest.approx(want, abs=1e-5)
+    assert metrics.time_to_fire == pytest.approx(want - DEPLOY, abs=1e-5)
+    # The pulse is the closed form of 1650 kg, 56 km/h, 700 mm with noise: its noise-free
+    # root (brentq) lies within a sample or so.
+    clean = _loading_phase_root(CrashParameters(mass=1650.0, speed=v0, x_max=0.7, e=0.12))
+    assert metrics.t_5in == pytest.approx(clean, abs=5e-4)
+    # And crashfmu metrics reports both, in seconds.
+    from crashfmu.cli import main
+
+    assert main(["metrics", str(ROOT / "examples" / "pulses" / "synthetic_56kmh.csv"),
+                 "--speed", "56km/h", "--cfc", "none", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["metrics"]
+    assert rows["t_5in"]["unit"] == "s"
+    assert rows["time_to_fire"]["value"] == pytest.approx(want - DEPLOY, abs=1e-5)
+
+
+@pytest.mark.skipif(not NHTSA_10146.is_dir(),
+                    reason=f"the NHTSA test 10146 is not at {NHTSA_10146} (it is kept "
+                           f"outside the project, in ../shared/data)")
+def test_measured_nhtsa_test_time_to_fire() -> None:
+    pulse = read_pulse(NHTSA_10146)
+    v0 = 57.09 / 3.6  # the EV5's closing speed
+    metrics = pulse_metrics(pulse.time, pulse.acceleration, v0)
+    want = _trapezoid_root(pulse.time, pulse.acceleration, v0)
+    # As for the synthetic pulse: at 10 kHz the two integrations differ by ~1e-6 s.
+    assert metrics.t_5in == pytest.approx(want, abs=1e-5)
+    assert metrics.time_to_fire == pytest.approx(want - DEPLOY, abs=1e-5)
+    assert 0.010 < metrics.time_to_fire < 0.030  # a stiff 2018 sedan at 57 km/h
