@@ -331,11 +331,19 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
                for e, r in results.items()}
     assert set(metrics["fmpy"]) == {"occupant_peak_deceleration", "occupant_clip_3ms",
                                     "max_excursion", "peak_belt_force", "belt_engage_time",
+                                    "peak_airbag_force", "airbag_contact_time",
+                                    "belt_energy_share", "airbag_energy_share",
                                     "vehicle_max_crush", "ride_down_efficiency"}
+    # No airbag in this system: its metrics are None, not 0.
+    absent = {"peak_airbag_force", "airbag_contact_time", "belt_energy_share",
+              "airbag_energy_share"}
+    assert all(metrics[e][name] is None for e in metrics for name in absent)
     # The same Jacobi scheme in both engines: the same numbers to round-off (libcosim's
     # record starts a step later, which no metric here depends on).
     for name, value in metrics["fmpy"].items():
-        assert metrics["libcosim"][name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+        if name not in absent:
+            assert metrics["libcosim"][name] == pytest.approx(value, rel=1e-9, abs=1e-12), \
+                name
     # And the run is the monolithic model's, within the coupling error at 1e-4 s.
     system = read_ssp(ssp).with_parameters({"belt.slack": 0.04})
     t = np.arange(0, 1201) * 1e-4
