@@ -108,7 +108,7 @@ def test_airbag_fmus_validate_and_declare_their_feedthrough(any_fmu_dir: Path) -
         root = ET.fromstring(archive.read("modelDescription.xml"))
     variables = root.findall("ModelVariables/ScalarVariable")
     index = {v.get("name"): str(i) for i, v in enumerate(variables, start=1)}
-    outputs = {u.get("index"): u.get("dependencies") for u in
+    outputs = {u.get("index"): u.get("dependencies") or "" for u in
                root.findall("ModelStructure/Outputs/Unknown")}
     inputs = [index[n] for n in ("x_vehicle", "v_vehicle", "x_occupant", "v_occupant")]
     assert outputs[index["F"]].split() == inputs

@@ -124,4 +124,5 @@ def test_measured_nhtsa_test_time_to_fire() -> None:
     # As for the synthetic pulse: at 10 kHz the two integrations differ by ~1e-6 s.
     assert metrics.t_5in == pytest.approx(want, abs=1e-5)
     assert metrics.time_to_fire == pytest.approx(want - DEPLOY, abs=1e-5)
+    assert metrics.time_to_fire is not None
     assert 0.010 < metrics.time_to_fire < 0.030  # a stiff 2018 sedan at 57 km/h

@@ -17,7 +17,7 @@ from crashfmu_airbag_model import __version__
 from crashfmu_airbag_model.airbag import SPEC, AirbagModel, AirbagParameters
 
 
-class Airbag(SpecSlave):
+class Airbag(SpecSlave):  # type: ignore[misc]  # the kit by its in-FMU name: unseen here
     """Fill after firing, a gap, stiffness and damping, and vents that hold the force."""
 
     spec = SPEC
