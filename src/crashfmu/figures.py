@@ -184,7 +184,7 @@ def _has(records: Any, name: str) -> bool:
 
 def system_figure(run: Any, path: str | Path, *, title: str) -> Path:
     """A coupled run: vehicle and occupant deceleration [g], excursion [mm], belt force
-    [kN] and payout [mm], over time [ms]."""
+    [kN] (and airbag force, when the run records one) and payout [mm], over time [ms]."""
     t_ms = _column(run, "time") * 1000.0
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8.5, 8.0), layout="constrained")
     decel, excursion, belt = axes
@@ -199,6 +199,10 @@ def system_figure(run: Any, path: str | Path, *, title: str) -> Path:
     belt.plot(t_ms, _column(run, "belt_force") * 1e-3, color="C1", lw=1.4,
               label="belt force [kN]")
     belt.set_ylabel("belt force [kN]")
+    if "airbag_force" in (run.dtype.names or ()):  # a system with an airbag: both forces
+        belt.plot(t_ms, _column(run, "airbag_force") * 1e-3, color="C5", lw=1.4,
+                  label="airbag force [kN]")
+        belt.set_ylabel("restraint force [kN]")
     payout = belt.twinx()
     payout.plot(t_ms, _column(run, "payout") * 1000.0, color="C4", lw=1.2, ls="--",
                 label="payout [mm]")
