@@ -126,3 +126,22 @@ def test_measured_nhtsa_test_time_to_fire() -> None:
     assert metrics.time_to_fire == pytest.approx(want - DEPLOY, abs=1e-5)
     assert metrics.time_to_fire is not None
     assert 0.010 < metrics.time_to_fire < 0.030  # a stiff 2018 sedan at 57 km/h
+
+
+def test_a_closed_form_study_asks_for_the_time_to_fire() -> None:
+    # The study machinery (what a Dask worker runs) on two closed-form cases: the metric
+    # is a study metric like any other, with its unit, and is brentq's root.
+    from crashfmu.studies.evaluate import evaluate_batch, metric_units
+
+    assert metric_units("closed-form")["time_to_fire"] == "s"
+    cases = [("a", {"mass": 1500.0, "speed": 13.89, "x_max": 0.636, "e": 0.157}),
+             ("b", {"mass": 1400.0, "speed": 15.56, "x_max": 0.6, "e": 0.12})]
+    rows = evaluate_batch("closed-form", "closed-form", cases, ["time_to_fire", "t_5in"],
+                          1e-4, None)
+    for (_, case), row in zip(cases, rows, strict=True):
+        assert row["status"] == "ok", row
+        want = _loading_phase_root(CrashParameters(**case))
+        # The study samples the closed form (its own grid): the metric's cubic between
+        # samples against the sine, as above, within 1e-5 s.
+        assert row["t_5in"] == pytest.approx(want, abs=1e-5)
+        assert row["time_to_fire"] == pytest.approx(want - DEPLOY, abs=1e-5)
