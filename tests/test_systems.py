@@ -261,7 +261,7 @@ def test_fmus_in_one_process_each_run_their_own_code(any_fmu_dir: Path) -> None:
     import sys
 
     tops = {}
-    for name in ("CrashPulse", "Occupant", "Belt"):
+    for name in ("CrashPulse", "Occupant", "Belt", "Airbag"):
         with zipfile.ZipFile(any_fmu_dir / f"{name}.fmu") as archive:
             # The importable names: modules and packages directly under resources/.
             tops[name] = {n.split("/")[1].removesuffix(".py") for n in archive.namelist()
@@ -281,7 +281,7 @@ def test_fmus_in_one_process_each_run_their_own_code(any_fmu_dir: Path) -> None:
         "        fmu.step(1e-4)\n"
         "print('all ran')\n")
     done = subprocess.run([sys.executable, "-c", script, str(any_fmu_dir), "Occupant", "Belt",
-                           "CrashPulse", "Belt", "Occupant"],
+                           "Airbag", "CrashPulse", "Belt", "Airbag", "Occupant"],
                           capture_output=True, text=True, check=False, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "all ran" in done.stdout
