@@ -16,6 +16,9 @@
 #define LOADING 1
 #define UNLOADING 2
 #define MAX_EVENTS_PER_STEP 1000
+#ifndef M_PI  /* not C99; MSVC defines it only on request */
+#define M_PI 3.14159265358979323846
+#endif
 #define TWO_PI (2.0 * M_PI)
 
 #define P(m, name) ((m)->p[PARAM_##name])
@@ -23,7 +26,7 @@
 typedef struct {
     /* parameters, as set, in the order of the parameter table */
     double p[N_PARAMETERS];
-    /* derived at initialisation */
+    /* derived at initialisation (k ... omega_unload: the calculated parameters) */
     double k, k_unload, omega, omega_unload, e2, weight;
     /* state; f_ext is the force held over the last step, F_ext the input */
     double time, x, v, x_peak, f_ext, F_ext;
@@ -51,23 +54,34 @@ static void update_outputs(CrashPulse *m) {
     m->crush = m->phase != FREE ? m->x : permanent_set(m);
 }
 
+/* The stepper's constants, from the calculated parameters' formulas of the parameter
+ * table (calculate_parameters, generated into crashpulse_variables.h). */
 static void derive(CrashPulse *m) {
-    m->omega = P(m, speed) / P(m, x_max);
-    m->omega_unload = m->omega / P(m, e);
-    m->k = P(m, mass) * m->omega * m->omega;
-    m->k_unload = m->k / (P(m, e) * P(m, e));
+    double c[N_CALCULATED];
+    calculate_parameters(m->p, c);
+    m->omega = c[CALC_omega];
+    m->omega_unload = c[CALC_omega_unload];
+    m->k = c[CALC_k];
+    m->k_unload = c[CALC_k_unload];
     m->e2 = P(m, e) * P(m, e);
     m->weight = P(m, mass) * P(m, g);
+}
+
+/* The state at first contact, from the parameters as they are: what a host reads in
+ * Initialization Mode (v = speed, a = g) and what the first step starts from. */
+static void start(CrashPulse *m) {
+    derive(m);
+    m->time = 0.0; m->x = 0.0; m->v = P(m, speed); m->x_peak = 0.0; m->phase = LOADING;
+    m->f_ext = 0.0;
+    m->trig_loading[0] = m->trig_unloading[0] = NAN;
+    update_outputs(m);
 }
 
 void model_defaults(void *model) {
     CrashPulse *m = (CrashPulse *)model;
     memset(m, 0, sizeof(*m));
-    P(m, mass) = 1500.0; P(m, speed) = 13.89; P(m, x_max) = 0.636; P(m, e) = 0.157; P(m, g) = 0.0;
-    derive(m);
-    m->v = P(m, speed); m->phase = LOADING;
-    m->trig_loading[0] = m->trig_unloading[0] = NAN;
-    update_outputs(m);
+    for (int i = 0; i < N_PARAMETERS; i++) m->p[i] = PARAMETERS[i].start;
+    start(m);
 }
 
 int model_initialize(void *model, char *why, size_t size) {
@@ -87,10 +101,7 @@ int model_initialize(void *model, char *why, size_t size) {
                  P(m, mass), P(m, speed), P(m, x_max), P(m, e));
         return 1;
     }
-    m->time = 0.0; m->x = 0.0; m->v = P(m, speed); m->x_peak = 0.0; m->phase = LOADING;
-    m->f_ext = 0.0;
-    m->trig_loading[0] = m->trig_unloading[0] = NAN;
-    update_outputs(m);
+    start(m);
     return 0;
 }
 
@@ -294,6 +305,13 @@ int model_get_real(const void *model, unsigned int vr, double *value) {
     const CrashPulse *m = (const CrashPulse *)model;
     int i = parameter_index(vr);
     if (i >= 0) { *value = m->p[i]; return 0; }
+    i = calculated_index(vr);
+    if (i >= 0) {  /* from the parameters as they are now, in Initialization Mode too */
+        double c[N_CALCULATED];
+        calculate_parameters(m->p, c);
+        *value = c[i];
+        return 0;
+    }
     switch (vr) {
     case VR_F_ext: *value = m->F_ext; return 0;
     case VR_x: *value = m->x; return 0;
@@ -303,14 +321,6 @@ int model_get_real(const void *model, unsigned int vr, double *value) {
     case VR_F: *value = m->F; return 0;
     case VR_x_peak: *value = m->x_peak; return 0;
     case VR_f_ext_applied: *value = m->f_ext; return 0;
-    case VR_k: *value = m->k; return 0;
-    case VR_k_unload: *value = m->k_unload; return 0;
-    case VR_omega: *value = m->omega; return 0;
-    case VR_omega_unload: *value = m->omega_unload; return 0;
-    case VR_t_max: *value = M_PI / (2.0 * m->omega); return 0;
-    case VR_t_end: *value = M_PI / (2.0 * m->omega) + M_PI / (2.0 * m->omega_unload); return 0;
-    case VR_C: *value = P(m, x_max) * (1.0 - P(m, e) * P(m, e)); return 0;
-    case VR_v_rebound: *value = -P(m, e) * P(m, speed); return 0;
     default: return 1;
     }
 }
@@ -319,7 +329,9 @@ int model_set_real(void *model, unsigned int vr, double value, int initialized,
                    char *why, size_t size) {
     CrashPulse *m = (CrashPulse *)model;
     if (vr == VR_F_ext) { m->F_ext = value; return 0; }
-    return crashfmu_set_parameter(m->p, vr, value, initialized, why, size);
+    if (crashfmu_set_parameter(m->p, vr, value, initialized, why, size)) return 1;
+    start(m);  /* the start state follows the parameters until initialisation ends */
+    return 0;
 }
 
 int model_get_integer(const void *model, unsigned int vr, int *value) {

@@ -1,9 +1,12 @@
 /* The shared FMI 2.0 co-simulation layer of crashfmu's native FMUs.
  *
- * It checks the calling sequence, hands variables to the model by value reference, saves
- * and restores the FMU state (a copy of the model), serialises it with a header that names
- * the model, and reports every refusal through the host's logger with fmi2Error. Nothing
- * here aborts or exits: a wrong call gets an error status and a message, never a crash. */
+ * It checks the calling sequence against one table (CALL_TABLE below: the states in which
+ * FMI 2.0 lets a host call each function), hands variables to the model by value
+ * reference, saves and restores the FMU state (a copy of the model), serialises it with a
+ * header that names the model, and reports every refusal through the host's logger with
+ * fmi2Error. Nothing here aborts or exits: a wrong call gets an error status and a
+ * message, never a crash. After an fmi2Error the instance is in the error state, as FMI 2.0
+ * says: values can still be read, a saved state restored, the instance reset or freed. */
 
 #include <math.h>
 #include <stdarg.h>
@@ -13,15 +16,101 @@
 
 #include "fmi2Functions.h"
 #include "crashfmu_fmi2.h"
-#include "model_identity.h"  /* MODEL_NAME, MODEL_GUID: generated with the model description */
 
-typedef enum { STARTED, INITIALIZING, RUNNING, TERMINATED, BROKEN } Phase;
+/* The states of an FMI 2.0 co-simulation instance (FMI 2.0.4 §4.2.4), as bits. */
+typedef enum {
+    START_AND_END = 1 << 0,
+    INSTANTIATED = 1 << 1,
+    INITIALIZATION_MODE = 1 << 2,
+    STEP_COMPLETE = 1 << 3,
+    STEP_IN_PROGRESS = 1 << 4,  /* never reached: doStep is synchronous */
+    STEP_FAILED = 1 << 5,       /* never reached: doStep never returns fmi2Discard */
+    STEP_CANCELED = 1 << 6,     /* never reached, as STEP_IN_PROGRESS */
+    TERMINATED = 1 << 7,
+    ERROR_STATE = 1 << 8,
+    FATAL = 1 << 9              /* never reached: nothing here returns fmi2Fatal */
+} State;
+
+/* A settable variable: its value reference, its type and the states in which FMI 2.0 lets
+ * a host set it (from its causality, variability and initial; generated, see below). */
+typedef struct {
+    unsigned int vr;
+    int integer;
+    int settable;
+} VariableAccess;
+
+/* Generated with the model description: MODEL_NAME, MODEL_GUID, the settable variables
+ * (SETTABLE, N_SETTABLE) and the log categories (LOG_CATEGORIES, N_LOG_CATEGORIES and the
+ * LOG_* index of each). */
+#include "model_identity.h"
+
+#define ANY_INSTANCE_STATE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | \
+                            STEP_IN_PROGRESS | STEP_FAILED | STEP_CANCELED | TERMINATED | \
+                            ERROR_STATE | FATAL)
+#define STATE_SAVING (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | \
+                      STEP_CANCELED | TERMINATED | ERROR_STATE)
+#define READING (INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | \
+                 TERMINATED | ERROR_STATE)
+
+/* THE call table: for each function, the states in which it may be called (FMI 2.0.4,
+ * the co-simulation calling sequence). A call in any other state is refused with
+ * fmi2Error. One entry a line: tests/test_conformance.py reads this table from the FMU's
+ * sources and calls every function in every state the layer can reach. */
+#define CALL_TABLE(X) \
+    X(GetTypesPlatform, START_AND_END | ANY_INSTANCE_STATE) \
+    X(GetVersion, START_AND_END | ANY_INSTANCE_STATE) \
+    X(SetDebugLogging, ANY_INSTANCE_STATE & ~FATAL) \
+    X(Instantiate, START_AND_END) \
+    X(FreeInstance, STATE_SAVING) \
+    X(SetupExperiment, INSTANTIATED) \
+    X(EnterInitializationMode, INSTANTIATED) \
+    X(ExitInitializationMode, INITIALIZATION_MODE) \
+    X(Terminate, STEP_COMPLETE | STEP_FAILED) \
+    X(Reset, STATE_SAVING) \
+    X(GetReal, READING) \
+    X(GetInteger, READING) \
+    X(GetBoolean, READING) \
+    X(GetString, READING) \
+    X(SetReal, INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE) \
+    X(SetInteger, INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE) \
+    X(SetBoolean, INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE) \
+    X(SetString, INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE) \
+    X(GetFMUstate, STATE_SAVING) \
+    X(SetFMUstate, STATE_SAVING) \
+    X(FreeFMUstate, STATE_SAVING) \
+    X(SerializedFMUstateSize, STATE_SAVING) \
+    X(SerializeFMUstate, STATE_SAVING) \
+    X(DeSerializeFMUstate, STATE_SAVING) \
+    X(GetDirectionalDerivative, READING) \
+    X(SetRealInputDerivatives, INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE) \
+    X(GetRealOutputDerivatives, STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | \
+                                ERROR_STATE) \
+    X(DoStep, STEP_COMPLETE) \
+    X(CancelStep, STEP_IN_PROGRESS) \
+    X(GetStatus, STEP_COMPLETE | STEP_IN_PROGRESS | STEP_FAILED | TERMINATED) \
+    X(GetRealStatus, STEP_COMPLETE | STEP_IN_PROGRESS | STEP_FAILED | TERMINATED) \
+    X(GetIntegerStatus, STEP_COMPLETE | STEP_IN_PROGRESS | STEP_FAILED | TERMINATED) \
+    X(GetBooleanStatus, STEP_COMPLETE | STEP_IN_PROGRESS | STEP_FAILED | TERMINATED) \
+    X(GetStringStatus, STEP_COMPLETE | STEP_IN_PROGRESS | STEP_FAILED | TERMINATED)
+
+#define AS_INDEX(function, states) CALL_##function,
+enum { CALL_TABLE(AS_INDEX) N_CALLS };
+#define AS_ENTRY(function, states) {"fmi2" #function, (states)},
+static const struct { const char *name; int states; } CALLS[N_CALLS] = {
+    CALL_TABLE(AS_ENTRY)
+};
+
+/* How far the host's communication point may be from the instance's time [s, relative]:
+ * hosts that write t = i h and instances that add h each step differ by rounding, about
+ * i ulp(t); 1e-9 of the time (or the step) is far above that and far below any step. */
+#define TIME_TOLERANCE 1e-9
 
 typedef struct {
     fmi2CallbackFunctions cb;
     char name[128];
-    int logging;
-    Phase phase;
+    int category_on[N_LOG_CATEGORIES];
+    State state;
+    double time;
     void *model;
 } Instance;
 
@@ -91,10 +180,19 @@ int crashfmu_set_parameter_at(double *values, int index, unsigned int vr, double
 
 static const char MAGIC[8] = {'c', 'r', 'a', 's', 'h', 'f', 'm', 'u'};
 
-static void log_message(Instance *in, fmi2Status status, const char *category,
-                        const char *format, ...) {
+static int category_of(fmi2Status status) {
+    switch (status) {
+    case fmi2Warning: return LOG_STATUS_WARNING;
+    case fmi2Discard: return LOG_STATUS_DISCARD;
+    case fmi2Fatal: return LOG_STATUS_FATAL;
+    default: return LOG_STATUS_ERROR;
+    }
+}
+
+static void log_message(Instance *in, fmi2Status status, const char *format, ...) {
     if (in == NULL || in->cb.logger == NULL) return;
-    if (status == fmi2OK && !in->logging) return;
+    int category = category_of(status);
+    if (!in->category_on[category]) return;
     char text[1024], escaped[2048];
     va_list args;
     va_start(args, format);
@@ -108,38 +206,90 @@ static void log_message(Instance *in, fmi2Status status, const char *category,
         if (text[i] == '%') escaped[j++] = '%';
     }
     escaped[j] = '\0';
-    in->cb.logger(in->cb.componentEnvironment, in->name, status, category, escaped);
+    in->cb.logger(in->cb.componentEnvironment, in->name, status, LOG_CATEGORIES[category],
+                  escaped);
 }
 
-static fmi2Status refuse(Instance *in, const char *function, const char *why) {
-    log_message(in, fmi2Error, "logStatusError", "%s: %s refused: %s", MODEL_NAME, function,
-                why);
+/* Every fmi2Error goes through here: the message, then the error state (FMI 2.0: after
+ * fmi2Error the simulation cannot go on with this instance, short of restoring a state
+ * saved before, fmi2Reset or fmi2FreeInstance). */
+static fmi2Status fail(Instance *in, const char *format, ...) {
+    if (in == NULL) return fmi2Error;
+    if (in->cb.logger != NULL && in->category_on[LOG_STATUS_ERROR]) {
+        char text[1024];
+        va_list args;
+        va_start(args, format);
+        vsnprintf(text, sizeof text, format, args);
+        va_end(args);
+        log_message(in, fmi2Error, "%s", text);
+    }
+    if (in->state != FATAL) in->state = ERROR_STATE;
     return fmi2Error;
 }
 
-static int allowed(Instance *in, const char *function, int phases) {
+static fmi2Status refuse(Instance *in, int call, const char *why) {
+    return fail(in, "%s: %s refused: %s", MODEL_NAME, CALLS[call].name, why);
+}
+
+static const char *state_name(State state) {
+    switch (state) {
+    case INSTANTIATED: return "instantiated";
+    case INITIALIZATION_MODE: return "in initialisation mode";
+    case STEP_COMPLETE: return "running (step complete)";
+    case STEP_IN_PROGRESS: return "in a step";
+    case STEP_FAILED: return "after a failed step";
+    case STEP_CANCELED: return "after a cancelled step";
+    case TERMINATED: return "terminated";
+    case ERROR_STATE: return "in the error state after a refusal (reset or free it)";
+    case FATAL: return "in the fatal state";
+    default: return "not instantiated";
+    }
+}
+
+/* The one check of the calling sequence: may this function be called now? */
+static int allowed(Instance *in, int call) {
     if (in == NULL) return 0;
-    if (phases & (1 << in->phase)) return 1;
-    static const char *names[] = {"instantiated", "initialisation mode", "running",
-                                  "terminated", "refused"};
-    log_message(in, fmi2Error, "logStatusError", "%s: %s is not allowed while the instance "
-                "is %s", MODEL_NAME, function, names[in->phase]);
+    if (CALLS[call].states & (int)in->state) return 1;
+    fail(in, "%s: %s is not allowed while the instance is %s", MODEL_NAME, CALLS[call].name,
+         state_name(in->state));
     return 0;
 }
 
 #define IN(c) ((Instance *)(c))
-#define ANY ((1 << STARTED) | (1 << INITIALIZING) | (1 << RUNNING) | (1 << TERMINATED) | \
-             (1 << BROKEN))
-#define SETUP ((1 << STARTED) | (1 << INITIALIZING))
+#define CHECK_STATE(c, function) \
+    if (!allowed(IN(c), CALL_##function)) return fmi2Error
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    (void)nCategories; (void)categories;
-    if (c == NULL) return fmi2Error;
-    IN(c)->logging = loggingOn;
+    Instance *in = IN(c);
+    CHECK_STATE(c, SetDebugLogging);
+    if (nCategories > 0 && categories == NULL)
+        return refuse(in, CALL_SetDebugLogging, "no categories were given (NULL)");
+    int chosen[N_LOG_CATEGORIES];
+    for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = nCategories == 0;
+    for (size_t i = 0; i < nCategories; i++) {
+        int found = -1;
+        for (int k = 0; k < N_LOG_CATEGORIES && categories[i] != NULL; k++)
+            if (strcmp(categories[i], LOG_CATEGORIES[k]) == 0) found = k;
+        if (found < 0) {
+            char why[512];
+            int n = snprintf(why, sizeof why, "%s is no log category of %s; its categories "
+                             "are", categories[i] ? categories[i] : "(NULL)", MODEL_NAME);
+            for (int k = 0; k < N_LOG_CATEGORIES && n > 0 && (size_t)n < sizeof why; k++)
+                n += snprintf(why + n, sizeof why - (size_t)n, "%s %s", k ? "," : "",
+                              LOG_CATEGORIES[k]);
+            return refuse(in, CALL_SetDebugLogging, why);
+        }
+        if (found == LOG_ALL)
+            for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = 1;
+        else
+            chosen[found] = 1;
+    }
+    for (int k = 0; k < N_LOG_CATEGORIES; k++)
+        if (chosen[k]) in->category_on[k] = loggingOn != fmi2False;
     return fmi2OK;
 }
 
@@ -152,30 +302,33 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     memset(&probe, 0, sizeof probe);
     if (functions != NULL) probe.cb = *functions;
     snprintf(probe.name, sizeof probe.name, "%s", instanceName ? instanceName : "?");
+    /* Debug logging off still reports warnings and errors: they are not debug output. */
+    for (int k = 0; k < N_LOG_CATEGORIES; k++)
+        probe.category_on[k] = loggingOn || k == LOG_STATUS_WARNING ||
+                               k == LOG_STATUS_ERROR || k == LOG_STATUS_FATAL;
+    probe.state = START_AND_END;
     if (fmuType != fmi2CoSimulation) {
-        log_message(&probe, fmi2Error, "logStatusError", "%s is a co-simulation FMU only",
-                    MODEL_NAME);
+        log_message(&probe, fmi2Error, "%s is a co-simulation FMU only", MODEL_NAME);
         return NULL;
     }
     if (guid == NULL || strcmp(guid, MODEL_GUID) != 0) {
-        log_message(&probe, fmi2Error, "logStatusError", "%s: the GUID %s is not this FMU's "
-                    "(%s): the model description and the binary do not belong together",
-                    MODEL_NAME, guid ? guid : "(none)", MODEL_GUID);
+        log_message(&probe, fmi2Error, "%s: the GUID %s is not this FMU's (%s): the model "
+                    "description and the binary do not belong together", MODEL_NAME,
+                    guid ? guid : "(none)", MODEL_GUID);
         return NULL;
     }
     Instance *in = calloc(1, sizeof *in);
     if (in == NULL) return NULL;
     *in = probe;
-    in->logging = loggingOn;
     in->model = calloc(1, model_size());
     if (in->model == NULL) { free(in); return NULL; }
     model_defaults(in->model);
-    in->phase = STARTED;
+    in->state = INSTANTIATED;
     return in;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
-    if (c == NULL) return;
+    if (c == NULL || !allowed(IN(c), CALL_FreeInstance)) return;
     free(IN(c)->model);
     free(c);
 }
@@ -184,73 +337,73 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
-    if (!allowed(IN(c), "fmi2SetupExperiment", 1 << STARTED)) return fmi2Error;
+    CHECK_STATE(c, SetupExperiment);
+    if (!isfinite(startTime))
+        return refuse(IN(c), CALL_SetupExperiment, "the start time must be a finite number");
     if (startTime != 0.0)
-        log_message(IN(c), fmi2Warning, "logStatusWarning", "%s counts time from first "
-                    "contact; the start time %g s is taken as that moment", MODEL_NAME,
-                    startTime);
+        log_message(IN(c), fmi2Warning, "%s counts time from first contact; the start time "
+                    "%g s is taken as that moment", MODEL_NAME, startTime);
+    IN(c)->time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    if (!allowed(IN(c), "fmi2EnterInitializationMode", 1 << STARTED)) return fmi2Error;
-    IN(c)->phase = INITIALIZING;
+    CHECK_STATE(c, EnterInitializationMode);
+    IN(c)->state = INITIALIZATION_MODE;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *in = IN(c);
-    if (!allowed(in, "fmi2ExitInitializationMode", 1 << INITIALIZING)) return fmi2Error;
+    CHECK_STATE(c, ExitInitializationMode);
     char why[768];
-    if (model_initialize(in->model, why, sizeof why)) {
-        in->phase = BROKEN;
-        log_message(in, fmi2Error, "logStatusError", "%s refused its parameters: %s",
-                    MODEL_NAME, why);
-        return fmi2Error;
-    }
-    in->phase = RUNNING;
+    if (model_initialize(in->model, why, sizeof why))
+        return fail(in, "%s refused its parameters: %s", MODEL_NAME, why);
+    in->state = STEP_COMPLETE;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    if (!allowed(IN(c), "fmi2Terminate", (1 << RUNNING) | (1 << BROKEN))) return fmi2Error;
-    IN(c)->phase = TERMINATED;
+    CHECK_STATE(c, Terminate);
+    IN(c)->state = TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
-    if (!allowed(IN(c), "fmi2Reset", ANY)) return fmi2Error;
+    CHECK_STATE(c, Reset);
     model_defaults(IN(c)->model);
-    IN(c)->phase = STARTED;
+    IN(c)->state = INSTANTIATED;
+    IN(c)->time = 0.0;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    if (!allowed(IN(c), "fmi2GetReal", ANY)) return fmi2Error;
-    if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(IN(c), "fmi2GetReal", "NULL");
+    CHECK_STATE(c, GetReal);
+    if (nvr > 0 && (vr == NULL || value == NULL))
+        return refuse(IN(c), CALL_GetReal, "NULL");
     for (size_t i = 0; i < nvr; i++)
         if (model_get_real(IN(c)->model, vr[i], &value[i])) {
             char why[96];
             snprintf(why, sizeof why, "%s has no Real variable with value reference %u",
                      MODEL_NAME, vr[i]);
-            return refuse(IN(c), "fmi2GetReal", why);
+            return refuse(IN(c), CALL_GetReal, why);
         }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    if (!allowed(IN(c), "fmi2GetInteger", ANY)) return fmi2Error;
+    CHECK_STATE(c, GetInteger);
     if (nvr > 0 && (vr == NULL || value == NULL))
-        return refuse(IN(c), "fmi2GetInteger", "NULL");
+        return refuse(IN(c), CALL_GetInteger, "NULL");
     for (size_t i = 0; i < nvr; i++) {
         int v;
         if (model_get_integer(IN(c)->model, vr[i], &v)) {
             char why[96];
             snprintf(why, sizeof why, "%s has no Integer variable with value reference %u",
                      MODEL_NAME, vr[i]);
-            return refuse(IN(c), "fmi2GetInteger", why);
+            return refuse(IN(c), CALL_GetInteger, why);
         }
         value[i] = v;
     }
@@ -260,61 +413,92 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
     (void)vr; (void)value;
-    if (!allowed(IN(c), "fmi2GetBoolean", ANY)) return fmi2Error;
-    return nvr == 0 ? fmi2OK : refuse(IN(c), "fmi2GetBoolean", "the model has no Boolean");
+    CHECK_STATE(c, GetBoolean);
+    return nvr == 0 ? fmi2OK : refuse(IN(c), CALL_GetBoolean, "the model has no Boolean");
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
     (void)vr; (void)value;
-    if (!allowed(IN(c), "fmi2GetString", ANY)) return fmi2Error;
-    return nvr == 0 ? fmi2OK : refuse(IN(c), "fmi2GetString", "the model has no String");
+    CHECK_STATE(c, GetString);
+    return nvr == 0 ? fmi2OK : refuse(IN(c), CALL_GetString, "the model has no String");
+}
+
+/* May the host set this variable now (FMI 2.0's rules, by causality, variability and
+ * initial, generated into SETTABLE)? The reason goes into why when not. */
+static int settable(const Instance *in, unsigned int vr, int integer, char *why,
+                    size_t size) {
+    for (int i = 0; i < N_SETTABLE; i++)
+        if (SETTABLE[i].vr == vr && SETTABLE[i].integer == integer) {
+            if (SETTABLE[i].settable & (int)in->state) return 1;
+            snprintf(why, size, "the variable with value reference %u cannot be set while "
+                     "the instance is %s (FMI 2.0 lets a host set a fixed parameter before "
+                     "and during initialisation, an input at any time)", vr,
+                     state_name(in->state));
+            return 0;
+        }
+    snprintf(why, size, "%s has no %s variable with value reference %u that a host may set "
+             "(only parameters and inputs)", MODEL_NAME, integer ? "Integer" : "Real", vr);
+    return 0;
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
     Instance *in = IN(c);
-    if (!allowed(in, "fmi2SetReal", SETUP | (1 << RUNNING))) return fmi2Error;
-    if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(in, "fmi2SetReal", "NULL");
+    CHECK_STATE(c, SetReal);
+    if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(in, CALL_SetReal, "NULL");
     for (size_t i = 0; i < nvr; i++) {
-        char why[256];
-        if (model_set_real(in->model, vr[i], value[i], in->phase == RUNNING, why, sizeof why))
-            return refuse(in, "fmi2SetReal", why);
+        char why[384];
+        if (!settable(in, vr[i], 0, why, sizeof why)
+            || model_set_real(in->model, vr[i], value[i], in->state == STEP_COMPLETE, why,
+                              sizeof why))
+            return refuse(in, CALL_SetReal, why);
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    (void)vr; (void)value;
-    if (!allowed(IN(c), "fmi2SetInteger", SETUP | (1 << RUNNING))) return fmi2Error;
-    return nvr == 0 ? fmi2OK : refuse(IN(c), "fmi2SetInteger", "no Integer can be set");
+    Instance *in = IN(c);
+    (void)value;
+    CHECK_STATE(c, SetInteger);
+    if (nvr > 0 && vr == NULL) return refuse(in, CALL_SetInteger, "NULL");
+    for (size_t i = 0; i < nvr; i++) {
+        char why[384];
+        if (!settable(in, vr[i], 1, why, sizeof why))
+            return refuse(in, CALL_SetInteger, why);
+        return refuse(in, CALL_SetInteger, "the model takes no Integer");  /* none does */
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
     (void)vr; (void)value;
-    if (!allowed(IN(c), "fmi2SetBoolean", ANY)) return fmi2Error;
-    return nvr == 0 ? fmi2OK : refuse(IN(c), "fmi2SetBoolean", "the model has no Boolean");
+    CHECK_STATE(c, SetBoolean);
+    return nvr == 0 ? fmi2OK : refuse(IN(c), CALL_SetBoolean, "the model has no Boolean");
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     (void)vr; (void)value;
-    if (!allowed(IN(c), "fmi2SetString", ANY)) return fmi2Error;
-    return nvr == 0 ? fmi2OK : refuse(IN(c), "fmi2SetString", "the model has no String");
+    CHECK_STATE(c, SetString);
+    return nvr == 0 ? fmi2OK : refuse(IN(c), CALL_SetString, "the model has no String");
 }
 
-/* The FMU state: the model's struct and the instance's phase, copied. */
-typedef struct { Phase phase; } Header;
+/* The FMU state: the instance's state and time, then a copy of the model's struct. */
+typedef struct { State state; double time; } Header;
+
+static size_t state_size(void) { return sizeof(Header) + model_size(); }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *in = IN(c);
-    if (!allowed(in, "fmi2GetFMUstate", ANY) || state == NULL) return fmi2Error;
-    char *copy = *state != NULL ? (char *)*state
-                                : calloc(1, sizeof(Header) + model_size());
-    if (copy == NULL) return refuse(in, "fmi2GetFMUstate", "out of memory");
-    ((Header *)copy)->phase = in->phase;
+    CHECK_STATE(c, GetFMUstate);
+    if (state == NULL) return refuse(in, CALL_GetFMUstate, "NULL");
+    char *copy = *state != NULL ? (char *)*state : calloc(1, state_size());
+    if (copy == NULL) return refuse(in, CALL_GetFMUstate, "out of memory");
+    Header header = {in->state, in->time};
+    memcpy(copy, &header, sizeof header);
     memcpy(copy + sizeof(Header), in->model, model_size());
     *state = copy;
     return fmi2OK;
@@ -322,51 +506,70 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     Instance *in = IN(c);
-    if (!allowed(in, "fmi2SetFMUstate", ANY)) return fmi2Error;
-    if (state == NULL) return refuse(in, "fmi2SetFMUstate", "no state was given");
-    in->phase = ((Header *)state)->phase;
+    CHECK_STATE(c, SetFMUstate);
+    if (state == NULL) return refuse(in, CALL_SetFMUstate, "no state was given");
+    Header header;
+    memcpy(&header, state, sizeof header);
+    in->state = header.state;
+    in->time = header.time;
     memcpy(in->model, (char *)state + sizeof(Header), model_size());
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    (void)c;
+    CHECK_STATE(c, FreeFMUstate);
     if (state != NULL) { free(*state); *state = NULL; }
     return fmi2OK;
 }
 
+/* Serialised: MAGIC, the GUID (so that no other model's or build's bytes are taken), the
+ * body's size, then the state as fmi2GetFMUstate keeps it. */
+#define GUID_BYTES 40
+static size_t serialized_size(void) {
+    return sizeof MAGIC + GUID_BYTES + sizeof(size_t) + state_size();
+}
+
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     (void)state;
-    if (!allowed(IN(c), "fmi2SerializedFMUstateSize", ANY) || size == NULL) return fmi2Error;
-    *size = sizeof MAGIC + sizeof(size_t) + sizeof(Header) + model_size();
+    CHECK_STATE(c, SerializedFMUstateSize);
+    if (size == NULL) return refuse(IN(c), CALL_SerializedFMUstateSize, "NULL");
+    *size = serialized_size();
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
-    size_t body = sizeof(Header) + model_size(), need = sizeof MAGIC + sizeof(size_t) + body;
-    if (!allowed(IN(c), "fmi2SerializeFMUstate", ANY)) return fmi2Error;
-    if (state == NULL || bytes == NULL || size < need)
-        return refuse(IN(c), "fmi2SerializeFMUstate", "no state, or too small a buffer");
+    CHECK_STATE(c, SerializeFMUstate);
+    size_t body = state_size();
+    if (state == NULL || bytes == NULL || size < serialized_size())
+        return refuse(IN(c), CALL_SerializeFMUstate, "no state, or too small a buffer");
+    char guid[GUID_BYTES] = {0};
+    strncpy(guid, MODEL_GUID, GUID_BYTES - 1);
     memcpy(bytes, MAGIC, sizeof MAGIC);
-    memcpy(bytes + sizeof MAGIC, &body, sizeof body);
-    memcpy(bytes + sizeof MAGIC + sizeof body, state, body);
+    memcpy(bytes + sizeof MAGIC, guid, GUID_BYTES);
+    memcpy(bytes + sizeof MAGIC + GUID_BYTES, &body, sizeof body);
+    memcpy(bytes + sizeof MAGIC + GUID_BYTES + sizeof body, state, body);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
-    size_t body = sizeof(Header) + model_size(), need = sizeof MAGIC + sizeof(size_t) + body;
-    size_t stated = 0;
-    if (!allowed(IN(c), "fmi2DeSerializeFMUstate", ANY) || state == NULL) return fmi2Error;
-    if (bytes != NULL && size == need) memcpy(&stated, bytes + sizeof MAGIC, sizeof stated);
-    if (bytes == NULL || size != need || memcmp(bytes, MAGIC, sizeof MAGIC) != 0
-        || stated != body)
-        return refuse(IN(c), "fmi2DeSerializeFMUstate",
-                      "these bytes are not a serialised state of this model");
-    char *copy = calloc(1, body);
-    if (copy == NULL) return refuse(IN(c), "fmi2DeSerializeFMUstate", "out of memory");
-    memcpy(copy, bytes + sizeof MAGIC + sizeof stated, body);
+    CHECK_STATE(c, DeSerializeFMUstate);
+    size_t body = state_size(), stated = 0;
+    char guid[GUID_BYTES] = {0};
+    strncpy(guid, MODEL_GUID, GUID_BYTES - 1);
+    if (state == NULL) return refuse(IN(c), CALL_DeSerializeFMUstate, "NULL");
+    if (bytes != NULL && size == serialized_size())
+        memcpy(&stated, bytes + sizeof MAGIC + GUID_BYTES, sizeof stated);
+    if (bytes == NULL || size != serialized_size() || memcmp(bytes, MAGIC, sizeof MAGIC) != 0
+        || memcmp(bytes + sizeof MAGIC, guid, GUID_BYTES) != 0 || stated != body)
+        return refuse(IN(c), CALL_DeSerializeFMUstate,
+                      "these bytes are not a serialised state of this model and build");
+    /* A state the host passes in is reused (FMI 2.0: *FMUstate may be a state to
+     * overwrite); only NULL gets a new one. */
+    char *copy = *state != NULL ? (char *)*state : calloc(1, body);
+    if (copy == NULL) return refuse(IN(c), CALL_DeSerializeFMUstate, "out of memory");
+    memcpy(copy, bytes + sizeof MAGIC + GUID_BYTES + sizeof stated, body);
     *state = copy;
     return fmi2OK;
 }
@@ -375,21 +578,27 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nu, const fmi2ValueReference z[], size_t nz,
                                         const fmi2Real dv[], fmi2Real dz[]) {
     (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
-    return refuse(IN(c), "fmi2GetDirectionalDerivative", "not provided");
+    CHECK_STATE(c, GetDirectionalDerivative);
+    return refuse(IN(c), CALL_GetDirectionalDerivative,
+                  "not provided (providesDirectionalDerivative is false)");
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
     (void)vr; (void)nvr; (void)order; (void)value;
-    return refuse(IN(c), "fmi2SetRealInputDerivatives", "inputs are held constant per step");
+    CHECK_STATE(c, SetRealInputDerivatives);
+    return refuse(IN(c), CALL_SetRealInputDerivatives,
+                  "inputs are held constant per step (canInterpolateInputs is false)");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[],
                                         fmi2Real value[]) {
     (void)vr; (void)nvr; (void)order; (void)value;
-    return refuse(IN(c), "fmi2GetRealOutputDerivatives", "not provided");
+    CHECK_STATE(c, GetRealOutputDerivatives);
+    return refuse(IN(c), CALL_GetRealOutputDerivatives,
+                  "not provided (maxOutputDerivativeOrder is 0)");
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
@@ -397,49 +606,64 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *in = IN(c);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!allowed(in, "fmi2DoStep", 1 << RUNNING)) return fmi2Error;
+    CHECK_STATE(c, DoStep);
     char why[512], number[40];
-    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize))) {
-        log_message(in, fmi2Error, "logStatusError", "%s refused the step at t = %.17g s: "
-                    "step size = %s s is not allowed: the communication step must be a "
-                    "finite number > 0 s; the state is unchanged", MODEL_NAME,
-                    currentCommunicationPoint, crashfmu_repr(communicationStepSize, number));
-        return fmi2Error;
-    }
-    if (model_do_step(in->model, communicationStepSize, why, sizeof why)) {
-        log_message(in, fmi2Error, "logStatusError", "%s refused the step at t = %.17g s: "
-                    "%s; the state is unchanged", MODEL_NAME, currentCommunicationPoint,
-                    why);
-        return fmi2Error;
-    }
+    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize)))
+        return fail(in, "%s refused the step at t = %.17g s: step size = %s s is not "
+                    "allowed: the communication step must be a finite number > 0 s",
+                    MODEL_NAME, currentCommunicationPoint,
+                    crashfmu_repr(communicationStepSize, number));
+    double off = fabs(currentCommunicationPoint - in->time);
+    if (!(off <= TIME_TOLERANCE * fmax(fabs(in->time), communicationStepSize)))
+        return fail(in, "%s refused the step at t = %.17g s: the instance is at t = %.17g s; "
+                    "a step starts where the last one ended (restore a saved FMU state to "
+                    "go back)", MODEL_NAME, currentCommunicationPoint, in->time);
+    if (model_do_step(in->model, communicationStepSize, why, sizeof why))
+        return fail(in, "%s refused the step at t = %.17g s: %s; the state is unchanged",
+                    MODEL_NAME, currentCommunicationPoint, why);
+    in->time = currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
-    return refuse(IN(c), "fmi2CancelStep", "steps are never asynchronous");
+    CHECK_STATE(c, CancelStep);
+    return refuse(IN(c), CALL_CancelStep, "steps are never asynchronous");
+}
+
+/* No status is ever pending or kept (steps are synchronous and never discarded), so each
+ * of these says so with fmi2Discard, as FMI 2.0 asks of a status that is not available. */
+static fmi2Status no_status(Instance *in, int call) {
+    log_message(in, fmi2Discard, "%s: %s: no such status is available (steps are "
+                "synchronous and never discarded)", MODEL_NAME, CALLS[call].name);
+    return fmi2Discard;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     (void)s; (void)value;
-    return refuse(IN(c), "fmi2GetStatus", "steps are never asynchronous");
+    CHECK_STATE(c, GetStatus);
+    return no_status(IN(c), CALL_GetStatus);
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     (void)s; (void)value;
-    return refuse(IN(c), "fmi2GetRealStatus", "steps are never asynchronous");
+    CHECK_STATE(c, GetRealStatus);
+    return no_status(IN(c), CALL_GetRealStatus);
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s; (void)value;
-    return refuse(IN(c), "fmi2GetIntegerStatus", "steps are never asynchronous");
+    CHECK_STATE(c, GetIntegerStatus);
+    return no_status(IN(c), CALL_GetIntegerStatus);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     (void)s; (void)value;
-    return refuse(IN(c), "fmi2GetBooleanStatus", "steps are never asynchronous");
+    CHECK_STATE(c, GetBooleanStatus);
+    return no_status(IN(c), CALL_GetBooleanStatus);
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)s; (void)value;
-    return refuse(IN(c), "fmi2GetStringStatus", "steps are never asynchronous");
+    CHECK_STATE(c, GetStringStatus);
+    return no_status(IN(c), CALL_GetStringStatus);
 }

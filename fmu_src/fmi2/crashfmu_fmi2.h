@@ -1,14 +1,45 @@
 /* The shared FMI 2.0 co-simulation layer of crashfmu's native FMUs, and what each model
  * file gives it. One model per FMU; the layer keeps the FMI state machine, the logging,
- * the FMU state and its serialisation. */
+ * the FMU state and its serialisation.
+ *
+ * Names shared between the layer and a model file are external, so that the two compile
+ * apart; in a shared library they are hidden (-fvisibility=hidden: only the fmi2* entry
+ * points are exported). Compiled from sources with FMI2_FUNCTION_PREFIX defined (FMI 2.0
+ * §2.1, several source FMUs linked into one binary), these names take the same prefix as
+ * the fmi2* functions, so two crashfmu FMUs never share a symbol. CRASHFMU_PREFIX, when
+ * defined, is used instead (for a layer of another FMI version). */
 
 #ifndef CRASHFMU_FMI2_H
 #define CRASHFMU_FMI2_H
 
 #include <stddef.h>
 
+#if defined(CRASHFMU_PREFIX) || defined(FMI2_FUNCTION_PREFIX)
+#define CRASHFMU_PASTE_(a, b) a##b
+#define CRASHFMU_PASTE(a, b) CRASHFMU_PASTE_(a, b)
+#if defined(CRASHFMU_PREFIX)
+#define CRASHFMU_NAME(name) CRASHFMU_PASTE(CRASHFMU_PREFIX, name)
+#else
+#define CRASHFMU_NAME(name) CRASHFMU_PASTE(FMI2_FUNCTION_PREFIX, name)
+#endif
+#define model_size CRASHFMU_NAME(model_size)
+#define model_defaults CRASHFMU_NAME(model_defaults)
+#define model_initialize CRASHFMU_NAME(model_initialize)
+#define model_do_step CRASHFMU_NAME(model_do_step)
+#define model_get_real CRASHFMU_NAME(model_get_real)
+#define model_set_real CRASHFMU_NAME(model_set_real)
+#define model_get_integer CRASHFMU_NAME(model_get_integer)
+#define crashfmu_check_parameters CRASHFMU_NAME(crashfmu_check_parameters)
+#define crashfmu_set_parameter_at CRASHFMU_NAME(crashfmu_set_parameter_at)
+#define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
+#endif
+
 /* Implemented by each model file. Functions that can refuse return 0 for success and 1
- * for a refusal, with the reason written into why (size bytes). */
+ * for a refusal, with the reason written into why (size bytes). The layer calls
+ * model_set_real only for a variable that FMI's call table lets the host set in the
+ * present state (parameters before and during initialisation, inputs at any time), and
+ * model_get_real and model_get_integer from Initialization Mode on: a value that follows
+ * from the parameters (a calculated parameter) must be computed from them when read. */
 size_t model_size(void);
 void model_defaults(void *model);
 int model_initialize(void *model, char *why, size_t size);

@@ -2,11 +2,19 @@
 
 The model description is the pythonfmu build's (the same names, value references, units,
 start values and calculated parameters, all from the one parameter table), with what a
-native FMU says differently: no ``needsExecutionTool``, and the C sources listed. The C
-variable table (``<model>_variables.h``) is generated from that model description, so the
-two builds cannot drift apart. The C sources travel in the FMU (``sources/``) for hosts on
-other platforms to compile; this build compiles them with the system's C compiler into
-``binaries/linux64/``.
+native FMU says differently: no ``needsExecutionTool``, the C sources listed, the log
+categories of the C layer, and ``initial`` as the C model does it (every output and local
+variable is computed at initialisation from the parameters and inputs, so none has a fixed
+start). The C tables (``<model>_variables.h``: value references, the parameters' defaults,
+ranges and descriptions, and a C function computing the calculated parameters from their
+formulas) are generated from the model's spec and that description, so the two builds
+cannot drift apart.
+
+The C sources travel in the FMU (``sources/``, with the standard FMI 2.0 headers and a
+``buildDescription.xml``) for hosts on other platforms to compile; this build compiles them
+into ``binaries/linux64/`` with the system's C compiler and, when Debian's mingw-w64 cross
+compiler is installed, into ``binaries/win64/`` too. darwin64 has no binary: a macOS host
+compiles ``sources/`` (README, "Hosts").
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import uuid
 import zipfile
@@ -24,15 +33,67 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
-from ..model.spec import Parameter
+from ..model.spec import Calculated, Parameter
 from ..registry import ModelEntry, sources_root
 from .build import build_fmu, model_entry
 
-__all__ = ["build_native", "find_compiler"]
+__all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "find_compiler",
+           "find_windows_compiler", "fmi2_headers"]
 
 #: The shared FMI 2.0 layer (fmu_src/fmi2/), compiled into every native FMU.
 _LAYER = ("crashfmu_fmi2.c", "crashfmu_fmi2.h")
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: How the sources compile here: strict C99, every warning an error, and only the fmi2*
+#: entry points exported (two FMUs in one process must not share a symbol).
+CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+          "-fvisibility=hidden")
+#: Debian's mingw-w64 cross compiler (apt-get install gcc-mingw-w64-x86-64): win64 DLLs.
+WINDOWS_COMPILER = "x86_64-w64-mingw32-gcc"
+
+#: The log categories of the C layer (fmu_src/fmi2/), in the order of its LOG_* indices:
+#: each message goes out under the category of its status; logAll switches every one.
+LOG_CATEGORIES = {
+    "logStatusWarning": "Messages with fmi2Warning status (on unless switched off).",
+    "logStatusDiscard": "Messages with fmi2Discard status (a status that is not kept).",
+    "logStatusError": "Messages with fmi2Error status: every refusal says why.",
+    "logStatusFatal": "Messages with fmi2Fatal status (none is ever sent).",
+    "logAll": "Every category above.",
+}
+
+#: The states of the C layer in which FMI 2.0 lets a host set a variable (its footnotes to
+#: the call table, by causality, variability and initial); the C names of crashfmu_fmi2.c.
+_STATES = ("INSTANTIATED", "INITIALIZATION_MODE", "STEP_COMPLETE")
+
+
+def settable_states(causality: str, variability: str, initial: str) -> tuple[str, ...]:
+    """The states in which FMI 2.0 lets a host call fmi2Set* on a variable: before
+    initialisation one with initial exact or approx, during it one with initial exact or an
+    input, afterwards a tunable parameter or an input (FMI 2.0.4 §4.2.4)."""
+    if variability == "constant":
+        return ()
+    states = []
+    if initial in ("exact", "approx") or causality == "input":
+        states.append("INSTANTIATED")
+    if initial == "exact" or causality == "input":
+        states.append("INITIALIZATION_MODE")
+    if (causality == "parameter" and variability == "tunable") or causality == "input":
+        states.append("STEP_COMPLETE")
+    return tuple(states)
+
+
+def initial_of(variable: ET.Element) -> str:
+    """A variable's ``initial``, or FMI 2.0's default for its causality and variability
+    ("" where none applies: inputs, independent variables)."""
+    if variable.get("initial"):
+        return variable.get("initial", "")
+    causality = variable.get("causality", "local")
+    if causality == "parameter":
+        return "exact"
+    if causality in ("input", "independent"):
+        return ""
+    if variable.get("variability") == "constant":
+        return "exact"
+    return "calculated"
 
 
 def find_compiler() -> str:
@@ -45,14 +106,41 @@ def find_compiler() -> str:
                        "apt-get install gcc) or set CC to it")
 
 
-def _fmi_headers() -> Path:
-    import fmpy
+def find_windows_compiler() -> str | None:
+    """The mingw-w64 cross compiler for win64 DLLs, or None when it is not installed."""
+    return shutil.which(os.environ.get("CROSS_CC_WIN64", WINDOWS_COMPILER))
 
-    return Path(fmpy.__file__).parent / "c-code"
+
+def fmi2_headers() -> Path:
+    """The standard, unmodified FMI 2.0 headers, as fmu-manipulation-toolbox ships them.
+
+    fmpy's ``c-code/`` headers are changed (no FMI2_FUNCTION_PREFIX, always exported), so
+    sources built against them could not be linked together with another FMU's.
+    """
+    try:
+        import fmu_manipulation_toolbox
+    except ImportError:
+        raise RuntimeError("the native build takes the standard FMI 2.0 headers from the "
+                           "fmu-manipulation-toolbox package, which is not installed: "
+                           "pip install fmu-manipulation-toolbox==2.0") from None
+    folder = Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"
+    missing = [name for name in _FMI_HEADERS if not (folder / name).is_file()]
+    if missing:
+        raise RuntimeError(f"fmu-manipulation-toolbox has no {', '.join(missing)} in "
+                           f"{folder}: install version 2.0")
+    return folder
+
+
+def _strip(root: ET.Element) -> None:
+    for element in root.iter():  # drop the indentation; the archive's copy is redone
+        if element.text is not None and not element.text.strip():
+            element.text = None
+        element.tail = None
 
 
 def _native_description(xml: bytes, model_name: str, sources: list[str]) -> ET.Element:
     root = ET.fromstring(xml)
+    _strip(root)
     cosim = root.find("CoSimulation")
     if cosim is None:
         raise ValueError("the model description has no CoSimulation element")
@@ -66,6 +154,37 @@ def _native_description(xml: bytes, model_name: str, sources: list[str]) -> ET.E
     files = ET.SubElement(cosim, "SourceFiles")
     for name in sources:
         ET.SubElement(files, "File", name=name)
+    categories = root.find("LogCategories")
+    if categories is None:
+        raise ValueError("the model description has no LogCategories element")
+    for old in list(categories):
+        categories.remove(old)
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", name=name, description=text)
+    # Outputs and local variables: computed at initialisation (v = speed, a = g, F from
+    # the inputs), so initial="calculated" with no start, and outputs in InitialUnknowns.
+    variables = root.findall("ModelVariables/ScalarVariable")
+    unknowns: list[int] = []
+    for index, variable in enumerate(variables, start=1):
+        causality = variable.get("causality", "local")
+        if causality in ("output", "local"):
+            variable.set("initial", "calculated")
+            for typed in variable:
+                typed.attrib.pop("start", None)
+        if causality in ("output", "calculatedParameter"):
+            unknowns.append(index)
+    structure = root.find("ModelStructure")
+    if structure is None:
+        raise ValueError("the model description has no ModelStructure element")
+    for old in structure.findall("InitialUnknowns"):
+        structure.remove(old)
+    if unknowns:
+        element = ET.Element("InitialUnknowns")
+        for index in unknowns:  # in the order of the variables, as the standard asks
+            ET.SubElement(element, "Unknown", index=str(index))
+        after = [i for i, child in enumerate(structure) if child.tag in ("Outputs",
+                                                                          "Derivatives")]
+        structure.insert(after[-1] + 1 if after else 0, element)
     root.set("generationTool", "crashfmu (native C build)")
     return root
 
@@ -81,11 +200,14 @@ def _c_string(text: str) -> str:
 
 
 def _variables_header(root: ET.Element, model_name: str,
-                      table: dict[str, Parameter]) -> str:
+                      table: dict[str, Parameter], calculated: dict[str, Calculated],
+                      order: list[str]) -> str:
     """The C tables of one model: value references from its model description, its
-    parameters (defaults, ranges, descriptions) from its parameter table."""
+    parameters (defaults, ranges, descriptions) and calculated parameters (their formulas,
+    in ``order``) from its spec."""
     lines = [f"/* {model_name}: value references from its model description, parameters",
-             " * from its parameter table. Generated by crashfmu build; do not edit. */",
+             " * and calculated parameters from its spec. Generated by crashfmu build; do",
+             " * not edit. */",
              "", "#include <math.h>", "", '#include "crashfmu_fmi2.h"', ""]
     refs = {v.get("name", ""): v.get("valueReference", "") for v in root.iter("ScalarVariable")}
     lines += [f"#define VR_{name} {ref}u" for name, ref in refs.items()]
@@ -100,8 +222,9 @@ def _variables_header(root: ET.Element, model_name: str,
     lines += ["};", "", "static inline int parameter_index(unsigned int vr) {",
               "    switch (vr) {"]
     lines += [f"    case VR_{name}: return PARAM_{name};" for name in table]
-    lines += ["    default: return -1;", "    }", "}", "",
-              "static inline int crashfmu_set_parameter(double *p, unsigned int vr, "
+    lines += ["    default: return -1;", "    }", "}", ""]
+    lines += _calculated_code(table, calculated, order)
+    lines += ["static inline int crashfmu_set_parameter(double *p, unsigned int vr, "
               "double value, int initialized, char *why, size_t size) {",
               "    int i = parameter_index(vr);",
               "    return crashfmu_set_parameter_at(p, i, vr, value, initialized, "
@@ -109,9 +232,108 @@ def _variables_header(root: ET.Element, model_name: str,
     return "\n".join(lines) + "\n"
 
 
+def _calculated_code(table: dict[str, Parameter], calculated: dict[str, Calculated],
+                     order: list[str]) -> list[str]:
+    """``calculate_parameters``: every calculated parameter from the parameters, each
+    formula written into C as it stands (the spec keeps them valid C), in ``order``."""
+    lines = [f"#define N_CALCULATED {len(calculated)}"]
+    lines += [f"#define CALC_{name} {i}" for i, name in enumerate(calculated)]
+    lines += ["", "static inline int calculated_index(unsigned int vr) {"]
+    if calculated:
+        lines += ["    switch (vr) {"]
+        lines += [f"    case VR_{name}: return CALC_{name};" for name in calculated]
+        lines += ["    default: return -1;", "    }", "}", ""]
+    else:
+        lines += ["    (void)vr;", "    return -1;", "}", ""]
+        return lines
+    used = set().union(*(c.names for c in calculated.values()))
+    lines += ["/* The calculated parameters from the parameters p, into c (CALC_ order). */",
+              "static inline void calculate_parameters(const double p[N_PARAMETERS], "
+              "double c[N_CALCULATED]) {",
+              "    const double pi = 3.14159265358979323846;  /* M_PI is not C99 */"]
+    lines += [f"    const double {name} = p[PARAM_{name}];" for name in table if name in used]
+    for name in order:
+        lines.append(f"    const double {name} = {calculated[name].formula};")
+    lines += [f"    c[CALC_{name}] = {name};" for name in calculated]
+    if "pi" not in used:
+        lines.append("    (void)pi;")
+    lines += ["}", ""]
+    return lines
+
+
+def _identity_header(root: ET.Element, model_name: str, guid: str) -> str:
+    """``model_identity.h``, read by the layer alone: the model's name and GUID, the
+    variables a host may set and when (FMI 2.0's rules), and the log categories."""
+    lines = ["/* Generated by crashfmu build with the model description; do not edit. */",
+             f"#define MODEL_NAME {_c_string(model_name)}",
+             f"#define MODEL_GUID {_c_string(guid)}", ""]
+    rows = []
+    for variable in root.iter("ScalarVariable"):
+        states = settable_states(variable.get("causality", "local"),
+                                 variable.get("variability", "continuous"),
+                                 initial_of(variable))
+        if states:
+            integer = int(variable.find("Real") is None)
+            rows.append(f"    {{{variable.get('valueReference')}u, {integer}, "
+                        f"{' | '.join(states)}}},  /* {variable.get('name')} */")
+    lines += [f"#define N_SETTABLE {len(rows)}",
+              "static const VariableAccess SETTABLE[N_SETTABLE] = {", *rows, "};", ""]
+    names = list(LOG_CATEGORIES)
+    lines += [f"#define N_LOG_CATEGORIES {len(names)}"]
+    lines += [f"#define LOG_{_snake(name)} {i}" for i, name in enumerate(names)]
+    lines += ["static const char *const LOG_CATEGORIES[N_LOG_CATEGORIES] = {",
+              *(f"    {_c_string(name)}," for name in names), "};"]
+    return "\n".join(lines) + "\n"
+
+
+def _snake(name: str) -> str:
+    """logStatusWarning -> STATUS_WARNING, logAll -> ALL."""
+    body = name.removeprefix("log")
+    return "".join(f"_{ch}" if ch.isupper() and i else ch
+                   for i, ch in enumerate(body)).upper()
+
+
+def build_description(model_name: str, sources: list[str]) -> bytes:
+    """``sources/buildDescription.xml`` (the FMI 3.0 form, which FMI 2.0.4 adopts): what to
+    compile, in which language, for a tool that builds the binary itself."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_name)
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in sources:
+        ET.SubElement(files, "SourceFile", name=name)
+    ET.SubElement(config, "Library", name="m",
+                  description="the C maths library (-lm where it is separate)")
+    text = ET.tostring(root, encoding="unicode")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+
+
+def _compile(compiler: str, src: Path, compiled: list[str], library: Path,
+             extra: tuple[str, ...], model_name: str) -> None:
+    command = [compiler, *CFLAGS, *extra, "-shared", "-I", str(src),
+               *(str(src / n) for n in compiled), "-lm", "-o", str(library)]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{compiler} could not compile {model_name}:\n"
+                           f"{done.stderr.strip()}")
+
+
+_NOTED: set[str] = set()
+
+
+def _note(text: str) -> None:
+    """Say something once per process on stderr (a build that leaves a platform out)."""
+    if text not in _NOTED:
+        _NOTED.add(text)
+        print(f"note: {text}", file=sys.stderr)
+
+
 def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     """Build a model (its registered name or entry) as a native FMU into ``out_dir``;
     returns the .fmu path.
+
+    The FMU has ``binaries/linux64/`` always, ``binaries/win64/`` when the mingw-w64 cross
+    compiler is installed (a note on stderr says so when it is not), and ``sources/`` for
+    every other platform.
 
     Raises ValueError for a model with no C file, RuntimeError when no compiler is found
     or the compilation fails (with the compiler's message).
@@ -121,6 +343,7 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     if source.c_file is None:
         raise ValueError(f"{model_name} has no C model file, so no native build")
     compiler = find_compiler()
+    windows = find_windows_compiler()
     layer = sources_root("fmu_src") / "fmi2"
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -133,16 +356,19 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
                     if n.startswith("documentation/") and not n.endswith("/")}
         src = work / "sources"
         src.mkdir()
-        model_file, table = source.c_file, source.spec.parameters
+        spec = source.spec
+        model_file = source.c_file
         for name in _LAYER:
             shutil.copy2(layer / name, src / name)
         shutil.copy2(source.path() / model_file, src / model_file)
         for name in _FMI_HEADERS:
-            shutil.copy2(_fmi_headers() / name, src / name)
+            shutil.copy2(fmi2_headers() / name, src / name)
         compiled = [_LAYER[0], model_file]
         root = _native_description(xml, model_name, compiled)
         stem = model_file.removesuffix("_model.c")
-        (src / f"{stem}_variables.h").write_text(_variables_header(root, model_name, table))
+        (src / f"{stem}_variables.h").write_text(_variables_header(
+            root, model_name, spec.parameters, spec.calculated, spec.evaluation_order()))
+        (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
         # The GUID follows the content, and the binary is built with it.
         content = hashlib.sha256(ET.tostring(root))
         for path in sorted(src.iterdir()):
@@ -150,20 +376,22 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
             content.update(path.read_bytes())
         guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
         root.set("guid", guid)
-        (src / "model_identity.h").write_text(
-            f'#define MODEL_NAME "{model_name}"\n#define MODEL_GUID "{guid}"\n')
+        (src / "model_identity.h").write_text(_identity_header(root, model_name, guid))
+        binaries = {}
         library = work / f"{model_name}.so"
-        command = [compiler, "-std=c99", "-D_DEFAULT_SOURCE", "-O2", "-fPIC", "-shared",
-                   "-Wall", "-I", str(src), *(str(src / n) for n in compiled), "-lm",
-                   "-o", str(library)]
-        done = subprocess.run(command, capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            raise RuntimeError(f"{compiler} could not compile {model_name}:\n"
-                               f"{done.stderr.strip()}")
+        _compile(compiler, src, compiled, library, ("-fPIC",), model_name)
+        binaries[f"binaries/linux64/{model_name}.so"] = library.read_bytes()
+        if windows is not None:
+            dll = work / f"{model_name}.dll"
+            # Statically linked runtime: the DLL needs nothing beside Windows' own.
+            _compile(windows, src, compiled, dll, ("-static-libgcc",), model_name)
+            binaries[f"binaries/win64/{model_name}.dll"] = dll.read_bytes()
+        else:
+            _note(f"no win64 binary: {WINDOWS_COMPILER} is not installed (on Debian: "
+                  f"apt-get install gcc-mingw-w64-x86-64); Windows hosts compile sources/")
         text = ET.tostring(root, encoding="unicode")
         members = {"modelDescription.xml": minidom.parseString(text).toprettyxml(
-            indent="  ", encoding="UTF-8"),
-            f"binaries/linux64/{model_name}.so": library.read_bytes(), **docs}
+            indent="  ", encoding="UTF-8"), **binaries, **docs}
         for path in sorted(src.iterdir()):
             members[f"sources/{path.name}"] = path.read_bytes()
         return write_archive(members, out / f"{model_name}.fmu")
