@@ -289,14 +289,17 @@ def test_bad_steps_are_refused_and_lose_nothing(any_crashpulse: Path, h: float, 
         inst.initialize()
         got = _run(inst, 100)
         before = inst.get(*OUT)
+        saved = inst.get_state()
         inst.set(F_ext=f_ext)
         with pytest.raises(FMICallException, match=_refused_status(any_crashpulse)):
             inst.step(h)
         assert inst.get(*OUT) == before
         assert says in inst.messages[-1].text
         assert inst.messages[-1].status == "ERROR"
+        # The native build is now in FMI's error state (test_conformance): the state saved
+        # before the refusal brings either build back, as FMI 2.0 offers.
+        inst.set_state(saved)
         inst.set(F_ext=0.0)
-        inst.time -= h if math.isfinite(h) else 0.0  # the refused step did not happen
         got += _run(inst, 100)
         assert got == expected
 
