@@ -11,10 +11,14 @@ container's outputs are the columns the system records (``record_columns``).
 from __future__ import annotations
 
 import copy
+import hashlib
 import shutil
 import tempfile
+import uuid
+import zipfile
 from pathlib import Path
 
+from ..archive import write_archive
 from ..model.spec import UNITS
 from .master import record_columns
 from .ssp import SystemDefinition
@@ -72,8 +76,14 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
     units = [Unit(name=u, baseUnit=BaseUnit(**UNITS[u]) if UNITS.get(u) else None)
              for u in used]
     outputs = [v for v in exposed if v.causality == "output"]
+    # The GUID follows what the container is made of: its parts (by their own GUIDs), its
+    # variables, connections and step.
+    content = hashlib.sha256(repr((
+        system.name, sorted((n, c.modelDescription.guid) for n, c in components.items()),
+        sorted((v.name, v.start) for v in exposed), sorted(system.connections), h)).encode())
     description = ModelDescription(
-        fmiVersion="2.0", modelName=system.name, instantiationToken="",
+        fmiVersion="2.0", modelName=system.name,
+        instantiationToken="{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}",
         description=system.description, unitDefinitions=units,
         defaultExperiment=DefaultExperiment(startTime="0", stopTime=repr(system.stop_time),
                                             stepSize=repr(h)),
@@ -103,7 +113,35 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
     work = Path(tempfile.mkdtemp(prefix="crashfmu_container_"))
     try:
         create_container_fmu(configuration, work, work / "container.fmu")
-        shutil.move(str(work / "container.fmu"), target)
+        _tidy(work / "container.fmu", target)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return target
+
+
+def _tidy(built: Path, target: Path) -> None:
+    """Rewrite fmpy's container archive at ``target`` with what belongs in it alone.
+
+    fmpy 0.3.32 zips the folder it writes the archive into, so a truncated copy of the
+    archive (``Container.zip``) ends up inside; and it ships its container binary for
+    every platform, also where the components have no binary. Kept: the model description,
+    the resources, and ``binaries/<platform>/`` for each platform that every component has
+    a binary for. Fixed time stamps, as every archive of the project.
+    """
+    with zipfile.ZipFile(built) as archive:
+        members = {n: archive.read(n) for n in sorted(archive.namelist())
+                   if not n.endswith("/")}
+
+    def platforms(prefix: str) -> set[str]:
+        return {n[len(prefix):].split("/")[0] for n in members
+                if n.startswith(prefix) and n.count("/") > prefix.count("/")}
+
+    # Each component is a folder of resources/ with a model description of its own.
+    parts = [n.split("/")[1] for n in members
+             if n.count("/") == 2 and n.startswith("resources/")
+             and n.endswith("/modelDescription.xml")]
+    common = set.intersection(*(platforms(f"resources/{c}/binaries/") for c in parts))
+    kept = {n: data for n, data in members.items()
+            if n == "modelDescription.xml" or n.startswith("resources/")
+            or (n.startswith("binaries/") and n.split("/")[1] in common)}
+    write_archive(kept, target)
