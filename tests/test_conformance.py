@@ -1,0 +1,657 @@
+"""The native FMUs as any FMI 2.0 host sees them: symbols, the calling sequence, start
+values, calculated parameters in Initialization Mode, logging, FMU states, source builds,
+and the schema.
+
+The hosts here are real: ctypes with the library loaded as C hosts load it (fmi2_raw),
+the C compiler linking two source FMUs into one binary, fmpy's CMake build of sources/,
+the FMI 2.0 XSD and ``fmpy validate``. The expectations come from the FMI 2.0.4 standard
+(the call table is written out below from its §4.2.4, not read from the code under test)
+and from the Python physics.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from ctypes import byref, c_char, c_double, c_int, c_size_t, c_uint, c_void_p
+from itertools import permutations
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from fmi2_raw import DISCARD, ERROR, OK, Fmu, Instance, extract
+
+from crashfmu import CrashParameters, Inversion
+from crashfmu.fmu.host import FmuInstance
+from crashfmu.fmu.native import find_compiler
+from crashfmu.registry import MODELS
+
+HERE = Path(__file__).parent
+NATIVE = [name for name, e in MODELS.items() if e.c_file]
+
+
+@pytest.fixture(scope="session")
+def unpacked(native_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Each native model FMU, extracted once."""
+    root = tmp_path_factory.mktemp("conformance")
+    return {name: extract(native_dir / f"{name}.fmu", root / name) for name in NATIVE}
+
+
+# --------------------------------------------------------------------------- symbols
+def _exported(library: Path) -> set[str]:
+    done = subprocess.run(["nm", "-D", "--defined-only", str(library)], capture_output=True,
+                          text=True, check=True)
+    return {line.split()[-1] for line in done.stdout.splitlines() if line.strip()}
+
+
+@pytest.mark.parametrize("model", NATIVE)
+def test_only_the_fmi2_entry_points_are_exported(unpacked: dict[str, Path], model: str) -> None:
+    # The 34 functions of FMI 2.0 co-simulation (6 common + 16 common + 12 CS of §2.1.x
+    # and §4.2), nothing of the layer or the model: a host that loads the library with
+    # RTLD_GLOBAL cannot then bind another FMU's calls to these.
+    names = _exported(unpacked[model] / "binaries" / "linux64" / f"{model}.so")
+    assert {n for n in names if not n.startswith("fmi2")} == set()
+    assert len(names) == 34, sorted(names)
+
+
+@pytest.mark.parametrize(("first", "second"), list(permutations(NATIVE, 2)))
+def test_two_fmus_in_one_process_each_run_their_own_code(unpacked: dict[str, Path],
+                                                         first: str, second: str) -> None:
+    # The first loaded with RTLD_GLOBAL (as many C/C++ hosts and MATLAB's loaders do), the
+    # second after it: each must still read back its own parameters and compute its own
+    # outputs (checked against closed forms in fmi2_raw.probe_pair). A process of its
+    # own, so that nothing global stays in the test process.
+    done = subprocess.run([sys.executable, str(HERE / "fmi2_raw.py"), str(unpacked[first]),
+                           str(unpacked[second])], capture_output=True, text=True,
+                          check=False, timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+
+
+# ------------------------------------------------------------------- the call table
+# FMI 2.0.4 §4.2.4, the co-simulation calling sequence: for each function, the states in
+# which a host may call it, as the standard's table gives them.
+_ALL = {"startAndEnd", "instantiated", "initializationMode", "stepComplete",
+        "stepInProgress", "stepFailed", "stepCanceled", "terminated", "error", "fatal"}
+_SAVING = {"instantiated", "initializationMode", "stepComplete", "stepFailed",
+           "stepCanceled", "terminated", "error"}
+_READING = {"initializationMode", "stepComplete", "stepFailed", "stepCanceled",
+            "terminated", "error"}
+_SETTING = {"instantiated", "initializationMode", "stepComplete"}
+_STATUS = {"stepComplete", "stepInProgress", "stepFailed", "terminated"}
+FMI2_CALL_TABLE: dict[str, set[str]] = {
+    "GetTypesPlatform": _ALL, "GetVersion": _ALL, "SetDebugLogging": _ALL - {
+        "startAndEnd", "fatal"}, "Instantiate": {"startAndEnd"}, "FreeInstance": _SAVING,
+    "SetupExperiment": {"instantiated"}, "EnterInitializationMode": {"instantiated"},
+    "ExitInitializationMode": {"initializationMode"},
+    "Terminate": {"stepComplete", "stepFailed"}, "Reset": _SAVING,
+    "GetReal": _READING, "GetInteger": _READING, "GetBoolean": _READING,
+    "GetString": _READING, "SetReal": _SETTING, "SetInteger": _SETTING,
+    "SetBoolean": _SETTING, "SetString": _SETTING, "GetFMUstate": _SAVING,
+    "SetFMUstate": _SAVING, "FreeFMUstate": _SAVING, "SerializedFMUstateSize": _SAVING,
+    "SerializeFMUstate": _SAVING, "DeSerializeFMUstate": _SAVING,
+    "GetDirectionalDerivative": _READING, "SetRealInputDerivatives": _SETTING,
+    "GetRealOutputDerivatives": _READING - {"initializationMode"},
+    "DoStep": {"stepComplete"}, "CancelStep": {"stepInProgress"}, "GetStatus": _STATUS,
+    "GetRealStatus": _STATUS, "GetIntegerStatus": _STATUS, "GetBooleanStatus": _STATUS,
+    "GetStringStatus": _STATUS,
+}
+_C_STATES = {"START_AND_END": "startAndEnd", "INSTANTIATED": "instantiated",
+             "INITIALIZATION_MODE": "initializationMode", "STEP_COMPLETE": "stepComplete",
+             "STEP_IN_PROGRESS": "stepInProgress", "STEP_FAILED": "stepFailed",
+             "STEP_CANCELED": "stepCanceled", "TERMINATED": "terminated",
+             "ERROR_STATE": "error", "FATAL": "fatal"}
+
+
+def layer_call_table(source: str) -> dict[str, set[str]]:
+    """The CALL_TABLE of crashfmu_fmi2.c (the FMU's sources), as sets of state names."""
+    text = source.replace("\\\n", " ")
+    bits = {name: 1 << i for i, name in enumerate(_C_STATES)}
+    macros = dict(bits)
+    for name, body in re.findall(r"^#define (ANY_INSTANCE_STATE|STATE_SAVING|READING) (.*)$",
+                                 text, re.MULTILINE):
+        macros[name] = eval(body, {}, macros)
+    table = re.search(r"#define CALL_TABLE\(X\)(.*)", text)
+    assert table is not None, "crashfmu_fmi2.c has no CALL_TABLE"
+    result = {}
+    for function, states in re.findall(r"X\((\w+), ([^)]*)\)", table.group(1)):
+        mask = eval(states, {}, macros)
+        result[function] = {_C_STATES[n] for n, bit in bits.items() if mask & bit}
+    return result
+
+
+def test_the_layers_call_table_is_the_standards(unpacked: dict[str, Path]) -> None:
+    for model in NATIVE:
+        source = (unpacked[model] / "sources" / "crashfmu_fmi2.c").read_text()
+        assert layer_call_table(source) == FMI2_CALL_TABLE
+
+
+#: How to bring a fresh instance into each state the layer can reach. stepInProgress,
+#: stepCanceled (doStep is synchronous), stepFailed (no step is ever Discarded) and fatal
+#: (nothing returns fmi2Fatal) cannot be reached.
+REACHABLE = ("instantiated", "initializationMode", "stepComplete", "terminated", "error")
+
+
+def _into(inst: Instance, state: str) -> None:
+    steps = {"instantiated": [],
+             "initializationMode": ["setup", "enter"],
+             "stepComplete": ["setup", "enter", "exit"],
+             "terminated": ["setup", "enter", "exit", "terminate"],
+             "error": ["setup", "enter", "exit", "jump"]}[state]
+    for step in steps:
+        status = {"setup": lambda: inst.setup(),
+                  "enter": lambda: inst.call("fmi2EnterInitializationMode"),
+                  "exit": lambda: inst.call("fmi2ExitInitializationMode"),
+                  "terminate": lambda: inst.call("fmi2Terminate"),
+                  "jump": lambda: inst.step(0.5, 1e-4)}[step]()
+        assert status == (ERROR if step == "jump" else OK), inst.messages
+    inst.messages.clear()
+
+
+def _calls(inst: Instance) -> dict[str, Any]:
+    """Each function with valid arguments; returns its status (None for void)."""
+    vr = inst.refs(["x"])
+    f_ext = inst.refs(["F_ext"])
+    phase = inst.refs(["phase"])
+    real, integer = (c_double * 1)(), (c_int * 1)()
+    state, size = c_void_p(), c_size_t()
+
+    def saved() -> c_void_p:
+        assert inst.call("fmi2GetFMUstate", byref(state)) == OK, inst.messages
+        return state
+
+    def serialized() -> Any:
+        saved()
+        inst.call("fmi2SerializedFMUstateSize", state, byref(size))
+        data = (c_char * size.value)()
+        assert inst.call("fmi2SerializeFMUstate", state, data, size) == OK, inst.messages
+        return data
+
+    return {
+        "SetDebugLogging": lambda: inst.call("fmi2SetDebugLogging", 1, c_size_t(0), None),
+        "FreeInstance": lambda: inst.fmu.library.fmi2FreeInstance(c_void_p(inst.component)),
+        "SetupExperiment": lambda: inst.setup(),
+        "EnterInitializationMode": lambda: inst.call("fmi2EnterInitializationMode"),
+        "ExitInitializationMode": lambda: inst.call("fmi2ExitInitializationMode"),
+        "Terminate": lambda: inst.call("fmi2Terminate"),
+        "Reset": lambda: inst.call("fmi2Reset"),
+        "GetReal": lambda: inst.call("fmi2GetReal", vr, c_size_t(1), real),
+        "GetInteger": lambda: inst.call("fmi2GetInteger", phase, c_size_t(1), integer),
+        "GetBoolean": lambda: inst.call("fmi2GetBoolean", None, c_size_t(0), None),
+        "GetString": lambda: inst.call("fmi2GetString", None, c_size_t(0), None),
+        "SetReal": lambda: inst.call("fmi2SetReal", f_ext, c_size_t(1), (c_double * 1)(1.0)),
+        "SetInteger": lambda: inst.call("fmi2SetInteger", None, c_size_t(0), None),
+        "SetBoolean": lambda: inst.call("fmi2SetBoolean", None, c_size_t(0), None),
+        "SetString": lambda: inst.call("fmi2SetString", None, c_size_t(0), None),
+        "GetFMUstate": lambda: inst.call("fmi2GetFMUstate", byref(c_void_p())),
+        "SetFMUstate": lambda: inst.call("fmi2SetFMUstate", saved()),
+        "FreeFMUstate": lambda: inst.call("fmi2FreeFMUstate", byref(c_void_p())),
+        "SerializedFMUstateSize": lambda: inst.call("fmi2SerializedFMUstateSize", None,
+                                                    byref(size)),
+        "SerializeFMUstate": lambda: inst.call("fmi2SerializeFMUstate", saved(),
+                                               (c_char * 4096)(), c_size_t(4096)),
+        "DeSerializeFMUstate": lambda: (lambda data: inst.call(
+            "fmi2DeSerializeFMUstate", data, c_size_t(len(data)), byref(c_void_p())))(
+            serialized()),
+        "GetDirectionalDerivative": lambda: inst.call(
+            "fmi2GetDirectionalDerivative", vr, c_size_t(1), f_ext, c_size_t(1),
+            (c_double * 1)(1.0), real),
+        "SetRealInputDerivatives": lambda: inst.call(
+            "fmi2SetRealInputDerivatives", f_ext, c_size_t(1), (c_int * 1)(1),
+            (c_double * 1)(0.0)),
+        "GetRealOutputDerivatives": lambda: inst.call(
+            "fmi2GetRealOutputDerivatives", vr, c_size_t(1), (c_int * 1)(1), real),
+        "DoStep": lambda: inst.step(0.0, 1e-4),
+        "CancelStep": lambda: inst.call("fmi2CancelStep"),
+        "GetStatus": lambda: inst.call("fmi2GetStatus", 0, byref(c_int())),
+        "GetRealStatus": lambda: inst.call("fmi2GetRealStatus", 2, byref(c_double())),
+        "GetIntegerStatus": lambda: inst.call("fmi2GetIntegerStatus", 0, byref(c_int())),
+        "GetBooleanStatus": lambda: inst.call("fmi2GetBooleanStatus", 3, byref(c_int())),
+        "GetStringStatus": lambda: inst.call("fmi2GetStringStatus", 1,
+                                             byref(ctypes.c_char_p())),
+    }
+
+
+#: What an allowed call returns: OK, except the features the FMUs do not have (refused
+#: with fmi2Error and a reason) and the statuses no step keeps (fmi2Discard).
+_ALLOWED_STATUS = {"GetDirectionalDerivative": ERROR, "SetRealInputDerivatives": ERROR,
+                   "GetRealOutputDerivatives": ERROR, "GetStatus": DISCARD,
+                   "GetRealStatus": DISCARD, "GetIntegerStatus": DISCARD,
+                   "GetBooleanStatus": DISCARD, "GetStringStatus": DISCARD,
+                   "FreeInstance": None}
+
+
+@pytest.mark.parametrize("state", REACHABLE)
+def test_every_function_in_every_state_as_the_table_says(unpacked: dict[str, Path],
+                                                         state: str) -> None:
+    fmu = Fmu(unpacked["CrashPulse"])
+    wrong = []
+    for function, allowed_in in FMI2_CALL_TABLE.items():
+        if function in ("GetTypesPlatform", "GetVersion", "Instantiate"):
+            continue  # no instance: nothing to check a state of
+        inst = fmu.instantiate()
+        _into(inst, state)
+        status = _calls(inst)[function]()
+        said = " | ".join(text for _, _, text in inst.messages)
+        refused_for_state = "is not allowed while the instance is" in said
+        if state in allowed_in:
+            want = _ALLOWED_STATUS.get(function, OK)
+            if refused_for_state or status != want:
+                wrong.append(f"fmi2{function} in {state}: status {status}, said {said!r}")
+        elif status != ERROR or not refused_for_state:
+            wrong.append(f"fmi2{function} in {state} must be refused: status {status}, "
+                         f"said {said!r}")
+        if function != "FreeInstance":
+            inst.free()
+    assert wrong == []
+
+
+def test_a_refused_step_leaves_the_instance_in_the_error_state(unpacked: dict[str, Path]
+                                                               ) -> None:
+    # FMI 2.0: after fmi2Error the simulation cannot go on, short of restoring a state
+    # saved before, fmi2Reset or fmi2FreeInstance.
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    inst.initialize()
+    assert inst.step(0.0, 1e-4) == OK
+    saved = c_void_p()
+    assert inst.call("fmi2GetFMUstate", byref(saved)) == OK
+    before = inst.get_real("x", "v")
+    inst.set_real(F_ext=math.nan)
+    assert inst.step(1e-4, 1e-4) == ERROR
+    assert "F_ext = nan N is not allowed" in inst.messages[-1][2]
+    inst.set_real(F_ext=0.0)
+    assert inst.step(1e-4, 1e-4) == ERROR  # no step after a refusal ...
+    assert "is not allowed while the instance is in the error state" in inst.messages[-1][2]
+    assert inst.get_real("x", "v") == before  # ... its values still readable
+    assert inst.call("fmi2SetFMUstate", saved) == OK  # ... and a saved state revives it
+    assert inst.set_real(F_ext=0.0) == OK
+    assert inst.step(1e-4, 1e-4) == OK
+    assert inst.call("fmi2Reset") == OK  # as does a reset
+    inst.initialize()
+    assert inst.step(0.0, 1e-4) == OK
+    inst.free()
+
+
+def test_do_step_refuses_a_point_that_is_not_the_instances_time(unpacked: dict[str, Path]
+                                                                ) -> None:
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    inst.initialize()
+    assert inst.step(0.05, 1e-3) == ERROR  # a jump ahead
+    assert "the instance is at t = 0 s" in inst.messages[-1][2]
+    inst.free()
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    inst.initialize()
+    # t = i h written by the host against the instance's sum of steps: equal to rounding.
+    for i in range(10000):
+        assert inst.step(i * 1e-4, 1e-4) == OK, inst.messages
+    assert inst.step(0.5, 1e-4) == ERROR  # and back in time
+    inst.free()
+
+
+# ------------------------------------------------------------------------ logging
+def test_set_debug_logging_switches_categories(unpacked: dict[str, Path]) -> None:
+    fmu = Fmu(unpacked["CrashPulse"])
+    declared = [c.get("name", "") for c in fmu.root.iter("Category")]
+    inst = fmu.instantiate()
+    names = (ctypes.c_char_p * 1)(b"logStatusWarning")
+    assert inst.call("fmi2SetDebugLogging", 0, c_size_t(1), names) == OK
+    assert inst.setup(start=1.0) == OK  # a start time that is not 0 is a warning ...
+    assert inst.messages == []          # ... silenced
+    inst.free()
+    inst = fmu.instantiate()
+    assert inst.setup(start=1.0) == OK
+    assert [m[:2] for m in inst.messages] == [(1, "logStatusWarning")]
+    for name in declared:  # every declared category is known ...
+        one = (ctypes.c_char_p * 1)(name.encode())
+        assert inst.call("fmi2SetDebugLogging", 1, c_size_t(1), one) == OK, inst.messages
+    unknown = (ctypes.c_char_p * 1)(b"logEverything")
+    assert inst.call("fmi2SetDebugLogging", 1, c_size_t(1), unknown) == ERROR  # ... others not
+    assert "logEverything is no log category of CrashPulse" in inst.messages[-1][2]
+    assert all(name in inst.messages[-1][2] for name in declared)
+    inst.free()
+
+
+def test_status_queries_say_discard(unpacked: dict[str, Path]) -> None:
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    inst.initialize()
+    assert inst.step(0.0, 1e-4) == OK
+    assert inst.call("fmi2GetRealStatus", 2, byref(c_double())) == DISCARD  # lastSuccessfulTime
+    assert inst.step(1e-4, 1e-4) == OK  # Discard is no error: the instance runs on
+    inst.free()
+
+
+# ----------------------------------------------------------------------- FMU states
+def test_deserialize_reuses_the_state_it_is_given(unpacked: dict[str, Path]) -> None:
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    inst.initialize()
+    state, size = c_void_p(), c_size_t()
+    assert inst.call("fmi2GetFMUstate", byref(state)) == OK
+    address = state.value
+    assert inst.call("fmi2SerializedFMUstateSize", state, byref(size)) == OK
+    data = (c_char * size.value)()
+    assert inst.call("fmi2SerializeFMUstate", state, data, size) == OK
+    for _ in range(3):  # written into the same memory each time, no new allocation
+        assert inst.call("fmi2DeSerializeFMUstate", data, size, byref(state)) == OK
+        assert state.value == address
+    fresh = c_void_p()
+    assert inst.call("fmi2DeSerializeFMUstate", data, size, byref(fresh)) == OK
+    assert fresh.value not in (None, address)
+    inst.free()
+
+
+def test_another_models_state_is_refused(unpacked: dict[str, Path]) -> None:
+    states = {}
+    for model in ("CrashPulse", "Occupant"):
+        inst = Fmu(unpacked[model]).instantiate()
+        inst.initialize()
+        state, size = c_void_p(), c_size_t()
+        inst.call("fmi2GetFMUstate", byref(state))
+        inst.call("fmi2SerializedFMUstateSize", state, byref(size))
+        data = (c_char * size.value)()
+        inst.call("fmi2SerializeFMUstate", state, data, size)
+        states[model] = (inst, data)
+    inst, _ = states["CrashPulse"]
+    data = states["Occupant"][1]
+    assert inst.call("fmi2DeSerializeFMUstate", data, c_size_t(len(data)),
+                     byref(c_void_p())) == ERROR
+    assert "not a serialised state of this model" in inst.messages[-1][2]
+    for inst, _ in states.values():
+        inst.free()
+
+
+# ----------------------------------------------------------- start values, initial
+def fmi2_settable(variable: Any, state: str) -> bool:
+    """FMI 2.0.4 §4.2.4, footnotes to fmi2Set*: before initialisation a variable with
+    initial exact or approx, during it one with initial exact or an input, afterwards a
+    tunable parameter or an input; never a constant; nothing once terminated."""
+    causality = variable.get("causality", "local")
+    variability = variable.get("variability", "continuous")
+    initial = variable.get("initial") or {"parameter": "exact", "calculatedParameter":
+                                          "calculated", "input": ""}.get(causality,
+                                                                         "calculated")
+    if variability == "constant":
+        return False
+    if state == "instantiated":
+        return initial in ("exact", "approx") or causality == "input"
+    if state == "initializationMode":
+        return initial == "exact" or causality == "input"
+    if state == "stepComplete":
+        return causality == "input" or (causality == "parameter"
+                                        and variability == "tunable")
+    return False
+
+
+@pytest.mark.parametrize("model", NATIVE)
+def test_start_values_are_taken_exactly_where_fmi_allows(unpacked: dict[str, Path],
+                                                         model: str) -> None:
+    fmu = Fmu(unpacked[model])
+    wrong = []
+    for name, variable in fmu.variables.items():
+        for state in ("instantiated", "initializationMode", "stepComplete", "terminated"):
+            inst = fmu.instantiate()
+            _into(inst, state)
+            typed = variable[0]
+            value = float(typed.get("start", "0"))  # its own start: a value it allows
+            if typed.tag == "Integer":
+                status = inst.call("fmi2SetInteger", inst.refs([name]), c_size_t(1),
+                                   (c_int * 1)(int(value)))
+            else:
+                status = inst.set_real(**{name: value})
+            expected = OK if fmi2_settable(variable, state) else ERROR
+            if status != expected:
+                wrong.append(f"{name} in {state}: {status}, FMI says {expected}: "
+                             f"{inst.messages}")
+            inst.free()
+    assert wrong == []
+
+
+@pytest.mark.parametrize("model", NATIVE)
+def test_initial_unknowns_are_what_the_standard_lists(unpacked: dict[str, Path],
+                                                      model: str) -> None:
+    fmu = Fmu(unpacked[model])
+    variables = list(fmu.root.iter("ScalarVariable"))
+    listed = [int(u.get("index", "0")) for u in fmu.root.iterfind(
+        "ModelStructure/InitialUnknowns/Unknown")]
+    # Outputs with initial approx or calculated, and every calculated parameter (FMI
+    # 2.0.4 §2.2.8), in the order of the variables.
+    want = [i for i, v in enumerate(variables, start=1)
+            if v.get("causality") == "calculatedParameter"
+            or (v.get("causality") == "output" and v.get("initial") in ("approx",
+                                                                        "calculated"))]
+    assert listed == want
+    for v in variables:  # exact: a start to keep; calculated: no start to mislead
+        start = v[0].get("start")
+        assert (start is not None) == (v.get("initial", "exact") == "exact"
+                                       or v.get("causality") == "input"), v.get("name")
+
+
+#: Parameter sets of each model, away from the defaults, for the initial values.
+SETTINGS = {
+    "CrashPulse": [{"mass": 1000.0, "speed": 10.0, "x_max": 0.5},
+                   {"mass": 1300.0, "speed": 15.0, "x_max": 0.55, "e": 0.2, "g": 9.81},
+                   {"mass": 0.25, "speed": 3.0, "x_max": 0.01, "e": 1.0, "g": -9.81},
+                   {"mass": 5e4, "speed": 40.0, "x_max": 2.5, "e": 1e-3}],
+    "Occupant": [{"mass": 80.0, "speed": 12.5, "F_belt": 2000.0}, {"speed": -1.0}],
+    "Belt": [{"x_occupant": 0.1, "v_occupant": 1.0, "slack": 0.03, "fire_time": 0.0},
+             {"x_vehicle": 0.2, "x_occupant": 0.5, "damping": 50.0, "load_limit": 1e3}],
+}
+
+
+@pytest.mark.parametrize("model", NATIVE)
+def test_every_variable_in_initialization_mode_is_what_the_model_says(
+        unpacked: dict[str, Path], fmu_dir: Path, model: str) -> None:
+    # Read in Initialization Mode, after the host set its parameters and inputs: the
+    # native build against the pythonfmu build initialised with the same values (the
+    # Python physics), every variable. 1e-12 of the value: the same formulas in two
+    # languages, rounding apart.
+    fmu = Fmu(unpacked[model])
+    for values in SETTINGS[model]:
+        inst = fmu.instantiate()
+        _into(inst, "initializationMode")
+        assert inst.set_real(**values) == OK, inst.messages
+        reals = [n for n, v in fmu.variables.items() if v[0].tag == "Real"]
+        got = inst.get_real(*reals)
+        inst.free()
+        with FmuInstance(fmu_dir / f"{model}.fmu", "python") as python:
+            python.initialize(**values)
+            want = python.get(*reals)
+        for name in reals:
+            assert got[name] == pytest.approx(want[name], rel=1e-12, abs=1e-300), (values,
+                                                                                   name)
+            # A variable declared exact keeps its start unless the host set it: else
+            # "exact" would be a promise the model breaks (v = speed is not 13.89).
+            variable = fmu.variables[name]
+            if name not in values and variable.get("initial", "exact") == "exact" and \
+                    variable.get("causality") != "input":
+                assert got[name] == float(variable[0].get("start", "nan")), (values, name)
+
+
+@pytest.mark.parametrize("values", SETTINGS["CrashPulse"])
+def test_calculated_parameters_of_the_native_build_are_the_tables(
+        unpacked: dict[str, Path], values: dict[str, float]) -> None:
+    # The native build's C function is generated from the formulas of CALCULATED; Python
+    # evaluates the same text (CrashParameters.calculated). Same operations in the same
+    # order in IEEE double, no libm call (pi is a constant): equal to the last bit on
+    # x86-64; 4 ulp (1e-15) leaves room for a compiler elsewhere that fuses a * b + c.
+    want = CrashParameters(**values).calculated()
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    _into(inst, "initializationMode")
+    inst.set_real(**values)
+    in_initialization = inst.get_real(*want)
+    assert inst.call("fmi2ExitInitializationMode") == OK
+    after = inst.get_real(*want)
+    assert inst.step(0.0, 1e-4) == OK
+    stepped = inst.get_real(*want)
+    inst.free()
+    for got in (in_initialization, after, stepped):
+        for name, value in want.items():
+            assert got[name] == pytest.approx(value, rel=1e-15), name
+    # and the outputs that follow from the parameters at once: v = speed, a = g
+    assert want["k"] == pytest.approx(values["mass"] * (values["speed"] / values["x_max"]) ** 2,
+                                      rel=1e-14)
+
+
+def test_defaults_of_the_native_build_are_the_tables(unpacked: dict[str, Path]) -> None:
+    for model in NATIVE:
+        fmu = Fmu(unpacked[model])
+        inst = fmu.instantiate()
+        _into(inst, "initializationMode")
+        table = MODELS[model].spec.parameters
+        assert inst.get_real(*table) == {n: p.default for n, p in table.items()}
+        inst.free()
+    source = (unpacked["CrashPulse"] / "sources" / "crashpulse_model.c").read_text()
+    assert "1500" not in source and "13.89" not in source  # none written twice
+
+
+# ------------------------------------------------------------------ source builds
+def _object(compiler: str, source_dir: Path, file: str, prefix: str, out: Path) -> Path:
+    target = out / f"{prefix}{Path(file).stem}.o"
+    subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                    "-O2", "-fPIC", f"-DFMI2_FUNCTION_PREFIX={prefix}", "-I",
+                    str(source_dir), "-c", str(source_dir / file), "-o", str(target)],
+                   check=True, capture_output=True, text=True)
+    return target
+
+
+def test_two_source_fmus_link_into_one_binary(unpacked: dict[str, Path],
+                                              tmp_path: Path) -> None:
+    # FMI 2.0 §2.1: with FMI2_FUNCTION_PREFIX, several source FMUs go into one binary.
+    # Each compiles strict C99 with every warning an error, the two link together with no
+    # duplicate symbol, and each runs its own model under its own prefix.
+    compiler = find_compiler()
+    objects = []
+    for model in ("CrashPulse", "Occupant"):
+        sources = unpacked[model] / "sources"
+        for file in (f.get("name", "") for f in Fmu(unpacked[model]).root.iter("File")):
+            objects.append(_object(compiler, sources, file, f"{model}_", tmp_path))
+    library = tmp_path / "both.so"
+    subprocess.run([compiler, "-shared", *map(str, objects), "-lm", "-o", str(library)],
+                   check=True, capture_output=True, text=True)
+    both = ctypes.CDLL(str(library))
+    for model, param, value in (("CrashPulse", "mass", 1234.0), ("Occupant", "mass", 81.0)):
+        fmu = Fmu(unpacked[model])
+        instantiate = getattr(both, f"{model}_fmi2Instantiate")
+        instantiate.restype = c_void_p
+        from fmi2_raw import _Callbacks
+        callbacks = _Callbacks()
+        component = instantiate(model.encode(), 1, fmu.guid.encode(), b"", byref(callbacks),
+                                0, 0)
+        assert component
+        vr = (c_uint * 1)(fmu.refs[param])
+        setup = getattr(both, f"{model}_fmi2SetupExperiment")
+        setup.argtypes = [c_void_p, c_int, c_double, c_double, c_int, c_double]
+        assert setup(component, 0, 0.0, 0.0, 0, 0.0) == OK
+        assert getattr(both, f"{model}_fmi2EnterInitializationMode")(c_void_p(component)) == OK
+        assert getattr(both, f"{model}_fmi2SetReal")(c_void_p(component), vr, c_size_t(1),
+                                                     (c_double * 1)(value)) == OK
+        out = (c_double * 1)()
+        assert getattr(both, f"{model}_fmi2GetReal")(c_void_p(component), vr, c_size_t(1),
+                                                     out) == OK
+        assert out[0] == value
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("cmake") is None,
+                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+def test_fmpy_builds_a_working_binary_from_the_sources_alone(native_crashpulse: Path,
+                                                             tmp_path: Path) -> None:
+    # fmpy 0.3.32's build_platform_binary (the successor of compile_platform_binary) reads
+    # sources/buildDescription.xml and compiles with CMake: no binary of ours is used.
+    from fmpy import simulate_fmu
+    from fmpy.build import build_platform_binary
+
+    folder = extract(native_crashpulse, tmp_path / "fmu")
+    shutil.rmtree(folder / "binaries")
+    (tmp_path / "build").mkdir()
+    build_platform_binary(folder, build_dir=tmp_path / "build")
+    assert (folder / "binaries" / "linux64" / "CrashPulse.so").is_file()
+    params = CrashParameters(mass=1300.0, speed=15.0, x_max=0.55, e=0.2)
+    result = simulate_fmu(str(folder), stop_time=0.1, output_interval=1e-4,
+                          start_values={n: getattr(params, n) for n in ("mass", "speed",
+                                                                        "x_max", "e")},
+                          output=["x", "v"])
+    want = Inversion.from_parameters(params).history(result["time"])
+    # The exact stepper against the closed form: rounding only (as test_native).
+    assert np.max(np.abs(result["x"] - want.x)) / params.x_max < 1e-9
+    assert np.max(np.abs(result["v"] - want.v)) / params.speed < 1e-9
+
+
+# ------------------------------------------------------------------------ schema
+def _schemas() -> dict[str, Path]:
+    import fmu_manipulation_toolbox
+
+    found = {"2.0.4": Path(fmu_manipulation_toolbox.__file__).parent / "resources" /
+             "fmi-2.0" / "fmi2ModelDescription.xsd"}
+    other = os.environ.get("CRASHFMU_FMI2_XSD")  # e.g. the FMI 2.0.5 schema folder
+    if other:
+        found["given"] = Path(other) / "fmi2ModelDescription.xsd"
+    return found
+
+
+@pytest.mark.parametrize("name", [*NATIVE, "BeltedOccupantTwoWay"])
+def test_the_model_descriptions_validate_against_the_fmi2_schema(native_dir: Path,
+                                                                 name: str) -> None:
+    # The registry's copy of the FMI 2.0.4 schema (fmu-manipulation-toolbox) always; the
+    # 2.0.5 one when CRASHFMU_FMI2_XSD names its folder (it ships in no package).
+    import xmlschema
+
+    with zipfile.ZipFile(native_dir / f"{name}.fmu") as archive:
+        xml = archive.read("modelDescription.xml").decode()
+    for version, schema in _schemas().items():
+        errors = [str(e) for e in xmlschema.XMLSchema(str(schema)).iter_errors(xml)]
+        assert errors == [], (version, errors[:3])
+
+
+def test_the_fmi_205_schema_when_given() -> None:
+    if "CRASHFMU_FMI2_XSD" not in os.environ:
+        pytest.skip("set CRASHFMU_FMI2_XSD to a folder with the FMI 2.0.5 schema "
+                    "(fmi-standard's schema/ at v2.0.5) to check against it too")
+    assert (Path(os.environ["CRASHFMU_FMI2_XSD"]) / "fmi2ModelDescription.xsd").is_file()
+
+
+@pytest.mark.parametrize("name", [*NATIVE, "BeltedOccupantTwoWay"])
+def test_fmpy_validate_finds_nothing(native_dir: Path, name: str) -> None:
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(native_dir / f"{name}.fmu")) == []
+
+
+def test_the_build_description_is_valid_and_lists_the_sources(native_dir: Path) -> None:
+    from fmpy.model_description import read_build_description
+
+    for model in NATIVE:
+        configs = read_build_description(str(native_dir / f"{model}.fmu"))  # validates
+        assert [c.modelIdentifier for c in configs] == [model]
+        files = configs[0].sourceFileSets[0].sourceFiles
+        assert files == ["crashfmu_fmi2.c", MODELS[model].c_file]
+
+
+# --------------------------------------------------------------------- container
+@pytest.mark.parametrize("folder", ["fmu_dir", "native_dir"])
+def test_the_container_has_a_guid_no_stray_files_and_only_real_platforms(
+        request: pytest.FixtureRequest, folder: str) -> None:
+    container = Path(request.getfixturevalue(folder)) / "BeltedOccupantTwoWay.fmu"
+    with zipfile.ZipFile(container) as archive:
+        names = archive.namelist()
+        from xml.etree import ElementTree as ET
+        root = ET.fromstring(archive.read("modelDescription.xml"))
+    assert re.fullmatch(r"\{[0-9a-f-]{36}\}", root.get("guid", "")), root.get("guid")
+    assert [n for n in names if "/" not in n] == ["modelDescription.xml"]
+    parts = {n.split("/")[1] for n in names if n.startswith("resources/") and
+             n.count("/") == 2 and n.endswith("modelDescription.xml")}
+    assert len(parts) == 3
+
+    def platforms(prefix: str) -> set[str]:
+        return {n.split("/")[prefix.count("/")] for n in names
+                if n.startswith(prefix) and n.count("/") > prefix.count("/")}
+
+    own = platforms("binaries/")
+    assert own, "the container has no binary at all"
+    for part in parts:
+        assert own <= platforms(f"resources/{part}/binaries/"), part
