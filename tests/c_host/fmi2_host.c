@@ -2,22 +2,55 @@
  *
  *   fmi2_host LIBRARY GUID STEP STEPS OUT.csv REALS INTEGERS [VR=VALUE ...]
  *
- * loads LIBRARY (an FMU's binaries/linux64/<model>.so) with dlopen, runs the FMI 2.0
- * calling sequence (instantiate, setup, initialisation with the VR=VALUE parameters, STEPS
- * fixed steps of STEP seconds, terminate, free), and writes time and the outputs REALS and
- * INTEGERS (comma-separated value references) to OUT.csv after every step. With OUT.csv
- * given as "-time", it writes nothing and prints the nanoseconds per step (doStep, one
- * getReal of REALS, one getInteger of INTEGERS). Exit status 1 on any non-OK status. */
+ * loads LIBRARY (an FMU's binaries/linux64/<model>.so with dlopen, or, built for Windows,
+ * binaries/win64/<model>.dll with LoadLibrary), runs the FMI 2.0 calling sequence
+ * (instantiate, setup, initialisation with the VR=VALUE parameters, STEPS fixed steps of
+ * STEP seconds, terminate, free), and writes time and the outputs REALS and INTEGERS
+ * (comma-separated value references) to OUT.csv after every step. With OUT.csv given as
+ * "-time", it writes nothing and prints the nanoseconds per step (doStep, one getReal of
+ * REALS, one getInteger of INTEGERS). Exit status 1 on any non-OK status.
+ *
+ * The same file builds with gcc on Linux and with mingw-w64 for Windows (run under wine in
+ * the tests). */
 
+#ifdef _WIN32
+#include <windows.h>
+#else
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
+#include <time.h>
+#endif
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "fmi2Functions.h"
+
+#ifdef _WIN32
+typedef HMODULE Library;
+static Library open_library(const char *path) { return LoadLibraryA(path); }
+static void *symbol(Library library, const char *name) {
+    return (void *)GetProcAddress(library, name);
+}
+static const char *load_error(void) { return "LoadLibrary failed"; }
+static double now_ns(void) {
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count.QuadPart * 1e9 / (double)frequency.QuadPart;
+}
+#else
+typedef void *Library;
+static Library open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *symbol(Library library, const char *name) { return dlsym(library, name); }
+static const char *load_error(void) { return dlerror(); }
+static double now_ns(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec * 1e9 + t.tv_nsec;
+}
+#endif
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
@@ -25,19 +58,21 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     fprintf(stderr, "[%s] %s (status %d): %s\n", category, name, (int)status, message);
 }
 
-static void *need(void *library, const char *name) {
-    void *f = dlsym(library, name);
+static void *need(Library library, const char *name) {
+    void *f = symbol(library, name);
     if (f == NULL) { fprintf(stderr, "missing %s\n", name); exit(1); }
     return f;
 }
 
 static size_t parse_refs(const char *text, fmi2ValueReference *refs, size_t max) {
     size_t n = 0;
-    char *copy = strdup(text), *save = NULL;
-    for (char *item = strtok_r(copy, ",", &save); item && n < max;
-         item = strtok_r(NULL, ",", &save))
-        if (*item) refs[n++] = (fmi2ValueReference)strtoul(item, NULL, 10);
-    free(copy);
+    const char *item = text;
+    while (*item && n < max) {  /* "1,2,3": numbers between commas */
+        char *end;
+        unsigned long value = strtoul(item, &end, 10);
+        if (end != item) refs[n++] = (fmi2ValueReference)value;
+        item = *end ? end + 1 : end;
+    }
     return n;
 }
 
@@ -46,8 +81,8 @@ static size_t parse_refs(const char *text, fmi2ValueReference *refs, size_t max)
 
 int main(int argc, char **argv) {
     if (argc < 8) { fprintf(stderr, "usage: see the comment at the top\n"); return 2; }
-    void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (library == NULL) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 1; }
+    Library library = open_library(argv[1]);
+    if (library == NULL) { fprintf(stderr, "loading %s: %s\n", argv[1], load_error()); return 1; }
     fmi2InstantiateTYPE *instantiate = need(library, "fmi2Instantiate");
     fmi2SetupExperimentTYPE *setup = need(library, "fmi2SetupExperiment");
     fmi2EnterInitializationModeTYPE *enter = need(library, "fmi2EnterInitializationMode");
@@ -84,8 +119,7 @@ int main(int argc, char **argv) {
     FILE *out = timing ? NULL : fopen(argv[5], "w");
     double values[64];
     fmi2Integer ints[16];
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
+    double t0 = now_ns();
     for (long i = 0; i < steps; i++) {
         CHECK(do_step(c, i * h, h, fmi2True));
         CHECK(get_real(c, reals, n_reals, values));
@@ -97,9 +131,8 @@ int main(int argc, char **argv) {
             fprintf(out, "\n");
         }
     }
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    if (timing)
-        printf("%.3f\n", ((t1.tv_sec - t0.tv_sec) * 1e9 + (t1.tv_nsec - t0.tv_nsec)) / steps);
+    double t1 = now_ns();
+    if (timing) printf("%.3f\n", (t1 - t0) / steps);
     if (out) fclose(out);
     CHECK(terminate(c));
     free_instance(c);
