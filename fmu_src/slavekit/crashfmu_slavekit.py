@@ -21,6 +21,7 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variabili
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 _UNREADABLE = "__crashfmu_unreadable_state__"
+_MODEL_KEY = "__crashfmu_model__"
 
 
 def described(table: dict[str, Any], name: str) -> str:
@@ -60,6 +61,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self.model_label = spec.name
         self._table = spec.parameters
         self.refusal: str | None = None  # why this instance refuses to step, if it does
+        self.terminated = False  # no step after fmi2Terminate (until a reset)
         self.initialized = False  # fixed parameters are frozen once initialised ...
         self.restoring = False    # ... except while a saved state is put back
         for name, p in spec.parameters.items():
@@ -147,7 +149,14 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             self.model = model
         self.initialized = True
 
+    def terminate(self) -> None:
+        self.terminated = True
+
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self.terminated:
+            self.log(f"{self.model_label} refused the step at t = {current_time!r} s: the "
+                     f"instance was terminated (fmi2Reset it to run again)", Fmi2Status.error)
+            return False
         if self.refusal is not None:
             self.log(self.refusal, Fmi2Status.error)
             return False
@@ -161,6 +170,24 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
 
     def step(self, current_time: float, step_size: float) -> None:
         raise NotImplementedError
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._set(Real, vrs, values)
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set(Integer, vrs, values)
+
+    def _set(self, kind: Any, vrs: list[int], values: list[Any]) -> None:
+        # pythonfmu's own set_* raise on a reference they do not know, which it turns
+        # into fmi2Fatal; here the value is refused with a message and the rest is set.
+        for vr, value in zip(vrs, values, strict=False):
+            variable = self.vars.get(vr)
+            if not isinstance(variable, kind) or variable.setter is None:
+                self.log(f"{self.model_label} has no {kind.__name__} variable with value "
+                         f"reference {vr} that a host may set; {value!r} was ignored",
+                         Fmi2Status.error)
+                continue
+            variable.setter(value)
 
     def get_real(self, vrs: list[int]) -> list[float]:
         return self._get(Real, vrs, math.nan)
@@ -178,6 +205,11 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             return [getters[vr]() if 0 <= vr < len(getters) and getters[vr] else missing
                     for vr in vrs]
 
+    def _get_fmu_state(self) -> dict[str, Any]:
+        state = super()._get_fmu_state()
+        state[_MODEL_KEY] = self.model_label  # so that no other model's state is taken
+        return state
+
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
         try:
@@ -189,7 +221,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         return {_UNREADABLE: True}
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        if _UNREADABLE in state or not set(self._table) <= set(state):
+        if _UNREADABLE in state or state.get(_MODEL_KEY) != self.model_label:
             self.log(f"{self.model_label} was given a state that is not one of its own; "
                      f"nothing was restored", Fmi2Status.error)
             return
@@ -198,7 +230,8 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             # Parameters first: they rebuild the model, which the state then fills in.
             for name in self._table:
                 self.vars_by_name()[name].setter(state[name])
-            super()._set_fmu_state({k: v for k, v in state.items() if k not in self._table})
+            super()._set_fmu_state({k: v for k, v in state.items()
+                                    if k not in self._table and k != _MODEL_KEY})
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.log(f"{self.model_label} could not restore the state: {error}",
                      Fmi2Status.error)
