@@ -91,8 +91,8 @@ class Instance:
         def log(_env: Any, _name: bytes, status: int, category: bytes, text: bytes) -> None:
             self.messages.append((status, category.decode(), text.decode()))
 
-        self._keep = (_LOGGER(log), _ALLOCATE(lambda n, s: _libc.calloc(n, s)),
-                      _FREE(lambda p: _libc.free(p)))
+        self._keep = (_LOGGER(log), _ALLOCATE(_libc.calloc),
+                      _FREE(_libc.free))
         self.callbacks = _Callbacks(self._keep[0], self._keep[1], self._keep[2], None, None)
         self.component = fmu.library.fmi2Instantiate(
             name.encode(), 1, fmu.guid.encode(), b"file:///tmp", ctypes.byref(self.callbacks),

@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from collections.abc import Callable
 from ctypes import byref, c_char, c_double, c_int, c_size_t, c_uint, c_void_p
 from itertools import permutations
 from pathlib import Path
@@ -145,11 +146,13 @@ def _into(inst: Instance, state: str) -> None:
              "terminated": ["setup", "enter", "exit", "terminate"],
              "error": ["setup", "enter", "exit", "jump"]}[state]
     for step in steps:
-        status = {"setup": lambda: inst.setup(),
+        actions: dict[str, Callable[[], int]] = {
+                  "setup": inst.setup,
                   "enter": lambda: inst.call("fmi2EnterInitializationMode"),
                   "exit": lambda: inst.call("fmi2ExitInitializationMode"),
                   "terminate": lambda: inst.call("fmi2Terminate"),
-                  "jump": lambda: inst.step(0.5, 1e-4)}[step]()
+                  "jump": lambda: inst.step(0.5, 1e-4)}
+        status = actions[step]()
         assert status == (ERROR if step == "jump" else OK), inst.messages
     inst.messages.clear()
 
@@ -173,10 +176,15 @@ def _calls(inst: Instance) -> dict[str, Any]:
         assert inst.call("fmi2SerializeFMUstate", state, data, size) == OK, inst.messages
         return data
 
+    def deserialized() -> int:
+        data = serialized()
+        return inst.call("fmi2DeSerializeFMUstate", data, c_size_t(len(data)),
+                         byref(c_void_p()))
+
     return {
         "SetDebugLogging": lambda: inst.call("fmi2SetDebugLogging", 1, c_size_t(0), None),
         "FreeInstance": lambda: inst.fmu.library.fmi2FreeInstance(c_void_p(inst.component)),
-        "SetupExperiment": lambda: inst.setup(),
+        "SetupExperiment": inst.setup,
         "EnterInitializationMode": lambda: inst.call("fmi2EnterInitializationMode"),
         "ExitInitializationMode": lambda: inst.call("fmi2ExitInitializationMode"),
         "Terminate": lambda: inst.call("fmi2Terminate"),
@@ -196,9 +204,7 @@ def _calls(inst: Instance) -> dict[str, Any]:
                                                     byref(size)),
         "SerializeFMUstate": lambda: inst.call("fmi2SerializeFMUstate", saved(),
                                                (c_char * 4096)(), c_size_t(4096)),
-        "DeSerializeFMUstate": lambda: (lambda data: inst.call(
-            "fmi2DeSerializeFMUstate", data, c_size_t(len(data)), byref(c_void_p())))(
-            serialized()),
+        "DeSerializeFMUstate": deserialized,
         "GetDirectionalDerivative": lambda: inst.call(
             "fmi2GetDirectionalDerivative", vr, c_size_t(1), f_ext, c_size_t(1),
             (c_double * 1)(1.0), real),
@@ -506,7 +512,8 @@ def test_defaults_of_the_native_build_are_the_tables(unpacked: dict[str, Path]) 
         assert inst.get_real(*table) == {n: p.default for n, p in table.items()}
         inst.free()
     source = (unpacked["CrashPulse"] / "sources" / "crashpulse_model.c").read_text()
-    assert "1500" not in source and "13.89" not in source  # none written twice
+    assert "1500" not in source
+    assert "13.89" not in source
 
 
 # ------------------------------------------------------------------ source builds
@@ -655,3 +662,20 @@ def test_the_container_has_a_guid_no_stray_files_and_only_real_platforms(
     assert own, "the container has no binary at all"
     for part in parts:
         assert own <= platforms(f"resources/{part}/binaries/"), part
+
+
+def test_without_the_cross_compiler_the_build_says_so(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch,
+                                                      capfd: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    from crashfmu.fmu import native
+
+    monkeypatch.setenv("CROSS_CC_WIN64", "no-such-mingw-gcc")
+    monkeypatch.setattr(native, "_NOTED", set())
+    fmu = native.build_native("Occupant", tmp_path)
+    with zipfile.ZipFile(fmu) as archive:
+        platforms = {n.split("/")[1] for n in archive.namelist() if n.startswith("binaries/")}
+    assert platforms == {"linux64"}
+    said = capfd.readouterr().err
+    assert "no win64 binary" in said
+    assert "apt-get install gcc-mingw-w64-x86-64" in said

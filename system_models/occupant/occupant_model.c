@@ -51,8 +51,8 @@ int model_do_step(void *model, double h, char *why, size_t size) {
     double accel = -f / m->p[PARAM_mass];
     double x1 = m->x + h * (m->v + 0.5 * accel * h), v1 = m->v + accel * h;
     if (!isfinite(x1 + v1)) {
-        snprintf(why, size, "F_belt + F_airbag = %s N over a step of %g s drives the occupant beyond "
-                 "floating-point range", crashfmu_repr(f, number), h);
+        snprintf(why, size, "F_belt + F_airbag = %s N over a step of %g s drives the occupant "
+                 "beyond floating-point range", crashfmu_repr(f, number), h);
         return 1;
     }
     m->x = x1; m->v = v1; m->a = accel; m->F_applied = f;
@@ -80,7 +80,9 @@ int model_set_real(void *model, unsigned int vr, double value, int initialized,
     Occupant *m = (Occupant *)model;
     if (vr == VR_F_belt) { m->F_belt = value; return 0; }
     if (vr == VR_F_airbag) { m->F_airbag = value; return 0; }
-    return crashfmu_set_parameter(m->p, vr, value, initialized, why, size);
+    if (crashfmu_set_parameter(m->p, vr, value, initialized, why, size)) return 1;
+    start(m);  /* v = speed from the start, so that Initialization Mode reads it */
+    return 0;
 }
 
 int model_get_integer(const void *model, unsigned int vr, int *value) {
