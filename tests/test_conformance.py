@@ -60,6 +60,13 @@ def test_only_the_fmi2_entry_points_are_exported(unpacked: dict[str, Path], mode
     names = _exported(unpacked[model] / "binaries" / "linux64" / f"{model}.so")
     assert {n for n in names if not n.startswith("fmi2")} == set()
     assert len(names) == 34, sorted(names)
+    dll = unpacked[model] / "binaries" / "win64" / f"{model}.dll"
+    objdump = shutil.which("x86_64-w64-mingw32-objdump")
+    if dll.is_file() and objdump:  # the DLL's export table: the same 34
+        table = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True,
+                               check=True).stdout
+        exports = set(re.findall(r"^\s*\[\s*\d+\]\s+(\w+)$", table, re.MULTILINE))
+        assert exports == names
 
 
 @pytest.mark.parametrize(("first", "second"), list(permutations(NATIVE, 2)))
