@@ -146,6 +146,8 @@ def _expected(model: str, t: float) -> dict[str, float]:
     if model == "Occupant":  # m x'' = -F_belt: x = v t - F t^2 / (2 m)
         return {"x": 12.5 * t - 2000.0 / 80.0 * t * t / 2.0, "v": 12.5 - 2000.0 / 80.0 * t,
                 "mass": 80.0}
+    if model == "Airbag":  # full by 10 ms, 0.05 m past its gap, below its vent force
+        return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "fill": 1.0, "gap": 0.05}
     # Belt held at 0.1 m of excursion: k (d - slack + pretension) once fired at 0
     return {"F": 1e5 * (0.1 - 0.03 + 0.02), "excursion": 0.1, "slack": 0.03}
 
@@ -155,6 +157,8 @@ _SETTINGS = {
     "Occupant": {"mass": 80.0, "speed": 12.5, "F_belt": 2000.0},
     "Belt": {"x_occupant": 0.1, "slack": 0.03, "stiffness": 1e5, "pretension": 0.02,
              "fire_time": 0.0},
+    "Airbag": {"x_occupant": 0.1, "fire_time": 0.0, "fill_time": 0.01, "gap": 0.05,
+               "stiffness": 1e5, "damping": 0.0, "vent_force": 1e6},
 }
 
 

@@ -453,6 +453,8 @@ SETTINGS = {
     "Occupant": [{"mass": 80.0, "speed": 12.5, "F_belt": 2000.0}, {"speed": -1.0}],
     "Belt": [{"x_occupant": 0.1, "v_occupant": 1.0, "slack": 0.03, "fire_time": 0.0},
              {"x_vehicle": 0.2, "x_occupant": 0.5, "damping": 50.0, "load_limit": 1e3}],
+    "Airbag": [{"x_occupant": 0.2, "v_occupant": 1.0, "fire_time": 0.0, "gap": 0.1},
+               {"x_vehicle": 0.1, "x_occupant": 0.5, "gap": 0.2, "vent_force": 1e3}],
 }
 
 
