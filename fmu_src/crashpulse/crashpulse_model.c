@@ -258,8 +258,12 @@ static double fly(CrashPulse *m, double f, double remaining) {
     return fmax(used, 0.0);
 }
 
-int model_do_step(void *model, double h, char *why, size_t size) {
-    CrashPulse *m = (CrashPulse *)model;
+static int in_contact(const CrashPulse *m) { return m->phase != FREE; }
+
+/* One step of h, or up to the first change of contact (contact begins or ends) when
+ * to_event is set; *used is the time advanced. */
+static int step(CrashPulse *m, double h, int to_event, double *used, char *why,
+                size_t size) {
     double f_ext = m->F_ext;
     char number[40];
     if (!isfinite(f_ext)) {
@@ -269,13 +273,17 @@ int model_do_step(void *model, double h, char *why, size_t size) {
     }
     double f = m->weight + f_ext;
     CrashPulse start = *m;  /* a failed step leaves the state as it was */
+    double remaining = 0.0;  /* of the step, when it stops at an event */
     if (!fast(m, h, f)) {
-        double remaining = h;
+        remaining = h;
         int i;
         for (i = 0; i < MAX_EVENTS_PER_STEP; i++) {
             settle(m, f);
+            int touching = in_contact(m);
             remaining -= m->phase == FREE ? fly(m, f, remaining) : oscillate(m, f, remaining);
             if (remaining <= 0.0) break;
+            /* A change found at no time advanced is at the communication point itself. */
+            if (to_event && in_contact(m) != touching && remaining < h) break;
         }
         if (i == MAX_EVENTS_PER_STEP) {
             *m = start;
@@ -295,8 +303,18 @@ int model_do_step(void *model, double h, char *why, size_t size) {
                  crashfmu_repr(f_ext, number), h);
         return 1;
     }
-    m->time += h;
+    *used = remaining > 0.0 ? h - remaining : h;  /* remaining <= 0: the whole step */
+    m->time += *used;
     return 0;
+}
+
+int model_do_step(void *model, double h, char *why, size_t size) {
+    double used;
+    return step((CrashPulse *)model, h, 0, &used, why, size);
+}
+
+int model_do_step_to_event(void *model, double h, double *used, char *why, size_t size) {
+    return step((CrashPulse *)model, h, 1, used, why, size);
 }
 
 /* Variables by value reference (crashpulse_variables.h, generated from the model

@@ -29,6 +29,7 @@
 #define model_get_real CRASHFMU_NAME(model_get_real)
 #define model_set_real CRASHFMU_NAME(model_set_real)
 #define model_get_integer CRASHFMU_NAME(model_get_integer)
+#define model_do_step_to_event CRASHFMU_NAME(model_do_step_to_event)
 #define crashfmu_check_parameters CRASHFMU_NAME(crashfmu_check_parameters)
 #define crashfmu_set_parameter_at CRASHFMU_NAME(crashfmu_set_parameter_at)
 #define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
@@ -49,6 +50,12 @@ int model_set_real(void *model, unsigned int vr, double value, int initialized,
                    char *why, size_t size);
 int model_get_integer(const void *model, unsigned int vr, int *value);
 
+/* Only in a model with events (its registry entry says events=True, and its build then
+ * defines CRASHFMU_MODEL_EVENTS): model_do_step, stopping at the first event within the
+ * step (for CrashPulse: contact begins or ends). *used is the time advanced, h when no
+ * event came; the FMI 3.0 layer returns early with it where the importer allows. */
+int model_do_step_to_event(void *model, double h, double *used, char *why, size_t size);
+
 /* One model parameter as the parameter table gives it (crashfmu.model.parameters and the
  * models' own tables); each model's generated header holds the table of its own. */
 typedef struct {
@@ -57,18 +64,18 @@ typedef struct {
     int low_open, high_open;
 } ParameterSpec;
 
-/* Given by the layer: refuse the first value outside its range, in the words of the
+/* Given by fmu_src/modelkit/ (for either FMI layer): refuse the first value outside its range, in the words of the
  * Python build ("mass = -1.0 kg is not allowed: mass (...) must be a finite number in
  * (0, inf) kg"). */
 int crashfmu_check_parameters(const ParameterSpec *spec, int n, const double *values,
                               char *why, size_t size);
 
-/* Given by the layer: set a parameter by value reference into the model's table-ordered
+/* Given by fmu_src/modelkit/: set a parameter by value reference into the model's table-ordered
  * array (index from the generated parameter_index), refused once initialised. */
 int crashfmu_set_parameter_at(double *values, int index, unsigned int vr, double value,
                               int initialized, const char *name, char *why, size_t size);
 
-/* Given by the layer: a number written as Python's repr writes it (the shortest digits
+/* Given by fmu_src/modelkit/: a number written as Python's repr writes it (the shortest digits
  * that read back the same, "0.0" not "0"), so that both builds say the same in messages. */
 const char *crashfmu_repr(double value, char text[40]);
 

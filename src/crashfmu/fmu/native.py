@@ -42,6 +42,8 @@ __all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "find_compiler"
 
 #: The shared FMI 2.0 layer (fmu_src/fmi2/), compiled into every native FMU.
 _LAYER = ("crashfmu_fmi2.c", "crashfmu_fmi2.h")
+#: What the model files are given whatever their FMI layer (fmu_src/modelkit/).
+MODEL_KIT = "crashfmu_modelkit.c"
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: How the sources compile here: strict C99, every warning an error, and only the fmi2*
 #: entry points exported (two FMUs in one process must not share a symbol).
@@ -360,10 +362,11 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
         model_file = source.c_file
         for name in _LAYER:
             shutil.copy2(layer / name, src / name)
+        shutil.copy2(sources_root("fmu_src") / "modelkit" / MODEL_KIT, src / MODEL_KIT)
         shutil.copy2(source.path() / model_file, src / model_file)
         for name in _FMI_HEADERS:
             shutil.copy2(fmi2_headers() / name, src / name)
-        compiled = [_LAYER[0], model_file]
+        compiled = [_LAYER[0], MODEL_KIT, model_file]
         root = _native_description(xml, model_name, compiled)
         stem = model_file.removesuffix("_model.c")
         (src / f"{stem}_variables.h").write_text(_variables_header(
