@@ -43,7 +43,8 @@ class ModelEntry:
     it holds the slave script ``slave``, the C model file ``c_file`` (None: no native
     build) and ``README.md``. ``physics`` names a module of the folder's own that is bundled
     beside ``crashfmu.model`` (for models made outside the project); the project's models
-    keep their physics in ``crashfmu.model``.
+    keep their physics in ``crashfmu.model``. ``events``: the C model file tells its events
+    (``model_do_step_to_event``), so that its FMI 3.0 build returns early at them.
     """
 
     spec: ModelSpec
@@ -51,6 +52,7 @@ class ModelEntry:
     slave: str
     c_file: str | None = None
     physics: str | None = None
+    events: bool = False
 
     @property
     def name(self) -> str:
@@ -87,7 +89,7 @@ MODELS: dict[str, ModelEntry] = {
     e.name: e
     for e in (
         ModelEntry(parameters.SPEC, "fmu_src/crashpulse", "crashpulse_slave.py",
-                   "crashpulse_model.c"),
+                   "crashpulse_model.c", events=True),
         ModelEntry(occupant.SPEC, "system_models/occupant", "occupant_slave.py",
                    "occupant_model.c"),
         ModelEntry(belt.SPEC, "system_models/belt", "belt_slave.py", "belt_model.c"),

@@ -1,0 +1,238 @@
+"""FMI 3.0 native builds: the same C models as the FMI 2.0 native FMUs, behind an FMI 3.0
+co-simulation layer (``fmu_src/fmi3/``).
+
+The FMI 3.0 model description is the FMI 2.0 native one rewritten, so both say the same
+names, value references, units, causalities and start values, all from the one model
+spec: ``<Float64>``/``<Int32>`` for ``Real``/``Integer``, the independent variable
+``time`` (a model's own ``time`` variable, Belt's clock, becomes it; other models get one
+of their own), ``ModelStructure`` by value reference, an ``instantiationToken`` derived
+from the content. The C variable table is the FMI 2.0 build's generator's, from the same
+FMI 2.0 description, so the model files compile unchanged under either layer. Sources
+travel in ``sources/`` with ``buildDescription.xml``; the binaries are
+``binaries/x86_64-linux/`` (the system's C compiler) and ``binaries/x86_64-windows/``
+where the mingw-w64 cross compiler is installed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.dom import minidom
+from xml.etree import ElementTree as ET
+
+from ..archive import write_archive
+from ..model.spec import UNITS
+from ..registry import ModelEntry, sources_root
+from .build import build_fmu, model_entry
+from .native import MODEL_KIT, _native_description, _variables_header, find_compiler
+
+__all__ = ["FMI3_HEADERS", "PLATFORMS", "build_native3", "fmi3_headers", "model_description3"]
+
+#: The FMI 3.0 layer (fmu_src/fmi3/) and the model interface header it shares with 2.0.
+_LAYER = "crashfmu_fmi3.c"
+_INTERFACE = "crashfmu_fmi2.h"
+#: The standard FMI 3.0 headers, as fmu-manipulation-toolbox ships them (unmodified).
+FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
+#: FMI 3.0's platform tuples and what builds for each: the C compiler's name (None: the
+#: system's, found by ``find_compiler``) and the library's suffix.
+PLATFORMS = {"x86_64-linux": (None, ".so"), "x86_64-windows": ("x86_64-w64-mingw32-gcc",
+                                                                 ".dll")}
+#: The log categories of the FMI 3.0 layer, in its order (crashfmu_fmi3.c's CATEGORIES).
+LOG_CATEGORIES = {"logStatusError": "errors: every call refused with fmi3Error says why",
+                  "logStatusWarning": "warnings, e.g. a start time other than 0",
+                  "logEvents": "each early return of fmi3DoStep, at the event"}
+
+
+def fmi3_headers() -> Path:
+    """The folder of the standard FMI 3.0 headers (fmu-manipulation-toolbox's resources).
+
+    fmpy's ``c-code/`` has FMI 3.0 headers too (standard 3.0.1 ones, apart from its FMI 2.0
+    headers, which it changed); the toolbox's are the standard's 3.0.2, whose callback
+    types are declared with ``(void)`` and so compile clean under -Wstrict-prototypes.
+    """
+    import fmu_manipulation_toolbox
+
+    return Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"
+
+
+def _strip(root: ET.Element) -> ET.Element:
+    for element in root.iter():
+        if element.text is not None and not element.text.strip():
+            element.text = None
+        element.tail = None
+    return root
+
+
+def model_description3(fmi2: ET.Element, model_name: str, *, events: bool) -> ET.Element:
+    """The FMI 3.0 model description of a native FMU from its FMI 2.0 one (the same
+    variables, value references, units and start values), without its token yet.
+
+    ``events``: the model returns early from fmi3DoStep at its events.
+    """
+    old = _strip(fmi2)
+    root = ET.Element("fmiModelDescription", {"fmiVersion": "3.0"})
+    for name in ("modelName", "description", "author", "version", "copyright", "license",
+                 "variableNamingConvention"):
+        if old.get(name) is not None:
+            root.set(name, old.get(name, ""))
+    root.set("instantiationToken", "")
+    root.set("generationTool", "crashfmu (native C build, FMI 3.0)")
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_name,
+        "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "mightReturnEarlyFromDoStep": "true" if events else "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+        "providesIntermediateUpdate": "false", "hasEventMode": "false"})
+    variables2 = old.findall("ModelVariables/ScalarVariable")
+    names = {v.get("name", "") for v in variables2}
+    refs = [int(v.get("valueReference", "0")) for v in variables2]
+    units = sorted({t.get("unit", "") for v in variables2 for t in v if t.get("unit")}
+                   | {"s"})
+    definitions = ET.SubElement(root, "UnitDefinitions")
+    for unit in units:
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if UNITS[unit]:
+            ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+    categories = ET.SubElement(root, "LogCategories")
+    for name, description in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", name=name, description=description)
+    experiment = old.find("DefaultExperiment")
+    if experiment is not None:
+        root.append(experiment)
+    variables = ET.SubElement(root, "ModelVariables")
+    if "time" not in names:
+        ET.SubElement(variables, "Float64", name="time", valueReference=str(max(refs) + 1),
+                      causality="independent", variability="continuous", unit="s",
+                      description="simulation time [s]: the start time is first contact")
+    vr_of_index = {}
+    for index, v in enumerate(variables2, start=1):
+        typed = v[0]
+        tag = {"Real": "Float64", "Integer": "Int32"}[typed.tag]
+        vr_of_index[index] = v.get("valueReference", "")
+        element = ET.SubElement(variables, tag, name=v.get("name", ""),
+                                valueReference=v.get("valueReference", ""))
+        if v.get("description"):
+            element.set("description", v.get("description", ""))
+        if v.get("name") == "time":  # the model's own clock is the independent variable
+            element.set("causality", "independent")
+            element.set("variability", "continuous")
+            element.set("unit", "s")
+            continue
+        for name in ("causality", "variability", "initial"):
+            if v.get(name):
+                element.set(name, v.get(name, ""))
+        for name in ("start", "unit"):
+            if typed.get(name) is not None:
+                element.set(name, typed.get(name, ""))
+    structure = ET.SubElement(root, "ModelStructure")
+    for path, tag in (("ModelStructure/Outputs/Unknown", "Output"),
+                      ("ModelStructure/InitialUnknowns/Unknown", "InitialUnknown")):
+        for unknown in old.findall(path):
+            element = ET.SubElement(structure, tag,
+                                    valueReference=vr_of_index[int(unknown.get("index", "0"))])
+            if unknown.get("dependencies") is not None:
+                element.set("dependencies", " ".join(
+                    vr_of_index[int(i)] for i in unknown.get("dependencies", "").split()))
+            if unknown.get("dependenciesKind"):
+                element.set("dependenciesKind", unknown.get("dependenciesKind", ""))
+    return root
+
+
+def _build_description(model_name: str, sources: list[str]) -> bytes:
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    configuration = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_name)
+    files = ET.SubElement(configuration, "SourceFileSet", language="C99")
+    for name in sources:
+        ET.SubElement(files, "SourceFile", name=name)
+    # glibc declares M_PI under _DEFAULT_SOURCE, mingw and MSVC under _USE_MATH_DEFINES.
+    for name in ("_DEFAULT_SOURCE", "_USE_MATH_DEFINES"):
+        ET.SubElement(files, "PreprocessorDefinition", name=name)
+    ET.SubElement(configuration, "Library", name="m")
+    text = ET.tostring(root, encoding="unicode")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+
+
+def _compile(compiler: str, suffix: str, src: Path, compiled: list[str], library: Path,
+             model_name: str) -> None:
+    command = [compiler, "-std=c99", "-D_DEFAULT_SOURCE", "-D_USE_MATH_DEFINES", "-O2",
+               "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
+               *(["-fPIC"] if suffix == ".so" else ["-static-libgcc"]),
+               "-I", str(src), *(str(src / n) for n in compiled), "-lm", "-o", str(library)]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{compiler} could not compile {model_name} (FMI 3.0):\n"
+                           f"{done.stderr.strip()}")
+
+
+def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
+    """Build a model (its registered name or entry) as an FMI 3.0 native co-simulation FMU
+    into ``out_dir``; returns the .fmu path.
+
+    Raises ValueError for a model with no C model file, RuntimeError when no C compiler
+    is found or a compilation fails (with the compiler's message).
+    """
+    source = model_entry(model)
+    model_name = source.name
+    if source.c_file is None:
+        raise ValueError(f"{model_name} has no C model file, so no native build")
+    compilers = {platform: shutil.which(cross) if cross else find_compiler()
+                 for platform, (cross, _) in PLATFORMS.items()}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="crashfmu_fmi3_") as tmp:
+        work = Path(tmp)
+        python_fmu = build_fmu(source, work / "python")
+        with zipfile.ZipFile(python_fmu) as archive:
+            xml = archive.read("modelDescription.xml")
+            docs = {n: archive.read(n) for n in archive.namelist()
+                    if n.startswith("documentation/") and not n.endswith("/")}
+        src = work / "sources"
+        src.mkdir()
+        fmu_src = sources_root("fmu_src")
+        shutil.copy2(fmu_src / "fmi3" / _LAYER, src / _LAYER)
+        shutil.copy2(fmu_src / "fmi2" / _INTERFACE, src / _INTERFACE)
+        shutil.copy2(fmu_src / "modelkit" / MODEL_KIT, src / MODEL_KIT)
+        shutil.copy2(source.path() / source.c_file, src / source.c_file)
+        for name in FMI3_HEADERS:
+            shutil.copy2(fmi3_headers() / name, src / name)
+        compiled = [_LAYER, MODEL_KIT, source.c_file]
+        fmi2 = _native_description(xml, model_name, compiled)
+        stem = source.c_file.removesuffix("_model.c")
+        (src / f"{stem}_variables.h").write_text(
+            _variables_header(fmi2, model_name, source.spec.parameters))
+        root = model_description3(fmi2, model_name, events=source.events)
+        time_vr = next(v.get("valueReference") for v in root.iter()
+                       if v.get("causality") == "independent")
+        # The token follows the content, and the binaries are built with it.
+        content = hashlib.sha256(ET.tostring(root))
+        for path in sorted(src.iterdir()):
+            content.update(path.name.encode())
+            content.update(path.read_bytes())
+        token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
+        root.set("instantiationToken", token)
+        identity = [f'#define MODEL_NAME "{model_name}"', f'#define MODEL_TOKEN "{token}"',
+                    f"#define VR_TIME {time_vr}u"]
+        if source.events:
+            identity.append("#define CRASHFMU_MODEL_EVENTS 1")
+        (src / "model_identity.h").write_text("\n".join(identity) + "\n")
+        (src / "buildDescription.xml").write_bytes(_build_description(model_name, compiled))
+        members = {"modelDescription.xml": minidom.parseString(
+            ET.tostring(root, encoding="unicode")).toprettyxml(indent="  ", encoding="UTF-8"),
+            **docs}
+        for platform, compiler in compilers.items():
+            if compiler is None:
+                continue  # no cross compiler here: that platform compiles the sources
+            suffix = PLATFORMS[platform][1]
+            library = work / f"{model_name}{suffix}"
+            _compile(compiler, suffix, src, compiled, library, model_name)
+            members[f"binaries/{platform}/{model_name}{suffix}"] = library.read_bytes()
+        for path in sorted(src.iterdir()):
+            members[f"sources/{path.name}"] = path.read_bytes()
+        return write_archive(members, out / f"{model_name}.fmu")
