@@ -13,19 +13,37 @@ from .registry import MODELS, sources_root, system_sources
 from .systems.container import build_container
 from .systems.ssp import load_system_source, write_ssp
 
-__all__ = ["BACKENDS", "build_all", "ensure_fmus"]
+__all__ = ["BACKENDS", "FMI_VERSIONS", "build_all", "ensure_fmus"]
 
 #: How a model's FMU can be built: pythonfmu (Python hosts) or native C (any FMI host).
 BACKENDS = ("python", "c")
+#: The FMI versions the models are built for: 2.0 (the default; every backend, systems
+#: too) and 3.0 (native C builds of the models).
+FMI_VERSIONS = (2, 3)
 
 _PACKAGE = Path(__file__).resolve().parent
 
 
-def build_all(out_dir: str | Path, backend: str = "python") -> list[Path]:
+def build_all(out_dir: str | Path, backend: str = "python",
+              fmi_version: int = 2) -> list[Path]:
     """Build every registered model into ``out_dir`` (pythonfmu, or native C with
     ``backend="c"``), and every system of ``system_models/systems/`` as an SSP 1.0 archive
     of those FMUs beside them (and as one container FMU where its source asks for one);
-    returns their paths."""
+    returns their paths.
+
+    ``fmi_version=3`` builds every model with a C file as an FMI 3.0 co-simulation FMU
+    instead (native only; no systems, as SSP 1.0 covers FMI 1.0 and 2.0 only).
+    """
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"FMI version {fmi_version!r} is not known; use one of "
+                         f"{', '.join(map(str, FMI_VERSIONS))}")
+    if fmi_version == 3:
+        if backend != "c":
+            raise ValueError(f"backend {backend!r} does not build FMI 3.0: the FMI 3.0 "
+                             f"builds are native C ones (--backend c)")
+        from .fmu.native3 import build_native3
+
+        return [build_native3(name, out_dir) for name, e in MODELS.items() if e.c_file]
     if backend == "c":
         from .fmu.native import build_native
 

@@ -150,7 +150,20 @@ def _build(args: argparse.Namespace) -> int:
 
     out = output_folder(args.out, "--out")
     kind = "native C" if args.backend == "c" else "pythonfmu"
-    for path in build_all(out, backend=args.backend):
+    if args.fmi_version == 3 and args.backend != "c":
+        raise ValueError("--fmi-version 3 builds native FMUs only: add --backend c")
+    if args.fmi_version == 3:
+        from ..fmu.native3 import cross_compilers
+
+        kind += ", FMI 3.0"
+        missing = [p for p, found in cross_compilers().items() if found is None]
+        for platform in missing:
+            print(f"note: no cross compiler for {platform} here, so the FMUs carry no "
+                  f"binary for it; a host there compiles sources/ (buildDescription.xml)",
+                  file=sys.stderr)
+        print("note: no systems (.ssp) for FMI 3.0: SSP 1.0 covers FMI 1.0 and 2.0 only",
+              file=sys.stderr)
+    for path in build_all(out, backend=args.backend, fmi_version=args.fmi_version):
         print(f"built {path} ({path.stat().st_size / 1e3:.0f} kB, {kind})")
     return 0
 
@@ -205,4 +218,7 @@ def add_parsers(sub: Any) -> None:
                        help="python: pythonfmu, for Python hosts (fmpy, libcosimpy); c: "
                             "native builds compiled with the system's C compiler, for any "
                             "FMI host (default python)")
+    build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                       help="2: FMI 2.0 FMUs and systems (default); 3: FMI 3.0 co-simulation "
+                            "FMUs of the models, native only (with --backend c)")
     build.set_defaults(run=_build)

@@ -16,8 +16,10 @@ where the mingw-w64 cross compiler is installed.
 from __future__ import annotations
 
 import hashlib
+import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 import uuid
 import zipfile
@@ -31,7 +33,8 @@ from ..registry import ModelEntry, sources_root
 from .build import build_fmu, model_entry
 from .native import MODEL_KIT, _native_description, _variables_header, find_compiler
 
-__all__ = ["FMI3_HEADERS", "PLATFORMS", "build_native3", "fmi3_headers", "model_description3"]
+__all__ = ["FMI3_HEADERS", "PLATFORMS", "build_native3", "cross_compilers", "fmi3_headers",
+           "model_description3"]
 
 #: The FMI 3.0 layer (fmu_src/fmi3/) and the model interface header it shares with 2.0.
 _LAYER = "crashfmu_fmi3.c"
@@ -58,6 +61,20 @@ def fmi3_headers() -> Path:
     import fmu_manipulation_toolbox
 
     return Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"
+
+
+def _host_platform() -> str:
+    """This machine's FMI 3.0 platform tuple, for the system compiler's binary."""
+    if not sys.platform.startswith("linux"):
+        raise RuntimeError(f"the FMI 3.0 build compiles on Linux (this is {sys.platform}); "
+                           f"elsewhere, compile the FMU's sources/ (buildDescription.xml)")
+    return f"{platform.machine()}-linux"
+
+
+def cross_compilers() -> dict[str, str | None]:
+    """The cross compiler of each platform other than this one's (None: not installed)."""
+    return {target: shutil.which(cross) for target, (cross, _) in PLATFORMS.items()
+            if cross is not None}
 
 
 def _strip(root: ET.Element) -> ET.Element:
@@ -182,8 +199,7 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     model_name = source.name
     if source.c_file is None:
         raise ValueError(f"{model_name} has no C model file, so no native build")
-    compilers = {platform: shutil.which(cross) if cross else find_compiler()
-                 for platform, (cross, _) in PLATFORMS.items()}
+    compilers = {_host_platform(): find_compiler(), **cross_compilers()}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_fmi3_") as tmp:
@@ -226,13 +242,13 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
         members = {"modelDescription.xml": minidom.parseString(
             ET.tostring(root, encoding="unicode")).toprettyxml(indent="  ", encoding="UTF-8"),
             **docs}
-        for platform, compiler in compilers.items():
+        for target, compiler in compilers.items():
             if compiler is None:
                 continue  # no cross compiler here: that platform compiles the sources
-            suffix = PLATFORMS[platform][1]
+            suffix = PLATFORMS.get(target, (None, ".so"))[1]
             library = work / f"{model_name}{suffix}"
             _compile(compiler, suffix, src, compiled, library, model_name)
-            members[f"binaries/{platform}/{model_name}{suffix}"] = library.read_bytes()
+            members[f"binaries/{target}/{model_name}{suffix}"] = library.read_bytes()
         for path in sorted(src.iterdir()):
             members[f"sources/{path.name}"] = path.read_bytes()
         return write_archive(members, out / f"{model_name}.fmu")
