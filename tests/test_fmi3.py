@@ -1,0 +1,609 @@
+"""The FMI 3.0 native builds (``crashfmu build --fmi-version 3 --backend c``).
+
+The same C model files as the FMI 2.0 native builds behind a second FMI layer. Checked
+here: the model descriptions (the FMI 3.0 XSD that fmpy's package ships, and against the
+model spec and the FMI 2.0 build), fmpy's runs (CrashPulse against the closed form,
+Occupant and Belt against their FMI 2.0 builds), a C host with no Python (with and
+without early return, the returned times against the closed form's event times), the
+calling sequence against the FMI 3.0 state machine, loading with RTLD_GLOBAL, and the
+refusals.
+"""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+import math
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+
+from crashfmu import CrashParameters, Inversion
+from crashfmu.drop_weight import exact_drop_weight
+from crashfmu.fmu import simulate_crashpulse
+from crashfmu.fmu.native import find_compiler
+from crashfmu.fmu.native3 import cross_compilers, fmi3_headers
+from crashfmu.project import build_all
+from crashfmu.registry import MODELS
+
+HERE = Path(__file__).parent
+NATIVE = [name for name, e in MODELS.items() if e.c_file]
+CONTRACT = 1e-9  # the FMU's accuracy contract, of x_max, impact speed and peak values
+VEHICLE = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
+#: A drop weight that separates and comes back within 0.3 s: three contact changes.
+DROP = CrashParameters(mass=20.0, speed=2.0, x_max=0.05, e=0.4, g=9.81)
+
+
+@pytest.fixture(scope="session")
+def fmi3_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Every model as an FMI 3.0 native FMU (the real build, the system's compiler)."""
+    out = tmp_path_factory.mktemp("fmi3")
+    build_all(out, backend="c", fmi_version=3)
+    return out
+
+
+def _description(fmu: Path) -> ET.Element:
+    with zipfile.ZipFile(fmu) as archive:
+        return ET.fromstring(archive.read("modelDescription.xml"))
+
+
+def _refs(root: ET.Element) -> dict[str, int]:
+    return {v.get("name", ""): int(v.get("valueReference", "0"))
+            for v in root.find("ModelVariables") or []}
+
+
+def _unpacked(fmu: Path, folder: Path) -> tuple[Path, str, dict[str, int]]:
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    root = ET.parse(folder / "modelDescription.xml").getroot()
+    name = root.get("modelName", "")
+    return (folder / "binaries" / "x86_64-linux" / f"{name}.so",
+            root.get("instantiationToken", ""), _refs(root))
+
+
+# ---------------------------------------------------------------- model descriptions
+def test_every_model_is_built_and_validates_against_the_fmi3_schema(fmi3_dir: Path) -> None:
+    from lxml import etree
+
+    # fmpy's package ships the FMI 3.0 schema (schema/fmi3/), the standard's own XSDs.
+    schemas = Path(fmpy.__file__).parent / "schema" / "fmi3"
+    model = etree.XMLSchema(etree.parse(str(schemas / "fmi3ModelDescription.xsd")))
+    build = etree.XMLSchema(etree.parse(str(schemas / "fmi3BuildDescription.xsd")))
+    assert sorted(p.stem for p in fmi3_dir.glob("*.fmu")) == sorted(NATIVE)
+    for name in NATIVE:
+        fmu = fmi3_dir / f"{name}.fmu"
+        with zipfile.ZipFile(fmu) as archive:
+            names = archive.namelist()
+            description = etree.fromstring(archive.read("modelDescription.xml"))
+            sources = etree.fromstring(archive.read("sources/buildDescription.xml"))
+        assert model.validate(description), (name, model.error_log)
+        assert build.validate(sources), (name, build.error_log)
+        assert validate_fmu(str(fmu)) == [], name
+        assert f"binaries/x86_64-linux/{name}.so" in names
+        if cross_compilers()["x86_64-windows"]:
+            assert f"binaries/x86_64-windows/{name}.dll" in names
+        assert not any(n.endswith(".py") for n in names)
+
+
+def test_descriptions_say_what_the_spec_and_the_fmi2_build_say(fmi3_dir: Path,
+                                                               native_dir: Path) -> None:
+    for name in NATIVE:
+        spec = MODELS[name].spec
+        root = _description(fmi3_dir / f"{name}.fmu")
+        assert root.get("fmiVersion") == "3.0"
+        assert root.get("instantiationToken", "").startswith("{")
+        cosim = root.find("CoSimulation")
+        assert cosim is not None
+        assert cosim.get("mightReturnEarlyFromDoStep") == str(MODELS[name].events).lower()
+        variables = {v.get("name", ""): v for v in root.find("ModelVariables") or []}
+        # One independent variable, time in s; Belt's own clock is it.
+        independent = [n for n, v in variables.items() if v.get("causality") == "independent"]
+        assert independent == ["time"]
+        assert variables["time"].get("unit") == "s"
+        assert variables["time"].get("start") is None
+        for table, causality in ((spec.parameters, "parameter"), (spec.inputs, "input"),
+                                 (spec.outputs, "output"),
+                                 (spec.calculated, "calculatedParameter")):
+            for vname, declared in table.items():
+                v = variables[vname]
+                assert v.get("causality") == causality, (name, vname)
+                integer = getattr(declared, "integer", False)
+                assert v.tag == ("Int32" if integer else "Float64"), (name, vname)
+                if not integer:
+                    assert v.get("unit") == declared.unit, (name, vname)
+        for pname, p in spec.parameters.items():
+            assert float(variables[pname].get("start", "nan")) == p.default, (name, pname)
+        for iname in spec.inputs:
+            assert float(variables[iname].get("start", "nan")) == 0.0
+        # The same value references as the FMI 2.0 native build of the same model.
+        fmi2 = _description(native_dir / f"{name}.fmu")
+        for v in fmi2.iter("ScalarVariable"):
+            assert int(variables[v.get("name", "")].get("valueReference", "-1")) == \
+                int(v.get("valueReference", "-2"))
+        # ModelStructure by value reference: each output, each calculated parameter.
+        structure = root.find("ModelStructure")
+        assert structure is not None
+        outputs = {int(e.get("valueReference", "")) for e in structure.findall("Output")}
+        refs = _refs(root)
+        assert outputs == {refs[o] for o in spec.outputs}
+        for output, inputs in spec.feedthrough.items():
+            element = next(e for e in structure.findall("Output")
+                           if int(e.get("valueReference", "")) == refs[output])
+            assert sorted(map(int, element.get("dependencies", "").split())) == \
+                sorted(refs[i] for i in inputs)
+        unknowns = {int(e.get("valueReference", ""))
+                    for e in structure.findall("InitialUnknown")}
+        assert {refs[c] for c in spec.calculated} <= unknowns
+
+
+def test_only_the_fmi3_entry_points_are_exported(fmi3_dir: Path, tmp_path: Path) -> None:
+    for name in NATIVE:
+        library, _, _ = _unpacked(fmi3_dir / f"{name}.fmu", tmp_path / name)
+        done = subprocess.run(["nm", "-D", "--defined-only", str(library)],
+                              capture_output=True, text=True, check=True)
+        symbols = [line.split()[-1] for line in done.stdout.splitlines()]
+        # FMI 3.0 has 75 functions; nothing of the model or the layer besides them.
+        assert len(symbols) == 75, symbols
+        assert all(s.startswith("fmi3") for s in symbols), symbols
+
+
+# ---------------------------------------------------------------- fmpy runs
+@pytest.mark.parametrize("step", [pytest.param(1e-6, marks=pytest.mark.slow), 1e-5, 1e-4,
+                                  1e-3, 1e-2])
+@pytest.mark.parametrize("early", [False, True])
+def test_crashpulse_matches_the_closed_form_in_fmpy(fmi3_dir: Path, step: float,
+                                                    early: bool) -> None:
+    # As for FMI 2.0: the steps do not divide t_max or t_end, so the events fall inside
+    # steps. With early return fmpy also records the event times themselves.
+    r = simulate_crashpulse(fmi3_dir / "CrashPulse.fmu", VEHICLE, stop_time=0.12, step=step,
+                            early_return_allowed=early)
+    inv = Inversion.from_parameters(VEHICLE)
+    c = inv.history(r["time"])
+    # The contract, 1e-9 of scale; exact stepping leaves only rounding (seen: ~4e-12).
+    assert np.max(np.abs(r["x"] - c.x)) / VEHICLE.x_max < CONTRACT
+    assert np.max(np.abs(r["v"] - c.v)) / VEHICLE.speed < CONTRACT
+    assert np.max(np.abs(r["F"] - c.F)) / float(inv.peak_force) < CONTRACT
+    off_grid = r["time"][np.abs(r["time"] / step - np.round(r["time"] / step)) > 1e-6]
+    if early:  # the separation, recorded where it happens
+        assert off_grid == pytest.approx([float(inv.t_end)], abs=1e-12)
+    else:
+        assert off_grid.size == 0
+
+
+def _driven(fmu: Path, name: str) -> np.ndarray:
+    """A run of Occupant or Belt with inputs that change every step."""
+    t = np.arange(0.0, 0.1 + 1e-4 / 2, 1e-4)
+    if name == "Occupant":
+        signals = {"F_belt": 4e3 * (1.0 + np.sin(60.0 * t))}
+        outputs = ["x", "v", "a"]
+    else:
+        signals = {"x_vehicle": 0.3 * t, "v_vehicle": np.full_like(t, 0.3),
+                   "x_occupant": 0.6 * t * (1 + 20 * t), "v_occupant": 0.6 + 24 * t}
+        outputs = ["F", "excursion", "payout"]
+    inputs = np.array(list(zip(t, *signals.values(), strict=True)),
+                      dtype=[("time", np.float64)] + [(n, np.float64) for n in signals])
+    return fmpy.simulate_fmu(str(fmu), stop_time=0.1, step_size=1e-4, output_interval=1e-4,
+                             input=inputs, output=outputs)
+
+
+@pytest.mark.parametrize("name", ["Occupant", "Belt"])
+def test_occupant_and_belt_run_like_their_fmi2_builds(fmi3_dir: Path, native_dir: Path,
+                                                      name: str) -> None:
+    three, two = _driven(fmi3_dir / f"{name}.fmu", name), _driven(native_dir / f"{name}.fmu",
+                                                                  name)
+    assert three["time"] == pytest.approx(two["time"], abs=1e-15)
+    # The same C file under two layers: to rounding, 1e-12 of each signal's scale.
+    for column in three.dtype.names[1:]:
+        scale = max(float(np.max(np.abs(two[column]))), 1e-300)
+        assert np.max(np.abs(three[column] - two[column])) / scale < 1e-12, column
+        assert np.ptp(two[column]) > 0.0, column  # the inputs did move it
+
+
+# ---------------------------------------------------------------- the C host
+@pytest.fixture(scope="session")
+def c_host3(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMI 3.0 C host of tests/c_host, with the standard FMI 3.0 headers."""
+    host = tmp_path_factory.mktemp("host3") / "fmi3_host"
+    subprocess.run([find_compiler(), "-std=c99", "-O2", "-Wall", "-Werror", "-I",
+                    str(fmi3_headers()), str(HERE / "c_host" / "fmi3_host.c"), "-ldl", "-o",
+                    str(host)], check=True, capture_output=True, text=True)
+    return host
+
+
+def _host_run(host: Path, fmu: Path, folder: Path, step: float, steps: int, early: bool,
+              floats: list[str], ints: list[str], settings: dict[str, float]
+              ) -> dict[str, np.ndarray]:
+    library, token, refs = _unpacked(fmu, folder)
+    out = folder / f"out_{int(early)}.csv"
+    done = subprocess.run([str(host), str(library), token, repr(step), str(steps),
+                           str(int(early)), str(out), ",".join(str(refs[f]) for f in floats),
+                           ",".join(str(refs[i]) for i in ints),
+                           *(f"{refs[k]}={v!r}" for k, v in settings.items())],
+                          env={"PATH": os.defpath}, capture_output=True, text=True,
+                          check=False, timeout=60)
+    assert done.returncode == 0, done.stderr
+    with out.open() as f:
+        rows = np.array([[float(v) for v in row] for row in csv.reader(f)])
+    return {n: rows[:, i] for i, n in enumerate(["time", "early", *floats, *ints])}
+
+
+def _crash_settings(p: CrashParameters) -> dict[str, float]:
+    return {n: getattr(p, n) for n in ("mass", "speed", "x_max", "e", "g")}
+
+
+def test_c_host_vehicle_with_and_without_early_return(fmi3_dir: Path, c_host3: Path,
+                                                      tmp_path: Path) -> None:
+    inv = Inversion.from_parameters(VEHICLE)
+    runs = {early: _host_run(c_host3, fmi3_dir / "CrashPulse.fmu", tmp_path, 1e-3, 120,
+                             early, ["x", "v", "F"], ["phase"], _crash_settings(VEHICLE))
+            for early in (False, True)}
+    assert not runs[False]["early"].any()
+    returned = runs[True]["time"][runs[True]["early"] == 1]
+    # One change of contact in a free impact: the separation, at the closed form's t_end.
+    # 1e-12 s: the event time is computed in closed form in the stepper too; what is left
+    # is rounding of times near 0.08 s (~1e-17 s each).
+    assert returned == pytest.approx([float(inv.t_end)], abs=1e-12)
+    for run in runs.values():
+        c = inv.history(run["time"])
+        assert np.max(np.abs(run["x"] - c.x)) / VEHICLE.x_max < CONTRACT
+        assert np.max(np.abs(run["v"] - c.v)) / VEHICLE.speed < CONTRACT
+    at = runs[True]["early"] == 1
+    assert runs[True]["phase"][at].tolist() == [0]  # free from the event on
+    assert runs[True]["F"][at].tolist() == [0.0]
+
+
+def test_c_host_drop_weight_returns_at_separation_and_recontact(fmi3_dir: Path,
+                                                                c_host3: Path,
+                                                                tmp_path: Path) -> None:
+    _, exact = exact_drop_weight(DROP, [0.0])
+    assert exact.t_second_contact < 0.3  # the case is what it is meant to be
+    runs = {early: _host_run(c_host3, fmi3_dir / "CrashPulse.fmu", tmp_path, 1e-3, 300,
+                             early, ["x", "v"], ["phase"], _crash_settings(DROP))
+            for early in (False, True)}
+    assert not runs[False]["early"].any()
+    at = runs[True]["early"] == 1
+    returned, phases = runs[True]["time"][at], runs[True]["phase"][at]
+    # The exact solution with gravity gives the first two: separation and re-contact.
+    assert returned[:2] == pytest.approx([exact.t_separation, exact.t_second_contact],
+                                         abs=1e-12)
+    # Every later one is a change of contact too: free and in contact by turns.
+    assert phases[0] == 0 and phases[1] != 0
+    assert all((a == 0) != (b == 0) for a, b in zip(phases, phases[1:], strict=False))
+    # Between events, the run with early return is the run without, at the same points.
+    regular = runs[True]["early"] == 0
+    assert np.array_equal(runs[True]["time"][regular], runs[False]["time"])
+    gap = np.max(np.abs(runs[True]["x"][regular] - runs[False]["x"])) / DROP.x_max
+    assert gap < 1e-12  # both exact steppers; only where a step was cut does rounding differ
+
+
+@pytest.mark.parametrize(("name", "settings", "floats"), [
+    ("Occupant", {"speed": 12.5}, ["x", "v", "a", "time"]),
+    ("Belt", {"x_occupant": 0.1, "slack": 0.03, "stiffness": 1e5}, ["F", "payout", "time"]),
+])
+def test_c_host_models_without_events_never_return_early(fmi3_dir: Path, c_host3: Path,
+                                                         tmp_path: Path, name: str,
+                                                         settings: dict[str, float],
+                                                         floats: list[str]) -> None:
+    runs = {early: _host_run(c_host3, fmi3_dir / f"{name}.fmu", tmp_path, 1e-4, 100, early,
+                             floats, [], settings) for early in (False, True)}
+    assert not runs[True]["early"].any()
+    for column in runs[False]:
+        assert np.array_equal(runs[True][column], runs[False][column]), column
+    assert runs[False]["time"] == pytest.approx(np.arange(1, 101) * 1e-4, abs=1e-15)
+    if name == "Occupant":
+        np.testing.assert_allclose(runs[False]["x"], 12.5 * runs[False]["time"], rtol=1e-12)
+    else:
+        np.testing.assert_allclose(runs[False]["F"], 1e5 * (0.1 - 0.03), rtol=1e-12)
+
+
+# ---------------------------------------------------------------- fmpy's FMU3Slave
+def _slave(fmu: Path, folder: Path, **instantiate: object) -> tuple[FMU3Slave,
+                                                                     dict[str, int],
+                                                                     list[str]]:
+    fmpy.extract(str(fmu), str(folder))
+    root = ET.parse(folder / "modelDescription.xml").getroot()
+    messages: list[str] = []
+
+    def log(_env: object, status: int, _category: bytes, message: bytes) -> None:
+        messages.append(f"{status}: {message.decode()}")
+
+    slave = FMU3Slave(guid=root.get("instantiationToken"), unzipDirectory=str(folder),
+                      modelIdentifier=root.get("modelName"), instanceName="t")
+    slave.instantiate(logMessage=log, **instantiate)
+    return slave, _refs(root), messages
+
+
+def test_state_save_restore_and_serialisation(fmi3_dir: Path, tmp_path: Path) -> None:
+    slave, refs, _ = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "a")
+    slave.enterInitializationMode(startTime=0.0)
+    slave.exitInitializationMode()
+    out = [refs[n] for n in ("time", "x", "v", "F")]
+
+    def run(t: float, n: int) -> list[list[float]]:
+        rows = []
+        for i in range(n):
+            slave.doStep(t + i * 1e-3, 1e-3)
+            rows.append(slave.getFloat64(out))
+        return rows
+
+    run(0.0, 50)
+    state = slave.getFMUState()
+    first = run(0.05, 40)
+    slave.setFMUState(state)
+    assert run(0.05, 40) == first  # the same steps from the same state: the same bits
+    data = slave.serializeFMUState(state)
+    other, _, messages = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "b")
+    other.setFMUState(other.deserializeFMUState(data))
+    for i in range(40):
+        other.doStep(0.05 + i * 1e-3, 1e-3)
+    assert other.getFloat64(out) == first[-1]
+    # Another model's state is refused, with the reason.
+    occupant, _, _ = _slave(fmi3_dir / "Occupant.fmu", tmp_path / "c")
+    foreign = occupant.serializeFMUState(occupant.getFMUState())
+    with pytest.raises(FMICallException):
+        other.deserializeFMUState(foreign)
+    assert "not a serialised state of this model" in messages[-1]
+    for s in (slave, other, occupant):
+        s.freeInstance()
+
+
+def test_refusals_are_errors_with_messages(fmi3_dir: Path, tmp_path: Path) -> None:
+    fmu = fmi3_dir / "CrashPulse.fmu"
+    slave, refs, messages = _slave(fmu, tmp_path / "a")
+    slave.enterInitializationMode()
+    slave.setFloat64([refs["e"]], [1.5])
+    with pytest.raises(FMICallException, match=r"status 3 \(error\)"):
+        slave.exitInitializationMode()
+    assert "e = 1.5 is not allowed" in messages[-1] and "(0, 1]" in messages[-1]
+    slave.reset()  # the way out of the error state
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(0.0, 1e-3)
+    with pytest.raises(FMICallException):  # a point that is not the FMU's time
+        slave.doStep(0.05, 1e-3)
+    assert "the FMU is at t = 0.001" in messages[-1]
+    with pytest.raises(FMICallException):  # the error state: no step until a way out
+        slave.doStep(1e-3, 1e-3)
+    assert "error state" in messages[-1]
+    assert slave.getFloat64([refs["time"]]) == [1e-3]  # values stay readable
+    slave.freeInstance()
+    # Instantiation that cannot work: NULL and a message.
+    library = ctypes.CDLL(str(tmp_path / "a" / "binaries" / "x86_64-linux" /
+                              "CrashPulse.so"))
+    seen: list[bytes] = []
+    logger_type = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p,
+                                   ctypes.c_char_p)
+    keep = logger_type(lambda _e, _s, _c, m: seen.append(m))
+    library.fmi3InstantiateCoSimulation.restype = ctypes.c_void_p
+    token = ET.parse(tmp_path / "a" / "modelDescription.xml").getroot().get(
+        "instantiationToken", "").encode()
+    required = (ctypes.c_uint32 * 1)(refs["x"])
+    for given, event_mode, n_required, words in (
+            (b"{not-the-token}", 0, 0, b"is not this FMU's"),
+            (token, 1, 0, b"hasEventMode=false"),
+            (token, 0, 1, b"providesIntermediateUpdate=false")):
+        made = library.fmi3InstantiateCoSimulation(b"t", given, None, 0, 0, event_mode, 0,
+                                                   required, ctypes.c_size_t(n_required),
+                                                   None, keep, None)
+        assert made is None and words in seen[-1], words
+    library.fmi3InstantiateModelExchange.restype = ctypes.c_void_p
+    none = library.fmi3InstantiateModelExchange(b"t", b"x", None, 0, 0, None, keep)
+    assert none is None and b"Co-Simulation FMU only" in seen[-1]
+
+
+# ---------------------------------------------------------------- the call table
+STATES = ("instantiated", "initialization", "step", "terminated", "error")
+#: What FMI 3.0 (Co-Simulation, no Event Mode) allows in each state, read from the
+#: standard's state machine: values are read once initialisation has begun (and after an
+#: error, for diagnosis); parameters and inputs set before stepping, inputs while stepping;
+#: the FMU state saved and restored anywhere; reset and debug logging anywhere.
+EXPECTED = {
+    "SetDebugLogging": set(STATES), "Reset": set(STATES),
+    "EnterInitializationMode": {"instantiated"}, "ExitInitializationMode": {"initialization"},
+    "Terminate": {"step"}, "DoStep": {"step"},
+    "GetFloat64": {"initialization", "step", "terminated", "error"},
+    "GetInt32": {"initialization", "step", "terminated", "error"},
+    "GetBoolean": {"initialization", "step", "terminated", "error"},
+    "SetFloat64": {"instantiated", "initialization", "step"},
+    "SetInt32": {"instantiated", "initialization", "step"},
+    "SetBoolean": {"instantiated", "initialization", "step"},
+    "GetFMUState": set(STATES), "SetFMUState": set(STATES), "FreeFMUState": set(STATES),
+    "SerializedFMUStateSize": set(STATES), "SerializeFMUState": set(STATES),
+    "DeserializeFMUState": set(STATES),
+}
+NOT_OFFERED = ["EnterEventMode", "EnterStepMode", "EnterConfigurationMode",
+               "ExitConfigurationMode", "UpdateDiscreteStates", "EnterContinuousTimeMode",
+               "CompletedIntegratorStep", "SetTime", "SetContinuousStates",
+               "GetContinuousStateDerivatives", "GetEventIndicators", "GetContinuousStates",
+               "GetNominalsOfContinuousStates", "GetNumberOfEventIndicators",
+               "GetNumberOfContinuousStates", "GetOutputDerivatives",
+               "GetDirectionalDerivative", "GetAdjointDerivative", "GetClock", "SetClock",
+               "GetIntervalDecimal", "GetIntervalFraction", "GetShiftDecimal",
+               "GetShiftFraction", "SetIntervalDecimal", "SetIntervalFraction",
+               "SetShiftDecimal", "SetShiftFraction", "EvaluateDiscreteStates",
+               "ActivateModelPartition", "GetNumberOfVariableDependencies",
+               "GetVariableDependencies"]
+
+
+class _Fmi3:
+    """The few ctypes calls the call-table test makes, on one loaded binary."""
+
+    def __init__(self, library: Path, token: str, refs: dict[str, int]) -> None:
+        self.lib = ctypes.CDLL(str(library))
+        self.token = token.encode()
+        self.refs = refs
+        self.messages: list[str] = []
+        self.logger = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p,
+                                       ctypes.c_char_p)(
+            lambda _e, _s, _c, m: self.messages.append(m.decode()))
+        self.lib.fmi3InstantiateCoSimulation.restype = ctypes.c_void_p
+
+    def new(self, state: str) -> ctypes.c_void_p:
+        lib = self.lib
+        inst = ctypes.c_void_p(lib.fmi3InstantiateCoSimulation(
+            b"t", self.token, None, 0, 0, 0, 0, None, ctypes.c_size_t(0), None, self.logger,
+            None))
+        assert inst.value is not None
+        if state == "instantiated":
+            return inst
+        zero = ctypes.c_double(0.0)
+        assert lib.fmi3EnterInitializationMode(inst, 0, zero, zero, 0, zero) == 0
+        if state == "initialization":
+            return inst
+        assert lib.fmi3ExitInitializationMode(inst) == 0
+        if state == "step":
+            return inst
+        if state == "terminated":
+            assert lib.fmi3Terminate(inst) == 0
+            return inst
+        assert self.call("DoStep", inst, h=-1.0) == 3  # a refused step: the error state
+        return inst
+
+    def call(self, name: str, inst: ctypes.c_void_p, h: float = 1e-3) -> int:
+        f = getattr(self.lib, f"fmi3{name}")
+        vr = (ctypes.c_uint32 * 1)(self.refs["F_ext" if "Set" in name else "x"])
+        one, none = ctypes.c_size_t(1), ctypes.c_size_t(0)
+        doubles = (ctypes.c_double * 1)(0.0)
+        flag = ctypes.c_bool()
+        state = ctypes.c_void_p()
+        if name == "DoStep":
+            time = ctypes.c_double(0.0)
+            return int(f(inst, ctypes.c_double(0.0), ctypes.c_double(h), 1,
+                         ctypes.byref(flag), ctypes.byref(flag), ctypes.byref(flag),
+                         ctypes.byref(time)))
+        if name in ("GetFloat64", "SetFloat64"):
+            return int(f(inst, vr, one, doubles, one))
+        if name == "GetInt32":
+            phase = (ctypes.c_uint32 * 1)(self.refs["phase"])
+            return int(f(inst, phase, one, (ctypes.c_int32 * 1)(), one))
+        if name in ("SetInt32", "GetBoolean", "SetBoolean"):
+            return int(f(inst, None, none, None, none))
+        if name == "SetDebugLogging":
+            return int(f(inst, 1, none, None))
+        if name in ("EnterInitializationMode",):
+            zero = ctypes.c_double(0.0)
+            return int(f(inst, 0, zero, zero, 0, zero))
+        if name in ("ExitInitializationMode", "Terminate", "Reset"):
+            return int(f(inst))
+        # The FMU state functions, each with a state of this model and instance.
+        saved = ctypes.c_void_p()
+        assert self.lib.fmi3GetFMUState(inst, ctypes.byref(saved)) == 0 or \
+            name == "GetFMUState"
+        size = ctypes.c_size_t()
+        self.lib.fmi3SerializedFMUStateSize(inst, saved, ctypes.byref(size))
+        buffer = (ctypes.c_char * max(size.value, 1))()
+        self.lib.fmi3SerializeFMUState(inst, saved, buffer, size)
+        status = {
+            "GetFMUState": lambda: f(inst, ctypes.byref(state)),
+            "SetFMUState": lambda: f(inst, saved),
+            "FreeFMUState": lambda: f(inst, ctypes.byref(state)),
+            "SerializedFMUStateSize": lambda: f(inst, saved, ctypes.byref(size)),
+            "SerializeFMUState": lambda: f(inst, saved, buffer, size),
+            "DeserializeFMUState": lambda: f(inst, buffer, size, ctypes.byref(state)),
+        }[name]()
+        return int(status)
+
+
+def test_every_function_is_allowed_exactly_where_fmi3_allows_it(fmi3_dir: Path,
+                                                                tmp_path: Path) -> None:
+    library, token, refs = _unpacked(fmi3_dir / "CrashPulse.fmu", tmp_path / "c")
+    fmi3 = _Fmi3(library, token, refs)
+    for name, allowed in EXPECTED.items():
+        for state in STATES:
+            inst = fmi3.new(state)
+            fmi3.messages.clear()
+            status = fmi3.call(name, inst)
+            if state in allowed:
+                assert status == 0, (name, state, fmi3.messages)
+            else:  # fmi3Error, and the message says the call was out of turn
+                assert status == 3, (name, state)
+                assert "not allowed while the instance is" in fmi3.messages[-1], (name, state)
+            fmi3.lib.fmi3FreeInstance(inst)
+    for name in NOT_OFFERED:  # called with the instance alone: none reads its arguments
+        for state in STATES:
+            inst = fmi3.new(state)
+            fmi3.messages.clear()
+            assert getattr(fmi3.lib, f"fmi3{name}")(inst) == 3, (name, state)
+            assert "does not offer it" in fmi3.messages[-1], (name, state)
+            fmi3.lib.fmi3FreeInstance(inst)
+
+
+# ---------------------------------------------------------------- RTLD_GLOBAL
+_PAIR = """
+import ctypes, sys
+first, second = sys.argv[1:3]
+results = []
+for path, mode, token, vr in ((first, ctypes.RTLD_GLOBAL, sys.argv[3], int(sys.argv[4])),
+                              (second, ctypes.RTLD_LOCAL, sys.argv[5], int(sys.argv[6]))):
+    lib = ctypes.CDLL(path, mode=mode)
+    lib.fmi3InstantiateCoSimulation.restype = ctypes.c_void_p
+    inst = ctypes.c_void_p(lib.fmi3InstantiateCoSimulation(
+        b"t", token.encode(), None, 0, 0, 0, 0, None, ctypes.c_size_t(0), None, None, None))
+    zero = ctypes.c_double(0.0)
+    assert lib.fmi3EnterInitializationMode(inst, 0, zero, zero, 0, zero) == 0
+    value = (ctypes.c_double * 1)()
+    status = lib.fmi3GetFloat64(inst, (ctypes.c_uint32 * 1)(vr), ctypes.c_size_t(1), value,
+                                ctypes.c_size_t(1))
+    results.append((status, value[0]))
+print(repr(results))
+"""
+
+
+def test_rtld_global_pairs_each_run_their_own_code(fmi3_dir: Path, tmp_path: Path) -> None:
+    # Each model's first parameter differs (CrashPulse mass 1500 kg, Occupant mass 77.7
+    # kg, Belt slack 0.025 m): a binary resolving into another's code reads the wrong one.
+    unpacked = {n: _unpacked(fmi3_dir / f"{n}.fmu", tmp_path / n) for n in NATIVE}
+    first_parameter = {n: next(iter(MODELS[n].spec.parameters.values())) for n in NATIVE}
+    for a in NATIVE:
+        for b in NATIVE:
+            if a == b:
+                continue
+            (lib_a, tok_a, refs_a), (lib_b, tok_b, refs_b) = unpacked[a], unpacked[b]
+            pa, pb = first_parameter[a], first_parameter[b]
+            done = subprocess.run([sys.executable, "-c", _PAIR, str(lib_a), str(lib_b),
+                                   tok_a, str(refs_a[pa.name]), tok_b, str(refs_b[pb.name])],
+                                  capture_output=True, text=True, check=False, timeout=60)
+            assert done.returncode == 0, done.stderr
+            results = eval(done.stdout)  # a list of (status, value) written by repr
+            assert results == [(0, pa.default), (0, pb.default)], (a, b)
+
+
+def test_the_windows_binaries_export_the_fmi3_functions(fmi3_dir: Path,
+                                                        tmp_path: Path) -> None:
+    objdump = "x86_64-w64-mingw32-objdump"
+    if cross_compilers()["x86_64-windows"] is None or not _which(objdump):
+        pytest.skip("no mingw-w64 cross compiler here (Debian: gcc-mingw-w64-x86-64), so "
+                    "the FMI 3.0 FMUs carry no Windows binary")
+    for name in NATIVE:
+        with zipfile.ZipFile(fmi3_dir / f"{name}.fmu") as archive:
+            archive.extract(f"binaries/x86_64-windows/{name}.dll", tmp_path)
+        done = subprocess.run([objdump, "-p", str(tmp_path / "binaries" / "x86_64-windows" /
+                                                   f"{name}.dll")],
+                              capture_output=True, text=True, check=True)
+        exported = [line.split()[-1] for line in done.stdout.splitlines()
+                    if line.strip().startswith("[") and "fmi3" in line]
+        assert len(exported) == 75 and all(e.startswith("fmi3") for e in exported), name
+
+
+def _which(program: str) -> bool:
+    import shutil
+
+    return shutil.which(program) is not None
+
+
+def test_no_fmi3_for_the_python_backend() -> None:
+    with pytest.raises(ValueError, match="native C"):
+        build_all("unused", backend="python", fmi_version=3)
+    with pytest.raises(ValueError, match="FMI version 4"):
+        build_all("unused", backend="c", fmi_version=4)
+    assert math.isfinite(DROP.g)
