@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import csv
 import ctypes
-import math
+import itertools
 import os
 import subprocess
 import sys
@@ -203,7 +203,7 @@ def test_occupant_and_belt_run_like_their_fmi2_builds(fmi3_dir: Path, native_dir
                                                                   name)
     assert three["time"] == pytest.approx(two["time"], abs=1e-15)
     # The same C file under two layers: to rounding, 1e-12 of each signal's scale.
-    for column in three.dtype.names[1:]:
+    for column in (three.dtype.names or ())[1:]:
         scale = max(float(np.max(np.abs(two[column]))), 1e-300)
         assert np.max(np.abs(three[column] - two[column])) / scale < 1e-12, column
         assert np.ptp(two[column]) > 0.0, column  # the inputs did move it
@@ -277,8 +277,9 @@ def test_c_host_drop_weight_returns_at_separation_and_recontact(fmi3_dir: Path,
     assert returned[:2] == pytest.approx([exact.t_separation, exact.t_second_contact],
                                          abs=1e-12)
     # Every later one is a change of contact too: free and in contact by turns.
-    assert phases[0] == 0 and phases[1] != 0
-    assert all((a == 0) != (b == 0) for a, b in zip(phases, phases[1:], strict=False))
+    assert phases[0] == 0
+    assert phases[1] != 0
+    assert all((a == 0) != (b == 0) for a, b in itertools.pairwise(phases))
     # Between events, the run with early return is the run without, at the same points.
     regular = runs[True]["early"] == 0
     assert np.array_equal(runs[True]["time"][regular], runs[False]["time"])
@@ -364,7 +365,8 @@ def test_refusals_are_errors_with_messages(fmi3_dir: Path, tmp_path: Path) -> No
     slave.setFloat64([refs["e"]], [1.5])
     with pytest.raises(FMICallException, match=r"status 3 \(error\)"):
         slave.exitInitializationMode()
-    assert "e = 1.5 is not allowed" in messages[-1] and "(0, 1]" in messages[-1]
+    assert "e = 1.5 is not allowed" in messages[-1]
+    assert "(0, 1]" in messages[-1]
     slave.reset()  # the way out of the error state
     slave.enterInitializationMode()
     slave.exitInitializationMode()
@@ -395,10 +397,12 @@ def test_refusals_are_errors_with_messages(fmi3_dir: Path, tmp_path: Path) -> No
         made = library.fmi3InstantiateCoSimulation(b"t", given, None, 0, 0, event_mode, 0,
                                                    required, ctypes.c_size_t(n_required),
                                                    None, keep, None)
-        assert made is None and words in seen[-1], words
+        assert made is None, words
+        assert words in seen[-1], words
     library.fmi3InstantiateModelExchange.restype = ctypes.c_void_p
     none = library.fmi3InstantiateModelExchange(b"t", b"x", None, 0, 0, None, keep)
-    assert none is None and b"Co-Simulation FMU only" in seen[-1]
+    assert none is None
+    assert b"Co-Simulation FMU only" in seen[-1]
 
 
 # ---------------------------------------------------------------- the call table
@@ -592,7 +596,8 @@ def test_the_windows_binaries_export_the_fmi3_functions(fmi3_dir: Path,
                               capture_output=True, text=True, check=True)
         exported = [line.split()[-1] for line in done.stdout.splitlines()
                     if line.strip().startswith("[") and "fmi3" in line]
-        assert len(exported) == 75 and all(e.startswith("fmi3") for e in exported), name
+        assert len(exported) == 75, name
+        assert all(e.startswith("fmi3") for e in exported), name
 
 
 def _which(program: str) -> bool:
@@ -606,4 +611,3 @@ def test_no_fmi3_for_the_python_backend() -> None:
         build_all("unused", backend="python", fmi_version=3)
     with pytest.raises(ValueError, match="FMI version 4"):
         build_all("unused", backend="c", fmi_version=4)
-    assert math.isfinite(DROP.g)
