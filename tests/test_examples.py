@@ -13,6 +13,7 @@ import pytest
 from crashfmu import Inversion
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
+import fmi3_early_return
 import occupant_coupling
 import run_with_fmpy
 
@@ -91,3 +92,19 @@ def test_readme_pulse_commands_run_on_the_shipped_samples(tmp_path: Path) -> Non
     # The file holds 9 significant digits in g of the same filtered trace.
     assert crush == pytest.approx(json.loads(mme.stdout)["metrics"]["dynamic_crush"]["value"],
                                   rel=1e-7)
+
+
+@pytest.mark.slow
+def test_fmi3_early_return(tmp_path: Path) -> None:
+    # docs/fmu.md's table: with early return the master has the events to rounding (the
+    # stepper computes them in closed form; 1e-12 s leaves room for nothing else); without
+    # it, within one step after them.
+    result = fmi3_early_return.main(str(tmp_path))
+    for row in result["rows"]:
+        errors = (row["separation_error_s"], row["recontact_error_s"])
+        if row["early_return"]:
+            assert max(map(abs, errors)) < 1e-12
+            assert abs(row["rebound_speed_error"]) < 1e-12
+        else:
+            assert all(0.0 < e <= row["step_ms"] * 1e-3 for e in errors)
+    assert (tmp_path / "fmi3_early_return.png").stat().st_size > 10_000
