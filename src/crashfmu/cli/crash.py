@@ -153,14 +153,7 @@ def _build(args: argparse.Namespace) -> int:
     if args.fmi_version == 3 and args.backend != "c":
         raise ValueError("--fmi-version 3 builds native FMUs only: add --backend c")
     if args.fmi_version == 3:
-        from ..fmu.native3 import cross_compilers
-
         kind += ", FMI 3.0"
-        missing = [p for p, found in cross_compilers().items() if found is None]
-        for platform in missing:
-            print(f"note: no cross compiler for {platform} here, so the FMUs carry no "
-                  f"binary for it; a host there compiles sources/ (buildDescription.xml)",
-                  file=sys.stderr)
         print("note: no systems (.ssp) for FMI 3.0: SSP 1.0 covers FMI 1.0 and 2.0 only",
               file=sys.stderr)
     for path in build_all(out, backend=args.backend, fmi_version=args.fmi_version):

@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import uuid
@@ -31,9 +30,19 @@ from ..archive import write_archive
 from ..model.spec import UNITS
 from ..registry import ModelEntry, sources_root
 from .build import build_fmu, model_entry
-from .native import MODEL_KIT, _native_description, _variables_header, find_compiler
+from .native import (
+    MODEL_KIT,
+    WINDOWS_COMPILER,
+    _compile,
+    _native_description,
+    _note,
+    _variables_header,
+    build_description,
+    find_compiler,
+    find_windows_compiler,
+)
 
-__all__ = ["FMI3_HEADERS", "PLATFORMS", "build_native3", "cross_compilers", "fmi3_headers",
+__all__ = ["FMI3_HEADERS", "WINDOWS", "build_native3", "cross_compilers", "fmi3_headers",
            "model_description3"]
 
 #: The FMI 3.0 layer (fmu_src/fmi3/) and the model interface header it shares with 2.0.
@@ -41,10 +50,8 @@ _LAYER = "crashfmu_fmi3.c"
 _INTERFACE = "crashfmu_fmi2.h"
 #: The standard FMI 3.0 headers, as fmu-manipulation-toolbox ships them (unmodified).
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
-#: FMI 3.0's platform tuples and what builds for each: the C compiler's name (None: the
-#: system's, found by ``find_compiler``) and the library's suffix.
-PLATFORMS = {"x86_64-linux": (None, ".so"), "x86_64-windows": ("x86_64-w64-mingw32-gcc",
-                                                                 ".dll")}
+#: FMI 3.0's name of the Windows platform, built with native.WINDOWS_COMPILER.
+WINDOWS = "x86_64-windows"
 #: The log categories of the FMI 3.0 layer, in its order (crashfmu_fmi3.c's CATEGORIES).
 LOG_CATEGORIES = {"logStatusError": "errors: every call refused with fmi3Error says why",
                   "logStatusWarning": "warnings, e.g. a start time other than 0",
@@ -73,8 +80,7 @@ def _host_platform() -> str:
 
 def cross_compilers() -> dict[str, str | None]:
     """The cross compiler of each platform other than this one's (None: not installed)."""
-    return {target: shutil.which(cross) for target, (cross, _) in PLATFORMS.items()
-            if cross is not None}
+    return {WINDOWS: find_windows_compiler()}
 
 
 def _strip(root: ET.Element) -> ET.Element:
@@ -162,32 +168,6 @@ def model_description3(fmi2: ET.Element, model_name: str, *, events: bool) -> ET
     return root
 
 
-def _build_description(model_name: str, sources: list[str]) -> bytes:
-    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
-    configuration = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_name)
-    files = ET.SubElement(configuration, "SourceFileSet", language="C99")
-    for name in sources:
-        ET.SubElement(files, "SourceFile", name=name)
-    # glibc declares M_PI under _DEFAULT_SOURCE, mingw and MSVC under _USE_MATH_DEFINES.
-    for name in ("_DEFAULT_SOURCE", "_USE_MATH_DEFINES"):
-        ET.SubElement(files, "PreprocessorDefinition", name=name)
-    ET.SubElement(configuration, "Library", name="m")
-    text = ET.tostring(root, encoding="unicode")
-    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
-
-
-def _compile(compiler: str, suffix: str, src: Path, compiled: list[str], library: Path,
-             model_name: str) -> None:
-    command = [compiler, "-std=c99", "-D_DEFAULT_SOURCE", "-D_USE_MATH_DEFINES", "-O2",
-               "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
-               *(["-fPIC"] if suffix == ".so" else ["-static-libgcc"]),
-               "-I", str(src), *(str(src / n) for n in compiled), "-lm", "-o", str(library)]
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"{compiler} could not compile {model_name} (FMI 3.0):\n"
-                           f"{done.stderr.strip()}")
-
-
 def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     """Build a model (its registered name or entry) as an FMI 3.0 native co-simulation FMU
     into ``out_dir``; returns the .fmu path.
@@ -199,7 +179,7 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     model_name = source.name
     if source.c_file is None:
         raise ValueError(f"{model_name} has no C model file, so no native build")
-    compilers = {_host_platform(): find_compiler(), **cross_compilers()}
+    compiler = find_compiler()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_fmi3_") as tmp:
@@ -221,8 +201,9 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
         compiled = [_LAYER, MODEL_KIT, source.c_file]
         fmi2 = _native_description(xml, model_name, compiled)
         stem = source.c_file.removesuffix("_model.c")
-        (src / f"{stem}_variables.h").write_text(
-            _variables_header(fmi2, model_name, source.spec.parameters))
+        spec = source.spec
+        (src / f"{stem}_variables.h").write_text(_variables_header(
+            fmi2, model_name, spec.parameters, spec.calculated, spec.evaluation_order()))
         root = model_description3(fmi2, model_name, events=source.events)
         time_vr = next(v.get("valueReference") for v in root.iter()
                        if v.get("causality") == "independent")
@@ -238,17 +219,22 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
         if source.events:
             identity.append("#define CRASHFMU_MODEL_EVENTS 1")
         (src / "model_identity.h").write_text("\n".join(identity) + "\n")
-        (src / "buildDescription.xml").write_bytes(_build_description(model_name, compiled))
+        (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
         members = {"modelDescription.xml": minidom.parseString(
             ET.tostring(root, encoding="unicode")).toprettyxml(indent="  ", encoding="UTF-8"),
             **docs}
-        for target, compiler in compilers.items():
-            if compiler is None:
-                continue  # no cross compiler here: that platform compiles the sources
-            suffix = PLATFORMS.get(target, (None, ".so"))[1]
-            library = work / f"{model_name}{suffix}"
-            _compile(compiler, suffix, src, compiled, library, model_name)
-            members[f"binaries/{target}/{model_name}{suffix}"] = library.read_bytes()
+        library = work / f"{model_name}.so"
+        _compile(compiler, src, compiled, library, ("-fPIC",), model_name)
+        members[f"binaries/{_host_platform()}/{model_name}.so"] = library.read_bytes()
+        windows = find_windows_compiler()
+        if windows is not None:
+            dll = work / f"{model_name}.dll"
+            # Statically linked runtime: the DLL needs nothing beside Windows' own.
+            _compile(windows, src, compiled, dll, ("-static-libgcc",), model_name)
+            members[f"binaries/{WINDOWS}/{model_name}.dll"] = dll.read_bytes()
+        else:
+            _note(f"no {WINDOWS} binary: {WINDOWS_COMPILER} is not installed (on Debian: "
+                  f"apt-get install gcc-mingw-w64-x86-64); Windows hosts compile sources/")
         for path in sorted(src.iterdir()):
             members[f"sources/{path.name}"] = path.read_bytes()
         return write_archive(members, out / f"{model_name}.fmu")
