@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import ctypes
 import itertools
+import math
 import os
 import subprocess
 import sys
@@ -27,6 +28,9 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+from hostile import HOSTILE_CALLS, HOSTILE_START
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from crashfmu import CrashParameters, Inversion
 from crashfmu.drop_weight import exact_drop_weight
@@ -390,11 +394,11 @@ def test_refusals_are_errors_with_messages(fmi3_dir: Path, tmp_path: Path) -> No
     token = ET.parse(tmp_path / "a" / "modelDescription.xml").getroot().get(
         "instantiationToken", "").encode()
     required = (ctypes.c_uint32 * 1)(refs["x"])
-    for given, event_mode, n_required, words in (
+    for offered, event_mode, n_required, words in (
             (b"{not-the-token}", 0, 0, b"is not this FMU's"),
             (token, 1, 0, b"hasEventMode=false"),
             (token, 0, 1, b"providesIntermediateUpdate=false")):
-        made = library.fmi3InstantiateCoSimulation(b"t", given, None, 0, 0, event_mode, 0,
+        made = library.fmi3InstantiateCoSimulation(b"t", offered, None, 0, 0, event_mode, 0,
                                                    required, ctypes.c_size_t(n_required),
                                                    None, keep, None)
         assert made is None, words
@@ -611,3 +615,62 @@ def test_no_fmi3_for_the_python_backend() -> None:
         build_all("unused", backend="python", fmi_version=3)
     with pytest.raises(ValueError, match="FMI version 4"):
         build_all("unused", backend="c", fmi_version=4)
+
+
+# ---------------------------------------------------------------- hostile sequences
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(start=HOSTILE_START, calls=HOSTILE_CALLS, early=st.booleans())
+def test_hostile_call_sequences_never_crash_and_always_explain(
+        fmi3_unpacked: tuple[Path, str, dict[str, int]], start: dict[str, float],
+        calls: list[tuple[str, object, object]], early: bool) -> None:
+    folder, token, refs = fmi3_unpacked
+    messages: list[str] = []
+
+    def log(_env: object, _status: int, _category: bytes, message: bytes) -> None:
+        messages.append(message.decode())
+
+    slave = FMU3Slave(guid=token, unzipDirectory=str(folder), modelIdentifier="CrashPulse",
+                      instanceName="hostile")
+    slave.instantiate(logMessage=log, earlyReturnAllowed=early)
+    out = [refs[n] for n in ("x", "v", "a", "crush", "F")]
+    time, saved = 0.0, None
+    try:
+        slave.enterInitializationMode()
+        slave.setFloat64([refs[k] for k in start], list(start.values()))
+        slave.exitInitializationMode()
+    except FMICallException:
+        assert messages, "a refused start without a message"
+        slave.freeInstance()
+        return  # refused at initialisation, with its message
+    for kind, a, b in calls:
+        heard = len(messages)
+        try:
+            if kind == "step":
+                _, _, _, reached = slave.doStep(time, float(a))  # type: ignore[arg-type]
+                assert time < reached <= time + float(a)  # type: ignore[arg-type]
+                time = reached
+            elif kind == "set":
+                slave.setFloat64([refs[str(a)]], [float(b)])  # type: ignore[arg-type]
+            elif kind == "save":
+                saved = (slave.getFMUState(), time)
+            elif kind == "restore" and saved is not None:
+                slave.setFMUState(saved[0])
+                time = saved[1]
+            elif kind == "junk-state":
+                slave.setFMUState(slave.deserializeFMUState(bytes(a)))  # type: ignore[call-overload]
+        except FMICallException:
+            assert len(messages) > heard, f"{kind} {a!r} {b!r} was refused without a message"
+        values = slave.getFloat64(out)
+        assert all(math.isfinite(v) for v in values), values
+        assert values[-1] >= 0.0
+    slave.freeInstance()
+
+
+@pytest.fixture(scope="session")
+def fmi3_unpacked(fmi3_dir: Path, tmp_path_factory: pytest.TempPathFactory
+                  ) -> tuple[Path, str, dict[str, int]]:
+    """CrashPulse's FMI 3.0 build, extracted once for many short-lived instances."""
+    folder = tmp_path_factory.mktemp("fmi3_unz")
+    _, token, refs = _unpacked(fmi3_dir / "CrashPulse.fmu", folder)
+    return folder, token, refs
