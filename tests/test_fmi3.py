@@ -674,3 +674,68 @@ def fmi3_unpacked(fmi3_dir: Path, tmp_path_factory: pytest.TempPathFactory
     folder = tmp_path_factory.mktemp("fmi3_unz")
     _, token, refs = _unpacked(fmi3_dir / "CrashPulse.fmu", folder)
     return folder, token, refs
+
+
+# ---------------------------------------------------------------- source builds
+def test_two_fmi3_source_fmus_link_into_one_binary(fmi3_dir: Path, tmp_path: Path) -> None:
+    # FMI 3.0 §2.3: with FMI3_FUNCTION_PREFIX several source FMUs go into one binary. Each
+    # file of buildDescription.xml compiles strict C99 with every warning an error, the
+    # two link with no duplicate symbol, and each runs its own model under its prefix.
+    from fmpy.model_description import read_build_description
+
+    compiler = find_compiler()
+    objects = []
+    for model in ("CrashPulse", "Occupant"):
+        folder = tmp_path / model
+        _unpacked(fmi3_dir / f"{model}.fmu", folder)
+        config = read_build_description(str(fmi3_dir / f"{model}.fmu"))[0]
+        for file in config.sourceFileSets[0].sourceFiles:
+            target = tmp_path / f"{model}_{Path(file).stem}.o"
+            subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                            "-O2", "-fPIC", f"-DFMI3_FUNCTION_PREFIX={model}_", "-I",
+                            str(folder / "sources"), "-c", str(folder / "sources" / file),
+                            "-o", str(target)], check=True, capture_output=True, text=True)
+            objects.append(str(target))
+    library = tmp_path / "both.so"
+    subprocess.run([compiler, "-shared", *objects, "-lm", "-o", str(library)], check=True,
+                   capture_output=True, text=True)
+    both = ctypes.CDLL(str(library))
+    for model, value in (("CrashPulse", 1234.0), ("Occupant", 81.0)):
+        root = ET.parse(tmp_path / model / "modelDescription.xml").getroot()
+        instantiate = getattr(both, f"{model}_fmi3InstantiateCoSimulation")
+        instantiate.restype = ctypes.c_void_p
+        inst = ctypes.c_void_p(instantiate(
+            b"t", root.get("instantiationToken", "").encode(), None, 0, 0, 0, 0, None,
+            ctypes.c_size_t(0), None, None, None))
+        assert inst.value is not None
+        zero = ctypes.c_double(0.0)
+        assert getattr(both, f"{model}_fmi3EnterInitializationMode")(
+            inst, 0, zero, zero, 0, zero) == 0
+        vr = (ctypes.c_uint32 * 1)(_refs(root)["mass"])
+        one = ctypes.c_size_t(1)
+        assert getattr(both, f"{model}_fmi3SetFloat64")(inst, vr, one,
+                                                        (ctypes.c_double * 1)(value), one) == 0
+        out = (ctypes.c_double * 1)()
+        assert getattr(both, f"{model}_fmi3GetFloat64")(inst, vr, one, out, one) == 0
+        assert out[0] == value
+
+
+def test_calculated_parameters_are_live_in_initialization_mode(fmi3_unpacked: tuple[
+        Path, str, dict[str, int]]) -> None:
+    # FMI 3.0 lets a host read the InitialUnknowns in Initialization Mode: k and the
+    # others follow the parameters as they are set, not only after initialisation.
+    folder, token, refs = fmi3_unpacked
+    slave = FMU3Slave(guid=token, unzipDirectory=str(folder), modelIdentifier="CrashPulse",
+                      instanceName="init")
+    slave.instantiate()
+    slave.enterInitializationMode()
+    p = CrashParameters(mass=1000.0, speed=10.0, x_max=0.5, e=0.2)
+    slave.setFloat64([refs[n] for n in ("mass", "speed", "x_max", "e")],
+                     [p.mass, p.speed, p.x_max, p.e])
+    names = ("k", "k_unload", "omega", "omega_unload", "t_max", "t_end")
+    got = dict(zip(names, slave.getFloat64([refs[n] for n in names]), strict=True))
+    inv = Inversion.from_parameters(p)
+    assert got["k"] == pytest.approx(400000.0, rel=1e-15)  # m v^2 / x_max^2
+    assert got["t_max"] == pytest.approx(float(inv.t_max), rel=1e-15)
+    assert got["t_end"] == pytest.approx(float(inv.t_end), rel=1e-15)
+    slave.freeInstance()

@@ -7,20 +7,23 @@
  * points are exported). Compiled from sources with FMI2_FUNCTION_PREFIX defined (FMI 2.0
  * §2.1, several source FMUs linked into one binary), these names take the same prefix as
  * the fmi2* functions, so two crashfmu FMUs never share a symbol. CRASHFMU_PREFIX, when
- * defined, is used instead (for a layer of another FMI version). */
+ * defined, is used instead; FMI3_FUNCTION_PREFIX likewise for the FMI 3.0 layer's sources. */
 
 #ifndef CRASHFMU_FMI2_H
 #define CRASHFMU_FMI2_H
 
 #include <stddef.h>
 
-#if defined(CRASHFMU_PREFIX) || defined(FMI2_FUNCTION_PREFIX)
+#if defined(CRASHFMU_PREFIX) || defined(FMI2_FUNCTION_PREFIX) || \
+    defined(FMI3_FUNCTION_PREFIX)
 #define CRASHFMU_PASTE_(a, b) a##b
 #define CRASHFMU_PASTE(a, b) CRASHFMU_PASTE_(a, b)
 #if defined(CRASHFMU_PREFIX)
 #define CRASHFMU_NAME(name) CRASHFMU_PASTE(CRASHFMU_PREFIX, name)
-#else
+#elif defined(FMI2_FUNCTION_PREFIX)
 #define CRASHFMU_NAME(name) CRASHFMU_PASTE(FMI2_FUNCTION_PREFIX, name)
+#else  /* the FMI 3.0 layer's sources, compiled with its prefix */
+#define CRASHFMU_NAME(name) CRASHFMU_PASTE(FMI3_FUNCTION_PREFIX, name)
 #endif
 #define model_size CRASHFMU_NAME(model_size)
 #define model_defaults CRASHFMU_NAME(model_defaults)
