@@ -16,6 +16,7 @@ import ctypes
 import itertools
 import math
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -605,8 +606,6 @@ def test_the_windows_binaries_export_the_fmi3_functions(fmi3_dir: Path,
 
 
 def _which(program: str) -> bool:
-    import shutil
-
     return shutil.which(program) is not None
 
 
@@ -739,3 +738,28 @@ def test_calculated_parameters_are_live_in_initialization_mode(fmi3_unpacked: tu
     assert got["t_max"] == pytest.approx(float(inv.t_max), rel=1e-15)
     assert got["t_end"] == pytest.approx(float(inv.t_end), rel=1e-15)
     slave.freeInstance()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("cmake") is None,
+                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+def test_fmpy_builds_a_working_fmi3_binary_from_the_sources_alone(fmi3_dir: Path,
+                                                                  tmp_path: Path) -> None:
+    # fmpy's build_platform_binary reads sources/buildDescription.xml and compiles with
+    # CMake: no binary of ours is used.
+    from fmpy.build import build_platform_binary
+
+    folder = Path(fmpy.extract(str(fmi3_dir / "CrashPulse.fmu"), str(tmp_path / "fmu")))
+    shutil.rmtree(folder / "binaries")
+    (tmp_path / "build").mkdir()
+    build_platform_binary(folder, build_dir=tmp_path / "build")
+    assert (folder / "binaries" / "x86_64-linux" / "CrashPulse.so").is_file()
+    params = CrashParameters(mass=1300.0, speed=15.0, x_max=0.55, e=0.2)
+    result = fmpy.simulate_fmu(str(folder), stop_time=0.1, output_interval=1e-4,
+                               start_values={n: getattr(params, n)
+                                             for n in ("mass", "speed", "x_max", "e")},
+                               output=["x", "v"])
+    want = Inversion.from_parameters(params).history(result["time"])
+    # The exact stepper against the closed form: rounding only, the FMU's contract.
+    assert np.max(np.abs(result["x"] - want.x)) / params.x_max < CONTRACT
+    assert np.max(np.abs(result["v"] - want.v)) / params.speed < CONTRACT
