@@ -646,8 +646,11 @@ def test_hostile_call_sequences_never_crash_and_always_explain(
         heard = len(messages)
         try:
             if kind == "step":
-                _, _, _, reached = slave.doStep(time, float(a))  # type: ignore[arg-type]
-                assert time < reached <= time + float(a)  # type: ignore[arg-type]
+                h = float(a)  # type: ignore[arg-type]
+                _, _, returned_early, reached = slave.doStep(time, h)
+                # A step below the time's resolution (1e-300 at t = 1 s) leaves it as it is.
+                assert reached == time + h if not returned_early else time < reached < time + h
+                assert early or not returned_early
                 time = reached
             elif kind == "set":
                 slave.setFloat64([refs[str(a)]], [float(b)])  # type: ignore[arg-type]
