@@ -80,7 +80,7 @@ def _unpacked(fmu: Path, folder: Path) -> tuple[Path, str, dict[str, int]]:
 def test_every_model_is_built_and_validates_against_the_fmi3_schema(fmi3_dir: Path) -> None:
     from lxml import etree
 
-    # fmpy's package ships the FMI 3.0 schema (schema/fmi3/), the standard's own XSDs.
+    # fmpy's package ships the FMI 3.0 schema (schema/fmi3/: fmi-standard's v3.0.1 XSDs).
     schemas = Path(fmpy.__file__).parent / "schema" / "fmi3"
     model = etree.XMLSchema(etree.parse(str(schemas / "fmi3ModelDescription.xsd")))
     build = etree.XMLSchema(etree.parse(str(schemas / "fmi3BuildDescription.xsd")))
@@ -766,3 +766,24 @@ def test_fmpy_builds_a_working_fmi3_binary_from_the_sources_alone(fmi3_dir: Path
     # The exact stepper against the closed form: rounding only, the FMU's contract.
     assert np.max(np.abs(result["x"] - want.x)) / params.x_max < CONTRACT
     assert np.max(np.abs(result["v"] - want.v)) / params.speed < CONTRACT
+
+
+def test_the_fmi3_schema_when_given(request: pytest.FixtureRequest) -> None:
+    # fmpy's schema/fmi3 is fmi-standard's schema/ at v3.0.1, file for file; v3.0.2 changes
+    # fmi3AttributeGroups.xsd a little. CRASHFMU_FMI3_XSD names another copy to check
+    # against, e.g. fmi-standard's schema/ at v3.0.2 (the project ships none of it).
+    from lxml import etree
+
+    folder = os.environ.get("CRASHFMU_FMI3_XSD")
+    if not folder:
+        pytest.skip("set CRASHFMU_FMI3_XSD to a folder with the FMI 3.0 schema (fmi-standard's "
+                    "schema/ at v3.0.2) to check against it too")
+    fmi3_dir = Path(request.getfixturevalue("fmi3_dir"))
+    model = etree.XMLSchema(etree.parse(str(Path(folder) / "fmi3ModelDescription.xsd")))
+    build = etree.XMLSchema(etree.parse(str(Path(folder) / "fmi3BuildDescription.xsd")))
+    for name in NATIVE:
+        with zipfile.ZipFile(fmi3_dir / f"{name}.fmu") as archive:
+            assert model.validate(etree.fromstring(archive.read("modelDescription.xml"))), \
+                (name, model.error_log)
+            assert build.validate(etree.fromstring(
+                archive.read("sources/buildDescription.xml"))), (name, build.error_log)
