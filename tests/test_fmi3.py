@@ -51,9 +51,12 @@ DROP = CrashParameters(mass=20.0, speed=2.0, x_max=0.05, e=0.4, g=9.81)
 
 @pytest.fixture(scope="session")
 def fmi3_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Every model as an FMI 3.0 native FMU (the real build, the system's compiler)."""
+    """Every model as an FMI 3.0 native FMU, built as a user builds them (the command
+    line, the system's compiler)."""
+    from crashfmu.cli import main
+
     out = tmp_path_factory.mktemp("fmi3")
-    build_all(out, backend="c", fmi_version=3)
+    assert main(["build", "--backend", "c", "--fmi-version", "3", "--out", str(out)]) == 0
     return out
 
 

@@ -148,10 +148,10 @@ def _demo(args: argparse.Namespace) -> int:
 def _build(args: argparse.Namespace) -> int:
     from ..project import build_all
 
-    out = output_folder(args.out, "--out")
-    kind = "native C" if args.backend == "c" else "pythonfmu"
     if args.fmi_version == 3 and args.backend != "c":
         raise ValueError("--fmi-version 3 builds native FMUs only: add --backend c")
+    out = output_folder(args.out, "--out")
+    kind = "native C" if args.backend == "c" else "pythonfmu"
     if args.fmi_version == 3:
         kind += ", FMI 3.0"
         print("note: no systems (.ssp) for FMI 3.0: SSP 1.0 covers FMI 1.0 and 2.0 only",
