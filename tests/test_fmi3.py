@@ -3,7 +3,7 @@
 The same C model files as the FMI 2.0 native builds behind a second FMI layer. Checked
 here: the model descriptions (the FMI 3.0 XSD that fmpy's package ships, and against the
 model spec and the FMI 2.0 build), fmpy's runs (CrashPulse against the closed form,
-Occupant and Belt against their FMI 2.0 builds), a C host with no Python (with and
+Occupant, Belt and Airbag against their FMI 2.0 builds), a C host with no Python (with and
 without early return, the returned times against the closed form's event times), the
 calling sequence against the FMI 3.0 state machine, loading with RTLD_GLOBAL, and the
 refusals.
@@ -189,23 +189,24 @@ def test_crashpulse_matches_the_closed_form_in_fmpy(fmi3_dir: Path, step: float,
 
 
 def _driven(fmu: Path, name: str) -> np.ndarray:
-    """A run of Occupant or Belt with inputs that change every step."""
+    """A run of Occupant, Belt or Airbag with inputs that change every step."""
     t = np.arange(0.0, 0.1 + 1e-4 / 2, 1e-4)
     if name == "Occupant":
         signals = {"F_belt": 4e3 * (1.0 + np.sin(60.0 * t))}
         outputs = ["x", "v", "a"]
-    else:
+    else:  # the occupant moves 150 mm ahead of the vehicle by 0.1 s: into belt and bag
         signals = {"x_vehicle": 0.3 * t, "v_vehicle": np.full_like(t, 0.3),
                    "x_occupant": 0.6 * t * (1 + 20 * t), "v_occupant": 0.6 + 24 * t}
-        outputs = ["F", "excursion", "payout"]
+        outputs = ["F", "excursion", "payout"] if name == "Belt" else [
+            "F", "penetration", "fill"]
     inputs = np.array(list(zip(t, *signals.values(), strict=True)),
                       dtype=[("time", np.float64)] + [(n, np.float64) for n in signals])
     return fmpy.simulate_fmu(str(fmu), stop_time=0.1, step_size=1e-4, output_interval=1e-4,
                              input=inputs, output=outputs)
 
 
-@pytest.mark.parametrize("name", ["Occupant", "Belt"])
-def test_occupant_and_belt_run_like_their_fmi2_builds(fmi3_dir: Path, native_dir: Path,
+@pytest.mark.parametrize("name", ["Occupant", "Belt", "Airbag"])
+def test_the_restraint_models_run_like_their_fmi2_builds(fmi3_dir: Path, native_dir: Path,
                                                       name: str) -> None:
     three, two = _driven(fmi3_dir / f"{name}.fmu", name), _driven(native_dir / f"{name}.fmu",
                                                                   name)
@@ -298,6 +299,8 @@ def test_c_host_drop_weight_returns_at_separation_and_recontact(fmi3_dir: Path,
 @pytest.mark.parametrize(("name", "settings", "floats"), [
     ("Occupant", {"speed": 12.5}, ["x", "v", "a", "time"]),
     ("Belt", {"x_occupant": 0.1, "slack": 0.03, "stiffness": 1e5}, ["F", "payout", "time"]),
+    ("Airbag", {"x_occupant": 0.2, "fire_time": 0.0, "fill_time": 0.005},
+     ["F", "fill", "time"]),
 ])
 def test_c_host_models_without_events_never_return_early(fmi3_dir: Path, c_host3: Path,
                                                          tmp_path: Path, name: str,
@@ -311,8 +314,11 @@ def test_c_host_models_without_events_never_return_early(fmi3_dir: Path, c_host3
     assert runs[False]["time"] == pytest.approx(np.arange(1, 101) * 1e-4, abs=1e-15)
     if name == "Occupant":
         np.testing.assert_allclose(runs[False]["x"], 12.5 * runs[False]["time"], rtol=1e-12)
-    else:
+    elif name == "Belt":
         np.testing.assert_allclose(runs[False]["F"], 1e5 * (0.1 - 0.03), rtol=1e-12)
+    else:  # held 73 mm into the full bag: k p = 4380 N, below the vents' 5 kN
+        assert runs[False]["fill"][-1] == 1.0
+        assert runs[False]["F"][-1] == pytest.approx(6e4 * (0.2 - 0.127), rel=1e-12)
 
 
 # ---------------------------------------------------------------- fmpy's FMU3Slave
