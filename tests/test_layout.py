@@ -370,3 +370,25 @@ def test_a_refused_bound_value_is_quoted_from_the_fmu(backend: str,
         bad = system.with_parameters({"belt.slack": -0.01})
         with pytest.raises(RuntimeError, match=r"^belt: .*slack = -0\.01 m is not allowed"):
             run_fmpy(bad, fmus, stop=0.001)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_both_builds_declare_every_variable_alike(fmu_dir: Path, native_dir: Path,
+                                                  name: str) -> None:
+    # One model description for both builds: name, value reference, causality,
+    # variability, initial, start and unit of every variable, and the InitialUnknowns.
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    def declared(folder: Path) -> tuple[list[tuple[str, ...]], list[str]]:
+        with zipfile.ZipFile(folder / f"{name}.fmu") as archive:
+            root = ET.fromstring(archive.read("modelDescription.xml"))
+        variables = [tuple([v.get(k, "") for k in ("name", "valueReference", "causality",
+                                                   "variability", "initial")]
+                           + [t.get(k, "") for t in v for k in ("start", "unit")])
+                     for v in root.iter("ScalarVariable")]
+        unknowns = [u.get("index", "") for u in root.iterfind(
+            "ModelStructure/InitialUnknowns/Unknown")]
+        return variables, unknowns
+
+    assert declared(fmu_dir) == declared(native_dir)

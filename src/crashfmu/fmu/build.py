@@ -139,7 +139,15 @@ def finish_model_description(xml: bytes, guid: str, spec: ModelSpec) -> bytes:
             real.set("unit", unit)
             if unit not in used:
                 used.append(unit)
-        if variable.get("causality") == "calculatedParameter":
+        causality = variable.get("causality", "local")
+        # Outputs and local variables follow from the parameters and inputs at
+        # initialisation (v = speed, a = g, F from the inputs): initial="calculated" with no
+        # start, and outputs readable as InitialUnknowns, in both builds.
+        if causality in ("output", "local"):
+            variable.set("initial", "calculated")
+            for typed in variable:
+                typed.attrib.pop("start", None)
+        if causality in ("output", "calculatedParameter"):
             calculated.append(index)
     definitions = ET.Element("UnitDefinitions")
     for unit in sorted(used):
@@ -163,7 +171,7 @@ def finish_model_description(xml: bytes, guid: str, spec: ModelSpec) -> bytes:
             unknown.set("dependenciesKind", " ".join("dependent" for _ in needs))
     if calculated:
         unknowns = ET.Element("InitialUnknowns")
-        for index in calculated:
+        for index in calculated:  # in the order of the variables, as the standard asks
             ET.SubElement(unknowns, "Unknown", index=str(index))
         outputs = [i for i, child in enumerate(structure) if child.tag == "Outputs"]
         structure.insert(outputs[0] + 1 if outputs else 0, unknowns)

@@ -2,10 +2,10 @@
 
 The model description is the pythonfmu build's (the same names, value references, units,
 start values and calculated parameters, all from the one parameter table), with what a
-native FMU says differently: no ``needsExecutionTool``, the C sources listed, the log
-categories of the C layer, and ``initial`` as the C model does it (every output and local
-variable is computed at initialisation from the parameters and inputs, so none has a fixed
-start). The C tables (``<model>_variables.h``: value references, the parameters' defaults,
+native FMU says differently: no ``needsExecutionTool``, the C sources listed, and the log
+categories of the C layer. (Both builds declare every output and local variable
+``initial="calculated"``: each follows from the parameters and inputs at initialisation.)
+The C tables (``<model>_variables.h``: value references, the parameters' defaults,
 ranges and descriptions, and a C function computing the calculated parameters from their
 formulas) are generated from the model's spec and that description, so the two builds
 cannot drift apart.
@@ -163,30 +163,6 @@ def _native_description(xml: bytes, model_name: str, sources: list[str]) -> ET.E
         categories.remove(old)
     for name, text in LOG_CATEGORIES.items():
         ET.SubElement(categories, "Category", name=name, description=text)
-    # Outputs and local variables: computed at initialisation (v = speed, a = g, F from
-    # the inputs), so initial="calculated" with no start, and outputs in InitialUnknowns.
-    variables = root.findall("ModelVariables/ScalarVariable")
-    unknowns: list[int] = []
-    for index, variable in enumerate(variables, start=1):
-        causality = variable.get("causality", "local")
-        if causality in ("output", "local"):
-            variable.set("initial", "calculated")
-            for typed in variable:
-                typed.attrib.pop("start", None)
-        if causality in ("output", "calculatedParameter"):
-            unknowns.append(index)
-    structure = root.find("ModelStructure")
-    if structure is None:
-        raise ValueError("the model description has no ModelStructure element")
-    for old in structure.findall("InitialUnknowns"):
-        structure.remove(old)
-    if unknowns:
-        element = ET.Element("InitialUnknowns")
-        for index in unknowns:  # in the order of the variables, as the standard asks
-            ET.SubElement(element, "Unknown", index=str(index))
-        after = [i for i, child in enumerate(structure) if child.tag in ("Outputs",
-                                                                          "Derivatives")]
-        structure.insert(after[-1] + 1 if after else 0, element)
     root.set("generationTool", "crashfmu (native C build)")
     return root
 
