@@ -1,0 +1,361 @@
+"""The C run loop: native FMUs stepped in C, one ctypes call per case.
+
+``_c/runloop.c`` is compiled with the system's C compiler the first time it is needed (like
+the native FMUs) into a cache folder, once per version of its source. Each ``NativeUnit`` is
+one instance of a native FMI 2.0 co-simulation FMU (any FMU, the project's or another's),
+loaded from its unzipped folder with ``dlopen(RTLD_LOCAL)``, made once and reset between
+cases. ``run_plan`` runs one case of a ``RunPlan``: parameters set, values exchanged along
+connections, every unit stepped ``n`` times, the recorded values written straight into a
+numpy array; Python sees nothing between the steps.
+
+Without a compiler ``runloop_problem`` says why, and callers keep the Python (fmpy) path.
+A refusal of an FMU comes back as ``RunRefused`` with the FMU's own log message, never as
+a crashed process.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+__all__ = ["NativeUnit", "RunPlan", "RunRefused", "binary_of", "is_native", "run_plan",
+           "runloop_library", "runloop_problem"]
+
+_SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
+_TYPES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
+
+
+class RunRefused(RuntimeError):
+    """An FMU refused a call of the run loop; the message is its own (``component: ...``).
+    ``rows`` is how many rows were recorded before the refusal."""
+
+    def __init__(self, message: str, rows: int = 0) -> None:
+        super().__init__(message)
+        self.rows = rows
+
+
+def _platform() -> tuple[str, str]:
+    """FMI's name for this platform's binaries folder, and the library suffix."""
+    machine = platform.machine().lower()
+    bits = "64" if machine in ("x86_64", "amd64", "aarch64", "arm64") else "32"
+    if sys.platform.startswith("linux"):
+        return f"linux{bits}", ".so"
+    if sys.platform == "darwin":
+        return f"darwin{bits}", ".dylib"
+    return f"win{bits}", ".dll"
+
+
+def _cache_folder() -> Path:
+    base = os.environ.get("CRASHFMU_CACHE") or os.environ.get("XDG_CACHE_HOME")
+    return Path(base) / "crashfmu" if base else Path.home() / ".cache" / "crashfmu"
+
+
+_LIBRARY: list[Any] = []  # the loaded run loop, once per process
+_PROBLEM: list[str] = []  # or why there is none
+
+
+def _compile() -> Path:
+    from .native import _fmi_headers, find_compiler
+
+    if sys.platform == "win32":
+        raise RuntimeError("the C run loop loads FMUs with dlopen, which Windows does not "
+                           "have; the fmpy master runs instead")
+    compiler = find_compiler()
+    headers = _fmi_headers()
+    source = _SOURCE.read_bytes()
+    digest = hashlib.sha256(source + compiler.encode() + sys.platform.encode()
+                            + (headers / "fmi2FunctionTypes.h").read_bytes()).hexdigest()[:16]
+    target = _cache_folder() / f"runloop-{digest}{_platform()[1]}"
+    if target.is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    # Compiled beside the target and renamed into place: workers that start together
+    # each compile, and whichever finishes last replaces an identical file.
+    fd, tmp = tempfile.mkstemp(prefix=".runloop-", suffix=_platform()[1], dir=target.parent)
+    os.close(fd)
+    command = [compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
+               "-Wall", "-I", str(headers), str(_SOURCE), "-ldl", "-o", tmp]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        Path(tmp).unlink(missing_ok=True)
+        raise RuntimeError(f"{compiler} could not compile the run loop ({_SOURCE.name}):\n"
+                           f"{done.stderr.strip()}")
+    os.replace(tmp, target)
+    return target
+
+
+def runloop_library() -> Any:
+    """The compiled run loop (ctypes library), compiled on first use; RuntimeError saying
+    why when it cannot be had (no compiler, a failed compilation)."""
+    if _LIBRARY:
+        return _LIBRARY[0]
+    if _PROBLEM:
+        raise RuntimeError(_PROBLEM[0])
+    try:
+        library = ctypes.CDLL(str(_compile()), mode=os.RTLD_LOCAL)
+    except (RuntimeError, OSError) as error:
+        _PROBLEM.append(f"the C run loop is not available: {error}")
+        raise RuntimeError(_PROBLEM[0]) from None
+    library.crashfmu_open.restype = ctypes.c_void_p
+    library.crashfmu_open.argtypes = [ctypes.c_char_p] * 4 + [ctypes.c_char_p, ctypes.c_size_t]
+    library.crashfmu_close.restype = None
+    library.crashfmu_close.argtypes = [ctypes.c_void_p]
+    library.crashfmu_run.restype = ctypes.c_long
+    library.crashfmu_run.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_double,
+                                     ctypes.c_void_p, ctypes.c_char_p, ctypes.c_size_t]
+    _LIBRARY.append(library)
+    return library
+
+
+def runloop_problem() -> str | None:
+    """Why the run loop cannot be used here (None: it can)."""
+    try:
+        runloop_library()
+    except RuntimeError as error:
+        return str(error)
+    return None
+
+
+def _description(xml: bytes) -> ET.Element:
+    root = ET.fromstring(xml)
+    if root.get("fmiVersion") != "2.0" or root.find("CoSimulation") is None:
+        raise ValueError("the run loop runs FMI 2.0 co-simulation FMUs; this one is "
+                         f"FMI {root.get('fmiVersion')} without a CoSimulation element"
+                         if root.find("CoSimulation") is None else
+                         f"the run loop runs FMI 2.0 FMUs, not FMI {root.get('fmiVersion')}")
+    return root
+
+
+def binary_of(root: ET.Element) -> str:
+    """The member of an FMU that holds its binary for this platform."""
+    cosim = root.find("CoSimulation")
+    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
+    folder, suffix = _platform()
+    return f"binaries/{folder}/{identifier}{suffix}"
+
+
+def is_native(fmu: str | Path) -> bool:
+    """Whether an FMU is a native build the run loop can host: FMI 2.0 co-simulation, a
+    binary for this platform, and no execution tool needed (a pythonfmu build needs a
+    Python interpreter and stays on the fmpy path)."""
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            root = _description(archive.read("modelDescription.xml"))
+            names = set(archive.namelist())
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, ET.ParseError):
+        return False
+    cosim = root.find("CoSimulation")
+    needs_tool = cosim is not None and cosim.get("needsExecutionTool") == "true"
+    return not needs_tool and binary_of(root) in names
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A variable of a unit: value reference, type (Real, Integer, Boolean), causality."""
+
+    ref: int
+    type: str
+    causality: str
+
+
+class NativeUnit:
+    """One instance of a native FMU in the run loop.
+
+    Parameters
+    ----------
+    fmu : path of the .fmu (extracted into a temporary folder removed by ``close``).
+    name : the instance's name (the component's), which starts its messages.
+    """
+
+    def __init__(self, fmu: str | Path, name: str) -> None:
+        library = runloop_library()
+        self.name = name
+        self.folder = Path(tempfile.mkdtemp(prefix="crashfmu_unit_"))
+        self._handle: int | None = None
+        try:
+            with zipfile.ZipFile(fmu) as archive:
+                archive.extractall(self.folder)
+            root = _description((self.folder / "modelDescription.xml").read_bytes())
+            self.guid = root.get("guid", "")
+            self.variables: dict[str, Variable] = {}
+            for v in root.iter("ScalarVariable"):
+                kind = next((c.tag for c in v if c.tag in _TYPES or c.tag == "String"), "")
+                self.variables[v.get("name", "")] = Variable(
+                    int(v.get("valueReference", "0")), kind, v.get("causality", "local"))
+            binary = self.folder / binary_of(root)
+            if not binary.is_file():
+                raise ValueError(f"{name}: {Path(fmu).name} has no binary for this platform "
+                                 f"({binary_of(root)})")
+            why = ctypes.create_string_buffer(1024)
+            resources = (self.folder / "resources").as_uri()
+            handle = library.crashfmu_open(str(binary).encode(), name.encode(),
+                                           self.guid.encode(), resources.encode(), why,
+                                           len(why))
+            if not handle:
+                raise RuntimeError(why.value.decode("utf-8", "replace"))
+            self._handle = handle
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def handle(self) -> int:
+        if self._handle is None:
+            raise RuntimeError(f"{self.name} is closed")
+        return self._handle
+
+    def variable(self, name: str) -> Variable:
+        """A variable by name (ValueError naming those it has)."""
+        try:
+            return self.variables[name]
+        except KeyError:
+            raise ValueError(f"{self.name} has no variable {name!r}; it has: "
+                             f"{', '.join(self.variables)}") from None
+
+    def outputs(self) -> list[str]:
+        """The names of its outputs, in the model description's order."""
+        return [n for n, v in self.variables.items() if v.causality == "output"]
+
+    def close(self) -> None:
+        """Free the instance and remove the extracted copy (once)."""
+        if self._handle is not None:
+            runloop_library().crashfmu_close(self._handle)
+            self._handle = None
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+    def __enter__(self) -> NativeUnit:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+Link = tuple[int, str, int, str]  #: (from unit, output, to unit, input), Real to Real
+
+
+@dataclass
+class RunPlan:
+    """What one case does, by unit index and variable name.
+
+    ``values``: (unit, parameter, value) set in initialisation mode, unit by unit.
+    ``groups``: lists of links; one group is one exchange (all read, then all set).
+    ``settle``: the groups exchanged, in this order, after initialisation and, when
+    ``settle_after_step``, after every step; ``before``: the groups exchanged before every
+    step. ``order``: the units in the order they step. ``columns``: (unit, variable)
+    recorded after the time at every communication point.
+    """
+
+    units: list[NativeUnit]
+    values: list[tuple[int, str, float]] = field(default_factory=list)
+    groups: list[list[Link]] = field(default_factory=list)
+    settle: list[int] = field(default_factory=list)
+    before: list[int] = field(default_factory=list)
+    settle_after_step: bool = False
+    order: list[int] | None = None
+    columns: list[tuple[int, str]] = field(default_factory=list)
+
+
+class _Plan(ctypes.Structure):
+    _fields_ = [("n_units", ctypes.c_int), ("units", ctypes.c_void_p),
+                ("n_values", ctypes.c_int), ("value_unit", ctypes.c_void_p),
+                ("value_ref", ctypes.c_void_p), ("value_type", ctypes.c_void_p),
+                ("value", ctypes.c_void_p),
+                ("n_links", ctypes.c_int), ("link_from", ctypes.c_void_p),
+                ("link_from_ref", ctypes.c_void_p), ("link_to", ctypes.c_void_p),
+                ("link_to_ref", ctypes.c_void_p),
+                ("n_groups", ctypes.c_int), ("group_start", ctypes.c_void_p),
+                ("n_settle", ctypes.c_int), ("settle", ctypes.c_void_p),
+                ("n_before", ctypes.c_int), ("before", ctypes.c_void_p),
+                ("settle_after_step", ctypes.c_int), ("order", ctypes.c_void_p),
+                ("n_columns", ctypes.c_int), ("column_unit", ctypes.c_void_p),
+                ("column_ref", ctypes.c_void_p), ("column_type", ctypes.c_void_p)]
+
+
+class CompiledPlan:
+    """A ``RunPlan`` laid out as the C loop reads it (its arrays kept alive here)."""
+
+    def __init__(self, plan: RunPlan) -> None:
+        units = plan.units
+        self._keep: list[Any] = []
+
+        def ints(values: list[int], kind: Any = np.int32) -> int:
+            array = np.ascontiguousarray(values if values else [0], dtype=kind)
+            self._keep.append(array)
+            return int(array.ctypes.data)
+
+        def typed(unit: int, name: str, allowed: tuple[str, ...], what: str) -> Variable:
+            variable = units[unit].variable(name)
+            if variable.type not in allowed:
+                raise ValueError(f"{units[unit].name}.{name} is {variable.type or 'String'}: "
+                                 f"the run loop {what} only {', '.join(allowed)} variables")
+            return variable
+
+        handles = (ctypes.c_void_p * max(len(units), 1))(*(u.handle for u in units))
+        self._keep.append(handles)
+        values = [(u, typed(u, name, ("Real", "Integer", "Enumeration"), "sets"), value)
+                  for u, name, value in plan.values]
+        links = [link for group in plan.groups for link in group]
+        starts = [0]
+        for group in plan.groups:
+            starts.append(starts[-1] + len(group))
+        for a, av, b, bv in links:
+            typed(a, av, ("Real",), "connects")
+            typed(b, bv, ("Real",), "connects")
+        columns = [(u, typed(u, name, ("Real", "Integer", "Enumeration", "Boolean"),
+                             "records")) for u, name in plan.columns]
+        order = plan.order if plan.order is not None else list(range(len(units)))
+        self.n_columns = len(columns)
+        self.struct = _Plan(
+            len(units), ctypes.cast(handles, ctypes.c_void_p).value,
+            len(values), ints([u for u, _, _ in values]),
+            ints([v.ref for _, v, _ in values], np.uint32),
+            ints([_TYPES[v.type] for _, v, _ in values]),
+            ints([value for _, _, value in values], np.float64),
+            len(links), ints([a for a, _, _, _ in links]),
+            ints([units[a].variable(av).ref for a, av, _, _ in links], np.uint32),
+            ints([b for _, _, b, _ in links]),
+            ints([units[b].variable(bv).ref for _, _, b, bv in links], np.uint32),
+            len(plan.groups), ints(starts),
+            len(plan.settle), ints(plan.settle), len(plan.before), ints(plan.before),
+            int(plan.settle_after_step), ints(order),
+            len(columns), ints([u for u, _ in columns]),
+            ints([v.ref for _, v in columns], np.uint32),
+            ints([_TYPES[v.type] for _, v in columns]))
+
+
+def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
+             out: np.ndarray | None = None) -> np.ndarray:
+    """Run one case: ``n`` steps of ``h`` seconds. Returns ``out`` (or a new array), of
+    ``n + 1`` rows of the time and the recorded columns (float64, C order; a structured
+    array of as many float64 fields serves as well).
+
+    Raises RunRefused with the FMU's message when one refuses a call; what was recorded
+    before the refusal stays in ``out``.
+    """
+    compiled = plan if isinstance(plan, CompiledPlan) else CompiledPlan(plan)
+    width = 1 + compiled.n_columns
+    if out is None:
+        out = np.empty((n + 1, width))
+    if out.nbytes != (n + 1) * width * 8 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be C-contiguous float64 of {n + 1} rows of {width}")
+    if out.dtype.names and any(out.dtype[f] != np.float64 for f in out.dtype.names):
+        raise ValueError("out must hold float64 fields only")
+    why = ctypes.create_string_buffer(1024)
+    rows = runloop_library().crashfmu_run(ctypes.byref(compiled.struct), n, h,
+                                          out.ctypes.data, why, len(why))
+    if rows != n + 1:
+        raise RunRefused(why.value.decode("utf-8", "replace"), int(rows))
+    return out

@@ -1,0 +1,114 @@
+"""The project's master in C: a system's native FMUs stepped by the run loop.
+
+The same plan as the fmpy master (``crashfmu.systems.master``): the order of evaluation of
+``coupling``, the columns of ``record_columns``, the same exchanges before and after each
+step for each scheme, the same values passed at the same moments, so the two agree to the
+last bit on the same FMUs. What differs is where the loop runs: in C (``_c/runloop.c``),
+one call per case, with no Python between the steps.
+
+Used where every component is a native build (``is_native``) and the run loop compiles
+(``runloop_problem``); elsewhere the fmpy master runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..fmu.host import direct_dependencies
+from ..fmu.runloop import CompiledPlan, NativeUnit, RunPlan, is_native, run_plan, runloop_problem
+from .master import SCHEMES, Connection, _steps, coupling, record_columns
+from .ssp import SystemDefinition
+
+__all__ = ["FastInstances", "fast_problem", "run_fast"]
+
+
+def fast_problem(fmus: dict[str, Path]) -> str | None:
+    """Why a system of these FMUs cannot run in the C master (None: it can)."""
+    python = sorted(c for c, path in fmus.items() if not is_native(path))
+    if python:
+        return (f"{', '.join(python)} {'is not a native build' if len(python) == 1 else 'are not native builds'} "
+                "(crashfmu build --backend c makes them)")
+    return runloop_problem()
+
+
+class FastInstances:
+    """One run-loop instance of each component, kept open for many runs (reset between
+    them): what ``master.SystemInstances`` is to the fmpy master."""
+
+    def __init__(self, fmus: dict[str, Path]) -> None:
+        self.names = list(fmus)
+        self.units: list[NativeUnit] = []
+        try:
+            for name, path in fmus.items():
+                self.units.append(NativeUnit(path, name))
+        except BaseException:
+            self.close()
+            raise
+        self.dependencies = {name: direct_dependencies(path) for name, path in fmus.items()}
+        self._plans: dict[tuple[object, ...], tuple[CompiledPlan, list[str]]] = {}
+
+    def _plan(self, system: SystemDefinition, scheme: str) -> tuple[CompiledPlan, list[str]]:
+        """The compiled plan of a system and scheme, and its columns; the values bound in
+        it are the system's (a plan is made anew when they change)."""
+        key = (scheme, tuple(system.components.items()), tuple(system.parameters.items()),
+               system.connections, tuple(system.record.items()))
+        if key in self._plans:
+            return self._plans[key]
+        index = {name: i for i, name in enumerate(self.names)}
+        flow = coupling(system, self.dependencies)
+
+        def links(connections: tuple[Connection, ...]) -> list[tuple[int, str, int, str]]:
+            return [(index[a], av, index[b], bv) for (a, av), (b, bv) in connections]
+
+        groups = [links(flow.into[c]) for c in flow.feedthrough]
+        settle = list(range(len(groups)))
+        groups.append(links(flow.rest if scheme == "resolved" else tuple(system.connections)))
+        outputs = {name: self.units[i].outputs() for name, i in index.items()}
+        columns = record_columns(system, outputs)
+        order = [c for c in system.components if c not in flow.feedthrough]
+        order += list(flow.feedthrough)
+        plan = RunPlan(
+            self.units,
+            values=[(index[c], param, value) for c in system.components
+                    for param, value in system.bound(c).items()],
+            groups=groups, settle=settle, before=[len(groups) - 1],
+            settle_after_step=scheme == "resolved", order=[index[c] for c in order],
+            columns=[(index[c], v) for c, v in columns.values()])
+        if len(self._plans) > 64:  # a study changes its values every case
+            self._plans.clear()
+        self._plans[key] = CompiledPlan(plan), list(columns)
+        return self._plans[key]
+
+    def run(self, system: SystemDefinition, *, step: float | None = None,
+            stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
+        """Run the system once; the record of ``run_fmpy`` (``time`` and the recorded
+        columns). RunRefused (a RuntimeError) quotes an FMU that refused."""
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme {scheme!r} is not known; use one of "
+                             f"{', '.join(SCHEMES)}")
+        missing = sorted(set(system.components) - set(self.names))
+        if missing:
+            raise ValueError(f"{system.name}: no instance of {', '.join(missing)}")
+        h = system.step_size if step is None else step
+        n = _steps(h, system.stop_time if stop is None else stop)
+        plan, columns = self._plan(system, scheme)
+        out = np.empty(n + 1, dtype=[("time", np.float64)] + [(c, np.float64) for c in columns])
+        return run_plan(plan, n, h, out)
+
+    def close(self) -> None:
+        """Free every instance (once)."""
+        units, self.units = self.units, []
+        for unit in units:
+            unit.close()
+
+
+def run_fast(system: SystemDefinition, fmus: dict[str, Path], *, step: float | None = None,
+             stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
+    """``run_fmpy`` in C: the same record, for a system of native FMUs."""
+    instances = FastInstances({name: fmus[name] for name in system.components})
+    try:
+        return instances.run(system, step=step, stop=stop, scheme=scheme)
+    finally:
+        instances.close()
