@@ -5,14 +5,50 @@ relation, comparison metrics, and the FMI 2.0 co-simulation FMU ``CrashPulse`` b
 the same physics.
 """
 
-from .closed_form import G_STANDARD, History, Inversion
-from .comparison import agreement, max_abs_error, max_rel_error, nrmse, r_squared
-from .drop_test import drop_energy, drop_height, drop_speed, equal_energy_height, reconstruct_impact
-from .drop_weight import compare_gravity_solutions, exact_drop_weight, paper_drop_weight
+from typing import TYPE_CHECKING, Any
+
 from .model import __version__
-from .model.dynamics import CrashPulseModel
-from .model.parameters import PARAMETERS, CrashParameters
-from .restitution import fit_restitution, paper_restitution
+
+# Where each public name lives. They are imported on first use (PEP 562), so that
+# ``crashfmu --version`` and the command line's start do not pay for numpy and scipy.
+_WHERE = {
+    "G_STANDARD": "closed_form", "History": "closed_form", "Inversion": "closed_form",
+    "agreement": "comparison", "max_abs_error": "comparison", "max_rel_error": "comparison",
+    "nrmse": "comparison", "r_squared": "comparison",
+    "drop_energy": "drop_test", "drop_height": "drop_test", "drop_speed": "drop_test",
+    "equal_energy_height": "drop_test", "reconstruct_impact": "drop_test",
+    "compare_gravity_solutions": "drop_weight", "exact_drop_weight": "drop_weight",
+    "paper_drop_weight": "drop_weight",
+    "CrashPulseModel": "model.dynamics",
+    "PARAMETERS": "model.parameters", "CrashParameters": "model.parameters",
+    "fit_restitution": "restitution", "paper_restitution": "restitution",
+}
+
+if TYPE_CHECKING:
+    from .closed_form import G_STANDARD, History, Inversion
+    from .comparison import agreement, max_abs_error, max_rel_error, nrmse, r_squared
+    from .drop_test import (
+        drop_energy,
+        drop_height,
+        drop_speed,
+        equal_energy_height,
+        reconstruct_impact,
+    )
+    from .drop_weight import compare_gravity_solutions, exact_drop_weight, paper_drop_weight
+    from .model.dynamics import CrashPulseModel
+    from .model.parameters import PARAMETERS, CrashParameters
+    from .restitution import fit_restitution, paper_restitution
+
+
+def __getattr__(name: str) -> Any:
+    import importlib
+
+    if name not in _WHERE:
+        raise AttributeError(f"module 'crashfmu' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "G_STANDARD",

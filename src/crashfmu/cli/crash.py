@@ -9,9 +9,6 @@ import shlex
 import sys
 from typing import Any
 
-import numpy as np
-
-from ..closed_form import Inversion
 from .common import (
     VELOCITY_UNIT_HELP,
     add_parameter_options,
@@ -46,6 +43,8 @@ def _invert(args: argparse.Namespace) -> int:
         args.plot = figure_path(args.plot)
     if args.pulse is not None:
         return invert_pulse(args)
+    from ..closed_form import Inversion
+
     params = parameters_from_args(args)
     inversion = Inversion.from_parameters(params)
     rows = [(n, float(v), u, d) for n, v, u, d in inversion.summary()]
@@ -65,6 +64,8 @@ def _invert(args: argparse.Namespace) -> int:
             print("  (g is ignored here: the closed form above is the free impact; "
                   "see crashfmu compare for the drop-weight variant)")
     if args.plot:
+        import numpy as np
+
         from ..figures import crash_figure
 
         t = np.linspace(0.0, 1.25 * float(inversion.t_end), 1201)

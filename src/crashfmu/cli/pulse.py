@@ -6,13 +6,14 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from ..model.parameters import PARAMETERS
 from ..units import PLAUSIBLE_BARE
 from .common import fmt, quantity
+
+if TYPE_CHECKING:  # numpy is imported where it is used: crashfmu --version starts fast
+    import numpy as np
 
 __all__ = ["add_parsers", "add_pulse_options", "invert_pulse", "measured_label",
            "read_pulse_args"]
@@ -111,6 +112,8 @@ def _column(text: str) -> str | int:
 
 def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool) -> None:
     """Refuse a record that speeds the vehicle up: the sign convention is the other one."""
+    import numpy as np
+
     after = time >= 0.0
     if np.count_nonzero(after) < 2:
         return
@@ -282,6 +285,8 @@ def invert_pulse(args: argparse.Namespace) -> int:
                   f"{fitted.r2_acceleration * 100:.2f} %")
         _print_static_crush(crush)
     if args.plot:
+        import numpy as np
+
         from ..figures import crash_figure
         from ..harness import as_records
 

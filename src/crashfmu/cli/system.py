@@ -45,7 +45,7 @@ def _system(args: argparse.Namespace) -> int:
     out = output_folder(args.out, "--out")
     run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step, stop=stop,
                      overrides=overrides, hold_stiffness=args.hold_stiffness)
-    paths = write_system_run(run, out)
+    paths = write_system_run(run, out, figure=not args.json)  # --json: numbers only
     if args.json:
         print(json.dumps(metrics_payload(run), indent=2))
         return 0
@@ -77,17 +77,21 @@ def add_parsers(sub: Any) -> None:
                         help="communication step [s or ms]; default the system's (0.1 ms)")
     system.add_argument("--stop", default=None, metavar="TIME",
                         help="end of the run [s or ms]; default the system's (150 ms)")
-    system.add_argument("--engine", choices=("libcosim", "fmpy"), default="libcosim",
-                        help="libcosim (applies the .ssp's bindings itself) or the project's "
-                             "master on fmpy (default libcosim)")
+    system.add_argument("--engine", choices=("libcosim", "fmpy", "native"), default=None,
+                        help="libcosim (applies the .ssp's bindings itself), the project's "
+                             "master on fmpy, or the same master in C (native builds only); "
+                             "default native where every FMU is a native build and a C "
+                             "compiler is found, else libcosim")
     system.add_argument("--scheme", choices=("jacobi", "resolved"), default=None,
                         help="coupling: jacobi (every engine's) or resolved (the belt sees "
-                             "the new motion; --engine fmpy only); default jacobi")
+                             "the new motion; the project's master only: --engine fmpy or "
+                             "native); default jacobi")
     system.add_argument("--hold-stiffness", action="store_true",
                         help="a changed vehicle speed or mass keeps the bound structure's "
                              "stiffness (x_max = v sqrt(m / k), the paper's Eq 5) instead "
                              "of its x_max")
-    system.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    system.add_argument("--json", action="store_true",
+                        help="print the metrics as JSON (and write no figure)")
     system.add_argument("--out", default="out/system", metavar="DIR",
                         help="folder for the CSV, JSON and figure (default out/system)")
     system.set_defaults(run=_system)

@@ -9,7 +9,7 @@ connections, every unit stepped ``n`` times, the recorded values written straigh
 numpy array; Python sees nothing between the steps.
 
 Without a compiler ``runloop_problem`` says why, and callers keep the Python (fmpy) path.
-A refusal of an FMU comes back as ``RunRefused`` with the FMU's own log message, never as
+A refusal of an FMU comes back as ``RunRefusedError`` with the FMU's own log message, never as
 a crashed process.
 """
 
@@ -31,14 +31,14 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-__all__ = ["NativeUnit", "RunPlan", "RunRefused", "binary_of", "is_native", "run_plan",
+__all__ = ["NativeUnit", "RunPlan", "RunRefusedError", "binary_of", "is_native", "run_plan",
            "runloop_library", "runloop_problem"]
 
 _SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
 _TYPES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
 
 
-class RunRefused(RuntimeError):
+class RunRefusedError(RuntimeError):
     """An FMU refused a call of the run loop; the message is its own (``component: ...``).
     ``rows`` is how many rows were recorded before the refusal."""
 
@@ -67,8 +67,20 @@ _LIBRARY: list[Any] = []  # the loaded run loop, once per process
 _PROBLEM: list[str] = []  # or why there is none
 
 
+def _fmi_headers() -> Path:
+    """fmpy's FMI headers (``c-code/``), found without importing fmpy (a second of start-up
+    that a cached run loop does not need)."""
+    import importlib.util
+
+    found = importlib.util.find_spec("fmpy")
+    if found is None or found.origin is None:
+        raise RuntimeError("fmpy is not installed: its c-code/ folder has the FMI headers "
+                           "the run loop is compiled with")
+    return Path(found.origin).parent / "c-code"
+
+
 def _compile() -> Path:
-    from .native import _fmi_headers, find_compiler
+    from .native import find_compiler
 
     if sys.platform == "win32":
         raise RuntimeError("the C run loop loads FMUs with dlopen, which Windows does not "
@@ -132,10 +144,9 @@ def runloop_problem() -> str | None:
 def _description(xml: bytes) -> ET.Element:
     root = ET.fromstring(xml)
     if root.get("fmiVersion") != "2.0" or root.find("CoSimulation") is None:
-        raise ValueError("the run loop runs FMI 2.0 co-simulation FMUs; this one is "
-                         f"FMI {root.get('fmiVersion')} without a CoSimulation element"
-                         if root.find("CoSimulation") is None else
-                         f"the run loop runs FMI 2.0 FMUs, not FMI {root.get('fmiVersion')}")
+        cosim = "" if root.find("CoSimulation") is not None else " with no CoSimulation"
+        raise ValueError(f"the run loop runs FMI 2.0 co-simulation FMUs; this one is FMI "
+                         f"{root.get('fmiVersion')}{cosim}")
     return root
 
 
@@ -291,7 +302,7 @@ class CompiledPlan:
         units = plan.units
         self._keep: list[Any] = []
 
-        def ints(values: list[int], kind: Any = np.int32) -> int:
+        def ints(values: list[int] | list[float], kind: Any = np.int32) -> int:
             array = np.ascontiguousarray(values if values else [0], dtype=kind)
             self._keep.append(array)
             return int(array.ctypes.data)
@@ -342,7 +353,7 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
     ``n + 1`` rows of the time and the recorded columns (float64, C order; a structured
     array of as many float64 fields serves as well).
 
-    Raises RunRefused with the FMU's message when one refuses a call; what was recorded
+    Raises RunRefusedError with the FMU's message when one refuses a call; what was recorded
     before the refusal stays in ``out``.
     """
     compiled = plan if isinstance(plan, CompiledPlan) else CompiledPlan(plan)
@@ -351,11 +362,12 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
         out = np.empty((n + 1, width))
     if out.nbytes != (n + 1) * width * 8 or not out.flags.c_contiguous:
         raise ValueError(f"out must be C-contiguous float64 of {n + 1} rows of {width}")
-    if out.dtype.names and any(out.dtype[f] != np.float64 for f in out.dtype.names):
+    fields = out.dtype.fields or {}
+    if any(kind != np.float64 for kind, *_ in fields.values()):
         raise ValueError("out must hold float64 fields only")
     why = ctypes.create_string_buffer(1024)
     rows = runloop_library().crashfmu_run(ctypes.byref(compiled.struct), n, h,
                                           out.ctypes.data, why, len(why))
     if rows != n + 1:
-        raise RunRefused(why.value.decode("utf-8", "replace"), int(rows))
+        raise RunRefusedError(why.value.decode("utf-8", "replace"), int(rows))
     return out

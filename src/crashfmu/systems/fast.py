@@ -28,8 +28,8 @@ def fast_problem(fmus: dict[str, Path]) -> str | None:
     """Why a system of these FMUs cannot run in the C master (None: it can)."""
     python = sorted(c for c, path in fmus.items() if not is_native(path))
     if python:
-        return (f"{', '.join(python)} {'is not a native build' if len(python) == 1 else 'are not native builds'} "
-                "(crashfmu build --backend c makes them)")
+        are = "is not a native build" if len(python) == 1 else "are not native builds"
+        return f"{', '.join(python)} {are} (crashfmu build --backend c makes them)"
     return runloop_problem()
 
 
@@ -84,7 +84,7 @@ class FastInstances:
     def run(self, system: SystemDefinition, *, step: float | None = None,
             stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
         """Run the system once; the record of ``run_fmpy`` (``time`` and the recorded
-        columns). RunRefused (a RuntimeError) quotes an FMU that refused."""
+        columns). RunRefusedError (a RuntimeError) quotes an FMU that refused."""
         if scheme not in SCHEMES:
             raise ValueError(f"scheme {scheme!r} is not known; use one of "
                              f"{', '.join(SCHEMES)}")

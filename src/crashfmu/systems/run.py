@@ -1,7 +1,9 @@
 """One system run as the command line gives it: engine, scheme, overrides, outputs.
 
-``run_system`` runs a .ssp with libcosim or the project's fmpy master and returns the
-histories with their metrics; ``write_system_run`` writes them as CSV, JSON and a figure.
+``run_system`` runs a .ssp with libcosim, the project's fmpy master, or the same master in
+C (``native``: the run loop, for systems of native FMUs) and returns the histories with
+their metrics; ``write_system_run`` writes them as CSV, JSON and (unless told not to) a
+figure.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ __all__ = ["ENGINES", "SystemRun", "check_overrides", "held_structure", "metrics
            "parameter_tables", "record_units", "run_system", "with_overrides",
            "write_system_run"]
 
-ENGINES = ("libcosim", "fmpy")
+#: ``native``: the project's master in C (``crashfmu.systems.fast``), for native builds.
+ENGINES = ("libcosim", "fmpy", "native")
 
 
 @dataclass
@@ -41,36 +44,57 @@ class SystemRun:
     notes: list[str]
 
 
-def run_system(ssp: str | Path, *, engine: str = "libcosim", scheme: str | None = None,
+def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None = None,
                step: float | None = None, stop: float | None = None,
                overrides: dict[str, float] | None = None,
                hold_stiffness: bool = False) -> SystemRun:
     """Run a system (.ssp) and compute its metrics.
 
-    ``scheme``: "jacobi" (libcosim's only one, and the default) or "resolved" (the fmpy
-    master only; see ``crashfmu.systems.master``). ``overrides``: "component.param" ->
+    ``engine``: by default ``native`` where every FMU of the system is a native build and
+    the run loop compiles, else ``libcosim``. ``scheme``: "jacobi" (libcosim's only one,
+    and the default) or "resolved" (the project's master only, fmpy or native; see
+    ``crashfmu.systems.master``). ``overrides``: "component.param" ->
     value on top of the .ssp's bindings; a parameter that follows another (the occupant's
     speed follows the vehicle's) moves along with it unless it is given too. A changed
     vehicle speed or mass holds the bound x_max (and so changes the stiffness), or, with
     ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
     """
-    if engine not in ENGINES:
+    if engine is not None and engine not in ENGINES:
         raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
     scheme = scheme or "jacobi"
     if scheme not in SCHEMES:
         raise ValueError(f"scheme {scheme!r} is not known; use one of {', '.join(SCHEMES)}")
-    if engine == "libcosim" and scheme != "jacobi":
-        raise ValueError("libcosim exchanges values once per step (jacobi); the resolved "
-                         "scheme needs --engine fmpy")
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
                                            hold_stiffness=hold_stiffness)
     h = system.step_size if step is None else step
-    if engine == "libcosim":
-        record = run_libcosim(ssp, step=h, stop=stop, overrides=values)
-    else:
-        with system_fmus(ssp) as (_, fmus):
+    with system_fmus(ssp) as (_, fmus):
+        if engine in (None, "native"):
+            engine = _native_or(engine, fmus)
+        if engine == "libcosim" and scheme != "jacobi":
+            raise ValueError("libcosim exchanges values once per step (jacobi); the resolved "
+                             "scheme needs --engine fmpy (or native, for native builds)")
+        if engine == "libcosim":
+            record = run_libcosim(ssp, step=h, stop=stop, overrides=values)
+        elif engine == "native":
+            from .fast import run_fast
+
+            record = run_fast(system, fmus, step=h, stop=stop, scheme=scheme)
+        else:
             record = run_fmpy(system, fmus, step=h, stop=stop, scheme=scheme)
     return SystemRun(system, engine, scheme, h, record, metrics_of(system, record), notes)
+
+
+def _native_or(engine: str | None, fmus: dict[str, Path]) -> str:
+    """``native`` when the system can run in C; else libcosim when no engine was asked
+    for, and a ValueError saying why when ``native`` was."""
+    from .fast import fast_problem
+
+    problem = fast_problem(fmus)
+    if problem is None:
+        return "native"
+    if engine == "native":
+        raise ValueError(f"engine native: {problem}")
+    return "libcosim"
 
 
 def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None, *,
@@ -178,16 +202,14 @@ def metrics_of(system: SystemDefinition, record: np.ndarray) -> dict[str, float 
     return system_metrics(record, mass, speed)
 
 
-def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = None
-                     ) -> dict[str, Path]:
-    """Write the histories (CSV), the metrics and settings (JSON) and a figure (PNG)."""
-    from ..figures import system_figure
-
+def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = None, *,
+                     figure: bool = True) -> dict[str, Path]:
+    """Write the histories (CSV), the metrics and settings (JSON) and, with ``figure``, a
+    figure (PNG; matplotlib is imported only then)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = stem or run.system.name
-    paths = {"csv": out / f"{stem}.csv", "json": out / f"{stem}.json",
-             "png": out / f"{stem}.png"}
+    paths = {"csv": out / f"{stem}.csv", "json": out / f"{stem}.json"}
     with paths["csv"].open("w", newline="") as f:
         writer = csv.writer(f)
         units = record_units(run.system, run.record.dtype.names or ())
@@ -195,9 +217,13 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         for row in run.record:
             writer.writerow([f"{value:.12g}" for value in row])
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
-    system_figure(run.record, paths["png"], title=(
-        f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
-        f"step {run.step * 1e3:g} ms"))
+    if figure:
+        from ..figures import system_figure
+
+        paths["png"] = out / f"{stem}.png"
+        system_figure(run.record, paths["png"], title=(
+            f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
+            f"step {run.step * 1e3:g} ms"))
     return paths
 
 
