@@ -362,7 +362,7 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
         out = np.empty((n + 1, width))
     if out.nbytes != (n + 1) * width * 8 or not out.flags.c_contiguous:
         raise ValueError(f"out must be C-contiguous float64 of {n + 1} rows of {width}")
-    fields = out.dtype.fields or {}
+    fields: dict[str, Any] = dict(out.dtype.fields or {})
     if any(kind != np.float64 for kind, *_ in fields.values()):
         raise ValueError("out must hold float64 fields only")
     why = ctypes.create_string_buffer(1024)
