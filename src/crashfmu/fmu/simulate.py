@@ -1,7 +1,14 @@
-"""Running CrashPulse.fmu with fmpy: results shaped like ``fmpy.simulate_fmu``'s."""
+"""Running CrashPulse.fmu: results shaped like ``fmpy.simulate_fmu``'s.
+
+A native build runs in the C run loop (``crashfmu.fmu.runloop``: one call for the whole
+run, one instance per FMU and process, reset between runs); a pythonfmu build, a run
+given fmpy options, or a machine without a C compiler, through ``fmpy.simulate_fmu``.
+Both give the same columns, of the same types, at the same times.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +17,10 @@ import numpy as np
 from ..model import parameters as crashpulse
 from ..model.parameters import CALCULATED, PARAMETERS, CrashParameters
 
-__all__ = ["OUTPUTS", "simulate_crashpulse"]
+__all__ = ["ENGINES", "OUTPUTS", "simulate_crashpulse"]
+
+#: How a run is made: "auto" (the run loop for native builds, else fmpy), "fmpy", "runloop".
+ENGINES = ("auto", "fmpy", "runloop")
 
 #: The outputs of CrashPulse (its spec's), in the order of the result's columns after
 #: ``time``.
@@ -19,7 +29,8 @@ OUTPUTS = tuple(crashpulse.OUTPUTS)
 
 def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, *,
                         stop_time: float = 0.12, step: float = 1e-4, f_ext: float = 0.0,
-                        calculated: bool = False, **fmpy_options: Any) -> np.ndarray:
+                        calculated: bool = False, engine: str = "auto",
+                        **fmpy_options: Any) -> np.ndarray:
     """Run CrashPulse through ``fmpy.simulate_fmu`` with a fixed communication step.
 
     Parameters
@@ -30,19 +41,88 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
     step : communication step [s]; also the output interval.
     f_ext : constant external force on the mass [N], positive toward the barrier.
     calculated : also record the FMU's calculated parameters (k, omega, t_max, ...).
-    fmpy_options : passed on to ``fmpy.simulate_fmu`` (e.g. ``logger``, ``debug_logging``).
+    engine : "auto" (the C run loop for a native build, fmpy otherwise), "fmpy" or
+        "runloop" (RuntimeError saying why when it cannot be used).
+    fmpy_options : passed on to ``fmpy.simulate_fmu`` (e.g. ``logger``, ``debug_logging``);
+        a run given any is made by fmpy.
 
     Returns
     -------
     numpy structured array with ``time`` [s] and ``OUTPUTS`` (SI units).
-    """
-    from fmpy import simulate_fmu
 
+    A refusal of the FMU is fmpy's ``FMICallException`` on fmpy, and a RuntimeError with
+    the FMU's own message in the run loop.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
     start_values: dict[str, float] = {"F_ext": float(f_ext)}
     if params is not None:
         start_values.update({name: float(getattr(params, name)) for name in PARAMETERS})
+    columns = list(OUTPUTS) + (list(CALCULATED) if calculated else [])
+    why = _runloop_problem(fmu, stop_time, step, fmpy_options) if engine != "fmpy" else ""
+    if engine == "runloop" and why:
+        raise RuntimeError(f"{Path(fmu).name} cannot run in the run loop: {why}")
+    if not why:
+        return _run_native(Path(fmu), start_values, columns, stop_time, step)
+    from fmpy import simulate_fmu
+
     result = simulate_fmu(str(fmu), start_time=0.0, stop_time=stop_time, step_size=step,
                           output_interval=step, start_values=start_values,
-                          output=list(OUTPUTS) + (list(CALCULATED) if calculated else []),
+                          output=columns,
                           fmi_type="CoSimulation", **fmpy_options)
     return np.asarray(result)
+
+
+def _runloop_problem(fmu: str | Path, stop: float, step: float,
+                     fmpy_options: dict[str, Any]) -> str:
+    """Why this run is not one for the C run loop ("" when it is)."""
+    from .runloop import is_native, runloop_problem
+
+    if fmpy_options:
+        return f"fmpy options ({', '.join(fmpy_options)}) were given"
+    if not (step > 0 and math.isfinite(step) and math.isfinite(stop) and stop > 0):
+        return "fmpy says what is wrong with the step or stop"
+    n = round(stop / step)
+    if n < 1 or abs(n * step - stop) > 1e-9 * stop:
+        # fmpy ends such a run with a shorter step; the run loop takes whole steps only.
+        return f"stop = {stop!r} s is not a whole number of steps of {step!r} s"
+    if not is_native(fmu):
+        return "it is not a native build"
+    return runloop_problem() or ""
+
+
+_UNITS: dict[tuple[str, float], Any] = {}  # per process: (FMU, its mtime) -> NativeUnit
+
+
+def _unit(fmu: Path) -> Any:
+    import atexit
+
+    from .runloop import NativeUnit
+
+    key = (str(fmu.resolve()), fmu.stat().st_mtime)
+    if key not in _UNITS:
+        _UNITS[key] = NativeUnit(fmu, "CrashPulse")
+        atexit.register(_UNITS[key].close)
+    return _UNITS[key]
+
+
+def _run_native(fmu: Path, start_values: dict[str, float], columns: list[str], stop: float,
+                step: float) -> np.ndarray:
+    from .runloop import RunPlan, run_plan
+
+    unit = _unit(fmu)
+    n = round(stop / step)
+    # fmpy's layout: Real columns first, then Integer, then Boolean, each in asked order.
+    kinds = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32,
+             "Boolean": np.bool_}
+    types = {c: unit.variable(c).type for c in columns}
+    ordered = [c for kind in kinds for c in columns if types[c] == kind]
+    plan = RunPlan([unit], values=[(0, name, value) for name, value in start_values.items()],
+                   columns=[(0, c) for c in ordered])
+    rows = run_plan(plan, n, step)
+    result = np.empty(n + 1, dtype=[("time", np.float64)]
+                      + [(c, kinds[types[c]]) for c in ordered])
+    result["time"] = rows[:, 0]
+    for j, c in enumerate(ordered, start=1):
+        result[c] = rows[:, j]
+    return result
