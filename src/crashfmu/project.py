@@ -66,17 +66,18 @@ def build_all(out_dir: str | Path, backend: str = "python",
     return [*fmus.values(), *systems]
 
 
-def ensure_fmus(out_dir: str | Path) -> dict[str, Path]:
+def ensure_fmus(out_dir: str | Path, backend: str = "python") -> dict[str, Path]:
     """Every FMU and system in ``out_dir`` by its name (``CrashPulse``, ...,
-    ``BeltedOccupantTwoWay.ssp``), all built again if any is missing or older than the
-    sources."""
+    ``BeltedOccupantTwoWay.ssp``), all built again (by ``backend``, see ``build_all``) if
+    any is missing or older than the sources."""
     out = Path(out_dir)
     sources = [*(_PACKAGE / "model").glob("*.py"), *(_PACKAGE / "systems").glob("*.py"),
                *sources_root("fmu_src").rglob("*"), *sources_root("system_models").rglob("*")]
     newest = max(p.stat().st_mtime for p in sources if p.is_file())
-    wanted = [out / f"{name}.fmu" for name in MODELS] + [
+    built = [name for name, e in MODELS.items() if backend == "python" or e.c_file]
+    wanted = [out / f"{name}.fmu" for name in built] + [
         out / f"{load_system_source(source).name}.ssp" for source in system_sources()]
     if any(not p.is_file() or p.stat().st_mtime < newest for p in wanted):
-        build_all(out)
+        build_all(out, backend)
     return {p.stem if p.suffix == ".fmu" else p.name: p
             for p in sorted(out.glob("*.fmu")) + sorted(out.glob("*.ssp"))}

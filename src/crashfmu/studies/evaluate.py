@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 import time
+import zipfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,6 +34,7 @@ def direct_metrics(inv: Any) -> dict[str, Any]:
             **{name: getattr(inv, name) for name in CALCULATED}}
 
 _CACHE: dict[str, Any] = {}  # per worker process: extracted FMUs and open instances
+_NATIVE: dict[tuple[str, str], Any] = {}  # the same, for the C run loop
 
 
 def metric_units(model: str) -> dict[str, str]:
@@ -169,6 +172,109 @@ def _system(ssp: str, case: dict[str, Any], metrics: list[str], step: float,
     return {m: found[m] for m in metrics if m in found}
 
 
+def _evaluator(model: str, source: str) -> Any:
+    """The function that runs one case of ``source``: in the C run loop for native builds
+    (``_crashpulse_native``, ``_system_native``), else on fmpy."""
+    key = ("native", source)
+    if key not in _NATIVE:
+        from ..fmu.runloop import is_native, runloop_problem
+
+        if model.endswith(".ssp"):
+            from ..systems.fast import fast_problem
+            from ..systems.ssp import read_ssp
+
+            with zipfile.ZipFile(source) as archive:  # are its FMUs native builds?
+                members = set(archive.namelist())
+            system = read_ssp(source)
+            native = all(m in members for m in system.sources.values()) and fast_problem(
+                {c: _member(source, m) for c, m in system.sources.items()}) is None
+        else:
+            native = is_native(source) and runloop_problem() is None
+        _NATIVE[key] = native
+    if model.endswith(".ssp"):
+        return _system_native if _NATIVE[key] else _system
+    return _crashpulse_native if _NATIVE[key] else _crashpulse
+
+
+def _member(archive: str, name: str) -> Path:
+    """A member of an archive, extracted once per worker into a folder of its own."""
+    import atexit
+    import shutil
+    import tempfile
+
+    if ("folder", archive) not in _NATIVE:
+        folder = Path(tempfile.mkdtemp(prefix="crashfmu_members_"))
+        atexit.register(shutil.rmtree, folder, True)
+        _NATIVE[("folder", archive)] = folder
+    target = _NATIVE[("folder", archive)] / name
+    if not target.is_file():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(archive) as opened:
+            target.write_bytes(opened.read(name))
+    return target
+
+
+def _crashpulse_native(fmu: str, case: dict[str, Any], metrics: list[str], step: float,
+                       stop: float | None) -> dict[str, Any]:
+    """``_crashpulse`` in the C run loop: the whole run in one call; the same checks first,
+    the same metrics of the same history, the FMU's own message when it refuses."""
+    from ..fmu.runloop import RunPlan, run_plan
+    from ..model.parameters import CALCULATED, CrashParameters
+
+    values = {k: v for k, v in case.items() if not k.startswith("__")}
+    params = CrashParameters(**values)  # a case out of range fails in the table's words
+    unit = _native_unit(fmu)
+    end = stop if stop is not None else 1.5 * params.t_end
+    n = round(end / step)
+    wanted = [m for m in metrics if m in CALCULATED]
+    plan = RunPlan([unit], values=[(0, k, float(v)) for k, v in values.items()],
+                   columns=[(0, "a"), *((0, m) for m in wanted)])
+    rows = run_plan(plan, n, step)  # RunRefusedError: the FMU's words, the unit made anew
+    t = np.arange(n + 1) * step  # the times of _crashpulse, to the bit
+    needs_pulse = [m for m in metrics if m not in CALCULATED]
+    row = _pulse_row(t, rows[:, 1], params.speed, needs_pulse) if needs_pulse else {}
+    row.update({m: float(rows[-1, 2 + j]) for j, m in enumerate(wanted)})
+    return row
+
+
+def _native_unit(fmu: str) -> Any:
+    import atexit
+
+    from ..fmu.runloop import NativeUnit
+
+    key = ("unit", fmu)
+    if key not in _NATIVE:  # extracted and instantiated once per worker process
+        _NATIVE[key] = NativeUnit(fmu, "study")
+        atexit.register(_NATIVE[key].close)
+    return _NATIVE[key]
+
+
+def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: float,
+                   stop: float | None) -> dict[str, Any]:
+    """``_system`` in the C master: the same checks, scheme and metrics."""
+    import atexit
+
+    from ..systems.fast import FastInstances
+    from ..systems.run import check_overrides, metrics_of, with_overrides
+    from ..systems.ssp import read_ssp
+
+    key = ("system", ssp)
+    if key not in _NATIVE:  # instantiated once per worker process; reset between cases
+        bound = read_ssp(ssp)
+        instances = FastInstances({c: _member(ssp, m) for c, m in bound.sources.items()})
+        atexit.register(instances.close)
+        _NATIVE[key] = (bound, instances)
+    bound, instances = _NATIVE[key]
+    values = {k: v for k, v in case.items() if not k.startswith("__")}
+    check_overrides(bound, values)
+    system, _, _ = with_overrides(bound, values)
+    # A refused case comes back as RunRefusedError; the run loop makes the refusing
+    # instance anew before the next case.
+    record = instances.run(system, step=step, stop=stop, scheme="resolved")
+    found = metrics_of(system, record)
+    return {m: found[m] for m in metrics if m in found}
+
+
 def evaluate_batch(model: str, source: str, batch: list[tuple[str, dict[str, Any]]],
                    metrics: list[str], step: float, stop: float | None
                    ) -> list[dict[str, Any]]:
@@ -194,8 +300,7 @@ def evaluate_batch(model: str, source: str, batch: list[tuple[str, dict[str, Any
                 rows.append(_row(cid, case, ValueError(case["__error__"])))
                 continue
             try:
-                found = (_system if model.endswith(".ssp") else _crashpulse)(
-                    source, case, metrics, step, stop)
+                found = _evaluator(model, source)(source, case, metrics, step, stop)
             except Exception as error:  # noqa: BLE001 - a failed case is a result too
                 rows.append(_row(cid, case, error))
             else:

@@ -41,7 +41,10 @@ def _source(study: Study, out: Path) -> str:
         return ""
     from ..project import ensure_fmus
 
-    built = ensure_fmus(out / "fmus")
+    if study.backend == "native":
+        built = ensure_fmus(out / "fmus-native", backend="c")
+    else:
+        built = ensure_fmus(out / "fmus")
     if study.is_system:
         name = Path(study.model).name
         if name not in built:

@@ -4,6 +4,8 @@
 model = "CrashPulse"            # or "closed-form", or a system: "BeltedOccupantTwoWay.ssp"
 metrics = ["peak_deceleration", "t_max", "delta_v", "olc"]
 step = 1e-4                     # communication step for FMU models [s]
+backend = "native"              # which build runs: "native" (C, stepped by the C run loop;
+                                # the default where a C compiler is found) or "python"
 stop = 0.15                     # end of each run [s] (default: 1.5 t_end, or the system's)
 [fixed]
 mass = 1300.0
@@ -40,6 +42,19 @@ import numpy as np
 __all__ = ["Study", "case_id", "case_ids", "load_study"]
 
 MODELS = ("CrashPulse", "closed-form")
+#: Which build of the FMUs a study runs: native C (the C run loop) or pythonfmu (fmpy).
+BACKENDS = ("native", "python")
+
+
+def default_backend() -> str:
+    """``native`` where a C compiler is found, else ``python``."""
+    from ..fmu.native import find_compiler
+
+    try:
+        find_compiler()
+    except RuntimeError:
+        return "python"
+    return "native"
 
 
 @dataclass(frozen=True)
@@ -56,6 +71,7 @@ class Study:
     design: dict[str, Any] = field(default_factory=dict)
     derive: dict[str, Any] = field(default_factory=dict)
     text: str = ""
+    backend: str = "python"  #: which build runs (``BACKENDS``); load_study's default differs
 
     @property
     def is_system(self) -> bool:
@@ -66,6 +82,8 @@ class Study:
         content = {"model": self.model, "metrics": self.metrics, "step": self.step,
                    "stop": self.stop, "fixed": self.fixed, "vary": self.vary,
                    "design": self.design, "derive": self.derive}
+        if self.backend != "python":  # the studies stored before there was a choice ran it
+            content["backend"] = self.backend
         return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
     def varied(self) -> list[str]:
@@ -182,11 +200,19 @@ def load_study(path: str | Path) -> Study:
     if not (step > 0 and math.isfinite(step)):
         raise ValueError(f"{path}: step = {step!r} s must be a finite number > 0")
     stop = data.get("stop")
+    if model == "closed-form" and "backend" in data:
+        raise ValueError(f"{path}: backend = {data['backend']!r} does not apply: the closed "
+                         f"form runs no FMU (leave it out, or name an FMU model)")
+    backend = str(data.get("backend", default_backend()))
+    if backend not in BACKENDS:
+        raise ValueError(f"{path}: backend = {backend!r} is not known: use "
+                         f"{' or '.join(repr(b) for b in BACKENDS)}")
     return Study(path=path, model=model, metrics=tuple(metrics), step=step,
                  stop=None if stop is None else float(stop),
                  fixed={k: float(v) for k, v in data.get("fixed", {}).items()},
                  vary=vary, design=dict(data.get("design", {})),
-                 derive=dict(data.get("derive", {})), text=text)
+                 derive=dict(data.get("derive", {})), text=text,
+                 backend=backend if model != "closed-form" else "python")
 
 
 _MASK = (1 << 64) - 1
