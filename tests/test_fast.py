@@ -1,0 +1,277 @@
+"""The C run loop (crashfmu.fmu.runloop, crashfmu.systems.fast) against fmpy and libcosim.
+
+Every run here is a real one: the project's native builds, the run loop compiled by the
+system's compiler, fmpy's master and simulate_fmu, libcosim. The fast path must give the
+same histories as the fmpy master (the same FMU calls with the same values in the same
+order, so the same bits), libcosim's to round-off, the same metrics in studies, and the
+same refusals in the FMU's own words.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crashfmu import CrashParameters
+from crashfmu.fmu.runloop import NativeUnit, RunPlan, RunRefusedError, is_native, run_plan
+from crashfmu.fmu.simulate import simulate_crashpulse
+from crashfmu.studies import evaluate
+from crashfmu.studies.evaluate import evaluate_batch
+from crashfmu.systems.fast import FastInstances, fast_problem, run_fast
+from crashfmu.systems.master import SCHEMES, run_fmpy, run_libcosim, system_fmus
+from crashfmu.systems.run import run_system
+
+SYSTEMS = ("BeltedOccupantOneWay", "BeltedOccupantTwoWay")
+#: The scale of each recorded column, for gaps relative to what the column holds.
+SCALES = {"x_vehicle": 0.6, "v_vehicle": 15.0, "a_vehicle": 400.0, "crush": 0.6,
+          "x_occupant": 0.6, "v_occupant": 15.0, "a_occupant": 300.0, "belt_force": 2e4,
+          "excursion": 0.6, "payout": 0.6}
+
+
+def _columns(record: np.ndarray) -> list[str]:
+    return list(record.dtype.names or ())
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_the_c_master_gives_the_fmpy_masters_histories(native_dir: Path, name: str,
+                                                       scheme: str) -> None:
+    with system_fmus(native_dir / f"{name}.ssp") as (system, fmus):
+        by_fmpy = run_fmpy(system, fmus, scheme=scheme)
+        by_c = run_fast(system, fmus, scheme=scheme)
+    assert _columns(by_c) == _columns(by_fmpy) == ["time", *SCALES]
+    # The same plan (coupling, record_columns), the same FMU calls with the same values
+    # in the same order: nothing is left to differ, not even the last bit.
+    for column in _columns(by_fmpy):
+        np.testing.assert_array_equal(by_c[column], by_fmpy[column], err_msg=column)
+    # and the run did something: the bound 15.56 m/s, the belt pulled.
+    assert by_c["v_vehicle"][0] == 15.56
+    assert np.max(by_c["belt_force"]) > 1e4
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_the_c_master_and_libcosim_agree_to_round_off(native_dir: Path, name: str) -> None:
+    ssp = native_dir / f"{name}.ssp"
+    by_cosim = run_libcosim(ssp)
+    with system_fmus(ssp) as (system, fmus):
+        by_c = run_fast(system, fmus, scheme="jacobi")
+    # libcosim's record starts at the first communication point; its step comes from
+    # whole nanoseconds, so only the last bits of the step differ (seen: 5e-14 of scale).
+    for column, scale in SCALES.items():
+        gap = np.max(np.abs(by_cosim[column] - by_c[column][1:])) / scale
+        assert gap < 1e-9, column
+
+
+def test_the_schemes_differ_in_c_as_in_fmpy(native_dir: Path) -> None:
+    # A check that the scheme reaches the loop: a resolved run is not a jacobi one.
+    with system_fmus(native_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
+        jacobi = run_fast(system, fmus, scheme="jacobi")
+        resolved = run_fast(system, fmus, scheme="resolved")
+    assert np.max(np.abs(jacobi["excursion"] - resolved["excursion"])) > 1e-6
+
+
+def test_instances_are_reset_between_runs_and_values_change(native_dir: Path) -> None:
+    with system_fmus(native_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
+        slack = system.with_parameters({"belt.slack": 0.06})
+        once = run_fast(slack, fmus)
+        instances = FastInstances(fmus)
+        try:
+            first = instances.run(system).copy()
+            changed = instances.run(slack).copy()
+            again = instances.run(system)
+        finally:
+            instances.close()
+        by_fmpy = run_fmpy(system, fmus)
+    np.testing.assert_array_equal(again, first)  # a reset leaves nothing of a run behind
+    np.testing.assert_array_equal(changed, once)  # the new value took, as in a fresh one
+    np.testing.assert_array_equal(first["excursion"], by_fmpy["excursion"])
+    assert np.max(changed["excursion"]) > np.max(first["excursion"]) + 0.01
+
+
+def test_a_refused_value_fails_with_the_models_message_like_the_fmpy_master(
+        native_dir: Path) -> None:
+    with system_fmus(native_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
+        bad = system.with_parameters({"belt.slack": -0.01})
+        with pytest.raises(RuntimeError) as by_fmpy:
+            run_fmpy(bad, fmus)
+        instances = FastInstances(fmus)
+        try:
+            with pytest.raises(RunRefusedError) as by_c:
+                instances.run(bad)
+            # The refusing instance is made anew: the next case runs, and right.
+            good = instances.run(system)
+        finally:
+            instances.close()
+        expected = run_fmpy(system, fmus)
+    assert str(by_c.value) == str(by_fmpy.value)
+    assert str(by_c.value).startswith("belt: ") and "slack = -0.01 m is not allowed" in str(
+        by_c.value)
+    np.testing.assert_array_equal(good, expected)
+
+
+@pytest.mark.parametrize("f_ext", [0.0, 2.5e4])
+def test_simulate_in_the_run_loop_is_fmpys_simulate_fmu(native_crashpulse: Path,
+                                                         f_ext: float) -> None:
+    params = CrashParameters(mass=1400.0, speed=15.0, x_max=0.6, e=0.2)
+    fast = simulate_crashpulse(native_crashpulse, params, f_ext=f_ext, calculated=True,
+                               engine="runloop")
+    slow = simulate_crashpulse(native_crashpulse, params, f_ext=f_ext, calculated=True,
+                               engine="fmpy")
+    assert fast.dtype == slow.dtype  # the same columns, in fmpy's order, of fmpy's types
+    assert len(fast) == len(slow) == 1201
+    for column in _columns(slow):  # the same FMU, stepped with the same arguments
+        np.testing.assert_array_equal(fast[column], slow[column], err_msg=column)
+    assert np.max(fast["phase"]) == 2  # it unloaded: the run went through every phase
+
+
+def test_simulate_chooses_the_run_loop_for_native_builds_only(native_crashpulse: Path,
+                                                              crashpulse: Path) -> None:
+    assert is_native(native_crashpulse)
+    assert not is_native(crashpulse)  # a pythonfmu build needs a Python interpreter
+    with pytest.raises(RuntimeError, match="not a native build"):
+        simulate_crashpulse(crashpulse, engine="runloop")
+    with pytest.raises(RuntimeError, match="whole number of steps"):
+        simulate_crashpulse(native_crashpulse, stop_time=0.12005, engine="runloop")
+    # fmpy takes a shorter last step there, and auto leaves such a run to it
+    assert simulate_crashpulse(native_crashpulse, stop_time=0.12005)["time"][-1] == 0.12005
+
+
+def test_a_refusal_in_the_run_loop_is_the_fmus_message_and_the_unit_recovers(
+        native_crashpulse: Path) -> None:
+    with NativeUnit(native_crashpulse, "vehicle") as unit:
+        good = RunPlan([unit], values=[(0, "mass", 1400.0)], columns=[(0, "x"), (0, "a")])
+        first = run_plan(good, 1200, 1e-4).copy()
+        with pytest.raises(RunRefusedError) as refused:
+            run_plan(RunPlan([unit], values=[(0, "mass", -1.0)], columns=[(0, "x")]),
+                     1200, 1e-4)
+        # A step refused halfway: what was recorded before it is kept, and said.
+        halfway = RunPlan([unit], values=[(0, "F_ext", float("nan"))], columns=[(0, "x")])
+        with pytest.raises(RunRefusedError) as mid:
+            run_plan(halfway, 10, 1e-4)
+        again = run_plan(good, 1200, 1e-4)
+    assert str(refused.value) == ("vehicle: CrashPulse refused its parameters: mass = -1.0 kg "
+                                  "is not allowed: mass (vehicle (or impactor) mass) must be "
+                                  "a finite number in (0, inf) kg")
+    assert "F_ext = nan N" in str(mid.value) and str(mid.value).startswith("vehicle: ")
+    np.testing.assert_array_equal(again, first)
+
+
+def test_the_run_loop_refuses_what_it_cannot_pass(native_crashpulse: Path) -> None:
+    with NativeUnit(native_crashpulse, "vehicle") as unit:
+        with pytest.raises(ValueError, match="has no variable 'colour'"):
+            run_plan(RunPlan([unit], columns=[(0, "colour")]), 10, 1e-4)
+        with pytest.raises(ValueError, match="phase is Integer: the run loop connects only"):
+            run_plan(RunPlan([unit, unit], groups=[[(0, "phase", 1, "F_ext")]]), 10, 1e-4)
+
+
+# ---------------------------------------------------------------- studies
+def _cases(prefix: str, values: list[dict[str, float]]) -> list[tuple[str, dict[str, float]]]:
+    return [(f"{prefix}{i}", case) for i, case in enumerate(values)]
+
+
+def test_a_crashpulse_study_case_gives_the_same_metrics_on_both_builds(
+        crashpulse: Path, native_crashpulse: Path) -> None:
+    cases = _cases("c", [{"mass": 1400.0, "speed": 15.0}, {"mass": -1.0},
+                         {"mass": 1200.0, "speed": 11.0, "e": 0.3}])
+    metrics = ["peak_deceleration", "olc", "delta_v", "t_max", "k"]
+    python = evaluate_batch("CrashPulse", str(crashpulse), cases, metrics, 1e-4, None)
+    native = evaluate_batch("CrashPulse", str(native_crashpulse), cases, metrics, 1e-4, None)
+    for p, n in zip(python, native, strict=True):
+        assert (n["status"], n["message"]) == (p["status"], p["message"])
+        for m in metrics if p["status"] == "ok" else []:
+            # Two builds of one model: the same laws in Python and in C, rounding apart
+            # (the FMU contract holds both to 1e-9 of scale).
+            assert n[m] == pytest.approx(p[m], rel=1e-9), m
+    assert native[1]["message"].startswith("mass = -1.0 kg is not allowed")
+
+
+def test_a_system_study_case_gives_the_same_metrics_as_the_fmpy_master(
+        native_dir: Path) -> None:
+    ssp = str(native_dir / "BeltedOccupantTwoWay.ssp")
+    cases = _cases("s", [{"belt.slack": 0.02}, {"belt.slack": -1.0},
+                         {"vehicle.speed": 12.0, "belt.load_limit": 6000.0}])
+    metrics = ["occupant_peak_deceleration", "max_excursion", "peak_belt_force",
+               "ride_down_efficiency"]
+    native = evaluate_batch("BeltedOccupantTwoWay.ssp", ssp, cases, metrics, 1e-4, None)
+    with system_fmus(ssp) as (_, fmus):
+        assert fast_problem(fmus) is None  # so evaluate_batch ran them in C
+    by_fmpy: list[dict[str, float] | str] = []
+    for _, case in cases:  # the fmpy path of the same evaluation, case by case
+        try:
+            by_fmpy.append(evaluate._system(ssp, case, metrics, 1e-4, None))
+        except ValueError as error:
+            by_fmpy.append(str(error))
+    for row, expected in zip(native, by_fmpy, strict=True):
+        if isinstance(expected, str):
+            assert (row["status"], row["message"]) == ("failed", expected)
+            continue
+        assert row["status"] == "ok"
+        for m in metrics:  # the same histories to the bit, so the same metrics
+            value = expected[m]
+            assert row[m] == (math.nan if value is None else value) or (
+                value is None and math.isnan(row[m])), m
+    assert native[1]["message"].startswith("slack = -1.0 m is not allowed")
+
+
+# ---------------------------------------------------------------- command line
+def _child(code: str, *args: str, env: dict[str, str] | None = None
+           ) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True,
+                          text=True, check=False, env=env, timeout=120)
+
+
+HEAVY = ("numpy", "scipy", "matplotlib", "fmpy", "dask", "distributed", "pyarrow",
+         "control", "libcosimpy", "pythonfmu")
+_LOADED = ("import sys\nfrom crashfmu.cli import main\ncode = main(sys.argv[1:])\n"
+           "print('LOADED', sorted({m.split('.')[0] for m in sys.modules} & set(%r)))\n"
+           % (HEAVY,))
+
+
+def test_version_imports_nothing_heavy() -> None:
+    done = _child("import sys\nfrom crashfmu.cli import main\ntry:\n    main(['--version'])\n"
+                  "except SystemExit:\n    pass\n"
+                  f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == [done.stdout.splitlines()[0], "[]"]
+    assert done.stdout.startswith("crashfmu ")
+
+
+def test_system_json_runs_in_c_and_draws_no_figure(native_dir: Path, tmp_path: Path) -> None:
+    done = _child(_LOADED, "system", str(native_dir / "BeltedOccupantTwoWay.ssp"), "--json",
+                  "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    payload, loaded = done.stdout.rsplit("LOADED", 1)
+    assert json.loads(payload)["engine"] == "native"
+    assert "matplotlib" not in loaded and "fmpy" not in loaded and "libcosimpy" not in loaded
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".csv", ".json"]
+
+
+def test_system_engines_agree_on_the_command_line(native_dir: Path) -> None:
+    ssp = native_dir / "BeltedOccupantTwoWay.ssp"
+    native = run_system(ssp, scheme="resolved")
+    by_fmpy = run_system(ssp, engine="fmpy", scheme="resolved")
+    assert native.engine == "native" and by_fmpy.engine == "fmpy"
+    assert native.metrics == by_fmpy.metrics
+
+
+def test_without_a_compiler_the_python_path_still_runs(native_crashpulse: Path,
+                                                       tmp_path: Path) -> None:
+    # A fresh cache and no compiler anywhere: the run loop says why, fmpy runs instead.
+    env = {**os.environ, "CC": "no-such-compiler", "PATH": str(tmp_path),
+           "CRASHFMU_CACHE": str(tmp_path / "cache")}
+    code = ("import sys\nfrom crashfmu.fmu.runloop import runloop_problem\n"
+            "from crashfmu.fmu.simulate import simulate_crashpulse\n"
+            "print(runloop_problem())\n"
+            "print(len(simulate_crashpulse(sys.argv[1])))\n")
+    done = _child(code, str(native_crashpulse), env=env)
+    assert done.returncode == 0, done.stderr
+    why, rows = done.stdout.splitlines()
+    assert why.startswith("the C run loop is not available: no C compiler was found")
+    assert rows == "1201"
