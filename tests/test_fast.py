@@ -111,7 +111,8 @@ def test_a_refused_value_fails_with_the_models_message_like_the_fmpy_master(
             instances.close()
         expected = run_fmpy(system, fmus)
     assert str(by_c.value) == str(by_fmpy.value)
-    assert str(by_c.value).startswith("belt: ") and "slack = -0.01 m is not allowed" in str(
+    assert str(by_c.value).startswith("belt: ")
+    assert "slack = -0.01 m is not allowed" in str(
         by_c.value)
     np.testing.assert_array_equal(good, expected)
 
@@ -151,15 +152,20 @@ def test_a_refusal_in_the_run_loop_is_the_fmus_message_and_the_unit_recovers(
         with pytest.raises(RunRefusedError) as refused:
             run_plan(RunPlan([unit], values=[(0, "mass", -1.0)], columns=[(0, "x")]),
                      1200, 1e-4)
-        # A step refused halfway: what was recorded before it is kept, and said.
+        # A refused step: the row recorded before it is kept, and counted.
         halfway = RunPlan([unit], values=[(0, "F_ext", float("nan"))], columns=[(0, "x")])
+        out = np.full((11, 2), -1.0)
         with pytest.raises(RunRefusedError) as mid:
-            run_plan(halfway, 10, 1e-4)
+            run_plan(halfway, 10, 1e-4, out)
+        assert mid.value.rows == 1
+        assert out[0, 0] == 0.0
+        assert out[1, 0] == -1.0
         again = run_plan(good, 1200, 1e-4)
     assert str(refused.value) == ("vehicle: CrashPulse refused its parameters: mass = -1.0 kg "
                                   "is not allowed: mass (vehicle (or impactor) mass) must be "
                                   "a finite number in (0, inf) kg")
-    assert "F_ext = nan N" in str(mid.value) and str(mid.value).startswith("vehicle: ")
+    assert "F_ext = nan N" in str(mid.value)
+    assert str(mid.value).startswith("vehicle: ")
     np.testing.assert_array_equal(again, first)
 
 
@@ -230,8 +236,7 @@ def _child(code: str, *args: str, env: dict[str, str] | None = None
 HEAVY = ("numpy", "scipy", "matplotlib", "fmpy", "dask", "distributed", "pyarrow",
          "control", "libcosimpy", "pythonfmu")
 _LOADED = ("import sys\nfrom crashfmu.cli import main\ncode = main(sys.argv[1:])\n"
-           "print('LOADED', sorted({m.split('.')[0] for m in sys.modules} & set(%r)))\n"
-           % (HEAVY,))
+           f"print('LOADED', sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))\n")
 
 
 def test_version_imports_nothing_heavy() -> None:
@@ -249,7 +254,9 @@ def test_system_json_runs_in_c_and_draws_no_figure(native_dir: Path, tmp_path: P
     assert done.returncode == 0, done.stderr
     payload, loaded = done.stdout.rsplit("LOADED", 1)
     assert json.loads(payload)["engine"] == "native"
-    assert "matplotlib" not in loaded and "fmpy" not in loaded and "libcosimpy" not in loaded
+    assert "matplotlib" not in loaded
+    assert "fmpy" not in loaded
+    assert "libcosimpy" not in loaded
     assert sorted(p.suffix for p in tmp_path.iterdir()) == [".csv", ".json"]
 
 
@@ -257,7 +264,8 @@ def test_system_engines_agree_on_the_command_line(native_dir: Path) -> None:
     ssp = native_dir / "BeltedOccupantTwoWay.ssp"
     native = run_system(ssp, scheme="resolved")
     by_fmpy = run_system(ssp, engine="fmpy", scheme="resolved")
-    assert native.engine == "native" and by_fmpy.engine == "fmpy"
+    assert native.engine == "native"
+    assert by_fmpy.engine == "fmpy"
     assert native.metrics == by_fmpy.metrics
 
 

@@ -324,8 +324,9 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
         assert main(["system", str(ssp), "--engine", engine, "--set", "belt.slack=40mm",
                      "--stop", "120ms", "--json", "--out", str(tmp_path / engine)]) == 0
         results[engine] = json.loads(capsys.readouterr().out)
-        for kind in ("csv", "json", "png"):
+        for kind in ("csv", "json"):
             assert (tmp_path / engine / f"BeltedOccupantTwoWay.{kind}").stat().st_size > 100
+        assert not (tmp_path / engine / "BeltedOccupantTwoWay.png").exists()  # --json: none
     assert results["libcosim"]["parameters"]["belt.slack"] == pytest.approx(0.04)
     metrics = {e: {k: v["value"] for k, v in r["metrics"].items()}
                for e, r in results.items()}

@@ -299,7 +299,7 @@ class CompiledPlan:
     """A ``RunPlan`` laid out as the C loop reads it (its arrays kept alive here)."""
 
     def __init__(self, plan: RunPlan) -> None:
-        units = plan.units
+        units = self.units = list(plan.units)
         self._keep: list[Any] = []
 
         def ints(values: list[int] | list[float], kind: Any = np.int32) -> int:
@@ -357,6 +357,8 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
     before the refusal stays in ``out``.
     """
     compiled = plan if isinstance(plan, CompiledPlan) else CompiledPlan(plan)
+    for unit in compiled.units:  # the plan holds their addresses: none may be freed
+        _ = unit.handle
     width = 1 + compiled.n_columns
     if out is None:
         out = np.empty((n + 1, width))
