@@ -31,7 +31,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-__all__ = ["NativeUnit", "RunPlan", "RunRefusedError", "binary_of", "is_native", "run_plan",
+__all__ = ["CompiledPlan", "NativeUnit", "RunPlan", "RunRefusedError", "binary_of", "is_native", "run_plan",
            "runloop_library", "runloop_problem"]
 
 _SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
