@@ -198,8 +198,13 @@ class NativeUnit:
         self._handle: int | None = None
         try:
             with zipfile.ZipFile(fmu) as archive:
-                archive.extractall(self.folder)
-            root = _description((self.folder / "modelDescription.xml").read_bytes())
+                root = _description(archive.read("modelDescription.xml"))
+                # What a run needs: the binary of this platform and the resources. The
+                # sources and documentation stay in the archive (half the files, and
+                # removing an extracted copy costs by the file).
+                wanted = (f"{Path(binary_of(root)).parent.as_posix()}/", "resources/")
+                archive.extractall(self.folder, [n for n in archive.namelist()
+                                                 if n.startswith(wanted)])
             self.guid = root.get("guid", "")
             self.variables: dict[str, Variable] = {}
             for v in root.iter("ScalarVariable"):
