@@ -15,6 +15,7 @@ a crashed process.
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import hashlib
 import os
@@ -31,8 +32,8 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-__all__ = ["CompiledPlan", "NativeUnit", "RunPlan", "RunRefusedError", "binary_of", "is_native", "run_plan",
-           "runloop_library", "runloop_problem"]
+__all__ = ["CompiledPlan", "NativeUnit", "RunPlan", "RunRefusedError", "binary_of",
+           "is_native", "run_plan", "runloop_library", "runloop_problem"]
 
 _SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
 _TYPES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
@@ -307,39 +308,23 @@ class CompiledPlan:
         units = self.units = list(plan.units)
         self._keep: list[Any] = []
 
-        def ints(values: list[int] | list[float], kind: Any = np.int32) -> int:
-            array = np.ascontiguousarray(values if values else [0], dtype=kind)
-            self._keep.append(array)
-            return int(array.ctypes.data)
-
-        def typed(unit: int, name: str, allowed: tuple[str, ...], what: str) -> Variable:
-            variable = units[unit].variable(name)
-            if variable.type not in allowed:
-                raise ValueError(f"{units[unit].name}.{name} is {variable.type or 'String'}: "
-                                 f"the run loop {what} only {', '.join(allowed)} variables")
-            return variable
-
         handles = (ctypes.c_void_p * max(len(units), 1))(*(u.handle for u in units))
         self._keep.append(handles)
-        values = [(u, typed(u, name, ("Real", "Integer", "Enumeration"), "sets"), value)
-                  for u, name, value in plan.values]
         links = [link for group in plan.groups for link in group]
         starts = [0]
         for group in plan.groups:
             starts.append(starts[-1] + len(group))
         for a, av, b, bv in links:
-            typed(a, av, ("Real",), "connects")
-            typed(b, bv, ("Real",), "connects")
-        columns = [(u, typed(u, name, ("Real", "Integer", "Enumeration", "Boolean"),
-                             "records")) for u, name in plan.columns]
+            self._typed(a, av, ("Real",), "connects")
+            self._typed(b, bv, ("Real",), "connects")
+        columns = [(u, self._typed(u, name, ("Real", "Integer", "Enumeration", "Boolean"),
+                                   "records")) for u, name in plan.columns]
         order = plan.order if plan.order is not None else list(range(len(units)))
         self.n_columns = len(columns)
+        ints = self._array
         self.struct = _Plan(
             len(units), ctypes.cast(handles, ctypes.c_void_p).value,
-            len(values), ints([u for u, _, _ in values]),
-            ints([v.ref for _, v, _ in values], np.uint32),
-            ints([_TYPES[v.type] for _, v, _ in values]),
-            ints([value for _, _, value in values], np.float64),
+            0, ints([]), ints([], np.uint32), ints([]), ints([], np.float64),
             len(links), ints([a for a, _, _, _ in links]),
             ints([units[a].variable(av).ref for a, av, _, _ in links], np.uint32),
             ints([b for _, _, b, _ in links]),
@@ -350,6 +335,38 @@ class CompiledPlan:
             len(columns), ints([u for u, _ in columns]),
             ints([v.ref for _, v in columns], np.uint32),
             ints([_TYPES[v.type] for _, v in columns]))
+        self._set_values(plan.values)
+
+    def _array(self, values: list[int] | list[float], kind: Any = np.int32) -> int:
+        array = np.ascontiguousarray(values if values else [0], dtype=kind)
+        self._keep.append(array)
+        return int(array.ctypes.data)
+
+    def _typed(self, unit: int, name: str, allowed: tuple[str, ...], what: str) -> Variable:
+        variable = self.units[unit].variable(name)
+        if variable.type not in allowed:
+            raise ValueError(f"{self.units[unit].name}.{name} is {variable.type or 'String'}: "
+                             f"the run loop {what} only {', '.join(allowed)} variables")
+        return variable
+
+    def _set_values(self, values: list[tuple[int, str, float]]) -> None:
+        typed = [(u, self._typed(u, name, ("Real", "Integer", "Enumeration"), "sets"), value)
+                 for u, name, value in values]
+        struct = self.struct
+        struct.n_values = len(typed)
+        struct.value_unit = self._array([u for u, _, _ in typed])
+        struct.value_ref = self._array([v.ref for _, v, _ in typed], np.uint32)
+        struct.value_type = self._array([_TYPES[v.type] for _, v, _ in typed])
+        struct.value = self._array([value for _, _, value in typed], np.float64)
+
+    def with_values(self, values: list[tuple[int, str, float]]) -> CompiledPlan:
+        """The same plan with other values set in initialisation mode (unit, name, value):
+        what changes from case to case of a study, at the cost of four small arrays."""
+        twin = copy.copy(self)
+        twin._keep = self._keep[:-4]  # all but this plan's values
+        twin.struct = _Plan.from_buffer_copy(self.struct)
+        twin._set_values(values)
+        return twin
 
 
 def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,

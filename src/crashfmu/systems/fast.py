@@ -50,36 +50,37 @@ class FastInstances:
         self._plans: dict[tuple[object, ...], tuple[CompiledPlan, list[str]]] = {}
 
     def _plan(self, system: SystemDefinition, scheme: str) -> tuple[CompiledPlan, list[str]]:
-        """The compiled plan of a system and scheme, and its columns; the values bound in
-        it are the system's (a plan is made anew when they change)."""
-        key = (scheme, tuple(system.components.items()), tuple(system.parameters.items()),
-               system.connections, tuple(system.record.items()))
-        if key in self._plans:
-            return self._plans[key]
+        """The compiled plan of a system and scheme with the system's bound values, and its
+        columns. The structure (exchanges, order, columns) is made once per system and
+        scheme; a study's case changes only the values."""
         index = {name: i for i, name in enumerate(self.names)}
-        flow = coupling(system, self.dependencies)
+        values = [(index[c], param, value) for c in system.components
+                  for param, value in system.bound(c).items()]
+        key = (scheme, tuple(system.components.items()), system.connections,
+               tuple(system.record.items()))
+        if key not in self._plans:
+            flow = coupling(system, self.dependencies)
 
-        def links(connections: tuple[Connection, ...]) -> list[tuple[int, str, int, str]]:
-            return [(index[a], av, index[b], bv) for (a, av), (b, bv) in connections]
+            def links(connections: tuple[Connection, ...]) -> list[tuple[int, str, int, str]]:
+                return [(index[a], av, index[b], bv) for (a, av), (b, bv) in connections]
 
-        groups = [links(flow.into[c]) for c in flow.feedthrough]
-        settle = list(range(len(groups)))
-        groups.append(links(flow.rest if scheme == "resolved" else tuple(system.connections)))
-        outputs = {name: self.units[i].outputs() for name, i in index.items()}
-        columns = record_columns(system, outputs)
-        order = [c for c in system.components if c not in flow.feedthrough]
-        order += list(flow.feedthrough)
-        plan = RunPlan(
-            self.units,
-            values=[(index[c], param, value) for c in system.components
-                    for param, value in system.bound(c).items()],
-            groups=groups, settle=settle, before=[len(groups) - 1],
-            settle_after_step=scheme == "resolved", order=[index[c] for c in order],
-            columns=[(index[c], v) for c, v in columns.values()])
-        if len(self._plans) > 64:  # a study changes its values every case
-            self._plans.clear()
-        self._plans[key] = CompiledPlan(plan), list(columns)
-        return self._plans[key]
+            groups = [links(flow.into[c]) for c in flow.feedthrough]
+            settle = list(range(len(groups)))
+            groups.append(links(flow.rest if scheme == "resolved"
+                                else tuple(system.connections)))
+            outputs = {name: self.units[i].outputs() for name, i in index.items()}
+            columns = record_columns(system, outputs)
+            order = [c for c in system.components if c not in flow.feedthrough]
+            order += list(flow.feedthrough)
+            layout = RunPlan(
+                self.units, values=values, groups=groups, settle=settle,
+                before=[len(groups) - 1], settle_after_step=scheme == "resolved",
+                order=[index[c] for c in order],
+                columns=[(index[c], v) for c, v in columns.values()])
+            self._plans[key] = CompiledPlan(layout), list(columns)
+            return self._plans[key]
+        compiled, names = self._plans[key]
+        return compiled.with_values(values), names
 
     def run(self, system: SystemDefinition, *, step: float | None = None,
             stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
