@@ -17,6 +17,7 @@ which Euro NCAP states in g of 9.81 m/s^2.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -76,17 +77,26 @@ class Kinematics:
         self.v = self.v0 + np.concatenate([[0.0], np.cumsum(dv)])
         dx = self.v[:-1] * dt + (2.0 * self.a[:-1] + self.a[1:]) * dt * dt / 6.0
         self.x = np.concatenate([[0.0], np.cumsum(dx)])
+        self._lists: tuple[list[float], ...] | None = None  # for ``at``, made on first use
 
     def at(self, t: float) -> tuple[float, float, float]:
         """(a, v, x) at time ``t`` within the record."""
-        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 2))
-        tau = t - self.t[i]
-        h = self.t[i + 1] - self.t[i]
-        slope = (self.a[i + 1] - self.a[i]) / h
-        a = self.a[i] + slope * tau
-        v = self.v[i] + self.a[i] * tau + 0.5 * slope * tau * tau
-        x = self.x[i] + self.v[i] * tau + 0.5 * self.a[i] * tau ** 2 + slope * tau ** 3 / 6.0
-        return float(a), float(v), float(x)
+        # Plain floats and bisect: the root finders call this hundreds of times per
+        # pulse, and numpy's per-call cost on scalars was most of a study case's time.
+        # The same IEEE operations in the same order as on numpy scalars: the same bits.
+        if self._lists is None:
+            self._lists = (self.t.tolist(), self.a.tolist(), self.v.tolist(),
+                           self.x.tolist())
+        ts, accel, vel, disp = self._lists
+        i = min(max(bisect.bisect_right(ts, t) - 1, 0), len(ts) - 2)
+        t = float(t)
+        tau = t - ts[i]
+        h = ts[i + 1] - ts[i]
+        slope = (accel[i + 1] - accel[i]) / h
+        a = accel[i] + slope * tau
+        v = vel[i] + accel[i] * tau + 0.5 * slope * tau * tau
+        x = disp[i] + vel[i] * tau + 0.5 * accel[i] * tau ** 2 + slope * tau ** 3 / 6.0
+        return a, v, x
 
     def first_root(self, f: Callable[[float], float], values: FloatArray,
                    start: float | None = None) -> float | None:
@@ -131,6 +141,23 @@ def _time_above(t: FloatArray, y: FloatArray, level: float) -> float:
     return float(np.sum(fraction * dt))
 
 
+class _TimeAbove:
+    """``_time_above`` for one record at many levels (the clip's bisection): the
+    intervals' bounds and lengths computed once; the same arithmetic, so the same sums."""
+
+    def __init__(self, t: FloatArray, y: FloatArray) -> None:
+        y0, y1 = y[:-1], y[1:]
+        self.dt = np.diff(t)
+        self.hi, self.lo = np.maximum(y0, y1), np.minimum(y0, y1)
+        self.span = np.where(self.hi > self.lo, self.hi - self.lo, 1.0)
+
+    def __call__(self, _t: FloatArray, _y: FloatArray, level: float) -> float:
+        hi, lo = self.hi, self.lo
+        fraction = np.where(lo >= level, 1.0,
+                            np.where(hi < level, 0.0, (hi - level) / self.span))
+        return float(np.sum(fraction * self.dt))
+
+
 def _longest_run_above(t: FloatArray, y: FloatArray, level: float) -> float:
     """Longest single interval [s] over which the interpolated y stays >= ``level``."""
     longest, start = 0.0, (t[0] if y[0] >= level else None)
@@ -157,13 +184,16 @@ def clip_3ms(time: ArrayLike, deceleration: ArrayLike, *, duration: float = 0.00
     """
     t = np.asarray(time, dtype=float)
     y = np.asarray(deceleration, dtype=float)
-    measure = _time_above if mode == "cumulative" else _longest_run_above
+    measure: Callable[[FloatArray, FloatArray, float], float] = (
+        _time_above if mode == "cumulative" else _longest_run_above)
     if mode not in ("cumulative", "continuous"):
         raise ValueError(f"mode must be 'cumulative' or 'continuous', not {mode!r}")
     if t[-1] - t[0] < duration:
         raise ValueError(f"the record ({(t[-1] - t[0]) * 1e3:.4g} ms) is shorter than the "
                          f"clip duration ({duration * 1e3:g} ms)")
     lo, hi = float(np.min(y)), float(np.max(y))
+    if mode == "cumulative":  # what does not depend on the level, computed once
+        measure = _TimeAbove(t, y)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if measure(t, y, mid) >= duration:
