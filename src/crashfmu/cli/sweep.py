@@ -61,13 +61,14 @@ def _sweep(args: argparse.Namespace) -> int:
                 rows, study.varied(), metric, units, out / f"{metric}.png",
                 title=f"{Path(args.study).stem}: {metric} ({study.model})"))
     if args.json:
-        print(json.dumps({"study": str(args.study), "cases": len(rows),
+        print(json.dumps({"study": str(args.study), "backend": _build(study),
+                          "cases": len(rows),
                           "computed": result.computed, "skipped": result.skipped,
                           "failed": len(failed), "seconds": result.seconds,
                           "units": {m: units.get(m, "") for m in study.metrics},
                           "files": written}, indent=2))
         return 0
-    print(f"crashfmu sweep: {args.study} ({study.model}): {len(rows)} cases, "
+    print(f"crashfmu sweep: {args.study} ({study.model}, {_build(study)}): {len(rows)} cases, "
           f"{result.computed} computed now, {result.skipped} already stored, "
           f"{len(failed)} failed; {result.seconds:.1f} s")
     for failure in failed[:5]:
@@ -75,6 +76,14 @@ def _sweep(args: argparse.Namespace) -> int:
     for kind, path in written.items():
         print(f"  {kind:<8} {path}")
     return 0
+
+
+def _build(study: Any) -> str:
+    """Which build the study ran (its ``backend``), as the summary says it."""
+    if study.model == "closed-form":
+        return "closed form"
+    return {"native": "native build, C run loop", "python": "pythonfmu build, fmpy"}.get(
+        study.backend, study.backend)
 
 
 def add_parsers(sub: Any) -> None:
