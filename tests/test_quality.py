@@ -35,3 +35,4 @@ def test_the_wheel_carries_the_licence_and_the_fmu_sources(tmp_path: Path) -> No
     assert "crashfmu/_system_models/belt/belt_slave.py" in names
     assert "crashfmu/_system_models/systems/BeltedOccupantTwoWay.toml" in names
     assert "crashfmu/cli/__init__.py" in names
+    assert "crashfmu/_c/runloop.c" in names  # the C run loop, compiled on first use
