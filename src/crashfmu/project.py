@@ -48,6 +48,11 @@ def build_all(out_dir: str | Path, backend: str = "python",
         from .fmu.native import build_native
 
         fmus = {name: build_native(name, out_dir) for name, e in MODELS.items() if e.c_file}
+        # The C run loop that hosts them is compiled by the same compiler, now rather than
+        # at the first run (it is cached by the version of its source).
+        from .fmu.runloop import runloop_library
+
+        runloop_library()
     elif backend == "python":
         fmus = {name: build_fmu(name, out_dir) for name in MODELS}
     else:
