@@ -8,7 +8,8 @@ timing), on the project's native builds of this checkout:
 2. one coupled two-way case (BeltedOccupantTwoWay, the same 1500 steps, every output of
    every component recorded): the C master (goal <= 0.1x), from scratch (FMUs extracted
    and instantiated) and on open instances, beside the fmpy master, libcosim and fmpy's
-   container FMU of the same system stepped by the run loop (jacobi only);
+   container FMU of the same system stepped by the run loop (it steps its components
+   in order: the resolved scheme, and only that);
 3. the FMUs' own cost: the three FMUs stepped by the run loop with no exchange and nothing
    recorded (a lower bound of what any host can reach);
 4. one CrashPulse case in a study (``evaluate_batch``; goal <= 0.05x), with the metrics the
@@ -93,7 +94,7 @@ def main() -> None:
                         lambda: open_c.run(system, scheme="resolved"),
                     "C master, open instances (jacobi)":
                         lambda: open_c.run(system, scheme="jacobi"),
-                    "fmpy's container FMU in the run loop (jacobi)":
+                    "fmpy's container FMU in the run loop (resolved)":
                         lambda: run_plan(packed_plan, N, STEP),
                     "fmpy master (resolved)": lambda: run_fmpy(system, fmus, scheme="resolved"),
                     "libcosim (jacobi)": lambda: run_libcosim(ssp),
