@@ -34,6 +34,8 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 STEP, STOP = 1e-4, 0.15
 N = round(STOP / STEP)
 
@@ -128,10 +130,13 @@ def main() -> None:
         for name, seconds in rows:
             print(f"  {name:<58} {seconds * 1e3:8.3f} {seconds / base:15.3f}")
 
-        rate, seconds = system_study(out, args.cases)
+        rate, seconds, steady, first, per_case = system_study(out, args.cases)
         print(f"\nsystem study of {args.cases} cases (BeltedOccupantTwoWay, belt slack x "
-              f"load limit, resolved) on 2 workers: {seconds:.2f} s, {rate:.0f} cases/s "
-              f"(goal >= 300)")
+              f"load limit, resolved, batches of 100) on 2 workers (goal >= 300 cases/s):")
+        print(f"  whole study, cluster start included: {seconds:.2f} s, {rate:.0f} cases/s")
+        print(f"  once the workers run (first batch stored at {first:.2f} s): "
+              f"{steady:.0f} cases/s; {per_case * 1e3:.2f} ms a case on a worker, of which "
+              f"the run loop's run is the 'C master, open instances (resolved)' row")
 
         walls, cpus = [], []
         for _ in range(5):
@@ -143,7 +148,7 @@ def main() -> None:
               f"wall)")
 
 
-def system_study(out: Path, cases: int) -> tuple[float, float]:
+def system_study(out: Path, cases: int) -> tuple[float, float, float, float, float]:
     """Cases per second of a whole study (cluster start, build check and storage
     included) of ``cases`` cases on 2 workers."""
     from crashfmu.studies.runner import run_study
@@ -163,13 +168,20 @@ def system_study(out: Path, cases: int) -> tuple[float, float]:
     from crashfmu.project import ensure_fmus
 
     ensure_fmus(results / "fmus-native", backend="c")
+    marks: list[tuple[int, float]] = []
     start = time.perf_counter()
-    result = run_study(study, results, workers=2, batch_size=100)
+    result = run_study(study, results, workers=2, batch_size=100,
+                       progress=lambda done, _total, _s: marks.append(
+                           (done, time.perf_counter())))
     seconds = time.perf_counter() - start
     failed = [m for m in result.table.column("status").to_pylist() if m != "ok"]
     if failed:
         raise SystemExit(f"{len(failed)} cases failed")
-    return result.table.num_rows / seconds, seconds
+    # Once both workers run: from the first stored batch to the last.
+    (first, t_first), (last, t_last) = marks[0], marks[-1]
+    steady = (last - first) / (t_last - t_first) if t_last > t_first else float("nan")
+    per_case = float(np.mean(result.table.column("seconds").to_numpy()))
+    return result.table.num_rows / seconds, seconds, steady, t_first - start, per_case
 
 
 def json_run(ssp: Path, out: Path) -> tuple[float, float]:
