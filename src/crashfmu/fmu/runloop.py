@@ -60,8 +60,12 @@ def _platform() -> tuple[str, str]:
 
 
 def _cache_folder() -> Path:
-    base = os.environ.get("CRASHFMU_CACHE") or os.environ.get("XDG_CACHE_HOME")
-    return Path(base) / "crashfmu" if base else Path.home() / ".cache" / "crashfmu"
+    """``runloop/`` in crashfmu's cache folder: the one ``$CRASHFMU_CACHE`` names (as for
+    the downloaded crash tests, ``crashfmu.pulse.fetch``), else ``~/.cache/crashfmu``."""
+    if os.environ.get("CRASHFMU_CACHE"):
+        return Path(os.environ["CRASHFMU_CACHE"]) / "runloop"
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "crashfmu" / "runloop"
 
 
 _LIBRARY: list[Any] = []  # the loaded run loop, once per process
