@@ -283,3 +283,17 @@ def test_without_a_compiler_the_python_path_still_runs(native_crashpulse: Path,
     why, rows = done.stdout.splitlines()
     assert why.startswith("the C run loop is not available: no C compiler was found")
     assert rows == "1201"
+
+
+def test_the_run_loop_hosts_another_fmi_implementation(native_dir: Path) -> None:
+    # fmpy's container FMU is another's FMI 2.0 layer (fmpy's C code, not ours) around our
+    # FMUs. Generic hosting runs it, and it steps its components in the resolved order:
+    # the C master's resolved histories, the same calls in the same order, to the bit.
+    with NativeUnit(native_dir / "BeltedOccupantTwoWay.fmu", "container") as packed:
+        names = packed.outputs()
+        rows = run_plan(RunPlan([packed], columns=[(0, n) for n in names]), 1500, 1e-4)
+    with system_fmus(native_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
+        by_c = run_fast(system, fmus, scheme="resolved")
+    assert names == list(SCALES)
+    for j, name in enumerate(names, start=1):
+        np.testing.assert_array_equal(rows[:, j], by_c[name], err_msg=name)
