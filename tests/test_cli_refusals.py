@@ -110,6 +110,7 @@ CASES = [
     (["system", "{system.ssp}", "--set", "airbag.vent=1"], "has no such parameter"),
     (["system", "{system.ssp}", "--set", "belt.slack=-1"], "slack = -1.0 m is not allowed"),
     (["system", "{system.ssp}", "--scheme", "resolved"], "needs --engine fmpy"),
+    (["system", "{system.ssp}", "--engine", "native"], "are not native builds (crashfmu build"),
     (["system", "{system.ssp}", "--step", "1e-10"], "whole nanoseconds"),
     (["system", "{system.ssp}", "--step", "0"], "step = 0.0 s is not allowed"),
     (["system", "{system.ssp}", "--out", "{plain.txt}"], "is a file; give a folder"),

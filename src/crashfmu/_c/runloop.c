@@ -107,12 +107,13 @@ static int instantiate(Unit *unit, char *why, size_t size) {
     unit->component = unit->instantiate(unit->name, fmi2CoSimulation, unit->guid,
                                         unit->resources, &unit->callbacks, fmi2False,
                                         fmi2True);
-    unit->used = unit->broken = 0;
     if (unit->component == NULL) {
+        unit->broken = 1;  /* tried again before the next case */
         say(why, size, "%s: fmi2Instantiate failed%s%s", unit->name,
             unit->error[0] ? ": " : "", unit->error);
         return 1;
     }
+    unit->used = unit->broken = 0;
     return 0;
 }
 
@@ -241,7 +242,7 @@ static int record(const Plan *plan, double t, double *row, char *why, size_t siz
 static int initialize(const Plan *plan, int u, char *why, size_t size) {
     Unit *unit = plan->units[u];
     if (unit->broken) {
-        unit->free_instance(unit->component);
+        if (unit->component != NULL) unit->free_instance(unit->component);
         unit->component = NULL;
         if (instantiate(unit, why, size)) return 1;
     } else if (unit->used) {
