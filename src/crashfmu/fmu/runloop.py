@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 import ctypes
 import hashlib
+import io
 import os
 import platform
 import shutil
@@ -178,6 +179,37 @@ def is_native(fmu: str | Path) -> bool:
     return not needs_tool and binary_of(root) in names
 
 
+def _unzipped(fmu: Path) -> tuple[ET.Element, Path]:
+    """An FMU's model description, and the folder it is unzipped in: ``fmus/<digest>`` of
+    the cache, by the archive's content, made once (by whichever process comes first) with
+    what a run needs, the binary of this platform and the resources.
+
+    Unzipping for every run cost more than the run (3 FMUs: 10 to 20 ms against 0.4 ms).
+    Instances of one FMU then share one loaded library, as FMI's instantiation is made for;
+    different FMUs are different files, each loaded with RTLD_LOCAL.
+    """
+    data = fmu.read_bytes()
+    folder = _cache_folder() / "fmus" / hashlib.sha256(data).hexdigest()[:24]
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        root = _description(archive.read("modelDescription.xml"))
+        if not (folder / ".complete").is_file():
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            work = Path(tempfile.mkdtemp(prefix=".unzip-", dir=folder.parent))
+            try:
+                wanted = (f"{Path(binary_of(root)).parent.as_posix()}/", "resources/")
+                archive.extractall(work, [n for n in archive.namelist()
+                                          if n.startswith(wanted)])
+                (work / ".complete").touch()
+                try:
+                    os.replace(work, folder)
+                except OSError:  # another process was first: its copy is the same
+                    if not (folder / ".complete").is_file():
+                        raise
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
+    return root, folder
+
+
 @dataclass(frozen=True)
 class Variable:
     """A variable of a unit: value reference, type (Real, Integer, Boolean), causality."""
@@ -192,24 +224,16 @@ class NativeUnit:
 
     Parameters
     ----------
-    fmu : path of the .fmu (extracted into a temporary folder removed by ``close``).
+    fmu : path of the .fmu (unzipped once into the cache, see ``_unzipped``).
     name : the instance's name (the component's), which starts its messages.
     """
 
     def __init__(self, fmu: str | Path, name: str) -> None:
         library = runloop_library()
         self.name = name
-        self.folder = Path(tempfile.mkdtemp(prefix="crashfmu_unit_"))
         self._handle: int | None = None
         try:
-            with zipfile.ZipFile(fmu) as archive:
-                root = _description(archive.read("modelDescription.xml"))
-                # What a run needs: the binary of this platform and the resources. The
-                # sources and documentation stay in the archive (half the files, and
-                # removing an extracted copy costs by the file).
-                wanted = (f"{Path(binary_of(root)).parent.as_posix()}/", "resources/")
-                archive.extractall(self.folder, [n for n in archive.namelist()
-                                                 if n.startswith(wanted)])
+            root, self.folder = _unzipped(Path(fmu))
             self.guid = root.get("guid", "")
             self.variables: dict[str, Variable] = {}
             for v in root.iter("ScalarVariable"):
@@ -251,11 +275,10 @@ class NativeUnit:
         return [n for n, v in self.variables.items() if v.causality == "output"]
 
     def close(self) -> None:
-        """Free the instance and remove the extracted copy (once)."""
+        """Free the instance (once). Its unzipped folder stays in the cache."""
         if self._handle is not None:
             runloop_library().crashfmu_close(self._handle)
             self._handle = None
-        shutil.rmtree(self.folder, ignore_errors=True)
 
     def __enter__(self) -> NativeUnit:
         return self
