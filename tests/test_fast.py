@@ -29,6 +29,8 @@ from crashfmu.systems.master import SCHEMES, run_fmpy, run_libcosim, system_fmus
 from crashfmu.systems.run import run_system
 
 SYSTEMS = ("BeltedOccupantOneWay", "BeltedOccupantTwoWay")
+#: Every system the project builds: the C master must be the fmpy master on each.
+ALL_SYSTEMS = (*SYSTEMS, "BeltAirbagOccupantOneWay", "BeltAirbagOccupantTwoWay")
 #: The scale of each recorded column, for gaps relative to what the column holds.
 SCALES = {"x_vehicle": 0.6, "v_vehicle": 15.0, "a_vehicle": 400.0, "crush": 0.6,
           "x_occupant": 0.6, "v_occupant": 15.0, "a_occupant": 300.0, "belt_force": 2e4,
@@ -40,13 +42,14 @@ def _columns(record: np.ndarray) -> list[str]:
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
-@pytest.mark.parametrize("name", SYSTEMS)
+@pytest.mark.parametrize("name", ALL_SYSTEMS)
 def test_the_c_master_gives_the_fmpy_masters_histories(native_dir: Path, name: str,
                                                        scheme: str) -> None:
     with system_fmus(native_dir / f"{name}.ssp") as (system, fmus):
         by_fmpy = run_fmpy(system, fmus, scheme=scheme)
         by_c = run_fast(system, fmus, scheme=scheme)
-    assert _columns(by_c) == _columns(by_fmpy) == ["time", *SCALES]
+    assert _columns(by_c) == _columns(by_fmpy)
+    assert set(SCALES) <= set(_columns(by_c))
     # The same plan (coupling, record_columns), the same FMU calls with the same values
     # in the same order: nothing is left to differ, not even the last bit.
     for column in _columns(by_fmpy):

@@ -7,7 +7,7 @@ import json
 import math
 import shlex
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .common import (
     VELOCITY_UNIT_HELP,
@@ -21,6 +21,9 @@ from .common import (
     quantity,
 )
 from .pulse import add_pulse_options, invert_pulse
+
+if TYPE_CHECKING:  # imported where used: crashfmu --version needs no numpy
+    from ..closed_form import Inversion
 
 __all__ = ["add_invert_parser", "add_parsers"]
 
