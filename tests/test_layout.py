@@ -392,3 +392,22 @@ def test_both_builds_declare_every_variable_alike(fmu_dir: Path, native_dir: Pat
         return variables, unknowns
 
     assert declared(fmu_dir) == declared(native_dir)
+
+
+@pytest.mark.parametrize("backend", ["fmu_dir", "native_dir"])
+def test_a_system_that_lists_no_columns_records_every_output(
+        backend: str, request: pytest.FixtureRequest) -> None:
+    # Without [record], a run records every output as component.variable, the Integer
+    # phase too (read as an Integer: the native build refuses to give it as a Real).
+    from dataclasses import replace
+
+    from crashfmu.systems.master import run_fmpy, system_fmus
+
+    folder = Path(request.getfixturevalue(backend))
+    with system_fmus(folder / "BeltedOccupantOneWay.ssp") as (system, fmus):
+        run = run_fmpy(replace(system, record={}), fmus, stop=0.01)
+    names = run.dtype.names or ()
+    assert "vehicle.phase" in names
+    assert "belt.F" in names
+    assert set(np.unique(run["vehicle.phase"])) <= {0.0, 1.0, 2.0}
+    assert run["vehicle.phase"][-1] == 1.0  # still loading at 10 ms

@@ -213,13 +213,16 @@ def _run(system: SystemDefinition, instances: SystemInstances, step: float | Non
     outputs = {c: [name for name, v in comp.variables.items() if v.causality == "output"]
                for c, comp in comps.items()}
     columns = record_columns(system, outputs)
-    # One getReal per component for what is recorded: each FMI call through fmpy
-    # costs some microseconds, whatever it reads.
+    # One get call per component and type for what is recorded: each FMI call through
+    # fmpy costs some microseconds, whatever it reads. An Integer (a phase) is read as one.
     recorded = []
     for name, comp in comps.items():
-        mine = [col for col, (c, _) in columns.items() if c == name]
-        if mine:
-            recorded.append((comp.slave, [comp.ref(columns[col][1]) for col in mine], mine))
+        for kind in ("Real", "Integer"):
+            mine = [col for col, (c, v) in columns.items() if c == name
+                    and (_type_of(comp, v) == "Integer") == (kind == "Integer")]
+            if mine:
+                read = comp.slave.getReal if kind == "Real" else comp.slave.getInteger
+                recorded.append((read, [comp.ref(columns[col][1]) for col in mine], mine))
     out = np.empty(n + 1, dtype=[("time", np.float64)] + [(c, np.float64) for c in columns])
 
     def exchange(links: list[Any]) -> None:
@@ -237,8 +240,8 @@ def _run(system: SystemDefinition, instances: SystemInstances, step: float | Non
 
     def record(i: int, t: float) -> None:
         out["time"][i] = t
-        for slave, refs, names in recorded:
-            for col, value in zip(names, slave.getReal(refs), strict=True):
+        for read, refs, names in recorded:
+            for col, value in zip(names, read(refs), strict=True):
                 out[col][i] = value
 
     def settle() -> None:  # each feedthrough sees what feeds it now, in chain order
@@ -264,6 +267,12 @@ def _run(system: SystemDefinition, instances: SystemInstances, step: float | Non
         t = i * h
         record(i, t)
     return out
+
+
+def _type_of(comp: Any, variable: str) -> str:
+    """A variable's FMI type ("Real" for one the FMU lacks: ``ref`` then says so)."""
+    found = comp.variables.get(variable)
+    return "Real" if found is None else str(found.type)
 
 
 def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | None = None,
