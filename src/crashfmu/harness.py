@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,9 +36,12 @@ from .model.parameters import OUTPUTS, CrashParameters
 
 __all__ = [
     "COMPARED",
+    "MAX_STEPS",
+    "SECONDS_PER_STEP",
     "Comparison",
     "Metric",
     "compare_series",
+    "comparison_steps",
     "figure_notes",
     "run_comparison",
     "write_comparison",
@@ -116,15 +120,22 @@ def as_records(time: np.ndarray, **columns: np.ndarray) -> np.ndarray:
     return out
 
 
-def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e-4,
-                   stop_time: float | None = None) -> Comparison:
-    """Run the FMU, the closed form and the reference for one crash and compare them.
+#: The most communication steps a comparison runs: at ``SECONDS_PER_STEP`` about two
+#: minutes, and three histories of 2e6 samples each fit in memory with room to spare.
+MAX_STEPS = 2e6
+#: What one communication step of a comparison costs here [s], the three computations
+#: together, nearly all of it the FMU's step and recording through fmpy's simulate_fmu
+#: (measured by ``crashfmu compare --speed 0.1``: 1.7e5 steps, 11 s of CPU and 22 s on
+#: the clock of the project's 2-core machine shared with other work). It only sizes the
+#: estimate a long run is announced with.
+SECONDS_PER_STEP = 1.0e-4
 
-    ``stop_time`` defaults to 1.5 t_end of the free impact (long enough to see separation).
-    """
-    from .fmu.simulate import simulate_crashpulse
-    from .reference import integrate
 
+def comparison_steps(params: CrashParameters, *, step: float = 1e-4,
+                     stop_time: float | None = None) -> tuple[float, float]:
+    """The stop time [s] and the number of communication steps a comparison would run,
+    checked: a step or stop time that is not a finite positive number, or more than
+    ``MAX_STEPS`` steps, is refused before anything runs."""
     if not (step > 0 and np.isfinite(step)):
         raise ValueError(f"step = {step!r} s is not allowed: the communication step must "
                          f"be a finite number > 0 s")
@@ -132,10 +143,43 @@ def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e
     if not (stop > 0 and np.isfinite(stop)):
         raise ValueError(f"stop_time = {stop_time!r} s is not allowed: it must be a finite "
                          f"number > 0 s")
-    if stop / step > 2e6:
-        raise ValueError(f"stop_time / step = {stop / step:.3g} steps is more than the "
-                         f"harness runs (2e6); take a larger step")
-    fmu_result = simulate_crashpulse(fmu, params, stop_time=stop, step=step, calculated=True)
+    steps = stop / step
+    if steps > MAX_STEPS:
+        raise ValueError(f"stop_time / step = {stop:.4g} s / {step:.3g} s = {steps:.3g} "
+                         f"steps is more than the harness runs ({MAX_STEPS:.0e}, about "
+                         f"{MAX_STEPS * SECONDS_PER_STEP / 60:.0f} minutes); take a larger "
+                         f"step or a shorter stop time")
+    return stop, steps
+
+
+def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e-4,
+                   stop_time: float | None = None,
+                   progress: Callable[[float], None] | None = None) -> Comparison:
+    """Run the FMU, the closed form and the reference for one crash and compare them.
+
+    ``stop_time`` defaults to 1.5 t_end of the free impact (long enough to see separation).
+    ``progress``, if given, is called with the FMU's time [s] every thousand steps or so
+    (the FMU's run is nearly all of the work).
+    """
+    from .fmu.simulate import simulate_crashpulse
+    from .reference import integrate
+
+    stop, steps = comparison_steps(params, step=step, stop_time=stop_time)
+    options: dict[str, Any] = {}
+    if progress is not None:
+        every = max(1, int(steps // 1000))
+        count = [0]
+
+        def step_finished(time: float, _recorder: Any) -> bool:
+            count[0] += 1
+            if count[0] % every == 0:
+                progress(time)
+            return True  # go on
+        options["step_finished"] = step_finished
+    fmu_result = simulate_crashpulse(fmu, params, stop_time=stop, step=step, calculated=True,
+                                     **options)
+    if progress is not None:
+        progress(stop)
     t = np.asarray(fmu_result["time"], dtype=float)
     series: dict[str, np.ndarray] = {FMU: fmu_result}
     extra: dict[str, np.ndarray] = {}

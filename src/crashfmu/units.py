@@ -7,8 +7,8 @@ import re
 
 from .model.spec import G_STANDARD
 
-__all__ = ["KMH", "PLAUSIBLE_BARE", "bare_number_warning", "kind_of_unit", "parse_quantity",
-           "significant"]
+__all__ = ["FASTEST_STANDARD_TEST", "KMH", "PLAUSIBLE_BARE", "bare_number_warning", "is_unit",
+           "kind_of_unit", "parse_quantity", "significant"]
 
 #: One km/h in m/s.
 KMH = 1.0 / 3.6
@@ -41,12 +41,30 @@ def kind_of_unit(unit: str) -> str:
     except KeyError:
         raise ValueError(f"the unit {unit!r} is not one crashfmu reads; known: "
                          f"{', '.join(u for u in _KIND_OF_UNIT if u)}") from None
+
+
+#: The fastest impact of the standard crash tests [m/s]: FMVSS 301's rear impact by a moving
+#: barrier at 80 km/h (50 mph). The frontal ones are slower: FMVSS 208 and US NCAP's full
+#: rigid barrier at up to 56 km/h (35 mph), Euro NCAP's and IIHS's offset tests at 64 km/h
+#: (40 mph). Sources: the final rule that set FMVSS 301's 80 km/h offset rear test (68 FR
+#: 67068, 2003); FMVSS 208 (49 CFR 571.208), belted rigid barrier up to 56 km/h; NHTSA's
+#: NCAP frontal test at 56 km/h; Euro NCAP's offset deformable barrier and IIHS's overlap
+#: test protocols, 64 km/h.
+FASTEST_STANDARD_TEST = 80.0 * KMH
 #: Above these a bare number (taken in SI) is more likely a unit left out: the largest crush,
-#: speed and time a frontal crash test plausibly has [m, m/s, s]. The paper's own slip was a
-#: crush of 0.636 m printed as 0.636 mm.
-PLAUSIBLE_BARE = {"length": 2.0, "speed": 100.0, "time": 1.0}
+#: speed and time a frontal crash test plausibly has [m, m/s, s]. The speed's, 25 m/s
+#: (90 km/h), is a little over the fastest standard test; a speed of 25 km/h or more
+#: written bare (--speed 56 meant as 56 km/h) is over it, and so warned about. The
+#: paper's own slip was a crush of 0.636 m printed as 0.636 mm.
+PLAUSIBLE_BARE = {"length": 2.0, "speed": 25.0, "time": 1.0}
 _BARE_HINT = {"length": "mm", "speed": "km/h", "time": "ms"}
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def is_unit(text: str) -> bool:
+    """Whether ``text`` is one of the units crashfmu reads ("km/h", "mm", "%")."""
+    key = text.strip().lower()
+    return bool(key) and any(key in factors for factors in _FACTORS.values())
 
 
 def parse_quantity(text: str | float, kind: str, name: str) -> float:
@@ -62,8 +80,11 @@ def parse_quantity(text: str | float, kind: str, name: str) -> float:
     unit = match.group(2).lower().replace(" ", "") if match else None
     if match is None and text.strip().lower() in ("nan", "inf", "-inf", "+inf"):
         raise ValueError(f"{name} = {text!r} is not allowed: {name} must be a finite number")
-    if unit == "":
-        return float(match.group(1)) if match else math.nan  # a bare number is SI
+    if unit == "" and match:
+        value = float(match.group(1))  # a bare number is SI
+        if not math.isfinite(value):
+            raise ValueError(f"{name} = {text!r} is not a finite number")
+        return value
     if match is None or unit not in factors:
         accepted = ", ".join(u for u in factors if u) or "none"
         raise ValueError(f"{name} = {text!r} is not understood: write a number, in "
@@ -84,9 +105,17 @@ def bare_number_warning(text: str | float, kind: str, name: str) -> str | None:
     if limit is None:
         return None
     match = _NUMBER.match(str(text))
-    if match is None or match.group(2) != "" or not abs(float(match.group(1))) > limit:
+    if match is None or match.group(2) != "":
         return None
     value = float(match.group(1))
+    if not (math.isfinite(value) and abs(value) > limit):
+        return None  # an infinite one is refused, not warned about
+    if kind == "speed":
+        return (f"{name} = {text} has no unit, so it is taken as {value:g} m/s "
+                f"({value * 3.6:.4g} km/h), faster than any standard crash test (the "
+                f"fastest, FMVSS 301's rear impact, runs at 80 km/h = "
+                f"{FASTEST_STANDARD_TEST:.1f} m/s; frontal tests at 56 to 64 km/h). If "
+                f"you meant {value:g} km/h, write {value:g}km/h (or {value:g}mph for mph)")
     return (f"{name} = {text} has no unit, so it is taken as {value:g} {_SI[kind]}; over "
             f"{limit:g} {_SI[kind]} is unusual for a crash test. If you meant "
             f"{value:g} {_BARE_HINT[kind]}, write {value:g}{_BARE_HINT[kind]}")

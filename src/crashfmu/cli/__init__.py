@@ -9,23 +9,52 @@ own (``crash``: invert, compare, demo, build; ``pulse``: metrics and invert --pu
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ..model import __version__
+from ..units import is_unit
 from . import crash, fetch, pulse, sweep, system
 from .common import parameters_from_args, quantity
 from .pulse import measured_label
+
+_NUMBER = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$")
 
 __all__ = ["build_parser", "main", "measured_label", "parameters_from_args", "quantity"]
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with every refusal on one line, like the rest of crashfmu's messages."""
+    """argparse with every refusal on one line, like the rest of crashfmu's messages.
+
+    A value that starts with a minus and a digit is a value, not an option: argparse
+    alone takes ``--speed -56km/h`` for an unknown option ``-56km/h``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _unrecognized(parser: argparse.ArgumentParser, argv: list[str], extras: list[str]
+                  ) -> NoReturn:
+    """Refuse what no option took, from the subcommand's parser (so the message points to
+    its help); a unit written apart from its number is said to be that."""
+    subparsers = next(a for a in parser._actions
+                      if isinstance(a, argparse._SubParsersAction))
+    command = next((a for a in argv if a in subparsers.choices), None)
+    where = subparsers.choices[command] if command else parser
+    for extra in extras:
+        at = argv.index(extra)
+        if at > 0 and is_unit(extra) and _NUMBER.match(argv[at - 1]):
+            where.error(f"unrecognized argument {extra!r} after {argv[at - 1]}: write a "
+                        f"number and its unit without a space, e.g. {argv[at - 1]}{extra}")
+    where.error(f"unrecognized arguments: {' '.join(extras)}")
+    raise AssertionError("argparse's error() exits")  # pragma: no cover
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,8 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``crashfmu`` command; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)
+    given = list(sys.argv[1:] if argv is None else argv)
+    args, extras = parser.parse_known_args(given)
+    if extras:
+        _unrecognized(parser, given, extras)
+    args.argv = given
     try:
         return int(args.run(args))
     except BrokenPipeError:  # the reader went away (e.g. | head): not an error of ours

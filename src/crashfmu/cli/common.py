@@ -6,14 +6,17 @@ from __future__ import annotations
 import argparse
 import sys
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..model.parameters import PARAMETERS, CrashParameters
 from ..registry import MODELS
 from ..units import bare_number_warning, parse_quantity, significant
 
-__all__ = ["VELOCITY_UNIT_HELP", "add_parameter_options", "as_given", "crashpulse_file",
-           "figure_path", "fmt", "output_folder", "parameters_from_args", "quantity"]
+__all__ = ["VELOCITY_UNIT_HELP", "add_parameter_options", "as_given",
+           "crashpulse_file", "figure_path", "fmt", "output_folder", "parameters_from_args",
+           "quantity", "writing_into"]
 
 _KINDS = MODELS["CrashPulse"].kinds()
 _EXAMPLES = {"mass": "1500", "speed": "50km/h", "x_max": "636mm", "e": "0.157", "g": "9.81"}
@@ -23,10 +26,11 @@ VELOCITY_UNIT_HELP = "unit of velocity in the figures: m/s or km/h (default m/s)
 def quantity(text: str | float, kind: str, name: str) -> float:
     """``parse_quantity``, and a warning on stderr when a bare number looks like a unit
     was left out (a crush of 636 m)."""
+    value = parse_quantity(text, kind, name)  # refused before any warning about it
     warning = bare_number_warning(text, kind, name)
     if warning:
         print(f"crashfmu: warning: {warning}", file=sys.stderr)
-    return parse_quantity(text, kind, name)
+    return value
 
 
 def output_folder(path: str, option: str) -> Path:
@@ -41,11 +45,35 @@ def output_folder(path: str, option: str) -> Path:
     return folder
 
 
+@contextmanager
+def writing_into(path: str, option: str) -> Iterator[Path]:
+    """``output_folder`` for the length of a run: a folder it made is removed again if the
+    run is refused before writing anything into it (no empty folders left behind)."""
+    made = not Path(path).exists()
+    folder = output_folder(path, option)
+    try:
+        yield folder
+    except BaseException:
+        if made and folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
+        raise
+
+
 def figure_path(path: str) -> str:
-    """A file to write a figure to; a folder is refused, not silently written beside."""
+    """A file to write a figure to; a folder is refused, not silently written beside, and
+    so is a suffix matplotlib cannot write (checked before any work, not when saving)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
     if Path(path).is_dir():
         raise ValueError(f"--plot {path}: is a folder; give a file name such as "
                          f"{Path(path) / 'pulse.png'}")
+    suffix = Path(path).suffix.lower()
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if suffix[1:] not in formats:
+        what = f"the suffix {suffix!r}" if suffix else "a name without a suffix"
+        raise ValueError(f"--plot {path}: {what} is not a figure format; use one of "
+                         f"{', '.join('.' + f for f in sorted(formats))} (e.g. "
+                         f"{Path(path).stem or 'pulse'}.png)")
     return path
 
 

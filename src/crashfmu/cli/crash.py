@@ -7,6 +7,8 @@ import json
 import math
 import shlex
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
 from .common import (
@@ -19,6 +21,7 @@ from .common import (
     output_folder,
     parameters_from_args,
     quantity,
+    writing_into,
 )
 from .pulse import add_pulse_options, invert_pulse
 
@@ -83,9 +86,39 @@ def _invert(args: argparse.Namespace) -> int:
     return 0
 
 
+#: A run announced beforehand with its estimated duration, and shown with a progress bar
+#: from half of it on [s].
+_LONG_RUN = 10.0
+
+
+def _time(seconds: float) -> str:
+    """A time for people: ms below a second, s from there."""
+    return f"{seconds * 1e3:.4g} ms" if seconds < 1.0 else f"{seconds:.4g} s"
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} minutes"
+
+
+@contextmanager
+def _progress_bar(enabled: bool, stop: float) -> Iterator[Callable[[float], None] | None]:
+    """A tqdm bar on stderr over the FMU's simulated time [s] up to ``stop``, or None."""
+    if not enabled:
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=stop, unit="s", unit_scale=True, file=sys.stderr,
+              desc="FMU, simulated time", bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+              "{n:.4g}/{total:.4g} s [{elapsed}<{remaining}]") as bar:
+        def update(time: float) -> None:
+            bar.update(min(time, stop) - bar.n)
+        yield update
+
+
 def _compare(args: argparse.Namespace) -> int:
+    from ..harness import SECONDS_PER_STEP, comparison_steps, write_comparison
     from ..harness import run_comparison as run
-    from ..harness import write_comparison
     from ..project import ensure_fmus
 
     if args.tol is not None and not (math.isfinite(args.tol) and args.tol >= 0.0):
@@ -95,16 +128,23 @@ def _compare(args: argparse.Namespace) -> int:
     step = quantity(args.step, "time", "step")
     stop = None if args.stop_time is None else quantity(args.stop_time, "time", "stop-time")
     fmu = crashpulse_file(args.fmu) if args.fmu else None
-    out = output_folder(args.out, "--out")
-    if fmu is None:
-        fmu = ensure_fmus(out / "fmus")["CrashPulse"]
-    comparison = run(fmu, params, step=step, stop_time=stop)
-    case = as_given(args, params)
-    paths = write_comparison(comparison, out, velocity_unit=args.velocity_unit,
-                             title=f"FMU vs closed form vs solve_ivp: {case}")
+    stop, steps = comparison_steps(params, step=step, stop_time=stop)  # refused up front
+    seconds = steps * SECONDS_PER_STEP
+    if seconds > _LONG_RUN:
+        print(f"crashfmu compare: warning: {steps:.3g} steps ({stop:.4g} s at a step of "
+              f"{step * 1e3:g} ms) take about {_duration(seconds)} here; a larger --step or "
+              f"a shorter --stop-time is quicker", file=sys.stderr)
+    with writing_into(args.out, "--out") as out:
+        if fmu is None:
+            fmu = ensure_fmus(out / "fmus")["CrashPulse"]
+        with _progress_bar(seconds > _LONG_RUN / 2 and sys.stderr.isatty(), stop) as bar:
+            comparison = run(fmu, params, step=step, stop_time=stop, progress=bar)
+        case = as_given(args, params)
+        paths = write_comparison(comparison, out, velocity_unit=args.velocity_unit,
+                                 title=f"FMU vs closed form vs solve_ivp: {case}")
     samples = comparison.series["FMU"].size
     print(f"crashfmu compare: {case}; step {comparison.step * 1e3:g} ms, "
-          f"stop {comparison.stop_time * 1e3:.4g} ms, {samples} samples")
+          f"stop {_time(comparison.stop_time)}, {samples} samples")
     print(f"  {'pair':<26} {'signal':<6} {'R^2 (Eq 10)':>12} {'1 - R^2':>9} "
           f"{'max |error|':>12} {'unit':<5} {'max rel':>9}")
     for m in comparison.metrics:
@@ -143,9 +183,9 @@ def _compare(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from ..demo import run_demo
 
-    folder = output_folder(args.out, "--out")
     command = "crashfmu " + " ".join(shlex.quote(a) for a in (args.argv or []))
-    run_demo(folder, velocity_unit=args.velocity_unit, command=command)
+    with writing_into(args.out, "--out") as folder:
+        run_demo(folder, velocity_unit=args.velocity_unit, command=command)
     return 0
 
 
@@ -154,14 +194,46 @@ def _build(args: argparse.Namespace) -> int:
 
     if args.fmi_version == 3 and args.backend != "c":
         raise ValueError("--fmi-version 3 builds native FMUs only: add --backend c")
-    out = output_folder(args.out, "--out")
     kind = "native C" if args.backend == "c" else "pythonfmu"
     if args.fmi_version == 3:
         kind += ", FMI 3.0"
         print("note: no systems (.ssp) for FMI 3.0: SSP 1.0 covers FMI 1.0 and 2.0 only",
               file=sys.stderr)
-    for path in build_all(out, backend=args.backend, fmi_version=args.fmi_version):
-        print(f"built {path} ({path.stat().st_size / 1e3:.0f} kB, {kind})")
+    with writing_into(args.out, "--out") as out:
+        for path in build_all(out, backend=args.backend, fmi_version=args.fmi_version):
+            print(f"built {path} ({path.stat().st_size / 1e3:.0f} kB, {kind})")
+    return 0
+
+
+#: What ``crashfmu examples`` writes out: (the sources folder, inside it, where it goes).
+_EXAMPLES = (("studies", "", "studies"), ("examples", "pulses", "examples/pulses"))
+
+
+def _examples(args: argparse.Namespace) -> int:
+    """Write the shipped studies and sample pulses into a folder (from the checkout, or
+    from their copies inside the installed wheel), so that the README's commands that
+    name them run after a ``pip install``. A file already there is kept, and said."""
+    import shutil
+
+    from ..registry import sources_root
+
+    out = output_folder(args.out, "--out")
+    written = kept = 0
+    for root, inside, target in _EXAMPLES:
+        source = sources_root(root) / inside
+        for path in sorted(p for p in source.rglob("*") if p.is_file()):
+            if "__pycache__" in path.parts:
+                continue
+            destination = out / target / path.relative_to(source)
+            if destination.exists():  # perhaps edited: never overwritten
+                kept += 1
+                continue
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, destination)
+            written += 1
+        print(f"  {target + '/':<17} {out / target}")
+    print(f"crashfmu examples: {written} files written into {out}"
+          + (f"; {kept} already there, kept as they were" if kept else ""))
     return 0
 
 
@@ -219,3 +291,12 @@ def add_parsers(sub: Any) -> None:
                        help="2: FMI 2.0 FMUs and systems (default); 3: FMI 3.0 co-simulation "
                             "FMUs of the models, native only (with --backend c)")
     build.set_defaults(run=_build)
+
+    examples = sub.add_parser("examples", help="write the shipped studies (studies/) and "
+                                               "sample pulses (examples/pulses/) into a "
+                                               "folder, for the README's commands")
+    examples.add_argument("--out", default=".", metavar="DIR",
+                          help="folder to write studies/ and examples/pulses/ into "
+                               "(default: the current folder); files already there are "
+                               "kept")
+    examples.set_defaults(run=_examples)

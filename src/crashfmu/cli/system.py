@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
 from typing import Any
 
 from ..registry import MODELS
-from .common import fmt, output_folder, quantity
+from .common import fmt, quantity, writing_into
 
 __all__ = ["add_parsers"]
 
@@ -34,6 +36,111 @@ def _assignment(text: str, models: dict[str, str]) -> tuple[str, float]:
     return name, number
 
 
+#: A run whose shortest pulse spans fewer steps than this is warned about: the coupling
+#: error grows with the step, first order: 4.2 % at 1 ms in the Jacobi scheme
+#: (docs/systems.md), where the vehicle's pulse spans 47 steps, and twice that at 2 ms.
+_STEPS_PER_PULSE = 40
+
+
+def _shortest_pulse(run: Any) -> tuple[str, float] | None:
+    """The recorded signal (not a displacement or velocity, which add up over the run) that
+    spends the least time at half its peak magnitude or above, and that time [s]."""
+    import numpy as np
+
+    from ..systems.run import record_units
+
+    record = run.record
+    t = np.asarray(record["time"])
+    shortest: tuple[str, float] | None = None
+    units = record_units(run.system, record.dtype.names or ())
+    for column, unit in units.items():
+        if unit not in ("m/s2", "N"):
+            continue
+        y = np.abs(np.asarray(record[column]))
+        peak = float(np.max(y))
+        if not peak > 0.0:
+            continue
+        above = float(np.count_nonzero(y >= 0.5 * peak)) * run.step
+        if shortest is None or above < shortest[1]:
+            shortest = (column, above)
+    return shortest if t.size > 1 else None
+
+
+def _round_step(step: float) -> float:
+    """``step`` [s] rounded down to 1, 2 or 5 times a power of ten, at least 1 us."""
+    step = max(step, 1e-6)
+    power = 10.0 ** math.floor(math.log10(step))
+    return float(max(m for m in (1.0, 2.0, 5.0) if m * power <= step * (1 + 1e-9)) * power)
+
+
+def _warnings(run: Any) -> list[str]:
+    """What makes a run's numbers doubtful, said: a step coarse against the run's own
+    pulses, and a load limiter that cannot hold its limit."""
+    chatter = _limiter_chatter(run)
+    if chatter:  # a finer step would not help: the belt law has no tension to find
+        return [chatter]
+    warnings = []
+    shortest = _shortest_pulse(run)
+    if shortest is not None and shortest[1] < _STEPS_PER_PULSE * run.step:
+        column, duration = shortest
+        warnings.append(
+            f"the step {run.step * 1e3:g} ms is coarse for this run: {column} stays at half "
+            f"its peak or above for {duration / run.step:.0f} step(s) ({duration * 1e3:.3g} "
+            f"ms); with fewer than {_STEPS_PER_PULSE} steps across a pulse the coupling "
+            f"error is several percent or more (docs/systems.md); take --step "
+            f"{_round_step(duration / (2 * _STEPS_PER_PULSE)) * 1e3:g}ms or less")
+    return warnings
+
+
+def _limiter_chatter(run: Any) -> str | None:
+    """The belt's load limiter pays out so that the tension stays at its limit; once the
+    damping term alone, damping x excursion rate, exceeds the limit, no payout can hold it
+    there (a taut belt pulls harder than the limit, a slack one not at all): the belt pays
+    out with no tension, or catches at the limit for a step, as the step and the coupling
+    scheme happen to sample it. The occupant metrics of such a run tell of the step and the
+    scheme, not of the belt."""
+    import numpy as np
+
+    record = run.record
+    names = set(record.dtype.names or ())
+    belt = next((c for c, m in run.system.components.items() if m == "Belt"), None)
+    if belt is None or not {"payout", "v_occupant", "v_vehicle"} <= names:
+        return None
+    table = MODELS["Belt"].spec.parameters
+    bound = run.system.bound(belt)
+    damping = bound.get("damping", table["damping"].default)
+    limit = bound.get("load_limit", table["load_limit"].default)
+    rate = np.asarray(record["v_occupant"]) - np.asarray(record["v_vehicle"])
+    paying_out = np.diff(np.asarray(record["payout"]), prepend=0.0) > 0.0
+    over = np.flatnonzero(paying_out & (damping * rate > limit))
+    if not damping > 0.0 or over.size == 0:
+        return None
+    return (f"from t = {record['time'][over[0]] * 1e3:.3g} ms the occupant moves into the "
+            f"belt faster than load_limit / damping = {limit / damping:.3g} m/s ({limit:g} "
+            f"N / {damping:g} N.s/m): the damping alone exceeds the load limit, so the "
+            f"limiter cannot hold the tension at the limit; the belt pays out slack or "
+            f"catches at the limit for a step as the step and the coupling scheme sample "
+            f"it, and the occupant metrics follow those, not the belt (a crash this severe "
+            f"is beyond the belt model)")
+
+
+def _set_values(run: Any, overrides: dict[str, float], texts: list[str]) -> list[str]:
+    """The values --set gave, in SI with their units, as the user wrote them."""
+    lines = []
+    for (name, value), text in zip(overrides.items(), texts, strict=True):
+        written = text.partition("=")[2].strip()
+        unit = _unit_of(run, name)
+        shown = f"{fmt(value)} {unit}".strip()
+        lines.append(f"{name} = {shown}" + (f" ({written})" if written != fmt(value) else ""))
+    return lines
+
+
+def _unit_of(run: Any, name: str) -> str:
+    component, _, param = name.partition(".")
+    model = MODELS.get(run.system.components.get(component, ""))
+    return model.spec.parameters[param].unit.replace("1", "") if model else ""
+
+
 def _system(args: argparse.Namespace) -> int:
     from ..systems.run import metrics_payload, run_system, write_system_run
     from ..systems.ssp import read_ssp
@@ -42,15 +149,19 @@ def _system(args: argparse.Namespace) -> int:
     overrides = dict(_assignment(text, system.components) for text in args.set or [])
     step = quantity(args.step, "time", "step") if args.step is not None else None
     stop = quantity(args.stop, "time", "stop") if args.stop is not None else None
-    out = output_folder(args.out, "--out")
-    run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step, stop=stop,
-                     overrides=overrides, hold_stiffness=args.hold_stiffness)
-    paths = write_system_run(run, out, figure=not args.json)  # --json: numbers only
+    with writing_into(args.out, "--out") as out:
+        run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step,
+                         stop=stop, overrides=overrides, hold_stiffness=args.hold_stiffness)
+        paths = write_system_run(run, out, figure=not args.json)  # --json: numbers only
+    for warning in _warnings(run):
+        print(f"crashfmu system: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(metrics_payload(run), indent=2))
         return 0
     print(f"crashfmu system: {run.system.name} ({run.system.description}); {run.engine}, "
           f"{run.scheme} coupling, step {run.step * 1e3:g} ms")
+    for line in _set_values(run, overrides, args.set or []):
+        print(f"  set: {line}")
     for note in run.notes:
         print(f"  note: {note}")
     from ..systems.metrics import SYSTEM_METRICS
@@ -65,17 +176,39 @@ def _system(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parameter_listing() -> str:
+    """The parameters --set can change in each of the project's systems, with their
+    units and defaults (the .ssp binds its own values on top)."""
+    from ..registry import system_sources
+    from ..systems.run import parameter_tables
+    from ..systems.ssp import load_system_source
+
+    listings: dict[str, list[str]] = {}
+    for source in system_sources():
+        system = load_system_source(source)
+        lines = []
+        for component, table in parameter_tables(system).items():
+            names = ", ".join(f"{n} [{p.unit}]" for n, p in table.items())
+            lines.append(f"  {component}.: {names}")
+        listings.setdefault("\n".join(lines), []).append(system.name)
+    return "\n".join(f"parameters of {', '.join(names)} (--set COMPONENT.PARAM=VALUE):\n"
+                     f"{text}" for text, names in listings.items())
+
+
 def add_parsers(sub: Any) -> None:
     """The ``system`` subcommand."""
     system = sub.add_parser("system", help="run a coupled system (.ssp): vehicle, belt, "
-                                           "airbag and occupant; metrics, CSV and a figure")
+                                           "airbag and occupant; metrics, CSV and a figure",
+                            epilog=_parameter_listing() + "\n\nThe systems, engines, coupling "
+                            "schemes and their error against the step: docs/systems.md",
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     system.add_argument("ssp", metavar="FILE.ssp",
                         help="an SSP 1.0 system, e.g. build/BeltedOccupantTwoWay.ssp")
     system.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
                         help="change a bound parameter (repeatable), e.g. belt.slack=30mm")
     system.add_argument("--step", default=None, metavar="TIME",
                         help="communication step [s or ms]; default the system's (0.1 ms)")
-    system.add_argument("--stop", default=None, metavar="TIME",
+    system.add_argument("--stop-time", "--stop", dest="stop", default=None, metavar="TIME",
                         help="end of the run [s or ms]; default the system's (150 ms)")
     system.add_argument("--engine", choices=("libcosim", "fmpy", "native"), default=None,
                         help="libcosim (applies the .ssp's bindings itself), the project's "

@@ -1,0 +1,79 @@
+"""The package as a user installs it: the wheel, in a fresh virtual environment outside the
+repository, with only what pyproject.toml declares.
+
+The wheel's dependencies come from the package registry through pip as the machine has it
+set up (on CI's fresh machine, the registry itself): a missing dependency fails here, as
+it would for a user. Nothing of the checkout is on the path of the commands run here: they
+run in a folder of their own, with the environment's own ``crashfmu``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.slow
+
+
+def _run(argv: list[str], cwd: Path, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    done = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout, check=False)
+    assert done.returncode == 0, f"{' '.join(argv)}\n{done.stdout}\n{done.stderr}"
+    return done
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh venv with the wheel built from this checkout installed into it."""
+    where = tmp_path_factory.mktemp("wheel")
+    # hatchling is in the test extra: the wheel builds without a download.
+    _run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+          "--no-build-isolation", "--wheel-dir", str(where / "dist"), str(ROOT)], cwd=where)
+    wheel = next((where / "dist").glob("crashfmu-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    for shipped in ("crashfmu/_studies/restitution_over_speed.toml",
+                    "crashfmu/_examples/pulses/synthetic_56kmh.csv",
+                    "crashfmu/_fmu_src/crashpulse/README.md"):
+        assert shipped in names, f"{shipped} is not in {wheel.name}"
+    _run([sys.executable, "-m", "venv", str(where / "venv")], cwd=where)
+    _run([str(where / "venv/bin/python"), "-m", "pip", "install", "--quiet", str(wheel)],
+         cwd=where)
+    return where
+
+
+def test_the_installed_package_is_the_wheel_not_the_checkout(installed: Path) -> None:
+    done = _run([str(installed / "venv/bin/python"), "-c",
+                 "import crashfmu; print(crashfmu.__file__)"], cwd=installed)
+    assert Path(done.stdout.strip()).is_relative_to(installed / "venv")
+
+
+def test_default_commands_run_from_the_wheel(installed: Path) -> None:
+    crashfmu = str(installed / "venv/bin/crashfmu")
+    work = installed / "work"
+    work.mkdir()
+    built = _run([crashfmu, "build", "--out", "build"], cwd=work).stdout
+    assert "BeltedOccupantTwoWay.ssp" in built
+    # libcosim is the default engine: it must come with the package.
+    system = _run([crashfmu, "system", "build/BeltedOccupantTwoWay.ssp"], cwd=work).stdout
+    assert "libcosim, jacobi coupling" in system
+    assert "occupant_peak_deceleration" in system
+    # The README's studies and sample pulses, written out of the wheel.
+    _run([crashfmu, "examples"], cwd=work)
+    assert (work / "studies/restitution_over_speed.toml").is_file()
+    metrics = _run([crashfmu, "metrics", "examples/pulses/synthetic_56kmh.csv",
+                    "--speed", "56km/h", "--cfc", "60"], cwd=work).stdout
+    assert "delta_v" in metrics
+    sweep = _run([crashfmu, "sweep", "studies/restitution_over_speed.toml", "--workers",
+                  "1", "--out", "sweep"], cwd=work).stdout
+    assert "11 cases" in sweep
+    assert "0 failed" in sweep
+    demo = _run([crashfmu, "demo", "--out", "demo"], cwd=work)
+    assert (work / "demo/report.md").is_file(), demo.stdout
