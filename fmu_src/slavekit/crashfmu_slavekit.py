@@ -158,7 +158,10 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                      f"instance was terminated (fmi2Reset it to run again)", Fmi2Status.error)
             return False
         if self.refusal is not None:
-            self.log(self.refusal, Fmi2Status.error)
+            # Each refused step says so (a host sees why its call failed), in words of its
+            # own: the reason was logged once, at initialisation.
+            self.log(f"{self.model_label} refused the step at t = {current_time!r} s: its "
+                     f"parameters were refused at initialisation", Fmi2Status.error)
             return False
         try:
             self.step(current_time, step_size)
