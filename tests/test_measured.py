@@ -260,7 +260,8 @@ def test_cli_on_an_nhtsa_test(tmp_path: Path) -> None:
                 "50km/h", "--cfc", "60")
     assert done.returncode == 0, done.stderr
     crush = next(ln for ln in done.stdout.splitlines() if ln.split()[:1] == ["dynamic_crush"])
-    assert float(crush.split()[1]) == pytest.approx(float(INV.x_max), rel=1e-4)
+    assert crush.split()[2] == "mm"  # people read crush in mm; the JSON has it in m
+    assert float(crush.split()[1]) * 1e-3 == pytest.approx(float(INV.x_max), rel=1e-4)
     assert "does not state the impact speed" in _cli("metrics", str(test)).stderr
 
 

@@ -62,6 +62,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self._table = spec.parameters
         self.refusal: str | None = None  # why this instance refuses to step, if it does
         self.terminated = False  # no step after fmi2Terminate (until a reset)
+        self.refusal_reason = ""  # the same, as a refused step tells it
         self.initialized = False  # fixed parameters are frozen once initialised ...
         self.restoring = False    # ... except while a saved state is put back
         for name, p in spec.parameters.items():
@@ -143,6 +144,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             model = self.build(self._values())
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.refusal = f"{self.model_label} refused its parameters: {error}"
+            self.refusal_reason = f"its parameters were refused ({error})"
             self.log(f"{self.refusal}; every step will be refused", Fmi2Status.error)
         else:
             self.refusal = None
@@ -158,10 +160,10 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                      f"instance was terminated (fmi2Reset it to run again)", Fmi2Status.error)
             return False
         if self.refusal is not None:
-            # Each refused step says so (a host sees why its call failed), in words of its
-            # own: the reason was logged once, at initialisation.
-            self.log(f"{self.model_label} refused the step at t = {current_time!r} s: its "
-                     f"parameters were refused at initialisation", Fmi2Status.error)
+            # Each refused step says why (a host that reads only the failed call's message
+            # learns it), as a refused step: not a copy of initialisation's message.
+            self.log(f"{self.model_label} refused the step at t = {current_time!r} s, as "
+                     f"it refuses every step: {self.refusal_reason}", Fmi2Status.error)
             return False
         try:
             self.step(current_time, step_size)

@@ -7,8 +7,9 @@ import re
 
 from .model.spec import G_STANDARD
 
-__all__ = ["FASTEST_STANDARD_TEST", "KMH", "PLAUSIBLE_BARE", "bare_number_warning", "is_unit",
-           "kind_of_unit", "parse_quantity", "significant"]
+__all__ = ["FASTEST_STANDARD_TEST", "KMH", "PLAUSIBLE_BARE", "bare_number_warning",
+           "delta_v_warning", "for_people", "is_unit", "kind_of_unit", "parse_quantity",
+           "significant"]
 
 #: One km/h in m/s.
 KMH = 1.0 / 3.6
@@ -119,6 +120,49 @@ def bare_number_warning(text: str | float, kind: str, name: str) -> str | None:
     return (f"{name} = {text} has no unit, so it is taken as {value:g} {_SI[kind]}; over "
             f"{limit:g} {_SI[kind]} is unusual for a crash test. If you meant "
             f"{value:g} {_BARE_HINT[kind]}, write {value:g}{_BARE_HINT[kind]}")
+
+
+#: The delta-V of a crash against its impact speed: v0 (1 + e) into a rigid barrier, e up
+#: to about 0.3; less into a car or a deformable barrier (about half for equal masses).
+#: Outside these a unit is likely wrong.
+DELTA_V_RATIO = (0.3, 2.0)
+_SLIPS = ((G_STANDARD, "the acceleration is likely in m/s2, not g"),
+          (1.0 / G_STANDARD, "the acceleration is likely in g, not m/s2"),
+          (1e3, "the time is likely in ms, not s"),
+          (1e-3, "the time is likely in s, not ms"))
+
+
+def delta_v_warning(delta_v: float, v0: float) -> str | None:
+    """A warning when a record's delta-V [m/s] cannot be that of a crash at ``v0`` [m/s],
+    naming the unit slip that explains the ratio best."""
+    if not (v0 > 0.0 and math.isfinite(delta_v)):
+        return None
+    ratio = delta_v / v0
+    low, high = DELTA_V_RATIO
+    if low <= ratio <= high:
+        return None
+    # The slip whose factor brings the ratio nearest to one (in a log sense).
+    factor, slip = min(_SLIPS, key=lambda s: abs(math.log(abs(ratio) / s[0])) if ratio
+                       else math.inf)
+    likely = f"; {slip}" if 0.3 < abs(ratio) / factor < 3.0 else ""
+    return (f"the record's delta-V is {delta_v:.4g} m/s against an impact speed of "
+            f"{v0:.4g} m/s ({ratio:.3g} times it; a crash gives {low:g} to {high:g} times)"
+            f"{likely}: check the units of the file or of --speed")
+
+
+#: The units people read a crash in, for the SI units of the tables (JSON stays in SI).
+_FOR_PEOPLE = {"s": ("ms", 1e3), "m": ("mm", 1e3)}
+
+
+def for_people(value: float, unit: str) -> tuple[float, str, str]:
+    """``value`` [``unit``, SI] as people read a crash: times in ms, lengths in mm, and a
+    speed also in km/h. Returns the value, its unit and a note ("" or "57.85 km/h")."""
+    if unit in _FOR_PEOPLE:
+        shown, factor = _FOR_PEOPLE[unit]
+        return value * factor, shown, ""
+    if unit == "m/s":
+        return value, unit, f"{value * 3.6:.4g} km/h"
+    return value, unit, ""
 
 
 def _example(kind: str) -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..model.parameters import PARAMETERS
-from ..units import PLAUSIBLE_BARE
+from ..units import PLAUSIBLE_BARE, delta_v_warning, for_people
 from .common import fmt, quantity
 
 if TYPE_CHECKING:  # numpy is imported where it is used: crashfmu --version starts fast
@@ -40,9 +40,10 @@ def add_pulse_options(parser: argparse.ArgumentParser, required: bool) -> None:
     group.add_argument("--time-column", default="0", metavar="NAME|N",
                        help="CSV column of time, by header name or 0-based number "
                             "(default 0, the first)")
-    group.add_argument("--accel-column", default="1", metavar="NAME|N",
+    group.add_argument("--accel-column", default=None, metavar="NAME|N",
                        help="CSV column of acceleration, by header name or 0-based number "
-                            "(default 1, the second)")
+                            "(default: the one the header names a, accel or acceleration, "
+                            "else 1, the second)")
     group.add_argument("--channel", default=None, metavar="CODE",
                        help="ISO-MME channel code (or part of it), or NHTSA curve number, "
                             "or NHTSA curves to average, e.g. 93+94 (default: the vehicle's "
@@ -66,11 +67,11 @@ def read_pulse_args(args: argparse.Namespace) -> tuple[Any, float, str, str]:
     from ..pulse.readers import read_pulse
 
     pulse = read_pulse(args.pulse, time_unit=args.time_unit, accel_unit=args.accel_unit,
-                       channel=args.channel, time_column=_column(args.time_column),
+                       channel=args.channel, time_column=_column(args.time_column) or 0,
                        accel_column=_column(args.accel_column))
     if args.flip_sign:
         pulse.acceleration = -pulse.acceleration
-    _check_sign(pulse.time, pulse.acceleration, args.flip_sign)
+    _check_sign(pulse.time, pulse.acceleration, args.flip_sign, pulse.info.get("columns"))
     if args.speed is not None:
         v0, v0_source = quantity(args.speed, "speed", "speed"), "--speed"
     elif pulse.v0 is not None:
@@ -105,13 +106,17 @@ def read_pulse_args(args: argparse.Namespace) -> tuple[Any, float, str, str]:
     return pulse, v0, v0_source, note
 
 
-def _column(text: str) -> str | int:
-    """A CSV column by 0-based number, or by its header name."""
+def _column(text: str | None) -> str | int | None:
+    """A CSV column by 0-based number, or by its header name (None: the reader's choice)."""
+    if text is None:
+        return None
     return int(text) if text.isdigit() else text
 
 
-def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool) -> None:
-    """Refuse a record that speeds the vehicle up: the sign convention is the other one."""
+def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool,
+                columns: str | None = None) -> None:
+    """Refuse a record that speeds the vehicle up: the sign convention is the other one,
+    or (in a CSV of several columns) the column is not the acceleration."""
     import numpy as np
 
     after = time >= 0.0
@@ -121,15 +126,20 @@ def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool) -> No
     if gained > 0.0:
         hint = ("you gave --flip-sign: leave it out, this file is already forward-positive"
                 if flipped else "if the file has deceleration positive, add --flip-sign")
+        if columns:
+            hint += (f"; if the column read is not the acceleration, name it with "
+                     f"--accel-column (the file's columns: {columns})")
         raise ValueError(f"the acceleration is mostly positive (it adds {gained:.3g} m/s "
                          f"toward the barrier), but a frontal crash pulse slows the vehicle "
                          f"and is negative forward-positive; {hint}")
 
 
 def _offset_warning(metrics: Any) -> None:
-    warning = metrics.offset_warning()
-    if warning:
-        print(f"crashfmu: warning: {warning}", file=sys.stderr)
+    """The warnings a record's metrics call for: an offset before impact, and a delta-V no
+    crash at the impact speed has (a unit slip)."""
+    for warning in (metrics.offset_warning(), delta_v_warning(metrics.delta_v, metrics.v0)):
+        if warning:
+            print(f"crashfmu: warning: {warning}", file=sys.stderr)
 
 
 def _static_crush_rows(pulse: Any, metrics: Any, models: dict[str, Any]
@@ -180,9 +190,12 @@ def _metrics(args: argparse.Namespace) -> int:
     print(f"  metrics from time zero; v0 {v0:.5g} m/s ({v0 * 3.6:.5g} km/h) from "
           f"{v0_source}")
     width = max(len(n) for n, *_ in rows)
-    for name, value, unit, meaning in rows:
-        shown = "not in record" if value is None else fmt(value)
-        print(f"  {name:<{width}}  {shown:>13}  {unit:<4} {meaning}")
+    for name, value, si_unit, meaning in rows:  # in ms, mm, km/h beside m/s; JSON in SI
+        shown, unit, note = (None, si_unit, "") if value is None else \
+            for_people(value, si_unit)
+        text = "not in record" if shown is None else fmt(shown)
+        print(f"  {name:<{width}}  {text:>13}  {unit:<4} {meaning}"
+              + (f" ({note})" if note else ""))
     _print_static_crush(crush)
     return 0
 

@@ -9,6 +9,7 @@ import sys
 from typing import Any
 
 from ..registry import MODELS
+from ..units import for_people
 from .common import fmt, quantity, writing_into
 
 __all__ = ["add_parsers"]
@@ -124,14 +125,12 @@ def _limiter_chatter(run: Any) -> str | None:
             f"is beyond the belt model)")
 
 
-def _set_values(run: Any, overrides: dict[str, float], texts: list[str]) -> list[str]:
-    """The values --set gave, in SI with their units, as the user wrote them."""
+def _set_values(run: Any, overrides: dict[str, float]) -> list[str]:
+    """The values --set gave, as the run took them (ms, mm, km/h beside m/s)."""
     lines = []
-    for (name, value), text in zip(overrides.items(), texts, strict=True):
-        written = text.partition("=")[2].strip()
-        unit = _unit_of(run, name)
-        shown = f"{fmt(value)} {unit}".strip()
-        lines.append(f"{name} = {shown}" + (f" ({written})" if written != fmt(value) else ""))
+    for name, value in overrides.items():
+        shown, unit, note = for_people(value, _unit_of(run, name))
+        lines.append(f"{name} = {fmt(shown)} {unit}".strip() + (f" ({note})" if note else ""))
     return lines
 
 
@@ -160,16 +159,17 @@ def _system(args: argparse.Namespace) -> int:
         return 0
     print(f"crashfmu system: {run.system.name} ({run.system.description}); {run.engine}, "
           f"{run.scheme} coupling, step {run.step * 1e3:g} ms")
-    for line in _set_values(run, overrides, args.set or []):
+    for line in _set_values(run, overrides):
         print(f"  set: {line}")
     for note in run.notes:
         print(f"  note: {note}")
     from ..systems.metrics import SYSTEM_METRICS
 
     width = max(len(n) for n in SYSTEM_METRICS)
-    for name, (unit, meaning) in SYSTEM_METRICS.items():
+    for name, (si_unit, meaning) in SYSTEM_METRICS.items():  # ms and mm; JSON in SI
         value = run.metrics[name]
-        shown = "not in run" if value is None else fmt(value)
+        unit = si_unit if value is None else for_people(value, si_unit)[1]
+        shown = "not in run" if value is None else fmt(for_people(value, si_unit)[0])
         print(f"  {name:<{width}}  {shown:>12}  {unit:<3} {meaning}")
     for kind, path in paths.items():
         print(f"  {kind:<4} {path}")

@@ -52,6 +52,7 @@ from ..units import KMH
 from .channel_codes import ChannelCode, ChannelCodeError, parse_channel_code
 
 __all__ = [
+    "ACCELERATION_NAMES",
     "ACCELERATION_UNITS",
     "EV5_FIELDS",
     "NHTSA_SCHEME",
@@ -144,10 +145,48 @@ def _number(text: str) -> float:
     return value
 
 
+#: Header names (without their unit) that say a column is the acceleration, as written by
+#: people and by fmpy (whose CSV of CrashPulse has time, x, v, a, ...).
+ACCELERATION_NAMES = ("a", "acc", "accel", "acceleration", "ax", "a_x", "accel_x",
+                      "acceleration_x", "a_vehicle", "deceleration")
+
+
+def _acceleration_column(header: list[str]) -> int | None:
+    """The one column whose name, less its unit, is an acceleration's; None if no column's
+    or several columns' are."""
+    found = [i for i, title in enumerate(header)
+             if _HEADER_UNIT.sub("", title).strip().strip('"').lower() in ACCELERATION_NAMES]
+    return found[0] if len(found) == 1 else None
+
+
+#: What a crash record's time axis can be [s]: a frontal pulse is over in some 100 ms and
+#: records run from tens of ms before impact to a few hundred after (NHTSA's, -50 to 250
+#: ms or so); none lasts 10 s, and none is over in 5 ms.
+RECORD_DURATION = (5e-3, 10.0)
+
+
+def _check_duration(path: Path, t: np.ndarray, unit_from: str) -> None:
+    """Refuse a time axis no crash record has, with the unit it was likely written in."""
+    if t.size < 2:
+        return
+    duration = float(t[-1] - t[0])
+    shortest, longest = RECORD_DURATION
+    if shortest <= duration <= longest:
+        return
+    likely, factor = ("ms", 1e-3) if duration > longest else ("s", 1e3)
+    fix = (f"--time-unit {likely}" if unit_from == "--time-unit" else
+           f"a header such as 'time [{likely}]'")
+    raise PulseFileError(
+        f"{path}: the record lasts {duration:.4g} s (from {t[0]:.4g} s to {t[-1]:.4g} s), "
+        f"and a crash record lasts between {shortest * 1e3:g} ms and {longest:g} s: the time "
+        f"is likely in {likely} ({duration * factor:.4g} s long then); say so with {fix}")
+
+
 def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                    accel_unit: str | None = None, time_column: str | int = 0,
-                   accel_column: str | int = 1) -> Pulse:
-    """Read a CSV pulse; see the module's notes for the format."""
+                   accel_column: str | int | None = None) -> Pulse:
+    """Read a CSV pulse; see the module's notes for the format. ``accel_column`` None: the
+    column the header names as the acceleration (``ACCELERATION_NAMES``), else the second."""
     path = Path(path)
     text = _text(path)
     lines = [(n, line) for n, line in enumerate(text.splitlines(), start=1)
@@ -175,6 +214,13 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                                     " (the file has no header)"))
         return header.index(column)
 
+    choice_note = ""
+    if accel_column is None:
+        by_name = _acceleration_column(header) if header else None
+        accel_column = 1 if by_name is None else by_name
+        if header and by_name is not None and by_name != 1:
+            choice_note = (f"{path.name}: took column {by_name} ({header[by_name]!r}) as the "
+                           f"acceleration, by its name; --accel-column chooses another")
     ti, ai = index(time_column, "time"), index(accel_column, "acceleration")
     need = max(ti, ai) + 1
     times, accels = [], []
@@ -207,12 +253,14 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                 f"'time [ms]' and 'acceleration [g]'")
         units[what] = _unit(name, table, what, str(path))
     t = np.asarray(times) * units["time"]
+    _check_duration(path, t, "--time-unit" if time_unit else "the header")
     if np.any(np.diff(t) <= 0):
         bad = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise PulseFileError(f"{path} line {rows[bad][0]}: time {times[bad]!r} does not "
                              f"increase on the row before it")
     return Pulse(t, np.asarray(accels) * units["acceleration"], str(path),
-                 channel=header[ai] if header else f"column {ai}")
+                 channel=header[ai] if header else f"column {ai}", choice_note=choice_note,
+                 info={"columns": ", ".join(header)} if header and len(header) > 2 else {})
 
 
 def _header(path: Path, lines: list[str], stop_at_data: bool) -> tuple[dict[str, str], int]:
@@ -301,15 +349,17 @@ def _choose_vehicle_channel(codes: dict[Path, str]) -> tuple[Path | None, str]:
     return chosen, note
 
 
-def _listing(codes: dict[Path, str], most: int = 12) -> str:
+def _listing(codes: dict[Path, str], most: int = 12, *, all_of_them: bool = False) -> str:
     """The channels to choose from, for a message: the vehicle accelerations when there
-    are any (a test can have hundreds of channels), else the first ``most``."""
+    are any (a test can have hundreds of channels), else the first ``most``; with
+    ``all_of_them``, the first ``most`` of ``codes`` whatever they are."""
     def vehicle_acceleration(code: str) -> bool:
         parsed = _parsed(code)
         return parsed is not None and parsed.position == "0" and parsed.dimension == "AC"
 
-    shown = {f: c for f, c in codes.items() if vehicle_acceleration(c)}
-    what = "its vehicle accelerations are" if shown else "the test has"
+    shown = {} if all_of_them else {f: c for f, c in codes.items() if vehicle_acceleration(c)}
+    what = "they are" if all_of_them else \
+        "its vehicle accelerations are" if shown else "the test has"
     shown = shown or codes
     items = [f"{f.name}: {c or '(no code)'}" for f, c in list(shown.items())[:most]]
     more = len(shown) - len(items)
@@ -356,7 +406,13 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
     note = ""
     if channel is not None:
         named = [f for f, c in codes.items() if channel.upper() in c.upper()]
-        chosen = named[0] if named else None
+        exact = [f for f in named if codes[f].upper() == channel.upper()]
+        if len(named) > 1 and not exact:  # never one of several picked silently
+            raise PulseFileError(
+                f"{path}: channel {channel!r} is in {len(named)} channel codes: "
+                f"{_listing({f: codes[f] for f in named}, all_of_them=True)}; give more of "
+                f"the code to name one")
+        chosen: Path | None = (exact or named)[0] if named else None
     else:
         chosen, note = _choose_vehicle_channel(codes)
     if chosen is None:
@@ -731,12 +787,13 @@ def _nhtsa_samples(path: Path, chosen: _NhtsaChannel) -> tuple[np.ndarray, np.nd
 
 def read_pulse(path: str | Path, *, time_unit: str | None = None,
                accel_unit: str | None = None, channel: str | None = None,
-               time_column: str | int = 0, accel_column: str | int = 1) -> Pulse:
+               time_column: str | int = 0, accel_column: str | int | None = None) -> Pulse:
     """Read a pulse file: NHTSA for an .EV5 file or a folder holding one, ISO-MME for a
     .mme file or a folder holding one, CSV otherwise; a .zip of either test; and
     ``nhtsa:NUMBER``, NHTSA's test of that number, downloaded once into the cache.
 
-    ``time_column`` and ``accel_column`` pick CSV columns by header name or 0-based index.
+    ``time_column`` and ``accel_column`` pick CSV columns by header name or 0-based index
+    (``accel_column`` None: see ``read_csv_pulse``).
     """
     if str(path).lower().startswith(NHTSA_SCHEME):
         from .fetch import fetch_nhtsa_test, nhtsa_test_number
