@@ -106,9 +106,13 @@ def _progress_bar(enabled: bool, stop: float) -> Iterator[Callable[[float], None
     if not enabled:
         yield None
         return
+    import shutil
+
     from tqdm import tqdm
 
-    with tqdm(total=stop, unit="s", unit_scale=True, file=sys.stderr,
+    # A terminal of no stated size (a pty of 0 x 0) gets 80 x 24: tqdm would hide the bar.
+    size = shutil.get_terminal_size()
+    with tqdm(total=stop, unit="s", file=sys.stderr, ncols=size.columns, nrows=size.lines,
               desc="FMU, simulated time", bar_format="{desc}: {percentage:3.0f}%|{bar}| "
               "{n:.4g}/{total:.4g} s [{elapsed}<{remaining}]") as bar:
         def update(time: float) -> None:
