@@ -122,14 +122,21 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
         for ax in grid.flat:
             ax.axvline(t_mark * 1000.0, color="k", lw=0.8, ls="--")
     if marks:
-        # Named on an axis of their own above the top panels, written upward, so that
-        # close markers neither collide nor cover the curves.
+        # Named on an axis of their own above the top panels, so that they cover no curve;
+        # written across in two lines (an upright label makes a tall empty band above the
+        # panels), a marker close to the one before it a level higher.
+        span = max(float(t_ref_ms[-1] - t_ref_ms[0]), 1e-12)
+        texts, level, previous = [], 0, None
+        for label, t in sorted(marks.items(), key=lambda item: item[1]):
+            close = previous is not None and (t - previous) * 1000.0 < 0.12 * span
+            level = level + 1 if close else 0
+            texts.append((t * 1000.0, f"{label}\n{t * 1000:.2f} ms" + "\n\n" * level))
+            previous = t
         for ax in grid[0, :]:
             top = ax.secondary_xaxis("top")
-            top.set_xticks([t * 1000.0 for t in marks.values()],
-                           [f"{label} {t * 1000:.2f} ms" for label, t in marks.items()],
-                           rotation=90, fontsize=8)
-    for n, (label, reason) in enumerate((ends or {}).items()):
+            top.set_xticks([t for t, _ in texts], [text for _, text in texts], fontsize=8)
+    taken: list[tuple[float, float]] = []
+    for label, reason in (ends or {}).items():
         rec = series[label]
         t_ms = _column(rec, "time") * 1000.0
         finite = np.flatnonzero(np.isfinite(_column(rec, signals[0])))
@@ -137,13 +144,19 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
             continue
         last = finite[-1]
         y = _column(rec, signals[0])[last] * scale[signals[0]][0]
-        # The text goes toward the middle of the panel, away from the axes' edges.
-        early = t_ms[last] < 0.5 * t_ref_ms[-1]
-        grid[0, 0].annotate(f"{label} ends at {t_ms[last]:.1f} ms:\n{reason}", (t_ms[last], y),
-                            xytext=(24 if early else -12, -30 - 28 * n),
-                            textcoords="offset points",
-                            fontsize=8, ha="left" if early else "right",
-                            arrowprops={"arrowstyle": "->", "lw": 0.8})
+        # Each note where the top panel's curves leave the most room, away from the notes
+        # before it, with its arrow leaving from the side that faces its point: no note
+        # covers a curve or another note, and no arrow crosses its own note.
+        where = _free_spot(grid[0, 0], taken, (t_ms[last], y))
+        taken.append(where)
+        left = where[0] > grid[0, 0].transLimits.transform((t_ms[last], y))[0]
+        grid[0, 0].annotate(f"{label} ends at {t_ms[last]:.1f} ms:\n{reason}",
+                            (t_ms[last], y), xytext=where,
+                            textcoords="axes fraction", fontsize=8, ha="center", va="center",
+                            bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.7",
+                                  "alpha": 0.9},
+                            arrowprops={"arrowstyle": "->", "lw": 0.8,
+                                        "relpos": (0.0, 0.5) if left else (1.0, 0.5)})
     handles, names = grid[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="outside lower center", ncol=min(len(names), 7),
                fontsize=8, frameon=False)
@@ -155,6 +168,33 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+#: A note's box in axes fractions (width, height), and the places it may go.
+_NOTE_BOX = (0.36, 0.2)
+_NOTE_SPOTS = tuple((x, y) for y in (0.84, 0.62, 0.4, 0.18) for x in (0.5, 0.3, 0.7))
+
+
+def _free_spot(ax: Any, taken: list[tuple[float, float]], point: tuple[float, float]
+               ) -> tuple[float, float]:
+    """The centre (axes fractions) of a note's box that covers the fewest samples of the
+    panel's curves, apart from the boxes ``taken``; of equals, the nearest to ``point``."""
+    ax.relim()
+    ax.autoscale_view()
+    samples = np.concatenate([ax.transLimits.transform(np.column_stack(line.get_data()))
+                              for line in ax.get_lines() if len(line.get_xdata())]
+                             or [np.empty((0, 2))])
+    samples = samples[np.all(np.isfinite(samples), axis=1)]
+    target = ax.transLimits.transform(point)
+    w, h = _NOTE_BOX
+
+    def cost(spot: tuple[float, float]) -> tuple[int, float]:
+        inside = np.all(np.abs(samples - spot) < (w / 2, h / 2), axis=1)
+        overlaps = any(abs(spot[0] - x) < w and abs(spot[1] - y) < h for x, y in taken)
+        return (int(inside.sum()) + (10 ** 6 if overlaps else 0),
+                float(np.hypot(*(np.asarray(spot) - target))))
+
+    return min(_NOTE_SPOTS, key=cost)
 
 
 def _label_with_scale(ax: Any, name: str, unit: str) -> None:

@@ -4,6 +4,7 @@ as options."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import zipfile
 from collections.abc import Iterator
@@ -145,8 +146,9 @@ def as_given(args: argparse.Namespace, params: CrashParameters) -> str:
         text = str(raw).strip()
         try:
             float(text)
-        except ValueError:
-            return text  # written with its unit
+        except ValueError:  # written with its unit: shown with a space before it
+            match = re.match(r"^([-+]?[\d.]+(?:[eE][-+]?\d+)?)\s*(\S.*)$", text)
+            return f"{match.group(1)} {match.group(2)}" if match else text
         return f"{text} {unit}".strip()  # a bare number is SI
     case = (f"{shown('mass', 'kg', params.mass)} at {shown('speed', 'm/s', params.speed)}, "
             f"x_max {shown('x_max', 'm', params.x_max)}, ")
