@@ -131,6 +131,14 @@ def test_system_help_lists_the_parameters_and_takes_stop_time(
     assert rows["time_s"][-1] == pytest.approx(0.03)
 
 
+def test_sweep_help_points_to_the_study_docs(capsys: pytest.CaptureFixture[str]) -> None:
+    assert _status(["sweep", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "docs/studies.md" in out
+    assert "crashfmu examples writes them out" in out
+    assert (ROOT / "docs" / "studies.md").is_file()
+
+
 # --------------------------------------------------------- 15: one convention for people
 def test_metrics_print_ms_mm_and_km_per_h_and_json_stays_si(
         capsys: pytest.CaptureFixture[str]) -> None:

@@ -89,7 +89,10 @@ def _build(study: Any) -> str:
 def add_parsers(sub: Any) -> None:
     """The ``sweep`` subcommand."""
     sweep = sub.add_parser("sweep", help="a pulse study (TOML): a parameter grid or design "
-                                         "on Dask, stored so that it resumes")
+                                         "on Dask, stored so that it resumes",
+                           epilog="The study file (its keys, models and metrics), resuming "
+                                  "and the measured throughput: docs/studies.md; two studies "
+                                  "ship in studies/ (crashfmu examples writes them out)")
     sweep.add_argument("study", metavar="STUDY.toml", help="the study file (see studies/)")
     sweep.add_argument("--workers", type=int, default=None, metavar="N",
                        help="worker processes of the local Dask cluster (default: the "
