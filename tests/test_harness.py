@@ -172,7 +172,7 @@ def test_compare_echoes_the_case_as_written_and_names_computations_one_way(
                     "--rebound", "0.387", "--stop-time", "40ms", "--out", str(tmp_path))
     assert done.returncode == 0, done.stderr
     first = done.stdout.splitlines()[0]
-    assert "1500 kg at 1.11 m/s, x_max 11.6mm, v' 0.387 m/s" in first
+    assert "1500 kg at 1.11 m/s, x_max 11.6 mm, v' 0.387 m/s" in first  # unit spaced
     assert "km/h" not in first
     for text in (done.stdout, (tmp_path / "compare.json").read_text(),
                  (tmp_path / "compare.csv").read_text().splitlines()[0]):

@@ -99,13 +99,16 @@ def test_crashfmu_and_pyisomme_agree_on_an_iso_mme_test(tmp_path: Path, which: s
 # -- a real test: NHTSA 10146 -------------------------------------------------------------
 
 def _table(stdout: str) -> dict[str, float]:
-    """The rows of crashfmu metrics' table, name -> value, as a user reads them."""
+    """The rows of crashfmu metrics' table, name -> value, as a user reads them, back in
+    SI (the table has times in ms and lengths in mm)."""
+    to_si = {"ms": 1e-3, "mm": 1e-3}
     rows = {}
     for line in stdout.splitlines():
         parts = line.split()
         if len(parts) >= 2 and parts[0].isidentifier():
             try:
-                rows[parts[0]] = float(parts[1])
+                rows[parts[0]] = float(parts[1]) * to_si.get(parts[2] if len(parts) > 2
+                                                             else "", 1.0)
             except ValueError:
                 continue
     return rows
