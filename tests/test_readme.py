@@ -4,9 +4,9 @@ A block is marked with the command that made it, in a comment just above it:
 ``<!-- output of: crashfmu ARGS (...) -->`` or ``<!-- output of: python (...) -->`` (the
 block's own ``>>>`` lines are run). The test runs the command as a user would, in a folder
 of its own holding ``build/`` (the session's FMUs), and finds every line of the block in
-what it prints, in the same order. Two things are not compared: lines the block leaves out
-(a line ``...``), and the duration a demo step prints (``... 1.4 s``), which depends on the
-machine and its load.
+what it prints, one after another and in the same order. Two things are not compared:
+lines the block leaves out, where it says so with a line ``...``, and the duration a demo
+step prints (``... 1.4 s``), which depends on the machine and its load.
 """
 
 from __future__ import annotations
@@ -36,19 +36,26 @@ def _normal(line: str) -> str:
 
 
 def _in_order(block: list[str], printed: list[str]) -> None:
-    """Every line of ``block`` but ``...`` is a line of ``printed``, in order."""
+    """The lines of ``block`` between its ``...`` lines are runs of consecutive lines of
+    ``printed``, the runs in the block's order: a line the block leaves out is marked."""
     lines = [_normal(line) for line in printed]
-    at = 0
+    runs: list[list[str]] = [[]]
     for line in block:
         if line.strip() == "...":
-            continue
-        want = _normal(line)
-        try:
-            at = lines.index(want, at) + 1
-        except ValueError:
-            near = [ln for ln in lines if ln.split()[:1] == want.split()[:1]][:3]
-            pytest.fail(f"README line not printed (in this order) by its command:\n{want}\n"
-                        f"printed lines that start alike: {near}")
+            runs.append([])
+        else:
+            runs[-1].append(_normal(line))
+    at = 0
+    for run in (r for r in runs if r):
+        found = next((i for i in range(at, len(lines) - len(run) + 1)
+                      if lines[i:i + len(run)] == run), None)
+        if found is None:
+            missing = next((w for w in run if w not in lines[at:]), None)
+            pytest.fail(f"README lines not printed, one after another and in this order, by "
+                        f"their command:\n" + "\n".join(run)
+                        + (f"\n(first line not printed at all: {missing!r})" if missing
+                           else "\n(each is printed, but not as these consecutive lines)"))
+        at = found + len(run)
 
 
 def test_the_readme_marks_its_output_blocks() -> None:
