@@ -51,8 +51,8 @@ def _in_order(block: list[str], printed: list[str]) -> None:
                       if lines[i:i + len(run)] == run), None)
         if found is None:
             missing = next((w for w in run if w not in lines[at:]), None)
-            pytest.fail(f"README lines not printed, one after another and in this order, by "
-                        f"their command:\n" + "\n".join(run)
+            pytest.fail("README lines not printed, one after another and in this order, by "
+                        "their command:\n" + "\n".join(run)
                         + (f"\n(first line not printed at all: {missing!r})" if missing
                            else "\n(each is printed, but not as these consecutive lines)"))
         at = found + len(run)
