@@ -75,11 +75,11 @@ def test_why_the_engines_disagree_on_the_clip_at_56_m_per_s(fmu_dir: Path, tmp_p
     # up to a 3 ms clip. Both say so, and neither clip is the belt's.
     ssp = str(fmu_dir / "BeltedOccupantTwoWay.ssp")
     clips = {}
-    for engine, scheme in (("libcosim", "jacobi"), ("fmpy", "resolved")):
+    for engine, scheme in (("libcosim", "jacobi"), ("fmpy", "jacobi"), ("fmpy", "resolved")):
         assert main(["system", ssp, "--set", "vehicle.speed=56", "--engine", engine,
                      "--scheme", scheme, "--json", "--out", str(tmp_path / engine)]) == 0
         out, err = capsys.readouterr()
-        clips[scheme] = json.loads(out)["metrics"]["occupant_clip_3ms"]["value"]
+        clips[f"{engine} {scheme}"] = json.loads(out)["metrics"]["occupant_clip_3ms"]["value"]
         assert "faster than load_limit / damping = 18 m/s" in err
         assert "the occupant metrics follow those, not the belt" in err
         record = np.genfromtxt(tmp_path / engine / "BeltedOccupantTwoWay.csv",
@@ -89,9 +89,11 @@ def test_why_the_engines_disagree_on_the_clip_at_56_m_per_s(fmu_dir: Path, tmp_p
         lost = record["time_s"] > 0.0095
         runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], taut[lost], [0]]))))[::2]
         assert runs.size == 0 or runs.max() * 1e-4 < 3e-3
-    # What the issue saw: 0 g against 17.4 g (a difference of the schemes' sampling).
-    assert clips["jacobi"] == pytest.approx(0.0, abs=1e-9)
-    assert clips["resolved"] > 10.0
+    # What the issue saw: 0 g against 17.4 g. It is the scheme, not the engine: the fmpy
+    # master's jacobi run gives libcosim's clip (the same scheme, to round-off).
+    assert clips["libcosim jacobi"] == pytest.approx(0.0, abs=1e-9)
+    assert clips["fmpy jacobi"] == pytest.approx(clips["libcosim jacobi"], abs=1e-9)
+    assert clips["fmpy resolved"] > 10.0
     # At the NCAP speed the law holds and the two schemes agree on the clip: both within
     # 1 % (the resolved scheme is three times as accurate at 0.1 ms, docs/systems.md).
     for engine, scheme in (("libcosim", "jacobi"), ("fmpy", "resolved")):
@@ -101,6 +103,8 @@ def test_why_the_engines_disagree_on_the_clip_at_56_m_per_s(fmu_dir: Path, tmp_p
         assert "load_limit / damping" not in err
         clips[scheme] = json.loads(out)["metrics"]["occupant_clip_3ms"]["value"]
     assert clips["jacobi"] == pytest.approx(clips["resolved"], rel=1e-2)
+    print(f"\nclip at 56 km/h: jacobi {clips['jacobi']:.4f} g, resolved "
+          f"{clips['resolved']:.4f} g")
 
 
 # ----------------------------------------------------------------- 8: a coarse system step
