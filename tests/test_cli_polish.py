@@ -335,12 +335,14 @@ def test_the_progress_callback_follows_the_fmus_time(crashpulse: Path) -> None:
 
 
 # ------------------------------------------------------------ 12: a refusal logged once
-def test_a_refused_parameter_is_logged_once(crashpulse: Path,
-                                            capfd: pytest.CaptureFixture[str]) -> None:
-    from fmpy import simulate_fmu
-
-    simulate_fmu(str(crashpulse), start_values={"e": 1.5}, debug_logging=True)
-    printed = [ln for ln in capfd.readouterr().out.splitlines() if "[ERROR]" in ln]
+def test_a_refused_parameter_is_logged_once(crashpulse: Path) -> None:
+    # In a child process: after such a run the host sometimes aborts at exit (a known
+    # defect, see test_readme), which must not take the test session with it.
+    done = subprocess.run([sys.executable, "-c", "from fmpy import simulate_fmu\n"
+                           f"simulate_fmu({str(crashpulse)!r}, start_values={{'e': 1.5}}, "
+                           "debug_logging=True)"], capture_output=True, text=True,
+                          check=False, timeout=120)
+    printed = [ln for ln in done.stdout.splitlines() if "[ERROR]" in ln]
     assert len(printed) == 2  # the initialisation, and the first step refused
     assert "refused its parameters: e = 1.5 is not allowed" in printed[0]
     assert "refused the step at t = 0.0 s" in printed[1]

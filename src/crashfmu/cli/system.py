@@ -192,16 +192,26 @@ def _parameter_listing() -> str:
             lines.append(f"  {component}.: {names}")
         listings.setdefault("\n".join(lines), []).append(system.name)
     return "\n".join(f"parameters of {', '.join(names)} (--set COMPONENT.PARAM=VALUE):\n"
-                     f"{text}" for text, names in listings.items())
+                     f"{text}" for text, names in listings.items()) + (
+        "\n\nThe systems, engines, coupling schemes and their error against the step: "
+        "docs/systems.md")
+
+
+#: Where the system's help lists the parameters: filled in only when the help is shown,
+#: for the listing reads the systems' sources (and a plain run, or --version, need not).
+_LISTING = "{parameters of the systems}"
+
+
+class _ListingFormatter(argparse.RawDescriptionHelpFormatter):
+    def add_text(self, text: str | None) -> None:
+        super().add_text(_parameter_listing() if text == _LISTING else text)
 
 
 def add_parsers(sub: Any) -> None:
     """The ``system`` subcommand."""
     system = sub.add_parser("system", help="run a coupled system (.ssp): vehicle, belt, "
                                            "airbag and occupant; metrics, CSV and a figure",
-                            epilog=_parameter_listing() + "\n\nThe systems, engines, coupling "
-                            "schemes and their error against the step: docs/systems.md",
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
+                            epilog=_LISTING, formatter_class=_ListingFormatter)
     system.add_argument("ssp", metavar="FILE.ssp",
                         help="an SSP 1.0 system, e.g. build/BeltedOccupantTwoWay.ssp")
     system.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
