@@ -1,81 +1,116 @@
-"""``crashfmu sweep``: a pulse study on Dask."""
+"""``crashfmu sweep``: a pulse study on Dask (docs/studies.md).
+
+Exit status: 0 every case ok; 3 some cases failed (stored, with their messages: the count
+and the first messages are printed); 2 the study or an option was refused (nothing ran);
+1 the run failed (a worker or the scheduler lost, a file missing on a worker: what
+finished is kept, and a rerun resumes); 130 interrupted (SIGINT), 143 terminated
+(SIGTERM), what finished kept.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
-from ..model.parameters import PARAMETERS
 from .common import output_folder
 
-__all__ = ["add_parsers"]
+__all__ = ["EXIT_CASES_FAILED", "add_parsers"]
+
+#: Exit status of a study that ran to its end with some cases failed.
+EXIT_CASES_FAILED = 3
 
 
-def _parameter_units(model: str) -> dict[str, str]:
-    """The unit of each parameter a study of ``model`` can vary: CrashPulse's, or for one
-    of the project's systems each component's, as ``component.parameter``."""
-    if model.endswith(".ssp"):
-        from ..registry import system_sources
-        from ..systems.run import parameter_tables
-        from ..systems.ssp import load_system_source
+class _Terminated(BaseException):
+    """SIGTERM, raised where the run is, so that it ends as Ctrl-C does: cleanly."""
 
-        for source in system_sources():
-            system = load_system_source(source)
-            if f"{system.name}.ssp" == Path(model).name:
-                return {f"{c}.{n}": p.unit for c, table in parameter_tables(system).items()
-                        for n, p in table.items()}
-        return {}
-    return {n: p.unit for n, p in PARAMETERS.items()}
+
+def _on_sigterm(_signum: int, _frame: Any) -> None:
+    raise _Terminated
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from ..studies.evaluate import metric_units
-    from ..studies.runner import progress_bar, run_study
+    from ..studies.runner import MAX_CASES, RunFailed, check_size, progress_bar, run_study
     from ..studies.study import load_study
 
+    if args.workers is not None:
+        if args.scheduler is not None:
+            raise ValueError(f"--workers {args.workers} with --scheduler: the cluster at "
+                             f"{args.scheduler} has its own workers; give one or the other")
+        cores = _cores()
+        if not 1 <= args.workers <= cores:
+            raise ValueError(f"--workers {args.workers}: this machine has {cores} cores; "
+                             f"give 1 to {cores} (each worker is a process on one core)")
+    if args.max_cases is not None and args.max_cases < 1:
+        raise ValueError(f"--max-cases {args.max_cases}: give 1 or more")
     study = load_study(args.study)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: give 1 or more worker processes")
+    check_size(study, args.max_cases or MAX_CASES)  # before any folder is made
     out = output_folder(args.out or f"out/sweep/{Path(args.study).stem}", "--out")
     quiet = args.json or not sys.stderr.isatty()
-    result = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
-                       progress=progress_bar(not quiet))
-    rows = result.table.to_pylist()
-    units = {**_parameter_units(study.model), **metric_units(study.model)}
-    failed = [r for r in rows if r["status"] != "ok"]
+    name = f"crashfmu sweep: {args.study} ({study.model})"
+
+    def announce(cases: int, stored: int) -> None:
+        print(f"{name}: {cases:,} cases, {stored:,} stored, {cases - stored:,} to compute",
+              file=sys.stderr, flush=True)
+
+    def warn(message: str) -> None:
+        print(f"crashfmu sweep: warning: {message}", file=sys.stderr, flush=True)
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        result = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
+                           progress=progress_bar(not quiet), max_cases=args.max_cases or
+                           MAX_CASES, announce=announce, warn=warn)
+    except RunFailed as error:
+        print(f"crashfmu sweep: the run failed: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("crashfmu sweep: interrupted; what was finished is kept (run again with the "
+              "same --out to resume)", file=sys.stderr)
+        return 130
+    except _Terminated:
+        print("crashfmu sweep: terminated (SIGTERM); what was finished is kept (run again "
+              "with the same --out to resume)", file=sys.stderr)
+        return 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     written = {"parquet": str(result.path)}
     if args.csv:
-        import pyarrow.csv as pacsv
+        from ..studies.output import write_csv
 
-        csv_path = out / "results.csv"
-        pacsv.write_csv(result.table, csv_path)
-        written["csv"] = str(csv_path)
+        written["csv"] = str(write_csv(result.path, out / "results.csv"))
     if args.plot:
-        from ..figures import study_figure
+        from ..studies.output import study_figures
 
-        for metric in study.metrics:
-            written[f"png {metric}"] = str(study_figure(
-                rows, study.varied(), metric, units, out / f"{metric}.png",
-                title=f"{Path(args.study).stem}: {metric} ({study.model})"))
+        for metric, png in study_figures(study, result.path, out).items():
+            written[f"png {metric}"] = str(png)
+    status = EXIT_CASES_FAILED if result.failed else 0
     if args.json:
-        print(json.dumps({"study": str(args.study), "backend": _build(study),
-                          "cases": len(rows),
+        from ..studies.runner import units_of
+
+        units = units_of(study)
+        print(json.dumps({"study": str(args.study), "cases": result.cases,
                           "computed": result.computed, "skipped": result.skipped,
-                          "failed": len(failed), "seconds": result.seconds,
-                          "units": {m: units.get(m, "") for m in study.metrics},
-                          "files": written}, indent=2))
-        return 0
-    print(f"crashfmu sweep: {args.study} ({study.model}, {_build(study)}): {len(rows)} cases, "
-          f"{result.computed} computed now, {result.skipped} already stored, "
-          f"{len(failed)} failed; {result.seconds:.1f} s")
-    for failure in failed[:5]:
-        print(f"  failed: {failure['message']}")
-    for kind, path in written.items():
-        print(f"  {kind:<8} {path}")
-    return 0
+                          "failed": result.failed, "first_failures": result.failures,
+                          "seconds": result.seconds,
+                          "units": {m: units[m] for m in study.metrics},
+                          "files": written, "exit_status": status}, indent=2))
+        return status
+    from ..studies.output import summary_lines
+
+    print("\n".join(summary_lines(args.study, study, result, written)))
+    return status
 
 
 def _build(study: Any) -> str:
@@ -88,24 +123,36 @@ def _build(study: Any) -> str:
 
 def add_parsers(sub: Any) -> None:
     """The ``sweep`` subcommand."""
-    sweep = sub.add_parser("sweep", help="a pulse study (TOML): a parameter grid or design "
-                                         "on Dask, stored so that it resumes",
-                           epilog="The study file (its keys, models and metrics), resuming "
-                                  "and the measured throughput: docs/studies.md; two studies "
-                                  "ship in studies/ (crashfmu examples writes them out)")
+    from ..studies.runner import MAX_CASES
+
+    sweep = sub.add_parser(
+        "sweep", help="a pulse study (TOML): a parameter grid or design on Dask, stored so "
+                      "that it resumes",
+        description="Run a pulse study (a TOML file; see docs/studies.md): every case of a "
+                    "grid or design over a model's parameters, on a local Dask cluster or "
+                    "an existing one, stored under --out so that a rerun resumes. Exit "
+                    "status: 0 all cases ok, 3 some cases failed (stored), 2 refused, 1 the "
+                    "run failed (rerun to resume), 130 SIGINT, 143 SIGTERM.",
+        epilog="The study file (its keys, models and metrics), resuming and the measured "
+               "throughput: docs/studies.md; the studies that ship in studies/ are written "
+               "out by crashfmu examples")
     sweep.add_argument("study", metavar="STUDY.toml", help="the study file (see studies/)")
     sweep.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of the local Dask cluster (default: the "
-                            "number of cores)")
+                       help="worker processes of the local Dask cluster, at most the "
+                            "number of cores (default: the number of cores)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="an existing Dask cluster's scheduler, e.g. tcp://host:8786 "
-                            "(default: start a local cluster)")
+                            "(default: start a local cluster); its workers need crashfmu")
     sweep.add_argument("--out", default=None, metavar="DIR",
                        help="folder for the results (default out/sweep/STUDY); a rerun "
                             "with the same study resumes there")
+    sweep.add_argument("--max-cases", type=int, default=None, metavar="N",
+                       help=f"run a study of more than {MAX_CASES:,} cases (the default "
+                            f"limit)")
     sweep.add_argument("--plot", action="store_true",
                        help="a figure per metric over the varied parameters")
-    sweep.add_argument("--csv", action="store_true", help="also write results.csv")
+    sweep.add_argument("--csv", action="store_true",
+                       help="also write results.csv (units in the header)")
     sweep.add_argument("--json", action="store_true",
                        help="print a summary as JSON (and no progress bar)")
     sweep.set_defaults(run=_sweep)

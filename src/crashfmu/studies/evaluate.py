@@ -1,40 +1,65 @@
 """Evaluating the cases of a study: what runs on the workers.
 
-A batch of cases goes to one worker process. FMU studies extract the FMU once per worker
-and reuse one instance across its cases (reset between cases); closed-form studies
-evaluate a whole batch at once with the vectorised inversion. A case that fails (a
-parameter out of range, a refused step) comes back with its message and does not stop the
-batch.
+A chunk of cases goes to one worker process as columns of parameter values, and comes
+back as columns: each metric as a float array, each case's status as a mask, the messages
+of the cases that failed by index, and the seconds each case took (``evaluate_chunk``).
+Each model has its evaluator, one function over a whole chunk (``EVALUATORS``):
+
+- the closed form, for the metrics it gives directly (``DIRECT_METRICS``): vectorised over
+  the chunk, no case ever a Python object;
+- the closed form with a metric of the pulse's history (the OLC): the direct metrics
+  vectorised, the history case by case;
+- a CrashPulse FMU: extracted once per worker process, one instance reused across its
+  cases (reset between them);
+- a system (.ssp): its FMUs extracted and instantiated once per worker process.
+
+Two kinds of failure are kept apart. A **case failure** (the model refuses the case's
+parameters, the FMU refuses a step) is that case's result: it fails alone, with the
+model's message, and is stored. A **run failure** (a file missing on the worker, a worker
+out of memory) is not a property of the case: it is raised out of the chunk, so that
+nothing of the chunk is stored and a rerun tries again.
+
+The FMU or .ssp comes as a ``Payload`` (its bytes, sent by the client to every worker) or
+as an absolute path, checked on the worker; never a path relative to the client.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import socket
+import tempfile
 import time
-import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..model.parameters import CALCULATED
-from ..model.spec import G_STANDARD
+from ..model.parameters import CALCULATED, PARAMETERS
+from ..model.spec import G_STANDARD, allowed, out_of_range_message
+from .study import CLOSED_FORM
 
-__all__ = ["DIRECT_METRICS", "direct_metrics", "evaluate_batch", "metric_units"]
+__all__ = ["DIRECT_METRICS", "EVALUATORS", "RUN_FAILURES", "Payload", "direct_metrics",
+           "evaluate_chunk", "evaluate_columns", "metric_units"]
 
 #: Metrics the closed form gives directly, vectorised (name -> unit): the peak deceleration
 #: and delta-V, and every calculated parameter of CrashPulse.
 DIRECT_METRICS = {"peak_deceleration": "g", "delta_v": "m/s",
                   **{name: c.unit for name, c in CALCULATED.items()}}
 
+#: Errors that say the run, not the case, went wrong: raised out of a chunk, never stored.
+RUN_FAILURES: tuple[type[BaseException], ...] = (OSError, ImportError, MemoryError)
+
+_CACHE: dict[str, Any] = {}  # per worker process: files, extracted FMUs, open instances
+
 
 def direct_metrics(inv: Any) -> dict[str, Any]:
     """The ``DIRECT_METRICS`` of a closed-form ``Inversion`` (arrays of its cases)."""
     return {"peak_deceleration": inv.peak_deceleration / G_STANDARD, "delta_v": inv.delta_v,
             **{name: getattr(inv, name) for name in CALCULATED}}
-
-_CACHE: dict[str, Any] = {}  # per worker process: extracted FMUs and open instances
-_NATIVE: dict[tuple[str, str], Any] = {}  # the same, for the C run loop
 
 
 def metric_units(model: str) -> dict[str, str]:
@@ -43,81 +68,145 @@ def metric_units(model: str) -> dict[str, str]:
         from ..systems.metrics import SYSTEM_METRICS
 
         return {name: unit for name, (unit, _) in SYSTEM_METRICS.items()}
+    return {**_pulse_metric_units(), **DIRECT_METRICS}
+
+
+def _pulse_metric_units() -> dict[str, str]:
+    if "pulse units" not in _CACHE:  # the metrics of a pulse, from one pulse of the table
+        from ..closed_form import Inversion
+        from ..pulse.metrics import pulse_metrics
+
+        inv = Inversion(1500.0, 13.89, 0.636, 0.157)
+        t = np.linspace(0.0, 0.12, 1201)
+        _CACHE["pulse units"] = {name: unit for name, _, unit, _
+                                 in pulse_metrics(t, inv.history(t).a, 13.89).rows()}
+    return dict(_CACHE["pulse units"])
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A file the workers need, sent as its bytes: it works on any cluster, whatever the
+    workers' machines and working directories. Written once per worker process."""
+
+    name: str
+    data: bytes
+
+    @classmethod
+    def of(cls, path: str | Path) -> Payload:
+        path = Path(path)
+        return cls(path.name, path.read_bytes())
+
+    @property
+    def digest(self) -> str:
+        return hashlib.sha256(self.data).hexdigest()[:16]
+
+
+def _local_file(source: Payload | str) -> str:
+    """The study's FMU or .ssp as a file on this worker."""
+    if isinstance(source, Payload):
+        key = f"file {source.digest}"
+        if key not in _CACHE:
+            folder = Path(tempfile.mkdtemp(prefix="crashfmu_study_"))
+            target = folder / source.name
+            target.write_bytes(source.data)
+            _CACHE[key] = str(target)
+        return str(_CACHE[key])
+    if not os.path.isabs(source):
+        raise FileNotFoundError(f"{source}: a worker needs an absolute path (or the file's "
+                                f"bytes); a relative one means another folder on each host")
+    if not os.path.isfile(source):
+        raise FileNotFoundError(f"{source}: not found on the worker on "
+                                f"{socket.gethostname()} (pid {os.getpid()})")
+    return source
+
+
+# -- the evaluators: (columns, why, metrics, source, step, stop) -> a chunk's results ------
+
+def _empty(size: int, metrics: list[str], why: np.ndarray) -> dict[str, Any]:
+    ok = np.asarray(why == "", dtype=bool)
+    return {**{m: np.full(size, np.nan) for m in metrics}, "ok": ok,
+            "messages": {int(i): str(why[i]) for i in np.flatnonzero(~ok)},
+            "seconds": np.full(size, np.nan)}
+
+
+def _crash_values(columns: dict[str, np.ndarray], size: int) -> dict[str, np.ndarray]:
+    return {n: np.broadcast_to(np.asarray(columns.get(n, p.default), dtype=float), (size,))
+            for n, p in PARAMETERS.items()}
+
+
+def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[str],
+                 source: Any, step: float, stop: float | None) -> dict[str, Any]:
+    """The closed form: the direct metrics vectorised over the chunk (a value out of range
+    fails its case alone, in the parameter table's words); a metric of the pulse's history
+    case by case, on the closed form sampled at 1e-5 s."""
     from ..closed_form import Inversion
-    from ..pulse.metrics import pulse_metrics
 
-    inv = Inversion(1500.0, 13.89, 0.636, 0.157)
-    t = np.linspace(0.0, 0.12, 1201)
-    rows = {name: unit for name, _, unit, _ in pulse_metrics(t, inv.history(t).a, 13.89).rows()}
-    return {**rows, **DIRECT_METRICS}
-
-
-def _pulse_row(time_s: np.ndarray, accel: np.ndarray, speed: float,
-               wanted: list[str]) -> dict[str, Any]:
-    from ..pulse.metrics import pulse_metrics
-
-    rows = {name: value for name, value, _, _ in pulse_metrics(time_s, accel, speed).rows()}
-    return {name: rows[name] for name in wanted if name in rows}
-
-
-def _closed_form(cases: list[dict[str, Any]], metrics: list[str],
-                 stop: float | None) -> list[dict[str, Any]]:
-    from ..closed_form import Inversion
-    from ..model.parameters import PARAMETERS
-
-    values = {n: np.array([c.get(n, p.default) for c in cases], dtype=float)
-              for n, p in PARAMETERS.items() if n != "g"}
-    out: list[dict[str, Any]] = [{} for _ in cases]
-    try:
-        inv = Inversion(values["mass"], values["speed"], values["x_max"], values["e"])
-    except ValueError:
-        return [_one_closed_form(c, metrics, stop) for c in cases]  # find who is refused
-    direct = direct_metrics(inv)
-    for name in metrics:
-        if name in direct:
-            column = np.broadcast_to(direct[name], values["mass"].shape)
-            for row, value in zip(out, column, strict=True):
-                row[name] = float(value)
-    slow = [m for m in metrics if m not in direct]
-    if slow:  # history-based metrics: the pulse, sampled, case by case
-        for i, case in enumerate(cases):
-            out[i].update(_one_closed_form(case, slow, stop))
+    started = time.perf_counter()
+    size = len(why)
+    out = _empty(size, metrics, why)
+    ok, messages = out["ok"], out["messages"]
+    values = _crash_values(columns, size)
+    for name, p in PARAMETERS.items():
+        if name == "g":
+            continue
+        bad = ok & ~allowed(p, values[name])
+        for i in np.flatnonzero(bad):
+            messages[int(i)] = out_of_range_message(name, float(values[name][i]), PARAMETERS)
+        ok &= ~bad
+    safe = {n: np.where(ok, v, PARAMETERS[n].default) for n, v in values.items()}
+    direct = direct_metrics(Inversion(safe["mass"], safe["speed"], safe["x_max"], safe["e"]))
+    for m in metrics:
+        if m in direct:
+            out[m] = np.where(ok, np.broadcast_to(direct[m], (size,)), np.nan)
+    history = [m for m in metrics if m not in direct]
+    if not history:
+        out["seconds"] = np.full(size, (time.perf_counter() - started) / max(size, 1))
+        return out
+    for i in np.flatnonzero(ok):
+        began = time.perf_counter()
+        try:
+            inv = Inversion(*(float(safe[n][i]) for n in ("mass", "speed", "x_max", "e")))
+            end = stop if stop is not None else 1.5 * float(inv.t_end)
+            t = np.linspace(0.0, end, max(int(end / 1e-5) + 1, 101))
+            found = _pulse_row(t, inv.history(t).a, float(safe["speed"][i]), history)
+        except RUN_FAILURES:
+            raise
+        except Exception as error:  # noqa: BLE001 - this case's failure, and its alone
+            ok[i] = False
+            messages[int(i)] = _first_line(error)
+            continue
+        for m in history:
+            out[m][i] = found.get(m, math.nan)
+        out["seconds"][i] = time.perf_counter() - began
     return out
 
 
-def _one_closed_form(case: dict[str, Any], metrics: list[str],
-                     stop: float | None) -> dict[str, Any]:
-    from ..closed_form import Inversion
-    from ..model.parameters import CrashParameters
+def _pulse_row(time_s: np.ndarray, accel: np.ndarray, speed: float,
+               wanted: list[str]) -> dict[str, float]:
+    from ..pulse.metrics import pulse_metrics
 
-    params = CrashParameters(**{k: v for k, v in case.items() if not k.startswith("__")})
-    inv = Inversion.from_parameters(params)
-    end = stop if stop is not None else 1.5 * params.t_end
-    t = np.linspace(0.0, end, max(int(end / 1e-5) + 1, 101))
-    row = _pulse_row(t, inv.history(t).a, params.speed, metrics)
-    calculated = params.calculated()
-    row.update({m: calculated[m] for m in metrics if m in calculated})
-    if "peak_deceleration" in metrics and "peak_deceleration" not in row:
-        row["peak_deceleration"] = params.peak_deceleration / G_STANDARD
-    return row
+    rows = {name: value for name, value, _, _ in pulse_metrics(time_s, accel, speed).rows()}
+    return {name: math.nan if rows.get(name) is None else float(rows[name])  # type: ignore[arg-type]
+            for name in wanted}
 
 
 def _instance(fmu: str) -> Any:
     from ..fmu.host import FmuInstance
 
-    if fmu not in _CACHE:  # extracted once per worker process, reused for every case
-        _CACHE[fmu] = FmuInstance(fmu, "study")
+    key = f"instance {fmu}"
+    if key not in _CACHE:  # extracted once per worker process, reused for every case
+        _CACHE[key] = FmuInstance(fmu, "study")
     else:
-        _CACHE[fmu].reset()
-    return _CACHE[fmu]
+        _CACHE[key].reset()
+    return _CACHE[key]
 
 
-def _crashpulse(fmu: str, case: dict[str, Any], metrics: list[str], step: float,
-                stop: float | None) -> dict[str, Any]:
-    from ..model.parameters import CALCULATED, CrashParameters
+def _crashpulse_case(fmu: str, case: dict[str, float], metrics: list[str], step: float,
+                     stop: float | None) -> dict[str, float]:
+    from ..model.parameters import CrashParameters
 
     # Checked here first: a case out of range fails with the parameter table's message.
-    params = CrashParameters(**{k: v for k, v in case.items() if not k.startswith("__")})
+    params = CrashParameters(**case)
     inst = _instance(fmu)
     end = stop if stop is not None else 1.5 * params.t_end
     n = round(end / step)
@@ -125,231 +214,124 @@ def _crashpulse(fmu: str, case: dict[str, Any], metrics: list[str], step: float,
     accel = np.empty(n + 1)
     heard = len(inst.messages)
     try:
-        inst.initialize(**{k: v for k, v in case.items() if not k.startswith("__")})
+        inst.initialize(**case)
         accel[0] = inst.get("a")["a"]
         for i in range(1, n + 1):
             inst.step(step)
             accel[i] = inst.get("a")["a"]
+    except RUN_FAILURES:
+        raise
     except Exception as error:  # noqa: BLE001 - reported as the case's failure
         # The FMU said why in its log; a fresh instance serves the next case.
         said = [m.text for m in inst.messages[heard:] if m.status in ("ERROR", "FATAL")]
-        _CACHE.pop(fmu).close()
+        _CACHE.pop(f"instance {fmu}").close()
         raise RuntimeError(said[-1] if said else str(error)) from None
-    row = _pulse_row(t, accel, params.speed, metrics)
+    row = _pulse_row(t, accel, params.speed, [m for m in metrics if m not in CALCULATED])
     wanted = [m for m in metrics if m in CALCULATED]
     if wanted:
         row.update(inst.get(*wanted))
     return row
 
 
-def _system(ssp: str, case: dict[str, Any], metrics: list[str], step: float,
-            stop: float | None) -> dict[str, Any]:
+def _system_case(ssp: str, case: dict[str, float], metrics: list[str], step: float,
+                 stop: float | None) -> dict[str, float]:
     import atexit
 
     from ..systems.master import SystemInstances, system_fmus
     from ..systems.run import check_overrides, metrics_of, with_overrides
 
-    if ssp not in _CACHE:  # extracted and instantiated once per worker process
+    key = f"system {ssp}"
+    if key not in _CACHE:  # extracted and instantiated once per worker process
         opened = system_fmus(ssp)
         bound, fmus = opened.__enter__()
         atexit.register(opened.__exit__, None, None, None)  # the copy goes with the worker
-        _CACHE[ssp] = [bound, fmus, None]
-    bound, fmus, instances = _CACHE[ssp]
+        _CACHE[key] = [bound, fmus, None]
+    bound, fmus, instances = _CACHE[key]
     if instances is None:
-        instances = _CACHE[ssp][2] = SystemInstances(fmus)
+        instances = _CACHE[key][2] = SystemInstances(fmus)
         atexit.register(instances.close)  # runs before the copy is removed (last in, first)
-    values = {k: v for k, v in case.items() if not k.startswith("__")}
-    check_overrides(bound, values)
-    system, _, _ = with_overrides(bound, values)
+    check_overrides(bound, case)
+    system, _, _ = with_overrides(bound, case)
     try:
         record = instances.run(system, step=step, stop=stop, scheme="resolved")
     except Exception:
         # A refused case may leave an instance in error: the next case gets new ones.
         instances.close()
-        _CACHE[ssp][2] = None
+        _CACHE[key][2] = None
         raise
     found = metrics_of(system, record)
-    return {m: found[m] for m in metrics if m in found}
+    return {m: math.nan if found.get(m) is None else float(found[m])  # type: ignore[arg-type]
+            for m in metrics}
 
 
-def _evaluator(model: str, source: str) -> Any:
-    """The function that runs one case of ``source``: in the C run loop for native builds
-    (``_crashpulse_native``, ``_system_native``), else on fmpy."""
-    key = ("native", source)
-    if key not in _NATIVE:
-        from ..fmu.runloop import is_native, runloop_problem
-
-        if model.endswith(".ssp"):
-            from ..systems.fast import fast_problem
-            from ..systems.ssp import read_ssp
-
-            with zipfile.ZipFile(source) as archive:  # are its FMUs native builds?
-                members = set(archive.namelist())
-            system = read_ssp(source)
-            native = all(m in members for m in system.sources.values()) and fast_problem(
-                {c: _member(source, m) for c, m in system.sources.items()}) is None
-        else:
-            native = is_native(source) and runloop_problem() is None
-        _NATIVE[key] = native
-    if model.endswith(".ssp"):
-        return _system_native if _NATIVE[key] else _system
-    return _crashpulse_native if _NATIVE[key] else _crashpulse
-
-
-def _member(archive: str, name: str) -> Path:
-    """A member of an archive, extracted once per worker into a folder of its own."""
-    import atexit
-    import shutil
-    import tempfile
-
-    if ("folder", archive) not in _NATIVE:
-        folder = Path(tempfile.mkdtemp(prefix="crashfmu_members_"))
-        atexit.register(shutil.rmtree, folder, True)
-        _NATIVE[("folder", archive)] = folder
-    target = _NATIVE[("folder", archive)] / name
-    if not target.is_file():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(archive) as opened:
-            target.write_bytes(opened.read(name))
-    return target
-
-
-def _crashpulse_native(fmu: str, case: dict[str, Any], metrics: list[str], step: float,
-                       stop: float | None) -> dict[str, Any]:
-    """``_crashpulse`` in the C run loop: the whole run in one call; the same checks first,
-    the same metrics of the same history, the FMU's own message when it refuses."""
-    from ..fmu.runloop import RunPlan, run_plan
-    from ..model.parameters import CALCULATED, CrashParameters
-
-    values = {k: v for k, v in case.items() if not k.startswith("__")}
-    params = CrashParameters(**values)  # a case out of range fails in the table's words
-    unit = _native_unit(fmu)
-    end = stop if stop is not None else 1.5 * params.t_end
-    n = round(end / step)
-    wanted = [m for m in metrics if m in CALCULATED]
-    plan = RunPlan([unit], values=[(0, k, float(v)) for k, v in values.items()],
-                   columns=[(0, "a"), *((0, m) for m in wanted)])
-    rows = run_plan(plan, n, step)  # RunRefusedError: the FMU's words, the unit made anew
-    t = np.arange(n + 1) * step  # the times of _crashpulse, to the bit
-    needs_pulse = [m for m in metrics if m not in CALCULATED]
-    row = _pulse_row(t, rows[:, 1], params.speed, needs_pulse) if needs_pulse else {}
-    row.update({m: float(rows[-1, 2 + j]) for j, m in enumerate(wanted)})
-    return row
-
-
-def _native_unit(fmu: str) -> Any:
-    import atexit
-
-    from ..fmu.runloop import NativeUnit
-
-    key = ("unit", fmu)
-    if key not in _NATIVE:  # extracted and instantiated once per worker process
-        _NATIVE[key] = NativeUnit(fmu, "study")
-        atexit.register(_NATIVE[key].close)
-    return _NATIVE[key]
-
-
-def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: float,
-                   stop: float | None) -> dict[str, Any]:
-    """``_system`` in the C master: the same checks, scheme and metrics."""
-    import atexit
-
-    from ..systems.fast import FastInstances
-    from ..systems.run import check_overrides, metrics_of, with_overrides
-    from ..systems.ssp import read_ssp
-
-    key = ("system", ssp)
-    if key not in _NATIVE:  # instantiated once per worker process; reset between cases
-        bound = read_ssp(ssp)
-        instances = FastInstances({c: _member(ssp, m) for c, m in bound.sources.items()})
-        atexit.register(instances.close)
-        _NATIVE[key] = (bound, instances)
-    bound, instances = _NATIVE[key]
-    values = {k: v for k, v in case.items() if not k.startswith("__")}
-    check_overrides(bound, values)
-    system, _, _ = with_overrides(bound, values)
-    # A refused case comes back as RunRefusedError; the run loop makes the refusing
-    # instance anew before the next case.
-    record = instances.run(system, step=step, stop=stop, scheme="resolved")
-    found = metrics_of(system, record)
-    return {m: found[m] for m in metrics if m in found}
-
-
-def evaluate_batch(model: str, source: str, batch: list[tuple[str, dict[str, Any]]],
-                   metrics: list[str], step: float, stop: float | None
-                   ) -> list[dict[str, Any]]:
-    """Rows (case id, parameters, metrics, status, message, seconds) for a batch of
-    (case id, case) pairs; ``source`` is the FMU or .ssp the study runs."""
-    started = time.perf_counter()
-    rows: list[dict[str, Any]] = []
-    if model == "closed-form":
-        cases = [case for _, case in batch]
-        good = [i for i, c in enumerate(cases) if "__error__" not in c]
-        results: dict[int, Any] = {}
-        try:
-            for i, found in zip(good, _closed_form([cases[i] for i in good], metrics, stop),
-                                strict=True):
-                results[i] = found
-        except (ValueError, RuntimeError) as error:
-            results = dict.fromkeys(good, error)
-        for i, (cid, case) in enumerate(batch):
-            rows.append(_row(cid, case, results.get(i, ValueError(case.get("__error__")))))
-    else:
-        for cid, case in batch:
-            if "__error__" in case:
-                rows.append(_row(cid, case, ValueError(case["__error__"])))
-                continue
+def _case_by_case(run_case: Callable[..., dict[str, float]]) -> Callable[..., dict[str, Any]]:
+    """An evaluator that runs a chunk's cases one at a time, each failure its own."""
+    def evaluate(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[str],
+                 source: Any, step: float, stop: float | None) -> dict[str, Any]:
+        size = len(why)
+        out = _empty(size, metrics, why)
+        path = _local_file(source)
+        names = list(columns)
+        for i in np.flatnonzero(out["ok"]):
+            began = time.perf_counter()
+            case = {n: float(columns[n][i]) for n in names}
             try:
-                found = _evaluator(model, source)(source, case, metrics, step, stop)
-            except Exception as error:  # noqa: BLE001 - a failed case is a result too
-                rows.append(_row(cid, case, error))
+                found = run_case(path, case, metrics, step, stop)
+            except RUN_FAILURES:
+                raise
+            except Exception as error:  # noqa: BLE001 - this case's failure, and its alone
+                out["ok"][i] = False
+                out["messages"][int(i)] = _first_line(error)
             else:
-                rows.append(_row(cid, case, found))
-    seconds = (time.perf_counter() - started) / max(len(batch), 1)
-    for row in rows:
-        row["seconds"] = seconds
-    return rows
+                for m in metrics:
+                    out[m][i] = found.get(m, math.nan)
+            out["seconds"][i] = time.perf_counter() - began
+        return out
+    return evaluate
 
 
-def _row(cid: str, case: dict[str, Any], found: Any) -> dict[str, Any]:
-    row: dict[str, Any] = {"case_id": cid}
-    row.update({k: v for k, v in case.items() if not k.startswith("__")})
-    if isinstance(found, BaseException):
-        text = str(found) or type(found).__name__
-        row.update(status="failed", message=text.splitlines()[0][:500])
-    else:
-        row.update({k: (math.nan if v is None else float(v)) for k, v in found.items()})
-        row.update(status="ok", message="")
-    return row
+def _first_line(error: BaseException) -> str:
+    text = str(error) or type(error).__name__
+    return text.splitlines()[0][:500]
+
+
+#: The evaluator of each kind of model: "closed-form", "CrashPulse", "system" (any .ssp).
+#: Each takes a chunk as columns and gives its results as columns (``evaluate_chunk``).
+EVALUATORS: dict[str, Callable[..., dict[str, Any]]] = {
+    CLOSED_FORM: _closed_form,
+    "CrashPulse": _case_by_case(_crashpulse_case),
+    "system": _case_by_case(_system_case),
+}
+
+
+def evaluate_chunk(model: str, source: Payload | str, columns: dict[str, np.ndarray],
+                   why: np.ndarray, metrics: list[str], step: float,
+                   stop: float | None) -> dict[str, Any]:
+    """A chunk of a study's cases, evaluated by its model's evaluator.
+
+    Parameters
+    ----------
+    model : the study's model (``CrashPulse``, ``closed-form``, ``NAME.ssp``).
+    source : the FMU or .ssp (a ``Payload`` or an absolute path); unused by the closed form.
+    columns : parameter values, one array per parameter, one entry per case [SI].
+    why : per case, the reason it cannot run ("" when it can), from the study's layout.
+    metrics : the metrics to compute; step, stop : the FMU step and end of run [s].
+
+    Returns
+    -------
+    dict with each metric (float array, NaN where failed), ``ok`` (bool array),
+    ``messages`` ({index: message} of the failed cases) and ``seconds`` (per case).
+
+    Raises
+    ------
+    OSError, ImportError, MemoryError
+        a run failure (``RUN_FAILURES``): nothing of the chunk is a result.
+    """
+    kind = "system" if model.endswith(".ssp") else model
+    return EVALUATORS[kind](columns, why, metrics, source, step, stop)
 
 
 def evaluate_columns(columns: dict[str, np.ndarray], why: np.ndarray,
                      metrics: list[str]) -> dict[str, Any]:
-    """A chunk of a closed-form study, vectorised: the metrics the closed form gives
-    directly (``DIRECT_METRICS``) for every case at once, and for each case its status and
-    message (a parameter out of range fails that case alone, in the table's words)."""
-    from ..closed_form import Inversion
-    from ..model.parameters import PARAMETERS
-    from ..model.spec import allowed, out_of_range_message
-
-    size = len(why)
-    values = {n: np.broadcast_to(np.asarray(columns.get(n, p.default), dtype=float), (size,))
-              for n, p in PARAMETERS.items() if n != "g"}
-    message = np.array(why, dtype=object)
-    ok = message == ""
-    for name, p in PARAMETERS.items():
-        if name == "g":
-            continue
-        v = values[name]
-        bad = ok & ~allowed(p, v)
-        for i in np.flatnonzero(bad):
-            message[i] = out_of_range_message(name, float(v[i]), PARAMETERS)
-        ok &= ~bad
-    safe = {n: np.where(ok, v, PARAMETERS[n].default) for n, v in values.items()}
-    inv = Inversion(safe["mass"], safe["speed"], safe["x_max"], safe["e"])
-    direct = direct_metrics(inv)
-    out: dict[str, Any] = {m: np.where(ok, np.broadcast_to(direct[m], (size,)), np.nan)
-                           for m in metrics}
-    out["ok"] = ok  # the status, as a mask; the messages of the failed cases by index
-    out["messages"] = {int(i): str(message[i]) for i in np.flatnonzero(~ok)}
-    return out
+    """A closed-form chunk of ``DIRECT_METRICS`` (``evaluate_chunk`` of the closed form)."""
+    return _closed_form(columns, why, metrics, None, 0.0, None)

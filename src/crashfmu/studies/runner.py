@@ -1,220 +1,551 @@
-"""Running a study on Dask: batches of cases on worker processes, results stored as they
-come, a rerun resuming where an interrupted one stopped.
+"""Running a study: chunks of cases on Dask workers (or in this process), results streamed
+to Parquet as they come, a rerun resuming where an interrupted one stopped.
 
-Results live under ``--out``: ``study.json`` (the study's fingerprint: a changed study under
-the same folder is refused), ``parts/*.parquet`` (one file per finished batch, written
-atomically), and at the end ``results.parquet``, every case exactly once. A rerun reads the
-parts, skips every case already stored, and computes the rest.
+Results live under ``--out``:
+
+- ``study.json``: the study's fingerprint, text and units, written (atomically) once the
+  study is accepted; a changed study under the same folder is refused.
+- ``parts/*.parquet``: one file per finished chunk, written beside and moved into place.
+- ``results.parquet``: at the end, every case exactly once, in the study's order, with the
+  unit of each column in the schema's metadata.
+- ``.lock``: held (``flock``) while a run writes there; a second run is refused, naming
+  the process that holds it.
+
+A closed-form study of direct metrics run in this process skips the parts: it is
+evaluated a chunk at a time and written straight to ``results.parquet``, once.
+
+Memory is bounded by the chunk size, not by the study's: cases are laid out a chunk at a
+time, at most a few chunks are in flight on the cluster, results go to Parquet as columns
+(never Python rows), a rerun reads only the ids of what is stored, and the final merge
+reads the parts a few at a time.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import socket
 import sys
 import time
-from collections.abc import Callable
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .evaluate import DIRECT_METRICS, evaluate_batch, evaluate_columns, metric_units
-from .study import Study, case_ids
+from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units
+from .study import CLOSED_FORM, Study, StudyError, case_ids
 
-__all__ = ["StudyResult", "run_study"]
+__all__ = ["MAX_CASES", "RunFailed", "StudyResult", "check_size", "estimated_bytes",
+           "progress_bar", "read_results", "run_study", "units_of"]
+
+#: The largest study run without ``--max-cases``: 1e7 cases, about 0.7 GB of results
+#: (a closed-form study of direct metrics runs it in a few seconds; an FMU study of that
+#: size takes days on a few cores).
+MAX_CASES = 10_000_000
+_DIRECT_CHUNK = 500_000   # cases per chunk of direct closed-form metrics
+_CASE_CHUNK = 20          # cases per task of FMU, system and history runs
+_MERGE_CHUNK = 200_000    # rows per row group of results.parquet when merging parts
+_UNITS_KEY = b"crashfmu.units"
+_STUDY_KEY = b"crashfmu.study"
 
 
+class RunFailed(RuntimeError):
+    """Some chunks could not run (a file missing on a worker, a worker or the scheduler
+    lost, a timeout): nothing of them is stored, and a rerun tries them again."""
+
+
+@dataclass
 class StudyResult:
-    """A finished study: its table (a pyarrow Table), where it is stored, what this run
-    did (cases computed now, cases found stored)."""
+    """What a run of a study gave: where its results are, how many cases, computed now or
+    found stored, how many failed and the first messages."""
 
-    def __init__(self, table: Any, path: Path, computed: int, skipped: int,
-                 seconds: float) -> None:
-        self.table, self.path = table, path
-        self.computed, self.skipped, self.seconds = computed, skipped, seconds
+    path: Path
+    cases: int
+    computed: int
+    skipped: int
+    failed: int
+    failures: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def table(self, columns: list[str] | None = None) -> Any:
+        """The results (a pyarrow Table; only ``columns`` if given)."""
+        return read_results(self.path, columns)
 
 
-def _source(study: Study, out: Path) -> str:
-    """The FMU or .ssp the study runs, built into ``out/fmus`` when missing or stale."""
-    if study.model == "closed-form":
+def read_results(path: str | Path, columns: list[str] | None = None) -> Any:
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path, columns=columns)
+
+
+def units_of(study: Study) -> dict[str, str]:
+    """The unit of every column of a study's results ("1": dimensionless)."""
+    metrics = metric_units(study.model)
+    return {"case_id": "", **study.units(), **{m: metrics[m] for m in study.metrics},
+            "status": "", "message": "", "seconds": "s"}
+
+
+def estimated_bytes(study: Study) -> int:
+    """The size of a study's results before compression: 8 bytes a number, and the
+    status and message as dictionary codes."""
+    return study.size * (8 * (2 + len(study.cases_columns()) + len(study.metrics)) + 8)
+
+
+def check_size(study: Study, max_cases: int = MAX_CASES) -> None:
+    """Refuse a study larger than ``max_cases``, with its count and output size."""
+    if study.size > max_cases:
+        size = estimated_bytes(study)
+        raise StudyError(
+            f"{study.path}: {study.size:,} cases (about {_human(size)} of results) is more "
+            f"than the limit of {max_cases:,}; give --max-cases {study.size} to run it "
+            f"anyway, or a coarser grid")
+
+
+def _human(size: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if size < 1000 or unit == "TB":
+            return f"{size:.3g} {unit}"
+        size /= 1000
+    return f"{size:.3g} TB"
+
+
+def _schema(study: Study) -> Any:
+    import pyarrow as pa
+
+    units = units_of(study)
+    fields = [pa.field("case_id", pa.uint64())]
+    fields += [pa.field(n, pa.float64(), metadata={"unit": units[n]})
+               for n in (*study.cases_columns(), *study.metrics)]
+    fields += [pa.field("status", pa.string()), pa.field("message", pa.string()),
+               pa.field("seconds", pa.float64(), metadata={"unit": "s"})]
+    return pa.schema(fields, metadata={_UNITS_KEY: json.dumps(units).encode(),
+                                       _STUDY_KEY: study.fingerprint().encode()})
+
+
+def _table(study: Study, schema: Any, ids: np.ndarray, columns: dict[str, np.ndarray],
+           result: dict[str, Any]) -> Any:
+    """A chunk's results as a table of ``schema``, built from columns: no Python rows."""
+    import pyarrow as pa
+
+    size = len(ids)
+    data = [pa.array(ids, type=pa.uint64())]
+    data += [pa.array(np.asarray(columns[n], dtype=float)) for n in study.cases_columns()]
+    data += [pa.array(np.asarray(result[m], dtype=float)) for m in study.metrics]
+    ok = np.asarray(result["ok"], dtype=bool)
+    # Few distinct strings: built from codes into a dictionary, then plain strings.
+    data.append(pa.DictionaryArray.from_arrays(
+        pa.array((~ok).astype(np.int32)), pa.array(["ok", "failed"])).cast(pa.string()))
+    words = ["", *sorted(set(result["messages"].values()))]
+    code = {w: i for i, w in enumerate(words)}
+    codes = np.zeros(size, dtype=np.int32)
+    for i, text in result["messages"].items():
+        codes[i] = code[text]
+    data.append(pa.DictionaryArray.from_arrays(pa.array(codes),
+                                               pa.array(words)).cast(pa.string()))
+    data.append(pa.array(np.asarray(result["seconds"], dtype=float)))
+    return pa.Table.from_arrays(data, schema=schema)
+
+
+class _Lock:
+    """``out/.lock``, held with flock while a run writes under ``out``: the kernel lets
+    it go when the process ends, however it ends, so a killed run never leaves it held."""
+
+    def __init__(self, out: Path, study: Study) -> None:
+        import fcntl
+
+        self.path = out / ".lock"
+        self.file = open(self.path, "a+")  # noqa: SIM115 - held until release
+        try:
+            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self.file.seek(0)
+            holder = self.file.read().strip() or "another process"
+            self.file.close()
+            raise StudyError(f"{out}: in use by {holder}; wait for it to finish, or give "
+                             f"another --out") from None
+        self.file.truncate(0)
+        self.file.write(f"pid {os.getpid()} on {socket.gethostname()} since "
+                        f"{time.strftime('%Y-%m-%d %H:%M:%S')} ({study.path})\n")
+        self.file.flush()
+
+    def release(self) -> None:
+        import fcntl
+
+        with contextlib.suppress(OSError):
+            self.file.truncate(0)
+            fcntl.flock(self.file, fcntl.LOCK_UN)
+        self.file.close()
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def _recorded_fingerprint(stamp: Path) -> str | None:
+    try:
+        return str(json.loads(stamp.read_text())["fingerprint"])
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, KeyError, TypeError):
+        raise StudyError(f"{stamp}: cannot be read as a study's record; remove the folder "
+                         f"{stamp.parent} to start again") from None
+
+
+def _complete(study: Study, out: Path) -> bool:
+    """True when ``out`` holds this study's finished results (read only: a complete study
+    is readable from a read-only disk)."""
+    import pyarrow.parquet as pq
+
+    path = out / "results.parquet"
+    try:
+        if _recorded_fingerprint(out / "study.json") != study.fingerprint():
+            return False
+        meta = pq.read_metadata(path)
+    except (OSError, StudyError, ValueError):
+        return False
+    recorded = (meta.metadata or {}).get(_STUDY_KEY)
+    return recorded == study.fingerprint().encode() and meta.num_rows == study.size
+
+
+def _source(study: Study, out: Path) -> Payload | str:
+    """The FMU or .ssp the study runs (built into ``out/fmus`` when missing or stale), as
+    its bytes for the workers."""
+    if study.model == CLOSED_FORM:
         return ""
     from ..project import ensure_fmus
 
-    if study.backend == "native":
-        built = ensure_fmus(out / "fmus-native", backend="c")
-    else:
-        built = ensure_fmus(out / "fmus")
-    if study.is_system:
-        name = Path(study.model).name
-        if name not in built:
-            systems = ", ".join(k for k in built if k.endswith(".ssp"))
-            raise ValueError(f"{study.path}: model = {study.model!r} is not one of the "
-                             f"project's systems ({systems})")
-        return str(built[name])
-    return str(built["CrashPulse"])
+    built = ensure_fmus(out / "fmus")
+    return Payload.of(built[Path(study.model).name if study.is_system else "CrashPulse"])
 
 
-def _stored(parts: Path) -> Any:
-    import pyarrow as pa
+def _stored_ids(parts: Path, warn: Callable[[str], None]) -> tuple[list[Path], np.ndarray]:
+    """The parts and the ids they hold (the id column alone is read); a part that cannot
+    be read is set aside (``*.corrupt``), said, and its cases computed again."""
     import pyarrow.parquet as pq
 
-    files = sorted(parts.glob("*.parquet"))
-    if not files:
-        return None
-    return pa.concat_tables([pq.read_table(f) for f in files], promote_options="default")
+    files, ids = [], []
+    for f in sorted(parts.glob("*.parquet")):
+        try:
+            ids.append(pq.read_table(f, columns=["case_id"]).column(0).to_numpy())
+        except (OSError, ValueError) as error:  # pyarrow: ArrowInvalid is a ValueError
+            aside = f.with_suffix(".corrupt")
+            f.replace(aside)
+            warn(f"{f} cannot be read ({str(error).splitlines()[0]}); set aside as "
+                 f"{aside.name}, its cases are computed again")
+            continue
+        files.append(f)
+    return files, (np.concatenate(ids) if ids else np.zeros(0, dtype=np.uint64))
+
+
+def _remove_tmp(out: Path) -> None:
+    for tmp in [*out.glob("*.tmp"), *(out / "parts").glob("*.tmp")]:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def _pending(study: Study, done: np.ndarray, size: int
+             ) -> Iterator[tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]]:
+    """The cases not stored yet, in study order, ``size`` at a time: (ids, columns, why)."""
+    done = np.sort(done)
+    for _, columns, why in study.chunks(size):
+        ids = case_ids(columns)
+        if done.size:
+            at = np.minimum(np.searchsorted(done, ids), done.size - 1)
+            todo = np.flatnonzero(done[at] != ids)
+            if todo.size == 0:
+                continue
+            if todo.size < ids.size:
+                ids, why = ids[todo], why[todo]
+                columns = {k: v[todo] for k, v in columns.items()}
+        yield ids, columns, why
+
+
+def _summary(failed: int, failures: list[str], result: dict[str, Any],
+             ids: np.ndarray, columns: dict[str, np.ndarray]) -> int:
+    """Count a chunk's failed cases; keep the first few messages, with the case."""
+    bad = np.flatnonzero(~np.asarray(result["ok"], dtype=bool))
+    for i in bad[:max(0, 5 - len(failures))]:
+        case = ", ".join(f"{k} = {float(v[i]):.6g}" for k, v in columns.items())
+        failures.append(f"{case}: {result['messages'][int(i)]}")
+    return failed + int(bad.size)
 
 
 def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, batch_size: int | None = None,
-              progress: Callable[[int, int, float], None] | None = None) -> StudyResult:
-    """Run ``study`` on a Dask cluster (a LocalCluster of ``workers`` processes, or the
-    one at ``scheduler``) and store the results under ``out_dir``."""
-    import pyarrow.parquet as pq
-    from dask.distributed import Client, LocalCluster, as_completed
+              progress: Callable[[int, int, float], None] | None = None,
+              max_cases: int = MAX_CASES,
+              announce: Callable[[int, int], None] | None = None,
+              warn: Callable[[str], None] | None = None) -> StudyResult:
+    """Run ``study`` and store its results under ``out_dir``.
 
+    Closed-form studies of direct metrics run in this process unless ``scheduler`` is
+    given; the others on a Dask cluster: a LocalCluster of ``workers`` processes, or the
+    one at ``scheduler``. ``announce(cases, stored)`` is called before anything is
+    computed, ``warn(message)`` for what the user should know (a part set aside).
+
+    Raises
+    ------
+    StudyError
+        the study is refused (too large, another study under ``out_dir``, ``out_dir``
+        in use): nothing was written.
+    RunFailed
+        some chunks could not run; what finished is stored, and a rerun resumes.
+    """
     started = time.perf_counter()
+    warn = warn or (lambda message: print(f"warning: {message}", file=sys.stderr))
+    check_size(study, max_cases)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    units = metric_units(study.model)
-    unknown = [m for m in study.metrics if m not in units]
-    if unknown:
-        raise ValueError(f"{study.path}: metrics {unknown} are not known for {study.model}; "
-                         f"known: {', '.join(units)}")
-    stamp = out / "study.json"
-    fingerprint = study.fingerprint()
-    if stamp.is_file():
-        recorded = json.loads(stamp.read_text()).get("fingerprint")
-        if recorded != fingerprint:
-            raise ValueError(f"{out} holds the results of another study (its study file has "
-                             f"changed); give a new --out, or remove {out} to start again")
-    else:
-        stamp.write_text(json.dumps({"fingerprint": fingerprint, "study": study.text,
-                                     "units": units}, indent=2) + "\n")
-    parts = out / "parts"
-    parts.mkdir(exist_ok=True)
-    columns, why = study.columns()
-    all_ids = case_ids(columns)
-    stored = _stored(parts)
-    done = (np.zeros(0, dtype=np.uint64) if stored is None
-            else stored.column("case_id").to_numpy())
-    todo = np.flatnonzero(~np.isin(all_ids, done))
-    source = _source(study, out)
-    columnar = study.model == "closed-form" and all(m in DIRECT_METRICS for m in study.metrics)
-    if todo.size and columnar and scheduler is None:
-        # Direct closed-form quantities cost less than starting a cluster: evaluated here,
-        # on one core, a chunk at a time (--scheduler still sends them to a cluster).
-        size = batch_size or 200_000
-        finished = 0
-        for i, start in enumerate(range(0, todo.size, size)):
-            chunk = todo[start:start + size]
-            result = evaluate_columns({k: v[chunk] for k, v in columns.items()}, why[chunk],
-                                      list(study.metrics))
-            _store(parts, i, _columns_table(study, columns, all_ids, chunk, result))
-            finished += len(chunk)
-            if progress:
-                progress(finished, int(todo.size), time.perf_counter() - started)
-    elif todo.size:
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        own = None
-        if scheduler is None:
-            # Processes, one thread each: pythonfmu instances share one GIL per process.
-            # The dashboard on a free port, so that two clusters on one machine never
-            # collide over the default one.
-            own = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                               threads_per_worker=1, processes=True,
-                               dashboard_address=":0")
-        client = Client(scheduler if scheduler else own)
-        try:
-            futures: list[Any]
-            if columnar:
-                # Whole chunks evaluated at once: no case is a task, or even a Python object.
-                size = batch_size or 200_000
-                chunks = [todo[i:i + size] for i in range(0, todo.size, size)]
-                futures = [client.submit(evaluate_columns,
-                                         {k: v[chunk] for k, v in columns.items()},
-                                         why[chunk], list(study.metrics), pure=False,
-                                         retries=2) for chunk in chunks]
-            else:
-                cases = study.cases()
-                size = batch_size or 20
-                chunks = [todo[i:i + size] for i in range(0, todo.size, size)]
-                futures = [client.submit(evaluate_batch, study.model, source,
-                                         [(str(all_ids[j]), cases[j]) for j in chunk],
-                                         list(study.metrics), study.step, study.stop,
-                                         pure=False, retries=2) for chunk in chunks]
-            index = {f.key: chunk for f, chunk in zip(futures, chunks, strict=True)}
-            finished = 0
-            for i, future in enumerate(as_completed(futures)):
-                result = future.result()
-                chunk = index[future.key]
-                table = (_columns_table(study, columns, all_ids, chunk, result) if columnar
-                         else _rows_table(study, result, all_ids[chunk]))
-                _store(parts, i, table)
-                finished += len(chunk)
-                if progress:
-                    progress(finished, int(todo.size), time.perf_counter() - started)
-        finally:
-            client.close()
-            if own is not None:
-                own.close()
-    table = _stored(parts)
-    # Every case exactly once, in the study's order: a batch retried after a lost worker
-    # may have been stored twice; the first copy stands.
-    ids = table.column("case_id").to_numpy()
-    if not (ids.size == all_ids.size and np.array_equal(ids, all_ids)):  # else: as it is
-        unique, first = np.unique(ids, return_index=True)
-        order = np.argsort(all_ids)
-        place = np.minimum(np.searchsorted(all_ids[order], unique), len(order) - 1)
-        known = all_ids[order][place] == unique
-        table = table.take(first[known][np.argsort(order[place[known]])])
     path = out / "results.parquet"
-    pq.write_table(table, path.with_suffix(".tmp"))
-    path.with_suffix(".tmp").replace(path)
-    computed, skipped = int(todo.size), len(all_ids) - int(todo.size)
-    return StudyResult(table, path, computed, skipped, time.perf_counter() - started)
+    if _complete(study, out):  # nothing to do, nothing written
+        if announce:
+            announce(study.size, study.size)
+        failed, failures = _count_failures(path)
+        return StudyResult(path, study.size, 0, study.size, failed, failures,
+                           time.perf_counter() - started)
+    out.mkdir(parents=True, exist_ok=True)
+    lock = _Lock(out, study)
+    try:
+        stamp = out / "study.json"
+        recorded = _recorded_fingerprint(stamp)
+        if recorded is not None and recorded != study.fingerprint():
+            raise StudyError(f"{out} holds the results of another study (its study file "
+                             f"has changed); give a new --out, or remove {out} to start "
+                             f"again")
+        source = _source(study, out)
+        if recorded is None:  # accepted: recorded, in one step
+            _write_atomically(stamp, json.dumps(
+                {"fingerprint": study.fingerprint(), "study": study.text,
+                 "units": units_of(study)}, indent=2) + "\n")
+        parts = out / "parts"
+        parts.mkdir(exist_ok=True)
+        _remove_tmp(out)  # left by a killed run: we hold the lock, nobody writes them
+        files, done = _stored_ids(parts, warn)
+        stored = int(np.unique(done).size)
+        if announce:
+            announce(study.size, stored)
+        direct = study.model == CLOSED_FORM and all(m in DIRECT_METRICS
+                                                    for m in study.metrics)
+        try:
+            if direct and scheduler is None and not files:
+                return _direct(study, path, batch_size or _DIRECT_CHUNK, progress, started)
+            computed, failed, failures = _run_parts(
+                study, parts, source, done, stored, workers=workers, scheduler=scheduler,
+                size=batch_size or (_DIRECT_CHUNK if direct else _CASE_CHUNK),
+                progress=progress, started=started)
+            failed, failures = _merge(study, parts, path, failed, failures)
+        finally:
+            _remove_tmp(out)
+        return StudyResult(path, study.size, computed, study.size - computed, failed,
+                           failures, time.perf_counter() - started)
+    finally:
+        lock.release()
 
 
-def _store(parts: Path, index: int, table: Any) -> None:
-    """One finished batch as a Parquet part, written beside and moved into place, so that
+def _direct(study: Study, path: Path, size: int,
+            progress: Callable[[int, int, float], None] | None,
+            started: float) -> StudyResult:
+    """A closed-form study of direct metrics, here, written to ``results.parquet`` once."""
+    import pyarrow.parquet as pq
+
+    from .evaluate import evaluate_columns
+
+    schema = _schema(study)
+    tmp = path.with_name(path.name + ".tmp")
+    failed, failures = 0, []
+    with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+        for start, columns, why in study.chunks(size):
+            ids = case_ids(columns)
+            result = evaluate_columns(columns, why, list(study.metrics))
+            writer.write_table(_table(study, schema, ids, columns, result))
+            failed = _summary(failed, failures, result, ids, columns)
+            if progress:
+                progress(start + len(ids), study.size, time.perf_counter() - started)
+    tmp.replace(path)
+    return StudyResult(path, study.size, study.size, 0, failed, failures,
+                       time.perf_counter() - started)
+
+
+def _store(parts: Path, table: Any) -> None:
+    """One finished chunk as a Parquet part, written beside and moved into place, so that
     a killed run leaves no half file."""
     import pyarrow.parquet as pq
 
-    part = parts / f"part-{time.time_ns()}-{index}.parquet"
-    pq.write_table(table, part.with_suffix(".tmp"))
-    part.with_suffix(".tmp").replace(part)
+    part = parts / f"part-{time.time_ns()}.parquet"
+    tmp = part.with_suffix(".tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(part)
 
 
-def _rows_table(study: Study, rows: list[dict[str, Any]], ids: np.ndarray) -> Any:
+def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarray,
+               stored: int, *, workers: int | None, scheduler: str | None, size: int,
+               progress: Callable[[int, int, float], None] | None,
+               started: float) -> tuple[int, int, list[str]]:
+    """Compute every case not stored, a part per chunk; (cases computed, of them failed,
+    first failure messages). Raises RunFailed after the rest, if some chunks could not
+    run."""
+    schema = _schema(study)
+    pending = _pending(study, done, size)
+    total = study.size - stored
+    computed = failed = 0
+    failures: list[str] = []
+    lost: list[str] = []
+    lost_cases = 0
+    metrics = list(study.metrics)
+
+    def finished(ids: np.ndarray, columns: dict[str, np.ndarray], result: Any) -> None:
+        nonlocal computed, failed
+        _store(parts, _table(study, schema, ids, columns, result))
+        computed += len(ids)
+        failed = _summary(failed, failures, result, ids, columns)
+        if progress:
+            progress(computed + lost_cases, total, time.perf_counter() - started)
+
+    if scheduler is None and study.model == CLOSED_FORM:
+        for ids, columns, why in pending:  # no cluster needed: vectorised, here
+            finished(ids, columns, evaluate_chunk(study.model, source, columns, why,
+                                                  metrics, study.step, study.stop))
+        return computed, failed, failures
+
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    own = None
+    try:
+        if scheduler is None:
+            # Processes, one thread each: pythonfmu instances share one GIL per process.
+            # The dashboard on a free port, so that two clusters never collide over it.
+            own = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                               threads_per_worker=1, processes=True, dashboard_address=":0")
+        client = Client(scheduler if scheduler else own, timeout="20s")
+    except (OSError, TimeoutError) as error:
+        if own is not None:
+            own.close()
+        raise RunFailed(f"cannot reach the Dask scheduler at {scheduler}: "
+                        f"{str(error).splitlines()[0]}") from None
+    try:
+        # The file goes to every worker once, as bytes: no worker reads the client's disk.
+        shared = client.scatter(source, broadcast=True) if source else source
+        in_flight = 2 * max(len(client.scheduler_info().get("workers", {})), 1) + 2
+        index: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+        queue = as_completed()
+
+        def submit() -> bool:
+            task = next(pending, None)
+            if task is None:
+                return False
+            ids, columns, why = task
+            future = client.submit(evaluate_chunk, study.model, shared, columns, why,
+                                   metrics, study.step, study.stop, pure=False, retries=2)
+            index[future.key] = (ids, columns)
+            queue.add(future)
+            return True
+
+        while len(index) < in_flight and submit():
+            pass
+        for future in queue:
+            ids, columns = index.pop(future.key)
+            try:
+                result = future.result()
+            except Exception as error:  # noqa: BLE001 - a run failure: said, not stored
+                lost_cases += len(ids)
+                if len(lost) < 3:
+                    lost.append(f"{type(error).__name__}: {str(error).splitlines()[0]}"
+                                if str(error) else type(error).__name__)
+            else:
+                finished(ids, columns, result)
+            submit()
+    except (OSError, TimeoutError) as error:  # the scheduler went away mid-study
+        raise RunFailed(f"the Dask scheduler was lost ({type(error).__name__}: "
+                        f"{str(error).splitlines()[0] if str(error) else ''}); "
+                        f"{computed} cases were stored: run again with the same --out "
+                        f"to finish") from None
+    finally:
+        with contextlib.suppress(Exception):
+            client.close()
+        if own is not None:
+            with contextlib.suppress(Exception):
+                own.close()
+    if lost:
+        raise RunFailed(f"{lost_cases} cases could not run, and are not stored (run again "
+                        f"with the same --out to retry them): {'; '.join(lost)}")
+    return computed, failed, failures
+
+
+def _merge(study: Study, parts: Path, path: Path, failed: int,
+           failures: list[str]) -> tuple[int, list[str]]:
+    """``results.parquet`` from the parts: every case once (a chunk retried after a lost
+    worker may be stored twice; the first copy stands), in study order, a row group at a
+    time, reading a few parts at a time. Counts the failed cases over the whole study."""
     import pyarrow as pa
+    import pyarrow.parquet as pq
 
-    # Every column in every part: a failed case has no metrics, and pyarrow takes a
-    # table's columns from its first row. The rows keep the batch's order.
-    names = [*study.cases_columns(), *study.metrics, "status", "message", "seconds"]
-    table = pa.Table.from_pylist([{c: r.get(c) for c in names} for r in rows])
-    return table.add_column(0, "case_id", pa.array(ids.astype(np.uint64)))
+    files = sorted(parts.glob("*.parquet"))
+    ids, where_file, where_row = [], [], []
+    for n, f in enumerate(files):
+        found = pq.read_table(f, columns=["case_id"]).column(0).to_numpy()
+        ids.append(found)
+        where_file.append(np.full(found.size, n, dtype=np.int32))
+        where_row.append(np.arange(found.size, dtype=np.int64))
+    all_ids = np.concatenate(ids) if ids else np.zeros(0, dtype=np.uint64)
+    unique, first = np.unique(all_ids, return_index=True)
+    in_file = np.concatenate(where_file)[first] if ids else np.zeros(0, dtype=np.int32)
+    in_row = np.concatenate(where_row)[first] if ids else np.zeros(0, dtype=np.int64)
+    del all_ids, ids, where_file, where_row
+    schema = _schema(study)
+    cache: OrderedDict[int, Any] = OrderedDict()
+
+    def part(n: int) -> Any:
+        if n not in cache:
+            cache[n] = pq.read_table(files[n], schema=schema)
+            while len(cache) > 8:
+                cache.popitem(last=False)
+        cache.move_to_end(n)
+        return cache[n]
+
+    failed, failures = 0, []
+    tmp = path.with_name(path.name + ".tmp")
+    with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+        for _, columns, _ in study.chunks(_MERGE_CHUNK):
+            wanted = case_ids(columns)
+            at = np.minimum(np.searchsorted(unique, wanted), max(unique.size - 1, 0))
+            if unique.size == 0 or np.any(unique[at] != wanted):
+                missing = int(np.sum(unique[at] != wanted)) if unique.size else wanted.size
+                raise RunFailed(f"{missing} cases are not stored under {parts}; run again "
+                                f"with the same --out to compute them")
+            pieces, order = [], []
+            for n in np.unique(in_file[at]):
+                mine = np.flatnonzero(in_file[at] == n)
+                pieces.append(part(int(n)).take(pa.array(in_row[at][mine])))
+                order.append(mine)
+            chunk = pa.concat_tables(pieces).take(pa.array(np.argsort(np.concatenate(order))))
+            writer.write_table(chunk)
+            status = chunk.column("status").to_numpy(zero_copy_only=False)
+            bad = np.flatnonzero(status != "ok")
+            failed += int(bad.size)
+            for i in bad[:max(0, 5 - len(failures))]:
+                values = ", ".join(f"{k} = {float(v[i]):.6g}" for k, v in columns.items())
+                failures.append(f"{values}: {chunk.column('message')[int(i)].as_py()}")
+    tmp.replace(path)
+    return failed, failures
 
 
-def _columns_table(study: Study, columns: dict[str, np.ndarray], ids: np.ndarray,
-                   chunk: np.ndarray, result: dict[str, Any]) -> Any:
-    import pyarrow as pa
+def _count_failures(path: Path) -> tuple[int, list[str]]:
+    """The failed cases of stored results, read a row group at a time."""
+    import pyarrow.parquet as pq
 
-    data: dict[str, Any] = {"case_id": pa.array(ids[chunk])}
-    data.update({name: pa.array(columns[name][chunk]) for name in study.cases_columns()})
-    data.update({m: pa.array(result[m]) for m in study.metrics})
-    # Few distinct strings: built from codes into a dictionary, then plain strings.
-    ok = result["ok"]
-    data["status"] = pa.DictionaryArray.from_arrays(
-        pa.array((~ok).astype(np.int32)), pa.array(["ok", "failed"])).cast(pa.string())
-    words = ["", *sorted(set(result["messages"].values()))]
-    codes = np.zeros(len(chunk), dtype=np.int32)
-    for i, text in result["messages"].items():
-        codes[i] = words.index(text)
-    data["message"] = pa.DictionaryArray.from_arrays(pa.array(codes),
-                                                     pa.array(words)).cast(pa.string())
-    data["seconds"] = pa.array(np.full(len(chunk), np.nan))
-    return pa.table(data)
+    failed, failures = 0, []
+    for batch in pq.ParquetFile(path).iter_batches(columns=["status", "message"]):
+        status = batch.column(0).to_numpy(zero_copy_only=False)
+        bad = np.flatnonzero(status != "ok")
+        failed += int(bad.size)
+        for i in bad[:max(0, 5 - len(failures))]:
+            failures.append(str(batch.column(1)[int(i)].as_py()))
+    return failed, failures
 
 
 def progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
@@ -232,6 +563,3 @@ def progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
         if done >= total:
             bar["bar"].close()
     return update
-
-
-

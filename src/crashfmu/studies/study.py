@@ -3,14 +3,12 @@
 ```toml
 model = "CrashPulse"            # or "closed-form", or a system: "BeltedOccupantTwoWay.ssp"
 metrics = ["peak_deceleration", "t_max", "delta_v", "olc"]
-step = 1e-4                     # communication step for FMU models [s]
-backend = "native"              # which build runs: "native" (C, stepped by the C run loop;
-                                # the default where a C compiler is found) or "python"
+step = 1e-4                     # communication step of FMU and system models [s]
 stop = 0.15                     # end of each run [s] (default: 1.5 t_end, or the system's)
 [fixed]
 mass = 1300.0
 [vary]                          # a full grid over the listed values ...
-speed = [8.0, 10.0, 12.0]
+speed = ["30km/h", "40km/h", "50km/h"]
 e = { from = 0.05, to = 0.5, steps = 10 }
 # [design]                      # ... or a Latin-hypercube / random design over ranges:
 # kind = "lhs"                  #   "lhs" or "random"
@@ -22,9 +20,18 @@ e = "paper"                     # the paper's e(v) fit at each case's speed; out
                                 # 10-50 km/h a case fails ("paper-clamped": the nearest end)
 ```
 
-Values are SI (kg, m/s, m, s). Parameters of a system are named ``component.param``. A
-case is one set of parameter values; its id is a hash of those values, so a rerun knows
-which cases it has already stored.
+A bare number is SI (kg, m/s, m, s); a string carries its unit as on the command line
+("50km/h", "636mm", "120kN/m"). Parameters of a system are named ``component.param``.
+
+``load_study`` checks the whole file before anything runs: every key, every name against
+the model's spec, every type and range, and the conflicts between sections. It raises
+``StudyError``, one line naming the file and the key. A value the model itself refuses
+(``e = 1.5`` in part of a grid) is not an error of the file: that case fails when it runs
+and is stored with the model's message.
+
+A case is one set of parameter values; its id is a hash of those values, so a rerun knows
+which cases it has already stored. Cases are laid out in chunks (``Study.columns(start,
+stop)``), so that no step of a study holds more than a chunk of them.
 """
 
 from __future__ import annotations
@@ -33,33 +40,62 @@ import hashlib
 import json
 import math
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Study", "case_id", "case_ids", "load_study"]
+from ..model.spec import Parameter, close_match
 
-MODELS = ("CrashPulse", "closed-form")
-#: Which build of the FMUs a study runs: native C (the C run loop) or pythonfmu (fmpy).
-BACKENDS = ("native", "python")
+__all__ = ["CLOSED_FORM", "Study", "StudyError", "case_id", "case_ids", "load_study",
+           "study_models"]
+
+#: The closed-form model: CrashPulse's parameters, evaluated by the closed form.
+CLOSED_FORM = "closed-form"
+_KEYS = ("model", "metrics", "step", "stop", "fixed", "vary", "design", "derive")
+_RANGE_KEYS = ("from", "to", "steps")
+_DESIGN_KEYS = ("kind", "samples", "seed")
+_DESIGN_KINDS = ("lhs", "random")
+_PAPER_RULES = ("paper", "paper-clamped")
 
 
-def default_backend() -> str:
-    """``native`` where a C compiler is found, else ``python``."""
-    from ..fmu.native import find_compiler
+class StudyError(ValueError):
+    """A study that cannot be run as written: one line naming the file and the key."""
 
-    try:
-        find_compiler()
-    except RuntimeError:
-        return "python"
-    return "native"
+
+def study_models() -> dict[str, dict[str, Parameter]]:
+    """Every model a study can name, with the parameters it can set: CrashPulse and the
+    closed form (CrashPulse's parameters), and each of the project's systems (each
+    component's parameters, as ``component.param``)."""
+    from ..registry import MODELS, system_sources
+    from ..systems.run import parameter_tables
+    from ..systems.ssp import load_system_source
+
+    crashpulse = MODELS["CrashPulse"].spec.parameters
+    models: dict[str, dict[str, Parameter]] = {"CrashPulse": crashpulse,
+                                               CLOSED_FORM: crashpulse}
+    for source in system_sources():
+        system = load_system_source(source)
+        models[f"{system.name}.ssp"] = {
+            f"{c}.{n}": p for c, table in parameter_tables(system).items()
+            for n, p in table.items()}
+    return models
+
+
+def _kinds(parameters: dict[str, Parameter]) -> dict[str, str]:
+    """The quantity kind (speed, length, ...) of each parameter: which units its values
+    may be written in (``ModelEntry.kinds``, for a system's ``component.param`` too)."""
+    from ..units import kind_of_unit
+
+    return {name: kind_of_unit(p.unit) for name, p in parameters.items()}
 
 
 @dataclass(frozen=True)
 class Study:
-    """A parsed study file (see the module's notes)."""
+    """A checked study file (see the module's notes). Every value is SI."""
 
     path: Path
     model: str
@@ -71,14 +107,22 @@ class Study:
     design: dict[str, Any] = field(default_factory=dict)
     derive: dict[str, Any] = field(default_factory=dict)
     text: str = ""
-    backend: str = "python"  #: which build runs (``BACKENDS``); load_study's default differs
+    parameters: dict[str, Parameter] = field(default_factory=dict, compare=False)
 
     @property
     def is_system(self) -> bool:
         return self.model.endswith(".ssp")
 
+    @property
+    def size(self) -> int:
+        """How many cases the study has (known without laying any of them out)."""
+        if self.design:
+            return int(self.design["samples"])
+        return math.prod(len(v) for v in self.vary.values())
+
     def fingerprint(self) -> str:
-        """What makes two studies the same study: the file's parsed content."""
+        """What makes two studies the same study: the file's checked content, in SI (so
+        "50km/h" and 13.888... are one study)."""
         content = {"model": self.model, "metrics": self.metrics, "step": self.step,
                    "stop": self.stop, "fixed": self.fixed, "vary": self.vary,
                    "design": self.design, "derive": self.derive}
@@ -91,128 +135,354 @@ class Study:
 
     def cases_columns(self) -> list[str]:
         """The parameter columns of the results: fixed, varied, then derived."""
-        names = [*self.fixed, *self.vary, *self.derive]
-        return list(dict.fromkeys(names))
+        return list(dict.fromkeys([*self.fixed, *self.vary, *self.derive]))
+
+    def units(self) -> dict[str, str]:
+        """The unit of each parameter column."""
+        return {name: self.parameters[name].unit for name in self.cases_columns()}
 
     def cases(self) -> list[dict[str, Any]]:
-        """Every case as a dict of its values (the rows of ``columns``); a case that cannot
-        run carries the reason under ``__error__`` and fails with it when it runs."""
+        """Every case as a dict of its values (for small studies and tests); a case that
+        cannot run carries the reason under ``__error__``."""
         columns, why = self.columns()
-        names = list(columns)
         rows: list[dict[str, Any]] = []
         for i, reason in enumerate(why):
-            row: dict[str, Any] = {n: float(columns[n][i]) for n in names}
+            row: dict[str, Any] = {n: float(v[i]) for n, v in columns.items()}
             if reason:
                 row["__error__"] = reason
             rows.append(row)
         return rows
 
-    def columns(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        """Every case as columns of values (the same cases, in the same order, as
-        ``cases``), and for each case the reason it cannot run ("" if it can)."""
+    def chunks(self, size: int) -> Iterator[tuple[int, dict[str, np.ndarray], np.ndarray]]:
+        """The cases in study order, ``size`` at a time: (index of the first, columns,
+        reasons), as ``columns`` gives them."""
+        for start in range(0, self.size, size):
+            columns, why = self.columns(start, min(start + size, self.size))
+            yield start, columns, why
+
+    @cached_property
+    def _design_points(self) -> np.ndarray:
+        """The design's points (samples x varied parameters), drawn once: a design is
+        laid out whole, 8 bytes per value (a grid never is)."""
+        names = list(self.vary)
+        rng = np.random.default_rng(int(self.design["seed"]))
+        samples = int(self.design["samples"])
+        lows = np.array([self.vary[n][0] for n in names])
+        highs = np.array([self.vary[n][1] for n in names])
+        if self.design["kind"] == "lhs":
+            from scipy.stats import qmc
+
+            unit = qmc.LatinHypercube(d=len(names), seed=rng).random(samples)
+        else:
+            unit = rng.random((samples, len(names)))
+        return lows + unit * (highs - lows)
+
+    def columns(self, start: int = 0, stop: int | None = None
+                ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Cases ``start`` to ``stop`` (default: all) as columns of values, in study order,
+        and for each case the reason it cannot run ("" if it can)."""
+        stop = self.size if stop is None else stop
         names = list(self.vary)
         if self.design:
-            points = _design(self.design, self.vary)
-            grid = {n: np.array([p[n] for p in points]) for n in names}
-        else:
-            mesh = np.meshgrid(*(np.asarray(self.vary[n]) for n in names), indexing="ij")
-            grid = {n: m.ravel() for n, m in zip(names, mesh, strict=True)}
-        size = len(next(iter(grid.values())))
-        columns = {**{k: np.full(size, float(v)) for k, v in self.fixed.items()}, **grid}
+            points = self._design_points[start:stop]
+            grid = {n: points[:, j] for j, n in enumerate(names)}
+        else:  # the grid's cases by index (C order: the last varied parameter fastest)
+            shape = tuple(len(self.vary[n]) for n in names)
+            index = np.unravel_index(np.arange(start, stop), shape)
+            grid = {n: np.asarray(self.vary[n], dtype=float)[i]
+                    for n, i in zip(names, index, strict=True)}
+        size = stop - start
+        columns = {**{k: np.full(size, v) for k, v in self.fixed.items()}, **grid}
         why = np.full(size, "", dtype=object)
-        speed_name = "vehicle.speed" if self.is_system else "speed"
-        mass_name = "vehicle.mass" if self.is_system else "mass"
         for name, rule in self.derive.items():
-            if isinstance(rule, dict) and "stiffness" in rule:
-                columns[name] = columns[speed_name] * np.sqrt(columns[mass_name]
-                                                              / float(rule["stiffness"]))
-            elif rule in ("paper", "paper-clamped"):
-                from ..restitution import PAPER_FIT_RANGE_KMH, paper_restitution
+            prefix = name.rpartition(".")[0] + "." if "." in name else ""
 
-                kmh = columns[speed_name] * 3.6
-                columns[name] = paper_restitution(kmh, "clamp")
-                if rule == "paper":
-                    low, high = PAPER_FIT_RANGE_KMH
-                    outside = (kmh < low) | (kmh > high)
-                    columns[name] = np.where(outside, np.nan, columns[name])
-                    for i in np.flatnonzero(outside):
-                        why[i] = (f"speed = {kmh[i]:g} km/h is outside the paper's e(v) "
-                                  f"fit, which crashfmu uses from {low:g} to {high:g} km/h; "
-                                  f"{name} = \"paper-clamped\" holds its end values")
+            def value(param: str) -> np.ndarray:
+                key = prefix + param
+                got = columns.get(key)
+                return np.full(size, self.parameters[key].default) if got is None else got
+
+            if isinstance(rule, dict):
+                columns[name] = value("speed") * np.sqrt(value("mass") / rule["stiffness"])
+                continue
+            from ..restitution import PAPER_FIT_RANGE_KMH, paper_restitution
+
+            kmh = value("speed") * 3.6
+            columns[name] = np.asarray(paper_restitution(kmh, "clamp"), dtype=float)
+            if rule == "paper":
+                low, high = PAPER_FIT_RANGE_KMH
+                outside = (kmh < low) | (kmh > high)
+                columns[name] = np.where(outside, np.nan, columns[name])
+                for i in np.flatnonzero(outside):
+                    why[i] = (f"speed = {kmh[i]:g} km/h is outside the paper's e(v) "
+                              f"fit, which crashfmu uses from {low:g} to {high:g} km/h; "
+                              f"{name} = \"paper-clamped\" holds its end values")
         return columns, why
 
+    def clamped(self, columns: dict[str, np.ndarray]) -> np.ndarray:
+        """Which cases (of ``columns``, results or a chunk) took a clamped e(v): an e
+        derived ``"paper-clamped"`` at a speed outside the fit's range."""
+        from ..restitution import PAPER_FIT_RANGE_KMH
 
-def _design(design: dict[str, Any], ranges: dict[str, list[float]]) -> list[dict[str, float]]:
-    kind = design.get("kind", "lhs")
-    samples = int(design.get("samples", 100))
-    rng = np.random.default_rng(int(design.get("seed", 0)))
-    names = list(ranges)
-    lows = np.array([min(ranges[n]) for n in names])
-    highs = np.array([max(ranges[n]) for n in names])
-    if kind == "lhs":
-        from scipy.stats import qmc
-
-        unit = qmc.LatinHypercube(d=len(names), seed=rng).random(samples)
-    elif kind == "random":
-        unit = rng.random((samples, len(names)))
-    else:
-        raise ValueError(f"[design] kind = {kind!r} is not known: use 'lhs' or 'random'")
-    values = lows + unit * (highs - lows)
-    return [dict(zip(names, map(float, row), strict=True)) for row in values]
+        size = len(next(iter(columns.values()))) if columns else 0
+        mask = np.zeros(size, dtype=bool)
+        low, high = PAPER_FIT_RANGE_KMH
+        for name, rule in self.derive.items():
+            if rule == "paper-clamped":
+                prefix = name.rpartition(".")[0] + "." if "." in name else ""
+                speed = columns.get(prefix + "speed")
+                kmh = (np.full(size, self.parameters[prefix + "speed"].default)
+                       if speed is None else np.asarray(speed)) * 3.6
+                mask |= (kmh < low) | (kmh > high)
+        return mask
 
 
-def _values(name: str, spec: Any) -> list[float]:
-    if isinstance(spec, list) and spec:
-        return [float(v) for v in spec]
-    if isinstance(spec, dict) and {"from", "to"} <= set(spec):
-        steps = int(spec.get("steps", 2))
-        if steps < 1:
-            raise ValueError(f"[vary] {name}: steps must be 1 or more")
-        return [float(v) for v in np.linspace(float(spec["from"]), float(spec["to"]), steps)]
-    raise ValueError(f"[vary] {name} = {spec!r}: give a list of values, or "
-                     f"{{ from = ..., to = ..., steps = ... }}")
+class _Reader:
+    """Reads the values of one study file, each refusal naming the file and the key."""
+
+    def __init__(self, path: Path, kinds: dict[str, str]) -> None:
+        self.path, self.kinds = path, kinds
+
+    def fail(self, key: str, message: str) -> StudyError:
+        return StudyError(f"{self.path}: {key}: {message}")
+
+    def number(self, key: str, value: Any, kind: str) -> float:
+        """A float from a TOML number, or from a string with its unit ("50km/h")."""
+        from ..units import parse_quantity
+
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise self.fail(key, f"{_toml(value)} is not a number; write a number "
+                                 f"(SI) or a string with its unit, e.g. {_example(kind)}")
+        if isinstance(value, str):
+            try:
+                float(value)
+            except ValueError:
+                pass
+            else:  # "12.5": a number in quotes is most likely a slip, not a unit
+                raise self.fail(key, f"{_toml(value)} is a string; write the number "
+                                     f"without quotes ({value.strip()}), or with its unit")
+            try:
+                number = parse_quantity(value, kind, key.rpartition(" ")[2])
+            except ValueError as error:
+                raise self.fail(key, str(error)) from None
+        else:
+            number = float(value)
+        if not math.isfinite(number):
+            raise self.fail(key, f"{_toml(value)} is not allowed: give a finite number")
+        return number
+
+    def integer(self, key: str, value: Any, low: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, f"{_toml(value)} is not allowed: give a whole number "
+                                 f"(>= {low}), without quotes")
+        if value < low:
+            raise self.fail(key, f"{value} is not allowed: give a whole number >= {low}")
+        return value
+
+    def table(self, key: str, value: Any) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"{_toml(value)} is not a table; write [{key}] with one "
+                                 f"name = value a line")
+        return value
+
+    def keys(self, section: str, found: dict[str, Any], known: tuple[str, ...]) -> None:
+        for key in found:
+            if key not in known:
+                raise self.fail(f"{section}{key}" if section else key,
+                                f"no such key{close_match(key, known)}; the keys are "
+                                f"{', '.join(known)}")
+
+
+def _toml(value: Any) -> str:
+    """A value as the study file wrote it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return json.dumps(value) if isinstance(value, str) else repr(value)
+
+
+def _example(kind: str) -> str:
+    return {"speed": '13.89 or "50km/h"', "length": '0.636 or "636mm"',
+            "mass": '1500 or "1.5t"', "time": '1e-4 or "0.1ms"',
+            "stiffness": '8e5 or "800kN/m"', "dimensionless": "0.157"}.get(kind, "1.0")
 
 
 def load_study(path: str | Path) -> Study:
-    """Read and check a study file. Raises ValueError naming the file and what is wrong."""
+    """Read and check a whole study file.
+
+    Raises
+    ------
+    StudyError
+        one line naming the file, the key and what is allowed.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
         data = tomllib.loads(text)
     except FileNotFoundError:
-        raise ValueError(f"{path}: no such study file") from None
+        raise StudyError(f"{path}: no such study file") from None
+    except IsADirectoryError:
+        raise StudyError(f"{path}: is a folder; give a study file (.toml)") from None
     except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(f"{path}: cannot be read ({error})") from None
+        raise StudyError(f"{path}: cannot be read ({error})") from None
     except tomllib.TOMLDecodeError as error:
-        raise ValueError(f"{path}: not a valid TOML study file ({error})") from None
-    model = str(data.get("model", "CrashPulse"))
-    if model not in MODELS and not model.endswith(".ssp"):
-        raise ValueError(f"{path}: model = {model!r} is not known: use CrashPulse, "
-                         f"closed-form, or a system such as BeltedOccupantTwoWay.ssp")
+        raise StudyError(f"{path}: not a valid TOML study file ({error})") from None
+    read = _Reader(path, {})
+    read.keys("", data, _KEYS)
+
+    models = study_models()
+    model = data.get("model", "CrashPulse")
+    if not isinstance(model, str) or model not in models:
+        raise read.fail("model", f"{_toml(model)} is not known{close_match(str(model), models)}"
+                                 f"; the models are {', '.join(models)}")
+    parameters = models[model]
+    read.kinds = _kinds(parameters)
+
+    def parameter(section: str, name: str) -> str:
+        if name not in parameters:
+            raise read.fail(f"[{section}] {name}", f"no such parameter of {model}"
+                            f"{close_match(name, parameters)}; its parameters are "
+                            f"{', '.join(parameters)}")
+        return name
+
+    from .evaluate import metric_units
+
+    units = metric_units(model)
     metrics = data.get("metrics")
     if not (isinstance(metrics, list) and metrics and all(isinstance(m, str) for m in metrics)):
-        raise ValueError(f"{path}: metrics must be a list of metric names, e.g. "
-                         f"[\"peak_deceleration\", \"olc\"]")
-    vary = {name: _values(name, spec) for name, spec in data.get("vary", {}).items()}
-    if not vary:
-        raise ValueError(f"{path}: [vary] names no parameter to vary")
-    step = float(data.get("step", 1e-4))
-    if not (step > 0 and math.isfinite(step)):
-        raise ValueError(f"{path}: step = {step!r} s must be a finite number > 0")
-    stop = data.get("stop")
-    if model == "closed-form" and "backend" in data:
-        raise ValueError(f"{path}: backend = {data['backend']!r} does not apply: the closed "
-                         f"form runs no FMU (leave it out, or name an FMU model)")
-    backend = str(data.get("backend", default_backend()))
-    if backend not in BACKENDS:
-        raise ValueError(f"{path}: backend = {backend!r} is not known: use "
-                         f"{' or '.join(repr(b) for b in BACKENDS)}")
-    return Study(path=path, model=model, metrics=tuple(metrics), step=step,
-                 stop=None if stop is None else float(stop),
-                 fixed={k: float(v) for k, v in data.get("fixed", {}).items()},
-                 vary=vary, design=dict(data.get("design", {})),
-                 derive=dict(data.get("derive", {})), text=text,
-                 backend=backend if model != "closed-form" else "python")
+        raise read.fail("metrics", f"{_toml(metrics) if metrics is not None else 'missing'}:"
+                                   f" give a list of metric names, e.g. "
+                                   f"[\"peak_deceleration\", \"olc\"]")
+    for m in metrics:
+        if m not in units:
+            raise read.fail("metrics", f"{m}: no such metric of {model}"
+                                       f"{close_match(m, units)}; its metrics are "
+                                       f"{', '.join(units)}")
+        if metrics.count(m) > 1:
+            raise read.fail("metrics", f"{m} is listed twice")
+
+    fmu = model != CLOSED_FORM
+    for key in ("step", "stop"):
+        if key in data and not fmu:
+            raise read.fail(key, f"has no meaning for the closed form (its histories are "
+                                 f"sampled at 1e-5 s, to 1.5 t_end); remove it, or use "
+                                 f"model = \"CrashPulse\"")
+    step = read.number("step", data.get("step", 1e-4), "time")
+    stop_raw = data.get("stop")
+    stop = None if stop_raw is None else read.number("stop", stop_raw, "time")
+    for key, value in (("step", step), ("stop", stop)):
+        if value is not None and not value > 0:
+            raise read.fail(key, f"{value:g} s is not allowed: give a time > 0 s")
+    if stop is not None and step > stop:
+        raise read.fail("step", f"{step:g} s is longer than stop = {stop:g} s")
+
+    fixed: dict[str, float] = {}
+    for name, value in read.table("fixed", data.get("fixed", {})).items():
+        fixed[parameter("fixed", name)] = read.number(f"[fixed] {name}", value,
+                                                      read.kinds[name])
+
+    design_raw = read.table("design", data.get("design", {}))
+    read.keys("[design] ", design_raw, _DESIGN_KEYS)
+    design: dict[str, Any] = {}
+    if design_raw:
+        kind = design_raw.get("kind", "lhs")
+        if kind not in _DESIGN_KINDS:
+            raise read.fail("[design] kind", f"{_toml(kind)} is not known; use "
+                                             f"{' or '.join(map(_toml, _DESIGN_KINDS))}")
+        if "samples" not in design_raw:
+            raise read.fail("[design] samples", "missing: say how many cases to draw")
+        design = {"kind": kind,
+                  "samples": read.integer("[design] samples", design_raw["samples"], 1),
+                  "seed": read.integer("[design] seed", design_raw.get("seed", 0), 0)}
+
+    vary_raw = read.table("vary", data.get("vary", {}))
+    if not vary_raw:
+        raise read.fail("[vary]", "names no parameter to vary")
+    vary: dict[str, list[float]] = {}
+    for name, spec in vary_raw.items():
+        key = f"[vary] {parameter('vary', name)}"
+        if name in fixed:
+            raise read.fail(key, "is also in [fixed]; a parameter is either fixed or varied")
+        vary[name] = _vary_values(read, key, name, spec, bool(design))
+
+    derive: dict[str, Any] = {}
+    for name, rule in read.table("derive", data.get("derive", {})).items():
+        key = f"[derive] {parameter('derive', name)}"
+        for section, names in (("fixed", fixed), ("vary", vary)):
+            if name in names:
+                raise read.fail(key, f"is also in [{section}]; a derived parameter takes "
+                                     f"its values from its rule alone")
+        param = name.rpartition(".")[2]
+        prefix = name[:len(name) - len(param)]
+        if param == "x_max" and isinstance(rule, dict):
+            read.keys(f"{key}.", rule, ("stiffness",))
+            if "stiffness" not in rule:
+                raise read.fail(key, "give { stiffness = K } (N/m): x_max = v sqrt(m / K)")
+            stiffness = read.number(f"{key}.stiffness", rule["stiffness"], "stiffness")
+            if not stiffness > 0:
+                raise read.fail(f"{key}.stiffness", f"{stiffness:g} N/m is not allowed: "
+                                                    f"give a stiffness > 0 N/m")
+            derive[name] = {"stiffness": stiffness}
+        elif param == "e" and rule in _PAPER_RULES:
+            derive[name] = rule
+        else:
+            rules = {"x_max": "{ stiffness = K }",
+                     "e": " or ".join(map(_toml, _PAPER_RULES))}
+            allowed = "; ".join(f"{prefix}{p} = {r}" for p, r in rules.items())
+            raise read.fail(key, f"{_toml(rule)} is not a derive rule crashfmu knows; the "
+                                 f"rules are {allowed}")
+        needs = ("speed", "mass") if param == "x_max" else ("speed",)
+        for used in needs:
+            if prefix + used not in parameters:
+                raise read.fail(key, f"needs {prefix}{used}, which {model} does not have")
+            if prefix + used in derive:
+                raise read.fail(key, f"needs {prefix}{used}, which is itself derived")
+    return Study(path=path, model=model, metrics=tuple(metrics), step=step, stop=stop,
+                 fixed=fixed, vary=vary, design=design, derive=derive, text=text,
+                 parameters=parameters)
+
+
+def _vary_values(read: _Reader, key: str, name: str, spec: Any, design: bool) -> list[float]:
+    """A varied parameter's values: the grid's values, or a design's [low, high]."""
+    kind = read.kinds[name]
+    if isinstance(spec, list):
+        if not spec:
+            raise read.fail(key, "[] gives no value; list at least one")
+        values = [read.number(f"{key}[{i}]", v, kind) for i, v in enumerate(spec)]
+        if design:
+            raise read.fail(key, "a [design] draws from ranges: write "
+                                 "{ from = ..., to = ... } (a list is for a grid)")
+        seen: set[float] = set()
+        for v in values:
+            if v in seen:
+                raise read.fail(key, f"{v:g} is listed twice (the same cases twice)")
+            seen.add(v)
+        return values
+    if isinstance(spec, dict):
+        read.keys(f"{key}.", spec, _RANGE_KEYS)
+        for needed in ("from", "to"):
+            if needed not in spec:
+                raise read.fail(key, f"{needed} is missing; write "
+                                     f"{{ from = ..., to = ..., steps = ... }}")
+        low = read.number(f"{key}.from", spec["from"], kind)
+        high = read.number(f"{key}.to", spec["to"], kind)
+        if design:
+            if "steps" in spec:
+                raise read.fail(f"{key}.steps", "has no meaning in a [design], which "
+                                                "draws [design] samples cases")
+            if not high >= low:
+                raise read.fail(key, f"from = {low:g} is above to = {high:g}")
+            return [low, high]
+        if "steps" not in spec:
+            raise read.fail(f"{key}.steps", "missing: say how many values from from to to")
+        steps = read.integer(f"{key}.steps", spec["steps"], 1)
+        if steps == 1 and low != high:
+            raise read.fail(f"{key}.steps", "1 gives from alone; give 2 or more, or list "
+                                            "the one value")
+        if steps > 1 and low == high:
+            raise read.fail(key, f"from = to = {low:g} gives the same case {steps} times")
+        return [float(v) for v in np.linspace(low, high, steps)]
+    raise read.fail(key, f"{_toml(spec)}: give a list of values, or "
+                         f"{{ from = ..., to = ..., steps = ... }}")
 
 
 _MASK = (1 << 64) - 1

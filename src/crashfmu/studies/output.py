@@ -1,0 +1,190 @@
+"""What a study shows people: the summary it prints, results.csv with units in its header,
+and a figure per metric with names people read, units (dimensionless marked), speeds
+also in km/h, and the cases that took a clamped e(v) marked."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .runner import units_of
+
+if TYPE_CHECKING:
+    from .runner import StudyResult
+    from .study import Study
+
+__all__ = ["column_header", "label", "study_figures", "summary_lines", "write_csv"]
+
+#: Names people read, for the metrics and parameters of studies (the rest: the name
+#: with its underscores as spaces).
+NAMES = {
+    "peak_deceleration": "Peak deceleration", "delta_v": "Delta-V",
+    "t_m": "Time of zero velocity", "dynamic_crush": "Dynamic crush",
+    "static_crush": "Static crush", "rebound_velocity": "Rebound velocity",
+    "restitution": "Restitution (from the pulse)", "t_separation": "Separation time",
+    "clip_3ms": "3 ms clip", "average_square_wave": "Average square wave",
+    "equivalent_square_wave": "Equivalent square wave (ESW)",
+    "tesw_start": "Tipped ESW at t = 0", "tesw_end": "Tipped ESW at t_m",
+    "olc": "Occupant load criterion (OLC)", "v0": "Velocity at time zero",
+    "k": "Loading stiffness k", "k_unload": "Unloading stiffness",
+    "omega": "Loading circular frequency", "omega_unload": "Unloading circular frequency",
+    "t_max": "Time of maximum crush", "t_end": "Separation time (closed form)",
+    "C": "Residual crush C", "v_rebound": "Rebound velocity (closed form)",
+    "occupant_peak_deceleration": "Occupant peak deceleration",
+    "occupant_clip_3ms": "Occupant 3 ms clip", "max_excursion": "Occupant excursion",
+    "peak_belt_force": "Peak belt force", "belt_engage_time": "Belt engage time",
+    "vehicle_max_crush": "Vehicle crush", "ride_down_efficiency": "Ride-down efficiency",
+    "mass": "Mass", "speed": "Impact speed", "x_max": "Maximum crush x_max",
+    "e": "Coefficient of restitution e", "g": "Gravity along the impact axis",
+    "slack": "Belt slack", "stiffness": "Belt stiffness", "damping": "Belt damping",
+    "load_limit": "Load limit", "fire_time": "Pretensioner fire time",
+    "pretension": "Pretension",
+}
+_KMH = 3.6  # km/h per m/s
+
+
+def label(name: str, unit: str) -> str:
+    """``Peak deceleration [g]``; a dimensionless quantity says so; a system's parameter
+    names its component (``Belt slack (belt) [m]``)."""
+    component, _, param = name.rpartition(".")
+    text = NAMES.get(param, param.replace("_", " "))
+    if component and component.lower() not in text.lower():
+        text += f" ({component})"
+    return f"{text} [{unit}]" if unit not in ("", "1") else f"{text} (dimensionless)"
+
+
+def column_header(name: str, unit: str) -> str:
+    """A CSV column's header: ``peak_deceleration [g]``, ``e [1]``; ids and text bare."""
+    return f"{name} [{unit}]" if unit else name
+
+
+def write_csv(results: Path, path: Path) -> Path:
+    """results.parquet as CSV, a row group at a time, units in the header."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    source = pq.ParquetFile(results)
+    schema = source.schema_arrow
+    units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
+    headers = [column_header(n, units[n]) for n in schema.names]
+    tmp = path.with_name(path.name + ".tmp")
+    renamed = pa.schema([f.with_name(h) for f, h in zip(schema, headers, strict=True)])
+    with pacsv.CSVWriter(tmp, renamed) as writer:
+        for batch in source.iter_batches():
+            writer.write_batch(pa.RecordBatch.from_arrays(batch.columns, schema=renamed))
+    tmp.replace(path)
+    return path
+
+
+def summary_lines(study_path: str, study: Study, result: StudyResult,
+                  written: dict[str, str]) -> list[str]:
+    """The summary ``crashfmu sweep`` prints: counts, the first failures, the files."""
+    lines = [f"crashfmu sweep: {study_path} ({study.model}): {result.cases:,} cases, "
+             f"{result.computed:,} computed now, {result.skipped:,} already stored, "
+             f"{result.failed:,} failed; {result.seconds:.1f} s"]
+    if result.failed:
+        lines.append(f"  {result.failed:,} cases failed (stored with their messages; exit "
+                     f"status 3); the first:")
+        lines += [f"    {message}" for message in result.failures]
+    width = max(len(k) for k in written)
+    lines += [f"  {kind:<{width}}  {path}" for kind, path in written.items()]
+    return lines
+
+
+#: Above this many cases a figure draws a sample of them (a figure shows no more).
+_FIGURE_CASES = 200_000
+
+
+def study_figures(study: Study, results: Path, out: Path) -> dict[str, Path]:
+    """A figure per metric of a study over what it varied, as ``out/METRIC.png``."""
+    import pyarrow.parquet as pq
+
+    names = [*study.cases_columns(), *study.metrics, "status"]
+    table = pq.read_table(results, columns=list(dict.fromkeys(names)))
+    if table.num_rows > _FIGURE_CASES:
+        keep = np.random.default_rng(0).choice(table.num_rows, _FIGURE_CASES, replace=False)
+        table = table.take(np.sort(keep))
+    columns = {n: table.column(n).to_numpy() for n in study.cases_columns()}
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    clamped = study.clamped(columns)
+    return {m: study_figure(study, columns, table.column(m).to_numpy(), ok, clamped, m,
+                            out / f"{m}.png") for m in study.metrics}
+
+
+def _is_speed(study: Study, name: str) -> bool:
+    return study.parameters[name].unit == "m/s"
+
+
+def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarray,
+                 ok: np.ndarray, clamped: np.ndarray, metric: str, path: Path) -> Path:
+    """One metric over the varied parameters: a line over one (one line per value of a
+    second, up to eight), or a heat map over two; a speed axis also in km/h; cases that
+    took a clamped e(v) drawn hollow and named in the legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    units = units_of(study)
+    varied = study.varied()
+    first = varied[0]
+    second = varied[1] if len(varied) > 1 else None
+    good = ok & np.isfinite(values)
+    fig, ax = plt.subplots(figsize=(8.0, 5.2), layout="constrained")
+    levels = np.unique(columns[second][good]) if second else np.array([np.nan])
+    if second is None or len(levels) <= 8:
+        for j, level in enumerate(levels):
+            mine = good & ((columns[second] == level) if second else True)
+            order = np.argsort(columns[first][mine])
+            x, y = columns[first][mine][order], values[mine][order]
+            held = clamped[mine][order]
+            if second is None:
+                text = None
+            elif _is_speed(study, second):
+                text = f"{level * _KMH:.4g} km/h ({level:.4g} m/s)"
+            else:
+                unit = units[second]
+                text = f"{level:.4g} {unit}" if unit not in ("", "1") else f"{level:.4g}"
+            ax.plot(x, y, "-", color=f"C{j}", lw=1.4, label=text)
+            ax.plot(x[~held], y[~held], "o", color=f"C{j}", ms=4)
+            ax.plot(x[held], y[held], "o", mfc="white", mec=f"C{j}", ms=6)
+        if clamped[good].any():
+            from ..restitution import PAPER_FIT_RANGE_KMH
+
+            low, high = PAPER_FIT_RANGE_KMH
+            ax.plot([], [], "o", mfc="white", mec="0.3", ms=6,
+                    label=f"e(v) held at its end value (speed outside the fit's "
+                          f"{low:g}-{high:g} km/h)")
+        if second is not None or clamped[good].any():
+            ax.legend(fontsize=8, frameon=False,
+                      title=label(second, units[second]) if second else None,
+                      title_fontsize=8)
+        ax.set_ylabel(label(metric, units[metric]))
+        ax.grid(True, alpha=0.3)
+    else:
+        xs = np.unique(columns[first][good])
+        grid = np.full((len(levels), len(xs)), np.nan)
+        grid[np.searchsorted(levels, columns[second][good]),
+             np.searchsorted(xs, columns[first][good])] = values[good]
+        mesh = ax.pcolormesh(xs, levels, grid, shading="nearest", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label=label(metric, units[metric]))
+        ax.set_ylabel(label(second, units[second]))
+        if _is_speed(study, second):
+            right = ax.secondary_yaxis("right", functions=(lambda v: v * _KMH,
+                                                           lambda v: v / _KMH))
+            right.set_ylabel("km/h")
+    ax.set_xlabel(label(first, units[first]))
+    if _is_speed(study, first):
+        top = ax.secondary_xaxis("top", functions=(lambda v: v * _KMH, lambda v: v / _KMH))
+        top.set_xlabel(f"{label(first, 'km/h')}")
+    failed = int((~ok).sum())
+    note = f"; {failed:,} case(s) failed, not drawn" if failed else ""
+    title = f"{NAMES.get(metric, metric)}: {study.path.stem} ({study.model}){note}"
+    ax.set_title(title, fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
