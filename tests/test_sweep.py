@@ -63,7 +63,7 @@ def test_a_partly_bad_grid_records_its_failures_and_equals_single_runs(
     study = load_study(_study(tmp_path, CRASHPULSE))
     result = run_study(study, tmp_path / "out",
                        scheduler=cluster.scheduler_address)  # type: ignore[attr-defined]
-    rows = result.table.to_pylist()
+    rows = result.table().to_pylist()
     assert len(rows) == 12
     assert len({r["case_id"] for r in rows}) == 12
     failed = [r for r in rows if r["status"] == "failed"]
@@ -110,9 +110,9 @@ def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: ob
     result = run_study(study, out, scheduler=address, batch_size=3)
     killer.join(timeout=30)
     assert killed, "the worker was not killed mid-sweep"
-    ids = result.table.column("case_id").to_pylist()
+    ids = result.table().column("case_id").to_pylist()
     assert sorted(ids) == sorted(case_id(c) for c in study.cases())  # every case, once
-    assert all(s == "ok" for s in result.table.column("status").to_pylist())
+    assert all(s == "ok" for s in result.table().column("status").to_pylist())
 
 
 @pytest.mark.slow
@@ -157,13 +157,12 @@ def test_sigint_then_a_rerun_computes_no_stored_case(tmp_path: Path) -> None:
 def test_a_changed_study_under_the_same_out_is_refused(tmp_path: Path) -> None:
     from crashfmu.cli import main
 
-    path = _study(tmp_path, CRASHPULSE.replace("CrashPulse", "closed-form"))
-    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o"),
-                 "--json"]) == 0
-    path.write_text(CRASHPULSE.replace("CrashPulse", "closed-form").replace("1300.0",
-                                                                             "1400.0"))
-    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o"),
-                 "--json"]) == 2
+    closed_form = CRASHPULSE.replace("CrashPulse", "closed-form").replace("step = 1e-4\n", "")
+    path = _study(tmp_path, closed_form)
+    # e = 0 and 1.5 fail their cases: stored, exit status 3.
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--json"]) == 3
+    path.write_text(closed_form.replace("1300.0", "1400.0"))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--json"]) == 2
 
 
 def test_closed_form_study_with_derived_parameters(tmp_path: Path) -> None:
@@ -174,7 +173,7 @@ def test_closed_form_study_with_derived_parameters(tmp_path: Path) -> None:
 
     study = load_study(ROOT / "studies" / "restitution_over_speed.toml")
     result = run_study(study, tmp_path / "out", workers=1)
-    for row in result.table.to_pylist():
+    for row in result.table().to_pylist():
         assert row["status"] == "ok", row["message"]
         x_max = row["speed"] * math.sqrt(1500.0 / 8.0e5)
         e = float(paper_restitution(row["speed"] * 3.6, "clamp"))
@@ -184,7 +183,7 @@ def test_closed_form_study_with_derived_parameters(tmp_path: Path) -> None:
         assert row["peak_deceleration"] == pytest.approx(
             float(inv.peak_deceleration) / 9.80665, rel=1e-12)
         assert row["restitution"] == pytest.approx(e, rel=1e-3)  # read off the pulse
-    assert np.all(np.diff(result.table.column("C").to_numpy()) > 0)
+    assert np.all(np.diff(result.table().column("C").to_numpy()) > 0)
 
 
 def test_a_closed_form_study_runs_in_columns_and_resumes(tmp_path: Path) -> None:
@@ -204,7 +203,7 @@ e = [0.0, 0.1, 0.2, 0.3]
 """
     study = load_study(_study(tmp_path, body))
     result = run_study(study, tmp_path / "out", workers=1, batch_size=1000)
-    table = result.table.to_pydict()
+    table = result.table().to_pydict()
     assert len(table["case_id"]) == 4000 == len(set(table["case_id"]))
     status = np.array(table["status"])
     e = np.array(table["e"])
@@ -229,7 +228,7 @@ def test_the_system_example_study(tmp_path: Path, cluster: object) -> None:
     study = load_study(ROOT / "studies" / "occupant_over_speed_and_slack.toml")
     result = run_study(study, tmp_path / "out",
                        scheduler=cluster.scheduler_address)  # type: ignore[attr-defined]
-    rows = result.table.to_pylist()
+    rows = result.table().to_pylist()
     assert len(rows) == 16
     assert all(r["status"] == "ok" for r in rows), [r["message"] for r in rows]
     # More slack, a later and harder catch: the peak grows with slack at every speed.
@@ -259,7 +258,7 @@ stop = 0.1
 """
     study = load_study(_study(tmp_path, body))
     rows = run_study(study, tmp_path / "out", batch_size=6,
-                     scheduler=cluster.scheduler_address).table.to_pylist()  # type: ignore[attr-defined]
+                     scheduler=cluster.scheduler_address).table().to_pylist()  # type: ignore[attr-defined]
     failed = [r for r in rows if r["status"] == "failed"]
     assert [r["belt.slack"] for r in failed] == [-0.01, -0.01]
     assert all("slack = -0.01 m is not allowed" in r["message"] for r in failed)

@@ -153,11 +153,13 @@ def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[
         for i in np.flatnonzero(bad):
             messages[int(i)] = out_of_range_message(name, float(values[name][i]), PARAMETERS)
         ok &= ~bad
-    safe = {n: np.where(ok, v, PARAMETERS[n].default) for n, v in values.items()}
+    safe = values if ok.all() else {n: np.where(ok, v, PARAMETERS[n].default)
+                                    for n, v in values.items()}
     direct = direct_metrics(Inversion(safe["mass"], safe["speed"], safe["x_max"], safe["e"]))
     for m in metrics:
         if m in direct:
-            out[m] = np.where(ok, np.broadcast_to(direct[m], (size,)), np.nan)
+            column = np.broadcast_to(np.asarray(direct[m], dtype=float), (size,))
+            out[m] = column if ok.all() else np.where(ok, column, np.nan)
     history = [m for m in metrics if m not in direct]
     if not history:
         out["seconds"] = np.full(size, (time.perf_counter() - started) / max(size, 1))

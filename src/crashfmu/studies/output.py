@@ -23,7 +23,7 @@ NAMES = {
     "peak_deceleration": "Peak deceleration", "delta_v": "Delta-V",
     "t_m": "Time of zero velocity", "dynamic_crush": "Dynamic crush",
     "static_crush": "Static crush", "rebound_velocity": "Rebound velocity",
-    "restitution": "Restitution (from the pulse)", "t_separation": "Separation time",
+    "restitution": "Restitution, from the pulse", "t_separation": "Separation time",
     "clip_3ms": "3 ms clip", "average_square_wave": "Average square wave",
     "equivalent_square_wave": "Equivalent square wave (ESW)",
     "tesw_start": "Tipped ESW at t = 0", "tesw_end": "Tipped ESW at t_m",

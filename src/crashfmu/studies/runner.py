@@ -49,6 +49,9 @@ MAX_CASES = 10_000_000
 _DIRECT_CHUNK = 500_000   # cases per chunk of direct closed-form metrics
 _CASE_CHUNK = 20          # cases per task of FMU, system and history runs
 _MERGE_CHUNK = 200_000    # rows per row group of results.parquet when merging parts
+#: How results are written: dictionary codes for the few strings only (tried on floats,
+#: the encoder's attempt costs half the writing time), snappy compression.
+_PARQUET = {"compression": "snappy", "use_dictionary": ["status", "message"]}
 _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 
@@ -358,7 +361,7 @@ def _direct(study: Study, path: Path, size: int,
     schema = _schema(study)
     tmp = path.with_name(path.name + ".tmp")
     failed, failures = 0, []
-    with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+    with pq.ParquetWriter(tmp, schema, **_PARQUET) as writer:
         for start, columns, why in study.chunks(size):
             ids = case_ids(columns)
             result = evaluate_columns(columns, why, list(study.metrics))
@@ -378,7 +381,7 @@ def _store(parts: Path, table: Any) -> None:
 
     part = parts / f"part-{time.time_ns()}.parquet"
     tmp = part.with_suffix(".tmp")
-    pq.write_table(table, tmp)
+    pq.write_table(table, tmp, **_PARQUET)
     tmp.replace(part)
 
 
@@ -412,17 +415,26 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
                                                   metrics, study.step, study.stop))
         return computed, failed, failures
 
+    import logging
+
     from dask.distributed import Client, LocalCluster, as_completed
 
+    # Dask logs each lost connection with its traceback; what went wrong is said once, in
+    # RunFailed's line, and what finished is kept.
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL + 1)
     own = None
     try:
         if scheduler is None:
             # Processes, one thread each: pythonfmu instances share one GIL per process.
             # The dashboard on a free port, so that two clusters never collide over it.
             own = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                               threads_per_worker=1, processes=True, dashboard_address=":0")
+                               threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.CRITICAL)
         client = Client(scheduler if scheduler else own, timeout="20s")
     except (OSError, TimeoutError) as error:
+        quiet.setLevel(level)
         if own is not None:
             own.close()
         raise RunFailed(f"cannot reach the Dask scheduler at {scheduler}: "
@@ -470,6 +482,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
         if own is not None:
             with contextlib.suppress(Exception):
                 own.close()
+        quiet.setLevel(level)
     if lost:
         raise RunFailed(f"{lost_cases} cases could not run, and are not stored (run again "
                         f"with the same --out to retry them): {'; '.join(lost)}")
@@ -509,7 +522,7 @@ def _merge(study: Study, parts: Path, path: Path, failed: int,
 
     failed, failures = 0, []
     tmp = path.with_name(path.name + ".tmp")
-    with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+    with pq.ParquetWriter(tmp, schema, **_PARQUET) as writer:
         for _, columns, _ in study.chunks(_MERGE_CHUNK):
             wanted = case_ids(columns)
             at = np.minimum(np.searchsorted(unique, wanted), max(unique.size - 1, 0))
