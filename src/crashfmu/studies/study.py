@@ -246,8 +246,9 @@ class _Reader:
     def fail(self, key: str, message: str) -> StudyError:
         return StudyError(f"{self.path}: {key}: {message}")
 
-    def number(self, key: str, value: Any, kind: str) -> float:
-        """A float from a TOML number, or from a string with its unit ("50km/h")."""
+    def number(self, key: str, value: Any, kind: str, name: str = "") -> float:
+        """A float from a TOML number, or from a string with its unit ("50km/h");
+        ``name`` is the quantity's name in the messages (default: the key)."""
         from ..units import parse_quantity
 
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
@@ -262,7 +263,7 @@ class _Reader:
                 raise self.fail(key, f"{_toml(value)} is a string; write the number "
                                      f"without quotes ({value.strip()}), or with its unit")
             try:
-                number = parse_quantity(value, kind, key.rpartition(" ")[2])
+                number = parse_quantity(value, kind, name or key)
             except ValueError as error:
                 raise self.fail(key, str(error)) from None
         else:
@@ -377,8 +378,8 @@ def load_study(path: str | Path) -> Study:
 
     fixed: dict[str, float] = {}
     for name, value in read.table("fixed", data.get("fixed", {})).items():
-        fixed[parameter("fixed", name)] = read.number(f"[fixed] {name}", value,
-                                                      read.kinds[name])
+        parameter("fixed", name)
+        fixed[name] = read.number(f"[fixed] {name}", value, read.kinds[name], name)
 
     design_raw = read.table("design", data.get("design", {}))
     read.keys("[design] ", design_raw, _DESIGN_KEYS)
@@ -417,7 +418,8 @@ def load_study(path: str | Path) -> Study:
             read.keys(f"{key}.", rule, ("stiffness",))
             if "stiffness" not in rule:
                 raise read.fail(key, "give { stiffness = K } (N/m): x_max = v sqrt(m / K)")
-            stiffness = read.number(f"{key}.stiffness", rule["stiffness"], "stiffness")
+            stiffness = read.number(f"{key}.stiffness", rule["stiffness"], "stiffness",
+                                    "stiffness")
             if not stiffness > 0:
                 raise read.fail(f"{key}.stiffness", f"{stiffness:g} N/m is not allowed: "
                                                     f"give a stiffness > 0 N/m")
@@ -447,7 +449,7 @@ def _vary_values(read: _Reader, key: str, name: str, spec: Any, design: bool) ->
     if isinstance(spec, list):
         if not spec:
             raise read.fail(key, "[] gives no value; list at least one")
-        values = [read.number(f"{key}[{i}]", v, kind) for i, v in enumerate(spec)]
+        values = [read.number(f"{key}[{i}]", v, kind, name) for i, v in enumerate(spec)]
         if design:
             raise read.fail(key, "a [design] draws from ranges: write "
                                  "{ from = ..., to = ... } (a list is for a grid)")
@@ -463,8 +465,8 @@ def _vary_values(read: _Reader, key: str, name: str, spec: Any, design: bool) ->
             if needed not in spec:
                 raise read.fail(key, f"{needed} is missing; write "
                                      f"{{ from = ..., to = ..., steps = ... }}")
-        low = read.number(f"{key}.from", spec["from"], kind)
-        high = read.number(f"{key}.to", spec["to"], kind)
+        low = read.number(f"{key}.from", spec["from"], kind, name)
+        high = read.number(f"{key}.to", spec["to"], kind, name)
         if design:
             if "steps" in spec:
                 raise read.fail(f"{key}.steps", "has no meaning in a [design], which "
