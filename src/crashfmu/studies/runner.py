@@ -409,8 +409,10 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
         if progress:
             progress(computed + lost_cases, total, time.perf_counter() - started)
 
-    if scheduler is None and study.model == CLOSED_FORM:
-        for ids, columns, why in pending:  # no cluster needed: vectorised, here
+    direct = all(m in DIRECT_METRICS for m in metrics)
+    if scheduler is None and study.model == CLOSED_FORM and (direct or workers == 1):
+        # No cluster needed: vectorised, or histories on the one core asked for, here.
+        for ids, columns, why in pending:
             finished(ids, columns, evaluate_chunk(study.model, source, columns, why,
                                                   metrics, study.step, study.stop))
         return computed, failed, failures

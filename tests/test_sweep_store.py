@@ -1,0 +1,252 @@
+"""How a study keeps its results: failures isolated per case, exit status 3 with the
+count and first messages, the size limit, the lock on --out, a corrupt part set aside,
+no .tmp left, a complete study read without writing, units in the files, SIGTERM.
+
+Closed-form studies, run in this process (``--workers 1``): fast, and the same storage
+as every other study. The closed form is checked against the closed form evaluated here
+case by case, or against the same study without the bad case.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from crashfmu.cli import main
+from crashfmu.studies.runner import run_study
+from crashfmu.studies.study import load_study
+
+ROOT = Path(__file__).parents[1]
+
+HISTORY = """
+model = "closed-form"
+metrics = ["peak_deceleration", "olc"]
+[fixed]
+x_max = 0.6
+[vary]
+mass = {masses}
+speed = [10.0, 14.0]
+e = [0.2, 0.4]
+"""
+
+
+def _write(tmp_path: Path, body: str, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(body)
+    return path
+
+
+def test_one_bad_case_fails_alone_in_a_history_study(tmp_path: Path) -> None:
+    # mass -1500 among 1500 kg cases, with the OLC (a history metric): it failed all 6
+    # cases of its batch, the good ones with the bad one's message.
+    bad = load_study(_write(tmp_path, HISTORY.format(masses="[1500.0, -1500.0]"), "bad.toml"))
+    good = load_study(_write(tmp_path, HISTORY.format(masses="[1500.0]"), "good.toml"))
+    with_bad = run_study(bad, tmp_path / "bad", workers=1, batch_size=8)
+    alone = run_study(good, tmp_path / "good", workers=1)
+    rows = with_bad.table().to_pylist()
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert with_bad.failed == len(failed) == 4
+    assert {r["mass"] for r in failed} == {-1500.0}
+    assert all("mass = -1500.0 kg is not allowed" in r["message"] for r in failed)
+    # The good cases are what they are without the bad one beside them.
+    assert [r for r in rows if r["status"] == "ok"] == [
+        {**r, "seconds": rows[i]["seconds"]} for i, r in
+        zip([j for j, r in enumerate(rows) if r["status"] == "ok"],
+            alone.table().to_pylist(), strict=True)]
+
+
+def test_failed_cases_exit_3_with_the_count_and_the_first_messages(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0, -1500.0]"))
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o")]) == 3
+    out = capsys.readouterr().out
+    assert "8 cases, 8 computed now, 0 already stored, 4 failed" in out
+    assert "4 cases failed (stored with their messages; exit status 3); the first:" in out
+    assert "    x_max = 0.6, mass = -1500, speed = 10, e = 0.2: mass = -1500.0 kg is not " \
+           "allowed" in out, out
+    # Run again: nothing computed, the same status (the failures are results).
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o")]) == 3
+    assert "0 computed now, 8 already stored, 4 failed" in capsys.readouterr().out
+
+
+def test_the_size_limit_and_max_cases(tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu.studies import runner
+
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0, 1600.0]").replace(
+        '"olc"', '"C"'))
+    limit = runner.MAX_CASES
+    try:
+        runner.MAX_CASES = 5  # the CLI's limit is this one constant
+        assert main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert "8 cases (about 576 B of results) is more than the limit of 5; give " \
+               "--max-cases 8 to run it anyway" in err, err
+        assert not (tmp_path / "o").exists()
+        assert main(["sweep", str(path), "--out", str(tmp_path / "o"),
+                     "--max-cases", "8"]) == 0
+    finally:
+        runner.MAX_CASES = limit
+
+
+def test_out_is_locked_while_a_study_runs(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu.studies.runner import _Lock
+
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    out.mkdir()
+    held = _Lock(out, load_study(path))  # another run, holding --out
+    try:
+        assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 2
+    finally:
+        held.release()
+    err = capsys.readouterr().err
+    assert f"{out}: in use by pid {os.getpid()} on" in err and err.count("\n") == 1, err
+    assert not (out / "study.json").exists()  # refused: nothing recorded
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+
+
+def test_a_corrupt_part_is_set_aside_and_its_cases_computed_again(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0, 1600.0, 1700.0]"))
+    out = tmp_path / "o"
+    first = run_study(load_study(path), out, workers=1, batch_size=4)
+    assert (first.computed, first.failed) == (12, 0)
+    parts = sorted((out / "parts").glob("*.parquet"))
+    assert len(parts) == 3
+    parts[1].write_bytes(parts[1].read_bytes()[:100])  # truncated: "magic bytes not found"
+    (out / "parts" / "part-1.tmp").write_bytes(b"half")  # what a killed run leaves
+    (out / "results.parquet").unlink()  # as if that run had not finished
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["computed"], summary["skipped"]) == (4, 8)
+    assert parts[1].with_suffix(".corrupt").is_file()
+    assert not list(out.rglob("*.tmp"))
+    # The recomputed cases are the cases as first computed: the same numbers, bit for bit.
+    again = pq.read_table(out / "results.parquet").drop_columns(["seconds"])
+    assert again.to_pylist() == first.table().drop_columns(["seconds"]).to_pylist()
+
+
+def test_the_warning_of_a_corrupt_part(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    run_study(load_study(path), out, workers=1, batch_size=2)
+    part = sorted((out / "parts").glob("*.parquet"))[0]
+    part.write_bytes(b"not parquet")
+    (out / "results.parquet").unlink()
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"crashfmu sweep: warning: {part} cannot be read (" in err, err
+    assert f"set aside as {part.with_suffix('.corrupt').name}, its cases are computed " \
+           f"again" in err
+
+
+def test_a_complete_study_is_read_without_writing(tmp_path: Path) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+
+    def snapshot() -> dict[str, tuple[int, int]]:
+        return {str(p): (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*")}
+
+    before = snapshot()
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    assert snapshot() == before  # no file made, none touched (results.tmp was rewritten)
+    if os.geteuid() != 0:  # root writes through permissions: the snapshot says it above
+        for p in [out, *out.rglob("*")]:
+            p.chmod(0o555 if p.is_dir() else 0o444)
+        try:
+            assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+        finally:
+            for p in [out, *out.rglob("*")]:
+                p.chmod(0o755 if p.is_dir() else 0o644)
+
+
+def test_units_in_the_parquet_schema_and_the_csv_header(tmp_path: Path) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out), "--csv"]) == 0
+    schema = pq.read_schema(out / "results.parquet")
+    assert schema.field("peak_deceleration").metadata == {b"unit": b"g"}
+    assert schema.field("olc").metadata == {b"unit": b"g"}
+    assert schema.field("mass").metadata == {b"unit": b"kg"}
+    assert schema.field("e").metadata == {b"unit": b"1"}
+    units = json.loads(schema.metadata[b"crashfmu.units"])
+    assert units["speed"] == "m/s" and units["seconds"] == "s"
+    header = (out / "results.csv").read_text().splitlines()[0]
+    assert header.split(",") == [
+        '"case_id"', '"x_max [m]"', '"mass [kg]"', '"speed [m/s]"', '"e [1]"',
+        '"peak_deceleration [g]"', '"olc [g]"', '"status"', '"message"', '"seconds [s]"']
+    # study.json lists the units of this study's columns only, not every metric.
+    recorded = json.loads((out / "study.json").read_text())["units"]
+    assert set(recorded) == {"case_id", "x_max", "mass", "speed", "e", "peak_deceleration",
+                             "olc", "status", "message", "seconds"}
+
+
+def test_a_direct_closed_form_study_writes_parquet_once_in_study_order(
+        tmp_path: Path) -> None:
+    from crashfmu import Inversion
+
+    body = """
+model = "closed-form"
+metrics = ["peak_deceleration", "C"]
+[vary]
+speed = { from = 5.0, to = 20.0, steps = 30 }
+x_max = { from = 0.3, to = 0.9, steps = 7 }
+e = [0.0, 0.2]
+"""
+    study = load_study(_write(tmp_path, body))
+    result = run_study(study, tmp_path / "o", batch_size=50)  # several row groups
+    assert not list((tmp_path / "o" / "parts").glob("*"))  # no parts written, read, rewritten
+    table = result.table()
+    assert pq.ParquetFile(result.path).num_row_groups == 9
+    columns, _ = study.columns()
+    for name in ("speed", "x_max", "e"):
+        assert np.array_equal(table.column(name).to_numpy(), columns[name])  # study order
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    assert np.array_equal(ok, columns["e"] != 0.0)
+    inv = Inversion(1500.0, columns["speed"][ok], columns["x_max"][ok], columns["e"][ok])
+    np.testing.assert_allclose(table.column("C").to_numpy()[ok], inv.C, rtol=1e-15)
+    assert result.failed == int((~ok).sum()) == 210
+
+
+@pytest.mark.slow
+def test_sigterm_exits_143_and_a_rerun_finishes(tmp_path: Path) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0, 1600.0, 1700.0, 1800.0, "
+                                                  "1900.0, 2000.0, 2100.0, 2200.0]")
+                  .replace("speed = [10.0, 14.0]", "speed = [10.0, 12.0, 14.0, 16.0]"))
+    out = tmp_path / "o"
+    command = [sys.executable, "-m", "crashfmu.cli", "sweep", str(path), "--workers", "1",
+               "--out", str(out), "--json"]
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, cwd=ROOT)
+    deadline = time.monotonic() + 120
+    while not len(list((out / "parts").glob("*.parquet"))) >= 1:
+        assert first.poll() is None, first.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    first.send_signal(signal.SIGTERM)
+    _, err = first.communicate(timeout=60)
+    assert first.returncode == 143, err[-2000:]
+    assert err.strip().splitlines()[-1] == (
+        "crashfmu sweep: terminated (SIGTERM); what was finished is kept (run again with "
+        "the same --out to resume)")
+    assert not list(out.rglob("*.tmp"))
+    stored = sum(pq.read_metadata(f).num_rows for f in (out / "parts").glob("*.parquet"))
+    assert 0 < stored < 64
+    second = subprocess.run(command, capture_output=True, text=True, cwd=ROOT, check=False,
+                            timeout=300)
+    assert second.returncode == 0, second.stderr[-2000:]
+    summary = json.loads(second.stdout)
+    assert (summary["skipped"], summary["computed"]) == (stored, 64 - stored)
