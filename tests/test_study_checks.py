@@ -34,7 +34,8 @@ def _refused(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str) -> s
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err, err  # one line
+    assert err.count("\n") == 1, err  # one line
+    assert "Traceback" not in err
     assert str(path) in err, err
     assert not out.exists()  # nothing written: not even the folder
     return err
@@ -95,7 +96,8 @@ def _refused(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str) -> s
     (CLOSED + '[derive]\ne = "papper"\n', '[derive] e: "papper" is not a derive rule'),
     (CLOSED + "[derive]\nx_max = { stiffness = -1.0 }\n",
      "[derive] x_max.stiffness: -1 N/m is not allowed"),
-    (PULSE.replace("[fixed]", "step = 0.0\n[fixed]"), "step: 0 s is not allowed: give a time > 0 s"),
+    (PULSE.replace("[fixed]", "step = 0.0\n[fixed]"),
+     "step: 0 s is not allowed: give a time > 0 s"),
     (PULSE.replace("[fixed]", 'step = "fast"\n[fixed]'), "step: step = 'fast' is not "
                                                          "understood"),
     (CLOSED.replace("[fixed]", "step = 1e-4\n[fixed]"),
@@ -149,7 +151,8 @@ def test_a_bad_option_is_refused_before_anything_runs(
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out), *args]) == 2
     err = capsys.readouterr().err
-    assert said in err and err.count("\n") == 1, err
+    assert said in err, err
+    assert err.count("\n") == 1, err
     assert not out.exists()
 
 

@@ -88,7 +88,7 @@ class Cluster:
                 process.wait(timeout=10)
 
 
-@pytest.fixture()
+@pytest.fixture
 def cluster(tmp_path: Path) -> Iterator[Cluster]:
     started = Cluster(tmp_path / "cluster")
     try:
@@ -159,7 +159,8 @@ def test_a_lost_scheduler_stores_nothing_of_its_chunks_and_a_rerun_finishes(
     _, err = run.communicate(timeout=300)
     assert run.returncode == 1, err[-3000:]
     lines = [line for line in err.splitlines() if line.startswith("crashfmu sweep: the")]
-    assert len(lines) == 1 and "run again with the same --out" in lines[0], err[-3000:]
+    assert len(lines) == 1, err[-3000:]
+    assert "run again with the same --out" in lines[0]
     assert "Traceback" not in err
     import pyarrow.parquet as pq
 

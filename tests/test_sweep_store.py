@@ -111,7 +111,8 @@ def test_out_is_locked_while_a_study_runs(tmp_path: Path,
     finally:
         held.release()
     err = capsys.readouterr().err
-    assert f"{out}: in use by pid {os.getpid()} on" in err and err.count("\n") == 1, err
+    assert f"{out}: in use by pid {os.getpid()} on" in err, err
+    assert err.count("\n") == 1, err
     assert not (out / "study.json").exists()  # refused: nothing recorded
     assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
 
@@ -183,7 +184,8 @@ def test_units_in_the_parquet_schema_and_the_csv_header(tmp_path: Path) -> None:
     assert schema.field("mass").metadata == {b"unit": b"kg"}
     assert schema.field("e").metadata == {b"unit": b"1"}
     units = json.loads(schema.metadata[b"crashfmu.units"])
-    assert units["speed"] == "m/s" and units["seconds"] == "s"
+    assert units["speed"] == "m/s"
+    assert units["seconds"] == "s"
     header = (out / "results.csv").read_text().splitlines()[0]
     assert header.split(",") == [
         '"case_id"', '"x_max [m]"', '"mass [kg]"', '"speed [m/s]"', '"e [1]"',

@@ -41,7 +41,7 @@ def _cores() -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from ..studies.runner import MAX_CASES, RunFailed, check_size, progress_bar, run_study
+    from ..studies.runner import MAX_CASES, StudyRunError, check_size, progress_bar, run_study
     from ..studies.study import load_study
 
     if args.workers is not None:
@@ -72,7 +72,7 @@ def _sweep(args: argparse.Namespace) -> int:
         result = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
                            progress=progress_bar(not quiet), max_cases=args.max_cases or
                            MAX_CASES, announce=announce, warn=warn)
-    except RunFailed as error:
+    except StudyRunError as error:
         print(f"crashfmu sweep: the run failed: {error}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -45,6 +45,14 @@ NAMES = {
 _KMH = 3.6  # km/h per m/s
 
 
+def _to_kmh(value: Any) -> Any:
+    return value * _KMH
+
+
+def _to_ms(value: Any) -> Any:
+    return value / _KMH
+
+
 def label(name: str, unit: str) -> str:
     """``Peak deceleration [g]``; a dimensionless quantity says so; a system's parameter
     names its component (``Belt slack (belt) [m]``)."""
@@ -173,12 +181,11 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
         fig.colorbar(mesh, ax=ax, label=label(metric, units[metric]))
         ax.set_ylabel(label(second, units[second]))
         if _is_speed(study, second):
-            right = ax.secondary_yaxis("right", functions=(lambda v: v * _KMH,
-                                                           lambda v: v / _KMH))
+            right = ax.secondary_yaxis("right", functions=(_to_kmh, _to_ms))
             right.set_ylabel("km/h")
     ax.set_xlabel(label(first, units[first]))
     if _is_speed(study, first):
-        top = ax.secondary_xaxis("top", functions=(lambda v: v * _KMH, lambda v: v / _KMH))
+        top = ax.secondary_xaxis("top", functions=(_to_kmh, _to_ms))
         top.set_xlabel(f"{label(first, 'km/h')}")
     failed = int((~ok).sum())
     note = f"; {failed:,} case(s) failed, not drawn" if failed else ""

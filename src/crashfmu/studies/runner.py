@@ -39,8 +39,17 @@ import numpy as np
 from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units
 from .study import CLOSED_FORM, Study, StudyError, case_ids
 
-__all__ = ["MAX_CASES", "RunFailed", "StudyResult", "check_size", "estimated_bytes",
-           "progress_bar", "read_results", "run_study", "units_of"]
+__all__ = [
+    "MAX_CASES",
+    "StudyResult",
+    "StudyRunError",
+    "check_size",
+    "estimated_bytes",
+    "progress_bar",
+    "read_results",
+    "run_study",
+    "units_of",
+]
 
 #: The largest study run without ``--max-cases``: 1e7 cases, about 0.7 GB of results
 #: (a closed-form study of direct metrics runs it in a few seconds; an FMU study of that
@@ -51,12 +60,12 @@ _CASE_CHUNK = 20          # cases per task of FMU, system and history runs
 _MERGE_CHUNK = 200_000    # rows per row group of results.parquet when merging parts
 #: How results are written: dictionary codes for the few strings only (tried on floats,
 #: the encoder's attempt costs half the writing time), snappy compression.
-_PARQUET = {"compression": "snappy", "use_dictionary": ["status", "message"]}
+_PARQUET: dict[str, Any] = {"compression": "snappy", "use_dictionary": ["status", "message"]}
 _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 
 
-class RunFailed(RuntimeError):
+class StudyRunError(RuntimeError):
     """Some chunks could not run (a file missing on a worker, a worker or the scheduler
     lost, a timeout): nothing of them is stored, and a rerun tries them again."""
 
@@ -256,17 +265,17 @@ def _pending(study: Study, done: np.ndarray, size: int
              ) -> Iterator[tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]]:
     """The cases not stored yet, in study order, ``size`` at a time: (ids, columns, why)."""
     done = np.sort(done)
-    for _, columns, why in study.chunks(size):
-        ids = case_ids(columns)
+    for _, chunk, reasons in study.chunks(size):
+        ids = case_ids(chunk)
         if done.size:
             at = np.minimum(np.searchsorted(done, ids), done.size - 1)
             todo = np.flatnonzero(done[at] != ids)
             if todo.size == 0:
                 continue
             if todo.size < ids.size:
-                ids, why = ids[todo], why[todo]
-                columns = {k: v[todo] for k, v in columns.items()}
-        yield ids, columns, why
+                yield ids[todo], {k: v[todo] for k, v in chunk.items()}, reasons[todo]
+                continue
+        yield ids, chunk, reasons
 
 
 def _summary(failed: int, failures: list[str], result: dict[str, Any],
@@ -297,7 +306,7 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
     StudyError
         the study is refused (too large, another study under ``out_dir``, ``out_dir``
         in use): nothing was written.
-    RunFailed
+    StudyRunError
         some chunks could not run; what finished is stored, and a rerun resumes.
     """
     started = time.perf_counter()
@@ -360,7 +369,7 @@ def _direct(study: Study, path: Path, size: int,
 
     schema = _schema(study)
     tmp = path.with_name(path.name + ".tmp")
-    failed, failures = 0, []
+    failed, failures = 0, list[str]()
     with pq.ParquetWriter(tmp, schema, **_PARQUET) as writer:
         for start, columns, why in study.chunks(size):
             ids = case_ids(columns)
@@ -390,7 +399,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
                progress: Callable[[int, int, float], None] | None,
                started: float) -> tuple[int, int, list[str]]:
     """Compute every case not stored, a part per chunk; (cases computed, of them failed,
-    first failure messages). Raises RunFailed after the rest, if some chunks could not
+    first failure messages). Raises StudyRunError after the rest, if some chunks could not
     run."""
     schema = _schema(study)
     pending = _pending(study, done, size)
@@ -422,7 +431,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
     from dask.distributed import Client, LocalCluster, as_completed
 
     # Dask logs each lost connection with its traceback; what went wrong is said once, in
-    # RunFailed's line, and what finished is kept.
+    # StudyRunError's line, and what finished is kept.
     quiet = logging.getLogger("distributed")
     level = quiet.level
     quiet.setLevel(logging.CRITICAL + 1)
@@ -439,13 +448,13 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
         quiet.setLevel(level)
         if own is not None:
             own.close()
-        raise RunFailed(f"cannot reach the Dask scheduler at {scheduler}: "
+        raise StudyRunError(f"cannot reach the Dask scheduler at {scheduler}: "
                         f"{str(error).splitlines()[0]}") from None
     try:
         # The file goes to every worker once, as bytes: no worker reads the client's disk.
         shared = client.scatter(source, broadcast=True) if source else source
         in_flight = 2 * max(len(client.scheduler_info().get("workers", {})), 1) + 2
-        index: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+        index: dict[Any, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
         queue = as_completed()
 
         def submit() -> bool:
@@ -474,7 +483,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
                 finished(ids, columns, result)
             submit()
     except (OSError, TimeoutError) as error:  # the scheduler went away mid-study
-        raise RunFailed(f"the Dask scheduler was lost ({type(error).__name__}: "
+        raise StudyRunError(f"the Dask scheduler was lost ({type(error).__name__}: "
                         f"{str(error).splitlines()[0] if str(error) else ''}); "
                         f"{computed} cases were stored: run again with the same --out "
                         f"to finish") from None
@@ -486,7 +495,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
                 own.close()
         quiet.setLevel(level)
     if lost:
-        raise RunFailed(f"{lost_cases} cases could not run, and are not stored (run again "
+        raise StudyRunError(f"{lost_cases} cases could not run, and are not stored (run again "
                         f"with the same --out to retry them): {'; '.join(lost)}")
     return computed, failed, failures
 
@@ -522,7 +531,7 @@ def _merge(study: Study, parts: Path, path: Path, failed: int,
         cache.move_to_end(n)
         return cache[n]
 
-    failed, failures = 0, []
+    failed, failures = 0, list[str]()
     tmp = path.with_name(path.name + ".tmp")
     with pq.ParquetWriter(tmp, schema, **_PARQUET) as writer:
         for _, columns, _ in study.chunks(_MERGE_CHUNK):
@@ -530,7 +539,7 @@ def _merge(study: Study, parts: Path, path: Path, failed: int,
             at = np.minimum(np.searchsorted(unique, wanted), max(unique.size - 1, 0))
             if unique.size == 0 or np.any(unique[at] != wanted):
                 missing = int(np.sum(unique[at] != wanted)) if unique.size else wanted.size
-                raise RunFailed(f"{missing} cases are not stored under {parts}; run again "
+                raise StudyRunError(f"{missing} cases are not stored under {parts}; run again "
                                 f"with the same --out to compute them")
             pieces, order = [], []
             for n in np.unique(in_file[at]):
@@ -553,7 +562,7 @@ def _count_failures(path: Path) -> tuple[int, list[str]]:
     """The failed cases of stored results, read a row group at a time."""
     import pyarrow.parquet as pq
 
-    failed, failures = 0, []
+    failed, failures = 0, list[str]()
     for batch in pq.ParquetFile(path).iter_batches(columns=["status", "message"]):
         status = batch.column(0).to_numpy(zero_copy_only=False)
         bad = np.flatnonzero(status != "ok")

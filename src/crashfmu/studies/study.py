@@ -197,7 +197,7 @@ class Study:
         for name, rule in self.derive.items():
             prefix = name.rpartition(".")[0] + "." if "." in name else ""
 
-            def value(param: str) -> np.ndarray:
+            def value(param: str, prefix: str = prefix) -> np.ndarray:
                 key = prefix + param
                 got = columns.get(key)
                 return np.full(size, self.parameters[key].default) if got is None else got
@@ -364,9 +364,9 @@ def load_study(path: str | Path) -> Study:
     fmu = model != CLOSED_FORM
     for key in ("step", "stop"):
         if key in data and not fmu:
-            raise read.fail(key, f"has no meaning for the closed form (its histories are "
-                                 f"sampled at 1e-5 s, to 1.5 t_end); remove it, or use "
-                                 f"model = \"CrashPulse\"")
+            raise read.fail(key, "has no meaning for the closed form (its histories are "
+                                 "sampled at 1e-5 s, to 1.5 t_end); remove it, or use "
+                                 "model = \"CrashPulse\"")
     step = read.number("step", data.get("step", 1e-4), "time")
     stop_raw = data.get("stop")
     stop = None if stop_raw is None else read.number("stop", stop_raw, "time")
