@@ -6,20 +6,27 @@
 2. A closed-form study of 1,000,000 cases: cases per second for the quantities the closed
    form gives directly (goal >= 1e6/s on one core), and with a history-based metric (the
    OLC) for a smaller study, whose rate is per case.
+3. ``crashfmu sweep`` as a user runs it, in a process of its own: a closed-form study of
+   1e7 cases end to end (goal >= 2 million cases/s, peak RSS < 2 GB: memory bounded by
+   the chunk, not the study), and a study of 1e8 cases refused without --max-cases (goal
+   < 1 s, with nothing written).
 
-    .venv/bin/python benchmarks/sweep.py [--cases 2000]
+    .venv/bin/python benchmarks/sweep.py [--cases 2000] [--only-cli]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from crashfmu.studies.evaluate import evaluate_batch, evaluate_columns
+from crashfmu.studies.evaluate import evaluate_chunk, evaluate_columns
 from crashfmu.studies.runner import run_study
-from crashfmu.studies.study import case_id, case_ids, load_study
+from crashfmu.studies.study import case_ids, load_study
 
 STUDY = """
 model = "{model}"
@@ -37,14 +44,23 @@ e = {{ from = 0.1, to = 0.5, steps = {es} }}
 def study_file(folder: Path, name: str, model: str, metrics: list[str], speeds: int,
                es: int) -> Path:
     path = folder / f"{name}.toml"
-    path.write_text(STUDY.format(model=model, metrics=metrics, speeds=speeds, es=es))
+    text = STUDY.format(model=model, metrics=metrics, speeds=speeds, es=es)
+    if model == "closed-form":  # the closed form has no step: its pulse is exact
+        text = text.replace("step = 1e-4\n", "")
+    path.write_text(text)
     return path
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=2000)
+    parser.add_argument("--only-cli", action="store_true",
+                        help="only part 3: crashfmu sweep at 1e7 and 1e8 cases")
     args = parser.parse_args()
+    if args.only_cli:
+        with tempfile.TemporaryDirectory() as tmp:
+            command_line(Path(tmp))
+        return
     metrics = ["peak_deceleration", "t_max", "delta_v", "olc"]
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -52,23 +68,23 @@ def main() -> None:
         speeds = max(args.cases // es, 1)
         path = study_file(folder, "crashpulse", "CrashPulse", metrics, speeds, es)
         study = load_study(path)
-        n = len(study.cases())
+        n = study.size
         # The bare loop first: it also builds the FMU that the sweeps reuse.
         fmu_out = folder / "bare"
         fmu_out.mkdir()
         from crashfmu.project import ensure_fmus
 
         fmu = str(ensure_fmus(fmu_out)["CrashPulse"])
-        batch = [(case_id(c), c) for c in study.cases()]
+        columns, why = study.columns()
         start = time.perf_counter()
-        evaluate_batch("CrashPulse", fmu, batch, metrics, study.step, None)
+        evaluate_chunk("CrashPulse", fmu, columns, why, metrics, study.step, None)
         bare = (time.perf_counter() - start) / n
         rates = {}
         for workers in (1, 2):
             start = time.perf_counter()
             result = run_study(study, folder / f"out-{workers}", workers=workers)
             elapsed = time.perf_counter() - start
-            assert result.computed == n
+            assert result.computed == n, result
             rates[workers] = n / elapsed
         print(f"{n} CrashPulse cases at 1e-4 s (metrics {', '.join(metrics)})")
         print(f"  bare loop, one instance in this process  {bare * 1e3:7.2f} ms/case")
@@ -102,6 +118,59 @@ def main() -> None:
         elapsed = time.perf_counter() - start
         print(f"closed form, {result.computed} cases, with the OLC (histories at 1e-5 s), "
               f"1 worker: {result.computed / elapsed:10.1f} cases/s")
+        command_line(folder)
+
+
+#: ``crashfmu sweep ARGS`` in a process of its own that says, last on stderr, its peak RSS.
+_SWEEP = ("import resource, sys\n"
+          "from crashfmu.cli import main\n"
+          "status = main(sys.argv[1:])\n"
+          "use = resource.getrusage(resource.RUSAGE_SELF)\n"
+          "print('peak RSS', use.ru_utime + use.ru_stime, use.ru_maxrss, file=sys.stderr)\n"
+          "sys.exit(status)\n")
+
+
+def _run(command: list[str]) -> tuple[float, int, str, float]:
+    """Wall time [s], exit status, stderr and peak RSS [MB] of ``crashfmu sweep``, start
+    to exit, in a process of its own; its CPU time [s] is printed (the machine is shared:
+    the wall time also counts what other processes took)."""
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    seconds = time.perf_counter() - start
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("peak RSS "), done.stderr
+    cpu = float(last.split()[-2])
+    print(f"  [{seconds:.2f} s wall, {cpu:.2f} s CPU, load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores]")
+    return (seconds, done.returncode, done.stderr.rsplit("peak RSS", 1)[0],
+            int(last.split()[-1]) / 1024)
+
+
+def command_line(folder: Path) -> None:
+    """Part 3: ``crashfmu sweep`` end to end, from its start to its exit."""
+    sweep = [sys.executable, "-c", _SWEEP, "sweep"]
+    big = study_file(folder, "direct-1e7", "closed-form",
+                     ["peak_deceleration", "t_max", "t_end", "C", "delta_v"], 10_000, 1000)
+    seconds, status, err, peak = _run([*sweep, str(big), "--out",
+                                       str(folder / "out-1e7"), "--json"])
+    assert status == 0, err
+    size = os.path.getsize(folder / "out-1e7" / "results.parquet") / 1e6
+    print(f"crashfmu sweep, closed form, 1e7 cases (5 direct metrics), one process, "
+          f"start to exit: {1e7 / seconds / 1e6:5.2f} million cases/s ({seconds:.2f} s), "
+          f"peak RSS {peak:.0f} MB, results.parquet {size:.0f} MB")
+    again, status, err, peak = _run([*sweep, str(big), "--out", str(folder / "out-1e7"),
+                                     "--json"])
+    assert status == 0, err
+    print(f"  the same again (complete: read, nothing written): {again:.2f} s, peak RSS "
+          f"{peak:.0f} MB")
+    huge = study_file(folder, "direct-1e8", "closed-form",
+                      ["peak_deceleration", "t_max", "t_end", "C", "delta_v"], 100_000, 1000)
+    seconds, status, err, peak = _run([*sweep, str(huge), "--out",
+                                       str(folder / "out-1e8")])
+    assert status == 2, err
+    assert not (folder / "out-1e8").exists()
+    print(f"crashfmu sweep, 1e8 cases, no --max-cases: refused in {seconds:.2f} s (exit "
+          f"{status}, start to exit, peak RSS {peak:.0f} MB):\n  {err.strip()}")
 
 
 if __name__ == "__main__":

@@ -563,9 +563,12 @@ def _count_failures(path: Path) -> tuple[int, list[str]]:
     import pyarrow.parquet as pq
 
     failed, failures = 0, list[str]()
-    for batch in pq.ParquetFile(path).iter_batches(columns=["status", "message"]):
-        status = batch.column(0).to_numpy(zero_copy_only=False)
-        bad = np.flatnonzero(status != "ok")
+    source = pq.ParquetFile(path, read_dictionary=["status"])  # codes: no string per row
+    for batch in source.iter_batches(columns=["status", "message"]):
+        status = batch.column(0)
+        codes = status.indices.to_numpy(zero_copy_only=False)
+        ok_code = status.dictionary.index("ok").as_py()
+        bad = np.flatnonzero(codes != ok_code)
         failed += int(bad.size)
         for i in bad[:max(0, 5 - len(failures))]:
             failures.append(str(batch.column(1)[int(i)].as_py()))
