@@ -252,3 +252,34 @@ def test_sigterm_exits_143_and_a_rerun_finishes(tmp_path: Path) -> None:
     assert second.returncode == 0, second.stderr[-2000:]
     summary = json.loads(second.stdout)
     assert (summary["skipped"], summary["computed"]) == (stored, 64 - stored)
+
+
+def test_labels_name_quantities_people_read_with_their_units() -> None:
+    from crashfmu.studies.output import column_header, label
+
+    assert label("peak_deceleration", "g") == "Peak deceleration [g]"
+    assert label("ride_down_efficiency", "1") == "Ride-down efficiency (dimensionless)"
+    assert label("belt.slack", "m") == "Belt slack [m]"
+    assert label("vehicle.speed", "m/s") == "Impact speed (vehicle) [m/s]"
+    assert column_header("e", "1") == "e [1]"
+    assert column_header("status", "") == "status"
+
+
+def test_the_summary_lines_up_and_the_figures_are_drawn(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The shipped closed-form study: its e(v) is clamped above 50 km/h; every figure made.
+    out = tmp_path / "o"
+    study = ROOT / "studies" / "restitution_over_speed.toml"
+    assert main(["sweep", str(study), "--workers", "1", "--out", str(out), "--plot",
+                 "--csv"]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  ")]
+    assert [line.split()[0] for line in lines] == ["parquet", "csv", *["png"] * 5]
+    starts = {line.index(str(out)) for line in lines}
+    assert len(starts) == 1, lines  # the paths in one column
+    for metric in load_study(study).metrics:
+        assert (out / f"{metric}.png").stat().st_size > 10_000
+    # Which cases took a clamped e: 55 and 60 km/h, beyond the fit's 50.
+    table = pq.read_table(out / "results.parquet")
+    columns = {n: table.column(n).to_numpy() for n in ("speed", "x_max", "e", "mass")}
+    clamped = load_study(study).clamped(columns)
+    assert list(np.round(columns["speed"][clamped] * 3.6, 6)) == [55.0, 60.0]

@@ -19,7 +19,7 @@ import numpy as np
 from .closed_form import G_STANDARD
 from .model.dynamics import FREE, LOADING, PHASE_NAMES, UNLOADING
 
-__all__ = ["VELOCITY_UNITS", "crash_figure", "study_figure", "system_figure"]
+__all__ = ["VELOCITY_UNITS", "crash_figure", "system_figure"]
 
 VELOCITY_UNITS = {"m/s": 1.0, "km/h": 3.6}
 _PHASE_COLOURS = {LOADING: "#f4c7a1", UNLOADING: "#b9d7ea", FREE: "#e6e6e6"}
@@ -254,54 +254,6 @@ def system_figure(run: Any, path: str | Path, *, title: str) -> Path:
         ax.grid(True, alpha=0.3)
     belt.set_xlabel("time since first contact [ms]")
     fig.suptitle(title, fontsize=11)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def study_figure(rows: list[dict[str, Any]], varied: list[str], metric: str,
-                 units: dict[str, str], path: str | Path, *, title: str) -> Path:
-    """A study's metric over what it varied: a line over one parameter (one line per value
-    of a second, when there are a few), or a heat map over two. ``units`` name the unit of
-    each parameter and metric."""
-    ok = [r for r in rows if r.get("status") == "ok" and r.get(metric) is not None]
-
-    def label(name: str) -> str:
-        unit = units.get(name, "")
-        return f"{name} [{unit}]" if unit and unit != "1" else name
-
-    fig, ax = plt.subplots(figsize=(8.0, 5.5), layout="constrained")
-    first = varied[0]
-    second = varied[1] if len(varied) > 1 else None
-    seconds = sorted({r[second] for r in ok}) if second else [None]
-    if second is None or len(seconds) <= 8:
-        for j, value in enumerate(seconds):
-            chosen = sorted((r for r in ok if second is None or r[second] == value),
-                            key=lambda r: r[first])
-            ax.plot([r[first] for r in chosen], [r[metric] for r in chosen], "o-",
-                    color=f"C{j}", lw=1.4, ms=4,
-                    label=None if second is None else
-                    f"{second} = {value:.4g} {units.get(second, '')}".rstrip())
-        ax.set_xlabel(label(first))
-        ax.set_ylabel(label(metric))
-        if second is not None:
-            ax.legend(fontsize=8, frameon=False)
-        ax.grid(True, alpha=0.3)
-    else:
-        xs = sorted({r[first] for r in ok})
-        grid = np.full((len(seconds), len(xs)), np.nan)
-        for r in ok:
-            grid[seconds.index(r[second]), xs.index(r[first])] = r[metric]
-        mesh = ax.pcolormesh(np.asarray(xs, dtype=float), np.asarray(seconds, dtype=float),
-                             grid, shading="nearest", cmap="viridis")
-        fig.colorbar(mesh, ax=ax, label=label(metric))
-        ax.set_xlabel(label(first))
-        ax.set_ylabel(label(second))
-    failed = len(rows) - len(ok)
-    note = f"; {failed} case(s) failed, left out" if failed else ""
-    ax.set_title(f"{title}{note}", fontsize=10)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

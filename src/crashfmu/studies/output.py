@@ -156,8 +156,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             else:
                 unit = units[second]
                 text = f"{level:.4g} {unit}" if unit not in ("", "1") else f"{level:.4g}"
-            ax.plot(x, y, "-", color=f"C{j}", lw=1.4, label=text)
-            ax.plot(x[~held], y[~held], "o", color=f"C{j}", ms=4)
+            ax.plot(x, y, "o-", color=f"C{j}", lw=1.4, ms=4, label=text)
             ax.plot(x[held], y[held], "o", mfc="white", mec=f"C{j}", ms=6)
         if clamped[good].any():
             from ..restitution import PAPER_FIT_RANGE_KMH
@@ -167,7 +166,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
                     label=f"e(v) held at its end value (speed outside the fit's "
                           f"{low:g}-{high:g} km/h)")
         if second is not None or clamped[good].any():
-            ax.legend(fontsize=8, frameon=False,
+            ax.legend(fontsize=8, frameon=False, alignment="left",
                       title=label(second, units[second]) if second else None,
                       title_fontsize=8)
         ax.set_ylabel(label(metric, units[metric]))
@@ -188,7 +187,10 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
         top = ax.secondary_xaxis("top", functions=(_to_kmh, _to_ms))
         top.set_xlabel(f"{label(first, 'km/h')}")
     failed = int((~ok).sum())
+    undefined = int((ok & ~np.isfinite(values)).sum())  # ok, but the metric has no value
     note = f"; {failed:,} case(s) failed, not drawn" if failed else ""
+    if undefined:
+        note += f"; {undefined:,} case(s) with no value of {metric} (NaN), not drawn"
     title = f"{NAMES.get(metric, metric)}: {study.path.stem} ({study.model}){note}"
     ax.set_title(title, fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
