@@ -121,12 +121,14 @@ def main() -> None:
         command_line(folder)
 
 
-#: ``crashfmu sweep ARGS`` in a process of its own that says, last on stderr, its peak RSS.
+#: ``crashfmu sweep ARGS`` in a process of its own that says, last on stderr, its CPU time
+#: and peak RSS: VmHWM, its own (ru_maxrss would count the benchmark forked before exec).
 _SWEEP = ("import resource, sys\n"
           "from crashfmu.cli import main\n"
           "status = main(sys.argv[1:])\n"
           "use = resource.getrusage(resource.RUSAGE_SELF)\n"
-          "print('peak RSS', use.ru_utime + use.ru_stime, use.ru_maxrss, file=sys.stderr)\n"
+          "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
+          "print('peak RSS', use.ru_utime + use.ru_stime, hwm.split()[1], file=sys.stderr)\n"
           "sys.exit(status)\n")
 
 
