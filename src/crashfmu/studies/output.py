@@ -129,8 +129,8 @@ def _is_speed(study: Study, name: str) -> bool:
 def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarray,
                  ok: np.ndarray, clamped: np.ndarray, metric: str, path: Path) -> Path:
     """One metric over the varied parameters: a line over one (one line per value of a
-    second, up to eight), or a heat map over two; a speed axis also in km/h; cases that
-    took a clamped e(v) drawn hollow and named in the legend."""
+    second, up to eight), or a heat map over two (a design: a dot per case); a speed axis
+    also in km/h; cases that took a clamped e(v) drawn hollow and named in the legend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -143,7 +143,17 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
     good = ok & np.isfinite(values)
     fig, ax = plt.subplots(figsize=(8.0, 5.2), layout="constrained")
     levels = np.unique(columns[second][good]) if second else np.array([np.nan])
-    if second is None or len(levels) <= 8:
+    if study.design:  # scattered points: each case a dot, coloured by the metric if 2-D
+        if second is None:
+            ax.plot(columns[first][good], values[good], "o", ms=3, color="C0")
+            ax.set_ylabel(label(metric, units[metric]))
+        else:
+            dots = ax.scatter(columns[first][good], columns[second][good], c=values[good],
+                              s=9, cmap="viridis")
+            fig.colorbar(dots, ax=ax, label=label(metric, units[metric]))
+            ax.set_ylabel(label(second, units[second]))
+        ax.grid(True, alpha=0.3)
+    elif second is None or len(levels) <= 8:
         for j, level in enumerate(levels):
             mine = good & ((columns[second] == level) if second else True)
             order = np.argsort(columns[first][mine])
