@@ -151,17 +151,18 @@ def _run(command: list[str]) -> tuple[float, int, str, float]:
 def command_line(folder: Path) -> None:
     """Part 3: ``crashfmu sweep`` end to end, from its start to its exit."""
     sweep = [sys.executable, "-c", _SWEEP, "sweep"]
-    big = study_file(folder, "direct-1e7", "closed-form",
-                     ["peak_deceleration", "t_max", "t_end", "C", "delta_v"], 10_000, 1000)
-    seconds, status, err, peak = _run([*sweep, str(big), "--out",
-                                       str(folder / "out-1e7"), "--json"])
-    assert status == 0, err
-    size = os.path.getsize(folder / "out-1e7" / "results.parquet") / 1e6
-    print(f"crashfmu sweep, closed form, 1e7 cases (5 direct metrics), one process, "
-          f"start to exit: {1e7 / seconds / 1e6:5.2f} million cases/s ({seconds:.2f} s), "
-          f"peak RSS {peak:.0f} MB, results.parquet {size:.0f} MB")
-    again, status, err, peak = _run([*sweep, str(big), "--out", str(folder / "out-1e7"),
-                                     "--json"])
+    metrics = ["peak_deceleration", "t_max", "t_end", "C", "delta_v"]
+    # 1e6 beside 1e7: memory bounded by the chunk gives the same peak for both.
+    for cases, speeds in ((1e6, 1000), (1e7, 10_000)):
+        big = study_file(folder, f"direct-{cases:.0e}", "closed-form", metrics, speeds, 1000)
+        out = folder / f"out-{cases:.0e}"
+        seconds, status, err, peak = _run([*sweep, str(big), "--out", str(out), "--json"])
+        assert status == 0, err
+        size = os.path.getsize(out / "results.parquet") / 1e6
+        print(f"crashfmu sweep, closed form, {cases:.0e} cases (5 direct metrics), one "
+              f"process, start to exit: {cases / seconds / 1e6:5.2f} million cases/s "
+              f"({seconds:.2f} s), peak RSS {peak:.0f} MB, results.parquet {size:.0f} MB")
+    again, status, err, peak = _run([*sweep, str(big), "--out", str(out), "--json"])
     assert status == 0, err
     print(f"  the same again (complete: read, nothing written): {again:.2f} s, peak RSS "
           f"{peak:.0f} MB")
