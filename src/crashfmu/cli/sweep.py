@@ -85,6 +85,12 @@ def _sweep(args: argparse.Namespace) -> int:
         return 143
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if "distributed" in sys.modules:
+            # Dask's reconnect loop logs a lost scheduler with its traceback even after
+            # the run has ended: hushed for the rest of this command, said once here.
+            from ..studies.runner import silence_dask_logs
+
+            silence_dask_logs()
     written = {"parquet": str(result.path)}
     if args.csv:
         from ..studies.output import write_csv

@@ -40,10 +40,13 @@ import numpy as np
 
 from ..model.parameters import CALCULATED, PARAMETERS
 from ..model.spec import G_STANDARD, allowed, out_of_range_message
-from .study import CLOSED_FORM
 
-__all__ = ["DIRECT_METRICS", "EVALUATORS", "RUN_FAILURES", "Payload", "direct_metrics",
-           "evaluate_chunk", "evaluate_columns", "metric_units"]
+__all__ = ["CLOSED_FORM", "DIRECT_METRICS", "EVALUATORS", "RUN_FAILURES", "Payload",
+           "direct_metrics", "evaluate_batch", "evaluate_chunk", "evaluate_columns",
+           "metric_units"]
+
+#: The closed-form model of studies: CrashPulse's parameters, evaluated by the closed form.
+CLOSED_FORM = "closed-form"
 
 #: Metrics the closed form gives directly, vectorised (name -> unit): the peak deceleration
 #: and delta-V, and every calculated parameter of CrashPulse.
@@ -337,3 +340,28 @@ def evaluate_columns(columns: dict[str, np.ndarray], why: np.ndarray,
                      metrics: list[str]) -> dict[str, Any]:
     """A closed-form chunk of ``DIRECT_METRICS`` (``evaluate_chunk`` of the closed form)."""
     return _closed_form(columns, why, metrics, None, 0.0, None)
+
+
+def evaluate_batch(model: str, source: Payload | str,
+                   batch: list[tuple[Any, dict[str, float]]], metrics: list[str],
+                   step: float, stop: float | None) -> list[dict[str, Any]]:
+    """A few cases as rows, for a test or a notebook: (case id, parameters) pairs in, a
+    dict per case out (``case_id``, the parameters, the metrics, ``status``, ``message``,
+    ``seconds``). Studies use ``evaluate_chunk``, whose columns never become rows."""
+    names = list(dict.fromkeys(n for _, case in batch for n in case))
+    missing = [n for n in names if any(n not in case for _, case in batch)]
+    if missing:
+        raise ValueError(f"every case of a batch sets the same parameters; {missing} "
+                         f"are not set in all")
+    columns = {n: np.array([case[n] for _, case in batch], dtype=float) for n in names}
+    why = np.full(len(batch), "", dtype=object)
+    found = evaluate_chunk(model, source, columns, why, metrics, step, stop)
+    rows = []
+    for i, (cid, _) in enumerate(batch):
+        ok = bool(found["ok"][i])
+        rows.append({"case_id": cid, **{n: float(columns[n][i]) for n in names},
+                     **{m: float(found[m][i]) for m in metrics},
+                     "status": "ok" if ok else "failed",
+                     "message": "" if ok else found["messages"][i],
+                     "seconds": float(found["seconds"][i])})
+    return rows

@@ -48,10 +48,11 @@ __all__ = [
     "progress_bar",
     "read_results",
     "run_study",
+    "silence_dask_logs",
     "units_of",
 ]
 
-#: The largest study run without ``--max-cases``: 1e7 cases, about 0.7 GB of results
+#: The largest study run without ``--max-cases``: 1e7 cases, about 1 GB of results
 #: (a closed-form study of direct metrics runs it in a few seconds; an FMU study of that
 #: size takes days on a few cores).
 MAX_CASES = 10_000_000
@@ -430,11 +431,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
 
     from dask.distributed import Client, LocalCluster, as_completed
 
-    # Dask logs each lost connection with its traceback; what went wrong is said once, in
-    # StudyRunError's line, and what finished is kept.
-    quiet = logging.getLogger("distributed")
-    level = quiet.level
-    quiet.setLevel(logging.CRITICAL + 1)
+    restore = silence_dask_logs()
     own = None
     try:
         if scheduler is None:
@@ -445,7 +442,7 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
                                silence_logs=logging.CRITICAL)
         client = Client(scheduler if scheduler else own, timeout="20s")
     except (OSError, TimeoutError) as error:
-        quiet.setLevel(level)
+        restore()
         if own is not None:
             own.close()
         raise StudyRunError(f"cannot reach the Dask scheduler at {scheduler}: "
@@ -493,11 +490,32 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
         if own is not None:
             with contextlib.suppress(Exception):
                 own.close()
-        quiet.setLevel(level)
+        restore()
     if lost:
         raise StudyRunError(f"{lost_cases} cases could not run, and are not stored (run again "
                         f"with the same --out to retry them): {'; '.join(lost)}")
     return computed, failed, failures
+
+
+def silence_dask_logs() -> Callable[[], None]:
+    """Hush dask.distributed's log (each lost connection with its traceback: what went
+    wrong is said once, in StudyRunError's line); returns what puts it back.
+
+    Its handlers are hushed, not its loggers: dask sets a level on each of its loggers
+    (``distributed.client``: warning), so the parent's level would not reach them.
+    """
+    import logging
+
+    handlers = [h for name in ("distributed", "distributed.client", "tornado")
+                for h in logging.getLogger(name).handlers]
+    levels = [h.level for h in handlers]
+    for h in handlers:
+        h.setLevel(logging.CRITICAL + 1)
+
+    def restore() -> None:
+        for h, level in zip(handlers, levels, strict=True):
+            h.setLevel(level)
+    return restore
 
 
 def _merge(study: Study, parts: Path, path: Path, failed: int,

@@ -49,12 +49,11 @@ from typing import Any
 import numpy as np
 
 from ..model.spec import Parameter, close_match
+from .evaluate import CLOSED_FORM, metric_units
 
 __all__ = ["CLOSED_FORM", "Study", "StudyError", "case_id", "case_ids", "load_study",
            "study_models"]
 
-#: The closed-form model: CrashPulse's parameters, evaluated by the closed form.
-CLOSED_FORM = "closed-form"
 _KEYS = ("model", "metrics", "step", "stop", "fixed", "vary", "design", "derive")
 _RANGE_KEYS = ("from", "to", "steps")
 _DESIGN_KEYS = ("kind", "samples", "seed")
@@ -344,8 +343,6 @@ def load_study(path: str | Path) -> Study:
                             f"{close_match(name, parameters)}; its parameters are "
                             f"{', '.join(parameters)}")
         return name
-
-    from .evaluate import metric_units
 
     units = metric_units(model)
     metrics = data.get("metrics")
