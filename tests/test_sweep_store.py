@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from crashfmu.cli import main
+from crashfmu.model.spec import Parameter
 from crashfmu.studies.runner import run_study
 from crashfmu.studies.study import load_study
 
@@ -255,12 +256,22 @@ def test_sigterm_exits_143_and_a_rerun_finishes(tmp_path: Path) -> None:
 
 
 def test_labels_name_quantities_people_read_with_their_units() -> None:
+    from crashfmu.registry import MODELS
     from crashfmu.studies.output import column_header, label
+
+    def parameter(model: str, name: str) -> Parameter:
+        return MODELS[model].spec.parameters[name]
 
     assert label("peak_deceleration", "g") == "Peak deceleration [g]"
     assert label("ride_down_efficiency", "1") == "Ride-down efficiency (dimensionless)"
-    assert label("belt.slack", "m") == "Belt slack [m]"
-    assert label("vehicle.speed", "m/s") == "Impact speed (vehicle) [m/s]"
+    assert label("belt.slack", "m", parameter("Belt", "slack")) == "Belt slack [m]"
+    assert label("vehicle.speed", "m/s", parameter("CrashPulse", "speed")) == \
+        "Impact speed (vehicle) [m/s]"
+    # Two models' fire_time: each named as its own.
+    assert label("airbag.fire_time", "s", parameter("Airbag", "fire_time")) == \
+        "Airbag fire time [s]"
+    assert label("belt.fire_time", "s", parameter("Belt", "fire_time")) == \
+        "Pretensioner fire time (belt) [s]"
     assert column_header("e", "1") == "e [1]"
     assert column_header("status", "") == "status"
 

@@ -12,10 +12,11 @@ import numpy as np
 from .runner import units_of
 
 if TYPE_CHECKING:
+    from ..model.spec import Parameter
     from .runner import StudyResult
     from .study import Study
 
-__all__ = ["column_header", "label", "study_figures", "summary_lines", "write_csv"]
+__all__ = ["column_header", "label", "readable", "study_figures", "summary_lines", "write_csv"]
 
 #: Names people read, for the metrics and parameters of studies (the rest: the name
 #: with its underscores as spaces).
@@ -36,11 +37,24 @@ NAMES = {
     "occupant_clip_3ms": "Occupant 3 ms clip", "max_excursion": "Occupant excursion",
     "peak_belt_force": "Peak belt force", "belt_engage_time": "Belt engage time",
     "vehicle_max_crush": "Vehicle crush", "ride_down_efficiency": "Ride-down efficiency",
-    "mass": "Mass", "speed": "Impact speed", "x_max": "Maximum crush x_max",
-    "e": "Coefficient of restitution e", "g": "Gravity along the impact axis",
-    "slack": "Belt slack", "stiffness": "Belt stiffness", "damping": "Belt damping",
-    "load_limit": "Load limit", "fire_time": "Pretensioner fire time",
-    "pretension": "Pretension",
+    "peak_airbag_force": "Peak airbag force", "airbag_contact_time": "Airbag contact time",
+    "belt_energy_share": "Belt share of the occupant's energy",
+    "airbag_energy_share": "Airbag share of the occupant's energy",
+    "t_5in": "Time to 5 in (127 mm) of occupant travel",
+    "time_to_fire": "Time to fire (5-30 rule)",
+}
+#: The same for each model's parameters (two models may share a name: fire_time).
+PARAMETER_NAMES = {
+    "CrashPulse": {"mass": "Vehicle mass", "speed": "Impact speed",
+                   "x_max": "Maximum crush x_max", "e": "Coefficient of restitution e",
+                   "g": "Gravity along the impact axis"},
+    "Occupant": {"mass": "Occupant mass", "speed": "Occupant initial speed"},
+    "Belt": {"slack": "Belt slack", "stiffness": "Belt stiffness", "damping": "Belt damping",
+             "load_limit": "Belt load limit", "fire_time": "Pretensioner fire time",
+             "pretension": "Pretensioner pull-in"},
+    "Airbag": {"fire_time": "Airbag fire time", "fill_time": "Airbag fill time",
+               "gap": "Airbag gap", "stiffness": "Airbag stiffness",
+               "damping": "Airbag damping", "vent_force": "Airbag vent force"},
 }
 _KMH = 3.6  # km/h per m/s
 
@@ -53,13 +67,27 @@ def _to_ms(value: Any) -> Any:
     return value / _KMH
 
 
-def label(name: str, unit: str) -> str:
-    """``Peak deceleration [g]``; a dimensionless quantity says so; a system's parameter
-    names its component (``Belt slack (belt) [m]``)."""
+def _model_of(p: Parameter) -> str:
+    from ..registry import MODELS
+
+    return next((m for m, e in MODELS.items() if p in e.spec.parameters.values()), "")
+
+
+def readable(name: str, parameter: Parameter | None = None) -> str:
+    """A metric's or parameter's name as people read it (``Peak deceleration``); a
+    parameter is named as its model's, and a system's names its component where the name
+    does not (``Impact speed (vehicle)``)."""
     component, _, param = name.rpartition(".")
-    text = NAMES.get(param, param.replace("_", " "))
+    known = PARAMETER_NAMES.get(_model_of(parameter), {}) if parameter else NAMES
+    text = known.get(param) or param.replace("_", " ").capitalize()
     if component and component.lower() not in text.lower():
         text += f" ({component})"
+    return text
+
+
+def label(name: str, unit: str, parameter: Parameter | None = None) -> str:
+    """An axis label: ``Peak deceleration [g]``; a dimensionless quantity says so."""
+    text = readable(name, parameter)
     return f"{text} [{unit}]" if unit not in ("", "1") else f"{text} (dimensionless)"
 
 
@@ -137,6 +165,10 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
     import matplotlib.pyplot as plt
 
     units = units_of(study)
+
+    def name(parameter: str) -> str:
+        return label(parameter, units[parameter], study.parameters[parameter])
+
     varied = study.varied()
     first = varied[0]
     second = varied[1] if len(varied) > 1 else None
@@ -151,7 +183,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             dots = ax.scatter(columns[first][good], columns[second][good], c=values[good],
                               s=9, cmap="viridis")
             fig.colorbar(dots, ax=ax, label=label(metric, units[metric]))
-            ax.set_ylabel(label(second, units[second]))
+            ax.set_ylabel(name(second))
         ax.grid(True, alpha=0.3)
     elif second is None or len(levels) <= 8:
         for j, level in enumerate(levels):
@@ -165,7 +197,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
                 text = f"{level * _KMH:.4g} km/h ({level:.4g} m/s)"
             else:
                 unit = units[second]
-                text = f"{level:.4g} {unit}" if unit not in ("", "1") else f"{level:.4g}"
+                text = f"{level:,.6g} {unit}" if unit not in ("", "1") else f"{level:,.6g}"
             ax.plot(x, y, "o-", color=f"C{j}", lw=1.4, ms=4, label=text)
             ax.plot(x[held], y[held], "o", mfc="white", mec=f"C{j}", ms=6)
         if clamped[good].any():
@@ -177,7 +209,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
                           f"{low:g}-{high:g} km/h)")
         if second is not None or clamped[good].any():
             ax.legend(fontsize=8, frameon=False, alignment="left",
-                      title=label(second, units[second]) if second else None,
+                      title=name(second) if second else None,
                       title_fontsize=8)
         ax.set_ylabel(label(metric, units[metric]))
         ax.grid(True, alpha=0.3)
@@ -188,20 +220,20 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
              np.searchsorted(xs, columns[first][good])] = values[good]
         mesh = ax.pcolormesh(xs, levels, grid, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label(metric, units[metric]))
-        ax.set_ylabel(label(second, units[second]))
+        ax.set_ylabel(name(second))
         if _is_speed(study, second):
             right = ax.secondary_yaxis("right", functions=(_to_kmh, _to_ms))
             right.set_ylabel("km/h")
-    ax.set_xlabel(label(first, units[first]))
+    ax.set_xlabel(name(first))
     if _is_speed(study, first):
         top = ax.secondary_xaxis("top", functions=(_to_kmh, _to_ms))
-        top.set_xlabel(f"{label(first, 'km/h')}")
+        top.set_xlabel(label(first, "km/h", study.parameters[first]))
     failed = int((~ok).sum())
     undefined = int((ok & ~np.isfinite(values)).sum())  # ok, but the metric has no value
     note = f"; {failed:,} case(s) failed, not drawn" if failed else ""
     if undefined:
         note += f"; {undefined:,} case(s) with no value of {metric} (NaN), not drawn"
-    title = f"{NAMES.get(metric, metric)}: {study.path.stem} ({study.model}){note}"
+    title = f"{readable(metric)}: {study.path.stem} ({study.model}){note}"
     ax.set_title(title, fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
