@@ -103,6 +103,10 @@ def _refused(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str) -> s
     (CLOSED.replace("[fixed]", "step = 1e-4\n[fixed]"),
      "step: has no meaning for the closed form"),
     (CLOSED.replace("[vary]\nspeed = [10.0, 12.0]\n", ""), "[vary]: names no parameter"),
+    (CLOSED.replace("[fixed]", 'backend = "native"\n[fixed]'),
+     'backend: "native" does not apply: the closed form runs no FMU'),
+    (PULSE.replace("[fixed]", 'backend = "pyhton"\n[fixed]'),
+     'backend: "pyhton" is not known; did you mean python?'),
     ("model = [", "not a valid TOML study file"),
 ])
 def test_a_mistake_in_a_study_file_is_one_line_naming_the_key(

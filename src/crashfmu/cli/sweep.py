@@ -106,7 +106,10 @@ def _sweep(args: argparse.Namespace) -> int:
         from ..studies.runner import units_of
 
         units = units_of(study)
-        print(json.dumps({"study": str(args.study), "cases": result.cases,
+        from ..studies.output import build_name
+
+        print(json.dumps({"study": str(args.study), "backend": build_name(study),
+                          "cases": result.cases,
                           "computed": result.computed, "skipped": result.skipped,
                           "failed": result.failed, "first_failures": result.failures,
                           "seconds": result.seconds,
@@ -117,14 +120,6 @@ def _sweep(args: argparse.Namespace) -> int:
 
     print("\n".join(summary_lines(args.study, study, result, written)))
     return status
-
-
-def _build(study: Any) -> str:
-    """Which build the study ran (its ``backend``), as the summary says it."""
-    if study.model == "closed-form":
-        return "closed form"
-    return {"native": "native build, C run loop", "python": "pythonfmu build, fmpy"}.get(
-        study.backend, study.backend)
 
 
 def add_parsers(sub: Any) -> None:

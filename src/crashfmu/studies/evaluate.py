@@ -10,8 +10,9 @@ Each model has its evaluator, one function over a whole chunk (``EVALUATORS``):
 - the closed form with a metric of the pulse's history (the OLC): the direct metrics
   vectorised, the history case by case;
 - a CrashPulse FMU: extracted once per worker process, one instance reused across its
-  cases (reset between them);
-- a system (.ssp): its FMUs extracted and instantiated once per worker process.
+  cases (reset between them); a native build runs each case in the C run loop;
+- a system (.ssp): its FMUs extracted and instantiated once per worker process (a native
+  build's in the C master).
 
 Two kinds of failure are kept apart. A **case failure** (the model refuses the case's
 parameters, the FMU refuses a step) is that case's result: it fails alone, with the
@@ -31,6 +32,7 @@ import os
 import socket
 import tempfile
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +59,7 @@ DIRECT_METRICS = {"peak_deceleration": "g", "delta_v": "m/s",
 RUN_FAILURES: tuple[type[BaseException], ...] = (OSError, ImportError, MemoryError)
 
 _CACHE: dict[str, Any] = {}  # per worker process: files, extracted FMUs, open instances
+_NATIVE: dict[tuple[str, str], Any] = {}  # the same, for the C run loop
 
 
 def direct_metrics(inv: Any) -> dict[str, Any]:
@@ -206,8 +209,8 @@ def _instance(fmu: str) -> Any:
     return _CACHE[key]
 
 
-def _crashpulse_case(fmu: str, case: dict[str, float], metrics: list[str], step: float,
-                     stop: float | None) -> dict[str, float]:
+def _crashpulse(fmu: str, case: dict[str, float], metrics: list[str], step: float,
+                stop: float | None) -> dict[str, float]:
     from ..model.parameters import CrashParameters
 
     # Checked here first: a case out of range fails with the parameter table's message.
@@ -238,8 +241,8 @@ def _crashpulse_case(fmu: str, case: dict[str, float], metrics: list[str], step:
     return row
 
 
-def _system_case(ssp: str, case: dict[str, float], metrics: list[str], step: float,
-                 stop: float | None) -> dict[str, float]:
+def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
+            stop: float | None) -> dict[str, Any]:
     import atexit
 
     from ..systems.master import SystemInstances, system_fmus
@@ -265,17 +268,123 @@ def _system_case(ssp: str, case: dict[str, float], metrics: list[str], step: flo
         _CACHE[key][2] = None
         raise
     found = metrics_of(system, record)
-    return {m: math.nan if found.get(m) is None else float(found[m])  # type: ignore[arg-type]
-            for m in metrics}
+    return {m: found[m] for m in metrics if m in found}
 
 
-def _case_by_case(run_case: Callable[..., dict[str, float]]) -> Callable[..., dict[str, Any]]:
-    """An evaluator that runs a chunk's cases one at a time, each failure its own."""
+def _case_runner(model: str, source: str) -> Callable[..., dict[str, Any]]:
+    """The function that runs one case of ``source`` (a file on this worker): in the C run
+    loop for native builds (``_crashpulse_native``, ``_system_native``), else on fmpy."""
+    key = ("native", source)
+    if key not in _NATIVE:
+        from ..fmu.runloop import is_native, runloop_problem
+
+        if model.endswith(".ssp"):
+            from ..systems.fast import fast_problem
+            from ..systems.ssp import read_ssp
+
+            with zipfile.ZipFile(source) as archive:  # are its FMUs native builds?
+                members = set(archive.namelist())
+            system = read_ssp(source)
+            native = all(m in members for m in system.sources.values()) and fast_problem(
+                {c: _member(source, m) for c, m in system.sources.items()}) is None
+        else:
+            native = is_native(source) and runloop_problem() is None
+        _NATIVE[key] = native
+    if model.endswith(".ssp"):
+        return _system_native if _NATIVE[key] else _system
+    return _crashpulse_native if _NATIVE[key] else _crashpulse
+
+
+def _member(archive: str, name: str) -> Path:
+    """A member of an archive, extracted once per worker into a folder of its own."""
+    import atexit
+    import shutil
+    import tempfile
+
+    if ("folder", archive) not in _NATIVE:
+        folder = Path(tempfile.mkdtemp(prefix="crashfmu_members_"))
+        atexit.register(shutil.rmtree, folder, True)
+        _NATIVE[("folder", archive)] = folder
+    target = _NATIVE[("folder", archive)] / name
+    if not target.is_file():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(archive) as opened:
+            target.write_bytes(opened.read(name))
+    return target
+
+
+def _crashpulse_native(fmu: str, case: dict[str, Any], metrics: list[str], step: float,
+                       stop: float | None) -> dict[str, Any]:
+    """``_crashpulse`` in the C run loop: the whole run in one call; the same checks first,
+    the same metrics of the same history, the FMU's own message when it refuses."""
+    from ..fmu.runloop import RunPlan, run_plan
+    from ..model.parameters import CALCULATED, CrashParameters
+
+    values = {k: v for k, v in case.items() if not k.startswith("__")}
+    params = CrashParameters(**values)  # a case out of range fails in the table's words
+    unit = _native_unit(fmu)
+    end = stop if stop is not None else 1.5 * params.t_end
+    n = round(end / step)
+    wanted = [m for m in metrics if m in CALCULATED]
+    plan = RunPlan([unit], values=[(0, k, float(v)) for k, v in values.items()],
+                   columns=[(0, "a"), *((0, m) for m in wanted)])
+    rows = run_plan(plan, n, step)  # RunRefusedError: the FMU's words, the unit made anew
+    t = np.arange(n + 1) * step  # the times of _crashpulse, to the bit
+    needs_pulse = [m for m in metrics if m not in CALCULATED]
+    row = _pulse_row(t, rows[:, 1], params.speed, needs_pulse) if needs_pulse else {}
+    row.update({m: float(rows[-1, 2 + j]) for j, m in enumerate(wanted)})
+    return row
+
+
+def _native_unit(fmu: str) -> Any:
+    import atexit
+
+    from ..fmu.runloop import NativeUnit
+
+    key = ("unit", fmu)
+    if key not in _NATIVE:  # extracted and instantiated once per worker process
+        _NATIVE[key] = NativeUnit(fmu, "study")
+        atexit.register(_NATIVE[key].close)
+    return _NATIVE[key]
+
+
+def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: float,
+                   stop: float | None) -> dict[str, Any]:
+    """``_system`` in the C master: the same checks, scheme and metrics."""
+    import atexit
+
+    from ..systems.fast import FastInstances
+    from ..systems.run import check_overrides, metrics_of, with_overrides
+    from ..systems.ssp import read_ssp
+
+    key = ("system", ssp)
+    if key not in _NATIVE:  # instantiated once per worker process; reset between cases
+        bound = read_ssp(ssp)
+        instances = FastInstances({c: _member(ssp, m) for c, m in bound.sources.items()})
+        atexit.register(instances.close)
+        _NATIVE[key] = (bound, instances)
+    bound, instances = _NATIVE[key]
+    values = {k: v for k, v in case.items() if not k.startswith("__")}
+    check_overrides(bound, values)
+    system, _, _ = with_overrides(bound, values)
+    # A refused case comes back as RunRefusedError; the run loop makes the refusing
+    # instance anew before the next case.
+    record = instances.run(system, step=step, stop=stop, scheme="resolved")
+    found = metrics_of(system, record)
+    return {m: found[m] for m in metrics if m in found}
+
+
+
+
+def _case_by_case(model: str) -> Callable[..., dict[str, Any]]:
+    """An evaluator that runs a chunk's cases one at a time, each failure its own, with
+    the build's case runner (``_case_runner``: native or fmpy)."""
     def evaluate(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[str],
                  source: Any, step: float, stop: float | None) -> dict[str, Any]:
         size = len(why)
         out = _empty(size, metrics, why)
         path = _local_file(source)
+        run_case = _case_runner(model, path)
         names = list(columns)
         for i in np.flatnonzero(out["ok"]):
             began = time.perf_counter()
@@ -288,8 +397,9 @@ def _case_by_case(run_case: Callable[..., dict[str, float]]) -> Callable[..., di
                 out["ok"][i] = False
                 out["messages"][int(i)] = _first_line(error)
             else:
-                for m in metrics:
-                    out[m][i] = found.get(m, math.nan)
+                for m in metrics:  # None: the metric is undefined for the case (NaN)
+                    value = found.get(m)
+                    out[m][i] = math.nan if value is None else value
             out["seconds"][i] = time.perf_counter() - began
         return out
     return evaluate
@@ -304,8 +414,8 @@ def _first_line(error: BaseException) -> str:
 #: Each takes a chunk as columns and gives its results as columns (``evaluate_chunk``).
 EVALUATORS: dict[str, Callable[..., dict[str, Any]]] = {
     CLOSED_FORM: _closed_form,
-    "CrashPulse": _case_by_case(_crashpulse_case),
-    "system": _case_by_case(_system_case),
+    "CrashPulse": _case_by_case("CrashPulse"),
+    "system": _case_by_case("system.ssp"),
 }
 
 

@@ -16,7 +16,8 @@ if TYPE_CHECKING:
     from .runner import StudyResult
     from .study import Study
 
-__all__ = ["column_header", "label", "readable", "study_figures", "summary_lines", "write_csv"]
+__all__ = ["build_name", "column_header", "label", "readable",
+           "study_figures", "summary_lines", "write_csv"]
 
 #: Names people read, for the metrics and parameters of studies (the rest: the name
 #: with its underscores as spaces).
@@ -115,10 +116,19 @@ def write_csv(results: Path, path: Path) -> Path:
     return path
 
 
+def build_name(study: Study) -> str:
+    """Which build the study runs (its ``backend``), as the summary says it."""
+    if study.model == "closed-form":
+        return "closed form"
+    return {"native": "native build, C run loop", "python": "pythonfmu build, fmpy"}.get(
+        study.backend, study.backend)
+
+
 def summary_lines(study_path: str, study: Study, result: StudyResult,
                   written: dict[str, str]) -> list[str]:
     """The summary ``crashfmu sweep`` prints: counts, the first failures, the files."""
-    lines = [f"crashfmu sweep: {study_path} ({study.model}): {result.cases:,} cases, "
+    lines = [f"crashfmu sweep: {study_path} ({study.model}, {build_name(study)}): "
+             f"{result.cases:,} cases, "
              f"{result.computed:,} computed now, {result.skipped:,} already stored, "
              f"{result.failed:,} failed; {result.seconds:.1f} s"]
     if result.failed:

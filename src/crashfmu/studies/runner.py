@@ -233,7 +233,10 @@ def _source(study: Study, out: Path) -> Payload | str:
         return ""
     from ..project import ensure_fmus
 
-    built = ensure_fmus(out / "fmus")
+    if study.backend == "native":
+        built = ensure_fmus(out / "fmus-native", backend="c")
+    else:
+        built = ensure_fmus(out / "fmus")
     return Payload.of(built[Path(study.model).name if study.is_system else "CrashPulse"])
 
 

@@ -4,6 +4,8 @@
 model = "CrashPulse"            # or "closed-form", or a system: "BeltedOccupantTwoWay.ssp"
 metrics = ["peak_deceleration", "t_max", "delta_v", "olc"]
 step = 1e-4                     # communication step of FMU and system models [s]
+backend = "native"              # which build runs: "native" (C, stepped by the C run loop;
+                                # the default where a C compiler is found) or "python"
 stop = 0.15                     # end of each run [s] (default: 1.5 t_end, or the system's)
 [fixed]
 mass = 1300.0
@@ -51,14 +53,27 @@ import numpy as np
 from ..model.spec import Parameter, close_match
 from .evaluate import CLOSED_FORM, metric_units
 
-__all__ = ["CLOSED_FORM", "Study", "StudyError", "case_id", "case_ids", "load_study",
-           "study_models"]
+__all__ = ["BACKENDS", "CLOSED_FORM", "Study", "StudyError", "case_id", "case_ids",
+           "default_backend", "load_study", "study_models"]
 
-_KEYS = ("model", "metrics", "step", "stop", "fixed", "vary", "design", "derive")
+_KEYS = ("model", "metrics", "step", "stop", "backend", "fixed", "vary", "design", "derive")
+#: Which build of the FMUs a study runs: native C (the C run loop) or pythonfmu (fmpy).
+BACKENDS = ("native", "python")
 _RANGE_KEYS = ("from", "to", "steps")
 _DESIGN_KEYS = ("kind", "samples", "seed")
 _DESIGN_KINDS = ("lhs", "random")
 _PAPER_RULES = ("paper", "paper-clamped")
+
+
+def default_backend() -> str:
+    """``native`` where a C compiler is found, else ``python``."""
+    from ..fmu.native import find_compiler
+
+    try:
+        find_compiler()
+    except RuntimeError:
+        return "python"
+    return "native"
 
 
 class StudyError(ValueError):
@@ -107,6 +122,7 @@ class Study:
     derive: dict[str, Any] = field(default_factory=dict)
     text: str = ""
     parameters: dict[str, Parameter] = field(default_factory=dict, compare=False)
+    backend: str = "python"  #: which build runs (``BACKENDS``); load_study's default differs
 
     @property
     def is_system(self) -> bool:
@@ -373,6 +389,15 @@ def load_study(path: str | Path) -> Study:
     if stop is not None and step > stop:
         raise read.fail("step", f"{step:g} s is longer than stop = {stop:g} s")
 
+    if "backend" in data and not fmu:
+        raise read.fail("backend", f"{_toml(data['backend'])} does not apply: the closed "
+                                   f"form runs no FMU (leave it out, or name an FMU model)")
+    backend = data.get("backend", default_backend() if fmu else "python")
+    if backend not in BACKENDS:
+        raise read.fail("backend", f"{_toml(backend)} is not known"
+                                   f"{close_match(str(backend), BACKENDS)}; use "
+                                   f"{' or '.join(map(_toml, BACKENDS))}")
+
     fixed: dict[str, float] = {}
     for name, value in read.table("fixed", data.get("fixed", {})).items():
         parameter("fixed", name)
@@ -437,7 +462,7 @@ def load_study(path: str | Path) -> Study:
                 raise read.fail(key, f"needs {prefix}{used}, which is itself derived")
     return Study(path=path, model=model, metrics=tuple(metrics), step=step, stop=stop,
                  fixed=fixed, vary=vary, design=design, derive=derive, text=text,
-                 parameters=parameters)
+                 parameters=parameters, backend=backend)
 
 
 def _vary_values(read: _Reader, key: str, name: str, spec: Any, design: bool) -> list[float]:
