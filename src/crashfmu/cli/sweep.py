@@ -124,7 +124,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """The ``sweep`` subcommand."""
-    from ..studies.runner import MAX_CASES
+    from ..studies import MAX_CASES
 
     sweep = sub.add_parser(
         "sweep", help="a pulse study (TOML): a parameter grid or design on Dask, stored so "

@@ -3,3 +3,10 @@
 ``study`` reads a study file and lays out its cases; ``evaluate`` computes a batch of cases
 on a worker; ``runner`` runs the batches on a Dask cluster and keeps the results.
 """
+
+__all__ = ["MAX_CASES"]
+
+#: The largest study run without ``--max-cases``: 1e7 cases, about 1 GB of results
+#: (a closed-form study of direct metrics runs it in a few seconds; an FMU study of that
+#: size takes days on a few cores). Here, so that ``crashfmu --help`` imports no numpy.
+MAX_CASES = 10_000_000

@@ -458,20 +458,15 @@ def evaluate_batch(model: str, source: Payload | str,
     """A few cases as rows, for a test or a notebook: (case id, parameters) pairs in, a
     dict per case out (``case_id``, the parameters, the metrics, ``status``, ``message``,
     ``seconds``). Studies use ``evaluate_chunk``, whose columns never become rows."""
-    names = list(dict.fromkeys(n for _, case in batch for n in case))
-    missing = [n for n in names if any(n not in case for _, case in batch)]
-    if missing:
-        raise ValueError(f"every case of a batch sets the same parameters; {missing} "
-                         f"are not set in all")
-    columns = {n: np.array([case[n] for _, case in batch], dtype=float) for n in names}
-    why = np.full(len(batch), "", dtype=object)
-    found = evaluate_chunk(model, source, columns, why, metrics, step, stop)
     rows = []
-    for i, (cid, _) in enumerate(batch):
-        ok = bool(found["ok"][i])
-        rows.append({"case_id": cid, **{n: float(columns[n][i]) for n in names},
-                     **{m: float(found[m][i]) for m in metrics},
+    for cid, case in batch:  # each a chunk of its own: cases may set different parameters
+        columns = {n: np.array([float(v)]) for n, v in case.items()}
+        found = evaluate_chunk(model, source, columns, np.array([""], dtype=object),
+                               metrics, step, stop)
+        ok = bool(found["ok"][0])
+        rows.append({"case_id": cid, **{n: float(v) for n, v in case.items()},
+                     **{m: float(found[m][0]) for m in metrics},
                      "status": "ok" if ok else "failed",
-                     "message": "" if ok else found["messages"][i],
-                     "seconds": float(found["seconds"][i])})
+                     "message": "" if ok else found["messages"][0],
+                     "seconds": float(found["seconds"][0])})
     return rows

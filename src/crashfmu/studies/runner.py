@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from . import MAX_CASES
 from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units
 from .study import CLOSED_FORM, Study, StudyError, case_ids
 
@@ -52,10 +53,6 @@ __all__ = [
     "units_of",
 ]
 
-#: The largest study run without ``--max-cases``: 1e7 cases, about 1 GB of results
-#: (a closed-form study of direct metrics runs it in a few seconds; an FMU study of that
-#: size takes days on a few cores).
-MAX_CASES = 10_000_000
 _DIRECT_CHUNK = 500_000   # cases per chunk of direct closed-form metrics
 _CASE_CHUNK = 20          # cases per task of FMU, system and history runs
 _MERGE_CHUNK = 200_000    # rows per row group of results.parquet when merging parts
