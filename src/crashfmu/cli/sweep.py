@@ -135,8 +135,8 @@ def add_parsers(sub: Any) -> None:
                     "status: 0 all cases ok, 3 some cases failed (stored), 2 refused, 1 the "
                     "run failed (rerun to resume), 130 SIGINT, 143 SIGTERM.",
         epilog="The study file (its keys, models and metrics), resuming and the measured "
-               "throughput: docs/studies.md; the studies that ship in studies/ are written "
-               "out by crashfmu examples")
+               "throughput: docs/studies.md; the studies of studies/ ship with crashfmu ("
+               "crashfmu examples writes them out)")
     sweep.add_argument("study", metavar="STUDY.toml", help="the study file (see studies/)")
     sweep.add_argument("--workers", type=int, default=None, metavar="N",
                        help="worker processes of the local Dask cluster, at most the "
