@@ -241,19 +241,27 @@ def test_bad_parameters_are_refused_at_initialisation(crashpulse: Path, name: st
         assert inst.get("x")["x"] > 0
 
 
-def test_simulate_fmu_shows_a_refused_parameter_only_in_the_log(
-        crashpulse: Path, capfd: pytest.CaptureFixture[str]) -> None:
+def test_simulate_fmu_shows_a_refused_parameter_only_in_the_log(crashpulse: Path) -> None:
     # What the README tells fmpy users: no exception, only the rows at t = 0, and the
-    # reason printed once debug_logging is on.
-    from fmpy import simulate_fmu
-
-    quiet = simulate_fmu(str(crashpulse), start_values={"e": 1.5})
-    assert np.all(quiet["time"] == 0.0)
-    assert "refused" not in capfd.readouterr().out
-    simulate_fmu(str(crashpulse), start_values={"e": 1.5}, debug_logging=True)
-    printed = capfd.readouterr().out
-    assert "[ERROR] CrashPulse refused its parameters: e = 1.5 is not allowed" in printed
-    assert "(0, 1]" in printed
+    # reason printed once debug_logging is on. In a child process: after a refused
+    # pythonfmu run the host process has been seen to abort at exit now and then, a known
+    # defect that test_readme's xfail test records (and docs/fmu.md states); here it may
+    # not end the whole test session, and this test checks the log, not the exit.
+    script = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from fmpy import simulate_fmu\n"
+        "quiet = simulate_fmu(sys.argv[1], start_values={'e': 1.5})\n"
+        "assert np.all(quiet['time'] == 0.0)\n"
+        "print('---', flush=True)\n"
+        "simulate_fmu(sys.argv[1], start_values={'e': 1.5}, debug_logging=True)\n")
+    done = subprocess.run([sys.executable, "-c", script, str(crashpulse)],
+                          capture_output=True, text=True, check=False, timeout=60)
+    quiet, _, loud = done.stdout.partition("---")
+    assert "---" in done.stdout, done.stderr[-2000:]
+    assert "refused" not in quiet
+    assert "[ERROR] CrashPulse refused its parameters: e = 1.5 is not allowed" in loud
+    assert "(0, 1]" in loud
 
 
 def test_a_closed_instance_leaves_fmpy_logging_working(crashpulse: Path) -> None:
