@@ -300,3 +300,44 @@ def test_the_run_loop_hosts_another_fmi_implementation(native_dir: Path) -> None
     assert names == list(SCALES)
     for j, name in enumerate(names, start=1):
         np.testing.assert_array_equal(rows[:, j], by_c[name], err_msg=name)
+
+
+def test_a_system_run_from_its_ssp_reads_each_fmu_once(native_dir: Path,
+                                                      tmp_path: Path) -> None:
+    # A run from scratch in a fresh process and cache: every FMU's archive opened and its
+    # model description read once (reading them two or three times cost nine times the
+    # run), nothing of the .ssp extracted into a temporary folder, and a second run of
+    # the same .ssp reads no FMU again. The histories are the fmpy master's, to the bit.
+    ssp = native_dir / "BeltedOccupantTwoWay.ssp"
+    code = ("import sys, tempfile, zipfile\n"
+            "reads, folders = [], []\n"
+            "read, mkdtemp = zipfile.ZipFile.read, tempfile.mkdtemp\n"
+            "def counted(self, name, *args):\n"
+            "    reads.append(name)\n"
+            "    return read(self, name, *args)\n"
+            "def made(*args, **kwargs):\n"
+            "    folders.append(kwargs.get('prefix', ''))\n"
+            "    return mkdtemp(*args, **kwargs)\n"
+            "zipfile.ZipFile.read, tempfile.mkdtemp = counted, made\n"
+            "from crashfmu.systems.run import run_system\n"
+            "first = run_system(sys.argv[1], scheme='resolved')\n"
+            "print(first.engine, sorted(reads), sorted(folders))\n"
+            "reads.clear(); folders.clear()\n"
+            "second = run_system(sys.argv[1], scheme='resolved')\n"
+            "print(sorted(reads), sorted(folders))\n")
+    env = {**os.environ, "CRASHFMU_CACHE": str(tmp_path / "cache")}
+    done = _child(code, str(ssp), env=env)
+    assert done.returncode == 0, done.stderr
+    first, second = done.stdout.splitlines()
+    models = sorted(f"resources/{m}.fmu" for m in ("Belt", "Occupant", "CrashPulse"))
+    description = ["modelDescription.xml"] * 3
+    # the .ssd, each FMU from the .ssp, each model description; only the unzipping's own
+    # working folders (one per FMU, in the cache) are made
+    assert first == (f"native {sorted(['SystemStructure.ssd', *models, *description])} "
+                     f"{['.unzip-'] * 3}")
+    assert second == "['SystemStructure.ssd'] []"
+    by_c = run_system(ssp, scheme="resolved")
+    with system_fmus(ssp) as (system, fmus):
+        by_fmpy = run_fmpy(system, fmus, scheme="resolved")
+    for column in _columns(by_fmpy):
+        np.testing.assert_array_equal(by_c.record[column], by_fmpy[column], err_msg=column)

@@ -11,9 +11,12 @@ from __future__ import annotations
 import contextlib
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["FmuInstance", "LogMessage", "direct_dependencies"]
+if TYPE_CHECKING:
+    from xml.etree.ElementTree import Element
+
+__all__ = ["FmuInstance", "LogMessage", "dependencies_in", "direct_dependencies"]
 
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -211,7 +214,11 @@ def direct_dependencies(fmu: str | Path) -> dict[str, set[str]]:
     from xml.etree import ElementTree as ET
 
     with zipfile.ZipFile(fmu) as archive:
-        root = ET.fromstring(archive.read("modelDescription.xml"))
+        return dependencies_in(ET.fromstring(archive.read("modelDescription.xml")))
+
+
+def dependencies_in(root: Element) -> dict[str, set[str]]:
+    """``direct_dependencies`` of a model description already parsed (its root element)."""
     variables = root.findall("ModelVariables/ScalarVariable")
     inputs = {v.get("name", "") for v in variables if v.get("causality") == "input"}
     found: dict[str, set[str]] = {}

@@ -26,15 +26,16 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
 import numpy as np
 
-__all__ = ["CompiledPlan", "NativeUnit", "RunPlan", "RunRefusedError", "binary_of",
-           "is_native", "run_plan", "runloop_library", "runloop_problem"]
+__all__ = ["CompiledPlan", "NativeFmu", "NativeUnit", "RunPlan", "RunRefusedError",
+           "binary_of", "is_native", "read_fmu", "run_plan", "runloop_library",
+           "runloop_problem"]
 
 _SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
 _TYPES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
@@ -147,15 +148,6 @@ def runloop_problem() -> str | None:
     return None
 
 
-def _description(xml: bytes) -> ET.Element:
-    root = ET.fromstring(xml)
-    if root.get("fmiVersion") != "2.0" or root.find("CoSimulation") is None:
-        cosim = "" if root.find("CoSimulation") is not None else " with no CoSimulation"
-        raise ValueError(f"the run loop runs FMI 2.0 co-simulation FMUs; this one is FMI "
-                         f"{root.get('fmiVersion')}{cosim}")
-    return root
-
-
 def binary_of(root: ET.Element) -> str:
     """The member of an FMU that holds its binary for this platform."""
     cosim = root.find("CoSimulation")
@@ -164,50 +156,16 @@ def binary_of(root: ET.Element) -> str:
     return f"binaries/{folder}/{identifier}{suffix}"
 
 
-def is_native(fmu: str | Path) -> bool:
+def is_native(fmu: str | Path | NativeFmu) -> bool:
     """Whether an FMU is a native build the run loop can host: FMI 2.0 co-simulation, a
     binary for this platform, and no execution tool needed (a pythonfmu build needs a
     Python interpreter and stays on the fmpy path)."""
+    if isinstance(fmu, NativeFmu):
+        return fmu.problem is None
     try:
-        with zipfile.ZipFile(fmu) as archive:
-            root = _description(archive.read("modelDescription.xml"))
-            names = set(archive.namelist())
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, ET.ParseError):
+        return read_fmu(fmu).problem is None
+    except (OSError, ValueError):
         return False
-    cosim = root.find("CoSimulation")
-    needs_tool = cosim is not None and cosim.get("needsExecutionTool") == "true"
-    return not needs_tool and binary_of(root) in names
-
-
-def _unzipped(fmu: Path) -> tuple[ET.Element, Path]:
-    """An FMU's model description, and the folder it is unzipped in: ``fmus/<digest>`` of
-    the cache, by the archive's content, made once (by whichever process comes first) with
-    what a run needs, the binary of this platform and the resources.
-
-    Unzipping for every run cost more than the run (3 FMUs: 10 to 20 ms against 0.4 ms).
-    Instances of one FMU then share one loaded library, as FMI's instantiation is made for;
-    different FMUs are different files, each loaded with RTLD_LOCAL.
-    """
-    data = fmu.read_bytes()
-    folder = _cache_folder() / "fmus" / hashlib.sha256(data).hexdigest()[:24]
-    with zipfile.ZipFile(io.BytesIO(data)) as archive:
-        root = _description(archive.read("modelDescription.xml"))
-        if not (folder / ".complete").is_file():
-            folder.parent.mkdir(parents=True, exist_ok=True)
-            work = Path(tempfile.mkdtemp(prefix=".unzip-", dir=folder.parent))
-            try:
-                wanted = (f"{Path(binary_of(root)).parent.as_posix()}/", "resources/")
-                archive.extractall(work, [n for n in archive.namelist()
-                                          if n.startswith(wanted)])
-                (work / ".complete").touch()
-                try:
-                    os.replace(work, folder)
-                except OSError:  # another process was first: its copy is the same
-                    if not (folder / ".complete").is_file():
-                        raise
-            finally:
-                shutil.rmtree(work, ignore_errors=True)
-    return root, folder
 
 
 @dataclass(frozen=True)
@@ -219,31 +177,137 @@ class Variable:
     causality: str
 
 
+@dataclass(frozen=True)
+class NativeFmu:
+    """What the run loop needs of one FMU, read once from its archive (``read_fmu``).
+
+    ``digest``: of the archive's bytes; ``folder``: where its binary and resources are
+    unzipped in the cache (``fmus/<digest>``), when it is a native build; ``problem``: why
+    the run loop cannot host it (None: it can). ``root``: its model description.
+    """
+
+    name: str
+    digest: str
+    root: ET.Element
+    guid: str
+    variables: dict[str, Variable]
+    binary: str
+    folder: Path | None
+    problem: str | None
+
+    def dependencies(self) -> dict[str, set[str]]:
+        """For each output, the inputs it depends on directly (``host.dependencies_in``)."""
+        from .host import dependencies_in
+
+        return dependencies_in(self.root)
+
+
+_READ: dict[str, NativeFmu] = {}  # per process, by content: what does not change
+
+
+def read_fmu(source: str | Path | bytes, name: str = "") -> NativeFmu:
+    """An FMU (a path or its bytes, ``name`` for messages), its archive opened and its model
+    description parsed once per content and process; a native build is unzipped once into
+    the cache (by whichever process comes first) with what a run needs, the binary of this
+    platform and the resources.
+
+    A run from scratch used to read every archive and parse every description twice or
+    three times (the check, the unzipping, the dependencies), nine times the run itself.
+    Raises ValueError when the bytes are no FMU (a zip with a modelDescription.xml).
+    """
+    if isinstance(source, bytes):
+        data = source
+    else:
+        name = name or Path(source).name
+        data = Path(source).read_bytes()
+    digest = hashlib.sha256(data).hexdigest()[:24]
+    known = _READ.get(digest)
+    if known is not None and (known.folder is None or (
+            known.folder == _cache_folder() / "fmus" / digest
+            and (known.folder / ".complete").is_file())):
+        return replace(known, name=name) if name and name != known.name else known
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            root = ET.fromstring(archive.read("modelDescription.xml"))
+            names = set(archive.namelist())
+            facts = _facts(root, names, name, digest)
+            if facts.problem is None:
+                _unzip(archive, facts)
+    except (KeyError, zipfile.BadZipFile, ET.ParseError) as error:
+        raise ValueError(f"{name or 'these bytes'}: not an FMU with a readable "
+                         f"modelDescription.xml ({error})") from None
+    _READ[digest] = facts
+    return facts
+
+
+def _facts(root: ET.Element, names: set[str], name: str, digest: str) -> NativeFmu:
+    cosim = root.find("CoSimulation")
+    problem = None
+    if root.get("fmiVersion") != "2.0" or cosim is None:
+        no_cosim = "" if cosim is not None else " with no CoSimulation"
+        problem = (f"the run loop runs FMI 2.0 co-simulation FMUs; this one is FMI "
+                   f"{root.get('fmiVersion')}{no_cosim}")
+    elif cosim.get("needsExecutionTool") == "true":
+        problem = "it needs an execution tool (a pythonfmu build needs Python)"
+    elif binary_of(root) not in names:
+        problem = f"it has no binary for this platform ({binary_of(root)})"
+    variables = {}
+    for v in root.iter("ScalarVariable"):
+        kind = next((c.tag for c in v if c.tag in _TYPES or c.tag == "String"), "")
+        variables[v.get("name", "")] = Variable(
+            int(v.get("valueReference", "0")), kind, v.get("causality", "local"))
+    folder = _cache_folder() / "fmus" / digest if problem is None else None
+    return NativeFmu(name, digest, root, root.get("guid", ""), variables, binary_of(root),
+                     folder, problem)
+
+
+def _unzip(archive: zipfile.ZipFile, fmu: NativeFmu) -> None:
+    """The binary and resources of ``fmu`` into its cache folder, once: unzipping for every
+    run cost more than the run (3 FMUs: 10 to 20 ms against 0.4 ms). Instances of one FMU
+    then share one loaded library, as FMI's instantiation is made for; different FMUs are
+    different files, each loaded with RTLD_LOCAL."""
+    folder = fmu.folder
+    assert folder is not None
+    if (folder / ".complete").is_file():
+        return
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=".unzip-", dir=folder.parent))
+    try:
+        wanted = (f"{Path(fmu.binary).parent.as_posix()}/", "resources/")
+        archive.extractall(work, [n for n in archive.namelist() if n.startswith(wanted)])
+        (work / ".complete").touch()
+        try:
+            os.replace(work, folder)
+        except OSError:  # another process was first: its copy is the same
+            if not (folder / ".complete").is_file():
+                raise
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 class NativeUnit:
     """One instance of a native FMU in the run loop.
 
     Parameters
     ----------
-    fmu : path of the .fmu (unzipped once into the cache, see ``_unzipped``).
+    fmu : path of the .fmu, or the FMU as ``read_fmu`` read it (unzipped once into the
+        cache).
     name : the instance's name (the component's), which starts its messages.
     """
 
-    def __init__(self, fmu: str | Path, name: str) -> None:
+    def __init__(self, fmu: str | Path | NativeFmu, name: str) -> None:
         library = runloop_library()
         self.name = name
         self._handle: int | None = None
         try:
-            root, self.folder = _unzipped(Path(fmu))
-            self.guid = root.get("guid", "")
-            self.variables: dict[str, Variable] = {}
-            for v in root.iter("ScalarVariable"):
-                kind = next((c.tag for c in v if c.tag in _TYPES or c.tag == "String"), "")
-                self.variables[v.get("name", "")] = Variable(
-                    int(v.get("valueReference", "0")), kind, v.get("causality", "local"))
-            binary = self.folder / binary_of(root)
-            if not binary.is_file():
-                raise ValueError(f"{name}: {Path(fmu).name} has no binary for this platform "
-                                 f"({binary_of(root)})")
+            self.fmu = fmu if isinstance(fmu, NativeFmu) else read_fmu(fmu)
+            if self.fmu.problem is not None or self.fmu.folder is None:
+                raise ValueError(f"{name}: the run loop cannot host {self.fmu.name}: "
+                                 f"{self.fmu.problem}")
+            self.folder = self.fmu.folder
+            self.guid = self.fmu.guid
+            self.variables = self.fmu.variables
+            binary = self.folder / self.fmu.binary
             why = ctypes.create_string_buffer(1024)
             resources = (self.folder / "resources").as_uri()
             handle = library.crashfmu_open(str(binary).encode(), name.encode(),

@@ -12,19 +12,60 @@ Used where every component is a native build (``is_native``) and the run loop co
 
 from __future__ import annotations
 
+import hashlib
+import io
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from ..fmu.host import direct_dependencies
-from ..fmu.runloop import CompiledPlan, NativeUnit, RunPlan, is_native, run_plan, runloop_problem
+from ..fmu.runloop import (
+    CompiledPlan,
+    NativeFmu,
+    NativeUnit,
+    RunPlan,
+    is_native,
+    read_fmu,
+    run_plan,
+    runloop_problem,
+)
 from .master import SCHEMES, Connection, _steps, coupling, record_columns
 from .ssp import SystemDefinition
 
-__all__ = ["FastInstances", "fast_problem", "run_fast"]
+__all__ = ["FastInstances", "fast_problem", "run_fast", "ssp_fmus"]
+
+Fmus = dict[str, Path] | dict[str, NativeFmu] | dict[str, Path | NativeFmu]
 
 
-def fast_problem(fmus: dict[str, Path]) -> str | None:
+_SSP: dict[tuple[str, tuple[tuple[str, str], ...]], dict[str, NativeFmu]] = {}
+
+
+def ssp_fmus(ssp: str | Path, system: SystemDefinition) -> dict[str, NativeFmu]:
+    """The FMUs of a .ssp, each read once from the archive's bytes (``read_fmu``: parsed
+    once per content and process, unzipped once into the cache), with nothing extracted
+    into a temporary folder. Known by the archive's content, a .ssp read before in this
+    process is not decompressed again (that was most of a run from scratch). ValueError
+    when a member is missing or no FMU."""
+    data = Path(ssp).read_bytes()
+    key = (hashlib.sha256(data).hexdigest(), tuple(sorted(system.sources.items())))
+    known = _SSP.get(key)
+    if known is not None and all(fmu.folder is None or (fmu.folder / ".complete").is_file()
+                                 for fmu in known.values()):
+        return dict(known)
+    found: dict[str, NativeFmu] = {}
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        for component, source in system.sources.items():
+            try:
+                member = archive.read(source)
+            except KeyError:
+                raise ValueError(f"{Path(ssp).name}: {component}'s FMU {source} is not in "
+                                 f"the archive") from None
+            found[component] = read_fmu(member, Path(source).name)
+    _SSP[key] = found
+    return dict(found)
+
+
+def fast_problem(fmus: Fmus) -> str | None:
     """Why a system of these FMUs cannot run in the C master (None: it can)."""
     python = sorted(c for c, path in fmus.items() if not is_native(path))
     if python:
@@ -37,7 +78,7 @@ class FastInstances:
     """One run-loop instance of each component, kept open for many runs (reset between
     them): what ``master.SystemInstances`` is to the fmpy master."""
 
-    def __init__(self, fmus: dict[str, Path]) -> None:
+    def __init__(self, fmus: Fmus) -> None:
         self.names = list(fmus)
         self.units: list[NativeUnit] = []
         try:
@@ -46,7 +87,7 @@ class FastInstances:
         except BaseException:
             self.close()
             raise
-        self.dependencies = {name: direct_dependencies(path) for name, path in fmus.items()}
+        self.dependencies = {u.name: u.fmu.dependencies() for u in self.units}
         self._plans: dict[tuple[object, ...], tuple[CompiledPlan, list[str]]] = {}
 
     def _plan(self, system: SystemDefinition, scheme: str) -> tuple[CompiledPlan, list[str]]:
@@ -105,7 +146,7 @@ class FastInstances:
             unit.close()
 
 
-def run_fast(system: SystemDefinition, fmus: dict[str, Path], *, step: float | None = None,
+def run_fast(system: SystemDefinition, fmus: Fmus, *, step: float | None = None,
              stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
     """``run_fmpy`` in C: the same record, for a system of native FMUs."""
     instances = FastInstances({name: fmus[name] for name in system.components})

@@ -13,7 +13,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from ..registry import MODELS
 from .master import SCHEMES, run_fmpy, run_libcosim, system_fmus
 from .metrics import SYSTEM_METRICS, system_metrics
 from .ssp import SystemDefinition, read_ssp
+
+if TYPE_CHECKING:
+    from .fast import Fmus
 
 __all__ = ["ENGINES", "SystemRun", "check_overrides", "held_structure", "metrics_of",
            "parameter_tables", "record_units", "run_system", "with_overrides",
@@ -67,6 +70,16 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
                                            hold_stiffness=hold_stiffness)
     h = system.step_size if step is None else step
+    if engine in (None, "native") and not Path(ssp).is_dir():
+        # The FMUs read once from the .ssp's bytes, nothing extracted (``ssp_fmus``).
+        from .fast import run_fast, ssp_fmus
+
+        native = ssp_fmus(ssp, system)
+        engine = _native_or(engine, native)
+        if engine == "native":
+            record = run_fast(system, native, step=h, stop=stop, scheme=scheme)
+            return SystemRun(system, engine, scheme, h, record, metrics_of(system, record),
+                             notes)
     with system_fmus(ssp) as (_, fmus):
         if engine in (None, "native"):
             engine = _native_or(engine, fmus)
@@ -84,7 +97,7 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
     return SystemRun(system, engine, scheme, h, record, metrics_of(system, record), notes)
 
 
-def _native_or(engine: str | None, fmus: dict[str, Path]) -> str:
+def _native_or(engine: str | None, fmus: Fmus) -> str:
     """``native`` when the system can run in C; else libcosim when no engine was asked
     for, and a ValueError saying why when ``native`` was."""
     from .fast import fast_problem
