@@ -341,3 +341,44 @@ def test_a_system_run_from_its_ssp_reads_each_fmu_once(native_dir: Path,
         by_fmpy = run_fmpy(system, fmus, scheme="resolved")
     for column in _columns(by_fmpy):
         np.testing.assert_array_equal(by_c.record[column], by_fmpy[column], err_msg=column)
+
+
+def _plain_clip(t: np.ndarray, y: np.ndarray, duration: float = 0.003) -> float:
+    """The 3 ms clip (cumulative) as a plain bisection over ``_time_above`` at every
+    level, the whole record each time: what ``clip_3ms`` computed before it kept the
+    settled intervals' terms."""
+    from crashfmu.pulse.metrics import _time_above
+
+    lo, hi = float(np.min(y)), float(np.max(y))
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _time_above(t, y, mid) >= duration:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * max(1.0, abs(hi)):
+            break
+    return lo
+
+
+def test_the_fast_clip_is_the_plain_bisection_to_the_bit() -> None:
+    from crashfmu.closed_form import Inversion
+    from crashfmu.pulse.metrics import clip_3ms
+
+    # Noise, integer plateaus and ties, held values, smooth pulses: a faster sum that
+    # changed any term or its order would change the last bits somewhere among them.
+    rng = np.random.default_rng(20)
+    records = []
+    for i in range(400):
+        n = int(rng.integers(20, 3000))
+        t = np.cumsum(rng.uniform(1e-5, 3e-4, n))
+        t = (t - t[0]) * max(1.0, 0.006 / (t[-1] - t[0]))
+        y = [rng.normal(0.0, 100.0, n), np.round(rng.normal(0.0, 5.0, n)),
+             300.0 * np.sin(np.linspace(0.0, 3.0, n)) + rng.normal(0.0, 1.0, n),
+             np.repeat(rng.normal(0.0, 50.0, n // 4 + 1), 4)[:n]][i % 4]
+        records.append((t, y))
+    for step in (1e-4, 1e-5):
+        t = np.arange(0.0, 0.15, step)
+        records.append((t, -Inversion(1400.0, 15.56, 0.6, 0.2).history(t).a))
+    for t, y in records:
+        assert clip_3ms(t, y) == _plain_clip(t, y)

@@ -151,6 +151,40 @@ class _TimeAbove:
         self.hi, self.lo = np.maximum(y0, y1), np.minimum(y0, y1)
         self.span = np.where(self.hi > self.lo, self.hi - self.lo, 1.0)
 
+    def highest_level(self, low: float, high: float, duration: float) -> float:
+        """The bisection of ``clip_3ms`` (cumulative) between ``low`` and ``high``, with
+        the same levels tried, the same sums and so the same result, to the bit.
+
+        Once the level is known to lie in (low, high), an interval entirely at or above
+        ``high`` counts its whole length at every later level, and one entirely below
+        ``low`` counts 0.0: those terms are written once into the array of terms, and only
+        the intervals that straddle the bracket (a few, soon) are computed again. The sum
+        is still numpy's over the whole array of terms, each term the bits it was.
+        """
+        terms = np.empty_like(self.dt)
+        index = np.arange(self.dt.size)
+        hi, lo, span, dt = self.hi, self.lo, self.span, self.dt
+        for i in range(200):
+            mid = 0.5 * (low + high)
+            fraction = np.where(lo >= mid, 1.0, np.where(hi < mid, 0.0, (hi - mid) / span))
+            terms[index] = fraction * dt
+            if float(np.sum(terms)) >= duration:
+                low = mid
+            else:
+                high = mid
+            if high - low <= 1e-13 * max(1.0, abs(high)):
+                break
+            if i % 4 != 3:  # settled every 4 levels: each look costs as much as a level
+                continue
+            # fixed from now on: 1.0 * dt at or above the bracket, 0.0 * dt below it
+            settled = (lo >= high) | (hi < low)
+            if settled.any():
+                terms[index[settled]] = np.where(lo[settled] >= high, 1.0, 0.0) * dt[settled]
+                keep = ~settled
+                index, hi, lo, span, dt = (index[keep], hi[keep], lo[keep], span[keep],
+                                           dt[keep])
+        return low
+
     def __call__(self, _t: FloatArray, _y: FloatArray, level: float) -> float:
         hi, lo = self.hi, self.lo
         fraction = np.where(lo >= level, 1.0,
@@ -193,7 +227,7 @@ def clip_3ms(time: ArrayLike, deceleration: ArrayLike, *, duration: float = 0.00
                          f"clip duration ({duration * 1e3:g} ms)")
     lo, hi = float(np.min(y)), float(np.max(y))
     if mode == "cumulative":  # what does not depend on the level, computed once
-        measure = _TimeAbove(t, y)
+        return _TimeAbove(t, y).highest_level(lo, hi, duration)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if measure(t, y, mid) >= duration:
