@@ -156,33 +156,41 @@ class _TimeAbove:
         the same levels tried, the same sums and so the same result, to the bit.
 
         Once the level is known to lie in (low, high), an interval entirely at or above
-        ``high`` counts its whole length at every later level, and one entirely below
-        ``low`` counts 0.0: those terms are written once into the array of terms, and only
-        the intervals that straddle the bracket (a few, soon) are computed again. The sum
-        is still numpy's over the whole array of terms, each term the bits it was.
+        ``high`` counts its whole length (1.0 dt) at every later level, and one entirely
+        below ``low`` counts 0.0: such a term, last written at a level inside the old
+        bracket, already holds that value and is left as it is. Only the intervals that
+        straddle the bracket (a few, soon) are computed again, with numpy while they are
+        many and on plain floats (the same IEEE operations) when few. The sum is still
+        numpy's over the whole array of terms, each term the bits it was.
         """
         terms = np.empty_like(self.dt)
         index = np.arange(self.dt.size)
         hi, lo, span, dt = self.hi, self.lo, self.span, self.dt
+        few: list[tuple[int, float, float, float, float]] | None = None
         for i in range(200):
             mid = 0.5 * (low + high)
-            fraction = np.where(lo >= mid, 1.0, np.where(hi < mid, 0.0, (hi - mid) / span))
-            terms[index] = fraction * dt
+            if few is None:
+                fraction = np.where(lo >= mid, 1.0,
+                                    np.where(hi < mid, 0.0, (hi - mid) / span))
+                terms[index] = fraction * dt
+            else:
+                for j, h, lw, sp, d in few:
+                    terms[j] = (1.0 if lw >= mid else 0.0 if h < mid else (h - mid) / sp) * d
             if float(np.sum(terms)) >= duration:
                 low = mid
             else:
                 high = mid
             if high - low <= 1e-13 * max(1.0, abs(high)):
                 break
-            if i % 4 != 3:  # settled every 4 levels: each look costs as much as a level
-                continue
-            # fixed from now on: 1.0 * dt at or above the bracket, 0.0 * dt below it
-            settled = (lo >= high) | (hi < low)
-            if settled.any():
-                terms[index[settled]] = np.where(lo[settled] >= high, 1.0, 0.0) * dt[settled]
-                keep = ~settled
+            if few is not None:
+                few = [r for r in few if not (r[2] >= high or r[1] < low)]
+            elif i % 4 == 3:  # looked at every 4 levels: a look costs about one level
+                keep = ~((lo >= high) | (hi < low))
                 index, hi, lo, span, dt = (index[keep], hi[keep], lo[keep], span[keep],
                                            dt[keep])
+                if index.size <= 16:
+                    few = list(zip(index.tolist(), hi.tolist(), lo.tolist(), span.tolist(),
+                                   dt.tolist(), strict=True))
         return low
 
     def __call__(self, _t: FloatArray, _y: FloatArray, level: float) -> float:
