@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -382,3 +384,89 @@ def test_the_fast_clip_is_the_plain_bisection_to_the_bit() -> None:
         records.append((t, -Inversion(1400.0, 15.56, 0.6, 0.2).history(t).a))
     for t, y in records:
         assert clip_3ms(t, y) == _plain_clip(t, y)
+
+
+# ---------------------------------------------------------------- memory
+_UNDER_VALGRIND = """
+import sys
+from pathlib import Path
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from crashfmu.fmu.runloop import NativeUnit, RunPlan, RunRefusedError, run_plan
+from crashfmu.systems.fast import FastInstances
+from crashfmu.systems.master import system_fmus
+
+folder = Path(sys.argv[1])
+fmu = folder / "CrashPulse.fmu"
+with NativeUnit(fmu, "vehicle") as unit:
+    good = RunPlan([unit], values=[(0, "mass", 1400.0)], columns=[(0, "x"), (0, "phase")])
+    refusals = [RunPlan([unit], values=[(0, "mass", -1.0)]),
+                RunPlan([unit], values=[(0, "F_ext", float("nan"))])]
+    for i in range(6):  # refused at initialisation and in a step, made anew, run again
+        try:
+            run_plan(refusals[i % 2], 20, 1e-4)
+        except RunRefusedError:
+            pass
+        run_plan(good, 50, 1e-4)
+with system_fmus(folder / "BeltedOccupantTwoWay.ssp") as (system, fmus):
+    instances = FastInstances(fmus)
+    for i in range(4):
+        try:
+            instances.run(system.with_parameters({"belt.slack": -0.01}), stop=0.002)
+        except RunRefusedError:
+            pass
+        instances.run(system, stop=0.002, scheme=("jacobi", "resolved")[i % 2])
+    instances.close()
+description = read_model_description(str(fmu))
+refs = {v.name: v.valueReference for v in description.modelVariables}
+slave = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(fmu)),
+                  modelIdentifier=description.coSimulation.modelIdentifier,
+                  instanceName="states")
+slave.instantiate()
+slave.setupExperiment(startTime=0.0)
+slave.enterInitializationMode()
+slave.exitInitializationMode()
+t = 0.0
+for _ in range(20):
+    slave.doStep(t, 1e-4)
+    t += 1e-4
+state = slave.getFMUstate()
+copy = slave.deSerializeFMUstate(slave.serializeFMUstate(state))
+slave.doStep(t, 1e-4)
+slave.setFMUstate(copy)
+slave.freeFMUstate(state)
+slave.freeFMUstate(copy)
+try:
+    slave.doStep(1.0, 1e-4)  # refused (not where the instance is): the error state
+except Exception:
+    pass
+slave.reset()
+slave.freeInstance()
+print("done")
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("valgrind") is None,
+                    reason="valgrind is not installed (apt-get install valgrind)")
+def test_the_project_c_makes_no_memory_error_under_valgrind(native_dir: Path,
+                                                            tmp_path: Path) -> None:
+    # The paths where a heap corruption would hide: refusals at initialisation and in a
+    # step, instances freed and made anew, plans reused with other values, FMU states
+    # got, set, serialised and freed, reset and free after an error. valgrind's memcheck
+    # watches every read and write; the interpreter's own reports (CPython and numpy
+    # are not built for valgrind) are left aside, and every report with a frame in the
+    # project's C (the run loop, the FMUs' binaries) fails the test.
+    log = tmp_path / "valgrind.log"
+    env = {**os.environ, "PYTHONMALLOC": "malloc", "CRASHFMU_CACHE": str(tmp_path / "cache")}
+    done = subprocess.run(["valgrind", "--num-callers=40", f"--log-file={log}",
+                           sys.executable, "-c", _UNDER_VALGRIND, str(native_dir)],
+                          capture_output=True, text=True, check=False, env=env, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().endswith("done")
+    ours = ("runloop-", "/binaries/linux64/", "crashfmu_fmi2.c", "_model.c", "runloop.c")
+    # valgrind prefixes each line with ==pid==; a line with nothing after it ends a report
+    reports = re.split(r"^==\d+== ?$", log.read_text(), flags=re.MULTILINE)
+    found = [r for r in reports if any(k in r for k in ours)
+             and any(w in r for w in ("Invalid", "uninitialised", "free", "overlap"))]
+    assert not found, "\n".join(found[:3])
