@@ -6,10 +6,11 @@ timing), on the project's native builds of this checkout:
 1. the baseline: fmpy's ``simulate_fmu`` of CrashPulse alone, 1500 steps of 0.1 ms, its
    outputs recorded (what every ratio below is taken against);
 2. one coupled two-way case (BeltedOccupantTwoWay, the same 1500 steps, every output of
-   every component recorded): the C master (goal <= 0.1x), from scratch (FMUs extracted
-   and instantiated) and on open instances, beside the fmpy master, libcosim and fmpy's
-   container FMU of the same system stepped by the run loop (it steps its components
-   in order: the resolved scheme, and only that);
+   every component recorded): the C master (goal <= 0.1x), from the .ssp (what
+   ``crashfmu system`` runs: the .ssp read, its FMUs read from it, instantiated, run),
+   from scratch on extracted FMUs, and on open instances, beside the fmpy master,
+   libcosim and fmpy's container FMU of the same system stepped by the run loop (it
+   steps its components in order: the resolved scheme, and only that);
 3. the FMUs' own cost: the three FMUs stepped by the run loop with no exchange and nothing
    recorded (a lower bound of what any host can reach);
 4. one CrashPulse case in a study (``evaluate_batch``; goal <= 0.05x), with the metrics the
@@ -90,6 +91,8 @@ def main() -> None:
                 own = RunPlan(bare.units, order=[0, 1, 2])
                 tasks: dict[str, Callable[[], object]] = {
                     "simulate_fmu, CrashPulse alone (fmpy)": baseline,
+                    "C master, from the .ssp (crashfmu system's run, resolved)":
+                        lambda: from_ssp(ssp, system),
                     "C master, from scratch (resolved)":
                         lambda: run_fast(system, fmus, scheme="resolved"),
                     "C master, open instances (resolved)":
@@ -146,6 +149,17 @@ def main() -> None:
         print(f"crashfmu system BeltedOccupantTwoWay.ssp --json: {statistics.median(walls):.2f}"
               f" s wall, {statistics.median(cpus):.2f} s CPU, median of 5 (goal <= 0.5 s "
               f"wall)")
+
+
+def from_ssp(ssp: Path, recorded: object) -> object:
+    """What ``crashfmu system --engine native`` runs, metrics apart: the .ssp read, its FMUs
+    read from the archive (``ssp_fmus``), instantiated, run and freed."""
+    from crashfmu.systems.fast import run_fast, ssp_fmus
+    from crashfmu.systems.ssp import read_ssp
+
+    system = read_ssp(ssp)
+    return run_fast(replace(system, record=recorded.record),  # type: ignore[attr-defined]
+                    ssp_fmus(ssp, system), scheme="resolved")
 
 
 def system_study(out: Path, cases: int) -> tuple[float, float, float, float, float]:
