@@ -196,10 +196,14 @@ class NativeFmu:
     problem: str | None
 
     def dependencies(self) -> dict[str, set[str]]:
-        """For each output, the inputs it depends on directly (``host.dependencies_in``)."""
-        from .host import dependencies_in
+        """For each output, the inputs it depends on directly (``host.dependencies_in``),
+        read from the description once."""
+        if "_dependencies" not in self.__dict__:
+            from .host import dependencies_in
 
-        return dependencies_in(self.root)
+            # a frozen dataclass: the cache goes into __dict__ past __setattr__
+            self.__dict__["_dependencies"] = dependencies_in(self.root)
+        return {k: set(v) for k, v in self.__dict__["_dependencies"].items()}
 
 
 _READ: dict[str, NativeFmu] = {}  # per process, by content: what does not change

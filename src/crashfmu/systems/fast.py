@@ -38,16 +38,29 @@ Fmus = dict[str, Path] | dict[str, NativeFmu] | dict[str, Path | NativeFmu]
 
 
 _SSP: dict[tuple[str, tuple[tuple[str, str], ...]], dict[str, NativeFmu]] = {}
+_SSP_DIGEST: dict[tuple[str, int, int, int], str] = {}  # (path, size, mtime, inode) -> digest
 
 
 def ssp_fmus(ssp: str | Path, system: SystemDefinition) -> dict[str, NativeFmu]:
     """The FMUs of a .ssp, each read once from the archive's bytes (``read_fmu``: parsed
     once per content and process, unzipped once into the cache), with nothing extracted
-    into a temporary folder. Known by the archive's content, a .ssp read before in this
-    process is not decompressed again (that was most of a run from scratch). ValueError
-    when a member is missing or no FMU."""
+    into a temporary folder. Known by the archive's content (its SHA-256, hashed again
+    only when the file's size, modification time or inode changed), a .ssp read before
+    in this process is not decompressed again (that was most of a run from scratch).
+    ValueError when a member is missing or no FMU."""
+    sources = tuple(sorted(system.sources.items()))
+    stat = Path(ssp).stat()
+    seen = (str(Path(ssp).resolve()), stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    # The file as it was when last hashed (same size, time and inode): its digest is
+    # known, and hashing the whole .ssp would cost as much as the run.
+    digest = _SSP_DIGEST.get(seen)
+    known = _SSP.get((digest, sources)) if digest is not None else None
+    if known is not None and all(fmu.folder is None or (fmu.folder / ".complete").is_file()
+                                 for fmu in known.values()):
+        return dict(known)
     data = Path(ssp).read_bytes()
-    key = (hashlib.sha256(data).hexdigest(), tuple(sorted(system.sources.items())))
+    key = (hashlib.sha256(data).hexdigest(), sources)
+    _SSP_DIGEST[seen] = key[0]
     known = _SSP.get(key)
     if known is not None and all(fmu.folder is None or (fmu.folder / ".complete").is_file()
                                  for fmu in known.values()):
