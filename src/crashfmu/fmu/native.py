@@ -305,6 +305,17 @@ def _note(text: str) -> None:
         print(f"note: {text}", file=sys.stderr)
 
 
+def pythonfmu_parts(source: ModelEntry, work: Path) -> tuple[bytes, dict[str, bytes]]:
+    """The model description and the documentation of the model's pythonfmu build (made in
+    ``work``), which every native build starts from."""
+    python_fmu = build_fmu(source, work / "python")
+    with zipfile.ZipFile(python_fmu) as archive:
+        xml = archive.read("modelDescription.xml")
+        docs = {n: archive.read(n) for n in archive.namelist()
+                if n.startswith("documentation/") and not n.endswith("/")}
+    return xml, docs
+
+
 def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     """Build a model (its registered name or entry) as a native FMU into ``out_dir``;
     returns the .fmu path.
@@ -327,11 +338,7 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_native_") as tmp:
         work = Path(tmp)
-        python_fmu = build_fmu(source, work / "python")
-        with zipfile.ZipFile(python_fmu) as archive:
-            xml = archive.read("modelDescription.xml")
-            docs = {n: archive.read(n) for n in archive.namelist()
-                    if n.startswith("documentation/") and not n.endswith("/")}
+        xml, docs = pythonfmu_parts(source, work)
         src = work / "sources"
         src.mkdir()
         spec = source.spec

@@ -21,7 +21,6 @@ import shutil
 import sys
 import tempfile
 import uuid
-import zipfile
 from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
@@ -29,7 +28,7 @@ from xml.etree import ElementTree as ET
 from ..archive import write_archive
 from ..model.spec import UNITS
 from ..registry import ModelEntry, sources_root
-from .build import build_fmu, model_entry
+from .build import model_entry
 from .native import (
     MODEL_KIT,
     WINDOWS_COMPILER,
@@ -40,6 +39,7 @@ from .native import (
     build_description,
     find_compiler,
     find_windows_compiler,
+    pythonfmu_parts,
 )
 
 __all__ = ["FMI3_HEADERS", "WINDOWS", "build_native3", "cross_compilers", "fmi3_headers",
@@ -184,11 +184,7 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_fmi3_") as tmp:
         work = Path(tmp)
-        python_fmu = build_fmu(source, work / "python")
-        with zipfile.ZipFile(python_fmu) as archive:
-            xml = archive.read("modelDescription.xml")
-            docs = {n: archive.read(n) for n in archive.namelist()
-                    if n.startswith("documentation/") and not n.endswith("/")}
+        xml, docs = pythonfmu_parts(source, work)
         src = work / "sources"
         src.mkdir()
         fmu_src = sources_root("fmu_src")

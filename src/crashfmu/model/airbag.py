@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .spec import ModelSpec, Parameter, Signal, check_finite, check_parameter
+from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
 __all__ = ["AIRBAG_INPUTS", "AIRBAG_OUTPUTS", "AIRBAG_PARAMETERS", "SPEC", "AirbagModel",
            "AirbagParameters"]
@@ -93,9 +93,7 @@ class AirbagParameters:
     vent_force: float = AIRBAG_PARAMETERS["vent_force"].default
 
     def __post_init__(self) -> None:
-        for name in AIRBAG_PARAMETERS:
-            object.__setattr__(self, name, check_parameter(
-                name, getattr(self, name), AIRBAG_PARAMETERS))
+        check_fields(self, AIRBAG_PARAMETERS)
 
 
 class AirbagModel:

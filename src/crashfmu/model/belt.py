@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .spec import ModelSpec, Parameter, Signal, check_finite, check_parameter
+from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
 __all__ = ["BELT_INPUTS", "BELT_OUTPUTS", "BELT_PARAMETERS", "SPEC", "BeltModel", "BeltParameters"]
 
@@ -98,9 +98,7 @@ class BeltParameters:
     pretension: float = BELT_PARAMETERS["pretension"].default
 
     def __post_init__(self) -> None:
-        for name in BELT_PARAMETERS:
-            object.__setattr__(self, name, check_parameter(
-                name, getattr(self, name), BELT_PARAMETERS))
+        check_fields(self, BELT_PARAMETERS)
 
 
 class BeltModel:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .spec import ModelSpec, Parameter, Signal, check_finite, check_parameter
+from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
 __all__ = ["OCCUPANT_INPUTS", "OCCUPANT_OUTPUTS", "OCCUPANT_PARAMETERS", "SPEC", "OccupantModel",
            "OccupantParameters"]
@@ -82,9 +82,7 @@ class OccupantParameters:
     speed: float = OCCUPANT_PARAMETERS["speed"].default
 
     def __post_init__(self) -> None:
-        for name in OCCUPANT_PARAMETERS:
-            object.__setattr__(self, name, check_parameter(
-                name, getattr(self, name), OCCUPANT_PARAMETERS))
+        check_fields(self, OCCUPANT_PARAMETERS)
 
 
 class OccupantModel:

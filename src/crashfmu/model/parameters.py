@@ -19,6 +19,7 @@ from .spec import (
     ModelSpec,
     Parameter,
     Signal,
+    check_fields,
     check_finite,
     check_parameter,
 )
@@ -257,9 +258,7 @@ class CrashParameters(DerivedQuantities):
     g: float = PARAMETERS["g"].default
 
     def __post_init__(self) -> None:
-        for name in PARAMETERS:
-            object.__setattr__(self, name, check_parameter(name, getattr(self, name),
-                                                              PARAMETERS))
+        check_fields(self, PARAMETERS)
         check_representable(self.mass, self.speed, self.x_max, self.e, self.g)
 
     @classmethod

@@ -26,6 +26,7 @@ __all__ = [
     "Parameter",
     "Signal",
     "allowed",
+    "check_fields",
     "check_finite",
     "check_parameter",
     "close_match",
@@ -272,6 +273,17 @@ def check_parameter(name: str, value: object, table: dict[str, Parameter]) -> fl
     if not table[name].contains(number):
         raise ValueError(out_of_range_message(name, value, table))
     return number
+
+
+def check_fields(owner: Any, table: dict[str, Parameter]) -> None:
+    """Check every parameter field of a frozen dataclass against ``table`` and store it
+    back as a float (the validated parameter classes of the models call it on creation).
+
+    Raises ValueError for the first value that is not allowed, in ``check_parameter``'s
+    words.
+    """
+    for name in table:
+        object.__setattr__(owner, name, check_parameter(name, getattr(owner, name), table))
 
 
 def check_finite(name: str, value: object, unit: str) -> float:
