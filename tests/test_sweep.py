@@ -117,7 +117,10 @@ def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: ob
 
 @pytest.mark.slow
 def test_sigint_then_a_rerun_computes_no_stored_case(tmp_path: Path) -> None:
-    body = CRASHPULSE.replace("speed = [8.0, 11.0, 14.0]",
+    # The pythonfmu build, some milliseconds a case: the native one can finish all 200
+    # cases between two looks at the parts, before the SIGINT lands (seen under load).
+    body = CRASHPULSE.replace('model = "CrashPulse"', 'model = "CrashPulse"\nbackend = "python"'
+                              ).replace("speed = [8.0, 11.0, 14.0]",
                               "speed = { from = 6.0, to = 16.0, steps = 20 }").replace(
         "e = [0.0, 0.15, 0.4, 1.5]", "e = { from = 0.1, to = 0.5, steps = 10 }")
     path = _study(tmp_path, body)
