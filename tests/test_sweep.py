@@ -88,7 +88,9 @@ def test_a_partly_bad_grid_records_its_failures_and_equals_single_runs(
 def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: object) -> None:
     from dask.distributed import Client
 
-    body = CRASHPULSE.replace("speed = [8.0, 11.0, 14.0]",
+    # The pythonfmu build, slow enough that a worker is still at work when it is killed.
+    body = CRASHPULSE.replace('model = "CrashPulse"', 'model = "CrashPulse"\nbackend = "python"'
+                              ).replace("speed = [8.0, 11.0, 14.0]",
                               "speed = { from = 6.0, to = 16.0, steps = 10 }").replace(
         "e = [0.0, 0.15, 0.4, 1.5]", "e = { from = 0.1, to = 0.5, steps = 6 }")
     study = load_study(_study(tmp_path, body))

@@ -146,7 +146,10 @@ def test_a_lost_scheduler_stores_nothing_of_its_chunks_and_a_rerun_finishes(
         tmp_path: Path, cluster: Cluster) -> None:
     client_dir = tmp_path / "client"
     client_dir.mkdir()
-    (client_dir / "study.toml").write_text(STUDY.format(speeds=40))  # 160 cases
+    # 160 cases of the pythonfmu build, some milliseconds each: the native build can finish
+    # them all between two looks at the parts, before the scheduler is stopped.
+    (client_dir / "study.toml").write_text(STUDY.format(speeds=40).replace(
+        'model = "CrashPulse"', 'model = "CrashPulse"\nbackend = "python"'))
     args = ["study.toml", "--scheduler", cluster.address, "--out", "out", "--json"]
     run = _sweep(args, client_dir)
     parts = client_dir / "out" / "parts"
