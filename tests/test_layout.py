@@ -411,3 +411,25 @@ def test_a_system_that_lists_no_columns_records_every_output(
     assert "belt.F" in names
     assert set(np.unique(run["vehicle.phase"])) <= {0.0, 1.0, 2.0}
     assert run["vehicle.phase"][-1] == 1.0  # still loading at 10 ms
+
+
+def test_a_system_of_other_columns_runs_and_says_why_it_has_no_figure(
+        spring: ModelEntry, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The figure is a belted occupant's; a system that records other columns (the
+    # throwaway spring's, a user's) still runs, writes its CSV and JSON, and says so.
+    from crashfmu.cli import main
+    from crashfmu.fmu.build import build_fmu
+    from crashfmu.systems.ssp import load_system_source, write_ssp
+
+    out = tmp_path / "build"
+    fmus = {name: build_fmu(name, out) for name in ("CrashPulse", "Occupant", "Spring")}
+    source = tmp_path / "SprungOccupant.toml"
+    source.write_text(SPRUNG_SYSTEM)
+    ssp = write_ssp(load_system_source(source), fmus, out / "SprungOccupant.ssp")
+    status = main(["system", str(ssp), "--engine", "fmpy", "--stop", "20ms",
+                   "--out", str(tmp_path / "run")])
+    printed = capsys.readouterr().out
+    assert status == 0
+    assert "no figure: it draws a belted occupant's columns" in printed
+    assert (tmp_path / "run" / "SprungOccupant.csv").is_file()
+    assert not (tmp_path / "run" / "SprungOccupant.png").exists()

@@ -215,6 +215,10 @@ def metrics_of(system: SystemDefinition, record: np.ndarray) -> dict[str, float 
     return system_metrics(record, mass, speed)
 
 
+#: The columns the system figure draws (the belted-occupant systems' [record]).
+FIGURE_COLUMNS = {"a_vehicle", "a_occupant", "excursion", "belt_force", "payout"}
+
+
 def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = None, *,
                      figure: bool = True) -> dict[str, Path]:
     """Write the histories (CSV), the metrics and settings (JSON) and, with ``figure``, a
@@ -229,8 +233,13 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         writer.writerow([f"{col} [{unit}]" for col, unit in units.items()])
         for row in run.record:
             writer.writerow([f"{value:.12g}" for value in row])
+    missing = sorted(FIGURE_COLUMNS - set(run.record.dtype.names or ()))
+    if figure and missing:  # a system of other columns (a user's, or one built long ago)
+        run.notes.append(f"no figure: it draws a belted occupant's columns "
+                         f"{', '.join(sorted(FIGURE_COLUMNS))}, and this run does not "
+                         f"record {', '.join(missing)}")
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
-    if figure:
+    if figure and not missing:
         from ..figures import system_figure
 
         paths["png"] = out / f"{stem}.png"
