@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .restraint import RESTRAINT_INPUTS
 from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
 __all__ = ["AIRBAG_INPUTS", "AIRBAG_OUTPUTS", "AIRBAG_PARAMETERS", "SPEC", "AirbagModel",
@@ -47,16 +48,8 @@ AIRBAG_PARAMETERS: dict[str, Parameter] = {
     )
 }
 
-#: The inputs, in the order the FMU declares them: the vehicle's and the occupant's motion.
-AIRBAG_INPUTS: dict[str, Signal] = {
-    s.name: s
-    for s in (
-        Signal("x_vehicle", "m", "vehicle displacement, toward the barrier"),
-        Signal("v_vehicle", "m/s", "vehicle velocity, toward the barrier"),
-        Signal("x_occupant", "m", "occupant displacement, toward the barrier"),
-        Signal("v_occupant", "m/s", "occupant velocity, toward the barrier"),
-    )
-}
+#: The inputs: the vehicle's and the occupant's motion, as every restraint takes them.
+AIRBAG_INPUTS: dict[str, Signal] = RESTRAINT_INPUTS
 
 #: The outputs of the airbag (FMU names).
 AIRBAG_OUTPUTS: dict[str, Signal] = {
