@@ -24,7 +24,7 @@ SRC = Path(__file__).parents[1] / "src" / "crashfmu"
 #: below it, never one above (the root package is the public facade of layer 2).
 LAYERS = [
     {"model"},
-    {"units", "comparison", "archive"},
+    {"units", "comparison", "archive", "errors"},
     {"registry", "closed_form", "restitution", "reference", "drop_test", "drop_weight",
      "pulse", "figures", "(root)"},
     {"fmu"},

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InputError
 from .model.parameters import (
     OUTPUTS,
     PARAMETERS,
@@ -53,7 +54,7 @@ def check_array(name: str, values: ArrayLike) -> FloatArray:
     if not np.all(ok):
         bad = array[~ok].flat[0] if array.ndim else array
         where = "" if array.ndim == 0 else f" (element {int(np.flatnonzero(~ok.ravel())[0])})"
-        raise ValueError(out_of_range_message(name, float(bad), PARAMETERS) + where)
+        raise InputError(out_of_range_message(name, float(bad), PARAMETERS) + where)
     return array
 
 
@@ -134,7 +135,7 @@ class Inversion(DerivedQuantities):
             ok = np.isfinite(rebound) & (rebound > 0) & (rebound < v)
         if not np.all(ok):
             bad = rebound[~ok].flat[0] if rebound.ndim else rebound
-            raise ValueError(
+            raise InputError(
                 f"rebound_speed = {float(bad)!r} m/s is not allowed: the rebound speed "
                 f"(magnitude of the velocity at separation) must be a finite number above "
                 f"0 and below the impact speed ({np.max(v):g} m/s)")
@@ -183,7 +184,7 @@ class Inversion(DerivedQuantities):
     def _evaluate(self, time: ArrayLike, derived: bool) -> tuple[FloatArray, dict[str, Any]]:
         t = np.asarray(time, dtype=float)
         if not np.all(np.isfinite(t)) or np.any(t < 0):
-            raise ValueError("time must be finite and >= 0 s (seconds since first contact)")
+            raise InputError("time must be finite and >= 0 s (seconds since first contact)")
         shape = self.shape + t.shape
         names = ("a", "v", "x", "crush", "F") if derived else ("a", "v", "x")
         out: dict[str, Any] = {name: np.empty(shape) for name in names}

@@ -33,6 +33,8 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from ..errors import FmuRefused
+
 __all__ = ["CompiledPlan", "NativeFmu", "NativeUnit", "RunPlan", "RunRefusedError",
            "binary_of", "is_native", "read_fmu", "run_plan", "runloop_library",
            "runloop_problem"]
@@ -41,13 +43,12 @@ _SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
 _TYPES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
 
 
-class RunRefusedError(RuntimeError):
+class RunRefusedError(FmuRefused):
     """An FMU refused a call of the run loop; the message is its own (``component: ...``).
     ``rows`` is how many rows were recorded before the refusal."""
 
     def __init__(self, message: str, rows: int = 0) -> None:
-        super().__init__(message)
-        self.rows = rows
+        super().__init__(message, rows=rows)
 
 
 def _platform() -> tuple[str, str]:

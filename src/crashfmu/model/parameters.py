@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from .errors import InputError
 from .spec import (
     Calculated,
     ModelSpec,
@@ -131,7 +132,7 @@ def check_representable(mass: float, speed: float, x_max: float, e: float,
     the model cannot run on such numbers.
     """
     if not math.isfinite(mass * g):
-        raise ValueError(f"mass = {mass!r} kg and g = {g!r} m/s2 together give a weight "
+        raise InputError(f"mass = {mass!r} kg and g = {g!r} m/s2 together give a weight "
                          f"m g = {mass * g!r} N, outside floating-point range")
     try:
         omega = speed / x_max
@@ -141,7 +142,7 @@ def check_representable(mass: float, speed: float, x_max: float, e: float,
         derived = {"k_unload": math.nan}
     for name, value in derived.items():
         if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(
+            raise InputError(
                 f"mass = {mass!r} kg, speed = {speed!r} m/s, x_max = {x_max!r} m and "
                 f"e = {e!r} together give {name} = {value!r}, outside floating-point "
                 f"range: the stiffnesses k, k_unload and frequencies omega, omega_unload "
@@ -247,8 +248,8 @@ class CrashParameters(DerivedQuantities):
 
     Raises
     ------
-    ValueError
-        on construction, for any value outside its range (see ``PARAMETERS``).
+    InputError
+        (a ValueError) on construction, for any value outside its range (see ``PARAMETERS``).
     """
 
     mass: float = PARAMETERS["mass"].default
@@ -275,7 +276,7 @@ class CrashParameters(DerivedQuantities):
         except (TypeError, ValueError):
             rebound = math.nan
         if not (math.isfinite(rebound) and 0.0 < rebound < speed):
-            raise ValueError(
+            raise InputError(
                 f"rebound_speed = {rebound_speed!r} m/s is not allowed: the rebound speed "
                 f"(magnitude of the velocity at separation) must be a finite number in "
                 f"(0, {speed:g}) m/s, that is above 0 and below the impact speed")

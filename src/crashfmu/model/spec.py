@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from .errors import InputError
+
 __all__ = [
     "G_STANDARD",
     "UNITS",
@@ -239,7 +241,7 @@ class ModelSpec:
         try:
             return self.parameters[name]
         except KeyError:
-            raise ValueError(f"{name}: no such parameter of {self.name}"
+            raise InputError(f"{name}: no such parameter of {self.name}"
                              f"{close_match(name, self.parameters)}; its parameters are "
                              f"{', '.join(self.parameters)}") from None
 
@@ -263,15 +265,15 @@ def check_parameter(name: str, value: object, table: dict[str, Parameter]) -> fl
 
     Raises
     ------
-    ValueError
-        naming the parameter, the value and the allowed range.
+    InputError
+        (a ValueError) naming the parameter, the value and the allowed range.
     """
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(out_of_range_message(name, value, table)) from None
+        raise InputError(out_of_range_message(name, value, table)) from None
     if not table[name].contains(number):
-        raise ValueError(out_of_range_message(name, value, table))
+        raise InputError(out_of_range_message(name, value, table))
     return number
 
 
@@ -293,6 +295,6 @@ def check_finite(name: str, value: object, unit: str) -> float:
     except (TypeError, ValueError):
         number = math.nan
     if not math.isfinite(number):
-        raise ValueError(f"{name} = {value!r} {unit} is not allowed: "
+        raise InputError(f"{name} = {value!r} {unit} is not allowed: "
                          f"{name} must be a finite number")
     return number

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import InputError
+
 __all__ = ["DIRECTIONS", "FILTER_CLASSES", "ChannelCode", "ChannelCodeError",
            "parse_channel_code"]
 
@@ -61,7 +63,7 @@ DIRECTIONS: dict[str, tuple[str, bool]] = {
 }
 
 
-class ChannelCodeError(ValueError):
+class ChannelCodeError(InputError):
     """A channel code that is not a 16-character ISO/TS 13499 code."""
 
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
+from ..errors import InputError
+
 __all__ = [
     "BASE_URL_VARIABLE",
     "CACHE_VARIABLE",
@@ -49,7 +51,7 @@ TIMEOUT = 60.0
 LARGEST_TEST = 999_999
 
 
-class FetchError(ValueError):
+class FetchError(InputError):
     """A test that could not be downloaded: the message says why in one line."""
 
 

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..closed_form import G_STANDARD
+from ..errors import InputError
 from ..units import KMH
 from .channel_codes import ChannelCode, ChannelCodeError, parse_channel_code
 
@@ -72,7 +73,7 @@ ACCELERATION_UNITS = {"m/s2": 1.0, "m/s^2": 1.0, "m/s**2": 1.0, "m/s²": 1.0, "m
                       "g": G_STANDARD}
 
 
-class PulseFileError(ValueError):
+class PulseFileError(InputError):
     """A file that cannot be read as a pulse; the message names the file and line."""
 
 

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import CrashfmuError
 from . import MAX_CASES
 from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units
 from .study import CLOSED_FORM, Study, StudyError, case_ids
@@ -63,7 +64,7 @@ _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 
 
-class StudyRunError(RuntimeError):
+class StudyRunError(CrashfmuError, RuntimeError):
     """Some chunks could not run (a file missing on a worker, a worker or the scheduler
     lost, a timeout): nothing of them is stored, and a rerun tries them again."""
 

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.spec import Parameter, close_match
 from .evaluate import CLOSED_FORM, metric_units
 
@@ -76,7 +77,7 @@ def default_backend() -> str:
     return "native"
 
 
-class StudyError(ValueError):
+class StudyError(InputError):
     """A study that cannot be run as written: one line naming the file and the key."""
 
 
