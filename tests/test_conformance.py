@@ -28,6 +28,18 @@ from typing import Any
 import numpy as np
 import pytest
 from fmi2_raw import DISCARD, ERROR, OK, Fmu, Instance, extract
+from source_builds import (
+    GLIBC_LIMIT,
+    MINGW_OBJDUMP,
+    compile_fmpy,
+    compile_plain,
+    copy_without_binaries,
+    elf_sections,
+    exported,
+    glibc_needs,
+    pe_sections_and_symbols,
+    source_files,
+)
 
 from crashfmu import CrashParameters, Inversion
 from crashfmu.fmu.host import FmuInstance
@@ -46,18 +58,12 @@ def unpacked(native_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict
 
 
 # --------------------------------------------------------------------------- symbols
-def _exported(library: Path) -> set[str]:
-    done = subprocess.run(["nm", "-D", "--defined-only", str(library)], capture_output=True,
-                          text=True, check=True)
-    return {line.split()[-1] for line in done.stdout.splitlines() if line.strip()}
-
-
 @pytest.mark.parametrize("model", NATIVE)
 def test_only_the_fmi2_entry_points_are_exported(unpacked: dict[str, Path], model: str) -> None:
     # The 34 functions of FMI 2.0 co-simulation (6 common + 16 common + 12 CS of §2.1.x
     # and §4.2), nothing of the layer or the model: a host that loads the library with
     # RTLD_GLOBAL cannot then bind another FMU's calls to these.
-    names = _exported(unpacked[model] / "binaries" / "linux64" / f"{model}.so")
+    names = exported(unpacked[model] / "binaries" / "linux64" / f"{model}.so")
     assert {n for n in names if not n.startswith("fmi2")} == set()
     assert len(names) == 34, sorted(names)
     dll = unpacked[model] / "binaries" / "win64" / f"{model}.dll"
@@ -570,6 +576,113 @@ def test_two_source_fmus_link_into_one_binary(unpacked: dict[str, Path],
         assert getattr(both, f"{model}_fmi2GetReal")(c_void_p(component), vr, c_size_t(1),
                                                      out) == OK
         assert out[0] == value
+
+
+def _pairs_run_their_own_code(folders: dict[str, Path]) -> list[str]:
+    """The RTLD_GLOBAL pair probe (fmi2_raw) on every ordered pair of these FMU folders:
+    what went wrong, per pair (nothing when each ran its own code)."""
+    wrong = []
+    for first, second in permutations(folders, 2):
+        done = subprocess.run([sys.executable, str(HERE / "fmi2_raw.py"), str(folders[first]),
+                               str(folders[second])], capture_output=True, text=True,
+                              check=False, timeout=60)
+        if done.returncode != 0:
+            wrong.append(f"{first} then {second}: {done.stdout.strip()} "
+                         f"{done.stderr[-500:]}")
+    return wrong
+
+
+def test_sources_compiled_plainly_hide_their_internal_names(unpacked: dict[str, Path],
+                                                            tmp_path: Path) -> None:
+    # An importer compiles the listed sources with `cc -shared -fPIC` and no flag of ours.
+    # Every crashfmu model defines the same internal names (model_do_step, ...): exported,
+    # a host loading one FMU with RTLD_GLOBAL binds the next one's calls to the first's
+    # model. The sources must hide them themselves, so each library exports the 34 fmi2*
+    # functions only and each model of a pair runs its own code.
+    compiler = find_compiler()
+    folders, leaked = {}, {}
+    for model in NATIVE:
+        folder = copy_without_binaries(unpacked[model], tmp_path / model)
+        library = compile_plain(compiler, folder,
+                                folder / "binaries" / "linux64" / f"{model}.so")
+        leaked[model] = sorted(n for n in exported(library) if not n.startswith("fmi2"))
+        folders[model] = folder
+    assert (leaked, _pairs_run_their_own_code(folders)) == ({m: [] for m in NATIVE}, [])
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("cmake") is None,
+                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+def test_sources_built_by_fmpy_hide_their_internal_names(unpacked: dict[str, Path],
+                                                         tmp_path: Path) -> None:
+    # The same with fmpy's CMake build of sources/ (its own flags, no visibility flag),
+    # for the pair the hiding matters most to: CrashPulse and the Occupant it drives.
+    folders, leaked = {}, {}
+    for model in ("CrashPulse", "Occupant"):
+        folder = copy_without_binaries(unpacked[model], tmp_path / model)
+        compile_fmpy(folder, tmp_path / f"build-{model}")
+        names = exported(folder / "binaries" / "linux64" / f"{model}.so")
+        leaked[model] = sorted(n for n in names if not n.startswith("fmi2"))
+        folders[model] = folder
+    assert (leaked, _pairs_run_their_own_code(folders)) == ({m: [] for m in folders}, [])
+
+
+def test_no_shipped_binary_needs_a_glibc_newer_than_2_17(unpacked: dict[str, Path]) -> None:
+    # A binary that needs a newer symbol version than the host's glibc does not load
+    # (hypot@GLIBC_2.35 kept CrashPulse off RHEL 8 and manylinux2014).
+    for model in NATIVE:
+        needs = glibc_needs(unpacked[model] / "binaries" / "linux64" / f"{model}.so")
+        assert needs, model  # the table was read: every binary takes calloc from glibc
+        newer = {name: v for name, v in needs.items() if v > GLIBC_LIMIT}
+        assert newer == {}, (model, newer)
+
+
+def test_the_shipped_binaries_are_stripped(unpacked: dict[str, Path]) -> None:
+    # No symbol table and no debug sections: only what loading needs (the dynamic symbol
+    # table and the export table stay; the tests above and test_windows load and run
+    # these very binaries).
+    for model in NATIVE:
+        sections = elf_sections(unpacked[model] / "binaries" / "linux64" / f"{model}.so")
+        assert ".dynsym" in sections, model  # the section list was read
+        assert {s for s in sections if s == ".symtab" or s.startswith(".debug")} == set()
+        dll = unpacked[model] / "binaries" / "win64" / f"{model}.dll"
+        if dll.is_file() and shutil.which(MINGW_OBJDUMP):
+            pe_sections, symbols = pe_sections_and_symbols(dll)
+            assert ".text" in pe_sections, model
+            assert {s for s in pe_sections if s.startswith(".debug")} == set(), model
+            assert symbols == [], (model, symbols[:3])
+
+
+def _readme_compile_line() -> str:
+    """The compile line of the README's platform table (the row for other platforms)."""
+    readme = (HERE.parent / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith("| darwin64"))
+    lines = [c for c in re.findall(r"`([^`]*)`", row) if c.startswith("cc ")]
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def test_the_readmes_compile_line_builds_a_working_library(unpacked: dict[str, Path],
+                                                           tmp_path: Path) -> None:
+    # The line exactly as the README gives it (with <model> filled in), run in each
+    # extracted FMU with its binaries removed: it compiles what buildDescription.xml lists,
+    # and the library it makes loads and runs (the pair probe checks each model's outputs
+    # against its own closed form).
+    line = _readme_compile_line()
+    folders = {}
+    for model in NATIVE:
+        folder = copy_without_binaries(unpacked[model], tmp_path / model)
+        stem = next(n for n in source_files(folder) if n.endswith("_model.c"))
+        command = line.replace("<model>", stem.removesuffix("_model.c")).split()
+        listed = [w.removeprefix("sources/") for w in command if w.endswith(".c")]
+        assert listed == source_files(folder), (model, listed)
+        done = subprocess.run([find_compiler(), *command[1:], "-o", "library.so"],
+                              cwd=folder, capture_output=True, text=True, check=False)
+        assert done.returncode == 0, done.stderr
+        (folder / "binaries" / "linux64").mkdir(parents=True)
+        (folder / "library.so").rename(folder / "binaries" / "linux64" / f"{model}.so")
+        folders[model] = folder
+    assert _pairs_run_their_own_code({m: folders[m] for m in ("CrashPulse", "Occupant")}) == []
 
 
 @pytest.mark.slow

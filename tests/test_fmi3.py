@@ -32,6 +32,17 @@ from fmpy.validation import validate_fmu
 from hostile import HOSTILE_CALLS, HOSTILE_START
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from source_builds import (
+    GLIBC_LIMIT,
+    MINGW_OBJDUMP,
+    compile_fmpy,
+    compile_plain,
+    copy_without_binaries,
+    elf_sections,
+    exported,
+    glibc_needs,
+    pe_sections_and_symbols,
+)
 
 from crashfmu import CrashParameters, Inversion
 from crashfmu.drop_weight import exact_drop_weight
@@ -577,23 +588,96 @@ print(repr(results))
 """
 
 
+def _pairs_run_their_own_code(unpacked: dict[str, tuple[Path, str, dict[str, int]]]
+                              ) -> list[str]:
+    """The RTLD_GLOBAL pair probe (_PAIR) on every ordered pair of these FMUs' libraries:
+    what went wrong, per pair. Each model's first parameter differs (CrashPulse mass
+    1500 kg, Occupant mass 77.7 kg, Belt slack 0.025 m): a binary resolving into another's
+    code reads the wrong one."""
+    first_parameter = {n: next(iter(MODELS[n].spec.parameters.values())) for n in unpacked}
+    wrong = []
+    for a, b in itertools.permutations(unpacked, 2):
+        (lib_a, tok_a, refs_a), (lib_b, tok_b, refs_b) = unpacked[a], unpacked[b]
+        pa, pb = first_parameter[a], first_parameter[b]
+        done = subprocess.run([sys.executable, "-c", _PAIR, str(lib_a), str(lib_b),
+                               tok_a, str(refs_a[pa.name]), tok_b, str(refs_b[pb.name])],
+                              capture_output=True, text=True, check=False, timeout=60)
+        if done.returncode != 0:
+            wrong.append(f"{a} then {b}: {done.stderr[-500:]}")
+            continue
+        results = eval(done.stdout)  # a list of (status, value) written by repr
+        if results != [(0, pa.default), (0, pb.default)]:
+            wrong.append(f"{a} then {b}: {results}")
+    return wrong
+
+
 def test_rtld_global_pairs_each_run_their_own_code(fmi3_dir: Path, tmp_path: Path) -> None:
-    # Each model's first parameter differs (CrashPulse mass 1500 kg, Occupant mass 77.7
-    # kg, Belt slack 0.025 m): a binary resolving into another's code reads the wrong one.
     unpacked = {n: _unpacked(fmi3_dir / f"{n}.fmu", tmp_path / n) for n in NATIVE}
-    first_parameter = {n: next(iter(MODELS[n].spec.parameters.values())) for n in NATIVE}
-    for a in NATIVE:
-        for b in NATIVE:
-            if a == b:
-                continue
-            (lib_a, tok_a, refs_a), (lib_b, tok_b, refs_b) = unpacked[a], unpacked[b]
-            pa, pb = first_parameter[a], first_parameter[b]
-            done = subprocess.run([sys.executable, "-c", _PAIR, str(lib_a), str(lib_b),
-                                   tok_a, str(refs_a[pa.name]), tok_b, str(refs_b[pb.name])],
-                                  capture_output=True, text=True, check=False, timeout=60)
-            assert done.returncode == 0, done.stderr
-            results = eval(done.stdout)  # a list of (status, value) written by repr
-            assert results == [(0, pa.default), (0, pb.default)], (a, b)
+    assert _pairs_run_their_own_code(unpacked) == []
+
+
+def _rebuilt(fmi3_dir: Path, tmp_path: Path, models: list[str], how: str
+             ) -> tuple[dict[str, tuple[Path, str, dict[str, int]]], dict[str, list[str]]]:
+    """Each model's FMI 3.0 FMU with its binaries thrown away and rebuilt from sources/
+    as an importer builds it ("plain": cc -shared -fPIC on the listed files; "fmpy": its
+    CMake build), and the names besides fmi3* that each rebuilt library exports."""
+    unpacked, leaked = {}, {}
+    for name in models:
+        library, token, refs = _unpacked(fmi3_dir / f"{name}.fmu", tmp_path / "fmu" / name)
+        folder = copy_without_binaries(library.parents[2], tmp_path / name)
+        library = folder / "binaries" / "x86_64-linux" / f"{name}.so"
+        if how == "plain":
+            compile_plain(find_compiler(), folder, library)
+        else:
+            compile_fmpy(folder, tmp_path / f"build-{name}")
+        leaked[name] = sorted(n for n in exported(library) if not n.startswith("fmi3"))
+        unpacked[name] = (library, token, refs)
+    return unpacked, leaked
+
+
+def test_sources_compiled_plainly_hide_their_internal_names(fmi3_dir: Path,
+                                                            tmp_path: Path) -> None:
+    # An importer's `cc -shared -fPIC` on the listed sources, no flag of ours: the sources
+    # hide the names every model shares, so each library exports fmi3* only and each
+    # model of a pair loaded with RTLD_GLOBAL runs its own code.
+    unpacked, leaked = _rebuilt(fmi3_dir, tmp_path, NATIVE, "plain")
+    assert (leaked, _pairs_run_their_own_code(unpacked)) == ({n: [] for n in NATIVE}, [])
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("cmake") is None,
+                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+def test_sources_built_by_fmpy_hide_their_internal_names(fmi3_dir: Path,
+                                                         tmp_path: Path) -> None:
+    # The same with fmpy's CMake build of sources/, for CrashPulse and its Occupant.
+    models = ["CrashPulse", "Occupant"]
+    unpacked, leaked = _rebuilt(fmi3_dir, tmp_path, models, "fmpy")
+    assert (leaked, _pairs_run_their_own_code(unpacked)) == ({n: [] for n in models}, [])
+
+
+def test_no_shipped_binary_needs_a_glibc_newer_than_2_17(fmi3_dir: Path,
+                                                         tmp_path: Path) -> None:
+    for name in NATIVE:  # manylinux2014's glibc; see test_conformance for the FMI 2.0 ones
+        library, _, _ = _unpacked(fmi3_dir / f"{name}.fmu", tmp_path / name)
+        needs = glibc_needs(library)
+        assert needs, name  # the table was read: every binary takes calloc from glibc
+        assert {n: v for n, v in needs.items() if v > GLIBC_LIMIT} == {}, name
+
+
+def test_the_shipped_binaries_are_stripped(fmi3_dir: Path, tmp_path: Path) -> None:
+    # No symbol table, no debug sections (the dynamic symbols and exports stay: the tests
+    # here load and run these binaries).
+    for name in NATIVE:
+        library, _, _ = _unpacked(fmi3_dir / f"{name}.fmu", tmp_path / name)
+        sections = elf_sections(library)
+        assert ".dynsym" in sections, name
+        assert {s for s in sections if s == ".symtab" or s.startswith(".debug")} == set()
+        dll = library.parents[1] / "x86_64-windows" / f"{name}.dll"
+        if dll.is_file() and shutil.which(MINGW_OBJDUMP):
+            pe_sections, symbols = pe_sections_and_symbols(dll)
+            assert ".text" in pe_sections, name
+            assert {s for s in pe_sections if s.startswith(".debug")} == set(), name
+            assert symbols == [], (name, symbols[:3])
 
 
 def test_the_windows_binaries_export_the_fmi3_functions(fmi3_dir: Path,

@@ -105,6 +105,21 @@ int model_initialize(void *model, char *why, size_t size) {
     return 0;
 }
 
+/* The length of (a, b), in place of hypot(): glibc 2.35 gave hypot a new symbol version
+ * (hypot@GLIBC_2.35), and a binary that calls it does not load on an older glibc (RHEL 8
+ * has 2.28, manylinux2014 2.17). So the function is avoided rather than the old version
+ * bound: sqrt is correctly rounded everywhere, so every platform gets the same bits.
+ * Scaled by the larger part only where its square would overflow or underflow. */
+static double length(double a, double b) {
+    double big = fmax(fabs(a), fabs(b)), small = fmin(fabs(a), fabs(b));
+    if (big > 1e150 || big < 1e-150) {
+        if (big == 0.0 || isinf(big)) return big;
+        double ratio = small / big;
+        return big * sqrt(1.0 + ratio * ratio);
+    }
+    return sqrt(a * a + b * b);
+}
+
 /* _angle_to_crossing: the first phi in [0, 2 pi) where y = target with u of the sign of
  * direction; the speed |u| there in *root. INFINITY when the level is not crossed. */
 static double angle_to_crossing(double y0, double u0, double gap, double target,
@@ -228,7 +243,7 @@ static double oscillate(CrashPulse *m, double f, double remaining) {
         return remaining;
     }
     if (event == UNLOADING) {
-        double radius = hypot(y0, u0);
+        double radius = length(y0, u0);
         m->x = m->x_peak = x + (y0 > 0.0 ? u0 * u0 / (radius + y0) : radius - y0);
         m->v = 0.0;
     } else if (event == FREE) {

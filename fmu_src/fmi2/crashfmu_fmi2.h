@@ -3,8 +3,8 @@
  * the FMU state and its serialisation.
  *
  * Names shared between the layer and a model file are external, so that the two compile
- * apart; in a shared library they are hidden (-fvisibility=hidden: only the fmi2* entry
- * points are exported). Compiled from sources with FMI2_FUNCTION_PREFIX defined (FMI 2.0
+ * apart; in a shared library they are hidden (CRASHFMU_INTERNAL below, whatever the
+ * compiler flags: only the FMI entry points are exported). Compiled from sources with FMI2_FUNCTION_PREFIX defined (FMI 2.0
  * §2.1, several source FMUs linked into one binary), these names take the same prefix as
  * the fmi2* functions, so two crashfmu FMUs never share a symbol. CRASHFMU_PREFIX, when
  * defined, is used instead; FMI3_FUNCTION_PREFIX likewise for the FMI 3.0 layer's sources. */
@@ -38,26 +38,44 @@
 #define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
 #endif
 
+/* Every name below is shared by the layer, the model kit and the model file, so it cannot
+ * be static; and every crashfmu model defines the same ones. Exported from a shared
+ * library, a host that loads one FMU with RTLD_GLOBAL would bind the next FMU's calls to
+ * the first one's model. So the hiding is written here, on the declarations, and not left
+ * to a compiler flag: an importer compiling sources/ with a plain `cc -shared -fPIC` (or
+ * fmpy's CMake build) gets a library exporting only the FMI entry points too. A
+ * symbol declared hidden stays hidden at its definition in each file that includes this
+ * header. Windows DLLs export only what is marked dllexport (the FMI headers mark the
+ * entry points), so nothing is needed there; other compilers get nothing, and their
+ * users can still compile with FMI2_FUNCTION_PREFIX (above) to keep models apart. */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(_WIN32) && !defined(__CYGWIN__)
+#define CRASHFMU_INTERNAL __attribute__((visibility("hidden")))
+#else
+#define CRASHFMU_INTERNAL
+#endif
+
 /* Implemented by each model file. Functions that can refuse return 0 for success and 1
  * for a refusal, with the reason written into why (size bytes). The layer calls
  * model_set_real only for a variable that FMI's call table lets the host set in the
  * present state (parameters before and during initialisation, inputs at any time), and
  * model_get_real and model_get_integer from Initialization Mode on: a value that follows
  * from the parameters (a calculated parameter) must be computed from them when read. */
-size_t model_size(void);
-void model_defaults(void *model);
-int model_initialize(void *model, char *why, size_t size);
-int model_do_step(void *model, double h, char *why, size_t size);  /* h > 0, finite */
-int model_get_real(const void *model, unsigned int vr, double *value);
-int model_set_real(void *model, unsigned int vr, double value, int initialized,
-                   char *why, size_t size);
-int model_get_integer(const void *model, unsigned int vr, int *value);
+CRASHFMU_INTERNAL size_t model_size(void);
+CRASHFMU_INTERNAL void model_defaults(void *model);
+CRASHFMU_INTERNAL int model_initialize(void *model, char *why, size_t size);
+/* h > 0, finite */
+CRASHFMU_INTERNAL int model_do_step(void *model, double h, char *why, size_t size);
+CRASHFMU_INTERNAL int model_get_real(const void *model, unsigned int vr, double *value);
+CRASHFMU_INTERNAL int model_set_real(void *model, unsigned int vr, double value,
+                                     int initialized, char *why, size_t size);
+CRASHFMU_INTERNAL int model_get_integer(const void *model, unsigned int vr, int *value);
 
 /* Only in a model with events (its registry entry says events=True, and its build then
  * defines CRASHFMU_MODEL_EVENTS): model_do_step, stopping at the first event within the
  * step (for CrashPulse: contact begins or ends). *used is the time advanced, h when no
  * event came; the FMI 3.0 layer returns early with it where the importer allows. */
-int model_do_step_to_event(void *model, double h, double *used, char *why, size_t size);
+CRASHFMU_INTERNAL int model_do_step_to_event(void *model, double h, double *used, char *why,
+                                             size_t size);
 
 /* One model parameter as the parameter table gives it (crashfmu.model.parameters and the
  * models' own tables); each model's generated header holds the table of its own. */
@@ -70,16 +88,18 @@ typedef struct {
 /* Given by fmu_src/modelkit/ (for either FMI layer): refuse the first value outside its range, in the words of the
  * Python build ("mass = -1.0 kg is not allowed: mass (...) must be a finite number in
  * (0, inf) kg"). */
-int crashfmu_check_parameters(const ParameterSpec *spec, int n, const double *values,
-                              char *why, size_t size);
+CRASHFMU_INTERNAL int crashfmu_check_parameters(const ParameterSpec *spec, int n,
+                                                const double *values, char *why,
+                                                size_t size);
 
 /* Given by fmu_src/modelkit/: set a parameter by value reference into the model's table-ordered
  * array (index from the generated parameter_index), refused once initialised. */
-int crashfmu_set_parameter_at(double *values, int index, unsigned int vr, double value,
-                              int initialized, const char *name, char *why, size_t size);
+CRASHFMU_INTERNAL int crashfmu_set_parameter_at(double *values, int index, unsigned int vr,
+                                                double value, int initialized,
+                                                const char *name, char *why, size_t size);
 
 /* Given by fmu_src/modelkit/: a number written as Python's repr writes it (the shortest digits
  * that read back the same, "0.0" not "0"), so that both builds say the same in messages. */
-const char *crashfmu_repr(double value, char text[40]);
+CRASHFMU_INTERNAL const char *crashfmu_repr(double value, char text[40]);
 
 #endif

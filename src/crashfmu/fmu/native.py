@@ -46,9 +46,13 @@ _LAYER = ("crashfmu_fmi2.c", "crashfmu_fmi2.h")
 MODEL_KIT = "crashfmu_modelkit.c"
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: How the sources compile here: strict C99, every warning an error, and only the fmi2*
-#: entry points exported (two FMUs in one process must not share a symbol).
+#: entry points exported (two FMUs in one process must not share a symbol; the sources
+#: hide their own internal names too, for importers that compile them without this flag).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-fvisibility=hidden")
+#: How the shipped binaries are linked: stripped of their symbol tables and debug sections
+#: (a win64 DLL shrinks from about 330 kB to 80 kB); the exported entry points stay.
+LDFLAGS = ("-s",)
 #: Debian's mingw-w64 cross compiler (apt-get install gcc-mingw-w64-x86-64): win64 DLLs.
 WINDOWS_COMPILER = "x86_64-w64-mingw32-gcc"
 
@@ -287,7 +291,7 @@ def build_description(model_name: str, sources: list[str]) -> bytes:
 
 def _compile(compiler: str, src: Path, compiled: list[str], library: Path,
              extra: tuple[str, ...], model_name: str) -> None:
-    command = [compiler, *CFLAGS, *extra, "-shared", "-I", str(src),
+    command = [compiler, *CFLAGS, *extra, "-shared", *LDFLAGS, "-I", str(src),
                *(str(src / n) for n in compiled), "-lm", "-o", str(library)]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
