@@ -384,6 +384,55 @@ def test_another_models_state_is_refused(unpacked: dict[str, Path]) -> None:
         inst.free()
 
 
+def _serialized(inst: Instance) -> bytes:
+    state, size = c_void_p(), c_size_t()
+    assert inst.call("fmi2GetFMUstate", byref(state)) == OK
+    assert inst.call("fmi2SerializedFMUstateSize", state, byref(size)) == OK
+    data = (c_char * size.value)()
+    assert inst.call("fmi2SerializeFMUstate", state, data, size) == OK
+    assert inst.call("fmi2FreeFMUstate", byref(state)) == OK
+    return bytes(data)
+
+
+def _deserialized(inst: Instance, data: bytes) -> tuple[int, c_void_p]:
+    state = c_void_p()
+    buffer = (c_char * len(data)).from_buffer_copy(data)
+    return inst.call("fmi2DeSerializeFMUstate", buffer, c_size_t(len(data)),
+                     byref(state)), state
+
+
+def test_a_damaged_serialised_state_is_refused(unpacked: dict[str, Path]) -> None:
+    # A valid header (magic, GUID, size) with another body restored as garbage before
+    # (phase 1583667077, status OK). The bytes carry a checksum: a random body, and each
+    # single flipped byte anywhere, are refused with fmi2Error and a message; the intact
+    # bytes still restore the very state (the same outputs, bit for bit).
+    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    inst.initialize()
+    for i in range(40):  # into the loading phase: x, v and F away from their starts
+        assert inst.step(i * 1e-3, 1e-3) == OK
+    saved = inst.get_real("x", "v", "F")
+    data = _serialized(inst)
+    header = 8 + 40 + ctypes.sizeof(c_size_t)  # magic, GUID, the body's size
+    random_body = data[:header] + np.random.default_rng(7).bytes(len(data) - header)
+    damaged = [random_body] + [data[:k] + bytes([data[k] ^ 0x10]) + data[k + 1:]
+                               for k in range(8, len(data))]  # any byte after the magic
+    for bytes_ in damaged:
+        inst.messages.clear()
+        status, state = _deserialized(inst, bytes_)
+        assert status == ERROR, bytes_.hex()
+        assert state.value is None
+        assert "damaged" in inst.messages[-1][2], inst.messages
+    status, state = _deserialized(inst, data)
+    assert status == OK, inst.messages
+    assert inst.call("fmi2SetFMUstate", state) == OK
+    assert inst.get_real("x", "v", "F") == saved
+    phase = (c_int * 1)()
+    assert inst.call("fmi2GetInteger", inst.refs(["phase"]), c_size_t(1), phase) == OK
+    assert phase[0] == 1  # loading
+    inst.call("fmi2FreeFMUstate", byref(state))
+    inst.free()
+
+
 # ----------------------------------------------------------- start values, initial
 def fmi2_settable(variable: Any, state: str) -> bool:
     """FMI 2.0.4 §4.2.4, footnotes to fmi2Set*: before initialisation a variable with

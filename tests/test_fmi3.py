@@ -383,6 +383,33 @@ def test_state_save_restore_and_serialisation(fmi3_dir: Path, tmp_path: Path) ->
         s.freeInstance()
 
 
+def test_a_damaged_serialised_state_is_refused(fmi3_dir: Path, tmp_path: Path) -> None:
+    # The bytes carry a checksum: a random body behind a valid header, and each single
+    # flipped byte after the magic, are refused with fmi3Error and a message; the intact
+    # bytes still restore the very state.
+    slave, refs, _ = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "a")
+    slave.enterInitializationMode(startTime=0.0)
+    slave.exitInitializationMode()
+    for i in range(40):
+        slave.doStep(i * 1e-3, 1e-3)
+    out = [refs[n] for n in ("time", "x", "v", "F")]
+    saved = slave.getFloat64(out)
+    data = slave.serializeFMUState(slave.getFMUState())
+    header = 8 + 48 + 8  # the magic, the model's name and its size: a valid header
+    random_body = data[:header] + np.random.default_rng(7).bytes(len(data) - header)
+    damaged = [random_body] + [data[:k] + bytes([data[k] ^ 0x10]) + data[k + 1:]
+                               for k in range(8, len(data))]
+    other, _, other_messages = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "b")
+    for bytes_ in damaged:
+        with pytest.raises(FMICallException):
+            other.deserializeFMUState(bytes_)
+        assert "damaged" in other_messages[-1], other_messages[-1]
+    other.setFMUState(other.deserializeFMUState(data))
+    assert other.getFloat64(out) == saved
+    for s in (slave, other):
+        s.freeInstance()
+
+
 def test_refusals_are_errors_with_messages(fmi3_dir: Path, tmp_path: Path) -> None:
     fmu = fmi3_dir / "CrashPulse.fmu"
     slave, refs, messages = _slave(fmu, tmp_path / "a")

@@ -3,7 +3,7 @@
  * It checks the calling sequence against one table (CALL_TABLE below: the states in which
  * FMI 2.0 lets a host call each function), hands variables to the model by value
  * reference, saves and restores the FMU state (a copy of the model), serialises it with a
- * header that names the model, and reports every refusal through the host's logger with
+ * header that names the model and a checksum that refuses damaged bytes, and reports every refusal through the host's logger with
  * fmi2Error. Nothing here aborts or exits: a wrong call gets an error status and a
  * message, never a crash. After an fmi2Error the instance is in the error state, as FMI 2.0
  * says: values can still be read, a saved state restored, the instance reset or freed. */
@@ -459,10 +459,12 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
 }
 
 /* Serialised: MAGIC, the GUID (so that no other model's or build's bytes are taken), the
- * body's size, then the state as fmi2GetFMUstate keeps it. */
+ * body's size, the state as fmi2GetFMUstate keeps it, then the checksum of every byte
+ * before it (so that damaged bytes are refused, not restored as garbage). */
 #define GUID_BYTES 40
+#define CHECKSUM_BYTES sizeof(uint64_t)
 static size_t serialized_size(void) {
-    return sizeof MAGIC + GUID_BYTES + sizeof(size_t) + state_size();
+    return sizeof MAGIC + GUID_BYTES + sizeof(size_t) + state_size() + CHECKSUM_BYTES;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
@@ -476,7 +478,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
     CHECK_STATE(c, SerializeFMUstate);
-    size_t body = state_size();
+    size_t body = state_size(), checked = serialized_size() - CHECKSUM_BYTES;
     if (state == NULL || bytes == NULL || size < serialized_size())
         return refuse(IN(c), CALL_SerializeFMUstate, "no state, or too small a buffer");
     char guid[GUID_BYTES] = {0};
@@ -485,22 +487,36 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
     memcpy(bytes + sizeof MAGIC, guid, GUID_BYTES);
     memcpy(bytes + sizeof MAGIC + GUID_BYTES, &body, sizeof body);
     memcpy(bytes + sizeof MAGIC + GUID_BYTES + sizeof body, state, body);
+    uint64_t checksum = crashfmu_checksum(bytes, checked);
+    memcpy(bytes + checked, &checksum, CHECKSUM_BYTES);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
     CHECK_STATE(c, DeSerializeFMUstate);
-    size_t body = state_size(), stated = 0;
+    size_t body = state_size(), stated = 0, checked = serialized_size() - CHECKSUM_BYTES;
     char guid[GUID_BYTES] = {0};
     strncpy(guid, MODEL_GUID, GUID_BYTES - 1);
     if (state == NULL) return refuse(IN(c), CALL_DeSerializeFMUstate, "NULL");
-    if (bytes != NULL && size == serialized_size())
-        memcpy(&stated, bytes + sizeof MAGIC + GUID_BYTES, sizeof stated);
-    if (bytes == NULL || size != serialized_size() || memcmp(bytes, MAGIC, sizeof MAGIC) != 0
-        || memcmp(bytes + sizeof MAGIC, guid, GUID_BYTES) != 0 || stated != body)
+    if (bytes == NULL || size != serialized_size() || memcmp(bytes, MAGIC, sizeof MAGIC) != 0)
         return refuse(IN(c), CALL_DeSerializeFMUstate,
                       "these bytes are not a serialised state of this model and build");
+    uint64_t stored;
+    memcpy(&stored, bytes + checked, CHECKSUM_BYTES);
+    if (stored != crashfmu_checksum(bytes, checked))
+        return refuse(IN(c), CALL_DeSerializeFMUstate,
+                      "the serialised state is damaged: its checksum does not match its "
+                      "bytes (nothing was restored)");
+    memcpy(&stated, bytes + sizeof MAGIC + GUID_BYTES, sizeof stated);
+    if (memcmp(bytes + sizeof MAGIC, guid, GUID_BYTES) != 0 || stated != body)
+        return refuse(IN(c), CALL_DeSerializeFMUstate,
+                      "these bytes are not a serialised state of this model and build");
+    Header header;
+    memcpy(&header, bytes + sizeof MAGIC + GUID_BYTES + sizeof stated, sizeof header);
+    if (!(header.state & STATE_SAVING) || !isfinite(header.time))
+        return refuse(IN(c), CALL_DeSerializeFMUstate,
+                      "the serialised state holds no state an instance can be saved in");
     /* A state the host passes in is reused (FMI 2.0: *FMUstate may be a state to
      * overwrite); only NULL gets a new one. */
     char *copy = *state != NULL ? (char *)*state : calloc(1, body);

@@ -13,6 +13,7 @@
 #define CRASHFMU_FMI2_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #if defined(CRASHFMU_PREFIX) || defined(FMI2_FUNCTION_PREFIX) || \
     defined(FMI3_FUNCTION_PREFIX)
@@ -36,6 +37,7 @@
 #define crashfmu_check_parameters CRASHFMU_NAME(crashfmu_check_parameters)
 #define crashfmu_set_parameter_at CRASHFMU_NAME(crashfmu_set_parameter_at)
 #define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
+#define crashfmu_checksum CRASHFMU_NAME(crashfmu_checksum)
 #endif
 
 /* Every name below is shared by the layer, the model kit and the model file, so it cannot
@@ -101,5 +103,11 @@ CRASHFMU_INTERNAL int crashfmu_set_parameter_at(double *values, int index, unsig
 /* Given by fmu_src/modelkit/: a number written as Python's repr writes it (the shortest digits
  * that read back the same, "0.0" not "0"), so that both builds say the same in messages. */
 CRASHFMU_INTERNAL const char *crashfmu_repr(double value, char text[40]);
+
+/* Given by fmu_src/modelkit/ for both FMI layers: the checksum (64-bit FNV-1a) that a
+ * serialised FMU state carries over its bytes, so that a damaged or made-up one is refused
+ * instead of restored as garbage. It guards against accidents (a flipped bit, a truncated
+ * or random body), not against someone who writes a matching checksum on purpose. */
+CRASHFMU_INTERNAL uint64_t crashfmu_checksum(const void *bytes, size_t size);
 
 #endif

@@ -553,6 +553,11 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     return fmi3OK;
 }
 
+/* Serialised: MAGIC, the state as fmi3GetFMUState keeps it (its header names the model),
+ * then the checksum of every byte before it, so that damaged bytes are refused. */
+#define CHECKSUM_BYTES sizeof(uint64_t)
+static size_t serialized_size(void) { return sizeof MAGIC + state_size() + CHECKSUM_BYTES; }
+
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
                                       size_t *size) {
     Instance *in = IN(instance);
@@ -560,7 +565,7 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
     if (!allowed(in, CALL_SerializedFMUStateSize, "fmi3SerializedFMUStateSize"))
         return fmi3Error;
     if (size == NULL) return fail(in, "fmi3SerializedFMUStateSize", "size is NULL");
-    *size = sizeof MAGIC + state_size();
+    *size = serialized_size();
     return fmi3OK;
 }
 
@@ -568,11 +573,14 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size) {
     Instance *in = IN(instance);
     if (!allowed(in, CALL_SerializeFMUState, "fmi3SerializeFMUState")) return fmi3Error;
-    if (FMUState == NULL || serializedState == NULL || size < sizeof MAGIC + state_size())
+    if (FMUState == NULL || serializedState == NULL || size < serialized_size())
         return fail(in, "fmi3SerializeFMUState", "no state, or too small a buffer (see "
                     "fmi3SerializedFMUStateSize)");
+    size_t checked = serialized_size() - CHECKSUM_BYTES;
     memcpy(serializedState, MAGIC, sizeof MAGIC);
     memcpy(serializedState + sizeof MAGIC, FMUState, state_size());
+    uint64_t checksum = crashfmu_checksum(serializedState, checked);
+    memcpy(serializedState + checked, &checksum, CHECKSUM_BYTES);
     return fmi3OK;
 }
 
@@ -581,10 +589,19 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     Instance *in = IN(instance);
     if (!allowed(in, CALL_DeserializeFMUState, "fmi3DeserializeFMUState")) return fmi3Error;
     if (FMUState == NULL) return fail(in, "fmi3DeserializeFMUState", "FMUState is NULL");
+    if (serializedState == NULL || size != serialized_size()
+        || memcmp(serializedState, MAGIC, sizeof MAGIC) != 0)
+        return fail(in, "fmi3DeserializeFMUState",
+                    "these bytes are not a serialised state of this model");
+    size_t checked = serialized_size() - CHECKSUM_BYTES;
+    uint64_t stored;
+    memcpy(&stored, serializedState + checked, CHECKSUM_BYTES);
+    if (stored != crashfmu_checksum(serializedState, checked))
+        return fail(in, "fmi3DeserializeFMUState", "the serialised state is damaged: its "
+                    "checksum does not match its bytes (nothing was restored)");
     Header header;
-    if (serializedState == NULL || size != sizeof MAGIC + state_size()
-        || memcmp(serializedState, MAGIC, sizeof MAGIC) != 0
-        || (memcpy(&header, serializedState + sizeof MAGIC, sizeof header), !header_fits(&header)))
+    memcpy(&header, serializedState + sizeof MAGIC, sizeof header);
+    if (!header_fits(&header) || !isfinite(header.time))
         return fail(in, "fmi3DeserializeFMUState",
                     "these bytes are not a serialised state of this model");
     char *copy = *FMUState != NULL ? (char *)*FMUState : calloc(1, state_size());
