@@ -807,7 +807,8 @@ def test_the_build_description_is_valid_and_lists_the_sources(native_dir: Path) 
         configs = read_build_description(str(native_dir / f"{model}.fmu"))  # validates
         assert [c.modelIdentifier for c in configs] == [model]
         files = configs[0].sourceFileSets[0].sourceFiles
-        assert files == ["crashfmu_fmi2.c", "crashfmu_modelkit.c", MODELS[model].c_file]
+        assert files == ["crashfmu_fmi2.c", "crashfmu_core.c", "crashfmu_modelkit.c",
+                         MODELS[model].c_file]
 
 
 # --------------------------------------------------------------------- container

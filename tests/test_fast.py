@@ -464,7 +464,8 @@ def test_the_project_c_makes_no_memory_error_under_valgrind(native_dir: Path,
                           capture_output=True, text=True, check=False, env=env, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip().endswith("done")
-    ours = ("runloop-", "/binaries/linux64/", "crashfmu_fmi2.c", "_model.c", "runloop.c")
+    ours = ("runloop-", "/binaries/linux64/", "crashfmu_fmi2.c", "crashfmu_core.c", "_model.c",
+            "runloop.c")
     # valgrind prefixes each line with ==pid==; a line with nothing after it ends a report
     reports = re.split(r"^==\d+== ?$", log.read_text(), flags=re.MULTILINE)
     found = [r for r in reports if any(k in r for k in ours)

@@ -9,7 +9,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "crashfmu_fmi2.h"
+#include "crashfmu_model.h"
 #include "crashpulse_variables.h"
 
 #define FREE 0

@@ -1,12 +1,13 @@
-/* The shared FMI 2.0 co-simulation layer of crashfmu's native FMUs.
+/* The FMI 2.0 co-simulation adapter of crashfmu's native FMUs, over the FMI core
+ * (fmu_src/core/: the instance, its logging, the step and the FMU state in one format).
  *
- * It checks the calling sequence against one table (CALL_TABLE below: the states in which
- * FMI 2.0 lets a host call each function), hands variables to the model by value
- * reference, saves and restores the FMU state (a copy of the model), serialises it with a
- * header that names the model and a checksum that refuses damaged bytes, and reports every refusal through the host's logger with
- * fmi2Error. Nothing here aborts or exits: a wrong call gets an error status and a
- * message, never a crash. After an fmi2Error the instance is in the error state, as FMI 2.0
- * says: values can still be read, a saved state restored, the instance reset or freed. */
+ * It maps each fmi2 call onto the core: it checks the calling sequence against one table
+ * (CALL_TABLE below: the states in which FMI 2.0 lets a host call each function, as masks
+ * of FMI 2.0's states, onto which the core's states map), hands variables to the model by
+ * value reference, and words every refusal for the host's logger with fmi2Error. Nothing
+ * here aborts or exits: a wrong call gets an error status and a message, never a crash.
+ * After an fmi2Error the instance is in the error state, as FMI 2.0 says: values can
+ * still be read, a saved state restored, the instance reset or freed. */
 
 #include <math.h>
 #include <stdarg.h>
@@ -15,7 +16,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "crashfmu_fmi2.h"
+#include "crashfmu_core.h"
 
 /* The states of an FMI 2.0 co-simulation instance (FMI 2.0.4 §4.2.4), as bits. */
 typedef enum {
@@ -39,9 +40,8 @@ typedef struct {
     int settable;
 } VariableAccess;
 
-/* Generated with the model description: MODEL_NAME, MODEL_GUID, the settable variables
- * (SETTABLE, N_SETTABLE) and the log categories (LOG_CATEGORIES, N_LOG_CATEGORIES and the
- * LOG_* index of each). */
+/* Generated with the model description: MODEL_NAME, MODEL_GUID and the settable
+ * variables (SETTABLE, N_SETTABLE). */
 #include "model_identity.h"
 
 #define ANY_INSTANCE_STATE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | \
@@ -100,50 +100,40 @@ static const struct { const char *name; int states; } CALLS[N_CALLS] = {
     CALL_TABLE(AS_ENTRY)
 };
 
-/* How far the host's communication point may be from the instance's time [s, relative]:
- * hosts that write t = i h and instances that add h each step differ by rounding, about
- * i ulp(t); 1e-9 of the time (or the step) is far above that and far below any step. */
-#define TIME_TOLERANCE 1e-9
-
+/* An FMI 2.0 instance: the core's, and the host's callbacks. */
 typedef struct {
+    CoreInstance *core;
     fmi2CallbackFunctions cb;
-    char name[128];
-    int category_on[N_LOG_CATEGORIES];
-    State state;
-    double time;
-    void *model;
 } Instance;
 
-static const char MAGIC[8] = {'c', 'r', 'a', 's', 'h', 'f', 'm', 'u'};
-
-static int category_of(fmi2Status status) {
-    switch (status) {
-    case fmi2Warning: return LOG_STATUS_WARNING;
-    case fmi2Discard: return LOG_STATUS_DISCARD;
-    case fmi2Fatal: return LOG_STATUS_FATAL;
-    default: return LOG_STATUS_ERROR;
-    }
+/* The core's states as FMI 2.0's (stepComplete is the core's Step Mode). */
+static State fmi2_state(const Instance *in) {
+    static const State STATES[CORE_N_STATES] = {INSTANTIATED, INITIALIZATION_MODE,
+                                                STEP_COMPLETE, TERMINATED, ERROR_STATE};
+    return STATES[in->core->state];
 }
 
-static void log_message(Instance *in, fmi2Status status, const char *format, ...) {
-    if (in == NULL || in->cb.logger == NULL) return;
-    int category = category_of(status);
-    if (!in->category_on[category]) return;
-    char text[1024], escaped[2048];
-    va_list args;
-    va_start(args, format);
-    vsnprintf(text, sizeof text, format, args);
-    va_end(args);
-    /* The text goes out as the format string itself, with any '%' doubled: hosts that
-     * format it (with printf) and hosts that show it as it is both read the message. */
+static const fmi2Status STATUS[] = {fmi2OK, fmi2Warning, fmi2Discard, fmi2Error};
+
+/* To the host's logger: the text goes out as the format string itself, with any '%'
+ * doubled, so that hosts that format it (with printf) and hosts that show it as it is
+ * both read the message. */
+static void send_to_host(const fmi2CallbackFunctions *cb, const char *name,
+                         fmi2Status status, const char *category, const char *text) {
+    if (cb == NULL || cb->logger == NULL) return;
+    char escaped[2400];
     size_t j = 0;
     for (size_t i = 0; text[i] != '\0' && j + 2 < sizeof escaped; i++) {
         escaped[j++] = text[i];
         if (text[i] == '%') escaped[j++] = '%';
     }
     escaped[j] = '\0';
-    in->cb.logger(in->cb.componentEnvironment, in->name, status, LOG_CATEGORIES[category],
-                  escaped);
+    cb->logger(cb->componentEnvironment, name, status, category, escaped);
+}
+
+static void log_fmi2(void *environment, const char *name, CoreStatus status,
+                     const char *category, const char *text) {
+    send_to_host(&((const Instance *)environment)->cb, name, STATUS[status], category, text);
 }
 
 /* Every fmi2Error goes through here: the message, then the error state (FMI 2.0: after
@@ -151,15 +141,13 @@ static void log_message(Instance *in, fmi2Status status, const char *format, ...
  * saved before, fmi2Reset or fmi2FreeInstance). */
 static fmi2Status fail(Instance *in, const char *format, ...) {
     if (in == NULL) return fmi2Error;
-    if (in->cb.logger != NULL && in->category_on[LOG_STATUS_ERROR]) {
-        char text[1024];
-        va_list args;
-        va_start(args, format);
-        vsnprintf(text, sizeof text, format, args);
-        va_end(args);
-        log_message(in, fmi2Error, "%s", text);
-    }
-    if (in->state != FATAL) in->state = ERROR_STATE;
+    char text[1024];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    core_log(in->core, CORE_ERROR_STATUS, CORE_BY_STATUS, "%s", text);
+    in->core->state = CORE_ERROR;
     return fmi2Error;
 }
 
@@ -185,9 +173,9 @@ static const char *state_name(State state) {
 /* The one check of the calling sequence: may this function be called now? */
 static int allowed(Instance *in, int call) {
     if (in == NULL) return 0;
-    if (CALLS[call].states & (int)in->state) return 1;
+    if (CALLS[call].states & (int)fmi2_state(in)) return 1;
     fail(in, "%s: %s is not allowed while the instance is %s", MODEL_NAME, CALLS[call].name,
-         state_name(in->state));
+         state_name(fmi2_state(in)));
     return 0;
 }
 
@@ -204,28 +192,10 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     CHECK_STATE(c, SetDebugLogging);
     if (nCategories > 0 && categories == NULL)
         return refuse(in, CALL_SetDebugLogging, "no categories were given (NULL)");
-    int chosen[N_LOG_CATEGORIES];
-    for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = nCategories == 0;
-    for (size_t i = 0; i < nCategories; i++) {
-        int found = -1;
-        for (int k = 0; k < N_LOG_CATEGORIES && categories[i] != NULL; k++)
-            if (strcmp(categories[i], LOG_CATEGORIES[k]) == 0) found = k;
-        if (found < 0) {
-            char why[512];
-            int n = snprintf(why, sizeof why, "%s is no log category of %s; its categories "
-                             "are", categories[i] ? categories[i] : "(NULL)", MODEL_NAME);
-            for (int k = 0; k < N_LOG_CATEGORIES && n > 0 && (size_t)n < sizeof why; k++)
-                n += snprintf(why + n, sizeof why - (size_t)n, "%s %s", k ? "," : "",
-                              LOG_CATEGORIES[k]);
-            return refuse(in, CALL_SetDebugLogging, why);
-        }
-        if (found == LOG_ALL)
-            for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = 1;
-        else
-            chosen[found] = 1;
-    }
-    for (int k = 0; k < N_LOG_CATEGORIES; k++)
-        if (chosen[k]) in->category_on[k] = loggingOn != fmi2False;
+    char why[512];
+    if (core_set_logging(in->core, loggingOn != fmi2False, nCategories, categories,
+                         MODEL_NAME, why, sizeof why))
+        return refuse(in, CALL_SetDebugLogging, why);
     return fmi2OK;
 }
 
@@ -234,38 +204,32 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
     (void)resourceLocation; (void)visible;
-    Instance probe;
-    memset(&probe, 0, sizeof probe);
-    if (functions != NULL) probe.cb = *functions;
-    snprintf(probe.name, sizeof probe.name, "%s", instanceName ? instanceName : "?");
-    /* Debug logging off still reports warnings and errors: they are not debug output. */
-    for (int k = 0; k < N_LOG_CATEGORIES; k++)
-        probe.category_on[k] = loggingOn || k == LOG_STATUS_WARNING ||
-                               k == LOG_STATUS_ERROR || k == LOG_STATUS_FATAL;
-    probe.state = START_AND_END;
+    const char *name = instanceName ? instanceName : "?";
+    char why[512];
     if (fmuType != fmi2CoSimulation) {
-        log_message(&probe, fmi2Error, "%s is a co-simulation FMU only", MODEL_NAME);
+        snprintf(why, sizeof why, "%s is a co-simulation FMU only", MODEL_NAME);
+        send_to_host(functions, name, fmi2Error, "logStatusError", why);
         return NULL;
     }
     if (guid == NULL || strcmp(guid, MODEL_GUID) != 0) {
-        log_message(&probe, fmi2Error, "%s: the GUID %s is not this FMU's (%s): the model "
-                    "description and the binary do not belong together", MODEL_NAME,
-                    guid ? guid : "(none)", MODEL_GUID);
+        snprintf(why, sizeof why, "%s: the GUID %s is not this FMU's (%s): the model "
+                 "description and the binary do not belong together", MODEL_NAME,
+                 guid ? guid : "(none)", MODEL_GUID);
+        send_to_host(functions, name, fmi2Error, "logStatusError", why);
         return NULL;
     }
     Instance *in = calloc(1, sizeof *in);
     if (in == NULL) return NULL;
-    *in = probe;
-    in->model = calloc(1, model_size());
-    if (in->model == NULL) { free(in); return NULL; }
-    model_defaults(in->model);
-    in->state = INSTANTIATED;
+    if (functions != NULL) in->cb = *functions;
+    /* No early return in FMI 2.0: a step always reaches its end. */
+    in->core = core_instantiate(name, log_fmi2, in, loggingOn != fmi2False, NULL);
+    if (in->core == NULL) { free(in); return NULL; }
     return in;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     if (c == NULL || !allowed(IN(c), CALL_FreeInstance)) return;
-    free(IN(c)->model);
+    core_free(IN(c)->core);
     free(c);
 }
 
@@ -274,18 +238,14 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     CHECK_STATE(c, SetupExperiment);
-    if (!isfinite(startTime))
+    if (core_start_time(IN(c)->core, startTime, MODEL_NAME))
         return refuse(IN(c), CALL_SetupExperiment, "the start time must be a finite number");
-    if (startTime != 0.0)
-        log_message(IN(c), fmi2Warning, "%s counts time from first contact; the start time "
-                    "%g s is taken as that moment", MODEL_NAME, startTime);
-    IN(c)->time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     CHECK_STATE(c, EnterInitializationMode);
-    IN(c)->state = INITIALIZATION_MODE;
+    IN(c)->core->state = CORE_INITIALIZATION_MODE;
     return fmi2OK;
 }
 
@@ -293,23 +253,20 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *in = IN(c);
     CHECK_STATE(c, ExitInitializationMode);
     char why[768];
-    if (model_initialize(in->model, why, sizeof why))
+    if (core_exit_initialization(in->core, why, sizeof why))
         return fail(in, "%s refused its parameters: %s", MODEL_NAME, why);
-    in->state = STEP_COMPLETE;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     CHECK_STATE(c, Terminate);
-    IN(c)->state = TERMINATED;
+    IN(c)->core->state = CORE_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     CHECK_STATE(c, Reset);
-    model_defaults(IN(c)->model);
-    IN(c)->state = INSTANTIATED;
-    IN(c)->time = 0.0;
+    core_reset(IN(c)->core);
     return fmi2OK;
 }
 
@@ -319,7 +276,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (nvr > 0 && (vr == NULL || value == NULL))
         return refuse(IN(c), CALL_GetReal, "NULL");
     for (size_t i = 0; i < nvr; i++)
-        if (model_get_real(IN(c)->model, vr[i], &value[i])) {
+        if (model_get_real(IN(c)->core->model, vr[i], &value[i])) {
             char why[96];
             snprintf(why, sizeof why, "%s has no Real variable with value reference %u",
                      MODEL_NAME, vr[i]);
@@ -335,7 +292,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         return refuse(IN(c), CALL_GetInteger, "NULL");
     for (size_t i = 0; i < nvr; i++) {
         int v;
-        if (model_get_integer(IN(c)->model, vr[i], &v)) {
+        if (model_get_integer(IN(c)->core->model, vr[i], &v)) {
             char why[96];
             snprintf(why, sizeof why, "%s has no Integer variable with value reference %u",
                      MODEL_NAME, vr[i]);
@@ -366,11 +323,11 @@ static int settable(const Instance *in, unsigned int vr, int integer, char *why,
                     size_t size) {
     for (int i = 0; i < N_SETTABLE; i++)
         if (SETTABLE[i].vr == vr && SETTABLE[i].integer == integer) {
-            if (SETTABLE[i].settable & (int)in->state) return 1;
+            if (SETTABLE[i].settable & (int)fmi2_state(in)) return 1;
             snprintf(why, size, "the variable with value reference %u cannot be set while "
                      "the instance is %s (FMI 2.0 lets a host set a fixed parameter before "
                      "and during initialisation, an input at any time)", vr,
-                     state_name(in->state));
+                     state_name(fmi2_state(in)));
             return 0;
         }
     snprintf(why, size, "%s has no %s variable with value reference %u that a host may set "
@@ -386,7 +343,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (size_t i = 0; i < nvr; i++) {
         char why[384];
         if (!settable(in, vr[i], 0, why, sizeof why)
-            || model_set_real(in->model, vr[i], value[i], in->state == STEP_COMPLETE, why,
+            || model_set_real(in->core->model, vr[i], value[i],
+                              in->core->state == CORE_STEP_MODE, why,
                               sizeof why))
             return refuse(in, CALL_SetReal, why);
     }
@@ -422,20 +380,15 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return nvr == 0 ? fmi2OK : refuse(IN(c), CALL_SetString, "the model has no String");
 }
 
-/* The FMU state: the instance's state and time, then a copy of the model's struct. */
-typedef struct { State state; double time; } Header;
-
-static size_t state_size(void) { return sizeof(Header) + model_size(); }
-
+/* The FMU state, in the core's one format (crashfmu_core.h): the instance's state and
+ * time, the build's GUID and a copy of the model; serialised with a checksum. */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *in = IN(c);
     CHECK_STATE(c, GetFMUstate);
     if (state == NULL) return refuse(in, CALL_GetFMUstate, "NULL");
-    char *copy = *state != NULL ? (char *)*state : calloc(1, state_size());
+    char *copy = *state != NULL ? (char *)*state : calloc(1, core_state_size());
     if (copy == NULL) return refuse(in, CALL_GetFMUstate, "out of memory");
-    Header header = {in->state, in->time};
-    memcpy(copy, &header, sizeof header);
-    memcpy(copy + sizeof(Header), in->model, model_size());
+    core_save_state(in->core, MODEL_GUID, copy);
     *state = copy;
     return fmi2OK;
 }
@@ -444,11 +397,9 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     Instance *in = IN(c);
     CHECK_STATE(c, SetFMUstate);
     if (state == NULL) return refuse(in, CALL_SetFMUstate, "no state was given");
-    Header header;
-    memcpy(&header, state, sizeof header);
-    in->state = header.state;
-    in->time = header.time;
-    memcpy(in->model, (char *)state + sizeof(Header), model_size());
+    char why[256];
+    if (core_restore_state(in->core, MODEL_GUID, state, why, sizeof why))
+        return refuse(in, CALL_SetFMUstate, why);
     return fmi2OK;
 }
 
@@ -458,70 +409,37 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     return fmi2OK;
 }
 
-/* Serialised: MAGIC, the GUID (so that no other model's or build's bytes are taken), the
- * body's size, the state as fmi2GetFMUstate keeps it, then the checksum of every byte
- * before it (so that damaged bytes are refused, not restored as garbage). */
-#define GUID_BYTES 40
-#define CHECKSUM_BYTES sizeof(uint64_t)
-static size_t serialized_size(void) {
-    return sizeof MAGIC + GUID_BYTES + sizeof(size_t) + state_size() + CHECKSUM_BYTES;
-}
-
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     (void)state;
     CHECK_STATE(c, SerializedFMUstateSize);
     if (size == NULL) return refuse(IN(c), CALL_SerializedFMUstateSize, "NULL");
-    *size = serialized_size();
+    *size = core_serialized_size();
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
     CHECK_STATE(c, SerializeFMUstate);
-    size_t body = state_size(), checked = serialized_size() - CHECKSUM_BYTES;
-    if (state == NULL || bytes == NULL || size < serialized_size())
+    if (state == NULL || bytes == NULL || size < core_serialized_size())
         return refuse(IN(c), CALL_SerializeFMUstate, "no state, or too small a buffer");
-    char guid[GUID_BYTES] = {0};
-    strncpy(guid, MODEL_GUID, GUID_BYTES - 1);
-    memcpy(bytes, MAGIC, sizeof MAGIC);
-    memcpy(bytes + sizeof MAGIC, guid, GUID_BYTES);
-    memcpy(bytes + sizeof MAGIC + GUID_BYTES, &body, sizeof body);
-    memcpy(bytes + sizeof MAGIC + GUID_BYTES + sizeof body, state, body);
-    uint64_t checksum = crashfmu_checksum(bytes, checked);
-    memcpy(bytes + checked, &checksum, CHECKSUM_BYTES);
+    core_serialize(state, (unsigned char *)bytes);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
     CHECK_STATE(c, DeSerializeFMUstate);
-    size_t body = state_size(), stated = 0, checked = serialized_size() - CHECKSUM_BYTES;
-    char guid[GUID_BYTES] = {0};
-    strncpy(guid, MODEL_GUID, GUID_BYTES - 1);
     if (state == NULL) return refuse(IN(c), CALL_DeSerializeFMUstate, "NULL");
-    if (bytes == NULL || size != serialized_size() || memcmp(bytes, MAGIC, sizeof MAGIC) != 0)
-        return refuse(IN(c), CALL_DeSerializeFMUstate,
-                      "these bytes are not a serialised state of this model and build");
-    uint64_t stored;
-    memcpy(&stored, bytes + checked, CHECKSUM_BYTES);
-    if (stored != crashfmu_checksum(bytes, checked))
-        return refuse(IN(c), CALL_DeSerializeFMUstate,
-                      "the serialised state is damaged: its checksum does not match its "
-                      "bytes (nothing was restored)");
-    memcpy(&stated, bytes + sizeof MAGIC + GUID_BYTES, sizeof stated);
-    if (memcmp(bytes + sizeof MAGIC, guid, GUID_BYTES) != 0 || stated != body)
-        return refuse(IN(c), CALL_DeSerializeFMUstate,
-                      "these bytes are not a serialised state of this model and build");
-    Header header;
-    memcpy(&header, bytes + sizeof MAGIC + GUID_BYTES + sizeof stated, sizeof header);
-    if (!(header.state & STATE_SAVING) || !isfinite(header.time))
-        return refuse(IN(c), CALL_DeSerializeFMUstate,
-                      "the serialised state holds no state an instance can be saved in");
     /* A state the host passes in is reused (FMI 2.0: *FMUstate may be a state to
-     * overwrite); only NULL gets a new one. */
-    char *copy = *state != NULL ? (char *)*state : calloc(1, body);
+     * overwrite); only NULL gets a new one, freed again if the bytes are refused. */
+    char *copy = *state != NULL ? (char *)*state : calloc(1, core_state_size());
     if (copy == NULL) return refuse(IN(c), CALL_DeSerializeFMUstate, "out of memory");
-    memcpy(copy, bytes + sizeof MAGIC + GUID_BYTES + sizeof stated, body);
+    char why[256];
+    if (core_deserialize((const unsigned char *)bytes, size, MODEL_GUID, copy, why,
+                         sizeof why)) {
+        if (copy != *state) free(copy);
+        return refuse(IN(c), CALL_DeSerializeFMUstate, why);
+    }
     *state = copy;
     return fmi2OK;
 }
@@ -560,21 +478,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK_STATE(c, DoStep);
     char why[512], number[40];
-    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize)))
+    double used;
+    switch (core_do_step(in->core, currentCommunicationPoint, communicationStepSize, &used,
+                         why, sizeof why)) {
+    case CORE_STEP_BAD_SIZE:
         return fail(in, "%s refused the step at t = %.17g s: step size = %s s is not "
                     "allowed: the communication step must be a finite number > 0 s",
                     MODEL_NAME, currentCommunicationPoint,
                     crashfmu_repr(communicationStepSize, number));
-    double off = fabs(currentCommunicationPoint - in->time);
-    if (!(off <= TIME_TOLERANCE * fmax(fabs(in->time), communicationStepSize)))
+    case CORE_STEP_OFF_CLOCK:
         return fail(in, "%s refused the step at t = %.17g s: the instance is at t = %.17g s; "
                     "a step starts where the last one ended (restore a saved FMU state to "
-                    "go back)", MODEL_NAME, currentCommunicationPoint, in->time);
-    if (model_do_step(in->model, communicationStepSize, why, sizeof why))
+                    "go back)", MODEL_NAME, currentCommunicationPoint, in->core->time);
+    case CORE_STEP_MODEL_REFUSED:
         return fail(in, "%s refused the step at t = %.17g s: %s; the state is unchanged",
                     MODEL_NAME, currentCommunicationPoint, why);
-    in->time = currentCommunicationPoint + communicationStepSize;
-    return fmi2OK;
+    default:
+        return fmi2OK;
+    }
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
@@ -585,8 +506,8 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 /* No status is ever pending or kept (steps are synchronous and never discarded), so each
  * of these says so with fmi2Discard, as FMI 2.0 asks of a status that is not available. */
 static fmi2Status no_status(Instance *in, int call) {
-    log_message(in, fmi2Discard, "%s: %s: no such status is available (steps are "
-                "synchronous and never discarded)", MODEL_NAME, CALLS[call].name);
+    core_log(in->core, CORE_DISCARD, CORE_BY_STATUS, "%s: %s: no such status is available "
+             "(steps are synchronous and never discarded)", MODEL_NAME, CALLS[call].name);
     return fmi2Discard;
 }
 

@@ -1,14 +1,13 @@
 /* What every model file of crashfmu's native FMUs is given, whichever FMI layer (2.0 or
  * 3.0) it is built with: the range check of its parameters, setting a parameter, and
- * numbers written as the Python build writes them, so that both builds say the same;
- * and the checksum of a serialised FMU state, for both layers. */
+ * numbers written as the Python build writes them, so that both builds say the same. */
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "crashfmu_fmi2.h"  /* the model interface */
+#include "crashfmu_model.h"  /* the model interface */
 
 const char *crashfmu_repr(double value, char text[40]) {
     if (isnan(value)) return strcpy(text, "nan");
@@ -73,15 +72,4 @@ int crashfmu_set_parameter_at(double *values, int index, unsigned int vr, double
     }
     values[index] = value;
     return 0;
-}
-
-uint64_t crashfmu_checksum(const void *bytes, size_t size) {
-    /* FNV-1a: each byte changes the hash, so one flipped byte always changes it. */
-    const unsigned char *byte = bytes;
-    uint64_t hash = UINT64_C(14695981039346656037);
-    for (size_t i = 0; i < size; i++) {
-        hash ^= byte[i];
-        hash *= UINT64_C(1099511628211);
-    }
-    return hash;
 }

@@ -7,7 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "crashfmu_fmi2.h"
+#include "crashfmu_model.h"
 #include "belt_variables.h"
 
 typedef struct {

@@ -6,7 +6,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "crashfmu_fmi2.h"
+#include "crashfmu_model.h"
 #include "occupant_variables.h"
 
 typedef struct {

@@ -30,6 +30,8 @@ from ..model.spec import UNITS
 from ..registry import ModelEntry, sources_root
 from .build import model_entry
 from .native import (
+    CORE,
+    LOG_CATEGORIES,
     MODEL_KIT,
     WINDOWS_COMPILER,
     _compile,
@@ -37,6 +39,7 @@ from .native import (
     _note,
     _variables_header,
     build_description,
+    copy_core,
     find_compiler,
     find_windows_compiler,
     pythonfmu_parts,
@@ -45,17 +48,12 @@ from .native import (
 __all__ = ["FMI3_HEADERS", "WINDOWS", "build_native3", "cross_compilers", "fmi3_headers",
            "model_description3"]
 
-#: The FMI 3.0 layer (fmu_src/fmi3/) and the model interface header it shares with 2.0.
+#: The FMI 3.0 adapter (fmu_src/fmi3/) over the FMI core it shares with 2.0.
 _LAYER = "crashfmu_fmi3.c"
-_INTERFACE = "crashfmu_fmi2.h"
 #: The standard FMI 3.0 headers, as fmu-manipulation-toolbox ships them (unmodified).
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 #: FMI 3.0's name of the Windows platform, built with native.WINDOWS_COMPILER.
 WINDOWS = "x86_64-windows"
-#: The log categories of the FMI 3.0 layer, in its order (crashfmu_fmi3.c's CATEGORIES).
-LOG_CATEGORIES = {"logStatusError": "errors: every call refused with fmi3Error says why",
-                  "logStatusWarning": "warnings, e.g. a start time other than 0",
-                  "logEvents": "each early return of fmi3DoStep, at the event"}
 
 
 def fmi3_headers() -> Path:
@@ -189,12 +187,11 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
         src.mkdir()
         fmu_src = sources_root("fmu_src")
         shutil.copy2(fmu_src / "fmi3" / _LAYER, src / _LAYER)
-        shutil.copy2(fmu_src / "fmi2" / _INTERFACE, src / _INTERFACE)
-        shutil.copy2(fmu_src / "modelkit" / MODEL_KIT, src / MODEL_KIT)
+        copy_core(src)
         shutil.copy2(source.path() / source.c_file, src / source.c_file)
         for name in FMI3_HEADERS:
             shutil.copy2(fmi3_headers() / name, src / name)
-        compiled = [_LAYER, MODEL_KIT, source.c_file]
+        compiled = [_LAYER, CORE[0], MODEL_KIT, source.c_file]
         fmi2 = _native_description(xml, model_name, compiled)
         stem = source.c_file.removesuffix("_model.c")
         spec = source.spec

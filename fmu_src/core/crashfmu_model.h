@@ -1,19 +1,20 @@
-/* The shared FMI 2.0 co-simulation layer of crashfmu's native FMUs, and what each model
- * file gives it. One model per FMU; the layer keeps the FMI state machine, the logging,
- * the FMU state and its serialisation.
+/* The model interface of crashfmu's native FMUs: what each model file gives the FMI core
+ * (fmu_src/core/crashfmu_core.c) and what the model kit (fmu_src/modelkit/) gives each
+ * model file. It knows no FMI version: the same model files build under the FMI 2.0 and
+ * the FMI 3.0 adapters. One model per FMU.
  *
- * Names shared between the layer and a model file are external, so that the two compile
- * apart; in a shared library they are hidden (CRASHFMU_INTERNAL below, whatever the
- * compiler flags: only the FMI entry points are exported). Compiled from sources with FMI2_FUNCTION_PREFIX defined (FMI 2.0
- * §2.1, several source FMUs linked into one binary), these names take the same prefix as
- * the fmi2* functions, so two crashfmu FMUs never share a symbol. CRASHFMU_PREFIX, when
- * defined, is used instead; FMI3_FUNCTION_PREFIX likewise for the FMI 3.0 layer's sources. */
+ * Names shared between the core, the kit and a model file are external, so that they
+ * compile apart; in a shared library they are hidden (CRASHFMU_INTERNAL below, whatever
+ * the compiler flags: only the FMI entry points are exported). Compiled from sources with
+ * FMI2_FUNCTION_PREFIX defined (FMI 2.0 §2.1, several source FMUs linked into one
+ * binary), these names take the same prefix as the fmi2* functions, so two crashfmu FMUs
+ * never share a symbol. CRASHFMU_PREFIX, when defined, is used instead;
+ * FMI3_FUNCTION_PREFIX likewise for the FMI 3.0 adapter's sources. */
 
-#ifndef CRASHFMU_FMI2_H
-#define CRASHFMU_FMI2_H
+#ifndef CRASHFMU_MODEL_H
+#define CRASHFMU_MODEL_H
 
 #include <stddef.h>
-#include <stdint.h>
 
 #if defined(CRASHFMU_PREFIX) || defined(FMI2_FUNCTION_PREFIX) || \
     defined(FMI3_FUNCTION_PREFIX)
@@ -37,7 +38,6 @@
 #define crashfmu_check_parameters CRASHFMU_NAME(crashfmu_check_parameters)
 #define crashfmu_set_parameter_at CRASHFMU_NAME(crashfmu_set_parameter_at)
 #define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
-#define crashfmu_checksum CRASHFMU_NAME(crashfmu_checksum)
 #endif
 
 /* Every name below is shared by the layer, the model kit and the model file, so it cannot
@@ -87,27 +87,21 @@ typedef struct {
     int low_open, high_open;
 } ParameterSpec;
 
-/* Given by fmu_src/modelkit/ (for either FMI layer): refuse the first value outside its range, in the words of the
- * Python build ("mass = -1.0 kg is not allowed: mass (...) must be a finite number in
- * (0, inf) kg"). */
+/* Given by fmu_src/modelkit/ (under either FMI version): refuse the first value outside
+ * its range, in the words of the Python build ("mass = -1.0 kg is not allowed: mass (...)
+ * must be a finite number in (0, inf) kg"). */
 CRASHFMU_INTERNAL int crashfmu_check_parameters(const ParameterSpec *spec, int n,
                                                 const double *values, char *why,
                                                 size_t size);
 
-/* Given by fmu_src/modelkit/: set a parameter by value reference into the model's table-ordered
- * array (index from the generated parameter_index), refused once initialised. */
+/* Given by fmu_src/modelkit/: set a parameter by value reference into the model's
+ * table-ordered array (index from the generated parameter_index), refused once initialised. */
 CRASHFMU_INTERNAL int crashfmu_set_parameter_at(double *values, int index, unsigned int vr,
                                                 double value, int initialized,
                                                 const char *name, char *why, size_t size);
 
-/* Given by fmu_src/modelkit/: a number written as Python's repr writes it (the shortest digits
- * that read back the same, "0.0" not "0"), so that both builds say the same in messages. */
+/* Given by fmu_src/modelkit/: a number written as Python's repr writes it (the shortest
+ * digits that read back the same, "0.0" not "0"), so that both builds say the same in messages. */
 CRASHFMU_INTERNAL const char *crashfmu_repr(double value, char text[40]);
-
-/* Given by fmu_src/modelkit/ for both FMI layers: the checksum (64-bit FNV-1a) that a
- * serialised FMU state carries over its bytes, so that a damaged or made-up one is refused
- * instead of restored as garbage. It guards against accidents (a flipped bit, a truncated
- * or random body), not against someone who writes a matching checksum on purpose. */
-CRASHFMU_INTERNAL uint64_t crashfmu_checksum(const void *bytes, size_t size);
 
 #endif

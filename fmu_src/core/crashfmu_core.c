@@ -1,0 +1,240 @@
+/* The FMI core of crashfmu's native FMUs (see crashfmu_core.h): the instance, its logging,
+ * the step and the FMU state, of no FMI version. Nothing here aborts or exits. */
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "crashfmu_core.h"
+
+static const char *const CATEGORY_NAMES[N_LOG_CATEGORIES] = CORE_LOG_CATEGORY_NAMES;
+
+CoreInstance *core_instantiate(const char *name, CoreLogger logger, void *environment,
+                               int logging_on, CoreStepToEvent step_to_event) {
+    CoreInstance *in = calloc(1, sizeof *in);
+    if (in == NULL) return NULL;
+    in->logger = logger;
+    in->environment = environment;
+    snprintf(in->name, sizeof in->name, "%s", name ? name : "?");
+    for (int k = 0; k < N_LOG_CATEGORIES; k++)
+        in->category_on[k] = logging_on || k == LOG_STATUS_WARNING ||
+                             k == LOG_STATUS_ERROR || k == LOG_STATUS_FATAL;
+    in->step_to_event = step_to_event;
+    in->model = calloc(1, model_size());
+    if (in->model == NULL) { free(in); return NULL; }
+    model_defaults(in->model);
+    in->state = CORE_INSTANTIATED;
+    return in;
+}
+
+void core_free(CoreInstance *in) {
+    if (in == NULL) return;
+    free(in->model);
+    free(in);
+}
+
+static int category_of(CoreStatus status) {
+    switch (status) {
+    case CORE_WARNING: return LOG_STATUS_WARNING;
+    case CORE_DISCARD: return LOG_STATUS_DISCARD;
+    default: return LOG_STATUS_ERROR;
+    }
+}
+
+void core_log(const CoreInstance *in, CoreStatus status, int category, const char *format,
+              ...) {
+    if (in == NULL || in->logger == NULL) return;
+    if (category == CORE_BY_STATUS) category = category_of(status);
+    if (!in->category_on[category]) return;
+    char text[1200];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    in->logger(in->environment, in->name, status, CATEGORY_NAMES[category], text);
+}
+
+int core_category(const char *name) {
+    for (int k = 0; name != NULL && k < N_LOG_CATEGORIES; k++)
+        if (strcmp(name, CATEGORY_NAMES[k]) == 0) return k;
+    return -1;
+}
+
+int core_set_logging(CoreInstance *in, int on, size_t n, const char *const names[],
+                     const char *model, char *why, size_t size) {
+    int chosen[N_LOG_CATEGORIES];
+    for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = n == 0;
+    for (size_t i = 0; i < n; i++) {
+        int found = core_category(names[i]);
+        if (found < 0) {
+            int used = snprintf(why, size, "%s is no log category of %s; its categories "
+                                "are", names[i] ? names[i] : "(NULL)", model);
+            for (int k = 0; k < N_LOG_CATEGORIES && used > 0 && (size_t)used < size; k++)
+                used += snprintf(why + used, size - (size_t)used, "%s %s", k ? "," : "",
+                                 CATEGORY_NAMES[k]);
+            return 1;
+        }
+        if (found == LOG_ALL)
+            for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = 1;
+        else
+            chosen[found] = 1;
+    }
+    for (int k = 0; k < N_LOG_CATEGORIES; k++)
+        if (chosen[k]) in->category_on[k] = on != 0;
+    return 0;
+}
+
+void core_reset(CoreInstance *in) {
+    model_defaults(in->model);
+    in->time = 0.0;
+    in->state = CORE_INSTANTIATED;
+}
+
+int core_start_time(CoreInstance *in, double start, const char *model) {
+    if (!isfinite(start)) return 1;
+    if (start != 0.0)
+        core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s counts time from first contact; the "
+                 "start time %g s is taken as that moment", model, start);
+    in->time = start;
+    return 0;
+}
+
+int core_exit_initialization(CoreInstance *in, char *why, size_t size) {
+    if (model_initialize(in->model, why, size)) return 1;
+    in->state = CORE_STEP_MODE;
+    return 0;
+}
+
+/* ------------------------------------------------------------------ the step */
+
+int core_on_clock(double time, double t, double h) {
+    return fabs(t - time) <= 1e-9 * fmax(fabs(time), h);
+}
+
+int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
+                 size_t size) {
+    *used = 0.0;
+    if (!(h > 0.0 && isfinite(h))) return CORE_STEP_BAD_SIZE;
+    if (!core_on_clock(in->time, t, h)) return CORE_STEP_OFF_CLOCK;
+    double advanced = h;
+    int refused = in->early_return_allowed && in->step_to_event != NULL
+                  ? in->step_to_event(in->model, h, &advanced, why, size)
+                  : model_do_step(in->model, h, why, size);
+    if (refused) return CORE_STEP_MODEL_REFUSED;
+    in->time = t + advanced;
+    *used = advanced;
+    return CORE_STEP_TAKEN;
+}
+
+/* ------------------------------------------------------------------ the FMU state */
+
+/* The format's name and version: a state of another layout is refused, not misread.
+ * Version 2: one format for FMI 2.0 and 3.0 (version 1 were the layers' own). */
+static const char MAGIC[8] = {'c', 'r', 'a', 's', 'h', 'f', 'm', 'u'};
+#define FORMAT 2u
+#define IDENTITY_BYTES 48
+
+typedef struct {
+    char magic[8];
+    uint32_t format;
+    int32_t state;                  /* a CoreState */
+    char identity[IDENTITY_BYTES];  /* the build's GUID or instantiation token */
+    uint64_t model_size;
+    double time;
+} StateHeader;
+
+#define CHECKSUM_BYTES sizeof(uint64_t)
+
+/* The checksum (64-bit FNV-1a) a serialised state ends in, over every byte before it, so
+ * that damaged or made-up bytes are refused instead of restored as garbage. Each byte
+ * changes the hash, so one flipped byte always changes it. It guards against accidents (a
+ * flipped bit, a truncated or random body), not against someone who writes a matching
+ * checksum on purpose. */
+static uint64_t checksum(const unsigned char *bytes, size_t size) {
+    uint64_t hash = UINT64_C(14695981039346656037);
+    for (size_t i = 0; i < size; i++) {
+        hash ^= bytes[i];
+        hash *= UINT64_C(1099511628211);
+    }
+    return hash;
+}
+
+size_t core_state_size(void) { return sizeof(StateHeader) + model_size(); }
+
+size_t core_serialized_size(void) { return core_state_size() + CHECKSUM_BYTES; }
+
+void core_save_state(const CoreInstance *in, const char *identity, void *state) {
+    StateHeader header;
+    memset(&header, 0, sizeof header);
+    memcpy(header.magic, MAGIC, sizeof MAGIC);
+    header.format = FORMAT;
+    header.state = (int32_t)in->state;
+    snprintf(header.identity, sizeof header.identity, "%s", identity);
+    header.model_size = model_size();
+    header.time = in->time;
+    memcpy(state, &header, sizeof header);
+    memcpy((char *)state + sizeof header, in->model, model_size());
+}
+
+/* Why a header is not a state of this model and build, or NULL when it is one. */
+static const char *misfit(const StateHeader *header, const char *identity) {
+    char expected[IDENTITY_BYTES] = {0};
+    snprintf(expected, sizeof expected, "%s", identity);
+    if (memcmp(header->magic, MAGIC, sizeof MAGIC) != 0 || header->format != FORMAT)
+        return "it is no FMU state of crashfmu's, or one of another version of its format";
+    if (memcmp(header->identity, expected, IDENTITY_BYTES) != 0
+        || header->model_size != model_size())
+        return "it is another model's or another build's";
+    if (header->state < 0 || header->state >= CORE_N_STATES || !isfinite(header->time))
+        return "it holds no state an instance can be in";
+    return NULL;
+}
+
+int core_restore_state(CoreInstance *in, const char *identity, const void *state, char *why,
+                       size_t size) {
+    StateHeader header;
+    memcpy(&header, state, sizeof header);
+    const char *wrong = misfit(&header, identity);
+    if (wrong != NULL) {
+        snprintf(why, size, "this is not a saved state of this model and build: %s", wrong);
+        return 1;
+    }
+    in->state = (CoreState)header.state;
+    in->time = header.time;
+    memcpy(in->model, (const char *)state + sizeof header, model_size());
+    return 0;
+}
+
+void core_serialize(const void *state, unsigned char *bytes) {
+    memcpy(bytes, state, core_state_size());
+    uint64_t sum = checksum(bytes, core_state_size());
+    memcpy(bytes + core_state_size(), &sum, CHECKSUM_BYTES);
+}
+
+int core_deserialize(const unsigned char *bytes, size_t n, const char *identity,
+                     void *state, char *why, size_t size) {
+    if (bytes == NULL || n != core_serialized_size() || memcmp(bytes, MAGIC, sizeof MAGIC)) {
+        snprintf(why, size, "these bytes are not a serialised state of this model and "
+                 "build");
+        return 1;
+    }
+    uint64_t stored;
+    memcpy(&stored, bytes + core_state_size(), CHECKSUM_BYTES);
+    if (stored != checksum(bytes, core_state_size())) {
+        snprintf(why, size, "the serialised state is damaged: its checksum does not match "
+                 "its bytes (nothing was restored)");
+        return 1;
+    }
+    StateHeader header;
+    memcpy(&header, bytes, sizeof header);
+    const char *wrong = misfit(&header, identity);
+    if (wrong != NULL) {
+        snprintf(why, size, "these bytes are not a serialised state of this model and "
+                 "build: %s", wrong);
+        return 1;
+    }
+    memcpy(state, bytes, core_state_size());
+    return 0;
+}

@@ -1,0 +1,302 @@
+"""The FMI 2.0 and FMI 3.0 builds of one model give the same verdict on the same calls.
+
+Both native builds run the same C model; what decides whether a call is taken (is the
+communication point the FMU's time, is the step a step, may this be called now, are
+these bytes a state of this model) is the one FMI core's, not each layer's. Each case
+below is a sequence of calls in version-neutral words, run on CrashPulse's FMI 2.0 and FMI
+3.0 binaries through ctypes; the verdicts ("ok" or "refused") must agree call for call.
+Where FMI 2.0 and 3.0 differ in their state machines (FMI 3.0 has no fmi2SetupExperiment;
+FMI 2.0 lets fmi2Terminate follow a failed step), no case asks.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import re
+import zipfile
+from collections.abc import Callable
+from ctypes import byref, c_bool, c_char, c_double, c_size_t, c_uint32, c_void_p
+from pathlib import Path
+from typing import Any
+from xml.etree import ElementTree as ET
+
+import pytest
+from fmi2_raw import Fmu, Instance
+
+from crashfmu.fmu.native3 import build_native3
+
+#: A call in version-neutral words: its name and arguments.
+Call = tuple[Any, ...]
+
+
+@pytest.fixture(scope="session")
+def crashpulse3(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """CrashPulse's FMI 3.0 native build, extracted."""
+    folder = tmp_path_factory.mktemp("crashpulse3")
+    fmu = build_native3("CrashPulse", folder / "build")
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder / "fmu")
+    return folder / "fmu"
+
+
+@pytest.fixture(scope="session")
+def crashpulse2(native_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """CrashPulse's FMI 2.0 native build, extracted."""
+    folder = tmp_path_factory.mktemp("crashpulse2")
+    with zipfile.ZipFile(native_dir / "CrashPulse.fmu") as archive:
+        archive.extractall(folder)
+    return folder
+
+
+def _verdict(status: int) -> str:
+    return "ok" if status in (0, 1) else "refused"  # OK or Warning: the call was taken
+
+
+class Fmi2:
+    """The neutral calls on an FMI 2.0 instance (fmi2_raw)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.fmu = Fmu(folder)
+        self.inst: Instance = self.fmu.instantiate()
+        self.saved = c_void_p()
+
+    def run(self, call: Call) -> str:
+        name, *args = call
+        inst = self.inst
+        if name == "init":  # setup, enter, the start values given, exit
+            start, values = args
+            statuses = [inst.setup(start), inst.call("fmi2EnterInitializationMode")]
+            statuses += [inst.set_real(**{k: v}) for k, v in values.items()]
+            statuses.append(inst.call("fmi2ExitInitializationMode"))
+            return "ok" if all(_verdict(s) == "ok" for s in statuses) else "refused"
+        if name == "enter":  # FMI 2.0 says the start time before entering
+            if _verdict(inst.setup(args[0])) != "ok":
+                return "refused"
+            return _verdict(inst.call("fmi2EnterInitializationMode"))
+        if name == "exit":
+            return _verdict(inst.call("fmi2ExitInitializationMode"))
+        if name == "step":
+            return _verdict(inst.step(*args))
+        if name == "set":
+            return _verdict(inst.set_real(**{args[0]: args[1]}))
+        if name == "get":
+            out = (c_double * 1)()
+            return _verdict(inst.call("fmi2GetReal", inst.refs([args[0]]), c_size_t(1), out))
+        if name in ("terminate", "reset"):
+            return _verdict(inst.call(f"fmi2{name.capitalize()}"))
+        if name == "save":
+            return _verdict(inst.call("fmi2GetFMUstate", byref(self.saved)))
+        if name == "restore":
+            return _verdict(inst.call("fmi2SetFMUstate", self.saved))
+        if name == "deserialize":
+            return self._deserialize(args[0])
+        if name == "log":
+            categories = (ctypes.c_char_p * 1)(args[0].encode())
+            return _verdict(inst.call("fmi2SetDebugLogging", 1, c_size_t(1), categories))
+        raise AssertionError(name)
+
+    def _deserialize(self, damage: Callable[[bytes], bytes]) -> str:
+        inst, size = self.inst, c_size_t()
+        inst.call("fmi2SerializedFMUstateSize", self.saved, byref(size))
+        data = (c_char * size.value)()
+        inst.call("fmi2SerializeFMUstate", self.saved, data, size)
+        bytes_ = damage(bytes(data))
+        state = c_void_p()
+        return _verdict(inst.call("fmi2DeSerializeFMUstate",
+                                  (c_char * len(bytes_)).from_buffer_copy(bytes_),
+                                  c_size_t(len(bytes_)), byref(state)))
+
+    def close(self) -> None:
+        self.inst.free()
+
+
+class Fmi3:
+    """The neutral calls on an FMI 3.0 Co-Simulation instance (ctypes)."""
+
+    def __init__(self, folder: Path) -> None:
+        root = ET.parse(folder / "modelDescription.xml").getroot()
+        self.refs = {v.get("name", ""): int(v.get("valueReference", "0"))
+                     for v in root.find("ModelVariables") or []}
+        self.lib = ctypes.CDLL(str(folder / "binaries" / "x86_64-linux" / "CrashPulse.so"))
+        self.lib.fmi3InstantiateCoSimulation.restype = c_void_p
+        self.messages: list[str] = []
+        self.logger = ctypes.CFUNCTYPE(None, c_void_p, ctypes.c_int, ctypes.c_char_p,
+                                       ctypes.c_char_p)(
+            lambda _e, _s, _c, m: self.messages.append(m.decode()))
+        self.inst = c_void_p(self.lib.fmi3InstantiateCoSimulation(
+            b"t", root.get("instantiationToken", "").encode(), None, 0, 1, 0, 0, None,
+            c_size_t(0), None, self.logger, None))
+        assert self.inst.value is not None
+        self.saved = c_void_p()
+
+    def _vr(self, name: str) -> Any:
+        return (c_uint32 * 1)(self.refs[name])
+
+    def _set(self, name: str, value: float) -> int:
+        return int(self.lib.fmi3SetFloat64(self.inst, self._vr(name), c_size_t(1),
+                                           (c_double * 1)(value), c_size_t(1)))
+
+    def run(self, call: Call) -> str:
+        name, *args = call
+        lib, inst = self.lib, self.inst
+        if name == "init":
+            start, values = args
+            statuses = [lib.fmi3EnterInitializationMode(inst, 0, c_double(0.0),
+                                                        c_double(start), 0, c_double(0.0))]
+            statuses += [self._set(k, v) for k, v in values.items()]
+            statuses.append(lib.fmi3ExitInitializationMode(inst))
+            return "ok" if all(_verdict(s) == "ok" for s in statuses) else "refused"
+        if name == "enter":
+            return _verdict(lib.fmi3EnterInitializationMode(inst, 0, c_double(0.0),
+                                                            c_double(args[0]), 0,
+                                                            c_double(0.0)))
+        if name == "exit":
+            return _verdict(lib.fmi3ExitInitializationMode(inst))
+        if name == "step":
+            flag, last = c_bool(), c_double()
+            return _verdict(lib.fmi3DoStep(inst, c_double(args[0]), c_double(args[1]), 1,
+                                           byref(flag), byref(flag), byref(flag),
+                                           byref(last)))
+        if name == "set":
+            return _verdict(self._set(args[0], args[1]))
+        if name == "get":
+            out = (c_double * 1)()
+            return _verdict(lib.fmi3GetFloat64(inst, self._vr(args[0]), c_size_t(1), out,
+                                               c_size_t(1)))
+        if name in ("terminate", "reset"):
+            return _verdict(getattr(lib, f"fmi3{name.capitalize()}")(inst))
+        if name == "save":
+            return _verdict(lib.fmi3GetFMUState(inst, byref(self.saved)))
+        if name == "restore":
+            return _verdict(lib.fmi3SetFMUState(inst, self.saved))
+        if name == "deserialize":
+            size = c_size_t()
+            lib.fmi3SerializedFMUStateSize(inst, self.saved, byref(size))
+            data = (c_char * size.value)()
+            lib.fmi3SerializeFMUState(inst, self.saved, data, size)
+            bytes_ = args[0](bytes(data))
+            state = c_void_p()
+            return _verdict(lib.fmi3DeserializeFMUState(
+                inst, (c_char * len(bytes_)).from_buffer_copy(bytes_),
+                c_size_t(len(bytes_)), byref(state)))
+        if name == "log":
+            categories = (ctypes.c_char_p * 1)(args[0].encode())
+            return _verdict(lib.fmi3SetDebugLogging(inst, 1, c_size_t(1), categories))
+        raise AssertionError(name)
+
+    def close(self) -> None:
+        self.lib.fmi3FreeInstance(self.inst)
+
+
+H = 1e-3
+INIT: Call = ("init", 0.0, {})
+#: Ten steps of H from 0: the FMU's clock then reads the sum of ten H (0.01 to rounding).
+TEN = [("step", i * H, H) for i in range(10)]
+
+
+def _flip(offset: int) -> Callable[[bytes], bytes]:
+    return lambda data: data[:offset] + bytes([data[offset] ^ 0x01]) + data[offset + 1:]
+
+
+#: The cases: name -> calls. The clock: a host's communication point is its own sum or
+#: product of steps, off the FMU's by rounding; 5e-12 s at t = 0.01 s (a host that rounds
+#: its times to 12 decimals) is well inside the stated tolerance (1e-9 of the time, so
+#: 1e-11 s there) and far below any step; 1e-6 s off is a step skipped or repeated.
+CASES: dict[str, list[Call]] = {
+    "steps on the FMU's clock": [INIT, *TEN],
+    "a host clock 5e-12 s off at t = 0.01 s": [INIT, *TEN, ("step", 0.01 + 5e-12, H)],
+    "a host clock 5e-12 s early at t = 0.01 s": [INIT, *TEN, ("step", 0.01 - 5e-12, H)],
+    "a host clock 1e-6 s off": [INIT, *TEN, ("step", 0.01 + 1e-6, H)],
+    "a host clock of t = i h over 2000 steps": [
+        INIT, *[("step", i * 1e-5, 1e-5) for i in range(2000)]],
+    "a step back in time": [INIT, *TEN, ("step", 0.0, H)],
+    "a step of 0 s": [INIT, ("step", 0.0, 0.0)],
+    "a negative step": [INIT, ("step", 0.0, -H)],
+    "a step of nan": [INIT, ("step", 0.0, math.nan)],
+    "a step of inf": [INIT, ("step", 0.0, math.inf)],
+    "a communication point of nan": [INIT, ("step", math.nan, H)],
+    "a start time of 100 s, stepped on": [
+        ("init", 100.0, {}), *[("step", 100.0 + i * H, H) for i in range(10)]],
+    "a host clock 1e-8 s off at t = 100 s": [
+        ("init", 100.0, {}), ("step", 100.0, H), ("step", 100.001 + 1e-8, H)],
+    "a step before initialisation": [("step", 0.0, H)],
+    "a read before initialisation": [("get", "x")],
+    "a read in initialisation": [("enter", 0.0), ("get", "x"), ("get", "k")],
+    "a parameter after initialisation": [INIT, ("set", "mass", 1000.0), ("step", 0.0, H)],
+    "an input after initialisation": [INIT, ("set", "F_ext", 1000.0), ("step", 0.0, H)],
+    "parameters out of range": [("init", 0.0, {"mass": -1.0}), ("get", "x"),
+                                ("step", 0.0, H), ("reset",), INIT, ("step", 0.0, H)],
+    "a step after terminate": [INIT, ("step", 0.0, H), ("terminate",), ("step", H, H),
+                               ("get", "x")],
+    "terminate twice": [INIT, ("terminate",), ("terminate",)],
+    "reset and again": [INIT, *TEN, ("reset",), INIT, *TEN],
+    "after a refused step: read, step, reset": [
+        INIT, ("step", 0.0, -H), ("get", "x"), ("step", 0.0, H), ("reset",), INIT,
+        ("step", 0.0, H)],
+    "after a refused step: restore a saved state": [
+        INIT, ("step", 0.0, H), ("save",), ("step", 5.0, H), ("restore",),
+        ("step", H, H), ("step", 2 * H, H)],
+    "restore a state and step from its time": [
+        INIT, *TEN, ("save",), ("step", 0.01, H), ("restore",), ("step", 0.01, H),
+        ("step", 0.011, H)],
+    "restore a state, then step from the later time": [
+        INIT, *TEN, ("save",), ("step", 0.01, H), ("restore",), ("step", 0.011, H)],
+    "a serialised state, intact": [INIT, *TEN, ("save",), ("deserialize", bytes)],
+    "a serialised state, one byte of its body flipped": [
+        INIT, *TEN, ("save",), ("deserialize", _flip(100))],
+    "a serialised state, its last byte flipped": [
+        INIT, *TEN, ("save",), ("deserialize", lambda d: _flip(len(d) - 1)(d))],
+    "a serialised state, cut short": [INIT, *TEN, ("save",), ("deserialize",
+                                                              lambda d: d[:-1])],
+    "a serialised state, its magic flipped": [INIT, ("save",), ("deserialize", _flip(0))],
+    "an unknown log category, then a step": [INIT, ("log", "logNoSuchThing"),
+                                             ("step", 0.0, H)],
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_both_fmi_versions_give_the_same_verdicts(crashpulse2: Path, crashpulse3: Path,
+                                                  case: str) -> None:
+    verdicts = {}
+    for version, driver in (("2.0", Fmi2(crashpulse2)), ("3.0", Fmi3(crashpulse3))):
+        verdicts[version] = [driver.run(call) for call in CASES[case]]
+        driver.close()
+    assert verdicts["2.0"] == verdicts["3.0"], verdicts
+
+
+def test_the_clock_takes_rounding_and_refuses_a_skipped_step(crashpulse2: Path,
+                                                             crashpulse3: Path) -> None:
+    # The verdicts themselves, from what a host does: 5e-12 s at t = 0.01 s is a host's
+    # rounding of its times (taken), 1e-6 s a piece of a step skipped (refused).
+    for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
+        assert [driver.run(c) for c in CASES["a host clock 5e-12 s off at t = 0.01 s"]] \
+            == ["ok"] * 12, type(driver).__name__
+        driver.close()
+    for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
+        assert [driver.run(c) for c in CASES["a host clock 1e-6 s off"]][-1] == "refused"
+        driver.close()
+
+
+def test_one_core_and_one_list_of_log_categories(crashpulse2: Path, crashpulse3: Path
+                                                 ) -> None:
+    # The two builds carry the same core and model interface, byte for byte, each under
+    # its own thin adapter; and the log categories both model descriptions declare are
+    # the ones the core's generated header names, in its order.
+    shared = ("crashfmu_core.c", "crashfmu_core.h", "crashfmu_model.h",
+              "crashfmu_modelkit.c", "crashfmu_log_categories.h")
+    for name in shared:
+        assert (crashpulse2 / "sources" / name).read_bytes() == \
+            (crashpulse3 / "sources" / name).read_bytes(), name
+    header = (crashpulse2 / "sources" / "crashfmu_log_categories.h").read_text()
+    found = re.search(r"#define CORE_LOG_CATEGORY_NAMES \{(.*)\}", header)
+    assert found is not None
+    names = re.findall(r'"(\w+)"', found.group(1))
+    for folder in (crashpulse2, crashpulse3):
+        root = ET.parse(folder / "modelDescription.xml").getroot()
+        assert [c.get("name") for c in root.iter("Category")] == names, folder
+    for adapter, other in ((crashpulse2 / "sources" / "crashfmu_fmi2.c", "fmi3"),
+                           (crashpulse3 / "sources" / "crashfmu_fmi3.c", "fmi2")):
+        text = adapter.read_text()
+        assert '#include "crashfmu_core.h"' in text
+        assert other not in text  # each adapter knows its own version only
