@@ -1,5 +1,5 @@
-"""FMI 3.0 native builds: the same C models as the FMI 2.0 native FMUs, behind an FMI 3.0
-co-simulation layer (``fmu_src/fmi3/``).
+"""FMI 3.0 native builds: the same C models as the FMI 2.0 native FMUs, over the same FMI
+core (``fmu_src/core/``), behind the FMI 3.0 co-simulation adapter (``fmu_src/fmi3/``).
 
 The FMI 3.0 model description is the FMI 2.0 native one rewritten, so both say the same
 names, value references, units, causalities and start values, all from the one model
@@ -7,7 +7,7 @@ spec: ``<Float64>``/``<Int32>`` for ``Real``/``Integer``, the independent variab
 ``time`` (a model's own ``time`` variable, Belt's clock, becomes it; other models get one
 of their own), ``ModelStructure`` by value reference, an ``instantiationToken`` derived
 from the content. The C variable table is the FMI 2.0 build's generator's, from the same
-FMI 2.0 description, so the model files compile unchanged under either layer. Sources
+FMI 2.0 description, so the model files compile unchanged under either version. Sources
 travel in ``sources/`` with ``buildDescription.xml``; the binaries are
 ``binaries/x86_64-linux/`` (the system's C compiler) and ``binaries/x86_64-windows/``
 where the mingw-w64 cross compiler is installed.
