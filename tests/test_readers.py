@@ -42,6 +42,34 @@ def test_csv_units_must_be_stated(tmp_path: Path) -> None:
     np.testing.assert_allclose(p.acceleration, A, rtol=1e-10, atol=1e-9)
 
 
+@pytest.mark.parametrize(("header", "scale_t", "scale_a"), [
+    ("t_s,accel_mps2", 1.0, 1.0), ("t_ms,accel_g", 1e3, 1 / G),
+    ("time_s,a_m/s2", 1.0, 1.0), ("T_MS,ACCEL_G", 1e3, 1 / G),
+])
+def test_csv_units_as_name_suffixes(tmp_path: Path, header: str, scale_t: float,
+                                    scale_a: float) -> None:
+    """Exports write the unit after an underscore: read as the bracketed form is. The
+    tolerances are those of the bracketed test above (9 and 12 digits written)."""
+    p = read_pulse(write_csv(tmp_path / "s.csv", header, csv_rows(scale_t, scale_a)))
+    np.testing.assert_allclose(p.time, T, atol=1e-12)
+    np.testing.assert_allclose(p.acceleration, A, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize(("header", "sep"), [
+    ("time [ms];acceleration [g]", ";"), ("time [ms]\tacceleration [g]", "\t"),
+    (None, ";"), ("time [ms],acceleration [g]", ","),
+])
+def test_csv_with_decimal_commas_gets_a_hint(tmp_path: Path, header: str | None,
+                                             sep: str) -> None:
+    """A spreadsheet in a German or French locale writes 0,5 for 0.5: the refusal says so
+    (with commas between fields too, where every number falls into two fields)."""
+    rows = [row.replace(".", ",") for row in csv_rows(sep=sep)]
+    path = write_csv(tmp_path / "komma.csv", header, rows)
+    with pytest.raises(PulseFileError, match=r"komma\.csv .*decimal commas.*write numbers "
+                                             r"with a decimal point \(0\.5, not 0,5\)"):
+        read_pulse(path, **({} if header else {"time_unit": "ms", "accel_unit": "g"}))
+
+
 @pytest.mark.parametrize(("damage", "message"), [
     (lambda rows: [*rows[:10], "0.5,abc", *rows[10:]], r"line 12: '0.5', 'abc' are not"),
     (lambda rows: [*rows[:-1], "149.9"], r"line 1501: 1 field\(s\), expected at least 2"),

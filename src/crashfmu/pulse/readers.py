@@ -8,9 +8,11 @@ start before impact (NHTSA's at -50 ms), and those samples are good lead-in for 
 show the sensor's offset. Time zero is t = 0 of the record's own time axis.
 
 CSV: a time column and an acceleration column (the first two, or chosen by name or
-index), separated by commas, semicolons or tabs; ``#`` starts a comment line. Units come
-from the options, or from the header ("time [ms]", "accel (g)", "a_m/s2"); if neither
-says, the file is refused rather than guessed.
+index), separated by commas, semicolons or tabs; ``#`` starts a comment line. Numbers have
+a decimal point; a file with decimal commas is refused with a hint saying so. Units come
+from the options, or from the header ("time [ms]", "accel (g)", or a suffix: "t_s",
+"t_ms", "accel_g", "accel_mps2"); if neither says, the file is refused rather than
+guessed.
 
 ISO-MME: the test's ``<test>.mme`` file and, in its ``Channel`` folder, one file per
 channel (``<test>.001``, ...). Every header line of both is ``Name : value``. A channel
@@ -129,7 +131,10 @@ def _unit(name: str, table: dict[str, float], what: str, where: str) -> float:
     return table[key]
 
 
-_HEADER_UNIT = re.compile(r"[\[(]\s*([^\])]+?)\s*[\])]\s*$|_(ms|s|g|m/s2|m/s\^2)$")
+#: A unit in a column's title: in brackets or parentheses ("time [ms]", "a (m/s2)"), or as
+#: a suffix after an underscore, as exports write them ("t_s", "accel_g", "accel_mps2").
+_HEADER_UNIT = re.compile(r"[\[(]\s*([^\])]+?)\s*[\])]\s*$"
+                          r"|_((?i:ms|s|g|mps2|m/s2|m/s\^2))$")
 
 
 def _unit_from_header(column: str) -> str | None:
@@ -183,6 +188,35 @@ def _check_duration(path: Path, t: np.ndarray, unit_from: str) -> None:
         f"is likely in {likely} ({duration * factor:.4g} s long then); say so with {fix}")
 
 
+_DECIMAL_COMMA = re.compile(r"\s*[+-]?\d+,\d+(?:[eE][+-]?\d+)?\s*")
+
+
+def _decimal_comma_hint(header: list[str] | None, rows: list[tuple[int, list[str]]],
+                        delimiter: str) -> str:
+    """A hint for a file written with decimal commas (``0,5`` for 0.5, as spreadsheets in
+    many locales export), to add to a refusal; empty when nothing suggests that.
+
+    With ``;`` or tabs between the fields, a field such as ``-2,5`` says so. With commas
+    between them, the decimal commas split every number in two: the rows then have more
+    fields than the header names.
+    """
+    fields = [f for _, row in rows[:20] for f in row]
+    if header is not None:
+        fields += header
+    if delimiter != "," and any(_DECIMAL_COMMA.fullmatch(f) for f in fields):
+        found = next(f for f in fields if _DECIMAL_COMMA.fullmatch(f)).strip()
+    elif delimiter == "," and header is not None and any(
+            len(row) > len(header) for _, row in rows[:20]):
+        found = ""
+    else:
+        return ""
+    shown = f" ({found!r})" if found else (
+        f" (the header names {len(header or [])} columns, the rows have "
+        f"{max(len(row) for _, row in rows[:20])} fields)")
+    return (f"; the file seems to use decimal commas{shown}: write numbers with a decimal "
+            f"point (0.5, not 0,5), e.g. export the CSV in an English locale")
+
+
 def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                    accel_unit: str | None = None, time_column: str | int = 0,
                    accel_column: str | int | None = None) -> Pulse:
@@ -224,17 +258,18 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                            f"acceleration, by its name; --accel-column chooses another")
     ti, ai = index(time_column, "time"), index(accel_column, "acceleration")
     need = max(ti, ai) + 1
+    hint = _decimal_comma_hint(header, rows, delimiter)
     times, accels = [], []
     for n, row in rows:
         if len(row) < need:
             raise PulseFileError(f"{path} line {n}: {len(row)} field(s), expected at "
-                                 f"least {need} (a truncated or malformed row?)")
+                                 f"least {need} (a truncated or malformed row?){hint}")
         try:
             times.append(_number(row[ti]))
             accels.append(_number(row[ai]))
         except ValueError:
             raise PulseFileError(f"{path} line {n}: {row[ti]!r}, {row[ai]!r} are not two "
-                                 f"finite numbers (time, acceleration)") from None
+                                 f"finite numbers (time, acceleration){hint}") from None
     units = {}
     for what, given, column, table in (("time", time_unit, ti, TIME_UNITS),
                                        ("acceleration", accel_unit, ai, ACCELERATION_UNITS)):
@@ -258,7 +293,7 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
     if np.any(np.diff(t) <= 0):
         bad = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise PulseFileError(f"{path} line {rows[bad][0]}: time {times[bad]!r} does not "
-                             f"increase on the row before it")
+                             f"increase on the row before it{hint}")
     return Pulse(t, np.asarray(accels) * units["acceleration"], str(path),
                  channel=header[ai] if header else f"column {ai}", choice_note=choice_note,
                  info={"columns": ", ".join(header)} if header and len(header) > 2 else {})
