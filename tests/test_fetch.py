@@ -26,6 +26,7 @@ from crashfmu.pulse.fetch import (
     NHTSA_BASE_URL,
     FetchError,
     archive_url,
+    cache_folder,
     fetch_nhtsa_test,
     nhtsa_test_number,
 )
@@ -198,3 +199,27 @@ def test_bad_requests_are_one_line_and_exit_2(argv: list[str], message: str) -> 
     assert done.returncode == 2
     assert len(done.stderr.splitlines()) == 1
     assert message in done.stderr
+
+
+@pytest.mark.parametrize("home", ["", "relative/home"])
+def test_an_empty_or_relative_home_is_refused_not_a_cache_in_root(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, home: str) -> None:
+    """``HOME=""`` made the cache ``/.cache/crashfmu``: refused in one line, naming the
+    variable that sets the cache; nothing is written anywhere (the working folder here)."""
+    monkeypatch.delenv(CACHE_VARIABLE)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", home)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FetchError, match=rf"no cache folder for downloaded tests: \$HOME is "
+                                         rf".*; set \${CACHE_VARIABLE} to a folder"):
+        cache_folder()
+    env = {k: v for k, v in os.environ.items() if k != CACHE_VARIABLE}
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "fetch", "nhtsa", "10146"],
+                          capture_output=True, text=True, check=False, env=env)
+    assert done.returncode == 2
+    assert len(done.stderr.splitlines()) == 1
+    assert f"set ${CACHE_VARIABLE}" in done.stderr
+    assert list(tmp_path.iterdir()) == []
+    # An absolute XDG_CACHE_HOME says where, whatever HOME is.
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_folder() == tmp_path / "xdg" / "crashfmu" / "nhtsa"

@@ -9,7 +9,9 @@ base address is NHTSA's (``NHTSA_BASE_URL``) unless ``base_url`` or the environm
 variable ``CRASHFMU_NHTSA_URL`` names another: a mirror, or a local server in the tests.
 
 The cache is the folder ``CRASHFMU_CACHE`` names, else the platform's cache folder for
-crashfmu (``~/.cache/crashfmu`` on Linux), with the archives in ``nhtsa/``. A test is
+crashfmu (``~/.cache/crashfmu`` on Linux, or ``$XDG_CACHE_HOME/crashfmu``), with the
+archives in ``nhtsa/``. An empty or relative ``$HOME`` is refused there, saying to set
+``CRASHFMU_CACHE``, rather than a cache in ``/.cache``. A test is
 downloaded once (pooch writes it to a temporary file and moves it in place when it is
 whole); delete the archive to download it again.
 """
@@ -91,9 +93,24 @@ def base_url_in_force(base_url: str | None = None) -> tuple[str, str]:
 
 
 def cache_folder() -> Path:
-    """The folder the archives are kept in (see the module's notes)."""
+    """The folder the archives are kept in (see the module's notes).
+
+    Outside Windows the platform's cache folder is under the home folder, so ``$HOME``
+    must be an absolute path (unless ``$CRASHFMU_CACHE``, or on Linux an absolute
+    ``$XDG_CACHE_HOME``, says where). An empty or relative ``$HOME`` (``HOME=""`` in a
+    service's environment) would put the cache in ``/.cache`` or below the working folder:
+    it is refused, naming the variable to set, rather than guessed.
+    """
     if os.environ.get(CACHE_VARIABLE):
         return Path(os.environ[CACHE_VARIABLE]) / "nhtsa"
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    home = os.environ.get("HOME")
+    given_by_xdg = sys.platform.startswith("linux") and os.path.isabs(xdg)
+    if os.name != "nt" and not given_by_xdg and home is not None and not os.path.isabs(home):
+        shown = "empty" if not home else f"{home!r}, not an absolute path"
+        raise FetchError(f"no cache folder for downloaded tests: $HOME is {shown}, and the "
+                         f"cache would land in {os.path.expanduser('~/.cache') or '.cache'}; "
+                         f"set ${CACHE_VARIABLE} to a folder to keep them in (or set $HOME)")
     import pooch
 
     return Path(pooch.os_cache("crashfmu")) / "nhtsa"
