@@ -13,12 +13,14 @@ import os
 import socket
 import subprocess
 import sys
+import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from nhtsa_10146 import EV5, needs_data, zip_of_the_folder
+from records import write_nhtsa
 
 from crashfmu.pulse.fetch import (
     BASE_URL_VARIABLE,
@@ -223,3 +225,118 @@ def test_an_empty_or_relative_home_is_refused_not_a_cache_in_root(
     # An absolute XDG_CACHE_HOME says where, whatever HOME is.
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache_folder() == tmp_path / "xdg" / "crashfmu" / "nhtsa"
+
+
+# -- Only a usable archive is kept -----------------------------------------------------------
+
+def _serve_synthetic(server: Server, tmp_path: Path, *, members: str = "all",
+                     corrupt: bool = False) -> Path:
+    """NHTSA's address of test 99999 on the local server: a zip of the synthetic NHTSA test
+    (``records.write_nhtsa``), whole, with its EV5 file only, or with one byte of a channel
+    file flipped (stored uncompressed, so that the byte is a sample's and only the CRC can
+    tell)."""
+    test = write_nhtsa(tmp_path / "synthetic")
+    place = server.root / "v90000" / "v99900"
+    place.mkdir(parents=True, exist_ok=True)
+    archive = place / "v99999.zip"
+    files = sorted(test.iterdir()) if members == "all" else [test / "v99999.EV5"]
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_STORED) as z:
+        for file in files:
+            z.write(file, file.name)
+    if corrupt:
+        data = bytearray(archive.read_bytes())
+        sample = (test / "v99999.093").read_bytes()[:2000]
+        at = data.index(sample) + 1000
+        data[at] = ord("7") if data[at] != ord("7") else ord("3")
+        archive.write_bytes(bytes(data))
+    return archive
+
+
+def _cached(tmp_path: Path) -> list[str]:
+    folder = tmp_path / "cache" / "nhtsa"
+    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    ("crc", r"NHTSA test 99999: member 'v99999\.\d{3}' of the archive \(\d+ bytes\) fails its "
+            r"CRC check: the download is damaged; nothing was kept"),
+    ("no channels", r"NHTSA test 99999: the archive \(\d+ bytes, 1 members\) holds not any "
+                    r"channel file \(v99999\.001, \.\.\.\), so no pulse can be read from it"),
+])
+def test_an_archive_that_cannot_be_used_is_not_cached(server: Server, tmp_path: Path,
+                                                      damage: str, message: str) -> None:
+    """A member with a bad CRC, or an archive without the channel files, was cached: every
+    later run failed, and a refetch said "in the cache already". Refused, nothing kept,
+    and the next fetch downloads it again (and keeps it, once whole)."""
+    _serve_synthetic(server, tmp_path, members="ev5" if damage == "no channels" else "all",
+                     corrupt=damage == "crc")
+    with pytest.raises(FetchError, match=message):
+        fetch_nhtsa_test(99999, base_url=server.url, progress=False)
+    assert _cached(tmp_path) == []
+    done = _cli("fetch", "nhtsa", "99999", env={BASE_URL_VARIABLE: server.url})
+    assert done.returncode == 2
+    assert len(done.stderr.splitlines()) == 1
+    assert "nothing was kept" in done.stderr
+    assert _cached(tmp_path) == []
+    _serve_synthetic(server, tmp_path)  # the server mended: downloaded, checked, kept
+    fetched = fetch_nhtsa_test(99999, base_url=server.url, progress=False)
+    assert fetched.downloaded
+    assert _cached(tmp_path) == ["v99999.zip"]
+    assert len(server.requests()) == 3
+
+
+def test_an_archive_larger_than_the_cap_is_given_up(server: Server, tmp_path: Path) -> None:
+    served = _serve_synthetic(server, tmp_path)
+    cap = served.stat().st_size // 2
+    with pytest.raises(FetchError, match=rf"NHTSA test 99999: .*/v99999\.zip sends more than "
+                                         rf"{cap / 1e6:g} MB .* given up, nothing was kept"):
+        fetch_nhtsa_test(99999, base_url=server.url, progress=False, max_bytes=cap)
+    assert _cached(tmp_path) == []
+
+
+#: A server that announces 100 kB and sends one byte every 0.2 s (a stalled transfer that
+#: never trips a timeout between reads); it prints its port, then serves until stopped.
+_SLOW_SERVER = """
+import http.server, sys, time
+class Slow(http.server.BaseHTTPRequestHandler):
+    def do_GET(self):
+        self.send_response(200)
+        self.send_header("Content-Length", "100000")
+        self.end_headers()
+        for _ in range(100000):
+            self.wfile.write(b"P")
+            self.wfile.flush()
+            time.sleep(0.2)
+    def log_message(self, *args):
+        pass
+server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Slow)
+server.daemon_threads = True
+print(server.server_address[1], flush=True)
+server.serve_forever()
+"""
+
+
+def test_a_stalled_server_is_given_up_at_the_deadline(tmp_path: Path) -> None:
+    """1 byte every 0.2 s: given up at the total deadline (1 s here, a parameter: 600 s
+    by default), with nothing left in the cache, not even the temporary file."""
+    import time
+
+    process = subprocess.Popen([sys.executable, "-u", "-c", _SLOW_SERVER],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout is not None
+        port = int(process.stdout.readline())
+        started = time.monotonic()
+        with pytest.raises(FetchError, match=r"NHTSA test 10146: .*v10146\.zip sent \d+ bytes "
+                                             r"in 1 s and the download is not done within "
+                                             r"the 1 s allowed; given up, nothing was kept"):
+            fetch_nhtsa_test(10146, base_url=f"http://127.0.0.1:{port}", progress=False,
+                             deadline=1.0)
+        # The deadline, plus one byte's wait and the connection: well under 5 s.
+        assert time.monotonic() - started < 5.0
+        assert _cached(tmp_path) == []
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+        if process.stdout is not None:
+            process.stdout.close()

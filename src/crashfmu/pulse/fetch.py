@@ -11,19 +11,29 @@ variable ``CRASHFMU_NHTSA_URL`` names another: a mirror, or a local server in th
 The cache is the folder ``CRASHFMU_CACHE`` names, else the platform's cache folder for
 crashfmu (``~/.cache/crashfmu`` on Linux, or ``$XDG_CACHE_HOME/crashfmu``), with the
 archives in ``nhtsa/``. An empty or relative ``$HOME`` is refused there, saying to set
-``CRASHFMU_CACHE``, rather than a cache in ``/.cache``. A test is
-downloaded once (pooch writes it to a temporary file and moves it in place when it is
-whole); delete the archive to download it again.
+``CRASHFMU_CACHE``, rather than a cache in ``/.cache``. A test is downloaded once; delete
+the archive to download it again.
+
+Only an archive crashfmu can use is kept. It is downloaded to a temporary file beside its
+place in the cache (``.vNNNNN.zip.<random>.part``), at most ``ARCHIVE_BYTES`` of it and
+within ``DEADLINE`` seconds in all (a server that sends a byte every few seconds never
+trips a timeout between reads), then checked (``check_fetched_archive``: a zip whose
+member names and sizes pass ``crashfmu.pulse.zipped.archive_problems``, every member's CRC
+right, the test's EV5 file and at least one channel file of the test in it), and only then
+moved into place. Whatever goes wrong, the temporary file is removed: nothing is cached
+that a later run would trip over.
 """
 
 from __future__ import annotations
 
-import logging
 import os
+import re
 import sys
+import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from urllib.parse import urlsplit
 
 from ..errors import InputError
@@ -37,6 +47,7 @@ __all__ = [
     "archive_url",
     "base_url_in_force",
     "cache_folder",
+    "check_fetched_archive",
     "fetch_nhtsa_test",
     "nhtsa_test_number",
 ]
@@ -47,8 +58,13 @@ NHTSA_BASE_URL = "https://nrd-static.nhtsa.dot.gov/compress/ev/vehdb"
 BASE_URL_VARIABLE = "CRASHFMU_NHTSA_URL"
 #: Environment variable for another cache folder.
 CACHE_VARIABLE = "CRASHFMU_CACHE"
-#: Seconds to wait for the server before giving up on a download.
+#: Seconds to wait for the server to connect or to send anything, before giving up.
 TIMEOUT = 60.0
+#: Seconds a whole download may take [s]: a test of some hundred MB at 1 MB/s, twice over.
+DEADLINE = 600.0
+#: The largest archive downloaded [bytes]; NHTSA's archives of full tests are some tens
+#: to a few hundred MB.
+ARCHIVE_BYTES = 2 * 1024 ** 3
 #: The highest test number the address layout (five digits and more) is written for.
 LARGEST_TEST = 999_999
 
@@ -116,21 +132,45 @@ def cache_folder() -> Path:
     return Path(pooch.os_cache("crashfmu")) / "nhtsa"
 
 
-def _check_archive(path: Path, number: int, url: str) -> None:
-    """Refuse, and remove from the cache, a file that is not the test's archive (a server
-    can answer 200 with an error page)."""
-    name = f"v{number:05d}.EV5"
+def check_fetched_archive(path: Path, number: int, url: str = "") -> None:
+    """Refuse a file that is not a usable archive of NHTSA test ``number``: not a zip (a
+    server can answer 200 with an error page), members that may not be unpacked
+    (``zipped.archive_problems``), a member whose CRC does not match, or no EV5 file or no
+    channel file of the test. Raises FetchError saying which (and that ``url`` sent it);
+    the caller removes the file.
+    """
+    from .zipped import archive_problems
+
+    size = path.stat().st_size
+    ev5 = f"v{number:05d}.EV5"
+    channel = re.compile(rf"v{number:05d}\.\d{{3}}", re.IGNORECASE)
     try:
         with zipfile.ZipFile(path) as archive:
-            names = [Path(n).name.upper() for n in archive.namelist()]
-    except zipfile.BadZipFile:
-        names = None
-    if names is None or name.upper() not in names:
-        size = path.stat().st_size
-        path.unlink()
-        what = "not a zip archive" if names is None else f"a zip without {name}"
-        raise FetchError(f"NHTSA test {number}: {url} answered with {what} ({size} bytes), "
-                         f"not the test's archive; nothing was kept")
+            problems = archive_problems(archive)
+            if problems:
+                raise FetchError(f"NHTSA test {number}: the archive ({size} bytes) may not be "
+                                 f"unpacked: {problems[0]}; nothing was kept")
+            bad = archive.testzip()  # reads every member, checking its CRC
+            names = [PurePosixPath(n).name for n in archive.namelist()]
+    except zipfile.BadZipFile as error:
+        what = "not a zip archive" if "not a zip file" in str(error) else \
+            f"a damaged zip archive ({error})"
+        raise FetchError(f"NHTSA test {number}: {url or path.name} answered with {what} "
+                         f"({size} bytes), not the test's archive; nothing was kept"
+                         ) from None
+    if bad is not None:
+        raise FetchError(f"NHTSA test {number}: member {bad[:60]!r} of the archive ({size} "
+                         f"bytes) fails its CRC check: the download is damaged; nothing was "
+                         f"kept, so the next try downloads it again")
+    missing = []
+    if ev5.upper() not in (n.upper() for n in names):
+        missing.append(f"the test's {ev5}")
+    if not any(channel.fullmatch(n) for n in names):
+        missing.append(f"any channel file (v{number:05d}.001, ...)")
+    if missing:
+        raise FetchError(f"NHTSA test {number}: the archive ({size} bytes, {len(names)} "
+                         f"members) holds not {' nor '.join(missing)}, so no pulse can be "
+                         f"read from it; nothing was kept")
 
 
 def _download_error(error: Exception, number: int, url: str, source: str) -> FetchError:
@@ -156,15 +196,61 @@ def _download_error(error: Exception, number: int, url: str, source: str) -> Fet
                       f"the address is {source}")
 
 
+def _download(url: str, part: Path, *, deadline: float, max_bytes: int,
+              progress: bool) -> None:
+    """Stream ``url`` into ``part``, refusing more than ``max_bytes`` and a download that
+    takes longer than ``deadline`` [s] in all. Each read returns what one receive brought
+    (``read1``), so the deadline is looked at after every packet, however slow."""
+    import requests
+
+    started = time.monotonic()
+    with requests.get(url, stream=True, timeout=(TIMEOUT, TIMEOUT)) as response:
+        response.raise_for_status()
+        stated = response.headers.get("Content-Length", "")
+        if stated.isdigit() and int(stated) > max_bytes:
+            raise _TooLargeError(int(stated))
+        received = 0
+        shown_at = 0.0
+        with part.open("wb") as sink:
+            while True:
+                chunk = response.raw.read1(1024 ** 2, decode_content=True)
+                if not chunk:
+                    break
+                received += len(chunk)
+                if received > max_bytes:
+                    raise _TooLargeError(received)
+                sink.write(chunk)
+                elapsed = time.monotonic() - started
+                if elapsed > deadline:
+                    raise _TooSlowError(received, elapsed)
+                if progress and elapsed - shown_at >= 0.5:
+                    shown_at = elapsed
+                    sys.stderr.write(f"\r  {received / 1e6:.1f} MB in {elapsed:.0f} s")
+        if progress:
+            sys.stderr.write("\n")
+
+
+class _TooLargeError(Exception):
+    def __init__(self, size: int) -> None:
+        self.size = size
+
+
+class _TooSlowError(Exception):
+    def __init__(self, received: int, elapsed: float) -> None:
+        self.received, self.elapsed = received, elapsed
+
+
 def fetch_nhtsa_test(number: int, *, base_url: str | None = None,
-                     progress: bool | None = None) -> FetchedTest:
+                     progress: bool | None = None, deadline: float = DEADLINE,
+                     max_bytes: int = ARCHIVE_BYTES) -> FetchedTest:
     """NHTSA test ``number``'s archive, from the cache, or downloaded into it first.
 
     ``base_url`` overrides the base address (see the module's notes); ``progress`` shows
-    a progress bar on stderr (default: when stderr is a terminal). Raises FetchError with
-    a one-line message when the test cannot be had.
+    the bytes received on stderr (default: when stderr is a terminal). A download that
+    takes more than ``deadline`` [s] in all, or is larger than ``max_bytes`` [bytes], is
+    given up. Raises FetchError with a one-line message when the test cannot be had; then
+    nothing is left in the cache.
     """
-    import pooch
     import requests
 
     base, source = base_url_in_force(base_url)
@@ -178,23 +264,31 @@ def fetch_nhtsa_test(number: int, *, base_url: str | None = None,
                          f"address")
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
+        os.close(handle)
     except OSError as error:
-        raise FetchError(f"cache folder {folder}: cannot be created ({error.strerror}); set "
-                         f"${CACHE_VARIABLE} to a folder you can write to") from None
-    logger = pooch.get_logger()
-    level = logger.level
-    logger.setLevel(logging.WARNING)  # its "Downloading ..." line; the caller says what
+        raise FetchError(f"cache folder {folder}: cannot be written to ({error.strerror}); "
+                         f"set ${CACHE_VARIABLE} to a folder you can write to") from None
+    part = Path(name)
     try:
         shown = sys.stderr.isatty() if progress is None else progress
-        downloader = pooch.HTTPDownloader(progressbar=shown, timeout=TIMEOUT)
-        pooch.retrieve(url, known_hash=None, fname=path.name, path=folder,
-                       downloader=downloader)
+        _download(url, part, deadline=deadline, max_bytes=max_bytes, progress=shown)
+        check_fetched_archive(part, number, url)
+        part.replace(path)
     except requests.RequestException as error:
         raise _download_error(error, number, url, source) from None
+    except _TooLargeError as error:
+        raise FetchError(f"NHTSA test {number}: {url} sends more than {max_bytes / 1e6:g} MB "
+                         f"({error.size / 1e6:.1f} MB so far or announced), more than a crash "
+                         f"test's archive; given up, nothing was kept") from None
+    except _TooSlowError as error:
+        raise FetchError(f"NHTSA test {number}: {url} sent {error.received} bytes in "
+                         f"{error.elapsed:.0f} s and the download is not done within the "
+                         f"{deadline:g} s allowed; given up, nothing was kept (a slow or "
+                         f"stalled server: try again later)") from None
     except OSError as error:
         raise FetchError(f"NHTSA test {number}: cannot be written to {folder} "
                          f"({error.strerror or error})") from None
     finally:
-        logger.setLevel(level)
-    _check_archive(path, number, url)
+        part.unlink(missing_ok=True)
     return FetchedTest(number, path, url, downloaded=True)
