@@ -90,7 +90,10 @@ def write_nhtsa(root: Path, *, with_cg: bool = True, units: str = "G'S") -> Path
             (93, "AC", "CG", "XG", units, "VEHICLE CG X")]
     if not with_cg:
         rows = rows[:2]
-    instrumentation = [f"1|{n}|{kind}|{loc}|SILL|{axis}|SEC|{u}|{t.size}|-500|1499|{text}"
+    # NHTSA's 20 fields, as in test 10146: NFP, NLP and DELT [us] at 15-17 give the time
+    # axis, -500 to 1499 at 100 us (t above).
+    instrumentation = [f"1|{n}|{kind}|{loc}|SILL|{axis}|SEC|{u}|2800|MFG: CRASHFMU|"
+                       f"01/JAN/2020|1000|0|0.0|-{PRE}|{T.size - 1}|100|AM|P|{text}"
                        for n, kind, loc, axis, u, text in rows]
     (root / "v99999.EV5").write_text("\n".join([
         "--- TEST ---", "99999|5|SYNTHETIC NCAP TEST", "--- VEHICLE ---",

@@ -193,16 +193,63 @@ def test_curves_that_cannot_be_averaged_are_refused(tmp_path: Path) -> None:
         read_pulse(EV5, channel="93+95")  # listed in the EV5, not in the data folder
     with pytest.raises(PulseFileError, match=r"curves to average, e\.g\. --channel 93\+94"):
         read_pulse(EV5, channel="93+left")
-    # Curves on different time axes: a copy of the test whose curve 94 starts later.
+    # Curves on different time axes: a copy of the test whose curve 94 starts later, as
+    # its INSTRUMENTATION row says (first point NFP -490, not -500).
     copy = tmp_path / "v10146"
     copy.mkdir()
-    for name in ("v10146.EV5", "v10146.093"):
-        (copy / name).write_bytes((DATA / name).read_bytes())
+    (copy / "v10146.093").write_bytes((DATA / "v10146.093").read_bytes())
+    ev5 = (DATA / "v10146.EV5").read_text(encoding="latin-1").split("\n")
+    row = next(i for i, line in enumerate(ev5) if line.startswith("1|94|"))
+    assert "|-500|2999|100|" in ev5[row]
+    ev5[row] = ev5[row].replace("|-500|2999|100|", "|-490|2999|100|")
+    (copy / "v10146.EV5").write_text("\n".join(ev5), encoding="latin-1")
     lines = (DATA / "v10146.094").read_text().splitlines()
     (copy / "v10146.094").write_text("\n".join(lines[10:]) + "\n")
     with pytest.raises(PulseFileError, match=r"curves 93 and 94 are sampled at different "
                                               r"times \(3500 samples from -0\.05 s, 3490"):
         read_pulse(copy, channel="93+94")
+
+
+def _copy_of_the_test(tmp_path: Path) -> Path:
+    copy = tmp_path / "v10146"
+    copy.mkdir()
+    for name in ("v10146.EV5", *(f"v10146.{c}" for c in CURVES)):
+        (copy / name).write_bytes((DATA / name).read_bytes())
+    return copy
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    ("cut channel", r"v10146\.093: 1100 samples, from -50 ms to 59\.9 ms, where v10146\.EV5 "
+                    r"states NFP -500, NLP 2999, DELT 100 us: 3500 samples from -50 ms to "
+                    r"299\.9 ms \(line 113\): the file is cut short or padded"),
+    ("shifted channel", r"v10146\.093: samples from -40 ms to 309\.9 ms .* where v10146\.EV5 "
+                        r"states NFP -500"),
+    ("cut ev5", r"v10146\.EV5: the file ends at line 300 without its '----- END -----' "
+                r"line, .* it is cut short"),
+])
+def test_a_damaged_copy_of_the_test_is_refused_not_measured(tmp_path: Path, damage: str,
+                                                            message: str) -> None:
+    """Curve 93 cut to 1100 of its 3500 samples gave delta-V 10.5 m/s instead of 18.4 with
+    exit 0; so did an EV5 cut inside a row. Each channel is held to its INSTRUMENTATION
+    row (NFP, NLP, DELT), and the EV5 to its closing END line."""
+    copy = _copy_of_the_test(tmp_path)
+    channel = copy / "v10146.093"
+    if damage == "cut channel":
+        channel.write_text("\n".join(channel.read_text().splitlines()[:1100]) + "\n")
+    elif damage == "shifted channel":
+        rows = np.loadtxt(channel, delimiter="\t")
+        channel.write_text("".join(f"{t + 0.01:.6f}\t{v:.6f}\n" for t, v in rows))
+    else:
+        text = (copy / "v10146.EV5").read_bytes()
+        lines = text.split(b"\n")
+        cut = len(b"\n".join(lines[:299])) + 1 + len(lines[299]) // 2  # inside line 300
+        (copy / "v10146.EV5").write_bytes(text[:cut])
+    with pytest.raises(PulseFileError, match=message):
+        read_pulse(copy, channel="93")
+    done = _cli("metrics", str(copy), "--channel", "93", "--cfc", "60")
+    assert done.returncode == 2
+    assert len(done.stderr.splitlines()) == 1, done.stderr
+    assert done.stdout == ""
 
 
 @pytest.mark.parametrize(("field", "text", "message"), [

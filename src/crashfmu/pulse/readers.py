@@ -53,6 +53,7 @@ from ..closed_form import G_STANDARD
 from ..errors import InputError
 from ..units import KMH
 from .channel_codes import ChannelCode, ChannelCodeError, parse_channel_code
+from .zipped import archive_problems, extract_checked
 
 __all__ = [
     "ACCELERATION_NAMES",
@@ -493,6 +494,8 @@ class _NhtsaChannel:
     units: str
     description: str
     line: int
+    fields: tuple[str, ...] = ()  #: the whole INSTRUMENTATION row, fields from 1
+
 
     def label(self) -> str:
         return (f"curve {self.curve}: {self.description or '(no description)'} "
@@ -512,6 +515,12 @@ def _nhtsa_sections(path: Path, lines: list[str]) -> dict[str, list[tuple[int, s
     if "INSTRUMENTATION" not in sections:
         raise PulseFileError(f"{path}: no '--- INSTRUMENTATION ---' section; an NHTSA "
                              f"EV5 file lists its channels there")
+    if "END" not in sections:
+        last = len(lines)
+        raise PulseFileError(f"{path}: the file ends at line {last} without its "
+                             f"'----- END -----' line, which closes every NHTSA EV5 file "
+                             f"after its last section: it is cut short (inside a row, it "
+                             f"may be); download or copy it again")
     return sections
 
 
@@ -531,7 +540,8 @@ def _nhtsa_channels(path: Path, rows: list[tuple[int, str]]) -> list[_NhtsaChann
         description = next((f for f in reversed(fields[8:]) if f), "")
         channels.append(_NhtsaChannel(fields[0], curve, fields[2].upper(),
                                       fields[3].upper(), fields[5].upper(),
-                                      fields[7].upper(), description, number))
+                                      fields[7].upper(), description, number,
+                                      tuple(fields)))
     return channels
 
 
@@ -622,6 +632,13 @@ EV5_FIELDS = {
     **{f"dpd{i}": Ev5Field("VEHICLE", 47 + i, f"DPD{i}", "mm",
                            f"static crush at point {i} of 6 across the front")
        for i in range(1, 7)},
+    # A channel's time axis, which its samples are checked against. On 10146: -500, 2999
+    # and 100, for 3500 samples from -50 ms to 299.9 ms at 0.1 ms: the interval is in us.
+    "first_point": Ev5Field("INSTRUMENTATION", 15, "NFP", "",
+                            "number of the first sample (at NFP x DELT)"),
+    "last_point": Ev5Field("INSTRUMENTATION", 16, "NLP", "",
+                           "number of the last sample (at NLP x DELT)"),
+    "interval": Ev5Field("INSTRUMENTATION", 17, "DELT", "us", "sampling interval"),
 }
 
 
@@ -716,6 +733,9 @@ def describe_nhtsa_test(path: str | Path) -> str:
     path = Path(path)
     if path.suffix.lower() == ".zip":
         with zipfile.ZipFile(path) as archive:
+            problems = archive_problems(archive)
+            if problems:
+                raise PulseFileError(f"{path}: not read: {problems[0]}")
             member = next(n for n in archive.namelist() if n.upper().endswith(".EV5"))
             ev5 = Path(member)
             text = archive.read(member).decode("latin-1")
@@ -818,7 +838,52 @@ def _nhtsa_samples(path: Path, chosen: _NhtsaChannel) -> tuple[np.ndarray, np.nd
         raise PulseFileError(f"{data}: no such file; {path.name} lists curve "
                              f"{chosen.curve}, whose samples NHTSA ships in {data.name}")
     t, values = _read_nhtsa_channel(data)
+    _check_against_row(path, chosen, data, t)
     return t, values * _NHTSA_ACCELERATION_UNITS[units]
+
+
+def _check_against_row(path: Path, chosen: _NhtsaChannel, data: Path, t: np.ndarray) -> None:
+    """Refuse a channel file whose samples are not those its INSTRUMENTATION row states:
+    NLP - NFP + 1 of them, from NFP x DELT to NLP x DELT (a cut or padded file, a file of
+    another test), as the ISO-MME reader holds a channel to its header."""
+    first, last, step = (EV5_FIELDS[k] for k in ("first_point", "last_point", "interval"))
+    fields = chosen.fields
+    where = f"{path} line {chosen.line}"
+    if len(fields) < step.number:
+        raise PulseFileError(
+            f"{where}: curve {chosen.curve}'s INSTRUMENTATION row ends at field "
+            f"{len(fields)}, before {first.name}, {last.name} and {step.name} (fields "
+            f"{first.number}-{step.number}), against which its samples are checked: the "
+            f"row is damaged")
+    try:
+        n_first, n_last = (int(fields[f.number - 1]) for f in (first, last))
+        dt = _number(fields[step.number - 1]) * 1e-6
+    except ValueError:
+        raise PulseFileError(
+            f"{where}: curve {chosen.curve}'s {first.name}, {last.name} and {step.name} "
+            f"(fields {first.number}-{step.number}) are "
+            f"{', '.join(repr(fields[f.number - 1]) for f in (first, last, step))}, not "
+            f"whole numbers and an interval [{step.unit}]") from None
+    count = n_last - n_first + 1
+    stated = (f"{first.name} {n_first}, {last.name} {n_last}, {step.name} "
+              f"{fields[step.number - 1]} {step.unit}: {count} samples from "
+              f"{n_first * dt * 1e3:g} ms to {n_last * dt * 1e3:g} ms")
+    if not dt > 0 or count < 1:
+        raise PulseFileError(f"{where}: curve {chosen.curve}'s row states {stated}, which "
+                             f"is no time axis")
+    if t.size != count:
+        raise PulseFileError(f"{data}: {t.size} samples, from {t[0] * 1e3:g} ms to "
+                             f"{t[-1] * 1e3:g} ms, where {path.name} states {stated} "
+                             f"(line {chosen.line}): the file is cut short or padded")
+    # Half an interval: the times are written to a few decimals (NHTSA's six, 1 us).
+    steps = np.diff(t)
+    if (abs(t[0] - n_first * dt) > 0.5 * dt or abs(t[-1] - n_last * dt) > 0.5 * dt
+            or np.any(np.abs(steps - dt) > 0.5 * dt)):
+        bad = int(np.argmax(np.abs(steps - dt)))
+        raise PulseFileError(f"{data}: samples from {t[0] * 1e3:g} ms to {t[-1] * 1e3:g} "
+                             f"ms (one step of {steps[bad] * 1e3:g} ms after sample "
+                             f"{bad + 1}), where {path.name} states {stated} (line "
+                             f"{chosen.line})")
 
 
 def read_pulse(path: str | Path, *, time_unit: str | None = None,
@@ -855,43 +920,43 @@ def read_pulse(path: str | Path, *, time_unit: str | None = None,
 #: ``nhtsa:10146`` names NHTSA's test 10146 wherever a pulse file is asked for.
 NHTSA_SCHEME = "nhtsa:"
 
-#: The most an archive may unpack to [bytes]; a real test with hundreds of channels is
-#: some hundred MB.
-ARCHIVE_LIMIT = 4 * 1024 ** 3
-
-
 def _read_archive(path: Path, channel: str | None) -> Pulse:
-    """An ISO-MME or NHTSA test in a zip archive (the form NHTSA hands them out in)."""
+    """An ISO-MME or NHTSA test in a zip archive (the form NHTSA hands them out in).
+
+    The archive is checked whole first (``zipped.archive_problems``: member names, kinds
+    and sizes); then its files are unpacked into a temporary folder, and only the paths
+    made there are opened, never a member's name as it is.
+    """
     try:
         with zipfile.ZipFile(path) as archive:
-            members = archive.infolist()
-            size = sum(m.file_size for m in members)
-            if size > ARCHIVE_LIMIT:
-                raise PulseFileError(f"{path}: unpacks to {size / 1024 ** 3:.1f} GiB, more "
-                                     f"than the {ARCHIVE_LIMIT / 1024 ** 3:g} GiB a crash "
-                                     f"test takes; unpack it yourself and name the folder")
-            names = [m.filename for m in members]
-            ev5 = [n for n in names if n.upper().endswith(".EV5")]
-            mme = [n for n in names if n.lower().endswith(".mme")]
-            if not ev5 and not mme:
+            problems = archive_problems(archive)
+            if problems:
+                more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                raise PulseFileError(f"{path}: not unpacked: {problems[0]}{more}; a crash "
+                                     f"test's archive holds plain files under plain names")
+            names = [m.filename for m in archive.infolist() if not m.is_dir()]
+            if not any(n.upper().endswith((".EV5", ".MME")) for n in names):
                 raise PulseFileError(f"{path}: holds no .EV5 file (NHTSA) and no .mme file "
                                      f"(ISO-MME); it has {len(names)} other file(s)")
             with tempfile.TemporaryDirectory(prefix="crashfmu-") as folder:
-                archive.extractall(folder)  # zipfile drops '..' and absolute parts
-                inner = Path(folder) / (ev5 or mme)[0]
+                files = extract_checked(archive, Path(folder))
+                ev5 = [f for f in files if f.suffix.upper() == ".EV5"]
+                mme = [f for f in files if f.suffix.lower() == ".mme"]
+                inner = (ev5 or mme)[0]
+                prefix = f"{Path(folder).resolve()}/"
                 try:
                     pulse = read_pulse(inner, channel=channel)
                 except PulseFileError as error:
                     # Name the archive's members, not the temporary folder, now gone.
-                    raise PulseFileError(str(error).replace(f"{folder}/", f"{path}:")
-                                         ) from None
-    except zipfile.BadZipFile:
-        raise PulseFileError(f"{path}: not a zip archive, or a damaged one") from None
+                    raise PulseFileError(str(error).replace(prefix, f"{path}:")) from None
+    except zipfile.BadZipFile as error:
+        raise PulseFileError(f"{path}: not a zip archive, or a damaged one ({error})"
+                             .replace(" (File is not a zip file)", "")) from None
     except OSError as error:
         raise PulseFileError(f"{path}: cannot be unpacked ({error.strerror or error})"
                              ) from None
     # The samples are in memory; name the archive and the member(s) they came from.
-    pulse.source = pulse.source.replace(f"{folder}/", f"{path}:")
+    pulse.source = pulse.source.replace(prefix, f"{path}:")
     for key, value in pulse.info.items():
-        pulse.info[key] = value.replace(f"{folder}/", f"{path}:")
+        pulse.info[key] = value.replace(prefix, f"{path}:")
     return pulse
