@@ -178,6 +178,38 @@ def test_both_crossmembers_and_their_mean() -> None:
     assert both - 1e-4 <= mm.dynamic_crush <= both + 1e-12
 
 
+def test_the_rebound_is_read_at_the_end_of_contact() -> None:
+    """Curve 93 at CFC 60 touches the barrier again after a lull (below 2 % of the peak
+    from 91 to 105 ms, 1.8 g at 108 ms): a search window cut at 109.2 ms read a rebound of
+    -2.4738 m/s and a static crush of 680.6 mm there. Contact ends at 112.4 ms, where the
+    velocity is lowest (-2.5036 m/s, the issue's figures).
+
+    Against numpy: the filtered record integrated from t = 0 by the trapezoid rule, its
+    lowest velocity over the whole record and the sample where it is lowest."""
+    p = read_pulse(EV5, channel="93")
+    a = cfc_filter(p.time, p.acceleration, 60)
+    assert p.v0 is not None
+    m = pulse_metrics(p.time, a, p.v0)
+    after = p.time >= 0.0
+    t, a0 = p.time[after], a[after]
+    v = p.v0 + np.concatenate([[0.0], np.cumsum(0.5 * (a0[1:] + a0[:-1]) * np.diff(t))])
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    lowest = int(np.argmin(v))
+    assert t[lowest] == pytest.approx(0.1124, abs=1e-9)  # the issue's 112.4 ms
+    assert m.t_separation is not None
+    assert m.static_crush is not None
+    # Contact ends where a reaches zero, between two samples: within one sample (0.1 ms)
+    # of numpy's lowest sample. There a is close to 0 (0.2 g a sample before), so the
+    # velocity between the two is within 1e-6 m/s of the sample's; the displacement moves
+    # by at most |v| dt = 0.25 mm, plus the trapezoid's own difference from the cubic
+    # between samples (1e-6 m over the pulse).
+    assert abs(m.t_separation - t[lowest]) <= 1e-4
+    assert m.rebound_velocity == pytest.approx(v[lowest], abs=1e-6)
+    assert m.rebound_velocity == pytest.approx(-2.5036, abs=5e-5)  # 4 decimals, the issue's
+    assert m.static_crush == pytest.approx(x[lowest], abs=2.6e-4)
+    assert m.restitution == pytest.approx(-v[lowest] / p.v0, abs=1e-6 / p.v0)
+
+
 def test_curves_that_cannot_be_averaged_are_refused(tmp_path: Path) -> None:
     with pytest.raises(PulseFileError, match=r"--channel '93\+93' names a curve twice"):
         read_pulse(EV5, channel="93+93")

@@ -56,6 +56,85 @@ def test_closed_form_pulses_give_their_analytic_metrics(v0: float, x_max: float,
     assert m.static_crush == pytest.approx(float(inv.C), abs=2 * e * v0 * dt + 1e-6 * x_max)
 
 
+def _second_touch(v0: float, x_max: float, e: float, lull: float, bump: float,
+                  peak_g: float, dt: float = 1e-5) -> dict[str, float | np.ndarray]:
+    """The closed-form pulse, a lull of ``lull`` [s] after t_end, then a half-sine
+    deceleration of ``peak_g`` [g] over ``bump`` [s] (the front touching the barrier
+    again), then nothing: contact ends at the bump's end, and the closed form gives the
+    velocity and the displacement there."""
+    inv = Inversion(1500.0, v0, x_max, e)
+    t_end = float(inv.t_end)
+    n_start = math.ceil((t_end + lull) / dt)  # the bump starts and ends on samples
+    t1, n_bump = n_start * dt, round(bump / dt)
+    t = np.arange(n_start + n_bump + round(0.060 / dt)) * dt
+    a = inv.history(t).a
+    tau = t - t1
+    inside = (tau > 0) & (tau < bump - 0.5 * dt)  # zero at both ends (sin(pi) is not)
+    a = np.where(inside, -peak_g * G * np.sin(np.pi * np.clip(tau, 0, bump) / bump), a)
+    amplitude = peak_g * G
+    v_r = -e * v0
+    x1 = float(inv.C) + v_r * (t1 - t_end)
+    return {"t": t, "a": a, "t_sep": t1 + bump,
+            "v_sep": v_r - 2 * amplitude * bump / np.pi,
+            "x_sep": x1 + v_r * bump - amplitude * bump ** 2 / np.pi,
+            "t_end": t_end, "v_r": v_r, "C": float(inv.C)}
+
+
+def test_separation_is_the_end_of_contact_after_a_lull() -> None:
+    """NHTSA 10146 touches the barrier again after a lull of 14 ms; a window of
+    [t_m, t_m + 2 (t_e - t_m)] cut such a second touch off, and read the rebound before
+    it. Here the paper's pulse (t_end - t_m = 11 ms) has a lull of 15 ms and a second
+    touch of 1.8 g over 6 ms (the lull shorter than the hold, a quarter of t_m: 18 ms):
+    contact ends at the end of the touch, where the closed form gives the velocity and
+    the crush."""
+    v0, x_max, e = VEHICLE[1:]
+    case = _second_touch(v0, x_max, e, lull=0.015, bump=0.006, peak_g=1.8)
+    m = pulse_metrics(case["t"], case["a"], v0)
+    dt = 1e-5
+    # The touch ends on a sample, and a is zero after it: the crossing is exact to
+    # rounding (1e-12 s); the rebound and the crush carry the trapezoid's error over the
+    # pulse, as in the test above (1e-4 of the rebound speed; the drift e v0 dt of one
+    # sample at the kink at t_end plus 1e-6 of the crush).
+    assert m.t_separation == pytest.approx(case["t_sep"], abs=1e-12)
+    assert m.rebound_velocity == pytest.approx(case["v_sep"], rel=1e-4)
+    assert m.static_crush == pytest.approx(case["x_sep"], abs=2 * e * v0 * dt + 1e-6 * x_max)
+    # The touch is worth 2 A D / pi = 0.067 m/s: more than the tolerance, many times.
+    assert abs(case["v_sep"] - case["v_r"]) > 100 * 1e-4 * abs(case["v_r"])
+
+
+def test_separation_of_the_closed_form_with_braking_after_it() -> None:
+    """The closed form, then the car rolling back and braking at +0.5 g from 3 ms after
+    t_end: contact ends at t_end, with the rebound -e v0 and the crush C = x_max (1 - e^2);
+    the braking that slows the rebound after it is no part of it."""
+    v0, x_max, e = VEHICLE[1:]
+    dt = 1e-5
+    t, a, inv = pulse(v0, x_max, e, dt, stop=float(Inversion(1500.0, v0, x_max, e).t_end)
+                      + 0.1)
+    a = np.where(t > float(inv.t_end) + 0.003, 0.5 * G, a)
+    m = pulse_metrics(t, a, v0)
+    # a is zero from the first sample after t_end: separation is there (one sample), with
+    # the tolerances of test_closed_form_pulses_give_their_analytic_metrics.
+    assert m.t_separation == pytest.approx(float(inv.t_end), abs=dt)
+    assert m.rebound_velocity == pytest.approx(-e * v0, rel=1e-4)
+    assert m.static_crush == pytest.approx(float(inv.C), abs=2 * e * v0 * dt + 1e-6 * x_max)
+
+
+def test_no_separation_when_the_record_ends_in_the_hold() -> None:
+    """Contact has ended only once the deceleration has stayed low for a quarter of t_m
+    (``CONTACT_END_HOLD``), 18 ms for the paper's pulse: a record that stops 10 ms after
+    t_end says nothing of a separation, and its rebound is its lowest velocity, -e v0."""
+    from crashfmu.pulse.metrics import CONTACT_END_HOLD
+
+    v0, x_max, e = VEHICLE[1:]
+    inv = Inversion(1500.0, v0, x_max, e)
+    assert CONTACT_END_HOLD * float(inv.t_max) > 0.010
+    t, a, _ = pulse(v0, x_max, e, 1e-5, stop=float(inv.t_end) + 0.010)
+    m = pulse_metrics(t, a, v0)
+    assert m.t_separation is None
+    assert m.static_crush is None
+    assert m.rebound_velocity == pytest.approx(-e * v0, rel=1e-4)
+
+
 def test_tesw_is_the_linear_pulse_with_the_same_stop() -> None:
     v0, t_m, crush = 13.89, 0.072, 0.636
     start, end = tesw(v0, t_m, crush)

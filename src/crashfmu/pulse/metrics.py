@@ -423,31 +423,91 @@ class PulseMetrics:
              f"zero (a sensor offset; not removed)")])
 
 
-#: The pulse has ended when the deceleration after t_m is down to this part of its peak.
-PULSE_END_FRACTION = 0.02
+#: Contact has ended when the deceleration after t_m is below this part of its peak ...
+CONTACT_END_FRACTION = 0.02
+#: ... and stays below it for this part of the time from impact to t_m. A front that
+#: springs back may touch the barrier again after a lull: on NHTSA 10146 (curve 93, CFC
+#: 60; t_m 74.2 ms) the deceleration is below 2 % of its peak from 91 to 105 ms, then back
+#: at 1.8 g until 112 ms. A quarter of t_m (18.6 ms there) outlasts such a lull, and
+#: scales with the pulse: 4 ms for a drop test whose t_m is 16 ms.
+CONTACT_END_HOLD = 0.25
+
+
+def _crossing(t0: float, t1: float, y0: float, y1: float, level: float) -> float:
+    """Where the line through (t0, y0) and (t1, y1) crosses ``level`` (y0 != y1)."""
+    return t0 + (level - y0) / (y1 - y0) * (t1 - t0)
+
+
+def _end_of_contact(k: Kinematics, t_m: float, peak: float,
+                    fraction: float = CONTACT_END_FRACTION,
+                    hold: float = CONTACT_END_HOLD) -> float | None:
+    """Separation [s]: the end of contact, or None if the record ends before it is known.
+
+    After t_m, find the first time t_q from which the deceleration -a stays below
+    ``fraction`` of its ``peak`` for ``hold`` times the time from impact to t_m (the
+    record must run that long past t_q). Contact ends where the barrier's force on the
+    car does, the first time at or after t_q where a >= 0 (a rebounding car that brakes
+    or rolls has a > 0); if a stays below zero over the hold (a sensor offset), at t_q.
+    The acceleration is linear between samples, so each crossing is exact on the record
+    as read.
+    """
+    threshold = fraction * peak
+    hold = hold * (t_m - float(k.t[0]))
+    t, a = k.t, k.a
+    decel = -a
+    first = int(np.searchsorted(t, t_m, side="right"))
+    below = decel < threshold
+    i = first
+    while i < t.size:
+        if not below[i]:
+            i += 1
+            continue
+        # A run of samples below the threshold starts at i: where did it begin?
+        if i == first and -k.at(t_m)[0] < threshold:
+            t_q = t_m
+        elif i == 0:
+            t_q = float(t[0])
+        else:
+            t_q = _crossing(t[i - 1], t[i], decel[i - 1], decel[i], threshold)
+        above = np.flatnonzero(~below[i:])
+        if above.size == 0:
+            t_up = float(t[-1])
+            if t_up - t_q < hold:
+                return None  # quiet up to the end, but not for long enough to tell
+        else:
+            j = i + int(above[0])
+            t_up = _crossing(t[j - 1], t[j], decel[j - 1], decel[j], threshold)
+            if t_up - t_q < hold:
+                i = j
+                continue
+        # Held quiet from t_q: contact ends where a first reaches zero.
+        free = np.flatnonzero((a[i:] >= 0.0) & (t[i:] <= t_q + hold))
+        if free.size == 0:
+            return t_q
+        m = i + int(free[0])
+        if m == 0 or a[m - 1] >= 0.0:
+            return max(t_q, float(t[m]))
+        return max(t_q, _crossing(t[m - 1], t[m], a[m - 1], a[m], 0.0))
+    return None
 
 
 def _rebound(k: Kinematics, t_m: float, peak: float
              ) -> tuple[float, float | None, float | None]:
     """Rebound velocity [m/s], and the separation time [s] and static crush [m] when the
-    record runs past the end of the pulse.
+    record runs past the end of contact (``_end_of_contact``).
 
-    The pulse ends (t_e) when the deceleration after t_m is down to 2 % of its peak. The
-    rebound is the lowest velocity from t_m to t_e plus as much again (slow tails), not
-    over the whole record: after separation, integrated measurement noise is a random
-    walk, and its minimum would bias the rebound speed.
+    The rebound is the velocity at separation, where contact ends. When the record ends
+    before that is known, it is the lowest velocity from t_m to the record's end, and
+    there is no separation time and no static crush.
     """
-    decel = -k.a
-    threshold = PULSE_END_FRACTION * peak
-    t_e = k.first_root(lambda t: -k.at(t)[0] - threshold, decel - threshold, start=t_m)
-    end = float(k.t[-1]) if t_e is None else min(float(k.t[-1]), 2.0 * t_e - t_m)
-    window = np.flatnonzero((k.t >= t_m) & (k.t <= end))
-    if window.size == 0:
-        return k.at(t_m)[1], None, None
-    i = int(window[np.argmin(k.v[window])])
-    if t_e is None or end >= float(k.t[-1]):
-        return float(k.v[i]), None, None
-    return float(k.v[i]), float(k.t[i]), float(k.x[i])
+    t_sep = _end_of_contact(k, t_m, peak)
+    if t_sep is None:
+        window = k.t >= t_m
+        if not np.any(window):
+            return k.at(t_m)[1], None, None
+        return float(np.min(k.v[window])), None, None
+    _, v_sep, x_sep = k.at(t_sep)
+    return v_sep, t_sep, x_sep
 
 
 def from_time_zero(time: ArrayLike, acceleration: ArrayLike, t0: float = 0.0
