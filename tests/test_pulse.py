@@ -99,7 +99,8 @@ def test_separation_is_the_end_of_contact_after_a_lull() -> None:
     assert m.rebound_velocity == pytest.approx(case["v_sep"], rel=1e-4)
     assert m.static_crush == pytest.approx(case["x_sep"], abs=2 * e * v0 * dt + 1e-6 * x_max)
     # The touch is worth 2 A D / pi = 0.067 m/s: more than the tolerance, many times.
-    assert abs(case["v_sep"] - case["v_r"]) > 100 * 1e-4 * abs(case["v_r"])
+    v_sep, v_r = float(case["v_sep"]), float(case["v_r"])
+    assert abs(v_sep - v_r) > 100 * 1e-4 * abs(v_r)
 
 
 def test_separation_of_the_closed_form_with_braking_after_it() -> None:
