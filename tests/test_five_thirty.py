@@ -145,3 +145,30 @@ def test_a_closed_form_study_asks_for_the_time_to_fire() -> None:
         # samples against the sine, as above, within 1e-5 s.
         assert row["t_5in"] == pytest.approx(want, abs=1e-5)
         assert row["time_to_fire"] == pytest.approx(want - DEPLOY, abs=1e-5)
+
+
+def test_a_drop_weight_gets_no_time_to_fire_and_says_why(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``invert --g 9.81 --json`` printed the free impact's 5-30 figures with no word that
+    the drop weight's gravity is not in them. A drop weight has no occupant and no
+    airbag: no t_5in, no time_to_fire, and the notes say so (in the table too). Without g
+    the 5-30 rows are there and the notes are empty."""
+    from crashfmu.cli import main
+
+    assert main(["invert", "--g", "9.81", "--json"]) == 0
+    drop = json.loads(capsys.readouterr().out)
+    assert "time_to_fire" not in drop
+    assert "t_5in" not in drop
+    assert len(drop["notes"]) == 2
+    assert drop["notes"][0].startswith("g = 9.81 m/s2 (a drop weight) is not part of these "
+                                       "figures: the closed form is the free impact")
+    assert "means nothing for a drop weight" in drop["notes"][1]
+    assert main(["invert", "--g", "9.81"]) == 0
+    table = capsys.readouterr().out
+    assert not [ln for ln in table.splitlines() if ln.split()[:1] in (["t_5in"],
+                                                                      ["time_to_fire"])]
+    assert "note: no 5-30 rule (t_5in, time_to_fire)" in table
+    assert main(["invert", "--json"]) == 0
+    vehicle = json.loads(capsys.readouterr().out)
+    assert vehicle["notes"] == []
+    assert vehicle["time_to_fire"]["unit"] == "s"

@@ -54,10 +54,21 @@ def _invert(args: argparse.Namespace) -> int:
     params = parameters_from_args(args)
     inversion = Inversion.from_parameters(params)
     rows = [(n, float(v), u, d) for n, v, u, d in inversion.summary()]
-    rows += _five_thirty_rows(inversion, params.speed)
+    notes = []
+    if params.g != 0.0:
+        # A drop weight: the closed form is its free impact, and the 5-30 rule, an airbag's
+        # firing time for an occupant of a vehicle, has no meaning for it.
+        notes += [f"g = {params.g:g} m/s2 (a drop weight) is not part of these figures: "
+                  f"the closed form is the free impact (g = 0); crashfmu compare runs the "
+                  f"drop-weight variant",
+                  "no 5-30 rule (t_5in, time_to_fire): it times an airbag for an occupant "
+                  "in a vehicle, and means nothing for a drop weight"]
+    else:
+        rows += _five_thirty_rows(inversion, params.speed)
     if args.json:
         payload: dict[str, Any] = {n: {"value": v, "unit": u, "meaning": d}
                                    for n, v, u, d in rows}
+        payload["notes"] = notes
         print(json.dumps(payload, indent=2))
     else:
         print(f"crashfmu invert: {params.mass:g} kg at {params.speed:.4g} m/s "
@@ -66,9 +77,8 @@ def _invert(args: argparse.Namespace) -> int:
         width = max(len(n) for n, *_ in rows)
         for name, value, unit, meaning in rows:
             print(f"  {name:<{width}}  {fmt(value):>12}  {unit:<6} {meaning}")
-        if params.g != 0.0:
-            print("  (g is ignored here: the closed form above is the free impact; "
-                  "see crashfmu compare for the drop-weight variant)")
+        for note in notes:
+            print(f"  note: {note}")
     if args.plot:
         import numpy as np
 
