@@ -496,7 +496,6 @@ class _NhtsaChannel:
     line: int
     fields: tuple[str, ...] = ()  #: the whole INSTRUMENTATION row, fields from 1
 
-
     def label(self) -> str:
         return (f"curve {self.curve}: {self.description or '(no description)'} "
                 f"[{self.sensor} {self.location} {self.axis}, {self.units}]")
@@ -516,8 +515,7 @@ def _nhtsa_sections(path: Path, lines: list[str]) -> dict[str, list[tuple[int, s
         raise PulseFileError(f"{path}: no '--- INSTRUMENTATION ---' section; an NHTSA "
                              f"EV5 file lists its channels there")
     if "END" not in sections:
-        last = len(lines)
-        raise PulseFileError(f"{path}: the file ends at line {last} without its "
+        raise PulseFileError(f"{path}: the file ends at line {len(lines)} without its "
                              f"'----- END -----' line, which closes every NHTSA EV5 file "
                              f"after its last section: it is cut short (inside a row, it "
                              f"may be); download or copy it again")
