@@ -39,6 +39,13 @@ def files(tmp_path: Path, crashpulse: Path, fmu_dir: Path) -> dict[str, str]:
             if item.filename == "modelDescription.xml":
                 data = data.replace(b'modelName="CrashPulse"', b'modelName="Other"')
             z.writestr(item, data)
+    # CrashPulse without its Linux binary (pythonfmu also ships win64 and darwin64 ones):
+    # a host here cannot load it.
+    with zipfile.ZipFile(crashpulse) as src, \
+            zipfile.ZipFile(tmp_path / "WindowsOnly.fmu", "w") as z:
+        for item in src.infolist():
+            if not item.filename.startswith("binaries/linux64/"):
+                z.writestr(item, src.read(item))
     (tmp_path / "folder").mkdir()
     # An NHTSA test whose EV5 lists curve 1 but whose channel file is missing.
     (tmp_path / "v00001.EV5").write_text(
@@ -46,7 +53,8 @@ def files(tmp_path: Path, crashpulse: Path, fmu_dir: Path) -> dict[str, str]:
         "--- END ---\n")
     paths = {name: str(tmp_path / name) for name in (
         "pulse.csv", "positive.csv", "plain.txt", "empty.fmu", "Other.fmu", "folder",
-        "v00001.EV5", "junk.zip")}
+        "v00001.EV5", "junk.zip", "WindowsOnly.fmu")}
+    paths["build"] = str(fmu_dir)  # what crashfmu build wrote: .fmu and .ssp files
     paths["sample"] = str(Path(__file__).parents[1] / "examples" / "pulses" / "SYNTH56")
     paths["system.ssp"] = str(fmu_dir / "BeltedOccupantOneWay.ssp")
     return paths
@@ -79,6 +87,9 @@ CASES = [
     (["compare", "--fmu", "{empty.fmu}"], "is not an FMU"),
     (["compare", "--fmu", "{Other.fmu}"], "is an FMU of the model 'Other'"),
     (["compare", "--fmu", UNREADABLE], "cannot be read"),
+    (["compare", "--fmu", "{WindowsOnly.fmu}"], "has no binary for this platform (linux64: "
+                                               "binaries/linux64/CrashPulse.so); it has "
+                                               "binaries for win64"),
     # pulse files
     (["metrics", "{folder}/missing.csv"], "no such file or folder"),
     (["metrics", "{folder}"], "{folder}"),  # a folder that is no ISO-MME test
@@ -105,6 +116,14 @@ CASES = [
     # systems
     (["system", "{plain.txt}"], "is not an SSP archive"),
     (["system", "{folder}/missing.ssp"], "no such file or folder"),
+    (["system", "{build}"], "is a folder, not a system (an .ssp file, or an unpacked one with "
+                            "a SystemStructure.ssd); give one of its .ssp files: "
+                            "{build}/BeltAirbagOccupantOneWay.ssp, "),
+    (["system", "{folder}"], "it holds no .ssp file"),
+    # a misspelt option, in any subcommand
+    (["invert", "--speeed", "50km/h"], "unrecognized arguments: --speeed 50km/h; did you "
+                                       "mean --speed?"),
+    (["system", "{system.ssp}", "--enigne=fmpy"], "did you mean --engine?"),
     (["system", "{system.ssp}", "--set", "belt.slack"], "write COMPONENT.PARAMETER=VALUE"),
     (["system", "{system.ssp}", "--set", "belt.colour=red"], "has no such parameter"),
     (["system", "{system.ssp}", "--set", "airbag.vent=1"], "has no such parameter"),
@@ -185,3 +204,32 @@ def test_version_and_a_nan_that_fails_tol(crashpulse: Path, tmp_path: Path) -> N
                           capture_output=True, text=True, check=False)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "are not numbers" in done.stderr
+
+
+def _subcommands() -> dict[str, list[str]]:
+    """Every subcommand and its long options (but --help)."""
+    import argparse
+
+    from crashfmu.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return {name: [o for o in p._option_string_actions if o.startswith("--") and o != "--help"]
+            for name, p in sub.choices.items()}
+
+
+@pytest.mark.parametrize("command", sorted(_subcommands()))
+def test_a_misspelt_option_gets_the_close_match(command: str, files: dict[str, str],
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    # Each option with one letter doubled (--speeed): argparse alone says only
+    # "unrecognized arguments"; every subcommand names the option meant.
+    positional = {"metrics": [files["pulse.csv"]], "system": [files["system.ssp"]],
+                  "sweep": ["study.toml"], "fetch": ["nhtsa", "10146"]}
+    for option in _subcommands()[command]:
+        misspelt = option[:3] + option[2] + option[3:]  # --speed -> --sspeed
+        with pytest.raises(SystemExit) as done:
+            main([command, *positional.get(command, []), misspelt, "1"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert done.value.code == 2
+        assert len(err) == 1, err
+        assert f"did you mean {option}?" in err[0], (misspelt, err)

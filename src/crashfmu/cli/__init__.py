@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from ..model import __version__
+from ..model.spec import close_match
 from ..units import is_unit
 from . import crash, fetch, pulse, sweep, system
 from .common import parameters_from_args, quantity
@@ -53,8 +54,20 @@ def _unrecognized(parser: argparse.ArgumentParser, argv: list[str], extras: list
         if at > 0 and is_unit(extra) and _NUMBER.match(argv[at - 1]):
             where.error(f"unrecognized argument {extra!r} after {argv[at - 1]}: write a "
                         f"number and its unit without a space, e.g. {argv[at - 1]}{extra}")
-    where.error(f"unrecognized arguments: {' '.join(extras)}")
+    where.error(f"unrecognized arguments: {' '.join(extras)}{_did_you_mean(where, extras)}")
     raise AssertionError("argparse's error() exits")  # pragma: no cover
+
+
+def _did_you_mean(parser: argparse.ArgumentParser, extras: list[str]) -> str:
+    """``"; did you mean --speed?"`` for the first unknown option (``--speeed`` or
+    ``--speeed=50km/h``) that is close to one of the parser's own, else ""."""
+    options = [o for o in parser._option_string_actions if o.startswith("--")]
+    for extra in extras:
+        if extra.startswith("--"):
+            hint = close_match(extra.partition("=")[0], options)
+            if hint:
+                return hint
+    return ""
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,7 +10,9 @@ import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
+from ..errors import InputError
 from ..model.parameters import PARAMETERS, CrashParameters
 from ..registry import MODELS
 from ..units import bare_number_warning, parse_quantity, significant
@@ -80,8 +82,6 @@ def figure_path(path: str) -> str:
 
 def crashpulse_file(path: str) -> Path:
     """An existing, readable CrashPulse FMU, or a one-line refusal saying what it is."""
-    from xml.etree import ElementTree as ET
-
     fmu = Path(path)
     if not fmu.exists():
         raise ValueError(f"--fmu {path}: no such file")
@@ -92,6 +92,7 @@ def crashpulse_file(path: str) -> Path:
             f.read(4)
         with zipfile.ZipFile(fmu) as archive:
             description = ET.fromstring(archive.read("modelDescription.xml"))
+            names = archive.namelist()
     except OSError as error:
         raise ValueError(f"--fmu {path}: cannot be read ({error.strerror})") from None
     except (zipfile.BadZipFile, KeyError, ET.ParseError):
@@ -101,7 +102,35 @@ def crashpulse_file(path: str) -> Path:
     if name != "CrashPulse":
         raise ValueError(f"--fmu {path}: is an FMU of the model {name!r}; crashfmu compare "
                          f"runs CrashPulse (build one with crashfmu build)")
+    _check_binary(fmu, path, description, names)
     return fmu
+
+
+#: An FMU's model identifier names its binary; anything but a C name would make it a path.
+_C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _check_binary(fmu: Path, path: str, description: ET.Element, names: list[str]) -> None:
+    """Refuse, in one line, an FMU with no co-simulation binary this host can load (fmpy
+    would fail deep inside with a traceback): say which platforms it has a binary for."""
+    from fmpy import platform, sharedLibraryExtension
+
+    cosimulation = description.find("CoSimulation")
+    identifier = "" if cosimulation is None else cosimulation.get("modelIdentifier", "")
+    if not _C_NAME.fullmatch(identifier):
+        raise InputError(f"--fmu {path}: its modelIdentifier {identifier!r} is not a C name "
+                         f"(letters, digits and _), so it names no binary")
+    if f"binaries/{platform}/{identifier}{sharedLibraryExtension}" in names:
+        return
+    has = sorted({n.split("/")[1] for n in names
+                  if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[2]})
+    sources = any(n.startswith("sources/") and not n.endswith("/") for n in names)
+    raise InputError(
+        f"--fmu {path}: has no binary for this platform ({platform}: binaries/{platform}/"
+        f"{identifier}{sharedLibraryExtension}); it has binaries for "
+        f"{', '.join(has) if has else 'no platform'}"
+        + ("; its sources/ can be compiled for this one (docs/fmu.md)" if sources else "")
+        + "; crashfmu build makes one for this host")
 
 
 def add_parameter_options(parser: argparse.ArgumentParser) -> None:

@@ -6,8 +6,10 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
+from ..errors import InputError
 from ..registry import MODELS
 from ..units import for_people
 from .common import fmt, quantity, writing_into
@@ -140,10 +142,24 @@ def _unit_of(run: Any, name: str) -> str:
     return model.spec.parameters[param].unit.replace("1", "") if model else ""
 
 
+def _check_system_path(path: str) -> None:
+    """Refuse a folder that is not an unpacked SSP (no SystemStructure.ssd) as a folder,
+    with the .ssp files in it: ``crashfmu system build`` means one of them."""
+    folder = Path(path)
+    if not folder.is_dir() or (folder / "SystemStructure.ssd").is_file():
+        return
+    found = sorted(str(folder / f.name) for f in folder.glob("*.ssp") if f.is_file())
+    listing = (f"give one of its .ssp files: {', '.join(found)}" if found else
+               "it holds no .ssp file (crashfmu build writes them)")
+    raise InputError(f"{path}: is a folder, not a system (an .ssp file, or an unpacked one "
+                     f"with a SystemStructure.ssd); {listing}")
+
+
 def _system(args: argparse.Namespace) -> int:
     from ..systems.run import metrics_payload, run_system, write_system_run
     from ..systems.ssp import read_ssp
 
+    _check_system_path(args.ssp)
     system = read_ssp(args.ssp)  # a file that is no .ssp is refused before anything runs
     overrides = dict(_assignment(text, system.components) for text in args.set or [])
     step = quantity(args.step, "time", "step") if args.step is not None else None
