@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["agreement", "max_abs_error", "max_rel_error", "nrmse", "r_squared"]
+__all__ = ["ROUND_OFF", "agreement", "as_bound", "max_abs_error", "max_rel_error", "nrmse",
+           "r_squared"]
 
 
 def _pair(y_true: ArrayLike, y_pred: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -67,3 +68,20 @@ def agreement(y_true: ArrayLike, y_pred: ArrayLike) -> dict[str, float]:
     """All four measures at once, keyed ``r2``, ``max_abs``, ``max_rel``, ``nrmse``."""
     return {"r2": r_squared(y_true, y_pred), "max_abs": max_abs_error(y_true, y_pred),
             "max_rel": max_rel_error(y_true, y_pred), "nrmse": nrmse(y_true, y_pred)}
+
+
+#: Below this, a relative error or 1 - R^2 is round-off, not a difference between two
+#: computations. Two exact computations of a crash agree to 1e-15..1e-13 here, and the
+#: digits change with the machine, numpy, scipy and libm; 1e-12 sits 100 times above the
+#: largest such figure seen and 1000 times below the tightest tolerance the project checks
+#: (1e-9).
+ROUND_OFF = 1e-12
+
+
+def as_bound(value: float, floor: float = ROUND_OFF, spec: str = ".1e") -> str:
+    """An agreement figure as printed: ``"< 1e-12"`` at round-off (below ``floor``), so
+    that the same agreement prints the same on every machine; otherwise ``value`` in the
+    format ``spec``. NaN (nothing to compare) prints as ``nan``."""
+    if value < floor:
+        return f"< {floor:.0e}".replace("e-0", "e-").replace("e+0", "e+")
+    return format(value, spec)

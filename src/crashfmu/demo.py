@@ -18,6 +18,7 @@ from typing import TextIO
 
 import numpy as np
 
+from .comparison import as_bound
 from .harness import FMU, Comparison, run_comparison, write_comparison
 from .model import __version__
 from .model.parameters import CrashParameters
@@ -104,9 +105,11 @@ def _paper_table(comparison: Comparison, rows: list[PaperValue]) -> list[list[st
 
 def _r2_table(comparison: Comparison) -> list[list[str]]:
     """R^2 and errors of every pair of the three computations, signal by signal (all
-    three figures are ratios: no unit)."""
-    return [[f"{m.first} vs {m.second}", m.signal, f"{m.r2:.12f}",
-             f"{m.one_minus_r2:.1e}", f"{m.max_rel:.1e}"] for m in comparison.metrics]
+    three figures are ratios: no unit). An agreement at round-off is shown as a bound
+    (``< 1e-12``): its digits differ from machine to machine, the bound does not; R^2 has
+    9 decimals, so that it reads 1.000000000 for every such agreement."""
+    return [[f"{m.first} vs {m.second}", m.signal, f"{m.r2:.9f}",
+             as_bound(m.one_minus_r2), as_bound(m.max_rel)] for m in comparison.metrics]
 
 
 #: Report units: crash engineers read times in ms, lengths in mm, decelerations in g.

@@ -27,6 +27,7 @@ from .pulse import add_pulse_options, invert_pulse
 
 if TYPE_CHECKING:  # imported where used: crashfmu --version needs no numpy
     from ..closed_form import Inversion
+    from ..harness import Metric
 
 __all__ = ["add_invert_parser", "add_parsers"]
 
@@ -130,7 +131,20 @@ def _progress_bar(enabled: bool, stop: float) -> Iterator[Callable[[float], None
         yield update
 
 
+def _max_abs(metric: Metric) -> str:
+    """The largest absolute error as printed: at round-off (its relative error below
+    ``ROUND_OFF``), a bound of one digit rounded up, ``ROUND_OFF`` times the peak."""
+    from ..comparison import ROUND_OFF
+
+    if not metric.max_rel < ROUND_OFF or metric.max_abs == 0.0:
+        return f"{metric.max_abs:.3e}"
+    bound = ROUND_OFF * metric.max_abs / metric.max_rel  # ROUND_OFF x the reference's peak
+    exponent = math.floor(math.log10(bound))
+    return f"< {math.ceil(bound / 10.0 ** exponent - 1e-9)}e{exponent}"
+
+
 def _compare(args: argparse.Namespace) -> int:
+    from ..comparison import as_bound
     from ..harness import SECONDS_PER_STEP, comparison_steps, write_comparison
     from ..harness import run_comparison as run
     from ..project import ensure_fmus
@@ -161,9 +175,10 @@ def _compare(args: argparse.Namespace) -> int:
           f"stop {_time(comparison.stop_time)}, {samples} samples")
     print(f"  {'pair':<26} {'signal':<6} {'R^2 (Eq 10)':>12} {'1 - R^2':>9} "
           f"{'max |error|':>12} {'unit':<5} {'max rel':>9}")
-    for m in comparison.metrics:
+    for m in comparison.metrics:  # round-off as bounds: the same on every machine
         print(f"  {m.first + ' vs ' + m.second:<26} {m.signal:<6} {m.r2:12.9f} "
-              f"{m.one_minus_r2:9.1e} {m.max_abs:12.3e} {m.unit:<5} {m.max_rel:9.2e}")
+              f"{as_bound(m.one_minus_r2):>9} {_max_abs(m):>12} {m.unit:<5} "
+              f"{as_bound(m.max_rel, spec='.2e'):>9}")
     if comparison.gravity is not None:
         gap = comparison.gravity
         print("  the paper's Eqs 11-12 (as printed) vs the exact solution with gravity:")
