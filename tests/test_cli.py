@@ -107,3 +107,53 @@ def test_measured_trace_is_labelled_with_its_filter() -> None:
     assert measured_label("none (unfiltered, as the file states)") == "measured, unfiltered"
     assert measured_label("none (as read; the file does not say whether it was filtered)"
                           ) == "measured, as read"
+
+
+# -- round-off printed as bounds (issue 27: the same output on every machine) ----------------
+
+def test_an_agreement_at_round_off_prints_as_a_bound() -> None:
+    from crashfmu.comparison import ROUND_OFF, as_bound
+
+    # The two figures one fresh clone and another printed for the same pair and signal
+    # (6.6e-30 and 4.3e-29; 7.9e-15 and 1.3e-14) print alike; a real difference keeps its
+    # digits, and NaN (nothing to compare) stays NaN.
+    assert as_bound(6.6e-30) == as_bound(4.3e-29) == "< 1e-12"
+    assert as_bound(7.9e-15) == as_bound(1.3e-14) == "< 1e-12"
+    assert as_bound(2.6e-4) == "2.6e-04"
+    assert as_bound(ROUND_OFF) == "1.0e-12"
+    assert as_bound(float("nan")) == "nan"
+
+
+@pytest.mark.slow
+def test_compare_prints_round_off_as_bounds(crashpulse: Path, tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import re
+
+    # The paper's vehicle: the three computations are exact, so every relative error and
+    # 1 - R^2 is round-off; what is printed must hold no round-off digits (an exponent of
+    # -13 or below, but in a bound), and compare.json keeps the exact figures.
+    assert main(["compare", "--fmu", str(crashpulse), "--out", str(tmp_path)]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if " vs " in line]
+    assert len(rows) == 12  # three pairs, four signals
+    for row in rows:
+        digits = re.sub(r"< \S+", "", row)  # the bounds apart: they are not round-off
+        assert not re.search(r"e-(1[3-9]|[2-9]\d)", digits), row
+        assert row.count("< 1e-12") == 2, row  # 1 - R^2 and the max relative error
+        assert re.search(r"< \de-1[0-9] ", row), row  # the absolute error's bound
+    saved = json.loads((tmp_path / "compare.json").read_text())
+    assert "e-" in json.dumps(saved)
+
+
+def test_build_help_names_every_model_and_system() -> None:
+    import argparse
+
+    from crashfmu.cli import build_parser
+    from crashfmu.registry import MODELS, system_sources
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    action = next(a for a in sub._choices_actions if a.dest == "build")
+    # From the registry, so it stays true when a model or a system is added.
+    assert action.help is not None
+    for name in [*MODELS, *(p.stem for p in system_sources())]:
+        assert name in action.help, name

@@ -433,3 +433,25 @@ def test_a_system_of_other_columns_runs_and_says_why_it_has_no_figure(
     assert "no figure: it draws a belted occupant's columns" in printed
     assert (tmp_path / "run" / "SprungOccupant.csv").is_file()
     assert not (tmp_path / "run" / "SprungOccupant.png").exists()
+
+
+def test_the_architecture_page_names_every_module_in_its_layer() -> None:
+    # docs/architecture.md's table of layers is for people; LAYERS and the source tree are
+    # the source: each row names the packages and modules of its layer, every module of
+    # src/crashfmu in the row of its layer (a module added without a word there fails).
+    page = (Path(__file__).parents[1] / "docs" / "architecture.md").read_text(encoding="utf-8")
+    rows = {int(line.split("|")[1].split()[0]): line for line in page.splitlines()
+            if line.startswith("| ") and line.split("|")[1].strip()[:1].isdigit()}
+    assert sorted(rows) == list(range(len(LAYERS)))
+    missing = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).with_suffix("")
+        if rel.name in ("__init__", "__main__") and len(rel.parts) == 1:
+            continue
+        module = ".".join(["crashfmu", *(p for p in rel.parts if p not in ("__init__",
+                                                                           "__main__"))])
+        named = [part for part in rel.parts if part not in ("__init__", "__main__")]
+        row = rows[_layer(module)]
+        missing += [f"{'.'.join(rel.parts)} (layer {_layer(module)})" for part in named
+                    if f"`{part}`" not in row]
+    assert missing == []

@@ -308,8 +308,12 @@ def add_parsers(sub: Any) -> None:
                       help=VELOCITY_UNIT_HELP)
     demo.set_defaults(run=_demo)
 
-    build = sub.add_parser("build", help="build the project's FMUs (CrashPulse, Occupant, "
-                                         "Belt) and its systems (.ssp)")
+    from ..registry import MODELS, system_sources
+
+    # Both lists from the registry, so that the help names what a build writes.
+    build = sub.add_parser("build", help=f"build the project's FMUs ({', '.join(MODELS)}) "
+                                         f"and its systems as .ssp "
+                                         f"({', '.join(p.stem for p in system_sources())})")
     build.add_argument("--out", default="build", metavar="DIR",
                        help="folder to write the .fmu and .ssp files into (default: ./build)")
     build.add_argument("--backend", choices=("python", "c"), default="python",
