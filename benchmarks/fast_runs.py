@@ -18,7 +18,7 @@ timing), on the project's native builds of this checkout:
 5. a system study of 2,000 cases on a LocalCluster of 2 workers (goal >= 300 cases/s);
 6. ``crashfmu system ... --json`` wall time in a fresh process (goal <= 0.5 s).
 
-    .venv/bin/python benchmarks/fast_runs.py [--rounds 7] [--cases 2000]
+    .venv/bin/python benchmarks/fast_runs.py [--rounds 7] [--cases 2000] [--smoke]
 """
 
 from __future__ import annotations
@@ -55,7 +55,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--cases", type=int, default=2000)
+    parser.add_argument("--smoke", action="store_true",
+                        help="one round, a study of 20 cases, one --json run: checks that "
+                             "it runs; figures mean nothing")
     args = parser.parse_args()
+    if args.smoke:
+        args.rounds, args.cases = 1, 20
 
     from fmpy import simulate_fmu
 
@@ -142,13 +147,14 @@ def main() -> None:
               f"the run loop's run is the 'C master, open instances (resolved)' row")
 
         walls, cpus = [], []
-        for _ in range(5):
+        json_runs = 1 if args.smoke else 5
+        for _ in range(json_runs):
             wall, cpu = json_run(ssp, out / "json")
             walls.append(wall)
             cpus.append(cpu)
         print(f"crashfmu system BeltedOccupantTwoWay.ssp --json: {statistics.median(walls):.2f}"
-              f" s wall, {statistics.median(cpus):.2f} s CPU, median of 5 (goal <= 0.5 s "
-              f"wall)")
+              f" s wall, {statistics.median(cpus):.2f} s CPU, median of {json_runs} (goal "
+              f"<= 0.5 s wall)")
 
 
 def from_ssp(ssp: Path, recorded: object) -> object:
@@ -188,14 +194,15 @@ def system_study(out: Path, cases: int) -> tuple[float, float, float, float, flo
                        progress=lambda done, _total, _s: marks.append(
                            (done, time.perf_counter())))
     seconds = time.perf_counter() - start
-    failed = [m for m in result.table.column("status").to_pylist() if m != "ok"]
+    table = result.table(["status", "seconds"])  # a method: the results read from disk
+    failed = [m for m in table.column("status").to_pylist() if m != "ok"]
     if failed:
         raise SystemExit(f"{len(failed)} cases failed")
     # Once both workers run: from the first stored batch to the last.
     (first, t_first), (last, t_last) = marks[0], marks[-1]
     steady = (last - first) / (t_last - t_first) if t_last > t_first else float("nan")
-    per_case = float(np.mean(result.table.column("seconds").to_numpy()))
-    return result.table.num_rows / seconds, seconds, steady, t_first - start, per_case
+    per_case = float(np.mean(table.column("seconds").to_numpy()))
+    return table.num_rows / seconds, seconds, steady, t_first - start, per_case
 
 
 def json_run(ssp: Path, out: Path) -> tuple[float, float]:

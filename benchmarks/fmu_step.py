@@ -11,7 +11,7 @@ FMU, all outputs read. Also reported: the wall time of a whole 0.12 s crash thro
 pythonfmu build, through fmpy (goal: doStep alone at least 2x cheaper) and in the C host
 of the tests (goal: native at most 200 ns a step with all outputs read).
 
-    .venv/bin/python benchmarks/fmu_step.py [--rounds 15]
+    .venv/bin/python benchmarks/fmu_step.py [--rounds 15] [--smoke]
 """
 
 from __future__ import annotations
@@ -76,7 +76,12 @@ def time_run(slave: FMU2Slave, reals: list[int], integers: list[int], h: float) 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--smoke", action="store_true",
+                        help="one round, a short C-host run: checks that it runs; figures "
+                             "mean nothing")
     args = parser.parse_args()
+    if args.smoke:
+        args.rounds = 1
     with tempfile.TemporaryDirectory() as tmp:
         crash_fmu = build_fmu("CrashPulse", Path(tmp))
         trivial_fmu = build_trivial(Path(tmp))
@@ -106,14 +111,14 @@ def main() -> None:
         vehicle = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
         for h in (1e-5, 1e-3):
             runs = []
-            for _ in range(3):
+            for _ in range(1 if args.smoke else 3):
                 start = time.perf_counter()
                 simulate_crashpulse(crash_fmu, vehicle, stop_time=0.12, step=h)
                 runs.append(time.perf_counter() - start)
             print(f"  0.12 s crash through fmpy.simulate_fmu at h = {h:g} s: "
                   f"{statistics.median(runs) * 1e3:7.1f} ms wall ({round(0.12 / h)} steps)")
         compare_builds(crash_fmu, build_native("CrashPulse", Path(tmp) / "native"),
-                       Path(tmp), args.rounds)
+                       Path(tmp), args.rounds, host_steps=1200 if args.smoke else 120_000)
 
 
 def time_do_step(slave: FMU2Slave, h: float) -> float:
@@ -130,23 +135,25 @@ def time_do_step(slave: FMU2Slave, h: float) -> float:
     return (time.perf_counter() - start) / STEPS
 
 
-def c_host_ns_per_step(fmu: Path, work: Path, host: Path, env: dict[str, str]) -> float:
+def c_host_ns_per_step(fmu: Path, work: Path, host: Path, env: dict[str, str],
+                       steps: int = 120_000) -> float:
     """ns per step in the C host of the tests: doStep, one getReal of the five Real
-    outputs, one getInteger of phase; 120,000 steps of 1e-6 s (one crash)."""
+    outputs, one getInteger of phase; ``steps`` steps of 1e-6 s (120,000: one crash)."""
     folder = work / f"unzipped-{fmu.parent.name}"
     with zipfile.ZipFile(fmu) as archive:
         archive.extractall(folder)
     md = read_model_description(str(fmu))
     refs = {v.name: str(v.valueReference) for v in md.modelVariables}
     done = subprocess.run([str(host), str(folder / "binaries" / "linux64" / "CrashPulse.so"),
-                           md.guid, "1e-6", "120000", "-time",
+                           md.guid, "1e-6", str(steps), "-time",
                            ",".join(refs[n] for n in ("x", "v", "a", "crush", "F")),
                            refs["phase"]], env=env, capture_output=True, text=True,
                           check=True)
     return float(done.stdout.strip())
 
 
-def compare_builds(python_fmu: Path, native_fmu: Path, work: Path, rounds: int) -> None:
+def compare_builds(python_fmu: Path, native_fmu: Path, work: Path, rounds: int,
+                   host_steps: int = 120_000) -> None:
     """The native build against the pythonfmu build, through fmpy and in a C host."""
     reals, integers = ["x", "v", "a", "crush", "F"], ["phase"]
     slaves = {"pythonfmu": open_slave(python_fmu, reals, integers),
@@ -171,15 +178,16 @@ def compare_builds(python_fmu: Path, native_fmu: Path, work: Path, rounds: int) 
                     str(HERE.parent / "tests" / "c_host" / "fmi2_host.c"), "-ldl", "-o",
                     str(host)], check=True, capture_output=True)
     native = statistics.median(c_host_ns_per_step(native_fmu, work, host,
-                                                  {"PATH": os.defpath}) for _ in range(5))
+                                                  {"PATH": os.defpath}, host_steps)
+                               for _ in range(5))
     libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var(
         "INSTSONAME")
     python_env = {"PATH": os.defpath, "LD_PRELOAD": str(libpython),
                   "PYTHONHOME": sys.base_prefix}
-    python = statistics.median(c_host_ns_per_step(python_fmu, work, host, python_env)
-                               for _ in range(3))
-    print("in the C host of the tests (doStep + getReal of 5 + getInteger per step, "
-          "120,000 steps of 1e-6 s; goal: native <= 200 ns)")
+    python = statistics.median(c_host_ns_per_step(python_fmu, work, host, python_env,
+                                                  host_steps) for _ in range(3))
+    print(f"in the C host of the tests (doStep + getReal of 5 + getInteger per step, "
+          f"{host_steps:,} steps of 1e-6 s; goal: native <= 200 ns)")
     print(f"  native C build     {native:9.1f} ns/step (no Python in the process)")
     print(f"  pythonfmu build    {python:9.1f} ns/step (libpython preloaded): "
           f"{python / native:6.0f} x the native")

@@ -1,4 +1,8 @@
-"""Run every benchmark in this folder, one after the other (figures for the notes)."""
+"""Run every benchmark in this folder, one after the other (figures for the notes).
+
+Arguments are given to every benchmark: ``./dev.sh bench --smoke`` runs each at a tiny size
+(what the tests' smoke run does, one benchmark at a time).
+"""
 
 from __future__ import annotations
 
@@ -9,8 +13,9 @@ from pathlib import Path
 HERE = Path(__file__).parent
 
 if __name__ == "__main__":
+    arguments = sys.argv[1:]
     for script in sorted(HERE.glob("*.py")):
         if script.name != Path(__file__).name:
             print(f"== {script.name}", flush=True)
-            sys.argv = [str(script)]
+            sys.argv = [str(script), *arguments]
             runpy.run_path(str(script), run_name="__main__")

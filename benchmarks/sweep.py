@@ -11,7 +11,7 @@
    the chunk, not the study), and a study of 1e8 cases refused without --max-cases (goal
    < 1 s, with nothing written).
 
-    .venv/bin/python benchmarks/sweep.py [--cases 2000] [--only-cli]
+    .venv/bin/python benchmarks/sweep.py [--cases 2000] [--only-cli] [--smoke]
 """
 
 from __future__ import annotations
@@ -56,10 +56,18 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=2000)
     parser.add_argument("--only-cli", action="store_true",
                         help="only part 3: crashfmu sweep at 1e7 and 1e8 cases")
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes (40 FMU cases, 1e4 closed-form cases, crashfmu "
+                             "sweep at 1e4 and 1e5): checks that it runs; figures mean "
+                             "nothing")
     args = parser.parse_args()
+    # Closed-form sizes as (speeds, es): 1e6 cases, and crashfmu sweep's 1e6 and 1e7.
+    direct, cli = (1000, 1000), ((1000, 1000), (10_000, 1000))
+    if args.smoke:
+        args.cases, direct, cli = 40, (100, 100), ((100, 100), (1000, 100))
     if args.only_cli:
         with tempfile.TemporaryDirectory() as tmp:
-            command_line(Path(tmp))
+            command_line(Path(tmp), cli)
         return
     metrics = ["peak_deceleration", "t_max", "delta_v", "olc"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -94,16 +102,17 @@ def main() -> None:
                   f"worker-case {workers / rate / bare:4.2f})")
         print(f"  2 workers / 1 worker throughput: {rates[2] / rates[1]:4.2f} x")
 
-        direct = study_file(folder, "direct", "closed-form",
-                            ["peak_deceleration", "t_max", "t_end", "C", "delta_v"], 1000, 1000)
+        direct_file = study_file(folder, "direct", "closed-form",
+                                 ["peak_deceleration", "t_max", "t_end", "C", "delta_v"],
+                                 *direct)
         start = time.perf_counter()
-        result = run_study(load_study(direct), folder / "out-direct", workers=1,
+        result = run_study(load_study(direct_file), folder / "out-direct", workers=1,
                            batch_size=200_000)
         elapsed = time.perf_counter() - start
         print(f"closed form, {result.computed} cases, direct quantities, 1 worker: "
               f"{result.computed / elapsed:10.0f} cases/s ({elapsed:.1f} s, study file "
               f"to Parquet)")
-        columns, why = load_study(direct).columns()
+        columns, why = load_study(direct_file).columns()
         start = time.perf_counter()
         case_ids(columns)
         evaluate_columns(columns, why, ["peak_deceleration", "t_max", "t_end", "C",
@@ -118,7 +127,7 @@ def main() -> None:
         elapsed = time.perf_counter() - start
         print(f"closed form, {result.computed} cases, with the OLC (histories at 1e-5 s), "
               f"1 worker: {result.computed / elapsed:10.1f} cases/s")
-        command_line(folder)
+        command_line(folder, cli)
 
 
 #: ``crashfmu sweep ARGS`` in a process of its own that says, last on stderr, its CPU time
@@ -148,13 +157,15 @@ def _run(command: list[str]) -> tuple[float, int, str, float]:
             int(last.split()[-1]) / 1024)
 
 
-def command_line(folder: Path) -> None:
-    """Part 3: ``crashfmu sweep`` end to end, from its start to its exit."""
+def command_line(folder: Path, sizes: tuple[tuple[int, int], ...]) -> None:
+    """Part 3: ``crashfmu sweep`` end to end, from its start to its exit, on closed-form
+    studies of ``sizes`` (speeds, es) cases (1e6 and 1e7 for the figures)."""
     sweep = [sys.executable, "-c", _SWEEP, "sweep"]
     metrics = ["peak_deceleration", "t_max", "t_end", "C", "delta_v"]
     # 1e6 beside 1e7: memory bounded by the chunk gives the same peak for both.
-    for cases, speeds in ((1e6, 1000), (1e7, 10_000)):
-        big = study_file(folder, f"direct-{cases:.0e}", "closed-form", metrics, speeds, 1000)
+    for speeds, es in sizes:
+        cases = float(speeds * es)
+        big = study_file(folder, f"direct-{cases:.0e}", "closed-form", metrics, speeds, es)
         out = folder / f"out-{cases:.0e}"
         seconds, status, err, peak = _run([*sweep, str(big), "--out", str(out), "--json"])
         assert status == 0, err

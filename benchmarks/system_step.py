@@ -10,7 +10,7 @@ monolithic model, side by side in one run.
    against the monolithic solve_ivp model, for the bound (load-limited) system and for a
    stiffer belt without limiter.
 
-    .venv/bin/python benchmarks/system_step.py [--rounds 5]
+    .venv/bin/python benchmarks/system_step.py [--rounds 5] [--smoke]
 """
 
 from __future__ import annotations
@@ -70,7 +70,13 @@ def peaks(run: np.ndarray) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--smoke", action="store_true",
+                        help="one round, the two coarsest steps: checks that it runs; "
+                             "figures mean nothing")
     args = parser.parse_args()
+    if args.smoke:
+        args.rounds = 1
+    steps = (1e-3, 3e-4) if args.smoke else (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         build_all(out)
@@ -107,7 +113,7 @@ def main() -> None:
                 params = (CrashParameters(**case.bound("vehicle")),
                           OccupantParameters(**case.bound("occupant")),
                           BeltParameters(**case.bound("belt")))
-                for step in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5):
+                for step in steps:
                     errors = []
                     for scheme in ("jacobi", "resolved"):
                         run = run_fmpy(case, fmus, step=step, stop=STOP, scheme=scheme)

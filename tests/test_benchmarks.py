@@ -1,0 +1,43 @@
+"""Every benchmark runs: each at a tiny size (its ``--smoke``), as ``./dev.sh bench`` runs it.
+
+The figures of a smoke run mean nothing (one round, a few cases); what is checked is that
+each script runs to its end on this checkout, so that ``./dev.sh bench`` is not found
+broken when someone needs its figures.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARKS = sorted(p.name for p in (ROOT / "benchmarks").glob("*.py") if p.name != "run_all.py")
+#: What each prints last (in its last three lines): seen, the script ran to its end.
+LAST = {
+    "closed_form.py": "x numpy.sin",
+    "fast_runs.py": "crashfmu system BeltedOccupantTwoWay.ssp --json:",
+    "fmu_step.py": "pythonfmu build",
+    "sweep.py": "crashfmu sweep, 1e8 cases, no --max-cases: refused",
+    "system_step.py": "stiffer, no limiter",
+}
+
+
+def test_every_benchmark_has_a_smoke_run_and_is_listed() -> None:
+    assert sorted(LAST) == BENCHMARKS
+    listed = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
+    for name in BENCHMARKS:
+        assert f"`benchmarks/{name}`" in listed, name
+        assert "--smoke" in (ROOT / "benchmarks" / name).read_text(encoding="utf-8"), name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", BENCHMARKS)
+def test_a_benchmark_runs_at_a_tiny_size(name: str, tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), "--smoke"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=900,
+                          check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert LAST[name] in "\n".join(done.stdout.strip().splitlines()[-3:]), done.stdout[-1000:]
