@@ -703,8 +703,9 @@ def test_the_shipped_binaries_are_stripped(unpacked: dict[str, Path]) -> None:
 
 
 def _readme_compile_line() -> str:
-    """The compile line of the README's platform table (the row for other platforms)."""
-    readme = (HERE.parent / "README.md").read_text()
+    """The compile line of the platform table in docs/builds.md (the row for other
+    platforms), where the README sends a user who builds for another host."""
+    readme = (HERE.parent / "docs" / "builds.md").read_text()
     row = next(line for line in readme.splitlines() if line.startswith("| darwin64"))
     lines = [c for c in re.findall(r"`([^`]*)`", row) if c.startswith("cc ")]
     assert len(lines) == 1, lines

@@ -53,9 +53,10 @@ def _crashfmu(*args: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.slow
 def test_readme_pulse_commands_run_on_the_shipped_samples(tmp_path: Path) -> None:
-    """The README's measured-pulse commands, on the synthetic samples, give back the closed
-    form that made them (examples/pulses/make_samples.py): 1650 kg, 56 km/h, 700 mm, 0.12."""
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    """The measured-pulse commands of docs/cli.md (moved there from the README), on the
+    synthetic samples, give back the closed form that made them
+    (examples/pulses/make_samples.py): 1650 kg, 56 km/h, 700 mm, 0.12."""
+    readme = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
     csv_cmd = "crashfmu metrics examples/pulses/synthetic_56kmh.csv --speed 56km/h --cfc 60"
     mme_cmd = "crashfmu metrics examples/pulses/SYNTH56/ --cfc 60 --json"
     inv_cmd = "crashfmu invert --pulse examples/pulses/SYNTH56/ --cfc 60 --plot inversion.png"

@@ -334,13 +334,14 @@ def test_one_version_for_the_package_the_wheel_and_every_fmu(fmu_dir: Path) -> N
         assert root.get("version") == version("crashfmu"), name
 
 
-def test_the_readme_table_of_crashpulse_says_what_its_spec_says() -> None:
-    # The README's interface table is for people; the spec is the source: every name,
+def test_the_docs_table_of_crashpulse_says_what_its_spec_says() -> None:
+    # The docs' interface table is for people; the spec is the source: every name,
     # causality, unit and default of the table must be the spec's, and no variable of the
     # spec's public interface may be missing from it.
     from crashfmu.model import parameters as crashpulse
 
-    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    # (The table moved from the README to docs/library.md, with this test.)
+    readme = (Path(__file__).parents[1] / "docs" / "library.md").read_text(encoding="utf-8")
     rows = [line.split("|")[1:-1] for line in readme.splitlines()
             if line.startswith("| `") and "|" in line[3:]]
     table: dict[str, tuple[str, str, str]] = {}
