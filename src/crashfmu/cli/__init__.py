@@ -9,13 +9,13 @@ own (``crash``: invert, compare, demo, build; ``pulse``: metrics and invert --pu
 from __future__ import annotations
 
 import argparse
+import difflib
 import re
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from ..model import __version__
-from ..model.spec import close_match
 from ..units import is_unit
 from . import crash, fetch, pulse, sweep, system
 from .common import parameters_from_args, quantity
@@ -61,12 +61,15 @@ def _unrecognized(parser: argparse.ArgumentParser, argv: list[str], extras: list
 def _did_you_mean(parser: argparse.ArgumentParser, extras: list[str]) -> str:
     """``"; did you mean --speed?"`` for the first unknown option (``--speeed`` or
     ``--speeed=50km/h``) that is close to one of the parser's own, else ""."""
-    options = [o for o in parser._option_string_actions if o.startswith("--")]
+    # Matched without the dashes, which every long option shares: with them, --bogus
+    # looks like --out.
+    options = [o[2:] for o in parser._option_string_actions if o.startswith("--")]
     for extra in extras:
         if extra.startswith("--"):
-            hint = close_match(extra.partition("=")[0], options)
-            if hint:
-                return hint
+            found = difflib.get_close_matches(extra[2:].partition("=")[0], options, n=1,
+                                              cutoff=0.6)
+            if found:
+                return f"; did you mean --{found[0]}?"
     return ""
 
 
