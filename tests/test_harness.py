@@ -123,10 +123,12 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     r2_rows = [line.split() for line in text.splitlines() if line.strip().startswith(pairs)]
     assert len(r2_rows) == 36  # three pairs x four signals in each of three cases
     for row in r2_rows:
-        r2 = float(row[-3])
+        r2 = float(row[row.index("vs") + 3])  # pair (2 or 3 words), vs, ..., signal, R^2
         # Exact stepper, closed form and solve_ivp at rtol 1e-12 agree to ~1e-13 of the
-        # peak; R^2 then differs from 1 by its square, far below 1e-12.
+        # peak; R^2 then differs from 1 by its square, far below 1e-12: both 1 - R^2 and
+        # the relative error print as the bound of round-off.
         assert r2 > 1 - 1e-12, row
+        assert " ".join(row).endswith("< 1e-12 < 1e-12"), row
     assert "largest gap over the paper's window" in text
     # Metrics for every case; the vehicle's OLC is the paper pulse's, ~28.07 g.
     olcs = [line.split() for line in text.splitlines() if line.split()[:1] == ["olc"]]

@@ -1,6 +1,6 @@
 """The comparison harness: the FMU against the closed form and an independent integration.
 
-Three computations of the same crash (see the README's "Verification"):
+Three computations of the same crash (see "Verification" in docs/library.md):
 
 * ``FMU``: CrashPulse.fmu stepped by fmpy, the FMU's own dynamics;
 * ``closed form``: the paper's inversion (with g != 0, the exact closed form with gravity,

@@ -240,7 +240,7 @@ _EXAMPLES = (("studies", "", "studies"), ("examples", "pulses", "examples/pulses
 
 def _examples(args: argparse.Namespace) -> int:
     """Write the shipped studies and sample pulses into a folder (from the checkout, or
-    from their copies inside the installed wheel), so that the README's commands that
+    from their copies inside the installed wheel), so that the docs' commands that
     name them run after a ``pip install``. A file already there is kept, and said."""
     import shutil
 
@@ -327,7 +327,7 @@ def add_parsers(sub: Any) -> None:
 
     examples = sub.add_parser("examples", help="write the shipped studies (studies/) and "
                                                "sample pulses (examples/pulses/) into a "
-                                               "folder, for the README's commands")
+                                               "folder, for the commands of the docs")
     examples.add_argument("--out", default=".", metavar="DIR",
                           help="folder to write studies/ and examples/pulses/ into "
                                "(default: the current folder); files already there are "
