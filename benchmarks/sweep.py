@@ -58,13 +58,13 @@ def main() -> None:
                         help="only part 3: crashfmu sweep at 1e7 and 1e8 cases")
     parser.add_argument("--smoke", action="store_true",
                         help="tiny sizes (40 FMU cases, 1e4 closed-form cases, crashfmu "
-                             "sweep at 1e4 and 1e5): checks that it runs; figures mean "
-                             "nothing")
+                             "sweep at 1e4): checks that it runs; figures mean nothing")
     args = parser.parse_args()
     # Closed-form sizes as (speeds, es): 1e6 cases, and crashfmu sweep's 1e6 and 1e7.
-    direct, cli = (1000, 1000), ((1000, 1000), (10_000, 1000))
+    direct = (1000, 1000)
+    cli: tuple[tuple[int, int], ...] = ((1000, 1000), (10_000, 1000))
     if args.smoke:
-        args.cases, direct, cli = 40, (100, 100), ((100, 100), (1000, 100))
+        args.cases, direct, cli = 40, (100, 100), ((100, 100),)
     if args.only_cli:
         with tempfile.TemporaryDirectory() as tmp:
             command_line(Path(tmp), cli)
