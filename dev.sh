@@ -3,6 +3,7 @@
 # virtual environment (.venv) first, so a fresh clone needs nothing but Python 3.11.
 #   ./dev.sh demo      the main job: see the whole thing work (writes to ./out)
 #   ./dev.sh test      the whole test suite (--fast: only the tests not marked slow)
+#   ./dev.sh test-lowest  the fast tier on the lowest dependency versions pyproject allows
 #   ./dev.sh bench     the benchmarks (slow; figures for the notes)
 #   ./dev.sh sweep S   a pulse study, e.g. ./dev.sh sweep studies/restitution_over_speed.toml
 set -euo pipefail
@@ -42,8 +43,22 @@ case "${1:-}" in
     test)  venv; pyisomme_venv; shift
            if [ "${1:-}" = "--fast" ]; then shift; set -- -m "not slow" "$@"; fi
            exec .venv/bin/python -m pytest "$@" ;;
+    test-lowest)
+           # A venv of its own with every runtime dependency at its lowest allowed version
+           # (.ci/lowest-versions.txt); the code-quality test is left out, since ruff and
+           # mypy judge the code against the newest stubs, not the oldest runtime.
+           stamp=.venv-lowest/.installed
+           if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ .ci/lowest-versions.txt -nt "$stamp" ]; then
+               rm -rf .venv-lowest
+               "$PYTHON" -m venv .venv-lowest
+               .venv-lowest/bin/python -m pip install --quiet --upgrade pip
+               .venv-lowest/bin/python -m pip install --quiet -c .ci/lowest-versions.txt -e '.[test]'
+               touch "$stamp"
+           fi
+           shift
+           exec .venv-lowest/bin/python -m pytest -m "not slow" --deselect tests/test_quality.py "$@" ;;
     bench) venv; shift; exec .venv/bin/python benchmarks/run_all.py "$@" ;;
     sweep) venv; shift; exec .venv/bin/crashfmu sweep "$@" ;;
-    *) echo "usage: ./dev.sh demo | test [--fast] | bench | sweep STUDY.toml  [extra arguments]" >&2
+    *) echo "usage: ./dev.sh demo | test [--fast] | test-lowest | bench | sweep STUDY.toml  [extra arguments]" >&2
        exit 2 ;;
 esac

@@ -712,9 +712,9 @@ def _readme_compile_line() -> str:
     return lines[0]
 
 
-def test_the_readmes_compile_line_builds_a_working_library(unpacked: dict[str, Path],
+def test_the_documented_compile_line_builds_a_working_library(unpacked: dict[str, Path],
                                                            tmp_path: Path) -> None:
-    # The line exactly as the README gives it (with <model> filled in), run in each
+    # The line exactly as docs/builds.md gives it (with <model> filled in), run in each
     # extracted FMU with its binaries removed: it compiles what buildDescription.xml lists,
     # and the library it makes loads and runs (the pair probe checks each model's outputs
     # against its own closed form).
