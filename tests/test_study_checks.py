@@ -169,3 +169,120 @@ def test_a_study_over_the_limit_is_refused_with_its_count_and_size(
     err = _refused(tmp_path, capsys, body)
     assert "100,000,000 cases (about 7.2 GB of results) is more than the limit of " \
            "10,000,000; give --max-cases 100000000" in err, err
+
+
+# -- a grid counted before it is laid out, a run's steps capped, files that are no study ---
+
+def test_a_huge_steps_is_refused_from_its_count_naming_the_key(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import time
+
+    # steps = 2e8 was laid out first (51 s, 9.4 GB) and refused by its size after.
+    body = CLOSED.replace("[10.0, 12.0]", "{ from = 5.0, to = 20.0, steps = 200000000 }")
+    started = time.perf_counter()
+    err = _refused(tmp_path, capsys, body)
+    # 5 s: counting needs no value laid out (well under a second here); laying out 2e8
+    # values took 51 s.
+    assert time.perf_counter() - started < 5.0
+    # 56 bytes a case: the id, mass, speed, 2 metrics and the seconds at 8 bytes, and 8
+    # for the status and message codes.
+    assert "[vary] speed.steps: 200,000,000 cases (about 11.2 GB of results) is more than " \
+           "the limit of 10,000,000; give --max-cases 200000000" in err, err
+
+
+def test_a_steps_beyond_memory_names_the_file_and_the_key(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # steps = 1e20 said only "Maximum allowed size exceeded".
+    body = CLOSED.replace("[10.0, 12.0]",
+                          "{ from = 5.0, to = 20.0, steps = 100000000000000000000 }")
+    err = _refused(tmp_path, capsys, body)
+    assert "[vary] speed.steps: 100,000,000,000,000,000,000 cases" in err, err
+    # Allowed by --max-cases, it is still refused in one line naming the key, not laid out.
+    path = tmp_path / "study.toml"
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"),
+                 "--max-cases", str(10**20)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: [vary] speed.steps: 100,000,000,000,000,000,000 values do not fit in " \
+           f"this machine's memory; give fewer steps" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_run_of_more_steps_than_crashfmu_system_allows_is_refused_naming_the_keys(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu.systems.master import MAX_STEPS_PER_RUN, _steps
+
+    # stop = 100 s at 1e-5 s: 1e7 steps, 2.7 GB a case; it was accepted.
+    err = _refused(tmp_path, capsys, PULSE.replace("[fixed]", "stop = 100.0\nstep = 1e-5\n"
+                                                              "[fixed]"))
+    assert "step: stop / step = 100 s / 1e-05 s is 10,000,000 steps a run, more than the " \
+           "5,000,000 a run may take; give a larger step or a shorter stop" in err, err
+    # The same cap as a system's run (one constant), which refuses 1e7 steps too.
+    assert MAX_STEPS_PER_RUN == 5_000_000
+    with pytest.raises(ValueError, match="between 1 and 5,000,000"):
+        _steps(1e-5, 100.0)
+    # A system's own stop (0.15 s) at a step of 1e-8 s: 1.5e7 steps.
+    err = _refused(tmp_path, capsys, SYSTEM.replace("[vary]", "step = 1e-8\n[vary]"))
+    assert "step: stop (the system's 0.15 s) / step = 0.15 s / 1e-08 s is 15,000,000 " \
+           "steps a run" in err, err
+    # At the cap itself a study is accepted.
+    path = tmp_path / "edge.toml"
+    path.write_text(PULSE.replace("[fixed]", "stop = 50.0\nstep = 1e-5\n[fixed]"))
+    assert load_study(path).stop == 50.0
+
+
+def test_a_binary_file_given_as_the_study_says_what_a_study_is(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import zipfile
+
+    # An .ssp given as the study printed a raw UTF-8 decoding error.
+    path = tmp_path / "study.toml"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("SystemStructure.ssd", "<ssd/>" * 50)
+        archive.writestr("resources/x.fmu", bytes(range(256)) * 4, zipfile.ZIP_DEFLATED)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"crashfmu sweep: {path}: is a zip archive (an .ssp or .fmu?), not a study "
+                   f"file; a study is a TOML text file (see docs/studies.md), and it names "
+                   f"the system it runs in its model key, e.g. model = "
+                   f"\"BeltedOccupantTwoWay.ssp\"\n")
+    assert "codec" not in err
+    assert not out.exists()
+    path.write_bytes(b"model = \"CrashPulse\"\n\xff\xfe\n")
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    assert "is not UTF-8 text, not a study file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("body", "said"), [
+    # 1e4-deep arrays: a RecursionError traceback out of tomllib.
+    ("metrics = " + "[" * 10_000 + "]" * 10_000 + "\n",
+     "not a study file: its arrays or tables are nested too deeply to read"),
+    ("x = " + "{ a = " * 5_000 + "1" + " }" * 5_000 + "\n",
+     "not a study file: its arrays or tables are nested too deeply to read"),
+    # 3 MB: read whole, parsed whole (a 2 GB file took its size in memory, twice).
+    ('model = "closed-form"\n' + "# padding\n" * 300_000,
+     "is larger than a study file may be (2,000,000 bytes)"),
+])
+def test_a_file_too_large_or_too_deep_is_refused_in_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str, said: str) -> None:
+    err = _refused(tmp_path, capsys, body)
+    assert said in err, err
+
+
+def test_a_long_value_is_cut_in_the_message(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A list of 100,000 numbers given as the metrics was echoed whole: a 700 kB "line".
+    body = CLOSED.replace('["peak_deceleration", "olc"]', repr(list(range(100_000))))
+    err = _refused(tmp_path, capsys, body)
+    shown = repr(list(range(100_000)))[:60]  # the value's first 60 characters
+    assert f"metrics: {shown}...: give a list of metric names" in err, err
+    assert len(err) < 400, len(err)  # the file's path, the key and 60 characters of value
+
+
+def test_a_model_that_names_a_path_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # model is a name from the project's list, never a path: nothing outside is read.
+    outside = tmp_path / "x.ssp"
+    outside.write_bytes(b"PK")
+    err = _refused(tmp_path, capsys, PULSE.replace('"CrashPulse"', '"../x.ssp"'))
+    assert 'model: "../x.ssp" is not known; the models are CrashPulse, closed-form' in err

@@ -294,3 +294,162 @@ def test_the_summary_lines_up_and_the_figures_are_drawn(
     columns = {n: table.column(n).to_numpy() for n in ("speed", "x_max", "e", "mass")}
     clamped = load_study(study).clamped(columns)
     assert list(np.round(columns["speed"][clamped] * 3.6, 6)) == [55.0, 60.0]
+
+
+# -- --out: only crashfmu's own files are touched; damaged files are found -----------------
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_a_folder_of_the_users_files_is_refused_and_left_as_it_was(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # Its *.tmp were deleted, its results.parquet overwritten, its parts/*.parquet renamed
+    # to .corrupt, with exit 0.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "mine"
+    (out / "parts").mkdir(parents=True)
+    (out / "draft.tmp").write_text("an hour of notes")
+    (out / "results.parquet").write_bytes(b"my own results")
+    (out / "parts" / "part-1.parquet").write_bytes(b"my own part")
+    before = _files(out)
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"crashfmu sweep: {out}: holds files that are no study of crashfmu's "
+                   f"(draft.tmp, parts, results.parquet) and no study.json; give --out a new "
+                   f"or empty folder, or the folder of an earlier run of this study\n")
+    assert _files(out) == before
+    # An empty folder is a new study's.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(empty)]) == 0
+
+
+def test_only_crashfmus_own_temporaries_are_removed(tmp_path: Path) -> None:
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    (out / "results.parquet").unlink()  # as if the run had been killed before its merge
+    ours = [out / "results.parquet.tmp", out / "parts" / "part-17.tmp"]
+    theirs = [out / "draft.tmp", out / "parts" / "notes.tmp", out / "parts" / "x.parquet"]
+    for f in [*ours, *theirs]:
+        f.write_bytes(b"left here")
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    assert [f.exists() for f in ours] == [False, False]
+    assert [f.read_bytes() for f in theirs] == [b"left here"] * 3  # not read, not moved
+
+
+@pytest.mark.parametrize("name", [".lock", "study.json.tmp"])
+def test_a_link_planted_under_out_is_not_written_through(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str) -> None:
+    # .lock was opened and truncated through the link; study.json.tmp written through it.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    target = tmp_path / "elsewhere.txt"
+    target.write_text("not crashfmu's")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / name).symlink_to(target)
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"crashfmu sweep: {out / name}: is a symbolic link; crashfmu writes only "
+                   f"inside --out (remove the link, or give another --out)\n")
+    assert target.read_text() == "not crashfmu's"
+    assert sorted(p.name for p in out.iterdir()) == [name]
+
+
+def _flip_last_bytes_of(path: Path, column: str, count: int = 8) -> None:
+    """Invert the last ``count`` bytes of a column's data in a Parquet file: inside its
+    page's values, past the page header (the values of a 4-row float page are stored
+    as they are: snappy keeps so short a run literal)."""
+    meta = pq.ParquetFile(path).metadata
+    chunk = meta.row_group(0).column(meta.schema.names.index(column))
+    end = chunk.data_page_offset + chunk.total_compressed_size
+    data = bytearray(path.read_bytes())
+    for i in range(end - count, end):
+        data[i] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def test_a_part_with_flipped_bytes_is_set_aside_and_computed_again(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # 8 bytes flipped in a part gave an OLC of 3.5e-205 g on a rerun, exit 0.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0, 1600.0]"))
+    out = tmp_path / "o"
+    first = run_study(load_study(path), out, workers=1, batch_size=4)
+    expected = first.table().drop_columns(["seconds"]).to_pylist()
+    part = sorted((out / "parts").glob("*.parquet"))[1]
+    _flip_last_bytes_of(part, "olc")
+    (out / "results.parquet").unlink()
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["computed"], summary["skipped"]) == (4, 4)
+    assert part.with_suffix(".corrupt").is_file()
+    again = pq.read_table(out / "results.parquet").drop_columns(["seconds"]).to_pylist()
+    assert again == expected  # the numbers first computed, bit for bit
+
+
+def test_results_with_flipped_bytes_are_found_on_a_rerun_and_written_again(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu.studies.runner import read_results
+
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    expected = read_results(out / "results.parquet").drop_columns(["seconds"]).to_pylist()
+    _flip_last_bytes_of(out / "results.parquet", "olc")
+    with pytest.raises(OSError, match="CRC checksum verification failed"):
+        read_results(out / "results.parquet")  # never read as numbers
+    capsys.readouterr()
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"warning: {out / 'results.parquet'} cannot be read (" in err, err
+    assert (out / "results.corrupt").is_file()
+    again = read_results(out / "results.parquet").drop_columns(["seconds"]).to_pylist()
+    assert again == expected  # merged again from the parts, which were whole
+
+
+def test_an_overflowing_closed_form_case_fails_alone(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu import Inversion
+
+    # mass = 1e308 at 10 m/s: k = m v^2 / x_max^2 overflows. It aborted the study (exit 2)
+    # and left study.json, .lock and parts behind.
+    body = """
+model = "closed-form"
+metrics = ["peak_deceleration", "C"]
+[vary]
+mass = [1500.0, 1e308]
+speed = [10.0, 14.0]
+"""
+    path = _write(tmp_path, body)
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--out", str(out), "--json"]) == 3  # cases failed
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["cases"], summary["failed"]) == (4, 2)
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "failed"]
+    assert rows[2]["message"].startswith("mass = 1e+308 kg, speed = 10.0 m/s, x_max = 0.636 "
+                                         "m and e = 0.157 together give k = inf, outside "
+                                         "floating-point range")
+    good = Inversion(1500.0, np.array([10.0, 14.0]), 0.636, 0.157)
+    # The good cases are the closed form's own numbers (the same function, the same bits).
+    assert [r["C"] for r in rows[:2]] == list(good.C)
+
+
+def test_a_case_longer_than_a_run_may_be_fails_alone(tmp_path: Path) -> None:
+    from crashfmu import Inversion
+
+    # At 0.02 m/s the crash lasts about a minute: 1.5 t_end at 1e-5 s is over 8e6 samples
+    # of history (several arrays of 65 MB for one case). It fails alone, with the count.
+    body = HISTORY.format(masses="[1500.0]").replace("speed = [10.0, 14.0]",
+                                                     "speed = [10.0, 0.02]")
+    result = run_study(load_study(_write(tmp_path, body)), tmp_path / "o", workers=1)
+    rows = result.table().to_pylist()
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "failed"]
+    end = 1.5 * float(Inversion(1500.0, 0.02, 0.6, 0.2).t_end)
+    assert end / 1e-5 > 5_000_000  # the cap of crashfmu system's runs
+    assert rows[2]["message"] == (
+        f"1.5 t_end = {end:g} s at the closed form's sampling interval 1e-05 s is "
+        f"{end / 1e-5:,.0f} steps, more than the 5,000,000 a run may take; a metric of the "
+        f"history needs a shorter crash (t_end)")

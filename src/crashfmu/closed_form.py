@@ -33,7 +33,8 @@ from .model.parameters import (
 )
 from .model.spec import G_STANDARD, allowed, out_of_range_message
 
-__all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array"]
+__all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array",
+           "unrepresentable"]
 
 
 #: Units of the columns of a ``History`` record: time, then CrashPulse's outputs (their
@@ -85,6 +86,18 @@ class History:
         return out
 
 
+def unrepresentable(mass: ArrayLike, speed: ArrayLike, x_max: ArrayLike,
+                    e: ArrayLike) -> NDArray[np.bool_]:
+    """Which cases have values each allowed but together out of float range (the
+    stiffnesses k, k_unload or a frequency overflow or vanish): the cases ``Inversion``
+    refuses, found for many at once (``check_representable`` says why, for one)."""
+    with np.errstate(all="ignore"):
+        m, v, x, e = (np.asarray(a, dtype=float) for a in (mass, speed, x_max, e))
+        k_unload = m * (v / x) ** 2 / e ** 2
+        k = m * (v / x) ** 2
+        return np.asarray(~(np.isfinite(k_unload) & (k > 0) & (v / x / e > 0)))
+
+
 class Inversion(DerivedQuantities):
     """Closed-form crash course of a free frontal impact (g = 0), for one or many cases.
 
@@ -116,10 +129,7 @@ class Inversion(DerivedQuantities):
                   (("mass", mass), ("speed", speed), ("x_max", x_max), ("e", e))]
         self.mass, self.speed, self.x_max, self.e = np.broadcast_arrays(*arrays)
         self.shape: tuple[int, ...] = self.mass.shape
-        with np.errstate(all="ignore"):
-            k_unload = self.mass * (self.speed / self.x_max) ** 2 / self.e ** 2
-            k = self.mass * (self.speed / self.x_max) ** 2
-            bad = ~(np.isfinite(k_unload) & (k > 0) & (self.speed / self.x_max / self.e > 0))
+        bad = unrepresentable(self.mass, self.speed, self.x_max, self.e)
         if np.any(bad):
             i = int(np.flatnonzero(bad.ravel())[0])
             check_representable(*(float(a.ravel()[i]) for a in

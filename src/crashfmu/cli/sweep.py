@@ -41,7 +41,14 @@ def _cores() -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from ..studies.runner import MAX_CASES, StudyRunError, check_size, progress_bar, run_study
+    from ..studies.runner import (
+        MAX_CASES,
+        StudyRunError,
+        check_out,
+        check_size,
+        progress_bar,
+        run_study,
+    )
     from ..studies.study import load_study
 
     if args.workers is not None:
@@ -54,9 +61,11 @@ def _sweep(args: argparse.Namespace) -> int:
                              f"give 1 to {cores} (each worker is a process on one core)")
     if args.max_cases is not None and args.max_cases < 1:
         raise ValueError(f"--max-cases {args.max_cases}: give 1 or more")
-    study = load_study(args.study)
+    study = load_study(args.study, args.max_cases or MAX_CASES)
     check_size(study, args.max_cases or MAX_CASES)  # before any folder is made
-    out = output_folder(args.out or f"out/sweep/{Path(args.study).stem}", "--out")
+    out_path = Path(args.out or f"out/sweep/{Path(args.study).stem}")
+    check_out(out_path)  # a folder of the user's files is refused before it is touched
+    out = output_folder(str(out_path), "--out")
     quiet = args.json or not sys.stderr.isatty()
     name = f"crashfmu sweep: {args.study} ({study.model})"
 

@@ -159,6 +159,16 @@ def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[
         for i in np.flatnonzero(bad):
             messages[int(i)] = out_of_range_message(name, float(values[name][i]), PARAMETERS)
         ok &= ~bad
+    # Each value may be allowed while together they leave float range (mass = 1e308 at
+    # 14 m/s: k overflows): that case fails alone, in the parameter table's words.
+    from ..closed_form import unrepresentable
+
+    overflow = ok & unrepresentable(values["mass"], values["speed"], values["x_max"],
+                                    values["e"])
+    for i in np.flatnonzero(overflow):
+        messages[int(i)] = _representable_message(
+            *(float(values[n][i]) for n in ("mass", "speed", "x_max", "e")))
+    ok &= ~overflow
     safe = values if ok.all() else {n: np.where(ok, v, PARAMETERS[n].default)
                                     for n, v in values.items()}
     direct = direct_metrics(Inversion(safe["mass"], safe["speed"], safe["x_max"], safe["e"]))
@@ -175,7 +185,10 @@ def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[
         try:
             inv = Inversion(*(float(safe[n][i]) for n in ("mass", "speed", "x_max", "e")))
             end = stop if stop is not None else 1.5 * float(inv.t_end)
-            t = np.linspace(0.0, end, max(int(end / 1e-5) + 1, 101))
+            samples = _run_steps(end, _HISTORY_STEP, "1.5 t_end", "the closed form's "
+                                 "sampling interval", "a metric of the history needs a "
+                                 "shorter crash (t_end)") + 1
+            t = np.linspace(0.0, end, max(samples, 101))
             found = _pulse_row(t, inv.history(t).a, float(safe["speed"][i]), history)
         except RUN_FAILURES:
             raise
@@ -187,6 +200,35 @@ def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[
             out[m][i] = found.get(m, math.nan)
         out["seconds"][i] = time.perf_counter() - began
     return out
+
+
+def _representable_message(mass: float, speed: float, x_max: float, e: float) -> str:
+    from ..model.parameters import check_representable
+
+    try:
+        check_representable(mass, speed, x_max, e)
+    except ValueError as error:
+        return str(error)
+    return (f"mass = {mass!r} kg, speed = {speed!r} m/s, x_max = {x_max!r} m and e = "
+            f"{e!r} together leave floating-point range")
+
+
+_HISTORY_STEP = 1e-5  # the closed form's histories are sampled at 10 us [s]
+
+
+def _run_steps(end: float, step: float, end_name: str, step_name: str = "step",
+               hint: str = "give the study a larger step, or a stop") -> int:
+    """The steps of one run to ``end`` [s] at ``step`` [s], refused as the case's failure
+    when more than a run may take (``MAX_STEPS_PER_RUN``, as ``crashfmu system``)."""
+    from ..errors import InputError
+    from ..systems.master import MAX_STEPS_PER_RUN
+
+    steps = end / step
+    if not steps <= MAX_STEPS_PER_RUN:
+        raise InputError(f"{end_name} = {end:g} s at {step_name} {step:g} s is {steps:,.0f} "
+                         f"steps, more than the {MAX_STEPS_PER_RUN:,} a run may take; "
+                         f"{hint}")
+    return int(end / step)
 
 
 def _pulse_row(time_s: np.ndarray, accel: np.ndarray, speed: float,
@@ -215,9 +257,10 @@ def _crashpulse(fmu: str, case: dict[str, float], metrics: list[str], step: floa
 
     # Checked here first: a case out of range fails with the parameter table's message.
     params = CrashParameters(**case)
-    inst = _instance(fmu)
     end = stop if stop is not None else 1.5 * params.t_end
+    _run_steps(end, step, "stop" if stop is not None else "1.5 t_end")
     n = round(end / step)
+    inst = _instance(fmu)
     t = np.arange(n + 1) * step
     accel = np.empty(n + 1)
     heard = len(inst.messages)
@@ -322,9 +365,10 @@ def _crashpulse_native(fmu: str, case: dict[str, Any], metrics: list[str], step:
 
     values = {k: v for k, v in case.items() if not k.startswith("__")}
     params = CrashParameters(**values)  # a case out of range fails in the table's words
-    unit = _native_unit(fmu)
     end = stop if stop is not None else 1.5 * params.t_end
+    _run_steps(end, step, "stop" if stop is not None else "1.5 t_end")
     n = round(end / step)
+    unit = _native_unit(fmu)
     wanted = [m for m in metrics if m in CALCULATED]
     plan = RunPlan([unit], values=[(0, k, float(v)) for k, v in values.items()],
                    columns=[(0, "a"), *((0, m) for m in wanted)])

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .runner import units_of
+from .runner import VERIFIED_READ, units_of
 
 if TYPE_CHECKING:
     from ..model.spec import Parameter
@@ -103,11 +103,12 @@ def write_csv(results: Path, path: Path) -> Path:
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
 
-    source = pq.ParquetFile(results)
+    source = pq.ParquetFile(results, **VERIFIED_READ)
     schema = source.schema_arrow
     units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
     headers = [column_header(n, units[n]) for n in schema.names]
     tmp = path.with_name(path.name + ".tmp")
+    tmp.unlink(missing_ok=True)  # a link planted there is removed, not written through
     renamed = pa.schema([f.with_name(h) for f, h in zip(schema, headers, strict=True)])
     with pacsv.CSVWriter(tmp, renamed) as writer:
         for batch in source.iter_batches():
@@ -149,7 +150,7 @@ def study_figures(study: Study, results: Path, out: Path) -> dict[str, Path]:
     import pyarrow.parquet as pq
 
     names = [*study.cases_columns(), *study.metrics, "status"]
-    table = pq.read_table(results, columns=list(dict.fromkeys(names)))
+    table = pq.read_table(results, columns=list(dict.fromkeys(names)), **VERIFIED_READ)
     if table.num_rows > _FIGURE_CASES:
         keep = np.random.default_rng(0).choice(table.num_rows, _FIGURE_CASES, replace=False)
         table = table.take(np.sort(keep))

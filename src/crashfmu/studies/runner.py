@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import socket
 import sys
 import time
@@ -39,12 +40,13 @@ import numpy as np
 from ..errors import CrashfmuError
 from . import MAX_CASES
 from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units
-from .study import CLOSED_FORM, Study, StudyError, case_ids
+from .study import CLOSED_FORM, Study, StudyError, case_ids, results_bytes, too_many_cases
 
 __all__ = [
     "MAX_CASES",
     "StudyResult",
     "StudyRunError",
+    "check_out",
     "check_size",
     "estimated_bytes",
     "progress_bar",
@@ -58,8 +60,19 @@ _DIRECT_CHUNK = 500_000   # cases per chunk of direct closed-form metrics
 _CASE_CHUNK = 20          # cases per task of FMU, system and history runs
 _MERGE_CHUNK = 200_000    # rows per row group of results.parquet when merging parts
 #: How results are written: dictionary codes for the few strings only (tried on floats,
-#: the encoder's attempt costs half the writing time), snappy compression.
-_PARQUET: dict[str, Any] = {"compression": "snappy", "use_dictionary": ["status", "message"]}
+#: the encoder's attempt costs half the writing time), snappy compression, and a CRC of
+#: every page, so that a damaged file is found when read, not taken for results.
+_PARQUET: dict[str, Any] = {"compression": "snappy", "use_dictionary": ["status", "message"],
+                            "write_page_checksum": True}
+#: How results are read back: every page checked against its CRC.
+VERIFIED_READ: dict[str, Any] = {"page_checksum_verification": True}
+#: The names crashfmu writes under --out, and its temporaries: only these are ever
+#: replaced, set aside or removed there (anything else in the folder is the user's).
+_PART = re.compile(r"part-[0-9]+\.parquet")
+_PART_TMP = re.compile(r"part-[0-9]+\.tmp")
+_OWN_TMP = ("study.json.tmp", "results.parquet.tmp", "results.csv.tmp")
+_OWN = (".lock", "study.json", "results.parquet", "results.csv", "parts", "fmus",
+        "fmus-native", *_OWN_TMP)
 _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 
@@ -88,9 +101,11 @@ class StudyResult:
 
 
 def read_results(path: str | Path, columns: list[str] | None = None) -> Any:
+    """A study's ``results.parquet`` (only ``columns`` if given), each page checked
+    against its CRC: a damaged file raises OSError, it is never read as numbers."""
     import pyarrow.parquet as pq
 
-    return pq.read_table(path, columns=columns)
+    return pq.read_table(path, columns=columns, **VERIFIED_READ)
 
 
 def units_of(study: Study) -> dict[str, str]:
@@ -103,25 +118,14 @@ def units_of(study: Study) -> dict[str, str]:
 def estimated_bytes(study: Study) -> int:
     """The size of a study's results before compression: 8 bytes a number, and the
     status and message as dictionary codes."""
-    return study.size * (8 * (2 + len(study.cases_columns()) + len(study.metrics)) + 8)
+    return results_bytes(study.size, len(study.cases_columns()), len(study.metrics))
 
 
 def check_size(study: Study, max_cases: int = MAX_CASES) -> None:
     """Refuse a study larger than ``max_cases``, with its count and output size."""
     if study.size > max_cases:
-        size = estimated_bytes(study)
-        raise StudyError(
-            f"{study.path}: {study.size:,} cases (about {_human(size)} of results) is more "
-            f"than the limit of {max_cases:,}; give --max-cases {study.size} to run it "
-            f"anyway, or a coarser grid")
-
-
-def _human(size: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if size < 1000 or unit == "TB":
-            return f"{size:.3g} {unit}"
-        size /= 1000
-    return f"{size:.3g} TB"
+        raise StudyError(f"{study.path}: "
+                         f"{too_many_cases(study.size, estimated_bytes(study), max_cases)}")
 
 
 def _schema(study: Study) -> Any:
@@ -169,7 +173,15 @@ class _Lock:
         import fcntl
 
         self.path = out / ".lock"
-        self.file = open(self.path, "a+")  # noqa: SIM115 - held until release
+        # O_NOFOLLOW: a link planted as .lock would have the truncation below reach the
+        # file it points to, outside --out.
+        try:
+            flags = os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
+            descriptor = os.open(self.path, flags, 0o644)
+        except OSError as error:
+            raise StudyError(f"{self.path}: cannot be opened as the lock of {out} "
+                             f"({error.strerror}); remove it") from None
+        self.file = os.fdopen(descriptor, "a+")
         try:
             fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -192,10 +204,41 @@ class _Lock:
         self.file.close()
 
 
+def _fresh(tmp: Path) -> Path:
+    """``tmp`` with nothing at its name: a link planted there is removed, not written
+    through (it could point outside --out)."""
+    with contextlib.suppress(FileNotFoundError):
+        tmp.unlink()
+    return tmp
+
+
 def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
+    tmp = _fresh(path.with_name(path.name + ".tmp"))
+    with open(tmp, "x") as file:  # "x": made here, never an existing file or link
+        file.write(text)
     tmp.replace(path)
+
+
+def check_out(out: Path) -> None:
+    """Refuse an ``--out`` crashfmu must not write into: a folder of other files (no
+    study of crashfmu's in it), or one where a name crashfmu writes is a link (writing
+    there would reach outside the folder)."""
+    if not out.is_dir():
+        return
+    try:
+        names = {entry.name: entry for entry in os.scandir(out)}
+    except OSError as error:
+        raise StudyError(f"{out}: cannot be listed ({error.strerror})") from None
+    for name in _OWN:
+        if name in names and names[name].is_symlink():
+            raise StudyError(f"{out / name}: is a symbolic link; crashfmu writes only inside "
+                             f"--out (remove the link, or give another --out)")
+    others = sorted(set(names) - {".lock"})
+    if others and "study.json" not in names:
+        shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+        raise StudyError(f"{out}: holds files that are no study of crashfmu's ({shown}) and "
+                         f"no study.json; give --out a new or empty folder, or the folder "
+                         f"of an earlier run of this study")
 
 
 def _recorded_fingerprint(stamp: Path) -> str | None:
@@ -239,15 +282,20 @@ def _source(study: Study, out: Path) -> Payload | str:
 
 
 def _stored_ids(parts: Path, warn: Callable[[str], None]) -> tuple[list[Path], np.ndarray]:
-    """The parts and the ids they hold (the id column alone is read); a part that cannot
-    be read is set aside (``*.corrupt``), said, and its cases computed again."""
+    """The parts and the ids they hold (each part read whole, every page checked against
+    its CRC); a part that cannot be read, or fails a check, is set aside (``*.corrupt``),
+    said, and its cases computed again."""
     import pyarrow.parquet as pq
 
     files, ids = [], []
-    for f in sorted(parts.glob("*.parquet")):
+    for f in _parts(parts):
         try:
-            ids.append(pq.read_table(f, columns=["case_id"]).column(0).to_numpy())
-        except (OSError, ValueError) as error:  # pyarrow: ArrowInvalid is a ValueError
+            if f.is_symlink():  # not a part this study wrote: its target is not read
+                raise OSError("a symbolic link, not a part crashfmu wrote")
+            # Read whole, so that every page is checked against its CRC: a flipped byte
+            # anywhere (a metric's page too) sets the part aside.
+            ids.append(pq.read_table(f, **VERIFIED_READ).column("case_id").to_numpy())
+        except (OSError, ValueError, KeyError) as error:  # ArrowInvalid is a ValueError
             aside = f.with_suffix(".corrupt")
             f.replace(aside)
             warn(f"{f} cannot be read ({str(error).splitlines()[0]}); set aside as "
@@ -257,8 +305,16 @@ def _stored_ids(parts: Path, warn: Callable[[str], None]) -> tuple[list[Path], n
     return files, (np.concatenate(ids) if ids else np.zeros(0, dtype=np.uint64))
 
 
+def _parts(parts: Path) -> list[Path]:
+    """The parts under ``parts``, by the names crashfmu gives them, in order."""
+    return sorted(f for f in parts.glob("part-*.parquet") if _PART.fullmatch(f.name))
+
+
 def _remove_tmp(out: Path) -> None:
-    for tmp in [*out.glob("*.tmp"), *(out / "parts").glob("*.tmp")]:
+    """The temporaries a killed run left, by crashfmu's own names only."""
+    own = [out / name for name in _OWN_TMP]
+    own += [f for f in (out / "parts").glob("part-*.tmp") if _PART_TMP.fullmatch(f.name)]
+    for tmp in own:
         with contextlib.suppress(OSError):
             tmp.unlink()
 
@@ -316,12 +372,20 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
     check_size(study, max_cases)
     out = Path(out_dir)
     path = out / "results.parquet"
+    check_out(out)
     if _complete(study, out):  # nothing to do, nothing written
-        if announce:
-            announce(study.size, study.size)
-        failed, failures = _count_failures(path)
-        return StudyResult(path, study.size, 0, study.size, failed, failures,
-                           time.perf_counter() - started)
+        try:
+            failed, failures = _count_failures(path)
+        except (OSError, ValueError) as error:  # a page fails its CRC: merged again
+            aside = path.with_suffix(".corrupt")
+            path.replace(aside)
+            warn(f"{path} cannot be read ({str(error).splitlines()[0]}); set aside as "
+                 f"{aside.name}, the results are written again")
+        else:
+            if announce:
+                announce(study.size, study.size)
+            return StudyResult(path, study.size, 0, study.size, failed, failures,
+                               time.perf_counter() - started)
     out.mkdir(parents=True, exist_ok=True)
     lock = _Lock(out, study)
     try:
@@ -331,11 +395,12 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
             raise StudyError(f"{out} holds the results of another study (its study file "
                              f"has changed); give a new --out, or remove {out} to start "
                              f"again")
-        source = _source(study, out)
-        if recorded is None:  # accepted: recorded, in one step
+        if recorded is None:  # accepted: recorded, in one step, before anything is built
+            # (a run killed while it builds the FMUs leaves a folder that says whose it is)
             _write_atomically(stamp, json.dumps(
                 {"fingerprint": study.fingerprint(), "study": study.text,
                  "units": units_of(study)}, indent=2) + "\n")
+        source = _source(study, out)
         parts = out / "parts"
         parts.mkdir(exist_ok=True)
         _remove_tmp(out)  # left by a killed run: we hold the lock, nobody writes them
@@ -370,7 +435,7 @@ def _direct(study: Study, path: Path, size: int,
     from .evaluate import evaluate_columns
 
     schema = _schema(study)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = _fresh(path.with_name(path.name + ".tmp"))
     failed, failures = 0, list[str]()
     with pq.ParquetWriter(tmp, schema, **_PARQUET) as writer:
         for start, columns, why in study.chunks(size):
@@ -527,10 +592,19 @@ def _merge(study: Study, parts: Path, path: Path, failed: int,
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    files = sorted(parts.glob("*.parquet"))
+    files = _parts(parts)
+
+    def verified(f: Path, **options: Any) -> Any:
+        try:
+            return pq.read_table(f, **options, **VERIFIED_READ)
+        except (OSError, ValueError) as error:  # damaged since this run read it
+            raise StudyRunError(f"{f} cannot be read ({str(error).splitlines()[0]}); run "
+                                f"again with the same --out: it is set aside and its "
+                                f"cases computed again") from None
+
     ids, where_file, where_row = [], [], []
     for n, f in enumerate(files):
-        found = pq.read_table(f, columns=["case_id"]).column(0).to_numpy()
+        found = verified(f, columns=["case_id"]).column(0).to_numpy()
         ids.append(found)
         where_file.append(np.full(found.size, n, dtype=np.int32))
         where_row.append(np.arange(found.size, dtype=np.int64))
@@ -544,14 +618,14 @@ def _merge(study: Study, parts: Path, path: Path, failed: int,
 
     def part(n: int) -> Any:
         if n not in cache:
-            cache[n] = pq.read_table(files[n], schema=schema)
+            cache[n] = verified(files[n], schema=schema)
             while len(cache) > 8:
                 cache.popitem(last=False)
         cache.move_to_end(n)
         return cache[n]
 
     failed, failures = 0, list[str]()
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = _fresh(path.with_name(path.name + ".tmp"))
     with pq.ParquetWriter(tmp, schema, **_PARQUET) as writer:
         for _, columns, _ in study.chunks(_MERGE_CHUNK):
             wanted = case_ids(columns)
@@ -578,19 +652,21 @@ def _merge(study: Study, parts: Path, path: Path, failed: int,
 
 
 def _count_failures(path: Path) -> tuple[int, list[str]]:
-    """The failed cases of stored results, read a row group at a time."""
+    """The failed cases of stored results, read a row group at a time: every column, so
+    that each page is checked against its CRC (OSError if one fails)."""
     import pyarrow.parquet as pq
 
     failed, failures = 0, list[str]()
-    source = pq.ParquetFile(path, read_dictionary=["status"])  # codes: no string per row
-    for batch in source.iter_batches(columns=["status", "message"]):
-        status = batch.column(0)
+    source = pq.ParquetFile(path, read_dictionary=["status"],  # codes: no string per row
+                            **VERIFIED_READ)
+    for batch in source.iter_batches():
+        status = batch.column("status")
         codes = status.indices.to_numpy(zero_copy_only=False)
         ok_code = status.dictionary.index("ok").as_py()
         bad = np.flatnonzero(codes != ok_code)
         failed += int(bad.size)
         for i in bad[:max(0, 5 - len(failures))]:
-            failures.append(str(batch.column(1)[int(i)].as_py()))
+            failures.append(str(batch.column("message")[int(i)].as_py()))
     return failed, failures
 
 

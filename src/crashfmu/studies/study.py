@@ -52,10 +52,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.spec import Parameter, close_match
+from ..systems.master import MAX_STEPS_PER_RUN
+from . import MAX_CASES
 from .evaluate import CLOSED_FORM, metric_units
 
-__all__ = ["BACKENDS", "CLOSED_FORM", "Study", "StudyError", "case_id", "case_ids",
-           "default_backend", "load_study", "study_models"]
+__all__ = ["BACKENDS", "CLOSED_FORM", "MAX_STUDY_BYTES", "Study", "StudyError", "case_id",
+           "case_ids", "default_backend", "load_study", "results_bytes", "study_models",
+           "too_many_cases"]
 
 _KEYS = ("model", "metrics", "step", "stop", "backend", "fixed", "vary", "design", "derive")
 #: Which build of the FMUs a study runs: native C (the C run loop) or pythonfmu (fmpy).
@@ -64,6 +67,10 @@ _RANGE_KEYS = ("from", "to", "steps")
 _DESIGN_KEYS = ("kind", "samples", "seed")
 _DESIGN_KINDS = ("lhs", "random")
 _PAPER_RULES = ("paper", "paper-clamped")
+#: The largest study file read [bytes]: a study's grid is a few lines of ranges; a list of
+#: values this long (about 100,000 numbers) is a mistake, or a file that is no study.
+MAX_STUDY_BYTES = 2_000_000
+_SHOWN = 60  # characters of a value shown in a message
 
 
 def default_backend() -> str:
@@ -311,10 +318,15 @@ class _Reader:
 
 
 def _toml(value: Any) -> str:
-    """A value as the study file wrote it."""
+    """A value as the study file wrote it, cut to a line's worth (a value may be a list of
+    a million numbers, or nested as deep as the reader allows)."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    return json.dumps(value) if isinstance(value, str) else repr(value)
+    try:
+        text = json.dumps(value) if isinstance(value, str) else repr(value)
+    except RecursionError:
+        text = "[[[..."
+    return text if len(text) <= _SHOWN else text[:_SHOWN] + "..."
 
 
 def _example(kind: str) -> str:
@@ -323,8 +335,39 @@ def _example(kind: str) -> str:
             "stiffness": '8e5 or "800kN/m"', "dimensionless": "0.157"}.get(kind, "1.0")
 
 
-def load_study(path: str | Path) -> Study:
+def _study_text(path: Path) -> str:
+    """The text of a study file, read no further than ``MAX_STUDY_BYTES`` (a file of any
+    size, or one that never ends such as a FIFO or /dev/zero, costs no more than that)."""
+    try:
+        with path.open("rb") as file:
+            raw = file.read(MAX_STUDY_BYTES + 1)
+    except FileNotFoundError:
+        raise StudyError(f"{path}: no such study file") from None
+    except IsADirectoryError:
+        raise StudyError(f"{path}: is a folder; give a study file (.toml)") from None
+    except OSError as error:
+        raise StudyError(f"{path}: cannot be read ({error.strerror or error})") from None
+    if len(raw) > MAX_STUDY_BYTES:
+        raise StudyError(f"{path}: is larger than a study file may be ({MAX_STUDY_BYTES:,} "
+                         f"bytes); give a grid as {{ from = ..., to = ..., steps = ... }}, "
+                         f"not as a list of values")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        # Most often an .ssp or .fmu given where the study goes: say what goes there.
+        kind = "a zip archive (an .ssp or .fmu?)" if raw[:4] == b"PK\x03\x04" else \
+            "not UTF-8 text"
+        raise StudyError(
+            f"{path}: is {kind}, not a study file; a study is a TOML text file (see "
+            f"docs/studies.md), and it names the system it runs in its model key, e.g. "
+            f"model = \"BeltedOccupantTwoWay.ssp\"") from None
+
+
+def load_study(path: str | Path, max_cases: int = MAX_CASES) -> Study:
     """Read and check a whole study file.
+
+    ``max_cases`` is the most cases the study may have: a grid is counted from its lists'
+    lengths and its ranges' ``steps`` before any value is laid out (``--max-cases``).
 
     Raises
     ------
@@ -332,17 +375,14 @@ def load_study(path: str | Path) -> Study:
         one line naming the file, the key and what is allowed.
     """
     path = Path(path)
+    text = _study_text(path)
     try:
-        text = path.read_text(encoding="utf-8")
         data = tomllib.loads(text)
-    except FileNotFoundError:
-        raise StudyError(f"{path}: no such study file") from None
-    except IsADirectoryError:
-        raise StudyError(f"{path}: is a folder; give a study file (.toml)") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise StudyError(f"{path}: cannot be read ({error})") from None
     except tomllib.TOMLDecodeError as error:
         raise StudyError(f"{path}: not a valid TOML study file ({error})") from None
+    except RecursionError:  # tomllib descends once per nested array or inline table
+        raise StudyError(f"{path}: not a study file: its arrays or tables are nested "
+                         f"too deeply to read (a study nests two levels at most)") from None
     read = _Reader(path, {})
     read.keys("", data, _KEYS)
 
@@ -389,6 +429,13 @@ def load_study(path: str | Path) -> Study:
             raise read.fail(key, f"{value:g} s is not allowed: give a time > 0 s")
     if stop is not None and step > stop:
         raise read.fail("step", f"{step:g} s is longer than stop = {stop:g} s")
+    run_stop = stop if stop is not None else _system_stop(model)
+    if fmu and run_stop is not None and run_stop / step > MAX_STEPS_PER_RUN:
+        said = "stop" if stop is not None else f"stop (the system's {run_stop:g} s)"
+        raise read.fail("step", f"{said} / step = {run_stop:g} s / {step:g} s is "
+                                f"{run_stop / step:,.0f} steps a run, more than the "
+                                f"{MAX_STEPS_PER_RUN:,} a run may take; give a larger "
+                                f"step or a shorter stop")
 
     if "backend" in data and not fmu:
         raise read.fail("backend", f"{_toml(data['backend'])} does not apply: the closed "
@@ -421,17 +468,17 @@ def load_study(path: str | Path) -> Study:
     vary_raw = read.table("vary", data.get("vary", {}))
     if not vary_raw:
         raise read.fail("[vary]", "names no parameter to vary")
-    vary: dict[str, list[float]] = {}
+    vary_read: dict[str, list[float] | _Range] = {}
     for name, spec in vary_raw.items():
         key = f"[vary] {parameter('vary', name)}"
         if name in fixed:
             raise read.fail(key, "is also in [fixed]; a parameter is either fixed or varied")
-        vary[name] = _vary_values(read, key, name, spec, bool(design))
+        vary_read[name] = _vary_values(read, key, name, spec, bool(design))
 
     derive: dict[str, Any] = {}
     for name, rule in read.table("derive", data.get("derive", {})).items():
         key = f"[derive] {parameter('derive', name)}"
-        for section, names in (("fixed", fixed), ("vary", vary)):
+        for section, names in (("fixed", fixed), ("vary", vary_read)):
             if name in names:
                 raise read.fail(key, f"is also in [{section}]; a derived parameter takes "
                                      f"its values from its rule alone")
@@ -461,13 +508,90 @@ def load_study(path: str | Path) -> Study:
                 raise read.fail(key, f"needs {prefix}{used}, which {model} does not have")
             if prefix + used in derive:
                 raise read.fail(key, f"needs {prefix}{used}, which is itself derived")
+    _check_count(read, design, vary_read, len({*fixed, *vary_read, *derive}),
+                 len(metrics), max_cases)
+    vary = {name: values.laid_out(read) if isinstance(values, _Range) else values
+            for name, values in vary_read.items()}
     return Study(path=path, model=model, metrics=tuple(metrics), step=step, stop=stop,
                  fixed=fixed, vary=vary, design=design, derive=derive, text=text,
                  parameters=parameters, backend=backend)
 
 
-def _vary_values(read: _Reader, key: str, name: str, spec: Any, design: bool) -> list[float]:
-    """A varied parameter's values: the grid's values, or a design's [low, high]."""
+@dataclass(frozen=True)
+class _Range:
+    """A grid's ``{ from, to, steps }``, counted before it is laid out."""
+
+    key: str
+    low: float
+    high: float
+    steps: int
+
+    def laid_out(self, read: _Reader) -> list[float]:
+        try:
+            return [float(v) for v in np.linspace(self.low, self.high, self.steps)]
+        except (ValueError, OverflowError, MemoryError):  # numpy: "Maximum allowed size"
+            raise read.fail(self.key, f"{self.steps:,} values do not fit in this "
+                                      f"machine's memory; give fewer steps") from None
+
+
+def _check_count(read: _Reader, design: dict[str, Any],
+                 vary: dict[str, list[float] | _Range], columns: int, metrics: int,
+                 max_cases: int) -> None:
+    """Refuse a study of more than ``max_cases`` cases, from its counts alone, naming the
+    key that gives the most values (a design's samples, else a list or a range's steps)."""
+    if design:
+        count, key = int(design["samples"]), "[design] samples"
+    else:
+        def values_of(values: list[float] | _Range) -> int:  # Python ints: no overflow
+            return values.steps if isinstance(values, _Range) else len(values)
+
+        count = math.prod(values_of(v) for v in vary.values())
+        name, values = max(vary.items(), key=lambda item: values_of(item[1]))
+        key = values.key if isinstance(values, _Range) else f"[vary] {name}"
+    if count > max_cases:
+        raise read.fail(key, too_many_cases(count, results_bytes(count, columns, metrics),
+                                            max_cases))
+
+
+def results_bytes(cases: int, columns: int, metrics: int) -> int:
+    """The size of a study's results before compression [bytes]: 8 bytes a number (the
+    id, each of ``columns`` parameters and ``metrics`` metrics, the seconds), and the
+    status and message as dictionary codes."""
+    return cases * (8 * (2 + columns + metrics) + 8)
+
+
+def too_many_cases(cases: int, size: int, max_cases: int) -> str:
+    """Why a study of ``cases`` cases (``size`` bytes of results) is refused."""
+    return (f"{cases:,} cases (about {_human(size)} of results) is more than the limit of "
+            f"{max_cases:,}; give --max-cases {cases} to run it anyway, or a coarser grid")
+
+
+def _human(size: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if size < 1000 or unit == "TB":
+            return f"{size:.3g} {unit}"
+        size /= 1000
+    return f"{size:.3g} TB"
+
+
+def _system_stop(model: str) -> float | None:
+    """The end of a run of a system the study does not set [s] (None: not a system)."""
+    if not model.endswith(".ssp"):
+        return None
+    from ..registry import system_sources
+    from ..systems.ssp import load_system_source
+
+    for source in system_sources():
+        system = load_system_source(source)
+        if f"{system.name}.ssp" == model:
+            return float(system.stop_time)
+    return None
+
+
+def _vary_values(read: _Reader, key: str, name: str, spec: Any,
+                 design: bool) -> list[float] | _Range:
+    """A varied parameter's values: the grid's values (a range counted, not laid out),
+    or a design's [low, high]."""
     kind = read.kinds[name]
     if isinstance(spec, list):
         if not spec:
@@ -505,7 +629,7 @@ def _vary_values(read: _Reader, key: str, name: str, spec: Any, design: bool) ->
                                             "the one value")
         if steps > 1 and low == high:
             raise read.fail(key, f"from = to = {low:g} gives the same case {steps} times")
-        return [float(v) for v in np.linspace(low, high, steps)]
+        return _Range(f"{key}.steps", low, high, steps)
     raise read.fail(key, f"{_toml(spec)}: give a list of values, or "
                          f"{{ from = ..., to = ..., steps = ... }}")
 

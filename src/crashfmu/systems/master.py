@@ -34,12 +34,17 @@ import numpy as np
 
 from .ssp import SystemDefinition, read_ssp
 
-__all__ = ["SCHEMES", "Coupling", "SystemInstances", "coupling", "record_columns", "run_fmpy",
-           "run_libcosim", "system_fmus"]
+__all__ = ["MAX_STEPS_PER_RUN", "SCHEMES", "Coupling", "SystemInstances", "coupling",
+           "record_columns", "run_fmpy", "run_libcosim", "system_fmus"]
 
 SCHEMES = ("jacobi", "resolved")
 
 Connection = tuple[tuple[str, str], tuple[str, str]]
+
+
+#: The most communication steps of one run (of a system, or of a study's case): 5e6 steps
+#: of a few recorded columns is already a few hundred MB of history.
+MAX_STEPS_PER_RUN = 5_000_000
 
 
 def _steps(step: float, stop: float) -> int:
@@ -49,8 +54,9 @@ def _steps(step: float, stop: float) -> int:
     if not (stop > 0 and math.isfinite(stop)):
         raise ValueError(f"stop = {stop!r} s is not allowed: it must be a finite number > 0 s")
     n = round(stop / step)
-    if n < 1 or n > 5_000_000:
-        raise ValueError(f"stop / step = {stop / step:.3g} steps: between 1 and 5e6, please")
+    if n < 1 or n > MAX_STEPS_PER_RUN:
+        raise ValueError(f"stop / step = {stop / step:.3g} steps: between 1 and "
+                         f"{MAX_STEPS_PER_RUN:,}, please")
     return n
 
 
