@@ -272,3 +272,35 @@ stop = 0.1
           for r in rows if r["status"] == "ok"}
     assert len(ok) == 4
     assert ok[12.0, 0.03] > ok[12.0, 0.02]
+
+
+def _copies(folder: Path) -> list[str]:
+    """What a sweep could leave of its model under ``folder``: crashfmu's folders, a copy
+    of the FMU, an extracted FMU."""
+    return sorted(str(p.relative_to(folder)) for pattern in
+                  ("crashfmu_*", "*.fmu", "*.ssp", "modelDescription.xml")
+                  for p in folder.rglob(pattern))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_a_sweep_on_local_workers_leaves_no_copy_of_the_model(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, backend: str) -> None:
+    # Each worker left /tmp/crashfmu_study_*/CrashPulse.fmu (and fmpy's extracted copy)
+    # after every sweep. Workers and Dask's scratch space write under this folder.
+    import tempfile
+
+    import dask
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setenv("TMPDIR", str(scratch))  # the workers' temporary folder
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # this process's
+    body = CRASHPULSE.replace("[fixed]", f'backend = "{backend}"\n[fixed]').replace(
+        "speed = [8.0, 11.0, 14.0]", "speed = [8.0, 11.0]").replace(
+        "e = [0.0, 0.15, 0.4, 1.5]", "e = [0.15]")
+    study = load_study(_study(tmp_path, body))
+    with dask.config.set({"temporary-directory": str(scratch)}):
+        result = run_study(study, tmp_path / "out", workers=1)
+    assert (result.computed, result.failed) == (2, 0)
+    assert _copies(scratch) == []

@@ -67,8 +67,12 @@ class Cluster:
     def _start(self, command: list[str], cwd: Path) -> subprocess.Popen[bytes]:
         cwd.mkdir(parents=True, exist_ok=True)
         # A session of its own: the worker's nanny and its worker process go together.
+        # Its temporary files in the cluster's folder: what a sweep leaves there is seen.
+        (self.folder / "tmp").mkdir(exist_ok=True)
+        env = {**os.environ, "TMPDIR": str(self.folder / "tmp")}
         process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.DEVNULL,
-                                   stderr=subprocess.DEVNULL, start_new_session=True)
+                                   stderr=subprocess.DEVNULL, start_new_session=True,
+                                   env=env)
         self.processes.append(process)
         return process
 
@@ -124,6 +128,13 @@ def test_a_cluster_whose_workers_work_elsewhere_runs_every_case(
     assert (summary["cases"], summary["failed"]) == (12, 3), summary
     assert all("e = 0.0 is not allowed" in m for m in summary["first_failures"])
     assert not (cluster.folder / "worker1" / "relout").exists()
+    # The workers live on, and keep no copy of the model (each kept its CrashPulse.fmu
+    # and an extracted copy under /tmp/crashfmu_study_* after every sweep).
+    left = sorted(str(p.relative_to(cluster.folder)) for pattern in
+                  ("crashfmu_*", "*.fmu", "modelDescription.xml")
+                  for p in cluster.folder.rglob(pattern))
+    assert left == []
+    assert all(process.poll() is None for process in cluster.processes)
     import pyarrow.parquet as pq
 
     rows = pq.read_table(client_dir / "relout" / "results.parquet").to_pylist()

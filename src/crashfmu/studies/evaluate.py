@@ -26,11 +26,15 @@ as an absolute path, checked on the worker; never a path relative to the client.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import hashlib
 import math
 import os
+import shutil
 import socket
 import tempfile
+import threading
 import time
 import zipfile
 from collections.abc import Callable
@@ -45,7 +49,7 @@ from ..model.spec import G_STANDARD, allowed, out_of_range_message
 
 __all__ = ["CLOSED_FORM", "DIRECT_METRICS", "EVALUATORS", "RUN_FAILURES", "Payload",
            "direct_metrics", "evaluate_batch", "evaluate_chunk", "evaluate_columns",
-           "metric_units"]
+           "metric_units", "release_payload"]
 
 #: The closed-form model of studies: CrashPulse's parameters, evaluated by the closed form.
 CLOSED_FORM = "closed-form"
@@ -60,6 +64,9 @@ RUN_FAILURES: tuple[type[BaseException], ...] = (OSError, ImportError, MemoryErr
 
 _CACHE: dict[str, Any] = {}  # per worker process: files, extracted FMUs, open instances
 _NATIVE: dict[tuple[str, str], Any] = {}  # the same, for the C run loop
+_FOLDERS: dict[str, Path] = {}  # the study's file on this worker -> the folder it is in
+_IN_USE: dict[str, int] = {}  # the study's file -> chunks running on it now
+_GUARD = threading.RLock()  # a worker's tasks and release_payload run in other threads
 
 
 def direct_metrics(inv: Any) -> dict[str, Any]:
@@ -107,16 +114,34 @@ class Payload:
         return hashlib.sha256(self.data).hexdigest()[:16]
 
 
+def _scratch(prefix: str) -> Path:
+    """A new folder for this process's copies: in a Dask worker, inside the worker's own
+    folder (which Dask removes when the worker ends, however it ends); removed at exit
+    too, and by ``release_payload`` when the sweep is over."""
+    base = None
+    try:
+        from distributed import get_worker
+
+        base = get_worker().local_directory
+    except (ImportError, ValueError):  # not in a Dask worker (a test, a notebook)
+        pass
+    folder = Path(tempfile.mkdtemp(prefix=prefix, dir=base))
+    atexit.register(shutil.rmtree, folder, True)
+    return folder
+
+
 def _local_file(source: Payload | str) -> str:
     """The study's FMU or .ssp as a file on this worker."""
     if isinstance(source, Payload):
         key = f"file {source.digest}"
-        if key not in _CACHE:
-            folder = Path(tempfile.mkdtemp(prefix="crashfmu_study_"))
-            target = folder / source.name
-            target.write_bytes(source.data)
-            _CACHE[key] = str(target)
-        return str(_CACHE[key])
+        with _GUARD:
+            if key not in _CACHE:
+                folder = _scratch("crashfmu_study_")
+                target = folder / Path(source.name).name  # a name, never a path
+                target.write_bytes(source.data)
+                _CACHE[key] = str(target)
+                _FOLDERS[str(target)] = folder
+            return str(_CACHE[key])
     if not os.path.isabs(source):
         raise FileNotFoundError(f"{source}: a worker needs an absolute path (or the file's "
                                 f"bytes); a relative one means another folder on each host")
@@ -296,7 +321,7 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
         opened = system_fmus(ssp)
         bound, fmus = opened.__enter__()
         atexit.register(opened.__exit__, None, None, None)  # the copy goes with the worker
-        _CACHE[key] = [bound, fmus, None]
+        _CACHE[key] = [bound, fmus, None, opened]
     bound, fmus, instances = _CACHE[key]
     if instances is None:
         instances = _CACHE[key][2] = SystemInstances(fmus)
@@ -340,14 +365,8 @@ def _case_runner(model: str, source: str) -> Callable[..., dict[str, Any]]:
 
 def _member(archive: str, name: str) -> Path:
     """A member of an archive, extracted once per worker into a folder of its own."""
-    import atexit
-    import shutil
-    import tempfile
-
     if ("folder", archive) not in _NATIVE:
-        folder = Path(tempfile.mkdtemp(prefix="crashfmu_members_"))
-        atexit.register(shutil.rmtree, folder, True)
-        _NATIVE[("folder", archive)] = folder
+        _NATIVE[("folder", archive)] = _scratch("crashfmu_members_")
     target = _NATIVE[("folder", archive)] / name
     if not target.is_file():
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -427,26 +446,75 @@ def _case_by_case(model: str) -> Callable[..., dict[str, Any]]:
                  source: Any, step: float, stop: float | None) -> dict[str, Any]:
         size = len(why)
         out = _empty(size, metrics, why)
-        path = _local_file(source)
-        run_case = _case_runner(model, path)
-        names = list(columns)
-        for i in np.flatnonzero(out["ok"]):
-            began = time.perf_counter()
-            case = {n: float(columns[n][i]) for n in names}
-            try:
-                found = run_case(path, case, metrics, step, stop)
-            except RUN_FAILURES:
-                raise
-            except Exception as error:  # noqa: BLE001 - this case's failure, and its alone
-                out["ok"][i] = False
-                out["messages"][int(i)] = _first_line(error)
-            else:
-                for m in metrics:  # None: the metric is undefined for the case (NaN)
-                    value = found.get(m)
-                    out[m][i] = math.nan if value is None else value
-            out["seconds"][i] = time.perf_counter() - began
-        return out
+        with _GUARD:  # not released while this chunk runs on it
+            path = _local_file(source)
+            _IN_USE[path] = _IN_USE.get(path, 0) + 1
+        try:
+            return _run_cases(model, path, columns, out, metrics, step, stop)
+        finally:
+            with _GUARD:
+                _IN_USE[path] -= 1
     return evaluate
+
+
+def _run_cases(model: str, path: str, columns: dict[str, np.ndarray], out: dict[str, Any],
+               metrics: list[str], step: float, stop: float | None) -> dict[str, Any]:
+    """The cases of a chunk still ``ok`` in ``out``, one at a time, into ``out``."""
+    run_case = _case_runner(model, path)
+    names = list(columns)
+    for i in np.flatnonzero(out["ok"]):
+        began = time.perf_counter()
+        case = {n: float(columns[n][i]) for n in names}
+        try:
+            found = run_case(path, case, metrics, step, stop)
+        except RUN_FAILURES:
+            raise
+        except Exception as error:  # noqa: BLE001 - this case's failure, and its alone
+            out["ok"][i] = False
+            out["messages"][int(i)] = _first_line(error)
+        else:
+            for m in metrics:  # None: the metric is undefined for the case (NaN)
+                value = found.get(m)
+                out[m][i] = math.nan if value is None else value
+        out["seconds"][i] = time.perf_counter() - began
+    return out
+
+
+def release_payload(digest: str) -> bool:
+    """Close and remove everything this process made from a study's file (``Payload``
+    of that digest): its copy, the FMUs extracted from it and the instances on them.
+    Run on every worker when a sweep is over (a long-lived cluster keeps its workers);
+    False, and nothing released, when the file is unknown here or a chunk still runs on
+    it (another sweep of the same file)."""
+    with _GUARD:
+        path = _CACHE.get(f"file {digest}")
+        if path is None or _IN_USE.get(path):
+            return False
+        del _CACHE[f"file {digest}"]
+        closers: list[Callable[[], Any]] = []
+        instance = _CACHE.pop(f"instance {path}", None)
+        if instance is not None:
+            closers.append(instance.close)
+        system = _CACHE.pop(f"system {path}", None)
+        if system is not None:
+            if system[2] is not None:
+                closers.append(system[2].close)
+            closers.append(lambda: system[3].__exit__(None, None, None))
+        unit = _NATIVE.pop(("unit", path), None)
+        if unit is not None:
+            closers.append(unit.close)
+        native = _NATIVE.pop(("system", path), None)
+        if native is not None:
+            closers.append(native[1].close)
+        _NATIVE.pop(("native", path), None)
+        folders = [_NATIVE.pop(("folder", path), None), _FOLDERS.pop(path, None)]
+        for close in closers:  # a refused instance may refuse to close: freed anyway
+            with contextlib.suppress(Exception):
+                close()
+        for folder in folders:
+            if folder is not None:
+                shutil.rmtree(folder, ignore_errors=True)
+        return True
 
 
 def _first_line(error: BaseException) -> str:

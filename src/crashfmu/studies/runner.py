@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import CrashfmuError
 from . import MAX_CASES
-from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units
+from .evaluate import DIRECT_METRICS, Payload, evaluate_chunk, metric_units, release_payload
 from .study import CLOSED_FORM, Study, StudyError, case_ids, results_bytes, too_many_cases
 
 __all__ = [
@@ -545,6 +545,11 @@ def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarra
             else:
                 finished(ids, columns, result)
             submit()
+        if isinstance(source, Payload):
+            # Every chunk is done: each worker closes what it made from the file and
+            # removes its copy (the workers of a cluster of its own live on after us).
+            with contextlib.suppress(Exception):
+                client.run(release_payload, source.digest)
     except (OSError, TimeoutError) as error:  # the scheduler went away mid-study
         raise StudyRunError(f"the Dask scheduler was lost ({type(error).__name__}: "
                         f"{str(error).splitlines()[0] if str(error) else ''}); "
