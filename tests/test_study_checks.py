@@ -286,3 +286,12 @@ def test_a_model_that_names_a_path_is_refused(
     outside.write_bytes(b"PK")
     err = _refused(tmp_path, capsys, PULSE.replace('"CrashPulse"', '"../x.ssp"'))
     assert 'model: "../x.ssp" is not known; the models are CrashPulse, closed-form' in err
+
+
+def test_a_key_of_a_hundred_thousand_characters_is_cut_in_the_message(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The key was echoed whole (and matched against every name, whole).
+    name = "s" * 100_000
+    err = _refused(tmp_path, capsys, CLOSED.replace("speed =", f'"{name}" ='))
+    assert f"[vary] {'s' * 113}...: no such parameter of closed-form" in err, err
+    assert len(err) < 500, len(err)  # the path, 120 characters of key and the names

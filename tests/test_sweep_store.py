@@ -453,3 +453,17 @@ def test_a_case_longer_than_a_run_may_be_fails_alone(tmp_path: Path) -> None:
         f"1.5 t_end = {end:g} s at the closed form's sampling interval 1e-05 s is "
         f"{end / 1e-5:,.0f} steps, more than the 5,000,000 a run may take; a metric of the "
         f"history needs a shorter crash (t_end)")
+
+
+def test_a_link_planted_as_a_figure_is_replaced_not_written_through(tmp_path: Path) -> None:
+    # --plot saved each figure through a link at its name, over the file it points to.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    target = tmp_path / "elsewhere.txt"
+    target.write_text("not crashfmu's")
+    (out / "olc.png").symlink_to(target)
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out), "--plot"]) == 0
+    assert target.read_text() == "not crashfmu's"
+    assert not (out / "olc.png").is_symlink()
+    assert (out / "olc.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

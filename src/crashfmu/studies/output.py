@@ -247,6 +247,8 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
     title = f"{readable(metric)}: {study.path.stem} ({study.model}){note}"
     ax.set_title(title, fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_symlink():  # a link planted there is replaced, never written through
+        path.unlink()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

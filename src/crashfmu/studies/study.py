@@ -267,7 +267,9 @@ class _Reader:
         self.path, self.kinds = path, kinds
 
     def fail(self, key: str, message: str) -> StudyError:
-        return StudyError(f"{self.path}: {key}: {message}")
+        # A key is the file's (a name may be 100,000 characters): cut to a line's worth.
+        shown = key if len(key) <= 2 * _SHOWN else key[:2 * _SHOWN] + "..."
+        return StudyError(f"{self.path}: {shown}: {message}")
 
     def number(self, key: str, value: Any, kind: str, name: str = "") -> float:
         """A float from a TOML number, or from a string with its unit ("50km/h");
@@ -397,7 +399,8 @@ def load_study(path: str | Path, max_cases: int = MAX_CASES) -> Study:
     def parameter(section: str, name: str) -> str:
         if name not in parameters:
             raise read.fail(f"[{section}] {name}", f"no such parameter of {model}"
-                            f"{close_match(name, parameters)}; its parameters are "
+                            f"{close_match(name[:2 * _SHOWN], parameters)}; its "
+                            f"parameters are "
                             f"{', '.join(parameters)}")
         return name
 
