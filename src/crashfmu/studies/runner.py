@@ -373,14 +373,12 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
     out = Path(out_dir)
     path = out / "results.parquet"
     check_out(out)
+    damaged = ""
     if _complete(study, out):  # nothing to do, nothing written
         try:
             failed, failures = _count_failures(path)
-        except (OSError, ValueError) as error:  # a page fails its CRC: merged again
-            aside = path.with_suffix(".corrupt")
-            path.replace(aside)
-            warn(f"{path} cannot be read ({str(error).splitlines()[0]}); set aside as "
-                 f"{aside.name}, the results are written again")
+        except (OSError, ValueError) as error:  # a page fails its CRC: written again
+            damaged = str(error).splitlines()[0] if str(error) else type(error).__name__
         else:
             if announce:
                 announce(study.size, study.size)
@@ -389,6 +387,11 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     lock = _Lock(out, study)
     try:
+        if damaged:  # set aside under the lock: no other run is writing here
+            aside = path.with_suffix(".corrupt")
+            path.replace(aside)
+            warn(f"{path} cannot be read ({damaged}); set aside as {aside.name}, the "
+                 f"results are written again")
         stamp = out / "study.json"
         recorded = _recorded_fingerprint(stamp)
         if recorded is not None and recorded != study.fingerprint():
