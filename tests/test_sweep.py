@@ -282,8 +282,17 @@ def _copies(folder: Path) -> list[str]:
                   for p in folder.rglob(pattern))
 
 
+SYSTEM_PYTHON = """
+model = "BeltedOccupantOneWay.ssp"
+metrics = ["occupant_peak_deceleration"]
+backend = "python"
+[vary]
+"vehicle.speed" = [12.0, 15.0]
+"""
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("backend", ["python", "native"])
+@pytest.mark.parametrize("backend", ["python", "native", "system-python"])
 def test_a_sweep_on_local_workers_leaves_no_copy_of_the_model(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, backend: str) -> None:
     # Each worker left /tmp/crashfmu_study_*/CrashPulse.fmu (and fmpy's extracted copy)
@@ -299,6 +308,8 @@ def test_a_sweep_on_local_workers_leaves_no_copy_of_the_model(
     body = CRASHPULSE.replace("[fixed]", f'backend = "{backend}"\n[fixed]').replace(
         "speed = [8.0, 11.0, 14.0]", "speed = [8.0, 11.0]").replace(
         "e = [0.0, 0.15, 0.4, 1.5]", "e = [0.15]")
+    if backend == "system-python":  # the FMUs extracted from an .ssp, on fmpy
+        body = SYSTEM_PYTHON
     study = load_study(_study(tmp_path, body))
     with dask.config.set({"temporary-directory": str(scratch)}):
         result = run_study(study, tmp_path / "out", workers=1)

@@ -65,6 +65,7 @@ RUN_FAILURES: tuple[type[BaseException], ...] = (OSError, ImportError, MemoryErr
 _CACHE: dict[str, Any] = {}  # per worker process: files, extracted FMUs, open instances
 _NATIVE: dict[tuple[str, str], Any] = {}  # the same, for the C run loop
 _FOLDERS: dict[str, Path] = {}  # the study's file on this worker -> the folder it is in
+_OPENED: dict[str, Any] = {}  # "system PATH" -> its FMUs' extraction (a context manager)
 _IN_USE: dict[str, int] = {}  # the study's file -> chunks running on it now
 _GUARD = threading.RLock()  # a worker's tasks and release_payload run in other threads
 
@@ -321,7 +322,8 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
         opened = system_fmus(ssp)
         bound, fmus = opened.__enter__()
         atexit.register(opened.__exit__, None, None, None)  # the copy goes with the worker
-        _CACHE[key] = [bound, fmus, None, opened]
+        _CACHE[key] = [bound, fmus, None]
+        _OPENED[key] = opened  # closed by release_payload when the sweep is over
     bound, fmus, instances = _CACHE[key]
     if instances is None:
         instances = _CACHE[key][2] = SystemInstances(fmus)
@@ -496,10 +498,11 @@ def release_payload(digest: str) -> bool:
         if instance is not None:
             closers.append(instance.close)
         system = _CACHE.pop(f"system {path}", None)
-        if system is not None:
-            if system[2] is not None:
-                closers.append(system[2].close)
-            closers.append(lambda: system[3].__exit__(None, None, None))
+        if system is not None and system[2] is not None:
+            closers.append(system[2].close)  # the instances, before the FMUs they run
+        opened = _OPENED.pop(f"system {path}", None)
+        if opened is not None:
+            closers.append(lambda: opened.__exit__(None, None, None))
         unit = _NATIVE.pop(("unit", path), None)
         if unit is not None:
             closers.append(unit.close)
