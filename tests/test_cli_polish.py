@@ -65,46 +65,24 @@ def test_system_warns_about_a_bare_vehicle_speed(fmu_dir: Path, tmp_path: Path,
 
 
 @pytest.mark.slow
-def test_why_the_engines_disagree_on_the_clip_at_56_m_per_s(fmu_dir: Path, tmp_path: Path,
-                                                            capsys: pytest.CaptureFixture[str]
-                                                            ) -> None:
+def test_the_engines_agree_on_the_clip_at_56_m_per_s(fmu_dir: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]
+                                                     ) -> None:
     # At 56 m/s the occupant moves into the belt faster than load_limit / damping (18 m/s
-    # in the bound system): the damping alone exceeds the limit, so the limiter cannot
-    # hold the tension at the limit. The jacobi scheme (libcosim) then pays out slack with
-    # no tension; the resolved one (fmpy) catches at the limit for single steps, which add
-    # up to a 3 ms clip. Both say so, and neither clip is the belt's.
+    # in the bound system) for almost all the time the limiter yields: the damper alone
+    # exceeds the limit. The old limiter lost the limit there (0 g under Jacobi against
+    # 17.4 g resolved, issue 29); the limiter in series with the webbing holds it, so every
+    # engine and scheme gives the held limit's clip, 18 kN / 77.7 kg = 23.62 g by hand.
     ssp = str(fmu_dir / "BeltedOccupantTwoWay.ssp")
-    clips = {}
+    held = 18e3 / 77.7 / 9.80665
     for engine, scheme in (("libcosim", "jacobi"), ("fmpy", "jacobi"), ("fmpy", "resolved")):
         assert main(["system", ssp, "--set", "vehicle.speed=56", "--engine", engine,
                      "--scheme", scheme, "--json", "--out", str(tmp_path / engine)]) == 0
         out, err = capsys.readouterr()
-        clips[f"{engine} {scheme}"] = json.loads(out)["metrics"]["occupant_clip_3ms"]["value"]
-        assert "faster than load_limit / damping = 18 m/s" in err
-        assert "the occupant metrics follow those, not the belt" in err
-        record = np.genfromtxt(tmp_path / engine / "BeltedOccupantTwoWay.csv",
-                               delimiter=",", names=True)
-        taut = record["belt_force_N"] > 0
-        # Tension at single steps only after the limit is lost: never 3 ms in one go.
-        lost = record["time_s"] > 0.0095
-        runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], taut[lost], [0]]))))[::2]
-        assert runs.size == 0 or runs.max() * 1e-4 < 3e-3
-    # What the issue saw: 0 g against 17.4 g. It is the scheme, not the engine: the fmpy
-    # master's jacobi run gives libcosim's clip (the same scheme, to round-off).
-    assert clips["libcosim jacobi"] == pytest.approx(0.0, abs=1e-9)
-    assert clips["fmpy jacobi"] == pytest.approx(clips["libcosim jacobi"], abs=1e-9)
-    assert clips["fmpy resolved"] > 10.0
-    # At the NCAP speed the law holds and the two schemes agree on the clip: both within
-    # 1 % (the resolved scheme is three times as accurate at 0.1 ms, docs/systems.md).
-    for engine, scheme in (("libcosim", "jacobi"), ("fmpy", "resolved")):
-        assert main(["system", ssp, "--set", "vehicle.speed=56km/h", "--engine", engine,
-                     "--scheme", scheme, "--json", "--out", str(tmp_path / "ncap")]) == 0
-        out, err = capsys.readouterr()
         assert "load_limit / damping" not in err
-        clips[scheme] = json.loads(out)["metrics"]["occupant_clip_3ms"]["value"]
-    assert clips["jacobi"] == pytest.approx(clips["resolved"], rel=1e-2)
-    print(f"\nclip at 56 km/h: jacobi {clips['jacobi']:.4f} g, resolved "
-          f"{clips['resolved']:.4f} g")
+        clip = json.loads(out)["metrics"]["occupant_clip_3ms"]["value"]
+        # Held at the limit for far longer than 3 ms: the clip is the limit, to round-off.
+        assert clip == pytest.approx(held, rel=1e-9), (engine, scheme)
 
 
 # ----------------------------------------------------------------- 8: a coarse system step

@@ -141,7 +141,7 @@ def test_belt_law_without_limiter_and_pretensioner_is_the_plain_one() -> None:
     for d, rate in zip(rng.uniform(-0.1, 0.5, 500), rng.uniform(-5, 5, 500), strict=True):
         plain = 0.0 if d <= 0.03 else max(0.0, 1.2e5 * (d - 0.03) + 900.0 * rate)
         assert belt.force(d, rate) == plain
-        belt.commit(d, rate)
+        belt.advance(1e-4, d, rate)
     assert belt.payout == 0.0
 
 

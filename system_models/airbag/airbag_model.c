@@ -13,8 +13,11 @@
 typedef struct {
     double p[N_PARAMETERS];  /* fire_time, fill_time, gap, stiffness, damping, vent_force */
     double x_vehicle, v_vehicle, x_occupant, v_occupant;  /* inputs */
-    double time;                                          /* state */
+    double time, contact_time;                            /* state */
 } Airbag;
+
+/* The value of contact_time before the airbag has pushed. */
+#define NOT_YET (-1.0)
 
 size_t model_size(void) { return sizeof(Airbag); }
 
@@ -27,7 +30,7 @@ void model_defaults(void *model) {
 int model_initialize(void *model, char *why, size_t size) {
     Airbag *m = (Airbag *)model;
     if (crashfmu_check_parameters(PARAMETERS, N_PARAMETERS, m->p, why, size)) return 1;
-    m->time = 0.0;
+    m->time = 0.0; m->contact_time = NOT_YET;
     return 0;
 }
 
@@ -46,6 +49,31 @@ static double force(const Airbag *m) {
     return fill(m) * held;
 }
 
+/* The first time within [start, start + span] at which the airbag pushes, the excursion
+ * going on at its rate: fired (t > fire_time), past the gap (p > 0) and the law pushing
+ * (k p + c p' > 0); a negative number if it does not. As first_push in airbag.py. */
+static double first_push(const Airbag *m, double start, double span, double excursion,
+                         double rate) {
+    double depth = excursion - m->p[PARAM_gap];
+    double enter = m->p[PARAM_fire_time] - start, leave = INFINITY;
+    if (enter < 0.0) enter = 0.0;
+    double values[2] = {depth, m->p[PARAM_stiffness] * depth + m->p[PARAM_damping] * rate};
+    double slopes[2] = {rate, m->p[PARAM_stiffness] * rate};
+    for (int i = 0; i < 2; i++) {
+        double into, out;
+        if (values[i] > 0.0) {
+            into = 0.0; out = slopes[i] < 0.0 ? -values[i] / slopes[i] : INFINITY;
+        } else if (slopes[i] > 0.0) {
+            into = -values[i] / slopes[i]; out = INFINITY;
+        } else {
+            return -1.0;
+        }
+        if (into > enter) enter = into;
+        if (out < leave) leave = out;
+    }
+    return enter < leave && enter <= span ? start + enter : -1.0;
+}
+
 int model_do_step(void *model, double h, char *why, size_t size) {
     Airbag *m = (Airbag *)model;
     char number[40];
@@ -59,6 +87,10 @@ int model_do_step(void *model, double h, char *why, size_t size) {
         snprintf(why, size, "excursion rate = %s m/s is not allowed: excursion rate must be "
                  "a finite number", crashfmu_repr(rate, number));
         return 1;
+    }
+    if (m->contact_time < 0.0) {
+        double found = first_push(m, m->time, h, excursion, rate);
+        if (found >= 0.0) m->contact_time = found;
     }
     m->time += h;
     return 0;
@@ -76,6 +108,7 @@ int model_get_real(const void *model, unsigned int vr, double *value) {
     case VR_F: *value = force(m); return 0;
     case VR_penetration: *value = m->x_occupant - m->x_vehicle - m->p[PARAM_gap]; return 0;
     case VR_fill: *value = fill(m); return 0;
+    case VR_contact_time: *value = m->contact_time; return 0;
     case VR_time: *value = m->time; return 0;
     default: return 1;
     }

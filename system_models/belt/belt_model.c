@@ -1,7 +1,9 @@
-/* Belt in C: the seat belt of crashfmu.model.belt, ported: slack, stiffness and damping,
- * a pretensioner and a load limiter. The tension is the law on the present inputs (a
- * direct feedthrough); doStep commits the limiter's payout for the inputs at the step's
- * start and moves the belt's clock on. */
+/* Belt in C: the seat belt of crashfmu.model.belt, ported: slack, a webbing with stiffness
+ * and damping, a pretensioner, and a load limiter in series with the webbing. The tension
+ * is the law on the present inputs (a direct feedthrough); doStep integrates the limiter's
+ * payout through the step on the inputs of its start (the excursion going on at its rate),
+ * fires the pretensioner at fire_time within the step, locates the first time the belt
+ * pulls, and moves the belt's clock on. */
 
 #include <math.h>
 #include <stdio.h>
@@ -13,8 +15,12 @@
 typedef struct {
     double p[N_PARAMETERS];  /* slack, stiffness, damping, load_limit, fire_time, pretension */
     double x_vehicle, v_vehicle, x_occupant, v_occupant;  /* inputs */
-    double payout, time;                                  /* state */
+    double payout, time, engage_time;                     /* state */
 } Belt;
+
+/* The value of engage_time before the belt has pulled. */
+#define NOT_YET (-1.0)
+enum { SLACK, TAUT, YIELDING };  /* the belt's modes within a step */
 
 size_t model_size(void) { return sizeof(Belt); }
 
@@ -27,7 +33,7 @@ void model_defaults(void *model) {
 int model_initialize(void *model, char *why, size_t size) {
     Belt *m = (Belt *)model;
     if (crashfmu_check_parameters(PARAMETERS, N_PARAMETERS, m->p, why, size)) return 1;
-    m->payout = 0.0; m->time = 0.0;
+    m->payout = 0.0; m->time = 0.0; m->engage_time = NOT_YET;
     return 0;
 }
 
@@ -36,7 +42,7 @@ static double free_length(const Belt *m, double time) {
     return m->p[PARAM_slack] - fired + m->payout;
 }
 
-/* The law without the limiter's cap [N], >= 0. */
+/* The webbing's law k s + c d' with the limiter rigid [N], >= 0 (0 while slack). */
 static double tension(const Belt *m, double excursion, double rate, double time) {
     double stretch = excursion - free_length(m, time);
     if (!(stretch > 0.0)) return 0.0;
@@ -48,6 +54,86 @@ static double force(const Belt *m) {
     double f = tension(m, m->x_occupant - m->x_vehicle, m->v_occupant - m->v_vehicle,
                        m->time);
     return f > m->p[PARAM_load_limit] ? m->p[PARAM_load_limit] : f;
+}
+
+/* Where value + slope tau > 0 for tau >= 0: [*from, *to); 0 if nowhere. */
+static int entry(double value, double slope, double *from, double *to) {
+    if (value > 0.0) {
+        *from = 0.0; *to = slope < 0.0 ? -value / slope : INFINITY;
+        return 1;
+    }
+    if (slope > 0.0) {
+        *from = -value / slope; *to = INFINITY;
+        return 1;
+    }
+    return 0;
+}
+
+/* The first time [s] within span at which a belt of stretch s growing at rate pulls
+ * (s > 0 and k s + c d' > 0), or a negative number if it does not. */
+static double first_pull(double stretch, double rate, double span, double k, double c) {
+    double taut_from, taut_to, pull_from, pull_to;
+    if (!entry(stretch, rate, &taut_from, &taut_to)) return -1.0;
+    if (!entry(k * stretch + c * rate, k * rate, &pull_from, &pull_to)) return -1.0;
+    double enter = taut_from > pull_from ? taut_from : pull_from;
+    double leave = taut_to < pull_to ? taut_to : pull_to;
+    return enter < leave && enter <= span ? enter : -1.0;
+}
+
+/* The payout after span [s] of the limiter's law, the excursion going on at rate [m/s]
+ * from a stretch s = d - L [m]: rigid while k s + c d' <= limit; yielding beyond, at
+ * payout' = d' - (limit - k s) / c (F held at the limit), each mode solved exactly with d'
+ * held; with c = 0 the payout jumps so that k s = limit. As pay_out in belt.py. */
+static double pay_out(double payout, double stretch, double rate, double span, double k,
+                      double c, double limit) {
+    double excess = k * stretch + c * rate - limit;
+    int mode = !(stretch > 0.0) ? SLACK
+               : excess > 0.0 || (excess == 0.0 && rate > 0.0) ? YIELDING : TAUT;
+    double left = span;
+    for (int i = 0; i < 8; i++) {  /* slack -> taut -> yielding -> taut -> slack at most */
+        if (mode == SLACK) {
+            if (!(rate > 0.0) || -stretch / rate >= left) break;
+            left -= -stretch / rate;
+            stretch = 0.0;
+            mode = c * rate >= limit ? YIELDING : TAUT;
+        } else if (mode == TAUT) {
+            double reach, stretch_then;
+            excess = k * stretch + c * rate - limit;
+            if (rate > 0.0) {
+                reach = -excess / (k * rate); stretch_then = (limit - c * rate) / k;
+                mode = YIELDING;
+            } else if (rate < 0.0) {
+                reach = stretch / -rate; stretch_then = 0.0;
+                mode = SLACK;
+            } else {
+                break;
+            }
+            if (reach >= left) break;
+            left -= reach;
+            stretch = stretch_then;
+        } else if (c == 0.0) {
+            payout += stretch - limit / k;
+            stretch = limit / k;
+            if (rate > 0.0) {
+                payout += rate * left;
+                break;
+            }
+            mode = TAUT;
+        } else {
+            excess = k * stretch + c * rate - limit;
+            double decay = c / k;
+            double release = rate < 0.0 ? decay * log((excess - c * rate) / (-c * rate))
+                                        : INFINITY;
+            double run = release < left ? release : left;
+            double paid = rate * run + (excess - c * rate) * -expm1(-run / decay) / k;
+            payout += paid;
+            if (!(release < left)) break;
+            left -= run;
+            stretch = (limit - c * rate) / k;
+            mode = TAUT;
+        }
+    }
+    return payout;
 }
 
 int model_do_step(void *model, double h, char *why, size_t size) {
@@ -64,9 +150,22 @@ int model_do_step(void *model, double h, char *why, size_t size) {
                  "a finite number", crashfmu_repr(rate, number));
         return 1;
     }
-    double excess = tension(m, excursion, rate, m->time) - m->p[PARAM_load_limit];
-    if (excess > 0.0) m->payout += excess / m->p[PARAM_stiffness];
-    m->time += h;
+    double start = m->time, end = m->time + h, fire = m->p[PARAM_fire_time];
+    double cuts[3] = {start, fire, end};
+    int n = start < fire && fire < end ? 3 : 2;
+    if (n == 2) cuts[1] = end;
+    for (int i = 0; i + 1 < n; i++) {
+        double a = cuts[i], b = cuts[i + 1];
+        double stretch = excursion + rate * (a - start) - free_length(m, a);
+        if (m->engage_time < 0.0) {
+            double found = first_pull(stretch, rate, b - a, m->p[PARAM_stiffness],
+                                      m->p[PARAM_damping]);
+            if (found >= 0.0) m->engage_time = a + found;
+        }
+        m->payout = pay_out(m->payout, stretch, rate, b - a, m->p[PARAM_stiffness],
+                            m->p[PARAM_damping], m->p[PARAM_load_limit]);
+    }
+    m->time = end;
     return 0;
 }
 
@@ -82,6 +181,7 @@ int model_get_real(const void *model, unsigned int vr, double *value) {
     case VR_F: *value = force(m); return 0;
     case VR_excursion: *value = m->x_occupant - m->x_vehicle; return 0;
     case VR_payout: *value = m->payout; return 0;
+    case VR_engage_time: *value = m->engage_time; return 0;
     case VR_time: *value = m->time; return 0;
     default: return 1;
     }

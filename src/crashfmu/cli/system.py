@@ -78,10 +78,7 @@ def _round_step(step: float) -> float:
 
 def _warnings(run: Any) -> list[str]:
     """What makes a run's numbers doubtful, said: a step coarse against the run's own
-    pulses, and a load limiter that cannot hold its limit."""
-    chatter = _limiter_chatter(run)
-    if chatter:  # a finer step would not help: the belt law has no tension to find
-        return [chatter]
+    pulses."""
     warnings = []
     shortest = _shortest_pulse(run)
     if shortest is not None and shortest[1] < _STEPS_PER_PULSE * run.step:
@@ -93,38 +90,6 @@ def _warnings(run: Any) -> list[str]:
             f"error is several percent or more (docs/systems.md); take --step "
             f"{_round_step(duration / (2 * _STEPS_PER_PULSE)) * 1e3:g}ms or less")
     return warnings
-
-
-def _limiter_chatter(run: Any) -> str | None:
-    """The belt's load limiter pays out so that the tension stays at its limit; once the
-    damping term alone, damping x excursion rate, exceeds the limit, no payout can hold it
-    there (a taut belt pulls harder than the limit, a slack one not at all): the belt pays
-    out with no tension, or catches at the limit for a step, as the step and the coupling
-    scheme happen to sample it. The occupant metrics of such a run tell of the step and the
-    scheme, not of the belt."""
-    import numpy as np
-
-    record = run.record
-    names = set(record.dtype.names or ())
-    belt = next((c for c, m in run.system.components.items() if m == "Belt"), None)
-    if belt is None or not {"payout", "v_occupant", "v_vehicle"} <= names:
-        return None
-    table = MODELS["Belt"].spec.parameters
-    bound = run.system.bound(belt)
-    damping = bound.get("damping", table["damping"].default)
-    limit = bound.get("load_limit", table["load_limit"].default)
-    rate = np.asarray(record["v_occupant"]) - np.asarray(record["v_vehicle"])
-    paying_out = np.diff(np.asarray(record["payout"]), prepend=0.0) > 0.0
-    over = np.flatnonzero(paying_out & (damping * rate > limit))
-    if not damping > 0.0 or over.size == 0:
-        return None
-    return (f"from t = {record['time'][over[0]] * 1e3:.3g} ms the occupant moves into the "
-            f"belt faster than load_limit / damping = {limit / damping:.3g} m/s ({limit:g} "
-            f"N / {damping:g} N.s/m): the damping alone exceeds the load limit, so the "
-            f"limiter cannot hold the tension at the limit; the belt pays out slack or "
-            f"catches at the limit for a step as the step and the coupling scheme sample "
-            f"it, and the occupant metrics follow those, not the belt (a crash this severe "
-            f"is beyond the belt model)")
 
 
 def _set_values(run: Any, overrides: dict[str, float]) -> list[str]:
@@ -167,8 +132,10 @@ def _system(args: argparse.Namespace) -> int:
     with writing_into(args.out, "--out") as out:
         run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step,
                          stop=stop, overrides=overrides, hold_stiffness=args.hold_stiffness)
+        warnings = _warnings(run)
+        run.notes += [f"warning: {warning}" for warning in warnings]  # in the JSON too
         paths = write_system_run(run, out, figure=not args.json)  # --json: numbers only
-    for warning in _warnings(run):
+    for warning in warnings:
         print(f"crashfmu system: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(metrics_payload(run), indent=2))
@@ -178,14 +145,15 @@ def _system(args: argparse.Namespace) -> int:
     for line in _set_values(run, overrides):
         print(f"  set: {line}")
     for note in run.notes:
-        print(f"  note: {note}")
+        if not note.startswith("warning: "):  # the warnings are on stderr already
+            print(f"  note: {note}")
     from ..systems.metrics import SYSTEM_METRICS
 
     width = max(len(n) for n in SYSTEM_METRICS)
     for name, (si_unit, meaning) in SYSTEM_METRICS.items():  # ms and mm; JSON in SI
         value = run.metrics[name]
         unit = si_unit if value is None else for_people(value, si_unit)[1]
-        shown = "not in run" if value is None else fmt(for_people(value, si_unit)[0])
+        shown = "none" if value is None else fmt(for_people(value, si_unit)[0])  # notes: why
         print(f"  {name:<{width}}  {shown:>12}  {unit:<3} {meaning}")
     for kind, path in paths.items():
         print(f"  {kind:<4} {path}")

@@ -24,10 +24,13 @@ from dataclasses import dataclass
 from .restraint import RESTRAINT_INPUTS
 from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
-__all__ = ["AIRBAG_INPUTS", "AIRBAG_OUTPUTS", "AIRBAG_PARAMETERS", "SPEC", "AirbagModel",
-           "AirbagParameters"]
+__all__ = ["AIRBAG_INPUTS", "AIRBAG_OUTPUTS", "AIRBAG_PARAMETERS", "NOT_YET", "SPEC",
+           "AirbagModel", "AirbagParameters", "first_push"]
 
 _INF = math.inf
+
+#: The value of ``contact_time`` [s] before the airbag has pushed.
+NOT_YET = -1.0
 
 #: The airbag's parameters, in the order the FMU declares them.
 AIRBAG_PARAMETERS: dict[str, Parameter] = {
@@ -60,6 +63,8 @@ AIRBAG_OUTPUTS: dict[str, Signal] = {
         Signal("penetration", "m", "occupant excursion beyond the gap, "
                                    "x_occupant - x_vehicle - gap"),
         Signal("fill", "1", "how full the bag is, 0 before firing to 1 once full"),
+        Signal("contact_time", "s", "first time the airbag pushed, located within the step "
+                                    "(-1 until it has)"),
     )
 }
 
@@ -90,15 +95,17 @@ class AirbagParameters:
 
 
 class AirbagModel:
-    """The airbag's law at its own time ``time`` [s] (its one state)."""
+    """The airbag's law at its own time ``time`` [s], and ``contact_time`` [s], when it
+    first pushed (``NOT_YET`` until it has)."""
 
     def __init__(self, params: AirbagParameters) -> None:
         self.params = params
         self.reset()
 
     def reset(self) -> None:
-        """Back to the start: not fired, t = 0."""
+        """Back to the start: not fired, never pushed, t = 0."""
         self.time = 0.0
+        self.contact_time = NOT_YET
 
     def fill_at(self, time: float) -> float:
         """How full the bag is [1] at ``time`` [s]: 0 before firing, 1 once full."""
@@ -128,7 +135,9 @@ class AirbagModel:
 
     def advance(self, h: float, excursion: float, rate: float) -> None:
         """Move the airbag's clock on by ``h`` s (the inputs at the step's start are
-        checked, as the belt checks them: a law of NaN would pass on unseen).
+        checked, as the belt checks them: a law of NaN would pass on unseen), and locate
+        within the step the first time it pushes (``contact_time``), the excursion [m]
+        going on at its rate [m/s].
 
         Raises ValueError, changing nothing, for a bad step or inputs that are not finite.
         """
@@ -138,4 +147,29 @@ class AirbagModel:
         for name, value in (("excursion", excursion), ("excursion rate", rate)):
             if not math.isfinite(value):
                 check_finite(name, value, "m" if name == "excursion" else "m/s")
+        if self.contact_time < 0.0:
+            found = first_push(self.params, self.time, h, excursion, rate)
+            if found is not None:
+                self.contact_time = found
         self.time += h
+
+
+def first_push(params: AirbagParameters, start: float, span: float, excursion: float,
+               rate: float) -> float | None:
+    """The first time [s] within ``start`` to ``start + span`` [s] at which the airbag
+    pushes, the excursion going on from ``excursion`` [m] at ``rate`` [m/s]: fired
+    (``t > fire_time``), the occupant past the gap (``p > 0``) and the law pushing
+    (``k p + c p' > 0``); None if it does not."""
+    depth = excursion - params.gap
+    enter, leave = max(0.0, params.fire_time - start), _INF
+    for value, slope in ((depth, rate),
+                         (params.stiffness * depth + params.damping * rate,
+                          params.stiffness * rate)):
+        if value > 0.0:
+            into, out = 0.0, (-value / slope if slope < 0.0 else _INF)
+        elif slope > 0.0:
+            into, out = -value / slope, _INF
+        else:
+            return None
+        enter, leave = max(enter, into), min(leave, out)
+    return start + enter if enter < leave and enter <= span else None

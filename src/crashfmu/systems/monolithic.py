@@ -14,9 +14,16 @@ The airbag, with penetration ``p = x_o - x_v - gap`` and ``fill(t)`` rising line
 ``fill vent_force`` at the vents, and not at all out of contact (``p <= 0``) or when its law
 would pull. The occupant takes the sum of belt and airbag; two way, so does the vehicle.
 
-In load limiting the tension is held at the limit and the payout follows from it:
-``payout = d - L0 - (limit - c d') / k``. The limiter lets go when that would shrink, i.e.
-when ``k d' + c d''`` falls through zero; the payout is then frozen.
+The belt's webbing (spring k and damper c in parallel) is in series with its load limiter.
+In load limiting the tension is held at the limit, and the payout is a fifth state of the
+ODE, ``payout' = d' - (limit - k s) / c`` with ``s = d - L0 - payout``; the limiter lets go
+when ``k s + c d'`` falls back through the limit (``payout'`` through zero), and the payout
+is then frozen. Without a damper (c = 0) the payout follows algebraically, ``payout = d -
+L0 - limit / k``, and lets go when ``d'`` falls through zero.
+
+The first time the belt pulls and the first time the airbag pushes are events too: the
+record carries them as ``belt_engage_time`` and ``airbag_contact_time`` (-1 before), as the
+FMUs output them.
 """
 
 from __future__ import annotations
@@ -36,9 +43,9 @@ from ..model.parameters import CrashParameters
 #: The columns of the record, as the belted-occupant systems name them (their TOML's
 #: ``[record]``), so that a co-simulation and this model compare column by column.
 COLUMNS = ("time", "x_vehicle", "v_vehicle", "a_vehicle", "crush", "x_occupant",
-           "v_occupant", "a_occupant", "belt_force", "excursion", "payout")
+           "v_occupant", "a_occupant", "belt_force", "excursion", "payout", "belt_engage_time")
 #: The columns a run with an airbag records besides (the belt-and-airbag systems' names).
-AIRBAG_COLUMNS = ("airbag_force", "penetration", "fill")
+AIRBAG_COLUMNS = ("airbag_force", "penetration", "fill", "airbag_contact_time")
 
 __all__ = ["AIRBAG_COLUMNS", "COLUMNS", "integrate_system"]
 
@@ -78,8 +85,11 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
         return min(1.0, max(0.0, share))
 
     # The discrete state: vehicle phase and peak crush, belt mode, payout, airbag mode.
-    y = np.array([0.0, vehicle.speed, 0.0, occupant.speed])
+    # The continuous state: x_v, v_v, x_o, v_o and the payout (moving only while limiting).
+    y = np.array([0.0, vehicle.speed, 0.0, occupant.speed, 0.0])
     phase, x_peak, mode, payout, bag_mode = _LOADING, 0.0, _SLACK, 0.0, _OUT
+    engaged: float | None = None  # the first time the belt pulls
+    contact: float | None = None  # the first time the airbag pushes
     t0, t_stop, done = 0.0, float(t_eval[-1]), 0
     # Times the right-hand side changes at by the clock alone: the pretensioner fires, the
     # airbag starts and ends its fill.
@@ -117,12 +127,19 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                 return 0.0
             return fill(t) * (vent if md == _VENT else bag_law(t, s))
 
+        def paying(t: float, s: np.ndarray, md: str = mode, l0: float = length0) -> float:
+            """payout' [m/s]: the limiter yields at d' - (limit - k s) / c, else 0."""
+            if md != _LIMIT or cb == 0.0:
+                return 0.0
+            return float((s[3] - s[1]) - (limit - kb * (s[2] - s[0] - l0 - s[4])) / cb)
+
         def rhs(t: float, s: np.ndarray, ph: int = phase, xp: float = x_peak,
                 tension: Callable[..., float] = tension,
-                push: Callable[..., float] = push) -> list[float]:
+                push: Callable[..., float] = push,
+                paying: Callable[..., float] = paying) -> list[float]:
             f = tension(t, s) + push(t, s)
             av = g + ((f if two_way else 0.0) - spring(s[0], ph, xp)) / mv
-            return [s[1], av, s[3], -f / mo]
+            return [s[1], av, s[3], -f / mo, paying(t, s)]
 
         s_set = x_peak * (1.0 - e2)
         found: list[tuple[Event, str]]
@@ -139,8 +156,10 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
         elif mode == _TAUT:
             found += [(_event(law, -1), "slacken"),
                       (_event(_shifted(law, -limit), +1), "limit")]
-        else:
+        elif cb == 0.0:
             found.append((_event(_limiter_rate(kb, cb, rhs), -1), "release"))
+        else:  # yielding: k s + c d' (with s of the moving payout) back down to the limit
+            found.append((_event(_yield_excess(kb, cb, length0, limit), -1), "release"))
         if has_bag:
             # In contact and pushing, whichever comes last: both above zero.
             in_bag = _smaller(_scaled(depth, max(k_bag, 1.0)), bag_law)
@@ -159,7 +178,7 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
         t_next = next((b for b in breaks if t0 < b < t_stop), t_stop)
         sol = solve_ivp(rhs, (t0, t_next), y, method="DOP853", rtol=rtol,
                         atol=rtol * np.array([vehicle.x_max, vehicle.speed,
-                                              vehicle.x_max, vehicle.speed]),
+                                              vehicle.x_max, vehicle.speed, vehicle.x_max]),
                         events=events, dense_output=True, max_step=max_step,
                         first_step=min(max_step, 1e-6 * vehicle.x_max / vehicle.speed,
                                        t_next - t0))
@@ -185,19 +204,20 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                 out["crush"][row] = si[0] if phase != _FREE else s_set
                 out["belt_force"][row] = f
                 out["excursion"][row] = si[2] - si[0]
-                out["payout"][row] = (payout if mode != _LIMIT else
-                                      si[2] - si[0] - length0 - (limit - cb * (si[3] - si[1]))
-                                      / kb)
+                out["payout"][row] = _payout(si, mode, payout, length0, belt)
             done = stop
         if sol.status != 1:  # reached a time of the clock (firing, fill), or the end
             t0, y = t_next, np.array(sol.y[:, -1])
             if phase == _LOADING:
                 x_peak = max(x_peak, float(y[0]))
             if t0 == belt.fire_time:  # the airbag's times change none of the belt's modes
-                if mode == _LIMIT:  # the payout so far, from the limiter's relation
-                    payout = float(y[2] - y[0] - length0
-                                   - (limit - cb * (y[3] - y[1])) / kb)
+                payout = _payout(y, mode, payout, length0, belt)
+                y[4] = payout
                 mode = _after_fire(y, free_length(t0, payout), belt)
+                if engaged is None and mode != _SLACK:  # pulled in by the pretensioner
+                    engaged = t0
+            if has_bag and t0 == bag.fire_time and contact is None and bag_mode != _OUT:
+                contact = t0  # the occupant was in the bag's place when it fired
             continue
         which = next(i for i, te in enumerate(sol.t_events) if te.size)
         t0 = float(sol.t_events[which][0])
@@ -216,12 +236,16 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
             phase = _UNLOADING if x_peak > s_set else _LOADING
         elif effect == "engage":
             mode = _TAUT
+            if engaged is None:
+                engaged = t0
         elif effect == "slacken":
             mode = _SLACK
         elif effect == "limit":
             mode = _LIMIT
         elif effect == "meet":  # met at speed, the law may start above the vent force
             bag_mode = _VENT if bag_law(t0, y) > vent else _ON
+            if contact is None and t0 > bag.fire_time:
+                contact = t0
         elif effect == "leave":
             bag_mode = _OUT
         elif effect == "vent":
@@ -229,13 +253,28 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
         elif effect == "unvent":
             bag_mode = _ON
         else:  # release: the payout stays where the limiter left it
-            payout = float(y[2] - y[0] - length0 - (limit - cb * (y[3] - y[1])) / kb)
+            payout = _payout(y, mode, payout, length0, belt)
+            y[4] = payout
             mode = _TAUT
     else:
         raise RuntimeError("more than 100000 events: the monolithic reference gives up")
     if done < t_eval.size:
         raise RuntimeError(f"the monolithic integration stopped at t = {t0:g} s")
+    for column, when in (("belt_engage_time", engaged), ("airbag_contact_time", contact)):
+        if column in columns:
+            out[column] = -1.0 if when is None else np.where(t_eval >= when, when, -1.0)
     return out
+
+
+def _payout(s: np.ndarray, mode: str, payout: float, length0: float,
+            belt: BeltParameters) -> float:
+    """The payout [m] in state ``s``: the fifth state while yielding with a damper, the
+    limiter's relation ``k s = limit`` without one, the frozen value otherwise."""
+    if mode != _LIMIT:
+        return payout
+    if belt.damping > 0.0:
+        return float(s[4])
+    return float(s[2] - s[0] - length0 - belt.load_limit / belt.stiffness)
 
 
 def _after_fire(y: np.ndarray, length: float, belt: BeltParameters) -> str:
@@ -286,6 +325,12 @@ def _limiter_rate(stiffness: float, damping: float,
         d2 = rhs(t, s)
         return float(stiffness * (s[3] - s[1]) + damping * (d2[3] - d2[1]))
     return rate
+
+
+def _yield_excess(stiffness: float, damping: float, length0: float, limit: float) -> Event:
+    """k s + c d' - limit [N] with the moving payout s[4]: c payout', zero at release."""
+    return lambda _t, s: float(stiffness * (s[2] - s[0] - length0 - s[4])
+                               + damping * (s[3] - s[1]) - limit)
 
 
 def _event(function: Event, direction: int) -> Event:
