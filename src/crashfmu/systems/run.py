@@ -19,6 +19,7 @@ import numpy as np
 
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
+from .follows import RULES, rule_value
 from .master import SCHEMES, run_fmpy, run_libcosim, system_fmus
 from .metrics import SYSTEM_METRICS, system_metrics
 from .ssp import SystemDefinition, read_ssp
@@ -78,8 +79,8 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
         engine = _native_or(engine, native)
         if engine == "native":
             record = run_fast(system, native, step=h, stop=stop, scheme=scheme)
-            return SystemRun(system, engine, scheme, h, record, metrics_of(system, record),
-                             notes)
+            return SystemRun(system, engine, scheme, h, record,
+                             metrics_of(system, record, notes), notes)
     with system_fmus(ssp) as (_, fmus):
         if engine in (None, "native"):
             engine = _native_or(engine, fmus)
@@ -94,7 +95,8 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
             record = run_fast(system, fmus, step=h, stop=stop, scheme=scheme)
         else:
             record = run_fmpy(system, fmus, step=h, stop=stop, scheme=scheme)
-    return SystemRun(system, engine, scheme, h, record, metrics_of(system, record), notes)
+    return SystemRun(system, engine, scheme, h, record, metrics_of(system, record, notes),
+                     notes)
 
 
 def _native_or(engine: str | None, fmus: Fmus) -> str:
@@ -115,17 +117,35 @@ def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None,
                    ) -> tuple[SystemDefinition, dict[str, float], list[str]]:
     """The system with some bound values changed, the changes, and notes on them: a
     parameter that follows another (``SystemDefinition.follows``) moves along with it
-    unless it is given too; a changed impact speed or mass says what it does to the
-    structure (``held_structure``)."""
+    unless it is given too; one that follows a rule (``crashfmu.systems.follows``, the 5-30
+    rule's fire time) takes the rule's value for the vehicle as changed, unless it is
+    given; a changed impact speed or mass says what it does to the structure
+    (``held_structure``)."""
     values = dict(overrides or {})
     notes = []
+    given = set(values)
     for follower, source in system.follows.items():
+        if source in RULES:
+            continue
         if source in values and follower not in values:
             values[follower] = values[source]
             notes.append(f"{follower} set to {source} = {values[source]:g} "
                          f"{_unit(system, source)} (it follows {source}; --set "
                          f"{follower}=... to differ)")
     notes += held_structure(system, values, hold_stiffness)
+    # Rules last: they read the vehicle as the run has it, held structure included.
+    for follower, rule in system.follows.items():
+        if rule not in RULES:
+            continue
+        if follower in given:
+            notes.append(f"{follower} = {values[follower]:g} {_unit(system, follower)} as "
+                         f"set, not by the {rule} rule it follows otherwise")
+            continue
+        values[follower], how = rule_value(rule, system, values)
+        notes.append(f"{follower} set to {values[follower] * 1e3:.4g} ms by {how} (it "
+                     f"follows the {rule} rule; --set {follower}=... to differ)"
+                     if _unit(system, follower) == "s" else
+                     f"{follower} set to {values[follower]:.4g} by {how}")
     return system.with_parameters(values), values, notes
 
 
@@ -201,10 +221,12 @@ def _keys(tables: dict[str, dict[str, Parameter]]) -> list[str]:
     return [f"{c}.{p}" for c, table in tables.items() for p in table]
 
 
-def metrics_of(system: SystemDefinition, record: np.ndarray) -> dict[str, float | None]:
+def metrics_of(system: SystemDefinition, record: np.ndarray,
+               notes: list[str] | None = None) -> dict[str, float | None]:
     """The system metrics of a run, with its occupant's bound mass and initial speed (its
     model's defaults where nothing is bound); the energy shares are None in a system that
-    names no occupant."""
+    names no occupant. ``notes``, when given, gains why each metric that is None is, one
+    note per reason."""
     mass = speed = None
     if system.occupant:
         table = parameter_tables(system).get(system.occupant, {})
@@ -212,7 +234,14 @@ def metrics_of(system: SystemDefinition, record: np.ndarray) -> dict[str, float 
         if "mass" in table and "speed" in table:
             mass = bound.get("mass", table["mass"].default)
             speed = bound.get("speed", table["speed"].default)
-    return system_metrics(record, mass, speed)
+    why: dict[str, str] = {}
+    found = system_metrics(record, mass, speed, why)
+    if notes is not None:
+        by_reason: dict[str, list[str]] = {}
+        for name, reason in why.items():
+            by_reason.setdefault(reason, []).append(name)
+        notes += [f"{', '.join(names)}: none, {reason}" for reason, names in by_reason.items()]
+    return found
 
 
 #: The columns the system figure draws (the belted-occupant systems' [record]).

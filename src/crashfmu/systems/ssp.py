@@ -20,6 +20,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from .follows import RULES, rule_value
+
 __all__ = ["SystemDefinition", "load_system_source", "read_ssp", "write_ssp"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -111,13 +113,19 @@ def load_system_source(path: str | Path) -> SystemDefinition:
     used = [c for link in system.connections for c, _ in link]
     used += [c for c, _ in system.record.values()]
     used += [key.partition(".")[0] for key in (*system.parameters, *system.follows,
-                                               *system.follows.values())]
+                                               *(v for v in system.follows.values()
+                                                 if v not in RULES))]
     used += [system.occupant] if system.occupant else []
     unknown = sorted(set(used) - set(system.components))
     if unknown:
         raise ValueError(f"{path}: {', '.join(unknown)} is not a component of {system.name} "
                          f"(its components: {', '.join(system.components)})")
-    return system
+    # A parameter that follows a rule is bound to the rule's value for the bound vehicle,
+    # so that an engine that reads the .ssp alone runs what crashfmu runs.
+    ruled = {follower: rule_value(rule, system, {})[0]
+             for follower, rule in system.follows.items()
+             if rule in RULES}
+    return system.with_parameters(ruled) if ruled else system
 
 
 def _ssd(system: SystemDefinition) -> bytes:

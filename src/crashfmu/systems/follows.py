@@ -1,0 +1,92 @@
+"""Parameters of a system that follow a rule rather than another parameter.
+
+A system's ``[follows]`` maps a parameter either to another parameter (``"occupant.speed" =
+"vehicle.speed"``) or to a rule named here (``"airbag.fire_time" = "5-30"``). A rule's value
+is computed from the system's vehicle as the run has it, so it moves with every change of
+the vehicle (a run's ``--set``, a study's case); a value given for the parameter itself
+wins.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from ..errors import InputError
+
+
+class SystemDefinition(Protocol):
+    """What a rule reads of a system (``crashfmu.systems.ssp.SystemDefinition``, which
+    imports this module)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def components(self) -> dict[str, str]: ...
+
+    def bound(self, component: str) -> dict[str, float]: ...
+
+__all__ = ["RULES", "rule_value", "vehicle_of"]
+
+#: Rule name -> what it gives.
+RULES = {
+    "5-30": "the 5-30 rule's time to fire [s] for the system's vehicle: its closed-form pulse "
+            "brings an unrestrained occupant 127 mm (5 in) forward, less the 30 ms a bag "
+            "takes to deploy",
+}
+
+
+def vehicle_of(system: SystemDefinition) -> str:
+    """The system's one crash-pulse component (the closed form's vehicle).
+
+    Raises InputError if it has none or several.
+    """
+    from ..registry import MODELS
+
+    vehicles = [c for c, m in system.components.items()
+                if m in MODELS and {"mass", "speed", "x_max", "e"}
+                <= set(MODELS[m].spec.parameters) and "k" in MODELS[m].spec.calculated]
+    if len(vehicles) != 1:
+        raise InputError(f"{system.name}: a rule of [follows] needs one vehicle (a CrashPulse "
+                         f"component), and the system has {len(vehicles) or 'none'}"
+                         f"{': ' + ', '.join(vehicles) if vehicles else ''}")
+    return vehicles[0]
+
+
+def rule_value(rule: str, system: SystemDefinition, values: dict[str, float]
+               ) -> tuple[float, str]:
+    """The value of ``rule`` for ``system`` with ``values`` ("component.param" -> value)
+    over its bound parameters, and a note of where it came from.
+
+    Raises InputError for a rule that is not known, or one that gives no value for this
+    vehicle (a pulse too soft for the occupant ever to move 127 mm).
+    """
+    if rule not in RULES:
+        raise InputError(f"{system.name}: [follows] names {rule!r}, which is neither a "
+                         f"COMPONENT.PARAMETER nor a rule; the rules: {', '.join(RULES)}")
+    from ..closed_form import Inversion
+    from ..model.parameters import CrashParameters
+    from ..pulse.metrics import FIVE_THIRTY_DEPLOY, five_thirty_time
+    from ..registry import MODELS
+
+    vehicle = vehicle_of(system)
+    table = MODELS[system.components[vehicle]].spec.parameters
+    given = {**system.bound(vehicle),
+             **{k.partition(".")[2]: v for k, v in values.items()
+                if k.partition(".")[0] == vehicle}}
+    params = CrashParameters(**{p: given.get(p, table[p].default)
+                                for p in ("mass", "speed", "x_max", "e", "g") if p in table})
+    inversion = Inversion.from_parameters(params)
+    found = five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), params.speed)
+    if found is None:
+        raise InputError(f"{system.name}: the 5-30 rule gives no time to fire for "
+                         f"{vehicle} (speed {params.speed:g} m/s, x_max {params.x_max:g} m): "
+                         f"an unrestrained occupant never moves 127 mm; set the fire time "
+                         f"with --set")
+    t_5in, fire = found
+    how = (f"the 5-30 rule for {vehicle} (speed {params.speed:.4g} m/s, x_max "
+           f"{params.x_max:.4g} m): the occupant has moved 127 mm at {t_5in * 1e3:.3g} ms, "
+           f"less {FIVE_THIRTY_DEPLOY * 1e3:g} ms to deploy")
+    if fire < 0.0:  # the bag cannot be full in time: fire at once, and say so
+        return 0.0, how + f" gives {fire * 1e3:.3g} ms, too late to be full in time: 0 ms"
+    return fire, how
