@@ -26,6 +26,7 @@ from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
 from crashfmu.systems.monolithic import integrate_system
+from crashfmu.systems.run import with_overrides
 from crashfmu.systems.ssp import read_ssp
 
 SYSTEMS = {"one-way": ("BeltAirbagOccupantOneWay", False),
@@ -193,13 +194,14 @@ def test_ssp_binds_the_airbag_and_sums_the_restraints(fmu_dir: Path, which: str)
     assert system.parameters["airbag.gap"] == 0.127  # not the FMU's default
 
 
-#: Bound: the belt at its limit, the bag at its vents (the peaks are the caps). The others
-#: make the peaks come from the dynamics: nothing capped; only the belt free; a late bag
-#: met while it fills.
-CASES = {"bound": {},
-         "uncapped": {"belt.load_limit": 1e9, "airbag.vent_force": 1e9},
-         "belt-free": {"belt.load_limit": 1e9},
-         "late-bag": {"airbag.fire_time": 0.03, "airbag.vent_force": 1e9}}
+#: At the bound values the belt is at its limit and the bag at its vents: the peaks would
+#: be the parameters, and check nothing. Here the peaks come from the dynamics: nothing
+#: capped; a 10 kN limiter that yields for most of the run (its peak force, the limit, is
+#: left out; its payout is compared instead); a late bag met while it fills.
+CASES = {"uncapped": {"belt.load_limit": 1e9, "airbag.vent_force": 1e9},
+         "limited": {"belt.load_limit": 1e4, "airbag.vent_force": 1e9},
+         "late-bag": {"airbag.fire_time": 0.03, "airbag.vent_force": 1e9,
+                      "belt.load_limit": 1e9}}
 
 
 @pytest.mark.slow
@@ -215,8 +217,9 @@ def test_belt_and_airbag_cosimulation_agrees_with_the_monolithic_model(
             for scheme in ("jacobi", "resolved"):
                 run = run_fmpy(system, fmus, step=step, scheme=scheme)
                 want = _monolithic(system, run["time"], two_way)
-                peaks = {c: (float(np.max(run[c])), float(np.max(want[c])))
-                         for c in ("excursion", "belt_force", "airbag_force")}
+                compared = ("excursion", "payout" if case == "limited" else "belt_force",
+                            "airbag_force")
+                peaks = {c: (float(np.max(run[c])), float(np.max(want[c]))) for c in compared}
                 peaks["a_occupant"] = (float(np.max(-run["a_occupant"])),
                                        float(np.max(-want["a_occupant"])))
                 errors[step, scheme] = {c: abs(got - ref) / ref
@@ -226,9 +229,9 @@ def test_belt_and_airbag_cosimulation_agrees_with_the_monolithic_model(
     # Jacobi <= 0.36 % (its extra step of lag in the two-way system included).
     for scheme in ("jacobi", "resolved"):
         assert max(errors[5e-5, scheme].values()) < 5e-3, (scheme, errors[5e-5, scheme])
-    # First-order coupling: half the step, about half the error. Measured: the error
-    # falls by 1.43 to 2.0 (1.3 asked) where it is not round-off; capped peaks agree
-    # exactly at either step.
+    # First-order coupling: half the step, about half the error. Measured (before the
+    # uncapped cases replaced the bound one): the error falls by 1.43 to 2.0 (1.3 asked)
+    # where it is not round-off.
     for scheme in ("jacobi", "resolved"):
         for column, coarse in errors[1e-4, scheme].items():
             if coarse > 1e-6:
@@ -300,18 +303,30 @@ def test_system_command_reports_the_airbag_metrics(fmu_dir: Path, tmp_path: Path
     from crashfmu.cli import main
 
     ssp = fmu_dir / "BeltAirbagOccupantTwoWay.ssp"
+    # Neither restraint capped (the bound 18 kN and 5 kN are their peaks: nothing to test):
+    # measured peaks 32 kN and 11.7 kN.
+    uncapped = {"belt.load_limit": 4e4, "airbag.vent_force": 1.5e4}
     assert main(["system", str(ssp), "--engine", "fmpy", "--scheme", "resolved", "--json",
+                 "--set", "belt.load_limit=40kN", "--set", "airbag.vent_force=15kN",
                  "--out", str(tmp_path)]) == 0
     metrics = {k: v["value"] for k, v in json.loads(capsys.readouterr().out)["metrics"].items()}
     for name in ("peak_airbag_force", "airbag_contact_time", "belt_energy_share",
-                 "airbag_energy_share"):
+                 "airbag_energy_share", "restraint_work_error"):
         assert metrics[name] is not None, name
-    assert metrics["peak_airbag_force"] == pytest.approx(5000.0)  # at its vents
+    system, _, _ = with_overrides(read_ssp(ssp), uncapped)
+    want = _monolithic(system, np.arange(0, 1501) * 1e-4, True)
+    # The resolved scheme at 0.1 ms: within 0.5 % (the issue's bound at this step).
+    for name, column in (("peak_airbag_force", "airbag_force"),
+                         ("peak_belt_force", "belt_force"), ("max_excursion", "excursion")):
+        assert metrics[name] == pytest.approx(float(np.max(want[column])), rel=5e-3), name
+    assert metrics["peak_airbag_force"] < 1.5e4 * 0.9  # not at its vents
     # The bag fires at 12.6 ms and the occupant meets it past the 127 mm gap, later.
     assert 0.0126 < metrics["airbag_contact_time"] < 0.1
-    # The shares of a run at 0.1 ms: their sum is 1 to the trapezoid's error over the caps.
+    # The shares of the restraints' work add up to 1 by construction (round-off); what the
+    # work misses of the occupant's energy is stated beside them, below 1 % at 0.1 ms.
     assert metrics["belt_energy_share"] + metrics["airbag_energy_share"] == pytest.approx(
-        1.0, abs=5e-3)
+        1.0, abs=1e-12)
+    assert abs(metrics["restraint_work_error"]) < 1e-2
     # A belted system has no airbag: its metrics say so (None), not zero.
     assert main(["system", str(fmu_dir / "BeltedOccupantTwoWay.ssp"), "--engine", "fmpy",
                  "--json", "--out", str(tmp_path / "belted")]) == 0

@@ -30,10 +30,13 @@ from crashfmu.systems.ssp import read_ssp
 SYSTEMS = {"one-way": ("BeltedOccupantOneWay", False), "two-way": ("BeltedOccupantTwoWay", True)}
 
 
-def _peaks(run: np.ndarray) -> dict[str, float]:
+def _peaks(run: np.ndarray, limited: bool = False) -> dict[str, float]:
+    """The peaks to compare; with ``limited`` the payout's for the belt's, which is then
+    the load limit itself."""
+    belt = ("payout", "payout") if limited else ("peak belt force", "belt_force")
     return {"occupant peak deceleration": float(np.max(-run["a_occupant"])),
             "max excursion": float(np.max(run["excursion"])),
-            "peak belt force": float(np.max(run["belt_force"])),
+            belt[0]: float(np.max(run[belt[1]])),
             "vehicle max crush": float(np.max(run["crush"]))}
 
 
@@ -194,8 +197,11 @@ def test_cosimulation_agrees_with_the_monolithic_model(fmu_dir: Path, which: str
     name, two_way = SYSTEMS[which]
     with system_fmus(fmu_dir / f"{name}.ssp") as (bound, fmus):
         # Unlimited: a stiffer belt that never reaches its limit, so the peaks come from
-        # the dynamics and not from the cap.
-        system = bound if limited else bound.with_parameters(
+        # the dynamics and not from the cap. Limited: not the bound 18 kN, whose peaks are
+        # the limit, but 10 kN with a damper that alone exceeds it for most of the loading
+        # (3 kN s/m); its peak force is the limit, so the payout is compared instead.
+        system = bound.with_parameters(
+            {"belt.load_limit": 1e4, "belt.damping": 3e3} if limited else
             {"belt.load_limit": 1e9, "belt.stiffness": 2e5})
         monolithic = None
         errors = {}
@@ -205,15 +211,15 @@ def test_cosimulation_agrees_with_the_monolithic_model(fmu_dir: Path, which: str
                 if monolithic is None or len(monolithic) != len(run):
                     monolithic = integrate_system(*_parameters(system), run["time"],
                                                   two_way=two_way)
-                want = _peaks(monolithic)
+                want = _peaks(monolithic, limited)
                 errors[step, scheme] = {k: abs(v - want[k]) / want[k]
-                                        for k, v in _peaks(run).items()}
+                                        for k, v in _peaks(run, limited).items()}
     # The issue's bound: within 0.5 % at 1e-4 s. Measured: resolved <= 0.18 %, Jacobi
     # <= 0.53 % (unlimited, stiff belt: just over, so only resolved is held to it there).
     for scheme in ("resolved", "jacobi") if limited else ("resolved",):
         assert max(errors[1e-4, scheme].values()) < 5e-3, (scheme, errors[1e-4, scheme])
     # Explicit coupling is first order: ten times smaller steps, about ten times smaller
-    # errors (the limited run's capped peaks agree exactly at either step: left out).
+    # errors.
     for scheme in ("jacobi", "resolved"):
         for metric, coarse in errors[1e-4, scheme].items():
             if coarse > 1e-6:
@@ -334,11 +340,15 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
                                     "max_excursion", "peak_belt_force", "belt_engage_time",
                                     "peak_airbag_force", "airbag_contact_time",
                                     "belt_energy_share", "airbag_energy_share",
-                                    "vehicle_max_crush", "ride_down_efficiency"}
-    # No airbag in this system: its metrics are None, not 0.
-    absent = {"peak_airbag_force", "airbag_contact_time", "belt_energy_share",
-              "airbag_energy_share"}
+                                    "restraint_work_error", "vehicle_max_crush",
+                                    "ride_down_efficiency"}
+    # No airbag in this system: its metrics are None, not 0, and the notes say why.
+    absent = {"peak_airbag_force", "airbag_contact_time", "airbag_energy_share"}
     assert all(metrics[e][name] is None for e in metrics for name in absent)
+    assert all(any(n.endswith("the run does not record airbag_force") for n in r["notes"])
+               for r in results.values())
+    # The belt alone does all the restraints' work.
+    assert all(metrics[e]["belt_energy_share"] == 1.0 for e in metrics)
     # The same Jacobi scheme in both engines: the same numbers to round-off (libcosim's
     # record starts a step later, which no metric here depends on).
     for name, value in metrics["fmpy"].items():

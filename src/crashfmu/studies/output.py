@@ -39,8 +39,9 @@ NAMES = {
     "peak_belt_force": "Peak belt force", "belt_engage_time": "Belt engage time",
     "vehicle_max_crush": "Vehicle crush", "ride_down_efficiency": "Ride-down efficiency",
     "peak_airbag_force": "Peak airbag force", "airbag_contact_time": "Airbag contact time",
-    "belt_energy_share": "Belt share of the occupant's energy",
-    "airbag_energy_share": "Airbag share of the occupant's energy",
+    "belt_energy_share": "Belt share of the restraints' work",
+    "airbag_energy_share": "Airbag share of the restraints' work",
+    "restraint_work_error": "Restraints' work over the occupant's energy, less 1",
     "t_5in": "Time to 5 in (127 mm) of occupant travel",
     "time_to_fire": "Time to fire (5-30 rule)",
 }

@@ -16,10 +16,17 @@ restraint absorbs by stretching, ``int F (v_o - v_v) dt``, and what is carried o
 the vehicle's own motion, ``int F v_v dt`` (the ride-down). The efficiency is the ride-down
 share, up to the occupant's velocity reaching zero.
 
-The same work, restraint by restraint (``int F_r v_occupant dt`` up to rest, over the
-occupant's initial kinetic energy), is each restraint's energy share; in a system with
-both a belt and an airbag the two shares add up to 1, as the occupant's equation of motion
-``m v' = -(F_belt + F_airbag)`` says they must.
+The same work, restraint by restraint (``int F_r v_occupant dt`` up to rest), over the
+restraints' whole work is each restraint's energy share: the shares add up to 1 by
+construction. The occupant's equation of motion ``m v' = -(F_belt + F_airbag)`` says that
+the whole work is the occupant's initial kinetic energy; a co-simulation (and the sampled
+record) misses it by its coupling error, which ``energy_shares`` reports beside the shares
+(``restraint_work_error``; 1.7e-3 for the belt-and-airbag system at 0.1 ms, Jacobi).
+
+The lumped occupant is one mass for the whole body: its deceleration and 3 ms clip are
+whole-body values, not those of a dummy's chest accelerometer.
+
+A metric that cannot be computed is None, and ``system_metrics`` says why in its ``why``.
 """
 
 from __future__ import annotations
@@ -38,21 +45,25 @@ RESTRAINTS = {"belt_force": "belt_energy_share", "airbag_force": "airbag_energy_
 
 #: Name -> (unit, meaning) of every system metric, in the order they are reported.
 SYSTEM_METRICS = {
-    "occupant_peak_deceleration": ("g", f"largest occupant deceleration (g = {G_STANDARD} "
-                                        f"m/s2)"),
-    "occupant_clip_3ms": ("g", f"occupant 3 ms clip, cumulative (g = {G_STANDARD} m/s2)"),
+    "occupant_peak_deceleration": ("g", f"largest deceleration of the lumped occupant, "
+                                        f"a whole-body value, not a dummy's chest "
+                                        f"(g = {G_STANDARD} m/s2)"),
+    "occupant_clip_3ms": ("g", f"3 ms clip (cumulative) of the lumped occupant's "
+                               f"deceleration, a whole-body value, not a dummy's chest clip "
+                               f"(g = {G_STANDARD} m/s2)"),
     "max_excursion": ("m", "largest occupant excursion relative to the vehicle"),
     "peak_belt_force": ("N", "largest belt tension"),
-    "belt_engage_time": ("s", "first time the belt pulls"),
+    "belt_engage_time": ("s", "first time the belt pulls, located within the step"),
     "peak_airbag_force": ("N", "largest airbag force"),
     "airbag_contact_time": ("s", "first time the airbag pushes (the occupant in the "
-                                 "fired bag)"),
-    "belt_energy_share": ("1", "share of the occupant's initial kinetic energy the belt "
-                               "took, to the occupant's rest (systems with belt and "
-                               "airbag)"),
-    "airbag_energy_share": ("1", "share of the occupant's initial kinetic energy the "
-                                 "airbag took, to the occupant's rest (systems with belt "
-                                 "and airbag)"),
+                                 "fired bag), located within the step"),
+    "belt_energy_share": ("1", "the belt's share of the restraints' work on the occupant, "
+                               "to the occupant's rest (the shares add up to 1)"),
+    "airbag_energy_share": ("1", "the airbag's share of the restraints' work on the "
+                                 "occupant, to the occupant's rest (the shares add up to 1)"),
+    "restraint_work_error": ("1", "the restraints' work to the occupant's rest over its "
+                                  "initial kinetic energy, less 1: 0 in the continuous "
+                                  "model, the coupling's and the record's error in a run"),
     "vehicle_max_crush": ("m", "largest vehicle crush"),
     "ride_down_efficiency": ("1", "share of the occupant's initial kinetic energy carried "
                                   "off through the vehicle's motion, to the occupant's rest "
@@ -107,46 +118,96 @@ def ride_down_efficiency(run: np.ndarray, occupant_mass: float,
 
 def energy_shares(run: np.ndarray, occupant_mass: float, occupant_speed: float
                   ) -> dict[str, float | None]:
-    """Each recorded restraint's share [1] of the occupant's initial kinetic energy (mass
-    [kg], initial speed [m/s]): the work ``int F v_occupant dt`` it did on the occupant up
-    to its rest. Keyed by the metric names of ``RESTRAINTS``; None where the occupant does
-    not come to rest within the run."""
+    """Each recorded restraint's share [1] of the restraints' work ``int F v_occupant dt``
+    on the occupant up to its rest, keyed by the metric names of ``RESTRAINTS`` (they add
+    up to 1), and ``restraint_work_error``: that work over the occupant's initial kinetic
+    energy (mass [kg], initial speed [m/s]), less 1. All None where the occupant does not
+    come to rest within the run."""
     energy = 0.5 * occupant_mass * occupant_speed ** 2
     v_o = np.asarray(run["v_occupant"])
-    return {metric: _work_to_rest(run, np.asarray(run[column]) * v_o, energy)
-            for column, metric in RESTRAINTS.items() if column in (run.dtype.names or ())}
+    works = {metric: _work_to_rest(run, np.asarray(run[column]) * v_o, energy)
+             for column, metric in RESTRAINTS.items() if column in (run.dtype.names or ())}
+    done = [w for w in works.values() if w is not None]
+    if len(done) < len(works) or not done or not sum(done) > 0.0:
+        return {**dict.fromkeys(works), "restraint_work_error": None}
+    total = sum(done)
+    return {**{m: w / total for m, w in works.items() if w is not None},
+            "restraint_work_error": total - 1.0}
 
 
 def system_metrics(run: np.ndarray, occupant_mass: float | None,
-                   occupant_speed: float | None) -> dict[str, float | None]:
-    """Every metric of ``SYSTEM_METRICS`` for one run, in its unit (None: not in the run);
-    the occupant's mass [kg] and initial speed [m/s] give its initial kinetic energy
-    (None: the system has no occupant to share it out)."""
+                   occupant_speed: float | None, why: dict[str, str] | None = None
+                   ) -> dict[str, float | None]:
+    """Every metric of ``SYSTEM_METRICS`` for one run, in its unit (None: it cannot be
+    computed, and ``why``, when given, gains the reason by metric name); the occupant's
+    mass [kg] and initial speed [m/s] give its initial kinetic energy (None: the system has
+    no occupant to share it out).
+
+    The belt's and the airbag's first times come from their FMUs' own located times
+    (``belt_engage_time``, ``airbag_contact_time`` columns) where the run records them,
+    else from the first sample with force (up to a step late)."""
     has = set(run.dtype.names or ())
     t = np.asarray(run["time"])
     found: dict[str, float | None] = dict.fromkeys(SYSTEM_METRICS)
+    reasons: dict[str, str] = {}
     if "a_occupant" in has:
         decel = -np.asarray(run["a_occupant"])
         found["occupant_peak_deceleration"] = float(np.max(decel)) / G_STANDARD
-        found["occupant_clip_3ms"] = (clip_3ms(t, decel) / G_STANDARD if t[-1] > 0.003
-                                      else None)
+        if t[-1] > 0.003:
+            found["occupant_clip_3ms"] = clip_3ms(t, decel) / G_STANDARD
+        else:
+            reasons["occupant_clip_3ms"] = "the run is shorter than 3 ms"
     if "excursion" in has:
         found["max_excursion"] = float(np.max(run["excursion"]))
-    if "belt_force" in has:
-        pulling = np.flatnonzero(np.asarray(run["belt_force"]) > 0.0)
-        found["peak_belt_force"] = float(np.max(run["belt_force"]))
-        found["belt_engage_time"] = float(t[pulling[0]]) if pulling.size else None
-    if "airbag_force" in has:
-        pushing = np.flatnonzero(np.asarray(run["airbag_force"]) > 0.0)
-        found["peak_airbag_force"] = float(np.max(run["airbag_force"]))
-        found["airbag_contact_time"] = float(t[pushing[0]]) if pushing.size else None
+    for force, peak, first, located, what in (
+            ("belt_force", "peak_belt_force", "belt_engage_time", "belt_engage_time",
+             "the belt never pulls"),
+            ("airbag_force", "peak_airbag_force", "airbag_contact_time",
+             "airbag_contact_time", "the airbag never pushes")):
+        if force not in has:
+            continue
+        found[peak] = float(np.max(run[force]))
+        if located in has and run.size:
+            value = float(run[located][-1])
+            found[first] = value if value >= 0.0 else None
+        else:
+            acting = np.flatnonzero(np.asarray(run[force]) > 0.0)
+            found[first] = float(t[acting[0]]) if acting.size else None
+        if found[first] is None:
+            reasons[first] = f"{what} within the run"
     if "crush" in has:
         found["vehicle_max_crush"] = float(np.max(run["crush"]))
     energy_known = occupant_mass is not None and occupant_speed is not None
-    if {"belt_force", "v_vehicle", "v_occupant"} <= has and energy_known:
-        found["ride_down_efficiency"] = ride_down_efficiency(
-            run, occupant_mass, occupant_speed)  # type: ignore[arg-type]
-    # The shares of several restraints: one restraint alone takes all of it.
-    if set(RESTRAINTS) <= has and "v_occupant" in has and energy_known:
-        found.update(energy_shares(run, occupant_mass, occupant_speed))  # type: ignore[arg-type]
+    restraints = [c for c in RESTRAINTS if c in has]
+    if not energy_known:
+        for name in ("ride_down_efficiency", "restraint_work_error",
+                     *(RESTRAINTS[c] for c in restraints)):
+            reasons[name] = "the system names no occupant ([metrics] occupant)"
+    elif "v_occupant" not in has:
+        for name in ("ride_down_efficiency", "restraint_work_error",
+                     *(RESTRAINTS[c] for c in restraints)):
+            reasons[name] = "the run does not record v_occupant"
+    else:
+        if "v_vehicle" in has and restraints:
+            found["ride_down_efficiency"] = ride_down_efficiency(
+                run, occupant_mass, occupant_speed)  # type: ignore[arg-type]
+        if restraints:
+            found.update(energy_shares(run, occupant_mass, occupant_speed))  # type: ignore[arg-type]
+        for name in ("ride_down_efficiency", "restraint_work_error",
+                     *(RESTRAINTS[c] for c in restraints)):
+            if found[name] is None and name not in reasons:
+                reasons[name] = ("the occupant does not come to rest within the run" if
+                                 "v_vehicle" in has or name != "ride_down_efficiency"
+                                 else "the run does not record v_vehicle")
+    columns = {"occupant_peak_deceleration": "a_occupant", "occupant_clip_3ms": "a_occupant",
+               "max_excursion": "excursion", "peak_belt_force": "belt_force",
+               "belt_engage_time": "belt_force", "peak_airbag_force": "airbag_force",
+               "airbag_contact_time": "airbag_force", "belt_energy_share": "belt_force",
+               "airbag_energy_share": "airbag_force", "vehicle_max_crush": "crush",
+               "ride_down_efficiency": "v_vehicle", "restraint_work_error": "v_occupant"}
+    for name, column in columns.items():
+        if found[name] is None and name not in reasons and column not in has:
+            reasons[name] = f"the run does not record {column}"
+    if why is not None:
+        why.update(reasons)
     return found
