@@ -7,10 +7,12 @@ monolithic model, side by side in one run.
    through fmpy's FMU2Slave, outputs read every step). Medians of alternating rounds.
 2. How the coupling error falls with the step, for each scheme: the largest relative error
    of occupant peak deceleration, max excursion, peak belt force and vehicle max crush
-   against the monolithic solve_ivp model, for the bound (load-limited) system and for a
-   stiffer belt without limiter.
+   against the monolithic solve_ivp model, for a load-limited belt whose damper alone
+   exceeds its limit (10 kN, 3 kN s/m; its peak belt force is the limit, so it is left
+   out) and for a stiffer belt without limiter; ``--plot`` draws it (docs/images/).
 
     .venv/bin/python benchmarks/system_step.py [--rounds 5] [--smoke]
+    .venv/bin/python benchmarks/system_step.py [--rounds 5] [--no-timing] [--plot PNG]
 """
 
 from __future__ import annotations
@@ -73,6 +75,8 @@ def main() -> None:
     parser.add_argument("--smoke", action="store_true",
                         help="one round, the two coarsest steps: checks that it runs; "
                              "figures mean nothing")
+    parser.add_argument("--no-timing", action="store_true", help="the accuracy part only")
+    parser.add_argument("--plot", type=Path, help="draw the error against the step here")
     args = parser.parse_args()
     if args.smoke:
         args.rounds = 1
@@ -85,7 +89,7 @@ def main() -> None:
             "libcosim (jacobi)", "fmpy master (jacobi)", "fmpy master (resolved)",
             "three single-FMU runs")}
         with system_fmus(ssp) as (system, fmus):
-            for _ in range(args.rounds):
+            for _ in range(0 if args.no_timing else args.rounds):
                 start = time.perf_counter()
                 run_libcosim(ssp, step=STEP, stop=STOP)
                 times["libcosim (jacobi)"].append(time.perf_counter() - start)
@@ -95,32 +99,73 @@ def main() -> None:
                     times[f"fmpy master ({scheme})"].append(time.perf_counter() - start)
                 times["three single-FMU runs"].append(sum(
                     single_run(out / f"{name}.fmu", names) for name, names in OUTPUTS.items()))
-            medians = {k: statistics.median(v) for k, v in times.items()}
-            base = medians["three single-FMU runs"]
-            print(f"one coupled {STOP} s run of {system.name} at {STEP:g} s "
-                  f"({round(STOP / STEP)} steps), median of {args.rounds} alternating rounds")
-            for name, seconds in medians.items():
-                print(f"  {name:<26} {seconds * 1e3:7.1f} ms  {seconds / base:5.2f} x "
-                      f"three single-FMU runs")
+            if not args.no_timing:
+                medians = {k: statistics.median(v) for k, v in times.items()}
+                base = medians["three single-FMU runs"]
+                print(f"one coupled {STOP} s run of {system.name} at {STEP:g} s "
+                      f"({round(STOP / STEP)} steps), median of {args.rounds} alternating "
+                      f"rounds")
+                for name, seconds in medians.items():
+                    print(f"  {name:<26} {seconds * 1e3:7.1f} ms  {seconds / base:5.2f} x "
+                          f"three single-FMU runs")
 
             print("\nlargest relative error of the four peak metrics against the monolithic "
                   "model")
-            print(f"  {'belt':<22} {'step [s]':>9} {'jacobi':>9} {'resolved':>9}")
-            for label, changes in (("bound (load-limited)", {}),
-                                   ("stiffer, no limiter", {"belt.load_limit": 1e9,
-                                                            "belt.stiffness": 2e5})):
+            print(f"  {'belt':<34} {'step [s]':>9} {'jacobi':>9} {'resolved':>9}")
+            curves: dict[str, list[tuple[float, float, float]]] = {}
+            for label, changes in CASES.items():
                 case = system.with_parameters(changes)
                 params = (CrashParameters(**case.bound("vehicle")),
                           OccupantParameters(**case.bound("occupant")),
                           BeltParameters(**case.bound("belt")))
                 for step in steps:
+                for step in STEPS:
                     errors = []
                     for scheme in ("jacobi", "resolved"):
                         run = run_fmpy(case, fmus, step=step, stop=STOP, scheme=scheme)
                         want = peaks(integrate_system(*params, run["time"], two_way=True))
                         got = peaks(run)
+                        if "belt.load_limit" in changes and changes["belt.load_limit"] < 1e9:
+                            del want["peak belt force"]  # the limit itself: no test
                         errors.append(max(abs(got[k] - want[k]) / want[k] for k in want))
-                    print(f"  {label:<22} {step:9.0e} {errors[0]:9.2e} {errors[1]:9.2e}")
+                    curves.setdefault(label, []).append((step, errors[0], errors[1]))
+                    print(f"  {label:<34} {step:9.0e} {errors[0]:9.2e} {errors[1]:9.2e}")
+            if args.plot:
+                plot(curves, args.plot)
+
+
+#: The belts of the accuracy part: one whose damper alone exceeds its limit for most of
+#: the loading (the limiter law of issue 29), and a stiffer one that is never limited.
+CASES = {"limited, 10 kN and 3 kN s/m": {"belt.load_limit": 1e4, "belt.damping": 3e3},
+         "stiffer (200 kN/m), no limiter": {"belt.load_limit": 1e9, "belt.stiffness": 2e5}}
+STEPS = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
+
+
+def plot(curves: dict[str, list[tuple[float, float, float]]], path: Path) -> None:
+    """The largest peak error against the step, log-log, with a first-order slope."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), layout="constrained")
+    for (label, rows), color in zip(curves.items(), ("tab:blue", "tab:orange"), strict=False):
+        steps = np.array([r[0] for r in rows])
+        ax.loglog(steps * 1e3, [r[1] * 100 for r in rows], "o-", color=color,
+                  label=f"{label}, jacobi")
+        ax.loglog(steps * 1e3, [r[2] * 100 for r in rows], "s--", color=color,
+                  label=f"{label}, resolved")
+    first = max(r[1] for rows in curves.values() for r in rows if r[0] == STEPS[0])
+    ax.loglog([STEPS[0] * 1e3, STEPS[-1] * 1e3],
+              [first * 100, first * 100 * STEPS[-1] / STEPS[0]], ":", color="grey",
+              label="first order")
+    ax.set_xlabel("communication step [ms]")
+    ax.set_ylabel("largest peak error against the monolithic model [%]")
+    ax.set_title("BeltedOccupantTwoWay: coupling error against the step")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
