@@ -281,9 +281,11 @@ def test_metrics_that_cannot_be_computed_say_why(native_dir: Path, tmp_path: Pat
     from crashfmu.cli import main
 
     # 20 ms: the occupant is not at rest, the airbag (5-30: 12.6 ms) not yet met, and a
-    # 2 ms step is coarse: its warning goes into the JSON's notes too.
+    # 2 ms step is coarse; a gap of 5 with no unit is warned about (5 mm meant?). Both
+    # warnings go into the JSON's notes too.
     assert main(["system", str(native_dir / f"{SYSTEM}.ssp"), "--stop", "20ms",
-                 "--step", "2ms", "--json", "--out", str(tmp_path)]) == 0
+                 "--step", "2ms", "--set", "airbag.gap=5", "--json",
+                 "--out", str(tmp_path)]) == 0
     out, err = capsys.readouterr()
     payload = json.loads(out)
     notes = payload["notes"]
@@ -293,7 +295,7 @@ def test_metrics_that_cannot_be_computed_say_why(native_dir: Path, tmp_path: Pat
     assert metrics["airbag_contact_time"] is None
     assert any("airbag_contact_time" in n and "never pushes" in n for n in notes)
     warned = [line.split("warning: ", 1)[1] for line in err.splitlines() if "warning: " in line]
-    assert warned
+    assert len(warned) >= 2, err  # the coarse step and the bare gap
     assert all(f"warning: {w}" in notes for w in warned)
     # Whole-body values, and said so.
     for name in ("occupant_peak_deceleration", "occupant_clip_3ms"):

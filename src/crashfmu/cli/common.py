@@ -26,13 +26,17 @@ _EXAMPLES = {"mass": "1500", "speed": "50km/h", "x_max": "636mm", "e": "0.157", 
 VELOCITY_UNIT_HELP = "unit of velocity in the figures: m/s or km/h (default m/s)"
 
 
-def quantity(text: str | float, kind: str, name: str) -> float:
+def quantity(text: str | float, kind: str, name: str,
+             warnings: list[str] | None = None) -> float:
     """``parse_quantity``, and a warning on stderr when a bare number looks like a unit
-    was left out (a crush of 636 m)."""
+    was left out (a crush of 636 m); ``warnings``, when given, gains it too (a run's
+    notes)."""
     value = parse_quantity(text, kind, name)  # refused before any warning about it
     warning = bare_number_warning(text, kind, name)
     if warning:
         print(f"crashfmu: warning: {warning}", file=sys.stderr)
+        if warnings is not None:
+            warnings.append(warning)
     return value
 
 

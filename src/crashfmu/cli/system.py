@@ -17,7 +17,8 @@ from .common import fmt, quantity, writing_into
 __all__ = ["add_parsers"]
 
 
-def _assignment(text: str, models: dict[str, str]) -> tuple[str, float]:
+def _assignment(text: str, models: dict[str, str],
+                warnings: list[str] | None = None) -> tuple[str, float]:
     """COMPONENT.PARAM=VALUE from --set, checked against the component's parameter table
     (``models``: component -> registered model); the value may carry its unit, of the kind
     the parameter's unit measures."""
@@ -34,7 +35,7 @@ def _assignment(text: str, models: dict[str, str]) -> tuple[str, float]:
         raise ValueError(f"--set {name}: the system has no such parameter"
                          f"{close_match(name, known)}; it has {', '.join(known)}")
     model = entries[component]
-    number = quantity(value, model.kinds()[param], name)
+    number = quantity(value, model.kinds()[param], name, warnings)
     check_parameter(param, number, model.spec.parameters)  # refused here, not mid-run
     return name, number
 
@@ -126,14 +127,17 @@ def _system(args: argparse.Namespace) -> int:
 
     _check_system_path(args.ssp)
     system = read_ssp(args.ssp)  # a file that is no .ssp is refused before anything runs
-    overrides = dict(_assignment(text, system.components) for text in args.set or [])
-    step = quantity(args.step, "time", "step") if args.step is not None else None
-    stop = quantity(args.stop, "time", "stop") if args.stop is not None else None
+    given: list[str] = []  # the warnings about the values given, for the run's notes
+    overrides = dict(_assignment(text, system.components, given) for text in args.set or [])
+    step = quantity(args.step, "time", "step", given) if args.step is not None else None
+    stop = quantity(args.stop, "time", "stop", given) if args.stop is not None else None
     with writing_into(args.out, "--out") as out:
         run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step,
                          stop=stop, overrides=overrides, hold_stiffness=args.hold_stiffness)
         warnings = _warnings(run)
-        run.notes += [f"warning: {warning}" for warning in warnings]  # in the JSON too
+        # Every warning printed goes into the JSON too (those on the values, printed
+        # already as they were read, first).
+        run.notes += [f"warning: {warning}" for warning in (*given, *warnings)]
         paths = write_system_run(run, out, figure=not args.json)  # --json: numbers only
     for warning in warnings:
         print(f"crashfmu system: warning: {warning}", file=sys.stderr)
