@@ -36,7 +36,7 @@ ALL_SYSTEMS = (*SYSTEMS, "BeltAirbagOccupantOneWay", "BeltAirbagOccupantTwoWay")
 #: The scale of each recorded column, for gaps relative to what the column holds.
 SCALES = {"x_vehicle": 0.6, "v_vehicle": 15.0, "a_vehicle": 400.0, "crush": 0.6,
           "x_occupant": 0.6, "v_occupant": 15.0, "a_occupant": 300.0, "belt_force": 2e4,
-          "excursion": 0.6, "payout": 0.6}
+          "excursion": 0.6, "payout": 0.6, "belt_engage_time": 0.15}
 
 
 def _columns(record: np.ndarray) -> list[str]:

@@ -25,6 +25,7 @@ void model_defaults(void *model) {
     Airbag *m = (Airbag *)model;
     memset(m, 0, sizeof *m);
     for (int i = 0; i < N_PARAMETERS; i++) m->p[i] = PARAMETERS[i].start;
+    m->contact_time = NOT_YET;
 }
 
 int model_initialize(void *model, char *why, size_t size) {

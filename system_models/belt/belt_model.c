@@ -28,6 +28,7 @@ void model_defaults(void *model) {
     Belt *m = (Belt *)model;
     memset(m, 0, sizeof *m);
     for (int i = 0; i < N_PARAMETERS; i++) m->p[i] = PARAMETERS[i].start;
+    m->engage_time = NOT_YET;
 }
 
 int model_initialize(void *model, char *why, size_t size) {
