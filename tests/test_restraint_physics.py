@@ -133,7 +133,7 @@ def test_limited_run_converges_at_first_order(native_dir: Path, damping: float) 
 
 _ENGINES = [pytest.param("c", "native", id="c-native"), pytest.param("c", "fmpy", id="c-fmpy"),
             pytest.param("c", "libcosim", id="c-libcosim"),
-            pytest.param("python", "fmpy", id="python-fmpy"),
+            pytest.param("python", "fmpy", id="python-fmpy", marks=pytest.mark.slow),
             pytest.param("python", "libcosim", id="python-libcosim", marks=pytest.mark.slow)]
 
 
@@ -259,6 +259,13 @@ def test_airbag_fire_time_follows_the_vehicle(fmu_dir: Path, tmp_path: Path,
     # (crashfmu.studies.evaluate): the rule follows there too.
     case, _, _ = with_overrides(bound, {"vehicle.speed": 17.78, "vehicle.x_max": 0.55})
     assert case.parameters["airbag.fire_time"] == pytest.approx(want, abs=1e-9)
+    # A vehicle too slow for the rule: refused in one line, naming the way out.
+    assert main(["system", str(ssp), "--engine", "fmpy", "--set", "vehicle.speed=0.01",
+                 "--json", "--out", str(tmp_path / "slow")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "5-30 rule gives no time to fire" in err
+    assert "--set airbag.fire_time=" in err
 
 
 # ---------------------------------------------------------------- metrics

@@ -53,10 +53,11 @@ def vehicle_of(system: SystemDefinition) -> str:
     return vehicles[0]
 
 
-def rule_value(rule: str, system: SystemDefinition, values: dict[str, float]
-               ) -> tuple[float, str]:
+def rule_value(rule: str, system: SystemDefinition, values: dict[str, float],
+               follower: str = "the parameter") -> tuple[float, str]:
     """The value of ``rule`` for ``system`` with ``values`` ("component.param" -> value)
-    over its bound parameters, and a note of where it came from.
+    over its bound parameters, and a note of where it came from (``follower``: the
+    parameter that follows it, for the messages).
 
     Raises InputError for a rule that is not known, or one that gives no value for this
     vehicle (a pulse too soft for the occupant ever to move 127 mm).
@@ -81,8 +82,8 @@ def rule_value(rule: str, system: SystemDefinition, values: dict[str, float]
     if found is None:
         raise InputError(f"{system.name}: the 5-30 rule gives no time to fire for "
                          f"{vehicle} (speed {params.speed:g} m/s, x_max {params.x_max:g} m): "
-                         f"an unrestrained occupant never moves 127 mm; set the fire time "
-                         f"with --set")
+                         f"an unrestrained occupant does not move 127 mm within 10 s; give "
+                         f"{follower} a value of its own (--set {follower}=...)")
     t_5in, fire = found
     how = (f"the 5-30 rule for {vehicle} (speed {params.speed:.4g} m/s, x_max "
            f"{params.x_max:.4g} m): the occupant has moved 127 mm at {t_5in * 1e3:.3g} ms, "

@@ -141,7 +141,7 @@ def with_overrides(system: SystemDefinition, overrides: dict[str, float] | None,
             notes.append(f"{follower} = {values[follower]:g} {_unit(system, follower)} as "
                          f"set, not by the {rule} rule it follows otherwise")
             continue
-        values[follower], how = rule_value(rule, system, values)
+        values[follower], how = rule_value(rule, system, values, follower)
         notes.append(f"{follower} set to {values[follower] * 1e3:.4g} ms by {how} (it "
                      f"follows the {rule} rule; --set {follower}=... to differ)"
                      if _unit(system, follower) == "s" else

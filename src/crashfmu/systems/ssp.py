@@ -122,7 +122,7 @@ def load_system_source(path: str | Path) -> SystemDefinition:
                          f"(its components: {', '.join(system.components)})")
     # A parameter that follows a rule is bound to the rule's value for the bound vehicle,
     # so that an engine that reads the .ssp alone runs what crashfmu runs.
-    ruled = {follower: rule_value(rule, system, {})[0]
+    ruled = {follower: rule_value(rule, system, {}, follower)[0]
              for follower, rule in system.follows.items()
              if rule in RULES}
     return system.with_parameters(ruled) if ruled else system
