@@ -307,3 +307,18 @@ def test_metrics_that_cannot_be_computed_say_why(native_dir: Path, tmp_path: Pat
     # Whole-body values, and said so.
     for name in ("occupant_peak_deceleration", "occupant_clip_3ms"):
         assert "whole-body" in payload["metrics"][name]["meaning"]
+
+
+def test_the_pretensioner_follows_the_rule_where_a_system_asks(fmu_dir: Path) -> None:
+    # No shipped system asks it of the belt; one that writes "belt.fire_time" = "5-30"
+    # gets the rule's value for its vehicle as run, as the airbag does.
+    from dataclasses import replace
+
+    bound = read_ssp(fmu_dir / f"{SYSTEM}.ssp")
+    asking = replace(bound, follows={**bound.follows, "belt.fire_time": "5-30"})
+    case, _, notes = with_overrides(asking, {"vehicle.speed": 17.78, "vehicle.x_max": 0.55})
+    want = _five_thirty_by_brentq(17.78, 0.55)
+    assert case.parameters["belt.fire_time"] == pytest.approx(want, abs=1e-9)
+    assert case.parameters["belt.fire_time"] == case.parameters["airbag.fire_time"]
+    assert any(n.startswith("belt.fire_time set to") for n in notes)
+    assert bound.parameters["belt.fire_time"] == 0.012  # the bound value, unasked
