@@ -11,8 +11,7 @@ monolithic model, side by side in one run.
    exceeds its limit (10 kN, 3 kN s/m; its peak belt force is the limit, so it is left
    out) and for a stiffer belt without limiter; ``--plot`` draws it (docs/images/).
 
-    .venv/bin/python benchmarks/system_step.py [--rounds 5] [--smoke]
-    .venv/bin/python benchmarks/system_step.py [--rounds 5] [--no-timing] [--plot PNG]
+    .venv/bin/python benchmarks/system_step.py [--rounds 5] [--smoke] [--no-timing] [--plot PNG]
 """
 
 from __future__ import annotations
@@ -80,7 +79,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.smoke:
         args.rounds = 1
-    steps = (1e-3, 3e-4) if args.smoke else (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
+    steps = STEPS[:2] if args.smoke else STEPS
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         build_all(out)
@@ -119,7 +118,6 @@ def main() -> None:
                           OccupantParameters(**case.bound("occupant")),
                           BeltParameters(**case.bound("belt")))
                 for step in steps:
-                for step in STEPS:
                     errors = []
                     for scheme in ("jacobi", "resolved"):
                         run = run_fmpy(case, fmus, step=step, stop=STOP, scheme=scheme)
