@@ -1,14 +1,62 @@
-"""Zip archives whose bytes depend only on their content: FMUs and SSP systems alike.
+"""Zip archives: written with bytes that depend only on their content, read as an attacker's.
 
-Below both the FMU builds and the systems, so that each writes its archives the same way.
+Below both the FMU builds and the systems, so that each writes its archives the same way,
+and so that every reader of an FMU or an SSP opens it through the same checks.
+
+An archive read here is someone else's file. Its member names, an SSP component's
+``source`` and an FMU's ``modelIdentifier`` are names inside the archive, never paths:
+
+- a member name must be a relative POSIX path that stays inside the archive
+  (``check_member_name``; ``safe_member_path`` is where it lands under a folder);
+- a member may not be a symbolic link, named twice, or both a file and a folder;
+- the archive may unpack to at most ``MAX_UNPACKED_BYTES`` in all and hold at most
+  ``MAX_MEMBERS`` members, and a member over ``RATIO_FLOOR_BYTES`` may unpack to at most
+  ``MAX_RATIO`` times its packed size (a zip bomb is refused before anything is unpacked);
+- a model identifier must be a plain C name (``check_model_identifier``): it names the
+  binary that is loaded.
+
+Each refusal is an ``InputError`` of one line naming the archive, what is wrong and what is
+allowed.
 """
 
 from __future__ import annotations
 
+import io
+import re
+import shutil
+import stat
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
-__all__ = ["write_archive"]
+from .errors import InputError
+
+__all__ = ["MAX_MEMBERS", "MAX_NAME_BYTES", "MAX_RATIO", "MAX_UNPACKED_BYTES",
+           "RATIO_FLOOR_BYTES", "archive_description", "check_archive", "check_member_name",
+           "check_model_identifier", "extract_members", "fmu_description", "open_archive",
+           "read_member", "safe_member_path", "write_archive"]
+
+#: The most an FMU or SSP may unpack to, all members together [bytes]: 512 MiB. The
+#: project's largest archive (a system of pythonfmu builds) unpacks to some tens of MB.
+MAX_UNPACKED_BYTES = 512 * 1024**2
+#: The most members an archive may hold (the project's FMUs hold some tens).
+MAX_MEMBERS = 10_000
+#: The most a member over ``RATIO_FLOOR_BYTES`` may unpack to, per byte packed. Deflate
+#: packs at most about 1032:1 (a run of zeros); text and binaries pack 2:1 to 20:1.
+MAX_RATIO = 100
+#: A member smaller than this [bytes] may pack as well as it likes: small files of padding
+#: pack far beyond MAX_RATIO and cannot fill a disk.
+RATIO_FLOOR_BYTES = 1024**2
+#: The longest member name [bytes of UTF-8]; one part (between slashes) may have 255, the
+#: limit of common file systems.
+MAX_NAME_BYTES = 1024
+
+_DRIVE = re.compile(r"^[A-Za-z]:")
+_C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_ALLOWED_NAME = ("a relative path inside the archive, of parts separated by '/', with no "
+                 "'..', '.', empty part, backslash, colon or control character")
 
 
 def write_archive(members: dict[str, bytes], target: Path) -> Path:
@@ -23,3 +71,187 @@ def write_archive(members: dict[str, bytes], target: Path) -> Path:
             archive.writestr(info, data)
     part.replace(target)
     return target
+
+
+def _why_not_a_member_name(name: str) -> str | None:
+    """What makes ``name`` no name inside an archive (None: it is one)."""
+    if not name:
+        return "is empty"
+    if any(ord(c) < 0x20 or ord(c) == 0x7F for c in name):
+        return "contains a control character"
+    if "\\" in name:
+        return "contains a backslash"
+    if name.startswith("/"):
+        return "is absolute"
+    if _DRIVE.match(name) or ":" in name:
+        return "contains a colon (a drive letter or a URI scheme)"
+    if len(name.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
+        return f"is longer than {MAX_NAME_BYTES} bytes"
+    parts = name.removesuffix("/").split("/")  # a trailing slash marks a folder
+    if any(part in ("", ".", "..") for part in parts):
+        return "has an empty, '.' or '..' part"
+    if any(len(part.encode("utf-8", "surrogatepass")) > 255 for part in parts):
+        return "has a part longer than 255 bytes"
+    return None
+
+
+def _shown(name: str) -> str:
+    """A name fit for a one-line message: control characters escaped, long ones cut."""
+    text = repr(name)
+    return text if len(text) <= 80 else text[:60] + "..." + text[-16:]
+
+
+def check_member_name(name: str, where: str, what: str = "member") -> str:
+    """``name`` if it is a name inside an archive (see the module's notes), else an
+    InputError naming ``where`` (the archive) and ``what`` the name is."""
+    why = _why_not_a_member_name(name)
+    if why is not None:
+        raise InputError(f"{where}: the {what} {_shown(name)} {why}; a {what} must be "
+                         f"{_ALLOWED_NAME}")
+    return name
+
+
+def safe_member_path(root: Path, name: str, where: str = "archive") -> Path:
+    """Where the member ``name`` lands under the folder ``root``: ``check_member_name``,
+    and refused if the path would leave ``root`` through a symbolic link already on disk.
+    """
+    check_member_name(name, where)
+    target = root.joinpath(*name.removesuffix("/").split("/"))
+    base = root.resolve()
+    if not target.resolve().is_relative_to(base):
+        raise InputError(f"{where}: the member {_shown(name)} would land outside the folder "
+                         f"it is unpacked into ({root}); a member must be {_ALLOWED_NAME}")
+    return target
+
+
+def check_model_identifier(identifier: str, where: str) -> str:
+    """``identifier`` if it is a plain C name (it names the FMU's binary, which is loaded),
+    else an InputError."""
+    if not _C_NAME.fullmatch(identifier or ""):
+        raise InputError(f"{where}: the modelIdentifier {_shown(identifier)} is not a plain "
+                         f"C name (letters, digits and '_', not starting with a digit); it "
+                         f"names the FMU's binary, so nothing else is allowed")
+    return identifier
+
+
+def check_archive(archive: zipfile.ZipFile, where: str) -> None:
+    """Refuse an archive whose members cannot be trusted (see the module's notes): bad
+    names, symbolic links, names given twice or both a file and a folder, too many members,
+    too much unpacked, or a member packed far beyond what real content packs to.
+    Only the archive's directory is read: nothing is unpacked."""
+    infos = archive.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise InputError(f"{where}: holds {len(infos)} members; at most {MAX_MEMBERS} are "
+                         f"allowed")
+    files: set[str] = set()
+    folders: set[str] = set()
+    total = 0
+    for info in infos:
+        name = check_member_name(info.filename, where)
+        if stat.S_ISLNK(info.external_attr >> 16):
+            raise InputError(f"{where}: the member {_shown(name)} is a symbolic link; an "
+                             f"archive may hold only files and folders")
+        if info.is_dir():
+            folders.add(name.removesuffix("/"))
+            continue
+        if name in files:
+            raise InputError(f"{where}: the member {_shown(name)} is in the archive twice; "
+                             f"each name may be given once")
+        files.add(name)
+        parts = name.split("/")
+        folders.update("/".join(parts[:i]) for i in range(1, len(parts)))
+        total += info.file_size
+        if total > MAX_UNPACKED_BYTES:
+            raise InputError(f"{where}: unpacks to more than {MAX_UNPACKED_BYTES // 1024**2} "
+                             f"MiB; an FMU or SSP may unpack to at most "
+                             f"{MAX_UNPACKED_BYTES // 1024**2} MiB (a zip bomb?)")
+        if (info.file_size > RATIO_FLOOR_BYTES
+                and info.file_size > MAX_RATIO * max(info.compress_size, 1)):
+            raise InputError(f"{where}: the member {_shown(name)} unpacks to "
+                             f"{info.file_size / max(info.compress_size, 1):.0f} times its "
+                             f"packed size; at most {MAX_RATIO} times is allowed for a "
+                             f"member over {RATIO_FLOOR_BYTES // 1024**2} MiB (a zip bomb?)")
+    both = sorted(files & folders)
+    if both:
+        raise InputError(f"{where}: {_shown(both[0])} is both a file and a folder in the "
+                         f"archive; a name may be one or the other")
+
+
+@contextmanager
+def open_archive(source: str | Path | bytes, where: str = "") -> Iterator[zipfile.ZipFile]:
+    """A zip archive (a path or its bytes) opened for reading, after ``check_archive``.
+
+    ``where`` names it in messages (by default the path). InputError when it is no zip,
+    cannot be read, or is refused by ``check_archive``.
+    """
+    where = where or (str(source) if not isinstance(source, bytes) else "the archive")
+    try:
+        opened = zipfile.ZipFile(io.BytesIO(source) if isinstance(source, bytes) else source)
+    except FileNotFoundError:
+        raise InputError(f"{where}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{where}: is a folder, not a zip archive") from None
+    except OSError as error:
+        raise InputError(f"{where}: cannot be read ({error.strerror or error})") from None
+    except (zipfile.BadZipFile, ValueError, EOFError) as error:
+        raise InputError(f"{where}: is not a zip archive ({error})") from None
+    with opened:
+        check_archive(opened, where)
+        yield opened
+
+
+def read_member(archive: zipfile.ZipFile, name: str, where: str, what: str = "") -> bytes:
+    """The bytes of one member of an archive opened by ``open_archive`` (whose sizes are
+    checked: no more than its directory states is read). InputError when it is missing or
+    damaged."""
+    try:
+        return archive.read(name)
+    except KeyError:
+        raise InputError(f"{where}: has no member {_shown(name)}"
+                         f"{f' ({what})' if what else ''}") from None
+    except (zipfile.BadZipFile, EOFError, NotImplementedError, RuntimeError) as error:
+        raise InputError(f"{where}: its member {_shown(name)} cannot be unpacked "
+                         f"({error})") from None
+
+
+def extract_members(archive: zipfile.ZipFile, names: list[str], root: Path,
+                    where: str) -> None:
+    """Unpack some members of an archive opened by ``open_archive`` under ``root``, each
+    where ``safe_member_path`` puts it (nothing outside ``root``; no link followed)."""
+    for name in names:
+        target = safe_member_path(root, name, where)
+        info = archive.getinfo(name)
+        if info.is_dir():
+            target.mkdir(parents=True, exist_ok=True)
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            with archive.open(info) as member, target.open("wb") as out:
+                shutil.copyfileobj(member, out, 1024**2)
+        except (zipfile.BadZipFile, EOFError, NotImplementedError) as error:
+            raise InputError(f"{where}: its member {_shown(name)} cannot be unpacked "
+                             f"({error})") from None
+
+
+def fmu_description(source: str | Path | bytes, where: str = "") -> ET.Element:
+    """The parsed modelDescription.xml of an FMU (a path or its bytes), after
+    ``open_archive``'s checks and with every modelIdentifier checked
+    (``check_model_identifier``). InputError when it is no FMU or is refused."""
+    where = where or (str(source) if not isinstance(source, bytes) else "the FMU")
+    with open_archive(source, where) as archive:
+        return archive_description(archive, where)
+
+
+def archive_description(archive: zipfile.ZipFile, where: str) -> ET.Element:
+    """``fmu_description`` of an FMU already opened by ``open_archive``."""
+    text = read_member(archive, "modelDescription.xml", where,
+                       "an FMU is a zip archive with a modelDescription.xml")
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as error:
+        raise InputError(f"{where}: its modelDescription.xml is not valid XML "
+                         f"({error})") from None
+    for kind in root:  # CoSimulation, ModelExchange, ScheduledExecution
+        if "modelIdentifier" in kind.attrib:
+            check_model_identifier(kind.attrib["modelIdentifier"], where)
+    return root
