@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..archive import open_archive, read_member
+from ..errors import InputError
 from ..fmu.runloop import (
     CompiledPlan,
     NativeFmu,
@@ -59,6 +61,9 @@ def ssp_fmus(ssp: str | Path, system: SystemDefinition) -> dict[str, NativeFmu]:
                                  for fmu in known.values()):
         return dict(known)
     data = Path(ssp).read_bytes()
+    if not zipfile.is_zipfile(io.BytesIO(data)):
+        raise InputError(f"{ssp}: is not an SSP archive; a system runs from a .ssp (a zip "
+                         f"of SystemStructure.ssd and the FMUs its components name)")
     key = (hashlib.sha256(data).hexdigest(), sources)
     _SSP_DIGEST[seen] = key[0]
     known = _SSP.get(key)
@@ -66,14 +71,15 @@ def ssp_fmus(ssp: str | Path, system: SystemDefinition) -> dict[str, NativeFmu]:
                                  for fmu in known.values()):
         return dict(known)
     found: dict[str, NativeFmu] = {}
-    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+    # Member names, sizes and links checked before anything is unpacked; each source is
+    # a name inside the archive (``read_ssp``), and ``read_fmu`` checks each FMU in turn.
+    with open_archive(data, str(ssp)) as archive:
         for component, source in system.sources.items():
+            member = read_member(archive, source, str(ssp), f"{component}'s FMU")
             try:
-                member = archive.read(source)
-            except KeyError:
-                raise ValueError(f"{Path(ssp).name}: {component}'s FMU {source} is not in "
-                                 f"the archive") from None
-            found[component] = read_fmu(member, Path(source).name)
+                found[component] = read_fmu(member, Path(source).name)
+            except InputError as error:
+                raise InputError(f"{ssp}: component {component}: {error}") from None
     _SSP[key] = found
     return dict(found)
 

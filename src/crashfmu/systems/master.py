@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from .ssp import SystemDefinition, read_ssp
 
 __all__ = ["MAX_STEPS_PER_RUN", "SCHEMES", "Coupling", "SystemInstances", "coupling",
@@ -62,16 +63,30 @@ def _steps(step: float, stop: float) -> int:
 
 @contextmanager
 def system_fmus(ssp: str | Path) -> Iterator[tuple[SystemDefinition, dict[str, Path]]]:
-    """The system of a .ssp and its FMUs, extracted into a temporary folder."""
+    """The system of a .ssp and its FMUs, extracted into a temporary folder.
+
+    Each FMU is read from the component's ``source`` (a name inside the archive, checked by
+    ``read_ssp``), checked as an FMU (``crashfmu.archive.fmu_description``: its members,
+    sizes and model identifier) and written under the folder where
+    ``safe_member_path`` puts it: nothing lands outside. InputError for an archive that is
+    not an SSP, a source that is missing or no FMU.
+    """
+    from ..archive import fmu_description, open_archive, read_member, safe_member_path
+
     system = read_ssp(ssp)
+    if not zipfile.is_zipfile(ssp):
+        raise InputError(f"{ssp}: is not an SSP archive; a system runs from a .ssp (a zip "
+                         f"of SystemStructure.ssd and the FMUs its components name)")
     folder = Path(tempfile.mkdtemp(prefix="crashfmu_ssp_"))
     try:
-        with zipfile.ZipFile(ssp) as archive:
+        with open_archive(ssp, str(ssp)) as archive:
             paths = {}
             for component, source in system.sources.items():
-                target = folder / source
+                target = safe_member_path(folder, source, str(ssp))
+                data = read_member(archive, source, str(ssp), f"{component}'s FMU")
+                fmu_description(data, f"{ssp}: {component}'s FMU {source}")
                 target.parent.mkdir(parents=True, exist_ok=True)
-                target.write_bytes(archive.read(source))
+                target.write_bytes(data)
                 paths[component] = target
         yield system, paths
     finally:

@@ -17,9 +17,11 @@ from __future__ import annotations
 import tomllib
 import zipfile
 from dataclasses import dataclass, field, replace
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
+from ..archive import check_member_name, open_archive, read_member
+from ..errors import InputError
 from .follows import RULES, rule_value
 
 __all__ = ["SystemDefinition", "load_system_source", "read_ssp", "write_ssp"]
@@ -201,7 +203,12 @@ def write_ssp(system: SystemDefinition, fmus: dict[str, Path], target: str | Pat
 def read_ssp(path: str | Path) -> SystemDefinition:
     """The system of an SSP 1.0 archive, an unpacked folder, or its .ssd file.
 
-    Raises ValueError naming the file and what is wrong with it.
+    An archive is opened through ``crashfmu.archive.open_archive`` (member names, sizes and
+    links checked before anything is unpacked). Each component's ``source`` must be a
+    relative path inside the archive (``check_member_name``): it is where its FMU is read
+    from and unpacked to. Raises InputError (a ValueError) naming the file and what is
+    wrong with it: also for two components of one name, a connection, record, follower or
+    metrics entry naming no component, and a parameter bound twice.
     """
     path = Path(path)
     try:
@@ -210,35 +217,62 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         elif path.suffix.lower() == ".ssd":
             text = path.read_bytes()
         else:
-            with zipfile.ZipFile(path) as archive:
-                text = archive.read("SystemStructure.ssd")
+            if not path.is_file():
+                raise FileNotFoundError(path)
+            if not zipfile.is_zipfile(path):
+                raise zipfile.BadZipFile
+            with open_archive(path, str(path)) as archive:
+                text = read_member(archive, "SystemStructure.ssd", str(path),
+                                   "an SSP archive is a zip with a SystemStructure.ssd")
         root = ET.fromstring(text)
     except FileNotFoundError:
-        raise ValueError(f"{path}: no such file or folder") from None
-    except (zipfile.BadZipFile, KeyError):
-        raise ValueError(f"{path}: is not an SSP archive (a zip with a "
+        raise InputError(f"{path}: no such file or folder") from None
+    except zipfile.BadZipFile:
+        raise InputError(f"{path}: is not an SSP archive (a zip with a "
                          f"SystemStructure.ssd)") from None
     except ET.ParseError as error:
-        raise ValueError(f"{path}: SystemStructure.ssd is not valid XML ({error})") from None
+        raise InputError(f"{path}: SystemStructure.ssd is not valid XML ({error})") from None
     system = root.find("ssd:System", _NS)
     if system is None:
-        raise ValueError(f"{path}: SystemStructure.ssd has no System element")
-    components, sources, parameters = {}, {}, {}
+        raise InputError(f"{path}: SystemStructure.ssd has no System element")
+    components: dict[str, str] = {}
+    sources: dict[str, str] = {}
+    parameters: dict[str, float] = {}
     for comp in system.iterfind("ssd:Elements/ssd:Component", _NS):
         name = comp.get("name", "")
-        source = comp.get("source", "")
+        if not name:
+            raise InputError(f"{path}: a Component has no name; each needs a name of its "
+                             f"own")
+        if name in components:
+            raise InputError(f"{path}: two components are named {name!r}; each component "
+                             f"needs a name of its own")
+        source = check_member_name(comp.get("source", ""), str(path),
+                                   f"source of component {name!r}")
         sources[name] = source
-        components[name] = Path(source).stem
+        components[name] = PurePosixPath(source).stem
         for p in comp.iterfind(".//ssv:Parameter", _NS):
             real = p.find("ssv:Real", _NS)
             if real is not None:
-                parameters[f"{name}.{p.get('name')}"] = float(real.get("value", "nan"))
+                key = f"{name}.{p.get('name')}"
+                if key in parameters:
+                    raise InputError(f"{path}: {key} is bound twice (to {parameters[key]!r} "
+                                     f"and {real.get('value')!r}); bind each parameter once")
+                try:
+                    parameters[key] = float(real.get("value", "nan"))
+                except ValueError:
+                    raise InputError(f"{path}: {key} is bound to {real.get('value')!r}, "
+                                     f"which is not a number") from None
     connections = tuple(
         ((c.get("startElement", ""), c.get("startConnector", "")),
          (c.get("endElement", ""), c.get("endConnector", "")))
         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     experiment = root.find("ssd:DefaultExperiment", _NS)
-    stop = float(experiment.get("stopTime", "0.15")) if experiment is not None else 0.15
+    stop_text = experiment.get("stopTime", "0.15") if experiment is not None else "0.15"
+    try:
+        stop = float(stop_text)
+    except ValueError:
+        raise InputError(f"{path}: DefaultExperiment stopTime {stop_text!r} is not a "
+                         f"number") from None
     ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
     record: dict[str, tuple[str, str]] = {}
     follows: dict[str, str] = {}
@@ -250,6 +284,17 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                    for f in ours.iterfind("cf:Follows", _NS)}
         metrics = ours.find("cf:Metrics", _NS)
         occupant = "" if metrics is None else metrics.get("occupant", "")
+    named = [("a connection", c) for link in connections for c, _ in link]
+    named += [(f"the recorded column {column!r}", c) for column, (c, _) in record.items()]
+    # A follower is COMPONENT.PARAMETER; what it follows is one too, or a rule ("5-30").
+    named += [(f"Follows {key!r}", key.partition(".")[0])
+              for pair in follows.items() for key in pair if key not in RULES]
+    named += [("Metrics occupant", occupant)] if occupant else []
+    for what, component in named:
+        if component not in components:
+            raise InputError(f"{path}: {what} names the component {component!r}, which the "
+                             f"system does not have (its components: "
+                             f"{', '.join(components) or 'none'})")
     return SystemDefinition(root.get("name", path.stem), components, parameters,
                             connections, stop_time=stop,
                             description=root.get("description", ""), sources=sources,
