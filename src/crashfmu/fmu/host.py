@@ -51,6 +51,11 @@ class FmuInstance:
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
+        from ..archive import fmu_description
+
+        # Member names, sizes and the model identifier (fmpy loads the binary it names)
+        # checked before fmpy reads or unpacks anything: InputError for a hostile FMU.
+        fmu_description(Path(fmu), str(fmu))
         self.model_description = read_model_description(str(fmu))
         self.name = instance_name
         self._owns_directory = unzip_directory is None
@@ -210,11 +215,9 @@ def direct_dependencies(fmu: str | Path) -> dict[str, set[str]]:
     FMI 2.0: an output whose ``dependencies`` attribute is absent depends on every input;
     an empty one, on none (fmpy reads both as none, so the XML is read here).
     """
-    import zipfile
-    from xml.etree import ElementTree as ET
+    from ..archive import fmu_description
 
-    with zipfile.ZipFile(fmu) as archive:
-        return dependencies_in(ET.fromstring(archive.read("modelDescription.xml")))
+    return dependencies_in(fmu_description(Path(fmu)))
 
 
 def dependencies_in(root: Element) -> dict[str, set[str]]:

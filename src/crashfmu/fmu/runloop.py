@@ -15,10 +15,12 @@ a crashed process.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import ctypes
 import hashlib
-import io
+import json
+import math
 import os
 import platform
 import shutil
@@ -33,7 +35,14 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from ..errors import FmuRefused
+from ..archive import (
+    archive_description,
+    check_model_identifier,
+    extract_members,
+    open_archive,
+    safe_member_path,
+)
+from ..errors import FmuRefused, InputError
 
 __all__ = ["CompiledPlan", "NativeFmu", "NativeUnit", "RunPlan", "RunRefusedError",
            "binary_of", "is_native", "read_fmu", "run_plan", "runloop_library",
@@ -150,9 +159,14 @@ def runloop_problem() -> str | None:
 
 
 def binary_of(root: ET.Element) -> str:
-    """The member of an FMU that holds its binary for this platform."""
+    """The member of an FMU that holds its binary for this platform.
+
+    InputError when the model identifier is no plain C name (``../../lib/evil`` would name
+    a library outside the FMU)."""
     cosim = root.find("CoSimulation")
     identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
+    if identifier:
+        check_model_identifier(identifier, root.get("modelName") or "the FMU")
     folder, suffix = _platform()
     return f"binaries/{folder}/{identifier}{suffix}"
 
@@ -218,7 +232,10 @@ def read_fmu(source: str | Path | bytes, name: str = "") -> NativeFmu:
 
     A run from scratch used to read every archive and parse every description twice or
     three times (the check, the unzipping, the dependencies), nine times the run itself.
-    Raises ValueError when the bytes are no FMU (a zip with a modelDescription.xml).
+    The archive is opened through ``crashfmu.archive.open_archive`` (member names, sizes,
+    links checked before anything is unpacked) and its model identifier must be a plain C
+    name. Raises InputError (a ValueError) when the bytes are no FMU (a zip with a
+    modelDescription.xml) or are refused.
     """
     if isinstance(source, bytes):
         data = source
@@ -231,16 +248,13 @@ def read_fmu(source: str | Path | bytes, name: str = "") -> NativeFmu:
             known.folder == _cache_folder() / "fmus" / digest
             and (known.folder / ".complete").is_file())):
         return replace(known, name=name) if name and name != known.name else known
-    try:
-        with zipfile.ZipFile(io.BytesIO(data)) as archive:
-            root = ET.fromstring(archive.read("modelDescription.xml"))
-            names = set(archive.namelist())
-            facts = _facts(root, names, name, digest)
-            if facts.problem is None:
-                _unzip(archive, facts)
-    except (KeyError, zipfile.BadZipFile, ET.ParseError) as error:
-        raise ValueError(f"{name or 'these bytes'}: not an FMU with a readable "
-                         f"modelDescription.xml ({error})") from None
+    where = name or "these bytes"
+    with open_archive(data, where) as archive:
+        root = archive_description(archive, where)
+        names = set(archive.namelist())
+        facts = _facts(root, names, name, digest)
+        if facts.problem is None:
+            _unzip(archive, facts)
     _READ[digest] = facts
     return facts
 
@@ -266,25 +280,71 @@ def _facts(root: ET.Element, names: set[str], name: str, digest: str) -> NativeF
                      folder, problem)
 
 
+#: The mark of a finished cache entry (``fmus/<digest>/``): the size and SHA-256 of each
+#: file unpacked into it, as JSON, checked before the entry is used.
+_MANIFEST = ".complete"
+
+
+def _manifest(folder: Path) -> dict[str, list[int | str]]:
+    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.name != _MANIFEST)
+    return {p.relative_to(folder).as_posix(): [p.stat().st_size, _sha256(p)] for p in files}
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1024**2), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _intact(folder: Path) -> bool:
+    """Whether a cache entry is as it was unpacked: every file of its manifest there, of
+    its size and SHA-256. A truncated binary would end the process that loads it (SIGBUS)."""
+    try:
+        listed = json.loads((folder / _MANIFEST).read_text(encoding="utf-8"))
+        if not isinstance(listed, dict) or not listed:
+            return False
+        for relative, (size, digest) in listed.items():
+            path = safe_member_path(folder, relative, str(folder))
+            if path.is_symlink() or not path.is_file() or path.stat().st_size != size:
+                return False
+            if _sha256(path) != digest:
+                return False
+    except (OSError, ValueError, TypeError):  # no manifest, unreadable, or not ours
+        return False
+    return True
+
+
 def _unzip(archive: zipfile.ZipFile, fmu: NativeFmu) -> None:
     """The binary and resources of ``fmu`` into its cache folder, once: unzipping for every
     run cost more than the run (3 FMUs: 10 to 20 ms against 0.4 ms). Instances of one FMU
     then share one loaded library, as FMI's instantiation is made for; different FMUs are
-    different files, each loaded with RTLD_LOCAL."""
+    different files, each loaded with RTLD_LOCAL.
+
+    An entry found in the cache is checked first (``_intact``: sizes and SHA-256 against
+    its manifest); a damaged one is set aside and unpacked anew. Members are unpacked
+    where ``safe_member_path`` puts them, never outside the entry."""
     folder = fmu.folder
     assert folder is not None
-    if (folder / ".complete").is_file():
-        return
+    if (folder / _MANIFEST).is_file():
+        if _intact(folder):
+            return
+        aside = Path(tempfile.mkdtemp(prefix=".damaged-", dir=folder.parent))
+        with contextlib.suppress(OSError):  # another process may have set it aside first
+            os.replace(folder, aside / "entry")
+        shutil.rmtree(aside, ignore_errors=True)
     folder.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".unzip-", dir=folder.parent))
     try:
         wanted = (f"{Path(fmu.binary).parent.as_posix()}/", "resources/")
-        archive.extractall(work, [n for n in archive.namelist() if n.startswith(wanted)])
-        (work / ".complete").touch()
+        extract_members(archive, [n for n in archive.namelist() if n.startswith(wanted)],
+                        work, fmu.name or "the FMU")
+        (work / _MANIFEST).write_text(json.dumps(_manifest(work)), encoding="utf-8")
         try:
             os.replace(work, folder)
         except OSError:  # another process was first: its copy is the same
-            if not (folder / ".complete").is_file():
+            if not (folder / _MANIFEST).is_file():
                 raise
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -397,10 +457,46 @@ class _Plan(ctypes.Structure):
                 ("column_ref", ctypes.c_void_p), ("column_type", ctypes.c_void_p)]
 
 
+def _check_index(field: str, index: object, count: int, what: str) -> None:
+    """An index the C loop will follow: an integer in ``range(count)``, else InputError."""
+    if (isinstance(index, bool) or not isinstance(index, (int, np.integer))
+            or not 0 <= index < count):
+        allowed = f"0 to {count - 1}" if count else "none (the plan has none)"
+        raise InputError(f"RunPlan.{field} = {index!r} is not a {what} of the plan: allowed "
+                         f"is an integer from {allowed} ({count} {what}s)")
+
+
+def _check_plan(plan: RunPlan) -> None:
+    """Every index of a plan in range before it reaches C, where an index out of range
+    reads or writes past an array (a crash, or worse). InputError naming the field and
+    the allowed range."""
+    units, groups = len(plan.units), len(plan.groups)
+    if units < 1:
+        raise InputError("RunPlan.units is empty: a plan needs at least one unit")
+    for k, item in enumerate(plan.values):
+        _check_index(f"values[{k}] unit", item[0], units, "unit")
+    for g, group in enumerate(plan.groups):
+        for k, (a, _, b, _) in enumerate(group):
+            _check_index(f"groups[{g}][{k}] from", a, units, "unit")
+            _check_index(f"groups[{g}][{k}] to", b, units, "unit")
+    for name in ("settle", "before"):
+        for k, g in enumerate(getattr(plan, name)):
+            _check_index(f"{name}[{k}]", g, groups, "group")
+    if plan.order is not None:
+        for k, u in enumerate(plan.order):
+            _check_index(f"order[{k}]", u, units, "unit")
+        if sorted(int(u) for u in plan.order) != list(range(units)):
+            raise InputError(f"RunPlan.order = {list(plan.order)!r} does not name every unit "
+                             f"once: allowed is a permutation of 0 to {units - 1}")
+    for k, (u, _) in enumerate(plan.columns):
+        _check_index(f"columns[{k}] unit", u, units, "unit")
+
+
 class CompiledPlan:
     """A ``RunPlan`` laid out as the C loop reads it (its arrays kept alive here)."""
 
     def __init__(self, plan: RunPlan) -> None:
+        _check_plan(plan)  # the C loop trusts every index it is given
         units = self.units = list(plan.units)
         self._keep: list[Any] = []
 
@@ -446,6 +542,8 @@ class CompiledPlan:
         return variable
 
     def _set_values(self, values: list[tuple[int, str, float]]) -> None:
+        for k, item in enumerate(values):
+            _check_index(f"values[{k}] unit", item[0], len(self.units), "unit")
         typed = [(u, self._typed(u, name, ("Real", "Integer", "Enumeration"), "sets"), value)
                  for u, name, value in values]
         struct = self.struct
@@ -474,6 +572,10 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
     Raises RunRefusedError with the FMU's message when one refuses a call; what was recorded
     before the refusal stays in ``out``.
     """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise InputError(f"run_plan: n = {n!r} steps; allowed is an integer >= 0")
+    if not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h > 0):
+        raise InputError(f"run_plan: h = {h!r} s; allowed is a finite number > 0 s")
     compiled = plan if isinstance(plan, CompiledPlan) else CompiledPlan(plan)
     for unit in compiled.units:  # the plan holds their addresses: none may be freed
         _ = unit.handle

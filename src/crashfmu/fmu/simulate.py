@@ -66,6 +66,11 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
         return _run_native(Path(fmu), start_values, columns, stop_time, step)
     from fmpy import simulate_fmu
 
+    from ..archive import fmu_description
+
+    # Names, sizes and the model identifier (fmpy loads the binary it names) checked
+    # before fmpy unpacks anything: InputError for a hostile FMU.
+    fmu_description(Path(fmu), str(fmu))
     result = simulate_fmu(str(fmu), start_time=0.0, stop_time=stop_time, step_size=step,
                           output_interval=step, start_values=start_values,
                           output=columns,
