@@ -39,12 +39,14 @@ __all__ = ["MAX_MEMBERS", "MAX_NAME_BYTES", "MAX_RATIO", "MAX_UNPACKED_BYTES",
            "read_member", "safe_member_path", "write_archive"]
 
 #: The most an FMU or SSP may unpack to, all members together [bytes]: 512 MiB. The
-#: project's largest archive (a system of pythonfmu builds) unpacks to some tens of MB.
+#: project's largest archive (the pythonfmu container of BeltAirbagOccupantTwoWay)
+#: unpacks to 5.3 MiB: a hundred times that leaves room for FMUs with large tables.
 MAX_UNPACKED_BYTES = 512 * 1024**2
-#: The most members an archive may hold (the project's FMUs hold some tens).
+#: The most members an archive may hold (the project's largest holds 120).
 MAX_MEMBERS = 10_000
 #: The most a member over ``RATIO_FLOOR_BYTES`` may unpack to, per byte packed. Deflate
-#: packs at most about 1032:1 (a run of zeros); text and binaries pack 2:1 to 20:1.
+#: packs at most about 1032:1 (a run of zeros); the project's members pack at most 14:1
+#: (2.7:1 for those over 1 MiB).
 MAX_RATIO = 100
 #: A member smaller than this [bytes] may pack as well as it likes: small files of padding
 #: pack far beyond MAX_RATIO and cannot fill a disk.
@@ -106,7 +108,7 @@ def check_member_name(name: str, where: str, what: str = "member") -> str:
     InputError naming ``where`` (the archive) and ``what`` the name is."""
     why = _why_not_a_member_name(name)
     if why is not None:
-        raise InputError(f"{where}: the {what} {_shown(name)} {why}; a {what} must be "
+        raise InputError(f"{where}: the {what} {_shown(name)} {why}; it must be "
                          f"{_ALLOWED_NAME}")
     return name
 
