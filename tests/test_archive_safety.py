@@ -239,6 +239,21 @@ def test_a_model_identifier_that_names_a_library_outside_the_fmu_is_refused(
             assert refusal in str(refused.value)
 
 
+def test_a_container_is_not_built_of_an_fmu_whose_identifier_is_no_c_name(
+        native_dir: Path, native_crashpulse: Path, tmp_path: Path) -> None:
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # The container's binary loads each part by its model identifier, from inside the
+    # container: ../../../../evil would name a library outside it.
+    evil = tmp_path / "Evil.fmu"
+    evil.write_bytes(_with_identifier(native_crashpulse, "../../../../evil", member=False))
+    with system_fmus(native_dir / SSP) as (system, fmus), \
+            pytest.raises(InputError, match="is not a plain C name"):
+        build_container(system, {**fmus, "vehicle": evil}, tmp_path / "Container.fmu")
+    assert not (tmp_path / "Container.fmu").exists()
+
+
 @pytest.mark.parametrize("identifier", ["../x", "/abs/evil", "a b", "9lives", "a.b", "",
                                         "evil\\..\\x", "C:evil"])
 def test_only_a_plain_c_name_is_a_model_identifier(native_crashpulse: Path,

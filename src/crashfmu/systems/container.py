@@ -46,9 +46,13 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
         Unknown,
     )
 
+    from ..archive import fmu_description
+
     h = system.step_size if step is None else step
     components, variables = {}, {}
     for name in system.components:
+        # The container's binary loads each part by its model identifier: checked first.
+        fmu_description(Path(fmus[name]), str(fmus[name]))
         md = read_model_description(str(fmus[name]))
         components[name] = Component(name=name, filename=Path(fmus[name]), modelDescription=md)
         variables[name] = {v.name: v for v in md.modelVariables}
