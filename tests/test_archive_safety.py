@@ -229,11 +229,12 @@ def test_a_model_identifier_that_names_a_library_outside_the_fmu_is_refused(
                             (False, "the modelIdentifier '../../../../evil' is not a plain "
                                     "C name")):
         fmu.write_bytes(_with_identifier(native_crashpulse, "../../../../evil", member))
-        for call in (lambda: read_fmu(fmu), lambda: NativeUnit(fmu, "vehicle"),
-                     lambda: simulate_crashpulse(fmu, stop_time=0.01, step=1e-4),
-                     lambda: simulate_crashpulse(fmu, stop_time=0.01, step=1e-4,
-                                                 engine="fmpy"),
-                     lambda: FmuInstance(fmu, "vehicle")):
+        calls: list[Callable[[], object]] = [
+            lambda: read_fmu(fmu), lambda: NativeUnit(fmu, "vehicle"),
+            lambda: simulate_crashpulse(fmu, stop_time=0.01, step=1e-4),
+            lambda: simulate_crashpulse(fmu, stop_time=0.01, step=1e-4, engine="fmpy"),
+            lambda: FmuInstance(fmu, "vehicle")]
+        for call in calls:
             with pytest.raises(InputError) as refused:
                 call()
             assert refusal in str(refused.value)
@@ -570,11 +571,13 @@ def test_hostile_member_names_never_reach_outside(native_crashpulse: Path, box: 
     must_refuse = link or _leaves(stored)
     path = work / "Hostile.fmu"
     path.write_bytes(fmu)
-    readers: list[tuple[Callable[[], object], Callable[[Path], bool]]] = [
-        (lambda: read_fmu(fmu, "Hostile.fmu"), _in_cache_entry),
-        (lambda: FmuInstance(path, "hostile").close(), lambda _: False),
+    # (reader, where it may leave files, whether it must refuse)
+    readers: list[tuple[Callable[[], object], Callable[[Path], bool], bool]] = [
+        (lambda: read_fmu(fmu, "Hostile.fmu"), _in_cache_entry, must_refuse),
+        (lambda: FmuInstance(path, "hostile").close(), lambda _: False, must_refuse),
     ]
-    # The same name as the source of an .ssp's component, whose member holds the FMU.
+    # The same name as the source of an .ssp's component, whose member (no link) holds
+    # the FMU.
     ssp = _one_component_ssp(quoteattr(name), zipfile.ZipInfo(name),
                              native_crashpulse.read_bytes(), work / "hostile.ssp")
 
@@ -582,12 +585,12 @@ def test_hostile_member_names_never_reach_outside(native_crashpulse: Path, box: 
         with system_fmus(ssp):
             pass
 
-    readers.append((read_system, lambda _: False))
-    for call, allowed in readers:
+    readers.append((read_system, lambda _: False, _leaves(stored)))
+    for call, allowed, refuse in readers:
         before = _files_under(box)
         refusal = _refusal(call)
         if refusal is None:
-            assert not (must_refuse and call is not read_system), (name, link)
+            assert not refuse, (name, link)
         else:
             assert "\n" not in refusal, refusal
         assert not _changed_outside(box, before, allowed), name
