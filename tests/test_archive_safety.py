@@ -154,13 +154,12 @@ def box(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 # -- 1. a component's source is a name inside the archive --------------------------------------
 
-@pytest.mark.parametrize("backend", ["python", "c"])
-@pytest.mark.parametrize("engine", [None, "fmpy", "native"])
+@pytest.mark.parametrize(("backend", "engine"), [
+    ("python", None), ("python", "fmpy"),  # the default is libcosim for pythonfmu builds
+    ("c", None), ("c", "fmpy"), ("c", "native")])
 def test_an_ssp_source_that_leaves_the_archive_is_refused_on_every_engine(
         backend: str, engine: str | None, box: Path, capsys: pytest.CaptureFixture[str],
         request: pytest.FixtureRequest) -> None:
-    if backend == "python" and engine == "native":
-        pytest.skip("the native engine runs native builds only")
     built = Path(request.getfixturevalue("fmu_dir" if backend == "python" else "native_dir"))
     # Relative to the folder the FMUs are extracted into (tmp/crashfmu_ssp_*): one level
     # up lands in tmp/; an absolute one lands where it says.
@@ -182,13 +181,20 @@ def test_an_ssp_source_that_leaves_the_archive_is_refused_on_every_engine(
 
 
 def test_a_sweep_worker_refuses_an_ssp_source_that_leaves_the_archive(
-        fmu_dir: Path, box: Path) -> None:
-    from crashfmu.studies.evaluate import _system
+        fmu_dir: Path, native_dir: Path, box: Path) -> None:
+    from crashfmu.studies.evaluate import _case_runner, _system, _system_native
 
-    ssp = _with_source(fmu_dir / SSP, box / "evil.ssp", "../escaped.fmu")
-    with pytest.raises(InputError, match="relative path inside the archive"):
-        _system(str(ssp), {}, ["HIC15"], 1e-4, 0.01)
-    assert not (box / "tmp" / "escaped.fmu").exists()
+    # The fmpy worker (pythonfmu builds) and the C one (native builds), each given a
+    # .ssp whose vehicle's source leaves the archive, with and without such a member.
+    for run, built in ((_system, fmu_dir), (_system_native, native_dir)):
+        for member in (True, False):
+            ssp = _with_source(built / SSP, box / f"evil-{built.name}-{member}.ssp",
+                               "../escaped.fmu", member=member)
+            with pytest.raises(InputError, match="relative path inside the archive"):
+                _case_runner(f"{SSP}", str(ssp))
+            with pytest.raises(InputError, match="relative path inside the archive"):
+                run(str(ssp), {}, ["chest_clip_3ms"], 1e-4, 0.01)
+            assert not (box / "tmp" / "escaped.fmu").exists()
 
 
 # -- 2. a model identifier is a plain C name ---------------------------------------------------
