@@ -298,12 +298,13 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _intact(folder: Path) -> bool:
-    """Whether a cache entry is as it was unpacked: every file of its manifest there, of
-    its size and SHA-256. A truncated binary would end the process that loads it (SIGBUS)."""
+def _intact(folder: Path, binary: str) -> bool:
+    """Whether a cache entry is as it was unpacked: its ``binary`` listed in its manifest,
+    every file of the manifest there, of its size and SHA-256. A truncated binary would end
+    the process that loads it (SIGBUS)."""
     try:
         listed = json.loads((folder / _MANIFEST).read_text(encoding="utf-8"))
-        if not isinstance(listed, dict) or not listed:
+        if not isinstance(listed, dict) or binary not in listed:
             return False
         for relative, (size, digest) in listed.items():
             path = safe_member_path(folder, relative, str(folder))
@@ -328,7 +329,7 @@ def _unzip(archive: zipfile.ZipFile, fmu: NativeFmu) -> None:
     folder = fmu.folder
     assert folder is not None
     if (folder / _MANIFEST).is_file():
-        if _intact(folder):
+        if _intact(folder, fmu.binary):
             return
         aside = Path(tempfile.mkdtemp(prefix=".damaged-", dir=folder.parent))
         with contextlib.suppress(OSError):  # another process may have set it aside first
