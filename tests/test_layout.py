@@ -112,6 +112,33 @@ def test_the_layer_check_would_see_an_upward_import() -> None:
     assert _layer("crashfmu.model.belt") == 0
 
 
+#: The longest a module of src/crashfmu may be [lines]. A module of one concern fits in it;
+#: pulse/readers.py held four file formats and the zip handling in 960 lines.
+MODULE_LINES = 600
+#: Modules longer still, being split elsewhere (issue 28 §7); nothing else may be.
+LONGER_FOR_NOW = {"studies/runner.py"}
+
+
+def test_no_module_is_longer_than_the_bound() -> None:
+    lengths = {path.relative_to(SRC).as_posix(): len(path.read_text(encoding="utf-8")
+                                                     .splitlines())
+               for path in SRC.rglob("*.py")}
+    assert len(lengths) > 50  # the walk found the package
+    too_long = {name: lines for name, lines in lengths.items()
+                if lines > MODULE_LINES and name not in LONGER_FOR_NOW}
+    assert too_long == {}
+
+
+def test_the_pulse_readers_are_one_module_per_format() -> None:
+    # One concern each: a format's reader imports the shared record, never another format.
+    graph = _import_graph()
+    formats = {f"crashfmu.pulse.{name}" for name in ("csv_pulse", "iso_mme", "nhtsa")}
+    assert formats <= set(graph)
+    crossing = {name: sorted(graph[name] & (formats - {name})) for name in formats}
+    assert crossing == {name: [] for name in formats}
+    assert all("crashfmu.pulse.record" in graph[name] for name in formats)
+
+
 @pytest.mark.parametrize("name", list(MODELS))
 def test_each_registered_model_is_one_folder_with_its_sources(name: str) -> None:
     model = MODELS[name]

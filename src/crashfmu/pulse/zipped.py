@@ -1,4 +1,9 @@
-"""Zip archives of crash tests, read as an attacker may have written them.
+"""Zip archives of crash tests: checked as an attacker may have written them, and read.
+
+An ISO-MME or NHTSA test in a ``.zip`` archive, as NHTSA hands them out, is read as it
+is (``read_zipped_test``): it is unpacked into a temporary folder, read, and the folder
+removed. ``crashfmu.pulse.fetch`` checks a downloaded archive with ``archive_problems``
+before it keeps it.
 
 A member's name is a string from the file, not a path: ``../x``, ``/etc/x``, ``C:x`` or
 ``a\\..\\b`` would reach outside the folder it is unpacked into, and the name must not be
@@ -17,16 +22,23 @@ from __future__ import annotations
 
 import shutil
 import stat
+import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
+
+from .iso_mme import read_mme_pulse
+from .nhtsa import read_nhtsa_pulse
+from .record import Pulse, PulseFileError
 
 __all__ = [
     "ARCHIVE_LIMIT",
     "NAME_LIMIT",
     "RATIO_LIMIT",
     "archive_problems",
+    "ev5_in_archive",
     "extract_checked",
     "member_problem",
+    "read_zipped_test",
 ]
 
 #: The most an archive may unpack to [bytes]; a real test with hundreds of channels is
@@ -111,9 +123,71 @@ def extract_checked(archive: zipfile.ZipFile, folder: Path) -> list[Path]:
             continue
         target = root.joinpath(*PurePosixPath(info.filename).parts)
         if root not in target.parents:  # checked already; a second lock on the door
-            raise ValueError(f"member {info.filename!r} leaves {root}")
+            raise PulseFileError(f"member {info.filename!r} leaves {root}")
         target.parent.mkdir(parents=True, exist_ok=True)
         with archive.open(info) as source, target.open("xb") as sink:
             shutil.copyfileobj(source, sink, 1024 ** 2)
         written.append(target)
     return written
+
+
+def read_zipped_test(path: Path, channel: str | None = None) -> Pulse:
+    """An ISO-MME or NHTSA test in a zip archive (the form NHTSA hands them out in).
+
+    The archive is checked whole first (``archive_problems``: member names, kinds and
+    sizes); then its files are unpacked into a temporary folder, and only the paths
+    made there are opened, never a member's name as it is.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            problems = archive_problems(archive)
+            if problems:
+                more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                raise PulseFileError(f"{path}: not unpacked: {problems[0]}{more}; a crash "
+                                     f"test's archive holds plain files under plain names")
+            names = [m.filename for m in archive.infolist() if not m.is_dir()]
+            if not any(n.upper().endswith((".EV5", ".MME")) for n in names):
+                raise PulseFileError(f"{path}: holds no .EV5 file (NHTSA) and no .mme file "
+                                     f"(ISO-MME); it has {len(names)} other file(s)")
+            with tempfile.TemporaryDirectory(prefix="crashfmu-") as folder:
+                files = extract_checked(archive, Path(folder))
+                ev5 = [f for f in files if f.suffix.upper() == ".EV5"]
+                mme = [f for f in files if f.suffix.lower() == ".mme"]
+                inner = (ev5 or mme)[0]
+                prefix = f"{Path(folder).resolve()}/"
+                try:
+                    pulse = (read_nhtsa_pulse(inner, channel=channel) if ev5 else
+                             read_mme_pulse(inner, channel=channel))
+                except PulseFileError as error:
+                    # Name the archive's members, not the temporary folder, now gone.
+                    raise PulseFileError(str(error).replace(prefix, f"{path}:")) from None
+    except zipfile.BadZipFile as error:
+        raise PulseFileError(f"{path}: not a zip archive, or a damaged one ({error})"
+                             .replace(" (File is not a zip file)", "")) from None
+    except OSError as error:
+        raise PulseFileError(f"{path}: cannot be unpacked ({error.strerror or error})"
+                             ) from None
+    # The samples are in memory; name the archive and the member(s) they came from.
+    pulse.source = pulse.source.replace(prefix, f"{path}:")
+    for key, value in pulse.info.items():
+        pulse.info[key] = value.replace(prefix, f"{path}:")
+    return pulse
+
+
+def ev5_in_archive(path: Path) -> tuple[str, str]:
+    """The name and the text (Latin-1) of the EV5 file in the NHTSA archive ``path``,
+    read from the archive without unpacking it; an archive that may not be unpacked
+    (``archive_problems``), is no zip, or holds no EV5 file is refused."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            problems = archive_problems(archive)
+            if problems:
+                raise PulseFileError(f"{path}: not read: {problems[0]}")
+            member = next((n for n in archive.namelist() if n.upper().endswith(".EV5")),
+                          None)
+            if member is None:
+                raise PulseFileError(f"{path}: holds no .EV5 file, so it is no NHTSA test")
+            return member, archive.read(member).decode("latin-1")
+    except zipfile.BadZipFile as error:
+        raise PulseFileError(f"{path}: not a zip archive, or a damaged one ({error})"
+                             .replace(" (File is not a zip file)", "")) from None

@@ -1,0 +1,108 @@
+"""What every pulse reader shares: the ``Pulse`` record, ``PulseFileError``, text and units.
+
+Every problem with a file is a ``PulseFileError`` (an ``InputError``, so also a
+ValueError) that names the file and, where there is one, the line: nothing is read
+partially or silently.
+
+Every reader returns the whole record, samples before time zero included: crash records
+start before impact (NHTSA's at -50 ms), and those samples are good lead-in for a filter and
+show the sensor's offset. Time zero is t = 0 of the record's own time axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..closed_form import G_STANDARD
+from ..errors import InputError
+
+__all__ = [
+    "ACCELERATION_UNITS",
+    "TIME_UNITS",
+    "Pulse",
+    "PulseFileError",
+    "finite_number",
+    "read_text",
+    "unit_factor",
+]
+
+#: Time units a file or an option may state, to seconds.
+TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "msec": 1e-3}
+#: Acceleration units a file or an option may state, to m/s^2.
+ACCELERATION_UNITS = {"m/s2": 1.0, "m/s^2": 1.0, "m/s**2": 1.0, "m/s²": 1.0, "mps2": 1.0,
+                      "g": G_STANDARD}
+
+
+class PulseFileError(InputError):
+    """A file that cannot be read as a pulse; the message names the file and line."""
+
+
+@dataclass
+class Pulse:
+    """A measured acceleration pulse in SI units: time [s], acceleration [m/s^2].
+
+    The ``*_source`` strings say where a number came from, for the user to check.
+    """
+
+    time: np.ndarray
+    acceleration: np.ndarray
+    source: str
+    channel: str = ""
+    v0: float | None = None        #: impact speed [m/s], when the file states it
+    v0_source: str = ""
+    mass: float | None = None      #: test mass [kg], when the file states it
+    mass_source: str = ""
+    static_crush: float | None = None  #: measured after the test [m]: mean of the profile
+    static_crush_source: str = ""
+    crush_profile: tuple[float, ...] = ()  #: static crush at points across the front
+                                           #: [m] (NHTSA's DPD1-DPD6)
+    cfc: int | None = None         #: CFC the data already carries, if stated
+    filtered: bool | None = None   #: whether the file says it is filtered; None: not said
+    filter_note: str = "not stated by the file"
+    choice_note: str = ""          #: how the channel was chosen, when it was not named
+    info: dict[str, str] = field(default_factory=dict)
+
+
+def read_text(path: Path) -> str:
+    """The text of the file at ``path`` (UTF-8, with or without a BOM, else Latin-1, as
+    older test files are written); a file that cannot be read, or holds NUL bytes (a
+    binary file), is refused."""
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise PulseFileError(f"{path}: cannot be read ({error.strerror})") from None
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise PulseFileError(f"{path} is not a text file (it holds NUL bytes, from byte "
+                             f"{nul}): a pulse must be CSV, ISO-MME or NHTSA text")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        try:
+            return data.decode("latin-1")
+        except UnicodeDecodeError as error:  # pragma: no cover - latin-1 decodes anything
+            raise PulseFileError(f"{path} is not a text file ({error})") from None
+
+
+def unit_factor(name: str, table: dict[str, float], what: str, where: str) -> float:
+    """The factor to SI of unit ``name`` in ``table`` (``TIME_UNITS`` or
+    ``ACCELERATION_UNITS``), spaces and case aside; an unknown unit is refused, naming
+    ``what`` it is the unit of, ``where`` it was stated, and the units known."""
+    key = name.strip().lower().replace(" ", "")
+    if key not in table:
+        raise PulseFileError(f"{where}: {what} unit {name!r} is not known; use one of "
+                             f"{', '.join(sorted(k for k in table if '*' not in k))}")
+    return table[key]
+
+
+def finite_number(text: str) -> float:
+    """``text`` as a finite float. Raises a ValueError for anything else: ``float``'s own
+    for what is no number, an ``InputError`` for inf and nan; the readers catch both and
+    refuse the file with its name and line."""
+    value = float(text)
+    if not np.isfinite(value):
+        raise InputError(f"{text!r} is not a finite number")
+    return value
