@@ -22,6 +22,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import InputError
+
 __all__ = [
     "CFC_CLASSES",
     "CFC_DESIGN_FACTOR",
@@ -50,20 +52,20 @@ def cfc_coefficients(cfc: float, dt: float) -> tuple[NDArray[np.float64], NDArra
 
 
 def check_uniform(time: ArrayLike, what: str = "the record") -> float:
-    """The sample interval [s] of ``time``, or ValueError if it is not uniform."""
+    """The sample interval [s] of ``time``; an ``InputError`` if it is not uniform."""
     t = np.asarray(time, dtype=float)
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(f"{what} needs a one-dimensional time axis of at least 2 samples")
+        raise InputError(f"{what} needs a one-dimensional time axis of at least 2 samples")
     if not np.all(np.isfinite(t)):
         bad = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise ValueError(f"{what}: time sample {bad} is {t[bad]!r}; every time must be finite")
+        raise InputError(f"{what}: time sample {bad} is {t[bad]!r}; every time must be finite")
     steps = np.diff(t)
     dt = float(np.median(steps))
     if not dt > 0:
-        raise ValueError(f"{what}: time must increase from sample to sample")
+        raise InputError(f"{what}: time must increase from sample to sample")
     worst = int(np.argmax(np.abs(steps - dt)))
     if abs(steps[worst] - dt) > UNIFORM_TOLERANCE * dt:
-        raise ValueError(
+        raise InputError(
             f"{what} is not uniformly sampled: step {worst} is {steps[worst]:.6g} s against "
             f"a median of {dt:.6g} s (tolerance {UNIFORM_TOLERANCE:g} of it); the CFC filter "
             f"needs uniform sampling, so resample the record first")
@@ -76,35 +78,35 @@ def cfc_filter(time: ArrayLike, signal: ArrayLike, cfc: float, pad: float = 0.01
 
     Raises
     ------
-    ValueError
-        for a CFC other than 60, 180, 600 or 1000; non-uniform sampling; NaN or infinite
-        values; a sample rate too low for the class (below 4 x the design frequency, where
-        the digital filter no longer follows the analogue one; J211 recommends far more);
-        or a record shorter than one period of the CFC.
+    InputError
+        (a ValueError) for a CFC other than 60, 180, 600 or 1000; non-uniform sampling;
+        NaN or infinite values; a sample rate too low for the class (below 4 x the design
+        frequency, where the digital filter no longer follows the analogue one; J211
+        recommends far more); or a record shorter than one period of the CFC.
     """
     from scipy.signal import filtfilt
 
     if cfc not in CFC_CLASSES:
-        raise ValueError(f"CFC {cfc!r} is not a J211 channel frequency class: use one of "
+        raise InputError(f"CFC {cfc!r} is not a J211 channel frequency class: use one of "
                          f"{', '.join(map(str, CFC_CLASSES))}")
     x = np.asarray(signal, dtype=float)
     t = np.asarray(time, dtype=float)
     if x.shape != t.shape:
-        raise ValueError(f"signal and time differ in length: {x.size} vs {t.size} samples")
+        raise InputError(f"signal and time differ in length: {x.size} vs {t.size} samples")
     dt = check_uniform(t)
     if not np.all(np.isfinite(x)):
         bad = int(np.flatnonzero(~np.isfinite(x))[0])
-        raise ValueError(f"the signal is {x[bad]!r} at sample {bad} (t = {t[bad]:.6g} s): "
+        raise InputError(f"the signal is {x[bad]!r} at sample {bad} (t = {t[bad]:.6g} s): "
                          f"a CFC filter cannot pass NaN or infinite values")
     rate = 1.0 / dt
     design = CFC_DESIGN_FACTOR * cfc
     if rate < 4.0 * design:
-        raise ValueError(f"a sample rate of {rate:.6g} Hz is too low for CFC {cfc}: it needs "
+        raise InputError(f"a sample rate of {rate:.6g} Hz is too low for CFC {cfc}: it needs "
                          f"at least {4.0 * design:.6g} Hz (J211 recommends sampling at 10x "
                          f"the class's -3 dB frequency or more)")
     duration = t[-1] - t[0]
     if duration < 1.0 / cfc or x.size < 16:
-        raise ValueError(f"the record ({x.size} samples over {duration * 1e3:.4g} ms) is too "
+        raise InputError(f"the record ({x.size} samples over {duration * 1e3:.4g} ms) is too "
                          f"short to filter at CFC {cfc}: it needs at least 16 samples and "
                          f"{1e3 / cfc:.4g} ms")
     b, a = cfc_coefficients(cfc, dt)

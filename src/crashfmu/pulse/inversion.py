@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from ..closed_form import Inversion
 from ..comparison import r_squared
+from ..errors import InputError
 from .metrics import Kinematics, PulseMetrics, from_time_zero, pulse_metrics
 
 __all__ = ["PulseFit", "PulseInversion", "invert_pulse", "read_off_model",
@@ -66,16 +67,16 @@ def invert_pulse(time: ArrayLike, acceleration: ArrayLike, mass: float, v0: floa
     a_all = np.asarray(acceleration, dtype=float)
     t, a, _ = from_time_zero(t_all, a_all, 0.0)
     if t.size < 3:
-        raise ValueError("the record has fewer than 3 samples from first contact (t >= 0)")
+        raise InputError("the record has fewer than 3 samples from first contact (t >= 0)")
     metrics = pulse_metrics(t_all, a_all, v0)
     if metrics.dynamic_crush is None or metrics.restitution is None:
-        raise ValueError(
+        raise InputError(
             "the pulse never brings the vehicle to rest (no zero velocity in the record), "
             "so x_max and the rebound cannot be read off: is the record long enough, v0 "
             "right, and the sign forward-positive (a frontal pulse is negative)?")
     e = metrics.restitution
     if not 0.0 < e <= 1.0:
-        raise ValueError(f"the record gives a restitution of {e:.4g}, outside (0, 1]: the "
+        raise InputError(f"the record gives a restitution of {e:.4g}, outside (0, 1]: the "
                          f"vehicle must rebound, and not faster than it came in")
     k = Kinematics(t, a, v0)
     end = metrics.t_separation if metrics.t_separation is not None else float(t[-1])

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..closed_form import G_STANDARD
+from ..errors import InputError
 
 __all__ = [
     "OLC_GRAVITY",
@@ -59,18 +60,18 @@ class Kinematics:
         self.t = np.asarray(time, dtype=float)
         self.a = np.asarray(acceleration, dtype=float)
         if self.t.shape != self.a.shape or self.t.ndim != 1:
-            raise ValueError(f"time and acceleration differ in shape: {self.t.shape} vs "
+            raise InputError(f"time and acceleration differ in shape: {self.t.shape} vs "
                              f"{self.a.shape}")
         if self.t.size < 3:
-            raise ValueError("a pulse needs at least 3 samples")
+            raise InputError("a pulse needs at least 3 samples")
         if not (np.all(np.isfinite(self.a)) and np.all(np.isfinite(self.t))):
             bad = int(np.flatnonzero(~(np.isfinite(self.a) & np.isfinite(self.t)))[0])
-            raise ValueError(f"sample {bad} is not a finite number (t = {self.t[bad]!r}, "
+            raise InputError(f"sample {bad} is not a finite number (t = {self.t[bad]!r}, "
                              f"a = {self.a[bad]!r})")
         if np.any(np.diff(self.t) <= 0):
-            raise ValueError("time must increase from sample to sample")
+            raise InputError("time must increase from sample to sample")
         if not np.isfinite(v0):
-            raise ValueError(f"v0 = {v0!r} m/s must be a finite number")
+            raise InputError(f"v0 = {v0!r} m/s must be a finite number")
         self.v0 = float(v0)
         dt = np.diff(self.t)
         dv = 0.5 * (self.a[1:] + self.a[:-1]) * dt
@@ -229,9 +230,9 @@ def clip_3ms(time: ArrayLike, deceleration: ArrayLike, *, duration: float = 0.00
     measure: Callable[[FloatArray, FloatArray, float], float] = (
         _time_above if mode == "cumulative" else _longest_run_above)
     if mode not in ("cumulative", "continuous"):
-        raise ValueError(f"mode must be 'cumulative' or 'continuous', not {mode!r}")
+        raise InputError(f"mode must be 'cumulative' or 'continuous', not {mode!r}")
     if t[-1] - t[0] < duration:
-        raise ValueError(f"the record ({(t[-1] - t[0]) * 1e3:.4g} ms) is shorter than the "
+        raise InputError(f"the record ({(t[-1] - t[0]) * 1e3:.4g} ms) is shorter than the "
                          f"clip duration ({duration * 1e3:g} ms)")
     lo, hi = float(np.min(y)), float(np.max(y))
     if mode == "cumulative":  # what does not depend on the level, computed once
@@ -517,13 +518,13 @@ def from_time_zero(time: ArrayLike, acceleration: ArrayLike, t0: float = 0.0
     t = np.asarray(time, dtype=float)
     a = np.asarray(acceleration, dtype=float)
     if t.shape != a.shape or t.ndim != 1:
-        raise ValueError(f"time and acceleration differ in shape: {t.shape} vs {a.shape}")
+        raise InputError(f"time and acceleration differ in shape: {t.shape} vs {a.shape}")
     if np.any(np.diff(t) <= 0):  # the split below needs sorted times
-        raise ValueError("time must increase from sample to sample")
+        raise InputError("time must increase from sample to sample")
     if t.size == 0 or t[0] >= t0:
         return t, a, a[:0]
     if t[-1] <= t0:
-        raise ValueError(f"the record ends at {t[-1] * 1e3:.4g} ms, before time zero "
+        raise InputError(f"the record ends at {t[-1] * 1e3:.4g} ms, before time zero "
                          f"({t0 * 1e3:g} ms): there is no pulse after impact in it")
     before = t < t0
     first = int(np.argmin(before))  # first sample at or after t0
@@ -546,7 +547,7 @@ def pulse_metrics(time: ArrayLike, acceleration: ArrayLike, v0: float, *, t0: fl
     t_after, a_after, a_before = from_time_zero(time, acceleration, t0)
     k = Kinematics(t_after, a_after, v0)
     if not v0 > 0:
-        raise ValueError(f"v0 = {v0!r} m/s is not allowed: the impact speed must be > 0")
+        raise InputError(f"v0 = {v0!r} m/s is not allowed: the impact speed must be > 0")
     decel = -k.a
     peak = int(np.argmax(decel))
     t_m = k.first_root(lambda t: k.at(t)[1], k.v)

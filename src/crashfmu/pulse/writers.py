@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import InputError
 from .channel_codes import parse_channel_code
 
 __all__ = ["MmeChannel", "write_iso_mme"]
@@ -51,7 +52,7 @@ def write_iso_mme(folder: str | Path, name: str, channels: Sequence[MmeChannel],
     for channel in channels:
         parse_channel_code(channel.code)  # refuses a malformed code, naming the layout
         if not channel.interval > 0:
-            raise ValueError(f"{channel.code}: sampling interval {channel.interval!r} s "
+            raise InputError(f"{channel.code}: sampling interval {channel.interval!r} s "
                              f"must be > 0")
     (test / "Channel").mkdir(parents=True)
     fields = {"Data format edition number": "1.6", "Test number": name,
