@@ -12,6 +12,7 @@ import textwrap
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -71,7 +72,8 @@ def _record() -> tuple[np.ndarray, np.ndarray]:
     (lambda t, a: cfc_filter(t[::-1], a, 60), "time must increase"),
     (lambda t, a: pulse_metrics(t, a[:-1], v0=15.0), "differ in shape"),
     (lambda t, a: pulse_metrics(t, a, v0=-1.0), "the impact speed must be > 0"),
-    (lambda t, a: clip_3ms(t, a, mode="sliding"), "mode must be 'cumulative' or"),
+    # A mode the annotation forbids, as a caller without a type checker may pass one.
+    (lambda t, a: clip_3ms(t, a, mode=cast(Any, "sliding")), "mode must be 'cumulative' or"),
 ], ids=["cfc-class", "cfc-time", "metrics-shape", "metrics-speed", "clip-mode"])
 def test_the_metrics_and_filters_refuse_with_an_input_error(
         call: Callable[[np.ndarray, np.ndarray], object], message: str) -> None:
