@@ -16,6 +16,7 @@ import pytest
 
 from crashfmu import registry
 from crashfmu.closed_form import Inversion
+from crashfmu.errors import InputError
 from crashfmu.registry import MODELS, ModelEntry, load_physics, register
 
 SRC = Path(__file__).parents[1] / "src" / "crashfmu"
@@ -299,6 +300,44 @@ def _reference_excursion(t: np.ndarray, k: float, c: float, mass: float,
         d[inside] = sol.sol(t[inside])[0]
         y = list(sol.y[:, -1])
     return d
+
+
+@pytest.fixture
+def model_modules() -> Iterator[None]:
+    """Puts back every ``crashfmu.model`` module a test's load may have replaced (the old
+    loader did), so that a failing test does not break the ones after it."""
+    import sys
+
+    saved = {n: m for n, m in sys.modules.items() if n.startswith("crashfmu.model")}
+    yield
+    for name in [n for n in sys.modules if n.startswith("crashfmu.model")]:
+        if name not in saved:
+            del sys.modules[name]
+    sys.modules.update(saved)
+
+
+def test_a_user_physics_file_named_parameters_leaves_crashparameters_alone(
+        tmp_path: Path, model_modules: None) -> None:
+    # A user's file may have any name, parameters.py too: loading it must not stand in
+    # for crashfmu.model.parameters, which pickling (every Dask worker) and every later
+    # import look up by that name.
+    import importlib
+    import pickle
+
+    import crashfmu
+
+    (tmp_path / "parameters.py").write_text(textwrap.dedent(SPRING_PHYSICS))
+    spec = load_physics(tmp_path / "parameters.py")
+    assert spec.name == "Spring"
+    assert importlib.import_module("crashfmu.model.parameters").CrashParameters \
+        is crashfmu.CrashParameters
+    vehicle = crashfmu.CrashParameters(speed=12.0)
+    assert pickle.loads(pickle.dumps(vehicle)) == vehicle
+    # Its FMU would carry it beside crashfmu.model's own parameters.py: register refuses
+    # that name, in one line that says what to do.
+    with pytest.raises(InputError, match=r"parameters\.py: .* may not be named .* rename"):
+        register(ModelEntry(spec, tmp_path, "spring_slave.py", physics="parameters.py"))
+    assert "Spring" not in MODELS
 
 
 @pytest.mark.slow

@@ -11,12 +11,14 @@ made outside the project (a test's, a user's) is added at run time with ``regist
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from .model import airbag, belt, occupant, parameters
+from .model.errors import InputError
 from .model.spec import ModelSpec, Parameter, close_match
 from .units import kind_of_unit
 
@@ -108,30 +110,57 @@ def entry(name: str) -> ModelEntry:
 
 
 def register(model: ModelEntry) -> ModelEntry:
-    """Add a model to the registry (a model of a test or a user, in a folder of its own)."""
+    """Add a model to the registry (a model of a test or a user, in a folder of its own).
+
+    Raises
+    ------
+    InputError
+        For a name already taken by another model, or a physics file named as a module of
+        ``crashfmu.model`` (its FMU bundles the file beside them, so it would replace one).
+    """
     if model.name in MODELS and MODELS[model.name] != model:
-        raise ValueError(f"a model named {model.name} is already registered")
+        raise InputError(f"a model named {model.name} is already registered; the models are "
+                         f"{', '.join(MODELS)}")
+    if model.physics and Path(model.physics).stem in _model_modules():
+        raise InputError(f"{model.physics}: a model's physics file may not be named as a "
+                         f"module of crashfmu.model ({', '.join(sorted(_model_modules()))}), "
+                         f"which its FMU carries beside it; rename it")
     MODELS[model.name] = model
     return model
+
+
+def _model_modules() -> set[str]:
+    """The module names of ``crashfmu.model`` (what a model's FMU bundles)."""
+    return {p.stem for p in (_PACKAGE / "model").glob("*.py")}
 
 
 def load_physics(path: str | Path) -> ModelSpec:
     """The ``SPEC`` of a physics module kept in a model's own folder.
 
-    The module is loaded as a part of ``crashfmu.model``, so that it imports the spec
-    classes relatively (``from .spec import ModelSpec``) here and inside its FMU alike.
+    The module is loaded inside ``crashfmu.model``, so that it imports the spec classes
+    relatively (``from .spec import ModelSpec``) here and inside its FMU alike, but under a
+    private name made of its stem and its path (``crashfmu.model._physics_spring_1a2b3c4d``):
+    a user's ``parameters.py`` must not replace ``crashfmu.model.parameters`` in this
+    process, nor one user's ``spring.py`` another's.
     """
     path = Path(path)
-    name = f"crashfmu.model.{path.stem}"
+    tag = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:8]
+    stem = "".join(c if c.isalnum() else "_" for c in path.stem)
+    name = f"crashfmu.model._physics_{stem}_{tag}"
     spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:
-        raise ValueError(f"{path}: cannot be loaded as a Python module")
+        raise InputError(f"{path}: cannot be loaded as a Python module (a .py file is "
+                         f"needed)")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
     found = getattr(module, "SPEC", None)
     if not isinstance(found, ModelSpec):
-        raise ValueError(f"{path}: has no SPEC (a crashfmu.model.spec.ModelSpec)")
+        raise InputError(f"{path}: has no SPEC (a crashfmu.model.spec.ModelSpec)")
     return found
 
 
