@@ -155,9 +155,12 @@ def test_each_registered_model_is_one_folder_with_its_sources(name: str) -> None
 def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
     # The builds, the master, the systems' runner and the studies look models up; only the
     # registry, the physics, the CLI's crash subcommands (which are about CrashPulse), the
-    # drivers of CrashPulse and the monolithic reference name one.
+    # drivers of CrashPulse and the monolithic reference name one. A study's output and
+    # figures read the names people read off the spec (``Parameter.label``), so no table
+    # keyed by model name is kept outside the model's module.
     allowed = {"registry.py", "model", "cli", "fmu/simulate.py", "harness.py", "demo.py",
-               "systems/monolithic.py", "studies"}
+               "systems/monolithic.py", "studies/study.py", "studies/runner.py",
+               "studies/evaluate.py"}
     found = []
     for path in SRC.rglob("*.py"):
         rel = path.relative_to(SRC).as_posix()
@@ -166,6 +169,65 @@ def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
         text = path.read_text(encoding="utf-8")
         found += [f"{rel}: {n}" for n in MODELS if f'"{n}"' in text]
     assert found == []
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_each_model_labels_its_parameters_and_says_its_role(name: str) -> None:
+    # A study's figures and summary read the names off the spec, not off a table of the
+    # project's models: every parameter has a label, and the model a role.
+    from crashfmu.model.spec import ROLES
+    from crashfmu.studies.output import readable
+
+    spec = MODELS[name].spec
+    assert spec.role in ROLES
+    assert spec.role != ""
+    for p in spec.parameters.values():
+        assert p.label, p.name
+        assert readable(p.name, p) == p.label
+
+
+def test_a_new_model_s_labels_reach_a_study_s_figures() -> None:
+    # A model the project has never heard of: its spec's label is what the axis shows.
+    from crashfmu.model.spec import Parameter
+    from crashfmu.studies.output import label
+
+    stiffness = Parameter("stiffness", "N/m", 5.0e4, 0.0, np.inf, True, True,
+                          "spring stiffness", label="Seat spring stiffness")
+    assert label("rig.stiffness", "N/m", stiffness) == "Seat spring stiffness (rig) [N/m]"
+    assert label("seat.stiffness", "N/m", stiffness) == "Seat spring stiffness [N/m]"
+    assert label("stiffness", "N/m", stiffness) == "Seat spring stiffness [N/m]"
+
+
+def test_a_spec_refuses_a_role_it_does_not_know() -> None:
+    from crashfmu.model.spec import ModelSpec
+
+    with pytest.raises(ValueError, match="role 'seat' is not one of"):
+        ModelSpec(name="X", description="", parameters={}, inputs={}, outputs={},
+                  role="seat")
+
+
+def test_a_system_that_names_no_occupant_finds_it_by_its_model_s_role() -> None:
+    # The metrics share the occupant's energy out: the component to take its mass and
+    # speed from is the one whose model is an occupant, without [metrics] saying so.
+    import dataclasses
+
+    from crashfmu.model.belt import BeltParameters
+    from crashfmu.model.occupant import OccupantParameters
+    from crashfmu.model.parameters import CrashParameters
+    from crashfmu.systems.monolithic import integrate_system
+    from crashfmu.systems.run import metrics_of
+    from crashfmu.systems.ssp import load_system_source
+
+    named = load_system_source(registry.sources_root("system_models") / "systems"
+                               / "BeltedOccupantTwoWay.toml")
+    unnamed = dataclasses.replace(named, occupant="")
+    record = integrate_system(CrashParameters(**named.bound("vehicle")),
+                              OccupantParameters(**named.bound("occupant")),
+                              BeltParameters(**named.bound("belt")),
+                              np.arange(0.0, 0.15, 1e-4), two_way=True)
+    by_name, by_role = metrics_of(named, record), metrics_of(unnamed, record)
+    assert by_name["ride_down_efficiency"] is not None
+    assert by_role == by_name
 
 
 # ---------------------------------------------------------------- a throwaway model

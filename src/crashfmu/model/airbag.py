@@ -37,17 +37,23 @@ AIRBAG_PARAMETERS: dict[str, Parameter] = {
     p.name: p
     for p in (
         Parameter("fire_time", "s", 0.02, 0.0, _INF, False, True,
-                  "time the airbag fires, from first contact"),
+                  "time the airbag fires, from first contact",
+                  label="Airbag fire time"),
         Parameter("fill_time", "s", 0.030, 0.0, _INF, True, True,
-                  "time from firing to the full bag (the fill grows linearly)"),
+                  "time from firing to the full bag (the fill grows linearly)",
+                  label="Airbag fill time"),
         Parameter("gap", "m", 0.127, 0.0, _INF, False, True,
-                  "occupant excursion at which the full bag is met"),
+                  "occupant excursion at which the full bag is met",
+                  label="Airbag gap"),
         Parameter("stiffness", "N/m", 6.0e4, 0.0, _INF, False, True,
-                  "bag stiffness on the penetration"),
+                  "bag stiffness on the penetration",
+                  label="Airbag stiffness"),
         Parameter("damping", "N.s/m", 1.0e3, 0.0, _INF, False, True,
-                  "bag damping on the penetration rate"),
+                  "bag damping on the penetration rate",
+                  label="Airbag damping"),
         Parameter("vent_force", "N", 5.0e3, 0.0, _INF, True, True,
-                  "force the vents hold the full bag to"),
+                  "force the vents hold the full bag to",
+                  label="Airbag vent force"),
     )
 }
 
@@ -76,7 +82,7 @@ SPEC = ModelSpec(
     parameters=AIRBAG_PARAMETERS, inputs=AIRBAG_INPUTS, outputs=AIRBAG_OUTPUTS,
     locals={"time": Signal("time", "s", "time since first contact, for the fill")},
     feedthrough={"F": tuple(AIRBAG_INPUTS), "penetration": ("x_vehicle", "x_occupant")},
-    stop_time=0.15, step_size=1e-4)
+    stop_time=0.15, step_size=1e-4, role="restraint")
 
 
 @dataclass(frozen=True)

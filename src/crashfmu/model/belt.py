@@ -51,17 +51,23 @@ BELT_PARAMETERS: dict[str, Parameter] = {
     p.name: p
     for p in (
         Parameter("slack", "m", 0.025, 0.0, _INF, False, True,
-                  "free belt length before it takes load (excursion at first tension)"),
+                  "free belt length before it takes load (excursion at first tension)",
+                  label="Belt slack"),
         Parameter("stiffness", "N/m", 1.5e5, 0.0, _INF, True, True,
-                  "restraint stiffness once the slack is taken up"),
+                  "restraint stiffness once the slack is taken up",
+                  label="Belt stiffness"),
         Parameter("damping", "N.s/m", 1.4e3, 0.0, _INF, False, True,
-                  "restraint damping on the excursion rate"),
+                  "restraint damping on the excursion rate",
+                  label="Belt damping"),
         Parameter("load_limit", "N", 2.0e4, 0.0, _INF, True, True,
-                  "load limiter: the belt pays out rather than exceed this tension"),
+                  "load limiter: the belt pays out rather than exceed this tension",
+                  label="Belt load limit"),
         Parameter("fire_time", "s", 0.012, 0.0, _INF, False, True,
-                  "time the pretensioner fires, from first contact"),
+                  "time the pretensioner fires, from first contact",
+                  label="Pretensioner fire time"),
         Parameter("pretension", "m", 0.02, 0.0, _INF, False, True,
-                  "slack the pretensioner takes up when it fires (0: no pretensioner)"),
+                  "slack the pretensioner takes up when it fires (0: no pretensioner)",
+                  label="Pretensioner pull-in"),
     )
 }
 
@@ -90,7 +96,7 @@ SPEC = ModelSpec(
     parameters=BELT_PARAMETERS, inputs=BELT_INPUTS, outputs=BELT_OUTPUTS,
     locals={"time": Signal("time", "s", "time since first contact, for the pretensioner")},
     feedthrough={"F": tuple(BELT_INPUTS), "excursion": ("x_vehicle", "x_occupant")},
-    stop_time=0.15, step_size=1e-4)
+    stop_time=0.15, step_size=1e-4, role="restraint")
 
 
 @dataclass(frozen=True)

@@ -32,10 +32,12 @@ OCCUPANT_PARAMETERS: dict[str, Parameter] = {
     p.name: p
     for p in (
         Parameter("mass", "kg", 77.7, 0.0, _INF, True, True,
-                  "occupant mass (default: Hybrid III 50th-percentile male, 77.7 kg)"),
+                  "occupant mass (default: Hybrid III 50th-percentile male, 77.7 kg)",
+                  label="Occupant mass"),
         Parameter("speed", "m/s", 13.89, -_INF, _INF, True, True,
                   "initial velocity toward the barrier; a system sets it to the "
-                  "vehicle's impact speed"),
+                  "vehicle's impact speed",
+                  label="Occupant initial speed"),
     )
 }
 
@@ -71,7 +73,7 @@ SPEC = ModelSpec(
                                 "F_belt + F_airbag held over the last step (behind the "
                                 "output a)")},
     feedthrough={"F_restraint": ("F_belt", "F_airbag")},
-    stop_time=0.15, step_size=1e-4)
+    stop_time=0.15, step_size=1e-4, role="occupant")
 
 
 @dataclass(frozen=True)

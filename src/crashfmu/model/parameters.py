@@ -45,16 +45,21 @@ PARAMETERS: dict[str, Parameter] = {
     p.name: p
     for p in (
         Parameter("mass", "kg", 1500.0, 0.0, _INF, True, True,
-                  "vehicle (or impactor) mass"),
+                  "vehicle (or impactor) mass",
+                  label="Vehicle mass"),
         Parameter("speed", "m/s", 13.89, 0.0, _INF, True, True,
-                  "impact speed, toward the barrier"),
+                  "impact speed, toward the barrier",
+                  label="Impact speed"),
         Parameter("x_max", "m", 0.636, 0.0, _INF, True, True,
-                  "maximum dynamic crush of a single free impact"),
+                  "maximum dynamic crush of a single free impact",
+                  label="Maximum crush x_max"),
         Parameter("e", "1", 0.157, 0.0, 1.0, True, False,
-                  "coefficient of restitution, rebound speed over impact speed"),
+                  "coefficient of restitution, rebound speed over impact speed",
+                  label="Coefficient of restitution e"),
         Parameter("g", "m/s2", 0.0, -_INF, _INF, True, True,
                   "gravity along the impact axis, positive toward the barrier "
-                  "(9.81 for a drop weight, 0 for a vehicle)"),
+                  "(9.81 for a drop weight, 0 for a vehicle)",
+                  label="Gravity along the impact axis"),
     )
 }
 
@@ -120,7 +125,7 @@ SPEC = ModelSpec(
     description=("Spring-mass frontal crash pulse (Luo et al. 2023): bilinear hysteretic "
                  "contact stepped exactly; one free impact reproduces the closed form"),
     parameters=PARAMETERS, inputs=INPUTS, outputs=OUTPUTS, locals=STATE,
-    calculated=CALCULATED, stop_time=0.12, step_size=1e-4)
+    calculated=CALCULATED, stop_time=0.12, step_size=1e-4, role="vehicle")
 
 
 def check_representable(mass: float, speed: float, x_max: float, e: float,

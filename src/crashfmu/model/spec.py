@@ -22,6 +22,7 @@ from .errors import InputError
 
 __all__ = [
     "G_STANDARD",
+    "ROLES",
     "UNITS",
     "Calculated",
     "ModelSpec",
@@ -48,6 +49,9 @@ UNITS: dict[str, dict[str, int]] = {
 
 _INF = math.inf
 
+#: What a model may be in a system (``ModelSpec.role``); "" for none of these.
+ROLES = ("vehicle", "occupant", "restraint", "")
+
 
 def format_bound(bound: float) -> str:
     """A range bound as the messages write it: ``0``, ``1e+06``, ``inf``."""
@@ -61,7 +65,9 @@ class Parameter:
     """One model parameter: what it is, its unit and the values it may take.
 
     ``low``/``high`` bound the allowed values; ``low_open``/``high_open`` say whether the
-    bound itself is excluded. Every value must also be finite.
+    bound itself is excluded. Every value must also be finite. ``label`` is the name people
+    read on a study's figures and summary (``Impact speed``); "" for none (the name with
+    its underscores as spaces is shown).
     """
 
     name: str
@@ -72,6 +78,7 @@ class Parameter:
     low_open: bool
     high_open: bool
     description: str
+    label: str = ""
 
     @property
     def allowed(self) -> str:
@@ -163,6 +170,11 @@ class ModelSpec:
     Variables are declared, and get their value references, in this order: parameters,
     inputs, outputs, local state, calculated parameters. ``feedthrough`` names, for each
     output that depends directly on inputs, those inputs (others depend on none).
+
+    ``role`` says what the model is in a system, one of ``ROLES``: ``vehicle`` (drives the
+    others with its motion), ``occupant`` (the mass the restraints hold, whose energy a
+    system's metrics share out) or ``restraint`` (a force between vehicle and occupant);
+    "" for a model that is none of these (a test rig).
     """
 
     name: str
@@ -175,8 +187,12 @@ class ModelSpec:
     feedthrough: dict[str, tuple[str, ...]] = field(default_factory=dict)
     stop_time: float = 0.15
     step_size: float = 1e-4
+    role: str = ""
 
     def __post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ValueError(f"{self.name}: role {self.role!r} is not one of "
+                             f"{', '.join(repr(r) for r in ROLES)}")
         seen: set[str] = set()
         for table in self.tables():
             for name in table:

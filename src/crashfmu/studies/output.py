@@ -19,8 +19,8 @@ if TYPE_CHECKING:
 __all__ = ["build_name", "column_header", "label", "readable",
            "study_figures", "summary_lines", "write_csv"]
 
-#: Names people read, for the metrics and parameters of studies (the rest: the name
-#: with its underscores as spaces).
+#: Names people read, for the metrics of studies (the rest: the name with its underscores
+#: as spaces). A parameter's name is its spec's ``label``: each model gives its own.
 NAMES = {
     "peak_deceleration": "Peak deceleration", "delta_v": "Delta-V",
     "t_m": "Time of zero velocity", "dynamic_crush": "Dynamic crush",
@@ -45,19 +45,6 @@ NAMES = {
     "t_5in": "Time to 5 in (127 mm) of occupant travel",
     "time_to_fire": "Time to fire (5-30 rule)",
 }
-#: The same for each model's parameters (two models may share a name: fire_time).
-PARAMETER_NAMES = {
-    "CrashPulse": {"mass": "Vehicle mass", "speed": "Impact speed",
-                   "x_max": "Maximum crush x_max", "e": "Coefficient of restitution e",
-                   "g": "Gravity along the impact axis"},
-    "Occupant": {"mass": "Occupant mass", "speed": "Occupant initial speed"},
-    "Belt": {"slack": "Belt slack", "stiffness": "Belt stiffness", "damping": "Belt damping",
-             "load_limit": "Belt load limit", "fire_time": "Pretensioner fire time",
-             "pretension": "Pretensioner pull-in"},
-    "Airbag": {"fire_time": "Airbag fire time", "fill_time": "Airbag fill time",
-               "gap": "Airbag gap", "stiffness": "Airbag stiffness",
-               "damping": "Airbag damping", "vent_force": "Airbag vent force"},
-}
 _KMH = 3.6  # km/h per m/s
 
 
@@ -69,19 +56,13 @@ def _to_ms(value: Any) -> Any:
     return value / _KMH
 
 
-def _model_of(p: Parameter) -> str:
-    from ..registry import MODELS
-
-    return next((m for m, e in MODELS.items() if p in e.spec.parameters.values()), "")
-
-
 def readable(name: str, parameter: Parameter | None = None) -> str:
     """A metric's or parameter's name as people read it (``Peak deceleration``); a
-    parameter is named as its model's, and a system's names its component where the name
-    does not (``Impact speed (vehicle)``)."""
+    parameter is named by its own ``label`` (its model's spec gives it), and a system's
+    names its component where the label does not (``Impact speed (vehicle)``)."""
     component, _, param = name.rpartition(".")
-    known = PARAMETER_NAMES.get(_model_of(parameter), {}) if parameter else NAMES
-    text = known.get(param) or param.replace("_", " ").capitalize()
+    known = parameter.label if parameter else NAMES.get(param, "")
+    text = known or param.replace("_", " ").capitalize()
     if component and component.lower() not in text.lower():
         text += f" ({component})"
     return text

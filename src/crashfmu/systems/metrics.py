@@ -182,7 +182,8 @@ def system_metrics(run: np.ndarray, occupant_mass: float | None,
     if not energy_known:
         for name in ("ride_down_efficiency", "restraint_work_error",
                      *(RESTRAINTS[c] for c in restraints)):
-            reasons[name] = "the system names no occupant ([metrics] occupant)"
+            reasons[name] = ("the system has no occupant (no component of the occupant role, "
+                             "nor [metrics] occupant)")
     elif "v_occupant" not in has:
         for name in ("ride_down_efficiency", "restraint_work_error",
                      *(RESTRAINTS[c] for c in restraints)):

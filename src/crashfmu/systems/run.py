@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from .fast import Fmus
 
 __all__ = ["ENGINES", "SystemRun", "check_overrides", "held_structure", "metrics_of",
-           "parameter_tables", "record_units", "run_system", "with_overrides",
+           "occupant_of", "parameter_tables", "record_units", "run_system", "with_overrides",
            "write_system_run"]
 
 #: ``native``: the project's master in C (``crashfmu.systems.fast``), for native builds.
@@ -221,16 +221,26 @@ def _keys(tables: dict[str, dict[str, Parameter]]) -> list[str]:
     return [f"{c}.{p}" for c, table in tables.items() for p in table]
 
 
+def occupant_of(system: SystemDefinition) -> str:
+    """The component of a system whose registered model's role is ``occupant``; "" if
+    there is none, or more than one (then the system must name it in ``[metrics]``)."""
+    found = [c for c, m in system.components.items()
+             if m in MODELS and MODELS[m].spec.role == "occupant"]
+    return found[0] if len(found) == 1 else ""
+
+
 def metrics_of(system: SystemDefinition, record: np.ndarray,
                notes: list[str] | None = None) -> dict[str, float | None]:
     """The system metrics of a run, with its occupant's bound mass and initial speed (its
     model's defaults where nothing is bound); the energy shares are None in a system that
-    names no occupant. ``notes``, when given, gains why each metric that is None is, one
-    note per reason."""
+    has no occupant. The occupant is the component ``[metrics] occupant`` names, else the
+    one component whose model's role is ``occupant``. ``notes``, when given, gains why each
+    metric that is None is, one note per reason."""
     mass = speed = None
-    if system.occupant:
-        table = parameter_tables(system).get(system.occupant, {})
-        bound = system.bound(system.occupant)
+    occupant = system.occupant or occupant_of(system)
+    if occupant:
+        table = parameter_tables(system).get(occupant, {})
+        bound = system.bound(occupant)
         if "mass" in table and "speed" in table:
             mass = bound.get("mass", table["mass"].default)
             speed = bound.get("speed", table["speed"].default)
