@@ -285,6 +285,80 @@ class Spring(SpecSlave):  # type: ignore[misc]
         pass
 '''
 
+SPRING_C = r'''
+/* The spring-damper in C (a test's model): F = k d + c d', d = x_occupant - x_vehicle.
+ * It has no state: F follows the present inputs, computed when read. */
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "crashfmu_model.h"
+#include "spring_variables.h"
+
+typedef struct {
+    double p[N_PARAMETERS];  /* stiffness [N/m], damping [N.s/m], in the table's order */
+    double x_vehicle, v_vehicle, x_occupant, v_occupant;
+} Spring;
+
+size_t model_size(void) { return sizeof(Spring); }
+
+void model_defaults(void *model) {
+    Spring *m = (Spring *)model;
+    memset(m, 0, sizeof *m);
+    for (int i = 0; i < N_PARAMETERS; i++) m->p[i] = PARAMETERS[i].start;
+}
+
+int model_initialize(void *model, char *why, size_t size) {
+    Spring *m = (Spring *)model;
+    return crashfmu_check_parameters(PARAMETERS, N_PARAMETERS, m->p, why, size);
+}
+
+int model_do_step(void *model, double h, char *why, size_t size) {
+    (void)model; (void)h; (void)why; (void)size;
+    return 0;
+}
+
+int model_get_real(const void *model, unsigned int vr, double *value) {
+    const Spring *m = (const Spring *)model;
+    int i = parameter_index(vr);
+    if (i >= 0) { *value = m->p[i]; return 0; }
+    switch (vr) {
+    case VR_x_vehicle: *value = m->x_vehicle; return 0;
+    case VR_v_vehicle: *value = m->v_vehicle; return 0;
+    case VR_x_occupant: *value = m->x_occupant; return 0;
+    case VR_v_occupant: *value = m->v_occupant; return 0;
+    case VR_F:
+        *value = m->p[PARAM_stiffness] * (m->x_occupant - m->x_vehicle)
+                 + m->p[PARAM_damping] * (m->v_occupant - m->v_vehicle);
+        return 0;
+    default: return 1;
+    }
+}
+
+int model_set_real(void *model, unsigned int vr, double value, int initialized,
+                   char *why, size_t size) {
+    Spring *m = (Spring *)model;
+    char number[40];
+    double *input = vr == VR_x_vehicle ? &m->x_vehicle : vr == VR_v_vehicle ? &m->v_vehicle
+                    : vr == VR_x_occupant ? &m->x_occupant
+                    : vr == VR_v_occupant ? &m->v_occupant : NULL;
+    if (input == NULL) return crashfmu_set_parameter(m->p, vr, value, initialized, why, size);
+    if (!isfinite(value)) {
+        snprintf(why, size, "%s is not allowed: an input must be a finite number",
+                 crashfmu_repr(value, number));
+        return 1;
+    }
+    *input = value;
+    return 0;
+}
+
+int model_get_integer(const void *model, unsigned int vr, int *value) {
+    (void)model; (void)vr; (void)value;
+    return 1;
+}
+'''
+
 SPRUNG_SYSTEM = '''
 name = "SprungOccupant"
 description = "vehicle pulse -> spring-damper -> occupant (a test's system)"
@@ -334,9 +408,10 @@ def spring(tmp_path: Path) -> Iterator[ModelEntry]:
     folder.mkdir()
     (folder / "spring.py").write_text(textwrap.dedent(SPRING_PHYSICS))
     (folder / "spring_slave.py").write_text(textwrap.dedent(SPRING_SLAVE))
+    (folder / "spring_model.c").write_text(SPRING_C.lstrip())
     (folder / "README.md").write_text("# Spring\n\nF = k d + c d'\n")
     entry = register(ModelEntry(load_physics(folder / "spring.py"), folder,
-                                "spring_slave.py", physics="spring.py"))
+                                "spring_slave.py", "spring_model.c", physics="spring.py"))
     yield entry
     del registry.MODELS[entry.name]  # other tests build every registered model
 
@@ -444,6 +519,67 @@ def test_a_new_model_is_one_folder_and_one_entry(spring: ModelEntry, tmp_path: P
     for column in ("x_vehicle", "x_occupant", "force"):
         scale = float(np.max(np.abs(jacobi[column])))
         assert np.max(np.abs(cosim[column] - jacobi[column][1:])) <= 1e-9 * scale, column
+
+
+@pytest.mark.slow
+def test_a_new_model_s_c_file_builds_for_fmi2_and_fmi3_and_runs_in_a_system(
+        spring: ModelEntry, tmp_path: Path) -> None:
+    # The same one folder and one entry, built natively: its C file under the FMI 2.0
+    # adapter runs in a system of native FMUs (the fmpy master and the C run loop), and
+    # under the FMI 3.0 adapter in fmpy with inputs, both giving the spring's law.
+    import fmpy
+
+    from crashfmu.fmu.native import build_native
+    from crashfmu.fmu.native3 import build_native3
+    from crashfmu.model.occupant import OCCUPANT_PARAMETERS
+    from crashfmu.model.parameters import PARAMETERS
+    from crashfmu.systems.fast import run_fast, ssp_fmus
+    from crashfmu.systems.master import run_fmpy, system_fmus
+    from crashfmu.systems.ssp import load_system_source, write_ssp
+
+    out = tmp_path / "native"
+    fmus = {name: build_native(name, out) for name in ("CrashPulse", "Occupant", "Spring")}
+    source = tmp_path / "SprungOccupant.toml"
+    source.write_text(SPRUNG_SYSTEM)
+    ssp = write_ssp(load_system_source(source), fmus, out / "SprungOccupant.ssp")
+    vehicle = Inversion(PARAMETERS["mass"].default, 15.0, PARAMETERS["x_max"].default,
+                        PARAMETERS["e"].default)
+    k, c, mass = 4.0e4, 600.0, OCCUPANT_PARAMETERS["mass"].default
+    with system_fmus(ssp) as (system, paths):
+        run = run_fmpy(system, paths, step=1e-4, scheme="resolved")
+    excursion = run["x_occupant"] - run["x_vehicle"]
+    reference = _reference_excursion(run["time"], k, c, mass, vehicle)
+    peak = float(np.max(np.abs(reference)))
+    # The pythonfmu build's bound at this step (first-order coupling error; see above).
+    assert float(np.max(np.abs(excursion - reference))) < 5e-3 * peak
+    law = k * excursion + c * (run["v_occupant"] - run["v_vehicle"])
+    np.testing.assert_allclose(run["force"], law, rtol=0,
+                               atol=1e-12 * float(np.max(np.abs(law))))
+    # The C run loop makes the same FMI calls as the fmpy master: the same record, to
+    # the bit.
+    by_c = run_fast(system, ssp_fmus(ssp, system), step=1e-4, scheme="resolved")
+    for column in ("x_vehicle", "x_occupant", "force"):
+        np.testing.assert_array_equal(by_c[column], run[column], err_msg=column)
+
+    three = build_native3("Spring", tmp_path / "fmi3")
+    t = np.arange(0.0, 0.05 + 1e-4 / 2, 1e-4)
+    signals = {"x_vehicle": 0.3 * t, "v_vehicle": np.full_like(t, 0.3),
+               "x_occupant": 0.6 * t * (1 + 20 * t), "v_occupant": 0.6 + 24 * t}
+    inputs = np.array(list(zip(t, *signals.values(), strict=True)),
+                      dtype=[("time", np.float64)] + [(n, np.float64) for n in signals])
+    driven = fmpy.simulate_fmu(str(three), stop_time=0.05, step_size=1e-4,
+                               output_interval=1e-4, input=inputs, output=["F"],
+                               start_values={"stiffness": k, "damping": c})
+    # fmpy sets the inputs of t_i, steps to t_(i+1) and reads the outputs there before it
+    # sets the next inputs: the F recorded at t_(i+1) is the law of the inputs of t_i (and
+    # at t = 0, of the inputs of 0). Compared at the inputs' own sample times, to rounding
+    # (1e-12 of the largest force).
+    at = np.maximum(np.searchsorted(t, driven["time"]) - 1, 0)
+    law = k * (signals["x_occupant"][at] - signals["x_vehicle"][at]) + c * (
+        signals["v_occupant"][at] - signals["v_vehicle"][at])
+    np.testing.assert_allclose(driven["F"], law, rtol=0,
+                               atol=1e-12 * float(np.max(np.abs(law))))
+    assert float(np.ptp(driven["F"])) > 0.0  # the inputs did move it
 
 
 def test_one_version_for_the_package_the_wheel_and_every_fmu(fmu_dir: Path) -> None:
