@@ -1,0 +1,48 @@
+"""Writes CrashPulse_in.csv and CrashPulse_out.csv, CrashPulse's conformance case, from
+the paper's closed form (run: python crashpulse_conformance.py, with crashfmu installed).
+
+The default vehicle (1500 kg at 13.89 m/s into a barrier, x_max 0.636 m, e 0.157) with no
+external force: loading, unloading and separation as ``crashfmu.closed_form.Inversion``
+writes them in closed form (harmonic arcs), which the FMU does not use: it steps its own
+equations.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from crashfmu.closed_form import Inversion
+from crashfmu.model.parameters import PARAMETERS
+
+HERE = Path(__file__).parent
+STEP, STOP = 1e-4, 0.12  # [s]
+
+
+def main(out_dir: Path = HERE) -> None:
+    """Write the two files into out_dir (the folder of this script unless told)."""
+    n = round(STOP / STEP)
+    with (out_dir / "CrashPulse_in.csv").open("w") as out:
+        out.write("time,F_ext\n")
+        for i in range(n + 1):
+            out.write(f"{i * STEP!r},0.0\n")
+    vehicle = Inversion(*(PARAMETERS[n].default for n in ("mass", "speed", "x_max", "e")))
+    times = [round(3 + 10 * k) * STEP for k in range(120)]
+    h = vehicle.history(times)
+    scale = float(vehicle.peak_force)
+    with (out_dir / "CrashPulse_out.csv").open("w") as out:
+        out.write("# Closed form: crashfmu.closed_form.Inversion (crashpulse_conformance.py)\n"
+                  "# tolerance x 1e-9 m: the contract, 1e-9 of x_max (exact stepping "
+                  "leaves rounding)\n"
+                  "# tolerance crush 1e-9 m: as x\n"
+                  "# tolerance v 1e-8 m/s: 1e-9 of the impact speed\n"
+                  f"# tolerance F {1e-9 * scale:.3g} N: 1e-9 of the peak force\n"
+                  f"# tolerance a {1e-9 * scale / PARAMETERS['mass'].default:.3g} m/s2: "
+                  "1e-9 of the peak deceleration\n")
+        out.write("time,x,v,a,crush,F\n")
+        for i, t in enumerate(times):
+            row = (h.x[i], h.v[i], h.a[i], h.crush[i], h.F[i])
+            out.write(f"{t!r}," + ",".join(repr(float(v)) for v in row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
