@@ -5,7 +5,7 @@ The expected outputs come from an independent computation (an exact solution, or
 paper's closed form), written by the folder's ``*_conformance.py``, never from an FMU.
 
 The cases are found through the registry, so a new model brings its own; both builds of
-every model (pythonfmu and native) run them.
+every model (pythonfmu and native FMI 2.0) run them, and the FMI 3.0 build too.
 """
 
 from __future__ import annotations
@@ -82,6 +82,77 @@ def run_case(fmu: Path, inputs: dict[str, np.ndarray], times: np.ndarray,
     return got
 
 
+@pytest.fixture(scope="module")
+def fmi3_cases(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Every project model as an FMI 3.0 native FMU (the real build)."""
+    from crashfmu.fmu.native3 import build_native3
+
+    out = tmp_path_factory.mktemp("cases3")
+    for name in PROJECT:
+        build_native3(name, out)
+    return out
+
+
+def run_case3(fmu: Path, folder: Path, inputs: dict[str, np.ndarray], times: np.ndarray,
+              outputs: list[str]) -> dict[str, np.ndarray]:
+    """``run_case`` for an FMI 3.0 FMU, through fmpy's FMI 3.0 binding."""
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    from fmpy.fmi3 import FMU3Slave
+
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    root = ET.parse(folder / "modelDescription.xml").getroot()
+    refs = {v.get("name", ""): int(v.get("valueReference", "0"))
+            for v in root.find("ModelVariables") or []}
+    t = inputs["time"]
+    step = float(t[1] - t[0])
+    wanted = {int(i): k for k, i in enumerate(np.round(times / step))}
+    got = {name: np.full(len(times), np.nan) for name in outputs}
+    names = [n for n in inputs if n != "time"]
+    slave = FMU3Slave(guid=root.get("instantiationToken"), unzipDirectory=str(folder),
+                      modelIdentifier=root.get("modelName"), instanceName="case")
+    slave.instantiate()
+    try:
+        slave.enterInitializationMode(startTime=0.0)
+        slave.exitInitializationMode()
+        for i in range(len(t)):
+            slave.setFloat64([refs[n] for n in names], [float(inputs[n][i]) for n in names])
+            if i in wanted:
+                values = slave.getFloat64([refs[n] for n in outputs])
+                for name, value in zip(outputs, values, strict=True):
+                    got[name][wanted[i]] = value
+            if i + 1 < len(t):
+                slave.doStep(currentCommunicationPoint=i * step, communicationStepSize=step)
+    finally:
+        slave.terminate()
+        slave.freeInstance()
+    return got
+
+
+def _check(name: str, got: dict[str, np.ndarray], expected: dict[str, np.ndarray],
+           tolerances: dict[str, float]) -> None:
+    for column, values in got.items():
+        error = np.abs(values - expected[column])
+        worst = int(np.argmax(error))
+        assert error[worst] <= tolerances[column], (
+            f"{name} {column} at t = {expected['time'][worst]}: {values[worst]} "
+            f"against {expected[column][worst]} (tolerance {tolerances[column]})")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", PROJECT)
+def test_each_model_meets_its_case_in_its_fmi3_build(name: str, fmi3_cases: Path,
+                                                     tmp_path: Path) -> None:
+    inputs_file, outputs_file = case_files(MODELS[name])
+    inputs, _ = read_case(inputs_file)
+    expected, tolerances = read_case(outputs_file)
+    columns = [c for c in expected if c != "time"]
+    got = run_case3(fmi3_cases / f"{name}.fmu", tmp_path, inputs, expected["time"], columns)
+    _check(name, got, expected, tolerances)
+
+
 @pytest.mark.parametrize("backend", ["fmu_dir", "native_dir"])
 @pytest.mark.parametrize("name", PROJECT)
 def test_each_model_meets_its_case_in_both_builds(name: str, backend: str,
@@ -92,12 +163,7 @@ def test_each_model_meets_its_case_in_both_builds(name: str, backend: str,
     expected, tolerances = read_case(outputs_file)
     columns = [c for c in expected if c != "time"]
     got = run_case(built / f"{name}.fmu", inputs, expected["time"], columns)
-    for column in columns:
-        error = np.abs(got[column] - expected[column])
-        worst = int(np.argmax(error))
-        assert error[worst] <= tolerances[column], (
-            f"{name} {column} at t = {expected['time'][worst]}: {got[column][worst]} "
-            f"against {expected[column][worst]} (tolerance {tolerances[column]})")
+    _check(name, got, expected, tolerances)
 
 
 @pytest.mark.parametrize("name", PROJECT)
