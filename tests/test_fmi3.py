@@ -199,34 +199,37 @@ def test_crashpulse_matches_the_closed_form_in_fmpy(fmi3_dir: Path, step: float,
         assert off_grid.size == 0
 
 
-def _driven(fmu: Path, name: str) -> np.ndarray:
-    """A run of Occupant, Belt or Airbag with inputs that change every step."""
-    t = np.arange(0.0, 0.1 + 1e-4 / 2, 1e-4)
-    if name == "Occupant":
-        signals = {"F_belt": 4e3 * (1.0 + np.sin(60.0 * t))}
-        outputs = ["x", "v", "a"]
-    else:  # the occupant moves 150 mm ahead of the vehicle by 0.1 s: into belt and bag
-        signals = {"x_vehicle": 0.3 * t, "v_vehicle": np.full_like(t, 0.3),
-                   "x_occupant": 0.6 * t * (1 + 20 * t), "v_occupant": 0.6 + 24 * t}
-        outputs = ["F", "excursion", "payout"] if name == "Belt" else [
-            "F", "penetration", "fill"]
-    inputs = np.array(list(zip(t, *signals.values(), strict=True)),
-                      dtype=[("time", np.float64)] + [(n, np.float64) for n in signals])
-    return fmpy.simulate_fmu(str(fmu), stop_time=0.1, step_size=1e-4, output_interval=1e-4,
-                             input=inputs, output=outputs)
+def _driven(fmu: Path, name: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A run of a model on its own case's inputs (``<Model>_in.csv`` in its folder, found
+    through the registry), recording the outputs its ``<Model>_out.csv`` checks; and the
+    expected values of those."""
+    from test_model_cases import case_files, read_case
+
+    inputs_file, outputs_file = case_files(MODELS[name])
+    signals, _ = read_case(inputs_file)
+    expected, _ = read_case(outputs_file)
+    t = signals["time"]
+    names = [n for n in signals if n != "time"]
+    table = np.array(list(zip(*(signals[n] for n in ("time", *names)), strict=True)),
+                     dtype=[(n, np.float64) for n in ("time", *names)])
+    step = float(t[1] - t[0])
+    return fmpy.simulate_fmu(str(fmu), stop_time=float(t[-1]), step_size=step,
+                             output_interval=step, input=table,
+                             output=[c for c in expected if c != "time"]), expected
 
 
-@pytest.mark.parametrize("name", ["Occupant", "Belt", "Airbag"])
-def test_the_restraint_models_run_like_their_fmi2_builds(fmi3_dir: Path, native_dir: Path,
-                                                      name: str) -> None:
-    three, two = _driven(fmi3_dir / f"{name}.fmu", name), _driven(native_dir / f"{name}.fmu",
-                                                                  name)
+@pytest.mark.parametrize("name", NATIVE)
+def test_each_model_runs_like_its_fmi2_build(fmi3_dir: Path, native_dir: Path,
+                                             name: str) -> None:
+    (three, expected), (two, _) = (_driven(fmi3_dir / f"{name}.fmu", name),
+                                   _driven(native_dir / f"{name}.fmu", name))
     assert three["time"] == pytest.approx(two["time"], abs=1e-15)
     # The same C file under two layers: to rounding, 1e-12 of each signal's scale.
     for column in (three.dtype.names or ())[1:]:
         scale = max(float(np.max(np.abs(two[column]))), 1e-300)
         assert np.max(np.abs(three[column] - two[column])) / scale < 1e-12, column
-        assert np.ptp(two[column]) > 0.0, column  # the inputs did move it
+        if np.ptp(expected[column]) > 0.0:  # the inputs did move what the case moves
+            assert np.ptp(two[column]) > 0.0, column
 
 
 # ---------------------------------------------------------------- the C host
