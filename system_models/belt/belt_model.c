@@ -123,7 +123,9 @@ static double pay_out(double payout, double stretch, double rate, double span, d
         } else {
             excess = k * stretch + c * rate - limit;
             double decay = c / k;
-            double release = rate < 0.0 ? decay * log((excess - c * rate) / (-c * rate))
+            /* log1p, not log: the same number, better near 0, and log@GLIBC_2.29 would keep the
+             * binary off hosts with an older glibc (docs/fmu.md) */
+            double release = rate < 0.0 ? decay * log1p(excess / (-c * rate))
                                         : INFINITY;
             double run = release < left ? release : left;
             double paid = rate * run + (excess - c * rate) * -expm1(-run / decay) / k;

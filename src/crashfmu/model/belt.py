@@ -248,7 +248,7 @@ def pay_out(payout: float, stretch: float, rate: float, span: float, stiffness: 
         else:  # yielding at the limit: g = k s + c d' - limit relaxes towards c d'
             excess = k * stretch + c * rate - limit
             decay = c / k
-            release = (decay * math.log((excess - c * rate) / (-c * rate)) if rate < 0.0
+            release = (decay * math.log1p(excess / (-c * rate)) if rate < 0.0
                        else _INF)
             run = release if release < left else left
             paid = rate * run + (excess - c * rate) * -math.expm1(-run / decay) / k
