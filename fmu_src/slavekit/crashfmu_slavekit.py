@@ -88,11 +88,13 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                 setter = None if name in computed else self._writer(
                     attribute, int if signal.integer else float)
                 kind = Integer if signal.integer else Real
+                # Calculated, as the spec's descriptions say: each follows from the
+                # parameters and inputs at initialisation (v = speed, a = g).
                 self.register_variable(kind(
                     name, causality=causality,
                     variability=(Fmi2Variability.discrete if signal.integer
                                  else Fmi2Variability.continuous),
-                    initial=Fmi2Initial.exact, description=described(table, name),
+                    initial=Fmi2Initial.calculated, description=described(table, name),
                     getter=getter, setter=setter))
         for name in spec.calculated:
             self.register_variable(Real(

@@ -1,10 +1,11 @@
-"""Building the project's FMUs with pythonfmu, and finishing their model descriptions.
+"""Building the project's FMUs with pythonfmu, and giving them the spec's model description.
 
 pythonfmu 0.7.0 writes neither units nor ``ModelStructure/InitialUnknowns``; without the
 latter, ``fmpy validate`` rejects an FMU that has calculated parameters. ``build_fmu``
-therefore rewrites ``modelDescription.xml`` after pythonfmu has built the archive (units
-and output dependencies from the model's spec, the schema's element order), and repacks
-the archive with fixed time stamps and a GUID derived from its content, so that the same
+therefore replaces pythonfmu's ``modelDescription.xml`` with the one written from the
+model's spec (``crashfmu.fmu.description``), keeping what pythonfmu's wrapper needs from
+its own (``needsExecutionTool``, its capability flags and log categories), and repacks the
+archive with fixed time stamps and a GUID derived from its content, so that the same
 sources give the same bytes.
 
 The build runs pythonfmu in a child process: pythonfmu imports the slave script to read its
@@ -23,14 +24,13 @@ import tempfile
 import uuid
 import zipfile
 from pathlib import Path
-from xml.dom import minidom
-from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
-from ..model.spec import UNITS, ModelSpec
+from ..model.spec import ModelSpec
 from ..registry import ModelEntry, entry, sources_root
+from .description import fmi2_description, pretty, pythonfmu_parts_of
 
-__all__ = ["build_fmu", "finish_model_description", "model_entry"]
+__all__ = ["build_fmu", "documentation", "model_entry"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 #: The slave kit (fmu_src/slavekit/), bundled into each FMU under a name of its own.
@@ -67,7 +67,8 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
         shutil.copy2(sources_root("fmu_src") / "slavekit" / SLAVE_KIT, kit)
         docs = Path(tmp) / "documentation"
         docs.mkdir()
-        _write_documentation(folder / "README.md", docs, source.name)
+        for name, data in documentation(source).items():
+            (docs / name).write_bytes(data)
         raw = Path(tmp) / "raw"
         command = [sys.executable, "-m", "pythonfmu", "build", "-f", str(stage / source.slave),
                    "-d", str(raw), "--doc", str(docs), "--handle-state", "--serialize-state",
@@ -91,13 +92,14 @@ def _child_env() -> dict[str, str]:
     return env
 
 
-def _write_documentation(readme: Path, docs: Path, model_name: str) -> None:
-    text = readme.read_text(encoding="utf-8")
-    (docs / "README.md").write_text(text, encoding="utf-8")
-    # FMI's entry point for documentation is documentation/index.html.
-    (docs / "index.html").write_text(
-        f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{model_name}</title>"
-        f"</head>\n<body><pre>{html.escape(text)}</pre></body></html>\n", encoding="utf-8")
+def documentation(model: str | ModelEntry) -> dict[str, bytes]:
+    """A model's ``documentation/`` folder, by file name: its README, and the README as
+    ``index.html`` (FMI's entry point for documentation). The same in every build."""
+    source = model_entry(model)
+    text = (source.path() / "README.md").read_text(encoding="utf-8")
+    index = (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{source.name}"
+             f"</title></head>\n<body><pre>{html.escape(text)}</pre></body></html>\n")
+    return {"README.md": text.encode("utf-8"), "index.html": index.encode("utf-8")}
 
 
 def _finish(built: Path, target: Path, spec: ModelSpec) -> None:
@@ -110,71 +112,8 @@ def _finish(built: Path, target: Path, spec: ModelSpec) -> None:
             content.update(name.encode())
             content.update(data)
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
-    members["modelDescription.xml"] = finish_model_description(
-        members["modelDescription.xml"], guid, spec)
+    tool, cosimulation, categories = pythonfmu_parts_of(members["modelDescription.xml"], spec)
+    members["modelDescription.xml"] = pretty(fmi2_description(
+        spec, guid=guid, generation_tool=tool, cosimulation=cosimulation,
+        log_categories=categories))
     write_archive(members, target)
-
-
-def finish_model_description(xml: bytes, guid: str, spec: ModelSpec) -> bytes:
-    """Add units, InitialUnknowns and output dependencies to a pythonfmu model
-    description; fix its GUID. Units and direct dependencies come from the model's spec."""
-    root = ET.fromstring(xml)
-    for element in root.iter():  # drop pythonfmu's indentation; it is redone below
-        if element.text is not None and not element.text.strip():
-            element.text = None
-        element.tail = None
-    root.set("guid", guid)
-    root.attrib.pop("generationDateAndTime", None)  # a date would make builds differ
-    variables = root.find("ModelVariables")
-    if variables is None:
-        raise ValueError("model description without ModelVariables")
-    used: list[str] = []
-    calculated: list[int] = []
-    index_of = {v.get("name", ""): i for i, v in enumerate(variables.findall("ScalarVariable"),
-                                                        start=1)}
-    for index, variable in enumerate(variables.findall("ScalarVariable"), start=1):
-        real = variable.find("Real")
-        if real is not None:
-            unit = spec.unit_of(variable.get("name", ""))
-            real.set("unit", unit)
-            if unit not in used:
-                used.append(unit)
-        causality = variable.get("causality", "local")
-        # Outputs and local variables follow from the parameters and inputs at
-        # initialisation (v = speed, a = g, F from the inputs): initial="calculated" with no
-        # start, and outputs readable as InitialUnknowns, in both builds.
-        if causality in ("output", "local"):
-            variable.set("initial", "calculated")
-            for typed in variable:
-                typed.attrib.pop("start", None)
-        if causality in ("output", "calculatedParameter"):
-            calculated.append(index)
-    definitions = ET.Element("UnitDefinitions")
-    for unit in sorted(used):
-        element = ET.SubElement(definitions, "Unit", name=unit)
-        if UNITS[unit]:
-            ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
-    # Schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...
-    children = list(root)
-    position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
-    root.insert(position, definitions)
-    structure = root.find("ModelStructure")
-    if structure is None:
-        raise ValueError("model description without ModelStructure")
-    names = {i: n for n, i in index_of.items()}
-    outputs_element = structure.find("Outputs")
-    for unknown in [] if outputs_element is None else outputs_element.findall("Unknown"):
-        # Say it either way: an Unknown without dependencies means "on everything".
-        needs = spec.feedthrough.get(names[int(unknown.get("index", "0"))], ())
-        unknown.set("dependencies", " ".join(str(index_of[n]) for n in needs))
-        if needs:
-            unknown.set("dependenciesKind", " ".join("dependent" for _ in needs))
-    if calculated:
-        unknowns = ET.Element("InitialUnknowns")
-        for index in calculated:  # in the order of the variables, as the standard asks
-            ET.SubElement(unknowns, "Unknown", index=str(index))
-        outputs = [i for i, child in enumerate(structure) if child.tag == "Outputs"]
-        structure.insert(outputs[0] + 1 if outputs else 0, unknowns)
-    text = ET.tostring(root, encoding="unicode")
-    pretty = minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
-    return pretty

@@ -1,14 +1,12 @@
 """Native builds: the same FMUs compiled from C, for hosts that are not Python.
 
-The model description is the pythonfmu build's (the same names, value references, units,
-start values and calculated parameters, all from the one parameter table), with what a
-native FMU says differently: no ``needsExecutionTool``, the C sources listed, and the log
-categories of the C layer. (Both builds declare every output and local variable
-``initial="calculated"``: each follows from the parameters and inputs at initialisation.)
+The model description is written from the model's spec (``crashfmu.fmu.description``),
+as the pythonfmu build's is: the same names, value references, units, start values and
+calculated parameters, with what a native FMU says differently: no ``needsExecutionTool``,
+the C sources listed, and the log categories of the FMI core. No pythonfmu build is made.
 The C tables (``<model>_variables.h``: value references, the parameters' defaults,
 ranges and descriptions, and a C function computing the calculated parameters from their
-formulas) are generated from the model's spec and that description, so the two builds
-cannot drift apart.
+formulas) are generated from the same spec, so the builds cannot drift apart.
 
 The C sources travel in the FMU (``sources/``, with the standard FMI 2.0 headers and a
 ``buildDescription.xml``) for hosts on other platforms to compile; this build compiles them
@@ -27,18 +25,18 @@ import subprocess
 import sys
 import tempfile
 import uuid
-import zipfile
 from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
-from ..model.spec import Calculated, Parameter
+from ..model.spec import Calculated, ModelSpec, Parameter
 from ..registry import ModelEntry, sources_root
-from .build import build_fmu, model_entry
+from .build import documentation, model_entry
+from .description import Variable, fmi2_description, pretty, variables
 
 __all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "find_compiler",
-           "find_windows_compiler", "fmi2_headers"]
+           "find_windows_compiler", "fmi2_headers", "native_description", "variables_header"]
 
 #: The FMI 2.0 adapter (fmu_src/fmi2/) over the FMI core, compiled into every FMI 2.0
 #: native FMU.
@@ -97,17 +95,16 @@ def settable_states(causality: str, variability: str, initial: str) -> tuple[str
     return tuple(states)
 
 
-def initial_of(variable: ET.Element) -> str:
+def initial_of(variable: Variable) -> str:
     """A variable's ``initial``, or FMI 2.0's default for its causality and variability
     ("" where none applies: inputs, independent variables)."""
-    if variable.get("initial"):
-        return variable.get("initial", "")
-    causality = variable.get("causality", "local")
-    if causality == "parameter":
+    if variable.initial:
+        return variable.initial
+    if variable.causality == "parameter":
         return "exact"
-    if causality in ("input", "independent"):
+    if variable.causality in ("input", "independent"):
         return ""
-    if variable.get("variability") == "constant":
+    if variable.variability == "constant":
         return "exact"
     return "calculated"
 
@@ -147,38 +144,25 @@ def fmi2_headers() -> Path:
     return folder
 
 
-def _strip(root: ET.Element) -> None:
-    for element in root.iter():  # drop the indentation; the archive's copy is redone
-        if element.text is not None and not element.text.strip():
-            element.text = None
-        element.tail = None
+#: The CoSimulation capabilities of every native FMI 2.0 build, in the order written.
+_CAPABILITIES = {
+    "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+    "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
+    "canSerializeFMUstate": "true"}
 
 
-def _native_description(xml: bytes, model_name: str, sources: list[str]) -> ET.Element:
-    root = ET.fromstring(xml)
-    _strip(root)
-    cosim = root.find("CoSimulation")
-    if cosim is None:
-        raise ValueError("the model description has no CoSimulation element")
-    cosim.attrib.pop("needsExecutionTool", None)
-    cosim.set("modelIdentifier", model_name)
-    cosim.set("canHandleVariableCommunicationStepSize", "true")
-    cosim.set("canGetAndSetFMUstate", "true")
-    cosim.set("canSerializeFMUstate", "true")
-    for old in cosim.findall("SourceFiles"):
-        cosim.remove(old)
-    files = ET.SubElement(cosim, "SourceFiles")
+def native_description(spec: ModelSpec, model_name: str, sources: list[str],
+                       guid: str) -> ET.Element:
+    """The FMI 2.0 model description of a native build, from the model's spec: its C
+    ``sources`` listed, the FMI core's log categories, no ``needsExecutionTool``."""
+    cosimulation = ET.Element("CoSimulation", {
+        **_CAPABILITIES, "modelIdentifier": model_name,
+        "canNotUseMemoryManagementFunctions": "true"})
+    files = ET.SubElement(cosimulation, "SourceFiles")
     for name in sources:
         ET.SubElement(files, "File", name=name)
-    categories = root.find("LogCategories")
-    if categories is None:
-        raise ValueError("the model description has no LogCategories element")
-    for old in list(categories):
-        categories.remove(old)
-    for name, text in LOG_CATEGORIES.items():
-        ET.SubElement(categories, "Category", name=name, description=text)
-    root.set("generationTool", "crashfmu (native C build)")
-    return root
+    return fmi2_description(spec, guid=guid, generation_tool="crashfmu (native C build)",
+                            cosimulation=cosimulation, log_categories=LOG_CATEGORIES)
 
 
 def _c_number(value: float) -> str:
@@ -191,18 +175,16 @@ def _c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _variables_header(root: ET.Element, model_name: str,
-                      table: dict[str, Parameter], calculated: dict[str, Calculated],
-                      order: list[str]) -> str:
-    """The C tables of one model: value references from its model description, its
-    parameters (defaults, ranges, descriptions) and calculated parameters (their formulas,
-    in ``order``) from its spec."""
+def variables_header(spec: ModelSpec, model_name: str) -> str:
+    """The C tables of one model, from its spec: value references (those of its model
+    descriptions), its parameters (defaults, ranges, descriptions) and calculated
+    parameters (their formulas, in the order they can be evaluated)."""
+    table, calculated, order = spec.parameters, spec.calculated, spec.evaluation_order()
     lines = [f"/* {model_name}: value references from its model description, parameters",
              " * and calculated parameters from its spec. Generated by crashfmu build; do",
              " * not edit. */",
              "", "#include <math.h>", "", '#include "crashfmu_model.h"', ""]
-    refs = {v.get("name", ""): v.get("valueReference", "") for v in root.iter("ScalarVariable")}
-    lines += [f"#define VR_{name} {ref}u" for name, ref in refs.items()]
+    lines += [f"#define VR_{v.name} {v.value_reference}u" for v in variables(spec)]
     lines += ["", f"#define N_PARAMETERS {len(table)}"]
     lines += [f"#define PARAM_{name} {i}" for i, name in enumerate(table)]
     lines += ["", "static const ParameterSpec PARAMETERS[N_PARAMETERS] = {"]
@@ -253,21 +235,19 @@ def _calculated_code(table: dict[str, Parameter], calculated: dict[str, Calculat
     return lines
 
 
-def _identity_header(root: ET.Element, model_name: str, guid: str) -> str:
+def _identity_header(spec: ModelSpec, model_name: str, guid: str) -> str:
     """``model_identity.h``, read by the FMI 2.0 adapter alone: the model's name and GUID,
     and the variables a host may set and when (FMI 2.0's rules)."""
     lines = ["/* Generated by crashfmu build with the model description; do not edit. */",
              f"#define MODEL_NAME {_c_string(model_name)}",
              f"#define MODEL_GUID {_c_string(guid)}", ""]
     rows = []
-    for variable in root.iter("ScalarVariable"):
-        states = settable_states(variable.get("causality", "local"),
-                                 variable.get("variability", "continuous"),
+    for variable in variables(spec):
+        states = settable_states(variable.causality, variable.variability,
                                  initial_of(variable))
         if states:
-            integer = int(variable.find("Real") is None)
-            rows.append(f"    {{{variable.get('valueReference')}u, {integer}, "
-                        f"{' | '.join(states)}}},  /* {variable.get('name')} */")
+            rows.append(f"    {{{variable.value_reference}u, {int(variable.integer)}, "
+                        f"{' | '.join(states)}}},  /* {variable.name} */")
     lines += [f"#define N_SETTABLE {len(rows)}",
               "static const VariableAccess SETTABLE[N_SETTABLE] = {", *rows, "};"]
     return "\n".join(lines) + "\n"
@@ -336,15 +316,9 @@ def _note(text: str) -> None:
         print(f"note: {text}", file=sys.stderr)
 
 
-def pythonfmu_parts(source: ModelEntry, work: Path) -> tuple[bytes, dict[str, bytes]]:
-    """The model description and the documentation of the model's pythonfmu build (made in
-    ``work``), which every native build starts from."""
-    python_fmu = build_fmu(source, work / "python")
-    with zipfile.ZipFile(python_fmu) as archive:
-        xml = archive.read("modelDescription.xml")
-        docs = {n: archive.read(n) for n in archive.namelist()
-                if n.startswith("documentation/") and not n.endswith("/")}
-    return xml, docs
+def documentation_members(source: ModelEntry) -> dict[str, bytes]:
+    """The model's ``documentation/`` members, as every build of it carries them."""
+    return {f"documentation/{name}": data for name, data in documentation(source).items()}
 
 
 def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
@@ -369,7 +343,6 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_native_") as tmp:
         work = Path(tmp)
-        xml, docs = pythonfmu_parts(source, work)
         src = work / "sources"
         src.mkdir()
         spec = source.spec
@@ -380,19 +353,19 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
         for name in _FMI_HEADERS:
             shutil.copy2(fmi2_headers() / name, src / name)
         compiled = [_LAYER, CORE[0], MODEL_KIT, model_file]
-        root = _native_description(xml, model_name, compiled)
         stem = model_file.removesuffix("_model.c")
-        (src / f"{stem}_variables.h").write_text(_variables_header(
-            root, model_name, spec.parameters, spec.calculated, spec.evaluation_order()))
+        (src / f"{stem}_variables.h").write_text(variables_header(spec, model_name))
         (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
-        # The GUID follows the content, and the binary is built with it.
-        content = hashlib.sha256(ET.tostring(root))
+        # The GUID follows the content (the description without it, the sources), and the
+        # binary is built with it.
+        content = hashlib.sha256(ET.tostring(native_description(spec, model_name, compiled,
+                                                                "")))
         for path in sorted(src.iterdir()):
             content.update(path.name.encode())
             content.update(path.read_bytes())
         guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
-        root.set("guid", guid)
-        (src / "model_identity.h").write_text(_identity_header(root, model_name, guid))
+        root = native_description(spec, model_name, compiled, guid)
+        (src / "model_identity.h").write_text(_identity_header(spec, model_name, guid))
         binaries = {}
         library = work / f"{model_name}.so"
         _compile(compiler, src, compiled, library, ("-fPIC",), model_name)
@@ -405,9 +378,8 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
         else:
             _note(f"no win64 binary: {WINDOWS_COMPILER} is not installed (on Debian: "
                   f"apt-get install gcc-mingw-w64-x86-64); Windows hosts compile sources/")
-        text = ET.tostring(root, encoding="unicode")
-        members = {"modelDescription.xml": minidom.parseString(text).toprettyxml(
-            indent="  ", encoding="UTF-8"), **binaries, **docs}
+        members = {"modelDescription.xml": pretty(root), **binaries,
+                   **documentation_members(source)}
         for path in sorted(src.iterdir()):
             members[f"sources/{path.name}"] = path.read_bytes()
         return write_archive(members, out / f"{model_name}.fmu")

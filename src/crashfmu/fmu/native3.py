@@ -1,13 +1,14 @@
 """FMI 3.0 native builds: the same C models as the FMI 2.0 native FMUs, over the same FMI
 core (``fmu_src/core/``), behind the FMI 3.0 co-simulation adapter (``fmu_src/fmi3/``).
 
-The FMI 3.0 model description is the FMI 2.0 native one rewritten, so both say the same
-names, value references, units, causalities and start values, all from the one model
-spec: ``<Float64>``/``<Int32>`` for ``Real``/``Integer``, the independent variable
-``time`` (a model's own ``time`` variable, Belt's clock, becomes it; other models get one
-of their own), ``ModelStructure`` by value reference, an ``instantiationToken`` derived
-from the content. The C variable table is the FMI 2.0 build's generator's, from the same
-FMI 2.0 description, so the model files compile unchanged under either version. Sources
+The FMI 3.0 model description is written from the model's spec, as the FMI 2.0 ones are
+(``crashfmu.fmu.description``), so all say the same names, value references, units,
+causalities and start values: ``<Float64>``/``<Int32>`` for ``Real``/``Integer``, the
+independent variable ``time`` (a model's own ``time`` variable, Belt's clock, becomes it;
+other models get one of their own), ``ModelStructure`` by value reference, an
+``instantiationToken`` derived from the content. No other build is made first. The C
+variable table is the FMI 2.0 build's generator's, from the same spec, so the model files
+compile unchanged under either version. Sources
 travel in ``sources/`` with ``buildDescription.xml``; the binaries are
 ``binaries/x86_64-linux/`` (the system's C compiler) and ``binaries/x86_64-windows/``
 where the mingw-w64 cross compiler is installed.
@@ -22,27 +23,25 @@ import sys
 import tempfile
 import uuid
 from pathlib import Path
-from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
-from ..model.spec import UNITS
 from ..registry import ModelEntry, sources_root
 from .build import model_entry
+from .description import fmi3_description, pretty
 from .native import (
     CORE,
     LOG_CATEGORIES,
     MODEL_KIT,
     WINDOWS_COMPILER,
     _compile,
-    _native_description,
     _note,
-    _variables_header,
     build_description,
     copy_core,
+    documentation_members,
     find_compiler,
     find_windows_compiler,
-    pythonfmu_parts,
+    variables_header,
 )
 
 __all__ = ["FMI3_HEADERS", "WINDOWS", "build_native3", "cross_compilers", "fmi3_headers",
@@ -81,89 +80,10 @@ def cross_compilers() -> dict[str, str | None]:
     return {WINDOWS: find_windows_compiler()}
 
 
-def _strip(root: ET.Element) -> ET.Element:
-    for element in root.iter():
-        if element.text is not None and not element.text.strip():
-            element.text = None
-        element.tail = None
-    return root
-
-
-def model_description3(fmi2: ET.Element, model_name: str, *, events: bool) -> ET.Element:
-    """The FMI 3.0 model description of a native FMU from its FMI 2.0 one (the same
-    variables, value references, units and start values), without its token yet.
-
-    ``events``: the model returns early from fmi3DoStep at its events.
-    """
-    old = _strip(fmi2)
-    root = ET.Element("fmiModelDescription", {"fmiVersion": "3.0"})
-    for name in ("modelName", "description", "author", "version", "copyright", "license",
-                 "variableNamingConvention"):
-        if old.get(name) is not None:
-            root.set(name, old.get(name, ""))
-    root.set("instantiationToken", "")
-    root.set("generationTool", "crashfmu (native C build, FMI 3.0)")
-    ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": model_name,
-        "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-        "canHandleVariableCommunicationStepSize": "true",
-        "canBeInstantiatedOnlyOncePerProcess": "false",
-        "mightReturnEarlyFromDoStep": "true" if events else "false",
-        "canReturnEarlyAfterIntermediateUpdate": "false",
-        "providesIntermediateUpdate": "false", "hasEventMode": "false"})
-    variables2 = old.findall("ModelVariables/ScalarVariable")
-    names = {v.get("name", "") for v in variables2}
-    refs = [int(v.get("valueReference", "0")) for v in variables2]
-    units = sorted({t.get("unit", "") for v in variables2 for t in v if t.get("unit")}
-                   | {"s"})
-    definitions = ET.SubElement(root, "UnitDefinitions")
-    for unit in units:
-        element = ET.SubElement(definitions, "Unit", name=unit)
-        if UNITS[unit]:
-            ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
-    categories = ET.SubElement(root, "LogCategories")
-    for name, description in LOG_CATEGORIES.items():
-        ET.SubElement(categories, "Category", name=name, description=description)
-    experiment = old.find("DefaultExperiment")
-    if experiment is not None:
-        root.append(experiment)
-    variables = ET.SubElement(root, "ModelVariables")
-    if "time" not in names:
-        ET.SubElement(variables, "Float64", name="time", valueReference=str(max(refs) + 1),
-                      causality="independent", variability="continuous", unit="s",
-                      description="simulation time [s]: the start time is first contact")
-    vr_of_index = {}
-    for index, v in enumerate(variables2, start=1):
-        typed = v[0]
-        tag = {"Real": "Float64", "Integer": "Int32"}[typed.tag]
-        vr_of_index[index] = v.get("valueReference", "")
-        element = ET.SubElement(variables, tag, name=v.get("name", ""),
-                                valueReference=v.get("valueReference", ""))
-        if v.get("description"):
-            element.set("description", v.get("description", ""))
-        if v.get("name") == "time":  # the model's own clock is the independent variable
-            element.set("causality", "independent")
-            element.set("variability", "continuous")
-            element.set("unit", "s")
-            continue
-        for name in ("causality", "variability", "initial"):
-            if v.get(name):
-                element.set(name, v.get(name, ""))
-        for name in ("start", "unit"):
-            if typed.get(name) is not None:
-                element.set(name, typed.get(name, ""))
-    structure = ET.SubElement(root, "ModelStructure")
-    for path, tag in (("ModelStructure/Outputs/Unknown", "Output"),
-                      ("ModelStructure/InitialUnknowns/Unknown", "InitialUnknown")):
-        for unknown in old.findall(path):
-            element = ET.SubElement(structure, tag,
-                                    valueReference=vr_of_index[int(unknown.get("index", "0"))])
-            if unknown.get("dependencies") is not None:
-                element.set("dependencies", " ".join(
-                    vr_of_index[int(i)] for i in unknown.get("dependencies", "").split()))
-            if unknown.get("dependenciesKind"):
-                element.set("dependenciesKind", unknown.get("dependenciesKind", ""))
-    return root
+def model_description3(source: ModelEntry, token: str) -> ET.Element:
+    """The FMI 3.0 model description of a model's native build, from its spec."""
+    return fmi3_description(source.spec, token=token, model_identifier=source.name,
+                            log_categories=LOG_CATEGORIES, events=source.events)
 
 
 def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
@@ -182,7 +102,6 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_fmi3_") as tmp:
         work = Path(tmp)
-        xml, docs = pythonfmu_parts(source, work)
         src = work / "sources"
         src.mkdir()
         fmu_src = sources_root("fmu_src")
@@ -192,12 +111,9 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
         for name in FMI3_HEADERS:
             shutil.copy2(fmi3_headers() / name, src / name)
         compiled = [_LAYER, CORE[0], MODEL_KIT, source.c_file]
-        fmi2 = _native_description(xml, model_name, compiled)
         stem = source.c_file.removesuffix("_model.c")
-        spec = source.spec
-        (src / f"{stem}_variables.h").write_text(_variables_header(
-            fmi2, model_name, spec.parameters, spec.calculated, spec.evaluation_order()))
-        root = model_description3(fmi2, model_name, events=source.events)
+        (src / f"{stem}_variables.h").write_text(variables_header(source.spec, model_name))
+        root = model_description3(source, "")
         time_vr = next(v.get("valueReference") for v in root.iter()
                        if v.get("causality") == "independent")
         # The token follows the content, and the binaries are built with it.
@@ -206,16 +122,14 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
             content.update(path.name.encode())
             content.update(path.read_bytes())
         token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
-        root.set("instantiationToken", token)
+        root = model_description3(source, token)
         identity = [f'#define MODEL_NAME "{model_name}"', f'#define MODEL_TOKEN "{token}"',
                     f"#define VR_TIME {time_vr}u"]
         if source.events:
             identity.append("#define CRASHFMU_MODEL_EVENTS 1")
         (src / "model_identity.h").write_text("\n".join(identity) + "\n")
         (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
-        members = {"modelDescription.xml": minidom.parseString(
-            ET.tostring(root, encoding="unicode")).toprettyxml(indent="  ", encoding="UTF-8"),
-            **docs}
+        members = {"modelDescription.xml": pretty(root), **documentation_members(source)}
         library = work / f"{model_name}.so"
         _compile(compiler, src, compiled, library, ("-fPIC",), model_name)
         members[f"binaries/{_host_platform()}/{model_name}.so"] = library.read_bytes()

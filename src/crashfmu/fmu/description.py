@@ -1,0 +1,259 @@
+"""Model descriptions written from the model's spec, for every build and FMI version.
+
+One list of variables (``variables``: name, value reference, causality, variability,
+initial, start, unit and description of each, from ``crashfmu.model.spec.ModelSpec``)
+feeds the three descriptions: the pythonfmu build's FMI 2.0 one (``fmi2_description`` with
+the parts pythonfmu needs, read off the description pythonfmu wrote: ``needsExecutionTool``
+and its other CoSimulation flags, its log categories), the native FMI 2.0 one and the
+native FMI 3.0 one (``fmi3_description``), and the native builds' C tables. No build
+passes a description through another: each is written once, here.
+
+Every output and local variable is ``initial="calculated"`` with no start value (each
+follows from the parameters and inputs at initialisation: v = speed, a = g, F from the
+inputs) and, with the calculated parameters, an initial unknown; the outputs' direct
+dependencies are the spec's ``feedthrough``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from xml.dom import minidom
+from xml.etree import ElementTree as ET
+
+from ..model import __version__
+from ..model.spec import UNITS, ModelSpec
+
+__all__ = ["AUTHOR", "Variable", "fmi2_description", "fmi3_description", "pretty",
+           "pythonfmu_parts_of", "variables"]
+
+#: The author every crashfmu FMU names (the slave kit's ``SpecSlave.author`` too).
+AUTHOR = "crashfmu"
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One variable of a model description, as the spec gives it.
+
+    ``value_reference`` is the variable's index in the spec's order of declaration
+    (parameters, inputs, outputs, local state, calculated parameters), as the slave kit
+    registers them; ``initial`` is "" where FMI 2.0's default applies (parameters, inputs);
+    ``start`` is None where the variable has none (every calculated one). ``unit`` is the
+    spec's unit ("" for an Integer variable, which has none).
+    """
+
+    name: str
+    value_reference: int
+    causality: str
+    variability: str
+    initial: str
+    integer: bool
+    start: float | None
+    unit: str
+    description: str
+
+    @property
+    def calculated(self) -> bool:
+        """An output, a local variable or a calculated parameter: an initial unknown."""
+        return self.initial == "calculated"
+
+
+def _described(description: str, unit: str) -> str:
+    """The description as the variable carries it: "... [m/s]" (the slave kit's too)."""
+    return f"{description} [{unit}]" if unit else description
+
+
+def variables(spec: ModelSpec) -> list[Variable]:
+    """Every variable of the model, in the order of declaration (their value references)."""
+    rows: list[Variable] = []
+
+    def add(name: str, causality: str, variability: str, initial: str, integer: bool,
+            start: float | None, unit: str, description: str) -> None:
+        rows.append(Variable(name, len(rows), causality, variability, initial, integer,
+                             start, "" if integer else unit, _described(description, unit)))
+
+    for p in spec.parameters.values():
+        add(p.name, "parameter", "fixed", "", False, p.default, p.unit, p.description)
+    for s in spec.inputs.values():
+        add(s.name, "input", "continuous", "", False, 0.0, s.unit, s.description)
+    for causality, table in (("output", spec.outputs), ("local", spec.locals)):
+        for s in table.values():
+            add(s.name, causality, "discrete" if s.integer else "continuous", "calculated",
+                s.integer, None, s.unit, s.description)
+    for c in spec.calculated.values():
+        add(c.name, "calculatedParameter", "fixed", "calculated", False, None, c.unit,
+            c.description)
+    return rows
+
+
+def _number(value: float) -> str:
+    """A start value with the 16 significant digits a double needs (pythonfmu's form)."""
+    return f"{value:.16g}"
+
+
+def _unit_definitions(units: set[str]) -> ET.Element:
+    definitions = ET.Element("UnitDefinitions")
+    for unit in sorted(units):
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if UNITS[unit]:
+            ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+    return definitions
+
+
+def _log_categories(categories: dict[str, str]) -> ET.Element:
+    element = ET.Element("LogCategories")
+    for name, text in categories.items():
+        ET.SubElement(element, "Category", name=name, description=text)
+    return element
+
+
+def _default_experiment(spec: ModelSpec) -> ET.Element:
+    return ET.Element("DefaultExperiment", startTime=str(0.0), stopTime=str(spec.stop_time),
+                      stepSize=str(spec.step_size))
+
+
+def fmi2_description(spec: ModelSpec, *, guid: str, generation_tool: str,
+                     cosimulation: ET.Element, log_categories: dict[str, str]) -> ET.Element:
+    """The FMI 2.0 model description of a model (an element tree; ``pretty`` writes it).
+
+    ``cosimulation`` is the build's ``CoSimulation`` element (its capability flags, its
+    ``SourceFiles``), ``log_categories`` its categories by name with their descriptions:
+    what differs between the pythonfmu and the native build. The rest comes from ``spec``.
+    """
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": spec.name, "guid": guid,
+        "generationTool": generation_tool, "variableNamingConvention": "structured",
+        "description": spec.description, "author": AUTHOR, "version": __version__})
+    root.append(cosimulation)
+    rows = variables(spec)
+    root.append(_unit_definitions({v.unit for v in rows if not v.integer}))
+    root.append(_log_categories(log_categories))
+    root.append(_default_experiment(spec))
+    model_variables = ET.SubElement(root, "ModelVariables")
+    for v in rows:
+        variable = ET.SubElement(model_variables, "ScalarVariable", {
+            "name": v.name, "valueReference": str(v.value_reference),
+            "description": v.description, "causality": v.causality,
+            "variability": v.variability})
+        if v.initial:
+            variable.set("initial", v.initial)
+        typed = ET.SubElement(variable, "Integer" if v.integer else "Real")
+        if v.start is not None:
+            typed.set("start", str(int(v.start)) if v.integer else _number(v.start))
+        if not v.integer:
+            typed.set("unit", v.unit)
+    structure = ET.SubElement(root, "ModelStructure")
+    index = {v.name: v.value_reference + 1 for v in rows}  # FMI 2.0 counts from 1
+    outputs = [v for v in rows if v.causality == "output"]
+    if outputs:
+        element = ET.SubElement(structure, "Outputs")
+        for v in outputs:
+            # Said either way: an Unknown without dependencies means "on everything".
+            needs = spec.feedthrough.get(v.name, ())
+            unknown = ET.SubElement(element, "Unknown", index=str(index[v.name]),
+                                    dependencies=" ".join(str(index[n]) for n in needs))
+            if needs:
+                unknown.set("dependenciesKind", " ".join("dependent" for _ in needs))
+    initial_unknowns = [v for v in rows if v.causality in ("output", "calculatedParameter")]
+    if initial_unknowns:  # in the order of the variables, as the standard asks
+        element = ET.SubElement(structure, "InitialUnknowns")
+        for v in initial_unknowns:
+            ET.SubElement(element, "Unknown", index=str(index[v.name]))
+    return root
+
+
+def fmi3_description(spec: ModelSpec, *, token: str, model_identifier: str,
+                     log_categories: dict[str, str], events: bool) -> ET.Element:
+    """The FMI 3.0 co-simulation model description of a native build.
+
+    The same variables, value references, units and start values as the FMI 2.0 ones, as
+    ``<Float64>``/``<Int32>``, and the independent variable ``time``: a model's own
+    ``time`` variable (Belt's clock) becomes it; other models get one of their own, after
+    their last value reference. ``ModelStructure`` goes by value reference. ``events``:
+    the model returns early from fmi3DoStep at its events.
+    """
+    rows = variables(spec)
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": spec.name, "description": spec.description,
+        "author": AUTHOR, "version": __version__, "variableNamingConvention": "structured",
+        "instantiationToken": token,
+        "generationTool": "crashfmu (native C build, FMI 3.0)"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier,
+        "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "mightReturnEarlyFromDoStep": "true" if events else "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+        "providesIntermediateUpdate": "false", "hasEventMode": "false"})
+    root.append(_unit_definitions({v.unit for v in rows if not v.integer} | {"s"}))
+    root.append(_log_categories(log_categories))
+    root.append(_default_experiment(spec))
+    model_variables = ET.SubElement(root, "ModelVariables")
+    if "time" not in {v.name for v in rows}:
+        ET.SubElement(model_variables, "Float64", name="time",
+                      valueReference=str(len(rows)), causality="independent",
+                      variability="continuous", unit="s",
+                      description="simulation time [s]: the start time is first contact")
+    for v in rows:
+        element = ET.SubElement(model_variables, "Int32" if v.integer else "Float64",
+                                name=v.name, valueReference=str(v.value_reference))
+        if v.description:
+            element.set("description", v.description)
+        if v.name == "time":  # the model's own clock is the independent variable
+            element.set("causality", "independent")
+            element.set("variability", "continuous")
+            element.set("unit", "s")
+            continue
+        element.set("causality", v.causality)
+        element.set("variability", v.variability)
+        if v.initial:
+            element.set("initial", v.initial)
+        if v.start is not None:
+            element.set("start", str(int(v.start)) if v.integer else _number(v.start))
+        if not v.integer:
+            element.set("unit", v.unit)
+    structure = ET.SubElement(root, "ModelStructure")
+    reference = {v.name: str(v.value_reference) for v in rows}
+    for v in rows:
+        if v.causality == "output":
+            needs = spec.feedthrough.get(v.name, ())
+            output = ET.SubElement(structure, "Output", valueReference=reference[v.name],
+                                   dependencies=" ".join(reference[n] for n in needs))
+            if needs:
+                output.set("dependenciesKind", " ".join("dependent" for _ in needs))
+    for v in rows:
+        if v.causality in ("output", "calculatedParameter"):
+            ET.SubElement(structure, "InitialUnknown", valueReference=reference[v.name])
+    return root
+
+
+def pythonfmu_parts_of(xml: bytes, spec: ModelSpec) -> tuple[str, ET.Element, dict[str, str]]:
+    """What pythonfmu's own description says that the spec does not: its generationTool,
+    its CoSimulation element (``needsExecutionTool`` and the flags its wrapper implements)
+    and its log categories (the ones its wrapper accepts in fmi2SetDebugLogging).
+
+    Raises RuntimeError when pythonfmu saw other variables than the spec declares (the
+    slave registered its own): its wrapper serves the value references it saw.
+    """
+    root = ET.fromstring(xml)
+    seen = [(v.get("name", ""), v.get("valueReference", ""), v.get("causality", "local"))
+            for v in root.iter("ScalarVariable")]
+    declared = [(v.name, str(v.value_reference), v.causality) for v in variables(spec)]
+    if seen != declared:
+        differ = ", ".join(map(str, sorted(set(seen) ^ set(declared)))) or "their order"
+        raise RuntimeError(f"the slave of {spec.name} registered other variables than its "
+                           f"spec declares (name, value reference, causality: {differ}); a "
+                           f"slave registers its spec's variables (SpecSlave)")
+    cosimulation = root.find("CoSimulation")
+    if cosimulation is None:
+        raise RuntimeError(f"pythonfmu wrote no CoSimulation element for {spec.name}")
+    cosimulation.tail = None
+    categories = {c.get("name", ""): c.get("description", "")
+                  for c in root.iter("Category")}
+    return root.get("generationTool", "PythonFMU"), cosimulation, categories
+
+
+def pretty(root: ET.Element) -> bytes:
+    """The description's bytes, as it goes into the archive (UTF-8, indented)."""
+    text = ET.tostring(root, encoding="unicode")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")

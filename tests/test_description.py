@@ -1,0 +1,160 @@
+"""Model descriptions written from the spec (issue 28 §2): each build's description comes
+from ``crashfmu.fmu.description`` and the model's spec, and the native builds make no
+pythonfmu build on the way."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import pytest
+from fmpy import read_model_description
+
+from crashfmu.fmu.description import (
+    fmi2_description,
+    fmi3_description,
+    pretty,
+    pythonfmu_parts_of,
+    variables,
+)
+from crashfmu.fmu.native import LOG_CATEGORIES, native_description
+from crashfmu.fmu.native3 import model_description3
+from crashfmu.model.spec import Calculated, Signal
+from crashfmu.registry import MODELS, ModelEntry
+
+_TRACE = textwrap.dedent('''
+    import json, sys
+    from pathlib import Path
+    started = []
+    def record(event, args):
+        if event == "subprocess.Popen":
+            started.append(" ".join(map(str, args[1])))
+    sys.addaudithook(record)
+    from crashfmu.fmu.native import build_native
+    from crashfmu.fmu.native3 import build_native3
+    build_native("CrashPulse", Path(sys.argv[1]) / "fmi2")
+    build_native3("CrashPulse", Path(sys.argv[1]) / "fmi3")
+    print(json.dumps({"started": started,
+                      "imported": sorted(m for m in sys.modules if "pythonfmu" in m)}))
+''')
+
+
+def test_native_builds_make_no_pythonfmu_build(tmp_path: Path) -> None:
+    # A child process, so that the modules imported are the build's alone; the audit hook
+    # sees every process the builds start (the compilers; before issue 28, pythonfmu).
+    done = subprocess.run([sys.executable, "-c", _TRACE, str(tmp_path)], capture_output=True,
+                          text=True, check=True)
+    trace = json.loads(done.stdout.splitlines()[-1])
+    assert trace["started"], "the trace saw no process at all (not even the compiler)"
+    assert not [c for c in trace["started"] if "pythonfmu" in c], trace["started"]
+    assert trace["imported"] == []
+    for folder in ("fmi2", "fmi3"):
+        with zipfile.ZipFile(tmp_path / folder / "CrashPulse.fmu") as archive:
+            names = archive.namelist()
+        # What the pythonfmu build used to lend the native ones: its documentation.
+        assert {"documentation/index.html", "documentation/README.md"} <= set(names)
+        assert not [n for n in names if n.startswith("resources/")], names
+
+
+def _archived(fmu: Path) -> bytes:
+    with zipfile.ZipFile(fmu) as archive:
+        return archive.read("modelDescription.xml")
+
+
+@pytest.mark.parametrize("name", [n for n, e in MODELS.items() if e.c_file])
+def test_native_description_is_the_one_written_from_the_spec(native_dir: Path,
+                                                              name: str) -> None:
+    xml = _archived(native_dir / f"{name}.fmu")
+    root = ET.fromstring(xml)
+    sources = [f.get("name", "") for f in root.iter("File")]
+    canonical = native_description(MODELS[name].spec, name, sources, root.get("guid", ""))
+    assert xml == pretty(canonical)
+
+
+def test_pythonfmu_description_is_the_one_written_from_the_spec(fmu_dir: Path) -> None:
+    for name, source in MODELS.items():
+        xml = _archived(fmu_dir / f"{name}.fmu")
+        root = ET.fromstring(xml)
+        tool, cosimulation, categories = pythonfmu_parts_of(xml, source.spec)
+        assert xml == pretty(fmi2_description(
+            source.spec, guid=root.get("guid", ""), generation_tool=tool,
+            cosimulation=cosimulation, log_categories=categories))
+        # pythonfmu's own parts, kept as its wrapper needs them.
+        assert cosimulation.get("needsExecutionTool") == "true"
+        assert tool.startswith("PythonFMU ")
+        assert "logStatusError" in categories
+
+
+def test_fmi3_description_is_the_one_written_from_the_spec(tmp_path: Path) -> None:
+    from crashfmu.fmu.native3 import build_native3
+
+    fmu = build_native3("Belt", tmp_path)
+    xml = _archived(fmu)
+    token = ET.fromstring(xml).get("instantiationToken", "")
+    assert token.startswith("{")
+    assert xml == pretty(model_description3(MODELS["Belt"], token))
+
+
+def test_a_slave_registering_other_variables_is_refused(fmu_dir: Path) -> None:
+    spec = MODELS["CrashPulse"].spec
+    xml = _archived(fmu_dir / "CrashPulse.fmu").replace(b'name="x_max"', b'name="xmax"')
+    with pytest.raises(RuntimeError, match=r"CrashPulse registered other variables.*xmax"):
+        pythonfmu_parts_of(xml, spec)
+
+
+def _grown_belt() -> ModelEntry:
+    """Belt's spec as a restraint engineer might grow it: one more output (fed through
+    from an input), one more local variable and one calculated parameter."""
+    belt = MODELS["Belt"]
+    spec = belt.spec
+    grown = dataclasses.replace(
+        spec,
+        outputs={**spec.outputs, "F_shoulder": Signal("F_shoulder", "N", "shoulder force")},
+        locals={**spec.locals, "spool": Signal("spool", "m", "webbing on the spool")},
+        calculated={**spec.calculated, "slack_time": Calculated(
+            "slack_time", "s", "slack / 10.0", "time to take up the slack at 10 m/s")},
+        feedthrough={**spec.feedthrough, "F_shoulder": ("x_occupant",)})
+    return dataclasses.replace(belt, spec=grown)
+
+
+def test_any_spec_gives_valid_descriptions_in_both_versions(tmp_path: Path) -> None:
+    grown = _grown_belt()
+    spec = grown.spec
+    rows = {v.name: v for v in variables(spec)}
+    declared = [n for table in spec.tables() for n in table]
+    assert list(rows) == declared  # value references in the order of declaration
+    fmi2 = tmp_path / "fmi2.xml"
+    fmi2.write_bytes(pretty(native_description(spec, spec.name, ["belt_model.c"],
+                                               "{0-1-2-3-4}")))
+    fmi3 = tmp_path / "fmi3.xml"
+    fmi3.write_bytes(pretty(fmi3_description(spec, token="{0-1-2-3-4}",
+                                             model_identifier=spec.name,
+                                             log_categories=LOG_CATEGORIES, events=False)))
+    for path in (fmi2, fmi3):  # fmpy validates against the FMI 2.0 and 3.0 schemas
+        described = read_model_description(str(path), validate=True,
+                                           validate_model_structure=True)
+        by_name = {v.name: v for v in described.modelVariables}
+        assert by_name["F_shoulder"].causality == "output"
+        assert by_name["F_shoulder"].unit == "N"
+        assert by_name["F_shoulder"].valueReference == declared.index("F_shoulder")
+        assert by_name["spool"].initial == "calculated"
+        assert by_name["slack_time"].causality == "calculatedParameter"
+        assert by_name["slack_time"].unit == "s"
+        outputs = [u.variable.name for u in described.outputs]
+        assert outputs == list(spec.outputs)
+        shoulder = next(u for u in described.outputs if u.variable.name == "F_shoulder")
+        assert [d.name for d in shoulder.dependencies] == ["x_occupant"]
+        initial = [u.variable.name for u in described.initialUnknowns]
+        assert initial == [*spec.outputs, *spec.calculated]
+        # Belt's own clock is FMI 3.0's independent variable; FMI 2.0 keeps it local.
+        assert by_name["time"].causality == ("independent" if path == fmi3 else "local")
+    root2 = ET.parse(fmi2).getroot()
+    assert [c.get("name") for c in root2.iter("Category")] == list(LOG_CATEGORIES)
+    units = {u.get("name") for u in root2.iter("Unit")}
+    assert units == {v.unit for v in rows.values() if not v.integer}
