@@ -1,10 +1,12 @@
 """``crashfmu build --backend c`` against ``crashfmu build`` (pythonfmu), side by side.
 
-Each round runs the two commands, in alternating order, each in a fresh process into a
-fresh folder (as a user runs them: Python's start, the imports, every model and system);
-the ratio of the medians over the rounds is reported, so that the machine's load affects
-both alike. Goal (issue 28 §2): the native build takes at most the pythonfmu build's time
-(ratio <= 1).
+Each round runs the commands, in alternating order, each in a fresh process into a fresh
+folder (as a user runs them: Python's start, the imports, every model and system); the
+ratios of the medians over the rounds are reported, so that the machine's load affects all
+alike. The native build runs twice: "cold", with an empty binary cache (every binary
+compiled, for linux64 and, with mingw-w64, win64), and "cached", with the cache the build
+before it filled (sources unchanged: nothing compiled). Goal (issue 28 §2): the native
+build takes at most the pythonfmu build's time (ratio <= 1).
 
     .venv/bin/python benchmarks/build_time.py [--rounds 5]
 """
@@ -12,6 +14,8 @@ both alike. Goal (issue 28 §2): the native build takes at most the pythonfmu bu
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -21,40 +25,50 @@ from pathlib import Path
 
 #: The command line, run by this Python (the project's environment).
 _CLI = "from crashfmu.cli import main; raise SystemExit(main())"
-BACKENDS = ("python", "c")
+#: What is timed: the backend, and whether the binary cache starts empty.
+BUILDS = {"python": ("python", False), "c, cold": ("c", False), "c, cached": ("c", True)}
 
 
-def build_seconds(backend: str) -> float:
-    """Wall time of one ``crashfmu build --backend <backend>`` into a fresh folder [s]."""
+def build_seconds(backend: str, cache: Path) -> float:
+    """Wall time of one ``crashfmu build --backend <backend>`` into a fresh folder, with
+    ``cache`` as crashfmu's cache folder [s]."""
     with tempfile.TemporaryDirectory(prefix="crashfmu_bench_") as tmp:
         command = [sys.executable, "-c", _CLI, "build", "--backend", backend,
                    "--out", str(Path(tmp) / "build")]
+        env = {**os.environ, "CRASHFMU_CACHE": str(cache)}
         start = time.perf_counter()
-        subprocess.run(command, check=True, capture_output=True)
+        subprocess.run(command, check=True, capture_output=True, env=env)
         return time.perf_counter() - start
 
 
-def measure(rounds: int) -> dict[str, float]:
-    """The median wall time of each backend's build over ``rounds`` alternating rounds [s]."""
-    timings: dict[str, list[float]] = {backend: [] for backend in BACKENDS}
+def measure(rounds: int, cache: Path) -> dict[str, float]:
+    """The median wall time of each build over ``rounds`` alternating rounds [s]."""
+    timings: dict[str, list[float]] = {name: [] for name in BUILDS}
     for index in range(rounds):
-        order = BACKENDS if index % 2 == 0 else BACKENDS[::-1]
-        for backend in order:
-            timings[backend].append(build_seconds(backend))
-    return {backend: statistics.median(values) for backend, values in timings.items()}
+        order = list(BUILDS) if index % 2 == 0 else list(BUILDS)[::-1]
+        for name in order:
+            backend, cached = BUILDS[name]
+            if not cached:  # an empty binary cache; the run loop's stays (built once)
+                shutil.rmtree(cache / "binaries", ignore_errors=True)
+            else:  # filled by a build of the same sources
+                build_seconds(backend, cache)
+            timings[name].append(build_seconds(backend, cache))
+    return {name: statistics.median(values) for name, values in timings.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="rounds (default 5)")
     args = parser.parse_args(argv)
-    build_seconds("c")  # the C run loop is compiled once and cached: not part of a build
-    medians = measure(args.rounds)
+    with tempfile.TemporaryDirectory(prefix="crashfmu_bench_cache_") as tmp:
+        cache = Path(tmp)
+        build_seconds("c", cache)  # the C run loop, compiled once per version of its source
+        medians = measure(args.rounds, cache)
     print(f"crashfmu build, median of {args.rounds} alternating rounds "
           f"(goal: --backend c <= 1.0x pythonfmu)")
-    for backend, seconds in medians.items():
-        print(f"  --backend {backend:<7} {seconds:6.2f} s")
-    print(f"  ratio c / python: {medians['c'] / medians['python']:.2f} x")
+    for name, seconds in medians.items():
+        ratio = seconds / medians["python"]
+        print(f"  --backend {name:<10} {seconds:6.2f} s   {ratio:5.2f} x pythonfmu")
     return 0
 
 

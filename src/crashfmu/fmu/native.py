@@ -17,6 +17,7 @@ compiles ``sources/`` (README, "Hosts").
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -25,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
@@ -296,14 +298,91 @@ def build_description(model_name: str, sources: list[str]) -> bytes:
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
 
-def _compile(compiler: str, src: Path, compiled: list[str], library: Path,
-             extra: tuple[str, ...], model_name: str) -> None:
-    command = [compiler, *CFLAGS, *extra, "-shared", *LDFLAGS, "-I", str(src),
-               *(str(src / n) for n in compiled), "-lm", "-o", str(library)]
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"{compiler} could not compile {model_name}:\n"
-                           f"{done.stderr.strip()}")
+@functools.cache
+def _compiler_identity(compiler: str) -> bytes:
+    """Which compiler this is: its path and what ``--version`` says (once per process)."""
+    done = subprocess.run([compiler, "--version"], capture_output=True, check=False)
+    return f"{shutil.which(compiler) or compiler}\n".encode() + done.stdout
+
+
+def binary_cache() -> Path:
+    """``binaries/`` in crashfmu's cache folder (``$CRASHFMU_CACHE``, else
+    ``~/.cache/crashfmu``, as for the run loop): compiled FMU binaries by the digest of
+    everything that went into them."""
+    if os.environ.get("CRASHFMU_CACHE"):
+        return Path(os.environ["CRASHFMU_CACHE"]) / "binaries"
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "crashfmu" / "binaries"
+
+
+@dataclass(frozen=True)
+class Target:
+    """One binary of a build: the compiler, its own flags, and where the binary goes in
+    the FMU (``binaries/linux64/CrashPulse.so``)."""
+
+    compiler: str
+    extra: tuple[str, ...]
+    member: str
+
+
+def compile_binaries(src: Path, compiled: list[str], targets: list[Target],
+                     model_name: str) -> dict[str, bytes]:
+    """Each target's binary from the sources in ``src`` (``compiled`` are the files to
+    compile), by archive member name.
+
+    A binary is taken from the cache when the same compiler (its path and version), the
+    same flags and the same bytes of every file in ``src`` made it before: the same
+    inputs give the same binary, so a build that changes nothing compiles nothing. The
+    others are compiled at once, side by side, and then cached. RuntimeError with the
+    compiler's message when one fails.
+    """
+    cache = binary_cache()
+    content = hashlib.sha256()
+    for path in sorted(src.iterdir()):
+        content.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    content.update("\0".join(compiled).encode())
+    binaries: dict[str, bytes] = {}
+    running: list[tuple[Target, Path, Path, subprocess.Popen[str]]] = []
+    with tempfile.TemporaryDirectory(prefix="crashfmu_cc_") as tmp:
+        for target in targets:
+            key = content.copy()
+            key.update(_compiler_identity(target.compiler))
+            key.update("\0".join((*CFLAGS, *target.extra, *LDFLAGS)).encode())
+            cached = cache / f"{key.hexdigest()}{Path(target.member).suffix}"
+            if cached.is_file():
+                binaries[target.member] = cached.read_bytes()
+                continue
+            library = Path(tmp) / f"{len(running)}{cached.suffix}"
+            command = [target.compiler, *CFLAGS, *target.extra, "-shared", *LDFLAGS, "-I",
+                       str(src), *(str(src / n) for n in compiled), "-lm", "-o",
+                       str(library)]
+            running.append((target, cached, library, subprocess.Popen(
+                command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)))
+        failures = []
+        for target, cached, library, process in running:
+            _, errors = process.communicate()
+            if process.returncode != 0:
+                failures.append(f"{target.compiler} could not compile {model_name}:\n"
+                                f"{errors.strip()}")
+                continue
+            binaries[target.member] = library.read_bytes()
+            _keep(cached, library)
+        if failures:
+            raise RuntimeError("\n".join(failures))
+    return {member: binaries[member] for member in sorted(binaries)}
+
+
+def _keep(cached: Path, library: Path) -> None:
+    """Put a compiled binary into the cache, renamed into place (builds running at once
+    each write a whole, identical file); a cache that cannot be written is done without."""
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        fd, partial = tempfile.mkstemp(prefix=".partial-", dir=cached.parent)
+        with os.fdopen(fd, "wb") as out:
+            out.write(library.read_bytes())
+        os.replace(partial, cached)
+    except OSError:
+        return
 
 
 _NOTED: set[str] = set()
@@ -366,18 +445,15 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
         guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
         root = native_description(spec, model_name, compiled, guid)
         (src / "model_identity.h").write_text(_identity_header(spec, model_name, guid))
-        binaries = {}
-        library = work / f"{model_name}.so"
-        _compile(compiler, src, compiled, library, ("-fPIC",), model_name)
-        binaries[f"binaries/linux64/{model_name}.so"] = library.read_bytes()
+        targets = [Target(compiler, ("-fPIC",), f"binaries/linux64/{model_name}.so")]
         if windows is not None:
-            dll = work / f"{model_name}.dll"
             # Statically linked runtime: the DLL needs nothing beside Windows' own.
-            _compile(windows, src, compiled, dll, ("-static-libgcc",), model_name)
-            binaries[f"binaries/win64/{model_name}.dll"] = dll.read_bytes()
+            targets.append(Target(windows, ("-static-libgcc",),
+                                  f"binaries/win64/{model_name}.dll"))
         else:
             _note(f"no win64 binary: {WINDOWS_COMPILER} is not installed (on Debian: "
                   f"apt-get install gcc-mingw-w64-x86-64); Windows hosts compile sources/")
+        binaries = compile_binaries(src, compiled, targets, model_name)
         members = {"modelDescription.xml": pretty(root), **binaries,
                    **documentation_members(source)}
         for path in sorted(src.iterdir()):

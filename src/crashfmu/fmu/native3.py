@@ -34,9 +34,10 @@ from .native import (
     LOG_CATEGORIES,
     MODEL_KIT,
     WINDOWS_COMPILER,
-    _compile,
+    Target,
     _note,
     build_description,
+    compile_binaries,
     copy_core,
     documentation_members,
     find_compiler,
@@ -130,18 +131,16 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
         (src / "model_identity.h").write_text("\n".join(identity) + "\n")
         (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
         members = {"modelDescription.xml": pretty(root), **documentation_members(source)}
-        library = work / f"{model_name}.so"
-        _compile(compiler, src, compiled, library, ("-fPIC",), model_name)
-        members[f"binaries/{_host_platform()}/{model_name}.so"] = library.read_bytes()
+        targets = [Target(compiler, ("-fPIC",), f"binaries/{_host_platform()}/{model_name}.so")]
         windows = find_windows_compiler()
         if windows is not None:
-            dll = work / f"{model_name}.dll"
             # Statically linked runtime: the DLL needs nothing beside Windows' own.
-            _compile(windows, src, compiled, dll, ("-static-libgcc",), model_name)
-            members[f"binaries/{WINDOWS}/{model_name}.dll"] = dll.read_bytes()
+            targets.append(Target(windows, ("-static-libgcc",),
+                                  f"binaries/{WINDOWS}/{model_name}.dll"))
         else:
             _note(f"no {WINDOWS} binary: {WINDOWS_COMPILER} is not installed (on Debian: "
                   f"apt-get install gcc-mingw-w64-x86-64); Windows hosts compile sources/")
+        members.update(compile_binaries(src, compiled, targets, model_name))
         for path in sorted(src.iterdir()):
             members[f"sources/{path.name}"] = path.read_bytes()
         return write_archive(members, out / f"{model_name}.fmu")
