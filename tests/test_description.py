@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -48,10 +49,12 @@ _TRACE = textwrap.dedent('''
 def test_native_builds_make_no_pythonfmu_build(tmp_path: Path) -> None:
     # A child process, so that the modules imported are the build's alone; the audit hook
     # sees every process the builds start (the compilers; before issue 28, pythonfmu).
+    env = {**os.environ, "CRASHFMU_CACHE": str(tmp_path / "cache")}  # nothing cached yet
     done = subprocess.run([sys.executable, "-c", _TRACE, str(tmp_path)], capture_output=True,
-                          text=True, check=True)
+                          text=True, check=True, env=env)
     trace = json.loads(done.stdout.splitlines()[-1])
-    assert trace["started"], "the trace saw no process at all (not even the compiler)"
+    compiled = [c for c in trace["started"] if " -shared " in c]
+    assert compiled, f"the trace saw no compilation: {trace['started']}"
     assert not [c for c in trace["started"] if "pythonfmu" in c], trace["started"]
     assert trace["imported"] == []
     for folder in ("fmi2", "fmi3"):
@@ -158,3 +161,29 @@ def test_any_spec_gives_valid_descriptions_in_both_versions(tmp_path: Path) -> N
     assert [c.get("name") for c in root2.iter("Category")] == list(LOG_CATEGORIES)
     units = {u.get("name") for u in root2.iter("Unit")}
     assert units == {v.unit for v in rows.values() if not v.integer}
+
+
+_TWICE = textwrap.dedent('''
+    import json, sys
+    from pathlib import Path
+    from crashfmu.fmu.native import build_native
+    started = []
+    build_native("Occupant", Path(sys.argv[1]) / "first")
+    sys.addaudithook(lambda event, args: event == "subprocess.Popen"
+                     and started.append(" ".join(map(str, args[1]))))
+    build_native("Occupant", Path(sys.argv[1]) / "second")
+    print(json.dumps(started))
+''')
+
+
+def test_a_build_of_unchanged_sources_compiles_nothing(tmp_path: Path) -> None:
+    env = {**os.environ, "CRASHFMU_CACHE": str(tmp_path / "cache")}
+    done = subprocess.run([sys.executable, "-c", _TWICE, str(tmp_path)], capture_output=True,
+                          text=True, check=True, env=env)
+    assert json.loads(done.stdout.splitlines()[-1]) == []  # no compiler started
+    first = (tmp_path / "first" / "Occupant.fmu").read_bytes()
+    assert first == (tmp_path / "second" / "Occupant.fmu").read_bytes()
+    cached = sorted(p.suffix for p in (tmp_path / "cache" / "binaries").iterdir())
+    with zipfile.ZipFile(tmp_path / "first" / "Occupant.fmu") as archive:
+        built = sorted(Path(n).suffix for n in archive.namelist() if n.startswith("binaries/"))
+    assert cached == built  # one cached binary per platform built, nothing half-written
