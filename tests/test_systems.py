@@ -327,8 +327,10 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
     ssp = fmu_dir / "BeltedOccupantTwoWay.ssp"
     results = {}
     for engine in ("libcosim", "fmpy"):
-        assert main(["system", str(ssp), "--engine", engine, "--set", "belt.slack=40mm",
-                     "--stop", "120ms", "--json", "--out", str(tmp_path / engine)]) == 0
+        # Jacobi named: the default scheme is resolved, which libcosim has not.
+        assert main(["system", str(ssp), "--engine", engine, "--scheme", "jacobi",
+                     "--set", "belt.slack=40mm", "--stop", "120ms", "--json",
+                     "--out", str(tmp_path / engine)]) == 0
         results[engine] = json.loads(capsys.readouterr().out)
         for kind in ("csv", "json"):
             assert (tmp_path / engine / f"BeltedOccupantTwoWay.{kind}").stat().st_size > 100

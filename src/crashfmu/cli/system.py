@@ -11,6 +11,7 @@ from typing import Any
 
 from ..errors import InputError
 from ..registry import MODELS
+from ..systems.plan import SCHEMES
 from ..units import for_people
 from .common import fmt, quantity, writing_into
 
@@ -213,10 +214,11 @@ def add_parsers(sub: Any) -> None:
                              "master on fmpy, or the same master in C (native builds only); "
                              "default native where every FMU is a native build and a C "
                              "compiler is found, else libcosim")
-    system.add_argument("--scheme", choices=("jacobi", "resolved"), default=None,
-                        help="coupling: jacobi (every engine's) or resolved (the belt sees "
-                             "the new motion; the project's master only: --engine fmpy or "
-                             "native); default jacobi")
+    system.add_argument("--scheme", choices=SCHEMES, default=None,
+                        help="coupling: resolved (the belt sees the new motion; the "
+                             "project's master only: --engine fmpy or native) or jacobi "
+                             "(every engine's); default resolved, and jacobi on libcosim "
+                             "(its only scheme); the run says which it used")
     system.add_argument("--hold-stiffness", action="store_true",
                         help="a changed vehicle speed or mass keeps the bound structure's "
                              "stiffness (x_max = v sqrt(m / k), the paper's Eq 5) instead "

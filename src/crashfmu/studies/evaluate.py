@@ -315,6 +315,7 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
     import atexit
 
     from ..systems.master import SystemInstances, system_fmus
+    from ..systems.plan import DEFAULT_SCHEME
     from ..systems.run import check_overrides, metrics_of, with_overrides
 
     key = f"system {ssp}"
@@ -331,7 +332,7 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
     check_overrides(bound, case)
     system, _, _ = with_overrides(bound, case)
     try:
-        record = instances.run(system, step=step, stop=stop, scheme="resolved")
+        record = instances.run(system, step=step, stop=stop, scheme=DEFAULT_SCHEME)
     except Exception:
         # A refused case may leave an instance in error: the next case gets new ones.
         instances.close()
@@ -419,6 +420,7 @@ def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: flo
     import atexit
 
     from ..systems.fast import FastInstances
+    from ..systems.plan import DEFAULT_SCHEME
     from ..systems.run import check_overrides, metrics_of, with_overrides
     from ..systems.ssp import read_ssp
 
@@ -434,7 +436,7 @@ def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: flo
     system, _, _ = with_overrides(bound, values)
     # A refused case comes back as RunRefusedError; the run loop makes the refusing
     # instance anew before the next case.
-    record = instances.run(system, step=step, stop=stop, scheme="resolved")
+    record = instances.run(system, step=step, stop=stop, scheme=DEFAULT_SCHEME)
     found = metrics_of(system, record)
     return {m: found[m] for m in metrics if m in found}
 

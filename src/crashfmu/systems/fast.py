@@ -1,10 +1,10 @@
 """The project's master in C: a system's native FMUs stepped by the run loop.
 
-The same plan as the fmpy master (``crashfmu.systems.master``): the order of evaluation of
-``coupling``, the columns of ``record_columns``, the same exchanges before and after each
-step for each scheme, the same values passed at the same moments, so the two agree to the
-last bit on the same FMUs. What differs is where the loop runs: in C (``_c/runloop.c``),
-one call per case, with no Python between the steps.
+The same plan as the fmpy master (``crashfmu.systems.master``): ``plan_run``'s order of
+stepping, exchanges before and after each step for each scheme and recorded columns, laid
+out by index as the run loop's ``RunPlan``; the same values passed at the same moments, so
+the two agree to the last bit on the same FMUs. What differs is where the loop runs: in C
+(``_c/runloop.c``), one call per case, with no Python between the steps.
 
 Used where every component is a native build (``is_native``) and the run loop compiles
 (``runloop_problem``); elsewhere the fmpy master runs.
@@ -31,10 +31,11 @@ from ..fmu.runloop import (
     run_plan,
     runloop_problem,
 )
-from .master import SCHEMES, Connection, _steps, coupling, record_columns
+from .master import _steps
+from .plan import DEFAULT_SCHEME, SCHEMES, Exchange, SystemPlan, check_scheme, plan_run
 from .ssp import SystemDefinition
 
-__all__ = ["FastInstances", "fast_problem", "run_fast", "ssp_fmus"]
+__all__ = ["SCHEMES", "FastInstances", "fast_problem", "run_fast", "ssp_fmus"]
 
 Fmus = dict[str, Path] | dict[str, NativeFmu] | dict[str, Path | NativeFmu]
 
@@ -93,6 +94,28 @@ def fast_problem(fmus: Fmus) -> str | None:
     return runloop_problem()
 
 
+def _run_plan(plan: SystemPlan, units: list[NativeUnit], index: dict[str, int],
+              values: list[tuple[int, str, float]]) -> RunPlan:
+    """``plan`` by unit index, as the run loop executes it: each exchange one group; the
+    initial exchanges are its ``settle`` groups, exchanged again after every step when the
+    plan's ``after`` is the same (the resolved scheme) and never when it is empty (Jacobi).
+    """
+    groups: list[list[tuple[int, str, int, str]]] = []
+
+    def group(exchange: Exchange) -> int:
+        groups.append([(index[a], av, index[b], bv) for (a, av), (b, bv) in exchange])
+        return len(groups) - 1
+
+    settle = [group(exchange) for exchange in plan.initial]
+    before = [group(exchange) for exchange in plan.before]
+    if plan.after not in ((), plan.initial):  # the loop has no third list of exchanges
+        raise ValueError(f"the run loop exchanges after a step only what it exchanged after "
+                         f"initialisation; this plan ({plan.scheme}) differs")
+    return RunPlan(units, values=values, groups=groups, settle=settle, before=before,
+                   settle_after_step=bool(plan.after), order=[index[c] for c in plan.order],
+                   columns=[(index[c], v) for c, v in plan.columns.values()])
+
+
 class FastInstances:
     """One run-loop instance of each component, kept open for many runs (reset between
     them): what ``master.SystemInstances`` is to the fmpy master."""
@@ -111,44 +134,27 @@ class FastInstances:
 
     def _plan(self, system: SystemDefinition, scheme: str) -> tuple[CompiledPlan, list[str]]:
         """The compiled plan of a system and scheme with the system's bound values, and its
-        columns. The structure (exchanges, order, columns) is made once per system and
-        scheme; a study's case changes only the values."""
+        columns. The plan (``plan_run``) is made and laid out once per system and scheme; a
+        study's case changes only the values."""
         index = {name: i for i, name in enumerate(self.names)}
         values = [(index[c], param, value) for c in system.components
                   for param, value in system.bound(c).items()]
         key = (scheme, tuple(system.components.items()), system.connections,
                tuple(system.record.items()))
         if key not in self._plans:
-            flow = coupling(system, self.dependencies)
-
-            def links(connections: tuple[Connection, ...]) -> list[tuple[int, str, int, str]]:
-                return [(index[a], av, index[b], bv) for (a, av), (b, bv) in connections]
-
-            groups = [links(flow.into[c]) for c in flow.feedthrough]
-            settle = list(range(len(groups)))
-            groups.append(links(flow.rest if scheme == "resolved"
-                                else tuple(system.connections)))
             outputs = {name: self.units[i].outputs() for name, i in index.items()}
-            columns = record_columns(system, outputs)
-            order = [c for c in system.components if c not in flow.feedthrough]
-            order += list(flow.feedthrough)
-            layout = RunPlan(
-                self.units, values=values, groups=groups, settle=settle,
-                before=[len(groups) - 1], settle_after_step=scheme == "resolved",
-                order=[index[c] for c in order],
-                columns=[(index[c], v) for c, v in columns.values()])
-            self._plans[key] = CompiledPlan(layout), list(columns)
+            plan = plan_run(system, self.dependencies, outputs, scheme)
+            self._plans[key] = CompiledPlan(_run_plan(plan, self.units, index, values)), \
+                list(plan.columns)
             return self._plans[key]
         compiled, names = self._plans[key]
         return compiled.with_values(values), names
 
     def run(self, system: SystemDefinition, *, step: float | None = None,
-            stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
+            stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
         """Run the system once; the record of ``run_fmpy`` (``time`` and the recorded
         columns). RunRefusedError (a RuntimeError) quotes an FMU that refused."""
-        if scheme not in SCHEMES:
-            raise ValueError(f"scheme {scheme!r} is not known; use one of "
-                             f"{', '.join(SCHEMES)}")
+        check_scheme(scheme)
         missing = sorted(set(system.components) - set(self.names))
         if missing:
             raise ValueError(f"{system.name}: no instance of {', '.join(missing)}")
@@ -166,7 +172,7 @@ class FastInstances:
 
 
 def run_fast(system: SystemDefinition, fmus: Fmus, *, step: float | None = None,
-             stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
+             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
     """``run_fmpy`` in C: the same record, for a system of native FMUs."""
     instances = FastInstances({name: fmus[name] for name in system.components})
     try:

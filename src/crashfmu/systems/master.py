@@ -5,17 +5,9 @@ Both run a ``SystemDefinition`` at a fixed communication step and return the sam
 serves both. The master knows no model: what to record comes from the system, and the order
 of evaluation from the connections and the FMUs' declared output dependencies.
 
-Coupling schemes (``scheme``):
-
-* ``"jacobi"``: every FMU steps from the values exchanged at the step's start, then the
-  outputs are passed on. This is what libcosim, fmpy's ``simulate_ssp`` and the other
-  engines do. An output that depends directly on its FMU's inputs (the belt's tension) is
-  then, at t + h, still the one of the inputs at t: one step late.
-* ``"resolved"``: the FMUs with such a direct feedthrough (``Coupling.feedthrough``) are
-  given the others' new outputs after every step, in the order their feedthroughs chain, so
-  that what they output at t + h follows the state at t + h. Every other FMU steps with the
-  values of the step's start. The feedthrough is resolved in the order of evaluation, at no
-  extra FMU call.
+The plan of a run (order of stepping, exchanges before and after each step per scheme,
+recorded columns) is made once by ``crashfmu.systems.plan.plan_run``; this master interprets
+it, and the C master (``crashfmu.systems.fast``) hands the same plan to the run loop.
 """
 
 from __future__ import annotations
@@ -26,21 +18,25 @@ import tempfile
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
+from .plan import (
+    DEFAULT_SCHEME,
+    SCHEMES,
+    Coupling,
+    Exchange,
+    coupling,
+    plan_run,
+    record_columns,
+)
 from .ssp import SystemDefinition, read_ssp
 
-__all__ = ["MAX_STEPS_PER_RUN", "SCHEMES", "Coupling", "SystemInstances", "coupling",
-           "record_columns", "run_fmpy", "run_libcosim", "system_fmus"]
-
-SCHEMES = ("jacobi", "resolved")
-
-Connection = tuple[tuple[str, str], tuple[str, str]]
+__all__ = ["DEFAULT_SCHEME", "MAX_STEPS_PER_RUN", "SCHEMES", "Coupling", "SystemInstances",
+           "coupling", "record_columns", "run_fmpy", "run_libcosim", "system_fmus"]
 
 
 #: The most communication steps of one run (of a system, or of a study's case): 5e6 steps
@@ -93,71 +89,6 @@ def system_fmus(ssp: str | Path) -> Iterator[tuple[SystemDefinition, dict[str, P
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def record_columns(system: SystemDefinition, outputs: dict[str, list[str]]
-                   ) -> dict[str, tuple[str, str]]:
-    """The columns a run of ``system`` records after ``time``: the system's own list, or,
-    if it has none, every output of every component (``outputs``: component -> names) as
-    ``component.variable``."""
-    if system.record:
-        return dict(system.record)
-    return {f"{c}.{name}": (c, name) for c in system.components for name in outputs[c]}
-
-
-@dataclass(frozen=True)
-class Coupling:
-    """The order of evaluation of a system, from its connections and the FMUs' direct
-    dependencies.
-
-    ``feedthrough``: the components with an output that depends directly on a connected
-    input, in the order their feedthroughs chain (a component before those it feeds).
-    ``into``: for each of them, the connections that end at it; ``rest``: all others.
-    """
-
-    feedthrough: tuple[str, ...]
-    into: dict[str, tuple[Connection, ...]]
-    rest: tuple[Connection, ...]
-
-
-def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]]
-             ) -> Coupling:
-    """The system's ``Coupling``; ``dependencies``: for each component, each output's
-    direct inputs (``crashfmu.fmu.host.direct_dependencies``).
-
-    Raises ValueError for a loop of direct feedthroughs (an algebraic loop), which a fixed
-    order of evaluation cannot resolve.
-    """
-    def drives_output(c: str, variable: str) -> bool:  # an input some output follows
-        return any(variable in deps for deps in dependencies[c].values())
-
-    through = {b for (_, _), (b, bv) in system.connections if drives_output(b, bv)}
-    # A feeds B when a connection from an output of A that follows A's inputs ends at an
-    # input of B that B's outputs follow: A must see its new inputs before B reads it.
-    feeds = {(a, b) for (a, av), (b, bv) in system.connections
-             if a in through and dependencies[a].get(av) and drives_output(b, bv)}
-    order: list[str] = []
-    visiting: set[str] = set()
-
-    def visit(c: str) -> None:
-        if c in order:
-            return
-        if c in visiting:
-            raise ValueError(f"{system.name}: the direct feedthroughs of "
-                             f"{', '.join(sorted(visiting))} form a loop (an algebraic "
-                             f"loop), which no order of evaluation resolves")
-        visiting.add(c)
-        for upstream in sorted(a for a, b in feeds if b == c):
-            visit(upstream)
-        visiting.discard(c)
-        order.append(c)
-
-    for c in system.components:
-        if c in through:
-            visit(c)
-    into = {c: tuple(link for link in system.connections if link[1][0] == c) for c in order}
-    rest = tuple(link for link in system.connections if link[1][0] not in through)
-    return Coupling(tuple(order), into, rest)
-
-
 class SystemInstances:
     """One instance of each component, kept open for many runs (reset between them): a
     study's worker extracts and instantiates each FMU once."""
@@ -176,7 +107,7 @@ class SystemInstances:
         self.used = False
 
     def run(self, system: SystemDefinition, *, step: float | None = None,
-            stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
+            stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
         """``run_fmpy`` on these instances (fmi2Reset first, after the first run)."""
         if self.used:
             for comp in self.components.values():
@@ -192,7 +123,7 @@ class SystemInstances:
 
 
 def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | None = None,
-             stop: float | None = None, scheme: str = "resolved") -> np.ndarray:
+             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
     """Run the system with the project's master; return its record (``time`` and the
     system's recorded columns, SI units).
 
@@ -207,7 +138,7 @@ def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | N
         instances.close()
 
 
-def _links(comps: dict[str, Any], connections: tuple[Connection, ...]) -> list[Any]:
+def _links(comps: dict[str, Any], connections: Exchange) -> list[Any]:
     """Connections grouped by source component: (its slave, the references read in one
     call, and where each value goes)."""
     grouped: dict[str, tuple[Any, list[int], list[tuple[Any, int]]]] = {}
@@ -220,20 +151,19 @@ def _links(comps: dict[str, Any], connections: tuple[Connection, ...]) -> list[A
 
 def _run(system: SystemDefinition, instances: SystemInstances, step: float | None,
          stop: float | None, scheme: str) -> np.ndarray:
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme {scheme!r} is not known; use one of {', '.join(SCHEMES)}")
+    """Interpret the plan of ``system`` (``plan_run``) on fmpy's instances."""
     comps = instances.components
-    h = system.step_size if step is None else step
-    n = _steps(h, system.stop_time if stop is None else stop)
-    plan = coupling(system, instances.dependencies)
-    for name, comp in comps.items():
-        comp.initialize_checked(system.bound(name))
-    into = [_links(comps, plan.into[c]) for c in plan.feedthrough]
-    rest = _links(comps, plan.rest)
-    every_link = _links(comps, tuple(system.connections))
     outputs = {c: [name for name, v in comp.variables.items() if v.causality == "output"]
                for c, comp in comps.items()}
-    columns = record_columns(system, outputs)
+    plan = plan_run(system, instances.dependencies, outputs, scheme)
+    h = system.step_size if step is None else step
+    n = _steps(h, system.stop_time if stop is None else stop)
+    for name, comp in comps.items():
+        comp.initialize_checked(system.bound(name))
+    initial = [_links(comps, exchange) for exchange in plan.initial]
+    before = [_links(comps, exchange) for exchange in plan.before]
+    after = [_links(comps, exchange) for exchange in plan.after]
+    columns = plan.columns
     # One get call per component and type for what is recorded: each FMI call through
     # fmpy costs some microseconds, whatever it reads. An Integer (a phase) is read as one.
     recorded = []
@@ -265,26 +195,18 @@ def _run(system: SystemDefinition, instances: SystemInstances, step: float | Non
             for col, value in zip(names, read(refs), strict=True):
                 out[col][i] = value
 
-    def settle() -> None:  # each feedthrough sees what feeds it now, in chain order
-        for links in into:
-            exchange(links)
-
-    settle()
+    for links in initial:
+        exchange(links)
     record(0, 0.0)
-    # Feedthroughs step last: their doStep reads the inputs they were last given.
-    order = [c for c in comps if c not in plan.feedthrough] + list(plan.feedthrough)
-    slaves = [comps[c].slave for c in order]
+    slaves = [comps[c].slave for c in plan.order]
     t = 0.0
     for i in range(1, n + 1):
-        if scheme == "jacobi":
-            exchange(every_link)
-            for slave in slaves:
-                slave.doStep(t, h)
-        else:
-            exchange(rest)  # what the feedthroughs output at t, of the state at t
-            for slave in slaves:
-                slave.doStep(t, h)
-            settle()  # the state at t + h: the feedthroughs follow it
+        for links in before:
+            exchange(links)
+        for slave in slaves:
+            slave.doStep(t, h)
+        for links in after:
+            exchange(links)
         t = i * h
         record(i, t)
     return out

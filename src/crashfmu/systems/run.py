@@ -20,15 +20,17 @@ import numpy as np
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
 from .follows import RULES, rule_value
-from .master import SCHEMES, run_fmpy, run_libcosim, system_fmus
+from .master import run_fmpy, run_libcosim, system_fmus
 from .metrics import SYSTEM_METRICS, system_metrics
+from .plan import DEFAULT_SCHEME, check_scheme
 from .ssp import SystemDefinition, read_ssp
 
 if TYPE_CHECKING:
     from .fast import Fmus
 
-__all__ = ["ENGINES", "SystemRun", "check_overrides", "held_structure", "metrics_of",
-           "occupant_of", "parameter_tables", "record_units", "run_system", "with_overrides",
+__all__ = ["ENGINES", "SystemRun", "check_overrides", "default_scheme", "held_structure",
+           "metrics_of", "occupant_of", "parameter_tables", "record_units", "run_system",
+           "with_overrides",
            "write_system_run"]
 
 #: ``native``: the project's master in C (``crashfmu.systems.fast``), for native builds.
@@ -48,6 +50,13 @@ class SystemRun:
     notes: list[str]
 
 
+def default_scheme(engine: str) -> str:
+    """The coupling scheme of a run on ``engine`` that names none: ``DEFAULT_SCHEME``
+    (resolved), except on libcosim, which exchanges values once per step and so runs
+    Jacobi only."""
+    return "jacobi" if engine == "libcosim" else DEFAULT_SCHEME
+
+
 def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None = None,
                step: float | None = None, stop: float | None = None,
                overrides: dict[str, float] | None = None,
@@ -55,19 +64,20 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
     """Run a system (.ssp) and compute its metrics.
 
     ``engine``: by default ``native`` where every FMU of the system is a native build and
-    the run loop compiles, else ``libcosim``. ``scheme``: "jacobi" (libcosim's only one,
-    and the default) or "resolved" (the project's master only, fmpy or native; see
-    ``crashfmu.systems.master``). ``overrides``: "component.param" ->
-    value on top of the .ssp's bindings; a parameter that follows another (the occupant's
-    speed follows the vehicle's) moves along with it unless it is given too. A changed
+    the run loop compiles, else ``libcosim``. ``scheme``: "resolved" (the default,
+    ``crashfmu.systems.plan.DEFAULT_SCHEME``; the project's master only, fmpy or native)
+    or "jacobi" (libcosim's only one: a run on libcosim that names no scheme is Jacobi,
+    ``default_scheme``, and ``SystemRun.scheme`` says so). ``overrides``:
+    "component.param" -> value on top of the .ssp's bindings; a parameter that follows
+    another (the occupant's speed follows the vehicle's) moves along with it unless it is
+    given too. A changed
     vehicle speed or mass holds the bound x_max (and so changes the stiffness), or, with
     ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
     """
     if engine is not None and engine not in ENGINES:
         raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
-    scheme = scheme or "jacobi"
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme {scheme!r} is not known; use one of {', '.join(SCHEMES)}")
+    if scheme is not None:
+        check_scheme(scheme)
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
                                            hold_stiffness=hold_stiffness)
     h = system.step_size if step is None else step
@@ -78,15 +88,17 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
         native = ssp_fmus(ssp, system)
         engine = _native_or(engine, native)
         if engine == "native":
+            scheme = scheme or default_scheme(engine)
             record = run_fast(system, native, step=h, stop=stop, scheme=scheme)
             return SystemRun(system, engine, scheme, h, record,
                              metrics_of(system, record, notes), notes)
     with system_fmus(ssp) as (_, fmus):
         if engine in (None, "native"):
             engine = _native_or(engine, fmus)
-        if engine == "libcosim" and scheme != "jacobi":
+        if engine == "libcosim" and scheme not in (None, "jacobi"):
             raise ValueError("libcosim exchanges values once per step (jacobi); the resolved "
                              "scheme needs --engine fmpy (or native, for native builds)")
+        scheme = scheme or default_scheme(engine)
         if engine == "libcosim":
             record = run_libcosim(ssp, step=h, stop=stop, overrides=values)
         elif engine == "native":

@@ -1,0 +1,166 @@
+"""One plan of a coupled run: made once from a system and its FMUs' dependencies, then
+interpreted by the fmpy master (``crashfmu.systems.master``) and executed by the C run loop
+(``crashfmu.systems.fast``).
+
+A plan says, by component and variable name:
+
+* ``order``: the components in the order they step (the feedthroughs last, in the order
+  their feedthroughs chain);
+* ``initial``: the exchanges after initialisation, before the first record;
+* ``before`` and ``after``: the exchanges before and after every step;
+* ``columns``: what is recorded after ``time``.
+
+One exchange is a tuple of connections whose values are all read before any is set (setting
+a feedthrough's inputs first would change what it outputs within the same exchange).
+
+Coupling schemes (``scheme``):
+
+* ``"jacobi"``: every FMU steps from the values exchanged at the step's start, then the
+  outputs are passed on. This is what libcosim, fmpy's ``simulate_ssp`` and the other
+  engines do (libcosim has no other). An output that depends directly on its FMU's inputs
+  (the belt's tension) is then, at t + h, still the one of the inputs at t: one step late.
+* ``"resolved"`` (the default, ``DEFAULT_SCHEME``): the FMUs with such a direct feedthrough
+  (``Coupling.feedthrough``) are given the others' new outputs after every step, in the
+  order their feedthroughs chain, so that what they output at t + h follows the state at
+  t + h. Every other FMU steps with the values of the step's start. The feedthrough is
+  resolved in the order of evaluation, at no extra FMU call.
+
+Under both schemes the feedthroughs are given what feeds them after initialisation, so the
+first record (t = 0) is of a consistent state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import InputError
+from .ssp import SystemDefinition
+
+__all__ = ["DEFAULT_SCHEME", "SCHEMES", "Connection", "Coupling", "Exchange", "SystemPlan",
+           "check_scheme", "coupling", "plan_run", "record_columns"]
+
+SCHEMES = ("jacobi", "resolved")
+
+#: The scheme of every run that names none (library, studies, ``crashfmu system``): about
+#: three times as accurate as Jacobi at the same cost (docs/systems.md, the coupling error
+#: against the step). libcosim runs Jacobi only, so a run on libcosim is Jacobi and says so.
+DEFAULT_SCHEME = "resolved"
+
+Connection = tuple[tuple[str, str], tuple[str, str]]
+#: One exchange: its connections' values are all read, then all set.
+Exchange = tuple[Connection, ...]
+
+
+def check_scheme(scheme: str) -> str:
+    """``scheme`` if it is one of ``SCHEMES``; InputError naming those allowed."""
+    if scheme not in SCHEMES:
+        raise InputError(f"scheme {scheme!r} is not known; use one of {', '.join(SCHEMES)}")
+    return scheme
+
+
+def record_columns(system: SystemDefinition, outputs: dict[str, list[str]]
+                   ) -> dict[str, tuple[str, str]]:
+    """The columns a run of ``system`` records after ``time``: the system's own list, or,
+    if it has none, every output of every component (``outputs``: component -> names) as
+    ``component.variable``."""
+    if system.record:
+        return dict(system.record)
+    return {f"{c}.{name}": (c, name) for c in system.components for name in outputs[c]}
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """The order of evaluation of a system, from its connections and the FMUs' direct
+    dependencies.
+
+    ``feedthrough``: the components with an output that depends directly on a connected
+    input, in the order their feedthroughs chain (a component before those it feeds).
+    ``into``: for each of them, the connections that end at it; ``rest``: all others.
+    """
+
+    feedthrough: tuple[str, ...]
+    into: dict[str, Exchange]
+    rest: Exchange
+
+
+def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]]
+             ) -> Coupling:
+    """The system's ``Coupling``; ``dependencies``: for each component, each output's
+    direct inputs (``crashfmu.fmu.host.direct_dependencies``).
+
+    Raises InputError (a ValueError) for a loop of direct feedthroughs (an algebraic loop),
+    which a fixed order of evaluation cannot resolve.
+    """
+    def drives_output(c: str, variable: str) -> bool:  # an input some output follows
+        return any(variable in deps for deps in dependencies[c].values())
+
+    through = {b for (_, _), (b, bv) in system.connections if drives_output(b, bv)}
+    # A feeds B when a connection from an output of A that follows A's inputs ends at an
+    # input of B that B's outputs follow: A must see its new inputs before B reads it.
+    feeds = {(a, b) for (a, av), (b, bv) in system.connections
+             if a in through and dependencies[a].get(av) and drives_output(b, bv)}
+    order: list[str] = []
+    visiting: set[str] = set()
+
+    def visit(c: str) -> None:
+        if c in order:
+            return
+        if c in visiting:
+            raise InputError(f"{system.name}: the direct feedthroughs of "
+                             f"{', '.join(sorted(visiting))} form a loop (an algebraic "
+                             f"loop), which no order of evaluation resolves")
+        visiting.add(c)
+        for upstream in sorted(a for a, b in feeds if b == c):
+            visit(upstream)
+        visiting.discard(c)
+        order.append(c)
+
+    for c in system.components:
+        if c in through:
+            visit(c)
+    into = {c: tuple(link for link in system.connections if link[1][0] == c) for c in order}
+    rest = tuple(link for link in system.connections if link[1][0] not in through)
+    return Coupling(tuple(order), into, rest)
+
+
+@dataclass(frozen=True)
+class SystemPlan:
+    """What a coupled run does, by component and variable name (see the module's text).
+
+    ``scheme``: the coupling scheme it was made for; ``feedthrough``: the components whose
+    outputs follow their inputs directly, in chain order; ``order``: the stepping order;
+    ``initial``, ``before``, ``after``: the exchanges after initialisation, before every
+    step and after every step, each exchanged in turn; ``columns``: column name ->
+    (component, variable), recorded after ``time`` at every communication point.
+    """
+
+    scheme: str
+    feedthrough: tuple[str, ...]
+    order: tuple[str, ...]
+    initial: tuple[Exchange, ...]
+    before: tuple[Exchange, ...]
+    after: tuple[Exchange, ...]
+    columns: dict[str, tuple[str, str]]
+
+
+def plan_run(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]],
+             outputs: dict[str, list[str]], scheme: str = DEFAULT_SCHEME) -> SystemPlan:
+    """The plan of a run of ``system`` under ``scheme``.
+
+    ``dependencies``: for each component, each output's direct inputs; ``outputs``: each
+    component's outputs, in its model description's order (recorded when the system lists
+    no columns). InputError for an unknown scheme or an algebraic loop.
+    """
+    check_scheme(scheme)
+    flow = coupling(system, dependencies)
+    settle = tuple(flow.into[c] for c in flow.feedthrough)  # chain order
+    if scheme == "jacobi":
+        before: tuple[Exchange, ...] = (tuple(system.connections),)
+        after: tuple[Exchange, ...] = ()
+    else:
+        before, after = (flow.rest,), settle  # the feedthroughs follow the state at t + h
+    # Feedthroughs step last: their doStep reads the inputs they were last given.
+    order = tuple(c for c in system.components if c not in flow.feedthrough)
+    return SystemPlan(scheme=scheme, feedthrough=flow.feedthrough,
+                      order=order + flow.feedthrough, initial=settle, before=before,
+                      after=after, columns=record_columns(system, outputs))
