@@ -192,3 +192,15 @@ def test_an_unknown_scheme_is_refused_in_one_line(scheme: str) -> None:
     with pytest.raises(InputError, match=r"^scheme .* is not known; use one of jacobi, "
                                          r"resolved$"):
         check_scheme(scheme)
+
+
+def test_the_scheme_is_checked_and_the_plan_made_in_one_place() -> None:
+    # The masters and the runner ask the plan: no other module checks a scheme or derives
+    # an order of evaluation of its own (they were three checks and two derivations).
+    src = Path(__file__).parents[1] / "src" / "crashfmu"
+    checks = {p.relative_to(src).as_posix() for p in src.rglob("*.py")
+              if "in SCHEMES" in p.read_text(encoding="utf-8")}
+    assert checks == {"systems/plan.py"}
+    derives = {p.relative_to(src).as_posix() for p in src.rglob("*.py")
+               if "coupling(system" in p.read_text(encoding="utf-8")}
+    assert derives == {"systems/plan.py"}
