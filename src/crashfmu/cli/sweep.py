@@ -14,6 +14,7 @@ import json
 import os
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,13 +41,30 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
+def _progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
+    """A tqdm progress bar on stderr (cases done, rate, time left) drawn from the
+    library's progress callback, or None."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    bar: dict[str, Any] = {}
+
+    def update(done: int, total: int, _elapsed: float) -> None:
+        if "bar" not in bar:
+            bar["bar"] = tqdm(total=total, unit="case", file=sys.stderr)
+        bar["bar"].update(done - bar["bar"].n)
+        if done >= total:
+            bar["bar"].close()
+    return update
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from ..studies.runner import (
         MAX_CASES,
         StudyRunError,
         check_out,
         check_size,
-        progress_bar,
         run_study,
     )
     from ..studies.study import load_study
@@ -79,7 +97,7 @@ def _sweep(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         result = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
-                           progress=progress_bar(not quiet), max_cases=args.max_cases or
+                           progress=_progress_bar(not quiet), max_cases=args.max_cases or
                            MAX_CASES, announce=announce, warn=warn)
     except StudyRunError as error:
         print(f"crashfmu sweep: the run failed: {error}", file=sys.stderr)

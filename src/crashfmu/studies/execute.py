@@ -1,0 +1,152 @@
+"""Where a study's chunks run: in this process, on a local Dask cluster of its own, or on
+the one at a scheduler's address; the model goes to every worker once, as bytes, and each
+worker releases its copy at the end.
+
+At most a few chunks are in flight on the cluster (twice the workers, and two), so memory
+is bounded by the chunk size, not by the study's. Nothing here reads or writes the store:
+each finished chunk is handed to the caller, which stores it before the next is taken.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+
+from .errors import StudyRunError
+from .evaluate import CLOSED_FORM, DIRECT_METRICS, Payload, evaluate_chunk, release_payload
+from .study import Study
+
+__all__ = ["Chunk", "run_chunks", "silence_dask_logs"]
+
+#: A chunk of cases: their ids, their parameter columns, and why each cannot run ("").
+Chunk = tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]
+
+
+def run_chunks(study: Study, source: Payload | str, chunks: Iterator[Chunk], *,
+               workers: int | None, scheduler: str | None,
+               finished: Callable[[np.ndarray, dict[str, np.ndarray], Any], None],
+               lost: Callable[[np.ndarray], None]) -> None:
+    """Evaluate every chunk of ``chunks``: ``finished(ids, columns, result)`` for each that
+    ran, ``lost(ids)`` for each that could not (a worker or a file lost).
+
+    A closed-form study of direct metrics, or of histories on one worker, runs here when
+    no ``scheduler`` is given; the others on Dask: a LocalCluster of ``workers`` processes
+    (default: one per core), or the cluster at ``scheduler``.
+
+    Raises
+    ------
+    StudyRunError
+        the scheduler cannot be reached or was lost; or, after every other chunk, some
+        chunks could not run.
+    """
+    metrics = list(study.metrics)
+    direct = all(m in DIRECT_METRICS for m in metrics)
+    if scheduler is None and study.model == CLOSED_FORM and (direct or workers == 1):
+        # No cluster needed: vectorised, or histories on the one core asked for, here.
+        for ids, columns, why in chunks:
+            finished(ids, columns, evaluate_chunk(study.model, source, columns, why,
+                                                  metrics, study.step, study.stop))
+        return
+
+    import logging
+
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    restore = silence_dask_logs()
+    own = None
+    try:
+        if scheduler is None:
+            # Processes, one thread each: pythonfmu instances share one GIL per process.
+            # The dashboard on a free port, so that two clusters never collide over it.
+            own = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                               threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.CRITICAL)
+        client = Client(scheduler if scheduler else own, timeout="20s")
+    except (OSError, TimeoutError) as error:
+        restore()
+        if own is not None:
+            own.close()
+        raise StudyRunError(f"cannot reach the Dask scheduler at {scheduler}: "
+                            f"{str(error).splitlines()[0]}") from None
+    stored = lost_cases = 0
+    failures: list[str] = []
+    try:
+        # The file goes to every worker once, as bytes: no worker reads the client's disk.
+        shared = client.scatter(source, broadcast=True) if source else source
+        in_flight = 2 * max(len(client.scheduler_info().get("workers", {})), 1) + 2
+        index: dict[Any, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+        queue = as_completed()
+
+        def submit() -> bool:
+            task = next(chunks, None)
+            if task is None:
+                return False
+            ids, columns, why = task
+            future = client.submit(evaluate_chunk, study.model, shared, columns, why,
+                                   metrics, study.step, study.stop, pure=False, retries=2)
+            index[future.key] = (ids, columns)
+            queue.add(future)
+            return True
+
+        while len(index) < in_flight and submit():
+            pass
+        for future in queue:
+            ids, columns = index.pop(future.key)
+            try:
+                result = future.result()
+            except Exception as error:  # noqa: BLE001 - a run failure: said, not stored
+                lost_cases += len(ids)
+                lost(ids)
+                if len(failures) < 3:
+                    failures.append(f"{type(error).__name__}: {str(error).splitlines()[0]}"
+                                    if str(error) else type(error).__name__)
+            else:
+                finished(ids, columns, result)
+                stored += len(ids)
+            submit()
+        if isinstance(source, Payload):
+            # Every chunk is done: each worker closes what it made from the file and
+            # removes its copy (the workers of a cluster of its own live on after us).
+            with contextlib.suppress(Exception):
+                client.run(release_payload, source.digest)
+    except (OSError, TimeoutError) as error:  # the scheduler went away mid-study
+        raise StudyRunError(f"the Dask scheduler was lost ({type(error).__name__}: "
+                            f"{str(error).splitlines()[0] if str(error) else ''}); "
+                            f"{stored} cases were stored: run again with the same --out "
+                            f"to finish") from None
+    finally:
+        with contextlib.suppress(Exception):
+            client.close()
+        if own is not None:
+            with contextlib.suppress(Exception):
+                own.close()
+        restore()
+    if failures:
+        raise StudyRunError(f"{lost_cases} cases could not run, and are not stored (run "
+                            f"again with the same --out to retry them): "
+                            f"{'; '.join(failures)}")
+
+
+def silence_dask_logs() -> Callable[[], None]:
+    """Hush dask.distributed's log (each lost connection with its traceback: what went
+    wrong is said once, in StudyRunError's line); returns what puts it back.
+
+    Its handlers are hushed, not its loggers: dask sets a level on each of its loggers
+    (``distributed.client``: warning), so the parent's level would not reach them.
+    """
+    import logging
+
+    handlers = [h for name in ("distributed", "distributed.client", "tornado")
+                for h in logging.getLogger(name).handlers]
+    levels = [h.level for h in handlers]
+    for h in handlers:
+        h.setLevel(logging.CRITICAL + 1)
+
+    def restore() -> None:
+        for h, level in zip(handlers, levels, strict=True):
+            h.setLevel(level)
+    return restore
