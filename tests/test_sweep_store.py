@@ -467,3 +467,20 @@ def test_a_link_planted_as_a_figure_is_replaced_not_written_through(tmp_path: Pa
     assert target.read_text() == "not crashfmu's"
     assert not (out / "olc.png").is_symlink()
     assert (out / "olc.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_library_run_warns_of_a_corrupt_part_through_warnings(
+        tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    # run_study with no warn= given: the note is a warning the caller can catch or filter,
+    # not a line the library prints on stderr itself.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    run_study(load_study(path), out, workers=1, batch_size=2)
+    part = sorted((out / "parts").glob("*.parquet"))[0]
+    part.write_bytes(b"not parquet")
+    (out / "results.parquet").unlink()
+    capfd.readouterr()
+    with pytest.warns(UserWarning, match=r"cannot be read .*set aside as .*\.corrupt"):
+        again = run_study(load_study(path), out, workers=1, batch_size=2)
+    assert (again.computed, again.skipped) == (2, 2)
+    assert capfd.readouterr().err == ""

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..errors import InputError
 from .common import output_folder
 
 __all__ = ["EXIT_CASES_FAILED", "add_parsers"]
@@ -71,14 +72,14 @@ def _sweep(args: argparse.Namespace) -> int:
 
     if args.workers is not None:
         if args.scheduler is not None:
-            raise ValueError(f"--workers {args.workers} with --scheduler: the cluster at "
+            raise InputError(f"--workers {args.workers} with --scheduler: the cluster at "
                              f"{args.scheduler} has its own workers; give one or the other")
         cores = _cores()
         if not 1 <= args.workers <= cores:
-            raise ValueError(f"--workers {args.workers}: this machine has {cores} cores; "
+            raise InputError(f"--workers {args.workers}: this machine has {cores} cores; "
                              f"give 1 to {cores} (each worker is a process on one core)")
     if args.max_cases is not None and args.max_cases < 1:
-        raise ValueError(f"--max-cases {args.max_cases}: give 1 or more")
+        raise InputError(f"--max-cases {args.max_cases}: give 1 or more")
     study = load_study(args.study, args.max_cases or MAX_CASES)
     check_size(study, args.max_cases or MAX_CASES)  # before any folder is made
     out_path = Path(args.out or f"out/sweep/{Path(args.study).stem}")
