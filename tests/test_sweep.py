@@ -84,33 +84,78 @@ def test_a_partly_bad_grid_records_its_failures_and_equals_single_runs(
         assert row["t_max"] == pytest.approx(params.t_max, rel=1e-12)
 
 
-@pytest.mark.slow
-def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: object) -> None:
-    from dask.distributed import Client
+HELD = """
+model = "closed-form"
+metrics = ["peak_deceleration", "olc"]
+[fixed]
+mass = 1300.0
+x_max = 0.6
+[vary]
+speed = { from = 6.0, to = 16.0, steps = 20 }
+e = { from = 0.1, to = 0.5, steps = 10 }
+"""
+"""200 closed-form cases with a history metric: on Dask (it needs no FMU built), 20 a chunk
+from the CLI; each chunk held by the test (``HOLD_ENV``) until the test lets it go."""
 
-    # The pythonfmu build, slow enough that a worker is still at work when it is killed.
+
+def _hold(tmp_path: Path, tickets: int) -> Path:
+    """A hold folder that lets ``tickets`` chunks run (``evaluate.HOLD_ENV``)."""
+    gate = tmp_path / "hold"
+    gate.mkdir()
+    for n in range(tickets):
+        (gate / f"ticket-{n}").touch()
+    return gate
+
+
+def _wait_for_parts(parts: Path, count: int, process: subprocess.Popen[str] | None = None
+                    ) -> None:
+    """Until ``count`` parts are stored (60 s at most: the hold lets them through at once)."""
+    deadline = time.monotonic() + 60
+    while len(list(parts.glob("*.parquet")) if parts.is_dir() else []) < count:
+        assert process is None or process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, f"{count} parts were not stored in 60 s"
+        time.sleep(0.02)
+
+
+@pytest.mark.slow
+def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    from dask.distributed import LocalCluster
+
+    from crashfmu.studies.evaluate import HOLD_ENV
+
+    # The pythonfmu build: its FMU reaches the workers as bytes, the new worker's too.
     body = CRASHPULSE.replace('model = "CrashPulse"', 'model = "CrashPulse"\nbackend = "python"'
                               ).replace("speed = [8.0, 11.0, 14.0]",
                               "speed = { from = 6.0, to = 16.0, steps = 10 }").replace(
         "e = [0.0, 0.15, 0.4, 1.5]", "e = { from = 0.1, to = 0.5, steps = 6 }")
     study = load_study(_study(tmp_path, body))
     out = tmp_path / "out"
-    address = cluster.scheduler_address  # type: ignore[attr-defined]
+    gate = _hold(tmp_path, 0)
+    monkeypatch.setenv(HOLD_ENV, str(gate))  # the workers below start with it
     killed: list[int] = []
 
-    def kill_one_worker() -> None:
-        parts = out / "parts"
-        while not (parts.is_dir() and any(parts.glob("*.parquet"))):
-            time.sleep(0.05)
-        with Client(address) as client:
-            pids = list(client.run(os.getpid).values())
-        os.kill(pids[0], signal.SIGKILL)  # mid-sweep: the nanny brings up another
-        killed.append(pids[0])
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster:
+        def kill_one_worker() -> None:
+            # Both workers held, each with a chunk in hand (more are queued): the one
+            # killed dies mid-chunk, and the nanny brings up another.
+            try:
+                deadline = time.monotonic() + 60
+                while len(held := sorted(gate.glob("held-*"))) < 2:
+                    if time.monotonic() > deadline:
+                        return  # no kill: the test fails on killed == []
+                    time.sleep(0.02)
+                pid = int(held[0].name.removeprefix("held-"))
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+            finally:
+                (gate / "open").touch()  # every chunk may run now
 
-    killer = threading.Thread(target=kill_one_worker, daemon=True)
-    killer.start()
-    result = run_study(study, out, scheduler=address, batch_size=3)
-    killer.join(timeout=30)
+        killer = threading.Thread(target=kill_one_worker, daemon=True)
+        killer.start()
+        result = run_study(study, out, scheduler=cluster.scheduler_address, batch_size=3)
+        killer.join(timeout=30)
     assert killed, "the worker was not killed mid-sweep"
     ids = result.table().column("case_id").to_pylist()
     assert sorted(ids) == sorted(case_id(c) for c in study.cases())  # every case, once
@@ -119,24 +164,19 @@ def test_a_killed_worker_still_gives_every_case_once(tmp_path: Path, cluster: ob
 
 @pytest.mark.slow
 def test_sigint_then_a_rerun_computes_no_stored_case(tmp_path: Path) -> None:
-    # The pythonfmu build, some milliseconds a case: the native one can finish all 200
-    # cases between two looks at the parts, before the SIGINT lands (seen under load).
-    body = CRASHPULSE.replace('model = "CrashPulse"', 'model = "CrashPulse"\nbackend = "python"'
-                              ).replace("speed = [8.0, 11.0, 14.0]",
-                              "speed = { from = 6.0, to = 16.0, steps = 20 }").replace(
-        "e = [0.0, 0.15, 0.4, 1.5]", "e = { from = 0.1, to = 0.5, steps = 10 }")
-    path = _study(tmp_path, body)
+    from crashfmu.studies.evaluate import HOLD_ENV
+
+    path = _study(tmp_path, HELD)
     out = tmp_path / "out"
     command = [sys.executable, "-m", "crashfmu.cli", "sweep", str(path), "--workers", "2",
                "--out", str(out), "--json"]
+    # Two chunks let through: when both are stored every other chunk is held, and the
+    # SIGINT lands mid-study however fast the machine is.
+    held = {**os.environ, HOLD_ENV: str(_hold(tmp_path, 2))}
     first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, cwd=ROOT)
+                             text=True, cwd=ROOT, env=held)
     parts = out / "parts"
-    deadline = time.monotonic() + 120
-    while not (parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 2):
-        assert first.poll() is None, first.communicate()
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
+    _wait_for_parts(parts, 2, first)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 130, err[-2000:]
@@ -145,9 +185,10 @@ def test_sigint_then_a_rerun_computes_no_stored_case(tmp_path: Path) -> None:
 
     stored = {cid for f in parts.glob("*.parquet")
               for cid in pq.read_table(f).column("case_id").to_pylist()}
-    assert 0 < len(stored) < 200
+    assert len(stored) == 2 * 20  # the two chunks let through, and nothing else
+    unheld = {k: v for k, v in os.environ.items() if k != HOLD_ENV}
     second = subprocess.run(command, capture_output=True, text=True, cwd=ROOT,
-                            check=False, timeout=300)
+                            check=False, timeout=300, env=unheld)
     assert second.returncode == 0, second.stderr[-2000:]
     import json
 

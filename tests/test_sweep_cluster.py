@@ -39,8 +39,9 @@ e = [0.0, 0.15, 0.3, 0.45]
 class Cluster:
     """A scheduler and two workers, as separate processes, each in its own folder."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, env: dict[str, str] | None = None) -> None:
         self.folder = folder
+        self.env = env or {}  # more variables for the workers (a hold of their chunks)
         folder.mkdir(parents=True, exist_ok=True)
         address_file = folder / "scheduler.json"
         address_file.unlink(missing_ok=True)
@@ -69,7 +70,7 @@ class Cluster:
         # A session of its own: the worker's nanny and its worker process go together.
         # Its temporary files in the cluster's folder: what a sweep leaves there is seen.
         (self.folder / "tmp").mkdir(exist_ok=True)
-        env = {**os.environ, "TMPDIR": str(self.folder / "tmp")}
+        env = {**os.environ, "TMPDIR": str(self.folder / "tmp"), **self.env}
         process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.DEVNULL,
                                    stderr=subprocess.DEVNULL, start_new_session=True,
                                    env=env)
@@ -98,6 +99,24 @@ def cluster(tmp_path: Path) -> Iterator[Cluster]:
     try:
         yield started
     finally:
+        started.stop()
+
+
+@pytest.fixture
+def held_cluster(tmp_path: Path) -> Iterator[Cluster]:
+    """A cluster whose workers hold each chunk until it takes a ticket in ``hold`` (two
+    there), or ``hold/open`` exists (``evaluate.HOLD_ENV``)."""
+    from crashfmu.studies.evaluate import HOLD_ENV
+
+    hold = tmp_path / "hold"
+    hold.mkdir()
+    for n in range(2):
+        (hold / f"ticket-{n}").touch()
+    started = Cluster(tmp_path / "cluster", env={HOLD_ENV: str(hold)})
+    try:
+        yield started
+    finally:
+        (hold / "open").touch()
         started.stop()
 
 
@@ -154,14 +173,15 @@ def test_a_cluster_whose_workers_work_elsewhere_runs_every_case(
 
 @pytest.mark.slow
 def test_a_lost_scheduler_stores_nothing_of_its_chunks_and_a_rerun_finishes(
-        tmp_path: Path, cluster: Cluster) -> None:
+        tmp_path: Path, held_cluster: Cluster) -> None:
     client_dir = tmp_path / "client"
     client_dir.mkdir()
-    # 160 cases of the pythonfmu build, some milliseconds each: the native build can finish
-    # them all between two looks at the parts, before the scheduler is stopped.
+    # 160 cases of the pythonfmu build, 20 a chunk, each chunk held on its worker until
+    # the test lets it go (HOLD_ENV): two are let through, and when both are stored the
+    # scheduler is stopped while every other chunk is still held.
     (client_dir / "study.toml").write_text(STUDY.format(speeds=40).replace(
         'model = "CrashPulse"', 'model = "CrashPulse"\nbackend = "python"'))
-    args = ["study.toml", "--scheduler", cluster.address, "--out", "out", "--json"]
+    args = ["study.toml", "--scheduler", held_cluster.address, "--out", "out", "--json"]
     run = _sweep(args, client_dir)
     parts = client_dir / "out" / "parts"
     deadline = time.monotonic() + 300
@@ -169,7 +189,8 @@ def test_a_lost_scheduler_stores_nothing_of_its_chunks_and_a_rerun_finishes(
         assert run.poll() is None, run.communicate()
         assert time.monotonic() < deadline, "no part was stored in 300 s"
         time.sleep(0.05)
-    cluster.stop_scheduler()
+    held_cluster.stop_scheduler()
+    (tmp_path / "hold" / "open").touch()  # the held chunks end, with nobody to tell
     _, err = run.communicate(timeout=300)
     assert run.returncode == 1, err[-3000:]
     lines = [line for line in err.splitlines() if line.startswith("crashfmu sweep: the")]
@@ -180,12 +201,12 @@ def test_a_lost_scheduler_stores_nothing_of_its_chunks_and_a_rerun_finishes(
 
     stored = [pq.read_table(f) for f in parts.glob("*.parquet")]
     ids = {i for t in stored for i in t.column("case_id").to_pylist()}
-    assert 0 < len(ids) < 160
+    assert len(ids) == 2 * 20  # the two chunks let through, and nothing else
     # What is stored is results only: ok, or refused by the model (e = 0).
     for table in stored:
         for row in table.to_pylist():
             assert row["status"] == "ok" or "e = 0.0 is not allowed" in row["message"]
-    cluster.stop()
+    held_cluster.stop()
     again = Cluster(tmp_path / "cluster2")
     try:
         rerun = _sweep(["study.toml", "--scheduler", again.address, "--out", "out",

@@ -559,8 +559,42 @@ def evaluate_chunk(model: str, source: Payload | str, columns: dict[str, np.ndar
     OSError, ImportError, MemoryError
         a run failure (``RUN_FAILURES``): nothing of the chunk is a result.
     """
+    _hold_for_tests()
     kind = "system" if model.endswith(".ssp") else model
     return EVALUATORS[kind](columns, why, metrics, source, step, stop)
+
+
+#: For the tests of interruption only: a folder that holds each chunk, before it is
+#: evaluated, until the chunk takes a ticket there (removes a file ``ticket-*``) or the
+#: folder holds ``open``; a process holding a chunk says so with a file ``held-PID``. A
+#: test so lets exactly the chunks it wants finish, and then interrupts the run (or kills
+#: a process it knows is mid-chunk) while every other chunk is still at work, whatever
+#: the machine's speed. Unset (always, outside those tests), nothing is held.
+HOLD_ENV = "CRASHFMU_TEST_HOLD_CHUNKS"
+#: The longest a chunk is held [s]; then the hold opens for every chunk: a test that never
+#: lets its chunks go fails in this time, it does not hang the suite.
+HOLD_TIMEOUT = 60.0
+
+
+def _hold_for_tests() -> None:
+    folder = os.environ.get(HOLD_ENV)
+    if not folder:
+        return
+    gate = Path(folder)
+    deadline = time.monotonic() + HOLD_TIMEOUT
+    said = False
+    while time.monotonic() < deadline:
+        if (gate / "open").exists():
+            return
+        for ticket in sorted(gate.glob("ticket-*")):
+            with contextlib.suppress(FileNotFoundError):  # another worker took it first
+                ticket.unlink()
+                return
+        if not said:
+            (gate / f"held-{os.getpid()}").touch()
+            said = True
+        time.sleep(0.01)  # a look at the folder every 10 ms, until let go
+    (gate / "open").touch()
 
 
 def evaluate_columns(columns: dict[str, np.ndarray], why: np.ndarray,
