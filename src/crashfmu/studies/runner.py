@@ -130,7 +130,8 @@ def _summary(failed: int, failures: list[str], result: dict[str, Any],
 
 
 def _warn(message: str) -> None:
-    """A note for the user when the caller gives no ``warn``: a warning, shown once."""
+    """A note for the user when the caller gives no ``warn``: a UserWarning (the library
+    prints nothing itself)."""
     warnings.warn(message, stacklevel=3)
 
 
@@ -145,7 +146,9 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
     Closed-form studies of direct metrics run in this process unless ``scheduler`` is
     given; the others on a Dask cluster: a LocalCluster of ``workers`` processes, or the
     one at ``scheduler``. ``announce(cases, stored)`` is called before anything is
-    computed, ``warn(message)`` for what the user should know (a part set aside).
+    computed, ``progress(done, total, seconds)`` as chunks are stored (the CLI draws its
+    bar from it), ``warn(message)`` for what the user should know (a part set aside;
+    default: ``warnings.warn``).
 
     Raises
     ------
