@@ -326,6 +326,25 @@ def test_a_folder_of_the_users_files_is_refused_and_left_as_it_was(
     assert main(["sweep", str(path), "--workers", "1", "--out", str(empty)]) == 0
 
 
+def test_a_folder_of_only_the_studys_fmu_builds_is_crashfmus_own(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # benchmarks/fast_runs.py builds a study's FMUs into --out before the run (as a run
+    # stopped during its build leaves them): that folder is crashfmu's, not the user's.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    built = tmp_path / "built"
+    (built / "fmus-native").mkdir(parents=True)
+    (built / "fmus-native" / "CrashPulse.fmu").write_bytes(b"PK")
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(built)]) == 0
+    # A build folder that holds anything but .fmu files is no longer only crashfmu's.
+    mixed = tmp_path / "mixed"
+    (mixed / "fmus").mkdir(parents=True)
+    (mixed / "fmus" / "notes.txt").write_text("mine")
+    before = _files(mixed)
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(mixed)]) == 2
+    assert "holds files that are no study of crashfmu's (fmus)" in capsys.readouterr().err
+    assert _files(mixed) == before
+
+
 def test_only_crashfmus_own_temporaries_are_removed(tmp_path: Path) -> None:
     path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
     out = tmp_path / "o"

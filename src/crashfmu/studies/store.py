@@ -190,12 +190,25 @@ def check_out(out: Path) -> None:
         if name in names and names[name].is_symlink():
             raise StudyError(f"{out / name}: is a symbolic link; crashfmu writes only inside "
                              f"--out (remove the link, or give another --out)")
-    others = sorted(set(names) - {".lock"})
+    # The study's FMU folders alone are crashfmu's too (built before a run, as a benchmark
+    # does, or left by a run stopped while it built): they hold nothing but .fmu files.
+    builds = {name for name in ("fmus", "fmus-native") if name in names
+              and _holds_only_fmus(out / name)}
+    others = sorted(set(names) - {".lock"} - builds)
     if others and "study.json" not in names:
         shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
         raise StudyError(f"{out}: holds files that are no study of crashfmu's ({shown}) and "
                          f"no study.json; give --out a new or empty folder, or the folder "
                          f"of an earlier run of this study")
+
+
+def _holds_only_fmus(folder: Path) -> bool:
+    """True for a real folder (no link) whose entries are all regular .fmu files."""
+    if folder.is_symlink() or not folder.is_dir():
+        return False
+    with os.scandir(folder) as entries:
+        return all(entry.name.endswith(".fmu") and entry.is_file(follow_symlinks=False)
+                   for entry in entries)
 
 
 def recorded_fingerprint(stamp: Path) -> str | None:
