@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ast
 import itertools
+import re
 import textwrap
 from collections import defaultdict
 from collections.abc import Iterator
@@ -722,3 +723,17 @@ def test_the_architecture_page_names_every_module_in_its_layer() -> None:
         missing += [f"{'.'.join(rel.parts)} (layer {_layer(module)})" for part in named
                     if f"`{part}`" not in row]
     assert missing == []
+
+
+def test_the_changelog_names_the_version_main_carries() -> None:
+    # Main carries the next release with a .devN suffix, and the changelog's newest section
+    # names it, so an FMU built from main never claims to be a release that did not happen.
+    import crashfmu
+
+    changelog = (SRC.parents[1] / "CHANGELOG.md").read_text(encoding="utf-8")
+    newest = next(line for line in changelog.splitlines() if line.startswith("## "))
+    assert crashfmu.__version__ in newest, (newest, crashfmu.__version__)
+    if "in development" in newest:
+        assert re.fullmatch(r"\d+\.\d+\.\d+\.dev\d+", crashfmu.__version__)
+    else:  # a release: a plain version and a date
+        assert re.fullmatch(r"## \d+\.\d+\.\d+ \(\d{4}-\d\d-\d\d\)", newest), newest

@@ -5,4 +5,4 @@ nothing but the standard library and refers to itself by relative imports only. 
 version below is the project's one version: the package, the wheel and every FMU read it.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
