@@ -17,7 +17,8 @@ venv() {
     fi
     # Reinstall only when the declared dependencies changed since the last install.
     stamp=.venv/.crashfmu-installed
-    if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+    # (and when the version changed: the installed metadata carries it)
+    if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ src/crashfmu/model/__init__.py -nt "$stamp" ]; then
         .venv/bin/python -m pip install --quiet --upgrade pip
         .venv/bin/python -m pip install --quiet -e '.[test]'
         touch "$stamp"
@@ -48,7 +49,8 @@ case "${1:-}" in
            # (.ci/lowest-versions.txt); the code-quality test is left out, since ruff and
            # mypy judge the code against the newest stubs, not the oldest runtime.
            stamp=.venv-lowest/.installed
-           if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ .ci/lowest-versions.txt -nt "$stamp" ]; then
+           if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ .ci/lowest-versions.txt -nt "$stamp" ] \
+                  || [ src/crashfmu/model/__init__.py -nt "$stamp" ]; then
                rm -rf .venv-lowest
                "$PYTHON" -m venv .venv-lowest
                .venv-lowest/bin/python -m pip install --quiet --upgrade pip
