@@ -77,7 +77,7 @@ class History:
     def to_records(self) -> np.ndarray:
         """One case as a structured array like ``fmpy.simulate_fmu`` returns."""
         if self.a.ndim != 1:
-            raise ValueError("to_records needs a single case (one-dimensional history)")
+            raise InputError("to_records needs a single case (one-dimensional history)")
         names = list(HISTORY_UNITS)
         dtype = [(n, np.int32 if n == "phase" else np.float64) for n in names]
         out = np.empty(self.time.shape[-1], dtype=dtype)

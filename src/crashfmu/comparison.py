@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .errors import InputError
+
 __all__ = ["ROUND_OFF", "agreement", "as_bound", "max_abs_error", "max_rel_error", "nrmse",
            "r_squared"]
 
@@ -13,9 +15,9 @@ def _pair(y_true: ArrayLike, y_pred: ArrayLike) -> tuple[np.ndarray, np.ndarray]
     a = np.asarray(y_true, dtype=float)
     b = np.asarray(y_pred, dtype=float)
     if a.shape != b.shape:
-        raise ValueError(f"the two histories differ in shape: {a.shape} vs {b.shape}")
+        raise InputError(f"the two histories differ in shape: {a.shape} vs {b.shape}")
     if a.size == 0:
-        raise ValueError("the histories are empty")
+        raise InputError("the histories are empty")
     return a, b
 
 

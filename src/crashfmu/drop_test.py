@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .errors import InputError
 from .model.spec import G_STANDARD
 
 __all__ = [
@@ -23,7 +24,7 @@ _G = G_STANDARD
 def _positive(name: str, value: float, unit: str) -> float:
     number = float(value)
     if not (math.isfinite(number) and number > 0):
-        raise ValueError(f"{name} = {value!r} {unit} is not allowed: {name} must be a "
+        raise InputError(f"{name} = {value!r} {unit} is not allowed: {name} must be a "
                          f"finite number > 0 {unit}")
     return number
 
@@ -70,14 +71,14 @@ def reconstruct_impact(residual_crush: float, e: float, *, omega: float | None =
     c = _positive("residual_crush", residual_crush, "m")
     e = float(e)
     if not (math.isfinite(e) and 0.0 < e < 1.0):
-        raise ValueError(f"e = {e!r} is not allowed here: a residual crush needs a "
+        raise InputError(f"e = {e!r} is not allowed here: a residual crush needs a "
                          f"restitution in (0, 1); e = 1 leaves no permanent crush")
     if (omega is None) == (k is None):
-        raise ValueError("give the loading stiffness either as omega [rad/s] or as k "
+        raise InputError("give the loading stiffness either as omega [rad/s] or as k "
                          "[N/m] with mass [kg], not both")
     if omega is None:
         if mass is None:
-            raise ValueError("k [N/m] needs the mass [kg] to give omega = sqrt(k / m)")
+            raise InputError("k [N/m] needs the mass [kg] to give omega = sqrt(k / m)")
         assert k is not None  # one of omega and k is given, checked above
         omega = math.sqrt(_positive("k", k, "N/m") / _positive("mass", mass, "kg"))
     omega = _positive("omega", omega, "rad/s")

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .closed_form import History
+from .errors import InputError
 from .model.parameters import CrashParameters
 
 __all__ = [
@@ -36,7 +37,7 @@ __all__ = [
 def _times(time: ArrayLike) -> np.ndarray:
     t = np.asarray(time, dtype=float)
     if not np.all(np.isfinite(t)) or np.any(t < 0):
-        raise ValueError("time must be finite and >= 0 s (seconds since first contact)")
+        raise InputError("time must be finite and >= 0 s (seconds since first contact)")
     return t
 
 

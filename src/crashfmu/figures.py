@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .closed_form import G_STANDARD
+from .errors import InputError
 from .model.dynamics import FREE, LOADING, PHASE_NAMES, UNLOADING
 
 __all__ = ["VELOCITY_UNITS", "crash_figure", "system_figure"]
@@ -74,7 +75,7 @@ def crash_figure(series: Mapping[str, Any], path: str | Path, *, title: str,
     note : a line under the title, for what the shading or lines alone do not say.
     """
     if velocity_unit not in VELOCITY_UNITS:
-        raise ValueError(f"velocity_unit must be one of {sorted(VELOCITY_UNITS)}")
+        raise InputError(f"velocity_unit must be one of {sorted(VELOCITY_UNITS)}")
     labels = list(series)
     scale = {"a": (1.0 / G_STANDARD, "acceleration [g]"),
              "v": (VELOCITY_UNITS[velocity_unit], f"velocity [{velocity_unit}]"),

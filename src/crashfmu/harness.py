@@ -32,6 +32,7 @@ from .drop_weight import (
     exact_drop_weight,
     paper_drop_weight,
 )
+from .errors import InputError
 from .model.parameters import OUTPUTS, CrashParameters
 
 __all__ = [
@@ -99,7 +100,7 @@ def compare_series(series: dict[str, np.ndarray],
     for ref_name, other_name in pairs:  # errors relative to the first one's peak
         ref, other = series[ref_name], series[other_name]
         if ref.shape != other.shape or not np.array_equal(ref["time"], other["time"]):
-            raise ValueError(f"{ref_name} and {other_name} are not sampled at the same times")
+            raise InputError(f"{ref_name} and {other_name} are not sampled at the same times")
         for signal in COMPARED:
             a, b = np.asarray(ref[signal], float), np.asarray(other[signal], float)
             ok = np.isfinite(a) & np.isfinite(b)
@@ -137,15 +138,15 @@ def comparison_steps(params: CrashParameters, *, step: float = 1e-4,
     checked: a step or stop time that is not a finite positive number, or more than
     ``MAX_STEPS`` steps, is refused before anything runs."""
     if not (step > 0 and np.isfinite(step)):
-        raise ValueError(f"step = {step!r} s is not allowed: the communication step must "
+        raise InputError(f"step = {step!r} s is not allowed: the communication step must "
                          f"be a finite number > 0 s")
     stop = 1.5 * params.t_end if stop_time is None else float(stop_time)
     if not (stop > 0 and np.isfinite(stop)):
-        raise ValueError(f"stop_time = {stop_time!r} s is not allowed: it must be a finite "
+        raise InputError(f"stop_time = {stop_time!r} s is not allowed: it must be a finite "
                          f"number > 0 s")
     steps = stop / step
     if steps > MAX_STEPS:
-        raise ValueError(f"stop_time / step = {stop:.4g} s / {step:.3g} s = {steps:.3g} "
+        raise InputError(f"stop_time / step = {stop:.4g} s / {step:.3g} s = {steps:.3g} "
                          f"steps is more than the harness runs ({MAX_STEPS:.0e}, about "
                          f"{MAX_STEPS * SECONDS_PER_STEP / 60:.0f} minutes); take a larger "
                          f"step or a shorter stop time")

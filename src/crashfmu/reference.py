@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
+from .errors import InputError
 from .model.parameters import CrashParameters
 
 __all__ = ["REFERENCE_COLUMNS", "integrate", "linear_phase_response"]
@@ -53,7 +54,7 @@ def integrate(params: CrashParameters, time: ArrayLike,
     """
     t_eval = np.asarray(time, dtype=float)
     if t_eval.ndim != 1 or t_eval.size < 1 or t_eval[0] != 0 or np.any(np.diff(t_eval) <= 0):
-        raise ValueError("time must be one-dimensional, increasing and start at 0 s")
+        raise InputError("time must be one-dimensional, increasing and start at 0 s")
     force_ext = f_ext if callable(f_ext) else (lambda _t, f=float(f_ext): f)
     m, k, k_u, g = params.mass, params.k, params.k_unload, params.g
     set_ratio = 1.0 - params.e ** 2

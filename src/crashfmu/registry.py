@@ -105,7 +105,7 @@ def entry(name: str) -> ModelEntry:
     try:
         return MODELS[name]
     except KeyError:
-        raise ValueError(f"{name}: no such model{close_match(name, MODELS)}; the models are "
+        raise InputError(f"{name}: no such model{close_match(name, MODELS)}; the models are "
                          f"{', '.join(MODELS)}") from None
 
 

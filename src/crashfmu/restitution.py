@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .comparison import r_squared
+from .errors import InputError
 
 __all__ = [
     "PAPER_FIT_PERCENT_KMH",
@@ -41,25 +42,25 @@ def paper_restitution(speed_kmh: ArrayLike,
     speed_kmh : array_like
         Impact speed in km/h.
     outside : {"refuse", "clamp"}
-        What to do with speeds outside ``PAPER_FIT_RANGE_KMH``: raise ValueError, or
+        What to do with speeds outside ``PAPER_FIT_RANGE_KMH``: raise InputError, or
         evaluate the fit at the nearest end of the range.
     """
     v = np.asarray(speed_kmh, dtype=float)
     low, high = PAPER_FIT_RANGE_KMH
     if not np.all(np.isfinite(v)):
-        raise ValueError("speed must be a finite number in km/h")
+        raise InputError("speed must be a finite number in km/h")
     if outside == "clamp":
         v = np.clip(v, low, high)
     elif outside == "refuse":
         bad = (v < low) | (v > high)
         if np.any(bad):
             first = float(v[bad].flat[0]) if v.ndim else float(v)
-            raise ValueError(
+            raise InputError(
                 f"speed = {first:g} km/h is outside the paper's e(v) fit, which crashfmu "
                 f"uses from {low:g} to {high:g} km/h (the quadratic turns upward at "
                 f"48.2 km/h); pass outside='clamp' to use the nearest end")
     else:
-        raise ValueError(f"outside must be 'refuse' or 'clamp', not {outside!r}")
+        raise InputError(f"outside must be 'refuse' or 'clamp', not {outside!r}")
     c0, c1, c2 = PAPER_FIT_PERCENT_KMH
     return np.asarray((c0 + c1 * v + c2 * v * v) / 100.0)
 
@@ -86,11 +87,11 @@ def fit_restitution(speed: ArrayLike, e: ArrayLike, degree: int = 2) -> Restitut
     v = np.asarray(speed, dtype=float).ravel()
     y = np.asarray(e, dtype=float).ravel()
     if v.shape != y.shape:
-        raise ValueError(f"speed and e differ in length: {v.size} vs {y.size}")
+        raise InputError(f"speed and e differ in length: {v.size} vs {y.size}")
     if not (np.all(np.isfinite(v)) and np.all(np.isfinite(y))):
-        raise ValueError("speed and e must be finite numbers")
+        raise InputError("speed and e must be finite numbers")
     if degree < 0 or v.size <= degree:
-        raise ValueError(f"a degree-{degree} fit needs more than {degree} points; "
+        raise InputError(f"a degree-{degree} fit needs more than {degree} points; "
                          f"got {v.size}")
     coefficients = np.polynomial.polynomial.polyfit(v, y, degree)
     fitted = np.polynomial.polynomial.polyval(v, coefficients)

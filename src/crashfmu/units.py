@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 
+from .errors import InputError
 from .model.spec import G_STANDARD
 
 __all__ = ["FASTEST_STANDARD_TEST", "KMH", "PLAUSIBLE_BARE", "bare_number_warning",
@@ -40,7 +41,7 @@ def kind_of_unit(unit: str) -> str:
     try:
         return _KIND_OF_UNIT[unit]
     except KeyError:
-        raise ValueError(f"the unit {unit!r} is not one crashfmu reads; known: "
+        raise InputError(f"the unit {unit!r} is not one crashfmu reads; known: "
                          f"{', '.join(u for u in _KIND_OF_UNIT if u)}") from None
 
 
@@ -80,20 +81,20 @@ def parse_quantity(text: str | float, kind: str, name: str) -> float:
     match = _NUMBER.match(text)
     unit = match.group(2).lower().replace(" ", "") if match else None
     if match is None and text.strip().lower() in ("nan", "inf", "-inf", "+inf"):
-        raise ValueError(f"{name} = {text!r} is not allowed: {name} must be a finite number")
+        raise InputError(f"{name} = {text!r} is not allowed: {name} must be a finite number")
     if unit == "" and match:
         value = float(match.group(1))  # a bare number is SI
         if not math.isfinite(value):
-            raise ValueError(f"{name} = {text!r} is not a finite number")
+            raise InputError(f"{name} = {text!r} is not a finite number")
         return value
     if match is None or unit not in factors:
         accepted = ", ".join(u for u in factors if u) or "none"
-        raise ValueError(f"{name} = {text!r} is not understood: write a number, in "
+        raise InputError(f"{name} = {text!r} is not understood: write a number, in "
                          f"{_SI[kind] or 'no unit'} or with one of the units {accepted} "
                          f"(for example {_example(kind)})")
     value = float(match.group(1)) * factors[unit]
     if not math.isfinite(value):
-        raise ValueError(f"{name} = {text!r} is not a finite number")
+        raise InputError(f"{name} = {text!r} is not a finite number")
     return value
 
 

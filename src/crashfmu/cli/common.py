@@ -44,11 +44,11 @@ def output_folder(path: str, option: str) -> Path:
     """A folder to write into: refused, in one line, if it is a file or cannot be made."""
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
-        raise ValueError(f"{option} {path}: is a file; give a folder to write into")
+        raise InputError(f"{option} {path}: is a file; give a folder to write into")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise ValueError(f"{option} {path}: cannot be created ({error.strerror})") from None
+        raise InputError(f"{option} {path}: cannot be created ({error.strerror})") from None
     return folder
 
 
@@ -72,13 +72,13 @@ def figure_path(path: str) -> str:
     from matplotlib.backend_bases import FigureCanvasBase
 
     if Path(path).is_dir():
-        raise ValueError(f"--plot {path}: is a folder; give a file name such as "
+        raise InputError(f"--plot {path}: is a folder; give a file name such as "
                          f"{Path(path) / 'pulse.png'}")
     suffix = Path(path).suffix.lower()
     formats = FigureCanvasBase.get_supported_filetypes()
     if suffix[1:] not in formats:
         what = f"the suffix {suffix!r}" if suffix else "a name without a suffix"
-        raise ValueError(f"--plot {path}: {what} is not a figure format; use one of "
+        raise InputError(f"--plot {path}: {what} is not a figure format; use one of "
                          f"{', '.join('.' + f for f in sorted(formats))} (e.g. "
                          f"{Path(path).stem or 'pulse'}.png)")
     return path
@@ -88,9 +88,9 @@ def crashpulse_file(path: str) -> Path:
     """An existing, readable CrashPulse FMU, or a one-line refusal saying what it is."""
     fmu = Path(path)
     if not fmu.exists():
-        raise ValueError(f"--fmu {path}: no such file")
+        raise InputError(f"--fmu {path}: no such file")
     if fmu.is_dir():
-        raise ValueError(f"--fmu {path}: is a folder; give the .fmu file")
+        raise InputError(f"--fmu {path}: is a folder; give the .fmu file")
     try:
         with fmu.open("rb") as f:
             f.read(4)
@@ -98,13 +98,13 @@ def crashpulse_file(path: str) -> Path:
             description = ET.fromstring(archive.read("modelDescription.xml"))
             names = archive.namelist()
     except OSError as error:
-        raise ValueError(f"--fmu {path}: cannot be read ({error.strerror})") from None
+        raise InputError(f"--fmu {path}: cannot be read ({error.strerror})") from None
     except (zipfile.BadZipFile, KeyError, ET.ParseError):
-        raise ValueError(f"--fmu {path}: is not an FMU (an FMU is a zip archive with a "
+        raise InputError(f"--fmu {path}: is not an FMU (an FMU is a zip archive with a "
                          f"modelDescription.xml)") from None
     name = description.get("modelName")
     if name != "CrashPulse":
-        raise ValueError(f"--fmu {path}: is an FMU of the model {name!r}; crashfmu compare "
+        raise InputError(f"--fmu {path}: is an FMU of the model {name!r}; crashfmu compare "
                          f"runs CrashPulse (build one with crashfmu build)")
     _check_binary(fmu, path, description, names)
     return fmu
@@ -158,7 +158,7 @@ def parameters_from_args(args: argparse.Namespace) -> CrashParameters:
         values[name] = p.default if raw is None else quantity(raw, _KINDS[name], name)
     if args.rebound is not None:
         if args.e is not None:
-            raise ValueError("give either --e or --rebound, not both")
+            raise InputError("give either --e or --rebound, not both")
         rebound = quantity(args.rebound, "speed", "rebound")
         return CrashParameters.from_rebound(values["mass"], values["speed"],
                                             values["x_max"], rebound, g=values["g"])

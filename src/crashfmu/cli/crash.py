@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
+from ..errors import InputError
 from .common import (
     VELOCITY_UNIT_HELP,
     add_parameter_options,
@@ -150,7 +151,7 @@ def _compare(args: argparse.Namespace) -> int:
     from ..project import ensure_fmus
 
     if args.tol is not None and not (math.isfinite(args.tol) and args.tol >= 0.0):
-        raise ValueError(f"--tol {args.tol!r} is not allowed: the tolerance is a relative "
+        raise InputError(f"--tol {args.tol!r} is not allowed: the tolerance is a relative "
                          f"error, a finite number >= 0 (e.g. 1e-9)")
     params = parameters_from_args(args)
     step = quantity(args.step, "time", "step")
@@ -222,7 +223,7 @@ def _build(args: argparse.Namespace) -> int:
     from ..project import build_all
 
     if args.fmi_version == 3 and args.backend != "c":
-        raise ValueError("--fmi-version 3 builds native FMUs only: add --backend c")
+        raise InputError("--fmi-version 3 builds native FMUs only: add --backend c")
     kind = "native C" if args.backend == "c" else "pythonfmu"
     if args.fmi_version == 3:
         kind += ", FMI 3.0"

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..errors import InputError
 from ..model.parameters import PARAMETERS
 from ..units import PLAUSIBLE_BARE, delta_v_warning, for_people
 from .common import fmt, quantity
@@ -81,11 +82,11 @@ def read_pulse_args(args: argparse.Namespace) -> tuple[Any, float, str, str]:
                   f"({v0_source}); over {PLAUSIBLE_BARE['speed']:g} m/s is unusual for a "
                   f"crash test: if it means km/h, give --speed {v0:g}km/h", file=sys.stderr)
     else:
-        raise ValueError(f"{args.pulse} does not state the impact speed: give --speed "
+        raise InputError(f"{args.pulse} does not state the impact speed: give --speed "
                          f"(e.g. --speed 50km/h)")
     if args.cfc != "none":
         if pulse.filtered and not args.refilter:
-            raise ValueError(
+            raise InputError(
                 f"{pulse.source}: the channel is already filtered ({pulse.filter_note}); "
                 f"CFC {args.cfc} on top makes a steeper filter than any J211 class and "
                 f"changes peaks and clips. Leave out --cfc, or add --refilter to filter "
@@ -129,7 +130,7 @@ def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool,
         if columns:
             hint += (f"; if the column read is not the acceleration, name it with "
                      f"--accel-column (the file's columns: {columns})")
-        raise ValueError(f"the acceleration is mostly positive (it adds {gained:.3g} m/s "
+        raise InputError(f"the acceleration is mostly positive (it adds {gained:.3g} m/s "
                          f"toward the barrier), but a frontal crash pulse slows the vehicle "
                          f"and is negative forward-positive; {hint}")
 

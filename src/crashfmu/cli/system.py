@@ -27,13 +27,13 @@ def _assignment(text: str, models: dict[str, str],
 
     name, sep, value = (part.strip() for part in text.partition("="))
     if not sep or "." not in name:
-        raise ValueError(f"--set {text!r}: write COMPONENT.PARAMETER=VALUE, e.g. "
+        raise InputError(f"--set {text!r}: write COMPONENT.PARAMETER=VALUE, e.g. "
                          f"belt.slack=30mm or vehicle.speed=56km/h")
     component, _, param = name.partition(".")
     entries = {c: MODELS[m] for c, m in models.items() if m in MODELS}
     if component not in entries or param not in entries[component].spec.parameters:
         known = [f"{c}.{p}" for c, e in entries.items() for p in e.spec.parameters]
-        raise ValueError(f"--set {name}: the system has no such parameter"
+        raise InputError(f"--set {name}: the system has no such parameter"
                          f"{close_match(name, known)}; it has {', '.join(known)}")
     model = entries[component]
     number = quantity(value, model.kinds()[param], name, warnings)

@@ -13,6 +13,8 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..errors import InputError
+
 if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
 
@@ -101,7 +103,7 @@ class FmuInstance:
         try:
             return [self.variables[n].valueReference for n in names]
         except KeyError as missing:
-            raise ValueError(f"{self.name} has no variable {missing}; it has: "
+            raise InputError(f"{self.name} has no variable {missing}; it has: "
                              f"{', '.join(self.variables)}") from None
 
     def ref(self, name: str) -> int:

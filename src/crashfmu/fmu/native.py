@@ -32,6 +32,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
+from ..errors import InputError
 from ..model.spec import Calculated, ModelSpec, Parameter
 from ..registry import ModelEntry, sources_root
 from .build import documentation, model_entry
@@ -414,7 +415,7 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     source = model_entry(model)
     model_name = source.name
     if source.c_file is None:
-        raise ValueError(f"{model_name} has no C model file, so no native build")
+        raise InputError(f"{model_name} has no C model file, so no native build")
     compiler = find_compiler()
     windows = find_windows_compiler()
     layer = sources_root("fmu_src") / "fmi2"

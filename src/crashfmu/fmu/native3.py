@@ -26,6 +26,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
+from ..errors import InputError
 from ..registry import ModelEntry, sources_root
 from .build import model_entry
 from .description import fmi3_description, pretty
@@ -97,7 +98,7 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     source = model_entry(model)
     model_name = source.name
     if source.c_file is None:
-        raise ValueError(f"{model_name} has no C model file, so no native build")
+        raise InputError(f"{model_name} has no C model file, so no native build")
     compiler = find_compiler()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -64,7 +64,7 @@ class NativeUnit:
         try:
             self.fmu = fmu if isinstance(fmu, NativeFmu) else read_fmu(fmu)
             if self.fmu.problem is not None or self.fmu.folder is None:
-                raise ValueError(f"{name}: the run loop cannot host {self.fmu.name}: "
+                raise InputError(f"{name}: the run loop cannot host {self.fmu.name}: "
                                  f"{self.fmu.problem}")
             self.folder = self.fmu.folder
             self.guid = self.fmu.guid
@@ -93,7 +93,7 @@ class NativeUnit:
         try:
             return self.variables[name]
         except KeyError:
-            raise ValueError(f"{self.name} has no variable {name!r}; it has: "
+            raise InputError(f"{self.name} has no variable {name!r}; it has: "
                              f"{', '.join(self.variables)}") from None
 
     def outputs(self) -> list[str]:
@@ -133,10 +133,10 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
     if out is None:
         out = np.empty((n + 1, width))
     if out.nbytes != (n + 1) * width * 8 or not out.flags.c_contiguous:
-        raise ValueError(f"out must be C-contiguous float64 of {n + 1} rows of {width}")
+        raise InputError(f"out must be C-contiguous float64 of {n + 1} rows of {width}")
     fields: dict[str, Any] = dict(out.dtype.fields or {})
     if any(kind != np.float64 for kind, *_ in fields.values()):
-        raise ValueError("out must hold float64 fields only")
+        raise InputError("out must hold float64 fields only")
     why = ctypes.create_string_buffer(1024)
     rows = runloop_library().crashfmu_run(ctypes.byref(compiled.struct), n, h,
                                           out.ctypes.data, why, len(why))

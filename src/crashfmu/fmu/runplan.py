@@ -182,7 +182,7 @@ class CompiledPlan:
     def _typed(self, unit: int, name: str, allowed: tuple[str, ...], what: str) -> Variable:
         variable = self.units[unit].variable(name)
         if variable.type not in allowed:
-            raise ValueError(f"{self.units[unit].name}.{name} is {variable.type or 'String'}: "
+            raise InputError(f"{self.units[unit].name}.{name} is {variable.type or 'String'}: "
                              f"the run loop {what} only {', '.join(allowed)} variables")
         return variable
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..model import parameters as crashpulse
 from ..model.parameters import CALCULATED, PARAMETERS, CrashParameters
 
@@ -54,7 +55,7 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
     the FMU's own message in the run loop.
     """
     if engine not in ENGINES:
-        raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
+        raise InputError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
     start_values: dict[str, float] = {"F_ext": float(f_ext)}
     if params is not None:
         start_values.update({name: float(getattr(params, name)) for name in PARAMETERS})

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .errors import InputError
 from .restraint import RESTRAINT_INPUTS
 from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
@@ -148,7 +149,7 @@ class AirbagModel:
         Raises ValueError, changing nothing, for a bad step or inputs that are not finite.
         """
         if not (h > 0.0 and math.isfinite(h)):
-            raise ValueError(f"step size = {h!r} s is not allowed: the communication "
+            raise InputError(f"step size = {h!r} s is not allowed: the communication "
                              f"step must be a finite number > 0 s")
         for name, value in (("excursion", excursion), ("excursion rate", rate)):
             if not math.isfinite(value):

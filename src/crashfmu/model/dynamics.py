@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 
+from .errors import InputError
 from .parameters import CrashParameters, check_finite
 
 __all__ = [
@@ -136,7 +137,7 @@ class CrashPulseModel:
             when more than ``MAX_EVENTS_PER_STEP`` phase changes fall into one step.
         """
         if not (h > 0.0 and math.isfinite(h)):
-            raise ValueError(f"step size = {h!r} s is not allowed: the communication "
+            raise InputError(f"step size = {h!r} s is not allowed: the communication "
                              f"step must be a finite number > 0 s")
         if not math.isfinite(f_ext):
             check_finite("F_ext", f_ext, "N")
@@ -156,7 +157,7 @@ class CrashPulseModel:
             # The state may still be finite while its force is not (k x past 1e308).
             self.x, self.v, self.x_peak, self.phase, self.f_ext = start
             self.update_outputs()
-            raise ValueError(
+            raise InputError(
                 f"F_ext = {f_ext!r} N over a step of {h:g} s drives the state beyond "
                 f"floating-point range; the model cannot represent it")
         self.time += h

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .errors import InputError
 from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite
 
 __all__ = ["OCCUPANT_INPUTS", "OCCUPANT_OUTPUTS", "OCCUPANT_PARAMETERS", "SPEC", "OccupantModel",
@@ -118,7 +119,7 @@ class OccupantModel:
         > 0 or a force that is not finite.
         """
         if not (h > 0.0 and math.isfinite(h)):
-            raise ValueError(f"step size = {h!r} s is not allowed: the communication "
+            raise InputError(f"step size = {h!r} s is not allowed: the communication "
                              f"step must be a finite number > 0 s")
         if not math.isfinite(f_belt):
             check_finite("F_belt", f_belt, "N")
@@ -129,6 +130,6 @@ class OccupantModel:
         x1 = self.x + h * (self.v + 0.5 * accel * h)
         v1 = self.v + accel * h
         if not math.isfinite(x1 + v1):
-            raise ValueError(f"F_belt + F_airbag = {f_belt!r} N over a step of {h:g} s drives the "
+            raise InputError(f"F_belt + F_airbag = {f_belt!r} N over a step of {h:g} s drives the "
                              f"occupant beyond floating-point range")
         self.x, self.v, self.a, self.F_applied = x1, v1, accel, f_belt

@@ -109,7 +109,7 @@ def _run_plan(plan: SystemPlan, units: list[NativeUnit], index: dict[str, int],
     settle = [group(exchange) for exchange in plan.initial]
     before = [group(exchange) for exchange in plan.before]
     if plan.after not in ((), plan.initial):  # the loop has no third list of exchanges
-        raise ValueError(f"the run loop exchanges after a step only what it exchanged after "
+        raise InputError(f"the run loop exchanges after a step only what it exchanged after "
                          f"initialisation; this plan ({plan.scheme}) differs")
     return RunPlan(units, values=values, groups=groups, settle=settle, before=before,
                    settle_after_step=bool(plan.after), order=[index[c] for c in plan.order],
@@ -157,7 +157,7 @@ class FastInstances:
         check_scheme(scheme)
         missing = sorted(set(system.components) - set(self.names))
         if missing:
-            raise ValueError(f"{system.name}: no instance of {', '.join(missing)}")
+            raise InputError(f"{system.name}: no instance of {', '.join(missing)}")
         h = system.step_size if step is None else step
         n = _steps(h, system.stop_time if stop is None else stop)
         plan, columns = self._plan(system, scheme)

@@ -46,13 +46,13 @@ MAX_STEPS_PER_RUN = 5_000_000
 
 def _steps(step: float, stop: float) -> int:
     if not (step > 0 and math.isfinite(step)):
-        raise ValueError(f"step = {step!r} s is not allowed: the communication step must be "
+        raise InputError(f"step = {step!r} s is not allowed: the communication step must be "
                          f"a finite number > 0 s")
     if not (stop > 0 and math.isfinite(stop)):
-        raise ValueError(f"stop = {stop!r} s is not allowed: it must be a finite number > 0 s")
+        raise InputError(f"stop = {stop!r} s is not allowed: it must be a finite number > 0 s")
     n = round(stop / step)
     if n < 1 or n > MAX_STEPS_PER_RUN:
-        raise ValueError(f"stop / step = {stop / step:.3g} steps: between 1 and "
+        raise InputError(f"stop / step = {stop / step:.3g} steps: between 1 and "
                          f"{MAX_STEPS_PER_RUN:,}, please")
     return n
 
@@ -235,7 +235,7 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
     system = read_ssp(ssp)
     h = system.step_size if step is None else step
     if h > 0 and round(h * 1e9) < 1:
-        raise ValueError(f"step = {h!r} s is {h * 1e9:.3g} ns: libcosim steps in whole "
+        raise InputError(f"step = {h!r} s is {h * 1e9:.3g} ns: libcosim steps in whole "
                          f"nanoseconds, so it must be at least 1e-9 s")
     n = _steps(h, system.stop_time if stop is None else stop)
     step_ns = round(h * 1e9)

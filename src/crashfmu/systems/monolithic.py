@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
+from ..errors import InputError
 from ..model.airbag import AirbagParameters
 from ..model.belt import BeltParameters
 from ..model.occupant import OccupantParameters
@@ -66,7 +67,7 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
     """
     t_eval = np.asarray(time, dtype=float)
     if t_eval.ndim != 1 or t_eval[0] != 0 or np.any(np.diff(t_eval) <= 0):
-        raise ValueError("time must be one-dimensional, increasing and start at 0 s")
+        raise InputError("time must be one-dimensional, increasing and start at 0 s")
     mv, k, ku, g = vehicle.mass, vehicle.k, vehicle.k_unload, vehicle.g
     e2 = vehicle.e ** 2
     mo = occupant.mass
