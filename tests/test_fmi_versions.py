@@ -220,6 +220,10 @@ CASES: dict[str, list[Call]] = {
         ("init", 100.0, {}), *[("step", 100.0 + i * H, H) for i in range(10)]],
     "a host clock 1e-8 s off at t = 100 s": [
         ("init", 100.0, {}), ("step", 100.0, H), ("step", 100.001 + 1e-8, H)],
+    # 1e-9 |t| at t = 1e7 s is 1e-2 s, ten steps: the bound of 1e-3 h keeps a point one
+    # step off refused there (t = 1e7 s carries ulp 2e-9 s, so the steps are exact enough).
+    "a host clock one step off at t = 1e7 s": [
+        ("init", 1e7, {}), ("step", 1e7, H), ("step", 1e7 + 2 * H, H)],
     "a step before initialisation": [("step", 0.0, H)],
     "a read before initialisation": [("get", "x")],
     "a read in initialisation": [("enter", 0.0), ("get", "x"), ("get", "k")],
@@ -275,6 +279,17 @@ def test_the_clock_takes_rounding_and_refuses_a_skipped_step(crashpulse2: Path,
         driver.close()
     for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
         assert [driver.run(c) for c in CASES["a host clock 1e-6 s off"]][-1] == "refused"
+        driver.close()
+
+
+def test_the_clock_refuses_a_point_one_step_off_at_a_large_time(crashpulse2: Path,
+                                                                crashpulse3: Path) -> None:
+    # At t = 1e7 s, 1e-9 of the time is ten steps of 1e-3 s: the tolerance must still be
+    # below one step (1e-3 h = 1e-6 s), so the point one step ahead is refused while the
+    # step on the clock is taken.
+    for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
+        assert [driver.run(c) for c in CASES["a host clock one step off at t = 1e7 s"]] \
+            == ["ok", "ok", "refused"], type(driver).__name__
         driver.close()
 
 

@@ -110,7 +110,10 @@ int core_exit_initialization(CoreInstance *in, char *why, size_t size) {
 /* ------------------------------------------------------------------ the step */
 
 int core_on_clock(double time, double t, double h) {
-    return fabs(t - time) <= 1e-9 * fmax(fabs(time), h);
+    /* Relative to the time, so that rounding at large t is taken, but never more than a
+     * thousandth of the step: past |t| = 1e9 h the relative part alone would take a
+     * point a whole step off. */
+    return fabs(t - time) <= fmin(1e-9 * fmax(fabs(time), h), 1e-3 * h);
 }
 
 int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
