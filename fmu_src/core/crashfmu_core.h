@@ -115,10 +115,11 @@ CRASHFMU_INTERNAL int core_start_time(CoreInstance *in, double start, const char
 /* Leave initialisation: the model checks its parameters (1 and why when it refuses). */
 CRASHFMU_INTERNAL int core_exit_initialization(CoreInstance *in, char *why, size_t size);
 
-/* Whether a step may start at the communication point t: within 1e-9 of max(|time|, h)
- * of the FMU's own time. Hosts that write t = i h and instances that add h each step
- * differ by rounding, about i ulp(t); 1e-9 of the time (or the step) is far above that,
- * and far below any step. */
+/* Whether a step may start at the communication point t: within min(1e-9 max(|time|, h),
+ * 1e-3 h) of the FMU's own time. Hosts that write t = i h and instances that add h each
+ * step differ by rounding, about i ulp(t); 1e-9 of the time (or the step) is far above
+ * that, and the bound of 1e-3 h keeps it far below any step however large the time (1e-9
+ * |t| alone would exceed a step once |t| > 1e9 h). */
 CRASHFMU_INTERNAL int core_on_clock(double time, double t, double h);
 
 /* A step of h from the communication point t, with early return at the model's first
@@ -132,8 +133,8 @@ CRASHFMU_INTERNAL int core_do_step(CoreInstance *in, double t, double h, double 
                                    char *why, size_t size);
 
 /* The FMU state, in one format for both versions: a header (the format's magic and
- * version, the model's name, its size, the instance's state and time, the identity of the
- * build: its GUID or instantiation token) and a copy of the model. Serialised, the same
+ * version, the instance's state, the identity of the build: its GUID or instantiation
+ * token, the model's size, the instance's time) and a copy of the model. Serialised, the same
  * bytes and then their checksum. */
 CRASHFMU_INTERNAL size_t core_state_size(void);
 /* Save the instance into state (core_state_size() bytes). */
