@@ -172,3 +172,51 @@ def test_a_drop_weight_gets_no_time_to_fire_and_says_why(
     vehicle = json.loads(capsys.readouterr().out)
     assert vehicle["notes"] == []
     assert vehicle["time_to_fire"]["unit"] == "s"
+
+
+def _whole_course_root(speed: float, x_max: float, e: float) -> float:
+    """The 127 mm crossing by brentq on the vehicle's displacement written out here for
+    every phase of the paper's course: loading (Eq 6), unloading about the residual
+    crush x_max (1 - e^2) with amplitude e^2 x_max at omega / e (Eq 7), then free flight
+    at -e v. The crossing is bracketed by stepping 0.1 ms until the occupant is ahead."""
+    omega = speed / x_max
+    t_m = math.pi / (2.0 * omega)
+    omega_u = omega / e
+    t_end = t_m + math.pi / (2.0 * omega_u)
+    residual = x_max * (1.0 - e * e)
+
+    def vehicle_x(t: float) -> float:
+        if t <= t_m:
+            return (speed / omega) * math.sin(omega * t)
+        if t <= t_end:
+            return residual + e * e * x_max * math.cos(omega_u * (t - t_m))
+        return residual - e * speed * (t - t_end)
+
+    def ahead(t: float) -> float:
+        return speed * t - vehicle_x(t) - TRAVEL
+    hi = 1e-4
+    while ahead(hi) <= 0.0:
+        hi += 1e-4
+    return float(brentq(ahead, hi - 1e-4, hi, xtol=1e-15, rtol=1e-15))
+
+
+#: Vehicles from soft and slow to stiff and fast: x_max from 0.1 m (127 mm reached only in
+#: unloading or free flight) to 1.2 m, speeds 5-25 m/s, e 0.05-0.4.
+VEHICLES = [(speed, x_max, e) for speed in (5.0, 11.1, 15.56, 25.0)
+            for x_max in (0.1, 0.15, 0.2, 0.3, 0.6, 1.2) for e in (0.05, 0.12, 0.4)]
+
+
+def test_the_rule_of_follows_against_an_independent_root() -> None:
+    from crashfmu.systems.follows import rule_value
+    from crashfmu.systems.ssp import load_system_source
+
+    system = load_system_source(ROOT / "system_models" / "systems"
+                                / "BeltAirbagOccupantTwoWay.toml")
+    for speed, x_max, e in VEHICLES:
+        want = _whole_course_root(speed, x_max, e)
+        fire, _ = rule_value("5-30", system, {"vehicle.speed": speed, "vehicle.x_max": x_max,
+                                              "vehicle.e": e})
+        # Both solve to the last bits of the same equations; 1e-9 s leaves room for the
+        # rounding of sin near the root (relative 1e-16 over x_max / v ~ 0.1 s) many
+        # times over and is far below the 0.1 ms anyone fires a bag to.
+        assert fire == pytest.approx(max(0.0, want - DEPLOY), abs=1e-9), (speed, x_max, e)

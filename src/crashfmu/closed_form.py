@@ -17,6 +17,7 @@ Only numpy is used; nothing here knows of FMI or files.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,7 +35,7 @@ from .model.parameters import (
 from .model.spec import G_STANDARD, allowed, out_of_range_message
 
 __all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array",
-           "unrepresentable"]
+           "loading_travel_time", "unrepresentable"]
 
 
 #: Units of the columns of a ``History`` record: time, then CrashPulse's outputs (their
@@ -212,6 +213,32 @@ class Inversion(DerivedQuantities):
             _history_block(row_t, *(c[block] for c in cases),
                            **{name: rows[name][block] for name in rows})
         return t, out
+
+
+def loading_travel_time(speed: float, x_max: float, travel: float) -> float | None:
+    """The time [s] at which an unrestrained occupant, still at ``speed`` [m/s], is
+    ``travel`` [m] ahead of the vehicle, if that happens during loading; else None.
+
+    During loading the relative displacement is v t - (v / w) sin(w t) with w = v / x_max
+    (Eq 6), so with theta = w t the crossing solves theta - sin(theta) = travel / x_max on
+    [0, pi/2]. That function is increasing and convex there, so Newton's method from
+    pi/2 (where it is >= 0) descends monotonically to the root: a handful of scalar steps
+    instead of a bracketing search over the vectorised history. None when the occupant
+    is still short of ``travel`` at t_m (x_max (pi/2 - 1) < travel): the crossing is in
+    unloading or later, for a search over the whole course.
+    """
+    if not (speed > 0.0 and x_max > 0.0 and travel > 0.0):
+        return None
+    target = travel / x_max
+    theta = 0.5 * math.pi
+    if theta - math.sin(theta) < target:
+        return None
+    for _ in range(100):
+        step = (theta - math.sin(theta) - target) / (1.0 - math.cos(theta))
+        theta -= step
+        if abs(step) <= 1e-16 * theta:
+            break
+    return theta * x_max / speed
 
 
 def _history_block(t: FloatArray, mass: FloatArray, speed: FloatArray, x_max: FloatArray,

@@ -9,6 +9,7 @@ wins.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Protocol
 
 from ..errors import InputError
@@ -65,9 +66,8 @@ def rule_value(rule: str, system: SystemDefinition, values: dict[str, float],
     if rule not in RULES:
         raise InputError(f"{system.name}: [follows] names {rule!r}, which is neither a "
                          f"COMPONENT.PARAMETER nor a rule; the rules: {', '.join(RULES)}")
-    from ..closed_form import Inversion
     from ..model.parameters import CrashParameters
-    from ..pulse.metrics import FIVE_THIRTY_DEPLOY, five_thirty_time
+    from ..pulse.metrics import FIVE_THIRTY_DEPLOY
     from ..registry import MODELS
 
     vehicle = vehicle_of(system)
@@ -77,8 +77,7 @@ def rule_value(rule: str, system: SystemDefinition, values: dict[str, float],
                 if k.partition(".")[0] == vehicle}}
     params = CrashParameters(**{p: given.get(p, table[p].default)
                                 for p in ("mass", "speed", "x_max", "e", "g") if p in table})
-    inversion = Inversion.from_parameters(params)
-    found = five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), params.speed)
+    found = _five_thirty(params.mass, params.speed, params.x_max, params.e, params.g)
     if found is None:
         raise InputError(f"{system.name}: the 5-30 rule gives no time to fire for "
                          f"{vehicle} (speed {params.speed:g} m/s, x_max {params.x_max:g} m): "
@@ -91,3 +90,27 @@ def rule_value(rule: str, system: SystemDefinition, values: dict[str, float],
     if fire < 0.0:  # the bag cannot be full in time: fire at once, and say so
         return 0.0, how + f" gives {fire * 1e3:.3g} ms, too late to be full in time: 0 ms"
     return fire, how
+
+
+@lru_cache(maxsize=1024)
+def _five_thirty(mass: float, speed: float, x_max: float, e: float,
+                 g: float) -> tuple[float, float] | None:
+    """The 5-30 rule's (time the occupant has moved 127 mm [s], time to fire [s]) for the
+    closed form's vehicle (mass [kg], speed [m/s], x_max [m], e [1], g [m/s^2]), or None
+    if the occupant does not move that far within 10 s.
+
+    Cached on the vehicle: a study evaluates the rule once per case, and most cases leave
+    the vehicle alone. The shipped systems reach 127 mm during loading, solved from the
+    loading phase's equation; a vehicle stiff enough to reach it later is searched over
+    the whole closed-form course.
+    """
+    from ..closed_form import Inversion, loading_travel_time
+    from ..model.parameters import CrashParameters
+    from ..pulse.metrics import FIVE_THIRTY_DEPLOY, FIVE_THIRTY_TRAVEL, five_thirty_time
+
+    t_travel = loading_travel_time(speed, x_max, FIVE_THIRTY_TRAVEL)
+    if t_travel is not None:
+        return t_travel, t_travel - FIVE_THIRTY_DEPLOY
+    inversion = Inversion.from_parameters(CrashParameters(mass=mass, speed=speed,
+                                                          x_max=x_max, e=e, g=g))
+    return five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), speed)
