@@ -19,6 +19,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
 from crashfmu import CrashParameters, Inversion
+from crashfmu.errors import InputError
 from crashfmu.pulse.metrics import five_thirty_time, pulse_metrics
 from crashfmu.pulse.readers import read_pulse
 
@@ -220,3 +221,7 @@ def test_the_rule_of_follows_against_an_independent_root() -> None:
         # rounding of sin near the root (relative 1e-16 over x_max / v ~ 0.1 s) many
         # times over and is far below the 0.1 ms anyone fires a bag to.
         assert fire == pytest.approx(max(0.0, want - DEPLOY), abs=1e-9), (speed, x_max, e)
+    # Slow enough that 127 mm takes over 10 s (66 s at 0.01 m/s, from the loading phase):
+    # refused, as the search over the course refused it.
+    with pytest.raises(InputError, match="does not move 127 mm within 10 s"):
+        rule_value("5-30", system, {"vehicle.speed": 0.01})

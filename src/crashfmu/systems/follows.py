@@ -81,8 +81,9 @@ def rule_value(rule: str, system: SystemDefinition, values: dict[str, float],
     if found is None:
         raise InputError(f"{system.name}: the 5-30 rule gives no time to fire for "
                          f"{vehicle} (speed {params.speed:g} m/s, x_max {params.x_max:g} m): "
-                         f"an unrestrained occupant does not move 127 mm within 10 s; give "
-                         f"{follower} a value of its own (--set {follower}=...)")
+                         f"an unrestrained occupant does not move 127 mm within "
+                         f"{HORIZON:g} s; give {follower} a value of its own "
+                         f"(--set {follower}=...)")
     t_5in, fire = found
     how = (f"the 5-30 rule for {vehicle} (speed {params.speed:.4g} m/s, x_max "
            f"{params.x_max:.4g} m): the occupant has moved 127 mm at {t_5in * 1e3:.3g} ms, "
@@ -90,6 +91,10 @@ def rule_value(rule: str, system: SystemDefinition, values: dict[str, float],
     if fire < 0.0:  # the bag cannot be full in time: fire at once, and say so
         return 0.0, how + f" gives {fire * 1e3:.3g} ms, too late to be full in time: 0 ms"
     return fire, how
+
+
+#: The latest time [s] the rule looks for the 127 mm: a crash is over long before.
+HORIZON = 10.0
 
 
 @lru_cache(maxsize=1024)
@@ -109,8 +114,9 @@ def _five_thirty(mass: float, speed: float, x_max: float, e: float,
     from ..pulse.metrics import FIVE_THIRTY_DEPLOY, FIVE_THIRTY_TRAVEL, five_thirty_time
 
     t_travel = loading_travel_time(speed, x_max, FIVE_THIRTY_TRAVEL)
-    if t_travel is not None:
-        return t_travel, t_travel - FIVE_THIRTY_DEPLOY
+    if t_travel is not None:  # beyond the horizon, as the search would say: no time
+        return (t_travel, t_travel - FIVE_THIRTY_DEPLOY) if t_travel <= HORIZON else None
     inversion = Inversion.from_parameters(CrashParameters(mass=mass, speed=speed,
                                                           x_max=x_max, e=e, g=g))
-    return five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), speed)
+    return five_thirty_time(lambda t: float(inversion.kinematics(t)[2]), speed,
+                            horizon=HORIZON)
