@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
-from crashfmu import CrashParameters, Inversion
+from crashfmu import CrashParameters
 from crashfmu.model.airbag import AirbagModel, AirbagParameters
 from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.model.occupant import OccupantParameters
@@ -215,17 +216,20 @@ def test_airbag_contact_is_located_by_hand() -> None:
 
 
 # ---------------------------------------------------------------- fire time that follows
-def _five_thirty_by_brentq(speed: float, x_max: float) -> float:
-    vehicle = read_ssp_bound_vehicle(speed, x_max)
-    inversion = Inversion.from_parameters(vehicle)
-    t5 = brentq(lambda t: speed * t - float(inversion.kinematics(t)[2]) - 0.127, 1e-6, 0.2,
-                xtol=1e-15)
-    return float(t5) - 0.030
+def _five_thirty_by_brentq(ssp: Path, **changed: float) -> float:
+    """The 5-30 rule's time to fire [s] for the .ssp's bound vehicle with ``changed``
+    values (speed, x_max): brentq on the loading phase written out from the paper's Eq 6,
+    v t - (v / omega) sin(omega t) = 127 mm with omega = v / x_max, less 30 ms; the root
+    must lie within loading (t_m = pi / (2 omega)), which is checked."""
+    vehicle = {**read_ssp(ssp).bound("vehicle"), **changed}
+    v, x_max = vehicle["speed"], vehicle["x_max"]
+    omega = v / x_max
+    t_m = math.pi / (2.0 * omega)
 
-
-def read_ssp_bound_vehicle(speed: float, x_max: float) -> CrashParameters:
-    # The systems' vehicle: 1400 kg, e = 0.12 (system_models/systems/*.toml).
-    return CrashParameters(mass=1400.0, speed=speed, x_max=x_max, e=0.12)
+    def ahead(t: float) -> float:
+        return v * t - (v / omega) * math.sin(omega * t) - 0.127
+    assert ahead(t_m) > 0.0, "127 mm after loading: not this check"
+    return float(brentq(ahead, 1e-9, t_m, xtol=1e-15, rtol=1e-15)) - 0.030
 
 
 def test_airbag_fire_time_follows_the_vehicle(fmu_dir: Path, tmp_path: Path,
@@ -236,13 +240,13 @@ def test_airbag_fire_time_follows_the_vehicle(fmu_dir: Path, tmp_path: Path,
     bound = read_ssp(ssp)
     # The .ssp binds the rule's value for its own vehicle: 12.6 ms (README).
     assert bound.parameters["airbag.fire_time"] == pytest.approx(
-        _five_thirty_by_brentq(15.56, 0.6), abs=1e-9)
+        _five_thirty_by_brentq(ssp), abs=1e-9)
     assert bound.parameters["airbag.fire_time"] == pytest.approx(0.0126, abs=1e-4)
     assert main(["system", str(ssp), "--engine", "fmpy", "--set", "vehicle.speed=17.78",
                  "--set", "vehicle.x_max=0.55", "--stop", "30ms", "--json",
                  "--out", str(tmp_path / "faster")]) == 0
     faster = json.loads(capsys.readouterr().out)
-    want = _five_thirty_by_brentq(17.78, 0.55)
+    want = _five_thirty_by_brentq(ssp, speed=17.78, x_max=0.55)
     assert want == pytest.approx(0.0052, abs=1e-4)  # the issue's 5.2 ms
     # The bisection and brentq agree to their tolerances, 1e-9 s.
     assert faster["parameters"]["airbag.fire_time"] == pytest.approx(want, abs=1e-9)
@@ -269,18 +273,39 @@ def test_airbag_fire_time_follows_the_vehicle(fmu_dir: Path, tmp_path: Path,
 
 
 # ---------------------------------------------------------------- metrics
-def test_energy_shares_add_up_to_one_and_state_the_work_error(native_dir: Path) -> None:
+def _work_to_rest(record: np.ndarray, force: str) -> float:
+    """int F v_occupant dt [J] of one restraint up to the occupant's rest, from a record
+    sampled finely enough that the trapezoid's error is far below the tolerances here;
+    the rest located by linear interpolation of v_occupant."""
+    t, v_o = np.asarray(record["time"]), np.asarray(record["v_occupant"])
+    power = np.asarray(record[force]) * v_o
+    end = int(np.flatnonzero(v_o <= 0.0)[0])
+    t_rest = t[end - 1] + v_o[end - 1] * (t[end] - t[end - 1]) / (v_o[end - 1] - v_o[end])
+    p_rest = np.interp(t_rest, t[end - 1:end + 1], power[end - 1:end + 1])
+    return float(cumulative_trapezoid(np.append(power[:end], p_rest),
+                                      np.append(t[:end], t_rest))[-1])
+
+
+def test_energy_shares_against_the_monolithic_model(native_dir: Path) -> None:
     run = run_system(native_dir / f"{SYSTEM}.ssp", engine="native", scheme="jacobi",
                      overrides=LIMITED)
     m = run.metrics
-    assert m["belt_energy_share"] is not None
-    assert m["airbag_energy_share"] is not None
-    # By construction: the shares of the restraints' own work (round-off only).
-    assert m["belt_energy_share"] + m["airbag_energy_share"] == pytest.approx(1.0, abs=1e-12)
+    # The same system in one ODE (solve_ivp, rtol 1e-11), sampled every 10 us.
+    want = _monolithic(run.system, np.arange(0.0, float(run.record["time"][-1]), 1e-5))
+    belt, airbag = _work_to_rest(want, "belt_force"), _work_to_rest(want, "airbag_force")
+    # The coupled Jacobi run at 0.1 ms differs from the one ODE by its coupling error,
+    # first order in the step: the restraints' work misses the occupant's energy by about
+    # 2e-3 of it (restraint_work_error; the issue's 1.7e-3), and each share moves by about
+    # that much (1.1e-3 measured). 5e-3 is a few times the coupling error, and far below
+    # the shares themselves (both > 0.1 here, checked): swapped or lost shares fail.
+    assert min(belt, airbag) / (belt + airbag) > 0.1
+    assert m["belt_energy_share"] == pytest.approx(belt / (belt + airbag), abs=5e-3)
+    assert m["airbag_energy_share"] == pytest.approx(airbag / (belt + airbag), abs=5e-3)
     # The work over the occupant's energy is the scheme's error, stated beside them: the
-    # issue's 1.7e-3 at 0.1 ms (Jacobi), first order, so below 1 % and not zero.
+    # issue's 1.7e-3 at 0.1 ms (Jacobi), first order; a scheme that does better passes, one
+    # that misses the energy by 1 % does not.
     assert m["restraint_work_error"] is not None
-    assert 1e-5 < abs(m["restraint_work_error"]) < 1e-2
+    assert abs(m["restraint_work_error"]) < 1e-2
 
 
 def test_metrics_that_cannot_be_computed_say_why(native_dir: Path, tmp_path: Path,
@@ -317,7 +342,7 @@ def test_the_pretensioner_follows_the_rule_where_a_system_asks(fmu_dir: Path) ->
     bound = read_ssp(fmu_dir / f"{SYSTEM}.ssp")
     asking = replace(bound, follows={**bound.follows, "belt.fire_time": "5-30"})
     case, _, notes = with_overrides(asking, {"vehicle.speed": 17.78, "vehicle.x_max": 0.55})
-    want = _five_thirty_by_brentq(17.78, 0.55)
+    want = _five_thirty_by_brentq(fmu_dir / f"{SYSTEM}.ssp", speed=17.78, x_max=0.55)
     assert case.parameters["belt.fire_time"] == pytest.approx(want, abs=1e-9)
     assert case.parameters["belt.fire_time"] == case.parameters["airbag.fire_time"]
     assert any(n.startswith("belt.fire_time set to") for n in notes)
