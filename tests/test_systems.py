@@ -349,8 +349,24 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
     assert all(metrics[e][name] is None for e in metrics for name in absent)
     assert all(any(n.endswith("the run does not record airbag_force") for n in r["notes"])
                for r in results.values())
-    # The belt alone does all the restraints' work.
+    # The belt alone does all the restraints' work: its share is 1 with no airbag column
+    # (not None). The work itself is checked against the one-ODE model of the same system
+    # (belt.slack 40 mm as run), int F v_occupant dt to the occupant's rest over its
+    # initial energy, sampled at 1e-5 s (1e-4 of the energy at most, as above): the
+    # coupled Jacobi run at 0.1 ms misses it by its first-order coupling error, a few 1e-3
+    # of the energy in these systems; 1e-2 is a few times that.
     assert all(metrics[e]["belt_energy_share"] == 1.0 for e in metrics)
+    from dataclasses import replace
+
+    vehicle, occupant, belt = _parameters(read_ssp(ssp))
+    one_ode = integrate_system(vehicle, occupant, replace(belt, slack=0.04),
+                               np.arange(0.0, 0.12, 1e-5), two_way=True)
+    rest = int(np.flatnonzero(one_ode["v_occupant"] <= 0.0)[0])
+    work = np.trapezoid((one_ode["belt_force"] * one_ode["v_occupant"])[:rest + 1],
+                        one_ode["time"][:rest + 1])
+    want = work / (0.5 * occupant.mass * occupant.speed ** 2) - 1.0
+    for engine in metrics:
+        assert metrics[engine]["restraint_work_error"] == pytest.approx(want, abs=1e-2)
     # The same Jacobi scheme in both engines: the same numbers to round-off (libcosim's
     # record starts a step later, which no metric here depends on).
     for name, value in metrics["fmpy"].items():
