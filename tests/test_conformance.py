@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pytest
 from fmi2_raw import DISCARD, ERROR, OK, Fmu, Instance, extract
+from fmu_state import CHECKSUM_BYTES, HEADER_BYTES, StateHeader, parse_header
 from source_builds import (
     GLIBC_LIMIT,
     MINGW_OBJDUMP,
@@ -403,17 +404,27 @@ def _deserialized(inst: Instance, data: bytes) -> tuple[int, c_void_p]:
 
 def test_a_damaged_serialised_state_is_refused(unpacked: dict[str, Path]) -> None:
     # A valid header (magic, GUID, size) with another body restored as garbage before
-    # (phase 1583667077, status OK). The bytes carry a checksum: a random body, and each
-    # single flipped byte anywhere, are refused with fmi2Error and a message; the intact
-    # bytes still restore the very state (the same outputs, bit for bit).
-    inst = Fmu(unpacked["CrashPulse"]).instantiate()
+    # (phase 1583667077, status OK). The bytes carry a checksum: a random body behind a
+    # header that is valid in every field, and each single flipped byte anywhere, are
+    # refused with fmi2Error and a message; the intact bytes still restore the very state
+    # (the same outputs, bit for bit).
+    fmu = Fmu(unpacked["CrashPulse"])
+    inst = fmu.instantiate()
     inst.initialize()
     for i in range(40):  # into the loading phase: x, v and F away from their starts
         assert inst.step(i * 1e-3, 1e-3) == OK
     saved = inst.get_real("x", "v", "F")
     data = _serialized(inst)
-    header = 8 + 40 + ctypes.sizeof(c_size_t)  # magic, GUID, the body's size
-    random_body = data[:header] + np.random.default_rng(7).bytes(len(data) - header)
+    header = parse_header(data, fmu.guid)  # the version-2 layout, each field checked
+    # The same header written afresh from its fields: the layout here is the FMU's.
+    rebuilt = bytes(StateHeader(header.magic, header.format, header.state, header.identity,
+                                header.model_size, header.time))
+    assert rebuilt == data[:HEADER_BYTES]
+    body = np.random.default_rng(7).bytes(header.model_size)
+    # Only the body is random and the checksum is the intact state's: the checksum alone
+    # can refuse it.
+    random_body = rebuilt + body + data[-CHECKSUM_BYTES:]
+    assert len(random_body) == len(data)
     damaged = [random_body] + [data[:k] + bytes([data[k] ^ 0x10]) + data[k + 1:]
                                for k in range(8, len(data))]  # any byte after the magic
     for bytes_ in damaged:

@@ -29,6 +29,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+from fmu_state import CHECKSUM_BYTES, HEADER_BYTES, StateHeader, parse_header
 from hostile import HOSTILE_CALLS, HOSTILE_START
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -387,9 +388,9 @@ def test_state_save_restore_and_serialisation(fmi3_dir: Path, tmp_path: Path) ->
 
 
 def test_a_damaged_serialised_state_is_refused(fmi3_dir: Path, tmp_path: Path) -> None:
-    # The bytes carry a checksum: a random body behind a valid header, and each single
-    # flipped byte after the magic, are refused with fmi3Error and a message; the intact
-    # bytes still restore the very state.
+    # The bytes carry a checksum: a random body behind a header valid in every field (the
+    # version-2 layout, 80 bytes), and each single flipped byte after the magic, are
+    # refused with fmi3Error and a message; the intact bytes still restore the very state.
     slave, refs, _ = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "a")
     slave.enterInitializationMode(startTime=0.0)
     slave.exitInitializationMode()
@@ -398,8 +399,17 @@ def test_a_damaged_serialised_state_is_refused(fmi3_dir: Path, tmp_path: Path) -
     out = [refs[n] for n in ("time", "x", "v", "F")]
     saved = slave.getFloat64(out)
     data = slave.serializeFMUState(slave.getFMUState())
-    header = 8 + 48 + 8  # the magic, the model's name and its size: a valid header
-    random_body = data[:header] + np.random.default_rng(7).bytes(len(data) - header)
+    token = ET.parse(tmp_path / "a" / "modelDescription.xml").getroot().get(
+        "instantiationToken", "")
+    header = parse_header(data, token)  # the version-2 layout, each field checked
+    # The same header written afresh from its fields, a random body, the intact state's
+    # checksum: only the checksum can refuse it.
+    rebuilt = bytes(StateHeader(header.magic, header.format, header.state, header.identity,
+                                header.model_size, header.time))
+    assert rebuilt == data[:HEADER_BYTES]
+    random_body = (rebuilt + np.random.default_rng(7).bytes(header.model_size)
+                   + data[-CHECKSUM_BYTES:])
+    assert len(random_body) == len(data)
     damaged = [random_body] + [data[:k] + bytes([data[k] ^ 0x10]) + data[k + 1:]
                                for k in range(8, len(data))]
     other, _, other_messages = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "b")
