@@ -19,6 +19,7 @@ BENCHMARKS = sorted(p.name for p in (ROOT / "benchmarks").glob("*.py") if p.name
 LAST = {
     "closed_form.py": "x numpy.sin",
     "fast_runs.py": "crashfmu system BeltedOccupantTwoWay.ssp --json:",
+    "five_thirty.py": "ratio:",
     "fmu_step.py": "pythonfmu build",
     "sweep.py": "crashfmu sweep, 1e8 cases, no --max-cases: refused",
     "system_step.py": "stiffer, no limiter",
