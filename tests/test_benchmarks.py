@@ -22,7 +22,7 @@ LAST = {
     "five_thirty.py": "ratio:",
     "fmu_step.py": "pythonfmu build",
     "sweep.py": "crashfmu sweep, 1e8 cases, no --max-cases: refused",
-    "system_step.py": "stiffer, no limiter",
+    "system_step.py": "stiffer (200 kN/m), no limiter",
 }
 
 
