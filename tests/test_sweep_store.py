@@ -334,6 +334,7 @@ def test_a_folder_of_only_the_studys_fmu_builds_is_crashfmus_own(
     built = tmp_path / "built"
     (built / "fmus-native").mkdir(parents=True)
     (built / "fmus-native" / "CrashPulse.fmu").write_bytes(b"PK")
+    (built / "fmus-native" / "BeltedOccupantTwoWay.ssp").write_bytes(b"PK")
     assert main(["sweep", str(path), "--workers", "1", "--out", str(built)]) == 0
     # A build folder that holds anything but .fmu files is no longer only crashfmu's.
     mixed = tmp_path / "mixed"

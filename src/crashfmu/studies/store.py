@@ -191,9 +191,10 @@ def check_out(out: Path) -> None:
             raise StudyError(f"{out / name}: is a symbolic link; crashfmu writes only inside "
                              f"--out (remove the link, or give another --out)")
     # The study's FMU folders alone are crashfmu's too (built before a run, as a benchmark
-    # does, or left by a run stopped while it built): they hold nothing but .fmu files.
+    # does, or left by a run stopped while it built): they hold nothing but what
+    # crashfmu build writes, .fmu and .ssp files.
     builds = {name for name in ("fmus", "fmus-native") if name in names
-              and _holds_only_fmus(out / name)}
+              and _holds_only_builds(out / name)}
     others = sorted(set(names) - {".lock"} - builds)
     if others and "study.json" not in names:
         shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
@@ -202,12 +203,13 @@ def check_out(out: Path) -> None:
                          f"of an earlier run of this study")
 
 
-def _holds_only_fmus(folder: Path) -> bool:
-    """True for a real folder (no link) whose entries are all regular .fmu files."""
+def _holds_only_builds(folder: Path) -> bool:
+    """True for a real folder (no link) whose entries are all regular .fmu or .ssp files."""
     if folder.is_symlink() or not folder.is_dir():
         return False
     with os.scandir(folder) as entries:
-        return all(entry.name.endswith(".fmu") and entry.is_file(follow_symlinks=False)
+        return all(entry.name.endswith((".fmu", ".ssp"))
+                   and entry.is_file(follow_symlinks=False)
                    for entry in entries)
 
 
