@@ -641,3 +641,57 @@ def test_archive_sizes_are_refused_exactly_beyond_the_limits(
     refusal = _refusal(lambda: read_fmu(bomb, "Sized.fmu"))
     assert (refusal is not None) == over, (pads, big, refusal)
     assert refusal is None or "zip bomb" in refusal
+
+
+# -- 10. symbolic links planted in the folder an archive is written to -------------------------
+
+def test_a_link_planted_at_the_part_file_is_not_written_through(tmp_path: Path) -> None:
+    from crashfmu.archive import write_archive
+
+    victim = tmp_path / "victim"
+    victim.write_text("untouched")
+    out = tmp_path / "out" / "fmus-native"
+    out.mkdir(parents=True)
+    (out / "CrashPulse.fmu.part").symlink_to(Path("../../victim"))
+    written = write_archive({"modelDescription.xml": b"<x/>"}, out / "CrashPulse.fmu")
+    assert victim.read_text() == "untouched"
+    assert not written.is_symlink()
+    assert not (out / "CrashPulse.fmu.part").exists()
+    with zipfile.ZipFile(written) as archive:
+        assert archive.read("modelDescription.xml") == b"<x/>"
+
+
+def test_a_link_planted_at_the_target_is_replaced_not_written_through(
+        tmp_path: Path) -> None:
+    from crashfmu.archive import write_archive
+
+    victim = tmp_path / "victim"
+    victim.write_text("untouched")
+    target = tmp_path / "CrashPulse.fmu"
+    target.symlink_to(victim)
+    write_archive({"modelDescription.xml": b"<x/>"}, target)
+    assert victim.read_text() == "untouched"
+    assert not target.is_symlink()
+    assert zipfile.is_zipfile(target)
+
+
+def test_a_linked_fmu_in_the_study_folder_is_built_again_not_read(
+        native_dir: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from crashfmu.project import ensure_fmus
+
+    # A copy of a fresh native build, all newer than the sources, with CrashPulse.fmu a
+    # link to a file elsewhere that is also newer: it must count as missing.
+    out = tmp_path / "out" / "fmus-native"
+    shutil.copytree(native_dir, out)
+    victim = tmp_path / "victim"
+    victim.write_bytes(native_dir.joinpath("CrashPulse.fmu").read_bytes())
+    (out / "CrashPulse.fmu").unlink()
+    (out / "CrashPulse.fmu").symlink_to(victim)
+    before = victim.read_bytes()
+    built = ensure_fmus(out, backend="c")
+    assert not built["CrashPulse"].is_symlink()
+    assert built["CrashPulse"].resolve().parent == out.resolve()
+    assert victim.read_bytes() == before
+

@@ -22,6 +22,7 @@ allowed.
 from __future__ import annotations
 
 import io
+import os
 import re
 import shutil
 import stat
@@ -63,15 +64,24 @@ _ALLOWED_NAME = ("a relative path inside the archive, of parts separated by '/',
 
 def write_archive(members: dict[str, bytes], target: Path) -> Path:
     """Write a zip archive (an FMU or an SSP) whose bytes depend only on its content: fixed
-    time stamps, binaries executable; written beside and moved into place."""
+    time stamps, binaries executable; written beside and moved into place.
+
+    The file written beside (``<name>.part``) is made new, never opened through a symbolic
+    link planted in its place (a stale one is removed first), and ``os.replace`` puts it
+    at ``target``, replacing a link there rather than writing through it: the folder may be
+    someone else's (a study's ``--out``), so nothing outside it is written.
+    """
     part = target.with_name(target.name + ".part")
-    with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+    part.unlink(missing_ok=True)  # a link or a file left behind: unlink never follows it
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+    with os.fdopen(os.open(part, flags, 0o644), "wb") as stream, \
+            zipfile.ZipFile(stream, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         for name, data in members.items():
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             archive.writestr(info, data)
-    part.replace(target)
+    os.replace(part, target)
     return target
 
 

@@ -82,7 +82,9 @@ def ensure_fmus(out_dir: str | Path, backend: str = "python") -> dict[str, Path]
     built = [name for name, e in MODELS.items() if backend == "python" or e.c_file]
     wanted = [out / f"{name}.fmu" for name in built] + [
         out / f"{load_system_source(source).name}.ssp" for source in system_sources()]
-    if any(not p.is_file() or p.stat().st_mtime < newest for p in wanted):
+    # A symbolic link in the folder counts as missing: the study would otherwise read its
+    # target (anywhere on disk) as its FMU. The rebuild replaces it (``write_archive``).
+    if any(p.is_symlink() or not p.is_file() or p.stat().st_mtime < newest for p in wanted):
         build_all(out, backend)
     return {p.stem if p.suffix == ".fmu" else p.name: p
             for p in sorted(out.glob("*.fmu")) + sorted(out.glob("*.ssp"))}
