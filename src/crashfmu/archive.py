@@ -56,7 +56,6 @@ RATIO_FLOOR_BYTES = 1024**2
 #: limit of common file systems.
 MAX_NAME_BYTES = 1024
 
-_DRIVE = re.compile(r"^[A-Za-z]:")
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _ALLOWED_NAME = ("a relative path inside the archive, of parts separated by '/', with no "
                  "'..', '.', empty part, backslash, colon or control character")
@@ -95,7 +94,7 @@ def _why_not_a_member_name(name: str) -> str | None:
         return "contains a backslash"
     if name.startswith("/"):
         return "is absolute"
-    if _DRIVE.match(name) or ":" in name:
+    if ":" in name:
         return "contains a colon (a drive letter or a URI scheme)"
     if len(name.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
         return f"is longer than {MAX_NAME_BYTES} bytes"
@@ -190,11 +189,13 @@ def check_archive(archive: zipfile.ZipFile, where: str) -> None:
 
 
 @contextmanager
-def open_archive(source: str | Path | bytes, where: str = "") -> Iterator[zipfile.ZipFile]:
+def open_archive(source: str | Path | bytes, where: str = "",
+                 what: str = "a zip archive") -> Iterator[zipfile.ZipFile]:
     """A zip archive (a path or its bytes) opened for reading, after ``check_archive``.
 
-    ``where`` names it in messages (by default the path). InputError when it is no zip,
-    cannot be read, or is refused by ``check_archive``.
+    ``where`` names it in messages (by default the path), ``what`` says what it should be
+    when it is no zip. InputError when it is no zip, cannot be read, or is refused by
+    ``check_archive``.
     """
     where = where or (str(source) if not isinstance(source, bytes) else "the archive")
     try:
@@ -206,7 +207,7 @@ def open_archive(source: str | Path | bytes, where: str = "") -> Iterator[zipfil
     except OSError as error:
         raise InputError(f"{where}: cannot be read ({error.strerror or error})") from None
     except (zipfile.BadZipFile, ValueError, EOFError) as error:
-        raise InputError(f"{where}: is not a zip archive ({error})") from None
+        raise InputError(f"{where}: is not {what} ({error})") from None
     with opened:
         check_archive(opened, where)
         yield opened

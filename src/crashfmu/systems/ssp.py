@@ -15,7 +15,6 @@ and the component whose energy the restraint metrics share out.
 from __future__ import annotations
 
 import tomllib
-import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
@@ -219,17 +218,13 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         else:
             if not path.is_file():
                 raise FileNotFoundError(path)
-            if not zipfile.is_zipfile(path):
-                raise zipfile.BadZipFile
-            with open_archive(path, str(path)) as archive:
+            with open_archive(path, str(path),
+                              "an SSP archive, a zip with a SystemStructure.ssd") as archive:
                 text = read_member(archive, "SystemStructure.ssd", str(path),
                                    "an SSP archive is a zip with a SystemStructure.ssd")
         root = ET.fromstring(text)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file or folder") from None
-    except zipfile.BadZipFile:
-        raise InputError(f"{path}: is not an SSP archive (a zip with a "
-                         f"SystemStructure.ssd)") from None
     except ET.ParseError as error:
         raise InputError(f"{path}: SystemStructure.ssd is not valid XML ({error})") from None
     system = root.find("ssd:System", _NS)
