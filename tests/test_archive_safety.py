@@ -495,7 +495,9 @@ HOSTILE = st.one_of(
     st.sampled_from(["../x", "../../x", "/abs/x", "a/../../b", "a/./b", "..\\x", "a\\b",
                      "C:x", "C:/x", "c:\\x", "x\x00y", "a//b", "./x", ".", "..", "",
                      "x\ny", "a/" * 300 + "b", "z" * 300, "resources/../../x",
-                     "resources/../../../../canary", "binaries/linux64/../../../x.so"]),
+                     "resources/../../../../canary", "binaries/linux64/../../../x.so",
+                     "resources/.. ", "resources/.../x", "resources/a.", "resources/a ",
+                     "resources/CON", "nul.txt", "binaries/lpt1.so", "Aux", "com¹"]),
     st.lists(st.sampled_from(["..", ".", "a", "resources", "binaries", "", "x.so",
                               "C:", "\\", "\x00"]), min_size=1, max_size=6).map("/".join),
     st.text(min_size=1, max_size=40))
@@ -506,6 +508,17 @@ def _leaves(name: str) -> bool:
     on POSIX or Windows, judged here apart from the code under test."""
     return (name.startswith("/") or "\\" in name or ":" in name
             or any(part == ".." for part in name.split("/")))
+
+
+def _other_file_on_windows(name: str) -> bool:
+    """Whether Windows would unpack a member of this name as another file than the one
+    named: it drops a trailing dot or space from each part (``.. `` is ``..``), and a device
+    name (in any case, with any extension) opens the device."""
+    devices = {"CON", "PRN", "AUX", "NUL", *(f"{k}{n}" for k in ("COM", "LPT")
+                                            for n in [*"123456789", "¹", "²", "³"])}
+    parts = name.removesuffix("/").split("/")
+    return any(p.endswith((".", " ")) or p.split(".")[0].rstrip(" ").upper() in devices
+               for p in parts)
 
 
 def _refusal(call: Callable[[], object]) -> str | None:
@@ -574,7 +587,7 @@ def test_hostile_member_names_never_reach_outside(native_crashpulse: Path, box: 
         probe.writestr(info, b"")
     with zipfile.ZipFile(work / "probe.zip") as probe:
         stored = probe.namelist()[0]  # what zipfile made of the name (it cuts at NUL)
-    must_refuse = link or _leaves(stored)
+    must_refuse = link or _leaves(stored) or _other_file_on_windows(stored)
     path = work / "Hostile.fmu"
     path.write_bytes(fmu)
     # (reader, where it may leave files, whether it must refuse)
@@ -591,7 +604,8 @@ def test_hostile_member_names_never_reach_outside(native_crashpulse: Path, box: 
         with system_fmus(ssp):
             pass
 
-    readers.append((read_system, lambda _: False, _leaves(stored)))
+    readers.append((read_system, lambda _: False,
+                    _leaves(stored) or _other_file_on_windows(stored)))
     for call, allowed, refuse in readers:
         before = _files_under(box)
         refusal = _refusal(call)
@@ -613,6 +627,7 @@ def test_member_names_that_leave_the_folder_are_always_refused(name: str) -> Non
         return
     path = safe_member_path(root, name)
     assert not _leaves(name), name
+    assert not _other_file_on_windows(name), name
     assert path.resolve().is_relative_to(root.resolve())
     assert check_member_name(name, "x") == name
 
@@ -695,3 +710,75 @@ def test_a_linked_fmu_in_the_study_folder_is_built_again_not_read(
     assert built["CrashPulse"].resolve().parent == out.resolve()
     assert victim.read_bytes() == before
 
+
+# -- 11. names that are one file on macOS or Windows -------------------------------------------
+
+@pytest.mark.parametrize(("first", "second"), [
+    ("modelDescription.xml", "ModelDescription.xml"),   # case, at the top
+    ("binaries/linux64/A.so", "binaries/linux64/a.so"),  # case, in a folder
+    ("resources/\u00e9", "resources/e\u0301"),           # NFC and NFD of one letter
+    ("resources/STRASSE", "resources/stra\u00dfe"),      # casefold, not only lower()
+    ("resources", "Resources/x"),                        # a file and a folder, by case
+    ("Resources/x", "resources"),                        # the same, the folder first
+])
+def test_names_that_are_one_file_on_macos_or_windows_are_refused(first: str,
+                                                                 second: str) -> None:
+    import io
+
+    from crashfmu.archive import open_archive
+
+    packed = io.BytesIO()
+    with zipfile.ZipFile(packed, "w") as archive:
+        archive.writestr(first, b"one")
+        archive.writestr(second, b"two")
+    with pytest.raises(InputError, match=r"twice|both a file and a folder") as refused, \
+            open_archive(packed.getvalue(), "Clash.fmu"):
+        pass
+    assert "\n" not in str(refused.value)
+
+
+@pytest.mark.parametrize("name", ["resources/a.", "resources/a ", "resources/.. ",
+                                  "resources/.../x", "resources/CON", "nul.txt",
+                                  "resources/Com1.dll", "binaries/LPT9", "aux.tar.gz"])
+def test_a_name_windows_reads_as_another_file_is_refused(name: str) -> None:
+    with pytest.raises(InputError, match=r"ending in '\.' or a space|Windows device name"):
+        check_member_name(name, "Odd.fmu")
+
+
+@pytest.mark.parametrize("name", ["resources/CONSOLE", "resources/a.b", "resources/.hidden",
+                                  "resources/com10", "resources/lpt"])
+def test_names_like_but_not_windows_device_names_are_kept(name: str) -> None:
+    # Each is an ordinary file on Windows too: refusing them would refuse real FMUs.
+    assert check_member_name(name, "Plain.fmu") == name
+
+
+@pytest.mark.parametrize("source", ["resources/%2E%2E/CrashPulse.fmu",
+                                    "resources/CrashPulse.fmu?x=1",
+                                    "resources/CrashPulse.fmu#frag"])
+def test_an_ssp_source_with_uri_escapes_query_or_fragment_is_refused(
+        native_crashpulse: Path, tmp_path: Path, source: str) -> None:
+    from xml.sax.saxutils import quoteattr
+
+    from crashfmu.systems.ssp import read_ssp
+
+    # The member exists under exactly that name, so only the URI reading can refuse it.
+    ssp = _one_component_ssp(quoteattr(source), zipfile.ZipInfo(source),
+                             native_crashpulse.read_bytes(), tmp_path / "uri.ssp")
+    with pytest.raises(InputError, match="'%', '\\?' or '#'"):
+        read_ssp(ssp)
+
+
+@pytest.mark.parametrize("kind", [stat.S_IFIFO, stat.S_IFCHR, stat.S_IFBLK, stat.S_IFSOCK])
+def test_a_special_file_member_is_refused(kind: int) -> None:
+    import io
+
+    from crashfmu.archive import open_archive
+
+    info = zipfile.ZipInfo("resources/device")
+    info.external_attr = (kind | 0o644) << 16
+    packed = io.BytesIO()
+    with zipfile.ZipFile(packed, "w") as archive:
+        archive.writestr(info, b"")
+    with pytest.raises(InputError, match="special file"), \
+            open_archive(packed.getvalue(), "Special.fmu"):
+        pass

@@ -8,7 +8,10 @@ An archive read here is someone else's file. Its member names, an SSP component'
 
 - a member name must be a relative POSIX path that stays inside the archive
   (``check_member_name``; ``safe_member_path`` is where it lands under a folder);
-- a member may not be a symbolic link, named twice, or both a file and a folder;
+- a member may be only a file or a folder (no symbolic link or other special file), may
+  not be named twice, nor be both a file and a folder, where names are compared as
+  macOS and Windows compare them (case and Unicode form ignored); no part of a name may
+  end in '.' or a space, or be a Windows device name (``CON``, ``nul.txt``, ...);
 - the archive may unpack to at most ``MAX_UNPACKED_BYTES`` in all and hold at most
   ``MAX_MEMBERS`` members, and a member over ``RATIO_FLOOR_BYTES`` may unpack to at most
   ``MAX_RATIO`` times its packed size (a zip bomb is refused before anything is unpacked);
@@ -26,6 +29,7 @@ import os
 import re
 import shutil
 import stat
+import unicodedata
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -57,8 +61,13 @@ RATIO_FLOOR_BYTES = 1024**2
 MAX_NAME_BYTES = 1024
 
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: Names Windows gives to devices, in any case and with any extension (``nul.txt`` is NUL).
+_DEVICE_NAMES = frozenset(["CON", "PRN", "AUX", "NUL",
+                           *(f"{kind}{n}" for kind in ("COM", "LPT") for n in "123456789¹²³")])
 _ALLOWED_NAME = ("a relative path inside the archive, of parts separated by '/', with no "
-                 "'..', '.', empty part, backslash, colon or control character")
+                 "'..', '.', empty part, backslash, colon or control character, no part "
+                 "ending in '.' or a space, and no Windows device name (CON, PRN, AUX, NUL, "
+                 "COM1-9, LPT1-9)")
 
 
 def write_archive(members: dict[str, bytes], target: Path) -> Path:
@@ -103,7 +112,19 @@ def _why_not_a_member_name(name: str) -> str | None:
         return "has an empty, '.' or '..' part"
     if any(len(part.encode("utf-8", "surrogatepass")) > 255 for part in parts):
         return "has a part longer than 255 bytes"
+    # Windows strips a trailing dot or space ('a.' is 'a', '.. ' is '..') and opens a
+    # device for a device name: the member checked would not be the file unpacked.
+    if any(part.endswith((".", " ")) for part in parts):
+        return "has a part ending in '.' or a space (Windows drops them)"
+    if any(part.split(".")[0].rstrip(" ").upper() in _DEVICE_NAMES for part in parts):
+        return "has a part that is a Windows device name"
     return None
+
+
+def _same_file_key(name: str) -> str:
+    """What ``name`` is to a file system that ignores case and Unicode form (macOS,
+    Windows): two members of one key unpack to one file there."""
+    return unicodedata.normalize("NFC", unicodedata.normalize("NFC", name).casefold())
 
 
 def _shown(name: str) -> str:
@@ -154,23 +175,35 @@ def check_archive(archive: zipfile.ZipFile, where: str) -> None:
     if len(infos) > MAX_MEMBERS:
         raise InputError(f"{where}: holds {len(infos)} members; at most {MAX_MEMBERS} are "
                          f"allowed")
-    files: set[str] = set()
-    folders: set[str] = set()
+    # Each by its ``_same_file_key``, with the name it was first given as.
+    files: dict[str, str] = {}
+    folders: dict[str, str] = {}
     total = 0
     for info in infos:
         name = check_member_name(info.filename, where)
-        if stat.S_ISLNK(info.external_attr >> 16):
+        kind = stat.S_IFMT(info.external_attr >> 16)
+        if stat.S_ISLNK(kind):
             raise InputError(f"{where}: the member {_shown(name)} is a symbolic link; an "
                              f"archive may hold only files and folders")
+        if kind not in (0, stat.S_IFREG, stat.S_IFDIR):
+            raise InputError(f"{where}: the member {_shown(name)} is a special file (of "
+                             f"mode {kind:#o}); an archive may hold only files and folders")
         if info.is_dir():
-            folders.add(name.removesuffix("/"))
+            folders.setdefault(_same_file_key(name.removesuffix("/")), name.removesuffix("/"))
             continue
-        if name in files:
-            raise InputError(f"{where}: the member {_shown(name)} is in the archive twice; "
-                             f"each name may be given once")
-        files.add(name)
+        key = _same_file_key(name)
+        if key in files:
+            first = files[key]
+            raise InputError(f"{where}: the member {_shown(name)} is in the archive twice"
+                             + ("" if first == name else
+                                f" (as {_shown(first)}: on macOS and Windows, names that "
+                                f"differ only in case or Unicode form are one file)")
+                             + "; each name may be given once")
+        files[key] = name
         parts = name.split("/")
-        folders.update("/".join(parts[:i]) for i in range(1, len(parts)))
+        for i in range(1, len(parts)):
+            folder = "/".join(parts[:i])
+            folders.setdefault(_same_file_key(folder), folder)
         total += info.file_size
         if total > MAX_UNPACKED_BYTES:
             raise InputError(f"{where}: unpacks to more than {MAX_UNPACKED_BYTES // 1024**2} "
@@ -182,10 +215,12 @@ def check_archive(archive: zipfile.ZipFile, where: str) -> None:
                              f"{info.file_size / max(info.compress_size, 1):.0f} times its "
                              f"packed size; at most {MAX_RATIO} times is allowed for a "
                              f"member over {RATIO_FLOOR_BYTES // 1024**2} MiB (a zip bomb?)")
-    both = sorted(files & folders)
+    both = sorted(files.keys() & folders.keys())
     if both:
-        raise InputError(f"{where}: {_shown(both[0])} is both a file and a folder in the "
-                         f"archive; a name may be one or the other")
+        raise InputError(f"{where}: {_shown(files[both[0]])} is both a file and a folder "
+                         f"({_shown(folders[both[0]])}) in the archive (names that differ "
+                         f"only in case or Unicode form are one on macOS and Windows); a "
+                         f"name may be one or the other")
 
 
 @contextmanager

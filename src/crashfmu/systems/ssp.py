@@ -243,6 +243,13 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                              f"needs a name of its own")
         source = check_member_name(comp.get("source", ""), str(path),
                                    f"source of component {name!r}")
+        # A source is a URI reference, which libcosim resolves itself: a '%' escape, a
+        # query or a fragment would make the member checked here another than the one
+        # it loads ('resources/%2E%2E/x.fmu').
+        if any(c in source for c in "%?#"):
+            raise InputError(f"{path}: the source of component {name!r} ({source!r}) "
+                             f"contains '%', '?' or '#'; it must be a plain relative path "
+                             f"inside the archive, without URI escapes, query or fragment")
         sources[name] = source
         components[name] = PurePosixPath(source).stem
         for p in comp.iterfind(".//ssv:Parameter", _NS):
