@@ -23,7 +23,7 @@ from records import write_nhtsa
 
 from crashfmu.pulse.fetch import FetchError, check_fetched_archive
 from crashfmu.pulse.readers import PulseFileError, read_pulse
-from crashfmu.pulse.zipped import archive_problems
+from crashfmu.pulse.zipped import check_test_archive
 
 
 class Place:
@@ -93,8 +93,9 @@ def test_an_absolute_or_climbing_member_name_is_not_read(place: Place) -> None:
     test either, so any reading at all would fail differently)."""
     for template in ("{EV5}", "../../outside/v99999/v99999.EV5"):
         archive = _zip(place.root / "abs.zip", [(place.name(template), b"not a test", False)])
-        with pytest.raises(PulseFileError, match=r"abs\.zip: not unpacked: member .* "
-                                                 r"(has an absolute name|names a '\.\.')"):
+        with pytest.raises(PulseFileError, match=r"abs\.zip: the member .* "
+                                                 r"(is absolute|has an empty, '\.' or "
+                                                 r"'\.\.' part)"):
             read_pulse(archive, channel="93")
         archive.unlink()
 
@@ -159,11 +160,12 @@ def test_a_zip_bomb_is_refused_before_it_is_expanded(place: Place) -> None:
                 member.write(bytes(1024 ** 2))
     assert bomb.stat().st_size < 1024 ** 2
     before = place.snapshot()
-    with pytest.raises(PulseFileError, match=r"bomb\.zip: not unpacked: member 'v99999\.093' "
-                                             r"expands 104,857,600 bytes from \d+,\d+ \(more "
-                                             r"than 100 times: a zip bomb\?\)"):
+    with pytest.raises(PulseFileError, match=r"bomb\.zip: the member 'v99999\.093' "
+                                             r"unpacks to \d+ times its packed size; at most "
+                                             r"100 times is allowed .* \(a zip bomb\?\)"):
         read_pulse(bomb)
-    with pytest.raises(FetchError, match=r"may not be unpacked: member 'v99999\.093' expands"):
+    with pytest.raises(FetchError, match=r"may not be unpacked: .*the member "
+                                         r"'v99999\.093' unpacks to \d+ times"):
         check_fetched_archive(bomb, 99999)
     assert place.snapshot() == before
     bomb.unlink()
@@ -175,8 +177,30 @@ def test_the_total_size_is_capped(place: Place) -> None:
     archive = _zip(place.root / "total.zip", [(f.name, f.read_bytes(), False)
                                               for f in sorted(place.test.iterdir())])
     with zipfile.ZipFile(archive) as z:
-        assert archive_problems(z) == []
-        problems = archive_problems(z, limit=10_000)
-    assert len(problems) == 1
-    assert problems[0].startswith("it unpacks to 0.1 MiB, more than the 0.00953674 MiB")
+        check_test_archive(z, "total.zip")  # within the 4 GiB of a read
+        with pytest.raises(PulseFileError, match=r"total\.zip: unpacks to more than "
+                                                 r"0\.00953674 MiB"):
+            check_test_archive(z, "total.zip", limit=10_000)
+    archive.unlink()
+
+
+@pytest.mark.parametrize(("extra", "why"), [
+    ("v99999\x01.093", "control character"),             # zipped let control characters by
+    ("x/" + "\u00e9" * 600 + ".txt", "longer than 1024 bytes"),  # 1204 bytes, 606 characters
+    ("V99999.ev5", "twice"),                             # one file on macOS and Windows
+    ("v99999/CON.txt", "Windows device name"),
+])
+def test_a_test_archive_is_held_to_the_fmu_archive_rules(place: Place, extra: str,
+                                                         why: str) -> None:
+    """The pulse reader and the fetch check refuse by crashfmu.archive's rules, the stricter
+    where the two copies differed: bytes, not characters, count; control characters, names
+    one on macOS or Windows, and Windows device names are refused."""
+    members = [(f.name, f.read_bytes(), False) for f in sorted(place.test.iterdir())]
+    archive = _zip(place.root / "strict.zip", [*members, (extra, b"x", False)])
+    before = place.snapshot()
+    with pytest.raises(PulseFileError, match=why):
+        read_pulse(archive, channel="93")
+    with pytest.raises(FetchError, match=why):
+        check_fetched_archive(archive, 99999)
+    assert place.snapshot() == before
     archive.unlink()

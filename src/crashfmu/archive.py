@@ -166,11 +166,14 @@ def check_model_identifier(identifier: str, where: str) -> str:
     return identifier
 
 
-def check_archive(archive: zipfile.ZipFile, where: str) -> None:
+def check_archive(archive: zipfile.ZipFile, where: str,
+                  max_unpacked_bytes: int = MAX_UNPACKED_BYTES) -> None:
     """Refuse an archive whose members cannot be trusted (see the module's notes): bad
-    names, symbolic links, names given twice or both a file and a folder, too many members,
-    too much unpacked, or a member packed far beyond what real content packs to.
-    Only the archive's directory is read: nothing is unpacked."""
+    names, symbolic links and other special files, names given twice or both a file and a
+    folder, too many members, more than ``max_unpacked_bytes`` unpacked [bytes] (an FMU's
+    or SSP's limit by default; a crash test's archive may be larger), or a member packed
+    far beyond what real content packs to. Only the archive's directory is read: nothing
+    is unpacked."""
     infos = archive.infolist()
     if len(infos) > MAX_MEMBERS:
         raise InputError(f"{where}: holds {len(infos)} members; at most {MAX_MEMBERS} are "
@@ -205,10 +208,10 @@ def check_archive(archive: zipfile.ZipFile, where: str) -> None:
             folder = "/".join(parts[:i])
             folders.setdefault(_same_file_key(folder), folder)
         total += info.file_size
-        if total > MAX_UNPACKED_BYTES:
-            raise InputError(f"{where}: unpacks to more than {MAX_UNPACKED_BYTES // 1024**2} "
-                             f"MiB; an FMU or SSP may unpack to at most "
-                             f"{MAX_UNPACKED_BYTES // 1024**2} MiB (a zip bomb?)")
+        if total > max_unpacked_bytes:
+            limit = f"{max_unpacked_bytes / 1024**2:g} MiB"
+            raise InputError(f"{where}: unpacks to more than {limit}; it may unpack to at "
+                             f"most {limit} (a zip bomb?)")
         if (info.file_size > RATIO_FLOOR_BYTES
                 and info.file_size > MAX_RATIO * max(info.compress_size, 1)):
             raise InputError(f"{where}: the member {_shown(name)} unpacks to "
@@ -263,9 +266,12 @@ def read_member(archive: zipfile.ZipFile, name: str, where: str, what: str = "")
 
 
 def extract_members(archive: zipfile.ZipFile, names: list[str], root: Path,
-                    where: str) -> None:
-    """Unpack some members of an archive opened by ``open_archive`` under ``root``, each
-    where ``safe_member_path`` puts it (nothing outside ``root``; no link followed)."""
+                    where: str) -> list[Path]:
+    """Unpack some members of an archive checked by ``check_archive`` under ``root``, each
+    where ``safe_member_path`` puts it (nothing outside ``root``; no link followed), and
+    return the paths of the files written. ``zipfile`` stops each member at its stated
+    size and checks its CRC as it is read."""
+    written = []
     for name in names:
         target = safe_member_path(root, name, where)
         info = archive.getinfo(name)
@@ -279,6 +285,8 @@ def extract_members(archive: zipfile.ZipFile, names: list[str], root: Path,
         except (zipfile.BadZipFile, EOFError, NotImplementedError) as error:
             raise InputError(f"{where}: its member {_shown(name)} cannot be unpacked "
                              f"({error})") from None
+        written.append(target)
+    return written
 
 
 def fmu_description(source: str | Path | bytes, where: str = "") -> ET.Element:

@@ -18,7 +18,7 @@ Only an archive crashfmu can use is kept. It is downloaded to a temporary file b
 place in the cache (``.vNNNNN.zip.<random>.part``), at most ``ARCHIVE_BYTES`` of it and
 within ``DEADLINE`` seconds in all (a server that sends a byte every few seconds never
 trips a timeout between reads), then checked (``check_fetched_archive``: a zip whose
-member names and sizes pass ``crashfmu.pulse.zipped.archive_problems``, every member's CRC
+member names and sizes pass ``crashfmu.pulse.zipped.check_test_archive``, every member's CRC
 right, the test's EV5 file and at least one channel file of the test in it), and only then
 moved into place. Whatever goes wrong, the temporary file is removed: nothing is cached
 that a later run would trip over.
@@ -135,21 +135,23 @@ def cache_folder() -> Path:
 def check_fetched_archive(path: Path, number: int, url: str = "") -> None:
     """Refuse a file that is not a usable archive of NHTSA test ``number``: not a zip (a
     server can answer 200 with an error page), members that may not be unpacked
-    (``zipped.archive_problems``), a member whose CRC does not match, or no EV5 file or no
+    (``zipped.check_test_archive``), a member whose CRC does not match, or no EV5 file or no
     channel file of the test. Raises FetchError saying which (and that ``url`` sent it);
     the caller removes the file.
     """
-    from .zipped import archive_problems
+    from .record import PulseFileError
+    from .zipped import check_test_archive
 
     size = path.stat().st_size
     ev5 = f"v{number:05d}.EV5"
     channel = re.compile(rf"v{number:05d}\.\d{{3}}", re.IGNORECASE)
     try:
         with zipfile.ZipFile(path) as archive:
-            problems = archive_problems(archive)
-            if problems:
+            try:
+                check_test_archive(archive, "the archive")
+            except PulseFileError as refused:
                 raise FetchError(f"NHTSA test {number}: the archive ({size} bytes) may not be "
-                                 f"unpacked: {problems[0]}; nothing was kept")
+                                 f"unpacked: {refused}; nothing was kept") from None
             bad = archive.testzip()  # reads every member, checking its CRC
             names = [PurePosixPath(n).name for n in archive.namelist()]
     except zipfile.BadZipFile as error:
