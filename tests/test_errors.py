@@ -37,3 +37,33 @@ def test_a_refusal_of_the_run_loop_is_an_fmu_refusal_with_its_rows() -> None:
 
 def test_a_study_that_could_not_run_is_in_the_family() -> None:
     assert issubclass(StudyRunError, CrashfmuError)
+
+
+def test_no_refusal_of_the_library_is_a_bare_value_error() -> None:
+    # The CLI prints only crashfmu's refusals as one line (a bare ValueError from a bug must
+    # keep its traceback), so every refusal in src/crashfmu raises InputError or a subclass.
+    import ast
+    from pathlib import Path
+
+    src = Path(__file__).parents[1] / "src" / "crashfmu"
+    bare = []
+    for path in sorted(src.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Raise) and node.exc is not None:
+                called = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
+                if isinstance(called, ast.Name) and called.id == "ValueError":
+                    bare.append(f"{path.relative_to(src)}:{node.lineno}")
+    assert bare == []
+
+
+def test_the_command_line_turns_only_crashfmus_input_errors_into_exit_2() -> None:
+    # A refusal through the real command: one line, exit 2, and an InputError underneath.
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "invert", "--mass=-5kg"],
+                          capture_output=True, text=True, check=False)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1
+    assert "mass" in done.stderr
+    assert "Traceback" not in done.stderr

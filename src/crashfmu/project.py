@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .errors import InputError
 from .fmu.build import build_fmu
 from .registry import MODELS, sources_root, system_sources
 from .systems.container import build_container
@@ -35,11 +36,11 @@ def build_all(out_dir: str | Path, backend: str = "python",
     instead (native only; no systems, as SSP 1.0 covers FMI 1.0 and 2.0 only).
     """
     if fmi_version not in FMI_VERSIONS:
-        raise ValueError(f"FMI version {fmi_version!r} is not known; use one of "
+        raise InputError(f"FMI version {fmi_version!r} is not known; use one of "
                          f"{', '.join(map(str, FMI_VERSIONS))}")
     if fmi_version == 3:
         if backend != "c":
-            raise ValueError(f"backend {backend!r} does not build FMI 3.0: the FMI 3.0 "
+            raise InputError(f"backend {backend!r} does not build FMI 3.0: the FMI 3.0 "
                              f"builds are native C ones (--backend c)")
         from .fmu.native3 import build_native3
 
@@ -56,7 +57,7 @@ def build_all(out_dir: str | Path, backend: str = "python",
     elif backend == "python":
         fmus = {name: build_fmu(name, out_dir) for name in MODELS}
     else:
-        raise ValueError(f"backend {backend!r} is not known; use one of {', '.join(BACKENDS)}")
+        raise InputError(f"backend {backend!r} is not known; use one of {', '.join(BACKENDS)}")
     systems = []
     for source in system_sources():
         system = load_system_source(source)

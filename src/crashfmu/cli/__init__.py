@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from ..errors import CrashfmuError, InputError
 from ..model import __version__
 from ..units import is_unit
 from . import crash, fetch, pulse, sweep, system
@@ -107,14 +108,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"crashfmu {args.command}: interrupted; what was finished is kept "
               f"(a sweep resumes when run again with the same --out)", file=sys.stderr)
         return 130
-    except (ValueError, FileNotFoundError) as error:
+    except (InputError, FileNotFoundError) as error:
+        # Only crashfmu's own refusals of input: any other ValueError is a bug and keeps its
+        # traceback, rather than looking like bad input.
         print(f"crashfmu {args.command}: {error}", file=sys.stderr)
         return 2
     except OSError as error:  # a file or folder the user named that cannot be used
         where = f" {error.filename}" if error.filename else ""
         print(f"crashfmu {args.command}:{where} {error.strerror or error}", file=sys.stderr)
         return 2
-    except RuntimeError as error:  # a build or an integration that could not finish
+    except (CrashfmuError, RuntimeError) as error:  # refused by an FMU, or could not finish
         print(f"crashfmu {args.command}: {error}", file=sys.stderr)
         return 1
     except Exception as error:

@@ -146,7 +146,7 @@ class Calculated:
         for node in ast.walk(tree):
             if not isinstance(node, _FORMULA_NODES) or (
                     isinstance(node, ast.Constant) and not isinstance(node.value, float)):
-                raise ValueError(f"calculated parameter {self.name}: {self.formula!r} may use "
+                raise InputError(f"calculated parameter {self.name}: {self.formula!r} may use "
                                  f"names, float numbers (2.0, not 2), + - * / and brackets "
                                  f"only, so that it reads the same in Python and in C")
         object.__setattr__(self, "code", compile(tree, f"<{self.name}>", "eval"))
@@ -191,22 +191,22 @@ class ModelSpec:
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
-            raise ValueError(f"{self.name}: role {self.role!r} is not one of "
+            raise InputError(f"{self.name}: role {self.role!r} is not one of "
                              f"{', '.join(repr(r) for r in ROLES)}")
         seen: set[str] = set()
         for table in self.tables():
             for name in table:
                 if name in seen:
-                    raise ValueError(f"{self.name}: the variable {name} is declared twice")
+                    raise InputError(f"{self.name}: the variable {name} is declared twice")
                 seen.add(name)
         for output, inputs in self.feedthrough.items():
             if output not in self.outputs or not set(inputs) <= set(self.inputs):
-                raise ValueError(f"{self.name}: feedthrough {output} <- {inputs} names an "
+                raise InputError(f"{self.name}: feedthrough {output} <- {inputs} names an "
                                  f"output or input it does not have")
         known = set(self.parameters) | set(self.calculated) | {"pi"}
         for c in self.calculated.values():
             if not c.names <= known:
-                raise ValueError(f"{self.name}: {c.name} = {c.formula} uses "
+                raise InputError(f"{self.name}: {c.name} = {c.formula} uses "
                                  f"{sorted(c.names - known)}, which the model does not have")
         self.evaluation_order()  # refuses a formula that depends on itself
 
@@ -235,7 +235,7 @@ class ModelSpec:
             if name in order or name not in self.calculated:
                 return
             if name in path:
-                raise ValueError(f"{self.name}: the formulas of {' -> '.join(path)} -> "
+                raise InputError(f"{self.name}: the formulas of {' -> '.join(path)} -> "
                                  f"{name} depend on themselves")
             for used in sorted(self.calculated[name].names):
                 visit(used, (*path, name))

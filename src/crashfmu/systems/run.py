@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
 from .follows import RULES, rule_value
@@ -75,7 +76,7 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
     ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
     """
     if engine is not None and engine not in ENGINES:
-        raise ValueError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
+        raise InputError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
     if scheme is not None:
         check_scheme(scheme)
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
@@ -96,7 +97,7 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
         if engine in (None, "native"):
             engine = _native_or(engine, fmus)
         if engine == "libcosim" and scheme not in (None, "jacobi"):
-            raise ValueError("libcosim exchanges values once per step (jacobi); the resolved "
+            raise InputError("libcosim exchanges values once per step (jacobi); the resolved "
                              "scheme needs --engine fmpy (or native, for native builds)")
         scheme = scheme or default_scheme(engine)
         if engine == "libcosim":
@@ -120,7 +121,7 @@ def _native_or(engine: str | None, fmus: Fmus) -> str:
     if problem is None:
         return "native"
     if engine == "native":
-        raise ValueError(f"engine native: {problem}")
+        raise InputError(f"engine native: {problem}")
     return "libcosim"
 
 
@@ -221,10 +222,10 @@ def check_overrides(system: SystemDefinition, overrides: dict[str, float]) -> No
     for key, value in overrides.items():
         component, _, param = key.partition(".")
         if component not in tables:
-            raise ValueError(f"{key} is not a parameter of {system.name}: it has no "
+            raise InputError(f"{key} is not a parameter of {system.name}: it has no "
                              f"component {component}{close_match(component, tables)}")
         if param not in tables[component]:
-            raise ValueError(f"{key} is not a parameter of {system.name}"
+            raise InputError(f"{key} is not a parameter of {system.name}"
                              f"{close_match(key, _keys(tables))}")
         check_parameter(param, value, tables[component])
 

@@ -67,7 +67,7 @@ class SystemDefinition:
         for key in values:
             component, _, param = key.partition(".")
             if component not in self.components or not param:
-                raise ValueError(f"{key!r} is not a parameter of this system: write "
+                raise InputError(f"{key!r} is not a parameter of this system: write "
                                  f"COMPONENT.PARAMETER with a component of "
                                  f"{', '.join(self.components)}")
         return replace(self, parameters={**self.parameters, **values})
@@ -81,7 +81,7 @@ class SystemDefinition:
 def _dotted(text: str, where: str) -> tuple[str, str]:
     component, dot, variable = str(text).partition(".")
     if not (dot and component and variable):
-        raise ValueError(f"{where} = {text!r}: write COMPONENT.VARIABLE, e.g. vehicle.x")
+        raise InputError(f"{where} = {text!r}: write COMPONENT.VARIABLE, e.g. vehicle.x")
     return component, variable
 
 
@@ -110,7 +110,7 @@ def load_system_source(path: str | Path) -> SystemDefinition:
             follows={str(k): str(v) for k, v in data.get("follows", {}).items()},
             occupant=str(data.get("metrics", {}).get("occupant", "")))
     except (KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as error:
-        raise ValueError(f"{path}: {error}") from None
+        raise InputError(f"{path}: {error}") from None
     used = [c for link in system.connections for c, _ in link]
     used += [c for c, _ in system.record.values()]
     used += [key.partition(".")[0] for key in (*system.parameters, *system.follows,
@@ -119,7 +119,7 @@ def load_system_source(path: str | Path) -> SystemDefinition:
     used += [system.occupant] if system.occupant else []
     unknown = sorted(set(used) - set(system.components))
     if unknown:
-        raise ValueError(f"{path}: {', '.join(unknown)} is not a component of {system.name} "
+        raise InputError(f"{path}: {', '.join(unknown)} is not a component of {system.name} "
                          f"(its components: {', '.join(system.components)})")
     # A parameter that follows a rule is bound to the rule's value for the bound vehicle,
     # so that an engine that reads the .ssp alone runs what crashfmu runs.
