@@ -8,7 +8,7 @@ compiled, for linux64 and, with mingw-w64, win64), and "cached", with the cache 
 before it filled (sources unchanged: nothing compiled). Goal (issue 28 §2): the native
 build takes at most the pythonfmu build's time (ratio <= 1).
 
-    .venv/bin/python benchmarks/build_time.py [--rounds 5]
+    .venv/bin/python benchmarks/build_time.py [--rounds 5] [--smoke]
 """
 
 from __future__ import annotations
@@ -59,7 +59,11 @@ def measure(rounds: int, cache: Path) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="rounds (default 5)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="one round: checks that it runs; figures mean nothing")
     args = parser.parse_args(argv)
+    if args.smoke:
+        args.rounds = 1
     with tempfile.TemporaryDirectory(prefix="crashfmu_bench_cache_") as tmp:
         cache = Path(tmp)
         build_seconds("c", cache)  # the C run loop, compiled once per version of its source
