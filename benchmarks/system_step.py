@@ -31,7 +31,7 @@ from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.project import build_all
 from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
-from crashfmu.systems.monolithic import integrate_system
+from crashfmu.verify.monolithic import integrate_system
 
 STEP, STOP = 1e-4, 0.15
 OUTPUTS = {"CrashPulse": ["x", "v", "a", "crush", "F"], "Occupant": ["x", "v", "a"],

@@ -6,7 +6,7 @@ fixed communication steps, with and without early return. Without it, a master l
 a separation or re-contact at the first communication point after it (up to one step
 late) and sees the state there; with it, fmi3DoStep stops at the event and the master has
 the time and the state of the event itself. Both are held against the exact solution
-with gravity (``crashfmu.drop_weight.exact_drop_weight``).
+with gravity (``crashfmu.paper.drop_weight.exact_drop_weight``).
 
 Run: ``python examples/fmi3_early_return.py [OUT_DIR]`` (writes the FMU, a table and a
 figure; docs/fmu.md shows both).
@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from crashfmu import CrashParameters
-from crashfmu.drop_weight import exact_drop_weight
 from crashfmu.fmu import simulate_crashpulse
 from crashfmu.fmu.native3 import build_native3
+from crashfmu.paper.drop_weight import exact_drop_weight
 
 DROP = CrashParameters(mass=20.0, speed=2.0, x_max=0.05, e=0.4, g=9.81)
 STEPS = (0.7e-3, 3e-3, 7e-3)  # communication steps [s], none a divisor of the events

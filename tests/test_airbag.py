@@ -25,9 +25,9 @@ from crashfmu.model.airbag import AirbagModel, AirbagParameters
 from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
-from crashfmu.systems.monolithic import integrate_system
 from crashfmu.systems.run import with_overrides
 from crashfmu.systems.ssp import read_ssp
+from crashfmu.verify.monolithic import integrate_system
 
 SYSTEMS = {"one-way": ("BeltAirbagOccupantOneWay", False),
            "two-way": ("BeltAirbagOccupantTwoWay", True)}

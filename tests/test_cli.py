@@ -112,7 +112,7 @@ def test_measured_trace_is_labelled_with_its_filter() -> None:
 # -- round-off printed as bounds (issue 27: the same output on every machine) ----------------
 
 def test_an_agreement_at_round_off_prints_as_a_bound() -> None:
-    from crashfmu.comparison import ROUND_OFF, as_bound
+    from crashfmu.verify.comparison import ROUND_OFF, as_bound
 
     # The two figures one fresh clone and another printed for the same pair and signal
     # (6.6e-30 and 4.3e-29; 7.9e-15 and 1.3e-14) print alike; a real difference keeps its

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from crashfmu.cli import main
-from crashfmu.closed_form import Inversion
+from crashfmu.paper.closed_form import Inversion
 from crashfmu.units import FASTEST_STANDARD_TEST, KMH, PLAUSIBLE_BARE
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -302,8 +302,8 @@ def test_a_comparison_past_the_limit_is_refused_with_its_size(
 
 
 def test_the_progress_callback_follows_the_fmus_time(crashpulse: Path) -> None:
-    from crashfmu.harness import run_comparison
     from crashfmu.model.parameters import CrashParameters
+    from crashfmu.verify.harness import run_comparison
 
     seen: list[float] = []
     comparison = run_comparison(crashpulse, CrashParameters(), step=1e-4, progress=seen.append)

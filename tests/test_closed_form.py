@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crashfmu import CrashParameters, Inversion
-from crashfmu.reference import integrate, linear_phase_response
+from crashfmu.verify.reference import integrate, linear_phase_response
 
 KMH = 1 / 3.6
 VEHICLE = {"mass": 1500.0, "speed": 50 * KMH, "x_max": 0.636, "rebound_speed": 2.18}

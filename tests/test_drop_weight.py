@@ -11,7 +11,7 @@ from crashfmu import (
     exact_drop_weight,
     paper_drop_weight,
 )
-from crashfmu.reference import integrate
+from crashfmu.verify.reference import integrate
 
 G = 9.81
 BUMPER = CrashParameters.from_rebound(1500.0, 1.11, 11.6e-3, 0.387, g=G)

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from crashfmu import CrashParameters, CrashPulseModel, Inversion
 from crashfmu.model.dynamics import FREE, LOADING, UNLOADING
-from crashfmu.reference import integrate
+from crashfmu.verify.reference import integrate
 
 
 def run(params: CrashParameters, h: float, t_stop: float, f_ext: float = 0.0

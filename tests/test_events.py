@@ -25,7 +25,7 @@ from crashfmu import CrashParameters, CrashPulseModel, Inversion
 from crashfmu.fmu import simulate_crashpulse
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.model.dynamics import FREE, LOADING, UNLOADING, _angle_to_crossing
-from crashfmu.reference import integrate
+from crashfmu.verify.reference import integrate
 
 VEHICLE = CrashParameters()  # the FMU's defaults: the paper's vehicle
 OUT = ("x", "v", "a", "crush", "F", "phase")

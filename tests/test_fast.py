@@ -364,7 +364,7 @@ def _plain_clip(t: np.ndarray, y: np.ndarray, duration: float = 0.003) -> float:
 
 
 def test_the_fast_clip_is_the_plain_bisection_to_the_bit() -> None:
-    from crashfmu.closed_form import Inversion
+    from crashfmu.paper.closed_form import Inversion
     from crashfmu.pulse.metrics import clip_3ms
 
     # Noise, integer plateaus and ties, held values, smooth pulses: a faster sum that

@@ -46,10 +46,10 @@ from source_builds import (
 )
 
 from crashfmu import CrashParameters, Inversion
-from crashfmu.drop_weight import exact_drop_weight
 from crashfmu.fmu import simulate_crashpulse
 from crashfmu.fmu.native import find_compiler
 from crashfmu.fmu.native3 import cross_compilers, fmi3_headers
+from crashfmu.paper.drop_weight import exact_drop_weight
 from crashfmu.project import build_all
 from crashfmu.registry import MODELS
 

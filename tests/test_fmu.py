@@ -28,7 +28,7 @@ from crashfmu.fmu import simulate_crashpulse
 from crashfmu.fmu.build import build_fmu
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.model.parameters import CALCULATED, INPUTS, PARAMETERS
-from crashfmu.reference import integrate
+from crashfmu.verify.reference import integrate
 
 VEHICLE = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
 OUT = ("x", "v", "a", "crush", "F", "phase")

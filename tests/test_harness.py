@@ -16,7 +16,7 @@ import pytest
 
 from crashfmu import CrashParameters
 from crashfmu.demo import run_demo
-from crashfmu.harness import CLOSED, FMU, compare_series, run_comparison
+from crashfmu.verify.harness import CLOSED, FMU, compare_series, run_comparison
 
 VEHICLE = CrashParameters.from_rebound(1500.0, 50 / 3.6, 0.636, 2.18)
 
@@ -183,7 +183,7 @@ def test_compare_echoes_the_case_as_written_and_names_computations_one_way(
 
 
 def test_drop_weight_figure_says_why_the_closed_form_ends(crashpulse: Path) -> None:
-    from crashfmu.harness import figure_notes
+    from crashfmu.verify.harness import figure_notes
 
     drop = CrashParameters.from_rebound(1500.0, 1.11, 11.6e-3, 0.387, g=9.81)
     ends, note = figure_notes(run_comparison(crashpulse, drop, step=1e-4, stop_time=0.12))

@@ -19,7 +19,7 @@ from crashfmu import (
     r_squared,
     reconstruct_impact,
 )
-from crashfmu.restitution import PAPER_FIT_RANGE_KMH
+from crashfmu.paper.restitution import PAPER_FIT_RANGE_KMH
 
 
 def test_paper_fit_at_50_kmh_is_16_9_percent() -> None:

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from crashfmu import registry
-from crashfmu.closed_form import Inversion
 from crashfmu.errors import InputError
+from crashfmu.paper.closed_form import Inversion
 from crashfmu.registry import MODELS, ModelEntry, load_physics, register
 
 SRC = Path(__file__).parents[1] / "src" / "crashfmu"
@@ -26,15 +26,18 @@ SRC = Path(__file__).parents[1] / "src" / "crashfmu"
 #: below it, never one above (the root package is the public facade of layer 2).
 LAYERS = [
     {"model"},
-    {"units", "comparison", "archive", "errors"},
-    {"registry", "closed_form", "restitution", "reference", "drop_test", "drop_weight",
-     "pulse", "figures", "(root)"},
+    {"units", "verify", "verify.comparison", "archive", "errors"},
+    {"registry", "paper", "verify.reference", "pulse", "figures", "(root)"},
     {"fmu"},
-    {"systems", "harness"},
+    {"systems", "verify.harness", "verify.monolithic"},
     {"project"},
     {"studies", "demo"},
     {"cli"},
 ]
+#: The flat modules of the package's top: what is neither physics, nor the paper, nor a
+#: check, nor a layer's package. Anything else belongs in a folder that says what it is.
+TOP_LEVEL_MODULES = {"__init__", "archive", "demo", "errors", "figures", "project",
+                     "registry", "units"}
 
 
 def _import_graph() -> dict[str, set[str]]:
@@ -61,9 +64,16 @@ def _import_graph() -> dict[str, set[str]]:
 
 
 def _layer(module: str) -> int:
+    # A package's modules share its layer, but for those named on their own
+    # ("verify.harness"): verify holds checks from the bottom (comparison) to the top.
     parts = module.split(".")
     top = parts[1] if len(parts) > 1 else "(root)"
-    return next(i for i, layer in enumerate(LAYERS) if top in layer)
+    candidates = [".".join(parts[1:3]), top] if len(parts) > 2 else [top]
+    for name in candidates:
+        for i, layer in enumerate(LAYERS):
+            if name in layer:
+                return i
+    raise AssertionError(f"{module} has no layer in LAYERS")
 
 
 def test_every_module_has_a_layer_and_imports_none_above_it() -> None:
@@ -110,8 +120,20 @@ def test_the_import_graph_has_no_cycle() -> None:
 
 def test_the_layer_check_would_see_an_upward_import() -> None:
     # The check itself can fail: the closed form importing the CLI would be upward.
-    assert _layer("crashfmu.cli.crash") > _layer("crashfmu.closed_form")
+    assert _layer("crashfmu.cli.crash") > _layer("crashfmu.paper.closed_form")
     assert _layer("crashfmu.model.belt") == 0
+    # ... and a module of verify is placed on its own: the comparison below the pulse
+    # readers, the harness above the FMU builds.
+    assert _layer("crashfmu.verify.comparison") < _layer("crashfmu.pulse.inversion")
+    assert _layer("crashfmu.verify.harness") > _layer("crashfmu.fmu.build")
+
+
+def test_the_top_of_the_package_holds_only_its_shared_modules() -> None:
+    # The folders show the architecture (issue 28 §7): the paper's computations in paper/,
+    # the checks in verify/, no new flat module beside them.
+    flat = {p.stem for p in SRC.glob("*.py")}
+    assert flat == TOP_LEVEL_MODULES
+    assert {"paper", "verify"} <= {p.name for p in SRC.iterdir() if p.is_dir()}
 
 
 #: The longest a module of src/crashfmu may be [lines]. A module of one concern fits in it;
@@ -161,8 +183,8 @@ def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
     # drivers of CrashPulse and the monolithic reference name one. A study's output and
     # figures read the names people read off the spec (``Parameter.label``), so no table
     # keyed by model name is kept outside the model's module.
-    allowed = {"registry.py", "model", "cli", "fmu/simulate.py", "harness.py", "demo.py",
-               "systems/monolithic.py", "studies/study.py", "studies/study_file.py",
+    allowed = {"registry.py", "model", "cli", "fmu/simulate.py", "verify/harness.py",
+               "demo.py", "verify/monolithic.py", "studies/study.py", "studies/study_file.py",
                "studies/runner.py", "studies/evaluate.py"}
     found = []
     for path in SRC.rglob("*.py"):
@@ -217,9 +239,9 @@ def test_a_system_that_names_no_occupant_finds_it_by_its_model_s_role() -> None:
     from crashfmu.model.belt import BeltParameters
     from crashfmu.model.occupant import OccupantParameters
     from crashfmu.model.parameters import CrashParameters
-    from crashfmu.systems.monolithic import integrate_system
     from crashfmu.systems.run import metrics_of
     from crashfmu.systems.ssp import load_system_source
+    from crashfmu.verify.monolithic import integrate_system
 
     named = load_system_source(registry.sources_root("system_models") / "systems"
                                / "BeltedOccupantTwoWay.toml")

@@ -31,7 +31,7 @@ from nhtsa_10146 import (
     zip_of_the_folder,
 )
 
-from crashfmu.closed_form import G_STANDARD
+from crashfmu.paper.closed_form import G_STANDARD
 from crashfmu.pulse.filters import cfc_filter
 from crashfmu.pulse.metrics import Kinematics, from_time_zero, pulse_metrics
 from crashfmu.pulse.readers import EV5_FIELDS, PulseFileError, read_pulse

@@ -6,7 +6,7 @@ The limiter's law: with ``s = d - L`` the webbing pulls with ``k s + c (d' - pay
 limiter is rigid while ``k s + c d' <= load_limit`` and otherwise yields at ``payout' = d' -
 (load_limit - k s) / c``, holding the limit. Its expected values here are solved by hand
 from that ODE; the coupled runs are held against the monolithic solve_ivp model
-(``crashfmu.systems.monolithic``), which shares no code with the FMUs.
+(``crashfmu.verify.monolithic``), which shares no code with the FMUs.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
 from crashfmu.systems.metrics import system_metrics
-from crashfmu.systems.monolithic import integrate_system
 from crashfmu.systems.run import run_system, with_overrides
 from crashfmu.systems.ssp import read_ssp
+from crashfmu.verify.monolithic import integrate_system
 
 SYSTEM = "BeltAirbagOccupantTwoWay"
 #: A 10 kN limiter (the issue's case) and vents that the bag never reaches, so that no

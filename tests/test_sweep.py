@@ -215,7 +215,7 @@ def test_closed_form_study_with_derived_parameters(tmp_path: Path) -> None:
     # The shipped example: x_max from a fixed stiffness, e from the paper's fit; checked
     # against the closed form evaluated here case by case.
     from crashfmu import Inversion
-    from crashfmu.restitution import paper_restitution
+    from crashfmu.paper.restitution import paper_restitution
 
     study = load_study(ROOT / "studies" / "restitution_over_speed.toml")
     result = run_study(study, tmp_path / "out", workers=1)

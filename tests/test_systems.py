@@ -24,8 +24,8 @@ from crashfmu.fmu.host import FmuInstance
 from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
-from crashfmu.systems.monolithic import integrate_system
 from crashfmu.systems.ssp import read_ssp
+from crashfmu.verify.monolithic import integrate_system
 
 SYSTEMS = {"one-way": ("BeltedOccupantOneWay", False), "two-way": ("BeltedOccupantTwoWay", True)}
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from crashfmu import Inversion
-from crashfmu.closed_form import G_STANDARD
+from crashfmu.paper.closed_form import G_STANDARD
 from crashfmu.pulse.filters import cfc_filter
 from crashfmu.pulse.writers import MmeChannel, write_iso_mme
 

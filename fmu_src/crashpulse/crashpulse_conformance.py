@@ -2,7 +2,7 @@
 the paper's closed form (run: python crashpulse_conformance.py, with crashfmu installed).
 
 The default vehicle (1500 kg at 13.89 m/s into a barrier, x_max 0.636 m, e 0.157) with no
-external force: loading, unloading and separation as ``crashfmu.closed_form.Inversion``
+external force: loading, unloading and separation as ``crashfmu.paper.closed_form.Inversion``
 writes them in closed form (harmonic arcs), which the FMU does not use: it steps its own
 equations.
 """
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from crashfmu.closed_form import Inversion
 from crashfmu.model.parameters import PARAMETERS
+from crashfmu.paper.closed_form import Inversion
 
 HERE = Path(__file__).parent
 STEP, STOP = 1e-4, 0.12  # [s]
@@ -30,7 +30,8 @@ def main(out_dir: Path = HERE) -> None:
     h = vehicle.history(times)
     scale = float(vehicle.peak_force)
     with (out_dir / "CrashPulse_out.csv").open("w") as out:
-        out.write("# Closed form: crashfmu.closed_form.Inversion (crashpulse_conformance.py)\n"
+        out.write("# Closed form: crashfmu.paper.closed_form.Inversion "
+                  "(crashpulse_conformance.py)\n"
                   "# tolerance x 1e-9 m: the contract, 1e-9 of x_max (exact stepping "
                   "leaves rounding)\n"
                   "# tolerance crush 1e-9 m: as x\n"

@@ -12,32 +12,35 @@ from .model import __version__
 # Where each public name lives. They are imported on first use (PEP 562), so that
 # ``crashfmu --version`` and the command line's start do not pay for numpy and scipy.
 _WHERE = {
-    "G_STANDARD": "closed_form", "History": "closed_form", "Inversion": "closed_form",
-    "agreement": "comparison", "max_abs_error": "comparison", "max_rel_error": "comparison",
-    "nrmse": "comparison", "r_squared": "comparison",
-    "drop_energy": "drop_test", "drop_height": "drop_test", "drop_speed": "drop_test",
-    "equal_energy_height": "drop_test", "reconstruct_impact": "drop_test",
-    "compare_gravity_solutions": "drop_weight", "exact_drop_weight": "drop_weight",
-    "paper_drop_weight": "drop_weight",
+    "G_STANDARD": "paper.closed_form", "History": "paper.closed_form",
+    "Inversion": "paper.closed_form",
+    "agreement": "verify.comparison", "max_abs_error": "verify.comparison",
+    "max_rel_error": "verify.comparison", "nrmse": "verify.comparison",
+    "r_squared": "verify.comparison",
+    "drop_energy": "paper.drop_test", "drop_height": "paper.drop_test",
+    "drop_speed": "paper.drop_test", "equal_energy_height": "paper.drop_test",
+    "reconstruct_impact": "paper.drop_test",
+    "compare_gravity_solutions": "paper.drop_weight", "exact_drop_weight": "paper.drop_weight",
+    "paper_drop_weight": "paper.drop_weight",
     "CrashPulseModel": "model.dynamics",
     "PARAMETERS": "model.parameters", "CrashParameters": "model.parameters",
-    "fit_restitution": "restitution", "paper_restitution": "restitution",
+    "fit_restitution": "paper.restitution", "paper_restitution": "paper.restitution",
 }
 
 if TYPE_CHECKING:
-    from .closed_form import G_STANDARD, History, Inversion
-    from .comparison import agreement, max_abs_error, max_rel_error, nrmse, r_squared
-    from .drop_test import (
+    from .model.dynamics import CrashPulseModel
+    from .model.parameters import PARAMETERS, CrashParameters
+    from .paper.closed_form import G_STANDARD, History, Inversion
+    from .paper.drop_test import (
         drop_energy,
         drop_height,
         drop_speed,
         equal_energy_height,
         reconstruct_impact,
     )
-    from .drop_weight import compare_gravity_solutions, exact_drop_weight, paper_drop_weight
-    from .model.dynamics import CrashPulseModel
-    from .model.parameters import PARAMETERS, CrashParameters
-    from .restitution import fit_restitution, paper_restitution
+    from .paper.drop_weight import compare_gravity_solutions, exact_drop_weight, paper_drop_weight
+    from .paper.restitution import fit_restitution, paper_restitution
+    from .verify.comparison import agreement, max_abs_error, max_rel_error, nrmse, r_squared
 
 
 def __getattr__(name: str) -> Any:

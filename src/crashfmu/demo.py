@@ -18,11 +18,11 @@ from typing import TextIO
 
 import numpy as np
 
-from .comparison import as_bound
-from .harness import FMU, Comparison, run_comparison, write_comparison
 from .model import __version__
 from .model.parameters import CrashParameters
 from .units import significant
+from .verify.comparison import as_bound
+from .verify.harness import FMU, Comparison, run_comparison, write_comparison
 
 __all__ = ["PAPER_CASES", "PaperValue", "run_demo"]
 
@@ -153,8 +153,8 @@ def _coupled_case(ssp: Path, folder: Path, out: TextIO, end: Callable[[float], N
     """The two-way belted occupant by both engines and the monolithic model: metrics side
     by side, and the figure of the libcosim run."""
     from .systems.metrics import SYSTEM_METRICS, system_metrics
-    from .systems.monolithic import integrate_system
     from .systems.run import run_system, write_system_run
+    from .verify.monolithic import integrate_system
 
     by_cosim = run_system(ssp, engine="libcosim")
     by_master = run_system(ssp, engine="fmpy", scheme="resolved")

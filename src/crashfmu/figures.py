@@ -16,9 +16,9 @@ matplotlib.use("Agg")  # files only: no display on CI or servers
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .closed_form import G_STANDARD
 from .errors import InputError
 from .model.dynamics import FREE, LOADING, PHASE_NAMES, UNLOADING
+from .paper.closed_form import G_STANDARD
 
 __all__ = ["VELOCITY_UNITS", "crash_figure", "system_figure"]
 

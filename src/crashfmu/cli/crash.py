@@ -27,8 +27,8 @@ from .common import (
 from .pulse import add_pulse_options, invert_pulse
 
 if TYPE_CHECKING:  # imported where used: crashfmu --version needs no numpy
-    from ..closed_form import Inversion
-    from ..harness import Metric
+    from ..paper.closed_form import Inversion
+    from ..verify.harness import Metric
 
 __all__ = ["add_invert_parser", "add_parsers"]
 
@@ -51,7 +51,7 @@ def _invert(args: argparse.Namespace) -> int:
         args.plot = figure_path(args.plot)
     if args.pulse is not None:
         return invert_pulse(args)
-    from ..closed_form import Inversion
+    from ..paper.closed_form import Inversion
 
     params = parameters_from_args(args)
     inversion = Inversion.from_parameters(params)
@@ -135,7 +135,7 @@ def _progress_bar(enabled: bool, stop: float) -> Iterator[Callable[[float], None
 def _max_abs(metric: Metric) -> str:
     """The largest absolute error as printed: at round-off (its relative error below
     ``ROUND_OFF``), a bound of one digit rounded up, ``ROUND_OFF`` times the peak."""
-    from ..comparison import ROUND_OFF
+    from ..verify.comparison import ROUND_OFF
 
     if not metric.max_rel < ROUND_OFF or metric.max_abs == 0.0:
         return f"{metric.max_abs:.3e}"
@@ -145,10 +145,10 @@ def _max_abs(metric: Metric) -> str:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from ..comparison import as_bound
-    from ..harness import SECONDS_PER_STEP, comparison_steps, write_comparison
-    from ..harness import run_comparison as run
     from ..project import ensure_fmus
+    from ..verify.comparison import as_bound
+    from ..verify.harness import SECONDS_PER_STEP, comparison_steps, write_comparison
+    from ..verify.harness import run_comparison as run
 
     if args.tol is not None and not (math.isfinite(args.tol) and args.tol >= 0.0):
         raise InputError(f"--tol {args.tol!r} is not allowed: the tolerance is a relative "

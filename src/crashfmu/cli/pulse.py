@@ -302,7 +302,7 @@ def invert_pulse(args: argparse.Namespace) -> int:
         import numpy as np
 
         from ..figures import crash_figure
-        from ..harness import as_records
+        from ..verify.harness import as_records
 
         t0 = result.time[0]
         measured = as_records(result.time - t0, a=np.interp(result.time, pulse.time,

@@ -180,7 +180,7 @@ class DerivedQuantities:
     """What follows from mass, speed, x_max and e (paper Eqs 1-9), written once.
 
     Plain arithmetic, so the same formulas serve one crash in floats (``CrashParameters``,
-    the FMU) and thousands in numpy arrays (``crashfmu.closed_form.Inversion``). The FMU's
+    the FMU) and thousands in numpy arrays (``crashfmu.paper.closed_form.Inversion``). The FMU's
     calculated parameters are the formulas of ``CALCULATED``, evaluated as they stand.
     """
 

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..closed_form import Inversion
-from ..comparison import r_squared
 from ..errors import InputError
+from ..paper.closed_form import Inversion
+from ..verify.comparison import r_squared
 from .metrics import Kinematics, PulseMetrics, from_time_zero, pulse_metrics
 
 __all__ = ["PulseFit", "PulseInversion", "invert_pulse", "read_off_model",

@@ -25,8 +25,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..closed_form import G_STANDARD
 from ..errors import InputError
+from ..paper.closed_form import G_STANDARD
 
 __all__ = [
     "OLC_GRAVITY",

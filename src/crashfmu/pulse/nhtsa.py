@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..closed_form import G_STANDARD
+from ..paper.closed_form import G_STANDARD
 from ..units import KMH
 from .record import Pulse, PulseFileError, finite_number, read_text
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..closed_form import G_STANDARD
 from ..errors import InputError
+from ..paper.closed_form import G_STANDARD
 
 __all__ = [
     "ACCELERATION_UNITS",

@@ -87,7 +87,7 @@ def metric_units(model: str) -> dict[str, str]:
 
 def _pulse_metric_units() -> dict[str, str]:
     if "pulse units" not in _CACHE:  # the metrics of a pulse, from one pulse of the table
-        from ..closed_form import Inversion
+        from ..paper.closed_form import Inversion
         from ..pulse.metrics import pulse_metrics
 
         inv = Inversion(1500.0, 13.89, 0.636, 0.157)
@@ -171,7 +171,7 @@ def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[
     """The closed form: the direct metrics vectorised over the chunk (a value out of range
     fails its case alone, in the parameter table's words); a metric of the pulse's history
     case by case, on the closed form sampled at 1e-5 s."""
-    from ..closed_form import Inversion
+    from ..paper.closed_form import Inversion
 
     started = time.perf_counter()
     size = len(why)
@@ -187,7 +187,7 @@ def _closed_form(columns: dict[str, np.ndarray], why: np.ndarray, metrics: list[
         ok &= ~bad
     # Each value may be allowed while together they leave float range (mass = 1e308 at
     # 14 m/s: k overflows): that case fails alone, in the parameter table's words.
-    from ..closed_form import unrepresentable
+    from ..paper.closed_form import unrepresentable
 
     overflow = ok & unrepresentable(values["mass"], values["speed"], values["x_max"],
                                     values["e"])

@@ -194,7 +194,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             ax.plot(x, y, "o-", color=f"C{j}", lw=1.4, ms=4, label=text)
             ax.plot(x[held], y[held], "o", mfc="white", mec=f"C{j}", ms=6)
         if clamped[good].any():
-            from ..restitution import PAPER_FIT_RANGE_KMH
+            from ..paper.restitution import PAPER_FIT_RANGE_KMH
 
             low, high = PAPER_FIT_RANGE_KMH
             ax.plot([], [], "o", mfc="white", mec="0.3", ms=6,

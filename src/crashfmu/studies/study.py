@@ -154,7 +154,7 @@ class Study:
             if isinstance(rule, dict):
                 columns[name] = value("speed") * np.sqrt(value("mass") / rule["stiffness"])
                 continue
-            from ..restitution import PAPER_FIT_RANGE_KMH, paper_restitution
+            from ..paper.restitution import PAPER_FIT_RANGE_KMH, paper_restitution
 
             kmh = value("speed") * 3.6
             columns[name] = np.asarray(paper_restitution(kmh, "clamp"), dtype=float)
@@ -171,7 +171,7 @@ class Study:
     def clamped(self, columns: dict[str, np.ndarray]) -> np.ndarray:
         """Which cases (of ``columns``, results or a chunk) took a clamped e(v): an e
         derived ``"paper-clamped"`` at a speed outside the fit's range."""
-        from ..restitution import PAPER_FIT_RANGE_KMH
+        from ..paper.restitution import PAPER_FIT_RANGE_KMH
 
         size = len(next(iter(columns.values()))) if columns else 0
         mask = np.zeros(size, dtype=bool)

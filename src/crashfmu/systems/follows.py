@@ -109,8 +109,8 @@ def _five_thirty(mass: float, speed: float, x_max: float, e: float,
     loading phase's equation; a vehicle stiff enough to reach it later is searched over
     the whole closed-form course.
     """
-    from ..closed_form import Inversion, loading_travel_time
     from ..model.parameters import CrashParameters
+    from ..paper.closed_form import Inversion, loading_travel_time
     from ..pulse.metrics import FIVE_THIRTY_DEPLOY, FIVE_THIRTY_TRAVEL, five_thirty_time
 
     t_travel = loading_travel_time(speed, x_max, FIVE_THIRTY_TRAVEL)

@@ -24,16 +24,16 @@ from typing import Any
 
 import numpy as np
 
-from .closed_form import Inversion
-from .comparison import max_abs_error, max_rel_error, unexplained_fraction
-from .drop_weight import (
+from ..errors import InputError
+from ..model.parameters import OUTPUTS, CrashParameters
+from ..paper.closed_form import Inversion
+from ..paper.drop_weight import (
     GravityComparison,
     compare_gravity_solutions,
     exact_drop_weight,
     paper_drop_weight,
 )
-from .errors import InputError
-from .model.parameters import OUTPUTS, CrashParameters
+from .comparison import max_abs_error, max_rel_error, unexplained_fraction
 
 __all__ = [
     "COMPARED",
@@ -162,7 +162,7 @@ def run_comparison(fmu: str | Path, params: CrashParameters, *, step: float = 1e
     ``progress``, if given, is called with the FMU's time [s] every thousand steps or so
     (the FMU's run is nearly all of the work).
     """
-    from .fmu.simulate import simulate_crashpulse
+    from ..fmu.simulate import simulate_crashpulse
     from .reference import integrate
 
     stop, steps = comparison_steps(params, step=step, stop_time=stop_time)
@@ -227,7 +227,7 @@ def write_comparison(comparison: Comparison, out_dir: str | Path, stem: str = "c
                      *, velocity_unit: str = "m/s", title: str | None = None
                      ) -> dict[str, Path]:
     """Write the comparison as JSON, CSV (all histories side by side) and a PNG figure."""
-    from .figures import crash_figure
+    from ..figures import crash_figure
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

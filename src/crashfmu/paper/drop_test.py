@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import InputError
-from .model.spec import G_STANDARD
+from ..errors import InputError
+from ..model.spec import G_STANDARD
 
 __all__ = [
     "Reconstruction",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["ROUND_OFF", "agreement", "as_bound", "max_abs_error", "max_rel_error", "nrmse",
            "r_squared"]

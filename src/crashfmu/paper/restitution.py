@@ -16,8 +16,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .comparison import r_squared
-from .errors import InputError
+from ..errors import InputError
+from ..verify.comparison import r_squared
 
 __all__ = [
     "PAPER_FIT_PERCENT_KMH",

@@ -24,15 +24,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InputError
-from .model.parameters import (
+from ..errors import InputError
+from ..model.parameters import (
     OUTPUTS,
     PARAMETERS,
     CrashParameters,
     DerivedQuantities,
     check_representable,
 )
-from .model.spec import G_STANDARD, allowed, out_of_range_message
+from ..model.spec import G_STANDARD, allowed, out_of_range_message
 
 __all__ = ["G_STANDARD", "HISTORY_UNITS", "History", "Inversion", "check_array",
            "loading_travel_time", "unrepresentable"]

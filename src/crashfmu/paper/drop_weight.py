@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import InputError
+from ..model.parameters import CrashParameters
 from .closed_form import History
-from .errors import InputError
-from .model.parameters import CrashParameters
 
 __all__ = [
     "ExactDropWeight",

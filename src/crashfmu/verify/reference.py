@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from .errors import InputError
-from .model.parameters import CrashParameters
+from ..errors import InputError
+from ..model.parameters import CrashParameters
 
 __all__ = ["REFERENCE_COLUMNS", "integrate", "linear_phase_response"]
 
