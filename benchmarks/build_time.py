@@ -1,4 +1,4 @@
-"""``crashfmu build --backend c`` against ``crashfmu build`` (pythonfmu), side by side.
+"""``crashfmu build --backend native`` against ``crashfmu build`` (pythonfmu), side by side.
 
 Each round runs the commands, in alternating order, each in a fresh process into a fresh
 folder (as a user runs them: Python's start, the imports, every model and system); the
@@ -26,7 +26,8 @@ from pathlib import Path
 #: The command line, run by this Python (the project's environment).
 _CLI = "from crashfmu.cli import main; raise SystemExit(main())"
 #: What is timed: the backend, and whether the binary cache starts empty.
-BUILDS = {"python": ("python", False), "c, cold": ("c", False), "c, cached": ("c", True)}
+BUILDS = {"python": ("python", False), "native, cold": ("native", False),
+          "native, cached": ("native", True)}
 
 
 def build_seconds(backend: str, cache: Path) -> float:
@@ -66,13 +67,13 @@ def main(argv: list[str] | None = None) -> int:
         args.rounds = 1
     with tempfile.TemporaryDirectory(prefix="crashfmu_bench_cache_") as tmp:
         cache = Path(tmp)
-        build_seconds("c", cache)  # the C run loop, compiled once per version of its source
+        build_seconds("native", cache)  # the C run loop, compiled once per version of its source
         medians = measure(args.rounds, cache)
     print(f"crashfmu build, median of {args.rounds} alternating rounds "
-          f"(goal: --backend c <= 1.0x pythonfmu)")
+          f"(goal: --backend native <= 1.0x pythonfmu)")
     for name, seconds in medians.items():
         ratio = seconds / medians["python"]
-        print(f"  --backend {name:<10} {seconds:6.2f} s   {ratio:5.2f} x pythonfmu")
+        print(f"  --backend {name:<14} {seconds:6.2f} s   {ratio:5.2f} x pythonfmu")
     return 0
 
 

@@ -68,11 +68,11 @@ def main() -> None:
     from crashfmu.project import build_all
     from crashfmu.studies.evaluate import evaluate_batch
     from crashfmu.systems.fast import FastInstances, run_fast
-    from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+    from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        build_all(out, backend="c")
+        build_all(out, backend="native")
         crashpulse = out / "CrashPulse.fmu"
         ssp = out / "BeltedOccupantTwoWay.ssp"
         container = out / "BeltedOccupantTwoWay.fmu"
@@ -106,7 +106,8 @@ def main() -> None:
                         lambda: open_c.run(system, scheme="jacobi"),
                     "fmpy's container FMU in the run loop (resolved)":
                         lambda: run_plan(packed_plan, N, STEP),
-                    "fmpy master (resolved)": lambda: run_fmpy(system, fmus, scheme="resolved"),
+                    "fmpy master (resolved)":
+                        lambda: run_python_master(system, fmus, scheme="resolved"),
                     "libcosim (jacobi)": lambda: run_libcosim(ssp),
                     "the FMUs' own steps (run loop, no exchange, no record)":
                         lambda: run_plan(own, N, STEP),
@@ -187,7 +188,7 @@ def system_study(out: Path, cases: int) -> tuple[float, float, float, float, flo
     # The FMUs of the study are built once before the clock starts, as a rerun finds them.
     from crashfmu.project import ensure_fmus
 
-    ensure_fmus(results / "fmus-native", backend="c")
+    ensure_fmus(results / "fmus-native", backend="native")
     marks: list[tuple[int, float]] = []
     start = time.perf_counter()
     result = run_study(study, results, workers=2, batch_size=100,

@@ -30,7 +30,7 @@ from crashfmu import CrashParameters
 from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.project import build_all
-from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.verify.monolithic import integrate_system
 
 STEP, STOP = 1e-4, 0.15
@@ -94,7 +94,7 @@ def main() -> None:
                 times["libcosim (jacobi)"].append(time.perf_counter() - start)
                 for scheme in ("jacobi", "resolved"):
                     start = time.perf_counter()
-                    run_fmpy(system, fmus, step=STEP, stop=STOP, scheme=scheme)
+                    run_python_master(system, fmus, step=STEP, stop=STOP, scheme=scheme)
                     times[f"fmpy master ({scheme})"].append(time.perf_counter() - start)
                 times["three single-FMU runs"].append(sum(
                     single_run(out / f"{name}.fmu", names) for name, names in OUTPUTS.items()))
@@ -120,7 +120,7 @@ def main() -> None:
                 for step in steps:
                     errors = []
                     for scheme in ("jacobi", "resolved"):
-                        run = run_fmpy(case, fmus, step=step, stop=STOP, scheme=scheme)
+                        run = run_python_master(case, fmus, step=step, stop=STOP, scheme=scheme)
                         want = peaks(integrate_system(*params, run["time"], two_way=True))
                         got = peaks(run)
                         if "belt.load_limit" in changes and changes["belt.load_limit"] < 1e9:

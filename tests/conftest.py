@@ -36,7 +36,7 @@ def crashpulse_dir(crashpulse: Path, tmp_path_factory: pytest.TempPathFactory
 def native_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Every FMU and system as native C builds (the real build, the system's compiler)."""
     out = tmp_path_factory.mktemp("native")
-    build_all(out, backend="c")
+    build_all(out, backend="native")
     return out
 
 
@@ -46,14 +46,14 @@ def native_crashpulse(native_dir: Path) -> Path:
     return native_dir / "CrashPulse.fmu"
 
 
-@pytest.fixture(scope="session", params=["python", "c"])
+@pytest.fixture(scope="session", params=["python", "native"])
 def any_fmu_dir(request: pytest.FixtureRequest) -> Path:
     """The folder of FMUs and systems of each backend in turn."""
     return Path(request.getfixturevalue("fmu_dir" if request.param == "python"
                                         else "native_dir"))
 
 
-@pytest.fixture(scope="session", params=["python", "c"])
+@pytest.fixture(scope="session", params=["python", "native"])
 def any_crashpulse(request: pytest.FixtureRequest) -> Path:
     """CrashPulse.fmu from each backend in turn: the tests of its physics run on both."""
     name = "crashpulse" if request.param == "python" else "native_crashpulse"

@@ -24,7 +24,7 @@ from crashfmu.fmu.host import FmuInstance
 from crashfmu.model.airbag import AirbagModel, AirbagParameters
 from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
-from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.run import with_overrides
 from crashfmu.systems.ssp import read_ssp
 from crashfmu.verify.monolithic import integrate_system
@@ -215,7 +215,7 @@ def test_belt_and_airbag_cosimulation_agrees_with_the_monolithic_model(
         errors = {}
         for step in (1e-4, 5e-5):
             for scheme in ("jacobi", "resolved"):
-                run = run_fmpy(system, fmus, step=step, scheme=scheme)
+                run = run_python_master(system, fmus, step=step, scheme=scheme)
                 want = _monolithic(system, run["time"], two_way)
                 compared = ("excursion", "payout" if case == "limited" else "belt_force",
                             "airbag_force")
@@ -244,7 +244,7 @@ def test_libcosim_runs_the_belt_and_airbag_system_as_the_master_does(any_fmu_dir
     ssp = any_fmu_dir / f"{SYSTEMS[which][0]}.ssp"
     by_cosim = run_libcosim(ssp, step=1e-4, stop=0.1)
     with system_fmus(ssp) as (system, fmus):
-        by_master = run_fmpy(system, fmus, step=1e-4, stop=0.1, scheme="jacobi")
+        by_master = run_python_master(system, fmus, step=1e-4, stop=0.1, scheme="jacobi")
     assert np.max(by_master["airbag_force"]) > 0.0
     # The same FMU code in the same order of exchange: only the step's floating-point
     # value (from whole nanoseconds in libcosim) may differ, in its last bits.
@@ -262,7 +262,7 @@ def test_the_belt_and_airbag_system_as_one_container_fmu(fmu_dir: Path) -> None:
     result = simulate_fmu(str(container), stop_time=0.15, step_size=1e-4,
                           output_interval=1e-4, start_values={"airbag.vent_force": 6000.0})
     with system_fmus(fmu_dir / "BeltAirbagOccupantTwoWay.ssp") as (bound, fmus):
-        master = run_fmpy(bound.with_parameters({"airbag.vent_force": 6000.0}), fmus,
+        master = run_python_master(bound.with_parameters({"airbag.vent_force": 6000.0}), fmus,
                           scheme="resolved")
     assert np.max(result["airbag_force"]) == 6000.0  # the changed value took
     for column, scale in (("x_vehicle", 0.6), ("excursion", 0.6), ("a_occupant", 300.0),

@@ -705,7 +705,7 @@ def test_a_linked_fmu_in_the_study_folder_is_built_again_not_read(
     (out / "CrashPulse.fmu").unlink()
     (out / "CrashPulse.fmu").symlink_to(victim)
     before = victim.read_bytes()
-    built = ensure_fmus(out, backend="c")
+    built = ensure_fmus(out, backend="native")
     assert not built["CrashPulse"].is_symlink()
     assert built["CrashPulse"].resolve().parent == out.resolve()
     assert victim.read_bytes() == before

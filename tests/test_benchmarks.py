@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = sorted(p.name for p in (ROOT / "benchmarks").glob("*.py") if p.name != "run_all.py")
 #: What each prints last (in its last three lines): seen, the script ran to its end.
 LAST = {
-    "build_time.py": "--backend c, cached",
+    "build_time.py": "--backend native, cached",
     "closed_form.py": "x numpy.sin",
     "fast_runs.py": "crashfmu system BeltedOccupantTwoWay.ssp --json:",
     "five_thirty.py": "ratio:",

@@ -75,7 +75,7 @@ CASES = [
     (["compare", "--out", "{plain.txt}"], "is a file; give a folder to write into"),
     (["build", "--out", "{plain.txt}/sub"], "cannot be created"),
     (["build", "--fmi-version", "3"], "--fmi-version 3 builds native FMUs only: add "
-                                      "--backend c"),
+                                      "--backend native"),
     (["build", "--fmi-version", "4"], "invalid choice: 4 (choose from 2, 3)"),
     (["invert", "--plot", "{folder}"], "is a folder; give a file name"),
     (["invert", "--pulse", "{pulse.csv}", "--speed", "10", "--plot", "{folder}"],

@@ -22,12 +22,14 @@ import numpy as np
 import pytest
 
 from crashfmu import CrashParameters
+from crashfmu.errors import InputError
 from crashfmu.fmu.runloop import NativeUnit, RunPlan, RunRefusedError, is_native, run_plan
 from crashfmu.fmu.simulate import simulate_crashpulse
+from crashfmu.model.parameters import CALCULATED
 from crashfmu.studies import evaluate
 from crashfmu.studies.evaluate import evaluate_batch
 from crashfmu.systems.fast import FastInstances, fast_problem, run_fast
-from crashfmu.systems.master import SCHEMES, run_fmpy, run_libcosim, system_fmus
+from crashfmu.systems.master import SCHEMES, run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.run import run_system
 
 SYSTEMS = ("BeltedOccupantOneWay", "BeltedOccupantTwoWay")
@@ -48,7 +50,7 @@ def _columns(record: np.ndarray) -> list[str]:
 def test_the_c_master_gives_the_fmpy_masters_histories(native_dir: Path, name: str,
                                                        scheme: str) -> None:
     with system_fmus(native_dir / f"{name}.ssp") as (system, fmus):
-        by_fmpy = run_fmpy(system, fmus, scheme=scheme)
+        by_fmpy = run_python_master(system, fmus, scheme=scheme)
         by_c = run_fast(system, fmus, scheme=scheme)
     assert _columns(by_c) == _columns(by_fmpy)
     assert set(SCALES) <= set(_columns(by_c))
@@ -93,7 +95,7 @@ def test_instances_are_reset_between_runs_and_values_change(native_dir: Path) ->
             again = instances.run(system)
         finally:
             instances.close()
-        by_fmpy = run_fmpy(system, fmus)
+        by_fmpy = run_python_master(system, fmus)
     np.testing.assert_array_equal(again, first)  # a reset leaves nothing of a run behind
     np.testing.assert_array_equal(changed, once)  # the new value took, as in a fresh one
     np.testing.assert_array_equal(first["excursion"], by_fmpy["excursion"])
@@ -105,7 +107,7 @@ def test_a_refused_value_fails_with_the_models_message_like_the_fmpy_master(
     with system_fmus(native_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
         bad = system.with_parameters({"belt.slack": -0.01})
         with pytest.raises(RuntimeError) as by_fmpy:
-            run_fmpy(bad, fmus)
+            run_python_master(bad, fmus)
         instances = FastInstances(fmus)
         try:
             with pytest.raises(RunRefusedError) as by_c:
@@ -114,7 +116,7 @@ def test_a_refused_value_fails_with_the_models_message_like_the_fmpy_master(
             good = instances.run(system)
         finally:
             instances.close()
-        expected = run_fmpy(system, fmus)
+        expected = run_python_master(system, fmus)
     assert str(by_c.value) == str(by_fmpy.value)
     assert str(by_c.value).startswith("belt: ")
     assert "slack = -0.01 m is not allowed" in str(
@@ -127,13 +129,25 @@ def test_simulate_in_the_run_loop_is_fmpys_simulate_fmu(native_crashpulse: Path,
                                                          f_ext: float) -> None:
     params = CrashParameters(mass=1400.0, speed=15.0, x_max=0.6, e=0.2)
     fast = simulate_crashpulse(native_crashpulse, params, f_ext=f_ext, calculated=True,
-                               engine="runloop")
+                               engine="native")
     slow = simulate_crashpulse(native_crashpulse, params, f_ext=f_ext, calculated=True,
                                engine="fmpy")
     assert fast.dtype == slow.dtype  # the same columns, in fmpy's order, of fmpy's types
     assert len(fast) == len(slow) == 1201
-    for column in _columns(slow):  # the same FMU, stepped with the same arguments
-        np.testing.assert_array_equal(fast[column], slow[column], err_msg=column)
+    # fmpy steps by next_point - t, a step of 1e-4 s off in its last bits, where the run
+    # loop steps by 1e-4 s itself: the histories agree to round-off, 1e-12 of each
+    # signal's peak (measured: 1.4e-15 for x, 1.3e-14 for F), and the times, the phases
+    # and the calculated parameters, which no step size enters, to the bit. (Before
+    # engine="fmpy" ran the run loop too for a native build, so this compared it with
+    # itself.)
+    exact = {"time", "phase", *CALCULATED}
+    for column in _columns(slow):
+        if column in exact:
+            np.testing.assert_array_equal(fast[column], slow[column], err_msg=column)
+        else:
+            peak = float(np.max(np.abs(slow[column])))
+            np.testing.assert_allclose(fast[column], slow[column], rtol=0.0,
+                                       atol=1e-12 * peak, err_msg=column)
     assert np.max(fast["phase"]) == 2  # it unloaded: the run went through every phase
 
 
@@ -141,10 +155,10 @@ def test_simulate_chooses_the_run_loop_for_native_builds_only(native_crashpulse:
                                                               crashpulse: Path) -> None:
     assert is_native(native_crashpulse)
     assert not is_native(crashpulse)  # a pythonfmu build needs a Python interpreter
-    with pytest.raises(RuntimeError, match="not a native build"):
-        simulate_crashpulse(crashpulse, engine="runloop")
-    with pytest.raises(RuntimeError, match="whole number of steps"):
-        simulate_crashpulse(native_crashpulse, stop_time=0.12005, engine="runloop")
+    with pytest.raises(InputError, match="not a native build"):
+        simulate_crashpulse(crashpulse, engine="native")
+    with pytest.raises(InputError, match="whole number of steps"):
+        simulate_crashpulse(native_crashpulse, stop_time=0.12005, engine="native")
     # fmpy takes a shorter last step there, and auto leaves such a run to it
     assert simulate_crashpulse(native_crashpulse, stop_time=0.12005)["time"][-1] == 0.12005
 
@@ -340,7 +354,7 @@ def test_a_system_run_from_its_ssp_reads_each_fmu_once(native_dir: Path,
     assert second == "['SystemStructure.ssd'] []"
     by_c = run_system(ssp, scheme="resolved")
     with system_fmus(ssp) as (system, fmus):
-        by_fmpy = run_fmpy(system, fmus, scheme="resolved")
+        by_fmpy = run_python_master(system, fmus, scheme="resolved")
     for column in _columns(by_fmpy):
         np.testing.assert_array_equal(by_c.record[column], by_fmpy[column], err_msg=column)
 

@@ -1,4 +1,4 @@
-"""The FMI 3.0 native builds (``crashfmu build --fmi-version 3 --backend c``).
+"""The FMI 3.0 native builds (``crashfmu build --fmi-version 3 --backend native``).
 
 The same C model files as the FMI 2.0 native builds behind a second FMI layer. Checked
 here: the model descriptions (the FMI 3.0 XSD that fmpy's package ships, and against the
@@ -68,7 +68,7 @@ def fmi3_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from crashfmu.cli import main
 
     out = tmp_path_factory.mktemp("fmi3")
-    assert main(["build", "--backend", "c", "--fmi-version", "3", "--out", str(out)]) == 0
+    assert main(["build", "--backend", "native", "--fmi-version", "3", "--out", str(out)]) == 0
     return out
 
 
@@ -746,7 +746,7 @@ def test_no_fmi3_for_the_python_backend() -> None:
     with pytest.raises(ValueError, match="native C"):
         build_all("unused", backend="python", fmi_version=3)
     with pytest.raises(ValueError, match="FMI version 4"):
-        build_all("unused", backend="c", fmi_version=4)
+        build_all("unused", backend="native", fmi_version=4)
 
 
 # ---------------------------------------------------------------- hostile sequences

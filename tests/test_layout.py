@@ -120,7 +120,7 @@ def test_the_import_graph_has_no_cycle() -> None:
 
 def test_the_layer_check_would_see_an_upward_import() -> None:
     # The check itself can fail: the closed form importing the CLI would be upward.
-    assert _layer("crashfmu.cli.crash") > _layer("crashfmu.paper.closed_form")
+    assert _layer("crashfmu.cli.invert") > _layer("crashfmu.paper.closed_form")
     assert _layer("crashfmu.model.belt") == 0
     # ... and a module of verify is placed on its own: the comparison below the pulse
     # readers, the harness above the FMU builds.
@@ -507,7 +507,7 @@ def test_a_new_model_is_one_folder_and_one_entry(spring: ModelEntry, tmp_path: P
     from crashfmu.fmu.build import build_fmu
     from crashfmu.model.occupant import OCCUPANT_PARAMETERS
     from crashfmu.model.parameters import PARAMETERS
-    from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+    from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
     from crashfmu.systems.ssp import load_system_source, write_ssp
 
     out = tmp_path / "build"
@@ -522,7 +522,7 @@ def test_a_new_model_is_one_folder_and_one_entry(spring: ModelEntry, tmp_path: P
     errors = {}
     with system_fmus(ssp) as (system, paths):
         for h in (2e-4, 1e-4):
-            run = run_fmpy(system, paths, step=h, scheme="resolved")
+            run = run_python_master(system, paths, step=h, scheme="resolved")
             excursion = run["x_occupant"] - run["x_vehicle"]
             reference = _reference_excursion(run["time"], k, c, mass, vehicle)
             errors[h] = float(np.max(np.abs(excursion - reference)))
@@ -533,7 +533,7 @@ def test_a_new_model_is_one_folder_and_one_entry(spring: ModelEntry, tmp_path: P
             np.testing.assert_allclose(run["force"], law, rtol=0,
                                        atol=1e-12 * float(np.max(np.abs(law))))
         peak = float(np.max(np.abs(reference)))
-        jacobi = run_fmpy(system, paths, step=1e-4, stop=0.05, scheme="jacobi")
+        jacobi = run_python_master(system, paths, step=1e-4, stop=0.05, scheme="jacobi")
     # Holding the force over a step is a first-order error: halving the step halves it.
     # Between 1.6 and 2.4 allows the second-order terms at these steps; the finer error
     # itself is a small share of the peak excursion (the belted systems meet 0.5 % there).
@@ -559,7 +559,7 @@ def test_a_new_model_s_c_file_builds_for_fmi2_and_fmi3_and_runs_in_a_system(
     from crashfmu.model.occupant import OCCUPANT_PARAMETERS
     from crashfmu.model.parameters import PARAMETERS
     from crashfmu.systems.fast import run_fast, ssp_fmus
-    from crashfmu.systems.master import run_fmpy, system_fmus
+    from crashfmu.systems.master import run_python_master, system_fmus
     from crashfmu.systems.ssp import load_system_source, write_ssp
 
     out = tmp_path / "native"
@@ -571,7 +571,7 @@ def test_a_new_model_s_c_file_builds_for_fmi2_and_fmi3_and_runs_in_a_system(
                         PARAMETERS["e"].default)
     k, c, mass = 4.0e4, 600.0, OCCUPANT_PARAMETERS["mass"].default
     with system_fmus(ssp) as (system, paths):
-        run = run_fmpy(system, paths, step=1e-4, scheme="resolved")
+        run = run_python_master(system, paths, step=1e-4, scheme="resolved")
     excursion = run["x_occupant"] - run["x_vehicle"]
     reference = _reference_excursion(run["time"], k, c, mass, vehicle)
     peak = float(np.max(np.abs(reference)))
@@ -653,13 +653,13 @@ def test_a_refused_bound_value_is_quoted_from_the_fmu(backend: str,
     # Bound in the .ssp but out of range: the master says which component refused what, in
     # the FMU's own words, for the build that only logs it (pythonfmu) and the one that
     # fails the call (native), instead of reading a value back.
-    from crashfmu.systems.master import run_fmpy, system_fmus
+    from crashfmu.systems.master import run_python_master, system_fmus
 
     folder = Path(request.getfixturevalue(backend))
     with system_fmus(folder / "BeltedOccupantOneWay.ssp") as (system, fmus):
         bad = system.with_parameters({"belt.slack": -0.01})
         with pytest.raises(RuntimeError, match=r"^belt: .*slack = -0\.01 m is not allowed"):
-            run_fmpy(bad, fmus, stop=0.001)
+            run_python_master(bad, fmus, stop=0.001)
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -691,11 +691,11 @@ def test_a_system_that_lists_no_columns_records_every_output(
     # phase too (read as an Integer: the native build refuses to give it as a Real).
     from dataclasses import replace
 
-    from crashfmu.systems.master import run_fmpy, system_fmus
+    from crashfmu.systems.master import run_python_master, system_fmus
 
     folder = Path(request.getfixturevalue(backend))
     with system_fmus(folder / "BeltedOccupantOneWay.ssp") as (system, fmus):
-        run = run_fmpy(replace(system, record={}), fmus, stop=0.01)
+        run = run_python_master(replace(system, record={}), fmus, stop=0.01)
     names = run.dtype.names or ()
     assert "vehicle.phase" in names
     assert "belt.F" in names

@@ -171,12 +171,12 @@ def _scaled_gap(a: Any, b: Any) -> dict[str, float]:
 
 def test_the_native_systems_run_like_the_pythonfmu_ones(fmu_dir: Path,
                                                         native_dir: Path) -> None:
-    from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+    from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 
     runs = {}
     for label, folder in (("python", fmu_dir), ("c", native_dir)):
         with system_fmus(folder / "BeltedOccupantTwoWay.ssp") as (system, fmus):
-            runs[label] = run_fmpy(system, fmus, scheme="resolved")
+            runs[label] = run_python_master(system, fmus, scheme="resolved")
     # The same equations, ported: rounding apart, through events and load limiting.
     assert max(_scaled_gap(runs["python"], runs["c"]).values()) < 1e-12
     assert np.max(runs["c"]["payout"]) > 0.0
@@ -189,7 +189,7 @@ def test_the_native_systems_run_like_the_pythonfmu_ones(fmu_dir: Path,
 def test_the_native_container_runs_in_a_c_host(native_dir: Path, fmu_dir: Path,
                                                c_host: Path, tmp_path: Path) -> None:
     # The two-way system as one FMU, all native inside: a C host with no Python runs it.
-    from crashfmu.systems.master import run_fmpy, system_fmus
+    from crashfmu.systems.master import run_python_master, system_fmus
 
     container = native_dir / "BeltedOccupantTwoWay.fmu"
     with zipfile.ZipFile(container) as archive:
@@ -210,7 +210,8 @@ def test_the_native_container_runs_in_a_c_host(native_dir: Path, fmu_dir: Path,
         rows = np.array([[float(v) for v in row] for row in csv.reader(f)])
     got = {c: rows[:, i + 1] for i, c in enumerate(columns)}
     with system_fmus(fmu_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
-        want = run_fmpy(system, fmus, scheme="resolved")[1:]  # the host records after steps
+        # [1:]: the host records after steps
+        want = run_python_master(system, fmus, scheme="resolved")[1:]
     # The container steps its parts in order (the resolved scheme), with the bound values
     # as its own parameters' start values: the pythonfmu run, to rounding.
     assert max(_scaled_gap(got, want).values()) < 1e-12

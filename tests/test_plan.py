@@ -21,7 +21,7 @@ from fmpy.fmi2 import FMU2Slave
 from crashfmu.errors import InputError
 from crashfmu.systems import fast, master, run
 from crashfmu.systems.fast import FastInstances, run_fast
-from crashfmu.systems.master import SystemInstances, run_fmpy, system_fmus
+from crashfmu.systems.master import SystemInstances, run_python_master, system_fmus
 from crashfmu.systems.plan import DEFAULT_SCHEME, SCHEMES, check_scheme, plan_run
 from crashfmu.systems.ssp import SystemDefinition
 
@@ -122,7 +122,7 @@ def test_both_masters_give_the_plain_loops_histories_to_the_bit(
         native_dir: Path, name: str, scheme: str) -> None:
     with system_fmus(native_dir / f"{name}.ssp") as (system, fmus):
         plain = _plain_loop(system, fmus, CHAINS[name], scheme)
-        by_fmpy = run_fmpy(system, fmus, stop=STOP, scheme=scheme)
+        by_fmpy = run_python_master(system, fmus, stop=STOP, scheme=scheme)
         by_c = run_fast(system, fmus, stop=STOP, scheme=scheme)
     _assert_same_bits(by_fmpy, by_c, "fmpy master against the C master")
     _assert_same_bits(by_fmpy, plain, "fmpy master against the plain loop")
@@ -161,7 +161,7 @@ def test_one_default_scheme_everywhere() -> None:
     # The library's masters, the system runner (crashfmu system) and the CLI's option.
     defaults = {
         "SystemInstances.run": inspect.signature(SystemInstances.run).parameters["scheme"],
-        "run_fmpy": inspect.signature(run_fmpy).parameters["scheme"],
+        "run_python_master": inspect.signature(run_python_master).parameters["scheme"],
         "FastInstances.run": inspect.signature(FastInstances.run).parameters["scheme"],
         "run_fast": inspect.signature(run_fast).parameters["scheme"],
     }

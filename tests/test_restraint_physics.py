@@ -24,7 +24,7 @@ from crashfmu import CrashParameters
 from crashfmu.model.airbag import AirbagModel, AirbagParameters
 from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.model.occupant import OccupantParameters
-from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.metrics import system_metrics
 from crashfmu.systems.run import run_system, with_overrides
 from crashfmu.systems.ssp import read_ssp
@@ -132,8 +132,9 @@ def test_limited_run_converges_at_first_order(native_dir: Path, damping: float) 
     assert max(errors[1e-4].values()) < 3e-3, errors[1e-4]
 
 
-_ENGINES = [pytest.param("c", "native", id="c-native"), pytest.param("c", "fmpy", id="c-fmpy"),
-            pytest.param("c", "libcosim", id="c-libcosim"),
+_ENGINES = [pytest.param("native", "native", id="native-native"),
+            pytest.param("native", "fmpy", id="native-fmpy"),
+            pytest.param("native", "libcosim", id="native-libcosim"),
             pytest.param("python", "fmpy", id="python-fmpy", marks=pytest.mark.slow),
             pytest.param("python", "libcosim", id="python-libcosim", marks=pytest.mark.slow)]
 
@@ -143,7 +144,7 @@ _ENGINES = [pytest.param("c", "native", id="c-native"), pytest.param("c", "fmpy"
 def test_limited_run_within_1_percent_on_every_engine(request: pytest.FixtureRequest,
                                                       build: str, engine: str,
                                                       damping: float) -> None:
-    folder = Path(request.getfixturevalue("native_dir" if build == "c" else "fmu_dir"))
+    folder = Path(request.getfixturevalue("native_dir" if build == "native" else "fmu_dir"))
     ssp = folder / f"{SYSTEM}.ssp"
     h = 2.5e-5
     with system_fmus(ssp) as (bound, fmus):
@@ -153,7 +154,7 @@ def test_limited_run_within_1_percent_on_every_engine(request: pytest.FixtureReq
 
             run = run_fast(system, fmus, step=h, scheme="jacobi")
         elif engine == "fmpy":
-            run = run_fmpy(system, fmus, step=h, scheme="jacobi")
+            run = run_python_master(system, fmus, step=h, scheme="jacobi")
         else:
             run = run_libcosim(ssp, step=h, overrides=values)
     # libcosim's record starts at the first communication point, the masters' at 0.
@@ -166,13 +167,13 @@ def test_limited_run_within_1_percent_on_every_engine(request: pytest.FixtureReq
 
 
 # ---------------------------------------------------------------- event times
-@pytest.mark.parametrize("build", ["python", "c"])
+@pytest.mark.parametrize("build", ["python", "native"])
 def test_belt_engage_time_is_located_within_the_step(request: pytest.FixtureRequest,
                                                      build: str) -> None:
-    folder = Path(request.getfixturevalue("native_dir" if build == "c" else "fmu_dir"))
+    folder = Path(request.getfixturevalue("native_dir" if build == "native" else "fmu_dir"))
     with system_fmus(folder / f"{SYSTEM}.ssp") as (bound, fmus):
         system, _, _ = with_overrides(bound, LIMITED)
-        run = run_fmpy(system, fmus, step=1e-4, scheme="jacobi")
+        run = run_python_master(system, fmus, step=1e-4, scheme="jacobi")
     got = system_metrics(run, 77.7, 15.56)["belt_engage_time"]
     want = float(_monolithic(system, run["time"])["belt_engage_time"][-1])
     assert want > 0.0
@@ -182,18 +183,18 @@ def test_belt_engage_time_is_located_within_the_step(request: pytest.FixtureRequ
     assert got == pytest.approx(want, abs=1e-6)
 
 
-@pytest.mark.parametrize("build", ["python", "c"])
+@pytest.mark.parametrize("build", ["python", "native"])
 def test_airbag_contact_time_is_located_within_the_step(request: pytest.FixtureRequest,
                                                         build: str) -> None:
     # A belt slacker than the bag's gap (no pretensioner): the occupant meets the bag in
     # free flight, before the belt pulls. In the shipped system the belt has pulled first,
     # and the contact time carries the coupling's error in the excursion (1e-5 s at
     # 0.1 ms, first order), which no locating within a step can remove.
-    folder = Path(request.getfixturevalue("native_dir" if build == "c" else "fmu_dir"))
+    folder = Path(request.getfixturevalue("native_dir" if build == "native" else "fmu_dir"))
     late_belt = {"belt.slack": 0.3, "belt.pretension": 0.0}
     with system_fmus(folder / f"{SYSTEM}.ssp") as (bound, fmus):
         system, _, _ = with_overrides(bound, late_belt)
-        run = run_fmpy(system, fmus, step=1e-4, scheme="jacobi")
+        run = run_python_master(system, fmus, step=1e-4, scheme="jacobi")
     found = system_metrics(run, 77.7, 15.56)
     want = _monolithic(system, run["time"])
     contact = float(want["airbag_contact_time"][-1])

@@ -23,7 +23,7 @@ from crashfmu import CrashParameters, Inversion
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.model.occupant import OccupantParameters
-from crashfmu.systems.master import run_fmpy, run_libcosim, system_fmus
+from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.ssp import read_ssp
 from crashfmu.verify.monolithic import integrate_system
 
@@ -166,7 +166,7 @@ def test_libcosim_and_the_fmpy_master_agree_to_round_off(any_fmu_dir: Path, whic
     ssp = any_fmu_dir / f"{SYSTEMS[which][0]}.ssp"
     by_cosim = run_libcosim(ssp, step=1e-4, stop=0.1)
     with system_fmus(ssp) as (system, fmus):
-        by_master = run_fmpy(system, fmus, step=1e-4, stop=0.1, scheme="jacobi")
+        by_master = run_python_master(system, fmus, step=1e-4, stop=0.1, scheme="jacobi")
     assert system.parameters["vehicle.speed"] == 15.56  # not the FMU's default 13.89
     # The bindings took in libcosim: the vehicle left at the bound 15.56 m/s.
     assert by_cosim["v_vehicle"][0] == pytest.approx(15.56, abs=0.01)
@@ -207,7 +207,7 @@ def test_cosimulation_agrees_with_the_monolithic_model(fmu_dir: Path, which: str
         errors = {}
         for step in (1e-4, 1e-5):
             for scheme in ("jacobi", "resolved"):
-                run = run_fmpy(system, fmus, step=step, scheme=scheme)
+                run = run_python_master(system, fmus, step=step, scheme=scheme)
                 if monolithic is None or len(monolithic) != len(run):
                     monolithic = integrate_system(*_parameters(system), run["time"],
                                                   two_way=two_way)
@@ -234,7 +234,7 @@ def test_occupant_follows_python_control_for_a_linear_belt(fmu_dir: Path) -> Non
     with system_fmus(fmu_dir / "BeltedOccupantOneWay.ssp") as (bound, fmus):
         system = bound.with_parameters({"belt.slack": 0.0, "belt.load_limit": 1e12,
                                         "belt.pretension": 0.0})
-        runs = {h: run_fmpy(system, fmus, step=h, stop=0.12, scheme="resolved")
+        runs = {h: run_python_master(system, fmus, step=h, stop=0.12, scheme="resolved")
                 for h in (1e-4, 1e-5)}
     vehicle, occupant, belt = _parameters(system)
     m, k, c = occupant.mass, belt.stiffness, belt.damping
@@ -394,7 +394,7 @@ def test_the_two_way_system_as_one_container_fmu(fmu_dir: Path) -> None:
                           output_interval=1e-4, start_values={"belt.slack": 0.04})
     with system_fmus(fmu_dir / "BeltedOccupantTwoWay.ssp") as (bound, fmus):
         system = bound.with_parameters({"belt.slack": 0.04})
-        master = run_fmpy(system, fmus, scheme="resolved")
+        master = run_python_master(system, fmus, scheme="resolved")
     assert len(result) == len(master)
     for column, scale in (("x_vehicle", 0.6), ("excursion", 0.6), ("a_occupant", 300.0),
                           ("belt_force", 2e4), ("payout", 0.6)):

@@ -10,14 +10,14 @@ from pathlib import Path
 
 from .errors import InputError
 from .fmu.build import build_fmu
+from .fmu.choices import BACKENDS, OLD_BACKEND_NAMES, backend_named
 from .registry import MODELS, sources_root, system_sources
 from .systems.container import build_container
 from .systems.ssp import load_system_source, write_ssp
 
-__all__ = ["BACKENDS", "FMI_VERSIONS", "build_all", "ensure_fmus"]
+__all__ = ["BACKENDS", "FMI_VERSIONS", "OLD_BACKEND_NAMES", "backend_named", "build_all",
+           "ensure_fmus"]
 
-#: How a model's FMU can be built: pythonfmu (Python hosts) or native C (any FMI host).
-BACKENDS = ("python", "c")
 #: The FMI versions the models are built for: 2.0 (the default; every backend, systems
 #: too) and 3.0 (native C builds of the models).
 FMI_VERSIONS = (2, 3)
@@ -28,24 +28,25 @@ _PACKAGE = Path(__file__).resolve().parent
 def build_all(out_dir: str | Path, backend: str = "python",
               fmi_version: int = 2) -> list[Path]:
     """Build every registered model into ``out_dir`` (pythonfmu, or native C with
-    ``backend="c"``), and every system of ``system_models/systems/`` as an SSP 1.0 archive
+    ``backend="native"``), and every system of ``system_models/systems/`` as an SSP 1.0 archive
     of those FMUs beside them (and as one container FMU where its source asks for one);
     returns their paths.
 
     ``fmi_version=3`` builds every model with a C file as an FMI 3.0 co-simulation FMU
     instead (native only; no systems, as SSP 1.0 covers FMI 1.0 and 2.0 only).
     """
+    backend = backend_named(backend)
     if fmi_version not in FMI_VERSIONS:
         raise InputError(f"FMI version {fmi_version!r} is not known; use one of "
                          f"{', '.join(map(str, FMI_VERSIONS))}")
     if fmi_version == 3:
-        if backend != "c":
+        if backend != "native":
             raise InputError(f"backend {backend!r} does not build FMI 3.0: the FMI 3.0 "
-                             f"builds are native C ones (--backend c)")
+                             f"builds are native C ones (--backend native)")
         from .fmu.native3 import build_native3
 
         return [build_native3(name, out_dir) for name, e in MODELS.items() if e.c_file]
-    if backend == "c":
+    if backend == "native":
         from .fmu.native import build_native
 
         fmus = {name: build_native(name, out_dir) for name, e in MODELS.items() if e.c_file}
@@ -54,10 +55,8 @@ def build_all(out_dir: str | Path, backend: str = "python",
         from .fmu.runloop import runloop_library
 
         runloop_library()
-    elif backend == "python":
-        fmus = {name: build_fmu(name, out_dir) for name in MODELS}
     else:
-        raise InputError(f"backend {backend!r} is not known; use one of {', '.join(BACKENDS)}")
+        fmus = {name: build_fmu(name, out_dir) for name in MODELS}
     systems = []
     for source in system_sources():
         system = load_system_source(source)
@@ -76,6 +75,7 @@ def ensure_fmus(out_dir: str | Path, backend: str = "python") -> dict[str, Path]
     """Every FMU and system in ``out_dir`` by its name (``CrashPulse``, ...,
     ``BeltedOccupantTwoWay.ssp``), all built again (by ``backend``, see ``build_all``) if
     any is missing or older than the sources."""
+    backend = backend_named(backend)
     out = Path(out_dir)
     sources = [*(_PACKAGE / "model").glob("*.py"), *(_PACKAGE / "systems").glob("*.py"),
                *sources_root("fmu_src").rglob("*"), *sources_root("system_models").rglob("*")]

@@ -2,8 +2,9 @@
 
 ``main(argv)`` parses, calls one library function and prints; a refused input prints one
 line on stderr and exits 2, never a traceback. Each subcommand lives in a module of its
-own (``crash``: invert, compare, demo, build; ``pulse``: metrics and invert --pulse;
-``system``; ``sweep``; ``fetch``), which adds its parser and its function.
+own, named for it (``invert``, ``compare``, ``demo``, ``build``, ``examples``, ``system``,
+``sweep``, ``fetch``; ``pulse``: metrics and invert --pulse), which adds its parser and its
+function.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any, NoReturn
 from ..errors import CrashfmuError, InputError
 from ..model import __version__
 from ..units import is_unit
-from . import crash, fetch, pulse, sweep, system
+from . import build, compare, demo, examples, fetch, invert, pulse, sweep, system
 from .common import parameters_from_args, quantity
 from .pulse import measured_label
 
@@ -81,9 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Spring-mass frontal crash pulse: closed-form inversion and FMU.")
     parser.add_argument("--version", action="version", version=f"crashfmu {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    crash.add_invert_parser(sub)
+    invert.add_parsers(sub)
     pulse.add_parsers(sub)
-    crash.add_parsers(sub)
+    compare.add_parsers(sub)
+    demo.add_parsers(sub)
+    build.add_parsers(sub)
+    examples.add_parsers(sub)
     system.add_parsers(sub)
     sweep.add_parsers(sub)
     fetch.add_parsers(sub)

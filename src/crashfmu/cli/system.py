@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..fmu.choices import ENGINES
 from ..registry import MODELS
 from ..systems.plan import SCHEMES
 from ..units import for_people
@@ -209,11 +210,12 @@ def add_parsers(sub: Any) -> None:
                         help="communication step [s or ms]; default the system's (0.1 ms)")
     system.add_argument("--stop-time", "--stop", dest="stop", default=None, metavar="TIME",
                         help="end of the run [s or ms]; default the system's (150 ms)")
-    system.add_argument("--engine", choices=("libcosim", "fmpy", "native"), default=None,
-                        help="libcosim (applies the .ssp's bindings itself), the project's "
-                             "master on fmpy, or the same master in C (native builds only); "
-                             "default native where every FMU is a native build and a C "
-                             "compiler is found, else libcosim")
+    system.add_argument("--engine", choices=ENGINES, default="auto",
+                        help="auto (the default): native where every FMU is a native build "
+                             "and a C compiler is found, else libcosim; native: the "
+                             "project's master in C (native builds only); fmpy: the same "
+                             "master in Python, on fmpy; libcosim (applies the .ssp's "
+                             "bindings itself)")
     system.add_argument("--scheme", choices=SCHEMES, default=None,
                         help="coupling: resolved (the belt sees the new motion; the "
                              "project's master only: --engine fmpy or native) or jacobi "

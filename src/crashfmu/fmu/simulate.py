@@ -10,18 +10,21 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
 from ..model import parameters as crashpulse
 from ..model.parameters import CALCULATED, PARAMETERS, CrashParameters
+from .choices import ENGINES, engine_named
 
-__all__ = ["ENGINES", "OUTPUTS", "simulate_crashpulse"]
+if TYPE_CHECKING:  # numpy is imported where used: the CLI reads fmu.choices at start
+    import numpy as np
 
-#: How a run is made: "auto" (the run loop for native builds, else fmpy), "fmpy", "runloop".
-ENGINES = ("auto", "fmpy", "runloop")
+__all__ = ["ENGINES", "OUTPUTS", "SIMULATE_ENGINES", "simulate_crashpulse"]
+
+#: The engines of ``crashfmu.fmu.choices.ENGINES`` that run one FMU: "auto" (the C run
+#: loop for a native build, else fmpy), "native" (the C run loop), "fmpy".
+SIMULATE_ENGINES = tuple(e for e in ENGINES if e != "libcosim")
 
 #: The outputs of CrashPulse (its spec's), in the order of the result's columns after
 #: ``time``.
@@ -42,8 +45,10 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
     step : communication step [s]; also the output interval.
     f_ext : constant external force on the mass [N], positive toward the barrier.
     calculated : also record the FMU's calculated parameters (k, omega, t_max, ...).
-    engine : "auto" (the C run loop for a native build, fmpy otherwise), "fmpy" or
-        "runloop" (RuntimeError saying why when it cannot be used).
+    engine : "auto" (the C run loop for a native build, fmpy otherwise), "native" (the C
+        run loop; InputError saying why when it cannot be used) or "fmpy"
+        (``SIMULATE_ENGINES``); "runloop", the old name of "native", is accepted with a
+        DeprecationWarning until 0.3.
     fmpy_options : passed on to ``fmpy.simulate_fmu`` (e.g. ``logger``, ``debug_logging``);
         a run given any is made by fmpy.
 
@@ -54,15 +59,16 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
     A refusal of the FMU is fmpy's ``FMICallException`` on fmpy, and a RuntimeError with
     the FMU's own message in the run loop.
     """
-    if engine not in ENGINES:
-        raise InputError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
+    engine = engine_named(engine, SIMULATE_ENGINES, what="one FMU")
     start_values: dict[str, float] = {"F_ext": float(f_ext)}
     if params is not None:
         start_values.update({name: float(getattr(params, name)) for name in PARAMETERS})
     columns = list(OUTPUTS) + (list(CALCULATED) if calculated else [])
-    why = _runloop_problem(fmu, stop_time, step, fmpy_options) if engine != "fmpy" else ""
-    if engine == "runloop" and why:
-        raise RuntimeError(f"{Path(fmu).name} cannot run in the run loop: {why}")
+    why = (_runloop_problem(fmu, stop_time, step, fmpy_options) if engine != "fmpy"
+           else "engine fmpy was asked for")
+    if engine == "native" and why:
+        raise InputError(f"engine native: {Path(fmu).name} cannot run in the C run loop: "
+                         f"{why}")
     if not why:
         return _run_native(Path(fmu), start_values, columns, stop_time, step)
     from fmpy import simulate_fmu
@@ -76,6 +82,8 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
                           output_interval=step, start_values=start_values,
                           output=columns,
                           fmi_type="CoSimulation", **fmpy_options)
+    import numpy as np
+
     return np.asarray(result)
 
 
@@ -114,6 +122,8 @@ def _unit(fmu: Path) -> Any:
 
 def _run_native(fmu: Path, start_values: dict[str, float], columns: list[str], stop: float,
                 step: float) -> np.ndarray:
+    import numpy as np
+
     from .runloop import RunPlan, run_plan
 
     unit = _unit(fmu)

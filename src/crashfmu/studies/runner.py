@@ -113,7 +113,7 @@ def _source(study: Study, out: Path) -> Payload | str:
     from ..project import ensure_fmus
 
     if study.backend == "native":
-        built = ensure_fmus(out / "fmus-native", backend="c")
+        built = ensure_fmus(out / "fmus-native", backend="native")
     else:
         built = ensure_fmus(out / "fmus")
     return Payload.of(built[Path(study.model).name if study.is_system else "CrashPulse"])

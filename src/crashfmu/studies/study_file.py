@@ -45,6 +45,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
+from ..fmu.choices import BACKENDS  # which build of the FMUs a study runs: the one list
 from ..model.spec import Parameter, close_match
 from ..systems.master import MAX_STEPS_PER_RUN
 from . import MAX_CASES
@@ -55,8 +56,6 @@ __all__ = ["BACKENDS", "MAX_STUDY_BYTES", "StudyFields", "default_backend",
            "read_study_file", "results_bytes", "study_models", "too_many_cases"]
 
 _KEYS = ("model", "metrics", "step", "stop", "backend", "fixed", "vary", "design", "derive")
-#: Which build of the FMUs a study runs: native C (the C run loop) or pythonfmu (fmpy).
-BACKENDS = ("native", "python")
 _RANGE_KEYS = ("from", "to", "steps")
 _DESIGN_KEYS = ("kind", "samples", "seed")
 _DESIGN_KINDS = ("lhs", "random")

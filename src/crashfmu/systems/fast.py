@@ -90,7 +90,7 @@ def fast_problem(fmus: Fmus) -> str | None:
     python = sorted(c for c, path in fmus.items() if not is_native(path))
     if python:
         are = "is not a native build" if len(python) == 1 else "are not native builds"
-        return f"{', '.join(python)} {are} (crashfmu build --backend c makes them)"
+        return f"{', '.join(python)} {are} (crashfmu build --backend native makes them)"
     return runloop_problem()
 
 

@@ -1,4 +1,4 @@
-"""The project's own co-simulation master on fmpy's ``FMU2Slave``, and libcosim's.
+"""The project's own co-simulation master in Python (on fmpy's ``FMU2Slave``), and libcosim.
 
 Both run a ``SystemDefinition`` at a fixed communication step and return the same record:
 ``time`` and the columns the system records (``record_columns``), so that one comparison
@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -36,7 +37,8 @@ from .plan import (
 from .ssp import SystemDefinition, read_ssp
 
 __all__ = ["DEFAULT_SCHEME", "MAX_STEPS_PER_RUN", "SCHEMES", "Coupling", "SystemInstances",
-           "coupling", "record_columns", "run_fmpy", "run_libcosim", "system_fmus"]
+           "coupling", "record_columns", "run_fmpy", "run_libcosim", "run_python_master",
+           "system_fmus"]
 
 
 #: The most communication steps of one run (of a system, or of a study's case): 5e6 steps
@@ -108,7 +110,7 @@ class SystemInstances:
 
     def run(self, system: SystemDefinition, *, step: float | None = None,
             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
-        """``run_fmpy`` on these instances (fmi2Reset first, after the first run)."""
+        """``run_python_master`` on these instances (fmi2Reset first, after the first run)."""
         if self.used:
             for comp in self.components.values():
                 comp.reset()
@@ -122,9 +124,11 @@ class SystemInstances:
             comp.close()
 
 
-def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | None = None,
-             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
-    """Run the system with the project's master; return its record (``time`` and the
+def run_python_master(system: SystemDefinition, fmus: dict[str, Path], *,
+                      step: float | None = None, stop: float | None = None,
+                      scheme: str = DEFAULT_SCHEME) -> np.ndarray:
+    """Run the system with the project's master, in Python, stepping each FMU through
+    fmpy's ``FMU2Slave`` (the ``fmpy`` engine); return its record (``time`` and the
     system's recorded columns, SI units).
 
     ``fmus`` maps each component to its .fmu. Raises ValueError for a bad step, stop or
@@ -136,6 +140,16 @@ def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | N
         return instances.run(system, step=step, stop=stop, scheme=scheme)
     finally:
         instances.close()
+
+
+def run_fmpy(system: SystemDefinition, fmus: dict[str, Path], *, step: float | None = None,
+             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
+    """``run_python_master``, under its old name (which named our master after fmpy):
+    accepted with a DeprecationWarning until 0.3."""
+    warnings.warn("crashfmu.systems.master.run_fmpy is now run_python_master (the "
+                  "project's own master, on fmpy's FMU2Slave); run_fmpy goes in 0.3",
+                  DeprecationWarning, stacklevel=2)
+    return run_python_master(system, fmus, step=step, stop=stop, scheme=scheme)
 
 
 def _links(comps: dict[str, Any], connections: Exchange) -> list[Any]:
@@ -222,7 +236,7 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
                  overrides: dict[str, float] | None = None) -> np.ndarray:
     """Run a .ssp with libcosim (its bindings applied by libcosim itself); ``overrides``
     ("component.param" -> value) are set as initial values on top. Returns the same record
-    as ``run_fmpy`` from the first communication point on (libcosim shows nothing before
+    as ``run_python_master`` from the first communication point on (libcosim shows nothing before
     its first step).
 
     libcosim counts time in whole nanoseconds: a step that rounds to 0 ns is refused here

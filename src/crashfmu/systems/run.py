@@ -18,10 +18,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..fmu.choices import ENGINES, engine_named
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
 from .follows import RULES, rule_value
-from .master import run_fmpy, run_libcosim, system_fmus
+from .master import run_libcosim, run_python_master, system_fmus
 from .metrics import SYSTEM_METRICS, system_metrics
 from .plan import DEFAULT_SCHEME, check_scheme
 from .ssp import SystemDefinition, read_ssp
@@ -34,8 +35,6 @@ __all__ = ["ENGINES", "SystemRun", "check_overrides", "default_scheme", "held_st
            "with_overrides",
            "write_system_run"]
 
-#: ``native``: the project's master in C (``crashfmu.systems.fast``), for native builds.
-ENGINES = ("libcosim", "fmpy", "native")
 
 
 @dataclass
@@ -58,14 +57,16 @@ def default_scheme(engine: str) -> str:
     return "jacobi" if engine == "libcosim" else DEFAULT_SCHEME
 
 
-def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None = None,
+def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | None = None,
                step: float | None = None, stop: float | None = None,
                overrides: dict[str, float] | None = None,
                hold_stiffness: bool = False) -> SystemRun:
     """Run a system (.ssp) and compute its metrics.
 
-    ``engine``: by default ``native`` where every FMU of the system is a native build and
-    the run loop compiles, else ``libcosim``. ``scheme``: "resolved" (the default,
+    ``engine`` (``crashfmu.fmu.choices.ENGINES``): ``auto`` (the default; None says the
+    same) chooses ``native`` (the project's master in C) where every FMU of the system is
+    a native build and the run loop compiles, else ``libcosim``; ``fmpy`` is the
+    project's master in Python on fmpy's ``FMU2Slave``. ``scheme``: "resolved" (the default,
     ``crashfmu.systems.plan.DEFAULT_SCHEME``; the project's master only, fmpy or native)
     or "jacobi" (libcosim's only one: a run on libcosim that names no scheme is Jacobi,
     ``default_scheme``, and ``SystemRun.scheme`` says so). ``overrides``:
@@ -75,8 +76,7 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
     vehicle speed or mass holds the bound x_max (and so changes the stiffness), or, with
     ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
     """
-    if engine is not None and engine not in ENGINES:
-        raise InputError(f"engine {engine!r} is not known; use one of {', '.join(ENGINES)}")
+    engine = None if engine in (None, "auto") else engine_named(engine, what="a system")
     if scheme is not None:
         check_scheme(scheme)
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
@@ -107,14 +107,14 @@ def run_system(ssp: str | Path, *, engine: str | None = None, scheme: str | None
 
             record = run_fast(system, fmus, step=h, stop=stop, scheme=scheme)
         else:
-            record = run_fmpy(system, fmus, step=h, stop=stop, scheme=scheme)
+            record = run_python_master(system, fmus, step=h, stop=stop, scheme=scheme)
     return SystemRun(system, engine, scheme, h, record, metrics_of(system, record, notes),
                      notes)
 
 
 def _native_or(engine: str | None, fmus: Fmus) -> str:
     """``native`` when the system can run in C; else libcosim when no engine was asked
-    for, and a ValueError saying why when ``native`` was."""
+    for, and an InputError saying why when ``native`` was."""
     from .fast import fast_problem
 
     problem = fast_problem(fmus)
