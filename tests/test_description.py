@@ -17,6 +17,7 @@ from xml.etree import ElementTree as ET
 import pytest
 from fmpy import read_model_description
 
+from crashfmu.errors import BuildError
 from crashfmu.fmu.description import (
     fmi2_description,
     fmi3_description,
@@ -107,7 +108,7 @@ def test_fmi3_description_is_the_one_written_from_the_spec(tmp_path: Path) -> No
 def test_a_slave_registering_other_variables_is_refused(fmu_dir: Path) -> None:
     spec = MODELS["CrashPulse"].spec
     xml = _archived(fmu_dir / "CrashPulse.fmu").replace(b'name="x_max"', b'name="xmax"')
-    with pytest.raises(RuntimeError, match=r"CrashPulse registered other variables.*xmax"):
+    with pytest.raises(BuildError, match=r"CrashPulse registered other variables.*xmax"):
         pythonfmu_parts_of(xml, spec)
 
 

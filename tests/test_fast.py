@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from crashfmu import CrashParameters
-from crashfmu.errors import InputError
+from crashfmu.errors import FmuRefused, InputError
 from crashfmu.fmu.runloop import NativeUnit, RunPlan, RunRefusedError, is_native, run_plan
 from crashfmu.fmu.simulate import simulate_crashpulse
 from crashfmu.model.parameters import CALCULATED
@@ -106,7 +106,7 @@ def test_a_refused_value_fails_with_the_models_message_like_the_fmpy_master(
         native_dir: Path) -> None:
     with system_fmus(native_dir / "BeltedOccupantTwoWay.ssp") as (system, fmus):
         bad = system.with_parameters({"belt.slack": -0.01})
-        with pytest.raises(RuntimeError) as by_fmpy:
+        with pytest.raises(FmuRefused) as by_fmpy:
             run_python_master(bad, fmus)
         instances = FastInstances(fmus)
         try:
@@ -118,6 +118,8 @@ def test_a_refused_value_fails_with_the_models_message_like_the_fmpy_master(
             instances.close()
         expected = run_python_master(system, fmus)
     assert str(by_c.value) == str(by_fmpy.value)
+    assert (by_c.value.component, by_c.value.call) == (by_fmpy.value.component,
+                                                       by_fmpy.value.call)
     assert str(by_c.value).startswith("belt: ")
     assert "slack = -0.01 m is not allowed" in str(
         by_c.value)

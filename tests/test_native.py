@@ -25,6 +25,7 @@ from hostile import HOSTILE_CALLS, HOSTILE_START, drive_hostile
 from hypothesis import HealthCheck, given, settings
 
 from crashfmu import CrashParameters, Inversion
+from crashfmu.errors import BuildError
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.fmu.native import find_compiler
 
@@ -159,7 +160,7 @@ def test_hostile_call_sequences_never_crash_the_native_build(
 def test_no_compiler_is_a_clear_message(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("CC", "no-such-compiler")
     monkeypatch.setattr(shutil, "which", lambda _name: None)
-    with pytest.raises(RuntimeError, match="no C compiler was found"):
+    with pytest.raises(BuildError, match="no C compiler was found"):
         find_compiler()
 
 

@@ -10,7 +10,10 @@
  *
  * A refusal (a status other than fmi2OK or fmi2Warning) ends the case: the unit's last
  * ERROR or FATAL log message (or the status, when it logged none) comes back in `why`, and
- * the unit is freed and made anew before the next case, whatever state it was left in. */
+ * the unit is freed and made anew before the next case, whatever state it was left in.
+ * `why` is "CALL<TAB>UNIT: MESSAGE": the FMI function (or dlopen/dlsym) that failed, a
+ * tab, then the message people read, so that Python can say which call was refused
+ * without reading it out of the words. */
 
 #define _DEFAULT_SOURCE
 #include <dlfcn.h>
@@ -109,7 +112,7 @@ static int instantiate(Unit *unit, char *why, size_t size) {
                                         fmi2True);
     if (unit->component == NULL) {
         unit->broken = 1;  /* tried again before the next case */
-        say(why, size, "%s: fmi2Instantiate failed%s%s", unit->name,
+        say(why, size, "fmi2Instantiate\t%s: fmi2Instantiate failed%s%s", unit->name,
             unit->error[0] ? ": " : "", unit->error);
         return 1;
     }
@@ -120,7 +123,7 @@ static int instantiate(Unit *unit, char *why, size_t size) {
 #define LOAD(field, symbol)                                                            \
     unit->field = (symbol##TYPE *)dlsym(unit->library, #symbol);                       \
     if (unit->field == NULL) {                                                         \
-        say(why, size, "%s: %s does not export " #symbol, name, library);              \
+        say(why, size, "dlsym\t%s: %s does not export " #symbol, name, library);     \
         crashfmu_close(unit);                                                          \
         return NULL;                                                                   \
     }
@@ -146,7 +149,7 @@ EXPORT void *crashfmu_open(const char *library, const char *name, const char *gu
     }
     unit->library = dlopen(library, RTLD_NOW | RTLD_LOCAL);
     if (unit->library == NULL) {
-        say(why, size, "%s: cannot load %s: %s", name, library, dlerror());
+        say(why, size, "dlopen\t%s: cannot load %s: %s", name, library, dlerror());
         free(unit);
         return NULL;
     }
@@ -183,9 +186,9 @@ static int refused(Unit *unit, const char *call, fmi2Status status, char *why,
                    size_t size) {
     unit->broken = 1;
     if (unit->error[0] != '\0')
-        say(why, size, "%s: %s", unit->name, unit->error);
+        say(why, size, "%s\t%s: %s", call, unit->name, unit->error);
     else
-        say(why, size, "%s: %s returned fmi2%s", unit->name, call,
+        say(why, size, "%s\t%s: %s returned fmi2%s", call, unit->name, call,
             (unsigned)status < 6 ? STATUS[status] : "?");
     return 1;
 }

@@ -1,10 +1,11 @@
 """Command line of crashfmu: thin subcommands over the library.
 
-``main(argv)`` parses, calls one library function and prints; a refused input prints one
-line on stderr and exits 2, never a traceback. Each subcommand lives in a module of its
-own, named for it (``invert``, ``compare``, ``demo``, ``build``, ``examples``, ``system``,
-``sweep``, ``fetch``; ``pulse``: metrics and invert --pulse), which adds its parser and its
-function.
+``main(argv)`` parses, calls one library function and prints. A refusal of crashfmu's (a
+``CrashfmuError``) prints one line on stderr, never a traceback: exit 2 for a refused input
+(``InputError``), 1 for the others (an FMU that refused a call, a build that failed).
+Each subcommand lives in a module of its own, named for it (``invert``, ``compare``,
+``demo``, ``build``, ``examples``, ``system``, ``sweep``, ``fetch``; ``pulse``: metrics and
+invert --pulse), which adds its parser and its function.
 """
 
 from __future__ import annotations
@@ -121,13 +122,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f" {error.filename}" if error.filename else ""
         print(f"crashfmu {args.command}:{where} {error.strerror or error}", file=sys.stderr)
         return 2
-    except (CrashfmuError, RuntimeError) as error:  # refused by an FMU, or could not finish
+    except CrashfmuError as error:
+        # An FMU that refused a call, a build that could not be made, a check that could
+        # not finish: said in one line. Anything else (a RuntimeError too) is a bug and
+        # keeps its traceback.
         print(f"crashfmu {args.command}: {error}", file=sys.stderr)
-        return 1
-    except Exception as error:
-        # fmpy raises FMICallException when the FMU refuses a call; its own log messages,
-        # printed above it, say why.
-        if type(error).__name__ != "FMICallException":
-            raise
-        print(f"crashfmu {args.command}: the FMU refused: {error}", file=sys.stderr)
         return 1

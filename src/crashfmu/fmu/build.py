@@ -26,6 +26,7 @@ import zipfile
 from pathlib import Path
 
 from ..archive import write_archive
+from ..errors import BuildError
 from ..model.spec import ModelSpec
 from ..registry import ModelEntry, entry, sources_root
 from .description import fmi2_description, pretty, pythonfmu_parts_of
@@ -77,7 +78,7 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
                               check=False, env=_child_env())
         built = raw / f"{source.name}.fmu"
         if done.returncode != 0 or not built.is_file():
-            raise RuntimeError(f"pythonfmu could not build {source.name}:\n"
+            raise BuildError(f"pythonfmu could not build {source.name}:\n"
                                f"{done.stderr.strip() or done.stdout.strip()}")
         target = out / f"{source.name}.fmu"
         _finish(built, target, source.spec)

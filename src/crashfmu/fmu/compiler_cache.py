@@ -20,6 +20,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from ..errors import BuildError
+
 __all__ = ["cache_folder", "host_platform", "runloop_library", "runloop_problem"]
 
 _SOURCE = Path(__file__).resolve().parent.parent / "_c" / "runloop.c"
@@ -56,7 +58,7 @@ def _fmi_headers() -> Path:
 
     found = importlib.util.find_spec("fmpy")
     if found is None or found.origin is None:
-        raise RuntimeError("fmpy is not installed: its c-code/ folder has the FMI headers "
+        raise BuildError("fmpy is not installed: its c-code/ folder has the FMI headers "
                            "the run loop is compiled with")
     return Path(found.origin).parent / "c-code"
 
@@ -65,7 +67,7 @@ def _compile() -> Path:
     from .native import find_compiler
 
     if sys.platform == "win32":
-        raise RuntimeError("the C run loop loads FMUs with dlopen, which Windows does not "
+        raise BuildError("the C run loop loads FMUs with dlopen, which Windows does not "
                            "have; the fmpy master runs instead")
     compiler = find_compiler()
     headers = _fmi_headers()
@@ -86,24 +88,24 @@ def _compile() -> Path:
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         Path(tmp).unlink(missing_ok=True)
-        raise RuntimeError(f"{compiler} could not compile the run loop ({_SOURCE.name}):\n"
+        raise BuildError(f"{compiler} could not compile the run loop ({_SOURCE.name}):\n"
                            f"{done.stderr.strip()}")
     os.replace(tmp, target)
     return target
 
 
 def runloop_library() -> Any:
-    """The compiled run loop (ctypes library), compiled on first use; RuntimeError saying
+    """The compiled run loop (ctypes library), compiled on first use; BuildError saying
     why when it cannot be had (no compiler, a failed compilation)."""
     if _LIBRARY:
         return _LIBRARY[0]
     if _PROBLEM:
-        raise RuntimeError(_PROBLEM[0])
+        raise BuildError(_PROBLEM[0])
     try:
         library = ctypes.CDLL(str(_compile()), mode=os.RTLD_LOCAL)
-    except (RuntimeError, OSError) as error:
+    except (BuildError, OSError) as error:
         _PROBLEM.append(f"the C run loop is not available: {error}")
-        raise RuntimeError(_PROBLEM[0]) from None
+        raise BuildError(_PROBLEM[0]) from None
     library.crashfmu_open.restype = ctypes.c_void_p
     library.crashfmu_open.argtypes = [ctypes.c_char_p] * 4 + [ctypes.c_char_p, ctypes.c_size_t]
     library.crashfmu_close.restype = None
@@ -119,6 +121,6 @@ def runloop_problem() -> str | None:
     """Why the run loop cannot be used here (None: it can)."""
     try:
         runloop_library()
-    except RuntimeError as error:
+    except BuildError as error:
         return str(error)
     return None

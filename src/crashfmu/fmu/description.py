@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from ..errors import BuildError
 from ..model import __version__
 from ..model.spec import UNITS, ModelSpec
 
@@ -232,7 +233,7 @@ def pythonfmu_parts_of(xml: bytes, spec: ModelSpec) -> tuple[str, ET.Element, di
     its CoSimulation element (``needsExecutionTool`` and the flags its wrapper implements)
     and its log categories (the ones its wrapper accepts in fmi2SetDebugLogging).
 
-    Raises RuntimeError when pythonfmu saw other variables than the spec declares (the
+    Raises BuildError when pythonfmu saw other variables than the spec declares (the
     slave registered its own): its wrapper serves the value references it saw.
     """
     root = ET.fromstring(xml)
@@ -241,12 +242,12 @@ def pythonfmu_parts_of(xml: bytes, spec: ModelSpec) -> tuple[str, ET.Element, di
     declared = [(v.name, str(v.value_reference), v.causality) for v in variables(spec)]
     if seen != declared:
         differ = ", ".join(map(str, sorted(set(seen) ^ set(declared)))) or "their order"
-        raise RuntimeError(f"the slave of {spec.name} registered other variables than its "
+        raise BuildError(f"the slave of {spec.name} registered other variables than its "
                            f"spec declares (name, value reference, causality: {differ}); a "
                            f"slave registers its spec's variables (SpecSlave)")
     cosimulation = root.find("CoSimulation")
     if cosimulation is None:
-        raise RuntimeError(f"pythonfmu wrote no CoSimulation element for {spec.name}")
+        raise BuildError(f"pythonfmu wrote no CoSimulation element for {spec.name}")
     cosimulation.tail = None
     categories = {c.get("name", ""): c.get("description", "")
                   for c in root.iter("Category")}

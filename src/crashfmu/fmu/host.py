@@ -13,12 +13,13 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..errors import InputError
+from ..errors import FmuRefused, InputError
 
 if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
 
-__all__ = ["FmuInstance", "LogMessage", "dependencies_in", "direct_dependencies"]
+__all__ = ["FmuInstance", "LogMessage", "dependencies_in", "direct_dependencies",
+           "refused_call"]
 
 _STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -151,20 +152,30 @@ class FmuInstance:
         self.time = start_time
 
     def initialize_checked(self, values: dict[str, float]) -> None:
-        """``initialize`` with ``values``, and a RuntimeError that quotes the FMU when it
-        refused any of them (the pythonfmu build only logs a refusal; the native build
-        fails the call, which fmpy raises)."""
+        """``initialize`` with ``values``, and ``FmuRefused`` quoting the FMU when it
+        refused any of them: the call that failed (the native build fails it, and fmpy
+        raises), or fmi2ExitInitializationMode, where the pythonfmu build checks its
+        parameters and only logs a refusal."""
         heard = len(self.messages)
         try:
             self.initialize(**values)
         except Exception as error:
-            said = self.errors_since(heard)
-            if not said:
+            call = refused_call(error)
+            if call is None:
                 raise
-            raise RuntimeError(f"{self.name}: {said[-1]}") from error
+            raise self.refused(call, heard) from None
         said = self.errors_since(heard)
         if said:
-            raise RuntimeError(f"{self.name}: {said[-1]}")
+            raise FmuRefused(f"{self.name}: {said[-1]}", component=self.name,
+                             call="fmi2ExitInitializationMode")
+
+    def refused(self, call: str, heard: int = 0, rows: int = 0) -> FmuRefused:
+        """The ``FmuRefused`` for ``call`` refused by this instance: its last ERROR or
+        FATAL message since message number ``heard``, else that the call failed."""
+        said = self.errors_since(heard)
+        message = said[-1] if said else f"{call} failed"
+        return FmuRefused(f"{self.name}: {message}", component=self.name, call=call,
+                          rows=rows)
 
     def step(self, h: float) -> None:
         """One communication step of ``h`` seconds (fmpy raises on a failed status)."""
@@ -208,6 +219,14 @@ class FmuInstance:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def refused_call(error: BaseException) -> str | None:
+    """The FMI function of fmpy's ``FMICallException`` (a call that returned Discard,
+    Error or Fatal), e.g. ``fmi2DoStep``; None for any other exception."""
+    from fmpy.fmi1 import FMICallException
+
+    return str(error.function) if isinstance(error, FMICallException) else None
 
 
 def direct_dependencies(fmu: str | Path) -> dict[str, set[str]]:

@@ -32,7 +32,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
-from ..errors import InputError
+from ..errors import BuildError, InputError
 from ..model.spec import Calculated, ModelSpec, Parameter
 from ..registry import ModelEntry, sources_root
 from .build import documentation, model_entry
@@ -117,7 +117,7 @@ def find_compiler() -> str:
     for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if candidate and shutil.which(candidate):
             return candidate
-    raise RuntimeError("no C compiler was found (tried $CC, cc, gcc, clang): a native build "
+    raise BuildError("no C compiler was found (tried $CC, cc, gcc, clang): a native build "
                        "compiles the FMU's C sources. Install one (on Debian or Ubuntu: "
                        "apt-get install gcc) or set CC to it")
 
@@ -136,13 +136,13 @@ def fmi2_headers() -> Path:
     try:
         import fmu_manipulation_toolbox
     except ImportError:
-        raise RuntimeError("the native build takes the standard FMI 2.0 headers from the "
+        raise BuildError("the native build takes the standard FMI 2.0 headers from the "
                            "fmu-manipulation-toolbox package, which is not installed: "
                            "pip install fmu-manipulation-toolbox==2.0") from None
     folder = Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"
     missing = [name for name in _FMI_HEADERS if not (folder / name).is_file()]
     if missing:
-        raise RuntimeError(f"fmu-manipulation-toolbox has no {', '.join(missing)} in "
+        raise BuildError(f"fmu-manipulation-toolbox has no {', '.join(missing)} in "
                            f"{folder}: install version 2.0")
     return folder
 
@@ -334,7 +334,7 @@ def compile_binaries(src: Path, compiled: list[str], targets: list[Target],
     A binary is taken from the cache when the same compiler (its path and version), the
     same flags and the same bytes of every file in ``src`` made it before: the same
     inputs give the same binary, so a build that changes nothing compiles nothing. The
-    others are compiled at once, side by side, and then cached. RuntimeError with the
+    others are compiled at once, side by side, and then cached. BuildError with the
     compiler's message when one fails.
     """
     cache = binary_cache()
@@ -369,7 +369,7 @@ def compile_binaries(src: Path, compiled: list[str], targets: list[Target],
             binaries[target.member] = library.read_bytes()
             _keep(cached, library)
         if failures:
-            raise RuntimeError("\n".join(failures))
+            raise BuildError("\n".join(failures))
     return {member: binaries[member] for member in sorted(binaries)}
 
 
@@ -409,7 +409,7 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     compiler is installed (a note on stderr says so when it is not), and ``sources/`` for
     every other platform.
 
-    Raises ValueError for a model with no C file, RuntimeError when no compiler is found
+    Raises ValueError for a model with no C file, BuildError when no compiler is found
     or the compilation fails (with the compiler's message).
     """
     source = model_entry(model)

@@ -26,7 +26,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..archive import write_archive
-from ..errors import InputError
+from ..errors import BuildError, InputError
 from ..registry import ModelEntry, sources_root
 from .build import model_entry
 from .description import fmi3_description, pretty
@@ -72,7 +72,7 @@ def fmi3_headers() -> Path:
 def _host_platform() -> str:
     """This machine's FMI 3.0 platform tuple, for the system compiler's binary."""
     if not sys.platform.startswith("linux"):
-        raise RuntimeError(f"the FMI 3.0 build compiles on Linux (this is {sys.platform}); "
+        raise BuildError(f"the FMI 3.0 build compiles on Linux (this is {sys.platform}); "
                            f"elsewhere, compile the FMU's sources/ (buildDescription.xml)")
     return f"{platform.machine()}-linux"
 
@@ -92,7 +92,7 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     """Build a model (its registered name or entry) as an FMI 3.0 native co-simulation FMU
     into ``out_dir``; returns the .fmu path.
 
-    Raises ValueError for a model with no C model file, RuntimeError when no C compiler
+    Raises ValueError for a model with no C model file, BuildError when no C compiler
     is found or a compilation fails (with the compiler's message).
     """
     source = model_entry(model)

@@ -16,8 +16,8 @@ exchanged along connections, every unit stepped ``n`` times, the recorded values
 straight into a numpy array; Python sees nothing between the steps.
 
 Without a compiler ``runloop_problem`` says why, and callers keep the Python (fmpy) path.
-A refusal of an FMU comes back as ``RunRefusedError`` with the FMU's own log message, never as
-a crashed process.
+A refusal of an FMU comes back as ``RunRefusedError`` (an ``FmuRefused``) with the component,
+the FMI call and the FMU's own log message, never as a crashed process.
 """
 
 from __future__ import annotations
@@ -43,8 +43,21 @@ class RunRefusedError(FmuRefused):
     """An FMU refused a call of the run loop; the message is its own (``component: ...``).
     ``rows`` is how many rows were recorded before the refusal."""
 
-    def __init__(self, message: str, rows: int = 0) -> None:
-        super().__init__(message, rows=rows)
+    def __init__(self, message: str, rows: int = 0, component: str = "",
+                 call: str = "") -> None:
+        super().__init__(message, component=component, call=call, rows=rows)
+
+
+def _said(why: bytes, names: list[str]) -> tuple[str, str, str]:
+    """(call, component, message) of what the run loop wrote into ``why``: the call, a tab,
+    then ``component: message``. The component is the one of ``names`` that starts the
+    message (the longest, should one name start another); "" when none does."""
+    text = why.decode("utf-8", "replace")
+    call, tab, message = text.partition("\t")
+    if not tab:
+        call, message = "", text
+    starting = [n for n in names if message.startswith(f"{n}: ")]
+    return call, max(starting, key=len, default=""), message
 
 
 class NativeUnit:
@@ -76,7 +89,13 @@ class NativeUnit:
                                            self.guid.encode(), resources.encode(), why,
                                            len(why))
             if not handle:
-                raise RuntimeError(why.value.decode("utf-8", "replace"))
+                call, _, message = _said(why.value, [name])
+                if call == "fmi2Instantiate":  # the FMU itself said no
+                    raise RunRefusedError(message, component=name, call=call)
+                if message == f"{name}: out of memory":
+                    raise MemoryError(message)
+                # dlopen or dlsym: the binary is not a loadable FMI 2.0 one
+                raise InputError(message)
             self._handle = handle
         except BaseException:
             self.close()
@@ -85,7 +104,8 @@ class NativeUnit:
     @property
     def handle(self) -> int:
         if self._handle is None:
-            raise RuntimeError(f"{self.name} is closed")
+            # As for a closed file (a ValueError): a use of it after close is refused.
+            raise InputError(f"{self.name} is closed: it cannot be run any more")
         return self._handle
 
     def variable(self, name: str) -> Variable:
@@ -141,5 +161,6 @@ def run_plan(plan: RunPlan | CompiledPlan, n: int, h: float,
     rows = runloop_library().crashfmu_run(ctypes.byref(compiled.struct), n, h,
                                           out.ctypes.data, why, len(why))
     if rows != n + 1:
-        raise RunRefusedError(why.value.decode("utf-8", "replace"), int(rows))
+        call, component, message = _said(why.value, [u.name for u in compiled.units])
+        raise RunRefusedError(message, int(rows), component=component, call=call)
     return out

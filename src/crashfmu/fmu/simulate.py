@@ -8,11 +8,12 @@ Both give the same columns, of the same types, at the same times.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..errors import InputError
+from ..errors import FmuRefused, InputError
 from ..model import parameters as crashpulse
 from ..model.parameters import CALCULATED, PARAMETERS, CrashParameters
 from .choices import ENGINES, engine_named
@@ -56,8 +57,8 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
     -------
     numpy structured array with ``time`` [s] and ``OUTPUTS`` (SI units).
 
-    A refusal of the FMU is fmpy's ``FMICallException`` on fmpy, and a RuntimeError with
-    the FMU's own message in the run loop.
+    A refusal of the FMU is ``FmuRefused`` on either engine, with the component (the
+    model's name), the FMI call and the FMU's own message.
     """
     engine = engine_named(engine, SIMULATE_ENGINES, what="one FMU")
     start_values: dict[str, float] = {"F_ext": float(f_ext)}
@@ -77,14 +78,51 @@ def simulate_crashpulse(fmu: str | Path, params: CrashParameters | None = None, 
 
     # Names, sizes and the model identifier (fmpy loads the binary it names) checked
     # before fmpy unpacks anything: InputError for a hostile FMU.
-    fmu_description(Path(fmu), str(fmu))
-    result = simulate_fmu(str(fmu), start_time=0.0, stop_time=stop_time, step_size=step,
-                          output_interval=step, start_values=start_values,
-                          output=columns,
-                          fmi_type="CoSimulation", **fmpy_options)
+    root = fmu_description(Path(fmu), str(fmu))
+    try:
+        result = simulate_fmu(str(fmu), start_time=0.0, stop_time=stop_time,
+                              step_size=step, output_interval=step,
+                              start_values=start_values, output=columns,
+                              fmi_type="CoSimulation", **fmpy_options)
+    except Exception as error:
+        from .host import refused_call
+
+        call = refused_call(error)
+        if call is None:
+            raise
+        name = root.get("modelName") or Path(fmu).stem
+        words = _words(Path(fmu), name, start_values, stop_time, step, call)
+        raise FmuRefused(f"{name}: {words}", component=name, call=call) from None
     import numpy as np
 
-    return np.asarray(result)
+    rows = np.asarray(result)
+    if rows.size < math.floor(stop_time / step + 1e-9) + 1:
+        # fmpy ends a run quietly at a step the FMU discarded (and said it terminated):
+        # a refusal, said as on the run loop.
+        name = root.get("modelName") or Path(fmu).stem
+        words = _words(Path(fmu), name, start_values, stop_time, step, "fmi2DoStep")
+        raise FmuRefused(f"{name}: {words}", component=name, call="fmi2DoStep",
+                         rows=rows.size)
+    return rows
+
+
+def _words(fmu: Path, name: str, start_values: dict[str, float], stop: float,
+           step: float, call: str) -> str:
+    """What the FMU says when it refuses the run. fmpy's ``simulate_fmu`` prints the FMU's
+    messages and keeps none, and a logger given to it would stay fmpy's logger for every
+    later FMU of the process (``addLoggerProxy``): so the run is made again, up to the
+    refusal, in an instance of our own, whose logger hears it. The FMU's inputs are
+    constant (``F_ext``), so the same calls meet the same refusal."""
+    from .host import FmuInstance
+
+    steps = round(stop / step) if math.isfinite(stop / step) else 0
+    with FmuInstance(fmu, name) as again:
+        with contextlib.suppress(Exception):
+            again.initialize(**start_values)
+            for _ in range(steps):
+                again.step(step)
+        said = again.errors_since(0)  # before close, which a refused instance refuses too
+    return said[-1] if said else f"{call} failed"
 
 
 def _runloop_problem(fmu: str | Path, stop: float, step: float,

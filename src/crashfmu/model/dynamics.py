@@ -131,10 +131,10 @@ class CrashPulseModel:
 
         Raises
         ------
-        ValueError
-            for a step that is not a positive finite number, or a non-finite force.
-        RuntimeError
-            when more than ``MAX_EVENTS_PER_STEP`` phase changes fall into one step.
+        InputError (a ValueError)
+            for a step that is not a positive finite number, or a non-finite force, and
+            when more than ``MAX_EVENTS_PER_STEP`` phase changes fall into one step (a
+            step too long for the contact: smaller steps pass).
         """
         if not (h > 0.0 and math.isfinite(h)):
             raise InputError(f"step size = {h!r} s is not allowed: the communication "
@@ -171,7 +171,7 @@ class CrashPulseModel:
                           else self._oscillate(f, remaining))
             if remaining <= 0.0:
                 return
-        raise RuntimeError(
+        raise InputError(
             f"more than {MAX_EVENTS_PER_STEP} contact phase changes within one step "
             f"of {h:g} s at t = {self.time:g} s: take smaller communication steps")
 

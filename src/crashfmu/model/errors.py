@@ -11,11 +11,19 @@ package imports nothing above itself.
   ``ValueError``, so code that caught ValueError before goes on working.
 - ``FmuRefused``: an FMU refused a call. It carries the component, the FMI call and the
   FMU's own message, and every engine raises it alike.
+- ``BuildError``: something crashfmu compiles or packs (an FMU, the C run loop) could not
+  be made: no C compiler, a compiler that failed, a tool or its headers missing, a
+  platform the build does not support.
+- ``IntegrationFailed``: an independent check's own integration (solve_ivp,
+  python-control) did not finish, so there is nothing to compare against.
+
+``FmuRefused``, ``BuildError`` and ``IntegrationFailed`` are also ``RuntimeError``, so code
+that caught RuntimeError before goes on working; nothing in crashfmu raises a bare one.
 """
 
 from __future__ import annotations
 
-__all__ = ["CrashfmuError", "FmuRefused", "InputError"]
+__all__ = ["BuildError", "CrashfmuError", "FmuRefused", "InputError", "IntegrationFailed"]
 
 
 class CrashfmuError(Exception):
@@ -47,3 +55,13 @@ class FmuRefused(CrashfmuError, RuntimeError):  # noqa: N818 (the name the issue
         self.component = component
         self.call = call
         self.rows = rows
+
+
+class BuildError(CrashfmuError, RuntimeError):
+    """An FMU or the C run loop could not be built: the message names the tool that is
+    missing or what it said when it failed, and how to get it."""
+
+
+class IntegrationFailed(CrashfmuError, RuntimeError):  # noqa: N818 (says what happened)
+    """A reference integration (solve_ivp, python-control) gave up before the end: the
+    message says where and why."""

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import FmuRefused
 from ..model.parameters import CALCULATED, PARAMETERS
 from ..model.spec import G_STANDARD, allowed, out_of_range_message
 
@@ -298,11 +299,17 @@ def _crashpulse(fmu: str, case: dict[str, float], metrics: list[str], step: floa
             accel[i] = inst.get("a")["a"]
     except RUN_FAILURES:
         raise
-    except Exception as error:  # noqa: BLE001 - reported as the case's failure
+    except Exception as error:  # reported as the case's failure
         # The FMU said why in its log; a fresh instance serves the next case.
-        said = [m.text for m in inst.messages[heard:] if m.status in ("ERROR", "FATAL")]
+        from ..fmu.host import refused_call
+
+        said, call = inst.errors_since(heard), refused_call(error)
         _CACHE.pop(f"instance {fmu}").close()
-        raise RuntimeError(said[-1] if said else str(error)) from None
+        if not said and call is None:
+            raise  # no refusal of the FMU's: the case's failure as it is
+        # In the FMU's words alone: the study's row says which case it was.
+        raise FmuRefused(said[-1] if said else str(error), component=inst.name,
+                         call=call or "") from None
     row = _pulse_row(t, accel, params.speed, [m for m in metrics if m not in CALCULATED])
     wanted = [m for m in metrics if m in CALCULATED]
     if wanted:

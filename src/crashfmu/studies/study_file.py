@@ -45,6 +45,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
+from ..errors import BuildError
 from ..fmu.choices import BACKENDS  # which build of the FMUs a study runs: the one list
 from ..model.spec import Parameter, close_match
 from ..systems.master import MAX_STEPS_PER_RUN
@@ -72,7 +73,7 @@ def default_backend() -> str:
 
     try:
         find_compiler()
-    except RuntimeError:
+    except BuildError:
         return "python"
     return "native"
 

@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import CrashfmuError, FmuRefused, InputError
+from ..fmu.host import refused_call
 from .plan import (
     DEFAULT_SCHEME,
     SCHEMES,
@@ -131,9 +132,9 @@ def run_python_master(system: SystemDefinition, fmus: dict[str, Path], *,
     fmpy's ``FMU2Slave`` (the ``fmpy`` engine); return its record (``time`` and the
     system's recorded columns, SI units).
 
-    ``fmus`` maps each component to its .fmu. Raises ValueError for a bad step, stop or
-    scheme or an algebraic loop; RuntimeError quoting the FMU when it refuses a bound value;
-    fmpy's FMICallException when an FMU refuses a call.
+    ``fmus`` maps each component to its .fmu. Raises InputError for a bad step, stop or
+    scheme or an algebraic loop; ``FmuRefused`` (the component, the FMI call, the FMU's
+    message) when an FMU refuses a bound value or a call.
     """
     instances = SystemInstances({name: fmus[name] for name in system.components})
     try:
@@ -209,21 +210,47 @@ def _run(system: SystemDefinition, instances: SystemInstances, step: float | Non
             for col, value in zip(names, read(refs), strict=True):
                 out[col][i] = value
 
-    for links in initial:
-        exchange(links)
-    record(0, 0.0)
+    heard = {name: len(comp.messages) for name, comp in comps.items()}
     slaves = [comps[c].slave for c in plan.order]
-    t = 0.0
-    for i in range(1, n + 1):
-        for links in before:
+    i = 0
+    try:
+        for links in initial:
             exchange(links)
-        for slave in slaves:
-            slave.doStep(t, h)
-        for links in after:
-            exchange(links)
-        t = i * h
-        record(i, t)
+        record(0, 0.0)
+        t = 0.0
+        for i in range(1, n + 1):
+            for links in before:
+                exchange(links)
+            for slave in slaves:
+                slave.doStep(t, h)
+            for links in after:
+                exchange(links)
+            t = i * h
+            record(i, t)
+    except Exception as error:
+        call = refused_call(error)
+        if call is None:
+            raise
+        refusing = _refusing(error, comps)
+        if refusing is None:
+            raise
+        # Rows 0 .. i - 1 were recorded before the refusal.
+        raise comps[refusing].refused(call, heard[refusing], rows=i) from None
     return out
+
+
+def _refusing(error: BaseException, comps: dict[str, Any]) -> str | None:
+    """The component whose fmpy slave raised ``error``: the ``self`` of the frame in
+    which fmpy raised it (fmpy's exception names the call, not the instance)."""
+    slaves = {id(comp.slave): name for name, comp in comps.items()}
+    tb = error.__traceback__
+    found = None
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get("self")
+        if id(owner) in slaves and owner is comps[slaves[id(owner)]].slave:
+            found = slaves[id(owner)]
+        tb = tb.tb_next
+    return found
 
 
 def _type_of(comp: Any, variable: str) -> str:
@@ -240,7 +267,12 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
     its first step).
 
     libcosim counts time in whole nanoseconds: a step that rounds to 0 ns is refused here
-    (libcosim itself accepts it and crashes on the next call).
+    (libcosim itself accepts it and crashes on the next call). An FMU that refuses its
+    bound values aborts the process inside libcosim (a C++ exception through its C API),
+    so each component is first initialised with them in an instance of our own
+    (``FmuInstance.initialize_checked``): ``FmuRefused``, with the component and the call,
+    as on the other engines. A step libcosim could not take is ``FmuRefused`` with
+    libcosim's message.
     """
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -253,6 +285,7 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
                          f"nanoseconds, so it must be at least 1e-9 s")
     n = _steps(h, system.stop_time if stop is None else stop)
     step_ns = round(h * 1e9)
+    _check_initialisation(ssp, system.with_parameters(dict(overrides or {})))
     log_output_level(CosimLogLevel.ERROR)
     execution = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=step_ns)
     index = {name: execution.slave_index_from_instance_name(name)
@@ -278,7 +311,10 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
               for c in system.components]
     for i in range(n):
         if not execution.step():
-            raise RuntimeError(f"libcosim could not take step {i + 1} (t = {i * h:g} s)")
+            from libcosimpy._internal import get_last_error_message
+
+            raise FmuRefused(f"libcosim could not take step {i + 1} (t = {i * h:g} s): "
+                             f"{get_last_error_message()}", call="fmi2DoStep", rows=i)
         out["time"][i] = (i + 1) * step_ns * 1e-9
         for slave, vrs, names in wanted:
             if vrs:
@@ -290,9 +326,20 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
                 component, _, param = key.partition(".")
                 got = observer.last_real_values(index[component], [refs[component][param]])[0]
                 if got != float(value):
-                    raise RuntimeError(f"{key} reads {got!r} in libcosim, not the bound "
-                                       f"{value!r}: the binding did not take")
+                    raise CrashfmuError(f"{key} reads {got!r} in libcosim, not the bound "
+                                        f"{value!r}: the binding did not take")
     return out
+
+
+def _check_initialisation(ssp: str | Path, system: SystemDefinition) -> None:
+    """Initialise each component of the .ssp once with its bound values, in an instance of
+    our own, and free it: ``FmuRefused`` for the first that refuses them."""
+    from ..fmu.host import FmuInstance
+
+    with system_fmus(ssp) as (_, fmus):
+        for name in system.components:
+            with FmuInstance(fmus[name], name) as instance:
+                instance.initialize_checked(system.bound(name))
 
 
 def _is_output(variable: Any) -> bool:

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from ..errors import InputError
+from ..errors import InputError, IntegrationFailed
 from ..model.airbag import AirbagParameters
 from ..model.belt import BeltParameters
 from ..model.occupant import OccupantParameters
@@ -184,7 +184,7 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
                         first_step=min(max_step, 1e-6 * vehicle.x_max / vehicle.speed,
                                        t_next - t0))
         if not sol.success:
-            raise RuntimeError(f"solve_ivp failed at t = {t0:g} s: {sol.message}")
+            raise IntegrationFailed(f"solve_ivp failed at t = {t0:g} s: {sol.message}")
         t_end = float(sol.t[-1])
         stop = int(np.searchsorted(t_eval, t_end, side="left" if sol.status == 1 else "right"))
         if stop > done:
@@ -258,9 +258,9 @@ def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
             y[4] = payout
             mode = _TAUT
     else:
-        raise RuntimeError("more than 100000 events: the monolithic reference gives up")
+        raise IntegrationFailed("more than 100000 events: the monolithic reference gives up")
     if done < t_eval.size:
-        raise RuntimeError(f"the monolithic integration stopped at t = {t0:g} s")
+        raise IntegrationFailed(f"the monolithic integration stopped at t = {t0:g} s")
     for column, when in (("belt_engage_time", engaged), ("airbag_contact_time", contact)):
         if column in columns:
             out[column] = -1.0 if when is None else np.where(t_eval >= when, when, -1.0)

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from ..errors import InputError
+from ..errors import InputError, IntegrationFailed
 from ..model.parameters import CrashParameters
 
 __all__ = ["REFERENCE_COLUMNS", "integrate", "linear_phase_response"]
@@ -119,7 +119,7 @@ def integrate(params: CrashParameters, time: ArrayLike,
                         atol=rtol * scale, events=events, dense_output=True,
                         max_step=max_step, first_step=min(first_step, t_next - t0))
         if not sol.success:
-            raise RuntimeError(f"solve_ivp failed at t = {t0:g} s: {sol.message}")
+            raise IntegrationFailed(f"solve_ivp failed at t = {t0:g} s: {sol.message}")
         t_end = float(sol.t[-1])
         # Samples in this segment; the event time itself belongs to the next phase.
         stop = int(np.searchsorted(t_eval, t_end, side="left" if sol.status == 1 else "right"))
@@ -150,9 +150,9 @@ def integrate(params: CrashParameters, time: ArrayLike,
         if phase == _FREE:
             state[0] = s  # land exactly on the boundary the event found
     else:
-        raise RuntimeError("more than 10000 phase changes: the reference gives up")
+        raise IntegrationFailed("more than 10000 phase changes: the reference gives up")
     if done < t_eval.size:
-        raise RuntimeError(f"reference integration stopped at t = {t0:g} s")
+        raise IntegrationFailed(f"reference integration stopped at t = {t0:g} s")
     return out
 
 
@@ -185,5 +185,5 @@ def linear_phase_response(mass: float, stiffness: float, origin: float, x0: floa
                                        X0=[x0 - origin, v0])
     y = np.asarray(response.outputs)
     if not math.isfinite(float(np.sum(y))):
-        raise RuntimeError("python-control returned a non-finite response")
+        raise IntegrationFailed("python-control returned a non-finite response")
     return y[0] + origin, y[1]
