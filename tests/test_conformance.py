@@ -850,16 +850,36 @@ def test_the_container_has_a_guid_no_stray_files_and_only_real_platforms(
 
 def test_without_the_cross_compiler_the_build_says_so(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,
-                                                      capfd: pytest.CaptureFixture[str]
+                                                      capfd: pytest.CaptureFixture[str],
+                                                      caplog: pytest.LogCaptureFixture
                                                       ) -> None:
+    import logging
+
     from crashfmu.fmu import native
 
     monkeypatch.setenv("CROSS_CC_WIN64", "no-such-mingw-gcc")
     monkeypatch.setattr(native, "_NOTED", set())
-    fmu = native.build_native("Occupant", tmp_path)
+    with caplog.at_level(logging.WARNING, logger="crashfmu"):
+        fmu = native.build_native("Occupant", tmp_path)
     with zipfile.ZipFile(fmu) as archive:
         platforms = {n.split("/")[1] for n in archive.namelist() if n.startswith("binaries/")}
     assert platforms == {"linux64"}
-    said = capfd.readouterr().err
-    assert "no win64 binary" in said
-    assert "apt-get install gcc-mingw-w64-x86-64" in said
+    # A library note goes through logging (the CLI shows it), not print.
+    (said,) = [r for r in caplog.records if r.name == "crashfmu.fmu.native"]
+    assert "no win64 binary" in said.getMessage()
+    assert "apt-get install gcc-mingw-w64-x86-64" in said.getMessage()
+    assert "no win64 binary" not in capfd.readouterr().err
+
+
+def test_the_command_line_shows_the_librarys_note_on_stderr(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu.cli import main
+    from crashfmu.fmu import native
+
+    monkeypatch.setenv("CROSS_CC_WIN64", "no-such-mingw-gcc")
+    monkeypatch.setattr(native, "_NOTED", set())
+    assert main(["build", "--backend", "native", "--out", str(tmp_path)]) == 0
+    notes = [line for line in capsys.readouterr().err.splitlines() if "win64" in line]
+    assert len(notes) == 1, notes
+    assert notes[0].startswith("crashfmu build: note: no win64 binary"), notes

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import logging
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, NoReturn
 
 from ..errors import CrashfmuError, InputError
@@ -95,6 +97,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextmanager
+def _notes_on_stderr(command: str) -> Iterator[None]:
+    """The library's notes (``logging`` under ``crashfmu``, warning and above) printed as
+    ``crashfmu CMD: note: ...`` while a command runs; the library itself prints nothing."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"crashfmu {command}: note: %(message)s"))
+    handler.setLevel(logging.WARNING)
+    logger = logging.getLogger("crashfmu")
+    logger.addHandler(handler)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``crashfmu`` command; returns the exit status."""
     parser = build_parser()
@@ -104,7 +121,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         _unrecognized(parser, given, extras)
     args.argv = given
     try:
-        return int(args.run(args))
+        with _notes_on_stderr(args.command):
+            return int(args.run(args))
     except BrokenPipeError:  # the reader went away (e.g. | head): not an error of ours
         sys.stderr.close()
         return 0

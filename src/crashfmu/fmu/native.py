@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import logging
 import math
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import uuid
 from dataclasses import dataclass
@@ -390,10 +390,12 @@ _NOTED: set[str] = set()
 
 
 def _note(text: str) -> None:
-    """Say something once per process on stderr (a build that leaves a platform out)."""
+    """Say something once per process, as a warning of the ``crashfmu.fmu.native`` logger
+    (a build that leaves a platform out): the command line shows it as a note; a program
+    that configures no logging sees it on stderr (Python's last resort)."""
     if text not in _NOTED:
         _NOTED.add(text)
-        print(f"note: {text}", file=sys.stderr)
+        logging.getLogger(__name__).warning(text)
 
 
 def documentation_members(source: ModelEntry) -> dict[str, bytes]:
