@@ -26,12 +26,9 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from crashfmu import CrashParameters
-from crashfmu.model.belt import BeltParameters
-from crashfmu.model.occupant import OccupantParameters
 from crashfmu.project import build_all
 from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
-from crashfmu.verify.monolithic import integrate_system
+from crashfmu.verify.monolithic import integrate
 
 STEP, STOP = 1e-4, 0.15
 OUTPUTS = {"CrashPulse": ["x", "v", "a", "crush", "F"], "Occupant": ["x", "v", "a"],
@@ -114,14 +111,11 @@ def main() -> None:
             curves: dict[str, list[tuple[float, float, float]]] = {}
             for label, changes in CASES.items():
                 case = system.with_parameters(changes)
-                params = (CrashParameters(**case.bound("vehicle")),
-                          OccupantParameters(**case.bound("occupant")),
-                          BeltParameters(**case.bound("belt")))
                 for step in steps:
                     errors = []
                     for scheme in ("jacobi", "resolved"):
                         run = run_python_master(case, fmus, step=step, stop=STOP, scheme=scheme)
-                        want = peaks(integrate_system(*params, run["time"], two_way=True))
+                        want = peaks(integrate(case, run["time"]))
                         got = peaks(run)
                         if "belt.load_limit" in changes and changes["belt.load_limit"] < 1e9:
                             del want["peak belt force"]  # the limit itself: no test

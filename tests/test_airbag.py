@@ -26,8 +26,8 @@ from crashfmu.model.belt import BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.run import with_overrides
-from crashfmu.systems.ssp import read_ssp
-from crashfmu.verify.monolithic import integrate_system
+from crashfmu.systems.ssp import SystemDefinition, read_ssp
+from crashfmu.verify.monolithic import integrate
 
 SYSTEMS = {"one-way": ("BeltAirbagOccupantOneWay", False),
            "two-way": ("BeltAirbagOccupantTwoWay", True)}
@@ -66,10 +66,8 @@ def _parameters(system: object) -> dict[str, object]:
             "airbag": AirbagParameters(**bound("airbag"))}
 
 
-def _monolithic(system: object, time: np.ndarray, two_way: bool) -> np.ndarray:
-    p = _parameters(system)
-    return integrate_system(p["vehicle"], p["occupant"], p["belt"], time,  # type: ignore[arg-type]
-                            two_way=two_way, airbag=p["airbag"])  # type: ignore[arg-type]
+def _monolithic(system: SystemDefinition, time: np.ndarray) -> np.ndarray:
+    return integrate(system, time)
 
 
 # ---------------------------------------------------------------- the law
@@ -209,14 +207,14 @@ CASES = {"uncapped": {"belt.load_limit": 1e9, "airbag.vent_force": 1e9},
 @pytest.mark.parametrize("case", list(CASES))
 def test_belt_and_airbag_cosimulation_agrees_with_the_monolithic_model(
         fmu_dir: Path, which: str, case: str) -> None:
-    name, two_way = SYSTEMS[which]
+    name = SYSTEMS[which][0]
     with system_fmus(fmu_dir / f"{name}.ssp") as (bound, fmus):
         system = bound.with_parameters(CASES[case])
         errors = {}
         for step in (1e-4, 5e-5):
             for scheme in ("jacobi", "resolved"):
                 run = run_python_master(system, fmus, step=step, scheme=scheme)
-                want = _monolithic(system, run["time"], two_way)
+                want = _monolithic(system, run["time"])
                 compared = ("excursion", "payout" if case == "limited" else "belt_force",
                             "airbag_force")
                 peaks = {c: (float(np.max(run[c])), float(np.max(want[c]))) for c in compared}
@@ -279,7 +277,7 @@ def test_restraint_energy_shares_add_up_to_the_occupant_energy(fmu_dir: Path) ->
     from crashfmu.systems.metrics import energy_shares
 
     system = read_ssp(fmu_dir / "BeltAirbagOccupantTwoWay.ssp")
-    run = _monolithic(system, np.arange(0.0, 0.15, 1e-5), True)
+    run = _monolithic(system, np.arange(0.0, 0.15, 1e-5))
     occupant = _parameters(system)["occupant"]
     end = int(np.flatnonzero(run["v_occupant"] <= 0.0)[0])
     part = run[:end + 1]
@@ -314,7 +312,7 @@ def test_system_command_reports_the_airbag_metrics(fmu_dir: Path, tmp_path: Path
                  "airbag_energy_share", "restraint_work_error"):
         assert metrics[name] is not None, name
     system, _, _ = with_overrides(read_ssp(ssp), uncapped)
-    want = _monolithic(system, np.arange(0, 1501) * 1e-4, True)
+    want = _monolithic(system, np.arange(0, 1501) * 1e-4)
     # The resolved scheme at 0.1 ms: within 0.5 % (the bound at this step).
     for name, column in (("peak_airbag_force", "airbag_force"),
                          ("peak_belt_force", "belt_force"), ("max_excursion", "excursion")):

@@ -179,12 +179,12 @@ def test_each_registered_model_is_one_folder_with_its_sources(name: str) -> None
 
 def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
     # The builds, the master, the systems' runner and the studies look models up; only the
-    # registry, the physics, the CLI's crash subcommands (which are about CrashPulse), the
-    # drivers of CrashPulse and the monolithic reference name one. A study's output and
+    # registry, the physics, the CLI's crash subcommands (which are about CrashPulse) and the
+    # drivers of CrashPulse name one: the monolithic model composes the models' own laws. A study's output and
     # figures read the names people read off the spec (``Parameter.label``), so no table
     # keyed by model name is kept outside the model's module.
     allowed = {"registry.py", "model", "cli", "fmu/simulate.py", "verify/harness.py",
-               "demo.py", "verify/monolithic.py", "studies/study.py", "studies/study_file.py",
+               "demo.py", "studies/study.py", "studies/study_file.py",
                "studies/runner.py", "studies/evaluate.py"}
     found = []
     for path in SRC.rglob("*.py"):
@@ -236,20 +236,14 @@ def test_a_system_that_names_no_occupant_finds_it_by_its_model_s_role() -> None:
     # speed from is the one whose model is an occupant, without [metrics] saying so.
     import dataclasses
 
-    from crashfmu.model.belt import BeltParameters
-    from crashfmu.model.occupant import OccupantParameters
-    from crashfmu.model.parameters import CrashParameters
     from crashfmu.systems.run import metrics_of
     from crashfmu.systems.ssp import load_system_source
-    from crashfmu.verify.monolithic import integrate_system
+    from crashfmu.verify.monolithic import integrate
 
     named = load_system_source(registry.sources_root("system_models") / "systems"
                                / "BeltedOccupantTwoWay.toml")
     unnamed = dataclasses.replace(named, occupant="")
-    record = integrate_system(CrashParameters(**named.bound("vehicle")),
-                              OccupantParameters(**named.bound("occupant")),
-                              BeltParameters(**named.bound("belt")),
-                              np.arange(0.0, 0.15, 1e-4), two_way=True)
+    record = integrate(named, np.arange(0.0, 0.15, 1e-4))
     by_name, by_role = metrics_of(named, record), metrics_of(unnamed, record)
     assert by_name["ride_down_efficiency"] is not None
     assert by_role == by_name
@@ -384,6 +378,46 @@ int model_get_integer(const void *model, unsigned int vr, int *value) {
 }
 '''
 
+SPRING_LAW = '''
+"""The spring-damper's law for the monolithic check: F = k d + c d' (a test's model)."""
+
+import math
+
+
+class SpringLaw:
+    states = ()
+    scales = ()
+    max_step = math.inf
+    clock = ()
+
+    def __init__(self, parameters):
+        self.k, self.c = parameters["stiffness"], parameters["damping"]
+        self.feedthrough = {"F": ("x_vehicle", "v_vehicle", "x_occupant", "v_occupant")}
+
+    def start(self):
+        return []
+
+    def output(self, name, t, y, u):
+        return (self.k * (u["x_occupant"] - u["x_vehicle"])
+                + self.c * (u["v_occupant"] - u["v_vehicle"]))
+
+    def derivatives(self, t, y, u):
+        return []
+
+    def events(self):
+        return {}
+
+    def guard(self, name, t, y, u):
+        raise KeyError(name)
+
+    def switch(self, name, t, y, u):
+        return []
+
+
+def law(parameters):
+    return SpringLaw(parameters)
+'''
+
 SPRUNG_SYSTEM = '''
 name = "SprungOccupant"
 description = "vehicle pulse -> spring-damper -> occupant (a test's system)"
@@ -434,9 +468,11 @@ def spring(tmp_path: Path) -> Iterator[ModelEntry]:
     (folder / "spring.py").write_text(textwrap.dedent(SPRING_PHYSICS))
     (folder / "spring_slave.py").write_text(textwrap.dedent(SPRING_SLAVE))
     (folder / "spring_model.c").write_text(SPRING_C.lstrip())
+    (folder / "spring_law.py").write_text(textwrap.dedent(SPRING_LAW))
     (folder / "README.md").write_text("# Spring\n\nF = k d + c d'\n")
     entry = register(ModelEntry(load_physics(folder / "spring.py"), folder,
-                                "spring_slave.py", "spring_model.c", physics="spring.py"))
+                                "spring_slave.py", "spring_model.c", physics="spring.py",
+                                law="spring_law.py"))
     yield entry
     del registry.MODELS[entry.name]  # other tests build every registered model
 
@@ -462,6 +498,35 @@ def _reference_excursion(t: np.ndarray, k: float, c: float, mass: float,
         d[inside] = sol.sol(t[inside])[0]
         y = list(sol.y[:, -1])
     return d
+
+
+def test_a_new_model_s_law_gives_its_system_the_monolithic_check(
+        spring: ModelEntry, tmp_path: Path) -> None:
+    # The throwaway model's folder holds its law beside its slave, and its entry names it:
+    # the monolithic model composes its system with no edit to crashfmu, and agrees with
+    # the excursion solved here independently (the closed-form pulse driving m d'' + c d'
+    # + k d = -m a_vehicle).
+    from crashfmu.model.occupant import OCCUPANT_PARAMETERS
+    from crashfmu.model.parameters import PARAMETERS
+    from crashfmu.systems.ssp import load_system_source
+    from crashfmu.verify.monolithic import integrate
+
+    source = tmp_path / "SprungOccupant.toml"
+    source.write_text(SPRUNG_SYSTEM)
+    t = np.arange(0, 1201) * 1e-4
+    run = integrate(load_system_source(source), t)
+    vehicle = Inversion(PARAMETERS["mass"].default, 15.0, PARAMETERS["x_max"].default,
+                        PARAMETERS["e"].default)
+    reference = _reference_excursion(t, 4.0e4, 600.0, OCCUPANT_PARAMETERS["mass"].default,
+                                     vehicle)
+    # Both integrate to rtol 1e-11 with the pulse's kinks as breaks or events: within
+    # 1e-8 of the peak excursion (measured: about 1e-11 of it).
+    peak = float(np.max(np.abs(reference)))
+    error = float(np.max(np.abs(run["x_occupant"] - run["x_vehicle"] - reference)))
+    assert error < 1e-8 * peak, (error, peak)
+    law = 4.0e4 * (run["x_occupant"] - run["x_vehicle"]) + 600.0 * (
+        run["v_occupant"] - run["v_vehicle"])
+    np.testing.assert_allclose(run["force"], law, rtol=0, atol=1e-9 * float(np.max(law)))
 
 
 @pytest.fixture

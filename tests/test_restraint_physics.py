@@ -20,15 +20,13 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
-from crashfmu import CrashParameters
 from crashfmu.model.airbag import AirbagModel, AirbagParameters
 from crashfmu.model.belt import BeltModel, BeltParameters
-from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.metrics import system_metrics
 from crashfmu.systems.run import run_system, with_overrides
-from crashfmu.systems.ssp import read_ssp
-from crashfmu.verify.monolithic import integrate_system
+from crashfmu.systems.ssp import SystemDefinition, read_ssp
+from crashfmu.verify.monolithic import integrate
 
 SYSTEM = "BeltAirbagOccupantTwoWay"
 #: A 10 kN limiter (the issue's case) and vents that the bag never reaches, so that no
@@ -39,12 +37,8 @@ LIMITED = {"belt.load_limit": 1.0e4, "airbag.vent_force": 1.0e9}
 DAMPINGS = (0.0, 1.0e3, 3.0e3)
 
 
-def _monolithic(system: object, time: np.ndarray) -> np.ndarray:
-    bound = system.bound  # type: ignore[attr-defined]
-    return integrate_system(CrashParameters(**bound("vehicle")),
-                            OccupantParameters(**bound("occupant")),
-                            BeltParameters(**bound("belt")), time, two_way=True,
-                            airbag=AirbagParameters(**bound("airbag")))
+def _monolithic(system: SystemDefinition, time: np.ndarray) -> np.ndarray:
+    return integrate(system, time)
 
 
 def _peaks(run: np.ndarray) -> dict[str, float]:

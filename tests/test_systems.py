@@ -25,7 +25,7 @@ from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.model.occupant import OccupantParameters
 from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 from crashfmu.systems.ssp import read_ssp
-from crashfmu.verify.monolithic import integrate_system
+from crashfmu.verify.monolithic import integrate
 
 SYSTEMS = {"one-way": ("BeltedOccupantOneWay", False), "two-way": ("BeltedOccupantTwoWay", True)}
 
@@ -194,7 +194,7 @@ def test_ssp_holds_the_bound_values_and_connections(fmu_dir: Path) -> None:
 @pytest.mark.parametrize("limited", [True, False], ids=["load-limited", "unlimited"])
 def test_cosimulation_agrees_with_the_monolithic_model(fmu_dir: Path, which: str,
                                                        limited: bool) -> None:
-    name, two_way = SYSTEMS[which]
+    name = SYSTEMS[which][0]
     with system_fmus(fmu_dir / f"{name}.ssp") as (bound, fmus):
         # Unlimited: a stiffer belt that never reaches its limit, so the peaks come from
         # the dynamics and not from the cap. Limited: not the bound 18 kN, whose peaks are
@@ -209,8 +209,7 @@ def test_cosimulation_agrees_with_the_monolithic_model(fmu_dir: Path, which: str
             for scheme in ("jacobi", "resolved"):
                 run = run_python_master(system, fmus, step=step, scheme=scheme)
                 if monolithic is None or len(monolithic) != len(run):
-                    monolithic = integrate_system(*_parameters(system), run["time"],
-                                                  two_way=two_way)
+                    monolithic = integrate(system, run["time"])
                 want = _peaks(monolithic, limited)
                 errors[step, scheme] = {k: abs(v - want[k]) / want[k]
                                         for k, v in _peaks(run, limited).items()}
@@ -301,8 +300,8 @@ def test_ride_down_and_restraint_energy_add_up_to_the_occupant_energy(fmu_dir: P
     from crashfmu.systems.metrics import ride_down_efficiency
 
     system = read_ssp(fmu_dir / "BeltedOccupantTwoWay.ssp")
-    vehicle, occupant, belt = _parameters(system)
-    run = integrate_system(vehicle, occupant, belt, np.arange(0.0, 0.15, 1e-5), two_way=True)
+    occupant = _parameters(system)[1]
+    run = integrate(system, np.arange(0.0, 0.15, 1e-5))
     end = int(np.flatnonzero(run["v_occupant"] <= 0.0)[0])
     t, f = run["time"][:end + 1], run["belt_force"][:end + 1]
     v_o, v_v = run["v_occupant"][:end + 1], run["v_vehicle"][:end + 1]
@@ -356,11 +355,9 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
     # coupled Jacobi run at 0.1 ms misses it by its first-order coupling error, a few 1e-3
     # of the energy in these systems; 1e-2 is a few times that.
     assert all(metrics[e]["belt_energy_share"] == 1.0 for e in metrics)
-    from dataclasses import replace
-
-    vehicle, occupant, belt = _parameters(read_ssp(ssp))
-    one_ode = integrate_system(vehicle, occupant, replace(belt, slack=0.04),
-                               np.arange(0.0, 0.12, 1e-5), two_way=True)
+    occupant = _parameters(read_ssp(ssp))[1]
+    one_ode = integrate(read_ssp(ssp), np.arange(0.0, 0.12, 1e-5),
+                        parameters={"belt.slack": 0.04})
     rest = int(np.flatnonzero(one_ode["v_occupant"] <= 0.0)[0])
     work = np.trapezoid((one_ode["belt_force"] * one_ode["v_occupant"])[:rest + 1],
                         one_ode["time"][:rest + 1])
@@ -376,7 +373,7 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
     # And the run is the monolithic model's, within the coupling error at 1e-4 s.
     system = read_ssp(ssp).with_parameters({"belt.slack": 0.04})
     t = np.arange(0, 1201) * 1e-4
-    want = _peaks(integrate_system(*_parameters(system), t, two_way=True))
+    want = _peaks(integrate(system, t))
     got = metrics["fmpy"]
     assert got["max_excursion"] == pytest.approx(want["max excursion"], rel=5e-3)
     assert got["vehicle_max_crush"] == pytest.approx(want["vehicle max crush"], rel=5e-3)

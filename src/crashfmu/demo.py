@@ -152,21 +152,15 @@ def _coupled_case(ssp: Path, folder: Path, out: TextIO, end: Callable[[float], N
                   started: float) -> list[str]:
     """The two-way belted occupant by both engines and the monolithic model: metrics side
     by side, and the figure of the libcosim run."""
-    from .systems.metrics import SYSTEM_METRICS, system_metrics
-    from .systems.run import run_system, write_system_run
-    from .verify.monolithic import integrate_system
+    from .systems.metrics import SYSTEM_METRICS
+    from .systems.run import metrics_of, run_system, write_system_run
+    from .verify.monolithic import integrate
 
     by_cosim = run_system(ssp, engine="libcosim")
     by_master = run_system(ssp, engine="fmpy", scheme="resolved")
     system = by_master.system
-    from .model.belt import BeltParameters
-    from .model.occupant import OccupantParameters
-
-    occupant = OccupantParameters(**system.bound("occupant"))
-    monolithic = integrate_system(CrashParameters(**system.bound("vehicle")), occupant,
-                                  BeltParameters(**system.bound("belt")),
-                                  by_master.record["time"], two_way=True)
-    reference = system_metrics(monolithic, occupant.mass, occupant.speed)
+    monolithic = integrate(system, by_master.record["time"])
+    reference = metrics_of(system, monolithic)
     paths = write_system_run(by_cosim, folder, "belted_occupant")
     end(started)
     title = f"Belted occupant, two-way ({system.name}.ssp, 56 km/h, step 0.1 ms)"

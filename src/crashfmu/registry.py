@@ -47,6 +47,10 @@ class ModelEntry:
     beside ``crashfmu.model`` (for models made outside the project); the project's models
     keep their physics in ``crashfmu.model``. ``events``: the C model file tells its events
     (``model_do_step_to_event``), so that its FMI 3.0 build returns early at them.
+    ``law`` names the folder's law file (``belt_law.py``): the model's equations in
+    continuous time, written without its FMU's code, that the monolithic check
+    (``crashfmu.verify.monolithic``) composes into one ODE; None: no law, so no system with
+    this model has that check.
     """
 
     spec: ModelSpec
@@ -55,6 +59,7 @@ class ModelEntry:
     c_file: str | None = None
     physics: str | None = None
     events: bool = False
+    law: str | None = None
 
     @property
     def name(self) -> str:
@@ -91,11 +96,13 @@ MODELS: dict[str, ModelEntry] = {
     e.name: e
     for e in (
         ModelEntry(parameters.SPEC, "fmu_src/crashpulse", "crashpulse_slave.py",
-                   "crashpulse_model.c", events=True),
+                   "crashpulse_model.c", events=True, law="crashpulse_law.py"),
         ModelEntry(occupant.SPEC, "system_models/occupant", "occupant_slave.py",
-                   "occupant_model.c"),
-        ModelEntry(belt.SPEC, "system_models/belt", "belt_slave.py", "belt_model.c"),
-        ModelEntry(airbag.SPEC, "system_models/airbag", "airbag_slave.py", "airbag_model.c"),
+                   "occupant_model.c", law="occupant_law.py"),
+        ModelEntry(belt.SPEC, "system_models/belt", "belt_slave.py", "belt_model.c",
+                   law="belt_law.py"),
+        ModelEntry(airbag.SPEC, "system_models/airbag", "airbag_slave.py", "airbag_model.c",
+                   law="airbag_law.py"),
     )
 }
 

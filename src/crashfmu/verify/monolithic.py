@@ -1,342 +1,416 @@
-"""The belted-occupant system, with or without an airbag, as one ODE integrated by
-solve_ivp: what nobody co-simulated.
+"""A coupled system as one ODE integrated by solve_ivp, composed from each model's law: what
+nobody co-simulated.
 
-The same equations as the FMUs (vehicle contact, belt, airbag, occupant), written out again
-here on purpose, without the FMUs' code: a check that shared it would only agree with
-itself. The vehicle's hysteretic contact (loading, unloading, free), the belt's modes (slack,
-taut, load limiting), the pretensioner, the airbag's modes (out of contact, on its law, at
-the vent force) and the ends of its fill each change the right-hand side; every change is
-an event located by solve_ivp (DOP853), or a time the integration stops at, and each mode
-integrates its own smooth law.
+Each model's folder holds its *law* (``registry.ModelEntry.law``, e.g.
+``system_models/belt/belt_law.py``): the model's equations written out again on purpose,
+without the FMUs' code (standard library and ``math`` only, nothing of ``crashfmu.model``
+nor the C files), so that the co-simulation is checked against something that does not
+share its code: a check that shared it would only agree with itself. A law is continuous
+in time (``Law``): its states, its outputs from states and inputs, its derivatives, its
+modes and the event functions that switch them.
 
-The airbag, with penetration ``p = x_o - x_v - gap`` and ``fill(t)`` rising linearly from
-0 at its fire time to 1 a fill time later, pushes with ``fill (k p + c p')`` on its law and
-``fill vent_force`` at the vents, and not at all out of contact (``p <= 0``) or when its law
-would pull. The occupant takes the sum of belt and airbag; two way, so does the vehicle.
-
-The belt's webbing (spring k and damper c in parallel) is in series with its load limiter.
-In load limiting the tension is held at the limit, and the payout is a fifth state of the
-ODE, ``payout' = d' - (limit - k s) / c`` with ``s = d - L0 - payout``; the limiter lets go
-when ``k s + c d'`` falls back through the limit (``payout'`` through zero), and the payout
-is then frozen. Without a damper (c = 0) the payout follows algebraically, ``payout = d -
-L0 - limit / k``, and lets go when ``d'`` falls through zero.
-
-The first time the belt pulls and the first time the airbag pushes are events too: the
-record carries them as ``belt_engage_time`` and ``airbag_contact_time`` (-1 before), as the
-FMUs output them.
+``integrate`` wires the laws of a system's components by the system's connections, exactly
+as the co-simulation wires the FMUs, and integrates them together (DOP853). Outputs are
+evaluated in the order their direct feedthroughs chain (a loop of them is refused); every
+change of mode is an event located by solve_ivp, or a time of a law's clock the
+integration stops at, after which the integration starts again in the new modes, each
+mode integrating its own smooth law. A user's model registered with a law (``register``)
+gets this check with no edit to crashfmu.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
 import math
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
 from ..errors import InputError, IntegrationFailed
-from ..model.airbag import AirbagParameters
-from ..model.belt import BeltParameters
-from ..model.occupant import OccupantParameters
-from ..model.parameters import CrashParameters
+from ..registry import ModelEntry, entry
+from ..systems.run import with_overrides
+from ..systems.ssp import SystemDefinition
 
-#: The columns of the record, as the belted-occupant systems name them (their TOML's
-#: ``[record]``), so that a co-simulation and this model compare column by column.
-COLUMNS = ("time", "x_vehicle", "v_vehicle", "a_vehicle", "crush", "x_occupant",
-           "v_occupant", "a_occupant", "belt_force", "excursion", "payout", "belt_engage_time")
-#: The columns a run with an airbag records besides (the belt-and-airbag systems' names).
-AIRBAG_COLUMNS = ("airbag_force", "penetration", "fill", "airbag_contact_time")
+__all__ = ["CLOCK", "Law", "integrate", "law_of", "load_law"]
 
-__all__ = ["AIRBAG_COLUMNS", "COLUMNS", "integrate_system"]
+#: The name ``Law.switch`` is called with at a time of a law's clock (``Law.clock``).
+CLOCK = "clock"
 
-_FREE, _LOADING, _UNLOADING = 0, 1, 2
-_SLACK, _TAUT, _LIMIT = "slack", "taut", "limit"
-_OUT, _ON, _VENT = "out", "on", "vent"  # the airbag's modes
+#: A law's inputs and outputs as the composer hands them over: name -> value.
+Values = Mapping[str, float]
 
 
-def integrate_system(vehicle: CrashParameters, occupant: OccupantParameters,
-                     belt: BeltParameters, time: ArrayLike, *, two_way: bool,
-                     airbag: AirbagParameters | None = None,
-                     rtol: float = 1e-11) -> np.ndarray:
-    """Integrate vehicle, belt, airbag (if given) and occupant together; sample at
-    ``time`` [s] (from 0).
+class Law(Protocol):
+    """A model's equations in continuous time, in its present mode.
 
-    ``two_way``: the restraints' forces also push the vehicle forward (its F_ext).
-    Returns a record with the columns ``COLUMNS`` (and ``AIRBAG_COLUMNS`` with an airbag).
+    A law file (standard library and ``math`` only) defines ``law(parameters)``, which
+    takes the model's parameter values by name (SI units, every parameter of its spec) and
+    returns a new object of this shape. In each method ``t`` is the time [s] from first
+    contact, ``y`` the law's own states (in the order of ``states``) and ``u`` its inputs
+    by name (an input no connection feeds is 0).
+    """
+
+    #: The names of the continuous states (may be empty).
+    states: tuple[str, ...]
+    #: A typical magnitude of each state (its unit), for the absolute tolerance.
+    scales: tuple[float, ...]
+    #: Every output, with the inputs it reads at the same instant (its direct
+    #: feedthrough): the order the composer evaluates outputs in.
+    feedthrough: Mapping[str, tuple[str, ...]]
+    #: The longest step [s] that keeps solve_ivp's dense output at its steps' accuracy
+    #: (``math.inf``: no limit of this law's).
+    max_step: float
+    #: Times [s] at which the law changes by its clock alone (a firing, the end of a
+    #: fill): the integration stops at each and calls ``switch(CLOCK, ...)``.
+    clock: tuple[float, ...]
+
+    def start(self) -> list[float]:
+        """The states at t = 0."""
+        ...
+
+    def output(self, name: str, t: float, y: Sequence[float], u: Values) -> float:
+        """Output ``name`` in the present mode (``u`` holds at least its feedthrough)."""
+        ...
+
+    def derivatives(self, t: float, y: Sequence[float], u: Values) -> list[float]:
+        """The states' time derivatives in the present mode."""
+        ...
+
+    def events(self) -> dict[str, int]:
+        """The events that end the present mode: name -> direction of the zero crossing
+        (+1 rising, -1 falling, 0 either)."""
+        ...
+
+    def guard(self, name: str, t: float, y: Sequence[float], u: Values) -> float:
+        """The function whose zero is event ``name``."""
+        ...
+
+    def switch(self, name: str, t: float, y: Sequence[float], u: Values) -> list[float]:
+        """Enter the mode after event ``name`` (or ``CLOCK`` at a time of ``clock``) at
+        ``t``; the states from then on (the same ``y`` where nothing jumps)."""
+        ...
+
+
+def load_law(model: ModelEntry) -> Callable[[dict[str, float]], Law]:
+    """The ``law`` function of a model's law file (``model.law`` in ``model.path()``).
+
+    Loaded under a private name made of the file's stem and its path
+    (``_crashfmu_law_belt_law_1a2b3c4d``), as ``registry.load_physics`` loads a user's
+    physics: two users' ``spring_law.py`` do not replace each other, nor any module of
+    crashfmu.
+
+    Raises
+    ------
+    InputError
+        For a model with no law, a law that is not a plain ``.py`` file name inside the
+        model's folder, or a file that defines no ``law``.
+    """
+    if not model.law:
+        raise InputError(f"{model.name} has no law (ModelEntry.law): the monolithic check "
+                         f"needs one per component, a {model.name.lower()}_law.py in its "
+                         f"folder (CONTRIBUTING.md)")
+    if Path(model.law).name != model.law or not model.law.endswith(".py"):
+        raise InputError(f"{model.name}: law {model.law!r} must be the name of a .py file "
+                         f"inside the model's folder, with no folder in it")
+    path = (model.path() / model.law).resolve()
+    return _load(path, model.name)
+
+
+_LOADED: dict[Path, Callable[[dict[str, float]], Law]] = {}
+
+
+def _load(path: Path, model: str) -> Callable[[dict[str, float]], Law]:
+    if path in _LOADED:
+        return _LOADED[path]
+    tag = hashlib.sha256(str(path).encode()).hexdigest()[:8]
+    stem = "".join(c if c.isalnum() else "_" for c in path.stem)
+    name = f"_crashfmu_law_{stem}_{tag}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None or not path.is_file():
+        raise InputError(f"{model}: its law {path} is not a Python file that can be loaded")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    make = getattr(module, "law", None)
+    if not callable(make):
+        raise InputError(f"{path}: defines no law(parameters) (see "
+                         f"crashfmu.verify.monolithic.Law)")
+    _LOADED[path] = cast(Callable[[dict[str, float]], Law], make)
+    return _LOADED[path]
+
+
+def law_of(system: SystemDefinition, component: str) -> Law:
+    """A new law of one component of ``system``, with its bound parameter values over its
+    spec's defaults."""
+    model = entry(system.components[component])
+    values = {name: p.default for name, p in model.spec.parameters.items()}
+    values.update(system.bound(component))
+    return load_law(model)(values)
+
+
+@dataclass
+class _Component:
+    name: str
+    law: Law
+    first: int  # its states are y[first:first + len(law.states)]
+    inputs: dict[str, tuple[str, str] | None]  # input -> the (component, output) feeding it
+    stop: int = 0  # and end before y[stop]
+
+    def __post_init__(self) -> None:
+        self.stop = self.first + len(self.law.states)
+
+
+def integrate(system: SystemDefinition, time: ArrayLike, *,
+              parameters: dict[str, float] | None = None,
+              rtol: float = 1e-11) -> np.ndarray:
+    """Integrate a system's components' laws together as one ODE; sample at ``time`` [s].
+
+    Parameters
+    ----------
+    system
+        The system (``systems.ssp.load_system_source`` or ``read_ssp``); every component's
+        model needs a law.
+    time
+        Sample times [s]: one-dimensional, increasing, from 0.
+    parameters
+        Overrides by ``"component.name"`` (SI units), applied with the system's
+        ``[follows]`` as a co-simulated run applies them (``systems.run.with_overrides``).
+    rtol
+        solve_ivp's relative tolerance (the absolute one is ``rtol`` times each state's
+        scale).
+
+    Returns
+    -------
+    numpy.ndarray
+        A structured array with ``time`` and the columns of the system's ``[record]``
+        (every output as ``component.output`` if it has none).
+
+    Raises
+    ------
+    InputError
+        For a bad time grid, a component with no law, a connection or record naming
+        what a law does not have, or outputs whose feedthroughs form a loop.
     """
     t_eval = np.asarray(time, dtype=float)
-    if t_eval.ndim != 1 or t_eval[0] != 0 or np.any(np.diff(t_eval) <= 0):
+    if t_eval.ndim != 1 or t_eval.size == 0 or t_eval[0] != 0 \
+            or np.any(np.diff(t_eval) <= 0):
         raise InputError("time must be one-dimensional, increasing and start at 0 s")
-    mv, k, ku, g = vehicle.mass, vehicle.k, vehicle.k_unload, vehicle.g
-    e2 = vehicle.e ** 2
-    mo = occupant.mass
-    kb, cb, limit = belt.stiffness, belt.damping, belt.load_limit
-    columns = COLUMNS + (AIRBAG_COLUMNS if airbag is not None else ())
-    out = np.zeros(t_eval.size, dtype=[(c, np.float64) for c in columns])
+    if parameters:
+        system = with_overrides(system, parameters)[0]
+    parts = _wire(system)
+    order = _order(system.name, parts)
+    record = system.record or {f"{c}.{o}": (c, o) for c, part in parts.items()
+                               for o in part.law.feedthrough}
+    for column, (c, o) in record.items():
+        if c not in parts or o not in parts[c].law.feedthrough:
+            raise InputError(f"{system.name}: [record] {column} = {c}.{o} is not an output "
+                             f"of a law of the system")
+    composed = _Composed(parts, order)
+    y = np.array([v for part in parts.values() for v in part.law.start()], dtype=float)
+    scales = np.array([s for part in parts.values() for s in part.law.scales], dtype=float)
+    if y.size != scales.size:
+        raise InputError(f"{system.name}: a law gives start values and scales of different "
+                         f"lengths")
+    max_step = min([part.law.max_step for part in parts.values()] + [math.inf])
+    breaks = sorted({b for part in parts.values() for b in part.law.clock})
+    out = np.zeros(t_eval.size, dtype=[("time", np.float64)]
+                   + [(column, np.float64) for column in record])
     out["time"] = t_eval
-    bag = airbag if airbag is not None else AirbagParameters()
-    has_bag = airbag is not None
-    k_bag, c_bag, vent = bag.stiffness, bag.damping, bag.vent_force
-    bag_law = _law(k_bag, c_bag, bag.gap)  # k p + c p', p = d - gap
-    depth = _stretch(bag.gap)  # the penetration p
-
-    def fill(t: float) -> float:
-        share = (t - bag.fire_time) / bag.fill_time
-        return min(1.0, max(0.0, share))
-
-    # The discrete state: vehicle phase and peak crush, belt mode, payout, airbag mode.
-    # The continuous state: x_v, v_v, x_o, v_o and the payout (moving only while limiting).
-    y = np.array([0.0, vehicle.speed, 0.0, occupant.speed, 0.0])
-    phase, x_peak, mode, payout, bag_mode = _LOADING, 0.0, _SLACK, 0.0, _OUT
-    engaged: float | None = None  # the first time the belt pulls
-    contact: float | None = None  # the first time the airbag pushes
     t0, t_stop, done = 0.0, float(t_eval[-1]), 0
-    # Times the right-hand side changes at by the clock alone: the pretensioner fires, the
-    # airbag starts and ends its fill.
-    breaks = sorted({belt.fire_time} | ({bag.fire_time, bag.fire_time + bag.fill_time}
-                                        if has_bag else set()))
-
-    def free_length(t: float, p: float) -> float:
-        return belt.slack - (belt.pretension if t >= belt.fire_time else 0.0) + p
-
-    def spring(x: float, ph: int, xp: float) -> float:  # the phase's own smooth law
-        if ph == _LOADING:
-            return k * x
-        if ph == _UNLOADING:
-            return ku * (x - xp * (1.0 - e2))
-        return 0.0
-
     for _ in range(100_000):
         if t0 >= t_stop:
             break
-        fired = t0 >= belt.fire_time
-        length0 = belt.slack - (belt.pretension if fired else 0.0)
-
-        stretch = _stretch(length0 + payout)
-        law = _law(kb, cb, length0 + payout)
-
-        def tension(t: float, s: np.ndarray, md: str = mode, taut: Event = law) -> float:
-            if md == _SLACK:
-                return 0.0
-            if md == _LIMIT:
-                return limit
-            return taut(t, s)
-
-        def push(t: float, s: np.ndarray, md: str = bag_mode) -> float:
-            if md == _OUT:
-                return 0.0
-            return fill(t) * (vent if md == _VENT else bag_law(t, s))
-
-        def paying(t: float, s: np.ndarray, md: str = mode, l0: float = length0) -> float:
-            """payout' [m/s]: the limiter yields at d' - (limit - k s) / c, else 0."""
-            if md != _LIMIT or cb == 0.0:
-                return 0.0
-            return float((s[3] - s[1]) - (limit - kb * (s[2] - s[0] - l0 - s[4])) / cb)
-
-        def rhs(t: float, s: np.ndarray, ph: int = phase, xp: float = x_peak,
-                tension: Callable[..., float] = tension,
-                push: Callable[..., float] = push,
-                paying: Callable[..., float] = paying) -> list[float]:
-            f = tension(t, s) + push(t, s)
-            av = g + ((f if two_way else 0.0) - spring(s[0], ph, xp)) / mv
-            return [s[1], av, s[3], -f / mo, paying(t, s)]
-
-        s_set = x_peak * (1.0 - e2)
-        found: list[tuple[Event, str]]
-        if phase == _LOADING:
-            found = [(_event(_component(1, 0.0), -1), "turn")]
-        elif phase == _UNLOADING:
-            found = [(_event(_component(0, x_peak), +1), "virgin"),
-                     (_event(_component(0, s_set), -1), "separate")]
-        else:
-            found = [(_event(_component(0, s_set), +1), "contact")]
-        if mode == _SLACK:
-            # Taut once stretched and pulling, whichever comes last: both above zero.
-            found.append((_event(_smaller(_scaled(stretch, kb), law), +1), "engage"))
-        elif mode == _TAUT:
-            found += [(_event(law, -1), "slacken"),
-                      (_event(_shifted(law, -limit), +1), "limit")]
-        elif cb == 0.0:
-            found.append((_event(_limiter_rate(kb, cb, rhs), -1), "release"))
-        else:  # yielding: k s + c d' (with s of the moving payout) back down to the limit
-            found.append((_event(_yield_excess(kb, cb, length0, limit), -1), "release"))
-        if has_bag:
-            # In contact and pushing, whichever comes last: both above zero.
-            in_bag = _smaller(_scaled(depth, max(k_bag, 1.0)), bag_law)
-            if bag_mode == _OUT:
-                found.append((_event(in_bag, +1), "meet"))
-            elif bag_mode == _ON:
-                found += [(_event(in_bag, -1), "leave"),
-                          (_event(_shifted(bag_law, -vent), +1), "vent")]
-            else:  # at the vents the law is above the vent force, so p > 0 too
-                found.append((_event(_shifted(bag_law, -vent), -1), "unvent"))
-        events = [event for event, _ in found]
-        effects = [effect for _, effect in found]
-        w = max(vehicle.omega / vehicle.e, math.sqrt(kb / mo),
-                math.sqrt(k_bag / mo) if has_bag else 0.0)
-        max_step = 0.05 / w  # dense output at the steps' accuracy (see reference.py)
+        found = [(part, name, direction) for part in parts.values()
+                 for name, direction in part.law.events().items()]
+        events = [_event(composed, part, name, direction) for part, name, direction in found]
         t_next = next((b for b in breaks if t0 < b < t_stop), t_stop)
-        sol = solve_ivp(rhs, (t0, t_next), y, method="DOP853", rtol=rtol,
-                        atol=rtol * np.array([vehicle.x_max, vehicle.speed,
-                                              vehicle.x_max, vehicle.speed, vehicle.x_max]),
-                        events=events, dense_output=True, max_step=max_step,
-                        first_step=min(max_step, 1e-6 * vehicle.x_max / vehicle.speed,
-                                       t_next - t0))
+        sol = solve_ivp(composed.rhs, (t0, t_next), y, method="DOP853", rtol=rtol,
+                        atol=rtol * scales if scales.size else rtol, events=events,
+                        dense_output=True, max_step=max_step,
+                        first_step=min(max_step, 1e-6 * (t_next - t0), t_next - t0))
         if not sol.success:
-            raise IntegrationFailed(f"solve_ivp failed at t = {t0:g} s: {sol.message}")
+            raise IntegrationFailed(f"{system.name}: solve_ivp failed at t = {t0:g} s: "
+                               f"{sol.message}")
         t_end = float(sol.t[-1])
         stop = int(np.searchsorted(t_eval, t_end, side="left" if sol.status == 1 else "right"))
         if stop > done:
-            ts = t_eval[done:stop]
-            s = sol.sol(ts)
-            for i, ti in enumerate(ts):
-                si = s[:, i]
-                f = max(tension(float(ti), si), 0.0)
-                d2 = rhs(float(ti), si)
-                if has_bag:
-                    out["airbag_force"][done + i] = max(push(float(ti), si), 0.0)
-                    out["penetration"][done + i] = si[2] - si[0] - bag.gap
-                    out["fill"][done + i] = fill(float(ti))
-                row = done + i
-                out["x_vehicle"][row], out["v_vehicle"][row] = si[0], si[1]
-                out["x_occupant"][row], out["v_occupant"][row] = si[2], si[3]
-                out["a_vehicle"][row], out["a_occupant"][row] = d2[1], d2[3]
-                out["crush"][row] = si[0] if phase != _FREE else s_set
-                out["belt_force"][row] = f
-                out["excursion"][row] = si[2] - si[0]
-                out["payout"][row] = _payout(si, mode, payout, length0, belt)
+            samples = sol.sol(t_eval[done:stop])
+            for i, ti in enumerate(t_eval[done:stop]):
+                values = composed.evaluate(float(ti), samples[:, i])
+                row = out[done + i]
+                for column, key in record.items():
+                    row[column] = values[key]
             done = stop
-        if sol.status != 1:  # reached a time of the clock (firing, fill), or the end
+        if sol.status != 1:  # reached a time of a clock, or the end
             t0, y = t_next, np.array(sol.y[:, -1])
-            if phase == _LOADING:
-                x_peak = max(x_peak, float(y[0]))
-            if t0 == belt.fire_time:  # the airbag's times change none of the belt's modes
-                payout = _payout(y, mode, payout, length0, belt)
-                y[4] = payout
-                mode = _after_fire(y, free_length(t0, payout), belt)
-                if engaged is None and mode != _SLACK:  # pulled in by the pretensioner
-                    engaged = t0
-            if has_bag and t0 == bag.fire_time and contact is None and bag_mode != _OUT:
-                contact = t0  # the occupant was in the bag's place when it fired
+            if t0 < t_stop:
+                y = composed.switch_all(CLOCK, t0, y)
             continue
         which = next(i for i, te in enumerate(sol.t_events) if te.size)
         t0 = float(sol.t_events[which][0])
         y = np.array(sol.y_events[which][0], dtype=float)
-        effect = effects[which]
-        if effect == "turn":
-            y[1] = 0.0
-            x_peak = max(x_peak, float(y[0]))
-            phase = _UNLOADING
-        elif effect == "virgin":
-            phase = _LOADING
-        elif effect == "separate":
-            y[0] = s_set
-            phase = _FREE
-        elif effect == "contact":
-            phase = _UNLOADING if x_peak > s_set else _LOADING
-        elif effect == "engage":
-            mode = _TAUT
-            if engaged is None:
-                engaged = t0
-        elif effect == "slacken":
-            mode = _SLACK
-        elif effect == "limit":
-            mode = _LIMIT
-        elif effect == "meet":  # met at speed, the law may start above the vent force
-            bag_mode = _VENT if bag_law(t0, y) > vent else _ON
-            if contact is None and t0 > bag.fire_time:
-                contact = t0
-        elif effect == "leave":
-            bag_mode = _OUT
-        elif effect == "vent":
-            bag_mode = _VENT
-        elif effect == "unvent":
-            bag_mode = _ON
-        else:  # release: the payout stays where the limiter left it
-            payout = _payout(y, mode, payout, length0, belt)
-            y[4] = payout
-            mode = _TAUT
+        part, name, _ = found[which]
+        y = composed.switch(part, name, t0, y)
     else:
-        raise IntegrationFailed("more than 100000 events: the monolithic reference gives up")
+        raise IntegrationFailed(f"{system.name}: more than 100000 events: the monolithic model "
+                           f"gives up")
     if done < t_eval.size:
-        raise IntegrationFailed(f"the monolithic integration stopped at t = {t0:g} s")
-    for column, when in (("belt_engage_time", engaged), ("airbag_contact_time", contact)):
-        if column in columns:
-            out[column] = -1.0 if when is None else np.where(t_eval >= when, when, -1.0)
+        raise IntegrationFailed(f"{system.name}: the monolithic integration stopped at "
+                           f"t = {t0:g} s")
     return out
 
 
-def _payout(s: np.ndarray, mode: str, payout: float, length0: float,
-            belt: BeltParameters) -> float:
-    """The payout [m] in state ``s``: the fifth state while yielding with a damper, the
-    limiter's relation ``k s = limit`` without one, the frozen value otherwise."""
-    if mode != _LIMIT:
-        return payout
-    if belt.damping > 0.0:
-        return float(s[4])
-    return float(s[2] - s[0] - length0 - belt.load_limit / belt.stiffness)
+def _wire(system: SystemDefinition) -> dict[str, _Component]:
+    """Each component's law, where its states sit, and what feeds each of its inputs."""
+    parts: dict[str, _Component] = {}
+    first = 0
+    for component, model in system.components.items():
+        law = law_of(system, component)
+        inputs: dict[str, tuple[str, str] | None] = dict.fromkeys(entry(model).spec.inputs)
+        parts[component] = _Component(component, law, first, inputs)
+        first += len(law.states)
+    for (src, output), (dst, variable) in system.connections:
+        if output not in parts[src].law.feedthrough:
+            raise InputError(f"{system.name}: connection {src}.{output} -> {dst}.{variable}: "
+                             f"{output} is not an output of {src}'s law (its outputs: "
+                             f"{', '.join(parts[src].law.feedthrough)})")
+        if variable not in parts[dst].inputs:
+            raise InputError(f"{system.name}: connection {src}.{output} -> {dst}.{variable}: "
+                             f"{variable} is not an input of {dst} (its inputs: "
+                             f"{', '.join(parts[dst].inputs) or 'none'})")
+        parts[dst].inputs[variable] = (src, output)
+    return parts
 
 
-def _after_fire(y: np.ndarray, length: float, belt: BeltParameters) -> str:
-    """The belt's mode once the pretensioner has shortened its free length to ``length``."""
-    stretch = y[2] - y[0] - length
-    law = belt.stiffness * stretch + belt.damping * (y[3] - y[1])
-    if stretch <= 0.0 or law <= 0.0:
-        return _SLACK
-    if law > belt.load_limit:  # pays out at once what keeps it at the limit
-        return _LIMIT
-    return _TAUT
+def _order(name: str, parts: dict[str, _Component]) -> list[tuple[str, str]]:
+    """Every (component, output) in an order where each comes after the outputs its direct
+    feedthrough reads; InputError naming the loop if there is none."""
+    needs = {(c, o): [part.inputs[i] for i in inputs if part.inputs.get(i) is not None]
+             for c, part in parts.items() for o, inputs in part.law.feedthrough.items()}
+    order: list[tuple[str, str]] = []
+    state: dict[tuple[str, str], int] = {}  # 1 being visited, 2 placed
+
+    def visit(node: tuple[str, str], path: list[tuple[str, str]]) -> None:
+        if state.get(node) == 2:
+            return
+        if state.get(node) == 1:
+            loop = [*path[path.index(node):], node]
+            raise InputError(f"{name}: an algebraic loop of direct feedthroughs, "
+                             f"{' -> '.join(f'{c}.{o}' for c, o in loop)}: the monolithic "
+                             f"model evaluates outputs in order and cannot solve a loop")
+        state[node] = 1
+        for source in needs[node]:
+            visit(cast(tuple[str, str], source), [*path, node])
+        state[node] = 2
+        order.append(node)
+
+    for node in needs:
+        visit(node, [])
+    return order
 
 
-Event = Callable[[float, np.ndarray], float]
+#: One output in the order of evaluation: component, output, the law's ``output``, where
+#: the component's states are, and the (component, input) pairs the output feeds.
+_Step = tuple[str, str, Callable[[str, float, Sequence[float], Values], float], int, int,
+              tuple[tuple[str, str], ...]]
 
 
-def _component(index: int, level: float) -> Event:
-    """State component ``index`` (x_vehicle 0, v_vehicle 1, ...) minus ``level``."""
-    return lambda _t, s: float(s[index] - level)
+class _Composed:
+    """The laws wired together: outputs in order, the right-hand side, the switches."""
+
+    def __init__(self, parts: dict[str, _Component], order: list[tuple[str, str]]) -> None:
+        self.parts = parts
+        consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
+        for c, part in parts.items():
+            for variable, source in part.inputs.items():
+                if source is not None:
+                    consumers.setdefault(source, []).append((c, variable))
+        # An input no connection feeds is 0; a fed one is NaN until its source is
+        # evaluated, so that a law reading what its feedthrough does not declare shows.
+        self._blank = {c: {i: (0.0 if source is None else math.nan)
+                           for i, source in part.inputs.items()}
+                       for c, part in parts.items()}
+        self._plan: list[_Step] = [(c, o, parts[c].law.output, parts[c].first, parts[c].stop,
+                       tuple(consumers.get((c, o), ()))) for c, o in order]
+        # The right-hand side and the events read inputs only: the outputs that feed none
+        # are evaluated for the record alone.
+        self._feeding: list[_Step] = [step for step in self._plan if step[5]]
+        self._last: tuple[float, np.ndarray, dict[str, dict[str, float]],
+                          list[float]] | None = None
+
+    def _run(self, plan: list[_Step], t: float, states: list[float]
+             ) -> tuple[list[float], dict[str, dict[str, float]]]:
+        inputs = {c: blank.copy() for c, blank in self._blank.items()}
+        values = []
+        for c, o, output, first, stop, consumers in plan:
+            value = output(o, t, states[first:stop], inputs[c])
+            values.append(value)
+            for dst, variable in consumers:
+                inputs[dst][variable] = value
+        return values, inputs
+
+    def _evaluate(self, t: float, y: np.ndarray
+                  ) -> tuple[dict[str, dict[str, float]], list[float]]:
+        """Every component's inputs and the states at (t, y). Cached for the last (t, y):
+        solve_ivp asks the right-hand side and each event function there in turn."""
+        last = self._last
+        if last is not None and last[0] == t and np.array_equal(last[1], y):
+            return last[2], last[3]
+        states = y.tolist()
+        inputs = self._run(self._feeding, t, states)[1]
+        self._last = (t, y.copy(), inputs, states)
+        return inputs, states
+
+    def evaluate(self, t: float, y: np.ndarray) -> dict[tuple[str, str], float]:
+        """Every output at (t, y), by (component, output)."""
+        values = self._run(self._plan, t, y.tolist())[0]
+        return {(c, o): v for (c, o, *_), v in zip(self._plan, values, strict=True)}
+
+    def local(self, part: _Component, t: float, y: np.ndarray
+              ) -> tuple[list[float], dict[str, float]]:
+        """A component's own states and inputs at (t, y)."""
+        inputs, states = self._evaluate(t, y)
+        return states[part.first:part.stop], inputs[part.name]
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        inputs, states = self._evaluate(t, y)
+        dy = np.empty_like(y)
+        for part in self.parts.values():
+            first, stop = part.first, part.stop
+            if stop > first:
+                dy[first:stop] = part.law.derivatives(t, states[first:stop],
+                                                      inputs[part.name])
+        return dy
+
+    def switch(self, part: _Component, name: str, t: float, y: np.ndarray) -> np.ndarray:
+        own, u = self.local(part, t, y)
+        after = np.array(y, dtype=float)
+        after[part.first:part.stop] = part.law.switch(name, t, own, u)
+        self._last = None  # the modes changed: no value computed before holds
+        return after
+
+    def switch_all(self, name: str, t: float, y: np.ndarray) -> np.ndarray:
+        for part in self.parts.values():
+            y = self.switch(part, name, t, y)
+        return y
 
 
-def _stretch(length: float) -> Event:
-    """Excursion beyond the belt's free length [m]."""
-    return lambda _t, s: float(s[2] - s[0] - length)
-
-
-def _law(stiffness: float, damping: float, length: float) -> Event:
-    """The taut belt's law [N], k (d - L) + c d'."""
-    return lambda _t, s: float(stiffness * (s[2] - s[0] - length) + damping * (s[3] - s[1]))
-
-
-def _scaled(f: Event, factor: float) -> Event:
-    return lambda t, s: factor * f(t, s)
-
-
-def _shifted(f: Event, offset: float) -> Event:
-    return lambda t, s: f(t, s) + offset
-
-
-def _smaller(f: Event, g: Event) -> Event:
-    return lambda t, s: min(f(t, s), g(t, s))
-
-
-def _limiter_rate(stiffness: float, damping: float,
-                  rhs: Callable[[float, np.ndarray], list[float]]) -> Event:
-    """k d' + c d'': the rate the law would grow at; the limiter lets go below zero."""
-    def rate(t: float, s: np.ndarray) -> float:
-        d2 = rhs(t, s)
-        return float(stiffness * (s[3] - s[1]) + damping * (d2[3] - d2[1]))
-    return rate
-
-
-def _yield_excess(stiffness: float, damping: float, length0: float, limit: float) -> Event:
-    """k s + c d' - limit [N] with the moving payout s[4]: c payout', zero at release."""
-    return lambda _t, s: float(stiffness * (s[2] - s[0] - length0 - s[4])
-                               + damping * (s[3] - s[1]) - limit)
-
-
-def _event(function: Event, direction: int) -> Event:
-    def event(t: float, s: np.ndarray) -> float:
-        return function(t, s)
+def _event(composed: _Composed, part: _Component, name: str,
+           direction: int) -> Callable[[float, np.ndarray], float]:
+    def event(t: float, y: np.ndarray) -> float:
+        own, u = composed.local(part, t, y)
+        return float(part.law.guard(name, t, own, u))
 
     event.terminal = True  # type: ignore[attr-defined]
     event.direction = direction  # type: ignore[attr-defined]
