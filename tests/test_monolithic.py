@@ -9,6 +9,7 @@ be the same model, on the four shipped systems and on the limiter's other branch
 
 from __future__ import annotations
 
+import itertools
 import math
 import textwrap
 from collections.abc import Callable
@@ -496,3 +497,119 @@ def test_a_connection_to_what_a_law_does_not_have_is_refused() -> None:
                                          r"not an output of belt's law"):
         integrate(bad, [0.0, 1e-4])
 
+
+# ---------------------------------------------------------------- issue 30's laws
+def _test_entry(name: str, folder: str, law: str, parameters: dict[str, float],
+                inputs: tuple[str, ...]) -> ModelEntry:
+    """A registry entry for a law of issue 30 under a name of this test's (the models'
+    own entries come with their FMUs): the spec holds only what the composer reads."""
+    from crashfmu.model.spec import ModelSpec, Parameter, Signal
+
+    spec = ModelSpec(
+        name=name, description="a law under test",
+        parameters={p: Parameter(p, "1", v, -math.inf, math.inf, True, True, p)
+                    for p, v in parameters.items()},
+        inputs={i: Signal(i, "1", i) for i in inputs}, outputs={})
+    return ModelEntry(spec, registry.sources_root("system_models") / folder, "slave.py",
+                      law=law)
+
+
+TORSO_PELVIS = {"torso_mass": 45.0, "pelvis_mass": 32.7, "spine_stiffness": 5.0e4,
+                "spine_damping": 1.0e3, "speed": 15.56}
+KNEE = {"gap": 0.08, "stiffness": 2.0e5, "damping": 1.0e3, "force_limit": 2.0e4}
+
+
+def _knee_by_hand(time: np.ndarray) -> np.ndarray:
+    """Torso and pelvis on the spine, the pelvis stopped by the knee bolster on the
+    vehicle's closed-form pulse (one way), integrated here with the law's min/max as it
+    stands in issue 30: no modes, no events, nothing of the laws."""
+    speed, x_max, e = 15.56, 0.6, 0.12  # the paper's closed form (its Eqs 4-8)
+    omega = speed / x_max
+    t_max, t_end = math.pi / (2 * omega), math.pi / (2 * omega) * (1 + e)
+    crush = x_max * (1 - e * e)
+
+    def pulse(t: float) -> tuple[float, float]:
+        if t <= t_max:
+            return x_max * math.sin(omega * t), speed * math.cos(omega * t)
+        if t <= t_end:
+            phase = omega / e * (t - t_max)
+            return x_max * e * e * math.cos(phase) + crush, -speed * e * math.sin(phase)
+        return crush - e * speed * (t - t_end), -e * speed
+
+    mt, mp, ks, cs = (TORSO_PELVIS[k] for k in ("torso_mass", "pelvis_mass",
+                                                 "spine_stiffness", "spine_damping"))
+
+    def rhs(t: float, y: np.ndarray) -> list[float]:
+        x_v, v_v = pulse(t)
+        x_t, v_t, x_p, v_p = y
+        p = x_p - x_v - KNEE["gap"]
+        knee = (min(KNEE["force_limit"],
+                    max(0.0, KNEE["stiffness"] * p + KNEE["damping"] * (v_p - v_v)))
+                if p > 0.0 else 0.0)
+        spine = ks * (x_t - x_p) + cs * (v_t - v_p)
+        return [v_t, -spine / mt, v_p, (spine - knee) / mp]
+
+    breaks = [0.0, t_max, t_end, float(time[-1])]
+    out = np.empty((5, time.size))  # x_torso, v_torso, x_pelvis, v_pelvis, x_vehicle
+    y = [0.0, 15.56, 0.0, 15.56]
+    for start, end in itertools.pairwise(breaks):
+        inside = (time >= start) & (time <= end)
+        sol = solve_ivp(rhs, (start, end), y, method="DOP853", rtol=1e-12, atol=1e-13,
+                        dense_output=True, max_step=1e-4)
+        out[:4, inside] = sol.sol(time[inside])
+        y = list(sol.y[:, -1])
+    out[4] = [pulse(float(t))[0] for t in time]
+    return out
+
+
+def test_the_torso_pelvis_and_contact_laws_against_issue_30_s_equations() -> None:
+    entries = [_test_entry("TorsoPelvisUnderTest", "torso_pelvis_occupant",
+                           "torso_pelvis_occupant_law.py", TORSO_PELVIS,
+                           ("F_shoulder", "F_airbag", "F_lap", "F_knee")),
+               _test_entry("ContactUnderTest", "contact", "contact_law.py", KNEE,
+                           ("x_vehicle", "v_vehicle", "x_body", "v_body"))]
+    for model in entries:
+        register(model)
+    try:
+        system = SystemDefinition(
+            name="KneeStop",
+            components={"vehicle": "CrashPulse", "occupant": "TorsoPelvisUnderTest",
+                        "knee": "ContactUnderTest"},
+            parameters={"vehicle.mass": 1400.0, "vehicle.speed": 15.56,
+                        "vehicle.x_max": 0.6, "vehicle.e": 0.12},
+            connections=tuple(((a.split(".")[0], a.split(".")[1]),
+                               (b.split(".")[0], b.split(".")[1])) for a, b in (
+                ("vehicle.x", "knee.x_vehicle"), ("vehicle.v", "knee.v_vehicle"),
+                ("occupant.x_pelvis", "knee.x_body"), ("occupant.v_pelvis", "knee.v_body"),
+                ("knee.F", "occupant.F_knee"))),
+            record={"x_vehicle": ("vehicle", "x"), "x_torso": ("occupant", "x_torso"),
+                    "x_pelvis": ("occupant", "x_pelvis"), "v_pelvis": ("occupant", "v_pelvis"),
+                    "knee": ("knee", "F"), "restraint": ("occupant", "F_restraint"),
+                    "a_pelvis": ("occupant", "a_pelvis"),
+                    "contact_time": ("knee", "contact_time")})
+        time = np.arange(0, 2501) * 1e-4  # 0.25 s: until the knee lets go
+        run = integrate(system, time)
+    finally:
+        for model in entries:
+            del registry.MODELS[model.name]
+    want = _knee_by_hand(time)
+    # The knee takes the pelvis, reaches its limit and lets go: every mode is met.
+    assert float(np.max(run["knee"])) == pytest.approx(KNEE["force_limit"], rel=1e-12)
+    assert run["knee"][-1] == 0.0
+    assert 0.0 < run["contact_time"][-1] < 0.05
+    # The hand integration steps over the law's kinks (rtol 1e-12, steps of at most
+    # 0.1 ms, rejected and shortened at each kink) against the composed model's located
+    # events, both on the pulse's exact closed form: 1e-7 of each history's scale leaves
+    # room for the kinks stepped over (measured: 2e-11 m, 6e-10 m/s).
+    for row, column in enumerate(("x_torso", None, "x_pelvis", "v_pelvis")):
+        if column is not None:
+            scale = float(np.max(np.abs(want[row])))
+            assert float(np.max(np.abs(run[column] - want[row]))) < 1e-7 * scale, column
+    # The first contact lies between the hand run's last sample short of the gap and its
+    # first beyond it.
+    beyond = want[2] - want[4] - KNEE["gap"] > 0.0
+    first = int(np.argmax(beyond))
+    assert time[first - 1] < run["contact_time"][-1] <= time[first]
+    assert np.all(run["contact_time"][:first] == -1.0)
+    # F_restraint is the sum of the inputs (here the knee alone).
+    np.testing.assert_array_equal(run["restraint"], run["knee"])
