@@ -177,12 +177,38 @@ def test_each_registered_model_is_one_folder_with_its_sources(name: str) -> None
     assert set(model.kinds()) == set(model.spec.parameters)
 
 
+#: What a law may import: the standard library's plain parts, never crashfmu (its physics
+#: is what the monolithic check checks), numpy or scipy.
+LAW_IMPORTS = {"__future__", "math", "collections.abc", "typing", "dataclasses"}
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_each_registered_model_has_a_law_that_shares_no_code(name: str) -> None:
+    # The monolithic check composes the laws: each model's folder holds one, and it imports
+    # nothing of the FMUs' physics, so that the check does not agree with itself.
+    import ast
+
+    model = MODELS[name]
+    assert model.law is not None, name
+    law = model.path() / model.law
+    assert law.is_file()
+    tree = ast.parse(law.read_text(encoding="utf-8"))
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            imported |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            imported.add("." * node.level + (node.module or ""))
+    assert imported <= LAW_IMPORTS, imported - LAW_IMPORTS
+
+
 def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
     # The builds, the master, the systems' runner and the studies look models up; only the
     # registry, the physics, the CLI's crash subcommands (which are about CrashPulse) and the
-    # drivers of CrashPulse name one: the monolithic model composes the models' own laws. A study's output and
-    # figures read the names people read off the spec (``Parameter.label``), so no table
-    # keyed by model name is kept outside the model's module.
+    # drivers of CrashPulse name one: the monolithic model composes the models' own laws.
+    # A study's output and figures read the names people read off the spec
+    # (``Parameter.label``), so no table keyed by model name is kept outside the model's
+    # module.
     allowed = {"registry.py", "model", "cli", "fmu/simulate.py", "verify/harness.py",
                "demo.py", "studies/study.py", "studies/study_file.py",
                "studies/runner.py", "studies/evaluate.py"}

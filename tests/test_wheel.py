@@ -41,7 +41,10 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     names = zipfile.ZipFile(wheel).namelist()
     for shipped in ("crashfmu/_studies/restitution_over_speed.toml",
                     "crashfmu/_examples/pulses/synthetic_56kmh.csv",
-                    "crashfmu/_fmu_src/crashpulse/README.md"):
+                    "crashfmu/_fmu_src/crashpulse/README.md",
+                    # The models' laws, which the demo's monolithic model composes.
+                    "crashfmu/_fmu_src/crashpulse/crashpulse_law.py",
+                    "crashfmu/_system_models/belt/belt_law.py"):
         assert shipped in names, f"{shipped} is not in {wheel.name}"
     _run([sys.executable, "-m", "venv", str(where / "venv")], cwd=where)
     _run([str(where / "venv/bin/python"), "-m", "pip", "install", "--quiet", str(wheel)],
@@ -77,3 +80,5 @@ def test_default_commands_run_from_the_wheel(installed: Path) -> None:
     assert "0 failed" in sweep
     demo = _run([crashfmu, "demo", "--out", "demo"], cwd=work)
     assert (work / "demo/report.md").is_file(), demo.stdout
+    # Its coupled case ran the monolithic model, from the laws the wheel carries.
+    assert "monolithic solve_ivp" in (work / "demo/report.md").read_text()
