@@ -152,7 +152,7 @@ class FastInstances:
 
     def run(self, system: SystemDefinition, *, step: float | None = None,
             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
-        """Run the system once; the record of ``run_fmpy`` (``time`` and the recorded
+        """Run the system once; the record of ``run_python_master`` (``time`` and the recorded
         columns). RunRefusedError (a RuntimeError) quotes an FMU that refused."""
         check_scheme(scheme)
         missing = sorted(set(system.components) - set(self.names))
@@ -173,7 +173,7 @@ class FastInstances:
 
 def run_fast(system: SystemDefinition, fmus: Fmus, *, step: float | None = None,
              stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
-    """``run_fmpy`` in C: the same record, for a system of native FMUs."""
+    """``run_python_master`` in C: the same record, for a system of native FMUs."""
     instances = FastInstances({name: fmus[name] for name in system.components})
     try:
         return instances.run(system, step=step, stop=stop, scheme=scheme)
