@@ -820,7 +820,7 @@ def test_the_build_description_is_valid_and_lists_the_sources(native_dir: Path) 
         assert [c.modelIdentifier for c in configs] == [model]
         files = configs[0].sourceFileSets[0].sourceFiles
         assert files == ["crashfmu_fmi2.c", "crashfmu_core.c", "crashfmu_modelkit.c",
-                         MODELS[model].c_file]
+                         MODELS[model].c_file, "model_identity.c"]
 
 
 # --------------------------------------------------------------------- container

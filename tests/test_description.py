@@ -184,7 +184,57 @@ def test_a_build_of_unchanged_sources_compiles_nothing(tmp_path: Path) -> None:
     assert json.loads(done.stdout.splitlines()[-1]) == []  # no compiler started
     first = (tmp_path / "first" / "Occupant.fmu").read_bytes()
     assert first == (tmp_path / "second" / "Occupant.fmu").read_bytes()
-    cached = sorted(p.suffix for p in (tmp_path / "cache" / "binaries").iterdir())
+    cached = sorted(p.suffix for p in (tmp_path / "cache" / "binaries").iterdir()
+                    if p.is_file())  # beside objects/, the translation units' objects
     with zipfile.ZipFile(tmp_path / "first" / "Occupant.fmu") as archive:
         built = sorted(Path(n).suffix for n in archive.namelist() if n.startswith("binaries/"))
     assert cached == built  # one cached binary per platform built, nothing half-written
+
+
+_EVERY = textwrap.dedent('''
+    import json, sys
+    from collections import Counter
+    from pathlib import Path
+    from crashfmu.fmu.native import build_native
+    from crashfmu.fmu.native3 import build_native3
+    from crashfmu.registry import MODELS
+    compiled = Counter()
+    def record(event, args):
+        if event == "subprocess.Popen":
+            for arg in map(str, args[1]):
+                if "/sources/" in arg and arg.endswith(".c"):
+                    compiled[f"{Path(str(args[1][0])).name} {Path(arg).name}"] += 1
+    sys.addaudithook(record)
+    for name, entry in MODELS.items():
+        if entry.c_file:
+            build_native(name, Path(sys.argv[1]) / "fmi2")
+            build_native3(name, Path(sys.argv[1]) / "fmi3")
+    print(json.dumps(compiled))
+''')
+
+
+def test_what_every_model_shares_is_compiled_once_per_compiler(tmp_path: Path) -> None:
+    # Issue 28 §2: a native build with an empty cache took 2.85x the pythonfmu build, most
+    # of it compiling the same FMI core, model kit and adapter again for every model (and
+    # each model file again for each FMI version). Built together, the native models for
+    # FMI 2.0 and 3.0 compile each translation unit once per compiler: each adapter, the
+    # core and the kit once, each model file once, and only the generated
+    # model_identity.c (name, GUID or token, settable variables) once per model and version.
+    from fmpy.validation import validate_fmu
+
+    env = {**os.environ, "CRASHFMU_CACHE": str(tmp_path / "cache")}  # nothing cached yet
+    done = subprocess.run([sys.executable, "-c", _EVERY, str(tmp_path)], capture_output=True,
+                          text=True, check=True, env=env)
+    compiled = json.loads(done.stdout.splitlines()[-1])
+    compilers = {key.split()[0] for key in compiled}
+    native = [e for e in MODELS.values() if e.c_file]
+    shared = ["crashfmu_fmi2.c", "crashfmu_fmi3.c", "crashfmu_core.c", "crashfmu_modelkit.c"]
+    expected: dict[str, int] = {}
+    for compiler in compilers:
+        expected |= {f"{compiler} {name}": 1 for name in shared}
+        expected |= {f"{compiler} {e.c_file}": 1 for e in native}
+        expected[f"{compiler} model_identity.c"] = 2 * len(native)
+    assert compiled == expected
+    for folder in ("fmi2", "fmi3"):  # the FMUs made of the shared objects are whole
+        for entry in native:
+            assert validate_fmu(str(tmp_path / folder / f"{entry.name}.fmu")) == []

@@ -18,31 +18,10 @@
 #include "fmi2Functions.h"
 #include "crashfmu_core.h"
 
-/* The states of an FMI 2.0 co-simulation instance (FMI 2.0.4 §4.2.4), as bits. */
-typedef enum {
-    START_AND_END = 1 << 0,
-    INSTANTIATED = 1 << 1,
-    INITIALIZATION_MODE = 1 << 2,
-    STEP_COMPLETE = 1 << 3,
-    STEP_IN_PROGRESS = 1 << 4,  /* never reached: doStep is synchronous */
-    STEP_FAILED = 1 << 5,       /* never reached: doStep never returns fmi2Discard */
-    STEP_CANCELED = 1 << 6,     /* never reached, as STEP_IN_PROGRESS */
-    TERMINATED = 1 << 7,
-    ERROR_STATE = 1 << 8,
-    FATAL = 1 << 9              /* never reached: nothing here returns fmi2Fatal */
-} State;
-
-/* A settable variable: its value reference, its type and the states in which FMI 2.0 lets
- * a host set it (from its causality, variability and initial; generated, see below). */
-typedef struct {
-    unsigned int vr;
-    int integer;
-    int settable;
-} VariableAccess;
-
-/* Generated with the model description: MODEL_NAME, MODEL_GUID and the settable
- * variables (SETTABLE, N_SETTABLE). */
-#include "model_identity.h"
+/* The states of FMI 2.0 (State), and the model's name, GUID and settable variables
+ * (MODEL_NAME, MODEL_GUID, SETTABLE, N_SETTABLE), defined in the generated
+ * model_identity.c. */
+#include "crashfmu_fmi2_identity.h"
 
 #define ANY_INSTANCE_STATE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | \
                             STEP_IN_PROGRESS | STEP_FAILED | STEP_CANCELED | TERMINATED | \

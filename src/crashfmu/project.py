@@ -43,13 +43,15 @@ def build_all(out_dir: str | Path, backend: str = "python",
         if backend != "native":
             raise InputError(f"backend {backend!r} does not build FMI 3.0: the FMI 3.0 "
                              f"builds are native C ones (--backend native)")
-        from .fmu.native3 import build_native3
+        from .fmu.native3 import build_natives3
 
-        return [build_native3(name, out_dir) for name, e in MODELS.items() if e.c_file]
+        return build_natives3([name for name, e in MODELS.items() if e.c_file], out_dir)
     if backend == "native":
-        from .fmu.native import build_native
+        from .fmu.native import build_natives
 
-        fmus = {name: build_native(name, out_dir) for name, e in MODELS.items() if e.c_file}
+        # All at once: the compilers of every model run side by side.
+        native = [name for name, e in MODELS.items() if e.c_file]
+        fmus = dict(zip(native, build_natives(native, out_dir), strict=True))
         # The C run loop that hosts them is compiled by the same compiler, now rather than
         # at the first run (it is cached by the version of its source).
         from .fmu.runloop import runloop_library
