@@ -59,21 +59,59 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed: Path) ->
 
 
 def test_default_commands_run_from_the_wheel(installed: Path) -> None:
+    # The base install (no extra): the FMUs, their builds, the closed form and the pulses.
     crashfmu = str(installed / "venv/bin/crashfmu")
     work = installed / "work"
     work.mkdir()
     built = _run([crashfmu, "build", "--out", "build"], cwd=work).stdout
     assert "BeltedOccupantTwoWay.ssp" in built
-    # libcosim is the default engine: it must come with the package.
-    system = _run([crashfmu, "system", "build/BeltedOccupantTwoWay.ssp"], cwd=work).stdout
-    assert "libcosim, jacobi coupling" in system
-    assert "occupant_peak_deceleration" in system
     # The README's studies and sample pulses, written out of the wheel.
     _run([crashfmu, "examples"], cwd=work)
     assert (work / "studies/restitution_over_speed.toml").is_file()
     metrics = _run([crashfmu, "metrics", "examples/pulses/synthetic_56kmh.csv",
                     "--speed", "56km/h", "--cfc", "60"], cwd=work).stdout
     assert "delta_v" in metrics
+    fmpy = _run([crashfmu, "system", "build/BeltedOccupantTwoWay.ssp", "--engine", "fmpy"],
+                cwd=work).stdout
+    assert "occupant_peak_deceleration" in fmpy
+
+
+#: Commands of an extra, and the extra each names when it is not installed.
+NEEDS_AN_EXTRA = {
+    ("system", "build/BeltedOccupantTwoWay.ssp"): "libcosim",  # libcosim: the default here
+    ("sweep", "studies/restitution_over_speed.toml", "--workers", "1", "--out",
+     "sweep"): "studies",
+    ("demo", "--out", "demo"): "libcosim",
+    ("fetch", "nhtsa", "10146", "--base-url", "http://127.0.0.1:9/"): "fetch",
+}
+
+
+def test_a_command_of_an_extra_that_is_not_installed_says_which(installed: Path) -> None:
+    # Issue 28 §8, in a venv that has only the base wheel's requirements: one line naming
+    # the extra to install, exit 1, no ImportError traceback, nothing begun.
+    crashfmu = str(installed / "venv/bin/crashfmu")
+    work = installed / "work"
+    for argv, extra in NEEDS_AN_EXTRA.items():
+        done = subprocess.run([crashfmu, *argv], cwd=work, capture_output=True, text=True,
+                              timeout=300, check=False)
+        assert done.returncode == 1, (argv, done.stdout, done.stderr)
+        (line,) = done.stderr.splitlines()
+        assert line.startswith(f"crashfmu {argv[0]}: "), line
+        assert line.endswith(f"pip install 'crashfmu[{extra}]'"), line
+    assert not (work / "sweep").exists()
+    assert not (work / "demo").exists() or not list((work / "demo").iterdir())
+
+
+def test_the_extras_bring_their_commands(installed: Path) -> None:
+    # After pip install 'crashfmu[all]' (the same wheel, with every extra).
+    wheel = next((installed / "dist").glob("crashfmu-*.whl"))
+    _run([str(installed / "venv/bin/python"), "-m", "pip", "install", "--quiet",
+          f"{wheel}[all]"], cwd=installed)
+    crashfmu = str(installed / "venv/bin/crashfmu")
+    work = installed / "work"
+    system = _run([crashfmu, "system", "build/BeltedOccupantTwoWay.ssp"], cwd=work).stdout
+    assert "libcosim, jacobi coupling" in system
+    assert "occupant_peak_deceleration" in system
     sweep = _run([crashfmu, "sweep", "studies/restitution_over_speed.toml", "--workers",
                   "1", "--out", "sweep"], cwd=work).stdout
     assert "11 cases" in sweep

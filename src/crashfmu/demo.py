@@ -18,6 +18,7 @@ from typing import TextIO
 
 import numpy as np
 
+from .errors import require_extra
 from .model import __version__
 from .model.parameters import CrashParameters
 from .units import significant
@@ -194,6 +195,8 @@ def run_demo(out_dir: str | Path = "out/demo", *, velocity_unit: str = "m/s",
     """
     from .project import ensure_fmus
 
+    # Before anything is built or run: the two-way system runs on libcosim too.
+    require_extra("libcosim", "the demo")
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()

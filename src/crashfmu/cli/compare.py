@@ -43,7 +43,10 @@ def _duration(seconds: float) -> str:
 @contextmanager
 def _progress_bar(enabled: bool, stop: float) -> Iterator[Callable[[float], None] | None]:
     """A tqdm bar on stderr over the FMU's simulated time [s] up to ``stop``, or None."""
-    if not enabled:
+    import importlib.util
+
+    # tqdm comes with the studies extra: without it the run goes on without a bar.
+    if not enabled or importlib.util.find_spec("tqdm") is None:
         yield None
         return
     import shutil

@@ -6,6 +6,7 @@ import argparse
 import shlex
 from typing import Any
 
+from ..errors import require_extra
 from .common import VELOCITY_UNIT_HELP, writing_into
 
 __all__ = ["add_parsers"]
@@ -13,6 +14,8 @@ __all__ = ["add_parsers"]
 
 def _demo(args: argparse.Namespace) -> int:
     from ..demo import run_demo
+
+    require_extra("libcosim", "crashfmu demo")  # its two-way system runs on libcosim too
 
     command = "crashfmu " + " ".join(shlex.quote(a) for a in (args.argv or []))
     with writing_into(args.out, "--out") as folder:

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, require_extra
 from .common import output_folder
 
 __all__ = ["EXIT_CASES_FAILED", "add_parsers"]
@@ -61,6 +61,7 @@ def _progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    require_extra("studies", "crashfmu sweep")  # before a case is run
     from ..studies.runner import (
         MAX_CASES,
         StudyRunError,

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from urllib.parse import urlsplit
 
-from ..errors import InputError
+from ..errors import InputError, require_extra
 
 __all__ = [
     "BASE_URL_VARIABLE",
@@ -127,6 +127,7 @@ def cache_folder() -> Path:
         raise FetchError(f"no cache folder for downloaded tests: $HOME is {shown}, and the "
                          f"cache would land in {os.path.expanduser('~/.cache') or '.cache'}; "
                          f"set ${CACHE_VARIABLE} to a folder to keep them in (or set $HOME)")
+    require_extra("fetch", "crashfmu fetch (and an nhtsa:NUMBER pulse)")
     import pooch
 
     return Path(pooch.os_cache("crashfmu")) / "nhtsa"

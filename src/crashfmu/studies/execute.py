@@ -16,11 +16,15 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import require_extra
 from .errors import StudyRunError
 from .evaluate import CLOSED_FORM, DIRECT_METRICS, Payload, evaluate_chunk, release_payload
 from .study import Study
 
 __all__ = ["Chunk", "run_chunks", "silence_dask_logs"]
+
+# Studies run on Dask (the studies extra): a library call without it stops here.
+require_extra("studies", "crashfmu.studies (running a study)", ("dask", "distributed"))
 
 #: A chunk of cases: their ids, their parameter columns, and why each cannot run ("").
 Chunk = tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]

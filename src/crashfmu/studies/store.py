@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import require_extra
 from .errors import StudyError, StudyRunError
 from .evaluate import metric_units
 from .study import Study, case_ids
@@ -40,6 +41,9 @@ __all__ = ["PARQUET_WRITE", "VERIFIED_READ", "Lock", "check_out", "chunk_table",
            "pending_cases", "read_results", "recorded_fingerprint", "remove_temporaries",
            "results_schema", "set_aside", "store_part", "stored_ids", "units_of",
            "write_atomically"]
+
+# The store is Parquet, by pyarrow (the studies extra): a library call without it stops here.
+require_extra("studies", "crashfmu.studies (the study store)", ("pyarrow",))
 
 MERGE_ROWS = 200_000  # rows per row group of results.parquet when merging parts
 #: How results are written: dictionary codes for the few strings only (tried on floats,

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import CrashfmuError, FmuRefused, InputError
+from ..errors import CrashfmuError, FmuRefused, InputError, require_extra
 from ..fmu.host import refused_call
 from .plan import (
     DEFAULT_SCHEME,
@@ -274,6 +274,7 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
     as on the other engines. A step libcosim could not take is ``FmuRefused`` with
     libcosim's message.
     """
+    require_extra("libcosim", "the libcosim engine (the fmpy and native engines need no extra)")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
