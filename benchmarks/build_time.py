@@ -3,9 +3,10 @@
 Each round runs the commands, in alternating order, each in a fresh process into a fresh
 folder (as a user runs them: Python's start, the imports, every model and system); the
 ratios of the medians over the rounds are reported, so that the machine's load affects all
-alike. The native build runs twice: "cold", with an empty binary cache (every binary
-compiled, for linux64 and, with mingw-w64, win64), and "cached", with the cache the build
-before it filled (sources unchanged: nothing compiled). Goal (issue 28 §2): the native
+alike. The native build runs twice: "cold", with an empty binary cache (``binaries/``,
+with the objects of every translation unit: every one compiled, for linux64 and, with
+mingw-w64, win64), and "cached", with the cache the build before it filled (sources
+unchanged: nothing compiled). Goal (issue 28 §2): the native
 build takes at most the pythonfmu build's time (ratio <= 1).
 
     .venv/bin/python benchmarks/build_time.py [--rounds 5] [--smoke]
@@ -49,7 +50,7 @@ def measure(rounds: int, cache: Path) -> dict[str, float]:
         order = list(BUILDS) if index % 2 == 0 else list(BUILDS)[::-1]
         for name in order:
             backend, cached = BUILDS[name]
-            if not cached:  # an empty binary cache; the run loop's stays (built once)
+            if not cached:  # empty binary and object caches; the run loop's stays (built once)
                 shutil.rmtree(cache / "binaries", ignore_errors=True)
             else:  # filled by a build of the same sources
                 build_seconds(backend, cache)

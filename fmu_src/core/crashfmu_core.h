@@ -63,8 +63,8 @@ typedef enum { CORE_OK, CORE_WARNING, CORE_DISCARD, CORE_ERROR_STATUS } CoreStat
 typedef void (*CoreLogger)(void *environment, const char *instance_name, CoreStatus status,
                            const char *category, const char *message);
 
-/* model_do_step_to_event, for a model with events (its build defines
- * CRASHFMU_MODEL_EVENTS); NULL for one without. */
+/* model_do_step_to_event, for a model with events (its FMI 3.0 build's generated
+ * model_identity.c names it); NULL for one without. */
 typedef int (*CoreStepToEvent)(void *model, double h, double *used, char *why, size_t size);
 
 typedef struct {

@@ -72,10 +72,11 @@ CRASHFMU_INTERNAL int model_set_real(void *model, unsigned int vr, double value,
                                      int initialized, char *why, size_t size);
 CRASHFMU_INTERNAL int model_get_integer(const void *model, unsigned int vr, int *value);
 
-/* Only in a model with events (its registry entry says events=True, and its build then
- * defines CRASHFMU_MODEL_EVENTS): model_do_step, stopping at the first event within the
- * step (for CrashPulse: contact begins or ends). *used is the time advanced, h when no
- * event came; the FMI 3.0 layer returns early with it where the importer allows. */
+/* Only in a model with events (its registry entry says events=True, and its FMI 3.0 build
+ * then hands it to the core, from the generated model_identity.c): model_do_step,
+ * stopping at the first event within the step (for CrashPulse: contact begins or ends).
+ * *used is the time advanced, h when no event came; the FMI 3.0 layer returns early with
+ * it where the importer allows. */
 CRASHFMU_INTERNAL int model_do_step_to_event(void *model, double h, double *used, char *why,
                                              size_t size);
 

@@ -453,7 +453,7 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
         failures = _run_all([command for _, command in objects.values()])
         if failures:
             raise BuildError("could not compile " + ", ".join(b.name for b in builds)
-                               + ":\n" + "\n".join(failures))
+                               + ":\n" + "\n".join(dict.fromkeys(failures)))
         for part, (built, _) in objects.items():
             _keep(part, built)
         # Linked from the objects just compiled (the cache may not have kept them) or
@@ -464,7 +464,7 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
              str(library)] for _, target, _, parts, library in links])
         if failures:
             raise BuildError("could not link " + ", ".join(b.name for b in builds)
-                               + ":\n" + "\n".join(failures))
+                               + ":\n" + "\n".join(dict.fromkeys(failures)))
         for index, target, cached, _, library in links:
             found[index][target.member] = library.read_bytes()
             _keep(cached, library)
