@@ -140,6 +140,18 @@ def test_the_libcosim_engine_without_its_extra_says_so(fmu_dir: Path) -> None:
     assert done.returncode == 0, done.stderr
 
 
+def test_the_default_engine_without_libcosim_runs_the_python_master_and_says_so(
+        fmu_dir: Path) -> None:
+    # engine auto means "choose": a base install runs a system of pythonfmu builds on the
+    # project's master (fmpy), the one engine it has, and the run says why, with the extra
+    # that would bring libcosim; it is never refused for an engine nobody asked for.
+    ssp = fmu_dir / "BeltedOccupantTwoWay.ssp"
+    done = _without(("libcosimpy",), "system", str(ssp))
+    assert done.returncode == 0, done.stderr
+    assert "fmpy, resolved coupling" in done.stdout, done.stdout
+    assert "pip install 'crashfmu[libcosim]'" in done.stdout + done.stderr
+
+
 def test_a_library_call_without_its_extra_raises_missing_extra() -> None:
     # A library user gets the same words, as an error of crashfmu's family that is also an
     # ImportError (so ``except ImportError`` around an optional import still works).

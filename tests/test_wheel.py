@@ -74,11 +74,15 @@ def test_default_commands_run_from_the_wheel(installed: Path) -> None:
     fmpy = _run([crashfmu, "system", "build/BeltedOccupantTwoWay.ssp", "--engine", "fmpy"],
                 cwd=work).stdout
     assert "occupant_peak_deceleration" in fmpy
+    # The default engine (auto) on pythonfmu builds is libcosim where that extra is
+    # installed; here it is not, so the master that needs none runs it, and says so.
+    auto = _run([crashfmu, "system", "build/BeltedOccupantTwoWay.ssp"], cwd=work)
+    assert "occupant_peak_deceleration" in auto.stdout
+    assert "pip install 'crashfmu[libcosim]'" in auto.stdout + auto.stderr
 
 
 #: Commands of an extra, and the extra each names when it is not installed.
 NEEDS_AN_EXTRA = {
-    ("system", "build/BeltedOccupantTwoWay.ssp"): "libcosim",  # libcosim: the default here
     ("sweep", "studies/restitution_over_speed.toml", "--workers", "1", "--out",
      "sweep"): "studies",
     ("demo", "--out", "demo"): "libcosim",

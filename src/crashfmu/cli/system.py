@@ -212,7 +212,8 @@ def add_parsers(sub: Any) -> None:
                         help="end of the run [s or ms]; default the system's (150 ms)")
     system.add_argument("--engine", choices=ENGINES, default="auto",
                         help="auto (the default): native where every FMU is a native build "
-                             "and a C compiler is found, else libcosim; native: the "
+                             "and a C compiler is found, else libcosim (fmpy where the "
+                             "libcosim extra is not installed); native: the "
                              "project's master in C (native builds only); fmpy: the same "
                              "master in Python, on fmpy; libcosim (applies the .ssp's "
                              "bindings itself)")

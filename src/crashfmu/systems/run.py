@@ -65,7 +65,8 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
 
     ``engine`` (``crashfmu.fmu.choices.ENGINES``): ``auto`` (the default; None says the
     same) chooses ``native`` (the project's master in C) where every FMU of the system is
-    a native build and the run loop compiles, else ``libcosim``; ``fmpy`` is the
+    a native build and the run loop compiles, else ``libcosim`` (or, where that extra is
+    not installed, ``fmpy``, and a note says so); ``fmpy`` is the
     project's master in Python on fmpy's ``FMU2Slave``. ``scheme``: "resolved" (the default,
     ``crashfmu.systems.plan.DEFAULT_SCHEME``; the project's master only, fmpy or native)
     or "jacobi" (libcosim's only one: a run on libcosim that names no scheme is Jacobi,
@@ -87,7 +88,7 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
         from .fast import run_fast, ssp_fmus
 
         native = ssp_fmus(ssp, system)
-        engine = _native_or(engine, native)
+        engine = _native_or(engine, native, notes)
         if engine == "native":
             scheme = scheme or default_scheme(engine)
             record = run_fast(system, native, step=h, stop=stop, scheme=scheme)
@@ -95,7 +96,7 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
                              metrics_of(system, record, notes), notes)
     with system_fmus(ssp) as (_, fmus):
         if engine in (None, "native"):
-            engine = _native_or(engine, fmus)
+            engine = _native_or(engine, fmus, notes)
         if engine == "libcosim" and scheme not in (None, "jacobi"):
             raise InputError("libcosim exchanges values once per step (jacobi); the resolved "
                              "scheme needs --engine fmpy (or native, for native builds)")
@@ -112,9 +113,12 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
                      notes)
 
 
-def _native_or(engine: str | None, fmus: Fmus) -> str:
-    """``native`` when the system can run in C; else libcosim when no engine was asked
-    for, and an InputError saying why when ``native`` was."""
+def _native_or(engine: str | None, fmus: Fmus, notes: list[str]) -> str:
+    """``native`` when the system can run in C; else, when no engine was asked for,
+    libcosim, or the project's master on fmpy where libcosim (an extra) is not installed,
+    which ``notes`` then says; an InputError saying why when ``native`` was asked for."""
+    import importlib.util
+
     from .fast import fast_problem
 
     problem = fast_problem(fmus)
@@ -122,6 +126,12 @@ def _native_or(engine: str | None, fmus: Fmus) -> str:
         return "native"
     if engine == "native":
         raise InputError(f"engine native: {problem}")
+    if importlib.util.find_spec("libcosimpy") is None:
+        # A base install can still run the system: with the master that needs no extra.
+        notes.append("engine auto: libcosim is not installed (pip install "
+                     "'crashfmu[libcosim]'), so the project's master on fmpy ran this "
+                     "system")
+        return "fmpy"
     return "libcosim"
 
 
