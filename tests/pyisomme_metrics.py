@@ -1,5 +1,5 @@
 """Pulse metrics of a crash test computed by pyisomme alone, for the cross-checks in
-tests/test_pyisomme.py and tests/test_nhtsa_10146.py.
+tests/test_pyisomme.py and tests/test_nhtsa.py.
 
 Runs in its own environment (pyisomme pins numpy 1.26, which crashfmu cannot share), so it
 imports nothing of crashfmu. Usage:

@@ -850,3 +850,70 @@ def test_the_changelog_names_the_version_main_carries() -> None:
         assert re.fullmatch(r"\d+\.\d+\.\d+\.dev\d+", crashfmu.__version__)
     else:  # a release: a plain version and a date
         assert re.fullmatch(r"## \d+\.\d+\.\d+ \(\d{4}-\d\d-\d\d\)", newest), newest
+
+
+# The tests: each file is named after what it tests, so that a newcomer finds a module's
+# tests by its name (not by the issue round that brought them).
+TESTS = Path(__file__).parent
+#: What a test file may be named after besides a module or package of src/crashfmu: the
+#: parts of the repository that are no module (the README and docs, the wheel, examples,
+#: benchmarks, the slave kit in fmu_src), and checks across many modules.
+TEST_TOPICS = {
+    "readme": "the README and the docs it sends a newcomer to, run as written",
+    "wheel": "the package as a user installs it",
+    "windows": "the win64 binaries under wine",
+    "conformance": "the native FMUs as any FMI 2.0 host sees them",
+    "fmi_versions": "the FMI 2.0 and 3.0 builds' verdicts on the same calls",
+    "pyisomme": "the pulse metrics against an independent implementation",
+    "examples": "examples/ run as a user runs them",
+    "benchmarks": "benchmarks/ at a tiny size",
+    "quality": "ruff and mypy",
+    "layout": "this file",
+}
+#: The words that may follow a module's name to say which part of it a second file tests.
+TEST_PARTS = {"refusals", "messages", "errors", "events", "slavekit", "schema", "code",
+              "checks", "cases", "cluster", "store"}
+
+
+def _module_names() -> set[str]:
+    """Every module and package of src/crashfmu, by its own name and by its dotted path
+    written with underscores (``readers``, ``pulse_readers``)."""
+    names = set()
+    for path in SRC.rglob("*.py"):
+        parts = [p for p in path.relative_to(SRC).with_suffix("").parts
+                 if p not in ("__init__", "__main__")]
+        names.update(parts)
+        names.update("_".join(parts[i:]) for i in range(len(parts)))
+    return names - {""}
+
+
+def _misnamed_tests(stems: list[str]) -> list[str]:
+    """The test files (by stem, ``test_`` and all) that name no module, part or topic."""
+    allowed = _module_names() | set(TEST_TOPICS)
+    wrong = []
+    for stem in stems:
+        name = stem.removeprefix("test_")
+        head, _, part = name.rpartition("_")
+        if name not in allowed and not (head in allowed and part in TEST_PARTS):
+            wrong.append(stem)
+    return wrong
+
+
+def test_each_test_file_is_named_after_what_it_tests() -> None:
+    stems = sorted(p.stem for p in TESTS.glob("test_*.py"))
+    assert len(stems) > 40  # the glob found the tests
+    assert _misnamed_tests(stems) == []
+
+
+def test_the_test_names_check_refuses_the_names_of_issue_rounds() -> None:
+    # The names the tests had before issue 28 renamed them: each says when it came, not
+    # what it tests; the check must see them (and take the names that replaced them).
+    rounds = ["test_cli_polish", "test_events", "test_second_engine", "test_helpers",
+              "test_restraint_physics", "test_measured", "test_five_thirty", "test_fmi3",
+              "test_archive_safety", "test_nhtsa_10146", "test_slavekit"]
+    assert _misnamed_tests(rounds) == rounds
+    assert _misnamed_tests(["test_cli_messages", "test_dynamics_events", "test_simulate",
+                            "test_paper", "test_restraint", "test_record",
+                            "test_pulse_metrics", "test_native3", "test_archive",
+                            "test_nhtsa", "test_build_slavekit"]) == []
+

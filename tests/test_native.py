@@ -1,7 +1,7 @@
 """The native C build of CrashPulse: the same FMU for hosts that are not Python.
 
 Its physics runs through the whole FMU suite already (the ``any_crashpulse`` fixture runs
-test_fmu, test_events and test_second_engine on both builds). Here: what only the native
+test_fmu, test_dynamics_events and test_simulate on both builds). Here: what only the native
 build does (fmi2Error on refusal), that it agrees with the pythonfmu build, and that a C
 host with no Python in its process runs it.
 """

@@ -52,7 +52,7 @@ NOT_RUN = {
     "crashfmu sweep": "a long job: a Dask cluster, minutes for the occupant study",
     "crashfmu build": "the build_all of the session fixtures fmu_dir and native_dir (this "
                       "test's build/ is fmu_dir's); tests/test_wheel.py runs crashfmu build "
-                      "from the installed wheel, tests/test_fmi3.py with --backend native "
+                      "from the installed wheel, tests/test_native3.py with --backend native "
                       "--fmi-version 3",
 }
 #: Programs other than crashfmu in the docs' sh blocks, and what the slow test does.
