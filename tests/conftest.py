@@ -1,12 +1,95 @@
-"""Shared fixtures: the project's FMUs, built once per test session into a temporary folder."""
+"""Shared fixtures: the project's FMUs, built once per test session into a temporary folder.
+
+And the markers of what a test needs beyond the project's environment (registered in
+pyproject.toml): a test carries ``@pytest.mark.needs_wine`` (or another of ``NEEDS``) and
+the hook below skips it, saying what is missing and how to get it, where that is not here.
+A test file carries no skipif of its own for these (tests/test_layout.py checks that).
+"""
 
 from __future__ import annotations
 
+import os
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
+from crashfmu.fmu.native import WINDOWS_COMPILER
 from crashfmu.project import build_all
+
+#: The real crash test the tests read, kept beside the clone (a user's clone has none).
+NHTSA_10146 = Path(__file__).resolve().parents[2] / "shared" / "data" / "nhtsa" / "10146"
+WINDOWS_OBJDUMP = "x86_64-w64-mingw32-objdump"
+
+
+def _nhtsa_missing() -> str | None:
+    if (NHTSA_10146 / "v10146.EV5").is_file():
+        return None
+    return (f"NHTSA test 10146 is not at {NHTSA_10146} (the shared data folder beside the "
+            f"clone); these tests read the real test from there")
+
+
+def _program_missing(programs: tuple[str, ...], how: str) -> Callable[[], str | None]:
+    def missing() -> str | None:
+        absent = [p for p in programs if shutil.which(p) is None]
+        return None if not absent else f"no {' or '.join(absent)} on PATH: {how}"
+    return missing
+
+
+def _wine_missing() -> str | None:
+    if shutil.which("wine") or shutil.which("wine64"):
+        return None
+    return "no wine to run win64 programs: apt-get install wine64 wine"
+
+
+def _mingw_missing() -> str | None:
+    compiler = os.environ.get("CROSS_CC_WIN64", WINDOWS_COMPILER)
+    absent = [p for p in (compiler, WINDOWS_OBJDUMP) if shutil.which(p) is None]
+    if not absent:
+        return None
+    return (f"no {' or '.join(absent)} (the mingw-w64 cross compiler, so the native builds "
+            f"carry no win64 binary): apt-get install gcc-mingw-w64-x86-64")
+
+
+def _pyisomme_missing() -> str | None:
+    if os.environ.get("CRASHFMU_PYISOMME"):
+        return None  # a name that is not a Python fails in test_pyisomme.py, not skips
+    return ("CRASHFMU_PYISOMME is not set: run the tests with ./dev.sh test, which makes "
+            "pyisomme's environment (.venv-pyisomme) and names its Python there")
+
+
+#: Each marker, and what says why a test that carries it cannot run here (None: it can).
+NEEDS: dict[str, Callable[[], str | None]] = {
+    "needs_nhtsa": _nhtsa_missing,
+    "needs_wine": _wine_missing,
+    "needs_mingw": _mingw_missing,
+    "needs_cmake": _program_missing(("cmake",), "fmpy's source build needs it "
+                                                "(apt-get install cmake)"),
+    "needs_valgrind": _program_missing(("valgrind",), "apt-get install valgrind"),
+    "needs_pyisomme": _pyisomme_missing,
+}
+
+
+def missing(marker: str) -> str | None:
+    """Why a test marked ``marker`` cannot run here, or None when it can."""
+    return NEEDS[marker]()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Skip each test whose ``needs_*`` markers are not all met, with every reason."""
+    verdicts: dict[str, str | None] = {}
+    for item in items:
+        reasons: list[str] = []
+        for marker in NEEDS:
+            if item.get_closest_marker(marker) is not None:
+                if marker not in verdicts:
+                    verdicts[marker] = missing(marker)
+                why = verdicts[marker]
+                if why is not None:
+                    reasons.append(why)
+        if reasons:
+            item.add_marker(pytest.mark.skip(reason="; ".join(reasons)))
 
 
 @pytest.fixture(scope="session")

@@ -1,9 +1,10 @@
 """NHTSA test 10146, a real full-frontal crash test, where the tests may read it.
 
 The files stay in ``../shared/data/nhtsa/10146/`` beside the clone (they are not copied into
-the project: a user's clone has no ``../shared``); tests that need them skip, saying why,
-when the folder is not there. The expected values below are the data folder's README's,
-which states them from NHTSA's file: they are not the output of crashfmu's readers.
+the project: a user's clone has no ``../shared``); tests that need them carry the
+``needs_nhtsa`` marker, and conftest.py skips them, saying why, when the folder is not
+there. The expected values below are the data folder's README's, which states them from
+NHTSA's file: they are not the output of crashfmu's readers.
 """
 
 from __future__ import annotations
@@ -11,15 +12,8 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
-import pytest
-
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "nhtsa" / "10146"
 EV5 = DATA / "v10146.EV5"
-
-needs_data = pytest.mark.skipif(
-    not EV5.is_file(),
-    reason=f"NHTSA test 10146 is not at {DATA} (the shared data folder beside the clone); "
-           f"these tests read the real test from there")
 
 #: From the data folder's README (its table, "closing speed", "test weight", ...).
 SPEED_KMH = 57.09

@@ -671,8 +671,7 @@ def test_sources_compiled_plainly_hide_their_internal_names(unpacked: dict[str, 
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(shutil.which("cmake") is None,
-                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+@pytest.mark.needs_cmake
 def test_sources_built_by_fmpy_hide_their_internal_names(unpacked: dict[str, Path],
                                                          tmp_path: Path) -> None:
     # The same with fmpy's CMake build of sources/ (its own flags, no visibility flag),
@@ -747,8 +746,7 @@ def test_the_documented_compile_line_builds_a_working_library(unpacked: dict[str
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(shutil.which("cmake") is None,
-                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+@pytest.mark.needs_cmake
 def test_fmpy_builds_a_working_binary_from_the_sources_alone(native_crashpulse: Path,
                                                              tmp_path: Path) -> None:
     # fmpy 0.3.32's build_platform_binary (the successor of compile_platform_binary) reads

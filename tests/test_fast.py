@@ -13,7 +13,6 @@ import json
 import math
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -463,8 +462,7 @@ print("done")
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(shutil.which("valgrind") is None,
-                    reason="valgrind is not installed (apt-get install valgrind)")
+@pytest.mark.needs_valgrind
 def test_the_project_c_makes_no_memory_error_under_valgrind(native_dir: Path,
                                                             tmp_path: Path) -> None:
     # The paths where a heap corruption would hide: refusals at initialisation and in a

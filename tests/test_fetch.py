@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from nhtsa_10146 import EV5, needs_data, zip_of_the_folder
+from nhtsa_10146 import EV5, zip_of_the_folder
 from records import write_nhtsa
 
 from crashfmu.pulse.fetch import (
@@ -107,7 +107,7 @@ def test_the_address_follows_nhtsa_s_layout() -> None:
             nhtsa_test_number(bad)
 
 
-@needs_data
+@pytest.mark.needs_nhtsa
 def test_fetch_downloads_once_and_keeps_it(server: Server, tmp_path: Path) -> None:
     served = _serve_10146(server)
     env = {BASE_URL_VARIABLE: server.url}
@@ -127,7 +127,7 @@ def test_fetch_downloads_once_and_keeps_it(server: Server, tmp_path: Path) -> No
     assert len(server.requests()) == 1  # not downloaded twice
 
 
-@needs_data
+@pytest.mark.needs_nhtsa
 def test_nhtsa_number_reads_as_the_folder_does(server: Server, tmp_path: Path) -> None:
     """``nhtsa:10146`` wherever a pulse file is asked for: downloaded on first use, read
     from the cache after, even with no server; the numbers those of the data folder."""
@@ -162,7 +162,7 @@ def test_no_network_is_one_line_and_exit_2(tmp_path: Path) -> None:
     assert not (tmp_path / "cache" / "nhtsa" / "v10146.zip").exists()
 
 
-@needs_data
+@pytest.mark.needs_nhtsa
 def test_a_test_that_does_not_exist_is_one_line_and_exit_2(server: Server,
                                                            tmp_path: Path) -> None:
     _serve_10146(server)

@@ -917,3 +917,77 @@ def test_the_test_names_check_refuses_the_names_of_issue_rounds() -> None:
                             "test_pulse_metrics", "test_native3", "test_archive",
                             "test_nhtsa", "test_build_slavekit"]) == []
 
+
+#: The only skips a test file may hold itself: conditions that are no missing tool or data
+#: (those are conftest's ``needs_*`` markers), each with why it stays where it is.
+OWN_SKIPS = {
+    ("test_cli_refusals.py", "skipif"): "root reads a file whatever its mode: a fact of the "
+                                        "user running the tests, not something to install",
+    ("test_conformance.py", "skip"): "an optional second schema, checked when given",
+    ("test_native3.py", "skip"): "an optional second schema, checked when given",
+}
+
+
+def _own_skips(source: str) -> list[str]:
+    """The kinds of skip (``skipif``, ``skip``) a test file's code makes itself, once each
+    time it makes one (a ``pytest.mark.skip`` or ``pytest.mark.skipif`` it applies, a
+    ``pytest.skip`` call)."""
+    kinds = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and node.attr in ("skip", "skipif"):
+            kinds.append(node.attr)
+    return kinds
+
+
+def test_no_test_file_carries_its_own_skip_for_what_a_marker_needs() -> None:
+    # A skip for a missing program or the shared data is written once, in conftest.py,
+    # with what is missing and how to get it; a file's own copy drifts from it.
+    found: dict[tuple[str, str], int] = {}
+    for path in sorted(TESTS.glob("*.py")):
+        if path.name == "conftest.py":
+            continue
+        for kind in _own_skips(path.read_text(encoding="utf-8")):
+            found[(path.name, kind)] = found.get((path.name, kind), 0) + 1
+    assert found == dict.fromkeys(OWN_SKIPS, 1)
+
+
+def test_every_needs_marker_is_registered_and_says_what_is_missing(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import tomllib
+
+    import conftest
+
+    pyproject = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text(encoding="utf-8"))
+    registered = {line.split(":")[0] for line in
+                  pyproject["tool"]["pytest"]["ini_options"]["markers"]}
+    assert set(conftest.NEEDS) == {m for m in registered if m.startswith("needs_")}
+    # With nothing on PATH and no pyisomme, every program's marker says what to install.
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv("CRASHFMU_PYISOMME", raising=False)
+    monkeypatch.delenv("CROSS_CC_WIN64", raising=False)
+    said = {marker: conftest.missing(marker) for marker in conftest.NEEDS
+            if marker != "needs_nhtsa"}
+    assert {m: why is not None and ("apt-get install" in why or "./dev.sh test" in why)
+            for m, why in said.items()} == dict.fromkeys(said, True), said
+    monkeypatch.setattr(conftest, "NHTSA_10146", tmp_path / "nothing-here")
+    assert str(tmp_path / "nothing-here") in str(conftest.missing("needs_nhtsa"))
+
+
+def test_a_marked_test_skips_with_the_reason_where_its_needs_are_missing(
+        tmp_path: Path) -> None:
+    # The hook as pytest runs it: test_windows.py with no wine and no cross compiler on
+    # PATH skips every test, saying what is missing and how to get it.
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs", "-p",
+                           "no:cacheprovider", str(TESTS / "test_windows.py")],
+                          capture_output=True, text=True, timeout=300, check=False,
+                          env={"PATH": str(tmp_path), "HOME": str(tmp_path)},
+                          cwd=SRC.parents[1])
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    skipped = [line for line in done.stdout.splitlines() if line.startswith("SKIPPED")]
+    assert skipped, done.stdout[-2000:]
+    assert all("no wine to run win64 programs: apt-get install" in line
+               and "apt-get install gcc-mingw-w64-x86-64" in line for line in skipped), skipped
+    assert " passed" not in done.stdout

@@ -685,8 +685,7 @@ def test_sources_compiled_plainly_hide_their_internal_names(fmi3_dir: Path,
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(shutil.which("cmake") is None,
-                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+@pytest.mark.needs_cmake
 def test_sources_built_by_fmpy_hide_their_internal_names(fmi3_dir: Path,
                                                          tmp_path: Path) -> None:
     # The same with fmpy's CMake build of sources/, for CrashPulse and its Occupant.
@@ -720,12 +719,10 @@ def test_the_shipped_binaries_are_stripped(fmi3_dir: Path, tmp_path: Path) -> No
             assert symbols == [], (name, symbols[:3])
 
 
+@pytest.mark.needs_mingw  # without it the FMI 3.0 FMUs carry no Windows binary
 def test_the_windows_binaries_export_the_fmi3_functions(fmi3_dir: Path,
                                                         tmp_path: Path) -> None:
     objdump = "x86_64-w64-mingw32-objdump"
-    if cross_compilers()["x86_64-windows"] is None or not _which(objdump):
-        pytest.skip("no mingw-w64 cross compiler here (Debian: gcc-mingw-w64-x86-64), so "
-                    "the FMI 3.0 FMUs carry no Windows binary")
     for name in NATIVE:
         with zipfile.ZipFile(fmi3_dir / f"{name}.fmu") as archive:
             archive.extract(f"binaries/x86_64-windows/{name}.dll", tmp_path)
@@ -736,10 +733,6 @@ def test_the_windows_binaries_export_the_fmi3_functions(fmi3_dir: Path,
                     if line.strip().startswith("[") and "fmi3" in line]
         assert len(exported) == 75, name
         assert all(e.startswith("fmi3") for e in exported), name
-
-
-def _which(program: str) -> bool:
-    return shutil.which(program) is not None
 
 
 def test_no_fmi3_for_the_python_backend() -> None:
@@ -877,8 +870,7 @@ def test_calculated_parameters_are_live_in_initialization_mode(fmi3_unpacked: tu
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(shutil.which("cmake") is None,
-                    reason="fmpy's source build needs cmake (apt-get install cmake)")
+@pytest.mark.needs_cmake
 def test_fmpy_builds_a_working_fmi3_binary_from_the_sources_alone(fmi3_dir: Path,
                                                                   tmp_path: Path) -> None:
     # fmpy's build_platform_binary reads sources/buildDescription.xml and compiles with

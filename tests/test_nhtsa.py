@@ -27,7 +27,6 @@ from nhtsa_10146 import (
     PROFILE_MM,
     SPEED_KMH,
     TITLE,
-    needs_data,
     zip_of_the_folder,
 )
 
@@ -36,7 +35,7 @@ from crashfmu.pulse.filters import cfc_filter
 from crashfmu.pulse.metrics import Kinematics, from_time_zero, pulse_metrics
 from crashfmu.pulse.readers import EV5_FIELDS, PulseFileError, read_pulse
 
-pytestmark = needs_data
+pytestmark = pytest.mark.needs_nhtsa
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:

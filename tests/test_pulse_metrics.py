@@ -114,9 +114,7 @@ def test_synthetic_pulse_time_to_fire(capsys: pytest.CaptureFixture[str]) -> Non
     assert rows["time_to_fire"]["value"] == pytest.approx(want - DEPLOY, abs=1e-5)
 
 
-@pytest.mark.skipif(not NHTSA_10146.is_dir(),
-                    reason=f"the NHTSA test 10146 is not at {NHTSA_10146} (it is kept "
-                           f"outside the project, in ../shared/data)")
+@pytest.mark.needs_nhtsa
 def test_measured_nhtsa_test_time_to_fire() -> None:
     pulse = read_pulse(NHTSA_10146)
     v0 = 57.09 / 3.6  # the EV5's closing speed

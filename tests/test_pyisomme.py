@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from nhtsa_10146 import DATA, EV5, SPEED_KMH, needs_data
+from nhtsa_10146 import DATA, EV5, SPEED_KMH
 from records import INV, PRE, A, G, write_mme
 
 from crashfmu.pulse.filters import cfc_filter
@@ -32,12 +32,12 @@ PYISOMME = os.environ.get("CRASHFMU_PYISOMME")
 SCRIPT = Path(__file__).with_name("pyisomme_metrics.py")
 SAMPLE = Path(__file__).parents[1] / "examples" / "pulses" / "SYNTH56"
 
+pytestmark = pytest.mark.needs_pyisomme
+
 
 @pytest.fixture(scope="module")
 def pyisomme_python() -> str:
-    if not PYISOMME:
-        pytest.skip("CRASHFMU_PYISOMME is not set: run the tests with ./dev.sh test, which "
-                    "makes pyisomme's environment (.venv-pyisomme)")
+    assert PYISOMME  # the needs_pyisomme marker skips the tests when it is not set
     if not Path(PYISOMME).exists():
         pytest.fail(f"CRASHFMU_PYISOMME={PYISOMME}: no such Python; ./dev.sh test makes it")
     return PYISOMME
@@ -114,7 +114,7 @@ def _table(stdout: str) -> dict[str, float]:
     return rows
 
 
-@needs_data
+@pytest.mark.needs_nhtsa
 @pytest.mark.parametrize("channel", ["93", "94", "93+94"])
 def test_crashfmu_and_pyisomme_agree_on_nhtsa_10146(channel: str,
                                                     pyisomme_python: str) -> None:

@@ -30,11 +30,8 @@ WINE = shutil.which("wine") or shutil.which("wine64")
 
 pytestmark = [
     pytest.mark.slow,  # wine starts in seconds, and makes its prefix once (~10 s)
-    pytest.mark.skipif(shutil.which(WINDOWS_COMPILER) is None,
-                       reason=f"no {WINDOWS_COMPILER}: apt-get install gcc-mingw-w64-x86-64 "
-                              f"(the native build then has no win64 binary either)"),
-    pytest.mark.skipif(WINE is None, reason="no wine to run win64 programs: apt-get install "
-                                            "wine64 wine"),
+    pytest.mark.needs_mingw,
+    pytest.mark.needs_wine,
 ]
 
 
