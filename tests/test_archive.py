@@ -182,7 +182,7 @@ def test_an_ssp_source_that_leaves_the_archive_is_refused_on_every_engine(
 
 def test_a_sweep_worker_refuses_an_ssp_source_that_leaves_the_archive(
         fmu_dir: Path, native_dir: Path, box: Path) -> None:
-    from crashfmu.studies.evaluate import _case_runner, _system, _system_native
+    from crashfmu.studies.fmu_cases import _case_runner, _system, _system_native
 
     # The fmpy worker (pythonfmu builds) and the C one (native builds), each given a
     # .ssp whose vehicle's source leaves the archive, with and without such a member.

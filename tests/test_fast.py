@@ -25,7 +25,7 @@ from crashfmu.errors import FmuRefused, InputError
 from crashfmu.fmu.runloop import NativeUnit, RunPlan, RunRefusedError, is_native, run_plan
 from crashfmu.fmu.simulate import simulate_crashpulse
 from crashfmu.model.parameters import CALCULATED
-from crashfmu.studies import evaluate
+from crashfmu.studies import fmu_cases
 from crashfmu.studies.evaluate import evaluate_batch
 from crashfmu.systems.fast import FastInstances, fast_problem, run_fast
 from crashfmu.systems.master import SCHEMES, run_libcosim, run_python_master, system_fmus
@@ -231,7 +231,7 @@ def test_a_system_study_case_gives_the_same_metrics_as_the_fmpy_master(
     by_fmpy: list[dict[str, float] | str] = []
     for _, case in cases:  # the fmpy path of the same evaluation, case by case
         try:
-            by_fmpy.append(evaluate._system(ssp, case, metrics, 1e-4, None))
+            by_fmpy.append(fmu_cases._system(ssp, case, metrics, 1e-4, None))
         except ValueError as error:
             by_fmpy.append(str(error))
     for row, expected in zip(native, by_fmpy, strict=True):

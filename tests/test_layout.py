@@ -140,9 +140,9 @@ def test_the_top_of_the_package_holds_only_its_shared_modules() -> None:
 #: pulse/readers.py held four file formats and the zip handling in 960 lines.
 MODULE_LINES = 600
 #: Modules longer still, to be split next (issue 28 §7); nothing else may be. runner.py
-#: was split into store, execute and runner; evaluate.py grew past the bound with the
-#: workers' clean-up and is the next to split (the closed form's and the FMUs' cases apart).
-LONGER_FOR_NOW = {"studies/evaluate.py"}
+#: was split into store, execute and runner; evaluate.py into the closed form's cases, the
+#: FMUs' cases and what a chunk's results share (closed_form_cases, fmu_cases, chunk).
+LONGER_FOR_NOW: set[str] = set()
 
 
 def test_no_module_is_longer_than_the_bound() -> None:
