@@ -991,3 +991,16 @@ def test_a_marked_test_skips_with_the_reason_where_its_needs_are_missing(
     assert all("no wine to run win64 programs: apt-get install" in line
                and "apt-get install gcc-mingw-w64-x86-64" in line for line in skipped), skipped
     assert " passed" not in done.stdout
+
+
+
+def test_the_fast_tier_leaves_strict_mypy_to_the_slow_one() -> None:
+    # mypy from a fresh clone takes 40 s (CONTRIBUTING: a test over 5 s is slow); ruff,
+    # about a second, stays in the fast loop. The parameters of the tools' test say so.
+    import test_quality
+
+    marks = getattr(test_quality.test_tool_finds_nothing, "pytestmark", [])
+    (parametrize,) = [m for m in marks if m.name == "parametrize"]
+    slow = {param.id: any(mark.name == "slow" for mark in param.marks)
+            for param in parametrize.args[1]}
+    assert slow == {"ruff": False, "mypy": True}

@@ -11,7 +11,12 @@ import pytest
 ROOT = Path(__file__).parents[1]
 
 
-@pytest.mark.parametrize("tool", [["ruff", "check", "."], ["mypy"]], ids=["ruff", "mypy"])
+@pytest.mark.parametrize("tool", [
+    pytest.param(["ruff", "check", "."], id="ruff"),  # 0.7-1.6 s: the fast tier keeps it
+    # Strict mypy over the package and the tests takes 40 s from a fresh clone (125 s on a
+    # loaded machine; 5 s with its cache warm): the slow tier, as CONTRIBUTING says.
+    pytest.param(["mypy"], id="mypy", marks=pytest.mark.slow),
+])
 def test_tool_finds_nothing(tool: list[str]) -> None:
     done = subprocess.run([sys.executable, "-m", *tool], cwd=ROOT, capture_output=True,
                           text=True, check=False)
