@@ -47,8 +47,11 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
                     "crashfmu/_system_models/belt/belt_law.py"):
         assert shipped in names, f"{shipped} is not in {wheel.name}"
     _run([sys.executable, "-m", "venv", str(where / "venv")], cwd=where)
-    _run([str(where / "venv/bin/python"), "-m", "pip", "install", "--quiet", str(wheel)],
-         cwd=where)
+    # --no-compile: pip byte-compiles nothing of the dependencies (scipy, matplotlib, dask,
+    # pyarrow...), most of which no command here imports; what is imported is compiled then.
+    # The install is the same otherwise: the same resolver, the same wheels, the same files.
+    _run([str(where / "venv/bin/python"), "-m", "pip", "install", "--quiet", "--no-compile",
+          "--disable-pip-version-check", str(wheel)], cwd=where)
     return where
 
 
