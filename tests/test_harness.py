@@ -109,7 +109,14 @@ def test_compare_refuses_bad_input_in_one_line(argv: list[str], message: str,
 
 
 @pytest.mark.slow
-def test_demo_end_to_end(tmp_path: Path) -> None:
+def test_demo_end_to_end(tmp_path: Path, fmu_dir: Path) -> None:
+    # The session's FMUs where the demo looks for them, newer than the sources: the demo
+    # must use them as they are, not build them again (a second run of the whole demo
+    # checked that before; the demo's building into a fresh folder is test_wheel's
+    # crashfmu demo, and the README's).
+    shutil.copytree(fmu_dir, tmp_path / "fmus")
+    fmu = tmp_path / "fmus" / "CrashPulse.fmu"
+    stamp = fmu.stat().st_mtime_ns
     printed = io.StringIO()
     report = run_demo(tmp_path, out=printed)
     text = printed.getvalue()
@@ -157,10 +164,7 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     for image in ("vehicle.png", "bumper.png", "bumper_drop_weight.png"):
         assert f"({image})" in body
         assert (tmp_path / image).stat().st_size > 10_000
-    # Up to date FMUs are not rebuilt by a second run.
-    fmu = tmp_path / "fmus" / "CrashPulse.fmu"
-    stamp = fmu.stat().st_mtime_ns
-    run_demo(tmp_path, out=io.StringIO())
+    # Up to date FMUs are not rebuilt.
     assert fmu.stat().st_mtime_ns == stamp
     shutil.rmtree(tmp_path / "fmus")
 
