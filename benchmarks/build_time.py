@@ -48,13 +48,15 @@ def measure(rounds: int, cache: Path) -> dict[str, float]:
     timings: dict[str, list[float]] = {name: [] for name in BUILDS}
     for index in range(rounds):
         order = list(BUILDS) if index % 2 == 0 else list(BUILDS)[::-1]
+        filled = None  # the backend whose build of these sources last filled the cache
         for name in order:
             backend, cached = BUILDS[name]
             if not cached:  # empty binary and object caches; the run loop's stays (built once)
                 shutil.rmtree(cache / "binaries", ignore_errors=True)
-            else:  # filled by a build of the same sources
+            elif filled != backend:  # filled by a build of the same sources
                 build_seconds(backend, cache)
             timings[name].append(build_seconds(backend, cache))
+            filled = backend
     return {name: statistics.median(values) for name, values in timings.items()}
 
 
@@ -68,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         args.rounds = 1
     with tempfile.TemporaryDirectory(prefix="crashfmu_bench_cache_") as tmp:
         cache = Path(tmp)
-        build_seconds("native", cache)  # the C run loop, compiled once per version of its source
+        if not args.smoke:  # (a smoke run's figures mean nothing: no warm-up)
+            build_seconds("native", cache)  # the C run loop, compiled once per its source
         medians = measure(args.rounds, cache)
     print(f"crashfmu build, median of {args.rounds} alternating rounds "
           f"(goal: --backend native <= 1.0x pythonfmu)")
