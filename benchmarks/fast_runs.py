@@ -18,7 +18,7 @@ timing), on the project's native builds of this checkout:
 5. a system study of 2,000 cases on a LocalCluster of 2 workers (goal >= 300 cases/s);
 6. ``crashfmu system ... --json`` wall time in a fresh process (goal <= 0.5 s).
 
-    .venv/bin/python benchmarks/fast_runs.py [--rounds 7] [--cases 2000] [--smoke]
+    .venv/bin/python benchmarks/fast_runs.py [--rounds 7] [--cases 2000] [--smoke] [--fmus DIR]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -58,6 +59,9 @@ def main() -> None:
     parser.add_argument("--smoke", action="store_true",
                         help="one round, a study of 20 cases, one --json run: checks that "
                              "it runs; figures mean nothing")
+    parser.add_argument("--fmus", type=Path, metavar="DIR",
+                        help="a folder of the project's native builds already made "
+                             "(crashfmu build --backend c): used, not built again")
     args = parser.parse_args()
     if args.smoke:
         args.rounds, args.cases = 1, 20
@@ -71,11 +75,13 @@ def main() -> None:
     from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
 
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        build_all(out, backend="native")
-        crashpulse = out / "CrashPulse.fmu"
-        ssp = out / "BeltedOccupantTwoWay.ssp"
-        container = out / "BeltedOccupantTwoWay.fmu"
+        out = Path(tmp)  # what the benchmark writes; the FMUs it reads are in built
+        built = args.fmus or out
+        if args.fmus is None:
+            build_all(out, backend="native")
+        crashpulse = built / "CrashPulse.fmu"
+        ssp = built / "BeltedOccupantTwoWay.ssp"
+        container = built / "BeltedOccupantTwoWay.fmu"
 
         def baseline() -> object:
             return simulate_fmu(str(crashpulse), stop_time=STOP, step_size=STEP,
@@ -139,7 +145,7 @@ def main() -> None:
         for name, seconds in rows:
             print(f"  {name:<58} {seconds * 1e3:8.3f} {seconds / base:15.3f}")
 
-        rate, seconds, steady, first, per_case = system_study(out, args.cases)
+        rate, seconds, steady, first, per_case = system_study(out, args.cases, built)
         print(f"\nsystem study of {args.cases} cases (BeltedOccupantTwoWay, belt slack x "
               f"load limit, resolved, batches of 100) on 2 workers (goal >= 300 cases/s):")
         print(f"  whole study, cluster start included: {seconds:.2f} s, {rate:.0f} cases/s")
@@ -169,9 +175,11 @@ def from_ssp(ssp: Path, recorded: object) -> object:
                     ssp_fmus(ssp, system), scheme="resolved")
 
 
-def system_study(out: Path, cases: int) -> tuple[float, float, float, float, float]:
+def system_study(out: Path, cases: int, built: Path
+                 ) -> tuple[float, float, float, float, float]:
     """Cases per second of a whole study (cluster start, build check and storage
-    included) of ``cases`` cases on 2 workers."""
+    included) of ``cases`` cases on 2 workers; the study's FMUs are copies of ``built``'s
+    native builds."""
     from crashfmu.studies.runner import run_study
     from crashfmu.studies.study import load_study
 
@@ -188,7 +196,9 @@ def system_study(out: Path, cases: int) -> tuple[float, float, float, float, flo
     # The FMUs of the study are built once before the clock starts, as a rerun finds them.
     from crashfmu.project import ensure_fmus
 
-    ensure_fmus(results / "fmus-native", backend="native")
+    shutil.copytree(built, results / "fmus-native",
+                    ignore=lambda _, names: [n for n in names if not n.endswith((".fmu", ".ssp"))])
+    ensure_fmus(results / "fmus-native", backend="native")  # up to date: nothing built
     marks: list[tuple[int, float]] = []
     start = time.perf_counter()
     result = run_study(study, results, workers=2, batch_size=100,

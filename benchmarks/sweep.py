@@ -11,7 +11,7 @@
    the chunk, not the study), and a study of 1e8 cases refused without --max-cases (goal
    < 1 s, with nothing written).
 
-    .venv/bin/python benchmarks/sweep.py [--cases 2000] [--only-cli] [--smoke]
+    .venv/bin/python benchmarks/sweep.py [--cases 2000] [--only-cli] [--smoke] [--fmus DIR]
 """
 
 from __future__ import annotations
@@ -59,6 +59,9 @@ def main() -> None:
     parser.add_argument("--smoke", action="store_true",
                         help="tiny sizes (40 FMU cases, 1e4 closed-form cases, crashfmu "
                              "sweep at 1e4): checks that it runs; figures mean nothing")
+    parser.add_argument("--fmus", type=Path, metavar="DIR",
+                        help="a folder of the project's FMUs already built and up to date "
+                             "(crashfmu build): used, not built again")
     args = parser.parse_args()
     # Closed-form sizes as (speeds, es): 1e6 cases, and crashfmu sweep's 1e6 and 1e7.
     direct = (1000, 1000)
@@ -82,7 +85,7 @@ def main() -> None:
         fmu_out.mkdir()
         from crashfmu.project import ensure_fmus
 
-        fmu = str(ensure_fmus(fmu_out)["CrashPulse"])
+        fmu = str(ensure_fmus(args.fmus or fmu_out)["CrashPulse"])
         columns, why = study.columns()
         start = time.perf_counter()
         evaluate_chunk("CrashPulse", fmu, columns, why, metrics, study.step, None)

@@ -12,6 +12,7 @@ monolithic model, side by side in one run.
    out) and for a stiffer belt without limiter; ``--plot`` draws it (docs/images/).
 
     .venv/bin/python benchmarks/system_step.py [--rounds 5] [--smoke] [--no-timing] [--plot PNG]
+        [--fmus DIR]
 """
 
 from __future__ import annotations
@@ -72,14 +73,18 @@ def main() -> None:
                         help="one round, the two coarsest steps: checks that it runs; "
                              "figures mean nothing")
     parser.add_argument("--no-timing", action="store_true", help="the accuracy part only")
+    parser.add_argument("--fmus", type=Path, metavar="DIR",
+                        help="a folder of the project's FMUs and systems already built "
+                             "(crashfmu build): used, not built again")
     parser.add_argument("--plot", type=Path, help="draw the error against the step here")
     args = parser.parse_args()
     if args.smoke:
         args.rounds = 1
     steps = STEPS[:2] if args.smoke else STEPS
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        build_all(out)
+        out = args.fmus or Path(tmp)
+        if args.fmus is None:
+            build_all(out)
         ssp = out / "BeltedOccupantTwoWay.ssp"
         times: dict[str, list[float]] = {k: [] for k in (
             "libcosim (jacobi)", "fmpy master (jacobi)", "fmpy master (resolved)",

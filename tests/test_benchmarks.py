@@ -29,16 +29,27 @@ LAST = {
 
 def test_every_benchmark_has_a_smoke_run_and_is_listed() -> None:
     assert sorted(LAST) == BENCHMARKS
+    for name in GIVEN_FMUS:
+        assert "--fmus" in (ROOT / "benchmarks" / name).read_text(encoding="utf-8"), name
     listed = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
     for name in BENCHMARKS:
         assert f"`benchmarks/{name}`" in listed, name
         assert "--smoke" in (ROOT / "benchmarks" / name).read_text(encoding="utf-8"), name
 
 
+#: The benchmarks that take the project's FMUs already built (``--fmus DIR``), and the
+#: session's folder of them they are given: built once for the whole suite (tests/conftest.py),
+#: not again by each benchmark. build_time.py and fmu_step.py build what they measure.
+GIVEN_FMUS = {"sweep.py": "fmu_dir", "system_step.py": "fmu_dir", "fast_runs.py": "native_dir"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", BENCHMARKS)
-def test_a_benchmark_runs_at_a_tiny_size(name: str, tmp_path: Path) -> None:
-    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), "--smoke"],
+def test_a_benchmark_runs_at_a_tiny_size(name: str, tmp_path: Path,
+                                          request: pytest.FixtureRequest) -> None:
+    given = ([] if name not in GIVEN_FMUS else
+             ["--fmus", str(request.getfixturevalue(GIVEN_FMUS[name]))])
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), "--smoke", *given],
                           cwd=tmp_path, capture_output=True, text=True, timeout=900,
                           check=False)
     assert done.returncode == 0, done.stderr[-3000:]
