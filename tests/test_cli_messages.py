@@ -1,6 +1,7 @@
-"""What a newcomer met in the second round (issue [polish]): units that lie, choices made
-silently, long runs with no word, refusals that left folders behind. Each test runs the
-real command (or the real FMU) and reads what a user reads."""
+"""What the command line (crashfmu.cli) says besides its results: units that do not lie,
+warnings for choices it would otherwise make silently, progress in long runs, help that
+points on, and refusals that leave no folder behind (first met by a newcomer, issue
+[polish]). Each test runs the real command (or the real FMU) and reads what a user reads."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Events a hair after a communication point (issue [events]).
+"""The stepper's events (crashfmu.model.dynamics) a hair after a communication point.
 
 A host's communication point can land within rounding of a phase change: at t_end / n,
 at the end of a bisection that brackets the separation, or by chance. Each test here puts

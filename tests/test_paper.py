@@ -1,4 +1,5 @@
-"""e(v) relation, comparison metrics, drop-test design and reconstruction helpers."""
+"""The paper's helpers (crashfmu.paper): the e(v) relation, comparison metrics, drop-test
+design and reconstruction."""
 
 from __future__ import annotations
 

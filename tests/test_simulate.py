@@ -1,4 +1,5 @@
-"""CrashPulse.fmu through a second, independent co-simulation engine: libcosim (OSP)."""
+"""``simulate_crashpulse`` (crashfmu.fmu.simulate) on a second, independent co-simulation
+engine: CrashPulse.fmu through libcosim (OSP) gives fmpy's result."""
 
 from __future__ import annotations
 
