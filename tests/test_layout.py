@@ -867,6 +867,7 @@ TEST_TOPICS = {
     "pyisomme": "the pulse metrics against an independent implementation",
     "examples": "examples/ run as a user runs them",
     "benchmarks": "benchmarks/ at a tiny size",
+    "extras": "the optional dependencies of pyproject.toml, each command without its extra",
     "quality": "ruff and mypy",
     "layout": "this file",
 }
