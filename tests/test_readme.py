@@ -58,6 +58,8 @@ NOT_RUN = {
 #: Programs other than crashfmu in the docs' sh blocks, and what the slow test does.
 OTHER_PROGRAMS = {
     "fmpy": "run: fmpy's command line comes with the project's environment",
+    "pip": "not run here: it installs into the user's environment (tests/test_wheel.py "
+           "installs the wheel alone and with its extras, and runs their commands)",
     "fmuCheck.linux64": "not run: the FMU Compliance Checker is no package of the registry "
                         "(docs/builds.md says where it is)",
 }
