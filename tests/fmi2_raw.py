@@ -146,6 +146,11 @@ def _expected(model: str, t: float) -> dict[str, float]:
     if model == "Occupant":  # m x'' = -F_belt: x = v t - F t^2 / (2 m)
         return {"x": 12.5 * t - 2000.0 / 80.0 * t * t / 2.0, "v": 12.5 - 2000.0 / 80.0 * t,
                 "mass": 80.0}
+    if model == "TorsoPelvisOccupant":  # 50 m/s2 on both bodies: the spine stays relaxed
+        x = 12.5 * t - 50.0 * t * t / 2.0
+        return {"x_torso": x, "x_pelvis": x, "v_pelvis": 12.5 - 50.0 * t, "torso_mass": 40.0}
+    if model == "Contact":  # 0.05 m past its gap, below its force limit
+        return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "gap": 0.05}
     if model == "Airbag":  # full by 10 ms, 0.05 m past its gap, below its vent force
         return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "fill": 1.0, "gap": 0.05}
     # Belt held at 0.1 m of excursion: k (d - slack + pretension) once fired at 0
@@ -159,6 +164,10 @@ _SETTINGS = {
              "fire_time": 0.0},
     "Airbag": {"x_occupant": 0.1, "fire_time": 0.0, "fill_time": 0.01, "gap": 0.05,
                "stiffness": 1e5, "damping": 0.0, "vent_force": 1e6},
+    "TorsoPelvisOccupant": {"torso_mass": 40.0, "pelvis_mass": 40.0, "speed": 12.5,
+                            "F_shoulder": 2000.0, "F_lap": 2000.0},
+    "Contact": {"x_body": 0.1, "gap": 0.05, "stiffness": 1e5, "damping": 0.0,
+                "force_limit": 1e6},
 }
 
 

@@ -521,6 +521,10 @@ SETTINGS = {
              {"x_vehicle": 0.2, "x_occupant": 0.5, "damping": 50.0, "load_limit": 1e3}],
     "Airbag": [{"x_occupant": 0.2, "v_occupant": 1.0, "fire_time": 0.0, "gap": 0.1},
                {"x_vehicle": 0.1, "x_occupant": 0.5, "gap": 0.2, "vent_force": 1e3}],
+    "TorsoPelvisOccupant": [{"torso_mass": 50.0, "speed": 12.5, "F_shoulder": 2000.0,
+                             "F_knee": 300.0}, {"speed": -1.0, "spine_damping": 0.0}],
+    "Contact": [{"x_body": 0.2, "v_body": 1.0, "gap": 0.1},
+                {"x_vehicle": 0.1, "x_body": 0.5, "gap": 0.2, "force_limit": 1e3}],
 }
 
 

@@ -17,7 +17,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .model import airbag, belt, occupant, parameters
+from .model import airbag, belt, contact, occupant, parameters, torso_pelvis_occupant
 from .model.errors import InputError
 from .model.spec import ModelSpec, Parameter, close_match
 from .units import kind_of_unit
@@ -103,6 +103,11 @@ MODELS: dict[str, ModelEntry] = {
                    law="belt_law.py"),
         ModelEntry(airbag.SPEC, "system_models/airbag", "airbag_slave.py", "airbag_model.c",
                    law="airbag_law.py"),
+        ModelEntry(torso_pelvis_occupant.SPEC, "system_models/torso_pelvis_occupant",
+                   "torso_pelvis_occupant_slave.py", "torso_pelvis_occupant_model.c",
+                   law="torso_pelvis_occupant_law.py"),
+        ModelEntry(contact.SPEC, "system_models/contact", "contact_slave.py",
+                   "contact_model.c", law="contact_law.py"),
     )
 }
 
