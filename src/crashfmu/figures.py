@@ -20,7 +20,7 @@ from .errors import InputError
 from .model.dynamics import FREE, LOADING, PHASE_NAMES, UNLOADING
 from .paper.closed_form import G_STANDARD
 
-__all__ = ["VELOCITY_UNITS", "crash_figure", "system_figure"]
+__all__ = ["VELOCITY_UNITS", "crash_figure", "role_figure", "system_figure"]
 
 VELOCITY_UNITS = {"m/s": 1.0, "km/h": 3.6}
 _PHASE_COLOURS = {LOADING: "#f4c7a1", UNLOADING: "#b9d7ea", FREE: "#e6e6e6"}
@@ -254,6 +254,39 @@ def system_figure(run: Any, path: str | Path, *, title: str) -> Path:
     for ax in axes:
         ax.grid(True, alpha=0.3)
     belt.set_xlabel("time since first contact [ms]")
+    fig.suptitle(title, fontsize=11)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def role_figure(run: Any, layout: Any, path: str | Path, *, title: str) -> Path:
+    """A coupled run laid out by role (``crashfmu.systems.roles.Layout``): the vehicle's
+    and each body's deceleration [g], each restraint's force [kN], and each body's
+    excursion relative to the vehicle [mm], over time [ms]."""
+    t_ms = _column(run, "time") * 1000.0
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8.5, 8.5), layout="constrained")
+    decel, forces, excursion = axes
+    decel.plot(t_ms, -_column(run, layout.a_vehicle) / G_STANDARD, color="0.4", lw=1.2,
+               label="vehicle")
+    for i, body in enumerate(layout.bodies):
+        decel.plot(t_ms, -_column(run, body.a) / G_STANDARD, color=f"C{3 + i}", lw=1.4,
+                   label=body.name)
+        excursion.plot(t_ms, (_column(run, body.x) - _column(run, layout.x_vehicle)) * 1000.0,
+                       color=f"C{3 + i}", lw=1.4, label=body.name)
+    for i, restraint in enumerate(layout.restraints):
+        forces.plot(t_ms, _column(run, restraint.force) * 1e-3, color=f"C{i}", lw=1.4,
+                    ls=_STYLES[i % len(_STYLES)],
+                    label=f"{restraint.component} (on the {restraint.body})")
+    decel.set_ylabel("deceleration [g]")
+    forces.set_ylabel("restraint force [kN]")
+    excursion.set_ylabel("excursion relative\nto the vehicle [mm]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right", frameon=False)
+    excursion.set_xlabel("time since first contact [ms]")
     fig.suptitle(title, fontsize=11)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -153,10 +153,11 @@ def _system(args: argparse.Namespace) -> int:
     for note in run.notes:
         if not note.startswith("warning: "):  # the warnings are on stderr already
             print(f"  note: {note}")
-    from ..systems.metrics import SYSTEM_METRICS
+    from ..systems.run import metric_table
 
-    width = max(len(n) for n in SYSTEM_METRICS)
-    for name, (si_unit, meaning) in SYSTEM_METRICS.items():  # ms and mm; JSON in SI
+    table = metric_table(run.system)
+    width = max(len(n) for n in table)
+    for name, (si_unit, meaning) in table.items():  # ms and mm; JSON in SI
         value = run.metrics[name]
         unit = si_unit if value is None else for_people(value, si_unit)[1]
         shown = "none" if value is None else fmt(for_people(value, si_unit)[0])  # notes: why

@@ -110,7 +110,10 @@ class Signal:
     """An input, output or internal variable of a model: name, unit, description.
 
     ``attribute`` names the physics object's attribute behind the variable where it is not
-    the variable's own name; ``integer`` marks an Integer variable (a phase code).
+    the variable's own name; ``integer`` marks an Integer variable (a phase code). ``body``
+    names the body of an occupant whose motion an output is (``"chest"`` on the torso's
+    x, v and a): a system's metrics and figure find the bodies by it, and name their
+    metrics after it (``chest_excursion``); "" for none.
     """
 
     name: str
@@ -118,6 +121,7 @@ class Signal:
     description: str
     integer: bool = False
     attribute: str = ""
+    body: str = ""
 
 
 #: What a calculated parameter's formula may use: names, numbers, + - * / and brackets.

@@ -73,15 +73,18 @@ TORSO_PELVIS_INPUTS: dict[str, Signal] = {
 TORSO_PELVIS_OUTPUTS: dict[str, Signal] = {
     s.name: s
     for s in (
-        Signal("x_torso", "m", "torso displacement in the ground frame, toward the barrier"),
-        Signal("v_torso", "m/s", "torso velocity, positive toward the barrier"),
+        Signal("x_torso", "m", "torso displacement in the ground frame, toward the barrier",
+               body="chest"),
+        Signal("v_torso", "m/s", "torso velocity, positive toward the barrier",
+               body="chest"),
         Signal("a_torso", "m/s2", "torso acceleration at the end of the last step, "
-                                  "positive toward the barrier"),
+                                  "positive toward the barrier", body="chest"),
         Signal("x_pelvis", "m", "pelvis displacement in the ground frame, toward the "
-                                "barrier"),
-        Signal("v_pelvis", "m/s", "pelvis velocity, positive toward the barrier"),
+                                "barrier", body="pelvis"),
+        Signal("v_pelvis", "m/s", "pelvis velocity, positive toward the barrier",
+               body="pelvis"),
         Signal("a_pelvis", "m/s2", "pelvis acceleration at the end of the last step, "
-                                   "positive toward the barrier"),
+                                   "positive toward the barrier", body="pelvis"),
         Signal("F_restraint", "N", "sum of the four restraint forces, F_shoulder + "
                                    "F_airbag + F_lap + F_knee: what the restraints put on "
                                    "the vehicle"),

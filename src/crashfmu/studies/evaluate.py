@@ -55,9 +55,16 @@ __all__ = ["CLOSED_FORM", "DIRECT_METRICS", "EVALUATORS", "RUN_FAILURES", "Paylo
 def metric_units(model: str) -> dict[str, str]:
     """Every metric a study of this model can ask for, with its unit."""
     if model.endswith(".ssp"):
+        from ..registry import system_sources
         from ..systems.metrics import SYSTEM_METRICS
+        from ..systems.run import metric_table
+        from ..systems.ssp import load_system_source
 
-        return {name: unit for name, (unit, _) in SYSTEM_METRICS.items()}
+        # A shipped system by name ("X.ssp"), read from its source; SYSTEM_METRICS for one
+        # that is not shipped (its metrics are then checked as the run has them).
+        source = next((p for p in system_sources() if f"{p.stem}.ssp" == model), None)
+        table = SYSTEM_METRICS if source is None else metric_table(load_system_source(source))
+        return {name: unit for name, (unit, _) in table.items()}
     return {**pulse_metric_units(), **DIRECT_METRICS}
 
 

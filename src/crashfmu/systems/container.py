@@ -71,9 +71,13 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
                          for c, found in variables.items()}
     for column, (component, name) in record_columns(system, component_outputs).items():
         own = variables[component][name]
-        var = ModelVariable(type="Real", variability="continuous", causality="output",
-                            initial="calculated", name=column, unit=own.unit,
-                            description=own.description)
+        # An Integer output (CrashPulse's phase, recorded where [record] lists none) keeps
+        # its type: exposed as a Real, the container's fmi2GetReal on it fails.
+        integer = own.type == "Integer"
+        var = ModelVariable(type="Integer" if integer else "Real",
+                            variability="discrete" if integer else "continuous",
+                            causality="output", initial="calculated", name=column,
+                            unit=None if integer else own.unit, description=own.description)
         exposed.append(var)
         mappings[var] = [(components[component], own)]
     used = sorted({v.unit for v in exposed if v.unit})

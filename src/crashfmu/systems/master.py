@@ -306,10 +306,15 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
     # libcosim initialises its FMUs in the first step and shows nothing before it: the
     # record starts at the first communication point, t = step.
     out = np.empty(n, dtype=[("time", np.float64)] + [(c, np.float64) for c in columns])
-    # One observer call per component for all that is recorded from it.
-    wanted = [(index[c], [refs[c][v] for cc, v in columns.values() if cc == c],
-               [col for col, (cc, _) in columns.items() if cc == c])
-              for c in system.components]
+    # One observer call per component and type for all that is recorded from it (an
+    # Integer output, such as CrashPulse's phase, through the Integer call).
+    wanted = [(index[c], reader, [refs[c][v] for cc, v in columns.values()
+                                  if cc == c and _is_integer(variables[c][v]) == integer],
+               [col for col, (cc, v) in columns.items()
+                if cc == c and _is_integer(variables[c][v]) == integer])
+              for c in system.components
+              for integer, reader in ((False, observer.last_real_values),
+                                      (True, observer.last_integer_values))]
     for i in range(n):
         if not execution.step():
             from libcosimpy._internal import get_last_error_message
@@ -317,10 +322,9 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
             raise FmuRefused(f"libcosim could not take step {i + 1} (t = {i * h:g} s): "
                              f"{get_last_error_message()}", call="fmi2DoStep", rows=i)
         out["time"][i] = (i + 1) * step_ns * 1e-9
-        for slave, vrs, names in wanted:
+        for slave, reader, vrs, names in wanted:
             if vrs:
-                for col, value in zip(names, observer.last_real_values(slave, vrs),
-                                      strict=True):
+                for col, value in zip(names, reader(slave, vrs), strict=True):
                     out[col][i] = value
         if i == 0:  # initialised now: every bound value must read back
             for key, value in {**system.parameters, **(overrides or {})}.items():
@@ -343,7 +347,15 @@ def _check_initialisation(ssp: str | Path, system: SystemDefinition) -> None:
                 instance.initialize_checked(system.bound(name))
 
 
+def _is_integer(variable: Any) -> bool:
+    from libcosimpy.CosimEnums import CosimVariableType
+
+    return bool(int(variable.type) == CosimVariableType.INTEGER.value)
+
+
 def _is_output(variable: Any) -> bool:
     from libcosimpy.CosimEnums import CosimVariableCausality
 
-    return bool(variable.causality == CosimVariableCausality.OUTPUT)
+    # libcosimpy gives the causality as a plain int: compared with the enum member itself
+    # it is never equal, and a system with no [record] recorded nothing on libcosim.
+    return bool(int(variable.causality) == CosimVariableCausality.OUTPUT.value)

@@ -27,6 +27,11 @@ The lumped occupant is one mass for the whole body: its deceleration and 3 ms cl
 whole-body values, not those of a dummy's chest accelerometer.
 
 A metric that cannot be computed is None, and ``system_metrics`` says why in its ``why``.
+
+A system whose occupant's outputs name its bodies (the torso-pelvis systems) has metrics
+of another set, found by role rather than by column (``role_metrics``, on the layout of
+``crashfmu.systems.roles``): each body's deceleration, 3 ms clip and excursion, each
+restraint's peak force, located first time and energy share.
 """
 
 from __future__ import annotations
@@ -35,9 +40,10 @@ import numpy as np
 
 from ..model.spec import G_STANDARD
 from ..pulse.metrics import clip_3ms
+from .roles import Layout
 
 __all__ = ["RESTRAINTS", "SYSTEM_METRICS", "energy_shares", "ride_down_efficiency",
-           "system_metrics"]
+           "role_metric_table", "role_metrics", "system_metrics"]
 
 #: The record columns of the restraints' forces on the occupant, and the metric of each
 #: one's energy share.
@@ -212,3 +218,110 @@ def system_metrics(run: np.ndarray, occupant_mass: float | None,
     if why is not None:
         why.update(reasons)
     return found
+
+
+# --------------------------------------------------------- by role (systems.roles)
+def role_metric_table(layout: Layout) -> dict[str, tuple[str, str]]:
+    """Name -> (unit, meaning) of every metric of a system laid out by role
+    (``crashfmu.systems.roles.layout_of``), in the order they are reported: per body of
+    the occupant (``chest_peak_deceleration``, ``chest_clip_3ms``, ``chest_excursion``),
+    per restraint (``shoulder_belt_peak_force``, its located first times such as
+    ``shoulder_belt_engage_time``, its ``..._energy_share``) and the vehicle's crush."""
+    table: dict[str, tuple[str, str]] = {}
+    for body in layout.bodies:
+        table[f"{body.name}_peak_deceleration"] = (
+            "g", f"largest deceleration of the occupant's {body.name} (g = {G_STANDARD} m/s2)")
+        table[f"{body.name}_clip_3ms"] = (
+            "g", f"3 ms clip (cumulative) of the {body.name}'s deceleration "
+                 f"(g = {G_STANDARD} m/s2)")
+        table[f"{body.name}_excursion"] = (
+            "m", f"largest {body.name} excursion relative to the vehicle")
+    for r in layout.restraints:
+        table[f"{r.component}_peak_force"] = ("N", f"largest force of {r.component} (on the "
+                                                   f"{r.body})")
+        for name, _ in r.firsts:
+            table[name] = ("s", f"first time {r.component} acts, located within the step")
+    for r in layout.restraints:
+        table[f"{r.component}_energy_share"] = (
+            "1", f"{r.component}'s share of the restraints' work on the bodies they hold, "
+                 f"each body's to its rest (the shares add up to 1)")
+    if layout.crush is not None:
+        table["vehicle_max_crush"] = ("m", "largest vehicle crush")
+    return table
+
+
+def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = None
+                 ) -> dict[str, float | None]:
+    """Every metric of ``role_metric_table(layout)`` for one run (None: it cannot be
+    computed, and ``why``, when given, gains the reason by metric name).
+
+    A restraint's energy share is its work ``int F v_body dt`` on the body it holds, up to
+    that body's rest (its velocity first reaching 0, the last interval interpolated), over
+    the sum of all the restraints' such work. The spine between the bodies passes work
+    from one to the other, so the sum is not the occupant's initial kinetic energy: the
+    shares say which restraint took the load, not an energy balance.
+    """
+    has = set(run.dtype.names or ())
+    t = np.asarray(run["time"])
+    found: dict[str, float | None] = dict.fromkeys(role_metric_table(layout))
+    reasons: dict[str, str] = {}
+    x_vehicle = np.asarray(run[layout.x_vehicle]) if layout.x_vehicle in has else None
+    by_name = {b.name: b for b in layout.bodies}
+    for body in layout.bodies:
+        if body.a in has:
+            decel = -np.asarray(run[body.a])
+            found[f"{body.name}_peak_deceleration"] = float(np.max(decel)) / G_STANDARD
+            if t[-1] > 0.003:
+                found[f"{body.name}_clip_3ms"] = clip_3ms(t, decel) / G_STANDARD
+            else:
+                reasons[f"{body.name}_clip_3ms"] = "the run is shorter than 3 ms"
+        if body.x in has and x_vehicle is not None:
+            found[f"{body.name}_excursion"] = float(np.max(np.asarray(run[body.x])
+                                                           - x_vehicle))
+    works: dict[str, float | None] = {}
+    for r in layout.restraints:
+        if r.force not in has:
+            continue
+        force = np.asarray(run[r.force])
+        found[f"{r.component}_peak_force"] = float(np.max(force))
+        for name, column in r.firsts:
+            if column in has and run.size:
+                value = float(run[column][-1])
+                found[name] = value if value >= 0.0 else None
+                if found[name] is None:
+                    reasons[name] = f"{r.component} never acts within the run"
+        body = by_name[r.body]
+        if body.v in has:
+            works[r.component] = _work_to_stop(t, force * np.asarray(run[body.v]),
+                                               np.asarray(run[body.v]))
+    done = [w for w in works.values() if w is not None]
+    if works and len(done) == len(works) and sum(done) > 0.0:
+        for component, work in works.items():
+            found[f"{component}_energy_share"] = (None if work is None
+                                                  else work / sum(done))
+    else:
+        for r in layout.restraints:
+            reasons.setdefault(f"{r.component}_energy_share",
+                               "a body does not come to rest within the run")
+    if layout.crush is not None and layout.crush in has:
+        found["vehicle_max_crush"] = float(np.max(run[layout.crush]))
+    for name, got in found.items():
+        if got is None and name not in reasons:
+            reasons[name] = "the run does not record what it needs"
+    if why is not None:
+        why.update(reasons)
+    return found
+
+
+def _work_to_stop(t: np.ndarray, power: np.ndarray, v: np.ndarray) -> float | None:
+    """``int power dt`` [J] from the first sample to where ``v`` first reaches 0 (the last
+    interval interpolated to it); None if it never does."""
+    stops = np.flatnonzero(v <= 0.0)
+    if stops.size == 0:
+        return None
+    end = int(stops[0])
+    work = _integral(power[:end + 1], t[:end + 1])
+    if end > 0:
+        share = v[end - 1] / (v[end - 1] - v[end])
+        work -= (1.0 - share) * 0.5 * (power[end - 1] + power[end]) * (t[end] - t[end - 1])
+    return float(work)

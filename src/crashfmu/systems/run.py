@@ -23,15 +23,17 @@ from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
 from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
-from .metrics import SYSTEM_METRICS, system_metrics
+from .metrics import SYSTEM_METRICS, role_metric_table, role_metrics, system_metrics
 from .plan import DEFAULT_SCHEME, check_scheme
+from .roles import layout_of
 from .ssp import SystemDefinition, read_ssp
 
 if TYPE_CHECKING:
     from .fast import Fmus
 
 __all__ = ["ENGINES", "SystemRun", "check_overrides", "default_scheme", "held_structure",
-           "metrics_of", "occupant_of", "parameter_tables", "record_units", "run_system",
+           "metric_table", "metrics_of", "occupant_of", "parameter_tables", "record_units",
+           "run_system",
            "with_overrides",
            "write_system_run"]
 
@@ -259,6 +261,12 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
     has no occupant. The occupant is the component ``[metrics] occupant`` names, else the
     one component whose model's role is ``occupant``. ``notes``, when given, gains why each
     metric that is None is, one note per reason."""
+    layout = layout_of(system)
+    why: dict[str, str] = {}
+    if layout is not None:  # bodies and restraints found by role: no columns named
+        found = role_metrics(layout, record, why)
+        _add_notes(notes, why)
+        return found
     mass = speed = None
     occupant = system.occupant or occupant_of(system)
     if occupant:
@@ -267,14 +275,26 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
         if "mass" in table and "speed" in table:
             mass = bound.get("mass", table["mass"].default)
             speed = bound.get("speed", table["speed"].default)
-    why: dict[str, str] = {}
     found = system_metrics(record, mass, speed, why)
+    _add_notes(notes, why)
+    return found
+
+
+def _add_notes(notes: list[str] | None, why: dict[str, str]) -> None:
+    """One note per reason why metrics are None, naming them."""
     if notes is not None:
         by_reason: dict[str, list[str]] = {}
         for name, reason in why.items():
             by_reason.setdefault(reason, []).append(name)
         notes += [f"{', '.join(names)}: none, {reason}" for reason, names in by_reason.items()]
-    return found
+
+
+def metric_table(system: SystemDefinition) -> dict[str, tuple[str, str]]:
+    """Name -> (unit, meaning) of every metric a run of ``system`` reports, in order:
+    those of its layout by role (``crashfmu.systems.roles``) where it has one, else
+    ``SYSTEM_METRICS``."""
+    layout = layout_of(system)
+    return SYSTEM_METRICS if layout is None else role_metric_table(layout)
 
 
 #: The columns the system figure draws (the belted-occupant systems' [record]).
@@ -295,19 +315,26 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         writer.writerow([f"{col} [{unit}]" for col, unit in units.items()])
         for row in run.record:
             writer.writerow([f"{value:.12g}" for value in row])
-    missing = sorted(FIGURE_COLUMNS - set(run.record.dtype.names or ()))
+    layout = layout_of(run.system)
+    missing = [] if layout is not None else sorted(
+        FIGURE_COLUMNS - set(run.record.dtype.names or ()))
     if figure and missing:  # a system of other columns (a user's, or one built long ago)
         run.notes.append(f"no figure: it draws a belted occupant's columns "
                          f"{', '.join(sorted(FIGURE_COLUMNS))}, and this run does not "
                          f"record {', '.join(missing)}")
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
-    if figure and not missing:
+    title = (f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
+             f"step {run.step * 1e3:g} ms")
+    if figure and layout is not None:
+        from ..figures import role_figure
+
+        paths["png"] = out / f"{stem}.png"
+        role_figure(run.record, layout, paths["png"], title=title)
+    elif figure and not missing:
         from ..figures import system_figure
 
         paths["png"] = out / f"{stem}.png"
-        system_figure(run.record, paths["png"], title=(
-            f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
-            f"step {run.step * 1e3:g} ms"))
+        system_figure(run.record, paths["png"], title=title)
     return paths
 
 
@@ -331,4 +358,4 @@ def metrics_payload(run: SystemRun) -> dict[str, Any]:
     return {"system": run.system.name, "engine": run.engine, "scheme": run.scheme,
             "step_s": run.step, "parameters": run.system.parameters, "notes": run.notes,
             "metrics": {name: {"value": run.metrics[name], "unit": unit, "meaning": meaning}
-                        for name, (unit, meaning) in SYSTEM_METRICS.items()}}
+                        for name, (unit, meaning) in metric_table(run.system).items()}}

@@ -1,0 +1,224 @@
+"""The torso-pelvis systems (issue 30): every engine and both builds give the same run, the
+container FMU too; the metrics found by role; the defaults against the published ranges
+for a Hybrid III 50th in a 56 km/h full-frontal test; parameters by component.name."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crashfmu.systems.master import run_fmpy, system_fmus
+from crashfmu.systems.run import metric_table, run_system
+from crashfmu.systems.ssp import read_ssp
+
+TWO_WAY = "TorsoPelvisRestraintTwoWay"
+ONE_WAY = "TorsoPelvisRestraintOneWay"
+
+#: The scale of each kind of column, for tolerances relative to it: lengths 1 m, speeds
+#: 20 m/s, accelerations 600 m/s2 (60 g), forces 20 kN, times 0.1 s, fills 1.
+_SCALES = {"m": 1.0, "m/s": 20.0, "m/s2": 600.0, "N": 2e4, "s": 0.1, "1": 1.0, "": 1.0}
+
+
+def _scale(system_ssp: Path, column: str) -> float:
+    from crashfmu.systems.run import record_units
+
+    return _SCALES[record_units(read_ssp(system_ssp), ("time", column))[column]]
+
+
+def _gap(a: np.ndarray, b: np.ndarray, ssp: Path) -> dict[str, float]:
+    """Each column's largest difference over its scale."""
+    return {c: float(np.max(np.abs(a[c] - b[c]))) / _scale(ssp, c)
+            for c in (a.dtype.names or ())[1:]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [ONE_WAY, TWO_WAY])
+def test_every_engine_gives_the_same_run(native_dir: Path, name: str) -> None:
+    ssp = native_dir / f"{name}.ssp"
+    native = run_system(ssp, engine="native", scheme="resolved").record
+    fmpy = run_system(ssp, engine="fmpy", scheme="resolved").record
+    # The C master runs the fmpy master's own plan: the same FMI calls, the same bits.
+    assert native.dtype.names == fmpy.dtype.names
+    for column in native.dtype.names or ():
+        assert np.array_equal(native[column], fmpy[column]), column
+    # libcosim exchanges once per step (Jacobi) and shows nothing before its first step:
+    # against the C master under Jacobi from t = step on. 1e-12 of each column's scale:
+    # the same FMUs and scheme, so only the order of floating-point sums may differ.
+    jacobi = run_system(ssp, engine="native", scheme="jacobi").record
+    libcosim = run_system(ssp, engine="libcosim").record
+    assert libcosim.dtype.names == jacobi.dtype.names
+    # Whole nanoseconds against the step's multiples: the same points, to rounding.
+    np.testing.assert_allclose(libcosim["time"], jacobi["time"][1:], rtol=0, atol=1e-12)
+    gaps = _gap(libcosim, jacobi[1:], ssp)
+    assert max(gaps.values()) < 1e-12, gaps
+
+
+@pytest.mark.slow
+def test_the_pythonfmu_build_gives_the_native_run(fmu_dir: Path, native_dir: Path) -> None:
+    # The same equations in Python and in C (e^x as 1 + expm1(x) in C): 1e-9 of each
+    # column's scale, far below a wrong law and above what a rounding difference grows to
+    # through 1500 steps of the belts' limiters and the contacts' thresholds.
+    python = run_system(fmu_dir / f"{TWO_WAY}.ssp", engine="fmpy", scheme="resolved").record
+    native = run_system(native_dir / f"{TWO_WAY}.ssp", engine="fmpy",
+                        scheme="resolved").record
+    gaps = _gap(python, native, native_dir / f"{TWO_WAY}.ssp")
+    assert max(gaps.values()) < 1e-9, gaps
+
+
+@pytest.mark.slow
+def test_libcosim_records_every_output_of_a_system_with_no_record(native_dir: Path) -> None:
+    # The torso-pelvis systems list no [record]: a run records every output as
+    # component.variable, on libcosim too (it recorded nothing but the time before, and
+    # then could not read CrashPulse's Integer phase as a Real).
+    ssp = native_dir / f"{ONE_WAY}.ssp"
+    libcosim = run_system(ssp, engine="libcosim", stop=0.01).record
+    fmpy = run_system(ssp, engine="fmpy", scheme="jacobi", stop=0.01).record
+    assert libcosim.dtype.names == fmpy.dtype.names
+    assert "vehicle.phase" in (libcosim.dtype.names or ())
+    assert np.array_equal(libcosim["vehicle.phase"], fmpy["vehicle.phase"][1:])
+
+
+@pytest.mark.slow
+def test_the_two_way_system_as_one_container_fmu(native_dir: Path) -> None:
+    # fmpy's container of the native FMUs against the fmpy master, resolved: the same
+    # FMUs in the same order of evaluation, so round-off at most (1e-12 of each column's
+    # scale). The Integer phase comes out as an Integer (a Real before: fmi2GetReal
+    # failed). One parameter changed through the container's own configuration.
+    from fmpy import simulate_fmu
+
+    container = native_dir / f"{TWO_WAY}.fmu"
+    result = simulate_fmu(str(container), stop_time=0.15, step_size=1e-4,
+                          output_interval=1e-4,
+                          start_values={"shoulder_belt.load_limit": 4.0e3})
+    with system_fmus(native_dir / f"{TWO_WAY}.ssp") as (bound, fmus):
+        system = bound.with_parameters({"shoulder_belt.load_limit": 4.0e3})
+        master = run_fmpy(system, fmus, scheme="resolved")
+    assert len(result) == len(master)
+    gaps = _gap(result, master, native_dir / f"{TWO_WAY}.ssp")
+    assert max(gaps.values()) < 1e-12, gaps
+    assert np.max(master["shoulder_belt.F"]) == pytest.approx(4.0e3, rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def default_run(native_dir: Path) -> tuple[np.ndarray, dict[str, float | None]]:
+    run = run_system(native_dir / f"{TWO_WAY}.ssp", engine="native", scheme="resolved")
+    return run.record, run.metrics
+
+
+def test_the_defaults_land_in_the_published_ranges(
+        default_run: tuple[np.ndarray, dict[str, float | None]]) -> None:
+    # Issue 30's ranges for a Hybrid III 50th in a 56 km/h full-frontal rigid-barrier test
+    # (system_models/systems/README.md gives them with their sources): chest 3 ms clip
+    # 30-60 g, chest excursion 0.20-0.55 m, shoulder belt 3-9 kN, knee (a femur-load proxy)
+    # below 10 kN, the FMVSS 208 femur limit.
+    _, metrics = default_run
+    assert 30.0 <= metrics["chest_clip_3ms"] <= 60.0  # type: ignore[operator]
+    assert 0.20 <= metrics["chest_excursion"] <= 0.55  # type: ignore[operator]
+    assert 3e3 <= metrics["shoulder_belt_peak_force"] <= 9e3  # type: ignore[operator]
+    assert metrics["knee_peak_force"] < 10e3  # type: ignore[operator]
+
+
+def test_the_metrics_are_found_by_role_with_the_issues_names(
+        native_dir: Path, default_run: tuple[np.ndarray, dict[str, float | None]]) -> None:
+    record, metrics = default_run
+    names = set(metric_table(read_ssp(native_dir / f"{TWO_WAY}.ssp")))
+    assert {"chest_peak_deceleration", "chest_clip_3ms", "chest_excursion",
+            "pelvis_excursion", "shoulder_belt_peak_force", "lap_belt_peak_force",
+            "knee_peak_force", "airbag_peak_force", "shoulder_belt_energy_share",
+            "lap_belt_energy_share", "airbag_energy_share", "knee_energy_share",
+            "shoulder_belt_engage_time", "lap_belt_engage_time", "airbag_contact_time",
+            "knee_contact_time"} <= names
+    assert set(metrics) == names
+    # Each from its columns, written out here (not the code's own path): the largest
+    # chest and pelvis excursions and forces, to the bit.
+    x_vehicle = record["vehicle.x"]
+    assert metrics["chest_excursion"] == np.max(record["occupant.x_torso"] - x_vehicle)
+    assert metrics["pelvis_excursion"] == np.max(record["occupant.x_pelvis"] - x_vehicle)
+    assert metrics["chest_peak_deceleration"] == pytest.approx(
+        -np.min(record["occupant.a_torso"]) / 9.80665, rel=1e-15)
+    for component in ("shoulder_belt", "lap_belt", "airbag", "knee"):
+        assert metrics[f"{component}_peak_force"] == np.max(record[f"{component}.F"])
+    # Each first time lies within the step before the first sample with force (located
+    # within the step, not at the next communication point).
+    t = record["time"]
+    for component, first in (("shoulder_belt", "engage_time"), ("lap_belt", "engage_time"),
+                             ("airbag", "contact_time"), ("knee", "contact_time")):
+        acting = int(np.flatnonzero(record[f"{component}.F"] > 0.0)[0])
+        located = metrics[f"{component}_{first}"]
+        assert located is not None
+        assert t[acting - 1] <= located <= t[acting], component
+    # The restraints that hold the torso took the chest's load, those on the pelvis its.
+    shares = [metrics[f"{c}_energy_share"] for c in ("shoulder_belt", "lap_belt",
+                                                      "airbag", "knee")]
+    assert all(s is not None and 0.0 < s < 1.0 for s in shares)
+
+
+def test_the_figure_draws_the_bodies_and_forces(tmp_path: Path, native_dir: Path) -> None:
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system",
+                           str(native_dir / f"{ONE_WAY}.ssp"), "--out", str(out),
+                           "--stop", "0.1"],
+                          capture_output=True, text=True, check=False, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (out / f"{ONE_WAY}.png").stat().st_size > 20_000
+    assert "no figure" not in done.stdout
+
+
+def test_a_parameter_is_set_by_component_name_with_its_unit(native_dir: Path) -> None:
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system",
+                           str(native_dir / f"{TWO_WAY}.ssp"), "--json",
+                           "--set", "shoulder_belt.load_limit=4kN"],
+                          capture_output=True, text=True, check=False, timeout=300)
+    assert done.returncode == 0, done.stderr
+    payload = json.loads(done.stdout)
+    assert payload["parameters"]["shoulder_belt.load_limit"] == 4000.0
+    # The limiter holds the belt at its limit: the peak is the limit, to rounding.
+    assert payload["metrics"]["shoulder_belt_peak_force"]["value"] == pytest.approx(
+        4000.0, rel=1e-12)
+    refused = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system",
+                              str(native_dir / f"{TWO_WAY}.ssp"),
+                              "--set", "lap_belt.load_limt=4kN"],
+                             capture_output=True, text=True, check=False, timeout=300)
+    assert refused.returncode == 2
+    assert refused.stderr.count("\n") == 1
+    assert "did you mean lap_belt.load_limit?" in refused.stderr
+
+
+def _excursion_errors(record: np.ndarray, reference: np.ndarray) -> list[float]:
+    """The chest's and the pelvis's excursion and the torso's velocity: the co-simulated
+    run's largest difference from the reference over the reference's own largest value."""
+    errors = []
+    for column, relative in (("occupant.x_torso", True), ("occupant.x_pelvis", True),
+                             ("occupant.v_torso", False)):
+        got = record[column] - (record["vehicle.x"] if relative else 0.0)
+        want = reference[column] - (reference["vehicle.x"] if relative else 0.0)
+        errors.append(float(np.max(np.abs(got - want)) / np.max(np.abs(want))))
+    return errors
+
+
+@pytest.mark.slow
+def test_the_coupled_run_converges_to_the_monolithic_model(native_dir: Path) -> None:
+    # Issue 30: within 1 % of the system integrated as one ODE (the laws composed by
+    # crashfmu.verify.monolithic.integrate, solve_ivp with its events: not the FMUs' code)
+    # at a step of 5e-5 s, and first order: halving the step halves the error (a ratio
+    # of 1.6 to 2.5 allows the limiters' and contacts' switching within a step).
+    from crashfmu.verify import monolithic
+
+    if not hasattr(monolithic, "integrate"):
+        pytest.skip("needs crashfmu.verify.monolithic.integrate, the composer of the "
+                    "models' laws (issue 30's monolithic check)")
+    ssp = native_dir / f"{TWO_WAY}.ssp"
+    errors = {}
+    for step in (1e-4, 5e-5):
+        run = run_system(ssp, engine="native", scheme="resolved", step=step)
+        reference = monolithic.integrate(read_ssp(ssp), run.record["time"])
+        errors[step] = _excursion_errors(run.record, reference)
+    assert max(errors[5e-5]) < 0.01, errors
+    for coarse, fine in zip(errors[1e-4], errors[5e-5], strict=True):
+        assert 1.6 < coarse / fine < 2.5, errors
+
