@@ -222,3 +222,14 @@ def test_the_coupled_run_converges_to_the_monolithic_model(native_dir: Path) -> 
     for coarse, fine in zip(errors[1e-4], errors[5e-5], strict=True):
         assert 1.6 < coarse / fine < 2.5, errors
 
+
+def test_the_shipped_study_names_the_systems_metrics_by_role() -> None:
+    # A study of the torso-pelvis system may ask for its metrics by role (before, a study
+    # of any system knew only the lumped occupant's SYSTEM_METRICS and refused these).
+    from crashfmu.studies.study_file import read_study_file
+
+    study = Path(__file__).parents[1] / "studies" / \
+        "chest_clip_over_load_limit_and_fire_time.toml"
+    fields = read_study_file(study)
+    assert "chest_clip_3ms" in repr(fields)
+    assert "shoulder_belt.load_limit" in repr(fields)
