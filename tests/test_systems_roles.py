@@ -1,4 +1,4 @@
-"""The torso-pelvis systems (issue 30): every engine and both builds give the same run, the
+"""crashfmu.systems.roles and the torso-pelvis systems it was made for (issue 30): every engine and both builds give the same run, the
 container FMU too; the metrics found by role; the defaults against the published ranges
 for a Hybrid III 50th in a 56 km/h full-frontal test; parameters by component.name."""
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crashfmu.systems.master import run_fmpy, system_fmus
+from crashfmu.systems.master import run_python_master, system_fmus
 from crashfmu.systems.run import metric_table, run_system
 from crashfmu.systems.ssp import read_ssp
 
@@ -97,7 +97,7 @@ def test_the_two_way_system_as_one_container_fmu(native_dir: Path) -> None:
                           start_values={"shoulder_belt.load_limit": 4.0e3})
     with system_fmus(native_dir / f"{TWO_WAY}.ssp") as (bound, fmus):
         system = bound.with_parameters({"shoulder_belt.load_limit": 4.0e3})
-        master = run_fmpy(system, fmus, scheme="resolved")
+        master = run_python_master(system, fmus, scheme="resolved")
     assert len(result) == len(master)
     gaps = _gap(result, master, native_dir / f"{TWO_WAY}.ssp")
     assert max(gaps.values()) < 1e-12, gaps
