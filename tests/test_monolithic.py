@@ -368,10 +368,15 @@ CASES = {
 RELATIVE, EVENT_TIME = 1e-9, 1e-12
 
 
+#: The systems the hand-written model was written for (vehicle, belt, airbag, occupant).
+HAND_WRITTEN = ("BeltedOccupantOneWay", "BeltedOccupantTwoWay", "BeltAirbagOccupantOneWay",
+                "BeltAirbagOccupantTwoWay")
+
+
 @pytest.mark.parametrize("case", list(CASES))
-@pytest.mark.parametrize("path", sorted(SYSTEMS.glob("*.toml")), ids=lambda p: p.stem)
-def test_the_composed_model_is_the_hand_written_one(path: Path, case: str) -> None:
-    system = load_system_source(path)
+@pytest.mark.parametrize("name", HAND_WRITTEN)
+def test_the_composed_model_is_the_hand_written_one(name: str, case: str) -> None:
+    system = load_system_source(SYSTEMS / f"{name}.toml")
     time = np.arange(0, 1501) * 1e-4
     overrides = {k: v for k, v in CASES[case].items()
                  if k.partition(".")[0] in system.components}
