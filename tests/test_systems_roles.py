@@ -1,6 +1,7 @@
-"""crashfmu.systems.roles and the torso-pelvis systems it was made for (issue 30): every engine and both builds give the same run, the
-container FMU too; the metrics found by role; the defaults against the published ranges
-for a Hybrid III 50th in a 56 km/h full-frontal test; parameters by component.name."""
+"""crashfmu.systems.roles and the torso-pelvis systems it was made for (issue 30): every
+engine and both builds give the same run, the container FMU too; the metrics found by
+role; the defaults against the published ranges for a Hybrid III 50th in a 56 km/h
+full-frontal test; parameters by component.name."""
 
 from __future__ import annotations
 
