@@ -210,9 +210,6 @@ def test_the_coupled_run_converges_to_the_monolithic_model(native_dir: Path) -> 
     # of 1.6 to 2.5 allows the limiters' and contacts' switching within a step).
     from crashfmu.verify import monolithic
 
-    if not hasattr(monolithic, "integrate"):
-        pytest.skip("needs crashfmu.verify.monolithic.integrate, the composer of the "
-                    "models' laws (issue 30's monolithic check)")
     ssp = native_dir / f"{TWO_WAY}.ssp"
     errors = {}
     for step in (1e-4, 5e-5):
