@@ -15,6 +15,7 @@ the same process run the build's copy of the code instead of the archive's.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import html
 import shutil
@@ -52,6 +53,7 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
     """
     source = model_entry(model)
     folder = source.path()
+    _check_bundled_names(source, folder / source.slave)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_build_") as tmp:
@@ -83,6 +85,27 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
         target = out / f"{source.name}.fmu"
         _finish(built, target, source.spec)
     return target
+
+
+def _check_bundled_names(source: ModelEntry, slave: Path) -> None:
+    """Refuse a slave that imports the kit or the physics by a name they do not travel
+    under in its FMU (``crashfmu_seat_cushion_kit`` for ``crashfmu_seatcushion_kit``):
+    pythonfmu would only say that a module is missing, in a traceback."""
+    try:
+        tree = ast.parse(slave.read_text(encoding="utf-8"), filename=str(slave))
+    except (OSError, SyntaxError, ValueError):
+        return  # pythonfmu reports those in its own words
+    imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                for alias in node.names}
+    imported |= {node.module for node in ast.walk(tree)
+                 if isinstance(node, ast.ImportFrom) and node.module and not node.level}
+    for name in sorted(imported):
+        top = name.partition(".")[0]
+        if (top.startswith("crashfmu_") and top.endswith(("_kit", "_model"))
+                and top not in (source.kit, source.package)):
+            raise BuildError(f"{slave.name} imports {top}, which {source.name}'s FMU does "
+                             f"not carry: import the kit as {source.kit} and the physics as "
+                             f"{source.package} (crashfmu_ and the model's name in lower case)")
 
 
 def _child_env() -> dict[str, str]:
