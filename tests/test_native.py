@@ -164,6 +164,29 @@ def test_no_compiler_is_a_clear_message(monkeypatch: pytest.MonkeyPatch) -> None
         find_compiler()
 
 
+def test_a_model_that_does_not_compile_is_the_one_named(tmp_path: Path) -> None:
+    # Built with others (crashfmu build compiles every model at once), a model file that
+    # does not compile is the one the refusal names: it named every model of the build.
+    import dataclasses
+
+    from crashfmu.fmu.native import build_natives
+    from crashfmu.model import occupant
+    from crashfmu.registry import ModelEntry
+
+    folder = tmp_path / "broken"
+    folder.mkdir()
+    (folder / "broken_model.c").write_text('#include "broken_variables.h"\n'
+                                           "#error this model file does not compile\n")
+    (folder / "README.md").write_text("# Broken\n")
+    broken = ModelEntry(dataclasses.replace(occupant.SPEC, name="Broken"), folder,
+                        "broken_slave.py", "broken_model.c")
+    with pytest.raises(BuildError) as refused:
+        build_natives(["Occupant", broken], tmp_path / "out")
+    first_line = str(refused.value).splitlines()[0]
+    assert first_line == "could not compile Broken:"
+    assert "this model file does not compile" in str(refused.value)
+
+
 def _scaled_gap(a: Any, b: Any) -> dict[str, float]:
     scales = {"x_vehicle": 0.6, "excursion": 0.6, "a_occupant": 300.0, "belt_force": 2e4,
               "payout": 0.6, "crush": 0.6}

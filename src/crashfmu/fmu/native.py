@@ -360,9 +360,10 @@ def _digest(*parts: bytes) -> str:
     return content.hexdigest()
 
 
-def _run_all(commands: list[list[str]]) -> list[str]:
+def _run_all(commands: list[list[str]]) -> dict[int, str]:
     """Run the compiler ``commands``, as many at once as this machine has cores; the
-    messages of those that failed (empty: all succeeded), in the order of ``commands``.
+    messages of those that failed, by their index in ``commands`` (empty: all
+    succeeded).
 
     A pool of threads, each waiting on one compiler: a core is given the next command as
     soon as any compiler on it ends (waiting on the oldest first, as before, left a core
@@ -376,7 +377,16 @@ def _run_all(commands: list[list[str]]) -> list[str]:
         return f"{command[0]}: {done.stderr.strip() or f'exit {done.returncode}'}"
 
     with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
-        return [failure for failure in pool.map(run, commands) if failure is not None]
+        return {index: failure for index, failure in enumerate(pool.map(run, commands))
+                if failure is not None}
+
+
+def _failed(verb: str, names: list[str], failures: dict[int, str]) -> BuildError:
+    """The refusal of a compile or a link: the builds whose commands failed (``names``, by
+    command), then the compiler's messages."""
+    failed = ", ".join(dict.fromkeys(names[i] for i in sorted(failures)))
+    return BuildError(f"could not {verb} {failed}:\n"
+                      + "\n".join(dict.fromkeys(failures.values())))
 
 
 @dataclass
@@ -423,6 +433,9 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
     found: list[dict[str, bytes]] = [{} for _ in builds]
     # Each object to compile: its cache file -> where it is compiled, and how.
     objects: dict[Path, tuple[Path, list[str]]] = {}
+    # The build each object is compiled for first (an object the builds share, such as
+    # the FMI core, is compiled once).
+    owner: dict[Path, str] = {}
     links: list[tuple[int, Target, Path, list[Path], Path]] = []
     with tempfile.TemporaryDirectory(prefix="crashfmu_cc_") as tmp:
         for index, build in enumerate(builds):
@@ -448,13 +461,13 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
                         built = Path(tmp) / f"{len(objects)}.o"
                         objects[part] = (built, [target.compiler, *flags, "-c", "-I",
                                                  str(src), str(src / name), "-o", str(built)])
+                        owner[part] = build.name
                     parts.append(part)
                 library = Path(tmp) / f"{len(links)}{cached.suffix}"
                 links.append((index, target, cached, parts, library))
         failures = _run_all([command for _, command in objects.values()])
         if failures:
-            raise BuildError("could not compile " + ", ".join(b.name for b in builds)
-                               + ":\n" + "\n".join(dict.fromkeys(failures)))
+            raise _failed("compile", [owner[part] for part in objects], failures)
         for part, (built, _) in objects.items():
             _keep(part, built)
         # Linked from the objects just compiled (the cache may not have kept them) or
@@ -464,8 +477,7 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
              *(str(objects[p][0] if p in objects else p) for p in parts), "-lm", "-o",
              str(library)] for _, target, _, parts, library in links])
         if failures:
-            raise BuildError("could not link " + ", ".join(b.name for b in builds)
-                               + ":\n" + "\n".join(dict.fromkeys(failures)))
+            raise _failed("link", [builds[index].name for index, *_ in links], failures)
         for index, target, cached, _, library in links:
             found[index][target.member] = library.read_bytes()
             _keep(cached, library)
