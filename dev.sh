@@ -30,7 +30,8 @@ venv() {
 PYISOMME_VERSION=1.1.0
 pyisomme_venv() {
     stamp=.venv-pyisomme/.installed-$PYISOMME_VERSION
-    if [ ! -f "$stamp" ]; then
+    # (and when a run interrupted beside another left the stamp but no Python)
+    if [ ! -f "$stamp" ] || [ ! -x .venv-pyisomme/bin/python ]; then
         rm -rf .venv-pyisomme
         "$PYTHON" -m venv .venv-pyisomme
         .venv-pyisomme/bin/python -m pip install --quiet "pyisomme==$PYISOMME_VERSION"
