@@ -170,6 +170,32 @@ def test_the_figure_draws_the_bodies_and_forces(tmp_path: Path, native_dir: Path
     assert "no figure" not in done.stdout
 
 
+def test_a_record_without_what_the_figure_draws_says_so_and_draws_none(
+        tmp_path: Path, native_dir: Path) -> None:
+    # A user's copy of the system that records two columns only: the run, its CSV and JSON
+    # are written, and the figure is left out with the reason, where it raised numpy's
+    # "no field of name" out of the command before.
+    import dataclasses
+
+    from crashfmu.systems.ssp import write_ssp
+
+    bound = read_ssp(native_dir / f"{ONE_WAY}.ssp")
+    narrow = dataclasses.replace(bound, name="NarrowRecord", record={
+        "x_torso": ("occupant", "x_torso"), "x_vehicle": ("vehicle", "x")})
+    fmus = {model: native_dir / f"{model}.fmu" for model in set(bound.components.values())}
+    ssp = write_ssp(narrow, fmus, tmp_path / "NarrowRecord.ssp")
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system", str(ssp),
+                           "--out", str(out), "--stop", "0.05"],
+                          capture_output=True, text=True, check=False, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    assert "no figure: this run does not record vehicle a" in done.stdout, done.stdout
+    assert (out / "NarrowRecord.csv").is_file()
+    assert (out / "NarrowRecord.json").is_file()
+    assert not (out / "NarrowRecord.png").exists()
+
+
 def test_a_parameter_is_set_by_component_name_with_its_unit(native_dir: Path) -> None:
     done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system",
                            str(native_dir / f"{TWO_WAY}.ssp"), "--json",

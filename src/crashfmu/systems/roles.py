@@ -56,6 +56,15 @@ class Layout:
     bodies: tuple[Body, ...]
     restraints: tuple[Restraint, ...]
 
+    def unrecorded(self, recorded: tuple[str, ...]) -> list[str]:
+        """What the figure draws that a run recording ``recorded`` lacks: the vehicle's x
+        and a, each body's x and a, each restraint's force (empty: it can be drawn)."""
+        wanted = {f"{self.vehicle} x": self.x_vehicle, f"{self.vehicle} a": self.a_vehicle,
+                  **{f"{b.name} x": b.x for b in self.bodies},
+                  **{f"{b.name} a": b.a for b in self.bodies},
+                  **{f"{r.component} force": r.force for r in self.restraints}}
+        return [what for what, column in wanted.items() if column not in recorded]
+
 
 def _column_of(system: SystemDefinition) -> dict[tuple[str, str], str]:
     """(component, variable) -> the column a run records it as."""
@@ -66,7 +75,8 @@ def _column_of(system: SystemDefinition) -> dict[tuple[str, str], str]:
 
 def layout_of(system: SystemDefinition) -> Layout | None:
     """The layout of ``system``, or None where it has no one vehicle, no one occupant
-    whose outputs carry bodies, or does not record what the layout needs."""
+    whose outputs carry bodies, or no restraint-read motion of the vehicle. A column the
+    system does not record is "" (``Layout.unrecorded`` says what a run lacks)."""
     roles = {c: MODELS[m].spec for c, m in system.components.items() if m in MODELS}
     vehicles = [c for c, spec in roles.items() if spec.role == "vehicle"]
     occupants = ([system.occupant] if system.occupant in roles
@@ -79,9 +89,9 @@ def layout_of(system: SystemDefinition) -> Layout | None:
         return None
     column = _column_of(system)
     # The vehicle's motion as the restraints read it: its outputs connected to them.
-    into = {(fc, fv): tc for (fc, fv), (tc, _tv) in system.connections}
+    # (Every connection: one output may feed several inputs.)
     vehicle_out = {s.unit: n for n, s in roles[vehicle].outputs.items()}
-    x_vehicle = next((v for (c, v), to in into.items() if c == vehicle
+    x_vehicle = next((v for (c, v), (to, _) in system.connections if c == vehicle
                       and roles.get(to) is not None and roles[to].role == "restraint"
                       and roles[vehicle].outputs[v].unit == "m"), None)
     a_vehicle = vehicle_out.get("m/s2")

@@ -316,12 +316,18 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         for row in run.record:
             writer.writerow([f"{value:.12g}" for value in row])
     layout = layout_of(run.system)
-    missing = [] if layout is not None else sorted(
-        FIGURE_COLUMNS - set(run.record.dtype.names or ()))
+    recorded = tuple(run.record.dtype.names or ())
+    missing = [] if layout is not None else sorted(FIGURE_COLUMNS - set(recorded))
     if figure and missing:  # a system of other columns (a user's, or one built long ago)
         run.notes.append(f"no figure: it draws a belted occupant's columns "
                          f"{', '.join(sorted(FIGURE_COLUMNS))}, and this run does not "
                          f"record {', '.join(missing)}")
+    lacking = [] if layout is None else layout.unrecorded(recorded)
+    if figure and lacking:  # a [record] that leaves out what the figure draws
+        run.notes.append(f"no figure: this run does not record {', '.join(lacking)} "
+                         f"(the system's [record])")
+        layout = None
+        missing = lacking
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
     title = (f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
              f"step {run.step * 1e3:g} ms")
