@@ -148,7 +148,8 @@ def test_the_default_engine_without_libcosim_runs_the_python_master_and_says_so(
     ssp = fmu_dir / "BeltedOccupantTwoWay.ssp"
     done = _without(("libcosimpy",), "system", str(ssp))
     assert done.returncode == 0, done.stderr
-    assert "fmpy, resolved coupling" in done.stdout, done.stdout
+    # ... with libcosim's coupling, so that the numbers do not depend on the extra.
+    assert "fmpy, jacobi coupling" in done.stdout, done.stdout
     assert "pip install 'crashfmu[libcosim]'" in done.stdout + done.stderr
 
 

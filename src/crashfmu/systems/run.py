@@ -68,8 +68,8 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
     ``engine`` (``crashfmu.fmu.choices.ENGINES``): ``auto`` (the default; None says the
     same) chooses ``native`` (the project's master in C) where every FMU of the system is
     a native build and the run loop compiles, else ``libcosim`` (or, where that extra is
-    not installed, ``fmpy``, and a note says so); ``fmpy`` is the
-    project's master in Python on fmpy's ``FMU2Slave``. ``scheme``: "resolved" (the default,
+    not installed, ``fmpy`` with libcosim's jacobi coupling, and a note says so); ``fmpy``
+    is the project's master in Python on fmpy's ``FMU2Slave``. ``scheme``: "resolved" (the default,
     ``crashfmu.systems.plan.DEFAULT_SCHEME``; the project's master only, fmpy or native)
     or "jacobi" (libcosim's only one: a run on libcosim that names no scheme is Jacobi,
     ``default_scheme``, and ``SystemRun.scheme`` says so). ``overrides``:
@@ -85,6 +85,7 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
                                            hold_stiffness=hold_stiffness)
     h = system.step_size if step is None else step
+    asked = engine
     if engine in (None, "native") and not Path(ssp).is_dir():
         # The FMUs read once from the .ssp's bytes, nothing extracted (``ssp_fmus``).
         from .fast import run_fast, ssp_fmus
@@ -102,6 +103,10 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
         if engine == "libcosim" and scheme not in (None, "jacobi"):
             raise InputError("libcosim exchanges values once per step (jacobi); the resolved "
                              "scheme needs --engine fmpy (or native, for native builds)")
+        if asked is None and engine == "fmpy" and scheme is None:
+            # Standing in for libcosim (not installed): its coupling too, so that the same
+            # command gives the same numbers with or without the extra.
+            scheme = "jacobi"
         scheme = scheme or default_scheme(engine)
         if engine == "libcosim":
             record = run_libcosim(ssp, step=h, stop=stop, overrides=values)
@@ -132,7 +137,7 @@ def _native_or(engine: str | None, fmus: Fmus, notes: list[str]) -> str:
         # A base install can still run the system: with the master that needs no extra.
         notes.append("engine auto: libcosim is not installed (pip install "
                      "'crashfmu[libcosim]'), so the project's master on fmpy ran this "
-                     "system")
+                     "system, with libcosim's jacobi coupling")
         return "fmpy"
     return "libcosim"
 
