@@ -61,7 +61,7 @@ def main() -> None:
                              "it runs; figures mean nothing")
     parser.add_argument("--fmus", type=Path, metavar="DIR",
                         help="a folder of the project's native builds already made "
-                             "(crashfmu build --backend c): used, not built again")
+                             "(crashfmu build --backend native): used, not built again")
     args = parser.parse_args()
     if args.smoke:
         args.rounds, args.cases = 1, 20

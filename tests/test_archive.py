@@ -356,7 +356,7 @@ def test_a_name_that_is_both_a_file_and_a_folder_is_refused(native_crashpulse: P
 
 _RUN = ("import sys\n"
         "from crashfmu.fmu.simulate import simulate_crashpulse\n"
-        "rows = simulate_crashpulse(sys.argv[1], stop_time=0.12, step=1e-4, engine='runloop')\n"
+        "rows = simulate_crashpulse(sys.argv[1], stop_time=0.12, step=1e-4, engine='native')\n"
         "print(repr(float(rows['a'].min())), repr(float(rows['x'].max())))\n")
 
 

@@ -139,10 +139,8 @@ def test_the_top_of_the_package_holds_only_its_shared_modules() -> None:
 #: The longest a module of src/crashfmu may be [lines]. A module of one concern fits in it;
 #: pulse/readers.py held four file formats and the zip handling in 960 lines.
 MODULE_LINES = 600
-#: Modules longer still, to be split next (issue 28 §7); nothing else may be. runner.py
-#: was split into store, execute and runner; evaluate.py into the closed form's cases, the
-#: FMUs' cases and what a chunk's results share (closed_form_cases, fmu_cases, chunk).
-LONGER_FOR_NOW: set[str] = set()
+# (No module is exempt: runner.py was split into store, execute and runner, evaluate.py
+# into the closed form's cases, the FMUs' cases and what a chunk's results share.)
 
 
 def test_no_module_is_longer_than_the_bound() -> None:
@@ -151,7 +149,7 @@ def test_no_module_is_longer_than_the_bound() -> None:
                for path in SRC.rglob("*.py")}
     assert len(lengths) > 50  # the walk found the package
     too_long = {name: lines for name, lines in lengths.items()
-                if lines > MODULE_LINES and name not in LONGER_FOR_NOW}
+                if lines > MODULE_LINES}
     assert too_long == {}
 
 

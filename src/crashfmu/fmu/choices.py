@@ -3,9 +3,11 @@ it (``ENGINES``), with the old names still accepted, and said to be old, until 0
 
 Backends: ``native`` (compiled from C, for any FMI host) and ``python`` (pythonfmu, for
 Python hosts). Engines: ``auto`` means "choose": ``native`` where every FMU is a native
-build and the C run loop compiles, else the Python alternative (``fmpy`` for one FMU,
-``libcosim`` for a system). ``native`` is the C run loop (``crashfmu.fmu.runloop``; for a
-system, the project's master in C, ``crashfmu.systems.fast``); ``fmpy`` is fmpy for one
+build and the C run loop compiles, else ``fmpy`` for one FMU and ``libcosim`` for a
+system (or, where the libcosim extra is not installed, the project's master on fmpy with
+libcosim's jacobi coupling, and the run says so). ``native`` is the C run loop
+(``crashfmu.fmu.runloop``; for a system, the project's master in C,
+``crashfmu.systems.fast``); ``fmpy`` is fmpy for one
 FMU and the project's master in Python on fmpy's ``FMU2Slave`` for a system;
 ``libcosim`` runs systems (.ssp) only. Standard library only: the command line reads
 these to build its parser, and ``crashfmu --version`` imports nothing heavy.

@@ -376,7 +376,9 @@ def _run_all(commands: list[list[str]]) -> dict[int, str]:
             return None
         return f"{command[0]}: {done.stderr.strip() or f'exit {done.returncode}'}"
 
-    with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
+    # The cores this process may use, not the host's (a container, taskset, a CI runner).
+    width = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    with ThreadPoolExecutor(max_workers=max(1, width or 1)) as pool:
         return {index: failure for index, failure in enumerate(pool.map(run, commands))
                 if failure is not None}
 
@@ -519,10 +521,11 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
     returns the .fmu path.
 
     The FMU has ``binaries/linux64/`` always, ``binaries/win64/`` when the mingw-w64 cross
-    compiler is installed (a note on stderr says so when it is not), and ``sources/`` for
+    compiler is installed (a warning on the ``crashfmu.fmu.native`` logger says so when it
+    is not), and ``sources/`` for
     every other platform.
 
-    Raises ValueError for a model with no C file, BuildError when no compiler is found
+    Raises InputError for a model with no C file, BuildError when no compiler is found
     or the compilation fails (with the compiler's message).
     """
     return build_natives([model], out_dir)[0]

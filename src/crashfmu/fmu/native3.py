@@ -110,7 +110,7 @@ def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
     """Build a model (its registered name or entry) as an FMI 3.0 native co-simulation FMU
     into ``out_dir``; returns the .fmu path.
 
-    Raises ValueError for a model with no C model file, BuildError when no C compiler
+    Raises InputError for a model with no C model file, BuildError when no C compiler
     is found or a compilation fails (with the compiler's message).
     """
     return build_natives3([model], out_dir)[0]

@@ -153,7 +153,8 @@ class FastInstances:
     def run(self, system: SystemDefinition, *, step: float | None = None,
             stop: float | None = None, scheme: str = DEFAULT_SCHEME) -> np.ndarray:
         """Run the system once; the record of ``run_python_master`` (``time`` and the recorded
-        columns). RunRefusedError (a RuntimeError) quotes an FMU that refused."""
+        columns). An FMU that refused is an FmuRefused naming the component, the call and
+        its words."""
         check_scheme(scheme)
         missing = sorted(set(system.components) - set(self.names))
         if missing:
