@@ -604,12 +604,13 @@ def test_the_torso_pelvis_and_contact_laws_against_issue_30_s_equations() -> Non
     assert 0.0 < run["contact_time"][-1] < 0.05
     # The hand integration steps over the law's kinks (rtol 1e-12, steps of at most
     # 0.1 ms, rejected and shortened at each kink) against the composed model's located
-    # events, both on the pulse's exact closed form: 1e-7 of each history's scale leaves
-    # room for the kinks stepped over (measured: 2e-11 m, 6e-10 m/s).
+    # events, both on the pulse's exact closed form: 1e-9 of each history's scale (100x
+    # the rtol) leaves room for the kinks stepped over, some 25x what was measured
+    # (2e-11 m, 6e-10 m/s).
     for row, column in enumerate(("x_torso", None, "x_pelvis", "v_pelvis")):
         if column is not None:
             scale = float(np.max(np.abs(want[row])))
-            assert float(np.max(np.abs(run[column] - want[row]))) < 1e-7 * scale, column
+            assert float(np.max(np.abs(run[column] - want[row]))) < 1e-9 * scale, column
     # The first contact lies between the hand run's last sample short of the gap and its
     # first beyond it.
     beyond = want[2] - want[4] - KNEE["gap"] > 0.0
