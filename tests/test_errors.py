@@ -42,9 +42,8 @@ def test_a_study_that_could_not_run_is_in_the_family() -> None:
     assert issubclass(StudyRunError, CrashfmuError)
 
 
-def test_no_refusal_of_the_library_is_a_bare_value_error() -> None:
-    # The CLI prints only crashfmu's refusals as one line (a bare ValueError from a bug must
-    # keep its traceback), so every refusal in src/crashfmu raises InputError or a subclass.
+def _bare_raises(name: str) -> list[str]:
+    """Where src/crashfmu raises the builtin ``name`` itself (file:line)."""
     import ast
     from pathlib import Path
 
@@ -54,9 +53,15 @@ def test_no_refusal_of_the_library_is_a_bare_value_error() -> None:
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Raise) and node.exc is not None:
                 called = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
-                if isinstance(called, ast.Name) and called.id == "ValueError":
+                if isinstance(called, ast.Name) and called.id == name:
                     bare.append(f"{path.relative_to(src)}:{node.lineno}")
-    assert bare == []
+    return bare
+
+
+def test_no_refusal_of_the_library_is_a_bare_value_error() -> None:
+    # The CLI prints only crashfmu's refusals as one line (a bare ValueError from a bug must
+    # keep its traceback), so every refusal in src/crashfmu raises InputError or a subclass.
+    assert _bare_raises("ValueError") == []
 
 
 def test_the_command_line_turns_only_crashfmus_input_errors_into_exit_2() -> None:
@@ -76,18 +81,7 @@ def test_no_refusal_of_the_library_is_a_bare_runtime_error() -> None:
     # The CLI prints only CrashfmuError as one line and lets a RuntimeError (a bug) keep
     # its traceback, so every refusal raises a member of the family: FmuRefused,
     # BuildError, IntegrationFailed (all also RuntimeErrors), InputError or another.
-    import ast
-    from pathlib import Path
-
-    src = Path(__file__).parents[1] / "src" / "crashfmu"
-    bare = []
-    for path in sorted(src.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Raise) and node.exc is not None:
-                called = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
-                if isinstance(called, ast.Name) and called.id == "RuntimeError":
-                    bare.append(f"{path.relative_to(src)}:{node.lineno}")
-    assert bare == []
+    assert _bare_raises("RuntimeError") == []
 
 
 def test_the_new_kinds_of_refusal_are_in_the_family_and_still_runtime_errors() -> None:
