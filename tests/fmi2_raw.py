@@ -4,15 +4,16 @@ the conformance tests, not a test module).
 fmpy raises on an error status and keeps its own view of the state; the conformance tests
 need the raw status of every call, the messages the FMU logged with each, and a choice of
 how the library is loaded (``RTLD_GLOBAL``, as many C and C++ hosts load FMUs). Run as a
-script it is the pair probe of test_conformance: it loads two FMUs into one process, the
-first with ``RTLD_GLOBAL``, and checks that each still computes its own outputs.
+script (``fmi2_raw.py FOLDER SCRIPT FOLDER SCRIPT``: two extracted FMUs, each with its
+model's conformance script) it is the pair probe of test_conformance: it loads two FMUs
+into one process, the first with ``RTLD_GLOBAL``, and checks that each still computes its
+own outputs, as the tables of its script say (model_tables).
 """
 
 from __future__ import annotations
 
 import ctypes
 import json
-import math
 import sys
 import zipfile
 from ctypes import (
@@ -29,6 +30,8 @@ from ctypes import (
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
+
+from model_tables import load_tables
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -132,58 +135,30 @@ class Instance:
 
 
 # ----------------------------------------------------------------- the pair probe
-#: What each model is set to and what its outputs must then be, from first principles
-#: (the closed form for CrashPulse, a parabola for the occupant, the belt's law), after
+#: Each model is set to its PAIR_SETTINGS and its outputs checked against its
+#: pair_expected(STEPS * H), both kept in the model's own folder (model_tables), after
 #: STEPS steps of H.
 H, STEPS = 1e-4, 300
 
 
-def _expected(model: str, t: float) -> dict[str, float]:
-    if model == "CrashPulse":  # free impact, loading phase: x = (v / w) sin(w t)
-        w = 15.0 / 0.55
-        return {"x": 15.0 / w * math.sin(w * t), "v": 15.0 * math.cos(w * t),
-                "mass": 1300.0}
-    if model == "Occupant":  # m x'' = -F_belt: x = v t - F t^2 / (2 m)
-        return {"x": 12.5 * t - 2000.0 / 80.0 * t * t / 2.0, "v": 12.5 - 2000.0 / 80.0 * t,
-                "mass": 80.0}
-    if model == "TorsoPelvisOccupant":  # 50 m/s2 on both bodies: the spine stays relaxed
-        x = 12.5 * t - 50.0 * t * t / 2.0
-        return {"x_torso": x, "x_pelvis": x, "v_pelvis": 12.5 - 50.0 * t, "torso_mass": 40.0}
-    if model == "Contact":  # 0.05 m past its gap, below its force limit
-        return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "gap": 0.05}
-    if model == "Airbag":  # full by 10 ms, 0.05 m past its gap, below its vent force
-        return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "fill": 1.0, "gap": 0.05}
-    # Belt held at 0.1 m of excursion: k (d - slack + pretension) once fired at 0
-    return {"F": 1e5 * (0.1 - 0.03 + 0.02), "excursion": 0.1, "slack": 0.03}
-
-
-_SETTINGS = {
-    "CrashPulse": {"mass": 1300.0, "speed": 15.0, "x_max": 0.55, "e": 0.2},
-    "Occupant": {"mass": 80.0, "speed": 12.5, "F_belt": 2000.0},
-    "Belt": {"x_occupant": 0.1, "slack": 0.03, "stiffness": 1e5, "pretension": 0.02,
-             "fire_time": 0.0},
-    "Airbag": {"x_occupant": 0.1, "fire_time": 0.0, "fill_time": 0.01, "gap": 0.05,
-               "stiffness": 1e5, "damping": 0.0, "vent_force": 1e6},
-    "TorsoPelvisOccupant": {"torso_mass": 40.0, "pelvis_mass": 40.0, "speed": 12.5,
-                            "F_shoulder": 2000.0, "F_lap": 2000.0},
-    "Contact": {"x_body": 0.1, "gap": 0.05, "stiffness": 1e5, "damping": 0.0,
-                "force_limit": 1e6},
-}
-
-
-def probe_pair(first: Path, second: Path) -> list[str]:
-    """Load ``first`` with RTLD_GLOBAL, then ``second`` (RTLD_LOCAL), run both side by side
-    and return what is wrong (nothing when each computes its own outputs)."""
+def probe_pair(first: Path, first_tables: Path, second: Path,
+               second_tables: Path) -> list[str]:
+    """Load the FMU folder ``first`` with RTLD_GLOBAL, then ``second`` (RTLD_LOCAL), run
+    both side by side, each set as its conformance script (``first_tables``,
+    ``second_tables``) says, and return what is wrong (nothing when each computes its own
+    outputs)."""
     fmus = [Fmu(first, ctypes.RTLD_GLOBAL), Fmu(second, ctypes.RTLD_LOCAL)]
+    tables = [load_tables(path, fmu.identifier)
+              for path, fmu in zip((first_tables, second_tables), fmus, strict=True)]
     instances = [f.instantiate(f.identifier) for f in fmus]
-    for inst in instances:
-        inst.initialize(**_SETTINGS[inst.fmu.identifier])
+    for inst, table in zip(instances, tables, strict=True):
+        inst.initialize(**table.PAIR_SETTINGS)
     for i in range(STEPS):
         for inst in instances:
             assert inst.step(i * H, H) == OK, inst.messages
     wrong = []
-    for inst in instances:
-        want = _expected(inst.fmu.identifier, STEPS * H)
+    for inst, table in zip(instances, tables, strict=True):
+        want: dict[str, float] = table.pair_expected(STEPS * H)
         got = inst.get_real(*want)
         for name, value in want.items():
             # The exact steppers agree with these forms to rounding: 1e-9 of the scale
@@ -198,6 +173,6 @@ def probe_pair(first: Path, second: Path) -> list[str]:
 
 
 if __name__ == "__main__":
-    problems = probe_pair(Path(sys.argv[1]), Path(sys.argv[2]))
+    problems = probe_pair(*map(Path, sys.argv[1:5]))
     print(json.dumps(problems))
     sys.exit(1 if problems else 0)

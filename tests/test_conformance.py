@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from fmi2_raw import DISCARD, ERROR, OK, Fmu, Instance, extract
 from fmu_state import CHECKSUM_BYTES, HEADER_BYTES, StateHeader, parse_header
+from model_tables import model_tables, tables_file
 from source_builds import (
     GLIBC_LIMIT,
     MINGW_OBJDUMP,
@@ -83,10 +84,18 @@ def test_two_fmus_in_one_process_each_run_their_own_code(unpacked: dict[str, Pat
     # second after it: each must still read back its own parameters and compute its own
     # outputs (checked against closed forms in fmi2_raw.probe_pair). A process of its
     # own, so that nothing global stays in the test process.
-    done = subprocess.run([sys.executable, str(HERE / "fmi2_raw.py"), str(unpacked[first]),
-                           str(unpacked[second])], capture_output=True, text=True,
-                          check=False, timeout=60)
+    done = _pair_probe(first, unpacked[first], second, unpacked[second])
     assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+
+
+def _pair_probe(first: str, first_folder: Path, second: str,
+                second_folder: Path) -> subprocess.CompletedProcess[str]:
+    """The pair probe (fmi2_raw run as a script) on two registered models' FMU folders,
+    each set and checked by the tables in its own folder (model_tables)."""
+    scripts = [tables_file(MODELS[name]) for name in (first, second)]
+    return subprocess.run([sys.executable, str(HERE / "fmi2_raw.py"), str(first_folder),
+                           str(scripts[0]), str(second_folder), str(scripts[1])],
+                          capture_output=True, text=True, check=False, timeout=60)
 
 
 # ------------------------------------------------------------------- the call table
@@ -510,24 +519,6 @@ def test_initial_unknowns_are_what_the_standard_lists(unpacked: dict[str, Path],
                                        or v.get("causality") == "input"), v.get("name")
 
 
-#: Parameter sets of each model, away from the defaults, for the initial values.
-SETTINGS = {
-    "CrashPulse": [{"mass": 1000.0, "speed": 10.0, "x_max": 0.5},
-                   {"mass": 1300.0, "speed": 15.0, "x_max": 0.55, "e": 0.2, "g": 9.81},
-                   {"mass": 0.25, "speed": 3.0, "x_max": 0.01, "e": 1.0, "g": -9.81},
-                   {"mass": 5e4, "speed": 40.0, "x_max": 2.5, "e": 1e-3}],
-    "Occupant": [{"mass": 80.0, "speed": 12.5, "F_belt": 2000.0}, {"speed": -1.0}],
-    "Belt": [{"x_occupant": 0.1, "v_occupant": 1.0, "slack": 0.03, "fire_time": 0.0},
-             {"x_vehicle": 0.2, "x_occupant": 0.5, "damping": 50.0, "load_limit": 1e3}],
-    "Airbag": [{"x_occupant": 0.2, "v_occupant": 1.0, "fire_time": 0.0, "gap": 0.1},
-               {"x_vehicle": 0.1, "x_occupant": 0.5, "gap": 0.2, "vent_force": 1e3}],
-    "TorsoPelvisOccupant": [{"torso_mass": 50.0, "speed": 12.5, "F_shoulder": 2000.0,
-                             "F_knee": 300.0}, {"speed": -1.0, "spine_damping": 0.0}],
-    "Contact": [{"x_body": 0.2, "v_body": 1.0, "gap": 0.1},
-                {"x_vehicle": 0.1, "x_body": 0.5, "gap": 0.2, "force_limit": 1e3}],
-}
-
-
 @pytest.mark.parametrize("model", NATIVE)
 def test_every_variable_in_initialization_mode_is_what_the_model_says(
         unpacked: dict[str, Path], fmu_dir: Path, model: str) -> None:
@@ -535,8 +526,9 @@ def test_every_variable_in_initialization_mode_is_what_the_model_says(
     # native build against the pythonfmu build initialised with the same values (the
     # Python physics), every variable. 1e-12 of the value: the same formulas in two
     # languages, rounding apart.
+    # The values are the model's own (INITIALIZATION_SETTINGS of its conformance script).
     fmu = Fmu(unpacked[model])
-    for values in SETTINGS[model]:
+    for values in model_tables(MODELS[model]).INITIALIZATION_SETTINGS:
         inst = fmu.instantiate()
         _into(inst, "initializationMode")
         assert inst.set_real(**values) == OK, inst.messages
@@ -557,7 +549,8 @@ def test_every_variable_in_initialization_mode_is_what_the_model_says(
                 assert got[name] == float(variable[0].get("start", "nan")), (values, name)
 
 
-@pytest.mark.parametrize("values", SETTINGS["CrashPulse"])
+@pytest.mark.parametrize("values",
+                         model_tables(MODELS["CrashPulse"]).INITIALIZATION_SETTINGS)
 def test_calculated_parameters_of_the_native_build_are_the_tables(
         unpacked: dict[str, Path], values: dict[str, float]) -> None:
     # The native build's C function is generated from the formulas of CALCULATED; Python
@@ -647,9 +640,7 @@ def _pairs_run_their_own_code(folders: dict[str, Path]) -> list[str]:
     what went wrong, per pair (nothing when each ran its own code)."""
     wrong = []
     for first, second in permutations(folders, 2):
-        done = subprocess.run([sys.executable, str(HERE / "fmi2_raw.py"), str(folders[first]),
-                               str(folders[second])], capture_output=True, text=True,
-                              check=False, timeout=60)
+        done = _pair_probe(first, folders[first], second, folders[second])
         if done.returncode != 0:
             wrong.append(f"{first} then {second}: {done.stdout.strip()} "
                          f"{done.stderr[-500:]}")

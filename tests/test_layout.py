@@ -553,6 +553,77 @@ def test_a_new_model_s_law_gives_its_system_the_monolithic_check(
     np.testing.assert_allclose(run["force"], law, rtol=0, atol=1e-9 * float(np.max(law)))
 
 
+#: The throwaway spring's tables for the conformance tests, as a newcomer writes them into
+#: its folder (CONTRIBUTING.md, How to add a model): held 0.1 m into the spring, at rest.
+SPRING_TABLES = """
+INITIALIZATION_SETTINGS = [{"stiffness": 1e5, "x_occupant": 0.2, "v_occupant": 1.0}]
+PAIR_SETTINGS = {"stiffness": 1e5, "damping": 0.0, "x_occupant": 0.1}
+
+
+def pair_expected(t):
+    return {"F": 1e5 * 0.1, "stiffness": 1e5}  # F = k d, d = 0.1 m, at any t
+"""
+
+
+def test_a_new_model_without_its_conformance_tables_fails_saying_what_to_add(
+        spring: ModelEntry) -> None:
+    # The conformance tests read each model's tables from its own folder, through the
+    # script its registry entry names: a newcomer's model that lacks them fails in a
+    # message naming the file and each table to add, not with a KeyError of a test's table.
+    from dataclasses import replace
+
+    from model_tables import MissingTables, model_tables
+
+    script = spring.path() / "spring_conformance.py"
+    tables = r"INITIALIZATION_SETTINGS: .*PAIR_SETTINGS: .*pair_expected: "
+    with pytest.raises(MissingTables, match=rf"^Spring: its registry entry names no "
+                                            rf"conformance script: write {re.escape(str(script))} "
+                                            rf"with {tables}.*conformance='spring_conformance.py'"):
+        model_tables(spring)
+    named = replace(spring, conformance="spring_conformance.py")
+    with pytest.raises(MissingTables, match=rf"{re.escape(str(script))} is missing: write "
+                                            rf"it, with {tables}"):
+        model_tables(named)
+    script.write_text(SPRING_TABLES.replace("def pair_expected", "def expected"))
+    with pytest.raises(MissingTables, match=rf"{re.escape(str(script))} has no "
+                                            r"pair_expected: add pair_expected: a function"):
+        model_tables(named)
+    script.write_text(SPRING_TABLES)
+    assert model_tables(named).pair_expected(0.03) == {"F": 1e4, "stiffness": 1e5}
+
+
+@pytest.mark.slow
+def test_a_new_model_s_tables_drive_the_pair_probe_with_no_edit_to_the_tests(
+        spring: ModelEntry, tmp_path: Path) -> None:
+    # The throwaway spring, built natively, in the RTLD_GLOBAL pair probe beside CrashPulse:
+    # each set and checked by the tables in its own folder (the probe's 1e-9 of scale).
+    import subprocess
+    import sys
+    import zipfile
+
+    from model_tables import tables_file
+
+    from crashfmu.fmu.native import build_native
+
+    (spring.path() / "spring_conformance.py").write_text(SPRING_TABLES)
+    entry = registry.MODELS["Spring"] = ModelEntry(
+        spring.spec, spring.folder, spring.slave, spring.c_file, physics=spring.physics,
+        law=spring.law, conformance="spring_conformance.py")
+    folders = {}
+    for name in ("Spring", "CrashPulse"):
+        with zipfile.ZipFile(build_native(name, tmp_path / "fmus")) as archive:
+            archive.extractall(tmp_path / name)
+        folders[name] = tmp_path / name
+    for first, second in (("Spring", "CrashPulse"), ("CrashPulse", "Spring")):
+        done = subprocess.run(
+            [sys.executable, str(TESTS / "fmi2_raw.py"), str(folders[first]),
+             str(tables_file(MODELS[first])), str(folders[second]),
+             str(tables_file(MODELS[second]))],
+            capture_output=True, text=True, check=False, timeout=60)
+        assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    assert tables_file(entry) == spring.path() / "spring_conformance.py"
+
+
 @pytest.fixture
 def model_modules() -> Iterator[None]:
     """Puts back every ``crashfmu.model`` module a test's load may have replaced (the old

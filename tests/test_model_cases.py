@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from model_tables import tables_file
 
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.registry import MODELS, ModelEntry
@@ -173,8 +174,7 @@ def test_each_case_is_what_its_independent_computation_writes(name: str,
     # solution or the closed form), not values copied from a run of the FMU.
     import importlib.util
 
-    folder = MODELS[name].path()
-    (script,) = folder.glob("*_conformance.py")
+    script = tables_file(MODELS[name])  # the script its registry entry names
     spec = importlib.util.spec_from_file_location(f"_case_{name.lower()}", script)
     assert spec is not None
     assert spec.loader is not None

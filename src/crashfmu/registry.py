@@ -51,6 +51,10 @@ class ModelEntry:
     continuous time, written without its FMU's code, that the monolithic check
     (``crashfmu.verify.monolithic``) composes into one ODE; None: no law, so no system with
     this model has that check.
+    ``conformance`` names the folder's conformance script (``belt_conformance.py``): it
+    writes the model's case (``<Model>_in.csv``, ``<Model>_out.csv``) from an independent
+    computation and holds the conformance tests' tables for the model (the values they set
+    and what the outputs must then be; CONTRIBUTING.md, "How to add a model").
     """
 
     spec: ModelSpec
@@ -60,6 +64,7 @@ class ModelEntry:
     physics: str | None = None
     events: bool = False
     law: str | None = None
+    conformance: str | None = None
 
     @property
     def name(self) -> str:
@@ -96,18 +101,22 @@ MODELS: dict[str, ModelEntry] = {
     e.name: e
     for e in (
         ModelEntry(parameters.SPEC, "fmu_src/crashpulse", "crashpulse_slave.py",
-                   "crashpulse_model.c", events=True, law="crashpulse_law.py"),
+                   "crashpulse_model.c", events=True, law="crashpulse_law.py",
+                   conformance="crashpulse_conformance.py"),
         ModelEntry(occupant.SPEC, "system_models/occupant", "occupant_slave.py",
-                   "occupant_model.c", law="occupant_law.py"),
+                   "occupant_model.c", law="occupant_law.py",
+                   conformance="occupant_conformance.py"),
         ModelEntry(belt.SPEC, "system_models/belt", "belt_slave.py", "belt_model.c",
-                   law="belt_law.py"),
+                   law="belt_law.py", conformance="belt_conformance.py"),
         ModelEntry(airbag.SPEC, "system_models/airbag", "airbag_slave.py", "airbag_model.c",
-                   law="airbag_law.py"),
+                   law="airbag_law.py", conformance="airbag_conformance.py"),
         ModelEntry(torso_pelvis_occupant.SPEC, "system_models/torso_pelvis_occupant",
                    "torso_pelvis_occupant_slave.py", "torso_pelvis_occupant_model.c",
-                   law="torso_pelvis_occupant_law.py"),
+                   law="torso_pelvis_occupant_law.py",
+                   conformance="torso_pelvis_occupant_conformance.py"),
         ModelEntry(contact.SPEC, "system_models/contact", "contact_slave.py",
-                   "contact_model.c", law="contact_law.py"),
+                   "contact_model.c", law="contact_law.py",
+                   conformance="contact_conformance.py"),
     )
 }
 

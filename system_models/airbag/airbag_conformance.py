@@ -45,5 +45,24 @@ def main(out_dir: Path = HERE) -> None:
             out.write(f"{t!r},{force!r},{p!r},{fill!r}\n")
 
 
+# ------------------------------------------------- the conformance tests' tables
+# Read by tests/test_conformance.py and tests/fmi2_raw.py through the registry entry
+# (tests/model_tables.py says what each is); plain data, from first principles.
+
+#: Parameter and input values away from the defaults, read back in Initialization Mode.
+INITIALIZATION_SETTINGS: list[dict[str, float]] = [
+    {"x_occupant": 0.2, "v_occupant": 1.0, "fire_time": 0.0, "gap": 0.1},
+    {"x_vehicle": 0.1, "x_occupant": 0.5, "gap": 0.2, "vent_force": 1e3}]
+#: The pair probe's airbag: fired at 0, full 10 ms later, the occupant held 0.05 m in.
+PAIR_SETTINGS: dict[str, float] = {"x_occupant": 0.1, "fire_time": 0.0, "fill_time": 0.01,
+                                   "gap": 0.05, "stiffness": 1e5, "damping": 0.0,
+                                   "vent_force": 1e6}
+
+
+def pair_expected(t: float) -> dict[str, float]:
+    """Full by 10 ms (t [s] is past that), 0.05 m past its gap, below its vent force."""
+    return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "fill": 1.0, "gap": 0.05}
+
+
 if __name__ == "__main__":
     main()

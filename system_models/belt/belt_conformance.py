@@ -43,5 +43,24 @@ def main(out_dir: Path = HERE) -> None:
             out.write(f"{t!r},{force!r},{d!r},0.0\n")
 
 
+# ------------------------------------------------- the conformance tests' tables
+# Read by tests/test_conformance.py and tests/fmi2_raw.py through the registry entry
+# (tests/model_tables.py says what each is); plain data, from first principles.
+
+#: Parameter and input values away from the defaults, read back in Initialization Mode.
+INITIALIZATION_SETTINGS: list[dict[str, float]] = [
+    {"x_occupant": 0.1, "v_occupant": 1.0, "slack": 0.03, "fire_time": 0.0},
+    {"x_vehicle": 0.2, "x_occupant": 0.5, "damping": 50.0, "load_limit": 1e3}]
+#: The pair probe's belt: held at 0.1 m of excursion, fired at 0.
+PAIR_SETTINGS: dict[str, float] = {"x_occupant": 0.1, "slack": 0.03, "stiffness": 1e5,
+                                   "pretension": 0.02, "fire_time": 0.0}
+
+
+def pair_expected(t: float) -> dict[str, float]:
+    """The belt held at 0.1 m of excursion (any t [s]): k (d - slack + pretension) once
+    fired at 0."""
+    return {"F": 1e5 * (0.1 - 0.03 + 0.02), "excursion": 0.1, "slack": 0.03}
+
+
 if __name__ == "__main__":
     main()

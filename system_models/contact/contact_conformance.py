@@ -44,5 +44,23 @@ def main(out_dir: Path = HERE) -> None:
             out.write(f"{t!r},{force!r},{p!r},{touch if t > touch else -1.0!r}\n")
 
 
+# ------------------------------------------------- the conformance tests' tables
+# Read by tests/test_conformance.py and tests/fmi2_raw.py through the registry entry
+# (tests/model_tables.py says what each is); plain data, from first principles.
+
+#: Parameter and input values away from the defaults, read back in Initialization Mode.
+INITIALIZATION_SETTINGS: list[dict[str, float]] = [
+    {"x_body": 0.2, "v_body": 1.0, "gap": 0.1},
+    {"x_vehicle": 0.1, "x_body": 0.5, "gap": 0.2, "force_limit": 1e3}]
+#: The pair probe's contact: the body held 0.05 m past its gap.
+PAIR_SETTINGS: dict[str, float] = {"x_body": 0.1, "gap": 0.05, "stiffness": 1e5,
+                                   "damping": 0.0, "force_limit": 1e6}
+
+
+def pair_expected(t: float) -> dict[str, float]:
+    """0.05 m past its gap (any t [s]), below its force limit: F = k p."""
+    return {"F": 1e5 * (0.1 - 0.05), "penetration": 0.05, "gap": 0.05}
+
+
 if __name__ == "__main__":
     main()

@@ -40,5 +40,22 @@ def main(out_dir: Path = HERE) -> None:
             out.write(f"{t!r},{x!r},{v!r},{-force / MASS!r},{force!r}\n")
 
 
+# ------------------------------------------------- the conformance tests' tables
+# Read by tests/test_conformance.py and tests/fmi2_raw.py through the registry entry
+# (tests/model_tables.py says what each is); plain data, from first principles.
+
+#: Parameter and input values away from the defaults, read back in Initialization Mode.
+INITIALIZATION_SETTINGS: list[dict[str, float]] = [
+    {"mass": 80.0, "speed": 12.5, "F_belt": 2000.0}, {"speed": -1.0}]
+#: The pair probe's occupant: 80 kg at 12.5 m/s, held by 2 kN.
+PAIR_SETTINGS: dict[str, float] = {"mass": 80.0, "speed": 12.5, "F_belt": 2000.0}
+
+
+def pair_expected(t: float) -> dict[str, float]:
+    """m x'' = -F_belt at t [s]: x = v t - F t^2 / (2 m)."""
+    return {"x": 12.5 * t - 2000.0 / 80.0 * t * t / 2.0, "v": 12.5 - 2000.0 / 80.0 * t,
+            "mass": 80.0}
+
+
 if __name__ == "__main__":
     main()

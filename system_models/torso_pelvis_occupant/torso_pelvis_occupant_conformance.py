@@ -67,5 +67,24 @@ def main(out_dir: Path = HERE) -> None:
             out.write(f"{t!r},{values},{total!r}\n")
 
 
+# ------------------------------------------------- the conformance tests' tables
+# Read by tests/test_conformance.py and tests/fmi2_raw.py through the registry entry
+# (tests/model_tables.py says what each is); plain data, from first principles.
+
+#: Parameter and input values away from the defaults, read back in Initialization Mode.
+INITIALIZATION_SETTINGS: list[dict[str, float]] = [
+    {"torso_mass": 50.0, "speed": 12.5, "F_shoulder": 2000.0, "F_knee": 300.0},
+    {"speed": -1.0, "spine_damping": 0.0}]
+#: The pair probe's occupant: two 40 kg bodies at 12.5 m/s, 2 kN on each.
+PAIR_SETTINGS: dict[str, float] = {"torso_mass": 40.0, "pelvis_mass": 40.0, "speed": 12.5,
+                                   "F_shoulder": 2000.0, "F_lap": 2000.0}
+
+
+def pair_expected(t: float) -> dict[str, float]:
+    """50 m/s2 on both bodies at t [s]: the spine stays relaxed, x = v t - 50 t^2 / 2."""
+    x = 12.5 * t - 50.0 * t * t / 2.0
+    return {"x_torso": x, "x_pelvis": x, "v_pelvis": 12.5 - 50.0 * t, "torso_mass": 40.0}
+
+
 if __name__ == "__main__":
     main()
