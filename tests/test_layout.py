@@ -624,6 +624,65 @@ def test_a_new_model_s_tables_drive_the_pair_probe_with_no_edit_to_the_tests(
     assert tables_file(entry) == spring.path() / "spring_conformance.py"
 
 
+#: A parameter description no C source may take as written: quotes, backslashes, a
+#: newline, a tab, a trigraph (``??/`` is a backslash in C99) and UTF-8 beyond ASCII.
+HOSTILE_DESCRIPTION = 'spring "stiffness" \\ C:\\k\n second line\t??/ ??= 5 °C, \u2264 1e9 N/m'
+
+
+def test_a_description_of_any_characters_gives_valid_c_in_both_fmi_versions(
+        tmp_path: Path) -> None:
+    # The throwaway spring with a hostile parameter description, built natively for FMI
+    # 2.0 and 3.0: both compile (strict C99, warnings as errors), and each quotes the
+    # description back byte for byte when it refuses the parameter.
+    from fmpy.fmi3 import FMU3Slave
+
+    from crashfmu.errors import FmuRefused
+    from crashfmu.fmu.host import FmuInstance
+    from crashfmu.fmu.native import build_native
+    from crashfmu.fmu.native3 import build_native3
+
+    folder = tmp_path / "spring"
+    folder.mkdir()
+    physics = textwrap.dedent(SPRING_PHYSICS).replace('"spring stiffness"',
+                                                      repr(HOSTILE_DESCRIPTION))
+    assert repr(HOSTILE_DESCRIPTION) in physics
+    (folder / "spring.py").write_text(physics)
+    (folder / "spring_slave.py").write_text(textwrap.dedent(SPRING_SLAVE))
+    (folder / "spring_model.c").write_text(SPRING_C.lstrip())
+    (folder / "README.md").write_text("# Spring\n\nF = k d + c d'\n")
+    entry = register(ModelEntry(load_physics(folder / "spring.py"), folder,
+                                "spring_slave.py", "spring_model.c", physics="spring.py"))
+    try:
+        two = build_native(entry, tmp_path / "fmi2")
+        three = build_native3(entry, tmp_path / "fmi3")
+    finally:
+        del registry.MODELS[entry.name]
+    said = f"stiffness ({HOSTILE_DESCRIPTION}) must be a finite number"
+    with FmuInstance(two, "spring") as instance, pytest.raises(FmuRefused) as refused:
+        instance.initialize_checked({"stiffness": -1.0})
+    assert said in str(refused.value)
+
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    with zipfile.ZipFile(three) as archive:
+        archive.extractall(tmp_path / "three")
+    root = ET.parse(tmp_path / "three" / "modelDescription.xml").getroot()
+    stiffness = next(v for v in root.find("ModelVariables") or []
+                     if v.get("name") == "stiffness")
+    messages: list[str] = []
+    slave = FMU3Slave(guid=root.get("instantiationToken"), unzipDirectory=str(
+        tmp_path / "three"), modelIdentifier="Spring", instanceName="spring")
+    slave.instantiate(loggingOn=True, logMessage=lambda _env, _status, _category, text:
+                      messages.append(text.decode("utf-8")))
+    slave.enterInitializationMode()
+    slave.setFloat64([int(stiffness.get("valueReference", "0"))], [-1.0])
+    with pytest.raises(Exception, match="fmi3ExitInitializationMode"):
+        slave.exitInitializationMode()
+    slave.freeInstance()
+    assert any(said in m for m in messages), messages
+
+
 @pytest.fixture
 def model_modules() -> Iterator[None]:
     """Puts back every ``crashfmu.model`` module a test's load may have replaced (the old
