@@ -153,6 +153,23 @@ def test_the_default_engine_without_libcosim_runs_the_python_master_and_says_so(
     assert "pip install 'crashfmu[libcosim]'" in done.stdout + done.stderr
 
 
+def test_engine_auto_finds_libcosim_as_every_extra_is_found(
+        fmu_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # engine auto asks whether libcosim is there by require_extra, the one check of an
+    # extra: a libcosimpy already imported by a loader that set no module spec (as some
+    # embedding and freezing tools do) is there, and runs the system. (A check of its own
+    # with importlib's find_spec raised ValueError out of run_system for it.)
+    import libcosimpy
+
+    from crashfmu.systems.run import run_system
+
+    monkeypatch.setattr(libcosimpy, "__spec__", None)
+    run = run_system(fmu_dir / "BeltedOccupantTwoWay.ssp", stop=0.002)
+    assert (run.engine, run.scheme) == ("libcosim", "jacobi")
+    assert not [n for n in run.notes if "libcosim" in n], run.notes
+    assert len(run.record) == 20  # 2 ms of 0.1 ms steps, from the first step on
+
+
 def test_a_library_call_without_its_extra_raises_missing_extra() -> None:
     # A library user gets the same words, as an error of crashfmu's family that is also an
     # ImportError (so ``except ImportError`` around an optional import still works).

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, MissingExtra, require_extra
 from ..fmu.choices import ENGINES, engine_named
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
@@ -124,8 +124,6 @@ def _native_or(engine: str | None, fmus: Fmus, notes: list[str]) -> str:
     """``native`` when the system can run in C; else, when no engine was asked for,
     libcosim, or the project's master on fmpy where libcosim (an extra) is not installed,
     which ``notes`` then says; an InputError saying why when ``native`` was asked for."""
-    import importlib.util
-
     from .fast import fast_problem
 
     problem = fast_problem(fmus)
@@ -133,7 +131,9 @@ def _native_or(engine: str | None, fmus: Fmus, notes: list[str]) -> str:
         return "native"
     if engine == "native":
         raise InputError(f"engine native: {problem}")
-    if importlib.util.find_spec("libcosimpy") is None:
+    try:  # the one check of an extra (it finds the modules without importing them)
+        require_extra("libcosim", "engine libcosim")
+    except MissingExtra:
         # A base install can still run the system: with the master that needs no extra.
         notes.append("engine auto: libcosim is not installed (pip install "
                      "'crashfmu[libcosim]'), so the project's master on fmpy ran this "
