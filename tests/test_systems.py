@@ -399,3 +399,63 @@ def test_the_two_way_system_as_one_container_fmu(fmu_dir: Path) -> None:
         gap = np.max(np.abs(result[column] - master[column])) / scale
         assert gap < 1e-12, column
     assert np.max(master["payout"]) > 0.0  # and the limiter was in play
+
+
+def test_a_step_libcosim_cannot_take_names_the_component_that_refused(native_dir: Path
+                                                                      ) -> None:
+    # An occupant of 1e-308 kg (inside its range, which is open at 0) initialises, then
+    # refuses the first step on which the belt pulls: F / m is beyond floating-point range.
+    # libcosim stops there; the refusal names the component and the call, as the other
+    # engines' do, with the FMU's own words.
+    from crashfmu.errors import FmuRefused
+
+    with pytest.raises(FmuRefused) as refused:
+        run_libcosim(native_dir / "BeltedOccupantTwoWay.ssp",
+                     overrides={"occupant.mass": 1e-308})
+    error = refused.value
+    assert (error.component, error.call) == ("occupant", "fmi2DoStep")
+    message = str(error)
+    assert message.startswith(f"occupant: libcosim could not take step {error.rows + 1} "), \
+        message
+    assert "drives the occupant beyond floating-point range" in message
+    # The FMU says where it refused: after the rows libcosim took, of 0.1 ms each.
+    import re
+
+    said = re.search(r"refused the step at t = ([0-9.e+-]+) s", message)
+    assert said is not None, message
+    assert error.rows > 0
+    assert float(said.group(1)) == pytest.approx(error.rows * 1e-4, abs=1e-9)
+
+
+def test_a_binding_libcosim_does_not_apply_is_refused_naming_the_component(
+        native_dir: Path, tmp_path: Path) -> None:
+    # The vehicle's bound values moved from its ParameterBindings into an annotation of
+    # the component: the .ssp still reads as binding them, but libcosim applies only
+    # ParameterBindings, so the vehicle runs on its defaults. The run is refused, naming
+    # the component, the value and the call that should have set it, not returned with
+    # other parameters than the system's.
+    from crashfmu.errors import FmuRefused
+    from crashfmu.model.parameters import PARAMETERS
+
+    source = native_dir / "BeltedOccupantTwoWay.ssp"
+    moved = tmp_path / "moved.ssp"
+    with zipfile.ZipFile(source) as original, zipfile.ZipFile(moved, "w") as copy:
+        for item in original.infolist():
+            data = original.read(item)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                text = text.replace("<ssd:ParameterBindings>",
+                                    "<ssd:Annotations><ssc:Annotation type='moved'>", 1)
+                text = text.replace("</ssd:ParameterBindings>",
+                                    "</ssc:Annotation></ssd:Annotations>", 1)
+                data = text.encode()
+            copy.writestr(item, data)
+    bound = read_ssp(moved).parameters["vehicle.mass"]
+    assert bound == read_ssp(source).parameters["vehicle.mass"] != PARAMETERS["mass"].default
+    with pytest.raises(FmuRefused) as refused:
+        run_libcosim(moved, stop=0.001)
+    error = refused.value
+    assert (error.component, error.call) == ("vehicle", "fmi2SetReal")
+    assert str(error).startswith(f"vehicle: mass reads {PARAMETERS['mass'].default!r} in "
+                                 f"libcosim, not the bound {bound!r}: the binding did not "
+                                 f"take"), str(error)

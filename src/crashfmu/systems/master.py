@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import CrashfmuError, FmuRefused, InputError, require_extra
+from ..errors import FmuRefused, InputError, require_extra
 from ..fmu.host import refused_call
 from .plan import (
     DEFAULT_SCHEME,
@@ -271,8 +271,11 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
     bound values aborts the process inside libcosim (a C++ exception through its C API),
     so each component is first initialised with them in an instance of our own
     (``FmuInstance.initialize_checked``): ``FmuRefused``, with the component and the call,
-    as on the other engines. A step libcosim could not take is ``FmuRefused`` with
-    libcosim's message.
+    as on the other engines. A step libcosim could not take is ``FmuRefused`` with the
+    component libcosim names, ``fmi2DoStep`` and libcosim's message (the FMU's own words
+    within it), and the rows taken before it in ``rows``; a bound value that does not read
+    back after the first step (a binding libcosim did not apply) is ``FmuRefused`` with
+    the component and ``fmi2SetReal``, the call that sets it.
     """
     require_extra("libcosim", "the libcosim engine (the fmpy and native engines need no extra)")
     from libcosimpy.CosimExecution import CosimExecution
@@ -319,8 +322,12 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
         if not execution.step():
             from libcosimpy._internal import get_last_error_message
 
-            raise FmuRefused(f"libcosim could not take step {i + 1} (t = {i * h:g} s): "
-                             f"{get_last_error_message()}", call="fmi2DoStep", rows=i)
+            said = str(get_last_error_message()).strip()
+            component, detail = _refusing_component(said, tuple(system.components))
+            where = f"libcosim could not take step {i + 1} (t = {i * h:g} s)"
+            raise FmuRefused(f"{component}: {where}: {detail}" if component else
+                             f"{where}: {said}", component=component, call="fmi2DoStep",
+                             rows=i)
         out["time"][i] = (i + 1) * step_ns * 1e-9
         for slave, reader, vrs, names in wanted:
             if vrs:
@@ -331,9 +338,26 @@ def run_libcosim(ssp: str | Path, *, step: float | None = None, stop: float | No
                 component, _, param = key.partition(".")
                 got = observer.last_real_values(index[component], [refs[component][param]])[0]
                 if got != float(value):
-                    raise CrashfmuError(f"{key} reads {got!r} in libcosim, not the bound "
-                                        f"{value!r}: the binding did not take")
+                    # libcosim sets a bound value before initialisation (fmi2SetReal);
+                    # one it did not apply (a binding where it reads none) gives a run of
+                    # other parameters than the system's, so none is returned.
+                    raise FmuRefused(f"{component}: {param} reads {got!r} in libcosim, not "
+                                     f"the bound {value!r}: the binding did not take "
+                                     f"(libcosim applies the ParameterBindings of each "
+                                     f"component)", component=component, call="fmi2SetReal")
     return out
+
+
+def _refusing_component(said: str, components: tuple[str, ...]) -> tuple[str, str]:
+    """The component that libcosim's error message ``said`` blames (libcosim writes
+    ``Simulation error: <instance>: <what it said>``) and the rest of the message; ("",
+    ``said``) when it names none of ``components`` (the message is libcosim's, so its
+    name is taken only when it is one of the system's own)."""
+    rest = said.removeprefix("Simulation error: ")
+    for name in sorted(components, key=len, reverse=True):  # "belt2" before "belt"
+        if rest.startswith(f"{name}: "):
+            return name, rest[len(name) + 2:]
+    return "", said
 
 
 def _check_initialisation(ssp: str | Path, system: SystemDefinition) -> None:
