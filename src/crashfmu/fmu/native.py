@@ -185,24 +185,12 @@ def _c_number(value: float) -> str:
 
 
 def c_string(text: str) -> str:
-    """``text`` as a C string literal that means exactly its UTF-8 bytes, for the generated
-    sources of both FMI versions (a description may hold any character).
-
-    Printable ASCII stands as itself, but for ``"`` and ``\\`` (escaped) and ``?``
-    (escaped: ``??=`` and the like are trigraphs in C99); every other byte (a newline, a
-    tab, UTF-8 beyond ASCII) is a three-digit octal escape, which never takes a digit after
-    it into the escape as ``\\x`` would.
-    """
-    out = []
-    for byte in text.encode("utf-8"):
-        char = chr(byte)
-        if char in '"\\?':
-            out.append("\\" + char)
-        elif 0x20 <= byte < 0x7F:
-            out.append(char)
-        else:
-            out.append(f"\\{byte:03o}")
-    return '"' + "".join(out) + '"'
+    """``text`` as a C string literal of exactly its UTF-8 bytes, for the generated sources
+    of both FMI versions: printable ASCII as itself (``"``, ``\\`` and ``?``, against
+    trigraphs, escaped), every other byte (a newline, UTF-8 beyond ASCII) a three-digit
+    octal escape, which never takes the next digit into it as ``\\x`` would."""
+    return '"' + "".join("\\" + chr(b) if chr(b) in '"\\?' else chr(b) if 0x20 <= b < 0x7F
+                         else f"\\{b:03o}" for b in text.encode("utf-8")) + '"'
 
 
 def variables_header(spec: ModelSpec, model_name: str) -> str:
