@@ -20,6 +20,8 @@ from crashfmu.project import build_all
 
 #: The real crash test the tests read, kept beside the clone (a user's clone has none).
 NHTSA_10146 = Path(__file__).resolve().parents[2] / "shared" / "data" / "nhtsa" / "10146"
+#: NHTSA tests 7504 and 7751 as CSV files, beside the clone likewise.
+CRASH_SIM = Path(__file__).resolve().parents[2] / "shared" / "data" / "crash-sim"
 WINDOWS_OBJDUMP = "x86_64-w64-mingw32-objdump"
 
 
@@ -28,6 +30,15 @@ def _nhtsa_missing() -> str | None:
         return None
     return (f"NHTSA test 10146 is not at {NHTSA_10146} (the shared data folder beside the "
             f"clone); these tests read the real test from there")
+
+
+def _crash_sim_missing() -> str | None:
+    absent = [name for name in ("nhtsa7504_curve94.csv", "nhtsa7751_curve94.csv")
+              if not (CRASH_SIM / name).is_file()]
+    if not absent:
+        return None
+    return (f"{', '.join(absent)} not in {CRASH_SIM} (the shared data folder beside the "
+            f"clone); these tests read NHTSA tests 7504 and 7751 from there")
 
 
 def _program_missing(programs: tuple[str, ...], how: str) -> Callable[[], str | None]:
@@ -62,6 +73,7 @@ def _pyisomme_missing() -> str | None:
 #: Each marker, and what says why a test that carries it cannot run here (None: it can).
 NEEDS: dict[str, Callable[[], str | None]] = {
     "needs_nhtsa": _nhtsa_missing,
+    "needs_crash_sim": _crash_sim_missing,
     "needs_wine": _wine_missing,
     "needs_mingw": _mingw_missing,
     "needs_cmake": _program_missing(("cmake",), "fmpy's source build needs it "

@@ -1095,11 +1095,13 @@ def test_every_needs_marker_is_registered_and_says_what_is_missing(
     monkeypatch.delenv("CRASHFMU_PYISOMME", raising=False)
     monkeypatch.delenv("CROSS_CC_WIN64", raising=False)
     said = {marker: conftest.missing(marker) for marker in conftest.NEEDS
-            if marker != "needs_nhtsa"}
+            if marker not in ("needs_nhtsa", "needs_crash_sim")}  # data, not programs
     assert {m: why is not None and ("apt-get install" in why or "./dev.sh test" in why)
             for m, why in said.items()} == dict.fromkeys(said, True), said
     monkeypatch.setattr(conftest, "NHTSA_10146", tmp_path / "nothing-here")
     assert str(tmp_path / "nothing-here") in str(conftest.missing("needs_nhtsa"))
+    monkeypatch.setattr(conftest, "CRASH_SIM", tmp_path / "nothing-here")
+    assert str(tmp_path / "nothing-here") in str(conftest.missing("needs_crash_sim"))
 
 
 def test_a_marked_test_skips_with_the_reason_where_its_needs_are_missing(

@@ -7,6 +7,8 @@ import json
 import sys
 from typing import TYPE_CHECKING, Any
 
+from ..errors import InputError
+from ..model.vehicle_laws import LAWS
 from .common import (
     VELOCITY_UNIT_HELP,
     add_parameter_options,
@@ -14,6 +16,7 @@ from .common import (
     fmt,
     parameters_from_args,
 )
+from .invert_law import LAW_HELP
 from .pulse import add_pulse_options, invert_pulse
 
 if TYPE_CHECKING:  # imported where used: crashfmu --version needs no numpy
@@ -39,6 +42,14 @@ def _five_thirty_rows(inversion: Inversion, speed: float) -> list[tuple[str, flo
 def _invert(args: argparse.Namespace) -> int:
     if args.plot is not None:
         args.plot = figure_path(args.plot)
+    if args.law is not None:
+        if args.pulse is None:
+            raise InputError(f"--law {args.law} fits a law to a measured record: give "
+                             f"--pulse FILE too (without --pulse, invert is the paper's "
+                             f"closed form)")
+        from .invert_law import invert_law
+
+        return invert_law(args)
     if args.pulse is not None:
         return invert_pulse(args)
     from ..paper.closed_form import Inversion
@@ -100,6 +111,7 @@ def add_parsers(sub: Any) -> None:
     invert.add_argument("--velocity-unit", choices=("m/s", "km/h"), default="m/s",
                         help=VELOCITY_UNIT_HELP)
     add_pulse_options(invert, required=False)
+    invert.add_argument("--law", choices=LAWS, default=None, help=LAW_HELP)
     invert.set_defaults(run=_invert)
 
 
