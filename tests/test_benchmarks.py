@@ -21,6 +21,7 @@ LAST = {
     "closed_form.py": "x numpy.sin",
     "fast_runs.py": "crashfmu system BeltedOccupantTwoWay.ssp --json:",
     "five_thirty.py": "ratio:",
+    "law_fits.py": "law fits:",
     "fmu_step.py": "pythonfmu build",
     "sweep.py": "crashfmu sweep, 1e8 cases, no --max-cases: refused",
     "system_step.py": "stiffer (200 kN/m), no limiter",

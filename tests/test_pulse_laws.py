@@ -9,6 +9,8 @@ of this code existed (issue 32, "Targets"), so they are not this code's own outp
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -173,3 +175,18 @@ def test_invert_law_plot_is_a_png(tmp_path: Path,
     assert f"figure written to {png}" in out
     assert "R^2 (Eq 10), record vs law: acceleration" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+@pytest.mark.needs_nhtsa
+@pytest.mark.needs_crash_sim
+def test_the_r2_table_in_the_docs_is_what_the_benchmark_prints() -> None:
+    root = Path(__file__).parents[1]
+    done = subprocess.run([sys.executable, str(root / "benchmarks" / "law_fits.py")],
+                          capture_output=True, text=True, timeout=600, check=True)
+    printed = [ln for ln in done.stdout.splitlines() if ln.startswith("| NHTSA")]
+    page = (root / "docs" / "pulse.md").read_text(encoding="utf-8").splitlines()
+    header = page.index("| test | law | R² acceleration | R² velocity | R² displacement |")
+    documented = [ln for ln in page[header + 2:header + 12] if ln.startswith("| NHTSA")]
+    assert len(printed) == 9  # three tests, three laws each
+    assert printed == documented

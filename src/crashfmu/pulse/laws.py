@@ -6,8 +6,9 @@ the record. The laws are in ``crashfmu.model.vehicle_laws``; how each is fitted:
 
 * ``paper``: the least-squares (x_max, e) of ``invert_pulse`` (today's ``invert
   --pulse``), loading ``k = m (v0 / x_max)**2``, unloading ``k / e**2``.
-* ``bilinear``: (k1, k2, x_knee) by least squares on the acceleration over the loading
-  (first contact to the record's t_m), then the unloading as below.
+* ``bilinear``: (k1, k2, x_knee) by least squares on the acceleration from first contact
+  to separation, from four starts (the knee makes the cost many-valleyed), each candidate
+  with the unloading below.
 * ``table``: the record's own loading curve ``F(x) = -m a(t)`` against its crush x(t)
   from first contact to t_m. Up to t_m the record moves toward the barrier (v > 0), so
   its crush grows from sample to sample and F is single-valued in x. The smoothing rule:
