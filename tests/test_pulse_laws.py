@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from crashfmu.cli import main
+from crashfmu.errors import InputError
 from crashfmu.model.vehicle_laws import Impact, bilinear_law, table_law
 from crashfmu.pulse.laws import fit_law, impact_history, loading_table
 
@@ -190,3 +191,16 @@ def test_the_r2_table_in_the_docs_is_what_the_benchmark_prints() -> None:
     documented = [ln for ln in page[header + 2:header + 12] if ln.startswith("| NHTSA")]
     assert len(printed) == 9  # three tests, three laws each
     assert printed == documented
+
+
+def test_fit_law_refuses_a_law_it_does_not_have_and_a_record_with_no_rebound() -> None:
+    t, a = _record(bilinear_law(4.0e5, 1.2e6, 0.25, 3.0e7))
+    with pytest.raises(InputError, match="no vehicle law 'cubic': the laws are paper, "
+                                         "bilinear, table"):
+        fit_law(t, a, MASS, V0, "cubic")
+    # A record that slows the car to rest and no further: no rebound to read off or fit.
+    stopping = np.where(t < 0, 0.0, np.where(t < V0 / 100.0, -100.0, 0.0))
+    with pytest.raises(InputError, match="rebound"):
+        fit_law(t, stopping, MASS, V0, "table")
+    with pytest.raises(InputError, match="bin width"):
+        fit_law(t, a, MASS, V0, "table", bin_width=0.0)

@@ -207,7 +207,8 @@ def _fit_bilinear(t: np.ndarray, a: np.ndarray, mass: float, v0: float, end: flo
     k_paper = mass * (v0 / x_max) ** 2
 
     def law(p: np.ndarray) -> VehicleLaw:
-        k1, k2, knee = k_paper * p[0], k_paper * p[1], x_max * p[2]
+        k1, k2, knee = (float(k_paper * p[0]), float(k_paper * p[1]),
+                        float(x_max * p[2]))
         peak = Impact(bilinear_law(k1, k2, knee, 1.0), mass, v0)
         return bilinear_law(k1, k2, knee,
                             _rebound_stiffness(peak.unloading_force, mass, v_rebound))
