@@ -45,8 +45,8 @@ def _integrate(law: VehicleLaw, mass: float, v0: float, t: np.ndarray) -> np.nda
     def stop(_t: float, y: np.ndarray) -> float:
         return float(y[1])
     stop.terminal, stop.direction = True, -1  # type: ignore[attr-defined]
-    # The curve's kinks: solve_ivp steps over them, so step no longer than a tenth of
-    # the time a piece takes at the lowest speed of interest (loose kinks cost accuracy).
+    # The curve's kinks are not events: steps of at most 20 us (the shortest piece here
+    # takes some 3.5 ms) keep the error a kink costs the integrator small.
     horizon = 1.0
     first = solve_ivp(lambda _t, y: [y[1], -loading_force(y[0]) / mass], (0.0, horizon),
                       [0.0, v0], events=stop, max_step=2e-5, **tight)
@@ -113,8 +113,8 @@ def test_each_law_s_closed_form_against_solve_ivp(law: VehicleLaw) -> None:
     closed = _closed(impact, t)
     reference = _integrate(law, MASS, V0, t)
     # The integration's own error (rtol 1e-12 over some 5000 steps, kinks stepped over,
-    # events located): measured here 1.2e-11 m and 1.9e-10 m/s at most. 1e-9 m (as
-    # CrashPulse is held) and 1e-8 m/s leave it 50-100x; a wrong piece (a slope or a
+    # events located): measured here 1.2e-11 m and 2.7e-10 m/s at most. 1e-9 m (as
+    # CrashPulse is held) and 1e-8 m/s leave it 37-80x; a wrong piece (a slope or a
     # crossing time off) shows as millimetres.
     assert np.max(np.abs(closed[:, 0] - reference[:, 0])) < 1e-9
     assert np.max(np.abs(closed[:, 1] - reference[:, 1])) < 1e-8
