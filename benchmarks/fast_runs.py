@@ -187,7 +187,7 @@ def system_study(out: Path, cases: int, built: Path
     study_file = out / "study.toml"
     study_file.write_text(
         'model = "BeltedOccupantTwoWay.ssp"\nbackend = "native"\n'
-        'metrics = ["occupant_peak_deceleration", "max_excursion", "peak_belt_force"]\n'
+        'metrics = ["occupant_peak_deceleration", "occupant_excursion", "belt_peak_force"]\n'
         "[vary]\n"
         f'"belt.slack" = {{ from = 0.0, to = 0.08, steps = {side} }}\n'
         f'"belt.load_limit" = {{ from = 4000.0, to = 12000.0, steps = {cases // side} }}\n')

@@ -274,7 +274,7 @@ def test_restraint_energy_shares_add_up_to_the_occupant_energy(fmu_dir: Path) ->
     # m v' = -(F_belt + F_airbag): up to rest, the work of the two restraints on the
     # occupant is all its kinetic energy. Integrated here from the monolithic model's
     # histories at 1e-5 s, independently of the metric's code.
-    from crashfmu.systems.metrics import energy_shares
+    from crashfmu.systems.run import metrics_of
 
     system = read_ssp(fmu_dir / "BeltAirbagOccupantTwoWay.ssp")
     run = _monolithic(system, np.arange(0.0, 0.15, 1e-5))
@@ -288,7 +288,7 @@ def test_restraint_energy_shares_add_up_to_the_occupant_energy(fmu_dir: Path) ->
     # 1e-5 s = 0.05 J of 9.4 kJ too many, and the trapezoid's error over the kinks of
     # the caps at 1e-5 s: 1e-4 of the energy bounds both.
     assert belt + bag == pytest.approx(1.0, abs=1e-4)
-    shares = energy_shares(run, occupant.mass, occupant.speed)  # type: ignore[attr-defined]
+    shares = metrics_of(system, run)
     assert shares["belt_energy_share"] == pytest.approx(belt, abs=1e-4)
     assert shares["airbag_energy_share"] == pytest.approx(bag, abs=1e-4)
     assert 0.05 < shares["airbag_energy_share"] < 0.5  # type: ignore[operator]
@@ -308,16 +308,16 @@ def test_system_command_reports_the_airbag_metrics(fmu_dir: Path, tmp_path: Path
                  "--set", "belt.load_limit=40kN", "--set", "airbag.vent_force=15kN",
                  "--out", str(tmp_path)]) == 0
     metrics = {k: v["value"] for k, v in json.loads(capsys.readouterr().out)["metrics"].items()}
-    for name in ("peak_airbag_force", "airbag_contact_time", "belt_energy_share",
+    for name in ("airbag_peak_force", "airbag_contact_time", "belt_energy_share",
                  "airbag_energy_share", "restraint_work_error"):
         assert metrics[name] is not None, name
     system, _, _ = with_overrides(read_ssp(ssp), uncapped)
     want = _monolithic(system, np.arange(0, 1501) * 1e-4)
     # The resolved scheme at 0.1 ms: within 0.5 % (the issue's bound at this step).
-    for name, column in (("peak_airbag_force", "airbag_force"),
-                         ("peak_belt_force", "belt_force"), ("max_excursion", "excursion")):
+    for name, column in (("airbag_peak_force", "airbag_force"),
+                         ("belt_peak_force", "belt_force"), ("occupant_excursion", "excursion")):
         assert metrics[name] == pytest.approx(float(np.max(want[column])), rel=5e-3), name
-    assert metrics["peak_airbag_force"] < 1.5e4 * 0.9  # not at its vents
+    assert metrics["airbag_peak_force"] < 1.5e4 * 0.9  # not at its vents
     # The bag fires at 12.6 ms and the occupant meets it past the 127 mm gap, later.
     assert 0.0126 < metrics["airbag_contact_time"] < 0.1
     # The shares of the restraints' work add up to 1 by construction (round-off); what the
@@ -325,12 +325,13 @@ def test_system_command_reports_the_airbag_metrics(fmu_dir: Path, tmp_path: Path
     assert metrics["belt_energy_share"] + metrics["airbag_energy_share"] == pytest.approx(
         1.0, abs=1e-12)
     assert abs(metrics["restraint_work_error"]) < 1e-2
-    # A belted system has no airbag: its metrics say so (None), not zero.
+    # A belted system has no airbag: it has no airbag metrics (not zero, nor None).
     assert main(["system", str(fmu_dir / "BeltedOccupantTwoWay.ssp"), "--engine", "fmpy",
                  "--json", "--out", str(tmp_path / "belted")]) == 0
     belted = {k: v["value"] for k, v in json.loads(capsys.readouterr().out)["metrics"].items()}
-    assert belted["peak_airbag_force"] is None
-    assert belted["airbag_energy_share"] is None
+    assert "airbag_peak_force" not in belted
+    assert "airbag_energy_share" not in belted
+    assert belted["belt_energy_share"] == 1.0
 
 
 def test_a_new_speed_says_x_max_is_held_and_offers_the_stiffness(

@@ -223,7 +223,7 @@ def test_a_system_study_case_gives_the_same_metrics_as_the_fmpy_master(
     ssp = str(native_dir / "BeltedOccupantTwoWay.ssp")
     cases = _cases("s", [{"belt.slack": 0.02}, {"belt.slack": -1.0},
                          {"vehicle.speed": 12.0, "belt.load_limit": 6000.0}])
-    metrics = ["occupant_peak_deceleration", "max_excursion", "peak_belt_force",
+    metrics = ["occupant_peak_deceleration", "occupant_excursion", "belt_peak_force",
                "ride_down_efficiency"]
     native = evaluate_batch("BeltedOccupantTwoWay.ssp", ssp, cases, metrics, 1e-4, None)
     with system_fmus(ssp) as (_, fmus):

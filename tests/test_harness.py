@@ -147,7 +147,7 @@ def test_demo_end_to_end(tmp_path: Path, fmu_dir: Path) -> None:
     assert all(line.endswith(" s") for line in steps), steps
     # The coupled system: both engines and the monolithic model, side by side.
     excursion = next(line.split() for line in text.splitlines()
-                     if line.split()[:1] == ["max_excursion"])
+                     if line.split()[:1] == ["occupant_excursion"])
     by_cosim, by_master, monolithic = (float(v) for v in excursion[2:5])
     # At 0.1 ms the coupling errs by 0.4 % (jacobi) and 0.13 % (resolved): see
     # test_systems for the convergence; 0.5 % is the bound held there.

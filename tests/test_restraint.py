@@ -23,8 +23,7 @@ from scipy.optimize import brentq
 from crashfmu.model.airbag import AirbagModel, AirbagParameters
 from crashfmu.model.belt import BeltModel, BeltParameters
 from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
-from crashfmu.systems.metrics import system_metrics
-from crashfmu.systems.run import run_system, with_overrides
+from crashfmu.systems.run import metrics_of, run_system, with_overrides
 from crashfmu.systems.ssp import SystemDefinition, read_ssp
 from crashfmu.verify.monolithic import integrate
 
@@ -97,7 +96,7 @@ def test_the_issues_10_kn_run_converges_to_the_held_limit(native_dir: Path) -> N
     # limit held. Now each step's result is within 0.2 % of the monolithic model's.
     ssp = native_dir / f"{SYSTEM}.ssp"
     got = {h: run_system(ssp, engine="native", scheme="resolved", step=h,
-                         overrides={"belt.load_limit": 1.0e4}).metrics["max_excursion"]
+                         overrides={"belt.load_limit": 1.0e4}).metrics["occupant_excursion"]
            for h in (1e-4, 3e-5, 1e-5)}
     system, _, _ = with_overrides(read_ssp(ssp), {"belt.load_limit": 1.0e4})
     want = float(np.max(_monolithic(system, np.arange(0, 1501) * 1e-4)["excursion"]))
@@ -168,7 +167,7 @@ def test_belt_engage_time_is_located_within_the_step(request: pytest.FixtureRequ
     with system_fmus(folder / f"{SYSTEM}.ssp") as (bound, fmus):
         system, _, _ = with_overrides(bound, LIMITED)
         run = run_python_master(system, fmus, step=1e-4, scheme="jacobi")
-    got = system_metrics(run, 77.7, 15.56)["belt_engage_time"]
+    got = metrics_of(system, run)["belt_engage_time"]
     want = float(_monolithic(system, run["time"])["belt_engage_time"][-1])
     assert want > 0.0
     # The occupant flies free until the belt pulls, so its motion is exact and only the
@@ -189,7 +188,7 @@ def test_airbag_contact_time_is_located_within_the_step(request: pytest.FixtureR
     with system_fmus(folder / f"{SYSTEM}.ssp") as (bound, fmus):
         system, _, _ = with_overrides(bound, late_belt)
         run = run_python_master(system, fmus, step=1e-4, scheme="jacobi")
-    found = system_metrics(run, 77.7, 15.56)
+    found = metrics_of(system, run)
     want = _monolithic(system, run["time"])
     contact = float(want["airbag_contact_time"][-1])
     assert contact < float(want["belt_engage_time"][-1])  # the bag first

@@ -295,7 +295,7 @@ def test_a_system_study_with_a_bad_value_fails_that_case_alone(tmp_path: Path,
                                                                cluster: object) -> None:
     body = """
 model = "BeltedOccupantOneWay.ssp"
-metrics = ["occupant_peak_deceleration", "max_excursion"]
+metrics = ["occupant_peak_deceleration", "occupant_excursion"]
 step = 5e-4
 stop = 0.1
 [vary]
@@ -309,7 +309,7 @@ stop = 0.1
     assert [r["belt.slack"] for r in failed] == [-0.01, -0.01]
     assert all("slack = -0.01 m is not allowed" in r["message"] for r in failed)
     # The cases after a failure in the same batch ran on fresh instances, and ran right.
-    ok = {(r["vehicle.speed"], r["belt.slack"]): r["max_excursion"]
+    ok = {(r["vehicle.speed"], r["belt.slack"]): r["occupant_excursion"]
           for r in rows if r["status"] == "ok"}
     assert len(ok) == 4
     assert ok[12.0, 0.03] > ok[12.0, 0.02]

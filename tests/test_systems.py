@@ -297,7 +297,7 @@ def test_ride_down_and_restraint_energy_add_up_to_the_occupant_energy(fmu_dir: P
     # belt takes out through the vehicle's motion plus the work it absorbs by stretching
     # is all the occupant's kinetic energy. Integrated here, from the monolithic model's
     # histories at 1e-5 s, independently of the metric's code.
-    from crashfmu.systems.metrics import ride_down_efficiency
+    from crashfmu.systems.run import metrics_of
 
     system = read_ssp(fmu_dir / "BeltedOccupantTwoWay.ssp")
     occupant = _parameters(system)[1]
@@ -311,7 +311,7 @@ def test_ride_down_and_restraint_energy_add_up_to_the_occupant_energy(fmu_dir: P
     # Sampled to the first sample at or past rest: up to one 1e-5 s interval too many,
     # at most F v dt ~ 18 kN x 1 m/s x 1e-5 s = 0.2 J of ~9.4 kJ: 1e-4 of it.
     assert (stretching + riding_down) / energy == pytest.approx(1.0, abs=1e-4)
-    efficiency = ride_down_efficiency(run, occupant.mass, occupant.speed)
+    efficiency = metrics_of(system, run)["ride_down_efficiency"]
     assert efficiency == pytest.approx(riding_down / energy, abs=1e-4)
     assert efficiency is not None
     assert 0.05 < efficiency < 0.6  # belts carry a fifth or so through the vehicle
@@ -337,17 +337,15 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
     assert results["libcosim"]["parameters"]["belt.slack"] == pytest.approx(0.04)
     metrics = {e: {k: v["value"] for k, v in r["metrics"].items()}
                for e, r in results.items()}
+    # Found by role: the one body of the lumped occupant, the belt, the vehicle.
     assert set(metrics["fmpy"]) == {"occupant_peak_deceleration", "occupant_clip_3ms",
-                                    "max_excursion", "peak_belt_force", "belt_engage_time",
-                                    "peak_airbag_force", "airbag_contact_time",
-                                    "belt_energy_share", "airbag_energy_share",
+                                    "occupant_excursion", "belt_peak_force",
+                                    "belt_engage_time", "belt_energy_share",
                                     "restraint_work_error", "vehicle_max_crush",
                                     "ride_down_efficiency"}
-    # No airbag in this system: its metrics are None, not 0, and the notes say why.
-    absent = {"peak_airbag_force", "airbag_contact_time", "airbag_energy_share"}
-    assert all(metrics[e][name] is None for e in metrics for name in absent)
-    assert all(any(n.endswith("the run does not record airbag_force") for n in r["notes"])
-               for r in results.values())
+    # No airbag in this system: no airbag metrics (they were listed as None before).
+    assert not any(name.startswith("airbag") for name in metrics["fmpy"])
+    assert all(value is not None for e in metrics for value in metrics[e].values())
     # The belt alone does all the restraints' work: its share is 1 with no airbag column
     # (not None). The work itself is checked against the one-ODE model of the same system
     # (belt.slack 40 mm as run), int F v_occupant dt to the occupant's rest over its
@@ -367,15 +365,13 @@ def test_system_command_runs_with_both_engines(fmu_dir: Path, tmp_path: Path,
     # The same Jacobi scheme in both engines: the same numbers to round-off (libcosim's
     # record starts a step later, which no metric here depends on).
     for name, value in metrics["fmpy"].items():
-        if name not in absent:
-            assert metrics["libcosim"][name] == pytest.approx(value, rel=1e-9, abs=1e-12), \
-                name
+        assert metrics["libcosim"][name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
     # And the run is the monolithic model's, within the coupling error at 1e-4 s.
     system = read_ssp(ssp).with_parameters({"belt.slack": 0.04})
     t = np.arange(0, 1201) * 1e-4
     want = _peaks(integrate(system, t))
     got = metrics["fmpy"]
-    assert got["max_excursion"] == pytest.approx(want["max excursion"], rel=5e-3)
+    assert got["occupant_excursion"] == pytest.approx(want["max excursion"], rel=5e-3)
     assert got["vehicle_max_crush"] == pytest.approx(want["vehicle max crush"], rel=5e-3)
 
 

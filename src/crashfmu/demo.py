@@ -153,8 +153,7 @@ def _coupled_case(ssp: Path, folder: Path, out: TextIO, end: Callable[[float], N
                   started: float) -> list[str]:
     """The two-way belted occupant by both engines and the monolithic model: metrics side
     by side, and the figure of the libcosim run."""
-    from .systems.metrics import SYSTEM_METRICS
-    from .systems.run import metrics_of, run_system, write_system_run
+    from .systems.run import metric_table, metrics_of, run_system, write_system_run
     from .verify.monolithic import integrate
 
     by_cosim = run_system(ssp, engine="libcosim")
@@ -170,12 +169,12 @@ def _coupled_case(ssp: Path, folder: Path, out: TextIO, end: Callable[[float], N
     head = ["system metric", "unit", "libcosim (jacobi)", "fmpy master (resolved)",
             "monolithic solve_ivp"]
     table = []
-    for name, (unit, _) in SYSTEM_METRICS.items():
+    for name, (unit, _) in metric_table(system).items():
         shown, factor = units.get(unit, (unit, 1.0))
         row = [name, shown]
         values = [m[name] for m in (by_cosim.metrics, by_master.metrics, reference)]
         if all(value is None for value in values):
-            continue  # a metric of restraints this system does not have (the airbag's)
+            continue  # a metric that no run of this system could compute
         for value in values:
             row.append("-" if value is None else _fmt(float(value) * factor))
         table.append(row)

@@ -20,7 +20,7 @@ from .errors import InputError
 from .model.dynamics import FREE, LOADING, PHASE_NAMES, UNLOADING
 from .paper.closed_form import G_STANDARD
 
-__all__ = ["VELOCITY_UNITS", "crash_figure", "role_figure", "system_figure"]
+__all__ = ["VELOCITY_UNITS", "crash_figure", "role_figure", "role_lines"]
 
 VELOCITY_UNITS = {"m/s": 1.0, "km/h": 3.6}
 _PHASE_COLOURS = {LOADING: "#f4c7a1", UNLOADING: "#b9d7ea", FREE: "#e6e6e6"}
@@ -223,70 +223,48 @@ def _has(records: Any, name: str) -> bool:
     return bool(names and name in names)
 
 
-def system_figure(run: Any, path: str | Path, *, title: str) -> Path:
-    """A coupled run: vehicle and occupant deceleration [g], excursion [mm], belt force
-    [kN] (and airbag force, when the run records one) and payout [mm], over time [ms]."""
-    t_ms = _column(run, "time") * 1000.0
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8.5, 8.0), layout="constrained")
-    decel, excursion, belt = axes
-    decel.plot(t_ms, -_column(run, "a_vehicle") / G_STANDARD, color="C0", lw=1.4,
-               label="vehicle")
-    decel.plot(t_ms, -_column(run, "a_occupant") / G_STANDARD, color="C3", lw=1.4,
-               label="occupant")
-    decel.set_ylabel("deceleration [g]")
-    decel.legend(fontsize=8, loc="upper right", frameon=False)
-    excursion.plot(t_ms, _column(run, "excursion") * 1000.0, color="C2", lw=1.4)
-    excursion.set_ylabel("occupant excursion\nrelative to vehicle [mm]")
-    belt.plot(t_ms, _column(run, "belt_force") * 1e-3, color="C1", lw=1.4,
-              label="belt force [kN]")
-    belt.set_ylabel("belt force [kN]")
-    if "airbag_force" in (run.dtype.names or ()):  # a system with an airbag: both forces
-        belt.plot(t_ms, _column(run, "airbag_force") * 1e-3, color="C5", lw=1.4,
-                  label="airbag force [kN]")
-        belt.set_ylabel("restraint force [kN]")
-    payout = belt.twinx()
-    payout.plot(t_ms, _column(run, "payout") * 1000.0, color="C4", lw=1.2, ls="--",
-                label="payout [mm]")
-    payout.set_ylabel("load limiter payout [mm]")
-    lines = belt.get_lines() + payout.get_lines()
-    belt.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="upper left",
-                frameon=False)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    belt.set_xlabel("time since first contact [ms]")
-    fig.suptitle(title, fontsize=11)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def role_lines(layout: Any) -> list[tuple[str, str, str]]:
+    """What ``role_figure`` draws for a layout (``crashfmu.systems.roles.Layout``), panel
+    by panel: (panel, label, record column). Panels: ``deceleration`` (the vehicle and
+    each body), ``restraint force`` (each restraint, on the body it holds) and
+    ``excursion`` (each body's displacement, drawn relative to the vehicle's)."""
+    return [("deceleration", "vehicle", layout.a_vehicle),
+            *(("deceleration", body.name, body.a) for body in layout.bodies),
+            *(("restraint force", f"{r.component} (on the {r.body})", r.force)
+              for r in layout.restraints),
+            *(("excursion", body.name, body.x) for body in layout.bodies)]
 
 
 def role_figure(run: Any, layout: Any, path: str | Path, *, title: str) -> Path:
     """A coupled run laid out by role (``crashfmu.systems.roles.Layout``): the vehicle's
     and each body's deceleration [g], each restraint's force [kN], and each body's
-    excursion relative to the vehicle [mm], over time [ms]."""
+    excursion relative to the vehicle [mm], over time [ms]: the lines of
+    ``role_lines(layout)``. Every system's figure: a restraint added to a system gets its
+    line from its role and connections alone."""
     t_ms = _column(run, "time") * 1000.0
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8.5, 8.5), layout="constrained")
-    decel, forces, excursion = axes
-    decel.plot(t_ms, -_column(run, layout.a_vehicle) / G_STANDARD, color="0.4", lw=1.2,
-               label="vehicle")
-    for i, body in enumerate(layout.bodies):
-        decel.plot(t_ms, -_column(run, body.a) / G_STANDARD, color=f"C{3 + i}", lw=1.4,
-                   label=body.name)
-        excursion.plot(t_ms, (_column(run, body.x) - _column(run, layout.x_vehicle)) * 1000.0,
-                       color=f"C{3 + i}", lw=1.4, label=body.name)
-    for i, restraint in enumerate(layout.restraints):
-        forces.plot(t_ms, _column(run, restraint.force) * 1e-3, color=f"C{i}", lw=1.4,
-                    ls=_STYLES[i % len(_STYLES)],
-                    label=f"{restraint.component} (on the {restraint.body})")
-    decel.set_ylabel("deceleration [g]")
-    forces.set_ylabel("restraint force [kN]")
-    excursion.set_ylabel("excursion relative\nto the vehicle [mm]")
+    panels = dict(zip(("deceleration", "restraint force", "excursion"), axes, strict=True))
+    drawn = dict.fromkeys(panels, 0)
+    for panel, label, column in role_lines(layout):
+        i = drawn[panel]  # the panel's i-th line: its colour and style
+        drawn[panel] += 1
+        ax = panels[panel]
+        if panel == "deceleration":  # the vehicle grey, each body in its excursion's colour
+            ax.plot(t_ms, -_column(run, column) / G_STANDARD, lw=1.2 if i == 0 else 1.4,
+                    color="0.4" if i == 0 else f"C{2 + i}", label=label)
+        elif panel == "restraint force":
+            ax.plot(t_ms, _column(run, column) * 1e-3, _STYLES[i % len(_STYLES)],
+                    color=f"C{i}", lw=1.4, label=label)
+        else:
+            ax.plot(t_ms, (_column(run, column) - _column(run, layout.x_vehicle)) * 1000.0,
+                    color=f"C{3 + i}", lw=1.4, label=label)
+    panels["deceleration"].set_ylabel("deceleration [g]")
+    panels["restraint force"].set_ylabel("restraint force [kN]")
+    panels["excursion"].set_ylabel("excursion relative\nto the vehicle [mm]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right", frameon=False)
-    excursion.set_xlabel("time since first contact [ms]")
+    panels["excursion"].set_xlabel("time since first contact [ms]")
     fig.suptitle(title, fontsize=11)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -156,7 +156,7 @@ def _system(args: argparse.Namespace) -> int:
     from ..systems.run import metric_table
 
     table = metric_table(run.system)
-    width = max(len(n) for n in table)
+    width = max((len(n) for n in table), default=0)
     for name, (si_unit, meaning) in table.items():  # ms and mm; JSON in SI
         value = run.metrics[name]
         unit = si_unit if value is None else for_people(value, si_unit)[1]

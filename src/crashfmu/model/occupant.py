@@ -52,13 +52,18 @@ OCCUPANT_INPUTS: dict[str, Signal] = {
     )
 }
 
-#: The outputs of the occupant (FMU names).
+#: The outputs of the occupant (FMU names). Its motion is that of its one body, named
+#: ``occupant``: a system's metrics and figure find it by that tag and name their metrics
+#: after it (``occupant_excursion``, ``occupant_peak_deceleration``).
 OCCUPANT_OUTPUTS: dict[str, Signal] = {
     s.name: s
     for s in (
-        Signal("x", "m", "occupant displacement in the ground frame, toward the barrier"),
-        Signal("v", "m/s", "occupant velocity, positive toward the barrier"),
-        Signal("a", "m/s2", "occupant acceleration, positive toward the barrier"),
+        Signal("x", "m", "occupant displacement in the ground frame, toward the barrier",
+               body="occupant"),
+        Signal("v", "m/s", "occupant velocity, positive toward the barrier",
+               body="occupant"),
+        Signal("a", "m/s2", "occupant acceleration, positive toward the barrier",
+               body="occupant"),
         Signal("F_restraint", "N", "sum of the restraint forces on the occupant, "
                                    "F_belt + F_airbag: what the restraints put on the "
                                    "vehicle"),

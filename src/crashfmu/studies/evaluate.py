@@ -56,14 +56,13 @@ def metric_units(model: str) -> dict[str, str]:
     """Every metric a study of this model can ask for, with its unit."""
     if model.endswith(".ssp"):
         from ..registry import system_sources
-        from ..systems.metrics import SYSTEM_METRICS
         from ..systems.run import metric_table
         from ..systems.ssp import load_system_source
 
-        # A shipped system by name ("X.ssp"), read from its source; SYSTEM_METRICS for one
-        # that is not shipped (its metrics are then checked as the run has them).
+        # A shipped system by name ("X.ssp"), read from its source; none for one that is
+        # not shipped (a study names a shipped system only: study_models).
         source = next((p for p in system_sources() if f"{p.stem}.ssp" == model), None)
-        table = SYSTEM_METRICS if source is None else metric_table(load_system_source(source))
+        table = {} if source is None else metric_table(load_system_source(source))
         return {name: unit for name, (unit, _) in table.items()}
     return {**pulse_metric_units(), **DIRECT_METRICS}
 

@@ -20,7 +20,9 @@ __all__ = ["build_name", "column_header", "label", "readable",
            "study_figures", "summary_lines", "write_csv"]
 
 #: Names people read, for the metrics of studies (the rest: the name with its underscores
-#: as spaces). A parameter's name is its spec's ``label``: each model gives its own.
+#: as spaces, which is how a system's metrics by role read: ``belt_peak_force`` is "Belt
+#: peak force", ``occupant_excursion`` "Occupant excursion"). A parameter's name is its
+#: spec's ``label``: each model gives its own.
 NAMES = {
     "peak_deceleration": "Peak deceleration", "delta_v": "Delta-V",
     "t_m": "Time of zero velocity", "dynamic_crush": "Dynamic crush",
@@ -35,10 +37,8 @@ NAMES = {
     "t_max": "Time of maximum crush", "t_end": "Separation time (closed form)",
     "C": "Residual crush C", "v_rebound": "Rebound velocity (closed form)",
     "occupant_peak_deceleration": "Occupant peak deceleration",
-    "occupant_clip_3ms": "Occupant 3 ms clip", "max_excursion": "Occupant excursion",
-    "peak_belt_force": "Peak belt force", "belt_engage_time": "Belt engage time",
+    "occupant_clip_3ms": "Occupant 3 ms clip",
     "vehicle_max_crush": "Vehicle crush", "ride_down_efficiency": "Ride-down efficiency",
-    "peak_airbag_force": "Peak airbag force", "airbag_contact_time": "Airbag contact time",
     "belt_energy_share": "Belt share of the restraints' work",
     "airbag_energy_share": "Airbag share of the restraints' work",
     "restraint_work_error": "Restraints' work over the occupant's energy, less 1",

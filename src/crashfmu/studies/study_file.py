@@ -49,6 +49,7 @@ from ..errors import BuildError
 from ..fmu.choices import BACKENDS  # which build of the FMUs a study runs: the one list
 from ..model.spec import Parameter, close_match
 from ..systems.master import MAX_STEPS_PER_RUN
+from ..systems.metrics import metric_named
 from . import MAX_CASES
 from .errors import StudyError
 from .evaluate import CLOSED_FORM, metric_units
@@ -272,6 +273,9 @@ def read_study_file(path: str | Path, max_cases: int = MAX_CASES) -> StudyFields
         raise read.fail("metrics", f"{_toml(metrics) if metrics is not None else 'missing'}:"
                                    f" give a list of metric names, e.g. "
                                    f"[\"peak_deceleration\", \"olc\"]")
+    # An old metric name of the lumped occupant's systems (max_excursion) is read as its
+    # new one, with a DeprecationWarning, until 0.3: the results carry the new name.
+    metrics = [metric_named(m, units) for m in metrics]
     for m in metrics:
         if m not in units:
             raise read.fail("metrics", f"{m}: no such metric of {model}"

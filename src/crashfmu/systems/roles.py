@@ -2,11 +2,11 @@
 roles (``ModelSpec.role``), the bodies' tags on the occupant's outputs (``Signal.body``)
 and the system's connections: no table of record columns or model names.
 
-A system whose occupant tags its outputs with bodies (``TorsoPelvisOccupant``: ``chest``
-and ``pelvis``) is laid out here; its metrics (``crashfmu.systems.metrics.role_metrics``)
-and figure (``crashfmu.figures.role_figure``) follow from the layout. The systems of the
-lumped ``Occupant``, whose outputs carry no body, keep the metrics of their recorded
-columns (``crashfmu.systems.metrics.system_metrics``), unchanged.
+Every shipped system is laid out here: the lumped ``Occupant`` tags its outputs with its
+one body, ``occupant``; ``TorsoPelvisOccupant`` with ``chest`` and ``pelvis``. A system's
+metrics (``crashfmu.systems.metrics.role_metrics``) and figure
+(``crashfmu.figures.role_figure``) follow from its layout, so a restraint model added to a
+system gets its metrics and its line in the figure from its spec and connections alone.
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ class Restraint:
 @dataclass(frozen=True)
 class Layout:
     """A system's vehicle (its displacement, acceleration and, if any, crush columns),
-    the occupant's bodies and the restraints, in the system's order."""
+    the occupant's bodies and the restraints, in the system's order, and the vehicle's
+    velocity column (for the ride-down of a one-body occupant; "" if not recorded)."""
 
     vehicle: str
     x_vehicle: str
@@ -55,6 +56,7 @@ class Layout:
     occupant: str
     bodies: tuple[Body, ...]
     restraints: tuple[Restraint, ...]
+    v_vehicle: str = ""
 
     def unrecorded(self, recorded: tuple[str, ...]) -> list[str]:
         """What the figure draws that a run recording ``recorded`` lacks: the vehicle's x
@@ -95,6 +97,7 @@ def layout_of(system: SystemDefinition) -> Layout | None:
                       and roles.get(to) is not None and roles[to].role == "restraint"
                       and roles[vehicle].outputs[v].unit == "m"), None)
     a_vehicle = vehicle_out.get("m/s2")
+    v_vehicle = vehicle_out.get("m/s")
     if x_vehicle is None or a_vehicle is None:
         return None
     bodies = []
@@ -121,4 +124,5 @@ def layout_of(system: SystemDefinition) -> Layout | None:
                                     firsts))
     crush = column.get((vehicle, "crush")) if "crush" in roles[vehicle].outputs else None
     return Layout(vehicle, column.get((vehicle, x_vehicle), ""), column.get(
-        (vehicle, a_vehicle), ""), crush, occupant, tuple(bodies), tuple(restraints))
+        (vehicle, a_vehicle), ""), crush, occupant, tuple(bodies), tuple(restraints),
+        column.get((vehicle, v_vehicle), "") if v_vehicle else "")

@@ -23,7 +23,7 @@ from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
 from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
-from .metrics import SYSTEM_METRICS, role_metric_table, role_metrics, system_metrics
+from .metrics import Metrics, role_metric_table, role_metrics
 from .plan import DEFAULT_SCHEME, check_scheme
 from .roles import layout_of
 from .ssp import SystemDefinition, read_ssp
@@ -48,7 +48,7 @@ class SystemRun:
     scheme: str
     step: float
     record: np.ndarray
-    metrics: dict[str, float | None]
+    metrics: Metrics
     notes: list[str]
 
 
@@ -260,29 +260,34 @@ def occupant_of(system: SystemDefinition) -> str:
 
 
 def metrics_of(system: SystemDefinition, record: np.ndarray,
-               notes: list[str] | None = None) -> dict[str, float | None]:
-    """The system metrics of a run, with its occupant's bound mass and initial speed (its
-    model's defaults where nothing is bound); the energy shares are None in a system that
-    has no occupant. The occupant is the component ``[metrics] occupant`` names, else the
-    one component whose model's role is ``occupant``. ``notes``, when given, gains why each
-    metric that is None is, one note per reason."""
+               notes: list[str] | None = None) -> Metrics:
+    """The system metrics of a run, found by role (``crashfmu.systems.roles.layout_of``,
+    ``crashfmu.systems.metrics.role_metrics``); for a one-body occupant also its energy
+    split, with its bound mass and initial speed (its model's defaults where nothing is
+    bound). The occupant is the component ``[metrics] occupant`` names, else the one
+    component whose model's role is ``occupant``. ``notes``, when given, gains why each
+    metric that is None is, one note per reason, and why a system has none at all."""
     layout = layout_of(system)
     why: dict[str, str] = {}
-    if layout is not None:  # bodies and restraints found by role: no columns named
-        found = role_metrics(layout, record, why)
-        _add_notes(notes, why)
-        return found
-    mass = speed = None
-    occupant = system.occupant or occupant_of(system)
-    if occupant:
-        table = parameter_tables(system).get(occupant, {})
-        bound = system.bound(occupant)
-        if "mass" in table and "speed" in table:
-            mass = bound.get("mass", table["mass"].default)
-            speed = bound.get("speed", table["speed"].default)
-    found = system_metrics(record, mass, speed, why)
+    if layout is None:
+        if notes is not None:
+            notes.append(NO_LAYOUT)
+        return Metrics()
+    energy = None
+    table = parameter_tables(system).get(layout.occupant, {})
+    if len(layout.bodies) == 1 and "mass" in table and "speed" in table:
+        bound = system.bound(layout.occupant)
+        energy = (bound.get("mass", table["mass"].default),
+                  bound.get("speed", table["speed"].default))
+    found = role_metrics(layout, record, why, energy)
     _add_notes(notes, why)
     return found
+
+
+#: Why a system has no metrics and no figure.
+NO_LAYOUT = ("no metrics and no figure: the system has no one vehicle (role vehicle) and "
+             "one occupant (role occupant, outputs tagged with their body) with a "
+             "restraint (role restraint) between them")
 
 
 def _add_notes(notes: list[str] | None, why: dict[str, str]) -> None:
@@ -296,14 +301,10 @@ def _add_notes(notes: list[str] | None, why: dict[str, str]) -> None:
 
 def metric_table(system: SystemDefinition) -> dict[str, tuple[str, str]]:
     """Name -> (unit, meaning) of every metric a run of ``system`` reports, in order:
-    those of its layout by role (``crashfmu.systems.roles``) where it has one, else
-    ``SYSTEM_METRICS``."""
+    those of its layout by role (``crashfmu.systems.roles``); none where it has no
+    layout."""
     layout = layout_of(system)
-    return SYSTEM_METRICS if layout is None else role_metric_table(layout)
-
-
-#: The columns the system figure draws (the belted-occupant systems' [record]).
-FIGURE_COLUMNS = {"a_vehicle", "a_occupant", "excursion", "belt_force", "payout"}
+    return {} if layout is None else role_metric_table(layout)
 
 
 def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = None, *,
@@ -321,31 +322,18 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         for row in run.record:
             writer.writerow([f"{value:.12g}" for value in row])
     layout = layout_of(run.system)
-    recorded = tuple(run.record.dtype.names or ())
-    missing = [] if layout is not None else sorted(FIGURE_COLUMNS - set(recorded))
-    if figure and missing:  # a system of other columns (a user's, or one built long ago)
-        run.notes.append(f"no figure: it draws a belted occupant's columns "
-                         f"{', '.join(sorted(FIGURE_COLUMNS))}, and this run does not "
-                         f"record {', '.join(missing)}")
-    lacking = [] if layout is None else layout.unrecorded(recorded)
+    lacking = [] if layout is None else layout.unrecorded(tuple(run.record.dtype.names or ()))
     if figure and lacking:  # a [record] that leaves out what the figure draws
         run.notes.append(f"no figure: this run does not record {', '.join(lacking)} "
                          f"(the system's [record])")
-        layout = None
-        missing = lacking
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
     title = (f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
              f"step {run.step * 1e3:g} ms")
-    if figure and layout is not None:
+    if figure and layout is not None and not lacking:
         from ..figures import role_figure
 
         paths["png"] = out / f"{stem}.png"
         role_figure(run.record, layout, paths["png"], title=title)
-    elif figure and not missing:
-        from ..figures import system_figure
-
-        paths["png"] = out / f"{stem}.png"
-        system_figure(run.record, paths["png"], title=title)
     return paths
 
 
