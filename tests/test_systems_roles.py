@@ -257,3 +257,199 @@ def test_the_shipped_study_names_the_systems_metrics_by_role() -> None:
     fields = read_study_file(study)
     assert "chest_clip_3ms" in repr(fields)
     assert "shoulder_belt.load_limit" in repr(fields)
+
+
+# ------------------------------------------------ the lumped occupant's systems, by role
+#: The systems of the lumped Occupant (one mass, its one body named "occupant").
+LUMPED = ("BeltedOccupantOneWay", "BeltedOccupantTwoWay", "BeltAirbagOccupantOneWay",
+          "BeltAirbagOccupantTwoWay")
+
+
+def test_every_shipped_system_is_laid_out_by_role() -> None:
+    # The lumped occupant's systems too (they had no layout: their metrics and figure
+    # read a table of record columns, RESTRAINTS, which a new restraint was not in).
+    from crashfmu.registry import system_sources
+    from crashfmu.systems.roles import layout_of
+    from crashfmu.systems.ssp import load_system_source
+
+    systems = {p.stem: load_system_source(p) for p in system_sources()}
+    assert set(LUMPED) <= set(systems)
+    layouts = {name: layout_of(system) for name, system in systems.items()}
+    assert all(layout is not None for layout in layouts.values()), layouts
+    lumped = layouts["BeltAirbagOccupantTwoWay"]
+    assert lumped is not None
+    assert [b.name for b in lumped.bodies] == ["occupant"]
+    assert [(r.component, r.force, r.body) for r in lumped.restraints] == [
+        ("belt", "belt_force", "occupant"), ("airbag", "airbag_force", "occupant")]
+
+
+@pytest.fixture(scope="module")
+def lumped_run(native_dir: Path) -> object:
+    return run_system(native_dir / "BeltAirbagOccupantTwoWay.ssp", engine="native",
+                      scheme="resolved")
+
+
+def test_the_lumped_occupants_metrics_by_role_equal_numpy_on_the_record(
+        lumped_run: object) -> None:
+    from crashfmu.systems.run import SystemRun, metric_table
+
+    assert isinstance(lumped_run, SystemRun)
+    record, metrics = lumped_run.record, lumped_run.metrics
+    # The names by role (issue 28 section 6): body "occupant", components belt, airbag.
+    assert list(metrics) == [
+        "occupant_peak_deceleration", "occupant_clip_3ms", "occupant_excursion",
+        "belt_peak_force", "belt_engage_time", "airbag_peak_force", "airbag_contact_time",
+        "belt_energy_share", "airbag_energy_share", "restraint_work_error",
+        "vehicle_max_crush", "ride_down_efficiency"]
+    # The lumped occupant's load is a whole body's, and its descriptions say so.
+    table = metric_table(lumped_run.system)
+    for name in ("occupant_peak_deceleration", "occupant_clip_3ms"):
+        assert "a whole-body value" in table[name][1]
+        assert "not a dummy's chest" in table[name][1]
+    # Numpy on the record, not the metrics' code: the same arrays' largest values, to
+    # the bit. The excursion also equals the belt's own excursion output, which the old
+    # max_excursion read: the belt takes the same difference of the same two inputs.
+    excursion = record["x_occupant"] - record["x_vehicle"]
+    assert metrics["occupant_excursion"] == np.max(excursion)
+    assert metrics["occupant_excursion"] == np.max(record["excursion"])
+    assert metrics["belt_peak_force"] == np.max(record["belt_force"])
+    assert metrics["airbag_peak_force"] == np.max(record["airbag_force"])
+    assert metrics["vehicle_max_crush"] == np.max(record["crush"])
+    assert metrics["occupant_peak_deceleration"] == pytest.approx(
+        -np.min(record["a_occupant"]) / 9.80665, rel=1e-15)  # one division's rounding
+    assert metrics["belt_engage_time"] == record["belt_engage_time"][-1]
+    assert metrics["airbag_contact_time"] == record["airbag_contact_time"][-1]
+    # The energy split, integrated here by np.trapezoid to the sample before rest plus the
+    # piece to the rest time found by np.interp (linear in v), the power there linear too.
+    # The metric scales the last interval's trapezoid instead: they differ by at most
+    # |p1 - p0| h / 8 over that one interval, F dv h / 8 ~ 23 kN x 0.05 m/s x 1e-4 s / 8
+    # ~ 1.5e-2 J of 9.4 kJ, under 2e-6 of the energy: 1e-5 is a few times that.
+    t, v_o, v_v = record["time"], record["v_occupant"], record["v_vehicle"]
+    end = int(np.flatnonzero(v_o <= 0.0)[0])
+    t_rest = float(np.interp(0.0, [v_o[end], v_o[end - 1]], [t[end], t[end - 1]]))
+
+    def work(power: np.ndarray) -> float:
+        last = float(np.interp(t_rest, t[end - 1:end + 1], power[end - 1:end + 1]))
+        return float(np.trapezoid(power[:end], t[:end])
+                     + 0.5 * (power[end - 1] + last) * (t_rest - t[end - 1]))
+
+    energy = 0.5 * 77.7 * 15.56 ** 2  # the occupant's bound mass and speed
+    belt = work(record["belt_force"] * v_o)
+    bag = work(record["airbag_force"] * v_o)
+    force = record["belt_force"] + record["airbag_force"]
+    assert metrics["belt_energy_share"] == pytest.approx(belt / (belt + bag), abs=1e-5)
+    assert metrics["airbag_energy_share"] == pytest.approx(bag / (belt + bag), abs=1e-5)
+    assert metrics["restraint_work_error"] == pytest.approx((belt + bag) / energy - 1.0,
+                                                            abs=1e-5)
+    assert metrics["ride_down_efficiency"] == pytest.approx(work(force * v_v) / energy,
+                                                            abs=1e-5)
+
+
+def test_an_old_metric_name_still_works_and_says_its_new_name(
+        lumped_run: object, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from crashfmu.cli import main
+    from crashfmu.studies.study_file import read_study_file
+    from crashfmu.systems.run import SystemRun
+
+    assert isinstance(lumped_run, SystemRun)
+    metrics = lumped_run.metrics
+    renamed = {"max_excursion": "occupant_excursion", "peak_belt_force": "belt_peak_force",
+               "peak_airbag_force": "airbag_peak_force"}
+    for old, new in renamed.items():
+        # A library lookup: the new metric's value, with a warning naming the new name.
+        with pytest.warns(DeprecationWarning, match=f"'{old}' is now '{new}'"):
+            assert metrics[old] == metrics[new]
+        with pytest.warns(DeprecationWarning, match=f"'{old}' is now '{new}'"):
+            assert metrics.get(old) == metrics[new]
+        assert old not in metrics  # listed (and written to JSON) by the new name only
+    with pytest.raises(KeyError):
+        metrics["no_such_metric"]  # an unknown name is still unknown
+    # A study file naming the old names: read as the new ones, with the warning.
+    study = tmp_path / "old_names.toml"
+    study.write_text('model = "BeltAirbagOccupantTwoWay.ssp"\n'
+                     'metrics = ["max_excursion", "peak_belt_force", "peak_airbag_force", '
+                     '"occupant_clip_3ms"]\n[vary]\n"belt.slack" = [0.1, 0.12]\n')
+    with pytest.warns(DeprecationWarning, match="accepted until crashfmu 0.3") as caught:
+        fields = read_study_file(study)
+    assert [str(w.message).split(";")[0] for w in caught] == [
+        f"metric {old!r} is now {new!r}" for old, new in renamed.items()]
+    assert fields["metrics"] == ("occupant_excursion", "belt_peak_force",
+                                 "airbag_peak_force", "occupant_clip_3ms")
+    # crashfmu sweep says so on stderr (here a study refused later, for its step, so that
+    # nothing runs): the note, then the refusal.
+    bad = tmp_path / "old_names_bad_step.toml"
+    bad.write_text(study.read_text().replace("[vary]", "step = -1.0\n[vary]"))
+    # (The DeprecationWarning is for library callers; the command prints the note.)
+    with pytest.warns(DeprecationWarning, match="accepted until crashfmu 0.3"):
+        assert main(["sweep", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert ("crashfmu sweep: note: metric 'max_excursion' is now 'occupant_excursion'; "
+            "'max_excursion' is accepted until crashfmu 0.3") in err
+    # An old name where its new one is no metric of the system is refused as unknown.
+    torso = tmp_path / "torso.toml"
+    torso.write_text('model = "TorsoPelvisRestraintTwoWay.ssp"\nmetrics = ["max_excursion"]'
+                     '\n[vary]\n"shoulder_belt.load_limit" = [4e3, 5e3]\n')
+    with pytest.raises(ValueError, match="max_excursion: no such metric"):
+        read_study_file(torso)
+
+
+def test_a_new_restraint_in_a_lumped_system_gets_its_metric_and_figure_line(
+        tmp_path: Path) -> None:
+    # A restraint model made here, in a folder of its own (the airbag's law and spec
+    # under another name, as a user's new model would come): registered, put into the
+    # belted system on the occupant's second force input, and nothing else changed.
+    # Integrated as one ODE (crashfmu.verify.monolithic: the laws, no FMU needed).
+    import dataclasses
+    import shutil
+
+    from crashfmu import registry
+    from crashfmu.model.airbag import SPEC as AIRBAG
+    from crashfmu.registry import ModelEntry, register
+    from crashfmu.systems.roles import layout_of
+    from crashfmu.systems.run import SystemRun, metric_table, metrics_of, write_system_run
+    from crashfmu.systems.ssp import load_system_source
+    from crashfmu.verify.monolithic import integrate
+
+    folder = tmp_path / "knee_bolster"
+    folder.mkdir()
+    shutil.copy(registry.MODELS["Airbag"].path() / "airbag_law.py", folder / "law.py")
+    spec = dataclasses.replace(AIRBAG, name="KneeBolster")
+    assert spec.role == "restraint"
+    register(ModelEntry(spec, folder, "slave.py", law="law.py"))
+    try:
+        belted = load_system_source(Path(__file__).parents[1] / "system_models" / "systems"
+                                    / "BeltedOccupantTwoWay.toml")
+        wires = [(("vehicle", "x"), ("bolster", "x_vehicle")),
+                 (("vehicle", "v"), ("bolster", "v_vehicle")),
+                 (("occupant", "x"), ("bolster", "x_occupant")),
+                 (("occupant", "v"), ("bolster", "v_occupant")),
+                 (("bolster", "F"), ("occupant", "F_airbag"))]
+        system = dataclasses.replace(
+            belted, name="BeltedWithBolster",
+            components={**belted.components, "bolster": "KneeBolster"},
+            connections=(*belted.connections, *wires),
+            record={**belted.record, "bolster_force": ("bolster", "F")},
+            parameters={**belted.parameters, "bolster.fire_time": 0.0,
+                        "bolster.gap": 0.2})
+        layout = layout_of(system)
+        assert layout is not None
+        assert "bolster_peak_force" in metric_table(system)
+        record = integrate(system, np.arange(0, 1501) * 1e-4)
+        metrics = metrics_of(system, record)
+        # Its peak force, from the record by numpy; it does take load (gap 0.2 m, less
+        # than the belted occupant's ~0.49 m excursion).
+        assert metrics["bolster_peak_force"] == np.max(record["bolster_force"])
+        assert metrics["bolster_peak_force"] > 0.0
+        # Its share of the work beside the belt's: the two add up to 1 (round-off).
+        assert metrics["bolster_energy_share"] + metrics["belt_energy_share"] == \
+            pytest.approx(1.0, abs=1e-12)
+        # And its line in the figure, which is drawn.
+        from crashfmu.figures import role_lines
+
+        assert ("restraint force", "bolster (on the occupant)", "bolster_force") in \
+            role_lines(layout)
+        run = SystemRun(system, "monolithic", "one ODE", 1e-4, record, metrics, [])
+        paths = write_system_run(run, tmp_path / "out")
+        assert paths["png"].stat().st_size > 20_000
+    finally:
+        del registry.MODELS["KneeBolster"]
