@@ -319,7 +319,7 @@ def test_metrics_that_cannot_be_computed_say_why(native_dir: Path, tmp_path: Pat
     assert metrics["belt_energy_share"] is None
     assert any("belt_energy_share" in n and "does not come to rest" in n for n in notes)
     assert metrics["airbag_contact_time"] is None
-    assert any("airbag_contact_time" in n and "never pushes" in n for n in notes)
+    assert any("airbag_contact_time" in n and "airbag never acts" in n for n in notes)
     warned = [line.split("warning: ", 1)[1] for line in err.splitlines() if "warning: " in line]
     assert len(warned) >= 2, err  # the coarse step and the bare gap
     assert all(f"warning: {w}" in notes for w in warned)
