@@ -924,7 +924,7 @@ def test_a_system_that_lists_no_columns_records_every_output(
 
 def test_a_system_of_other_columns_runs_and_says_why_it_has_no_figure(
         spring: ModelEntry, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # The figure is a belted occupant's; a system that records other columns (the
+    # Metrics and figure are found by role; a system whose restraint has none (the
     # throwaway spring's, a user's) still runs, writes its CSV and JSON, and says so.
     from crashfmu.cli import main
     from crashfmu.fmu.build import build_fmu
@@ -939,7 +939,7 @@ def test_a_system_of_other_columns_runs_and_says_why_it_has_no_figure(
                    "--out", str(tmp_path / "run")])
     printed = capsys.readouterr().out
     assert status == 0
-    assert "no figure: it draws a belted occupant's columns" in printed
+    assert "note: no metrics and no figure: the system has no one vehicle" in printed
     assert (tmp_path / "run" / "SprungOccupant.csv").is_file()
     assert not (tmp_path / "run" / "SprungOccupant.png").exists()
 
