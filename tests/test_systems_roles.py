@@ -438,11 +438,15 @@ def test_a_new_restraint_in_a_lumped_system_gets_its_metric_and_figure_line(
         metrics = metrics_of(system, record)
         # Its peak force, from the record by numpy; it does take load (gap 0.2 m, less
         # than the belted occupant's ~0.49 m excursion).
-        assert metrics["bolster_peak_force"] == np.max(record["bolster_force"])
-        assert metrics["bolster_peak_force"] > 0.0
+        peak, share = metrics["bolster_peak_force"], metrics["bolster_energy_share"]
+        belt = metrics["belt_energy_share"]
+        assert peak == np.max(record["bolster_force"])
+        assert peak is not None
+        assert peak > 0.0
         # Its share of the work beside the belt's: the two add up to 1 (round-off).
-        assert metrics["bolster_energy_share"] + metrics["belt_energy_share"] == \
-            pytest.approx(1.0, abs=1e-12)
+        assert share is not None
+        assert belt is not None
+        assert share + belt == pytest.approx(1.0, abs=1e-12)
         # And its line in the figure, which is drawn.
         from crashfmu.figures import role_lines
 

@@ -116,8 +116,9 @@ def role_metric_table(layout: Layout) -> dict[str, tuple[str, str]]:
         # One body is the whole occupant: say that its load is no dummy chest's.
         whole = (", a whole-body value (the occupant is one mass), not a dummy's chest"
                  if one_body else "")
+        who = body.name if one_body else f"occupant's {body.name}"
         table[f"{body.name}_peak_deceleration"] = (
-            "g", f"largest deceleration of the {body.name}{whole} (g = {G_STANDARD} m/s2)")
+            "g", f"largest deceleration of the {who}{whole} (g = {G_STANDARD} m/s2)")
         table[f"{body.name}_clip_3ms"] = (
             "g", f"3 ms clip (cumulative) of the {body.name}'s deceleration{whole} "
                  f"(g = {G_STANDARD} m/s2)")
