@@ -22,7 +22,19 @@ from typing import Any, NoReturn
 from ..errors import CrashfmuError, InputError
 from ..model import __version__
 from ..units import is_unit
-from . import build, compare, demo, examples, fetch, invert, pulse, sweep, system
+from . import (
+    build,
+    compare,
+    demo,
+    examples,
+    fetch,
+    invert,
+    optimize,
+    pulse,
+    sensitivity,
+    sweep,
+    system,
+)
 from .common import parameters_from_args, quantity
 from .pulse import measured_label
 
@@ -93,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     examples.add_parsers(sub)
     system.add_parsers(sub)
     sweep.add_parsers(sub)
+    optimize.add_parsers(sub)
+    sensitivity.add_parsers(sub)
     fetch.add_parsers(sub)
     return parser
 

@@ -21,7 +21,7 @@ from typing import Any
 from ..errors import InputError, require_extra
 from .common import output_folder
 
-__all__ = ["EXIT_CASES_FAILED", "add_parsers"]
+__all__ = ["EXIT_CASES_FAILED", "add_parsers", "check_workers", "guarded_run", "progress_bar"]
 
 #: Exit status of a study that ran to its end with some cases failed.
 EXIT_CASES_FAILED = 3
@@ -42,7 +42,7 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
+def progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
     """A tqdm progress bar on stderr (cases done, rate, time left) drawn from the
     library's progress callback, or None."""
     if not enabled:
@@ -60,25 +60,60 @@ def _progress_bar(enabled: bool) -> Callable[[int, int, float], None] | None:
     return update
 
 
+def guarded_run(command: str, run: Callable[[], Any]) -> tuple[Any, int | None]:
+    """``run()``'s result and None; or None and the exit status of a study that could not
+    finish: 1 the run failed (a worker or the scheduler lost), 130 SIGINT, 143 SIGTERM,
+    each said in one line (what finished is kept: a rerun with the same --out resumes)."""
+    from ..studies.errors import StudyRunError
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return run(), None
+    except StudyRunError as error:
+        print(f"crashfmu {command}: the run failed: {error}", file=sys.stderr)
+        return None, 1
+    except KeyboardInterrupt:
+        print(f"crashfmu {command}: interrupted; what was finished is kept (run again "
+              f"with the same --out to resume)", file=sys.stderr)
+        return None, 130
+    except _Terminated:
+        print(f"crashfmu {command}: terminated (SIGTERM); what was finished is kept (run "
+              f"again with the same --out to resume)", file=sys.stderr)
+        return None, 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if "distributed" in sys.modules:
+            # Dask's reconnect loop logs a lost scheduler with its traceback even after
+            # the run has ended: hushed for the rest of this command, said once here.
+            from ..studies.execute import silence_dask_logs
+
+            silence_dask_logs()
+
+
+def check_workers(workers: int | None, scheduler: str | None) -> None:
+    """Refuse ``--workers`` with ``--scheduler``, or more workers than cores (the
+    commands that run studies on Dask share it: sweep, optimize, sensitivity)."""
+    if workers is not None:
+        if scheduler is not None:
+            raise InputError(f"--workers {workers} with --scheduler: the cluster at "
+                             f"{scheduler} has its own workers; give one or the other")
+        cores = _cores()
+        if not 1 <= workers <= cores:
+            raise InputError(f"--workers {workers}: this machine has {cores} cores; "
+                             f"give 1 to {cores} (each worker is a process on one core)")
+
+
 def _sweep(args: argparse.Namespace) -> int:
     require_extra("studies", "crashfmu sweep")  # before a case is run
     from ..studies.runner import (
         MAX_CASES,
-        StudyRunError,
         check_out,
         check_size,
         run_study,
     )
     from ..studies.study import load_study
 
-    if args.workers is not None:
-        if args.scheduler is not None:
-            raise InputError(f"--workers {args.workers} with --scheduler: the cluster at "
-                             f"{args.scheduler} has its own workers; give one or the other")
-        cores = _cores()
-        if not 1 <= args.workers <= cores:
-            raise InputError(f"--workers {args.workers}: this machine has {cores} cores; "
-                             f"give 1 to {cores} (each worker is a process on one core)")
+    check_workers(args.workers, args.scheduler)
     if args.max_cases is not None and args.max_cases < 1:
         raise InputError(f"--max-cases {args.max_cases}: give 1 or more")
     study = load_study(args.study, args.max_cases or MAX_CASES)
@@ -96,30 +131,12 @@ def _sweep(args: argparse.Namespace) -> int:
     def warn(message: str) -> None:
         print(f"crashfmu sweep: warning: {message}", file=sys.stderr, flush=True)
 
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        result = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
-                           progress=_progress_bar(not quiet), max_cases=args.max_cases or
-                           MAX_CASES, announce=announce, warn=warn)
-    except StudyRunError as error:
-        print(f"crashfmu sweep: the run failed: {error}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("crashfmu sweep: interrupted; what was finished is kept (run again with the "
-              "same --out to resume)", file=sys.stderr)
-        return 130
-    except _Terminated:
-        print("crashfmu sweep: terminated (SIGTERM); what was finished is kept (run again "
-              "with the same --out to resume)", file=sys.stderr)
-        return 143
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        if "distributed" in sys.modules:
-            # Dask's reconnect loop logs a lost scheduler with its traceback even after
-            # the run has ended: hushed for the rest of this command, said once here.
-            from ..studies.runner import silence_dask_logs
-
-            silence_dask_logs()
+    result, failed = guarded_run("sweep", lambda: run_study(
+        study, out, workers=args.workers, scheduler=args.scheduler,
+        progress=progress_bar(not quiet), max_cases=args.max_cases or MAX_CASES,
+        announce=announce, warn=warn))
+    if failed is not None:
+        return failed
     written = {"parquet": str(result.path)}
     if args.csv:
         from ..studies.output import write_csv

@@ -21,13 +21,20 @@ from .errors import StudyRunError
 from .evaluate import CLOSED_FORM, DIRECT_METRICS, Payload, evaluate_chunk, release_payload
 from .study import Study
 
-__all__ = ["Chunk", "run_chunks", "silence_dask_logs"]
+__all__ = ["Chunk", "StudyCluster", "run_chunks", "runs_here", "silence_dask_logs"]
 
 # Studies run on Dask (the studies extra): a library call without it stops here.
 require_extra("studies", "crashfmu.studies (running a study)", ("dask", "distributed"))
 
 #: A chunk of cases: their ids, their parameter columns, and why each cannot run ("").
 Chunk = tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]
+
+
+def runs_here(study: Study, workers: int | None, scheduler: str | None) -> bool:
+    """Whether a study's chunks run in this process, without a cluster: a closed-form
+    study of direct metrics, or of histories on the one worker asked for."""
+    direct = all(m in DIRECT_METRICS for m in study.metrics)
+    return scheduler is None and study.model == CLOSED_FORM and (direct or workers == 1)
 
 
 def run_chunks(study: Study, source: Payload | str, chunks: Iterator[Chunk], *,
@@ -47,92 +54,154 @@ def run_chunks(study: Study, source: Payload | str, chunks: Iterator[Chunk], *,
         the scheduler cannot be reached or was lost; or, after every other chunk, some
         chunks could not run.
     """
-    metrics = list(study.metrics)
-    direct = all(m in DIRECT_METRICS for m in metrics)
-    if scheduler is None and study.model == CLOSED_FORM and (direct or workers == 1):
-        # No cluster needed: vectorised, or histories on the one core asked for, here.
-        for ids, columns, why in chunks:
-            finished(ids, columns, evaluate_chunk(study.model, source, columns, why,
-                                                  metrics, study.step, study.stop))
-        return
+    with StudyCluster(study, source, workers=workers, scheduler=scheduler) as cluster:
+        cluster.run(chunks, finished=finished, lost=lost)
 
-    import logging
 
-    from dask.distributed import Client, LocalCluster, as_completed
+class StudyCluster:
+    """Where a study's chunks run, kept open over many rounds of chunks (an optimiser's
+    generations): a Dask client of a LocalCluster of its own or of the one at
+    ``scheduler``, the model sent to every worker once; or this process
+    (``runs_here``). Used as a context manager: on leaving, each worker releases its
+    copy of the model and a cluster of its own is closed.
 
-    restore = silence_dask_logs()
-    own = None
-    try:
-        if scheduler is None:
-            # Processes, one thread each: pythonfmu instances share one GIL per process.
-            # The dashboard on a free port, so that two clusters never collide over it.
-            own = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                               threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.CRITICAL)
-        client = Client(scheduler if scheduler else own, timeout="20s")
-    except (OSError, TimeoutError) as error:
-        restore()
-        if own is not None:
-            own.close()
-        raise StudyRunError(f"cannot reach the Dask scheduler at {scheduler}: "
-                            f"{str(error).splitlines()[0]}") from None
-    stored = lost_cases = 0
-    failures: list[str] = []
-    try:
-        # The file goes to every worker once, as bytes: no worker reads the client's disk.
-        shared = client.scatter(source, broadcast=True) if source else source
-        in_flight = 2 * max(len(client.scheduler_info().get("workers", {})), 1) + 2
-        index: dict[Any, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
-        queue = as_completed()
+    Raises
+    ------
+    StudyRunError
+        the scheduler cannot be reached (on entering) or was lost (in ``run``).
+    """
 
-        def submit() -> bool:
-            task = next(chunks, None)
-            if task is None:
-                return False
-            ids, columns, why = task
-            future = client.submit(evaluate_chunk, study.model, shared, columns, why,
-                                   metrics, study.step, study.stop, pure=False, retries=2)
-            index[future.key] = (ids, columns)
-            queue.add(future)
-            return True
+    def __init__(self, study: Study, source: Payload | str, *, workers: int | None,
+                 scheduler: str | None) -> None:
+        self.study, self.source = study, source
+        self.workers, self.scheduler = workers, scheduler
+        self.here = runs_here(study, workers, scheduler)
+        self.stored = 0
+        self._client: Any = None
+        self._own: Any = None
+        self._shared: Any = source
+        self._restore: Callable[[], None] = lambda: None
 
-        while len(index) < in_flight and submit():
-            pass
-        for future in queue:
-            ids, columns = index.pop(future.key)
-            try:
-                result = future.result()
-            except Exception as error:  # noqa: BLE001 - a run failure: said, not stored
-                lost_cases += len(ids)
-                lost(ids)
-                if len(failures) < 3:
-                    failures.append(f"{type(error).__name__}: {str(error).splitlines()[0]}"
-                                    if str(error) else type(error).__name__)
-            else:
-                finished(ids, columns, result)
-                stored += len(ids)
-            submit()
-        if isinstance(source, Payload):
+    def __enter__(self) -> StudyCluster:
+        if self.here:
+            return self
+        import logging
+
+        from dask.distributed import Client, LocalCluster
+
+        self._restore = silence_dask_logs()
+        try:
+            if self.scheduler is None:
+                # Processes, one thread each: pythonfmu instances share one GIL per
+                # process. The dashboard on a free port: two clusters never collide.
+                self._own = LocalCluster(n_workers=self.workers or os.cpu_count() or 1,
+                                         threads_per_worker=1, processes=True,
+                                         dashboard_address=":0",
+                                         silence_logs=logging.CRITICAL)
+            self._client = Client(self.scheduler if self.scheduler else self._own,
+                                  timeout="20s")
+        except (OSError, TimeoutError) as error:
+            self._close()
+            raise StudyRunError(f"cannot reach the Dask scheduler at {self.scheduler}: "
+                                f"{str(error).splitlines()[0]}") from None
+        try:
+            # The file goes to every worker once, as bytes: no worker reads the client's
+            # disk.
+            if self.source:
+                self._shared = self._client.scatter(self.source, broadcast=True)
+        except (OSError, TimeoutError) as error:
+            self._close()
+            raise self._lost(error) from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._client is not None and isinstance(self.source, Payload):
             # Every chunk is done: each worker closes what it made from the file and
             # removes its copy (the workers of a cluster of its own live on after us).
             with contextlib.suppress(Exception):
-                client.run(release_payload, source.digest)
-    except (OSError, TimeoutError) as error:  # the scheduler went away mid-study
-        raise StudyRunError(f"the Dask scheduler was lost ({type(error).__name__}: "
-                            f"{str(error).splitlines()[0] if str(error) else ''}); "
-                            f"{stored} cases were stored: run again with the same --out "
-                            f"to finish") from None
-    finally:
-        with contextlib.suppress(Exception):
-            client.close()
-        if own is not None:
+                self._client.run(release_payload, self.source.digest)
+        self._close()
+
+    def _close(self) -> None:
+        if self._client is not None:
             with contextlib.suppress(Exception):
-                own.close()
-        restore()
-    if failures:
-        raise StudyRunError(f"{lost_cases} cases could not run, and are not stored (run "
-                            f"again with the same --out to retry them): "
-                            f"{'; '.join(failures)}")
+                self._client.close()
+        if self._own is not None:
+            with contextlib.suppress(Exception):
+                self._own.close()
+        self._client = self._own = None
+        self._restore()
+
+    def _lost(self, error: BaseException) -> StudyRunError:
+        return StudyRunError(f"the Dask scheduler was lost ({type(error).__name__}: "
+                             f"{str(error).splitlines()[0] if str(error) else ''}); "
+                             f"{self.stored} cases were stored: run again with the same "
+                             f"--out to finish")
+
+    def run(self, chunks: Iterator[Chunk], *,
+            finished: Callable[[np.ndarray, dict[str, np.ndarray], Any], None],
+            lost: Callable[[np.ndarray], None]) -> None:
+        """Evaluate every chunk of ``chunks`` (see ``run_chunks``).
+
+        Raises
+        ------
+        StudyRunError
+            the scheduler was lost; or, after every other chunk, some could not run.
+        """
+        study = self.study
+        metrics = list(study.metrics)
+        if self.here:
+            # No cluster needed: vectorised, or histories on the one core asked for.
+            for ids, columns, why in chunks:
+                finished(ids, columns, evaluate_chunk(study.model, self.source, columns,
+                                                      why, metrics, study.step,
+                                                      study.stop))
+            return
+        from dask.distributed import as_completed
+
+        client = self._client
+        lost_cases = 0
+        failures: list[str] = []
+        try:
+            in_flight = 2 * max(len(client.scheduler_info().get("workers", {})), 1) + 2
+            index: dict[Any, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+            queue = as_completed()
+
+            def submit() -> bool:
+                task = next(chunks, None)
+                if task is None:
+                    return False
+                ids, columns, why = task
+                future = client.submit(evaluate_chunk, study.model, self._shared, columns,
+                                       why, metrics, study.step, study.stop, pure=False,
+                                       retries=2)
+                index[future.key] = (ids, columns)
+                queue.add(future)
+                return True
+
+            while len(index) < in_flight and submit():
+                pass
+            for future in queue:
+                ids, columns = index.pop(future.key)
+                try:
+                    result = future.result()
+                except Exception as error:  # noqa: BLE001 - a run failure: said, not stored
+                    lost_cases += len(ids)
+                    lost(ids)
+                    if len(failures) < 3:
+                        failures.append(f"{type(error).__name__}: "
+                                        f"{str(error).splitlines()[0]}"
+                                        if str(error) else type(error).__name__)
+                else:
+                    finished(ids, columns, result)
+                    self.stored += len(ids)
+                submit()
+        except (OSError, TimeoutError) as error:  # the scheduler went away mid-study
+            raise self._lost(error) from None
+        if failures:
+            raise StudyRunError(f"{lost_cases} cases could not run, and are not stored "
+                                f"(run again with the same --out to retry them): "
+                                f"{'; '.join(failures)}")
 
 
 def silence_dask_logs() -> Callable[[], None]:

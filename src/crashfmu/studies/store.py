@@ -59,7 +59,9 @@ _PART = re.compile(r"part-[0-9]+\.parquet")
 _PART_TMP = re.compile(r"part-[0-9]+\.tmp")
 _OWN_TMP = ("study.json.tmp", "results.parquet.tmp", "results.csv.tmp")
 _OWN = (".lock", "study.json", "results.parquet", "results.csv", "parts", "fmus",
-        "fmus-native", *_OWN_TMP)
+        "fmus-native", *_OWN_TMP,
+        # what crashfmu optimize and crashfmu sensitivity write beside them
+        "optimize.json", "optimize.png", "sensitivity.json", "sensitivity.png")
 _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 

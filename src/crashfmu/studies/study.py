@@ -122,6 +122,11 @@ class Study:
             from scipy.stats import qmc
 
             unit = qmc.LatinHypercube(d=len(names), seed=rng).random(samples)
+        elif self.design["kind"] == "saltelli":  # crashfmu sensitivity's (Sobol indices)
+            from .sensitivity import saltelli_unit_points
+
+            unit = saltelli_unit_points(len(names), int(self.design["base"]),
+                                        int(self.design["seed"]))
         else:
             unit = rng.random((samples, len(names)))
         return lows + unit * (highs - lows)
@@ -140,8 +145,15 @@ class Study:
             index = np.unravel_index(np.arange(start, stop), shape)
             grid = {n: np.asarray(self.vary[n], dtype=float)[i]
                     for n, i in zip(names, index, strict=True)}
-        size = stop - start
-        columns = {**{k: np.full(size, v) for k, v in self.fixed.items()}, **grid}
+        return self.columns_of(grid, stop - start)
+
+    def columns_of(self, varied: dict[str, np.ndarray], size: int
+                   ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Cases of the varied parameters' values ``varied`` (``size`` each, SI), with the
+        fixed and derived ones, as columns, and for each case the reason it cannot run
+        ("" if it can): how ``columns`` lays out a grid or a design, and how an optimiser's
+        points become cases."""
+        columns = {**{k: np.full(size, v) for k, v in self.fixed.items()}, **varied}
         why = np.full(size, "", dtype=object)
         for name, rule in self.derive.items():
             prefix = name.rpartition(".")[0] + "." if "." in name else ""

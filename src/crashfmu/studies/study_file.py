@@ -55,7 +55,8 @@ from .errors import StudyError
 from .evaluate import CLOSED_FORM, metric_units
 
 __all__ = ["BACKENDS", "MAX_STUDY_BYTES", "StudyFields", "default_backend",
-           "read_study_file", "results_bytes", "study_models", "too_many_cases"]
+           "parse_study_file", "read_study_data", "read_study_file", "results_bytes",
+           "study_models", "too_many_cases"]
 
 _KEYS = ("model", "metrics", "step", "stop", "backend", "fixed", "vary", "design", "derive")
 _RANGE_KEYS = ("from", "to", "steps")
@@ -240,14 +241,43 @@ def read_study_file(path: str | Path, max_cases: int = MAX_CASES) -> StudyFields
         one line naming the file, the key and what is allowed.
     """
     path = Path(path)
+    text, data = parse_study_file(path)
+    return read_study_data(path, text, data, max_cases)
+
+
+def parse_study_file(path: Path) -> tuple[str, dict[str, Any]]:
+    """The text of a study file and its TOML, read no further than ``MAX_STUDY_BYTES``.
+
+    Raises
+    ------
+    StudyError
+        the file cannot be read, is too large, or is no TOML text.
+    """
     text = _study_text(path)
     try:
-        data = tomllib.loads(text)
+        return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise StudyError(f"{path}: not a valid TOML study file ({error})") from None
     except RecursionError:  # tomllib descends once per nested array or inline table
         raise StudyError(f"{path}: not a study file: its arrays or tables are nested "
                          f"too deeply to read (a study nests two levels at most)") from None
+
+
+def read_study_data(path: Path, text: str, data: dict[str, Any],
+                    max_cases: int = MAX_CASES, *, ranges_for: str = "") -> StudyFields:
+    """Check a study file's TOML ``data`` (read from ``path``, whose ``text`` it is) into
+    the fields of its ``Study``, every value SI.
+
+    ``ranges_for`` names a command whose ``[vary]`` is ranges only (``{ from, to }``, kept
+    as ``[low, high]``), as a ``[design]`` has them: ``"crashfmu optimize"`` searches
+    them, ``"crashfmu sensitivity"`` samples them. Its own sections are the caller's to
+    check and remove first.
+
+    Raises
+    ------
+    StudyError
+        one line naming the file, the key and what is allowed.
+    """
     read = _Reader(path, {})
     read.keys("", data, _KEYS)
 
@@ -342,7 +372,8 @@ def read_study_file(path: str | Path, max_cases: int = MAX_CASES) -> StudyFields
         key = f"[vary] {parameter('vary', name)}"
         if name in fixed:
             raise read.fail(key, "is also in [fixed]; a parameter is either fixed or varied")
-        vary_read[name] = _vary_values(read, key, name, spec, bool(design))
+        vary_read[name] = _vary_values(read, key, name, spec,
+                                       ranges_for or ("a [design]" if design else ""))
 
     derive: dict[str, Any] = {}
     for name, rule in read.table("derive", data.get("derive", {})).items():
@@ -377,8 +408,9 @@ def read_study_file(path: str | Path, max_cases: int = MAX_CASES) -> StudyFields
                 raise read.fail(key, f"needs {prefix}{used}, which {model} does not have")
             if prefix + used in derive:
                 raise read.fail(key, f"needs {prefix}{used}, which is itself derived")
-    _check_count(read, design, vary_read, len({*fixed, *vary_read, *derive}),
-                 len(metrics), max_cases)
+    if design or not ranges_for:  # an optimisation's ranges are no grid to count
+        _check_count(read, design, vary_read, len({*fixed, *vary_read, *derive}),
+                     len(metrics), max_cases)
     vary = {name: values.laid_out(read) if isinstance(values, _Range) else values
             for name, values in vary_read.items()}
     return StudyFields(path=path, model=model, metrics=tuple(metrics), step=step, stop=stop,
@@ -458,16 +490,19 @@ def _system_stop(model: str) -> float | None:
 
 
 def _vary_values(read: _Reader, key: str, name: str, spec: Any,
-                 design: bool) -> list[float] | _Range:
+                 ranges_for: str) -> list[float] | _Range:
     """A varied parameter's values: the grid's values (a range counted, not laid out),
-    or a design's [low, high]."""
+    or, for ``ranges_for`` (a design, an optimisation, a sensitivity study), its
+    [low, high]."""
+    design = bool(ranges_for)
+    drawn = "a [design] draws" if ranges_for == "a [design]" else f"{ranges_for} searches"
     kind = read.kinds[name]
     if isinstance(spec, list):
         if not spec:
             raise read.fail(key, "[] gives no value; list at least one")
         values = [read.number(f"{key}[{i}]", v, kind, name) for i, v in enumerate(spec)]
         if design:
-            raise read.fail(key, "a [design] draws from ranges: write "
+            raise read.fail(key, f"{drawn} ranges: write "
                                  "{ from = ..., to = ... } (a list is for a grid)")
         seen: set[float] = set()
         for v in values:
@@ -486,7 +521,10 @@ def _vary_values(read: _Reader, key: str, name: str, spec: Any,
         if design:
             if "steps" in spec:
                 raise read.fail(f"{key}.steps", "has no meaning in a [design], which "
-                                                "draws [design] samples cases")
+                                                "draws [design] samples cases"
+                                if ranges_for == "a [design]" else
+                                f"has no meaning for {ranges_for}, which chooses its "
+                                f"own points between from and to")
             if not high >= low:
                 raise read.fail(key, f"from = {low:g} is above to = {high:g}")
             return [low, high]
