@@ -135,6 +135,8 @@ class _Evaluations:
         """The metrics (S x metrics) and ok flags (S) of candidates ``x`` (N x S): the
         ones not in the cache computed on the cluster, one batch, each chunk stored."""
         x = np.atleast_2d(np.asarray(x, dtype=float).T).T  # (N,) -> (N, 1)
+        if x.shape[1] == 0:  # no feasible candidate in a generation: nothing to run
+            return np.zeros((0, len(self.metrics))), np.zeros(0, dtype=bool)
         ids, columns, why = self.columns(x)
         todo = [i for i, cid in enumerate(ids) if int(cid) not in self.cache]
         todo = list({int(ids[i]): i for i in reversed(todo)}.values())[::-1]  # once each

@@ -1,0 +1,266 @@
+"""crashfmu optimize (issue 33): differential evolution over a study's ranges, checked
+against answers known without crashfmu, resumed from its stored evaluations, its best
+rerun by crashfmu system, and its refusals (one line, exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from crashfmu.cli import main
+from crashfmu.model.spec import G_STANDARD
+from crashfmu.studies.optimize import run_optimize
+from crashfmu.studies.optimize_file import load_optimize_study
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CLOSED_FORM_STUDY = """
+model = "closed-form"
+[fixed]
+mass = 1500.0
+speed = "50km/h"
+e = 0.15
+[vary]
+x_max = { from = "300mm", to = "1000mm" }
+[objective]
+minimize = "peak_deceleration"
+[constraints]
+dynamic_crush = { max = "500mm" }
+[optimizer]
+seed = 3
+budget = 400
+tol = 1e-4
+"""
+
+
+def _write(folder: Path, text: str, name: str = "study.toml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def test_the_closed_forms_lowest_peak_within_a_crush_budget_is_the_budget(
+        tmp_path: Path) -> None:
+    """The closed form's peak deceleration is v^2 / x_max (the paper's Eq 5 and 7: omega^2
+    x_max): it falls as x_max grows, so within a crush budget of 0.5 m the optimum is
+    x_max = 0.5 m exactly, and its peak is v^2 / 0.5 m, computed here by hand."""
+    study = load_optimize_study(_write(tmp_path, CLOSED_FORM_STUDY))
+    result = run_optimize(study, tmp_path / "out", workers=1)
+    assert result.best is not None
+    v = 50 / 3.6
+    # 1e-4 of the budget (50 um): the search stops once its population's peaks lie
+    # within tol = 1e-4 of their mean, so its best is within about that of the bound.
+    assert result.best["parameters"]["x_max"] == pytest.approx(0.5, rel=1e-4)
+    assert result.best["parameters"]["x_max"] <= 0.5 + 1e-5  # the history's 10 us sampling
+    assert result.best["metrics"]["peak_deceleration"] == pytest.approx(
+        v ** 2 / 0.5 / G_STANDARD, rel=1e-4)
+    assert result.best["metrics"]["dynamic_crush"] <= 0.5
+    assert result.evaluations <= study.budget
+    # Every evaluation is stored as it comes, and each is feasible exactly when its
+    # dynamic crush (the history's largest x, which the sampling never overshoots) is
+    # within the budget.
+    assert result.feasible.sum() > 0 and (~result.feasible).sum() > 0
+    assert ((result.parameters["x_max"] <= 0.5) == result.feasible).mean() > 0.99
+
+
+def test_a_rerun_resumes_from_the_stored_evaluations(tmp_path: Path) -> None:
+    """An interrupted search (here: parts of a finished one removed, as if the run had
+    been killed before writing them) computes only what is missing, and the seeded
+    optimiser, asking for the same candidates, ends at the same best."""
+    study = load_optimize_study(_write(tmp_path, CLOSED_FORM_STUDY))
+    first = run_optimize(study, tmp_path / "out", workers=1)
+    parts = sorted((tmp_path / "out" / "parts").glob("part-*.parquet"))
+    assert len(parts) > 4
+    import pyarrow.parquet as pq
+
+    lost = sum(pq.read_metadata(p).num_rows for p in parts[len(parts) // 2:])
+    for p in parts[len(parts) // 2:]:
+        p.unlink()
+    again = run_optimize(study, tmp_path / "out", workers=1)
+    assert again.stored == first.evaluations - lost
+    assert again.computed == lost
+    assert again.best == first.best
+    complete = run_optimize(study, tmp_path / "out", workers=1)
+    assert complete.computed == 0 and complete.best == first.best
+
+
+def _bisect_stiffness(ssp: Path, bound: float, slack: float) -> float:
+    """The softest belt whose excursion stays within ``bound``, by bisection over single
+    runs of the system (the excursion falls as the belt stiffens)."""
+    from crashfmu.systems.run import run_system
+
+    def excursion(stiffness: float) -> float:
+        run = run_system(ssp, engine="native", scheme="resolved", step=1e-4,
+                         overrides={"belt.stiffness": stiffness, "belt.slack": slack,
+                                    "belt.load_limit": 1e5})
+        value = run.metrics["max_excursion"]
+        assert value is not None
+        return value
+
+    low, high = 5e4, 2e5  # too soft (0.43 m at no slack), and stiff enough (0.18 m)
+    assert excursion(low) > bound > excursion(high)
+    while high - low > 10.0:  # 10 N/m: 1e-4 of the answer
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if excursion(middle) > bound else (low, middle)
+    return high
+
+
+BELTED_STUDY = """
+model = "BeltedOccupantTwoWay.ssp"
+step = 1e-4
+backend = "native"
+[fixed]
+"belt.load_limit" = 1.0e5
+[vary]
+"belt.stiffness" = { from = "50kN/m", to = "200kN/m" }
+"belt.slack" = { from = 0.0, to = "50mm" }
+[objective]
+minimize = "occupant_peak_deceleration"
+[constraints]
+max_excursion = { max = "350mm" }
+[optimizer]
+seed = 2
+budget = 800
+popsize = 10
+tol = 1e-3
+"""
+
+
+@pytest.mark.slow
+def test_a_belted_systems_softest_belt_within_an_excursion_bound(
+        tmp_path: Path, native_dir: Path) -> None:
+    """On the two-way belted system without load limiting, a softer belt and less slack
+    both lower the occupant's peak, and a softer belt lets the occupant travel further:
+    the lowest peak within 0.35 m of excursion is the softest belt that keeps to it, at
+    no slack, found here by bisection over single runs. Then crashfmu system, given the
+    best parameters, gives the best metrics."""
+    out = tmp_path / "out"
+    shutil.copytree(native_dir, out / "fmus-native",
+                    ignore=lambda _, names: [n for n in names
+                                             if not n.endswith((".fmu", ".ssp"))])
+    study = _write(tmp_path, BELTED_STUDY)
+    status = main(["optimize", str(study), "--out", str(out), "--workers", "2", "--json"])
+    assert status == 0
+    summary = json.loads((out / "optimize.json").read_text())
+    best = summary["best"]
+    stiffness = best["parameters"]["belt.stiffness"]["value"]
+    slack = best["parameters"]["belt.slack"]["value"]
+    assert best["parameters"]["belt.stiffness"]["unit"] == "N/m"
+    assert best["metrics"]["max_excursion"]["unit"] == "m"
+    expected = _bisect_stiffness(out / "fmus-native" / "BeltedOccupantTwoWay.ssp", 0.35,
+                                 slack=0.0)
+    # The search's population stops within tol = 1e-3 of its mean peak; the excursion
+    # moves about 2.6e-6 m per N/m here, so 1 % of the stiffness (some 700 N/m) is about
+    # 2 mm of excursion: the search lands within that of the bound, at the bound's side.
+    assert stiffness == pytest.approx(expected, rel=0.01)
+    assert slack < 0.05 * 0.05  # within 5 % of the slack's range of its lower bound
+    assert best["metrics"]["max_excursion"]["value"] <= 0.35
+    assert best["metrics"]["max_excursion"]["value"] > 0.35 - 0.003
+    assert summary["feasible"] is True and summary["evaluations"] <= 800
+    assert summary["history"][-1]["best"] == best["metrics"]["occupant_peak_deceleration"][
+        "value"]
+    assert (out / "optimize.png").stat().st_size > 10_000
+
+    # crashfmu system, given the best parameters, gives the best metrics (the same C
+    # master, resolved scheme and step: the same numbers, to 1e-9 of their scale).
+    sets = [f"--set={n}={p['value']!r}" for n, p in best["parameters"].items()]
+    done = subprocess.run(
+        [sys.executable, "-m", "crashfmu.cli", "system",
+         str(out / "fmus-native" / "BeltedOccupantTwoWay.ssp"), "--engine", "native",
+         "--scheme", "resolved", "--step", "1e-4", "--json", "--out", str(tmp_path / "sys"),
+         *sets], capture_output=True, text=True, check=False, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    rerun = json.loads(done.stdout)["metrics"]
+    for name, got in best["metrics"].items():
+        assert math.isclose(rerun[name]["value"], got["value"], rel_tol=1e-9), name
+
+
+@pytest.mark.parametrize(("change", "says"), [
+    (('minimize = "peak_deceleration"', 'minimize = "peak_decleration"'),
+     'study.toml: [objective] minimize: peak_decleration: no such metric of closed-form; '
+     'did you mean peak_deceleration?'),
+    (('minimize = "peak_deceleration"', 'minimise = "peak_deceleration"'),
+     "study.toml: [objective] minimise: no such key; did you mean minimize?"),
+    (('minimize = "peak_deceleration"', 'minimize = ["peak_deceleration", "olc"]'),
+     "study.toml: [objective] minimize: a list of objectives (a Pareto front) is not "
+     "supported yet; give one metric"),
+    (('dynamic_crush = { max = "500mm" }', 'dynamic_crush = { max = "500kg" }'),
+     "study.toml: [constraints] dynamic_crush.max: [constraints] dynamic_crush.max = "
+     "'500kg' is not understood"),
+    (('dynamic_crush = { max = "500mm" }', 'dynamic_crush = { below = "500mm" }'),
+     "study.toml: [constraints] dynamic_crush: {'below': '500mm'}: give { max = ... }, "
+     "{ min = ... } or both, with units"),
+    (('x_max = { from = "300mm", to = "1000mm" }', 'x_max = [0.3, 0.5]'),
+     "study.toml: [vary] x_max: crashfmu optimize searches ranges: write { from = ..., "
+     "to = ... } (a list is for a grid)"),
+    (('x_max = { from = "300mm", to = "1000mm" }',
+      'x_max = { from = "300mm", to = "1000mm", steps = 5 }'),
+     "study.toml: [vary] x_max.steps: has no meaning for crashfmu optimize"),
+    (("budget = 400", "budget = 20"),
+     "study.toml: [optimizer] budget: 20 evaluations are fewer than two generations of 15 "
+     "x 1 candidates (30); give budget >= 30 or a smaller popsize"),
+    (("seed = 3", 'seed = "3"'),
+     "study.toml: [optimizer] seed: '3' is not allowed: give a whole number"),
+    (("seed = 3", 'method = "nelder-mead"'),
+     "study.toml: [optimizer] method: 'nelder-mead' is not known; use "
+     "'differential-evolution'"),
+    (("[optimizer]", "[design]\nkind = \"lhs\"\nsamples = 5\n[optimizer]"),
+     "study.toml: [design]: has no meaning for crashfmu optimize"),
+])
+def test_a_mistake_in_the_file_is_one_line_and_nothing_is_written(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], change: tuple[str, str],
+        says: str) -> None:
+    old, new = change
+    assert old in CLOSED_FORM_STUDY
+    study = _write(tmp_path, CLOSED_FORM_STUDY.replace(old, new))
+    out = tmp_path / "out"
+    assert main(["optimize", str(study), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(f"crashfmu optimize: {tmp_path}/")
+    assert says in err, err
+    assert not out.exists()
+
+
+def test_a_changed_study_under_the_same_out_is_refused(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    """The bound is part of the search: evaluations of another one are not resumed."""
+    study = _write(tmp_path, CLOSED_FORM_STUDY.replace("budget = 400", "budget = 40"))
+    out = tmp_path / "out"
+    assert main(["optimize", str(study), "--out", str(out), "--workers", "1"]) == 0
+    capsys.readouterr()
+    _write(tmp_path, CLOSED_FORM_STUDY.replace("budget = 400", "budget = 40")
+           .replace('max = "500mm"', 'max = "400mm"'))
+    assert main(["optimize", str(study), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "holds the evaluations of another study" in err
+
+
+def test_no_feasible_case_is_exit_3_with_the_figure(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]
+                                                    ) -> None:
+    """A bound no case meets: the search runs its budget, says so, exits 3, and its
+    evaluations and figure are kept."""
+    text = CLOSED_FORM_STUDY.replace('max = "500mm"', 'max = "200mm"').replace(
+        "budget = 400", "budget = 60")
+    out = tmp_path / "out"
+    assert main(["optimize", str(_write(tmp_path, text)), "--out", str(out),
+                 "--workers", "1", "--json"]) == 3
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["best"] is None and summary["feasible"] is False
+    assert summary["evaluations"] >= 30 and (out / "optimize.png").is_file()
+
+
+def test_the_shipped_example_is_an_optimisation_of_the_belt_and_airbag_system() -> None:
+    study = load_optimize_study(ROOT / "studies" / "optimize_belt_airbag.toml")
+    assert study.model == "BeltAirbagOccupantTwoWay.ssp"
+    assert list(study.vary) == ["belt.load_limit", "airbag.fire_time", "belt.slack"]
+    assert study.objectives == (("occupant_peak_deceleration", "minimize"),)
+    assert [(c.metric, c.high) for c in study.constraints] == [("max_excursion", 0.45)]
