@@ -91,6 +91,9 @@ def sensitivity_figure(title: str, indices: dict[str, dict[str, dict[str, float]
                              layout="constrained", squeeze=False)
     where = np.arange(len(names))
     labels = [readable(n, parameters.get(n)) for n in names]
+    reach = max([1.0] + [v[key] + v[f"{key}_conf"] for found in indices.values()
+                         for v in found.values() for key in ("S1", "ST")
+                         if np.isfinite(v[key] + v[f"{key}_conf"])])
     for k, metric in enumerate(metrics):
         ax = axes[k // columns][k % columns]
         for shift, key, color in ((-0.2, "S1", "tab:blue"), (0.2, "ST", "tab:orange")):
@@ -102,7 +105,7 @@ def sensitivity_figure(title: str, indices: dict[str, dict[str, dict[str, float]
         ax.set_yticks(where, labels, fontsize=9)
         ax.invert_yaxis()
         ax.axvline(0.0, color="black", lw=0.8)
-        ax.set_xlim(-0.1, 1.1)
+        ax.set_xlim(-0.1, reach + 0.1)  # the error bars too
         ax.set_title(readable(metric), fontsize=10)
         ax.set_xlabel("Sobol index (dimensionless)")
         ax.grid(True, axis="x", alpha=0.3)

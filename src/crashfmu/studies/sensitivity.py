@@ -109,7 +109,9 @@ def sobol_indices(study: Study, results: Path) -> tuple[dict[str, dict[str, dict
         else:
             found = sobol.analyze(problem, values, calc_second_order=False,
                                   num_resamples=_RESAMPLES, conf_level=_CONFIDENCE,
-                                  seed=int(study.design["seed"]))
+                                  # SALib takes a seed of 0 for none: + 1, so that
+                                  # every seed gives the same intervals again
+                                  seed=int(study.design["seed"]) + 1)
         for j, name in enumerate(names):
             indices[name][metric] = {k: float(found[k][j])
                                      for k in ("S1", "S1_conf", "ST", "ST_conf")}
