@@ -65,7 +65,8 @@ def test_the_closed_forms_lowest_peak_within_a_crush_budget_is_the_budget(
     # Every evaluation is stored as it comes, and each is feasible exactly when its
     # dynamic crush (the history's largest x, which the sampling never overshoots) is
     # within the budget.
-    assert result.feasible.sum() > 0 and (~result.feasible).sum() > 0
+    assert result.feasible.sum() > 0
+    assert (~result.feasible).sum() > 0
     assert ((result.parameters["x_max"] <= 0.5) == result.feasible).mean() > 0.99
 
 
@@ -87,7 +88,8 @@ def test_a_rerun_resumes_from_the_stored_evaluations(tmp_path: Path) -> None:
     assert again.computed == lost
     assert again.best == first.best
     complete = run_optimize(study, tmp_path / "out", workers=1)
-    assert complete.computed == 0 and complete.best == first.best
+    assert complete.computed == 0
+    assert complete.best == first.best
 
 
 def _bisect_stiffness(ssp: Path, bound: float, slack: float) -> float:
@@ -162,7 +164,8 @@ def test_a_belted_systems_softest_belt_within_an_excursion_bound(
     assert slack < 0.05 * 0.05  # within 5 % of the slack's range of its lower bound
     assert best["metrics"]["max_excursion"]["value"] <= 0.35
     assert best["metrics"]["max_excursion"]["value"] > 0.35 - 0.003
-    assert summary["feasible"] is True and summary["evaluations"] <= 800
+    assert summary["feasible"] is True
+    assert summary["evaluations"] <= 800
     assert summary["history"][-1]["best"] == best["metrics"]["occupant_peak_deceleration"][
         "value"]
     assert (out / "optimize.png").stat().st_size > 10_000
@@ -254,8 +257,10 @@ def test_no_feasible_case_is_exit_3_with_the_figure(tmp_path: Path,
     assert main(["optimize", str(_write(tmp_path, text)), "--out", str(out),
                  "--workers", "1", "--json"]) == 3
     summary = json.loads(capsys.readouterr().out)
-    assert summary["best"] is None and summary["feasible"] is False
-    assert summary["evaluations"] >= 30 and (out / "optimize.png").is_file()
+    assert summary["best"] is None
+    assert summary["feasible"] is False
+    assert summary["evaluations"] >= 30
+    assert (out / "optimize.png").is_file()
 
 
 def test_the_shipped_example_is_an_optimisation_of_the_belt_and_airbag_system() -> None:

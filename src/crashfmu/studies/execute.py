@@ -61,14 +61,14 @@ def run_chunks(study: Study, source: Payload | str, chunks: Iterator[Chunk], *,
 class StudyCluster:
     """Where a study's chunks run, kept open over many rounds of chunks (an optimiser's
     generations): a Dask client of a LocalCluster of its own or of the one at
-    ``scheduler``, the model sent to every worker once; or this process
-    (``runs_here``). Used as a context manager: on leaving, each worker releases its
-    copy of the model and a cluster of its own is closed.
+    ``scheduler``, started at the first chunks to run, the model sent to every worker
+    once; or this process (``runs_here``). Used as a context manager: on leaving, each
+    worker releases its copy of the model and a cluster of its own is closed.
 
     Raises
     ------
     StudyRunError
-        the scheduler cannot be reached (on entering) or was lost (in ``run``).
+        (in ``run``) the scheduler cannot be reached, or was lost.
     """
 
     def __init__(self, study: Study, source: Payload | str, *, workers: int | None,
@@ -83,8 +83,13 @@ class StudyCluster:
         self._restore: Callable[[], None] = lambda: None
 
     def __enter__(self) -> StudyCluster:
-        if self.here:
-            return self
+        return self
+
+    def _start(self) -> None:
+        """The client, at the first chunks to run: a rerun that finds every case stored
+        starts no cluster."""
+        if self.here or self._client is not None:
+            return
         import logging
 
         from dask.distributed import Client, LocalCluster
@@ -112,7 +117,6 @@ class StudyCluster:
         except (OSError, TimeoutError) as error:
             self._close()
             raise self._lost(error) from None
-        return self
 
     def __exit__(self, *exc: object) -> None:
         if self._client is not None and isinstance(self.source, Payload):
@@ -159,6 +163,7 @@ class StudyCluster:
             return
         from dask.distributed import as_completed
 
+        self._start()
         client = self._client
         lost_cases = 0
         failures: list[str] = []

@@ -38,7 +38,7 @@ from . import MAX_CASES
 from .errors import StudyError
 from .evaluate import metric_units
 from .study import Study
-from .study_file import parse_study_file, read_study_data, study_models
+from .study_file import DEFAULT_MODEL, parse_study_file, read_study_data, study_models
 
 __all__ = ["METHODS", "Constraint", "OptimizeStudy", "load_optimize_study",
            "metric_bound"]
@@ -152,7 +152,7 @@ def load_optimize_study(path: str | Path) -> OptimizeStudy:
     for section in _SECTIONS:
         if not isinstance(search.get(section, {}), dict):
             raise _fail(path, section, f"is not a table; write [{section}]")
-    model = data.get("model", "CrashPulse")
+    model = data.get("model", DEFAULT_MODEL)
     models = study_models()
     units = metric_units(model) if isinstance(model, str) and model in models else None
 

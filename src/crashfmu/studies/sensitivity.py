@@ -24,8 +24,7 @@ from .errors import StudyError
 from .study import Study
 from .study_file import parse_study_file, read_study_data
 
-__all__ = ["DEFAULT_SAMPLES", "MAX_SAMPLES", "load_sensitivity_study", "saltelli_unit_points",
-           "sobol_indices"]
+__all__ = ["DEFAULT_SAMPLES", "MAX_SAMPLES", "load_sensitivity_study", "sobol_indices"]
 
 #: The base sample N of the default design: N (D + 2) cases (2,560 for 3 parameters).
 DEFAULT_SAMPLES = 512
@@ -33,17 +32,6 @@ DEFAULT_SAMPLES = 512
 MAX_SAMPLES = 2 ** 20
 _RESAMPLES = 100  # bootstrap resamples of the confidence intervals (SALib's default)
 _CONFIDENCE = 0.95
-
-
-def saltelli_unit_points(parameters: int, base: int, seed: int) -> np.ndarray:
-    """Saltelli's design on the unit cube: ``base (parameters + 2)`` rows (SALib's
-    ``sample.sobol``, scrambled, without the second-order columns)."""
-    from SALib.sample import sobol
-
-    problem = {"num_vars": parameters, "names": [f"x{i}" for i in range(parameters)],
-               "bounds": [[0.0, 1.0]] * parameters}
-    return np.asarray(sobol.sample(problem, base, calc_second_order=False, scramble=True,
-                                   seed=seed), dtype=float)
 
 
 def load_sensitivity_study(path: str | Path, samples: int = DEFAULT_SAMPLES,

@@ -123,8 +123,6 @@ class Study:
 
             unit = qmc.LatinHypercube(d=len(names), seed=rng).random(samples)
         elif self.design["kind"] == "saltelli":  # crashfmu sensitivity's (Sobol indices)
-            from .sensitivity import saltelli_unit_points
-
             unit = saltelli_unit_points(len(names), int(self.design["base"]),
                                         int(self.design["seed"]))
         else:
@@ -196,6 +194,18 @@ class Study:
                        if speed is None else np.asarray(speed)) * 3.6
                 mask |= (kmh < low) | (kmh > high)
         return mask
+
+
+def saltelli_unit_points(parameters: int, base: int, seed: int) -> np.ndarray:
+    """Saltelli's design on the unit cube for Sobol indices: ``base (parameters + 2)``
+    rows (SALib's ``sample.sobol``, a scrambled Sobol' sequence, without the
+    second-order columns): the ``[design]`` ``crashfmu sensitivity`` gives a study."""
+    from SALib.sample import sobol
+
+    problem = {"num_vars": parameters, "names": [f"x{i}" for i in range(parameters)],
+               "bounds": [[0.0, 1.0]] * parameters}
+    return np.asarray(sobol.sample(problem, base, calc_second_order=False, scramble=True,
+                                   seed=seed), dtype=float)
 
 
 def load_study(path: str | Path, max_cases: int = MAX_CASES) -> Study:

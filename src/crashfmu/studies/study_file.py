@@ -54,7 +54,7 @@ from . import MAX_CASES
 from .errors import StudyError
 from .evaluate import CLOSED_FORM, metric_units
 
-__all__ = ["BACKENDS", "MAX_STUDY_BYTES", "StudyFields", "default_backend",
+__all__ = ["BACKENDS", "DEFAULT_MODEL", "MAX_STUDY_BYTES", "StudyFields", "default_backend",
            "parse_study_file", "read_study_data", "read_study_file", "results_bytes",
            "study_models", "too_many_cases"]
 
@@ -67,6 +67,8 @@ _PAPER_RULES = ("paper", "paper-clamped")
 #: values this long (about 100,000 numbers) is a mistake, or a file that is no study.
 MAX_STUDY_BYTES = 2_000_000
 _SHOWN = 60  # characters of a value shown in a message
+#: The model of a study file that names none.
+DEFAULT_MODEL = "CrashPulse"
 
 
 def default_backend() -> str:
@@ -282,7 +284,7 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
     read.keys("", data, _KEYS)
 
     models = study_models()
-    model = data.get("model", "CrashPulse")
+    model = data.get("model", DEFAULT_MODEL)
     if not isinstance(model, str) or model not in models:
         raise read.fail("model", f"{_toml(model)} is not known{close_match(str(model), models)}"
                                  f"; the models are {', '.join(models)}")
