@@ -70,6 +70,40 @@ def test_the_closed_forms_lowest_peak_within_a_crush_budget_is_the_budget(
     assert ((result.parameters["x_max"] <= 0.5) == result.feasible).mean() > 0.99
 
 
+def test_the_pareto_front_of_peak_and_crush_is_the_closed_forms_curve(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Peak deceleration against dynamic crush over x_max: the closed form's peak is
+    v^2 / x_max and its crush x_max, so every x_max is on the front, which is the curve
+    peak x crush = v^2 (computed here by hand) from one end of the range to the other."""
+    text = (CLOSED_FORM_STUDY.replace('minimize = "peak_deceleration"',
+                                      'minimize = ["peak_deceleration", "dynamic_crush"]')
+            .replace('dynamic_crush = { max = "500mm" }', 'peak_deceleration = { max = "80g" }')
+            .replace("budget = 400", "budget = 1400"))
+    out = tmp_path / "out"
+    assert main(["optimize", str(_write(tmp_path, text)), "--out", str(out),
+                 "--workers", "1", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    front = summary["pareto_front"]
+    v = 50 / 3.6
+    assert len(front) >= 7
+    peaks = [p["metrics"]["peak_deceleration"]["value"] for p in front]
+    crushes = [p["metrics"]["dynamic_crush"]["value"] for p in front]
+    for peak, crush in zip(peaks, crushes, strict=True):
+        # 1e-6: the dynamic crush is the history's largest x, sampled every 10 us,
+        # which misses the true x_max by about (omega dt)^2 / 2 < 2e-7 of it.
+        assert peak * G_STANDARD * crush == pytest.approx(v ** 2, rel=1e-6)
+        assert peak <= 80.0
+    # Sorted by the first objective, the second falls: no point beats another.
+    assert peaks == sorted(peaks)
+    assert crushes == sorted(crushes, reverse=True)
+    # The ends: the crush range's end (1.0 m) and the peak bound (80 g: x_max =
+    # v^2 / 80 g = 0.2458 m, below the range's 0.3 m, so the range's 0.3 m), each
+    # within 1 % of the range (the ends' searches stop at tol = 1e-4 of their mean).
+    assert crushes[0] == pytest.approx(1.0, abs=0.007)
+    assert crushes[-1] == pytest.approx(0.3, abs=0.007)
+    assert (out / "pareto.png").stat().st_size > 10_000
+
+
 def test_a_rerun_resumes_from_the_stored_evaluations(tmp_path: Path) -> None:
     """An interrupted search (here: parts of a finished one removed, as if the run had
     been killed before writing them) computes only what is missing, and the seeded
@@ -190,9 +224,14 @@ def test_a_belted_systems_softest_belt_within_an_excursion_bound(
      'did you mean peak_deceleration?'),
     (('minimize = "peak_deceleration"', 'minimise = "peak_deceleration"'),
      "study.toml: [objective] minimise: no such key; did you mean minimize?"),
-    (('minimize = "peak_deceleration"', 'minimize = ["peak_deceleration", "olc"]'),
-     "study.toml: [objective] minimize: a list of objectives (a Pareto front) is not "
-     "supported yet; give one metric"),
+    (('minimize = "peak_deceleration"', 'minimize = ["peak_deceleration", "olc", "C"]'),
+     "study.toml: [objective]: 3 objectives: give one metric, or two different ones "
+     "(their Pareto front)"),
+    (("[optimizer]\nseed = 3\nbudget = 400",
+      '[objective]\nminimize = ["peak_deceleration", "t_max"]\n[optimizer]\nseed = 3\n'
+      'budget = 200'),
+     "study.toml: [optimizer] budget: 200 evaluations are fewer than two generations of "
+     "15 x 1 candidates for each of the front's 7 searches (210)"),
     (('dynamic_crush = { max = "500mm" }', 'dynamic_crush = { max = "500kg" }'),
      "study.toml: [constraints] dynamic_crush.max: [constraints] dynamic_crush.max = "
      "'500kg' is not understood"),
@@ -200,7 +239,7 @@ def test_a_belted_systems_softest_belt_within_an_excursion_bound(
      "study.toml: [constraints] dynamic_crush: {'below': '500mm'}: give { max = ... }, "
      "{ min = ... } or both, with units"),
     (('x_max = { from = "300mm", to = "1000mm" }', 'x_max = [0.3, 0.5]'),
-     "study.toml: [vary] x_max: crashfmu optimize searches ranges: write { from = ..., "
+     "study.toml: [vary] x_max: crashfmu optimize takes ranges: write { from = ..., "
      "to = ... } (a list is for a grid)"),
     (('x_max = { from = "300mm", to = "1000mm" }',
       'x_max = { from = "300mm", to = "1000mm", steps = 5 }'),
@@ -221,7 +260,10 @@ def test_a_mistake_in_the_file_is_one_line_and_nothing_is_written(
         says: str) -> None:
     old, new = change
     assert old in CLOSED_FORM_STUDY
-    study = _write(tmp_path, CLOSED_FORM_STUDY.replace(old, new))
+    text = CLOSED_FORM_STUDY.replace(old, new)
+    if new.startswith("[objective]\n"):  # the objective moved: the first one goes
+        text = text.replace('[objective]\nminimize = "peak_deceleration"\n', "")
+    study = _write(tmp_path, text)
     out = tmp_path / "out"
     assert main(["optimize", str(study), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()

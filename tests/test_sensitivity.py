@@ -85,7 +85,7 @@ def test_sobol_indices_of_the_peak_deceleration_against_monte_carlo(
      "balanced only at 2^n), e.g. 512 or 1024"),
     (["--seed", "-1"], STUDY, "--seed -1: give a whole number from 0"),
     ([], STUDY.replace('e = { from = 0.05, to = 0.3 }', 'e = [0.1, 0.2]'),
-     "[vary] e: crashfmu sensitivity searches ranges: write { from = ..., to = ... }"),
+     "[vary] e: crashfmu sensitivity takes ranges: write { from = ..., to = ... }"),
     ([], STUDY + "[design]\nkind = \"lhs\"\nsamples = 8\n",
      "[design]: has no meaning for crashfmu sensitivity"),
     ([], STUDY.replace('"t_max"]', '"t_mx"]'),

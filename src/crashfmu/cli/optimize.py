@@ -65,10 +65,18 @@ def _optimize(args: argparse.Namespace) -> int:
     best = None if result.best is None else {
         "parameters": _with_units(result.best["parameters"], units),
         "metrics": _with_units(result.best["metrics"], units)}
+    files = {"png": str(figure), "parts": str(out / "parts")}
+    front = None
+    if len(study.objectives) > 1:
+        from ..studies.design_figures import pareto_figure
+
+        files["pareto_png"] = str(pareto_figure(study, result, out / "pareto.png"))
+        front = [{"parameters": _with_units(p["parameters"], units),
+                  "metrics": _with_units(p["metrics"], units)} for p in result.front]
     status = 0 if result.best is not None else EXIT_INFEASIBLE
     summary = {
         "study": str(args.study), "backend": build_name(study), "method": study.method,
-        "objective": {sense: metric for metric, sense in study.objectives},
+        "objectives": [{sense: metric} for metric, sense in study.objectives],
         "constraints": {c.metric: {"min": c.low, "max": c.high,
                                    "unit": units.get(c.metric, "")}
                         for c in study.constraints},
@@ -77,7 +85,7 @@ def _optimize(args: argparse.Namespace) -> int:
         "stored": result.stored, "failed": result.failed,
         "first_failures": result.failures, "seconds": result.seconds,
         "optimizer_message": result.message, "history": result.generations,
-        "files": {"png": str(figure), "parts": str(out / "parts")},
+        "pareto_front": front, "files": files,
         "exit_status": status}
     write_atomically(out / "optimize.json", json.dumps(summary, indent=2) + "\n")
     if args.json:
@@ -97,7 +105,12 @@ def _optimize(args: argparse.Namespace) -> int:
                   for n, v in result.best["parameters"].items() if n in study.vary]
         lines += [f"  {c.metric} = {result.best['metrics'][c.metric]:.6g} "
                   f"{units[c.metric]}" for c in study.constraints]
-    lines.append(f"wrote {out / 'optimize.json'} and {figure}")
+    if front is not None:
+        second = study.objectives[1][0]
+        lines.append(f"Pareto front of {metric} and {second}: {len(front)} points (in "
+                     f"optimize.json)")
+    figures = ", ".join(path for key, path in files.items() if key != "parts")
+    lines.append(f"wrote {out / 'optimize.json'} and {figures}")
     print("\n".join(lines))
     return status
 

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from .optimize import OptimizeResult
     from .optimize_file import OptimizeStudy
 
-__all__ = ["optimize_figure", "sensitivity_figure"]
+__all__ = ["optimize_figure", "pareto_figure", "sensitivity_figure"]
 
 
 def optimize_figure(study: OptimizeStudy, result: OptimizeResult, path: Path) -> Path:
@@ -61,6 +61,44 @@ def optimize_figure(study: OptimizeStudy, result: OptimizeResult, path: Path) ->
     ax.set_ylabel(label(metric, unit))
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def pareto_figure(study: OptimizeStudy, result: OptimizeResult, path: Path) -> Path:
+    """The two objectives of every evaluation, feasible ones filled, infeasible ones
+    hollow, and the Pareto front drawn through its points; written to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (first, sense1), (second, sense2) = study.objectives
+    units = metric_units(study.model)
+    x = np.asarray(result.objective, dtype=float)
+    y = np.asarray(result.second, dtype=float)
+    feasible = np.asarray(result.feasible, dtype=bool)
+    shown = np.isfinite(x) & np.isfinite(y)
+    fig, ax = plt.subplots(figsize=(7.5, 5.2), layout="constrained")
+    ax.plot(x[shown & ~feasible], y[shown & ~feasible], "o", mfc="none", color="tab:gray",
+            ms=4, alpha=0.5, label=f"infeasible ({int((shown & ~feasible).sum())})")
+    ax.plot(x[feasible], y[feasible], "o", color="tab:blue", ms=4, alpha=0.4,
+            label=f"feasible ({int(feasible.sum())})")
+    if result.front:
+        fx = [p["metrics"][first] for p in result.front]
+        fy = [p["metrics"][second] for p in result.front]
+        ax.plot(fx, fy, "-o", color="tab:red", ms=6, mec="black",
+                label=f"Pareto front ({len(result.front)} points)")
+    bounds = "; ".join(f"{c.metric} {_bound(c.low, c.high, units[c.metric])}"
+                       for c in study.constraints)
+    ax.set_title(f"{study.path.name}: {sense1} {readable(first)}, {sense2} "
+                 f"{readable(second)}" + (f"\nsubject to {bounds}" if bounds else ""),
+                 fontsize=10)
+    ax.set_xlabel(label(first, units[first]))
+    ax.set_ylabel(label(second, units[second]))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

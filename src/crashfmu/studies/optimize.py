@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import StudyError
 from .execute import StudyCluster
-from .optimize_file import OptimizeStudy
+from .optimize_file import Constraint, OptimizeStudy
 from .store import (
     VERIFIED_READ,
     Lock,
@@ -74,6 +74,10 @@ class OptimizeResult:
     message: str = ""
     failures: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    #: with two objectives: the Pareto front (see ``_front``), and every evaluation's
+    #: second objective metric
+    front: list[dict[str, Any]] = field(default_factory=list)
+    second: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class _Evaluations:
@@ -204,20 +208,27 @@ class _Evaluations:
                              for c in self.order], dtype=bool)
         return objective, feasible
 
-    def violations(self, values: np.ndarray, ok: bool) -> np.ndarray:
-        """Each constraint's violation, relative to its bound, and the case's own: 0 where
-        it ran and its objective is defined, ``FAILED_VIOLATION`` where not."""
+    def violations(self, values: np.ndarray, ok: bool,
+                   extra: tuple[Constraint, ...] = ()) -> np.ndarray:
+        """Each constraint's violation (the study's, then ``extra``: a Pareto search's
+        bound on its other objective), relative to its bound, and the case's own: 0 where
+        it ran and its objectives are defined, ``FAILED_VIOLATION`` where not."""
         at = {m: i for i, m in enumerate(self.metrics)}
         out = []
-        for c in self.study.constraints:
+        for c in (*self.study.constraints, *extra):
             value = float(values[at[c.metric]])
             violated = c.violation(value)
             scale = max(abs(b) for b in (c.low, c.high) if b is not None) or 1.0
             out.append(FAILED_VIOLATION if not math.isfinite(violated) or not ok
                        else violated / scale)
-        objective = float(values[at[self.study.objectives[0][0]]])
-        out.append(0.0 if ok and math.isfinite(objective) else FAILED_VIOLATION)
+        defined = all(math.isfinite(float(values[at[m]])) for m, _ in self.study.objectives)
+        out.append(0.0 if ok and defined else FAILED_VIOLATION)
         return np.array(out)
+
+    def column(self, metric: str) -> np.ndarray:
+        """A metric of every evaluation so far, in the order asked."""
+        at = self.metrics.index(metric)
+        return np.array([self.cache[c][0][at] for c in self.order])
 
 
 def run_optimize(study: OptimizeStudy, out_dir: str | Path, *, workers: int | None = None,
@@ -235,8 +246,6 @@ def run_optimize(study: OptimizeStudy, out_dir: str | Path, *, workers: int | No
         some cases could not run (a worker or the scheduler lost); what finished is
         stored, and a rerun resumes.
     """
-    from scipy.optimize import NonlinearConstraint, differential_evolution
-
     started = time.perf_counter()
     warn = warn or (lambda message: warnings.warn(message, stacklevel=3))
     out = Path(out_dir)
@@ -262,41 +271,111 @@ def run_optimize(study: OptimizeStudy, out_dir: str | Path, *, workers: int | No
         remove_temporaries(out)
         with StudyCluster(study, source, workers=workers, scheduler=scheduler) as cluster:
             evaluations = _Evaluations(study, parts, cluster, warn, progress, started)
-            sign = 1.0 if evaluations._minimize else -1.0
-            at = evaluations.metrics.index(study.objectives[0][0])
-
-            def objective(x: np.ndarray) -> np.ndarray:
-                values, _ok = evaluations.evaluate(x)
-                return np.asarray(sign * values[:, at], dtype=float)
-
-            def constraint(x: np.ndarray) -> np.ndarray:
-                values, ok = evaluations.evaluate(x)
-                return np.array([evaluations.violations(v, k)
-                                 for v, k in zip(values, ok, strict=True)]).T
-
-            width = len(study.constraints) + 1
-            population = study.popsize * len(study.vary)
-            found = differential_evolution(
-                objective, study.bounds(), maxiter=max(study.budget // population - 1, 1),
-                popsize=study.popsize, seed=study.seed, polish=False, tol=study.tol,
-                updating="deferred", vectorized=True,
-                constraints=NonlinearConstraint(constraint, -np.inf, np.zeros(width)),
-                init="latinhypercube")
+            if len(study.objectives) == 1:
+                message = _search(study, evaluations, 0, (), study.budget)
+            else:
+                message = _pareto_searches(study, evaluations)
         objective_values, feasible = evaluations.scores()
         best = _best(study, evaluations, objective_values, feasible)
         points = np.array(evaluations.points) if evaluations.points else \
             np.zeros((0, len(study.vary)))
+        front = _front(study, evaluations, feasible) if len(study.objectives) > 1 else []
         return OptimizeResult(
             out=out, best=best, evaluations=len(evaluations.order),
             computed=evaluations.computed, stored=evaluations.stored,
             failed=sum(1 for c in evaluations.order if not evaluations.cache[c][1]),
             generations=evaluations.generations,
             parameters={n: points[:, j] for j, n in enumerate(study.vary)},
-            objective=objective_values, feasible=feasible, message=str(found.message),
-            failures=evaluations.failures, seconds=time.perf_counter() - started)
+            objective=objective_values, feasible=feasible, message=message,
+            failures=evaluations.failures, seconds=time.perf_counter() - started,
+            front=front,
+            second=(evaluations.column(study.objectives[1][0])
+                    if len(study.objectives) > 1 else np.zeros(0)))
     finally:
         remove_temporaries(out)
         lock.release()
+
+
+def _search(study: OptimizeStudy, evaluations: _Evaluations, which: int,
+            extra: tuple[Constraint, ...], budget: int) -> str:
+    """One differential evolution of objective ``which`` within the study's constraints
+    and ``extra``, in at most about ``budget`` evaluations; scipy's message."""
+    from scipy.optimize import NonlinearConstraint, differential_evolution
+
+    metric, sense = study.objectives[which]
+    sign = 1.0 if sense == "minimize" else -1.0
+    at = evaluations.metrics.index(metric)
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        values, _ok = evaluations.evaluate(x)
+        return np.asarray(sign * values[:, at], dtype=float)
+
+    def constraint(x: np.ndarray) -> np.ndarray:
+        values, ok = evaluations.evaluate(x)
+        return np.array([evaluations.violations(v, k, extra)
+                         for v, k in zip(values, ok, strict=True)]).T
+
+    width = len(study.constraints) + len(extra) + 1
+    population = study.popsize * len(study.vary)
+    found = differential_evolution(
+        objective, study.bounds(), maxiter=max(budget // population - 1, 1),
+        popsize=study.popsize, seed=study.seed, polish=False, tol=study.tol,
+        updating="deferred", vectorized=True,
+        constraints=NonlinearConstraint(constraint, -np.inf, np.zeros(width)),
+        init="latinhypercube")
+    return str(found.message)
+
+
+def _pareto_searches(study: OptimizeStudy, evaluations: _Evaluations) -> str:
+    """The epsilon-constraint method over two objectives: the best of each alone, then
+    the first's best under ``front_points - 2`` bounds on the second, evenly between
+    those two ends. Every search shares the cache: a case is evaluated once."""
+    runs = study.front_points
+    budget = study.budget // runs
+    messages = [_search(study, evaluations, 0, (), budget),
+                _search(study, evaluations, 1, (), budget)]
+    second, sense = study.objectives[1]
+    ends = []
+    for which in (0, 1):
+        objective = evaluations.column(study.objectives[which][0])
+        _, feasible = evaluations.scores()
+        if not feasible.any():
+            return messages[-1]
+        pick = np.where(feasible, objective if study.objectives[which][1] == "minimize"
+                        else -objective, np.inf)
+        ends.append(float(evaluations.column(second)[int(np.argmin(pick))]))
+    for level in np.linspace(ends[0], ends[1], runs)[1:-1]:
+        bound = (Constraint(second, None, float(level)) if sense == "minimize"
+                 else Constraint(second, float(level), None))
+        messages.append(_search(study, evaluations, 0, (bound,), budget))
+    return messages[-1]
+
+
+def _front(study: OptimizeStudy, evaluations: _Evaluations,
+           feasible: np.ndarray) -> list[dict[str, Any]]:
+    """The feasible evaluations no other feasible one beats in both objectives (ties
+    kept once), sorted by the first objective: each with its varied parameters and
+    every metric."""
+    signs = [1.0 if sense == "minimize" else -1.0 for _, sense in study.objectives]
+    scores = np.column_stack([sign * evaluations.column(m)
+                              for sign, (m, _) in zip(signs, study.objectives, strict=True)])
+    candidates = np.flatnonzero(feasible)
+    front: list[int] = []
+    for i in candidates.tolist():
+        beaten = np.all(scores[candidates] <= scores[i], axis=1) & \
+            np.any(scores[candidates] < scores[i], axis=1)
+        if not beaten.any():
+            front.append(i)
+    front.sort(key=lambda i: (scores[i][0], scores[i][1]))
+    unique: list[int] = []
+    for i in front:
+        if not unique or not np.array_equal(scores[unique[-1]], scores[i]):
+            unique.append(i)
+    return [{"parameters": {n: float(evaluations.points[i][j])
+                            for j, n in enumerate(study.vary)},
+             "metrics": {m: float(evaluations.cache[evaluations.order[i]][0][k])
+                         for k, m in enumerate(evaluations.metrics)},
+             "evaluation": i} for i in unique]
 
 
 def _best(study: OptimizeStudy, evaluations: _Evaluations, objective: np.ndarray,

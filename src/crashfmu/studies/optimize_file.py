@@ -7,7 +7,8 @@ model = "BeltAirbagOccupantTwoWay.ssp"
 [vary]                                      # the search ranges, with units
 "belt.load_limit" = { from = "3kN", to = "20kN" }
 [objective]
-minimize = "occupant_peak_deceleration"     # or maximize = "..."
+minimize = "occupant_peak_deceleration"     # or maximize = "..."; two metrics (a list,
+                                            # or one each): their Pareto front
 [constraints]
 max_excursion = { max = "0.45m" }           # min and/or max, with units
 [optimizer]
@@ -17,7 +18,12 @@ budget = 2000                               # the most evaluations (cases) it ma
 popsize = 15                                # candidates per varied parameter
 tol = 0.01                                  # stop when the population's objectives lie
                                             # within this share of their mean (scipy's tol)
+front_points = 7                            # two objectives: the searches of the front
 ```
+
+With two objectives the front is found by the epsilon-constraint method: the best of
+each objective alone, then the first's best under ``front_points - 2`` bounds on the
+second, evenly between those ends; the budget is shared among the searches.
 
 The objective and constrained metrics are the study's metrics (``metrics`` may list more,
 to be stored alongside). A bound's bare number is in the metric's own unit, as results
@@ -47,7 +53,7 @@ __all__ = ["METHODS", "Constraint", "OptimizeStudy", "load_optimize_study",
 METHODS = ("differential-evolution",)
 _SECTIONS = ("objective", "constraints", "optimizer")
 _SENSES = ("minimize", "maximize")
-_OPTIMIZER_KEYS = ("method", "seed", "budget", "popsize", "tol")
+_OPTIMIZER_KEYS = ("method", "seed", "budget", "popsize", "tol", "front_points")
 _BOUND_KEYS = ("min", "max")
 #: The fewest evaluations a budget may give: two generations of the smallest population.
 MIN_BUDGET = 10
@@ -86,6 +92,7 @@ class OptimizeStudy(Study):
     budget: int = 2000
     popsize: int = 15
     tol: float = 0.01
+    front_points: int = 7  #: with two objectives: searches along the Pareto front
 
     def fingerprint(self) -> str:
         """The study's, and the search's: a changed objective, bound or seed is another
@@ -93,7 +100,8 @@ class OptimizeStudy(Study):
         search = {"study": super().fingerprint(), "objectives": self.objectives,
                   "constraints": [(c.metric, c.low, c.high) for c in self.constraints],
                   "method": self.method, "seed": self.seed, "budget": self.budget,
-                  "popsize": self.popsize, "tol": self.tol}
+                  "popsize": self.popsize, "tol": self.tol,
+                  "front_points": self.front_points}
         return hashlib.sha256(json.dumps(search, sort_keys=True).encode()).hexdigest()
 
     def bounds(self) -> list[tuple[float, float]]:
@@ -172,15 +180,16 @@ def load_optimize_study(path: str | Path) -> OptimizeStudy:
             raise _fail(path, f"[objective] {key:.60}", f"no such key"
                                                         f"{close_match(key, _SENSES)}; "
                                                         f"give minimize or maximize")
-    if len(objective) != 1:
+    if not objective:
         raise _fail(path, "[objective]", "missing: say what to optimise, e.g. minimize = "
-                                         "\"occupant_peak_deceleration\"" if not objective
-                    else "give minimize or maximize, not both")
-    sense, named = next(iter(objective.items()))
-    if isinstance(named, list):
-        raise _fail(path, f"[objective] {sense}", "a list of objectives (a Pareto front) "
-                                                  "is not supported yet; give one metric")
-    objectives = ((metric(f"[objective] {sense}", named), sense),)
+                                         "\"occupant_peak_deceleration\"")
+    objectives: list[tuple[str, str]] = []
+    for sense, named in objective.items():
+        for name in named if isinstance(named, list) else [named]:
+            objectives.append((metric(f"[objective] {sense}", name), sense))
+    if len({m for m, _ in objectives}) != len(objectives) or not 1 <= len(objectives) <= 2:
+        raise _fail(path, "[objective]", f"{len(objectives)} objectives: give one metric, "
+                                         f"or two different ones (their Pareto front)")
 
     constraints: list[Constraint] = []
     for name, spec in search.get("constraints", {}).items():
@@ -227,12 +236,17 @@ def load_optimize_study(path: str | Path) -> OptimizeStudy:
         if not low < high:
             raise _fail(path, f"[vary] {name}", f"from = to = {low:g} leaves nothing to "
                                                 f"search; put it in [fixed]")
-    smallest = popsize * len(fields["vary"]) * 2
+    front_points = _integer(path, "[optimizer] front_points",
+                            settings.get("front_points", 7), 3, 100)
+    searches = 1 if len(objectives) == 1 else front_points
+    smallest = popsize * len(fields["vary"]) * 2 * searches
     if budget < smallest:
+        each = f" for each of the front's {searches} searches" if searches > 1 else ""
         raise _fail(path, "[optimizer] budget",
                     f"{budget:,} evaluations are fewer than two generations of "
-                    f"{popsize} x {len(fields['vary'])} candidates ({smallest:,}); give "
-                    f"budget >= {smallest:,} or a smaller popsize")
-    return OptimizeStudy(**fields, objectives=objectives, constraints=tuple(constraints),
+                    f"{popsize} x {len(fields['vary'])} candidates{each} ({smallest:,}); "
+                    f"give budget >= {smallest:,} or a smaller popsize")
+    return OptimizeStudy(**fields, objectives=tuple(objectives),
+                         constraints=tuple(constraints), front_points=front_points,
                          method=method, seed=seed, budget=budget, popsize=popsize,
                          tol=float(tol))

@@ -61,7 +61,8 @@ _OWN_TMP = ("study.json.tmp", "results.parquet.tmp", "results.csv.tmp")
 _OWN = (".lock", "study.json", "results.parquet", "results.csv", "parts", "fmus",
         "fmus-native", *_OWN_TMP,
         # what crashfmu optimize and crashfmu sensitivity write beside them
-        "optimize.json", "optimize.png", "sensitivity.json", "sensitivity.png")
+        "optimize.json", "optimize.png", "pareto.png", "sensitivity.json",
+        "sensitivity.png")
 _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 

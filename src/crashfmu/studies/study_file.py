@@ -497,7 +497,8 @@ def _vary_values(read: _Reader, key: str, name: str, spec: Any,
     or, for ``ranges_for`` (a design, an optimisation, a sensitivity study), its
     [low, high]."""
     design = bool(ranges_for)
-    drawn = "a [design] draws" if ranges_for == "a [design]" else f"{ranges_for} searches"
+    drawn = ("a [design] draws from" if ranges_for == "a [design]"
+             else f"{ranges_for} takes")
     kind = read.kinds[name]
     if isinstance(spec, list):
         if not spec:
