@@ -311,3 +311,10 @@ def test_the_shipped_example_is_an_optimisation_of_the_belt_and_airbag_system() 
     assert list(study.vary) == ["belt.load_limit", "airbag.fire_time", "belt.slack"]
     assert study.objectives == (("occupant_peak_deceleration", "minimize"),)
     assert [(c.metric, c.high) for c in study.constraints] == [("max_excursion", 0.45)]
+
+
+def test_the_shipped_example_on_the_torso_pelvis_system_names_its_metrics() -> None:
+    study = load_optimize_study(ROOT / "studies" / "optimize_torso_pelvis.toml")
+    assert study.model == "TorsoPelvisRestraintTwoWay.ssp"
+    assert study.objectives == (("chest_clip_3ms", "minimize"),)
+    assert [(c.metric, c.high) for c in study.constraints] == [("chest_excursion", 0.45)]
