@@ -6,9 +6,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -124,6 +127,56 @@ def test_a_rerun_resumes_from_the_stored_evaluations(tmp_path: Path) -> None:
     complete = run_optimize(study, tmp_path / "out", workers=1)
     assert complete.computed == 0
     assert complete.best == first.best
+
+
+def test_sigint_mid_search_exits_130_and_a_rerun_resumes(tmp_path: Path) -> None:
+    """Ctrl-C mid-search keeps what finished: the chunks held by the test's gate
+    (``HOLD_ENV``) let exactly two chunks through, the SIGINT lands while the third
+    waits, and the rerun computes none of their cases again and ends where an
+    uninterrupted search ends."""
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.evaluate import HOLD_ENV
+
+    study = _write(tmp_path, CLOSED_FORM_STUDY)
+    gate = tmp_path / "hold"
+    gate.mkdir()
+    for n in range(2):
+        (gate / f"ticket-{n}").touch()
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "crashfmu.cli", "optimize", str(study), "--workers",
+               "1", "--out", str(out), "--json"]
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, cwd=tmp_path,
+                             env={**os.environ, HOLD_ENV: str(gate)})
+    deadline = time.monotonic() + 60
+    parts = out / "parts"
+    # Both tickets taken and the third chunk waiting (it says so with held-PID).
+    while (list(gate.glob("ticket-*")) or not list(gate.glob("held-*"))
+           or len(list(parts.glob("*.parquet")) if parts.is_dir() else []) < 2):
+        assert first.poll() is None, first.communicate()
+        assert time.monotonic() < deadline, "the first two generations were not stored"
+        time.sleep(0.02)
+    first.send_signal(signal.SIGINT)
+    _, err = first.communicate(timeout=120)
+    assert first.returncode == 130, err[-2000:]
+    assert "crashfmu optimize: interrupted; what was finished is kept" in err
+    # Exactly the two chunks let through: scipy's check of the constraint's shape (one
+    # case: the first population's first candidate) and the rest of that population.
+    rows = [pq.read_metadata(f).num_rows for f in sorted(parts.glob("*.parquet"))]
+    assert len(rows) == 2
+    stored = sum(rows)
+    assert stored > 2
+    unheld = {k: v for k, v in os.environ.items() if k != HOLD_ENV}
+    second = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path,
+                            check=False, timeout=300, env=unheld)
+    assert second.returncode == 0, second.stderr[-2000:]
+    summary = json.loads(second.stdout)
+    assert summary["stored"] == stored
+    assert summary["computed"] == summary["evaluations"] - stored
+    whole = run_optimize(load_optimize_study(study), tmp_path / "whole", workers=1)
+    assert whole.best is not None
+    assert summary["best"]["parameters"]["x_max"]["value"] == whole.best["parameters"]["x_max"]
 
 
 def _bisect_stiffness(ssp: Path, bound: float, slack: float) -> float:
