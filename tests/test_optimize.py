@@ -129,6 +129,33 @@ def test_a_rerun_resumes_from_the_stored_evaluations(tmp_path: Path) -> None:
     assert complete.best == first.best
 
 
+def test_a_part_with_flipped_bytes_is_set_aside_and_its_cases_computed_again(
+        tmp_path: Path) -> None:
+    """A stored evaluation is never read as numbers from a damaged part: its page's CRC
+    fails, the part is set aside (said through ``warn``), its cases are computed again
+    and the search ends where it did."""
+    import pyarrow.parquet as pq
+
+    study = load_optimize_study(_write(tmp_path, CLOSED_FORM_STUDY))
+    first = run_optimize(study, tmp_path / "out", workers=1)
+    part = sorted((tmp_path / "out" / "parts").glob("part-*.parquet"))[3]
+    rows = pq.read_metadata(part).num_rows
+    meta = pq.ParquetFile(part).metadata
+    chunk = meta.row_group(0).column(meta.schema.names.index("peak_deceleration"))
+    end = chunk.data_page_offset + chunk.total_compressed_size
+    data = bytearray(part.read_bytes())
+    for i in range(end - 8, end):  # the last 8 bytes of the metric's values
+        data[i] ^= 0xFF
+    part.write_bytes(bytes(data))
+    said: list[str] = []
+    again = run_optimize(study, tmp_path / "out", workers=1, warn=said.append)
+    assert len(said) == 1
+    assert f"set aside as {part.with_suffix('.corrupt').name}" in said[0]
+    assert part.with_suffix(".corrupt").is_file()
+    assert again.computed == rows
+    assert again.best == first.best
+
+
 def test_sigint_mid_search_exits_130_and_a_rerun_resumes(tmp_path: Path) -> None:
     """Ctrl-C mid-search keeps what finished: the chunks held by the test's gate
     (``HOLD_ENV``) let exactly two chunks through, the SIGINT lands while the third
