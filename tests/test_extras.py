@@ -66,7 +66,7 @@ def test_the_base_requirements_hold_no_package_of_an_extra() -> None:
     assert "crashfmu[all]" in optional["test"]  # dev.sh and .ci/run install .[test]
     # The packages each extra brings are what the code guards: dask[distributed] brings
     # distributed, libcosimpy is imported as libcosimpy, and so on.
-    imported = {m for modules in EXTRAS.values() for m in modules}
+    imported = {m.lower() for modules in EXTRAS.values() for m in modules}  # SALib
     declared = {_name(r) for extra in EXTRAS for r in optional[extra]} | {"distributed"}
     assert imported == declared
 

@@ -24,8 +24,8 @@ __all__ = ["EXTRAS", "BuildError", "CrashfmuError", "FmuRefused", "InputError",
 #: FMUs, their builds and the closed form need, with the figures of compare and the demo.
 EXTRAS: dict[str, tuple[str, ...]] = {
     # crashfmu sweep and crashfmu.studies: the cases on Dask workers, the results as
-    # Parquet, the progress bar.
-    "studies": ("dask", "distributed", "pyarrow", "tqdm"),
+    # Parquet, the progress bar; crashfmu sensitivity's design and indices.
+    "studies": ("dask", "distributed", "pyarrow", "tqdm", "SALib"),
     # the libcosim engine of crashfmu system and crashfmu.systems.run_system
     "libcosim": ("libcosimpy",),
     # crashfmu fetch and nhtsa:NUMBER pulses: the platform's cache folder

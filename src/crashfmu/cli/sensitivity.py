@@ -95,7 +95,7 @@ def _sensitivity(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """The ``sensitivity`` subcommand."""
-    from ..studies.sensitivity import DEFAULT_SAMPLES
+    from ..studies import DEFAULT_SAMPLES
 
     parser = sub.add_parser(
         "sensitivity", help="Sobol indices (first order and total) of a study's metrics "

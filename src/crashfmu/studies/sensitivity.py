@@ -20,14 +20,13 @@ from typing import Any
 
 import numpy as np
 
+from . import DEFAULT_SAMPLES
 from .errors import StudyError
 from .study import Study
 from .study_file import parse_study_file, read_study_data
 
 __all__ = ["DEFAULT_SAMPLES", "MAX_SAMPLES", "load_sensitivity_study", "sobol_indices"]
 
-#: The base sample N of the default design: N (D + 2) cases (2,560 for 3 parameters).
-DEFAULT_SAMPLES = 512
 #: The largest base sample: 2^20 (some 5 million cases for 3 parameters).
 MAX_SAMPLES = 2 ** 20
 _RESAMPLES = 100  # bootstrap resamples of the confidence intervals (SALib's default)
