@@ -77,7 +77,7 @@ def main() -> None:
         print(f"{STUDY.name}: {summary['evaluations']} evaluations "
               f"({summary['computed']} computed), best occupant peak "
               f"{metrics['occupant_peak_deceleration']['value']:.4g} g at excursion "
-              f"{metrics['max_excursion']['value']:.4g} m: {params}")
+              f"{metrics['occupant_excursion']['value']:.4g} m: {params}")
         print(f"  the same again (every evaluation stored): {again:.2f} s, "
               f"{resumed['computed']} computed [load average {load:.1f} on "
               f"{os.cpu_count()} cores]")

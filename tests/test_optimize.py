@@ -215,7 +215,7 @@ def _bisect_stiffness(ssp: Path, bound: float, slack: float) -> float:
         run = run_system(ssp, engine="native", scheme="resolved", step=1e-4,
                          overrides={"belt.stiffness": stiffness, "belt.slack": slack,
                                     "belt.load_limit": 1e5})
-        value = run.metrics["max_excursion"]
+        value = run.metrics["occupant_excursion"]
         assert value is not None
         return value
 
@@ -239,7 +239,7 @@ backend = "native"
 [objective]
 minimize = "occupant_peak_deceleration"
 [constraints]
-max_excursion = { max = "350mm" }
+occupant_excursion = { max = "350mm" }
 [optimizer]
 seed = 2
 budget = 800
@@ -268,7 +268,7 @@ def test_a_belted_systems_softest_belt_within_an_excursion_bound(
     stiffness = best["parameters"]["belt.stiffness"]["value"]
     slack = best["parameters"]["belt.slack"]["value"]
     assert best["parameters"]["belt.stiffness"]["unit"] == "N/m"
-    assert best["metrics"]["max_excursion"]["unit"] == "m"
+    assert best["metrics"]["occupant_excursion"]["unit"] == "m"
     expected = _bisect_stiffness(out / "fmus-native" / "BeltedOccupantTwoWay.ssp", 0.35,
                                  slack=0.0)
     # The search's population stops within tol = 1e-3 of its mean peak; the excursion
@@ -276,8 +276,8 @@ def test_a_belted_systems_softest_belt_within_an_excursion_bound(
     # 2 mm of excursion: the search lands within that of the bound, at the bound's side.
     assert stiffness == pytest.approx(expected, rel=0.01)
     assert slack < 0.05 * 0.05  # within 5 % of the slack's range of its lower bound
-    assert best["metrics"]["max_excursion"]["value"] <= 0.35
-    assert best["metrics"]["max_excursion"]["value"] > 0.35 - 0.003
+    assert best["metrics"]["occupant_excursion"]["value"] <= 0.35
+    assert best["metrics"]["occupant_excursion"]["value"] > 0.35 - 0.003
     assert summary["feasible"] is True
     assert summary["evaluations"] <= 800
     assert summary["history"][-1]["best"] == best["metrics"]["occupant_peak_deceleration"][
@@ -390,7 +390,7 @@ def test_the_shipped_example_is_an_optimisation_of_the_belt_and_airbag_system() 
     assert study.model == "BeltAirbagOccupantTwoWay.ssp"
     assert list(study.vary) == ["belt.load_limit", "airbag.fire_time", "belt.slack"]
     assert study.objectives == (("occupant_peak_deceleration", "minimize"),)
-    assert [(c.metric, c.high) for c in study.constraints] == [("max_excursion", 0.45)]
+    assert [(c.metric, c.high) for c in study.constraints] == [("occupant_excursion", 0.45)]
 
 
 def test_the_shipped_example_on_the_torso_pelvis_system_names_its_metrics() -> None:

@@ -120,7 +120,7 @@ def test_the_shipped_restraints_study_runs_on_the_native_system(
     summary = json.loads(capsys.readouterr().out)
     assert summary["cases"] == 64 * 7
     assert summary["failed"] == 0
-    force = {p: found["peak_belt_force"] for p, found in summary["indices"].items()}
+    force = {p: found["belt_peak_force"] for p, found in summary["indices"].items()}
     # Each limited case's peak is the limit itself (the webbing yields at it): a case
     # that changes any other parameter alone has the same peak to the bit, so their
     # estimators' differences are 0 exactly (1e-9: rounding of the sums). The limit's

@@ -10,7 +10,7 @@ model = "BeltAirbagOccupantTwoWay.ssp"
 minimize = "occupant_peak_deceleration"     # or maximize = "..."; two metrics (a list,
                                             # or one each): their Pareto front
 [constraints]
-max_excursion = { max = "0.45m" }           # min and/or max, with units
+occupant_excursion = { max = "0.45m" }           # min and/or max, with units
 [optimizer]
 method = "differential-evolution"           # scipy.optimize's, its constraint handling
 seed = 1
