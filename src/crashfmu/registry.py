@@ -14,10 +14,18 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from .model import airbag, belt, contact, occupant, parameters, torso_pelvis_occupant
+from .model import (
+    airbag,
+    belt,
+    contact,
+    measured_pulse,
+    occupant,
+    parameters,
+    torso_pelvis_occupant,
+)
 from .model.errors import InputError
 from .model.spec import ModelSpec, Parameter, close_match
 from .units import kind_of_unit
@@ -54,7 +62,10 @@ class ModelEntry:
     ``conformance`` names the folder's conformance script (``belt_conformance.py``): it
     writes the model's case (``<Model>_in.csv``, ``<Model>_out.csv``) from an independent
     computation and holds the conformance tests' tables for the model (the values they set
-    and what the outputs must then be; CONTRIBUTING.md, "How to add a model").
+    and what the outputs must then be; CONTRIBUTING.md, "How to add a model"). ``resources``: files every build of the model puts into
+    its FMU's ``resources/`` folder, as (name, bytes) pairs (MeasuredPulse's record;
+    ``dataclasses.replace`` gives an entry with other ones, as
+    ``crashfmu.fmu.build.build_measured_pulse`` does).
     """
 
     spec: ModelSpec
@@ -65,6 +76,7 @@ class ModelEntry:
     events: bool = False
     law: str | None = None
     conformance: str | None = None
+    resources: tuple[tuple[str, bytes], ...] = field(default=(), repr=False)
 
     @property
     def name(self) -> str:
@@ -117,6 +129,10 @@ MODELS: dict[str, ModelEntry] = {
         ModelEntry(contact.SPEC, "system_models/contact", "contact_slave.py",
                    "contact_model.c", law="contact_law.py",
                    conformance="contact_conformance.py"),
+        ModelEntry(measured_pulse.SPEC, "system_models/measured_pulse",
+                   "measured_pulse_slave.py",
+                   resources=((measured_pulse.TABLE_RESOURCE,
+                               measured_pulse.encode_table(measured_pulse.DEFAULT_TABLE)),)),
     )
 }
 

@@ -32,7 +32,12 @@ from ..model.spec import ModelSpec
 from ..registry import ModelEntry, entry, sources_root
 from .description import fmi2_description, pretty, pythonfmu_parts_of
 
-__all__ = ["build_fmu", "documentation", "model_entry"]
+__all__ = [
+    "build_fmu",
+    "documentation",
+    "model_entry",
+    "resource_members",
+]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 #: The slave kit (fmu_src/slavekit/), bundled into each FMU under a name of its own.
@@ -68,6 +73,10 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
             shutil.copy2(folder / source.physics, bundle / Path(source.physics).name)
         kit = stage / f"{source.kit}.py"
         shutil.copy2(sources_root("fmu_src") / "slavekit" / SLAVE_KIT, kit)
+        extra = []  # the entry's resources: pythonfmu puts project files in resources/
+        for name, data in resource_members(source).items():
+            extra.append(stage / name.removeprefix("resources/"))
+            extra[-1].write_bytes(data)
         docs = Path(tmp) / "documentation"
         docs.mkdir()
         for name, data in documentation(source).items():
@@ -75,7 +84,7 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
         raw = Path(tmp) / "raw"
         command = [sys.executable, "-m", "pythonfmu", "build", "-f", str(stage / source.slave),
                    "-d", str(raw), "--doc", str(docs), "--handle-state", "--serialize-state",
-                   str(bundle), str(kit)]
+                   str(bundle), str(kit), *map(str, extra)]
         done = subprocess.run(command, cwd=stage, capture_output=True, text=True,
                               check=False, env=_child_env())
         built = raw / f"{source.name}.fmu"
@@ -85,6 +94,20 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
         target = out / f"{source.name}.fmu"
         _finish(built, target, source.spec)
     return target
+
+
+def resource_members(source: ModelEntry) -> dict[str, bytes]:
+    """The entry's ``resources`` as archive members (``resources/NAME``), each name checked
+    to be a plain file name, which lands in ``resources/`` and nowhere else, in every build."""
+    members = {}
+    for name, data in source.resources:
+        if (not name or name in (".", "..") or "/" in name or "\\" in name
+                or name.startswith(".") or name.endswith((".py", ".pyc"))):
+            raise BuildError(f"{source.name}: the resource name {name!r} is not allowed: a "
+                             f"resource is a plain file name (no folder, no leading dot, no "
+                             f"Python module) inside the FMU's resources/")
+        members[f"resources/{name}"] = bytes(data)
+    return members
 
 
 def _check_bundled_names(source: ModelEntry, slave: Path) -> None:
@@ -141,3 +164,4 @@ def _finish(built: Path, target: Path, spec: ModelSpec) -> None:
         spec, guid=guid, generation_tool=tool, cosimulation=cosimulation,
         log_categories=categories))
     write_archive(members, target)
+

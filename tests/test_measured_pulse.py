@@ -1,0 +1,309 @@
+"""MeasuredPulse (``crashfmu.model.measured_pulse``): a vehicle moved by a recorded
+acceleration table. Its x and v against an independent integration of the same table
+(scipy's cumulative_trapezoid twice, on a fine grid that holds every sample and every
+communication point), its FMUs built by the project and stepped by real hosts, real
+crash records, and hostile tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_trapezoid
+
+from crashfmu.errors import FmuRefused, InputError
+from crashfmu.fmu.build import build_fmu
+from crashfmu.fmu.host import FmuInstance
+from crashfmu.fmu.measured_pulse import build_measured_pulse, measured_pulse_entry
+from crashfmu.model.measured_pulse import (
+    MAX_SAMPLES,
+    TABLE_RESOURCE,
+    MeasuredPulseModel,
+    MeasuredPulseParameters,
+    decode_table,
+    encode_table,
+    table_checksum,
+    table_from_samples,
+)
+from crashfmu.pulse.readers import read_pulse
+from crashfmu.pulse.record import Pulse
+from crashfmu.registry import entry
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+CRASH_SIM = SHARED / "crash-sim"
+
+#: A record with what a real one has: samples before impact, an irregular shape, a first
+#: sample after 0 is not the case here (see test_first_sample_after_zero_is_held_back).
+_T = np.array([-0.004, -0.002, 0.0, 0.003, 0.0071, 0.012, 0.02, 0.031, 0.045, 0.06, 0.08])
+_A = np.array([1.0, -2.0, -5.0, -80.0, -150.0, -310.0, -260.0, -330.0, -120.0, -40.0, 0.0])
+_V0 = 13.4
+
+
+def independent(times: np.ndarray, accelerations: np.ndarray, v0: float,
+                at: np.ndarray, scale: float = 1.0
+                ) -> tuple[np.ndarray, np.ndarray, float]:
+    """x [m] and v [m/s] at the times ``at`` by cumulative_trapezoid twice over a grid
+    holding every sample (100 parts to each interval), every time of ``at`` and the
+    record's end continued at a = 0; and the bound of the trapezoid's error on x [m].
+
+    With every sample on the grid, the acceleration is linear on each grid interval, so
+    the first trapezoid is exact (round-off aside); the second integrates a quadratic, off
+    by at most ``T h^2 / 12 max|a'|`` (h the longest grid interval, T the span)."""
+    kept = times >= 0.0
+    t, a = times[kept], accelerations[kept] * scale
+    if t[0] > 0.0:
+        t, a = np.concatenate([[0.0], t]), np.concatenate([[a[0]], a])
+    parts = np.linspace(0.0, 1.0, 101)[:-1]
+    grid = np.concatenate([t[:-1, None] + np.diff(t)[:, None] * parts, t[-1:]], axis=None)
+    end = max(float(np.max(at)), float(t[-1]))
+    grid = np.unique(np.concatenate([grid, at, np.linspace(t[-1], end, 200)]))
+    acc = np.interp(grid, t, a, right=0.0)
+    v = v0 + cumulative_trapezoid(acc, grid, initial=0.0)
+    x = cumulative_trapezoid(v, grid, initial=0.0)
+    slopes = np.abs(np.diff(a) / np.diff(t))
+    bound = end * float(np.max(np.diff(grid))) ** 2 / 12.0 * float(np.max(slopes, initial=0.0))
+    return np.interp(at, grid, x), np.interp(at, grid, v), bound
+
+
+def run_fmu(fmu: Path, h: float, stop: float, **parameters: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The FMU's time, x and v at every communication point of step ``h`` [s] (the
+    time as the host adds it up), and the messages it logged."""
+    times, xs, vs = [], [], []
+    with FmuInstance(fmu, "vehicle") as fmu_instance:
+        fmu_instance.initialize(**parameters)
+        t = 0.0
+        while t <= stop:
+            got = fmu_instance.get("x", "v")
+            times.append(t)
+            xs.append(got["x"])
+            vs.append(got["v"])
+            fmu_instance.step(h)
+            t = fmu_instance.time
+        messages = [m.text for m in fmu_instance.messages]
+    return np.array(times), np.array(xs), np.array(vs), messages
+
+
+# ------------------------------------------------------------------------- the physics
+@pytest.mark.parametrize("h", [1e-4, 3.7e-4, 2.3e-3, 0.0171])
+def test_physics_equals_the_exact_integrals_whatever_the_step(h: float) -> None:
+    table = table_from_samples(_T.tolist(), _A.tolist())
+    model = MeasuredPulseModel(MeasuredPulseParameters(speed=_V0, scale=1.0), table)
+    times, xs, vs = [0.0], [model.x], [model.v]
+    while model.time < 0.12:
+        model.advance(h)
+        times.append(model.time)
+        xs.append(model.x)
+        vs.append(model.v)
+    x, v, bound = independent(_T, _A, _V0, np.array(times))
+    # v: the first trapezoid is exact on a linear acceleration, so only round-off of
+    # some 10^4 additions of numbers near 15 m/s differs (1e-10 m/s, far above it). x:
+    # the trapezoid's own bound (below 1e-9 m here) and the same round-off.
+    np.testing.assert_allclose(vs, v, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(xs, x, rtol=0, atol=2 * bound + 1e-10)
+
+
+def test_physics_scale_multiplies_the_acceleration() -> None:
+    table = table_from_samples(_T.tolist(), _A.tolist())
+    model = MeasuredPulseModel(MeasuredPulseParameters(speed=_V0, scale=0.6), table)
+    model.at(0.0252)
+    x, v, bound = independent(_T, _A, _V0, np.array([0.0252]), scale=0.6)
+    assert model.a == pytest.approx(0.6 * np.interp(0.0252, _T, _A), rel=1e-14)
+    assert model.v == pytest.approx(v[0], abs=1e-10)
+    assert model.x == pytest.approx(x[0], abs=2 * bound + 1e-10)
+    assert model.crush == model.x
+
+
+def test_past_the_end_a_is_zero_and_v_x_go_on_exactly() -> None:
+    table = table_from_samples([0.0, 0.01, 0.02], [-100.0, -200.0, -50.0])
+    model = MeasuredPulseModel(MeasuredPulseParameters(speed=10.0), table)
+    model.at(0.05)
+    # By hand: delta-v over the record = 0.01 (-150) + 0.01 (-125) = -2.75 m/s; x at 0.02
+    # = 10 (0.02) + X, X = sum of the cubic's pieces: 0.01^2 (2 (-100) - 200)/6 = -6.667e-3
+    # and (-1.5) 0.01 + 0.01^2 (2 (-200) - 50)/6 = -0.0225; then 0.03 s at 7.25 m/s.
+    assert model.a == 0.0
+    assert model.ended
+    assert model.v == pytest.approx(7.25, abs=1e-13)
+    assert model.x == pytest.approx(0.2 - 0.0066666666666667 - 0.0225 + 0.03 * 7.25,
+                                    abs=1e-13)
+
+
+def test_samples_before_zero_are_dropped() -> None:
+    table = table_from_samples(_T.tolist(), _A.tolist())
+    assert table.times[0] == 0.0
+    assert table.accelerations[0] == -5.0
+    assert len(table.times) == int(np.count_nonzero(_T >= 0))
+
+
+def test_first_sample_after_zero_is_held_back() -> None:
+    table = table_from_samples([0.004, 0.01], [-30.0, -60.0])
+    assert table.times == (0.0, 0.004, 0.01)
+    assert table.accelerations == (-30.0, -30.0, -60.0)
+    model = MeasuredPulseModel(MeasuredPulseParameters(speed=5.0), table)
+    model.at(0.002)
+    assert model.a == -30.0
+    assert model.v == pytest.approx(5.0 - 0.06, abs=1e-15)
+
+
+def test_the_table_file_round_trips() -> None:
+    table = table_from_samples(_T.tolist(), _A.tolist(), speed=13.4, mass=1234.0)
+    again = decode_table(encode_table(table))
+    assert again.times == table.times
+    assert again.accelerations == table.accelerations
+    assert (again.speed, again.mass) == (13.4, 1234.0)
+    assert len(encode_table(table)) == 40 + 16 * len(table.times)
+
+
+# ------------------------------------------------------------------- hostile tables
+def _file(times: list[float], accelerations: list[float], n: int | None = None,
+          speed: float = math.nan) -> bytes:
+    """A table file written by hand (not by encode_table), with a right checksum."""
+    count = len(times) if n is None else n
+    body = (b"CFMUPLS1" + struct.pack("<Qdd", count, speed, math.nan)
+            + struct.pack(f"<{len(times)}d", *times)
+            + struct.pack(f"<{len(accelerations)}d", *accelerations))
+    return body + struct.pack("<Q", table_checksum(body))
+
+
+@pytest.mark.parametrize(("data", "said"), [
+    (_file([0.0, 0.01, math.nan], [0.0, 1.0, 2.0]), "must be finite numbers"),
+    (_file([0.0, 0.01, 0.02], [0.0, math.inf, 2.0]), "must be finite numbers"),
+    (_file([0.0, 0.02, 0.01], [0.0, 1.0, 2.0]), "must increase strictly"),
+    (_file([0.0, 0.01, 0.01], [0.0, 1.0, 2.0]), "must increase strictly"),
+    (_file([0.001, 0.01], [0.0, 1.0]), "must start at t = 0"),
+    (_file([0.0], [0.0]), "2 to 1000000 are allowed"),
+    (_file([0.0, 0.01], [0.0, 1.0], n=2**62), "2 to 1000000 are allowed"),
+    (_file([0.0, 0.01], [0.0, 1.0], n=MAX_SAMPLES), "truncated or has bytes added"),
+    (_file([0.0, 0.01], [0.0, 1.0])[:-1], "truncated or has bytes added"),
+    (_file([0.0, 0.01], [0.0, 1.0]) + b"\0", "truncated or has bytes added"),
+    (_file([0.0, 0.01], [0.0, 1.0], speed=-3.0), "speed = -3.0 m/s is not allowed"),
+    (b"CFMUPLS2" + _file([0.0, 0.01], [0.0, 1.0])[8:], "is not a crashfmu pulse table"),
+    (b"", "is not a crashfmu pulse table"),
+])
+def test_hostile_tables_are_refused_in_one_line(data: bytes, said: str) -> None:
+    with pytest.raises(InputError, match=said) as caught:
+        decode_table(data)
+    assert "\n" not in str(caught.value)
+
+
+def test_a_damaged_table_is_refused_by_its_checksum() -> None:
+    data = bytearray(encode_table(table_from_samples([0.0, 0.01], [0.0, -1.0])))
+    data[30] ^= 0x01
+    with pytest.raises(InputError, match="damaged: its checksum"):
+        decode_table(bytes(data))
+
+
+def test_a_record_with_nothing_after_zero_is_refused() -> None:
+    with pytest.raises(InputError, match="no sample at or after time zero"):
+        table_from_samples([-0.02, -0.01], [1.0, 2.0])
+
+
+# ---------------------------------------------------------------------- the FMUs
+@pytest.fixture(scope="module")
+def synthetic_pulse() -> Pulse:
+    return Pulse(time=_T, acceleration=_A, source="a synthetic record", v0=_V0, mass=1180.0)
+
+
+@pytest.fixture(scope="module")
+def python_fmu(synthetic_pulse: Pulse, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return build_measured_pulse(synthetic_pulse, tmp_path_factory.mktemp("mp_python"))
+
+
+@pytest.mark.parametrize("h", [3.7e-4, 2.3e-3])
+def test_python_fmu_equals_the_exact_integrals_at_off_grid_times(
+        python_fmu: Path, h: float) -> None:
+    times, xs, vs, messages = run_fmu(python_fmu, h, 0.1)
+    x, v, bound = independent(_T, _A, _V0, times)
+    # Tolerances as in the physics test: exact but for round-off, and the trapezoid's bound.
+    np.testing.assert_allclose(vs, v, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(xs, x, rtol=0, atol=2 * bound + 1e-10)
+    ends = [m for m in messages if "the record ends" in m]
+    assert len(ends) == 1
+    assert "a = 0" in ends[0]
+
+
+def test_python_fmu_starts_at_the_tests_speed_and_mass(python_fmu: Path) -> None:
+    with FmuInstance(python_fmu, "vehicle") as instance:
+        start = {v.name: float(v.start) for v in instance.model_description.modelVariables
+                 if v.causality == "parameter"}
+        instance.initialize()
+        got = instance.get("speed", "mass", "v")
+    assert start["speed"] == _V0
+    assert start["mass"] == 1180.0
+    assert got == {"speed": _V0, "mass": 1180.0, "v": _V0}
+
+
+def test_python_fmu_state_restores_the_time_not_the_table(python_fmu: Path) -> None:
+    with FmuInstance(python_fmu, "vehicle") as instance:
+        instance.initialize()
+        for _ in range(40):
+            instance.step(5e-4)
+        saved = instance.get_state()
+        before = instance.get("x", "v", "a")
+        for _ in range(40):
+            instance.step(5e-4)
+        instance.set_state(instance.deserialize(instance.serialize(saved)))
+        assert instance.get("x", "v", "a") == before
+
+
+def test_a_speed_is_needed_when_the_test_states_none(tmp_path: Path) -> None:
+    pulse = Pulse(time=_T, acceleration=_A, source="nospeed.csv")
+    with pytest.raises(InputError, match=r"nospeed\.csv does not state the impact speed"):
+        build_measured_pulse(pulse, tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_cfc_filter_is_applied_first() -> None:
+    t = np.arange(-200, 1500) * 1e-4  # time zero a sample of its own
+    a = np.where(t > 0, -250.0 * np.sin(np.pi * np.clip(t, 0, 0.1) / 0.1), 0.0)
+    a = a + 40.0 * np.sin(2 * np.pi * 900.0 * t)  # ringing a CFC 60 takes out
+    source = measured_pulse_entry(Pulse(time=t, acceleration=a, source="s", v0=15.0), cfc=60)
+    table = decode_table(dict(source.resources)[TABLE_RESOURCE])
+    from crashfmu.pulse.filters import cfc_filter
+
+    filtered = cfc_filter(t, a, 60)
+    assert table.accelerations == tuple(filtered[t >= 0])
+
+
+def test_an_fmu_with_a_hostile_table_refuses_initialisation(tmp_path: Path) -> None:
+    hostile = dataclasses.replace(
+        entry("MeasuredPulse"),
+        resources=((TABLE_RESOURCE, _file([0.0, 0.02, 0.01], [0.0, 1.0, 2.0])),))
+    fmu = build_fmu(hostile, tmp_path)
+    with FmuInstance(fmu, "vehicle") as instance, pytest.raises(FmuRefused) as caught:
+        instance.initialize_checked({})
+    assert "must increase strictly" in str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+# ------------------------------------------------------------------ real records
+_REAL = [
+    pytest.param(SHARED / "nhtsa" / "10146", {}, id="nhtsa-10146"),
+    pytest.param(CRASH_SIM / "nhtsa7504_curve94.csv", {"speed": 56.2 / 3.6}, id="7504"),
+    pytest.param(CRASH_SIM / "nhtsa7751_curve94.csv", {"speed": 56.1 / 3.6}, id="7751"),
+]
+
+
+@pytest.mark.parametrize(("path", "given"), _REAL)
+def test_real_records_equal_their_exact_integrals(path: Path, given: dict[str, float],
+                                                  tmp_path: Path) -> None:
+    # A record's own speed where it states one (10146), else the test's from its README.
+    if not path.exists():
+        pytest.skip(f"{path} is absent (the shared data folder beside the clone holds the "
+                    f"real crash tests)")
+    pulse = read_pulse(path)
+    speed = given.get("speed", pulse.v0)
+    assert speed is not None
+    fmu = build_measured_pulse(pulse, tmp_path, speed=speed)
+    times, xs, vs, _ = run_fmu(fmu, 3.3e-4, 0.2)
+    x, v, bound = independent(pulse.time, pulse.acceleration, speed, times)
+    # Some 3,000 samples of up to 1,000 m/s2 and 10^6 m/s3: round-off of the sums near
+    # 1e-12 m/s; the trapezoid's bound on x (a few 1e-8 m) from the record's own slopes.
+    np.testing.assert_allclose(vs, v, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xs, x, rtol=0, atol=2 * bound + 1e-9)
+
