@@ -23,6 +23,8 @@ NHTSA_10146 = Path(__file__).resolve().parents[2] / "shared" / "data" / "nhtsa" 
 #: NHTSA tests 7504 and 7751 as CSV files, beside the clone likewise.
 CRASH_SIM = Path(__file__).resolve().parents[2] / "shared" / "data" / "crash-sim"
 WINDOWS_OBJDUMP = "x86_64-w64-mingw32-objdump"
+#: NHTSA tests 7504 and 7751 as CSVs (units only as header suffixes), beside the clone.
+CRASH_SIM = Path(__file__).resolve().parents[2] / "shared" / "data" / "crash-sim"
 
 
 def _nhtsa_missing() -> str | None:

@@ -98,7 +98,10 @@ class Instance:
                       _FREE(_libc.free))
         self.callbacks = _Callbacks(self._keep[0], self._keep[1], self._keep[2], None, None)
         self.component = fmu.library.fmi2Instantiate(
-            name.encode(), 1, fmu.guid.encode(), b"file:///tmp", ctypes.byref(self.callbacks),
+            # The FMU's own resources folder, as a host gives it (MeasuredPulse reads its
+            # table from there).
+            name.encode(), 1, fmu.guid.encode(),
+            (fmu.folder.resolve() / "resources").as_uri().encode(), ctypes.byref(self.callbacks),
             0, int(logging))
         assert self.component, f"{fmu.identifier} refused to instantiate: {self.messages}"
 

@@ -73,7 +73,10 @@ def independent(times: np.ndarray, accelerations: np.ndarray, v0: float,
 def run_fmu(fmu: Path, h: float, stop: float, **parameters: float
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
     """The FMU's time, x and v at every communication point of step ``h`` [s] (the
-    time as the host adds it up), and the messages it logged."""
+    time as the host adds it up), and the messages it logged: an FMI 2.0 FMU through
+    crashfmu's fmpy host, an FMI 3.0 one through fmpy.simulate_fmu."""
+    if "fmi3" in fmu.parent.name:
+        return run_fmi3(fmu, h, stop, **parameters)
     times, xs, vs = [], [], []
     with FmuInstance(fmu, "vehicle") as fmu_instance:
         fmu_instance.initialize(**parameters)
@@ -87,6 +90,33 @@ def run_fmu(fmu: Path, h: float, stop: float, **parameters: float
             t = fmu_instance.time
         messages = [m.text for m in fmu_instance.messages]
     return np.array(times), np.array(xs), np.array(vs), messages
+
+
+def run_fmi3(fmu: Path, h: float, stop: float, **parameters: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """As run_fmu, for an FMI 3.0 FMU (fmpy's own master; its times are i h)."""
+    from fmpy import simulate_fmu
+
+    messages: list[str] = []
+
+    def log(*args: object) -> None:
+        messages.append(str(args[-1]))
+
+    result = simulate_fmu(str(fmu), stop_time=stop, step_size=h, output_interval=h,
+                          start_values=parameters, output=["x", "v"], logger=log,
+                          debug_logging=False)
+    return result["time"], result["x"], result["v"], messages
+
+
+def run_loop(fmu: Path, h: float, n: int, **parameters: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Time, x and v from the C run loop (one native FMI 2.0 unit, n steps of h)."""
+    from crashfmu.fmu.runloop import NativeUnit, RunPlan, run_plan
+
+    with NativeUnit(fmu, "vehicle") as unit:
+        rows = run_plan(RunPlan([unit], values=[(0, k, v) for k, v in parameters.items()],
+                                columns=[(0, "x"), (0, "v")]), n, h)
+    return rows[:, 0], rows[:, 1], rows[:, 2]
 
 
 # ------------------------------------------------------------------------- the physics
@@ -209,26 +239,62 @@ def synthetic_pulse() -> Pulse:
     return Pulse(time=_T, acceleration=_A, source="a synthetic record", v0=_V0, mass=1180.0)
 
 
+BUILDS = [("python", 2), ("native", 2), ("native", 3)]
+
+
+@pytest.fixture(scope="module", params=BUILDS, ids=["python", "native-fmi2", "native-fmi3"])
+def any_fmu(request: pytest.FixtureRequest, synthetic_pulse: Pulse,
+            tmp_path_factory: pytest.TempPathFactory) -> Path:
+    backend, version = request.param
+    out = tmp_path_factory.mktemp(f"mp_{backend}_fmi{version}")
+    return build_measured_pulse(synthetic_pulse, out, backend=backend, fmi_version=version)
+
+
 @pytest.fixture(scope="module")
 def python_fmu(synthetic_pulse: Pulse, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return build_measured_pulse(synthetic_pulse, tmp_path_factory.mktemp("mp_python"))
 
 
+@pytest.fixture(scope="module")
+def native_fmu(synthetic_pulse: Pulse, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return build_measured_pulse(synthetic_pulse, tmp_path_factory.mktemp("mp_native"),
+                                backend="native")
+
+
 @pytest.mark.parametrize("h", [3.7e-4, 2.3e-3])
-def test_python_fmu_equals_the_exact_integrals_at_off_grid_times(
-        python_fmu: Path, h: float) -> None:
-    times, xs, vs, messages = run_fmu(python_fmu, h, 0.1)
-    x, v, bound = independent(_T, _A, _V0, times)
+def test_every_build_equals_the_exact_integrals_at_off_grid_times(
+        any_fmu: Path, h: float) -> None:
+    times, xs, vs, messages = run_fmu(any_fmu, h, 0.1, scale=0.9)
+    x, v, bound = independent(_T, _A, _V0, times, scale=0.9)
     # Tolerances as in the physics test: exact but for round-off, and the trapezoid's bound.
     np.testing.assert_allclose(vs, v, rtol=0, atol=1e-10)
     np.testing.assert_allclose(xs, x, rtol=0, atol=2 * bound + 1e-10)
     ends = [m for m in messages if "the record ends" in m]
     assert len(ends) == 1
-    assert "a = 0" in ends[0]
+    assert "the record ends at t = 0.08 s; from there on a = 0" in ends[0]
 
 
-def test_python_fmu_starts_at_the_tests_speed_and_mass(python_fmu: Path) -> None:
-    with FmuInstance(python_fmu, "vehicle") as instance:
+@pytest.mark.parametrize("h", [3.7e-4, 2.3e-3])
+def test_the_c_run_loop_equals_the_exact_integrals(native_fmu: Path, h: float) -> None:
+    n = round(0.1 / h)
+    times, xs, vs = run_loop(native_fmu, h, n, scale=1.1)
+    x, v, bound = independent(_T, _A, _V0, times, scale=1.1)
+    np.testing.assert_allclose(vs, v, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(xs, x, rtol=0, atol=2 * bound + 1e-10)
+
+
+def test_both_builds_give_the_same_numbers(python_fmu: Path, native_fmu: Path) -> None:
+    # The same sums in the same order in Python and C: equal to a few ulp of 1 m.
+    _, x_py, v_py, _ = run_fmu(python_fmu, 7e-4, 0.12)
+    _, x_c, v_c, _ = run_fmu(native_fmu, 7e-4, 0.12)
+    np.testing.assert_allclose(x_c, x_py, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(v_c, v_py, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("build", ["python_fmu", "native_fmu"])
+def test_the_fmu_starts_at_the_tests_speed_and_mass(build: str,
+                                                    request: pytest.FixtureRequest) -> None:
+    with FmuInstance(request.getfixturevalue(build), "vehicle") as instance:
         start = {v.name: float(v.start) for v in instance.model_description.modelVariables
                  if v.causality == "parameter"}
         instance.initialize()
@@ -238,8 +304,10 @@ def test_python_fmu_starts_at_the_tests_speed_and_mass(python_fmu: Path) -> None
     assert got == {"speed": _V0, "mass": 1180.0, "v": _V0}
 
 
-def test_python_fmu_state_restores_the_time_not_the_table(python_fmu: Path) -> None:
-    with FmuInstance(python_fmu, "vehicle") as instance:
+@pytest.mark.parametrize("build", ["python_fmu", "native_fmu"])
+def test_the_fmu_state_restores_the_time_not_the_table(
+        build: str, request: pytest.FixtureRequest) -> None:
+    with FmuInstance(request.getfixturevalue(build), "vehicle") as instance:
         instance.initialize()
         for _ in range(40):
             instance.step(5e-4)
@@ -270,22 +338,51 @@ def test_the_cfc_filter_is_applied_first() -> None:
     assert table.accelerations == tuple(filtered[t >= 0])
 
 
-def test_an_fmu_with_a_hostile_table_refuses_initialisation(tmp_path: Path) -> None:
-    hostile = dataclasses.replace(
-        entry("MeasuredPulse"),
-        resources=((TABLE_RESOURCE, _file([0.0, 0.02, 0.01], [0.0, 1.0, 2.0])),))
-    fmu = build_fmu(hostile, tmp_path)
+_HOSTILE = [
+    (_file([0.0, 0.02, 0.01], [0.0, 1.0, 2.0]), "measured_pulse.bin: the pulse table's "
+     "time goes from 0.02 s to 0.01 s at sample 2: it must increase strictly"),
+    (_file([0.0, 0.01, 0.02], [0.0, math.nan, 2.0]), "measured_pulse.bin: the pulse "
+     "table's sample 1 is (t = 0.01 s, a = nan m/s2): times and accelerations must be "
+     "finite numbers"),
+    (_file([0.0, 0.01], [0.0, 1.0], n=2**62), "measured_pulse.bin says it holds "
+     "4611686018427387904 samples: 2 to 1000000 are allowed"),
+    (_file([0.0, 0.01], [0.0, 1.0])[:-3], "measured_pulse.bin is 69 bytes long, but 2 "
+     "samples take 72: it is truncated or has bytes added"),
+    (bytes(72), "measured_pulse.bin is not a crashfmu pulse table (format CFMUPLS1): it "
+     "does not start with that name"),
+]
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+@pytest.mark.parametrize(("data", "said"), _HOSTILE,
+                         ids=["decreasing", "nan", "huge-count", "truncated", "zeros"])
+def test_an_fmu_with_a_hostile_table_refuses_initialisation_in_one_line(
+        backend: str, data: bytes, said: str, tmp_path: Path) -> None:
+    hostile = dataclasses.replace(entry("MeasuredPulse"), resources=((TABLE_RESOURCE, data),))
+    if backend == "python":
+        fmu = build_fmu(hostile, tmp_path)
+    else:
+        from crashfmu.fmu.native import build_native
+
+        fmu = build_native(hostile, tmp_path)
     with FmuInstance(fmu, "vehicle") as instance, pytest.raises(FmuRefused) as caught:
         instance.initialize_checked({})
-    assert "must increase strictly" in str(caught.value)
-    assert "\n" not in str(caught.value)
+    # The same words from both builds (the pythonfmu kit adds that it will refuse every
+    # step, as it does for every refusal of its parameters); refused, not crashed.
+    assert str(caught.value).removesuffix("; every step will be refused") == (
+        f"vehicle: MeasuredPulse refused its parameters: {said}")
+    with FmuInstance(fmu, "again") as instance, pytest.raises(FmuRefused, match=said[:40]):
+        instance.initialize_checked({})  # the host lives on: a second instance, refused
 
 
 # ------------------------------------------------------------------ real records
 _REAL = [
-    pytest.param(SHARED / "nhtsa" / "10146", {}, id="nhtsa-10146"),
-    pytest.param(CRASH_SIM / "nhtsa7504_curve94.csv", {"speed": 56.2 / 3.6}, id="7504"),
-    pytest.param(CRASH_SIM / "nhtsa7751_curve94.csv", {"speed": 56.1 / 3.6}, id="7751"),
+    pytest.param(SHARED / "nhtsa" / "10146", {}, id="nhtsa-10146",
+                 marks=pytest.mark.needs_nhtsa),
+    pytest.param(CRASH_SIM / "nhtsa7504_curve94.csv", {"speed": 56.2 / 3.6}, id="7504",
+                 marks=pytest.mark.needs_crash_sim),
+    pytest.param(CRASH_SIM / "nhtsa7751_curve94.csv", {"speed": 56.1 / 3.6}, id="7751",
+                 marks=pytest.mark.needs_crash_sim),
 ]
 
 
@@ -293,15 +390,18 @@ _REAL = [
 def test_real_records_equal_their_exact_integrals(path: Path, given: dict[str, float],
                                                   tmp_path: Path) -> None:
     # A record's own speed where it states one (10146), else the test's from its README.
-    if not path.exists():
-        pytest.skip(f"{path} is absent (the shared data folder beside the clone holds the "
-                    f"real crash tests)")
     pulse = read_pulse(path)
     speed = given.get("speed", pulse.v0)
     assert speed is not None
     fmu = build_measured_pulse(pulse, tmp_path, speed=speed)
     times, xs, vs, _ = run_fmu(fmu, 3.3e-4, 0.2)
     x, v, bound = independent(pulse.time, pulse.acceleration, speed, times)
+    times_c, xs_c, vs_c = run_loop(
+        build_measured_pulse(pulse, tmp_path / "native", speed=speed, backend="native"),
+        3.3e-4, 600)
+    x_c, v_c, _ = independent(pulse.time, pulse.acceleration, speed, times_c)
+    np.testing.assert_allclose(vs_c, v_c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xs_c, x_c, rtol=0, atol=2 * bound + 1e-9)
     # Some 3,000 samples of up to 1,000 m/s2 and 10^6 m/s3: round-off of the sums near
     # 1e-12 m/s; the trapezoid's bound on x (a few 1e-8 m) from the record's own slopes.
     np.testing.assert_allclose(vs, v, rtol=0, atol=1e-9)

@@ -11,8 +11,14 @@
 
 static const char *const CATEGORY_NAMES[N_LOG_CATEGORIES] = CORE_LOG_CATEGORY_NAMES;
 
+/* The instance's data into a model (or a state's copy of one, with NULL). */
+static void bind_data(void *model, const void *data) {
+    if (crashfmu_model_data != NULL) crashfmu_model_data->bind(model, data);
+}
+
 CoreInstance *core_instantiate(const char *name, CoreLogger logger, void *environment,
-                               int logging_on, CoreStepToEvent step_to_event) {
+                               int logging_on, CoreStepToEvent step_to_event,
+                               const char *resources) {
     CoreInstance *in = calloc(1, sizeof *in);
     if (in == NULL) return NULL;
     in->logger = logger;
@@ -25,12 +31,26 @@ CoreInstance *core_instantiate(const char *name, CoreLogger logger, void *enviro
     in->model = calloc(1, model_size());
     if (in->model == NULL) { free(in); return NULL; }
     model_defaults(in->model);
+    if (crashfmu_model_data != NULL) {
+        if (resources == NULL)
+            snprintf(in->data_refusal, sizeof in->data_refusal, "the host gave no "
+                     "resources folder, where the model's data is");
+        else if (crashfmu_model_data->load(resources, &in->data, in->data_refusal,
+                                           sizeof in->data_refusal)) {
+            in->data = NULL;
+            if (in->data_refusal[0] == '\0')
+                snprintf(in->data_refusal, sizeof in->data_refusal, "its data was refused");
+        } else
+            in->data_refusal[0] = '\0';
+        bind_data(in->model, in->data);
+    }
     in->state = CORE_INSTANTIATED;
     return in;
 }
 
 void core_free(CoreInstance *in) {
     if (in == NULL) return;
+    if (crashfmu_model_data != NULL) crashfmu_model_data->release(in->data);
     free(in->model);
     free(in);
 }
@@ -88,6 +108,7 @@ int core_set_logging(CoreInstance *in, int on, size_t n, const char *const names
 
 void core_reset(CoreInstance *in) {
     model_defaults(in->model);
+    bind_data(in->model, in->data);
     in->time = 0.0;
     in->state = CORE_INSTANTIATED;
 }
@@ -102,6 +123,10 @@ int core_start_time(CoreInstance *in, double start, const char *model) {
 }
 
 int core_exit_initialization(CoreInstance *in, char *why, size_t size) {
+    if (in->data_refusal[0] != '\0') {
+        snprintf(why, size, "%s", in->data_refusal);
+        return 1;
+    }
     if (model_initialize(in->model, why, size)) return 1;
     in->state = CORE_STEP_MODE;
     return 0;
@@ -128,6 +153,10 @@ int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
     if (refused) return CORE_STEP_MODEL_REFUSED;
     in->time = t + advanced;
     *used = advanced;
+    if (crashfmu_model_data != NULL && crashfmu_model_data->note != NULL) {
+        const char *note = crashfmu_model_data->note(in->model);
+        if (note != NULL) core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s", note);
+    }
     return CORE_STEP_TAKEN;
 }
 
@@ -179,6 +208,7 @@ void core_save_state(const CoreInstance *in, const char *identity, void *state) 
     header.time = in->time;
     memcpy(state, &header, sizeof header);
     memcpy((char *)state + sizeof header, in->model, model_size());
+    bind_data((char *)state + sizeof header, NULL);  /* a state holds no pointer */
 }
 
 /* Why a header is not a state of this model and build, or NULL when it is one. */
@@ -207,6 +237,7 @@ int core_restore_state(CoreInstance *in, const char *identity, const void *state
     in->state = (CoreState)header.state;
     in->time = header.time;
     memcpy(in->model, (const char *)state + sizeof header, model_size());
+    bind_data(in->model, in->data);  /* the data is this instance's, not the state's */
     return 0;
 }
 

@@ -77,13 +77,19 @@ typedef struct {
     CoreState state;
     double time;                  /* the FMU's time [s]: the start plus the steps taken */
     void *model;
+    void *data;                   /* the model's data from resources/ (crashfmu_model_data),
+                                   * never part of an FMU state; NULL for none */
+    char data_refusal[512];       /* why the data could not be read; "" when it was */
 } CoreInstance;
 
 /* A new instance in CORE_INSTANTIATED with the model's defaults, or NULL (out of memory).
- * Debug logging off still reports warnings and errors: they are not debug output. */
+ * Debug logging off still reports warnings and errors: they are not debug output. A model
+ * with data (crashfmu_model_data) reads it from the folder resources (a path, or NULL
+ * where the host gave none); data it refuses makes the instance refuse initialisation. */
 CRASHFMU_INTERNAL CoreInstance *core_instantiate(const char *name, CoreLogger logger,
                                                  void *environment, int logging_on,
-                                                 CoreStepToEvent step_to_event);
+                                                 CoreStepToEvent step_to_event,
+                                                 const char *resources);
 CRASHFMU_INTERNAL void core_free(CoreInstance *in);
 
 /* Send a message under a category (CORE_BY_STATUS: the category of its status), if that

@@ -38,6 +38,11 @@
 #define crashfmu_check_parameters CRASHFMU_NAME(crashfmu_check_parameters)
 #define crashfmu_set_parameter_at CRASHFMU_NAME(crashfmu_set_parameter_at)
 #define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
+#define crashfmu_model_data CRASHFMU_NAME(crashfmu_model_data)
+#define model_load_data CRASHFMU_NAME(model_load_data)
+#define model_bind_data CRASHFMU_NAME(model_bind_data)
+#define model_free_data CRASHFMU_NAME(model_free_data)
+#define model_note CRASHFMU_NAME(model_note)
 #endif
 
 /* Every name below is shared by the layer, the model kit and the model file, so it cannot
@@ -79,6 +84,35 @@ CRASHFMU_INTERNAL int model_get_integer(const void *model, unsigned int vr, int 
  * it where the importer allows. */
 CRASHFMU_INTERNAL int model_do_step_to_event(void *model, double h, double *used, char *why,
                                              size_t size);
+
+/* Only in a model with data of run-time length that its FMU carries in resources/ (its
+ * registry entry's resources: MeasuredPulse's table), of no FMI version. The data is the
+ * instance's, kept by the core beside the model and never inside an FMU state: a state is
+ * a copy of the model struct, so the model holds the data by a pointer that the core sets
+ * with bind, and clears in every copy it saves (no pointer is ever serialised).
+ *   load: read the data from the resources folder (a path: each FMI layer turns what its
+ *         version gives, a file:// URI or a path, into one), once per instance; 1 and
+ *         why when it refuses them (the instance then refuses initialisation with why);
+ *   bind: give the model the instance's data (after its defaults, a reset and a restored
+ *         state), or NULL (a copy saved as a state);
+ *   release: free what load made (NULL is allowed);
+ *   note: after a step, a message to log once as a warning, or NULL (MeasuredPulse: its
+ *         record has ended). May be NULL.
+ * The generated model_identity.c sets crashfmu_model_data to these, or to NULL for a model
+ * with no such data. */
+typedef struct {
+    int (*load)(const char *folder, void **data, char *why, size_t size);
+    void (*bind)(void *model, const void *data);
+    void (*release)(void *data);
+    const char *(*note)(void *model);
+} ModelData;
+
+CRASHFMU_INTERNAL extern const ModelData *const crashfmu_model_data;
+CRASHFMU_INTERNAL int model_load_data(const char *folder, void **data, char *why,
+                                      size_t size);
+CRASHFMU_INTERNAL void model_bind_data(void *model, const void *data);
+CRASHFMU_INTERNAL void model_free_data(void *data);
+CRASHFMU_INTERNAL const char *model_note(void *model);
 
 /* One model parameter as the parameter table gives it (crashfmu.model.parameters and the
  * models' own tables); each model's generated header holds the table of its own. */

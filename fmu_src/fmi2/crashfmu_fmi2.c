@@ -178,11 +178,41 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     return fmi2OK;
 }
 
+/* The resources folder as a path, from the file:// URI FMI 2.0 gives (file:///a/b,
+ * file://localhost/a/b, file:/a/b; %XX decoded; file:///C:/x is C:/x). NULL for none, or a
+ * URI of another scheme or one too long (the model then says it has no resources). */
+static const char *resources_path(const char *uri, char *path, size_t size) {
+    if (uri == NULL || strncmp(uri, "file:", 5) != 0) return NULL;
+    const char *p = uri + 5;
+    if (strncmp(p, "//", 2) == 0) {
+        p += 2;
+        if (strncmp(p, "localhost", 9) == 0) p += 9;
+        if (*p != '/') return NULL;  /* a host of another machine */
+    }
+    if (p[0] == '/' && p[1] != '\0' && p[2] == ':') p++;  /* /C:/... on Windows */
+    size_t n = 0;
+    for (; *p != '\0'; p++) {
+        int c = (unsigned char)*p;
+        if (c == '%' && p[1] != '\0' && p[2] != '\0') {
+            char hex[3] = {p[1], p[2], '\0'};
+            char *end;
+            long value = strtol(hex, &end, 16);
+            if (*end != '\0' || value <= 0) return NULL;  /* no %00: no path cut short */
+            c = (int)value;
+            p += 2;
+        }
+        if (n + 1 >= size) return NULL;
+        path[n++] = (char)c;
+    }
+    path[n] = '\0';
+    return path;
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
                               fmi2String resourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
-    (void)resourceLocation; (void)visible;
+    (void)visible;
     const char *name = instanceName ? instanceName : "?";
     char why[512];
     if (fmuType != fmi2CoSimulation) {
@@ -201,7 +231,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (in == NULL) return NULL;
     if (functions != NULL) in->cb = *functions;
     /* No early return in FMI 2.0: a step always reaches its end. */
-    in->core = core_instantiate(name, log_fmi2, in, loggingOn != fmi2False, NULL);
+    char folder[4096];
+    in->core = core_instantiate(name, log_fmi2, in, loggingOn != fmi2False, NULL,
+                                resources_path(resourceLocation, folder, sizeof folder));
     if (in->core == NULL) { free(in); return NULL; }
     return in;
 }

@@ -180,7 +180,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
         size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
         fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)resourcePath; (void)visible; (void)requiredIntermediateVariables;
+    (void)visible; (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
     const char *name = instanceName ? instanceName : "?";
     const char *why = NULL;
@@ -210,7 +210,9 @@ fmi3Instance fmi3InstantiateCoSimulation(
     if (in == NULL) return NULL;
     in->environment = instanceEnvironment;
     in->log = logMessage;
-    in->core = core_instantiate(name, log_fmi3, in, loggingOn ? 1 : 0, MODEL_STEP_TO_EVENT);
+    /* FMI 3.0 gives the resources folder as a path (with its trailing separator). */
+    in->core = core_instantiate(name, log_fmi3, in, loggingOn ? 1 : 0, MODEL_STEP_TO_EVENT,
+                                resourcePath);
     if (in->core == NULL) { free(in); return NULL; }
     in->core->early_return_allowed = earlyReturnAllowed ? 1 : 0;
     return in;

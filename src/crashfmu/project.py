@@ -7,6 +7,7 @@ container FMUs of those FMUs), which therefore know nothing of each other's buil
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import InputError
 from .fmu.build import build_fmu
@@ -15,8 +16,11 @@ from .registry import MODELS, sources_root, system_sources
 from .systems.container import build_container
 from .systems.ssp import load_system_source, write_ssp
 
+if TYPE_CHECKING:  # numpy, imported where a pulse is read
+    from .pulse.record import Pulse
+
 __all__ = ["BACKENDS", "FMI_VERSIONS", "OLD_BACKEND_NAMES", "backend_named", "build_all",
-           "ensure_fmus"]
+           "build_pulse_systems", "ensure_fmus"]
 
 #: The FMI versions the models are built for: 2.0 (the default; every backend, systems
 #: too) and 3.0 (native C builds of the models).
@@ -91,3 +95,37 @@ def ensure_fmus(out_dir: str | Path, backend: str = "python") -> dict[str, Path]
         build_all(out, backend)
     return {p.stem if p.suffix == ".fmu" else p.name: p
             for p in sorted(out.glob("*.fmu")) + sorted(out.glob("*.ssp"))}
+
+
+def build_pulse_systems(pulse: Pulse, out_dir: str | Path, *, backend: str = "python",
+                        fmi_version: int = 2, cfc: int | None = None,
+                        speed: float | None = None, mass: float | None = None) -> list[Path]:
+    """The MeasuredPulse FMU of ``pulse`` (``crashfmu.fmu.measured_pulse``) and, for FMI
+    2.0, every shipped one-way system with it as its vehicle (``<System>MeasuredPulse.ssp``,
+    ``crashfmu.systems.measured_pulse.with_measured_pulse``) and the FMUs of their other
+    models, into ``out_dir``; returns their paths.
+
+    Raises InputError as ``build_measured_pulse``.
+    """
+    from .fmu.measured_pulse import build_measured_pulse, measured_pulse_entry
+    from .model.measured_pulse import SPEC, TABLE_RESOURCE, decode_table
+    from .systems.measured_pulse import one_way_systems, with_measured_pulse
+
+    backend = backend_named(backend)
+    fmu = build_measured_pulse(pulse, out_dir, backend=backend, fmi_version=fmi_version,
+                               cfc=cfc, speed=speed, mass=mass)
+    if fmi_version != 2:  # SSP 1.0 covers FMI 1.0 and 2.0 only
+        return [fmu]
+    source = measured_pulse_entry(pulse, cfc=cfc, speed=speed, mass=mass)
+    table = decode_table(dict(source.resources)[TABLE_RESOURCE], TABLE_RESOURCE)
+    systems = [with_measured_pulse(s, table) for s in one_way_systems()]
+    models = sorted({m for s in systems for m in s.components.values()} - {SPEC.name})
+    if backend == "native":
+        from .fmu.native import build_natives
+
+        built = dict(zip(models, build_natives(models, out_dir), strict=True))
+    else:
+        built = {m: build_fmu(m, out_dir) for m in models}
+    fmus = {**built, SPEC.name: fmu}
+    ssps = [write_ssp(s, fmus, Path(out_dir) / f"{s.name}.ssp") for s in systems]
+    return [fmu, *built.values(), *ssps]

@@ -12,7 +12,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import InputError
-from ..model.measured_pulse import TABLE_RESOURCE, encode_table, starting_at, table_from_samples
+from ..model.measured_pulse import (
+    SPEC,
+    TABLE_RESOURCE,
+    encode_table,
+    starting_at,
+    table_from_samples,
+)
 from ..model.spec import check_parameter
 from ..registry import ModelEntry, entry
 from .build import build_fmu
@@ -52,7 +58,7 @@ def measured_pulse_entry(pulse: Pulse, *, cfc: int | None = None, speed: float |
                          f"(the vehicle's velocity at time zero, m/s)")
     if mass is None:
         mass = pulse.mass
-    base = entry("MeasuredPulse")
+    base = entry(SPEC.name)
     table = table_from_samples(pulse.time.tolist(), acceleration.tolist(),
                                speed=check_parameter("speed", speed, base.spec.parameters),
                                mass=None if mass is None else check_parameter(

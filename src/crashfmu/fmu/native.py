@@ -38,7 +38,7 @@ from ..archive import write_archive
 from ..errors import BuildError, InputError
 from ..model.spec import Calculated, ModelSpec, Parameter
 from ..registry import ModelEntry, sources_root
-from .build import documentation, model_entry
+from .build import documentation, model_entry, resource_members
 from .description import Variable, fmi2_description, pretty, variables
 
 __all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "build_natives", "c_string",
@@ -253,7 +253,16 @@ def _calculated_code(table: dict[str, Parameter], calculated: dict[str, Calculat
     return lines
 
 
-def _identity_source(spec: ModelSpec, model_name: str, guid: str) -> str:
+def model_data_line(has_data: bool) -> str:
+    """The identity's ``crashfmu_model_data``: the data hooks (crashfmu_model.h) or NULL."""
+    hooks = "{model_load_data, model_bind_data, model_free_data, model_note}"
+    return (f"static const ModelData DATA = {hooks};\nconst ModelData *const "
+            f"crashfmu_model_data = &DATA;" if has_data else
+            "const ModelData *const crashfmu_model_data = NULL;")
+
+
+def _identity_source(spec: ModelSpec, model_name: str, guid: str, resources: tuple[object, ...]
+                     ) -> str:
     """``model_identity.c``, the one translation unit of the FMI 2.0 adapter's that differs
     from model to model: the model's name and GUID, and the variables a host may set and
     when (FMI 2.0's rules), as ``crashfmu_fmi2_identity.h`` declares them."""
@@ -270,7 +279,8 @@ def _identity_source(spec: ModelSpec, model_name: str, guid: str) -> str:
              f"const char MODEL_GUID[] = {c_string(guid)};",
              f"const int N_SETTABLE = {len(rows)};",
              # C99 has no empty array: a model with nothing settable gets one unused row.
-             "const VariableAccess SETTABLE[] = {", *(rows or ["    {0u, 0, 0}"]), "};"]
+             "const VariableAccess SETTABLE[] = {", *(rows or ["    {0u, 0, 0}"]), "};",
+             model_data_line(bool(resources))]
     return "\n".join(lines) + "\n"
 
 
@@ -583,12 +593,14 @@ def _prepare(source: ModelEntry, work: Path, compiler: str, windows: str | None,
     for path in sorted(src.iterdir()):
         content.update(path.name.encode())
         content.update(path.read_bytes())
+    content.update(b"".join(n.encode() + d for n, d in source.resources))  # and resources/
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
     root = native_description(spec, model_name, compiled, guid)
-    (src / IDENTITY_SOURCE).write_text(_identity_source(spec, model_name, guid))
+    (src / IDENTITY_SOURCE).write_text(_identity_source(spec, model_name, guid, source.resources))
     targets = [Target(compiler, ("-fPIC",), f"binaries/linux64/{model_name}.so")]
     if windows is not None:
         # Statically linked runtime: the DLL needs nothing beside Windows' own.
         targets.append(Target(windows, ("-static-libgcc",), f"binaries/win64/{model_name}.dll"))
+    tail = {**documentation_members(source), **resource_members(source)}
     return NativeBuild(model_name, src, compiled, targets, {"modelDescription.xml": pretty(root)},
-                       documentation_members(source), out / f"{model_name}.fmu")
+                       tail, out / f"{model_name}.fmu")

@@ -28,7 +28,7 @@ from xml.etree import ElementTree as ET
 
 from ..errors import BuildError, InputError
 from ..registry import ModelEntry, sources_root
-from .build import model_entry
+from .build import model_entry, resource_members
 from .description import fmi3_description, pretty
 from .native import (
     CORE,
@@ -46,6 +46,7 @@ from .native import (
     find_compiler,
     find_windows_compiler,
     finish_builds,
+    model_data_line,
     variables_header,
 )
 
@@ -94,7 +95,8 @@ def model_description3(source: ModelEntry, token: str) -> ET.Element:
                             log_categories=LOG_CATEGORIES, events=source.events)
 
 
-def _identity_source(model_name: str, token: str, time_vr: str, events: bool) -> str:
+def _identity_source(model_name: str, token: str, time_vr: str, events: bool,
+                     has_data: bool = False) -> str:
     """``model_identity.c`` of an FMI 3.0 build, the one translation unit that differs from
     model to model, as ``crashfmu_fmi3_identity.h`` declares it."""
     step_to_event = "model_do_step_to_event" if events else "NULL"
@@ -104,7 +106,8 @@ def _identity_source(model_name: str, token: str, time_vr: str, events: bool) ->
         f"const char MODEL_NAME[] = {c_string(model_name)};",
         f"const char MODEL_TOKEN[] = {c_string(token)};",
         f"const unsigned int VR_TIME = {time_vr}u;",
-        f"const CoreStepToEvent MODEL_STEP_TO_EVENT = {step_to_event};"]) + "\n"
+        f"const CoreStepToEvent MODEL_STEP_TO_EVENT = {step_to_event};",
+        model_data_line(has_data)]) + "\n"
 
 
 def build_native3(model: str | ModelEntry, out_dir: str | Path) -> Path:
@@ -162,10 +165,12 @@ def _prepare(source: ModelEntry, work: Path, compiler: str, windows: str | None,
     for path in sorted(src.iterdir()):
         content.update(path.name.encode())
         content.update(path.read_bytes())
+    content.update(b"".join(n.encode() + d for n, d in source.resources))  # and resources/
     token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, content.hexdigest())) + "}"
     root = model_description3(source, token)
     (src / IDENTITY_SOURCE).write_text(_identity_source(model_name, token, str(time_vr),
-                                                        source.events))
+                                                        source.events,
+                                                        bool(source.resources)))
     (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
     targets = [Target(compiler, ("-fPIC",), f"binaries/{_host_platform()}/{model_name}.so")]
     if windows is not None:
@@ -174,4 +179,4 @@ def _prepare(source: ModelEntry, work: Path, compiler: str, windows: str | None,
                               f"binaries/{WINDOWS}/{model_name}.dll"))
     return NativeBuild(model_name, src, compiled, targets,
                        {"modelDescription.xml": pretty(root), **documentation_members(source)},
-                       {}, out / f"{model_name}.fmu")
+                       resource_members(source), out / f"{model_name}.fmu")

@@ -1,0 +1,292 @@
+/* MeasuredPulse in C: the vehicle of crashfmu.model.measured_pulse, ported. Its
+ * acceleration is a recorded table, piecewise linear from t = 0, integrated exactly (a
+ * cubic per interval); a = 0 past the record's end. The table is the instance's data
+ * (crashfmu_model.h's ModelData): read once from resources/measured_pulse.bin, checked
+ * as an attacker's file, held by a pointer that is never part of an FMU state. The
+ * model's state is its time; x, v and a are computed from it when read. */
+
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "crashfmu_model.h"
+#include "measured_pulse_variables.h"
+
+/* The table file's name in resources/, its format's name and its largest count: as
+ * TABLE_RESOURCE, MAGIC and MAX_SAMPLES of measured_pulse.py (the tests give both builds
+ * the same files and hold them to the same words). */
+#define TABLE_RESOURCE "measured_pulse.bin"
+static const char MAGIC[8] = {'C', 'F', 'M', 'U', 'P', 'L', 'S', '1'};
+#define MAX_SAMPLES 1000000ull
+#define HEADER_BYTES 32u  /* magic, count, speed, mass */
+
+typedef struct {
+    size_t n;
+    double *t, *a;                 /* the record: time [s], acceleration [m/s2] */
+    double *gain_v, *gain_x;       /* its integrals once [m/s] and twice [m] to t[i] */
+} Table;
+
+typedef struct {
+    double p[N_PARAMETERS];        /* speed, mass, scale */
+    double time;                   /* state: time since first contact [s] */
+    int noted;                     /* the end of the record was logged */
+    char note[160];                /* what was logged */
+    const Table *table;            /* the instance's (bound by the core; NULL in a state) */
+} MeasuredPulse;
+
+size_t model_size(void) { return sizeof(MeasuredPulse); }
+
+void model_defaults(void *model) {
+    MeasuredPulse *m = (MeasuredPulse *)model;
+    const Table *table = m->table;
+    memset(m, 0, sizeof *m);
+    for (int i = 0; i < N_PARAMETERS; i++) m->p[i] = PARAMETERS[i].start;
+    m->table = table;  /* the core binds it again; kept here so defaults never drop it */
+}
+
+int model_initialize(void *model, char *why, size_t size) {
+    MeasuredPulse *m = (MeasuredPulse *)model;
+    if (crashfmu_check_parameters(PARAMETERS, N_PARAMETERS, m->p, why, size)) return 1;
+    if (m->table == NULL) {
+        snprintf(why, size, "the model has no pulse table");
+        return 1;
+    }
+    m->time = 0.0;
+    m->noted = 0;
+    return 0;
+}
+
+/* The record's acceleration at t >= 0 and its integrals once and twice from 0 to t. */
+static void integrals(const Table *tb, double t, double *a, double *gv, double *gx) {
+    size_t last = tb->n - 1;
+    if (t >= tb->t[last]) {
+        double tau = t - tb->t[last];
+        *a = tau > 0.0 ? 0.0 : tb->a[last];
+        *gv = tb->gain_v[last];
+        *gx = tb->gain_x[last] + tb->gain_v[last] * tau;
+        return;
+    }
+    size_t lo = 0, hi = last;  /* t[lo] <= t < t[hi] */
+    while (hi - lo > 1) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (tb->t[mid] <= t) lo = mid; else hi = mid;
+    }
+    double tau = t - tb->t[lo];
+    double slope = (tb->a[lo + 1] - tb->a[lo]) / (tb->t[lo + 1] - tb->t[lo]);
+    double g = tb->gain_v[lo], ai = tb->a[lo];
+    *a = ai + slope * tau;
+    *gv = g + tau * (ai + slope * tau / 2.0);
+    *gx = tb->gain_x[lo] + tau * (g + tau * (ai / 2.0 + slope * tau / 6.0));
+}
+
+int model_do_step(void *model, double h, char *why, size_t size) {
+    MeasuredPulse *m = (MeasuredPulse *)model;
+    (void)why; (void)size;  /* the core has checked h; nothing else can be refused */
+    m->time += h;
+    return 0;
+}
+
+/* As the pythonfmu slave words it. */
+const char *model_note(void *model) {
+    MeasuredPulse *m = (MeasuredPulse *)model;
+    if (m->noted || m->table == NULL || !(m->time > m->table->t[m->table->n - 1]))
+        return NULL;
+    m->noted = 1;
+    char end[40];
+    snprintf(m->note, sizeof m->note, "MeasuredPulse: the record ends at t = %s s; from "
+             "there on a = 0 (the vehicle goes on at its last velocity)",
+             crashfmu_repr(m->table->t[m->table->n - 1], end));
+    return m->note;
+}
+
+int model_get_real(const void *model, unsigned int vr, double *value) {
+    const MeasuredPulse *m = (const MeasuredPulse *)model;
+    int i = parameter_index(vr);
+    if (i >= 0) { *value = m->p[i]; return 0; }
+    if (vr == VR_time) { *value = m->time; return 0; }
+    if (vr != VR_x && vr != VR_v && vr != VR_a && vr != VR_crush) return 1;
+    double a = 0.0, gv = 0.0, gx = 0.0;
+    if (m->table != NULL) integrals(m->table, m->time, &a, &gv, &gx);
+    double speed = m->p[PARAM_speed], scale = m->p[PARAM_scale];
+    switch (vr) {
+    case VR_a: *value = scale * a; return 0;
+    case VR_v: *value = speed + scale * gv; return 0;
+    default: *value = speed * m->time + scale * gx; return 0;  /* x and crush */
+    }
+}
+
+int model_set_real(void *model, unsigned int vr, double value, int initialized,
+                   char *why, size_t size) {
+    MeasuredPulse *m = (MeasuredPulse *)model;
+    return crashfmu_set_parameter(m->p, vr, value, initialized, why, size);
+}
+
+int model_get_integer(const void *model, unsigned int vr, int *value) {
+    (void)model; (void)vr; (void)value;
+    return 1;
+}
+
+/* ------------------------------------------------------------------ the table file */
+
+static uint64_t le64(const unsigned char *b) {
+    uint64_t v = 0;
+    for (int k = 7; k >= 0; k--) v = (v << 8) | b[k];
+    return v;
+}
+
+static double le_double(const unsigned char *b) {
+    uint64_t bits = le64(b);
+    double v;
+    memcpy(&v, &bits, sizeof v);
+    return v;
+}
+
+/* 64-bit FNV-1a, as table_checksum of measured_pulse.py. */
+static uint64_t checksum(const unsigned char *bytes, size_t n) {
+    uint64_t hash = UINT64_C(14695981039346656037);
+    for (size_t i = 0; i < n; i++) {
+        hash ^= bytes[i];
+        hash *= UINT64_C(1099511628211);
+    }
+    return hash;
+}
+
+void model_free_data(void *data) {
+    Table *tb = (Table *)data;
+    if (tb == NULL) return;
+    free(tb->t);
+    free(tb);
+}
+
+void model_bind_data(void *model, const void *data) {
+    ((MeasuredPulse *)model)->table = (const Table *)data;
+}
+
+/* The values' checks of _check_table in measured_pulse.py, in its words. */
+static int check_values(const Table *tb, const double starts[2], char *why, size_t size) {
+    char one[40], two[40];
+    for (size_t i = 0; i < tb->n; i++) {
+        if (!isfinite(tb->t[i]) || !isfinite(tb->a[i])) {
+            snprintf(why, size, TABLE_RESOURCE ": the pulse table's sample %zu is (t = %s s, "
+                     "a = %s m/s2): times and accelerations must be finite numbers", i,
+                     crashfmu_repr(tb->t[i], one), crashfmu_repr(tb->a[i], two));
+            return 1;
+        }
+        if (i == 0 && tb->t[0] != 0.0) {
+            snprintf(why, size, TABLE_RESOURCE ": the pulse table starts at t = %s s: it "
+                     "must start at t = 0 (impact)", crashfmu_repr(tb->t[0], one));
+            return 1;
+        }
+        if (i > 0 && !(tb->t[i] > tb->t[i - 1])) {
+            snprintf(why, size, TABLE_RESOURCE ": the pulse table's time goes from %s s to "
+                     "%s s at sample %zu: it must increase strictly",
+                     crashfmu_repr(tb->t[i - 1], one), crashfmu_repr(tb->t[i], two), i);
+            return 1;
+        }
+    }
+    /* The test's speed and mass (NaN: not stated), which the build made the starts. */
+    const int index[2] = {PARAM_speed, PARAM_mass};
+    for (int k = 0; k < 2; k++) {
+        if (isnan(starts[k])) continue;
+        char inner[400];
+        if (crashfmu_check_parameters(&PARAMETERS[index[k]], 1, &starts[k], inner,
+                                      sizeof inner)) {
+            snprintf(why, size, TABLE_RESOURCE ": %s", inner);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+int model_load_data(const char *folder, void **data, char *why, size_t size) {
+    *data = NULL;
+    char path[4200];
+    size_t length = strlen(folder);
+    int separated = length > 0 && (folder[length - 1] == '/' || folder[length - 1] == '\\');
+    if (snprintf(path, sizeof path, "%s%s" TABLE_RESOURCE, folder, separated ? "" : "/")
+        >= (int)sizeof path) {
+        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (its path "
+                 "is too long)");
+        return 1;
+    }
+    FILE *file = fopen(path, "rb");
+    if (file == NULL) {
+        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (%s)",
+                 strerror(errno));
+        return 1;
+    }
+    unsigned char header[HEADER_BYTES];
+    long end = -1;
+    size_t got = fread(header, 1, sizeof header, file);
+    if (fseek(file, 0, SEEK_END) == 0) end = ftell(file);
+    if (end < 0 || got < sizeof header || (size_t)end < HEADER_BYTES + 8u
+        || memcmp(header, MAGIC, sizeof MAGIC) != 0) {
+        fclose(file);
+        snprintf(why, size, TABLE_RESOURCE " is not a crashfmu pulse table (format "
+                 "CFMUPLS1): it does not start with that name");
+        return 1;
+    }
+    uint64_t n = le64(header + 8);
+    if (n < 2 || n > MAX_SAMPLES) {
+        fclose(file);
+        snprintf(why, size, TABLE_RESOURCE " says it holds %llu samples: 2 to %llu are "
+                 "allowed", (unsigned long long)n, MAX_SAMPLES);
+        return 1;
+    }
+    /* The count against the length before anything else is read or allocated. */
+    size_t expected = HEADER_BYTES + 16u * (size_t)n + 8u;
+    if ((unsigned long)end != expected) {
+        fclose(file);
+        snprintf(why, size, TABLE_RESOURCE " is %ld bytes long, but %llu samples take %zu: "
+                 "it is truncated or has bytes added", end, (unsigned long long)n,
+                 expected);
+        return 1;
+    }
+    unsigned char *bytes = malloc(expected);
+    Table *tb = calloc(1, sizeof *tb);
+    double *values = malloc(4u * (size_t)n * sizeof *values);
+    int read_all = bytes != NULL && fseek(file, 0, SEEK_SET) == 0
+                   && fread(bytes, 1, expected, file) == expected;
+    fclose(file);
+    if (!read_all || tb == NULL || values == NULL) {
+        free(bytes); free(tb); free(values);
+        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (%s)",
+                 read_all ? "out of memory" : "a read failed");
+        return 1;
+    }
+    if (le64(bytes + expected - 8u) != checksum(bytes, expected - 8u)) {
+        free(bytes); free(tb); free(values);
+        snprintf(why, size, TABLE_RESOURCE " is damaged: its checksum does not match its "
+                 "bytes");
+        return 1;
+    }
+    tb->n = (size_t)n;
+    tb->t = values;
+    tb->a = values + n;
+    tb->gain_v = values + 2u * n;
+    tb->gain_x = values + 3u * n;
+    for (size_t i = 0; i < tb->n; i++) {
+        tb->t[i] = le_double(bytes + HEADER_BYTES + 8u * i);
+        tb->a[i] = le_double(bytes + HEADER_BYTES + 8u * (tb->n + i));
+    }
+    const double starts[2] = {le_double(bytes + 16), le_double(bytes + 24)};
+    free(bytes);
+    if (check_values(tb, starts, why, size)) {
+        model_free_data(tb);
+        return 1;
+    }
+    /* The integrals at the samples, summed as PulseTable does (the same order of
+     * operations, so both builds give the same numbers). */
+    tb->gain_v[0] = tb->gain_x[0] = 0.0;
+    for (size_t i = 0; i + 1 < tb->n; i++) {
+        double h = tb->t[i + 1] - tb->t[i];
+        tb->gain_x[i + 1] = tb->gain_x[i] + tb->gain_v[i] * h
+                            + h * h * (2.0 * tb->a[i] + tb->a[i + 1]) / 6.0;
+        tb->gain_v[i + 1] = tb->gain_v[i] + h * (tb->a[i] + tb->a[i + 1]) / 2.0;
+    }
+    *data = tb;
+    return 0;
+}
