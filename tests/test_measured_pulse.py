@@ -407,3 +407,24 @@ def test_real_records_equal_their_exact_integrals(path: Path, given: dict[str, f
     np.testing.assert_allclose(vs, v, rtol=0, atol=1e-9)
     np.testing.assert_allclose(xs, x, rtol=0, atol=2 * bound + 1e-9)
 
+
+
+def test_a_native_state_holds_no_pointer_and_moves_between_instances(native_fmu: Path) -> None:
+    # The table is each instance's own allocation: a state that held its pointer would
+    # serialise to other bytes in another instance, and restore a dangling one there.
+    saved = []
+    for name in ("first", "second"):
+        with FmuInstance(native_fmu, name) as instance:
+            instance.initialize()
+            for _ in range(77):
+                instance.step(3e-4)
+            saved.append(instance.serialize(instance.get_state()))
+            want = instance.get("x", "v", "a")
+    assert saved[0] == saved[1]
+    with FmuInstance(native_fmu, "third") as instance:
+        instance.initialize()
+        instance.set_state(instance.deserialize(saved[0]))
+        assert instance.get("x", "v", "a") == want
+        instance.step(3e-4)  # and it steps on, on its own table
+        x, _, bound = independent(_T, _A, _V0, np.array([78 * 3e-4]))
+        assert instance.get("x")["x"] == pytest.approx(float(x[0]), abs=2 * bound + 1e-10)

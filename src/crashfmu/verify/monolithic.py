@@ -45,6 +45,8 @@ CLOCK = "clock"
 
 #: A law's inputs and outputs as the composer hands them over: name -> value.
 Values = Mapping[str, float]
+#: A record a law may run on: times [s] and accelerations [m/s^2] from t = 0.
+Record = tuple[Sequence[float], Sequence[float]]
 
 
 class Law(Protocol):
@@ -150,13 +152,15 @@ def _load(path: Path, model: str) -> Callable[[dict[str, float]], Law]:
     return _LOADED[path]
 
 
-def law_of(system: SystemDefinition, component: str) -> Law:
+def law_of(system: SystemDefinition, component: str, record: Record | None = None) -> Law:
     """A new law of one component of ``system``, with its bound parameter values over its
-    spec's defaults."""
+    spec's defaults; ``record``, for a law that takes one (MeasuredPulse's), its record."""
     model = entry(system.components[component])
     values = {name: p.default for name, p in model.spec.parameters.items()}
     values.update(system.bound(component))
-    return load_law(model)(values)
+    if record is None:
+        return load_law(model)(values)
+    return cast(Callable[..., Law], load_law(model))(values, record)
 
 
 @dataclass
@@ -173,7 +177,7 @@ class _Component:
 
 def integrate(system: SystemDefinition, time: ArrayLike, *,
               parameters: dict[str, float] | None = None,
-              rtol: float = 1e-11) -> np.ndarray:
+              rtol: float = 1e-11, records: Mapping[str, Record] | None = None) -> np.ndarray:
     """Integrate a system's components' laws together as one ODE; sample at ``time`` [s].
 
     Parameters
@@ -189,6 +193,10 @@ def integrate(system: SystemDefinition, time: ArrayLike, *,
     rtol
         solve_ivp's relative tolerance (the absolute one is ``rtol`` times each state's
         scale).
+    records
+        By component: the record (times [s], accelerations [m/s^2] from t = 0) its law
+        runs on, for a law that takes one (MeasuredPulse's; by default its FMU's default
+        record).
 
     Returns
     -------
@@ -208,7 +216,7 @@ def integrate(system: SystemDefinition, time: ArrayLike, *,
         raise InputError("time must be one-dimensional, increasing and start at 0 s")
     if parameters:
         system = with_overrides(system, parameters)[0]
-    parts = _wire(system)
+    parts = _wire(system, records or {})
     order = _order(system.name, parts)
     record = system.record or {f"{c}.{o}": (c, o) for c, part in parts.items()
                                for o in part.law.feedthrough}
@@ -271,12 +279,13 @@ def integrate(system: SystemDefinition, time: ArrayLike, *,
     return out
 
 
-def _wire(system: SystemDefinition) -> dict[str, _Component]:
+def _wire(system: SystemDefinition, records: Mapping[str, Record]
+          ) -> dict[str, _Component]:
     """Each component's law, where its states sit, and what feeds each of its inputs."""
     parts: dict[str, _Component] = {}
     first = 0
     for component, model in system.components.items():
-        law = law_of(system, component)
+        law = law_of(system, component, records.get(component))
         inputs: dict[str, tuple[str, str] | None] = dict.fromkeys(entry(model).spec.inputs)
         parts[component] = _Component(component, law, first, inputs)
         first += len(law.states)
