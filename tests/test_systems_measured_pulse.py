@@ -5,6 +5,7 @@ and a co-simulated sled run agrees with the monolithic integration of the same r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -104,32 +105,33 @@ _RECORDS = [pytest.param("10146", marks=pytest.mark.needs_nhtsa, id="nhtsa-10146
 _COLUMNS = ("x_vehicle", "v_vehicle", "x_occupant", "v_occupant", "excursion")
 
 
-@pytest.fixture(scope="module", params=["python", "native"])
-def sled_builds(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-                ) -> dict[str, Path]:
-    """Each record's MeasuredPulse and one-way systems, by record, built where present."""
-    out = tmp_path_factory.mktemp(f"sled_{request.param}")
-    built = {"backend": Path(request.param)}
-    for name, (path, speed) in _PATHS.items():
-        if path.exists():
-            build_pulse_systems(read_pulse(path), out / name, backend=request.param,
-                                speed=speed)
-            built[name] = out / name
-    return built
+@pytest.fixture(scope="module")
+def sled_builds(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, str], Path]:
+    """A record's MeasuredPulse and one-way systems by backend, each built once."""
+    built: dict[tuple[str, str], Path] = {}
+
+    def folder(backend: str, name: str) -> Path:
+        if (backend, name) not in built:
+            path, speed = _PATHS[name]
+            out = tmp_path_factory.mktemp(f"sled_{backend}_{name}")
+            build_pulse_systems(read_pulse(path), out, backend=backend, speed=speed)
+            built[backend, name] = out
+        return built[backend, name]
+
+    return folder
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", ["fmpy", "libcosim", "native"])
+@pytest.mark.parametrize(("backend", "engine"), [
+    ("python", "fmpy"), ("python", "libcosim"),
+    ("native", "fmpy"), ("native", "libcosim"), ("native", "native")])
 @pytest.mark.parametrize("name", _RECORDS)
 def test_a_sled_run_agrees_with_the_monolithic_integration_of_its_record(
-        sled_builds: dict[str, Path], engine: str, name: str) -> None:
+        sled_builds: Callable[[str, str], Path], backend: str, engine: str, name: str) -> None:
     from crashfmu.systems.run import run_system
     from crashfmu.verify.monolithic import integrate
 
-    backend = str(sled_builds["backend"])
-    if engine == "native" and backend == "python":
-        pytest.skip("the C run loop hosts native builds only")
-    folder = sled_builds[name]
+    folder = sled_builds(backend, name)
     ssp = folder / "BeltedOccupantOneWayMeasuredPulse.ssp"
     run = run_system(ssp, engine=engine, step=5e-5)
     import zipfile

@@ -189,7 +189,9 @@ static const char *resources_path(const char *uri, char *path, size_t size) {
         if (strncmp(p, "localhost", 9) == 0) p += 9;
         if (*p != '/') return NULL;  /* a host of another machine */
     }
-    if (p[0] == '/' && p[1] != '\0' && p[2] == ':') p++;  /* /C:/... on Windows */
+#ifdef _WIN32
+    if (p[0] == '/' && p[1] != '\0' && p[2] == ':') p++;  /* /C:/... is C:/... */
+#endif
     size_t n = 0;
     for (; *p != '\0'; p++) {
         int c = (unsigned char)*p;

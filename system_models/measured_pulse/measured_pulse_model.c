@@ -238,7 +238,7 @@ int model_load_data(const char *folder, void **data, char *why, size_t size) {
     }
     /* The count against the length before anything else is read or allocated. */
     size_t expected = HEADER_BYTES + 16u * (size_t)n + 8u;
-    if ((unsigned long)end != expected) {
+    if ((size_t)end != expected) {
         fclose(file);
         snprintf(why, size, TABLE_RESOURCE " is %ld bytes long, but %llu samples take %zu: "
                  "it is truncated or has bytes added", end, (unsigned long long)n,
