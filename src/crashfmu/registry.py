@@ -130,7 +130,8 @@ MODELS: dict[str, ModelEntry] = {
                    "contact_model.c", law="contact_law.py",
                    conformance="contact_conformance.py"),
         ModelEntry(measured_pulse.SPEC, "system_models/measured_pulse",
-                   "measured_pulse_slave.py", "measured_pulse_model.c", law="measured_pulse_law.py",
+                   "measured_pulse_slave.py", "measured_pulse_model.c",
+                   law="measured_pulse_law.py", conformance="measured_pulse_conformance.py",
                    resources=((measured_pulse.TABLE_RESOURCE,
                                measured_pulse.encode_table(measured_pulse.DEFAULT_TABLE)),)),
     )

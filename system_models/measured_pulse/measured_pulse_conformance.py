@@ -29,13 +29,14 @@ def record() -> tuple[list[float], list[float]]:
     return times, [-PEAK * math.sin(math.pi * t / DURATION) for t in times]
 
 
-def exact(t: float) -> tuple[float, float, float]:
-    """x [m], v [m/s] and a [m/s2] at t [s], each the exact value rounded once."""
+def exact(t: float, speed: float = SPEED, scale: float = 1.0) -> tuple[float, float, float]:
+    """x [m], v [m/s] and a [m/s2] at t [s] from ``speed`` [m/s], the record's
+    acceleration times ``scale``, each the exact value rounded once."""
     times, accelerations = record()
     T = [Fraction(v) for v in times]
-    A = [Fraction(v) for v in accelerations]
+    A = [Fraction(v) * Fraction(scale) for v in accelerations]
     when = Fraction(t)
-    v, x = Fraction(SPEED), Fraction(0)
+    v, x = Fraction(speed), Fraction(0)
     for i in range(len(T) - 1):
         if when <= T[i]:
             break
@@ -70,6 +71,23 @@ def main(out_dir: Path = HERE) -> None:
             t = round(3 + 10 * k) * STEP
             x, v, a = exact(t)
             out.write(f"{t!r},{x!r},{v!r},{a!r},{x!r}\n")
+
+
+# ------------------------------------------------- the conformance tests' tables
+# Read by tests/test_conformance.py and tests/fmi2_raw.py through the registry entry
+# (tests/model_tables.py says what each is); plain data, from first principles.
+
+#: Parameter values away from the defaults, read back in Initialization Mode.
+INITIALIZATION_SETTINGS: list[dict[str, float]] = [
+    {"speed": 12.0, "mass": 900.0, "scale": 0.7}, {"scale": 0.0}]
+#: The pair probe's vehicle: the default record from 12 m/s at half its acceleration.
+PAIR_SETTINGS: dict[str, float] = {"speed": 12.0, "scale": 0.5}
+
+
+def pair_expected(t: float) -> dict[str, float]:
+    """x and v at t [s] of the default record from 12 m/s at scale 0.5, exactly."""
+    x, v, _ = exact(t, speed=12.0, scale=0.5)
+    return {"x": x, "v": v, "scale": 0.5}
 
 
 if __name__ == "__main__":
