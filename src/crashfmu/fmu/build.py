@@ -35,6 +35,7 @@ from .description import fmi2_description, pretty, pythonfmu_parts_of
 __all__ = [
     "build_fmu",
     "documentation",
+    "model_data_line",
     "model_entry",
     "resource_members",
 ]
@@ -94,6 +95,14 @@ def build_fmu(model: str | ModelEntry, out_dir: str | Path) -> Path:
         target = out / f"{source.name}.fmu"
         _finish(built, target, source.spec)
     return target
+
+
+def model_data_line(has_data: bool) -> str:
+    """The identity's ``crashfmu_model_data``: the data hooks (crashfmu_model.h) or NULL."""
+    hooks = "{model_load_data, model_bind_data, model_free_data, model_note}"
+    return (f"static const ModelData DATA = {hooks};\nconst ModelData *const "
+            f"crashfmu_model_data = &DATA;" if has_data else
+            "const ModelData *const crashfmu_model_data = NULL;")
 
 
 def resource_members(source: ModelEntry) -> dict[str, bytes]:

@@ -38,7 +38,7 @@ from ..archive import write_archive
 from ..errors import BuildError, InputError
 from ..model.spec import Calculated, ModelSpec, Parameter
 from ..registry import ModelEntry, sources_root
-from .build import documentation, model_entry, resource_members
+from .build import documentation, model_data_line, model_entry, resource_members
 from .description import Variable, fmi2_description, pretty, variables
 
 __all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "build_natives", "c_string",
@@ -251,14 +251,6 @@ def _calculated_code(table: dict[str, Parameter], calculated: dict[str, Calculat
         lines.append("    (void)pi;")
     lines += ["}", ""]
     return lines
-
-
-def model_data_line(has_data: bool) -> str:
-    """The identity's ``crashfmu_model_data``: the data hooks (crashfmu_model.h) or NULL."""
-    hooks = "{model_load_data, model_bind_data, model_free_data, model_note}"
-    return (f"static const ModelData DATA = {hooks};\nconst ModelData *const "
-            f"crashfmu_model_data = &DATA;" if has_data else
-            "const ModelData *const crashfmu_model_data = NULL;")
 
 
 def _identity_source(spec: ModelSpec, model_name: str, guid: str, resources: tuple[object, ...]

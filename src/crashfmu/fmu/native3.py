@@ -28,7 +28,7 @@ from xml.etree import ElementTree as ET
 
 from ..errors import BuildError, InputError
 from ..registry import ModelEntry, sources_root
-from .build import model_entry, resource_members
+from .build import model_data_line, model_entry, resource_members
 from .description import fmi3_description, pretty
 from .native import (
     CORE,
@@ -46,7 +46,6 @@ from .native import (
     find_compiler,
     find_windows_compiler,
     finish_builds,
-    model_data_line,
     variables_header,
 )
 
