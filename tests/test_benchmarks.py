@@ -24,6 +24,7 @@ LAST = {
     "law_fits.py": "law fits:",
     "fmu_step.py": "pythonfmu build",
     "optimize.py": "crashfmu optimize, 3 parameters, native system, 2 workers",
+    "sled_study.py": "cases/s (goal >= 300)",
     "sweep.py": "crashfmu sweep, 1e8 cases, no --max-cases: refused",
     "system_step.py": "stiffer (200 kN/m), no limiter",
 }
@@ -43,7 +44,8 @@ def test_every_benchmark_has_a_smoke_run_and_is_listed() -> None:
 #: session's folder of them they are given: built once for the whole suite (tests/conftest.py),
 #: not again by each benchmark. build_time.py and fmu_step.py build what they measure.
 GIVEN_FMUS = {"sweep.py": "fmu_dir", "system_step.py": "fmu_dir", "fast_runs.py": "native_dir",
-              "optimize.py": "native_dir"}
+              "optimize.py": "native_dir",
+              "sled_study.py": "native_dir"}
 
 
 @pytest.mark.slow

@@ -62,10 +62,11 @@ class ModelEntry:
     ``conformance`` names the folder's conformance script (``belt_conformance.py``): it
     writes the model's case (``<Model>_in.csv``, ``<Model>_out.csv``) from an independent
     computation and holds the conformance tests' tables for the model (the values they set
-    and what the outputs must then be; CONTRIBUTING.md, "How to add a model"). ``resources``: files every build of the model puts into
-    its FMU's ``resources/`` folder, as (name, bytes) pairs (MeasuredPulse's record;
-    ``dataclasses.replace`` gives an entry with other ones, as
-    ``crashfmu.fmu.build.build_measured_pulse`` does).
+    and what the outputs must then be; CONTRIBUTING.md, "How to add a model").
+    ``resources``: files every build of the model puts into its FMU's ``resources/``
+    folder, as (name, bytes) pairs (MeasuredPulse's record; ``dataclasses.replace`` gives
+    an entry with other ones, as ``crashfmu.fmu.measured_pulse.build_measured_pulse``
+    does).
     """
 
     spec: ModelSpec

@@ -133,9 +133,11 @@ def _system(args: argparse.Namespace) -> int:
     overrides = dict(_assignment(text, system.components, given) for text in args.set or [])
     step = quantity(args.step, "time", "step", given) if args.step is not None else None
     stop = quantity(args.stop, "time", "stop", given) if args.stop is not None else None
+    pulse, scale, delta_v = _pulse_args(args, given)
     with writing_into(args.out, "--out") as out:
         run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step,
-                         stop=stop, overrides=overrides, hold_stiffness=args.hold_stiffness)
+                         stop=stop, overrides=overrides, hold_stiffness=args.hold_stiffness,
+                         pulse=pulse, scale=scale, delta_v=delta_v)
         warnings = _warnings(run)
         # Every warning printed goes into the JSON too (those on the values, printed
         # already as they were read, first).
@@ -162,9 +164,62 @@ def _system(args: argparse.Namespace) -> int:
         unit = si_unit if value is None else for_people(value, si_unit)[1]
         shown = "none" if value is None else fmt(for_people(value, si_unit)[0])  # notes: why
         print(f"  {name:<{width}}  {shown:>12}  {unit:<3} {meaning}")
+    if run.pulse is not None:
+        _print_pulse(run.pulse)
     for kind, path in paths.items():
         print(f"  {kind:<4} {path}")
     return 0
+
+
+#: The options that say how to read --pulse, which mean nothing without it.
+_PULSE_OPTIONS = ("channel", "cfc", "time_unit", "accel_unit", "speed", "mass", "scale",
+                  "delta_v")
+
+
+def _pulse_args(args: argparse.Namespace, given: list[str]
+                ) -> tuple[Any, float | None, float | None]:
+    """The measured pulse --pulse names (a ``PulseSpec``), its --scale and --delta-v;
+    (None, None, None) without --pulse, where its options are refused."""
+    from ..systems.sled import PulseSpec
+
+    if args.pulse is None:
+        stray = [f"--{o.replace('_', '-')}" for o in _PULSE_OPTIONS
+                 if getattr(args, o) is not None]
+        if stray:
+            raise InputError(f"{', '.join(stray)} without --pulse: they say how to read "
+                             f"and scale a measured pulse; give --pulse FILE|nhtsa:N")
+        return None, None, None
+    if args.scale is not None and args.delta_v is not None:
+        raise InputError("--scale and --delta-v both set the pulse's scale: give one")
+    speed = None if args.speed is None else quantity(args.speed, "speed", "speed", given)
+    mass = None if args.mass is None else quantity(args.mass, "mass", "mass", given)
+    scale = None if args.scale is None else quantity(args.scale, "dimensionless",
+                                                     "scale", given)
+    if scale is not None and not (math.isfinite(scale) and scale > 0):
+        raise InputError(f"--scale {args.scale}: give a factor > 0 (1: the record as "
+                         f"measured)")
+    delta_v = None if args.delta_v is None else quantity(args.delta_v, "speed",
+                                                         "delta-v", given)
+    for name, value in (("--speed", speed), ("--mass", mass), ("--delta-v", delta_v)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError(f"{name} {value:g}: give a value > 0")
+    cfc = None if args.cfc in (None, "none") else int(args.cfc)
+    return (PulseSpec(args.pulse, channel=args.channel, cfc=cfc, speed=speed, mass=mass,
+                      time_unit=args.time_unit, accel_unit=args.accel_unit),
+            scale, delta_v)
+
+
+def _print_pulse(pulse: dict[str, Any]) -> None:
+    """The measured pulse's own metrics, under the occupant's (ms, km/h beside m/s)."""
+    print(f"  measured pulse {pulse['label']} (filter {pulse['filter']}"
+          + (f", x {fmt(pulse['scale'])}" if pulse["scale"] != 1.0 else "") + "):")
+    rows = pulse["metrics"]
+    width = max(len(n) for n in rows)
+    for name, row in rows.items():
+        value, si_unit = row["value"], row["unit"]
+        shown, unit = ("none", si_unit) if value is None else \
+            (fmt(for_people(value, si_unit)[0]), for_people(value, si_unit)[1])
+        print(f"    {name:<{width}}  {shown:>12}  {unit:<4} {row['meaning']}")
 
 
 def _parameter_listing() -> str:
@@ -227,6 +282,28 @@ def add_parsers(sub: Any) -> None:
                         help="a changed vehicle speed or mass keeps the bound structure's "
                              "stiffness (x_max = v sqrt(m / k), the paper's Eq 5) instead "
                              "of its x_max")
+    pulse = system.add_argument_group(
+        "measured pulse", "drive the system's vehicle with a measured record (a one-way "
+                          "system only): the occupant starts at its impact speed")
+    pulse.add_argument("--pulse", default=None, metavar="FILE|nhtsa:N",
+                       help="CSV, ISO-MME or NHTSA test (or a .zip of one), or nhtsa:NUMBER")
+    pulse.add_argument("--channel", default=None, metavar="CODE",
+                       help="ISO-MME channel code or NHTSA curve number (default: the "
+                            "vehicle's X acceleration)")
+    pulse.add_argument("--cfc", choices=("none", "60", "180", "600", "1000"), default=None,
+                       help="SAE J211 filter for the record (default none)")
+    pulse.add_argument("--time-unit", choices=("s", "ms"), default=None,
+                       help="unit of a CSV's time column, if its header does not say")
+    pulse.add_argument("--accel-unit", choices=("g", "m/s2"), default=None,
+                       help="unit of a CSV's acceleration, if its header does not say")
+    pulse.add_argument("--speed", default=None, metavar="SPEED",
+                       help="impact speed [m/s, km/h or mph]; default the test's own")
+    pulse.add_argument("--mass", default=None, metavar="MASS",
+                       help="vehicle mass [kg or t], reported only; default the test's own")
+    pulse.add_argument("--scale", default=None, metavar="F",
+                       help="multiply the record's acceleration by F")
+    pulse.add_argument("--delta-v", default=None, metavar="SPEED",
+                       help="scale the record to this velocity change (not with --scale)")
     system.add_argument("--json", action="store_true",
                         help="print the metrics as JSON (and write no figure)")
     system.add_argument("--out", default="out/system", metavar="DIR",

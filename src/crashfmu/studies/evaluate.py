@@ -76,7 +76,8 @@ EVALUATORS: dict[str, Callable[..., dict[str, Any]]] = {
 }
 
 
-def evaluate_chunk(model: str, source: Payload | str, columns: dict[str, np.ndarray],
+def evaluate_chunk(model: str, source: Payload | tuple[Payload, ...] | str,
+                   columns: dict[str, np.ndarray],
                    why: np.ndarray, metrics: list[str], step: float,
                    stop: float | None) -> dict[str, Any]:
     """A chunk of a study's cases, evaluated by its model's evaluator.
@@ -84,7 +85,8 @@ def evaluate_chunk(model: str, source: Payload | str, columns: dict[str, np.ndar
     Parameters
     ----------
     model : the study's model (``CrashPulse``, ``closed-form``, ``NAME.ssp``).
-    source : the FMU or .ssp (a ``Payload`` or an absolute path); unused by the closed form.
+    source : the FMU or .ssp (a ``Payload`` or an absolute path; a tuple of Payloads, one
+        .ssp per measured pulse, for a study over pulses); unused by the closed form.
     columns : parameter values, one array per parameter, one entry per case [SI].
     why : per case, the reason it cannot run ("" when it can), from the study's layout.
     metrics : the metrics to compute; step, stop : the FMU step and end of run [s].
@@ -143,7 +145,7 @@ def evaluate_columns(columns: dict[str, np.ndarray], why: np.ndarray,
     return closed_form_chunk(columns, why, metrics, None, 0.0, None)
 
 
-def evaluate_batch(model: str, source: Payload | str,
+def evaluate_batch(model: str, source: Payload | tuple[Payload, ...] | str,
                    batch: list[tuple[Any, dict[str, float]]], metrics: list[str],
                    step: float, stop: float | None) -> list[dict[str, Any]]:
     """A few cases as rows, for a test or a notebook: (case id, parameters) pairs in, a

@@ -37,7 +37,8 @@ def runs_here(study: Study, workers: int | None, scheduler: str | None) -> bool:
     return scheduler is None and study.model == CLOSED_FORM and (direct or workers == 1)
 
 
-def run_chunks(study: Study, source: Payload | str, chunks: Iterator[Chunk], *,
+def run_chunks(study: Study, source: Payload | tuple[Payload, ...] | str,
+               chunks: Iterator[Chunk], *,
                workers: int | None, scheduler: str | None,
                finished: Callable[[np.ndarray, dict[str, np.ndarray], Any], None],
                lost: Callable[[np.ndarray], None]) -> None:
@@ -71,7 +72,8 @@ class StudyCluster:
         (in ``run``) the scheduler cannot be reached, or was lost.
     """
 
-    def __init__(self, study: Study, source: Payload | str, *, workers: int | None,
+    def __init__(self, study: Study, source: Payload | tuple[Payload, ...] | str, *,
+                 workers: int | None,
                  scheduler: str | None) -> None:
         self.study, self.source = study, source
         self.workers, self.scheduler = workers, scheduler
@@ -119,11 +121,13 @@ class StudyCluster:
             raise self._lost(error) from None
 
     def __exit__(self, *exc: object) -> None:
-        if self._client is not None and isinstance(self.source, Payload):
-            # Every chunk is done: each worker closes what it made from the file and
-            # removes its copy (the workers of a cluster of its own live on after us).
-            with contextlib.suppress(Exception):
-                self._client.run(release_payload, self.source.digest)
+        # Every chunk is done: each worker closes what it made from the file (a file per
+        # measured pulse) and removes its copy (a cluster's workers live on after us).
+        sources = self.source if isinstance(self.source, tuple) else (self.source,)
+        for payload in sources if self._client is not None else ():
+            if isinstance(payload, Payload):
+                with contextlib.suppress(Exception):
+                    self._client.run(release_payload, payload.digest)
         self._close()
 
     def _close(self) -> None:

@@ -289,6 +289,8 @@ def case_by_case(model: str) -> Callable[..., dict[str, Any]]:
                  source: Any, step: float, stop: float | None) -> dict[str, Any]:
         size = len(why)
         out = empty_results(size, metrics, why)
+        if isinstance(source, (tuple, list)):  # one .ssp per measured pulse
+            return _by_pulse(model, source, columns, out, metrics, step, stop)
         with _GUARD:  # not released while this chunk runs on it
             path = _local_file(source)
             _IN_USE[path] = _IN_USE.get(path, 0) + 1
@@ -300,12 +302,38 @@ def case_by_case(model: str) -> Callable[..., dict[str, Any]]:
     return evaluate
 
 
+#: The column of a study over measured pulses that says which one a case runs.
+PULSE_COLUMN = "pulse"
+
+
+def _by_pulse(model: str, sources: Any, columns: dict[str, np.ndarray],
+              out: dict[str, Any], metrics: list[str], step: float,
+              stop: float | None) -> dict[str, Any]:
+    """A chunk of a study over measured pulses: the cases of each pulse run on its own
+    .ssp (``sources[pulse]``), the ``pulse`` column taken off their values."""
+    which = np.asarray(columns[PULSE_COLUMN]).astype(int)
+    rest = {n: v for n, v in columns.items() if n != PULSE_COLUMN}
+    for pulse in np.unique(which):
+        source = sources[int(pulse)]
+        with _GUARD:
+            path = _local_file(source)
+            _IN_USE[path] = _IN_USE.get(path, 0) + 1
+        try:
+            _run_cases(model, path, rest, out, metrics, step, stop, only=which == pulse)
+        finally:
+            with _GUARD:
+                _IN_USE[path] -= 1
+    return out
+
+
 def _run_cases(model: str, path: str, columns: dict[str, np.ndarray], out: dict[str, Any],
-               metrics: list[str], step: float, stop: float | None) -> dict[str, Any]:
-    """The cases of a chunk still ``ok`` in ``out``, one at a time, into ``out``."""
+               metrics: list[str], step: float, stop: float | None,
+               only: np.ndarray | None = None) -> dict[str, Any]:
+    """The cases of a chunk still ``ok`` in ``out`` (and in ``only``, where given), one at
+    a time, into ``out``."""
     run_case = _case_runner(model, path)
     names = list(columns)
-    for i in np.flatnonzero(out["ok"]):
+    for i in np.flatnonzero(out["ok"] if only is None else out["ok"] & only):
         began = time.perf_counter()
         case = {n: float(columns[n][i]) for n in names}
         try:

@@ -143,6 +143,18 @@ def study_figures(study: Study, results: Path, out: Path) -> dict[str, Path]:
                             out / f"{m}.png") for m in study.metrics}
 
 
+#: A study's ``[vary]`` key of the measured pulses: a categorical axis of its figures.
+PULSE = "pulse"
+
+
+def _short(label_text: str, width: int = 40) -> str:
+    """A pulse's name as a tick shows it: the file's own name, not its folders, and no
+    longer than ``width`` characters."""
+    head, _, rest = label_text.partition(" ")
+    text = (Path(head).name if "/" in head else head) + (" " + rest if rest else "")
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def _is_speed(study: Study, name: str) -> bool:
     return study.parameters[name].unit == "m/s"
 
@@ -160,6 +172,8 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
     units = units_of(study)
 
     def name(parameter: str) -> str:
+        if parameter == PULSE:  # a category, of no unit
+            return study.parameters[PULSE].label or PULSE
         return label(parameter, units[parameter], study.parameters[parameter])
 
     varied = study.varied()
@@ -186,6 +200,8 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             held = clamped[mine][order]
             if second is None:
                 text = None
+            elif second == PULSE:  # a categorical axis: the pulse's name
+                text = _short(study.pulse_labels()[int(level)], 60)
             elif _is_speed(study, second):
                 text = f"{level * _KMH:.4g} km/h ({level:.4g} m/s)"
             else:
@@ -214,10 +230,17 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
         mesh = ax.pcolormesh(xs, levels, grid, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label(metric, units[metric]))
         ax.set_ylabel(name(second))
+        if second == PULSE:
+            ax.set_yticks(levels, [_short(study.pulse_labels()[int(v)]) for v in levels],
+                          fontsize=7)
         if _is_speed(study, second):
             right = ax.secondary_yaxis("right", functions=(_to_kmh, _to_ms))
             right.set_ylabel("km/h")
     ax.set_xlabel(name(first))
+    if first == PULSE:  # a categorical axis: one tick per pulse, named
+        ticks = np.arange(len(study.pulses))
+        ax.set_xticks(ticks, [_short(text) for text in study.pulse_labels()], fontsize=7,
+                      rotation=10)
     if _is_speed(study, first):
         top = ax.secondary_xaxis("top", functions=(_to_kmh, _to_ms))
         top.set_xlabel(label(first, "km/h", study.parameters[first]))

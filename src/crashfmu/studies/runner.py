@@ -105,7 +105,7 @@ def check_size(study: Study, max_cases: int = MAX_CASES) -> None:
                          f"{too_many_cases(study.size, estimated_bytes(study), max_cases)}")
 
 
-def _source(study: Study, out: Path) -> Payload | str:
+def _source(study: Study, out: Path) -> Payload | tuple[Payload, ...] | str:
     """The FMU or .ssp the study runs (built into ``out/fmus`` when missing or stale), as
     its bytes for the workers."""
     if study.model == CLOSED_FORM:
@@ -116,7 +116,30 @@ def _source(study: Study, out: Path) -> Payload | str:
         built = ensure_fmus(out / "fmus-native", backend="native")
     else:
         built = ensure_fmus(out / "fmus")
-    return Payload.of(built[Path(study.model).name if study.is_system else "CrashPulse"])
+    ssp = built[Path(study.model).name if study.is_system else "CrashPulse"]
+    if study.pulses:
+        return _pulse_sources(study, ssp, out / "pulses")
+    return Payload.of(ssp)
+
+
+def _pulse_sources(study: Study, ssp: Path, folder: Path) -> tuple[Payload, ...]:
+    """One .ssp per measured pulse of the study: the system with its vehicle replaced by
+    that pulse's MeasuredPulse FMU (``crashfmu.systems.sled.measured_system``), in the
+    order of ``[vary] pulse``; a case runs the one its ``pulse`` column names. Each is
+    written anew: the records are read again, and checked against the digests the
+    study's fingerprint holds (a file changed since the study was read is refused)."""
+    from ..systems.run import measured_system
+    from ..systems.sled import read_measured
+
+    sources = []
+    for i, (spec, digest) in enumerate(zip(study.pulses, study.pulse_digests, strict=True)):
+        record = read_measured(spec)
+        if record.digest() != digest:
+            raise StudyError(f"{study.path}: [vary] pulse[{i}]: {spec.file} changed while "
+                             f"the study ran; run it again")
+        target, _, _ = measured_system(ssp, record, folder / str(i))
+        sources.append(Payload.of(target))
+    return tuple(sources)
 
 
 def _summary(failed: int, failures: list[str], result: dict[str, Any],
@@ -243,7 +266,8 @@ def _direct(study: Study, path: Path, size: int,
                        time.perf_counter() - started)
 
 
-def _run_parts(study: Study, parts: Path, source: Payload | str, done: np.ndarray,
+def _run_parts(study: Study, parts: Path, source: Payload | tuple[Payload, ...] | str,
+               done: np.ndarray,
                stored: int, *, workers: int | None, scheduler: str | None, size: int,
                progress: Callable[[int, int, float], None] | None,
                started: float) -> tuple[int, int, list[str]]:

@@ -85,6 +85,10 @@ def set_aside(path: Path) -> Path:
     return aside
 
 
+#: The column of a study over measured pulses that names each row's pulse.
+PULSE_NAME = "pulse_name"
+
+
 def units_of(study: Study) -> dict[str, str]:
     """The unit of every column of a study's results ("1": dimensionless)."""
     metrics = metric_units(study.model)
@@ -98,7 +102,11 @@ def results_schema(study: Study) -> Any:
     units = units_of(study)
     fields = [pa.field("case_id", pa.uint64())]
     fields += [pa.field(n, pa.float64(), metadata={"unit": units[n]})
-               for n in (*study.cases_columns(), *study.metrics)]
+               for n in study.cases_columns()]
+    if study.pulses:  # each row names its measured pulse, not only its index
+        fields.append(pa.field(PULSE_NAME, pa.string()))
+    fields += [pa.field(n, pa.float64(), metadata={"unit": units[n]})
+               for n in study.metrics]
     fields += [pa.field("status", pa.string()), pa.field("message", pa.string()),
                pa.field("seconds", pa.float64(), metadata={"unit": "s"})]
     return pa.schema(fields, metadata={_UNITS_KEY: json.dumps(units).encode(),
@@ -113,6 +121,10 @@ def chunk_table(study: Study, schema: Any, ids: np.ndarray, columns: dict[str, n
     size = len(ids)
     data = [pa.array(ids, type=pa.uint64())]
     data += [pa.array(np.asarray(columns[n], dtype=float)) for n in study.cases_columns()]
+    if study.pulses:
+        data.append(pa.DictionaryArray.from_arrays(
+            pa.array(np.asarray(columns["pulse"]).astype(np.int32)),
+            pa.array(study.pulse_labels())).cast(pa.string()))
     data += [pa.array(np.asarray(result[m], dtype=float)) for m in study.metrics]
     ok = np.asarray(result["ok"], dtype=bool)
     # Few distinct strings: built from codes into a dictionary, then plain strings.

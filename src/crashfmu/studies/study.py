@@ -57,6 +57,10 @@ class Study:
     text: str = ""
     parameters: dict[str, Parameter] = field(default_factory=dict, compare=False)
     backend: str = "python"  #: which build runs (``BACKENDS``); load_study's default differs
+    #: The measured pulses of ``[vary] pulse`` (``crashfmu.systems.sled.PulseSpec``),
+    #: a case's ``pulse`` column the index of its own; and the digest of each one's content.
+    pulses: tuple[Any, ...] = ()
+    pulse_digests: tuple[str, ...] = ()
 
     @property
     def is_system(self) -> bool:
@@ -77,7 +81,14 @@ class Study:
                    "design": self.design, "derive": self.derive}
         if self.backend != "python":  # the studies stored before there was a choice ran it
             content["backend"] = self.backend
+        if self.pulses:  # the records' content: a changed file is another study
+            content["pulses"] = [{**spec.as_dict(), "digest": digest} for spec, digest
+                                 in zip(self.pulses, self.pulse_digests, strict=True)]
         return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
+
+    def pulse_labels(self) -> list[str]:
+        """The name of each measured pulse, in the order of ``[vary] pulse``."""
+        return [spec.label for spec in self.pulses]
 
     def varied(self) -> list[str]:
         return list(self.vary)

@@ -53,6 +53,7 @@ from ..systems.metrics import metric_named
 from . import MAX_CASES
 from .errors import StudyError
 from .evaluate import CLOSED_FORM, metric_units
+from .pulse_axis import PULSE, check_scaled_rules, study_pulses, with_measured_vehicle
 
 __all__ = ["BACKENDS", "DEFAULT_MODEL", "MAX_STUDY_BYTES", "StudyFields", "default_backend",
            "parse_study_file", "read_study_data", "read_study_file", "results_bytes",
@@ -124,6 +125,8 @@ class StudyFields(TypedDict):
     text: str
     parameters: dict[str, Parameter]
     backend: str
+    pulses: tuple[Any, ...]
+    pulse_digests: tuple[str, ...]
 
 
 class _Reader:
@@ -289,6 +292,14 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
         raise read.fail("model", f"{_toml(model)} is not known{close_match(str(model), models)}"
                                  f"; the models are {', '.join(models)}")
     parameters = models[model]
+    pulses: tuple[Any, ...] = ()
+    digests: tuple[str, ...] = ()
+    vary_section = data.get("vary")
+    if isinstance(vary_section, dict) and PULSE in vary_section:
+        # The measured pulses take the vehicle's place: its parameters are theirs.
+        pulses, digests = study_pulses(read, model, vary_section[PULSE],
+                                       bool(data.get("design")))
+        parameters = with_measured_vehicle(parameters, len(pulses))
     read.kinds = _kinds(parameters)
 
     def parameter(section: str, name: str) -> str:
@@ -374,9 +385,12 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
         key = f"[vary] {parameter('vary', name)}"
         if name in fixed:
             raise read.fail(key, "is also in [fixed]; a parameter is either fixed or varied")
-        vary_read[name] = _vary_values(read, key, name, spec,
-                                       ranges_for or ("a [design]" if design else ""))
+        vary_read[name] = ([float(i) for i in range(len(pulses))] if name == PULSE else
+                           _vary_values(read, key, name, spec,
+                                        ranges_for or ("a [design]" if design else "")))
 
+    if pulses and "vehicle.scale" in vary_read:
+        check_scaled_rules(read, model, {*fixed, *vary_read})
     derive: dict[str, Any] = {}
     for name, rule in read.table("derive", data.get("derive", {})).items():
         key = f"[derive] {parameter('derive', name)}"
@@ -417,7 +431,8 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
             for name, values in vary_read.items()}
     return StudyFields(path=path, model=model, metrics=tuple(metrics), step=step, stop=stop,
                        fixed=fixed, vary=vary, design=design, derive=derive, text=text,
-                       parameters=parameters, backend=backend)
+                       parameters=parameters, backend=backend, pulses=pulses,
+                       pulse_digests=digests)
 
 
 @dataclass(frozen=True)

@@ -26,14 +26,22 @@ from .master import run_libcosim, run_python_master, system_fmus
 from .metrics import Metrics, role_metric_table, role_metrics
 from .plan import DEFAULT_SCHEME, check_scheme
 from .roles import layout_of
+from .sled import (
+    MeasuredRecord,
+    PulseSpec,
+    pulse_of,
+    pulse_rows,
+    read_measured,
+    two_way_refusal,
+)
 from .ssp import SystemDefinition, read_ssp
 
 if TYPE_CHECKING:
     from .fast import Fmus
 
 __all__ = ["ENGINES", "SystemRun", "check_overrides", "default_scheme", "held_structure",
-           "metric_table", "metrics_of", "occupant_of", "parameter_tables", "record_units",
-           "run_system",
+           "measured_system", "metric_table", "metrics_of", "occupant_of", "parameter_tables",
+           "record_units", "run_measured", "run_system",
            "with_overrides",
            "write_system_run"]
 
@@ -50,6 +58,9 @@ class SystemRun:
     record: np.ndarray
     metrics: Metrics
     notes: list[str]
+    #: The measured pulse that drove the vehicle, and its own metrics
+    #: (``crashfmu.systems.sled.run_measured``); None: the system's own vehicle.
+    pulse: dict[str, Any] | None = None
 
 
 def default_scheme(engine: str) -> str:
@@ -62,8 +73,14 @@ def default_scheme(engine: str) -> str:
 def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | None = None,
                step: float | None = None, stop: float | None = None,
                overrides: dict[str, float] | None = None,
-               hold_stiffness: bool = False) -> SystemRun:
+               hold_stiffness: bool = False, pulse: Any = None,
+               scale: float | None = None, delta_v: float | None = None) -> SystemRun:
     """Run a system (.ssp) and compute its metrics.
+
+    ``pulse`` (a ``crashfmu.systems.sled.PulseSpec`` or ``MeasuredRecord``): the
+    system's ``vehicle`` is replaced by that measured pulse, scaled by ``scale`` or to the
+    velocity change ``delta_v`` [m/s] (``crashfmu.systems.sled.run_measured``); a
+    two-way system is refused, naming its one-way twin.
 
     ``engine`` (``crashfmu.fmu.choices.ENGINES``): ``auto`` (the default; None says the
     same) chooses ``native`` (the project's master in C) where every FMU of the system is
@@ -79,6 +96,11 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
     vehicle speed or mass holds the bound x_max (and so changes the stiffness), or, with
     ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
     """
+    if pulse is not None:
+        return run_measured(ssp, pulse, scale=scale, delta_v=delta_v, engine=engine,
+                            scheme=scheme, step=step, stop=stop, overrides=overrides)
+    if scale is not None or delta_v is not None:
+        raise InputError("scale and delta_v scale a measured pulse: give the pulse too")
     engine = None if engine in (None, "auto") else engine_named(engine, what="a system")
     if scheme is not None:
         check_scheme(scheme)
@@ -329,6 +351,9 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
     paths["json"].write_text(json.dumps(metrics_payload(run), indent=2) + "\n")
     title = (f"{run.system.name}: {run.engine}, {run.scheme} coupling, "
              f"step {run.step * 1e3:g} ms")
+    if run.pulse is not None:  # the vehicle's trace is the record: say which
+        title += (f"\nvehicle: measured pulse {run.pulse['label']}"
+                  + (f" x {run.pulse['scale']:.4g}" if run.pulse["scale"] != 1.0 else ""))
     if figure and layout is not None and not lacking:
         from ..figures import role_figure
 
@@ -353,8 +378,134 @@ def record_units(system: SystemDefinition, columns: tuple[str, ...]) -> dict[str
 
 
 def metrics_payload(run: SystemRun) -> dict[str, Any]:
-    """The run's metrics as ``crashfmu metrics`` gives them, with what was run."""
-    return {"system": run.system.name, "engine": run.engine, "scheme": run.scheme,
-            "step_s": run.step, "parameters": run.system.parameters, "notes": run.notes,
-            "metrics": {name: {"value": run.metrics[name], "unit": unit, "meaning": meaning}
-                        for name, (unit, meaning) in metric_table(run.system).items()}}
+    """The run's metrics as ``crashfmu metrics`` gives them, with what was run (and
+    the measured pulse's own, under ``pulse``, where one drove the vehicle)."""
+    payload: dict[str, Any] = {
+        "system": run.system.name, "engine": run.engine, "scheme": run.scheme,
+        "step_s": run.step, "parameters": run.system.parameters, "notes": run.notes,
+        "metrics": {name: {"value": run.metrics[name], "unit": unit, "meaning": meaning}
+                    for name, (unit, meaning) in metric_table(run.system).items()}}
+    if run.pulse is not None:
+        payload["pulse"] = run.pulse
+    return payload
+
+
+def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path, *,
+                    scale: float = 1.0,
+                    overrides: dict[str, float] | None = None
+                    ) -> tuple[Path, dict[str, float], list[str]]:
+    """Write into ``folder`` the system of ``ssp`` with its vehicle (the component of role
+    ``vehicle``, ``measured_pulse.vehicle_component``) replaced by the
+    MeasuredPulse FMU of ``record`` (the same build as the vehicle it replaces: native or
+    pythonfmu), and give its path, the values a run of it takes (the vehicle's speed, mass
+    and scale, which the occupant's speed follows; ``overrides`` on top) and notes.
+
+    A parameter that followed a rule of the closed-form vehicle (the airbag's fire time,
+    the 5-30 rule) takes the rule's value for the measured pulse as scaled instead
+    (``crashfmu.pulse.metrics``' ``time_to_fire``), unless ``overrides`` gives it.
+
+    Raises InputError for a two-way system (naming its one-way twin, ``two_way_refusal``)
+    and one without a vehicle.
+    """
+    from dataclasses import replace
+
+    from ..fmu.content_cache import is_native
+    from ..fmu.measured_pulse import build_measured_pulse
+    from ..model.measured_pulse import SPEC
+    from .measured_pulse import vehicle_component
+    from .ssp import write_ssp
+
+    system = read_ssp(ssp)
+    refusal = two_way_refusal(system)
+    if refusal:
+        raise InputError(refusal)
+    if not (math.isfinite(scale) and scale > 0):
+        raise InputError(f"scale {scale:g} is not allowed: give a factor > 0")
+    vehicle = vehicle_component(system)  # the component of role vehicle
+    folder = Path(folder)
+    values: dict[str, float] = {f"{vehicle}.speed": record.speed,
+                                f"{vehicle}.scale": scale}
+    if record.mass is not None:
+        values[f"{vehicle}.mass"] = record.mass
+    notes = [f"{vehicle}: the measured pulse {record.source} [{record.channel}], filter "
+             f"{record.filter_note}; speed {record.speed:.5g} m/s from "
+             f"{record.speed_source}; mass "
+             + (f"{record.mass:g} kg from {record.mass_source}" if record.mass is not None
+                else "not stated (reported only: the record does not depend on it)")
+             + (f"; scaled by {scale:.6g}" if scale != 1.0 else "")]
+    given = dict(overrides or {})
+    follows = dict(system.follows)
+    for follower, rule in system.follows.items():
+        if rule not in RULES:
+            continue
+        del follows[follower]  # the closed-form vehicle it reads is gone
+        if follower in given:
+            continue
+        fire = record.metrics(given.get(f"{vehicle}.scale", scale)).time_to_fire
+        if fire is None:
+            raise InputError(f"{system.name}: the 5-30 rule gives no time to fire for the "
+                             f"measured pulse {record.spec.label} (an unrestrained occupant "
+                             f"does not move 127 mm in the record); give {follower} a "
+                             f"value of its own (--set {follower}=...)")
+        values[follower] = max(fire, 0.0)
+        notes.append(f"{follower} set to {values[follower] * 1e3:.4g} ms by the 5-30 rule "
+                     f"for the measured pulse (it follows the {rule} rule; --set "
+                     f"{follower}=... to differ)")
+    with system_fmus(ssp) as (_, fmus):
+        # The build of the vehicle it replaces, where the model has one of that kind.
+        native = is_native(fmus[vehicle]) and MODELS[SPEC.name].c_file is not None
+        backend = "native" if native else "python"
+        built = build_measured_pulse(pulse_of(record), folder / "pulse", backend=backend)
+        kept = {k: v for k, v in system.parameters.items() if k.partition(".")[0] != vehicle}
+        measured = replace(system, components={**system.components, vehicle: SPEC.name},
+                           parameters=kept, follows=follows,
+                           description=f"{system.description}; vehicle: measured pulse "
+                                       f"{record.spec.label}".lstrip("; "))
+        # The pulse's values bound in the .ssp itself (the occupant's speed following),
+        # so that it runs the same in any engine and in a study's workers.
+        measured = with_overrides(measured, values)[0]
+        paths = {model: fmus[c] for c, model in system.components.items() if c != vehicle}
+        paths[SPEC.name] = built
+        target = write_ssp(measured, paths, folder / f"{system.name}.ssp")
+    return target, {**values, **given}, notes
+
+
+def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
+                 scale: float | None = None, delta_v: float | None = None,
+                 engine: str | None = "auto", scheme: str | None = None,
+                 step: float | None = None, stop: float | None = None,
+                 overrides: dict[str, float] | None = None) -> SystemRun:
+    """``run_system`` with the system's vehicle replaced by a
+    measured pulse (``measured_system``): the occupant starts at the pulse's impact speed;
+    ``scale`` multiplies the record's acceleration, or ``delta_v`` [m/s] scales it to that
+    velocity change (not both). The ``SystemRun`` carries the pulse's own metrics
+    (``pulse_rows``) in ``pulse``.
+    """
+    import tempfile
+
+    if scale is not None and delta_v is not None:
+        raise InputError("give --scale or --delta-v, not both: each sets the pulse's "
+                         "scale")
+    record = pulse if isinstance(pulse, MeasuredRecord) else read_measured(pulse)
+    factor = record.scale_for(delta_v) if delta_v is not None else (
+        1.0 if scale is None else scale)
+    with tempfile.TemporaryDirectory(prefix="crashfmu_measured_") as folder:
+        target, values, notes = measured_system(ssp, record, folder, scale=factor,
+                                                overrides=overrides)
+        run = run_system(target, engine=engine, scheme=scheme, step=step, stop=stop,
+                         overrides=values)
+    run.notes[:0] = notes
+    if delta_v is not None:
+        run.notes.insert(1, f"scale {factor:.6g}: the record's delta-V "
+                            f"{delta_v / factor:.5g} m/s scaled to {delta_v:.5g} m/s")
+    from .measured_pulse import vehicle_component
+
+    used = values.get(f"{vehicle_component(run.system)}.scale", factor)
+    run.pulse = {"source": record.source, "channel": record.channel,
+                 "label": record.spec.label, "filter": record.filter_note,
+                 "speed": record.speed, "speed_source": record.speed_source,
+                 "mass": record.mass, "mass_source": record.mass_source,
+                 "scale": used,
+                 "metrics": {n: {"value": v, "unit": u, "meaning": d}
+                             for n, v, u, d in pulse_rows(record, used)}}
+    return run
