@@ -58,7 +58,7 @@ def figure(out: Path, found: list[str], built: Path, path: Path) -> Path:
     study_file = out / "sled_over_load_limit.toml"
     study_file.write_text(
         'model = "BeltedOccupantOneWay.ssp"\nbackend = "native"\n'
-        'metrics = ["max_excursion"]\nstop = 0.15\n[fixed]\n"belt.slack" = 0.03\n'
+        'metrics = ["occupant_excursion"]\nstop = 0.15\n[fixed]\n"belt.slack" = 0.03\n'
         '[vary]\n"belt.load_limit" = { from = 8000.0, to = 24000.0, steps = 17 }\n'
         f"pulse = [{', '.join(found)}]\n")
     study = load_study(study_file)
@@ -66,7 +66,7 @@ def figure(out: Path, found: list[str], built: Path, path: Path) -> Path:
     result = run_study(study, out / "figure", workers=2)
     made = study_figures(study, result.path, out / "figures")
     path.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(made["max_excursion"], path)
+    shutil.copyfile(made["occupant_excursion"], path)
     return path
 
 
@@ -100,7 +100,7 @@ def main() -> None:
         study_file.write_text(
             'model = "BeltedOccupantOneWay.ssp"\n'
             f'backend = "{backend}"\n'
-            'metrics = ["occupant_peak_deceleration", "max_excursion", "peak_belt_force"]\n'
+            'metrics = ["occupant_peak_deceleration", "occupant_excursion", "belt_peak_force"]\n'
             "stop = 0.12\n"
             "[vary]\n"
             f"pulse = [{', '.join(found)}]\n"

@@ -190,7 +190,7 @@ def test_a_two_way_system_is_refused_in_one_line(fmu_dir: Path, tmp_path: Path) 
 def _pulse_study(folder: Path, pulses: str, extra: str = "") -> Path:
     path = folder / "sled.toml"
     path.write_text(f"""model = "BeltedOccupantOneWay.ssp"
-metrics = ["occupant_peak_deceleration", "max_excursion"]
+metrics = ["occupant_peak_deceleration", "occupant_excursion"]
 step = 2e-4
 stop = 0.12
 backend = "python"
@@ -282,10 +282,10 @@ def test_a_bad_pulse_of_a_study_is_refused_naming_the_file_and_key(
     from crashfmu.studies.study import load_study
 
     path = tmp_path / "sled.toml"
-    path.write_text(f'model = "{model}"\nmetrics = ["max_excursion"]\n[vary]\n'
+    path.write_text(f'model = "{model}"\nmetrics = ["occupant_excursion"]\n[vary]\n'
                     f'pulse = {pulses}\n')
     if model == "CrashPulse":
-        path.write_text(path.read_text().replace('"max_excursion"', '"olc"'))
+        path.write_text(path.read_text().replace('"occupant_excursion"', '"olc"'))
     with pytest.raises(StudyError) as refused:
         load_study(path)
     assert str(refused.value).startswith(f"{tmp_path}/{message}")
@@ -299,7 +299,7 @@ def test_a_scale_varied_over_a_fire_time_that_follows_the_pulse_is_refused(
     from crashfmu.studies.study import load_study
 
     path = tmp_path / "sled.toml"
-    body = (f'model = "BeltAirbagOccupantOneWay.ssp"\nmetrics = ["max_excursion"]\n'
+    body = (f'model = "BeltAirbagOccupantOneWay.ssp"\nmetrics = ["occupant_excursion"]\n'
             f'[vary]\npulse = [{{ file = "{CSV_7504}", speed = "56km/h" }}]\n'
             f'"vehicle.scale" = [0.8, 1.0]\n')
     path.write_text(body)
