@@ -30,6 +30,7 @@ from crashfmu.model.measured_pulse import (
     table_checksum,
     table_from_samples,
 )
+from crashfmu.pulse.metrics import from_time_zero
 from crashfmu.pulse.readers import read_pulse
 from crashfmu.pulse.record import Pulse
 from crashfmu.registry import entry
@@ -168,6 +169,21 @@ def test_samples_before_zero_are_dropped() -> None:
     assert table.times[0] == 0.0
     assert table.accelerations[0] == -5.0
     assert len(table.times) == int(np.count_nonzero(_T >= 0))
+
+
+def test_a_record_with_no_sample_at_zero_is_interpolated_there_as_its_metrics_take_it(
+        ) -> None:
+    # The step of a pulse half a sample after impact: 0 before it, -80 m/s2 from 3 ms on.
+    t = [-0.005, -0.001, 0.003, 0.01]
+    a = [0.0, 0.0, -80.0, -60.0]
+    table = table_from_samples(t, a)
+    assert table.times == (0.0, 0.003, 0.01)
+    # By hand: zero lies a quarter of the way from -1 ms to 3 ms, so a(0) = -80 / 4 = -20
+    # m/s2 (1e-12: three roundings of numbers near 80, some 1e-14).
+    assert table.accelerations[0] == pytest.approx(-20.0, abs=1e-12)
+    # And it is the record the pulse's metrics take from time zero, to the bit.
+    _, a_zero, _ = from_time_zero(np.array(t), np.array(a))
+    assert table.accelerations == tuple(a_zero.tolist())
 
 
 def test_first_sample_after_zero_is_held_back() -> None:

@@ -20,7 +20,8 @@ The table is carried in the FMU's ``resources/`` as bytes in the format of
 ``encode_table`` (``decode_table`` checks them as an attacker's); this module only turns
 bytes into a table and back, and opens no file. ``table_from_samples`` makes a table of
 any record: samples before time zero are dropped, and a record whose first sample comes
-after time zero holds that sample's value back to it.
+after time zero takes its value at zero from the sample before zero (or, where
+there is none, holds that first sample's value back to it).
 """
 
 from __future__ import annotations
@@ -187,18 +188,29 @@ def _check_table(t: tuple[float, ...], a: tuple[float, ...]) -> None:
 def table_from_samples(times: Iterable[float], accelerations: Iterable[float], *,
                        speed: float | None = None, mass: float | None = None) -> PulseTable:
     """The table of a record from time zero on: samples before t = 0 are dropped; where
-    the first sample left comes after 0, its acceleration is held back to t = 0.
+    the first sample left comes after 0, the acceleration at t = 0 is the record's own
+    there, interpolated linearly from the sample before it (as
+    ``crashfmu.pulse.metrics.from_time_zero`` takes it, so that the pulse's metrics and
+    the vehicle the FMU moves are one record), or held back from that first sample where
+    the record has none before 0.
 
     ``speed`` and ``mass`` as ``PulseTable``'s. Raises InputError for a record with no
     sample at or after 0 (or a table it refuses).
     """
-    kept = [(float(t), float(a)) for t, a in zip(times, accelerations, strict=True)
-            if float(t) >= 0.0]
+    samples = [(float(t), float(a)) for t, a in zip(times, accelerations, strict=True)]
+    kept = [(t, a) for t, a in samples if t >= 0.0]
     if not kept:
         raise InputError("the record has no sample at or after time zero (impact): there "
                          "is no pulse to drive the vehicle with")
     if kept[0][0] > 0.0:
-        kept.insert(0, (0.0, kept[0][1]))
+        before = [(t, a) for t, a in samples if t < 0.0]
+        (t_after, a_after), a_zero = kept[0], kept[0][1]
+        if before:
+            # The same operations as from_time_zero's, so the same bits.
+            t_before, a_before = before[-1]
+            a_zero = a_before + (a_after - a_before) * (0.0 - t_before) / (
+                t_after - t_before)
+        kept.insert(0, (0.0, a_zero))
     return PulseTable([t for t, _ in kept], [a for _, a in kept], speed=speed, mass=mass)
 
 
