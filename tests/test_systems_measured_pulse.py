@@ -17,10 +17,12 @@ from crashfmu.cli import main
 from crashfmu.errors import InputError
 from crashfmu.model.measured_pulse import TABLE_RESOURCE, decode_table, table_from_samples
 from crashfmu.project import build_pulse_systems
+from crashfmu.pulse.metrics import pulse_metrics
 from crashfmu.pulse.readers import read_pulse
 from crashfmu.registry import system_sources
 from crashfmu.systems.measured_pulse import (
     check_one_way,
+    five_thirty_fire_time,
     one_way_systems,
     with_measured_pulse,
 )
@@ -70,6 +72,34 @@ def test_with_measured_pulse_keeps_what_the_pulse_has_and_binds_the_5_30_rule() 
     t_5in = brentq(lambda s: 15.0 * s - float(np.interp(s, fine, x)) - 0.127, 1e-3, 0.1)
     # 1e-7 s: the grid's interpolation of x, some 1e-10 m at 10 m/s of relative speed.
     assert system.parameters["airbag.fire_time"] == pytest.approx(t_5in - 0.03, abs=1e-7)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.7])
+def test_the_built_systems_fire_time_is_the_pulse_metrics_time_to_fire(scale: float) -> None:
+    # A record sampled every ms from -0.5 ms, so no sample at impact, and a pulse that
+    # starts there at full strength: where the table's a(0) differs from the record's,
+    # the 5-30 time differs by some 0.1 ms.
+    t = -0.0005 + 1e-3 * np.arange(151)
+    a = np.where((t > 0.0) & (t < 0.08), -250.0, 0.0)
+    table = table_from_samples(t.tolist(), a.tolist(), speed=15.0)
+    shown = pulse_metrics(t, a * scale, 15.0).time_to_fire  # what a sled run prints
+    assert shown is not None
+    assert shown > 0.0
+    # 1e-12 s: scaling before or after the interpolation at zero differs by one rounding
+    # of a(0) (some 1e-14 m/s2), which moves the 127 mm crossing by far less; the two
+    # definitions the project had differed by 1e-4 s.
+    assert five_thirty_fire_time(table, 15.0, scale) == pytest.approx(shown, abs=1e-12)
+
+
+def test_a_record_too_short_for_the_5_30_rule_has_no_fire_time_in_either_command() -> None:
+    # 20 ms at -50 m/s2 from 15 m/s: the occupant gains 0.5 (50) (0.02)^2 = 10 mm on the
+    # vehicle within the record, short of 127 mm.
+    t = np.linspace(0.0, 0.02, 21)
+    a = np.full_like(t, -50.0)
+    assert pulse_metrics(t, a, 15.0).time_to_fire is None
+    with pytest.raises(InputError, match="does not move 127 mm relative to the vehicle "
+                                         "within it"):
+        five_thirty_fire_time(table_from_samples(t.tolist(), a.tolist()), 15.0)
 
 
 def test_crashfmu_build_pulse_writes_the_fmu_and_the_one_way_systems(

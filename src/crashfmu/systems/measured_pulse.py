@@ -88,18 +88,23 @@ def one_way_systems() -> list[SystemDefinition]:
 def five_thirty_fire_time(table: PulseTable, speed: float, scale: float = 1.0) -> float:
     """The 5-30 rule's time to fire [s] for the vehicle moved by ``table`` from ``speed``
     [m/s] at ``scale``: when an unrestrained occupant has moved 127 mm relative to it,
-    less 30 ms (0 when that is negative). InputError when it never moves that far."""
-    from ..pulse.metrics import five_thirty_time
+    less 30 ms (0 when that is negative). InputError when it does not move that far
+    within the record.
 
-    def displacement(t: float) -> float:
-        _, _, travel = table.integrals(t)
-        return speed * t + scale * travel
+    The rule as ``crashfmu.pulse.metrics.pulse_metrics`` gives it (``time_to_fire``) for
+    the record from time zero, so that a system built with the pulse (``crashfmu build
+    --pulse``) and a run on it (``crashfmu system --pulse``, whose output shows that
+    metric) fire at the same time: one rule, not two.
+    """
+    from ..pulse.metrics import Kinematics, five_thirty
 
-    found = five_thirty_time(displacement, speed)
+    kinematics = Kinematics(table.times, [scale * a for a in table.accelerations], speed)
+    found = five_thirty(kinematics)
     if found is None:
         raise InputError(f"the 5-30 rule gives no time to fire for this record (speed "
-                         f"{speed:g} m/s): an unrestrained occupant never moves 127 mm "
-                         f"relative to the vehicle; give the fire time a value of its own")
+                         f"{speed:g} m/s): an unrestrained occupant does not move 127 mm "
+                         f"relative to the vehicle within it; give the fire time a value "
+                         f"of its own")
     return max(found[1], 0.0)
 
 

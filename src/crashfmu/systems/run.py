@@ -402,7 +402,8 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
 
     A parameter that followed a rule of the closed-form vehicle (the airbag's fire time,
     the 5-30 rule) takes the rule's value for the measured pulse as scaled instead
-    (``crashfmu.pulse.metrics``' ``time_to_fire``), unless ``overrides`` gives it.
+    (``measured_pulse.five_thirty_fire_time``, the pulse metrics' ``time_to_fire``),
+    unless ``overrides`` gives it.
 
     Raises InputError for a two-way system (naming its one-way twin, ``two_way_refusal``)
     and one without a vehicle.
@@ -411,8 +412,8 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
 
     from ..fmu.content_cache import is_native
     from ..fmu.measured_pulse import build_measured_pulse
-    from ..model.measured_pulse import SPEC
-    from .measured_pulse import vehicle_component
+    from ..model.measured_pulse import SPEC, table_from_samples
+    from .measured_pulse import five_thirty_fire_time, vehicle_component
     from .ssp import write_ssp
 
     system = read_ssp(ssp)
@@ -441,13 +442,15 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
         del follows[follower]  # the closed-form vehicle it reads is gone
         if follower in given:
             continue
-        fire = record.metrics(given.get(f"{vehicle}.scale", scale)).time_to_fire
-        if fire is None:
+        table = table_from_samples(record.time.tolist(), record.acceleration.tolist())
+        try:  # the one 5-30 rule of a record, which crashfmu build --pulse binds too
+            values[follower] = five_thirty_fire_time(
+                table, record.speed, given.get(f"{vehicle}.scale", scale))
+        except InputError:
             raise InputError(f"{system.name}: the 5-30 rule gives no time to fire for the "
                              f"measured pulse {record.spec.label} (an unrestrained occupant "
                              f"does not move 127 mm in the record); give {follower} a "
-                             f"value of its own (--set {follower}=...)")
-        values[follower] = max(fire, 0.0)
+                             f"value of its own (--set {follower}=...)") from None
         notes.append(f"{follower} set to {values[follower] * 1e3:.4g} ms by the 5-30 rule "
                      f"for the measured pulse (it follows the {rule} rule; --set "
                      f"{follower}=... to differ)")
