@@ -230,6 +230,11 @@ def _file(times: list[float], accelerations: list[float], n: int | None = None,
     (_file([0.0, 0.01], [0.0, 1.0], speed=-3.0), "speed = -3.0 m/s is not allowed"),
     (b"CFMUPLS2" + _file([0.0, 0.01], [0.0, 1.0])[8:], "is not a crashfmu pulse table"),
     (b"", "is not a crashfmu pulse table"),
+    # Finite, yet x, v or a would be inf or NaN: an integral, a time step and a slope
+    # beyond a double (1e308 m/s2 over 10 ms; 1e300 s; 1 m/s2 over 5e-324 s).
+    (_file([0.0, 0.01, 0.02], [0.0, -1e308, -1e308]), "overflows between samples 0 and 1"),
+    (_file([0.0, 1e300], [0.0, -1.0]), "overflows between samples 0 and 1"),
+    (_file([0.0, 5e-324, 0.01], [0.0, 1.0, 0.0]), "overflows between samples 0 and 1"),
 ])
 def test_hostile_tables_are_refused_in_one_line(data: bytes, said: str) -> None:
     with pytest.raises(InputError, match=said) as caught:
@@ -366,12 +371,16 @@ _HOSTILE = [
      "samples take 72: it is truncated or has bytes added"),
     (bytes(72), "measured_pulse.bin is not a crashfmu pulse table (format CFMUPLS1): it "
      "does not start with that name"),
+    # Finite samples whose integral overflows a double: -1e308 m/s2 for 10 ms.
+    (_file([0.0, 0.01, 0.02], [0.0, -1e308, -1e308]), "measured_pulse.bin: the pulse "
+     "table overflows between samples 0 and 1 (t = 0.0 to 0.01 s, a = 0.0 to -1e+308 "
+     "m/s2): its slope and integrals must be finite numbers"),
 ]
 
 
 @pytest.mark.parametrize("backend", ["python", "native"])
 @pytest.mark.parametrize(("data", "said"), _HOSTILE,
-                         ids=["decreasing", "nan", "huge-count", "truncated", "zeros"])
+                         ids=["decreasing", "nan", "huge-count", "truncated", "zeros", "overflow"])
 def test_an_fmu_with_a_hostile_table_refuses_initialisation_in_one_line(
         backend: str, data: bytes, said: str, tmp_path: Path) -> None:
     hostile = dataclasses.replace(entry("MeasuredPulse"), resources=((TABLE_RESOURCE, data),))

@@ -286,6 +286,19 @@ int model_load_data(const char *folder, void **data, char *why, size_t size) {
         tb->gain_x[i + 1] = tb->gain_x[i] + tb->gain_v[i] * h
                             + h * h * (2.0 * tb->a[i] + tb->a[i + 1]) / 6.0;
         tb->gain_v[i + 1] = tb->gain_v[i] + h * (tb->a[i] + tb->a[i + 1]) / 2.0;
+        /* As _check_finite: finite samples whose slope or integrals overflow would give
+         * inf and NaN for x, v or a. */
+        double slope = (tb->a[i + 1] - tb->a[i]) / h;
+        if (!isfinite(slope) || !isfinite(tb->gain_v[i + 1]) || !isfinite(tb->gain_x[i + 1])) {
+            char t0[40], t1[40], a0[40], a1[40];
+            snprintf(why, size, TABLE_RESOURCE ": the pulse table overflows between samples "
+                     "%zu and %zu (t = %s to %s s, a = %s to %s m/s2): its slope and "
+                     "integrals must be finite numbers", i, i + 1,
+                     crashfmu_repr(tb->t[i], t0), crashfmu_repr(tb->t[i + 1], t1),
+                     crashfmu_repr(tb->a[i], a0), crashfmu_repr(tb->a[i + 1], a1));
+            model_free_data(tb);
+            return 1;
+        }
     }
     *data = tb;
     return 0;

@@ -141,6 +141,7 @@ class PulseTable:
             h = t[i + 1] - t[i]
             gains_x.append(gains_x[-1] + gains_v[-1] * h + h * h * (2.0 * a[i] + a[i + 1]) / 6.0)
             gains_v.append(gains_v[-1] + h * (a[i] + a[i + 1]) / 2.0)
+            _check_finite(i, t, a, gains_v[-1], gains_x[-1])
         self.velocity_gain, self.travel_gain = tuple(gains_v), tuple(gains_x)
 
     @property
@@ -183,6 +184,18 @@ def _check_table(t: tuple[float, ...], a: tuple[float, ...]) -> None:
         if i > 0 and not ti > t[i - 1]:
             raise InputError(f"the pulse table's time goes from {t[i - 1]!r} s to {ti!r} s "
                              f"at sample {i}: it must increase strictly")
+
+
+def _check_finite(i: int, t: tuple[float, ...], a: tuple[float, ...], gain_v: float,
+                  gain_x: float) -> None:
+    """Refuse, in one line, an interval whose slope or integrals overflow a double (finite
+    samples such as a = -1e308 m/s2, or times 1e-320 s apart): the FMU would give inf
+    and NaN for x, v or a there."""
+    slope = (a[i + 1] - a[i]) / (t[i + 1] - t[i])
+    if not (math.isfinite(slope) and math.isfinite(gain_v) and math.isfinite(gain_x)):
+        raise InputError(f"the pulse table overflows between samples {i} and {i + 1} (t = "
+                         f"{t[i]!r} to {t[i + 1]!r} s, a = {a[i]!r} to {a[i + 1]!r} m/s2): "
+                         f"its slope and integrals must be finite numbers")
 
 
 def table_from_samples(times: Iterable[float], accelerations: Iterable[float], *,
