@@ -619,3 +619,30 @@ def test_the_torso_pelvis_and_contact_laws_against_issue_30_s_equations() -> Non
     assert np.all(run["contact_time"][:first] == -1.0)
     # F_restraint is the sum of the inputs (here the knee alone).
     np.testing.assert_array_equal(run["restraint"], run["knee"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source", registry.system_sources(), ids=lambda p: p.stem)
+def test_every_shipped_system_s_run_follows_its_monolithic_model(
+        native_dir: Path, source: Path) -> None:
+    # CONTRIBUTING's promise: a system of a new model gets the monolithic check from its
+    # models' laws, with no test to edit. Each body's excursion relative to the vehicle in
+    # the co-simulated run (native, resolved, 0.1 ms) against the system integrated as one
+    # ODE from the laws. Within 1 % of its largest value, issue 30's bound: the coupling is
+    # first order in the step, and the shipped systems measured 0.13-0.30 % at 0.1 ms; a
+    # law whose stiffness is twice its FMU's (a throwaway seat ramp) was 34 % off.
+    from crashfmu.systems.roles import layout_of
+    from crashfmu.systems.run import run_system
+    from crashfmu.systems.ssp import read_ssp
+
+    ssp = native_dir / f"{source.stem}.ssp"
+    layout = layout_of(load_system_source(source))
+    assert layout is not None, f"{source.stem}: no vehicle, occupant and bodies by role"
+    run = run_system(ssp, engine="native", scheme="resolved", step=1e-4)
+    reference = integrate(read_ssp(ssp), run.record["time"])
+    errors = {}
+    for body in layout.bodies:
+        got = run.record[body.x] - run.record[layout.x_vehicle]
+        want = reference[body.x] - reference[layout.x_vehicle]
+        errors[body.name] = float(np.max(np.abs(got - want)) / np.max(np.abs(want)))
+    assert max(errors.values()) < 0.01, errors
