@@ -283,6 +283,33 @@ def test_every_shipped_system_is_laid_out_by_role() -> None:
         ("belt", "belt_force", "occupant"), ("airbag", "airbag_force", "occupant")]
 
 
+@pytest.mark.parametrize("name", ["BeltAirbagOccupantTwoWay", ONE_WAY])
+def test_a_subset_of_the_metrics_is_the_same_values_as_all(native_dir: Path,
+                                                           name: str) -> None:
+    """A study asks for a few metrics (``wanted``): only those are computed and given,
+    each the same to the bit as when every metric is (exact equality, no tolerance: the
+    same operations on the same record). Every metric alone, and a study's three; on a
+    one-body occupant (energy split, ride-down) and a two-body one."""
+    from crashfmu.systems.run import metrics_of
+
+    run = run_system(native_dir / f"{name}.ssp", engine="native", scheme="resolved")
+    every = metrics_of(run.system, run.record)
+    assert len(every) >= 8
+    assert sum(v is not None for v in every.values()) >= 8
+    for metric, value in every.items():
+        why: list[str] = []
+        alone = metrics_of(run.system, run.record, why, wanted=[metric])
+        assert list(alone) == [metric]
+        assert alone[metric] == value, metric  # None stays None, and says why
+        assert (value is None) == bool(why), (metric, why)
+    few = [m for m in every if m.endswith(("_peak_deceleration", "_excursion",
+                                           "_energy_share"))][:3]
+    assert len(few) == 3
+    assert metrics_of(run.system, run.record, wanted=few) == {m: every[m] for m in few}
+    # A name the system has not is no metric of it: given as nothing, not computed.
+    assert metrics_of(run.system, run.record, wanted=["no_such_metric"]) == {}
+
+
 @pytest.fixture(scope="module")
 def lumped_run(native_dir: Path) -> object:
     return run_system(native_dir / "BeltAirbagOccupantTwoWay.ssp", engine="native",

@@ -155,6 +155,7 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
 
     from ..systems.master import SystemInstances, system_fmus
     from ..systems.plan import DEFAULT_SCHEME
+    from ..systems.roles import layout_of
     from ..systems.run import check_overrides, metrics_of, with_overrides
 
     key = f"system {ssp}"
@@ -162,9 +163,9 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
         opened = system_fmus(ssp)
         bound, fmus = opened.__enter__()
         atexit.register(opened.__exit__, None, None, None)  # the copy goes with the worker
-        _CACHE[key] = [bound, fmus, None]
+        _CACHE[key] = [bound, fmus, None, layout_of(bound)]  # no case changes the layout
         _OPENED[key] = opened  # closed by release_payload when the sweep is over
-    bound, fmus, instances = _CACHE[key]
+    bound, fmus, instances, layout = _CACHE[key]
     if instances is None:
         instances = _CACHE[key][2] = SystemInstances(fmus)
         atexit.register(instances.close)  # runs before the copy is removed (last in, first)
@@ -177,7 +178,7 @@ def _system(ssp: str, case: dict[str, float], metrics: list[str], step: float,
         instances.close()
         _CACHE[key][2] = None
         raise
-    found = metrics_of(system, record)
+    found = metrics_of(system, record, wanted=metrics, layout=layout)
     return {m: found[m] for m in metrics if m in found}
 
 
@@ -260,6 +261,7 @@ def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: flo
 
     from ..systems.fast import FastInstances
     from ..systems.plan import DEFAULT_SCHEME
+    from ..systems.roles import layout_of
     from ..systems.run import check_overrides, metrics_of, with_overrides
     from ..systems.ssp import read_ssp
 
@@ -268,18 +270,17 @@ def _system_native(ssp: str, case: dict[str, Any], metrics: list[str], step: flo
         bound = read_ssp(ssp)
         instances = FastInstances({c: _member(ssp, m) for c, m in bound.sources.items()})
         atexit.register(instances.close)
-        _NATIVE[key] = (bound, instances)
-    bound, instances = _NATIVE[key]
+        # The layout follows the components and connections, which no case changes.
+        _NATIVE[key] = (bound, instances, layout_of(bound))
+    bound, instances, layout = _NATIVE[key]
     values = {k: v for k, v in case.items() if not k.startswith("__")}
     check_overrides(bound, values)
     system, _, _ = with_overrides(bound, values)
     # A refused case comes back as RunRefusedError; the run loop makes the refusing
     # instance anew before the next case.
     record = instances.run(system, step=step, stop=stop, scheme=DEFAULT_SCHEME)
-    found = metrics_of(system, record)
+    found = metrics_of(system, record, wanted=metrics, layout=layout)
     return {m: found[m] for m in metrics if m in found}
-
-
 
 
 def case_by_case(model: str) -> Callable[..., dict[str, Any]]:

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable
 
 import numpy as np
 
@@ -148,11 +148,17 @@ def role_metric_table(layout: Layout) -> dict[str, tuple[str, str]]:
 
 
 def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = None,
-                 occupant: tuple[float, float] | None = None) -> Metrics:
+                 occupant: tuple[float, float] | None = None,
+                 wanted: Collection[str] | None = None) -> Metrics:
     """Every metric of ``role_metric_table(layout)`` for one run (None: it cannot be
     computed, and ``why``, when given, gains the reason by metric name). ``occupant`` is
     a one-body occupant's mass [kg] and initial speed [m/s], for its initial kinetic
     energy (None: the ride-down and the work error are None).
+
+    ``wanted``, when given, names the metrics to compute (a study's few, out of all of
+    them): the others are neither computed nor in the result, and each one computed is
+    the same to the bit as when all are (the same operations on the same columns; an
+    energy share still sums every restraint's work).
 
     A restraint's energy share is its work ``int F v_body dt`` on the body it holds, up to
     that body's rest (its velocity first reaching 0, the last interval interpolated), over
@@ -162,56 +168,64 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
     """
     has = set(run.dtype.names or ())
     t = np.asarray(run["time"])
-    found = Metrics(dict.fromkeys(role_metric_table(layout)))
+    table = role_metric_table(layout)
+    keep = list(table) if wanted is None else [n for n in table if n in set(wanted)]
+    found = Metrics(dict.fromkeys(table))
+    need = set(keep).__contains__
     reasons: dict[str, str] = {}
     x_vehicle = np.asarray(run[layout.x_vehicle]) if layout.x_vehicle in has else None
     by_name = {b.name: b for b in layout.bodies}
     for body in layout.bodies:
-        if body.a in has:
+        peak, clip = f"{body.name}_peak_deceleration", f"{body.name}_clip_3ms"
+        if body.a in has and (need(peak) or need(clip)):
             decel = -np.asarray(run[body.a])
-            found[f"{body.name}_peak_deceleration"] = float(np.max(decel)) / G_STANDARD
-            if t[-1] > 0.003:
-                found[f"{body.name}_clip_3ms"] = clip_3ms(t, decel) / G_STANDARD
-            else:
-                reasons[f"{body.name}_clip_3ms"] = "the run is shorter than 3 ms"
-        if body.x in has and x_vehicle is not None:
-            found[f"{body.name}_excursion"] = float(np.max(np.asarray(run[body.x])
-                                                           - x_vehicle))
+            if need(peak):
+                found[peak] = float(np.max(decel)) / G_STANDARD
+            if need(clip) and t[-1] > 0.003:  # a bisection: the dearest metric of a run
+                found[clip] = clip_3ms(t, decel) / G_STANDARD
+            elif need(clip):
+                reasons[clip] = "the run is shorter than 3 ms"
+        excursion = f"{body.name}_excursion"
+        if need(excursion) and body.x in has and x_vehicle is not None:
+            found[excursion] = float(np.max(np.asarray(run[body.x]) - x_vehicle))
+    shares = any(need(f"{r.component}_energy_share") for r in layout.restraints)
     works: dict[str, float | None] = {}
     for r in layout.restraints:
         if r.force not in has:
             continue
         force = np.asarray(run[r.force])
-        found[f"{r.component}_peak_force"] = float(np.max(force))
+        if need(f"{r.component}_peak_force"):
+            found[f"{r.component}_peak_force"] = float(np.max(force))
         for name, column in r.firsts:
-            if column in has and run.size:
+            if need(name) and column in has and run.size:
                 value = float(run[column][-1])
                 found[name] = value if value >= 0.0 else None
                 if found[name] is None:
                     reasons[name] = f"{r.component} never acts within the run"
         body = by_name[r.body]
-        if body.v in has:
+        if shares and body.v in has:  # every restraint's work: a share is over their sum
             works[r.component] = _work_to_stop(t, force * np.asarray(run[body.v]),
                                                np.asarray(run[body.v]))
     done = [w for w in works.values() if w is not None]
-    if works and len(done) == len(works) and sum(done) > 0.0:
+    if shares and works and len(done) == len(works) and sum(done) > 0.0:
         for component, work in works.items():
             found[f"{component}_energy_share"] = (None if work is None
                                                   else work / sum(done))
-    else:
+    elif shares:
         for r in layout.restraints:
             reasons.setdefault(f"{r.component}_energy_share",
                                "a body does not come to rest within the run")
-    if "ride_down_efficiency" in found:
+    if need("ride_down_efficiency") or need("restraint_work_error"):
         _energy_split(layout, run, occupant, found, reasons)
-    if layout.crush is not None and layout.crush in has:
+    if need("vehicle_max_crush") and layout.crush is not None and layout.crush in has:
         found["vehicle_max_crush"] = float(np.max(run[layout.crush]))
-    for name, got in found.items():
+    kept = Metrics({name: found[name] for name in keep})
+    for name, got in kept.items():
         if got is None and name not in reasons:
             reasons[name] = "the run does not record what it needs"
     if why is not None:
-        why.update(reasons)
-    return found
+        why.update({name: reason for name, reason in reasons.items() if name in kept})
+    return kept
 
 
 def _energy_split(layout: Layout, run: np.ndarray, occupant: tuple[float, float] | None,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,7 +26,7 @@ from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
 from .metrics import Metrics, role_metric_table, role_metrics
 from .plan import DEFAULT_SCHEME, check_scheme
-from .roles import layout_of
+from .roles import Layout, layout_of
 from .sled import (
     MeasuredRecord,
     PulseSpec,
@@ -282,14 +283,21 @@ def occupant_of(system: SystemDefinition) -> str:
 
 
 def metrics_of(system: SystemDefinition, record: np.ndarray,
-               notes: list[str] | None = None) -> Metrics:
+               notes: list[str] | None = None, *, wanted: Collection[str] | None = None,
+               layout: Layout | None = None) -> Metrics:
     """The system metrics of a run, found by role (``crashfmu.systems.roles.layout_of``,
     ``crashfmu.systems.metrics.role_metrics``); for a one-body occupant also its energy
     split, with its bound mass and initial speed (its model's defaults where nothing is
     bound). The occupant is the component ``[metrics] occupant`` names, else the one
     component whose model's role is ``occupant``. ``notes``, when given, gains why each
-    metric that is None is, one note per reason, and why a system has none at all."""
-    layout = layout_of(system)
+    metric that is None is, one note per reason, and why a system has none at all.
+
+    ``wanted``: only these metrics (``role_metrics``; the same values to the bit).
+    ``layout``: the system's ``layout_of``, where the caller has it already (the cases of
+    a study share one: the layout follows the components and connections, which a case's
+    values do not change)."""
+    if layout is None:
+        layout = layout_of(system)
     why: dict[str, str] = {}
     if layout is None:
         if notes is not None:
@@ -301,7 +309,7 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
         bound = system.bound(layout.occupant)
         energy = (bound.get("mass", table["mass"].default),
                   bound.get("speed", table["speed"].default))
-    found = role_metrics(layout, record, why, energy)
+    found = role_metrics(layout, record, why, energy, wanted)
     _add_notes(notes, why)
     return found
 
