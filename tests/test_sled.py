@@ -240,6 +240,52 @@ def test_a_study_over_pulses_equals_the_single_runs(fmu_dir: Path, tmp_path: Pat
     assert all(path.stat().st_size > 10_000 for path in figures.values())
 
 
+@pytest.mark.needs_nhtsa
+@needs_crash_sim
+def test_a_native_study_over_pulses_equals_the_single_native_runs(
+        native_dir: Path, tmp_path: Path) -> None:
+    """The study's fast path (the C master, the system's layout made once per worker, only
+    the metrics asked for) gives each row the metrics of ``run_system`` with that pulse and
+    those settings on the same native FMUs, master and scheme: a share of the work among
+    them, which sums every restraint's work even when asked for alone (0.2 s: the
+    occupant comes to rest within the run at the lower load limit)."""
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.runner import run_study
+    from crashfmu.studies.study import load_study
+    from crashfmu.systems.run import run_system
+
+    path = tmp_path / "sled.toml"
+    path.write_text(f"""model = "BeltedOccupantOneWay.ssp"
+metrics = ["occupant_clip_3ms", "belt_peak_force", "belt_energy_share"]
+step = 2e-4
+stop = 0.2
+backend = "native"
+[vary]
+pulse = [{{ file = "{CSV_7504}", speed = "56km/h" }}, {{ file = "{DATA}", channel = "93" }}]
+"belt.slack" = [0.0, 0.06]
+"belt.load_limit" = [12000.0, 20000.0]
+""")
+    study = load_study(path)
+    shutil.copytree(native_dir, tmp_path / "out" / "fmus-native")  # built: not again
+    result = run_study(study, tmp_path / "out", workers=1)
+    assert result.failed == 0
+    rows = pq.read_table(result.path).to_pylist()
+    assert len(rows) == 8
+    for row in rows:
+        single = run_system(native_dir / "BeltedOccupantOneWay.ssp", engine="native",
+                            pulse=study.pulses[int(row["pulse"])], scheme="resolved",
+                            step=2e-4, stop=0.2,
+                            overrides={k: row[k] for k in ("belt.slack", "belt.load_limit")})
+        for metric in study.metrics:
+            assert single.metrics[metric] is not None, metric
+            # The same FMUs, values and master: only the order of float operations of
+            # two processes may differ, at 1e-12 of the value or less.
+            assert row[metric] == pytest.approx(single.metrics[metric], rel=1e-12), metric
+
+
 @needs_crash_sim
 def test_a_changed_pulse_file_is_not_resumed(tmp_path: Path) -> None:
     from crashfmu.studies.errors import StudyError
