@@ -9,9 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..model.parameters import PARAMETERS
-from .common import fmt, quantity
-from .pulse import measured_label, read_pulse_args
+from .common import fmt
+from .pulse import measured_label, pulse_mass, read_pulse_args
 
 __all__ = ["LAW_HELP", "invert_law"]
 
@@ -26,16 +25,7 @@ def invert_law(args: argparse.Namespace) -> int:
     from ..pulse.laws import fit_law, parameters_payload
 
     pulse, v0, v0_source, note = read_pulse_args(args)
-    if args.mass is not None:
-        mass, mass_source = quantity(args.mass, "mass", "mass"), "--mass"
-    elif pulse.mass is not None:
-        mass, mass_source = pulse.mass, pulse.mass_source
-    else:
-        mass = PARAMETERS["mass"].default
-        mass_source = "the default: the file does not state the mass, give --mass"
-        print(f"crashfmu: warning: {pulse.source} does not state the test mass; the "
-              f"stiffnesses and forces below are for {mass:g} kg (give --mass)",
-              file=sys.stderr)
+    mass, mass_source = pulse_mass(args, pulse, "stiffnesses and forces")
     fit = fit_law(pulse.time, pulse.acceleration, mass, v0, args.law)
     impact = fit.impact
     if args.json:

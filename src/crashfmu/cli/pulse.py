@@ -60,6 +60,19 @@ def add_pulse_options(parser: argparse.ArgumentParser, required: bool) -> None:
                             "forward-positive acceleration (a frontal pulse negative)")
 
 
+def pulse_mass(args: argparse.Namespace, pulse: Any, what: str) -> tuple[float, str]:
+    """The test mass [kg] for the pulse and where it came from: ``--mass``, else the one the
+    file states, else the default with a warning that ``what`` below is for it."""
+    if args.mass is not None:
+        return quantity(args.mass, "mass", "mass"), "--mass"
+    if pulse.mass is not None:
+        return pulse.mass, pulse.mass_source
+    mass = PARAMETERS["mass"].default
+    print(f"crashfmu: warning: {pulse.source} does not state the test mass; the {what} "
+          f"below are for {mass:g} kg (give --mass)", file=sys.stderr)
+    return mass, "the default: the file does not state the mass, give --mass"
+
+
 def read_pulse_args(args: argparse.Namespace) -> tuple[Any, float, str, str]:
     """The pulse named on the command line, filtered as asked (the whole record, samples
     before time zero included), its impact speed, where that came from, and a note of
@@ -259,16 +272,7 @@ def invert_pulse(args: argparse.Namespace) -> int:
     from ..pulse.inversion import invert_pulse as invert_record
 
     pulse, v0, v0_source, note = read_pulse_args(args)
-    if args.mass is not None:
-        mass, mass_source = quantity(args.mass, "mass", "mass"), "--mass"
-    elif pulse.mass is not None:
-        mass, mass_source = pulse.mass, pulse.mass_source
-    else:
-        mass = PARAMETERS["mass"].default
-        mass_source = "the default: the file does not state the mass, give --mass"
-        print(f"crashfmu: warning: {pulse.source} does not state the test mass; the "
-              f"stiffnesses, forces and energies below are for {mass:g} kg (give --mass)",
-              file=sys.stderr)
+    mass, mass_source = pulse_mass(args, pulse, "stiffnesses, forces and energies")
     result = invert_record(pulse.time, pulse.acceleration, mass, v0)
     _offset_warning(result.metrics)
     model, fitted = result.read_off, result.fitted
