@@ -17,7 +17,6 @@ leaves an objective or constrained metric undefined (NaN) is infeasible, never t
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import warnings
@@ -28,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-from .errors import StudyError
 from .execute import StudyCluster
 from .optimize_file import Constraint, OptimizeStudy
 from .store import (
@@ -37,13 +35,10 @@ from .store import (
     check_out,
     chunk_table,
     part_files,
-    recorded_fingerprint,
     remove_temporaries,
     results_schema,
     set_aside,
     store_part,
-    units_of,
-    write_atomically,
 )
 from .study import case_ids
 
@@ -253,22 +248,9 @@ def run_optimize(study: OptimizeStudy, out_dir: str | Path, *, workers: int | No
     out.mkdir(parents=True, exist_ok=True)
     lock = Lock(out, study)
     try:
-        stamp = out / "study.json"
-        recorded = recorded_fingerprint(stamp)
-        if recorded is not None and recorded != study.fingerprint():
-            raise StudyError(f"{out} holds the evaluations of another study (its study "
-                             f"file has changed); give a new --out, or remove {out} to "
-                             f"start again")
-        if recorded is None:
-            write_atomically(stamp, json.dumps(
-                {"fingerprint": study.fingerprint(), "study": study.text,
-                 "units": units_of(study)}, indent=2) + "\n")
-        from .runner import _source  # the sweep's build of the model, as bytes
+        from .runner import claim_out  # the sweep's: fingerprint, model, parts
 
-        source = _source(study, out)
-        parts = out / "parts"
-        parts.mkdir(exist_ok=True)
-        remove_temporaries(out)
+        source, parts = claim_out(study, out, "evaluations")
         with StudyCluster(study, source, workers=workers, scheduler=scheduler) as cluster:
             evaluations = _Evaluations(study, parts, cluster, warn, progress, started)
             if len(study.objectives) == 1:

@@ -105,6 +105,29 @@ def check_size(study: Study, max_cases: int = MAX_CASES) -> None:
                          f"{too_many_cases(study.size, estimated_bytes(study), max_cases)}")
 
 
+def claim_out(study: Study, out: Path, what: str
+              ) -> tuple[Payload | tuple[Payload, ...] | str, Path]:
+    """Under the lock of ``out``: refuse a folder that holds the ``what`` (results,
+    evaluations) of another study, record this study's fingerprint there before anything
+    is built (a run killed while it builds the FMUs leaves a folder that says whose it is),
+    build the model (``_source``), and return it with the folder of the stored parts,
+    cleared of a killed run's temporaries (we hold the lock: nobody writes them)."""
+    stamp = out / "study.json"
+    recorded = recorded_fingerprint(stamp)
+    if recorded is not None and recorded != study.fingerprint():
+        raise StudyError(f"{out} holds the {what} of another study (its study file has "
+                         f"changed); give a new --out, or remove {out} to start again")
+    if recorded is None:
+        write_atomically(stamp, json.dumps(
+            {"fingerprint": study.fingerprint(), "study": study.text,
+             "units": units_of(study)}, indent=2) + "\n")
+    source = _source(study, out)
+    parts = out / "parts"
+    parts.mkdir(exist_ok=True)
+    remove_temporaries(out)
+    return source, parts
+
+
 def _source(study: Study, out: Path) -> Payload | tuple[Payload, ...] | str:
     """The FMU or .ssp the study runs (built into ``out/fmus`` when missing or stale), as
     its bytes for the workers."""
@@ -205,21 +228,7 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
             aside = set_aside(path)
             warn(f"{path} cannot be read ({damaged}); set aside as {aside.name}, the "
                  f"results are written again")
-        stamp = out / "study.json"
-        recorded = recorded_fingerprint(stamp)
-        if recorded is not None and recorded != study.fingerprint():
-            raise StudyError(f"{out} holds the results of another study (its study file "
-                             f"has changed); give a new --out, or remove {out} to start "
-                             f"again")
-        if recorded is None:  # accepted: recorded, in one step, before anything is built
-            # (a run killed while it builds the FMUs leaves a folder that says whose it is)
-            write_atomically(stamp, json.dumps(
-                {"fingerprint": study.fingerprint(), "study": study.text,
-                 "units": units_of(study)}, indent=2) + "\n")
-        source = _source(study, out)
-        parts = out / "parts"
-        parts.mkdir(exist_ok=True)
-        remove_temporaries(out)  # left by a killed run: we hold the lock, nobody writes them
+        source, parts = claim_out(study, out, "results")
         files, done = stored_ids(parts, warn)
         stored = int(np.unique(done).size)
         if announce:
