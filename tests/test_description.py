@@ -25,7 +25,7 @@ from crashfmu.fmu.description import (
     pythonfmu_parts_of,
     variables,
 )
-from crashfmu.fmu.exchange import interfaces_header, model_exchange_of
+from crashfmu.fmu.exchange import model_exchange_of
 from crashfmu.fmu.native import LOG_CATEGORIES, native_description
 from crashfmu.fmu.native3 import model_description3
 from crashfmu.model.spec import Calculated, Signal
@@ -224,9 +224,10 @@ def test_what_every_model_shares_is_compiled_once_per_compiler(tmp_path: Path) -
     # FMI 2.0 and 3.0 compile each translation unit once per compiler: each adapter, the
     # core and the kit once, each model file once, and only the generated
     # model_identity.c (name, GUID or token, settable variables) once per model and version.
-    # Each adapter compiles once for the models with Co-Simulation only, and once for
-    # each different crashfmu_interfaces.h of the models with Model Exchange (its value
-    # references and counts of derivatives and indicators are the model's own).
+    # Each adapter compiles once for the models with Model Exchange and once for those
+    # with Co-Simulation only (if any): its generated crashfmu_interfaces.h says no more
+    # than which of the two a model is; the value references and counts of its derivatives
+    # and indicators, the model's own, are read at run time from model_identity.c.
     from fmpy.validation import validate_fmu
 
     env = {**os.environ, "CRASHFMU_CACHE": str(tmp_path / "cache")}  # nothing cached yet
@@ -241,8 +242,7 @@ def test_what_every_model_shares_is_compiled_once_per_compiler(tmp_path: Path) -
         expected |= {f"{compiler} {name}": 1 for name in shared}
         for adapter in ("crashfmu_fmi2.c", "crashfmu_fmi3.c"):
             expected[f"{compiler} {adapter}"] = len(
-                {interfaces_header(model_exchange_of(e), len(variables(e.spec)) + 1)
-                 for e in native})
+                {model_exchange_of(e) is not None for e in native})
         expected |= {f"{compiler} {e.c_file}": 1 for e in native}
         expected[f"{compiler} model_identity.c"] = 2 * len(native)
     assert compiled == expected

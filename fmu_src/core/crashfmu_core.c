@@ -30,6 +30,11 @@ CoreInstance *core_instantiate(const char *name, CoreLogger logger, void *enviro
     in->step_to_event = step_to_event;
     in->model = calloc(1, model_size());
     if (in->model == NULL) { free(in); return NULL; }
+    if (crashfmu_model_exchange != NULL) {
+        int n = crashfmu_model_exchange->n_states + crashfmu_model_exchange->n_indicators;
+        in->exchange_values = calloc(n > 0 ? (size_t)n : 1u, sizeof(double));
+        if (in->exchange_values == NULL) { free(in->model); free(in); return NULL; }
+    }
     model_defaults(in->model);
     if (crashfmu_model_data != NULL) {
         if (resources == NULL)
@@ -51,6 +56,7 @@ CoreInstance *core_instantiate(const char *name, CoreLogger logger, void *enviro
 void core_free(CoreInstance *in) {
     if (in == NULL) return;
     if (crashfmu_model_data != NULL) crashfmu_model_data->release(in->data);
+    free(in->exchange_values);
     free(in->model);
     free(in);
 }
@@ -226,6 +232,23 @@ int core_indicators(const CoreInstance *in, double indicators[], size_t n,
                  size)) return 1;
     crashfmu_model_exchange->indicators(in->model, indicators);
     return 0;
+}
+
+int core_exchange_value(const CoreInstance *in, unsigned int offset, int indicators,
+                        double *value, int *refused, char *why, size_t size) {
+    const ModelExchange *me = crashfmu_model_exchange;
+    if (me == NULL) return 0;
+    unsigned int n_states = (unsigned int)me->n_states;
+    if (offset < n_states) {  /* a derivative: the model gives them all at once */
+        *refused = me->derivatives(in->model, in->exchange_values, why, size);
+        if (!*refused) *value = in->exchange_values[offset];
+        return 1;
+    }
+    if (!indicators || offset - n_states >= (unsigned int)me->n_indicators) return 0;
+    me->indicators(in->model, in->exchange_values);
+    *refused = 0;
+    *value = in->exchange_values[offset - n_states];
+    return 1;
 }
 
 /* The states of a model compared across an event update; a model with more is taken as

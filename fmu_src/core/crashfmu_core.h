@@ -47,6 +47,7 @@
 #define core_nominals CRASHFMU_NAME(core_nominals)
 #define core_derivatives CRASHFMU_NAME(core_derivatives)
 #define core_indicators CRASHFMU_NAME(core_indicators)
+#define core_exchange_value CRASHFMU_NAME(core_exchange_value)
 #define core_event_update CRASHFMU_NAME(core_event_update)
 #define core_next_time_event CRASHFMU_NAME(core_next_time_event)
 #define core_inputs_changed CRASHFMU_NAME(core_inputs_changed)
@@ -96,6 +97,9 @@ typedef struct {
     void *data;                   /* the model's data from resources/ (crashfmu_model_data),
                                    * never part of an FMU state; NULL for none */
     char data_refusal[512];       /* why the data could not be read; "" when it was */
+    double *exchange_values;      /* room for every derivative or event indicator at once,
+                                   * for a host that reads one of them (core_exchange_value);
+                                   * NULL for a model without Model Exchange */
 } CoreInstance;
 
 /* A new instance in CORE_INSTANTIATED with the model's defaults, or NULL (out of memory).
@@ -196,6 +200,16 @@ CRASHFMU_INTERNAL int core_derivatives(const CoreInstance *in, double derivative
                                        size_t n, const char *model, char *why, size_t size);
 CRASHFMU_INTERNAL int core_indicators(const CoreInstance *in, double indicators[], size_t n,
                                       const char *model, char *why, size_t size);
+/* One variable of Model Exchange, for a host that reads it by its value reference (a
+ * derivative der(x), or FMI 3.0's event indicator variable): offset counts from the
+ * first derivative's value reference, the derivatives first, then (indicators 1) the
+ * event indicators. 0 when offset is none of them (or the model has no Model Exchange);
+ * else 1, with the value in *value, or *refused 1 and why when the model refuses its
+ * inputs. The counts are the model's (crashfmu_model_exchange), read at run time, so that
+ * an adapter is the same object for every model. */
+CRASHFMU_INTERNAL int core_exchange_value(const CoreInstance *in, unsigned int offset,
+                                          int indicators, double *value, int *refused,
+                                          char *why, size_t size);
 /* The discrete states' change at an event; *changed 1 when anything changed, and
  * *states_changed 1 when the update also moved a continuous state (a host's solver must
  * then restart from the new values: FMI's valuesOfContinuousStatesChanged). */

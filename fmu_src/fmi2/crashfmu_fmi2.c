@@ -361,24 +361,15 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return fmi2OK;
 }
 
-/* A derivative variable (der(x), ...; value references from
- * CRASHFMU_FIRST_DERIVATIVE_VR): 1 when vr is one, its value in *value, or *refused and
- * why when the model refuses its inputs. Read in co-simulation too: the one model
- * description lists them for both interfaces. */
+/* A derivative variable (der(x), ...; value references from FIRST_DERIVATIVE_VR, the
+ * model's identity): 1 when vr is one, its value in *value, or *refused and why when the
+ * model refuses its inputs. Read in co-simulation too: the one model description lists
+ * them for both interfaces. */
 static int derivative_of(const Instance *in, unsigned int vr, double *value, int *refused,
                          char *why, size_t size) {
-#if CRASHFMU_MODEL_EXCHANGE && CRASHFMU_N_DERIVATIVES > 0  /* (the Airbag has none) */
-    if (vr < CRASHFMU_FIRST_DERIVATIVE_VR
-        || vr >= CRASHFMU_FIRST_DERIVATIVE_VR + CRASHFMU_N_DERIVATIVES) return 0;
-    double derivatives[CRASHFMU_N_DERIVATIVES + 1];  /* C has no empty array */
-    *refused = core_derivatives(in->core, derivatives, CRASHFMU_N_DERIVATIVES, MODEL_NAME,
-                                why, size);
-    if (!*refused) *value = derivatives[vr - CRASHFMU_FIRST_DERIVATIVE_VR];
-    return 1;
-#else
-    (void)in; (void)vr; (void)value; (void)refused; (void)why; (void)size;
-    return 0;
-#endif
+    return vr >= FIRST_DERIVATIVE_VR
+           && core_exchange_value(in->core, vr - FIRST_DERIVATIVE_VR, 0, value, refused, why,
+                                  size);
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

@@ -1,6 +1,6 @@
 /* What the FMI 2.0 adapter (crashfmu_fmi2.c) knows of its model beyond the model
- * interface: the model's name, its GUID, and which variables a host may set in which
- * states. They are defined in model_identity.c, which the build generates with the model
+ * interface: the model's name, its GUID, which variables a host may set in which
+ * states, and the value reference of its first derivative variable (Model Exchange). They are defined in model_identity.c, which the build generates with the model
  * description; declared here, they leave the adapter the same for every model, so a build
  * compiles it once per compiler and not once per model. */
 
@@ -41,16 +41,21 @@ typedef struct {
 #define crashfmu_model_guid CRASHFMU_NAME(crashfmu_model_guid)
 #define crashfmu_n_settable CRASHFMU_NAME(crashfmu_n_settable)
 #define crashfmu_settable CRASHFMU_NAME(crashfmu_settable)
+#define crashfmu_first_derivative_vr CRASHFMU_NAME(crashfmu_first_derivative_vr)
 #endif
 
 CRASHFMU_INTERNAL extern const char crashfmu_model_name[];  /* "CrashPulse" */
 CRASHFMU_INTERNAL extern const char crashfmu_model_guid[];  /* the description's guid */
 CRASHFMU_INTERNAL extern const int crashfmu_n_settable;
 CRASHFMU_INTERNAL extern const VariableAccess crashfmu_settable[];  /* n_settable rows */
+/* der(x) of the first continuous state; the others follow it, one per state (0 for a
+ * model with Co-Simulation only: it has none). */
+CRASHFMU_INTERNAL extern const unsigned int crashfmu_first_derivative_vr;
 
 #define MODEL_NAME crashfmu_model_name
 #define MODEL_GUID crashfmu_model_guid
 #define N_SETTABLE crashfmu_n_settable
 #define SETTABLE crashfmu_settable
+#define FIRST_DERIVATIVE_VR crashfmu_first_derivative_vr
 
 #endif

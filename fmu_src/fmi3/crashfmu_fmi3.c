@@ -367,37 +367,14 @@ static fmi3Status unknown_reference(Instance *in, const char *function, const ch
 }
 
 /* A variable of Model Exchange (der(x), ..., then the event indicators; value references
- * from crashfmu_interfaces.h): 1 when vr is one, its value in *value, or *refused and why
- * when the model refuses its inputs. Read in Co-Simulation too: the one model description
- * lists them for both interfaces. */
+ * from FIRST_DERIVATIVE_VR, the model's identity): 1 when vr is one, its value in *value,
+ * or *refused and why when the model refuses its inputs. Read in Co-Simulation too: the
+ * one model description lists them for both interfaces. */
 static int exchange_variable(const Instance *in, unsigned int vr, double *value, int *refused,
                              char *why, size_t size) {
-#if CRASHFMU_MODEL_EXCHANGE
-#if CRASHFMU_N_DERIVATIVES > 0  /* (the Airbag has no continuous state) */
-    if (vr >= CRASHFMU_FIRST_DERIVATIVE_VR
-        && vr < CRASHFMU_FIRST_DERIVATIVE_VR + CRASHFMU_N_DERIVATIVES) {
-        double derivatives[CRASHFMU_N_DERIVATIVES + 1];  /* C has no empty array */
-        *refused = core_derivatives(in->core, derivatives, CRASHFMU_N_DERIVATIVES, MODEL_NAME,
-                                    why, size);
-        if (!*refused) *value = derivatives[vr - CRASHFMU_FIRST_DERIVATIVE_VR];
-        return 1;
-    }
-#endif
-#if CRASHFMU_N_INDICATORS > 0  /* a model with time events only has none (MeasuredPulse) */
-    if (vr >= CRASHFMU_FIRST_INDICATOR_VR
-        && vr < CRASHFMU_FIRST_INDICATOR_VR + CRASHFMU_N_INDICATORS) {
-        double indicators[CRASHFMU_N_INDICATORS + 1];  /* C has no empty array */
-        *refused = core_indicators(in->core, indicators, CRASHFMU_N_INDICATORS, MODEL_NAME,
-                                   why, size);
-        if (!*refused) *value = indicators[vr - CRASHFMU_FIRST_INDICATOR_VR];
-        return 1;
-    }
-#endif
-    return 0;
-#else
-    (void)in; (void)vr; (void)value; (void)refused; (void)why; (void)size;
-    return 0;
-#endif
+    return vr >= FIRST_DERIVATIVE_VR
+           && core_exchange_value(in->core, vr - FIRST_DERIVATIVE_VR, 1, value, refused, why,
+                                  size);
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],

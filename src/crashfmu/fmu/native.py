@@ -247,8 +247,10 @@ def _calculated_code(table: dict[str, Parameter], calculated: dict[str, Calculat
 def _identity_source(spec: ModelSpec, model_name: str, guid: str, resources: tuple[object, ...],
                      interface: exchange.ModelExchange | None = None) -> str:
     """``model_identity.c``, the one translation unit of the FMI 2.0 adapter's that differs
-    from model to model: the model's name and GUID, and the variables a host may set and
-    when (FMI 2.0's rules), as ``crashfmu_fmi2_identity.h`` declares them."""
+    from model to model: the model's name and GUID, the variables a host may set and
+    when (FMI 2.0's rules) and, for Model Exchange, the value reference of its first
+    derivative (after every variable of the spec), as ``crashfmu_fmi2_identity.h``
+    declares them."""
     rows = []
     for variable in variables(spec):
         states = settable_states(variable.causality, variable.variability,
@@ -263,7 +265,8 @@ def _identity_source(spec: ModelSpec, model_name: str, guid: str, resources: tup
              f"const int N_SETTABLE = {len(rows)};",
              # C99 has no empty array: a model with nothing settable gets one unused row.
              "const VariableAccess SETTABLE[] = {", *(rows or ["    {0u, 0, 0}"]), "};",
-             model_data_line(bool(resources)), exchange.model_exchange_line(interface)]
+             model_data_line(bool(resources)), exchange.model_exchange_line(interface),
+             exchange.first_derivative_line(interface, len(variables(spec)) + 1)]
     return "\n".join(lines) + "\n"
 
 
@@ -380,8 +383,7 @@ def _prepare(source: ModelEntry, work: Path, compiler: str, windows: str | None,
     stem = model_file.removesuffix("_model.c")
     (src / f"{stem}_variables.h").write_text(variables_header(spec, model_name))
     interface = exchange.model_exchange_of(source)
-    (src / exchange.INTERFACES_HEADER).write_text(
-        exchange.interfaces_header(interface, len(variables(spec)) + 1))
+    (src / exchange.INTERFACES_HEADER).write_text(exchange.interfaces_header(interface))
     (src / "buildDescription.xml").write_bytes(build_description(model_name, compiled))
     # The GUID follows the content (the description without it, the sources), and the
     # binary is built with it.
