@@ -4,17 +4,19 @@ Each round runs the commands, in alternating order, each in a fresh process into
 folder (as a user runs them: Python's start, the imports, every model and system); the
 ratios of the medians over the rounds are reported, so that the machine's load affects all
 alike, and each round's ratio with the worst of them, since the goal is for every run,
-not for the median. The native build runs twice: "cold", with an empty binary cache
-(``binaries/``, with the objects of every translation unit: every one compiled, for
-linux64 and, with mingw-w64, win64), and "cached", with the cache the build before it
-filled (sources unchanged: nothing compiled). Goal (issue 28 §2): the native build takes
+not for the median. The native build runs twice: "cold", with an empty cache folder, as
+on a new machine (every translation unit compiled, for linux64 and, with mingw-w64,
+win64, and the C run loop), and "cached", with the cache the build before it filled
+(sources unchanged: nothing compiled). Goal (issue 28 §2): the native build takes
 at most the pythonfmu build's time (ratio <= 1).
 
 ``--where`` first says where the time of each build goes, side by side, the medians of
 the rounds: a cold native build and a pythonfmu build, each again in a fresh process, with
 the wall and CPU time [s] of each step (Python's start and the imports, the sources and
-descriptions, each compiler command by kind and platform with its CPU from ``wait4``, the
-links, the archives, the pythonfmu children, the SSPs, the container FMUs).
+descriptions, the compilers from the first one's start to the last one's end, each
+compiler command by kind and platform with its CPU from ``wait4``, the links, the
+archives, the pythonfmu children, the SSPs, the container FMUs; a native build writes
+the FMUs, SSPs and container FMUs while its compilers go on).
 
     .venv/bin/python benchmarks/build_time.py [--rounds 5] [--where] [--smoke]
 """
@@ -61,8 +63,8 @@ def measure(rounds: int, cache: Path) -> dict[str, list[float]]:
         filled = None  # the backend whose build of these sources last filled the cache
         for name in order:
             backend, cached = BUILDS[name]
-            if not cached:  # empty binary and object caches; the run loop's stays (built once)
-                shutil.rmtree(cache / "binaries", ignore_errors=True)
+            if not cached:  # an empty cache, as on a new machine: objects, binaries, run loop
+                shutil.rmtree(cache, ignore_errors=True)
             elif filled != backend:  # filled by a build of the same sources
                 build_seconds(backend, cache)
             timings[name].append(build_seconds(backend, cache))
@@ -70,6 +72,9 @@ def measure(rounds: int, cache: Path) -> dict[str, list[float]]:
     return timings
 
 
+#: The row of the compilers' wall time, from the first one's start to the last one's end
+#: (the FMUs, archives and container FMUs are written meanwhile), and their CPU.
+_COMPILERS = "compilers, first start to last end (wall)"
 #: The kinds of C file a native build compiles, by file name (the rest: model files).
 _UNITS = {"crashfmu_fmi2.c": "FMI 2.0 adapter", "crashfmu_fmi3.c": "FMI 3.0 adapter",
           "crashfmu_core.c": "FMI core", "crashfmu_modelkit.c": "model kit",
@@ -100,29 +105,48 @@ def where_child(backend: str, out: Path, started: float) -> None:
 
     add("Python start and imports", time.perf_counter() - started, _cpu())
 
+    # The CPU of the compilers, as each ends: a native build's Python steps run while the
+    # compilers go on, and a compiler's CPU is counted among this process's children when
+    # it ends, whichever step is running then; each step's CPU leaves it out.
+    compilers_cpu = [0.0]
+
+    def step_cpu() -> float:
+        """This thread's CPU and its children's that ended, but the model compilers' [s]."""
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return (time.thread_time() + children.ru_utime + children.ru_stime
+                - compilers_cpu[0])
+
     def timed(module: object, name: str, step: str) -> None:
         inner = getattr(module, name)
 
         def wrapper(*args: object, **kwargs: object) -> object:
-            wall, cpu = time.perf_counter(), _cpu()
+            wall, cpu = time.perf_counter(), step_cpu()
             try:
                 return inner(*args, **kwargs)
             finally:
-                add(step, time.perf_counter() - wall, _cpu() - cpu)
+                add(step, time.perf_counter() - wall, step_cpu() - cpu)
         setattr(module, name, wrapper)
 
     timed(native, "_prepare", "model sources and descriptions")
-    timed(native, "compile_all", "compilers, all at once (wall)")
     timed(native, "write_archive", "writing the FMUs (zip)")
-    timed(runloop, "runloop_library", "the C run loop (cached)")
+    timed(runloop, "runloop_library", "the C run loop (a thread beside the models')")
     timed(project, "build_fmu", "pythonfmu builds, their children included")
     timed(project, "write_ssp", "SSP archives")
     timed(project, "build_container", "container FMUs")
+
+    span: list[float] = []  # the compilers' first start and last end [s, time.time()]
 
     class Runs(logging.Handler):
         def emit(self, record: logging.LogRecord) -> None:
             run = record.__dict__.get("compiler_run")
             if run is not None:
+                ended = record.created
+                began = ended - record.__dict__["wall_seconds"]
+                span[:] = [min(span[0], began), max(span[1], ended)] if span else [began, ended]
+                whole = steps.setdefault(_COMPILERS, [0.0, 0.0, 1])
+                whole[0] = span[1] - span[0]
+                whole[1] += record.__dict__["cpu_seconds"]
+                compilers_cpu[0] += record.__dict__["cpu_seconds"]
                 what = (f"compile {_UNITS.get(run.unit, 'model files')}"
                         if run.step == "compile" else "link")
                 entry = steps.setdefault(f"  {what}, {run.platform}", [0.0, 0.0, 0])
@@ -165,7 +189,7 @@ def where(rounds: int, cache: Path) -> None:
     found: dict[str, list[dict[str, list[float]]]] = {name: [] for name in builds}
     for index in range(rounds):
         for name in (list(builds) if index % 2 == 0 else list(builds)[::-1]):
-            shutil.rmtree(cache / "binaries", ignore_errors=True)
+            shutil.rmtree(cache, ignore_errors=True)  # as on a new machine
             found[name].append(where_seconds(builds[name], cache))
     # The steps in the order they ran, the whole command first, each compiler row (indented)
     # after them, by kind and platform.
@@ -187,7 +211,9 @@ def where(rounds: int, cache: Path) -> None:
             cells.append(f"{wall:6.2f} / {cpu:5.2f}" + (f" x{count}" if count > 1 else ""))
         print(f"  {row:<46} {cells[0]:>24} {cells[1]:>20}")
     print("  (each compiler row: its commands' times added up; they run side by side, one "
-          "per core, so they add up to more than the compilers' wall)")
+          "per core, so they add up to more than the compilers' wall; a native build writes "
+          "the FMUs, SSPs and container FMUs meanwhile, each step's CPU its own thread's "
+          "and its children's, the compilers' apart)")
     print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
@@ -208,9 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.smoke:
         args.rounds, args.where = 1, True
     with tempfile.TemporaryDirectory(prefix="crashfmu_bench_cache_") as tmp:
-        cache = Path(tmp)
-        if not args.smoke:  # (a smoke run's figures mean nothing: no warm-up)
-            build_seconds("native", cache)  # the C run loop, compiled once per its source
+        cache = Path(tmp) / "cache"
         if args.where:
             where(args.rounds, cache)
         timings = measure(args.rounds, cache)

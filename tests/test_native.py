@@ -168,6 +168,8 @@ def test_no_compiler_is_a_clear_message(monkeypatch: pytest.MonkeyPatch) -> None
 def test_a_model_that_does_not_compile_is_the_one_named(tmp_path: Path) -> None:
     # Built with others (crashfmu build compiles every model at once), a model file that
     # does not compile is the one the refusal names: it named every model of the build.
+    # The others are built all the same, and written before the refusal: a build refused
+    # for one model wrote none.
     import dataclasses
 
     from crashfmu.fmu.native import build_natives
@@ -187,6 +189,8 @@ def test_a_model_that_does_not_compile_is_the_one_named(tmp_path: Path) -> None:
     assert first_line in ("could not compile Broken (linux64):",
                           "could not compile Broken (linux64, win64):")
     assert "this model file does not compile" in str(refused.value)
+    assert (tmp_path / "out" / "Occupant.fmu").is_file()
+    assert not (tmp_path / "out" / "Broken.fmu").exists()
 
 
 def _objects(cache: Path) -> set[str]:
@@ -200,8 +204,9 @@ def test_a_platform_that_fails_loses_none_of_the_others_work(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # A model file that only mingw-w64 refuses (a real #error under _WIN32): the refusal
     # names the model and the platform, with mingw's own message, and every object that did
-    # compile is kept in the cache. The build before kept none, so the build that followed
-    # (here: without the cross compiler) compiled the Linux objects all over again.
+    # compile is kept in the cache, and the Linux binary, whose objects all compiled, is
+    # linked and kept too. The build before kept none, so the build that followed (here:
+    # without the cross compiler) compiled the Linux objects all over again.
     import dataclasses
     import logging
 
@@ -232,7 +237,7 @@ def test_a_platform_that_fails_loses_none_of_the_others_work(
     kept = _objects(tmp_path / "cache")
     assert len(kept) == 9
 
-    # The Linux build then compiles nothing: it only links the objects it kept.
+    # The Linux build then compiles and links nothing: its binary is in the cache.
     monkeypatch.setenv("CROSS_CC_WIN64", "no-such-cross-compiler")
     runs: list[CompilerRun] = []
 
@@ -250,10 +255,47 @@ def test_a_platform_that_fails_loses_none_of_the_others_work(
     finally:
         logger.removeHandler(handler)
         logger.setLevel(level)
-    assert runs == [CompilerRun("link", "UnixOnly", "linux64")]
+    assert runs == []
     assert _objects(tmp_path / "cache") == kept
     with zipfile.ZipFile(fmu) as archive:
         assert "binaries/linux64/UnixOnly.so" in archive.namelist()
+
+
+def test_each_fmu_is_given_while_the_compilers_go_on_with_the_rest(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # crashfmu build writes a system's archives from the first FMUs while the compilers go
+    # on with the others (build_natives_each); before, every FMU came after the last
+    # compiler. With an empty cache, the first model asked for comes first, whole, when
+    # fewer than all the compiler commands have run; every FMU comes once.
+    import logging
+
+    from crashfmu.fmu.native import build_natives_each
+
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))  # nothing cached yet
+    ended: list[object] = []
+
+    class Runs(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if "compiler_run" in record.__dict__:  # (each compiler command, as it ends)
+                ended.append(record.__dict__["compiler_run"])
+
+    logger = logging.getLogger("crashfmu.fmu.native_compile")
+    handler, level = Runs(level=logging.DEBUG), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    models = ["Occupant", "Belt", "Contact"]
+    try:
+        given = []
+        for name, fmu in build_natives_each(models, tmp_path / "out"):
+            given.append((name, len(ended)))
+            with zipfile.ZipFile(fmu) as archive:  # whole when given
+                assert f"binaries/linux64/{name}.so" in archive.namelist()
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    assert [name for name, _ in given] == models
+    first_ended = given[0][1]
+    assert 0 < first_ended < len(ended)
 
 
 def _scaled_gap(a: Any, b: Any) -> dict[str, float]:

@@ -6,6 +6,8 @@ container FMUs of those FMUs), which therefore know nothing of each other's buil
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -14,7 +16,7 @@ from .fmu.build import build_fmu
 from .fmu.choices import BACKENDS, OLD_BACKEND_NAMES, backend_named
 from .registry import MODELS, sources_root, system_sources
 from .systems.container import build_container
-from .systems.ssp import load_system_source, write_ssp
+from .systems.ssp import SystemDefinition, load_system_source, write_ssp
 
 if TYPE_CHECKING:  # numpy, imported where a pulse is read
     from .pulse.record import Pulse
@@ -50,31 +52,61 @@ def build_all(out_dir: str | Path, backend: str = "python",
         from .fmu.native3 import build_natives3
 
         return build_natives3([name for name, e in MODELS.items() if e.c_file], out_dir)
-    if backend == "native":
-        from .fmu.native import build_natives
+    systems = [load_system_source(source) for source in system_sources()]
+    out = Path(out_dir)
+    with ThreadPoolExecutor(max_workers=1) as aside:
+        if backend == "native":
+            from .fmu.native import build_natives_each
+            from .fmu.runloop import runloop_library
 
-        # All at once: the compilers of every model run side by side.
-        native = [name for name, e in MODELS.items() if e.c_file]
-        fmus = dict(zip(native, build_natives(native, out_dir), strict=True))
-        # The C run loop that hosts them is compiled by the same compiler, now rather than
-        # at the first run (it is cached by the version of its source).
-        from .fmu.runloop import runloop_library
+            names = [name for name, e in MODELS.items() if e.c_file]
+            # The C run loop that hosts them is compiled by the same compiler, now rather
+            # than at the first run (it is cached by the version of its source), beside
+            # the models' compilers (a thread that waits on its compiler).
+            runloop = aside.submit(runloop_library)
+            # All at once: the compilers of every model run side by side, and each FMU
+            # comes as soon as it is written, the models of the container FMUs first, so
+            # that the systems are written while the compilers go on with the rest.
+            built: Iterator[tuple[str, Path]] = build_natives_each(
+                _wanted_first(names, systems), out)
+        else:
+            names = list(MODELS)
+            runloop = None
+            built = ((name, build_fmu(name, out)) for name in names)
+        # A system of a model that this backend does not build is left out.
+        buildable = [s for s in systems if set(s.components.values()) <= set(names)]
+        fmus: dict[str, Path] = {}
+        archives: dict[str, list[Path]] = {}
+        for name, path in built:
+            fmus[name] = path
+            for system in buildable:
+                if system.name not in archives and set(system.components.values()) <= set(fmus):
+                    archives[system.name] = _system_archives(system, fmus, out)
+        if runloop is not None:
+            runloop.result()
+    return [*(fmus[name] for name in names),
+            *(path for system in buildable for path in archives[system.name])]
 
-        runloop_library()
-    else:
-        fmus = {name: build_fmu(name, out_dir) for name in MODELS}
-    systems = []
-    for source in system_sources():
-        system = load_system_source(source)
-        missing = sorted(set(system.components.values()) - set(fmus))
-        if missing:  # a system of a model that this backend does not build
-            continue
-        systems.append(write_ssp(system, fmus, Path(out_dir) / f"{system.name}.ssp"))
-        if system.container:
-            components = {c: fmus[m] for c, m in system.components.items()}
-            systems.append(build_container(system, components,
-                                           Path(out_dir) / f"{system.name}.fmu"))
-    return [*fmus.values(), *systems]
+
+def _wanted_first(models: list[str], systems: list[SystemDefinition]) -> list[str]:
+    """``models`` in the order their systems want them: those of the systems with a
+    container FMU first (the longest work on the built FMUs), then of the other systems,
+    then the rest."""
+    order: dict[str, None] = {}
+    for system in sorted(systems, key=lambda s: not s.container):  # (a stable sort)
+        order |= {m: None for m in sorted(set(system.components.values()),
+                                          key=models.index) if m in models}
+    return [*order, *(m for m in models if m not in order)]
+
+
+def _system_archives(system: SystemDefinition, fmus: dict[str, Path], out: Path) -> list[Path]:
+    """A system's SSP archive of ``fmus`` in ``out``, and its container FMU where its source
+    asks for one."""
+    paths = [write_ssp(system, fmus, out / f"{system.name}.ssp")]
+    if system.container:
+        components = {c: fmus[m] for c, m in system.components.items()}
+        paths.append(build_container(system, components, out / f"{system.name}.fmu"))
+    return paths
 
 
 def ensure_fmus(out_dir: str | Path, backend: str = "python") -> dict[str, Path]:

@@ -25,7 +25,7 @@ import os
 import shutil
 import tempfile
 import uuid
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -36,11 +36,11 @@ from ..registry import ModelEntry, sources_root
 from . import exchange
 from .build import documentation, model_data_line, model_entry, resource_members
 from .description import Variable, build_description, fmi2_description, pretty, variables
-from .native_compile import WINDOWS_LDFLAGS, NativeBuild, Target, compile_all
+from .native_compile import WINDOWS_LDFLAGS, NativeBuild, Target, compile_each
 
-__all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "build_natives", "c_string",
-           "find_compiler", "find_windows_compiler", "fmi2_headers", "native_description",
-           "variables_header"]
+__all__ = ["LOG_CATEGORIES", "WINDOWS_COMPILER", "build_native", "build_natives",
+           "build_natives_each", "c_string", "find_compiler", "find_windows_compiler",
+           "fmi2_headers", "native_description", "variables_header"]
 
 #: The FMI 2.0 adapter (fmu_src/fmi2/) over the FMI core, in every FMI 2.0 native FMU.
 _LAYER = "crashfmu_fmi2.c"
@@ -300,15 +300,24 @@ def _snake(name: str) -> str:
 
 
 def finish_builds(builds: list[NativeBuild]) -> list[Path]:
-    """Compile every build's binaries (``compile_all``: all at once) and write each FMU;
-    returns their paths, in the order of ``builds``."""
-    paths = []
-    for build, binaries in zip(builds, compile_all(builds), strict=True):
+    """Compile every build's binaries (all at once) and write each FMU; returns their
+    paths, in the order of ``builds``."""
+    paths: list[Path | None] = [None] * len(builds)
+    for index, path in finish_each(builds):
+        paths[index] = path
+    return [path for path in paths if path is not None]
+
+
+def finish_each(builds: list[NativeBuild]) -> Iterator[tuple[int, Path]]:
+    """Each build's FMU as (its index in ``builds``, its path), written as soon as its
+    binaries are there (``compile_each``: the first-listed builds first, while the
+    compilers go on with the others)."""
+    for index, binaries in compile_each(builds):
+        build = builds[index]
         members = {**build.head, **binaries, **build.tail}
         for path in sorted(build.src.iterdir()):
             members[f"sources/{path.name}"] = path.read_bytes()
-        paths.append(write_archive(members, build.fmu))
-    return paths
+        yield index, write_archive(members, build.fmu)
 
 
 _NOTED: set[str] = set()
@@ -346,21 +355,36 @@ def build_native(model: str | ModelEntry, out_dir: str | Path) -> Path:
 def build_natives(models: Sequence[str | ModelEntry], out_dir: str | Path) -> list[Path]:
     """Build several models as native FMUs into ``out_dir`` (as ``build_native``), their
     compilations all at once; returns the .fmu paths in the order of ``models``."""
+    paths = dict(build_natives_each(models, out_dir))
+    return [paths[model_entry(model).name] for model in models]
+
+
+def build_natives_each(models: Sequence[str | ModelEntry],
+                       out_dir: str | Path) -> Iterator[tuple[str, Path]]:
+    """``build_natives``, each FMU given as (its model's name, its path) as soon as it is
+    written: the first-listed models first, while the compilers go on with the others, so
+    that a caller can put the first FMUs into their systems meanwhile. Nothing is compiled
+    before the first value is asked for; the refusals are ``build_natives``' (InputError
+    at once, BuildError once every other model is built)."""
     sources = [model_entry(model) for model in models]
     for source in sources:
         if source.c_file is None:
             raise InputError(f"{source.name} has no C model file, so no native build")
+    return _native_builds(sources, Path(out_dir))
+
+
+def _native_builds(sources: list[ModelEntry], out: Path) -> Iterator[tuple[str, Path]]:
     compiler = find_compiler()
     windows = find_windows_compiler()
     if windows is None:
         _note(f"no win64 binary: {WINDOWS_COMPILER} is not installed (on Debian: "
               f"apt-get install gcc-mingw-w64-x86-64); Windows hosts compile sources/")
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="crashfmu_native_") as tmp:
         builds = [_prepare(source, Path(tmp) / source.name, compiler, windows, out)
                   for source in sources]
-        return finish_builds(builds)
+        for index, path in finish_each(builds):
+            yield sources[index].name, path
 
 
 def _prepare(source: ModelEntry, work: Path, compiler: str, windows: str | None,

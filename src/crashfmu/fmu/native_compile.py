@@ -19,19 +19,21 @@ import hashlib
 import logging
 import math
 import os
+import queue
 import re
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BuildError
 
 __all__ = ["CFLAGS", "LDFLAGS", "WINDOWS_LDFLAGS", "CompilerRun", "NativeBuild", "Target",
-           "binary_cache", "compile_all"]
+           "binary_cache", "compile_all", "compile_each"]
 
 #: Each compiler command, at DEBUG (``CompilerRun``).
 _LOG = logging.getLogger(__name__)
@@ -139,35 +141,101 @@ def _run_one(command: list[str], run: CompilerRun) -> str | None:
     return f"{command[0]}: {message or f'exit {child.returncode}'}"
 
 
-def _run_all(commands: list[list[str]], runs: list[CompilerRun]) -> dict[int, str]:
-    """Run the compiler ``commands`` (what each is for: ``runs``), as many at once as this
-    machine has cores; the messages of those that failed, by their index in ``commands``
-    (empty: all succeeded). Every command runs, whichever fails.
+class _Jobs:
+    """Compiler commands, each run once every command it needs has succeeded (a link after
+    its objects' compiles), on as many threads as this process has cores: a free thread
+    takes the first-listed command that is ready, so the commands of the builds listed
+    first end first (the build hands them out in the order its builds are wanted). A
+    command whose needs failed is not run (``SKIPPED``). Each ending goes to ``ended``
+    as (index, failure): None when it succeeded, the message, or ``SKIPPED``.
 
-    A pool of threads, each waiting on one compiler: a core is given the next command as
-    soon as any compiler on it ends (waiting on the oldest first, as before, left a core
-    idle behind a long compile: the six models' cold compile took 3.4-4.1 s against
-    4.0-4.6 s, three rounds side by side)."""
-    # The cores this process may use, not the host's (a container, taskset, a CI runner).
-    width = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    with ThreadPoolExecutor(max_workers=max(1, width or 1)) as pool:
-        return {index: failure
-                for index, failure in enumerate(pool.map(_run_one, commands, runs))
-                if failure is not None}
+    Threads, not a pool of the commands in order: a link can only be handed out once its
+    objects are there, and it should go before the objects of builds listed after it, so
+    that the first builds' FMUs are written (and their systems' archives, by the caller)
+    while the compilers go on with the rest."""
+
+    SKIPPED = "(not run: a command it needs failed)"
+
+    def __init__(self, commands: list[list[str]], runs: list[CompilerRun],
+                 needs: list[set[int]]) -> None:
+        self.commands, self.runs, self.needs = commands, runs, needs
+        self.result: list[str | None] = [None] * len(commands)  # by index, once ended
+        self.ended: queue.SimpleQueue[tuple[int, str | None]] = queue.SimpleQueue()
+        self._state = ["waiting"] * len(commands)  # waiting, running, ended
+        self._done = threading.Condition()
+        self._stopped = False
+        # The cores this process may use, not the host's (a container, taskset, a CI runner).
+        width = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                 else os.cpu_count()) or 1
+        self._threads = [threading.Thread(target=self._work, daemon=True,
+                                          name=f"crashfmu-cc-{n}")
+                         for n in range(min(max(1, width), max(1, len(commands))))]
+        for thread in self._threads:
+            thread.start()
+
+    def _next(self) -> int | None:
+        """The first waiting command whose needs all succeeded (under the lock), or None
+        when nothing is left to hand out; waits while the rest wait on running ones."""
+        while not self._stopped:
+            blocked = False
+            for index, state in enumerate(self._state):
+                if state != "waiting":
+                    continue
+                needs = self.needs[index]
+                if any(self._state[n] == "ended" and self.result[n] is not None
+                       for n in needs):  # a need failed: this one is never run
+                    self._end(index, self.SKIPPED)
+                    continue
+                if all(self._state[n] == "ended" for n in needs):
+                    self._state[index] = "running"
+                    return index
+                blocked = True
+            if not blocked:
+                return None
+            self._done.wait()
+        return None
+
+    def _end(self, index: int, failure: str | None) -> None:
+        self._state[index] = "ended"
+        self.result[index] = failure
+        self.ended.put((index, failure))
+        self._done.notify_all()
+
+    def _work(self) -> None:
+        while True:
+            with self._done:
+                index = self._next()
+            if index is None:
+                return
+            try:
+                failure = _run_one(self.commands[index], self.runs[index])
+            except OSError as error:  # the compiler vanished, no memory for the process
+                failure = f"{self.commands[index][0]}: {error}"
+            with self._done:
+                self._end(index, failure)
+
+    def stop(self) -> None:
+        """Hand out nothing more, and wait for the commands that are running to end."""
+        with self._done:
+            self._stopped = True
+            self._done.notify_all()
+        for thread in self._threads:
+            thread.join()
 
 
-def _failed(verb: str, builds: list[tuple[str, str]], failures: dict[int, str]) -> BuildError:
-    """The refusal of a compile or a link: the builds whose commands failed (``builds``, by
-    command: the model and the platform), each model with its platforms ("Belt (win64)"),
-    then the compilers' messages."""
+def _failed(verb: str, builds: dict[int, tuple[str, str]],
+            failures: dict[int, str]) -> BuildError:
+    """The refusal of compiles or links: the builds whose commands failed (``builds``, by
+    the key of each failure: the model and the platform), each model with its platforms
+    ("Belt (win64)"), then the compilers' messages."""
     platforms: dict[str, list[str]] = {}
-    for index in sorted(failures):
-        model, platform = builds[index]
+    for key in sorted(failures):
+        model, platform = builds[key]
         if platform not in platforms.setdefault(model, []):
             platforms[model].append(platform)
     failed = ", ".join(f"{model} ({', '.join(names)})" for model, names in platforms.items())
     return BuildError(f"could not {verb} {failed}:\n"
-                      + "\n".join(dict.fromkeys(failures.values())))
+                      + "\n".join(dict.fromkeys(failures[key] for key in sorted(failures))))
 
 
 @dataclass
@@ -186,7 +254,19 @@ class NativeBuild:
 
 
 def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
-    """Each build's binaries, by archive member name, in the order of ``builds``.
+    """Each build's binaries, by archive member name, in the order of ``builds``
+    (``compile_each``, every one awaited)."""
+    found: list[dict[str, bytes]] = [{} for _ in builds]
+    for index, binaries in compile_each(builds):
+        found[index] = binaries
+    return found
+
+
+def compile_each(builds: list[NativeBuild]) -> Iterator[tuple[int, dict[str, bytes]]]:
+    """Each build's binaries, by archive member name, as (its index in ``builds``, them),
+    as soon as they are all there: those found in the cache first, then as the compilers
+    finish them, the first-listed builds first, while the compilers go on with the others
+    (so a caller can write the first FMUs and their systems meanwhile).
 
     Each translation unit is compiled on its own (``-c``) and the objects are linked, as
     the compiler's one-line build does, so the binary is the same. A binary, and each
@@ -195,11 +275,12 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
     object its C file and the headers it includes. So a build that changes nothing compiles
     nothing, and what the models share (the FMI core, the model kit, the adapter; a model
     file under either FMI version) is compiled once per compiler, not once per model. What
-    is missing, for every build at once, is compiled side by side (one process per core),
-    then linked, then cached. BuildError with the compiler's message when one fails,
-    naming the model and the platform; the objects that did compile are cached all the
-    same. Each command's CPU and wall time go to the ``crashfmu.fmu.native_compile`` logger at
-    DEBUG (``CompilerRun``).
+    is missing is compiled side by side (one process per core), each binary linked as soon
+    as its objects are there, then cached. When a compiler fails, every build it does not
+    concern is still compiled, linked and given, and then BuildError is raised with the
+    compiler's message, naming the model and the platform; the objects that did compile
+    are cached all the same. Each command's CPU and wall time go to the
+    ``crashfmu.fmu.native_compile`` logger at DEBUG (``CompilerRun``).
     """
     cache = binary_cache()
     found: list[dict[str, bytes]] = [{} for _ in builds]
@@ -239,31 +320,90 @@ def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
                     parts.append(part)
                 library = Path(tmp) / f"{len(links)}{cached.suffix}"
                 links.append((index, target, cached, parts, library))
-        failures = _run_all([command for _, command in objects.values()],
-                            [owner[part][1] for part in objects])
-        # Every object that compiled is kept, whichever failed: a build that fails on one
-        # platform (a model file that mingw refuses) loses none of the other's work.
-        for index, (part, (built, _)) in enumerate(objects.items()):
-            if index not in failures:
-                _keep(part, built)
-        if failures:
-            raise _failed("compile", [(model, run.platform) for model, run in owner.values()],
-                          failures)
-        # Linked from the objects just compiled (the cache may not have kept them) or
-        # found in the cache.
-        failures = _run_all(
-            [[target.compiler, *CFLAGS, *target.extra, "-shared", *LDFLAGS, *target.link,
-              *(str(objects[p][0] if p in objects else p) for p in parts), "-lm", "-o",
-              str(library)] for _, target, _, parts, library in links],
-            [CompilerRun("link", builds[index].name, _platform(target))
-             for index, target, *_ in links])
-        if failures:
-            raise _failed("link", [(builds[index].name, _platform(target))
-                                   for index, target, *_ in links], failures)
-        for index, target, cached, _, library in links:
+        waiting = [0] * len(builds)  # links still to end, by build
+        for index, *_ in links:
+            waiting[index] += 1
+        for index in range(len(builds)):
+            if not waiting[index]:  # every binary from the cache
+                yield index, _in_order(found[index])
+        if not links:
+            return
+        yield from _compile_and_link(builds, objects, owner, links, found, waiting)
+
+
+def _compile_and_link(builds: list[NativeBuild], objects: dict[Path, tuple[Path, list[str]]],
+                      owner: dict[Path, tuple[str, CompilerRun]],
+                      links: list[tuple[int, Target, Path, list[Path], Path]],
+                      found: list[dict[str, bytes]],
+                      waiting: list[int]) -> Iterator[tuple[int, dict[str, bytes]]]:
+    """``compile_each``'s compiles and links (``objects``, ``links``) on the compilers,
+    each build given as its last link ends; then the refusal, if any failed."""
+    parts = list(objects)
+    slot = {part: n for n, part in enumerate(parts)}
+    # Commands in the order of their builds (an object shared by several, under the first
+    # that uses it), each link right after its build's objects.
+    order = sorted(range(len(parts) + len(links)), key=lambda n: (
+        links[n - len(parts)][0] if n >= len(parts) else _first_build(parts[n], links), n))
+    commands: list[list[str]] = []
+    runs: list[CompilerRun] = []
+    needs: list[set[int]] = []
+    job_of = {n: job for job, n in enumerate(order)}
+    for n in order:
+        if n < len(parts):
+            commands.append(objects[parts[n]][1])
+            runs.append(owner[parts[n]][1])
+            needs.append(set())
+        else:
+            index, target, _, used, library = links[n - len(parts)]
+            commands.append([target.compiler, *CFLAGS, *target.extra, "-shared", *LDFLAGS,
+                             *target.link,
+                             # from the objects compiled now (the cache may not keep them)
+                             # or found in the cache
+                             *(str(objects[p][0] if p in objects else p) for p in used),
+                             "-lm", "-o", str(library)])
+            runs.append(CompilerRun("link", builds[index].name, _platform(target)))
+            needs.append({job_of[slot[p]] for p in used if p in slot})
+    jobs = _Jobs(commands, runs, needs)
+    compile_failures: dict[int, str] = {}
+    link_failures: dict[int, str] = {}
+    try:
+        for _ in commands:
+            job, failure = jobs.ended.get()
+            n = order[job]
+            if n < len(parts):  # an object: every one that compiled is kept, whichever
+                built = objects[parts[n]][0]  # failed (a platform that fails loses none of
+                if failure is None:           # the other's work)
+                    _keep(parts[n], built)
+                else:
+                    compile_failures[n] = failure
+                continue
+            index, target, cached, _, library = links[n - len(parts)]
+            if failure is not None:
+                if failure != _Jobs.SKIPPED:
+                    link_failures[n - len(parts)] = failure
+                continue
             found[index][target.member] = library.read_bytes()
             _keep(cached, library)
-    return [{member: binaries[member] for member in sorted(binaries)} for binaries in found]
+            waiting[index] -= 1
+            if not waiting[index]:
+                yield index, _in_order(found[index])
+    finally:
+        jobs.stop()
+    if compile_failures:
+        raise _failed("compile", {n: (owner[parts[n]][0], owner[parts[n]][1].platform)
+                                  for n in compile_failures}, compile_failures)
+    if link_failures:
+        raise _failed("link", {n: (builds[links[n][0]].name, _platform(links[n][1]))
+                               for n in link_failures}, link_failures)
+
+
+def _first_build(part: Path, links: list[tuple[int, Target, Path, list[Path], Path]]) -> int:
+    """The first build whose binary needs the object ``part``."""
+    return min(index for index, _, _, used, _ in links if part in used)
+
+
+def _in_order(binaries: dict[str, bytes]) -> dict[str, bytes]:
+    return {member: binaries[member] for member in sorted(binaries)}
 
 
 def _keep(cached: Path, library: Path) -> None:
