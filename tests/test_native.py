@@ -298,6 +298,47 @@ def test_each_fmu_is_given_while_the_compilers_go_on_with_the_rest(
     assert 0 < first_ended < len(ended)
 
 
+def test_a_build_closed_early_stops_its_compilers_and_leaves_no_files(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # A caller that stops after the first FMU (crashfmu build, when a system is refused)
+    # closes the build: the compilers running then end, no other starts, and the build's
+    # temporary folders are gone.
+    import logging
+    import tempfile
+    import time
+
+    from crashfmu.fmu.native import build_natives_each
+
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))  # nothing cached yet
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    ended: list[object] = []
+
+    class Runs(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if "compiler_run" in record.__dict__:
+                ended.append(record.__dict__["compiler_run"])
+
+    logger = logging.getLogger("crashfmu.fmu.native_compile")
+    handler, level = Runs(level=logging.DEBUG), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    try:
+        built = build_natives_each(["Occupant", "Belt", "Contact", "Airbag"], tmp_path / "out")
+        name, _ = next(built)
+        built.close()
+        after_close = len(ended)
+        time.sleep(1.0)  # (a compiler of these files takes well under a second)
+        assert len(ended) == after_close
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    assert name == "Occupant"
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["Occupant.fmu"]
+    assert list(scratch.iterdir()) == []
+
+
 def _scaled_gap(a: Any, b: Any) -> dict[str, float]:
     scales = {"x_vehicle": 0.6, "excursion": 0.6, "a_occupant": 300.0, "belt_force": 2e4,
               "payout": 0.6, "crush": 0.6}

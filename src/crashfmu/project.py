@@ -6,8 +6,9 @@ container FMUs of those FMUs), which therefore know nothing of each other's buil
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Generator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import closing
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -67,7 +68,7 @@ def build_all(out_dir: str | Path, backend: str = "python",
             # All at once: the compilers of every model run side by side, and each FMU
             # comes as soon as it is written, the models of the container FMUs first, so
             # that the systems are written while the compilers go on with the rest.
-            built: Iterator[tuple[str, Path]] = build_natives_each(
+            built: Generator[tuple[str, Path], None, None] = build_natives_each(
                 _wanted_first(names, systems), out)
         else:
             names = list(MODELS)
@@ -77,11 +78,13 @@ def build_all(out_dir: str | Path, backend: str = "python",
         buildable = [s for s in systems if set(s.components.values()) <= set(names)]
         fmus: dict[str, Path] = {}
         archives: dict[str, list[Path]] = {}
-        for name, path in built:
-            fmus[name] = path
-            for system in buildable:
-                if system.name not in archives and set(system.components.values()) <= set(fmus):
-                    archives[system.name] = _system_archives(system, fmus, out)
+        with closing(built):  # a refused system stops the compilers at once
+            for name, path in built:
+                fmus[name] = path
+                for system in buildable:
+                    if (system.name not in archives
+                            and set(system.components.values()) <= set(fmus)):
+                        archives[system.name] = _system_archives(system, fmus, out)
         if runloop is not None:
             runloop.result()
     return [*(fmus[name] for name in names),

@@ -25,7 +25,7 @@ import os
 import shutil
 import tempfile
 import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Generator, Iterator, Sequence
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -360,12 +360,13 @@ def build_natives(models: Sequence[str | ModelEntry], out_dir: str | Path) -> li
 
 
 def build_natives_each(models: Sequence[str | ModelEntry],
-                       out_dir: str | Path) -> Iterator[tuple[str, Path]]:
+                       out_dir: str | Path) -> Generator[tuple[str, Path], None, None]:
     """``build_natives``, each FMU given as (its model's name, its path) as soon as it is
     written: the first-listed models first, while the compilers go on with the others, so
     that a caller can put the first FMUs into their systems meanwhile. Nothing is compiled
     before the first value is asked for; the refusals are ``build_natives``' (InputError
-    at once, BuildError once every other model is built)."""
+    at once, BuildError once every other model is built). A caller that stops early closes
+    it (``contextlib.closing``): the compilers still running end, and nothing more starts."""
     sources = [model_entry(model) for model in models]
     for source in sources:
         if source.c_file is None:
@@ -373,7 +374,8 @@ def build_natives_each(models: Sequence[str | ModelEntry],
     return _native_builds(sources, Path(out_dir))
 
 
-def _native_builds(sources: list[ModelEntry], out: Path) -> Iterator[tuple[str, Path]]:
+def _native_builds(sources: list[ModelEntry],
+                   out: Path) -> Generator[tuple[str, Path], None, None]:
     compiler = find_compiler()
     windows = find_windows_compiler()
     if windows is None:
