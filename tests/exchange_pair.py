@@ -23,7 +23,6 @@ import sys
 from ctypes import (
     CFUNCTYPE,
     POINTER,
-    Structure,
     byref,
     c_bool,
     c_char_p,
@@ -36,27 +35,10 @@ from ctypes import (
 from pathlib import Path
 from typing import Any
 
-_LOG2 = CFUNCTYPE(None, c_void_p, c_char_p, c_int, c_char_p, c_char_p)
-_ALLOCATE = CFUNCTYPE(c_void_p, c_size_t, c_size_t)
-_FREE = CFUNCTYPE(None, c_void_p)
-_libc = ctypes.CDLL(None)
-_libc.calloc.restype = c_void_p
-_libc.calloc.argtypes = [c_size_t, c_size_t]
-_libc.free.argtypes = [c_void_p]
+from fmi2_types import ALLOCATE, FREE, LIBC, LOGGER, Callbacks, EventInfo
+
 #: The Euler step the sequence takes [s].
 H = 1e-3
-
-
-class _Callbacks(Structure):
-    _fields_ = [("logger", _LOG2), ("allocateMemory", _ALLOCATE), ("freeMemory", _FREE),
-                ("stepFinished", c_void_p), ("componentEnvironment", c_void_p)]
-
-
-class _EventInfo(Structure):
-    _fields_ = [("newDiscreteStatesNeeded", c_int), ("terminateSimulation", c_int),
-                ("nominalsOfContinuousStatesChanged", c_int),
-                ("valuesOfContinuousStatesChanged", c_int),
-                ("nextEventTimeDefined", c_int), ("nextEventTime", c_double)]
 
 
 def _resources(lib: ctypes.CDLL) -> Path:
@@ -67,10 +49,10 @@ def _resources(lib: ctypes.CDLL) -> Path:
 
 def _fmi2(lib: ctypes.CDLL, token: str, kind: str, vr: int, counts: tuple[int, int]
           ) -> list[Any]:
-    keep = (_LOG2(lambda *_: None), _ALLOCATE(_libc.calloc), _FREE(_libc.free))
-    callbacks = _Callbacks(keep[0], keep[1], keep[2], None, None)
+    keep = (LOGGER(lambda *_: None), ALLOCATE(LIBC.calloc), FREE(LIBC.free))
+    callbacks = Callbacks(keep[0], keep[1], keep[2], None, None)
     lib.fmi2Instantiate.restype = c_void_p
-    lib.fmi2Instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, POINTER(_Callbacks),
+    lib.fmi2Instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, POINTER(Callbacks),
                                     c_int, c_int]
     c = c_void_p(lib.fmi2Instantiate(b"pair", 0 if kind == "me" else 1, token.encode(),
                                      _resources(lib).as_uri().encode(), byref(callbacks),
@@ -83,7 +65,7 @@ def _fmi2(lib: ctypes.CDLL, token: str, kind: str, vr: int, counts: tuple[int, i
     if kind == "cs":
         return out
     out.append(lib.fmi2ExitInitializationMode(c))
-    info = _EventInfo()
+    info = EventInfo()
     out += [lib.fmi2NewDiscreteStates(c, byref(info)), lib.fmi2EnterContinuousTimeMode(c)]
     out += _sequence(lambda name, *a: int(getattr(lib, f"fmi2{name}")(c, *a)), counts, info)
     return out
@@ -120,7 +102,7 @@ def _fmi3(lib: ctypes.CDLL, token: str, kind: str, vr: int, _counts: tuple[int, 
     return out
 
 
-def _sequence(call: Any, counts: tuple[int, int] | None, info: _EventInfo | None
+def _sequence(call: Any, counts: tuple[int, int] | None, info: EventInfo | None
               ) -> list[Any]:
     """The Model Exchange calls in Continuous-Time Mode, an Euler step and an event (FMI
     3.0 when ``counts`` is None: the instance gives them)."""

@@ -17,9 +17,7 @@ import json
 import sys
 import zipfile
 from ctypes import (
-    CFUNCTYPE,
     POINTER,
-    Structure,
     c_char_p,
     c_double,
     c_int,
@@ -31,23 +29,10 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
+from fmi2_types import ALLOCATE, FREE, LIBC, LOGGER, Callbacks
 from model_tables import load_tables
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-
-_LOGGER = CFUNCTYPE(None, c_void_p, c_char_p, c_int, c_char_p, c_char_p)
-_ALLOCATE = CFUNCTYPE(c_void_p, c_size_t, c_size_t)
-_FREE = CFUNCTYPE(None, c_void_p)
-_libc = ctypes.CDLL(None)
-_libc.calloc.restype = c_void_p
-_libc.calloc.argtypes = [c_size_t, c_size_t]
-_libc.free.argtypes = [c_void_p]
-
-
-class _Callbacks(Structure):
-    _fields_ = [("logger", _LOGGER), ("allocateMemory", _ALLOCATE), ("freeMemory", _FREE),
-                ("stepFinished", c_void_p), ("componentEnvironment", c_void_p)]
-
 
 class Fmu:
     """An extracted native FMU: its description, value references and library."""
@@ -66,7 +51,7 @@ class Fmu:
         f = self.library
         f.fmi2Instantiate.restype = c_void_p
         f.fmi2Instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p,
-                                      POINTER(_Callbacks), c_int, c_int]
+                                      POINTER(Callbacks), c_int, c_int]
         f.fmi2FreeInstance.restype = None
         f.fmi2FreeInstance.argtypes = [c_void_p]
         f.fmi2DoStep.argtypes = [c_void_p, c_double, c_double, c_int]
@@ -97,9 +82,9 @@ class Instance:
         def log(_env: Any, _name: bytes, status: int, category: bytes, text: bytes) -> None:
             self.messages.append((status, category.decode(), text.decode()))
 
-        self._keep = (_LOGGER(log), _ALLOCATE(_libc.calloc),
-                      _FREE(_libc.free))
-        self.callbacks = _Callbacks(self._keep[0], self._keep[1], self._keep[2], None, None)
+        self._keep = (LOGGER(log), ALLOCATE(LIBC.calloc),
+                      FREE(LIBC.free))
+        self.callbacks = Callbacks(self._keep[0], self._keep[1], self._keep[2], None, None)
         self.component = fmu.library.fmi2Instantiate(
             # The FMU's own resources folder, as a host gives it (MeasuredPulse reads its
             # table from there).

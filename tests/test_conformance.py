@@ -638,8 +638,8 @@ def test_two_source_fmus_link_into_one_binary(unpacked: dict[str, Path],
         fmu = Fmu(unpacked[model])
         instantiate = getattr(both, f"{model}_fmi2Instantiate")
         instantiate.restype = c_void_p
-        from fmi2_raw import _Callbacks
-        callbacks = _Callbacks()
+        from fmi2_types import Callbacks
+        callbacks = Callbacks()
         component = instantiate(model.encode(), 1, fmu.guid.encode(), b"", byref(callbacks),
                                 0, 0)
         assert component

@@ -23,6 +23,7 @@ import fmpy
 import numpy as np
 import pytest
 from fmi2_raw import ERROR, OK, Fmu, Instance, extract
+from fmi2_types import EventInfo
 from test_layout import spring as spring_model  # noqa: F401  (the throwaway model's fixture)
 
 from crashfmu import CrashParameters, Inversion
@@ -165,13 +166,6 @@ def test_euler_converges_at_first_order(any_me_fmu: Path) -> None:
 
 
 # ------------------------------------------------------------------ the calling sequence
-class _EventInfo(ctypes.Structure):
-    _fields_ = [("newDiscreteStatesNeeded", c_int), ("terminateSimulation", c_int),
-                ("nominalsOfContinuousStatesChanged", c_int),
-                ("valuesOfContinuousStatesChanged", c_int),
-                ("nextEventTimeDefined", c_int), ("nextEventTime", c_double)]
-
-
 @pytest.fixture(scope="module")
 def me_library(me_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Fmu:
     """The FMU's library, loaded as a C host loads it (fmi2_raw)."""
@@ -220,7 +214,7 @@ def test_a_full_event_by_hand(me_library: Fmu) -> None:
     # The turn, driven as a host drives it: states set just past v = 0, the indicator
     # changes sign, the event update takes the phase from loading (1) to unloading (2).
     instance = _me(me_library)
-    info = _EventInfo()
+    info = EventInfo()
     instance.initialize()  # into event mode
     assert instance.call("fmi2NewDiscreteStates", byref(info)) == OK
     assert instance.call("fmi2EnterContinuousTimeMode") == OK
@@ -402,7 +396,7 @@ def _me_calls(inst: Instance) -> dict[str, Callable[[], int | None]]:
                     integer_output=integers[0] if integers else None)
     # One spare element: ctypes has no array of none (a model without states).
     states, indicators = (c_double * (n_states + 1))(), (c_double * (n_indicators + 1))()
-    info, flags = _EventInfo(), (c_int(), c_int())
+    info, flags = EventInfo(), (c_int(), c_int())
     return {**common,
             "EnterEventMode": lambda: inst.call("fmi2EnterEventMode"),
             "NewDiscreteStates": lambda: inst.call("fmi2NewDiscreteStates", byref(info)),

@@ -30,7 +30,8 @@ from xml.etree import ElementTree as ET
 
 import pytest
 from fmi2_raw import Fmu, Instance
-from test_exchange import _CS_ONLY, _ME_STATES, FMI2_ME_CALL_TABLE, _EventInfo, _into_me
+from fmi2_types import EventInfo
+from test_exchange import _CS_ONLY, _ME_STATES, FMI2_ME_CALL_TABLE, _into_me
 
 from crashfmu.fmu.exchange import model_exchange_of
 from crashfmu.fmu.native import build_natives
@@ -343,7 +344,7 @@ class _Me2:
         vr, inputs, integers = (inst.refs([self.state]), inst.refs(self.inputs),
                                 inst.refs(self.integers))
         state, size = c_void_p(), c_size_t()
-        info, flags = _EventInfo(), (c_int(), c_int())
+        info, flags = EventInfo(), (c_int(), c_int())
 
         def saved() -> c_void_p:  # from a helper: saving is not what is tested
             helper = self.new("eventMode")

@@ -535,9 +535,9 @@ def test_refusals_and_a_model_with_no_state_by_hand(belt2: Path, airbag2: Path,
     from ctypes import byref, c_double, c_size_t
 
     from fmi2_raw import ERROR, OK, Fmu, extract
-    from test_exchange import _EventInfo
+    from fmi2_types import EventInfo
 
-    info = _EventInfo()
+    info = EventInfo()
     belt = Fmu(extract(belt2, tmp_path / "belt")).instantiate(fmu_type=0)
     belt.initialize()
     assert belt.call("fmi2NewDiscreteStates", byref(info)) == OK

@@ -16,9 +16,8 @@ integral, written here from the README's formulas with numpy.
 
 from __future__ import annotations
 
-import ctypes
 import zipfile
-from ctypes import byref, c_double, c_int, c_size_t
+from ctypes import byref, c_double, c_size_t
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -26,6 +25,7 @@ import fmpy
 import numpy as np
 import pytest
 from fmi2_raw import ERROR, OK, Fmu, extract
+from fmi2_types import EventInfo
 
 from crashfmu.fmu.exchange import model_exchange_of
 from crashfmu.fmu.measured_pulse import build_measured_pulse
@@ -380,13 +380,6 @@ def test_euler_converges_at_first_order_on_the_record(pulse_fmus: dict[str, Path
 
 
 # ------------------------------------------------------------------ LawCrash by hand
-class _EventInfo(ctypes.Structure):
-    _fields_ = [("newDiscreteStatesNeeded", c_int), ("terminateSimulation", c_int),
-                ("nominalsOfContinuousStatesChanged", c_int),
-                ("valuesOfContinuousStatesChanged", c_int),
-                ("nextEventTimeDefined", c_int), ("nextEventTime", c_double)]
-
-
 @pytest.fixture(scope="module")
 def law_library(law_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFactory
                 ) -> Fmu:
@@ -402,7 +395,7 @@ def test_a_knee_by_hand_moves_the_piece_and_the_law(law_library: Fmu) -> None:
     # follows the second piece, k1 x_knee + k2 (x - x_knee).
     k1, k2, x_knee, mass = 1.015e6, 6.72e5, 0.166, 1719.0
     inst = law_library.instantiate(fmu_type=0)
-    info = _EventInfo()
+    info = EventInfo()
     inst.initialize()
     assert inst.call("fmi2NewDiscreteStates", byref(info)) == OK
     assert inst.call("fmi2EnterContinuousTimeMode") == OK
