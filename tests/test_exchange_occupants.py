@@ -61,6 +61,39 @@ def _simulate(fmu: Path, start: dict[str, float], outputs: list[str], stop: floa
                              output=outputs, start_values=start, **options)
 
 
+#: What each model's description must declare beside Co-Simulation: the states of its
+#: derivatives, in order, with the derivatives' units, and its count of event indicators.
+#: The Occupant's law is one smooth equation, linear in the inputs: no change of law, so
+#: no indicators; its states are the body's x and v. The torso-pelvis occupant is linear in
+#: its states and inputs, the spine pushing and pulling alike: no indicators either; its
+#: states are both bodies' x and v. The Contact's force is a law on the present inputs: no
+#: state, and three indicators (the gap, pushing, crushing at the limit).
+INTERFACES = {
+    "Occupant": (["x", "v"], ["m/s", "m/s2"], 0),
+    "TorsoPelvisOccupant": (["x_torso", "v_torso", "x_pelvis", "v_pelvis"],
+                            ["m/s", "m/s2", "m/s", "m/s2"], 0),
+    "Contact": ([], [], 3),
+}
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_each_model_carries_both_interfaces_with_its_states_and_indicators(
+        builds: dict[str, Path], name: str) -> None:
+    states, units, indicators = INTERFACES[name]
+    fmu = builds[name]
+    root = _description(fmu)
+    assert root.find("ModelExchange") is not None
+    assert root.find("CoSimulation") is not None
+    model = fmpy.read_model_description(str(fmu))
+    assert model.numberOfEventIndicators == indicators
+    assert model.numberOfContinuousStates == len(states)
+    derivatives = [d.variable for d in model.derivatives]
+    assert [d.derivative.name for d in derivatives] == states
+    assert [(d.name, d.unit) for d in derivatives] == [
+        (f"der({state})", unit) for state, unit in zip(states, units, strict=True)]
+    assert fmpy.validation.validate_fmu(str(fmu)) == []
+
+
 # ------------------------------------------------------------------ Occupant
 #: (mass kg, speed m/s, F_belt N, F_airbag N): the 50th-percentile occupant on a belt at
 #: its limiter's force, the 5th-percentile one on belt and airbag, the 95th at a high
@@ -82,22 +115,6 @@ def _occupant_exact(case: tuple[float, float, float, float], t: np.ndarray
 def _occupant_start(case: tuple[float, float, float, float]) -> dict[str, float]:
     mass, speed, belt, airbag = case
     return {"mass": mass, "speed": speed, "F_belt": belt, "F_airbag": airbag}
-
-
-def test_occupant_carries_both_interfaces_with_its_states_and_no_indicators(
-        builds: dict[str, Path]) -> None:
-    # Its law is one smooth equation, linear in the inputs: no change of law, so no event
-    # indicators; its continuous states are the body's x and v.
-    fmu = builds["Occupant"]
-    root = _description(fmu)
-    assert root.find("ModelExchange") is not None
-    assert root.find("CoSimulation") is not None
-    model = fmpy.read_model_description(str(fmu))
-    assert model.numberOfEventIndicators == 0
-    derivatives = [d.variable for d in model.derivatives]
-    assert [d.derivative.name for d in derivatives] == ["x", "v"]
-    assert [(d.name, d.unit) for d in derivatives] == [("der(x)", "m/s"), ("der(v)", "m/s2")]
-    assert fmpy.validation.validate_fmu(str(fmu)) == []
 
 
 @pytest.mark.parametrize("case", OCCUPANT_CASES)
@@ -155,7 +172,7 @@ TORSO_PELVIS_CASES = [
     (40.0, 25.0, 20000.0, 3000.0, 13.89, 5000.0, 0.0, 1000.0, 0.0),
     (50.0, 40.0, 80000.0, 0.0, 17.8, 2000.0, 1000.0, 6000.0, 0.0),
 ]
-TORSO_PELVIS_STATES = ["x_torso", "v_torso", "x_pelvis", "v_pelvis"]
+TORSO_PELVIS_STATES = INTERFACES["TorsoPelvisOccupant"][0]
 
 
 def _torso_pelvis_exact(case: tuple[float, ...], t: np.ndarray) -> np.ndarray:
@@ -182,22 +199,6 @@ def _torso_pelvis_start(case: tuple[float, ...]) -> dict[str, float]:
     names = ("torso_mass", "pelvis_mass", "spine_stiffness", "spine_damping", "speed",
              "F_shoulder", "F_airbag", "F_lap", "F_knee")
     return dict(zip(names, case, strict=True))
-
-
-def test_torso_pelvis_carries_both_interfaces_with_its_states_and_no_indicators(
-        builds: dict[str, Path]) -> None:
-    # Linear in its states and inputs, the spine pushing and pulling alike: no change of
-    # law, so no event indicators; its continuous states are both bodies' x and v.
-    fmu = builds["TorsoPelvisOccupant"]
-    root = _description(fmu)
-    assert root.find("ModelExchange") is not None
-    assert root.find("CoSimulation") is not None
-    model = fmpy.read_model_description(str(fmu))
-    assert model.numberOfEventIndicators == 0
-    derivatives = [d.variable for d in model.derivatives]
-    assert [d.derivative.name for d in derivatives] == TORSO_PELVIS_STATES
-    assert [d.unit for d in derivatives] == ["m/s", "m/s2", "m/s", "m/s2"]
-    assert fmpy.validation.validate_fmu(str(fmu)) == []
 
 
 @pytest.mark.parametrize("case", TORSO_PELVIS_CASES)
@@ -288,20 +289,6 @@ def _contact_law(excursion: float, rate: float) -> tuple[float, float, float, bo
     law = STIFFNESS * p + DAMPING * rate
     force = min(LIMIT, max(0.0, law)) if p > 0.0 else 0.0
     return p, law, force, force > 0.0 or (p == 0.0 and rate > 0.0)
-
-
-def test_contact_carries_both_interfaces_with_its_indicators_and_no_state(
-        builds: dict[str, Path]) -> None:
-    # Its force is a law on the present inputs: no continuous state; three indicators
-    # (the gap, pushing, crushing at the limit).
-    fmu = builds["Contact"]
-    root = _description(fmu)
-    assert root.find("ModelExchange") is not None
-    assert root.find("CoSimulation") is not None
-    model = fmpy.read_model_description(str(fmu))
-    assert model.numberOfEventIndicators == 3
-    assert model.numberOfContinuousStates == 0
-    assert fmpy.validation.validate_fmu(str(fmu)) == []
 
 
 #: (x_vehicle m, v_vehicle m/s, x_body m, v_body m/s), held constant: short of the gap,
