@@ -123,3 +123,36 @@ def test_the_win64_binary_runs_under_wine_like_the_linux_one(
         gap = np.max(np.abs(windows[:, i] - want[i - 1])) / scale
         assert gap < tolerance, (outputs[i - 1], gap)
     assert math.isclose(windows[-1, 0], 0.12, rel_tol=1e-12)
+
+
+def test_a_model_that_reads_its_resources_runs_under_wine_like_the_linux_one(
+        native_dir: Path, hosts: dict[str, Path], wine_env: dict[str, str],
+        tmp_path: Path) -> None:
+    # MeasuredPulse reads its record from resources/, whose URI the host gives from the
+    # library's path. Under wine that path has a drive (Z:/...): the host wrote it as
+    # file://Z:/..., which is no file URI, and the FMU refused to start; it is
+    # file:///Z:/... now (tests/c_host/fmi2_host_kit.h, both C hosts). The two platforms
+    # then drive the vehicle by the same record.
+    folder = tmp_path / "MeasuredPulse"
+    with zipfile.ZipFile(native_dir / "MeasuredPulse.fmu") as archive:
+        archive.extractall(folder)
+    assert any((folder / "resources").iterdir())  # (the record it reads)
+    root = ET.parse(folder / "modelDescription.xml").getroot()
+    refs = {v.get("name", ""): v.get("valueReference", "") for v in root.iter("ScalarVariable")}
+    args = [root.get("guid", ""), "1e-4", "1200"]
+    tail = [",".join(refs[o] for o in ("x", "v", "a")), ""]
+    dll = folder / "binaries" / "win64" / "MeasuredPulse.dll"
+    windows = _run([str(WINE), str(hosts["win64"]), f"Z:{dll}", *args, f"Z:{tmp_path}/w.csv",
+                    *tail], tmp_path / "w.csv", wine_env)
+    linux = _run([str(hosts["linux64"]), str(folder / "binaries" / "linux64" /
+                                             "MeasuredPulse.so"),
+                  *args, str(tmp_path / "l.csv"), *tail], tmp_path / "l.csv",
+                 {"PATH": os.defpath})
+    assert windows.shape == linux.shape == (1200, 4)
+    # The record moves the vehicle: 0.12 s into a crash it has slowed by metres a second.
+    assert linux[-1, 2] < linux[0, 2] - 1.0
+    # The same C and the same record on two platforms' libm: 1e-12 of each output's scale
+    # (its largest value in the Linux run).
+    for i, name in enumerate(("x", "v", "a"), start=1):
+        scale = np.max(np.abs(linux[:, i]))
+        assert np.max(np.abs(windows[:, i] - linux[:, i])) <= 1e-12 * scale, name

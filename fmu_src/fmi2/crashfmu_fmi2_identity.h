@@ -1,8 +1,9 @@
 /* What the FMI 2.0 adapter (crashfmu_fmi2.c) knows of its model beyond the model
- * interface: the model's name, its GUID, which variables a host may set in which
- * states, and the value reference of its first derivative variable (Model Exchange). They are defined in model_identity.c, which the build generates with the model
- * description; declared here, they leave the adapter the same for every model, so a build
- * compiles it once per compiler and not once per model. */
+ * interface: the model's name, its GUID, which variables a host may set in which states,
+ * and the value reference of its first derivative variable (Model Exchange). They are
+ * defined in model_identity.c, which the build generates with the model description;
+ * declared here, they leave the adapter the same for every model, so a build compiles it
+ * once per compiler and not once per model. */
 
 #ifndef CRASHFMU_FMI2_IDENTITY_H
 #define CRASHFMU_FMI2_IDENTITY_H

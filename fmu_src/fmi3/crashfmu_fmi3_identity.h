@@ -1,9 +1,10 @@
 /* What the FMI 3.0 adapter (crashfmu_fmi3.c) knows of its model beyond the model
  * interface: the model's name, its instantiation token, the value references of its
  * independent variable and of its first derivative variable (Model Exchange), and its
- * stepper to the next event (NULL for a model without events). They are defined in model_identity.c, which the build generates with the
- * model description; declared here, they leave the adapter the same for every model, so a
- * build compiles it once per compiler and not once per model. */
+ * stepper to the next event (NULL for a model without events). They are defined in
+ * model_identity.c, which the build generates with the model description; declared here,
+ * they leave the adapter the same for every model, so a build compiles it once per
+ * compiler and not once per model. */
 
 #ifndef CRASHFMU_FMI3_IDENTITY_H
 #define CRASHFMU_FMI3_IDENTITY_H

@@ -13,27 +13,13 @@
  * The same file builds with gcc on Linux and with mingw-w64 for Windows (run under wine in
  * the tests). */
 
-#ifdef _WIN32
-#include <windows.h>
-#else
+#ifndef _WIN32
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <time.h>
 #endif
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
-#include "fmi2Functions.h"
+#include "fmi2_host_kit.h"  /* the library, its functions, the logger, the resources URI */
 
 #ifdef _WIN32
-typedef HMODULE Library;
-static Library open_library(const char *path) { return LoadLibraryA(path); }
-static void *symbol(Library library, const char *name) {
-    return (void *)GetProcAddress(library, name);
-}
-static const char *load_error(void) { return "LoadLibrary failed"; }
 static double now_ns(void) {
     LARGE_INTEGER count, frequency;
     QueryPerformanceCounter(&count);
@@ -41,10 +27,6 @@ static double now_ns(void) {
     return (double)count.QuadPart * 1e9 / (double)frequency.QuadPart;
 }
 #else
-typedef void *Library;
-static Library open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *symbol(Library library, const char *name) { return dlsym(library, name); }
-static const char *load_error(void) { return dlerror(); }
 static double now_ns(void) {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
@@ -52,29 +34,7 @@ static double now_ns(void) {
 }
 #endif
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    (void)env;
-    fprintf(stderr, "[%s] %s (status %d): %s\n", category, name, (int)status, message);
-}
-
-static void *need(Library library, const char *name) {
-    void *f = symbol(library, name);
-    if (f == NULL) { fprintf(stderr, "missing %s\n", name); exit(1); }
-    return f;
-}
-
-static size_t parse_refs(const char *text, fmi2ValueReference *refs, size_t max) {
-    size_t n = 0;
-    const char *item = text;
-    while (*item && n < max) {  /* "1,2,3": numbers between commas */
-        char *end;
-        unsigned long value = strtoul(item, &end, 10);
-        if (end != item) refs[n++] = (fmi2ValueReference)value;
-        item = *end ? end + 1 : end;
-    }
-    return n;
-}
+#define HOST "fmi2_host"
 
 #define CHECK(call) do { if ((call) != fmi2OK) { fprintf(stderr, "%s failed\n", #call); \
                          return 1; } } while (0)
@@ -83,28 +43,27 @@ int main(int argc, char **argv) {
     if (argc < 8) { fprintf(stderr, "usage: see the comment at the top\n"); return 2; }
     Library library = open_library(argv[1]);
     if (library == NULL) { fprintf(stderr, "loading %s: %s\n", argv[1], load_error()); return 1; }
-    fmi2InstantiateTYPE *instantiate = need(library, "fmi2Instantiate");
-    fmi2SetupExperimentTYPE *setup = need(library, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter = need(library, "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *leave = need(library, "fmi2ExitInitializationMode");
-    fmi2SetRealTYPE *set_real = need(library, "fmi2SetReal");
-    fmi2GetRealTYPE *get_real = need(library, "fmi2GetReal");
-    fmi2GetIntegerTYPE *get_integer = need(library, "fmi2GetInteger");
-    fmi2DoStepTYPE *do_step = need(library, "fmi2DoStep");
-    fmi2TerminateTYPE *terminate = need(library, "fmi2Terminate");
-    fmi2FreeInstanceTYPE *free_instance = need(library, "fmi2FreeInstance");
+    fmi2InstantiateTYPE *instantiate = need(HOST, library, "fmi2Instantiate");
+    fmi2SetupExperimentTYPE *setup = need(HOST, library, "fmi2SetupExperiment");
+    fmi2EnterInitializationModeTYPE *enter = need(HOST, library, "fmi2EnterInitializationMode");
+    fmi2ExitInitializationModeTYPE *leave = need(HOST, library, "fmi2ExitInitializationMode");
+    fmi2SetRealTYPE *set_real = need(HOST, library, "fmi2SetReal");
+    fmi2GetRealTYPE *get_real = need(HOST, library, "fmi2GetReal");
+    fmi2GetIntegerTYPE *get_integer = need(HOST, library, "fmi2GetInteger");
+    fmi2DoStepTYPE *do_step = need(HOST, library, "fmi2DoStep");
+    fmi2TerminateTYPE *terminate = need(HOST, library, "fmi2Terminate");
+    fmi2FreeInstanceTYPE *free_instance = need(HOST, library, "fmi2FreeInstance");
 
     double h = strtod(argv[3], NULL);
     long steps = strtol(argv[4], NULL, 10);
     int timing = strcmp(argv[5], "-time") == 0;
     fmi2ValueReference reals[64], integers[16];
-    size_t n_reals = parse_refs(argv[6], reals, 64), n_integers = parse_refs(argv[7], integers, 16);
+    size_t n_reals, n_integers;
+    if (!parse_refs(HOST, argv[6], reals, 64, &n_reals)
+        || !parse_refs(HOST, argv[7], integers, 16, &n_integers)) return 2;
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    /* The FMU's resources folder, as a file URI: LIBRARY is <fmu>/binaries/<platform>/x.so. */
-    char resources[4096], *cut;
-    snprintf(resources, sizeof resources, "file://%s", argv[1]);
-    for (int up = 0; up < 3 && (cut = strrchr(resources, '/')) != NULL; up++) *cut = '\0';
-    strncat(resources, "/resources", sizeof resources - strlen(resources) - 1);
+    char resources[4096];
+    resources_uri(argv[1], resources, sizeof resources);
     fmi2Component c = instantiate("host", fmi2CoSimulation, argv[2], resources, &callbacks,
                                   fmi2False, fmi2False);
     if (c == NULL) { fprintf(stderr, "fmi2Instantiate failed\n"); return 1; }

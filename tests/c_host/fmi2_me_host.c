@@ -35,66 +35,18 @@
  * The same file builds with gcc on Linux and with mingw-w64 for Windows (run under wine in
  * the tests). */
 
-#ifdef _WIN32
-#include <windows.h>
-#else
+#ifndef _WIN32
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #endif
 #include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
-#include "fmi2Functions.h"
+#include "fmi2_host_kit.h"  /* the library, its functions, the logger, the resources URI */
 
-#ifdef _WIN32
-typedef HMODULE Library;
-static Library open_library(const char *path) { return LoadLibraryA(path); }
-static void *symbol(Library library, const char *name) {
-    return (void *)GetProcAddress(library, name);
-}
-static const char *load_error(void) { return "LoadLibrary failed"; }
-#else
-typedef void *Library;
-static Library open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *symbol(Library library, const char *name) { return dlsym(library, name); }
-static const char *load_error(void) { return dlerror(); }
-#endif
+#define HOST "fmi2_me_host"
 
 #define MAX_STATES 64
 #define MAX_INDICATORS 64
 #define MAX_OUTPUTS 64
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    (void)env;
-    fprintf(stderr, "[%s] %s (status %d): %s\n", category, name, (int)status, message);
-}
-
-static void *need(Library library, const char *name) {
-    void *f = symbol(library, name);
-    if (f == NULL) { fprintf(stderr, "fmi2_me_host: the library has no %s\n", name); exit(1); }
-    return f;
-}
-
-/* "1,2,3" into refs; 0 and a message for anything but value references. */
-static int parse_refs(const char *text, fmi2ValueReference *refs, size_t max, size_t *n) {
-    *n = 0;
-    const char *item = text;
-    while (*item) {
-        char *end;
-        unsigned long value = strtoul(item, &end, 10);
-        if (end == item || (*end != ',' && *end != '\0') || *n == max) {
-            fprintf(stderr, "fmi2_me_host: %s is not allowed: value references are at most "
-                    "%zu numbers, separated by commas\n", text, max);
-            return 0;
-        }
-        refs[(*n)++] = (fmi2ValueReference)value;
-        item = *end ? end + 1 : end;
-    }
-    return 1;
-}
 
 static int count(const char *text, const char *what, size_t max, size_t *value) {
     char *end;
@@ -190,8 +142,8 @@ int main(int argc, char **argv) {
     size_t n_reals, n_integers, nx, nz;
     if (!count(argv[3], "NX", MAX_STATES, &nx) || !count(argv[4], "NZ", MAX_INDICATORS, &nz)
         || !positive_number(argv[5], "STEP", &h) || !positive_number(argv[6], "STOP", &stop)
-        || !parse_refs(argv[8], reals, MAX_OUTPUTS, &n_reals)
-        || !parse_refs(argv[9], integers, MAX_OUTPUTS, &n_integers))
+        || !parse_refs(HOST, argv[8], reals, MAX_OUTPUTS, &n_reals)
+        || !parse_refs(HOST, argv[9], integers, MAX_OUTPUTS, &n_integers))
         return 2;
     for (int i = 10; i < argc; i++)
         if (strchr(argv[i], '=') == NULL) {
@@ -204,31 +156,29 @@ int main(int argc, char **argv) {
         fprintf(stderr, "fmi2_me_host: loading %s: %s\n", argv[1], load_error());
         return 1;
     }
-    fmi2InstantiateTYPE *instantiate = need(library, "fmi2Instantiate");
-    fmi2SetupExperimentTYPE *setup = need(library, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter = need(library, "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *leave = need(library, "fmi2ExitInitializationMode");
-    fmi2SetRealTYPE *set_real = need(library, "fmi2SetReal");
-    fmi2SetTimeTYPE *set_time = need(library, "fmi2SetTime");
-    fmi2GetContinuousStatesTYPE *get_states = need(library, "fmi2GetContinuousStates");
-    fmi2SetContinuousStatesTYPE *set_states = need(library, "fmi2SetContinuousStates");
-    fmi2GetDerivativesTYPE *get_derivatives = need(library, "fmi2GetDerivatives");
-    fmi2GetEventIndicatorsTYPE *get_indicators = need(library, "fmi2GetEventIndicators");
-    fmi2CompletedIntegratorStepTYPE *completed = need(library, "fmi2CompletedIntegratorStep");
-    fmi2FreeInstanceTYPE *free_instance = need(library, "fmi2FreeInstance");
-    Host host = {NULL, need(library, "fmi2GetReal"), need(library, "fmi2GetInteger"),
-                 need(library, "fmi2EnterEventMode"), need(library, "fmi2NewDiscreteStates"),
-                 need(library, "fmi2EnterContinuousTimeMode"), need(library, "fmi2Terminate"),
+    fmi2InstantiateTYPE *instantiate = need(HOST, library, "fmi2Instantiate");
+    fmi2SetupExperimentTYPE *setup = need(HOST, library, "fmi2SetupExperiment");
+    fmi2EnterInitializationModeTYPE *enter = need(HOST, library, "fmi2EnterInitializationMode");
+    fmi2ExitInitializationModeTYPE *leave = need(HOST, library, "fmi2ExitInitializationMode");
+    fmi2SetRealTYPE *set_real = need(HOST, library, "fmi2SetReal");
+    fmi2SetTimeTYPE *set_time = need(HOST, library, "fmi2SetTime");
+    fmi2GetContinuousStatesTYPE *get_states = need(HOST, library, "fmi2GetContinuousStates");
+    fmi2SetContinuousStatesTYPE *set_states = need(HOST, library, "fmi2SetContinuousStates");
+    fmi2GetDerivativesTYPE *get_derivatives = need(HOST, library, "fmi2GetDerivatives");
+    fmi2GetEventIndicatorsTYPE *get_indicators = need(HOST, library, "fmi2GetEventIndicators");
+    fmi2CompletedIntegratorStepTYPE *completed =
+        need(HOST, library, "fmi2CompletedIntegratorStep");
+    fmi2FreeInstanceTYPE *free_instance = need(HOST, library, "fmi2FreeInstance");
+    Host host = {NULL, need(HOST, library, "fmi2GetReal"), need(HOST, library, "fmi2GetInteger"),
+                 need(HOST, library, "fmi2EnterEventMode"),
+                 need(HOST, library, "fmi2NewDiscreteStates"),
+                 need(HOST, library, "fmi2EnterContinuousTimeMode"),
+                 need(HOST, library, "fmi2Terminate"),
                  NULL, reals, integers, n_reals, n_integers};
 
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    /* The FMU's resources folder, as a file URI: LIBRARY is <fmu>/binaries/<platform>/x.so. */
-    char resources[4096], *cut;
-    /* file:///C:/x for a Windows path with its drive (wine's Z:/...), file:///a/b else. */
-    int drive = argv[1][0] != '\0' && argv[1][1] == ':';
-    snprintf(resources, sizeof resources, drive ? "file:///%s" : "file://%s", argv[1]);
-    for (int up = 0; up < 3 && (cut = strrchr(resources, '/')) != NULL; up++) *cut = '\0';
-    strncat(resources, "/resources", sizeof resources - strlen(resources) - 1);
+    char resources[4096];
+    resources_uri(argv[1], resources, sizeof resources);
     host.c = instantiate("me_host", fmi2ModelExchange, argv[2], resources, &callbacks,
                          fmi2False, fmi2False);
     if (host.c == NULL) { fprintf(stderr, "fmi2_me_host: fmi2Instantiate failed\n"); return 1; }
