@@ -284,6 +284,11 @@ def test_each_fmu_is_given_while_the_compilers_go_on_with_the_rest(
     logger.addHandler(handler)
     logger.setLevel(logging.DEBUG)
     models = ["Occupant", "Belt", "Contact"]
+    # On two cores, as CI's machine has: with a core for every command, the last ones
+    # could all end before the first FMU is counted (the build runs one per core).
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if cores is not None:
+        os.sched_setaffinity(0, sorted(cores)[:2])
     try:
         given = []
         for name, fmu in build_natives_each(models, tmp_path / "out"):
@@ -291,6 +296,8 @@ def test_each_fmu_is_given_while_the_compilers_go_on_with_the_rest(
             with zipfile.ZipFile(fmu) as archive:  # whole when given
                 assert f"binaries/linux64/{name}.so" in archive.namelist()
     finally:
+        if cores is not None:
+            os.sched_setaffinity(0, cores)
         logger.removeHandler(handler)
         logger.setLevel(level)
     assert [name for name, _ in given] == models
@@ -337,6 +344,120 @@ def test_a_build_closed_early_stops_its_compilers_and_leaves_no_files(
     assert name == "Occupant"
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["Occupant.fmu"]
     assert list(scratch.iterdir()) == []
+
+
+def _variant(tmp_path: Path, name: str, edit: Any) -> Any:
+    """A model registered as a variant of the Occupant: its C file ``edit``ed, the rest the
+    Occupant's (``name``: the model's name, lower case for its files)."""
+    import dataclasses
+
+    from crashfmu.registry import MODELS, ModelEntry
+
+    occupant = MODELS["Occupant"]
+    assert occupant.c_file is not None
+    stem = name.lower()
+    folder = tmp_path / stem
+    folder.mkdir()
+    model = (occupant.path() / occupant.c_file).read_text(encoding="utf-8")
+    (folder / f"{stem}_model.c").write_text(
+        edit(model.replace("occupant_variables.h", f"{stem}_variables.h")))
+    (folder / "README.md").write_text(f"# {name}\n")
+    return ModelEntry(dataclasses.replace(occupant.spec, name=name), folder,
+                      f"{stem}_slave.py", f"{stem}_model.c")
+
+
+@pytest.mark.needs_mingw
+def test_failed_compiles_and_failed_links_are_said_together(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # One model whose C file no compiler takes, one that compiles everywhere but calls a
+    # function nobody defines: the Linux link takes it (a shared library may leave names
+    # to its host), mingw's DLL link does not. The refusal says both; the build before
+    # said only the compile, since it linked nothing once a compile had failed.
+    from crashfmu.fmu.native import build_natives
+
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    broken = _variant(tmp_path, "Broken",
+                      lambda c: c + "\n#error this model file does not compile\n")
+    unlinked = _variant(tmp_path, "Unlinked", lambda c: c + (
+        "\ndouble crashfmu_defined_nowhere(void);\ndouble unlinked_probe(void);\n"
+        "double unlinked_probe(void) { return crashfmu_defined_nowhere(); }\n"))
+    with pytest.raises(BuildError) as refused:
+        build_natives([broken, unlinked], tmp_path / "out")
+    message = str(refused.value)
+    lines = message.splitlines()
+    assert lines[0] == "could not compile Broken (linux64, win64):"
+    assert "this model file does not compile" in message
+    assert "could not link Unlinked (win64):" in lines
+    assert "crashfmu_defined_nowhere" in message
+    assert list((tmp_path / "out").iterdir()) == []  # neither built whole
+
+
+@pytest.mark.needs_mingw
+def test_a_shared_file_that_fails_names_every_model_it_keeps_from_its_binary(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The FMI core is one object for every model of a build. A Windows compiler that
+    # refuses it (mingw, behind a script that fails for crashfmu_core.c alone) keeps every
+    # model from its win64 binary, and the refusal names them all: it named the first
+    # model alone, and said nothing of the others.
+    from crashfmu.fmu.native import WINDOWS_COMPILER, build_natives
+
+    mingw = shutil.which(WINDOWS_COMPILER)
+    assert mingw is not None
+    picky = tmp_path / "picky-mingw"
+    picky.write_text("#!/bin/sh\n"
+                     'for a in "$@"; do case "$a" in *crashfmu_core.c)\n'
+                     '  echo "picky-mingw: refuses the core" >&2; exit 1;; esac; done\n'
+                     f'exec {mingw} "$@"\n')
+    picky.chmod(0o755)
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CROSS_CC_WIN64", str(picky))
+    with pytest.raises(BuildError) as refused:
+        build_natives(["Occupant", "Belt", "Contact"], tmp_path / "out")
+    lines = str(refused.value).splitlines()
+    assert lines[0] == "could not compile Occupant (win64), Belt (win64), Contact (win64):"
+    assert "picky-mingw: refuses the core" in str(refused.value)
+
+
+def test_a_compiler_run_that_raises_ends_the_build_with_a_refusal(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Something raising in a compiler's thread (here the caller's logging handler, as the
+    # compiler's run is logged) is said in the refusal; before, the thread died with its
+    # command unended, and the build waited for it for ever.
+    import logging
+    import threading
+
+    from crashfmu.fmu.native import build_natives
+
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+
+    class Raising(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if "compiler_run" in record.__dict__:
+                raise RuntimeError("the handler gave up")
+
+    logger = logging.getLogger("crashfmu.fmu.native_compile")
+    handler, level = Raising(level=logging.DEBUG), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    outcome: list[BaseException] = []
+
+    def build() -> None:
+        try:
+            build_natives(["Occupant"], tmp_path / "out")
+        except BaseException as error:  # noqa: BLE001 (the outcome, looked at below)
+            outcome.append(error)
+
+    worker = threading.Thread(target=build, daemon=True)
+    try:
+        worker.start()
+        worker.join(timeout=120)  # (a build of one model takes seconds)
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    assert not worker.is_alive(), "the build hung"
+    assert len(outcome) == 1, outcome
+    assert isinstance(outcome[0], BuildError), outcome
+    assert "RuntimeError: the handler gave up" in str(outcome[0])
 
 
 def _scaled_gap(a: Any, b: Any) -> dict[str, float]:

@@ -78,7 +78,7 @@ def build_all(out_dir: str | Path, backend: str = "python",
         buildable = [s for s in systems if set(s.components.values()) <= set(names)]
         fmus: dict[str, Path] = {}
         archives: dict[str, list[Path]] = {}
-        with closing(built):  # a refused system stops the compilers at once
+        with closing(built):  # a refused system: the compilers running end, no other starts
             for name, path in built:
                 fmus[name] = path
                 for system in buildable:
@@ -97,8 +97,8 @@ def _wanted_first(models: list[str], systems: list[SystemDefinition]) -> list[st
     then the rest."""
     order: dict[str, None] = {}
     for system in sorted(systems, key=lambda s: not s.container):  # (a stable sort)
-        order |= {m: None for m in sorted(set(system.components.values()),
-                                          key=models.index) if m in models}
+        wanted = {m for m in system.components.values() if m in models}
+        order |= dict.fromkeys(sorted(wanted, key=models.index))
     return [*order, *(m for m in models if m not in order)]
 
 

@@ -26,6 +26,7 @@ import shutil
 import tempfile
 import uuid
 from collections.abc import Generator, Iterator, Sequence
+from contextlib import closing
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -302,17 +303,21 @@ def _snake(name: str) -> str:
 def finish_builds(builds: list[NativeBuild]) -> list[Path]:
     """Compile every build's binaries (all at once) and write each FMU; returns their
     paths, in the order of ``builds``."""
-    paths: list[Path | None] = [None] * len(builds)
-    for index, path in finish_each(builds):
-        paths[index] = path
-    return [path for path in paths if path is not None]
+    paths = dict(finish_each(builds))
+    return [paths[index] for index in range(len(builds))]
 
 
-def finish_each(builds: list[NativeBuild]) -> Iterator[tuple[int, Path]]:
+def finish_each(builds: list[NativeBuild]) -> Generator[tuple[int, Path], None, None]:
     """Each build's FMU as (its index in ``builds``, its path), written as soon as its
     binaries are there (``compile_each``: the first-listed builds first, while the
     compilers go on with the others)."""
-    for index, binaries in compile_each(builds):
+    with closing(compile_each(builds)) as compiled:  # a caller that stops stops it
+        yield from _written(builds, compiled)
+
+
+def _written(builds: list[NativeBuild], compiled: Iterator[tuple[int, dict[str, bytes]]]
+             ) -> Iterator[tuple[int, Path]]:
+    for index, binaries in compiled:
         build = builds[index]
         members = {**build.head, **binaries, **build.tail}
         for path in sorted(build.src.iterdir()):
@@ -385,8 +390,9 @@ def _native_builds(sources: list[ModelEntry],
     with tempfile.TemporaryDirectory(prefix="crashfmu_native_") as tmp:
         builds = [_prepare(source, Path(tmp) / source.name, compiler, windows, out)
                   for source in sources]
-        for index, path in finish_each(builds):
-            yield sources[index].name, path
+        with closing(finish_each(builds)) as written:  # (as finish_each's)
+            for index, path in written:
+                yield sources[index].name, path
 
 
 def _prepare(source: ModelEntry, work: Path, compiler: str, windows: str | None,

@@ -26,14 +26,14 @@ import subprocess
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BuildError
 
 __all__ = ["CFLAGS", "LDFLAGS", "WINDOWS_LDFLAGS", "CompilerRun", "NativeBuild", "Target",
-           "binary_cache", "compile_all", "compile_each"]
+           "binary_cache", "compile_each"]
 
 #: Each compiler command, at DEBUG (``CompilerRun``).
 _LOG = logging.getLogger(__name__)
@@ -145,7 +145,7 @@ class _Jobs:
     """Compiler commands, each run once every command it needs has succeeded (a link after
     its objects' compiles), on as many threads as this process has cores: a free thread
     takes the first-listed command that is ready, so the commands of the builds listed
-    first end first (the build hands them out in the order its builds are wanted). A
+    first start first (the build hands them out in the order its builds are wanted). A
     command whose needs failed is not run (``SKIPPED``). Each ending goes to ``ended``
     as (index, failure): None when it succeeded, the message, or ``SKIPPED``.
 
@@ -207,12 +207,17 @@ class _Jobs:
                 index = self._next()
             if index is None:
                 return
+            # Whatever happens here, the command ends: a thread that died with it unended
+            # (a logging handler that raised, no memory) would leave its build waiting
+            # for ever.
+            failure: str | None = f"{self.commands[index][0]}: did not run"
             try:
                 failure = _run_one(self.commands[index], self.runs[index])
-            except OSError as error:  # the compiler vanished, no memory for the process
-                failure = f"{self.commands[index][0]}: {error}"
-            with self._done:
-                self._end(index, failure)
+            except BaseException as error:  # noqa: BLE001 (said in the refusal)
+                failure = f"{self.commands[index][0]}: {type(error).__name__}: {error}"
+            finally:
+                with self._done:
+                    self._end(index, failure)
 
     def stop(self) -> None:
         """Hand out nothing more, and wait for the commands that are running to end."""
@@ -223,19 +228,19 @@ class _Jobs:
             thread.join()
 
 
-def _failed(verb: str, builds: dict[int, tuple[str, str]],
-            failures: dict[int, str]) -> BuildError:
-    """The refusal of compiles or links: the builds whose commands failed (``builds``, by
-    the key of each failure: the model and the platform), each model with its platforms
-    ("Belt (win64)"), then the compilers' messages."""
+def _failed(verb: str, builds: dict[int, list[tuple[str, str]]],
+            failures: dict[int, str]) -> str:
+    """What a refusal says of failed compiles or links: the builds each failure kept from
+    its binary (``builds``, by the key of each failure: the model and the platform), each
+    model with its platforms ("Belt (win64)"), then the compilers' messages."""
     platforms: dict[str, list[str]] = {}
     for key in sorted(failures):
-        model, platform = builds[key]
-        if platform not in platforms.setdefault(model, []):
-            platforms[model].append(platform)
+        for model, platform in builds[key]:
+            if platform not in platforms.setdefault(model, []):
+                platforms[model].append(platform)
     failed = ", ".join(f"{model} ({', '.join(names)})" for model, names in platforms.items())
-    return BuildError(f"could not {verb} {failed}:\n"
-                      + "\n".join(dict.fromkeys(failures[key] for key in sorted(failures))))
+    return (f"could not {verb} {failed}:\n"
+            + "\n".join(dict.fromkeys(failures[key] for key in sorted(failures))))
 
 
 @dataclass
@@ -253,16 +258,8 @@ class NativeBuild:
     fmu: Path
 
 
-def compile_all(builds: list[NativeBuild]) -> list[dict[str, bytes]]:
-    """Each build's binaries, by archive member name, in the order of ``builds``
-    (``compile_each``, every one awaited)."""
-    found: list[dict[str, bytes]] = [{} for _ in builds]
-    for index, binaries in compile_each(builds):
-        found[index] = binaries
-    return found
-
-
-def compile_each(builds: list[NativeBuild]) -> Iterator[tuple[int, dict[str, bytes]]]:
+def compile_each(builds: list[NativeBuild]
+                 ) -> Generator[tuple[int, dict[str, bytes]], None, None]:
     """Each build's binaries, by archive member name, as (its index in ``builds``, them),
     as soon as they are all there: those found in the cache first, then as the compilers
     finish them, the first-listed builds first, while the compilers go on with the others
@@ -323,11 +320,6 @@ def compile_each(builds: list[NativeBuild]) -> Iterator[tuple[int, dict[str, byt
         waiting = [0] * len(builds)  # links still to end, by build
         for index, *_ in links:
             waiting[index] += 1
-        for index in range(len(builds)):
-            if not waiting[index]:  # every binary from the cache
-                yield index, _in_order(found[index])
-        if not links:
-            return
         yield from _compile_and_link(builds, objects, owner, links, found, waiting)
 
 
@@ -336,8 +328,9 @@ def _compile_and_link(builds: list[NativeBuild], objects: dict[Path, tuple[Path,
                       links: list[tuple[int, Target, Path, list[Path], Path]],
                       found: list[dict[str, bytes]],
                       waiting: list[int]) -> Iterator[tuple[int, dict[str, bytes]]]:
-    """``compile_each``'s compiles and links (``objects``, ``links``) on the compilers,
-    each build given as its last link ends; then the refusal, if any failed."""
+    """``compile_each``'s compiles and links (``objects``, ``links``) on the compilers:
+    the builds found whole in the cache given first, once the compilers have started, then
+    each build as its last link ends; then the refusal, if any failed."""
     parts = list(objects)
     slot = {part: n for n, part in enumerate(parts)}
     # Commands in the order of their builds (an object shared by several, under the first
@@ -367,6 +360,9 @@ def _compile_and_link(builds: list[NativeBuild], objects: dict[Path, tuple[Path,
     compile_failures: dict[int, str] = {}
     link_failures: dict[int, str] = {}
     try:
+        for index, left in enumerate(waiting):
+            if not left:  # every binary from the cache
+                yield index, _in_order(found[index])
         for _ in commands:
             job, failure = jobs.ended.get()
             n = order[job]
@@ -389,12 +385,17 @@ def _compile_and_link(builds: list[NativeBuild], objects: dict[Path, tuple[Path,
                 yield index, _in_order(found[index])
     finally:
         jobs.stop()
-    if compile_failures:
-        raise _failed("compile", {n: (owner[parts[n]][0], owner[parts[n]][1].platform)
-                                  for n in compile_failures}, compile_failures)
+    refusals = []
+    if compile_failures:  # each failed object names every build whose binary needs it
+        refusals.append(_failed("compile", {
+            n: [(builds[index].name, owner[parts[n]][1].platform)
+                for index, _, _, used, _ in links if parts[n] in used]
+            for n in compile_failures}, compile_failures))
     if link_failures:
-        raise _failed("link", {n: (builds[links[n][0]].name, _platform(links[n][1]))
-                               for n in link_failures}, link_failures)
+        refusals.append(_failed("link", {n: [(builds[links[n][0]].name, _platform(links[n][1]))]
+                                         for n in link_failures}, link_failures))
+    if refusals:
+        raise BuildError("\n".join(refusals))
 
 
 def _first_build(part: Path, links: list[tuple[int, Target, Path, list[Path], Path]]) -> int:
