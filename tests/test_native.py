@@ -586,3 +586,21 @@ def test_two_builds_from_empty_caches_give_the_same_fmu_bytes(
         differing = [name for name in first.namelist()
                      if first.read(name) != second.read(name)]
     assert differing == []
+
+
+def test_crashfmu_build_asks_for_the_container_systems_models_first() -> None:
+    # crashfmu build hands the compilers the models of the systems with a container FMU
+    # first (their archives take longest to write, and are written while the compilers go
+    # on), every model once; a system of a model the backend does not build is passed
+    # over (the order raised ValueError for it).
+    from crashfmu.project import _wanted_first
+    from crashfmu.registry import MODELS, system_sources
+    from crashfmu.systems.ssp import load_system_source
+
+    systems = [load_system_source(source) for source in system_sources()]
+    native = [name for name, entry in MODELS.items() if entry.c_file]
+    order = _wanted_first(native, systems)
+    assert sorted(order) == sorted(native)
+    in_containers = {m for s in systems if s.container for m in s.components.values()}
+    assert set(order[:len(in_containers)]) == in_containers
+    assert _wanted_first(["Occupant"], systems) == ["Occupant"]
