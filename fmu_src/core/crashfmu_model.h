@@ -123,9 +123,9 @@ CRASHFMU_INTERNAL void model_bind_data(void *model, const void *data);
 CRASHFMU_INTERNAL void model_free_data(void *data);
 CRASHFMU_INTERNAL const char *model_note(void *model);
 
-/* Only in a model with Model Exchange (its registry entry names its continuous states),
- * of no FMI version: what an importer's own solver needs to integrate the model between
- * events, and what changes at an event. A model without them builds Co-Simulation only.
+/* Only in a model with Model Exchange (its registry entry names continuous states or event
+ * indicators), of no FMI version: what an importer's own solver needs to integrate the
+ * model between events, and what changes at an event. A model without them builds Co-Simulation only.
  * The generated model_identity.c sets crashfmu_model_exchange to these, or to NULL.
  *   n_states, n_indicators: how many continuous states and event indicators;
  *   get_states, set_states: the continuous states, in the order of the registry entry's
