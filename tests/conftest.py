@@ -114,6 +114,28 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.fixture(scope="session")
+def wine_env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    """The environment of a wine prefix of the session's own, made once and quiet: every
+    win64 run of the session shares it. A prefix made by the first program run in it
+    (wineboot, as wine does on its own) failed once under load, with exit status 1 and
+    nothing said; made here, before any test's program, a failure says what wine said."""
+    import subprocess
+
+    wine = shutil.which("wine") or shutil.which("wine64")
+    assert wine is not None  # (the tests that ask for it carry needs_wine)
+    env = {"PATH": os.defpath, "HOME": str(tmp_path_factory.mktemp("home")),
+           "WINEPREFIX": str(tmp_path_factory.mktemp("wine")), "WINEDEBUG": "-all"}
+    made = subprocess.run([wine, "wineboot", "--init"], env=env, capture_output=True,
+                          text=True, check=False, timeout=600)
+    assert made.returncode == 0, f"wineboot --init: exit {made.returncode}: {made.stderr}"
+    server = shutil.which("wineserver")
+    if server is not None:  # wait until the prefix is written and its server has ended
+        subprocess.run([server, "--wait"], env=env, capture_output=True, check=False,
+                       timeout=600)
+    return env
+
+
+@pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with every FMU the project builds (built by the real build, not a copy)."""
     out = tmp_path_factory.mktemp("fmus")

@@ -253,16 +253,14 @@ def windows_host(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.parametrize("model", EXCHANGE_MODELS)
 def test_the_win64_host_under_wine_gives_the_linux_hosts_numbers(
         linux_host: Path, windows_host: Path, exchange_fmus: dict[str, Path],
-        tmp_path_factory: pytest.TempPathFactory, tmp_path: Path, model: str) -> None:
+        wine_env: dict[str, str], tmp_path: Path, model: str) -> None:
     folder = exchange_fmus[model]
     run, linux, _ = _linux(linux_host, folder, model, tmp_path)
     dll = folder / "binaries" / "win64" / f"{model}.dll"
     assert dll.is_file(), "the native build made no win64 binary"
-    env = {"PATH": os.defpath, "HOME": str(tmp_path_factory.mktemp("home")),
-           "WINEPREFIX": str(tmp_path_factory.mktemp("wine")), "WINEDEBUG": "-all"}
     done = _host([str(WINE), str(windows_host),
-                  *run.arguments(f"Z:{dll}", f"Z:{tmp_path}/w.csv")], env)
-    assert done.returncode == 0, done.stderr[-2000:]
+                  *run.arguments(f"Z:{dll}", f"Z:{tmp_path}/w.csv")], wine_env)
+    assert done.returncode == 0, (done.returncode, done.stdout[-2000:], done.stderr[-2000:])
     windows = _rows(tmp_path / "w.csv")
     # The same C and the same loop; the model's derivatives and indicators are sums and
     # products (and square roots), correctly rounded on both platforms: bit for bit (seen:

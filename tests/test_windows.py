@@ -51,13 +51,6 @@ def hosts(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return built
 
 
-@pytest.fixture(scope="session")
-def wine_env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
-    """A wine prefix of the session's own, quiet."""
-    return {"PATH": os.defpath, "HOME": str(tmp_path_factory.mktemp("home")),
-            "WINEPREFIX": str(tmp_path_factory.mktemp("wine")), "WINEDEBUG": "-all"}
-
-
 def _run(command: list[str], out: Path, env: dict[str, str]) -> np.ndarray:
     done = subprocess.run(command, env=env, capture_output=True, text=True, check=False,
                           timeout=300)
