@@ -59,10 +59,11 @@ class Fmu:
                                           c_double]
 
     def instantiate(self, name: str = "probe", logging: bool = True,
-                    fmu_type: int = 1) -> Instance:
+                    fmu_type: int = 1, resources: str | None = "") -> Instance:
         """An instance of the FMU's co-simulation (fmu_type 1, fmi2CoSimulation) or its
-        Model Exchange (0, fmi2ModelExchange)."""
-        return Instance(self, name, logging, fmu_type)
+        Model Exchange (0, fmi2ModelExchange), given its own resources folder's URI or
+        ``resources`` (None: none)."""
+        return Instance(self, name, logging, fmu_type, resources)
 
 
 def extract(fmu: Path, folder: Path) -> Path:
@@ -75,7 +76,8 @@ class Instance:
     """One instance: ``call(function, *args)`` returns the raw status; ``messages`` holds
     (status, category, text) of everything the FMU logged."""
 
-    def __init__(self, fmu: Fmu, name: str, logging: bool, fmu_type: int = 1) -> None:
+    def __init__(self, fmu: Fmu, name: str, logging: bool, fmu_type: int = 1,
+                 resources: str | None = "") -> None:
         self.fmu = fmu
         self.messages: list[tuple[int, str, str]] = []
 
@@ -85,12 +87,14 @@ class Instance:
         self._keep = (LOGGER(log), ALLOCATE(LIBC.calloc),
                       FREE(LIBC.free))
         self.callbacks = Callbacks(self._keep[0], self._keep[1], self._keep[2], None, None)
+        # The FMU's own resources folder, as a host gives it (MeasuredPulse reads its table
+        # from there), unless ``resources`` is another URI (None: the host gives none).
+        uri = ((fmu.folder.resolve() / "resources").as_uri() if resources == ""
+               else resources)
         self.component = fmu.library.fmi2Instantiate(
-            # The FMU's own resources folder, as a host gives it (MeasuredPulse reads its
-            # table from there).
             name.encode(), fmu_type, fmu.guid.encode(),
-            (fmu.folder.resolve() / "resources").as_uri().encode(), ctypes.byref(self.callbacks),
-            0, int(logging))
+            None if uri is None else uri.encode(), ctypes.byref(self.callbacks), 0,
+            int(logging))
         assert self.component, f"{fmu.identifier} refused to instantiate: {self.messages}"
 
     def call(self, function: str, *args: Any) -> int:

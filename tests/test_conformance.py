@@ -320,6 +320,31 @@ def test_a_refused_step_leaves_the_instance_in_the_error_state(unpacked: dict[st
     inst.free()
 
 
+@pytest.mark.parametrize("uri", [
+    None,                                    # a host that gives no resources folder
+    "file://MeasuredPulse/resources",        # a relative path: names a host, "MeasuredPulse"
+    "http://example.com/resources",          # another scheme
+    "file://otherhost/tmp/resources"])       # another machine's folder
+def test_a_resources_uri_that_names_no_folder_here_is_refused_as_given(
+        unpacked: dict[str, Path], uri: str | None) -> None:
+    # MeasuredPulse reads its record from resources/. A host that gives no folder is told
+    # so; one whose URI names no folder on this machine is told what it gave and what
+    # FMI 2.0 wants (it was told it gave none, which is untrue). Both at initialisation,
+    # with fmi2Error and the values readable, as any refused parameter. A host that gives
+    # the folder's file URI reads it (every other test here).
+    inst = Fmu(unpacked["MeasuredPulse"]).instantiate(resources=uri)
+    assert inst.setup() == OK
+    assert inst.call("fmi2EnterInitializationMode") == OK
+    assert inst.call("fmi2ExitInitializationMode") == ERROR
+    said = inst.messages[-1][2]
+    if uri is None:
+        assert "the host gave no resources folder" in said
+    else:
+        assert f'the host gave its resources folder as "{uri}"' in said
+        assert "file:///path/to/resources" in said
+    inst.free()
+
+
 def test_do_step_refuses_a_point_that_is_not_the_instances_time(unpacked: dict[str, Path]
                                                                 ) -> None:
     inst = Fmu(unpacked["CrashPulse"]).instantiate()

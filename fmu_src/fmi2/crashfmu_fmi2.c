@@ -311,9 +311,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (functions != NULL) in->cb = *functions;
     /* No early return in FMI 2.0: a step always reaches its end. */
     char folder[4096];
-    in->core = core_instantiate(name, log_fmi2, in, loggingOn != fmi2False, NULL,
-                                resources_path(resourceLocation, folder, sizeof folder));
+    const char *resources = resources_path(resourceLocation, folder, sizeof folder);
+    in->core = core_instantiate(name, log_fmi2, in, loggingOn != fmi2False, NULL, resources);
     if (in->core == NULL) { free(in); return NULL; }
+    if (resources == NULL && resourceLocation != NULL && crashfmu_model_data != NULL)
+        /* Said as the host gave it: "no resources folder" would be untrue (a relative
+         * path written as file://dir/..., which names a host "dir", or another scheme). */
+        snprintf(in->core->data_refusal, sizeof in->core->data_refusal,
+                 "the host gave its resources folder as \"%.300s\", which names no folder "
+                 "on this machine: FMI 2.0 wants a file URI of an absolute path, "
+                 "file:///path/to/resources", resourceLocation);
     in->core->model_exchange = exchange;
     return in;
 }
