@@ -8,13 +8,16 @@ host with no Python in its process runs it.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import logging
 import math
 import os
 import shutil
 import subprocess
 import time
 import zipfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
@@ -29,6 +32,7 @@ from crashfmu import CrashParameters, Inversion
 from crashfmu.errors import BuildError
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.fmu.native import find_compiler
+from crashfmu.fmu.native_compile import CompilerRun
 
 OUT = ("x", "v", "a", "crush", "F", "phase")
 HERE = Path(__file__).parent
@@ -199,6 +203,31 @@ def _objects(cache: Path) -> set[str]:
     return {p.name for p in folder.iterdir()} if folder.is_dir() else set()
 
 
+@contextlib.contextmanager
+def _compiler_runs(on_run: Callable[[CompilerRun], None] | None = None
+                   ) -> Iterator[list[CompilerRun]]:
+    """The compiler commands run within, each as it ends (the ``CompilerRun`` records of
+    the ``crashfmu.fmu.native_compile`` logger, at DEBUG), ``on_run`` called with each."""
+    runs: list[CompilerRun] = []
+
+    class Runs(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if "compiler_run" in record.__dict__:
+                runs.append(record.__dict__["compiler_run"])
+                if on_run is not None:
+                    on_run(record.__dict__["compiler_run"])
+
+    logger = logging.getLogger("crashfmu.fmu.native_compile")
+    handler, level = Runs(level=logging.DEBUG), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    try:
+        yield runs
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+
+
 @pytest.mark.needs_mingw
 def test_a_platform_that_fails_loses_none_of_the_others_work(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -208,10 +237,8 @@ def test_a_platform_that_fails_loses_none_of_the_others_work(
     # linked and kept too. The build before kept none, so the build that followed (here:
     # without the cross compiler) compiled the Linux objects all over again.
     import dataclasses
-    import logging
 
     from crashfmu.fmu.native import build_natives
-    from crashfmu.fmu.native_compile import CompilerRun
     from crashfmu.registry import MODELS, ModelEntry
 
     monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
@@ -239,22 +266,8 @@ def test_a_platform_that_fails_loses_none_of_the_others_work(
 
     # The Linux build then compiles and links nothing: its binary is in the cache.
     monkeypatch.setenv("CROSS_CC_WIN64", "no-such-cross-compiler")
-    runs: list[CompilerRun] = []
-
-    class Runs(logging.Handler):
-        def emit(self, record: logging.LogRecord) -> None:
-            if "compiler_run" in record.__dict__:  # (each compiler command)
-                runs.append(record.__dict__["compiler_run"])
-
-    logger = logging.getLogger("crashfmu.fmu.native_compile")
-    handler, level = Runs(level=logging.DEBUG), logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.DEBUG)
-    try:
+    with _compiler_runs() as runs:
         fmu, = build_natives([unix_only], tmp_path / "out")
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(level)
     assert runs == []
     assert _objects(tmp_path / "cache") == kept
     with zipfile.ZipFile(fmu) as archive:
@@ -267,22 +280,9 @@ def test_each_fmu_is_given_while_the_compilers_go_on_with_the_rest(
     # on with the others (build_natives_each); before, every FMU came after the last
     # compiler. With an empty cache, the first model asked for comes first, whole, when
     # fewer than all the compiler commands have run; every FMU comes once.
-    import logging
-
     from crashfmu.fmu.native import build_natives_each
 
     monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))  # nothing cached yet
-    ended: list[object] = []
-
-    class Runs(logging.Handler):
-        def emit(self, record: logging.LogRecord) -> None:
-            if "compiler_run" in record.__dict__:  # (each compiler command, as it ends)
-                ended.append(record.__dict__["compiler_run"])
-
-    logger = logging.getLogger("crashfmu.fmu.native_compile")
-    handler, level = Runs(level=logging.DEBUG), logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.DEBUG)
     models = ["Occupant", "Belt", "Contact"]
     # On two cores, as CI's machine has: with a core for every command, the last ones
     # could all end before the first FMU is counted (the build runs one per core).
@@ -291,15 +291,14 @@ def test_each_fmu_is_given_while_the_compilers_go_on_with_the_rest(
         os.sched_setaffinity(0, sorted(cores)[:2])
     try:
         given = []
-        for name, fmu in build_natives_each(models, tmp_path / "out"):
-            given.append((name, len(ended)))
-            with zipfile.ZipFile(fmu) as archive:  # whole when given
-                assert f"binaries/linux64/{name}.so" in archive.namelist()
+        with _compiler_runs() as ended:
+            for name, fmu in build_natives_each(models, tmp_path / "out"):
+                given.append((name, len(ended)))
+                with zipfile.ZipFile(fmu) as archive:  # whole when given
+                    assert f"binaries/linux64/{name}.so" in archive.namelist()
     finally:
         if cores is not None:
             os.sched_setaffinity(0, cores)
-        logger.removeHandler(handler)
-        logger.setLevel(level)
     assert [name for name, _ in given] == models
     first_ended = given[0][1]
     assert 0 < first_ended < len(ended)
@@ -310,7 +309,6 @@ def test_a_build_closed_early_stops_its_compilers_and_leaves_no_files(
     # A caller that stops after the first FMU (crashfmu build, when a system is refused)
     # closes the build: the compilers running then end, no other starts, and the build's
     # temporary folders are gone.
-    import logging
     import tempfile
     import time
 
@@ -320,27 +318,13 @@ def test_a_build_closed_early_stops_its_compilers_and_leaves_no_files(
     scratch = tmp_path / "tmp"
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
-    ended: list[object] = []
-
-    class Runs(logging.Handler):
-        def emit(self, record: logging.LogRecord) -> None:
-            if "compiler_run" in record.__dict__:
-                ended.append(record.__dict__["compiler_run"])
-
-    logger = logging.getLogger("crashfmu.fmu.native_compile")
-    handler, level = Runs(level=logging.DEBUG), logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.DEBUG)
-    try:
+    with _compiler_runs() as ended:
         built = build_natives_each(["Occupant", "Belt", "Contact", "Airbag"], tmp_path / "out")
         name, _ = next(built)
         built.close()
         after_close = len(ended)
         time.sleep(1.0)  # (a compiler of these files takes well under a second)
         assert len(ended) == after_close
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(level)
     assert name == "Occupant"
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["Occupant.fmu"]
     assert list(scratch.iterdir()) == []
@@ -423,23 +407,15 @@ def test_a_compiler_run_that_raises_ends_the_build_with_a_refusal(
     # Something raising in a compiler's thread (here the caller's logging handler, as the
     # compiler's run is logged) is said in the refusal; before, the thread died with its
     # command unended, and the build waited for it for ever.
-    import logging
     import threading
 
     from crashfmu.fmu.native import build_natives
 
     monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
-
-    class Raising(logging.Handler):
-        def emit(self, record: logging.LogRecord) -> None:
-            if "compiler_run" in record.__dict__:
-                raise RuntimeError("the handler gave up")
-
-    logger = logging.getLogger("crashfmu.fmu.native_compile")
-    handler, level = Raising(level=logging.DEBUG), logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.DEBUG)
     outcome: list[BaseException] = []
+
+    def give_up(_run: CompilerRun) -> None:
+        raise RuntimeError("the handler gave up")
 
     def build() -> None:
         try:
@@ -448,12 +424,9 @@ def test_a_compiler_run_that_raises_ends_the_build_with_a_refusal(
             outcome.append(error)
 
     worker = threading.Thread(target=build, daemon=True)
-    try:
+    with _compiler_runs(give_up):
         worker.start()
         worker.join(timeout=120)  # (a build of one model takes seconds)
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(level)
     assert not worker.is_alive(), "the build hung"
     assert len(outcome) == 1, outcome
     assert isinstance(outcome[0], BuildError), outcome
