@@ -101,7 +101,8 @@ def where_child(backend: str, out: Path, started: float) -> None:
 
     import crashfmu.cli  # noqa: F401  (what the command imports before it builds)
     from crashfmu import project
-    from crashfmu.fmu import native, runloop
+    from crashfmu.fmu import compiler_cache, native
+    from crashfmu.systems import container
 
     add("Python start and imports", time.perf_counter() - started, _cpu())
 
@@ -129,10 +130,10 @@ def where_child(backend: str, out: Path, started: float) -> None:
 
     timed(native, "_prepare", "model sources and descriptions")
     timed(native, "write_archive", "writing the FMUs (zip)")
-    timed(runloop, "runloop_library", "the C run loop (a thread beside the models')")
+    timed(compiler_cache, "runloop_library", "the C run loop (a thread beside the models')")
     timed(project, "build_fmu", "pythonfmu builds, their children included")
     timed(project, "write_ssp", "SSP archives")
-    timed(project, "build_container", "container FMUs")
+    timed(container, "build_container", "container FMUs")
 
     span: list[float] = []  # the compilers' first start and last end [s, time.time()]
 

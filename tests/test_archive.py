@@ -261,6 +261,40 @@ def test_a_container_is_not_built_of_an_fmu_whose_identifier_is_no_c_name(
     assert not (tmp_path / "Container.fmu").exists()
 
 
+@pytest.mark.parametrize("name", ["Occupant.fmu", "occupant.fmu"])
+def test_a_container_of_two_fmus_of_one_file_name_is_refused(
+        native_dir: Path, tmp_path: Path, name: str) -> None:
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # The container unpacks each component under resources/<its file's stem>/: the
+    # vehicle's FMU in a file named as the occupant's would land in the occupant's folder
+    # (on macOS and Windows, whatever the case). fmpy builds that container, broken.
+    other = tmp_path / "elsewhere" / name
+    other.parent.mkdir()
+    other.write_bytes((native_dir / "CrashPulse.fmu").read_bytes())
+    with system_fmus(native_dir / SSP) as (system, fmus), \
+            pytest.raises(InputError, match="different FMUs in one folder") as refused:
+        build_container(system, {**fmus, "vehicle": other}, tmp_path / "Container.fmu")
+    assert str(other) in str(refused.value)
+    assert not (tmp_path / "Container.fmu").exists()
+
+
+def test_a_container_of_an_fmu_whose_file_name_is_no_folder_name_is_refused(
+        native_dir: Path, tmp_path: Path) -> None:
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # Its file's stem names its folder inside the container: a colon is a drive letter
+    # or a stream on Windows, where the container is unpacked too.
+    odd = tmp_path / "vehicle:1.fmu"
+    odd.write_bytes((native_dir / "CrashPulse.fmu").read_bytes())
+    with system_fmus(native_dir / SSP) as (system, fmus), \
+            pytest.raises(InputError, match="contains a colon"):
+        build_container(system, {**fmus, "vehicle": odd}, tmp_path / "Container.fmu")
+    assert not (tmp_path / "Container.fmu").exists()
+
+
 @pytest.mark.parametrize("identifier", ["../x", "/abs/evil", "a b", "9lives", "a.b", "",
                                         "evil\\..\\x", "C:evil"])
 def test_only_a_plain_c_name_is_a_model_identifier(native_crashpulse: Path,

@@ -41,7 +41,7 @@ from .errors import InputError
 __all__ = ["MAX_MEMBERS", "MAX_NAME_BYTES", "MAX_RATIO", "MAX_UNPACKED_BYTES",
            "RATIO_FLOOR_BYTES", "archive_description", "check_archive", "check_member_name",
            "check_model_identifier", "extract_members", "fmu_description", "open_archive",
-           "read_member", "safe_member_path", "write_archive"]
+           "read_member", "safe_member_path", "same_file_key", "write_archive"]
 
 #: The most an FMU or SSP may unpack to, all members together [bytes]: 512 MiB. The
 #: project's largest archive (the pythonfmu container of BeltAirbagOccupantTwoWay)
@@ -121,7 +121,7 @@ def _why_not_a_member_name(name: str) -> str | None:
     return None
 
 
-def _same_file_key(name: str) -> str:
+def same_file_key(name: str) -> str:
     """What ``name`` is to a file system that ignores case and Unicode form (macOS,
     Windows): two members of one key unpack to one file there."""
     return unicodedata.normalize("NFC", unicodedata.normalize("NFC", name).casefold())
@@ -178,7 +178,7 @@ def check_archive(archive: zipfile.ZipFile, where: str,
     if len(infos) > MAX_MEMBERS:
         raise InputError(f"{where}: holds {len(infos)} members; at most {MAX_MEMBERS} are "
                          f"allowed")
-    # Each by its ``_same_file_key``, with the name it was first given as.
+    # Each by its ``same_file_key``, with the name it was first given as.
     files: dict[str, str] = {}
     folders: dict[str, str] = {}
     total = 0
@@ -192,9 +192,9 @@ def check_archive(archive: zipfile.ZipFile, where: str,
             raise InputError(f"{where}: the member {_shown(name)} is a special file (of "
                              f"mode {kind:#o}); an archive may hold only files and folders")
         if info.is_dir():
-            folders.setdefault(_same_file_key(name.removesuffix("/")), name.removesuffix("/"))
+            folders.setdefault(same_file_key(name.removesuffix("/")), name.removesuffix("/"))
             continue
-        key = _same_file_key(name)
+        key = same_file_key(name)
         if key in files:
             first = files[key]
             raise InputError(f"{where}: the member {_shown(name)} is in the archive twice"
@@ -206,7 +206,7 @@ def check_archive(archive: zipfile.ZipFile, where: str,
         parts = name.split("/")
         for i in range(1, len(parts)):
             folder = "/".join(parts[:i])
-            folders.setdefault(_same_file_key(folder), folder)
+            folders.setdefault(same_file_key(folder), folder)
         total += info.file_size
         if total > max_unpacked_bytes:
             limit = f"{max_unpacked_bytes / 1024**2:g} MiB"

@@ -16,7 +16,6 @@ from .errors import InputError
 from .fmu.build import build_fmu
 from .fmu.choices import BACKENDS, OLD_BACKEND_NAMES, backend_named
 from .registry import MODELS, sources_root, system_sources
-from .systems.container import build_container
 from .systems.ssp import SystemDefinition, load_system_source, write_ssp
 
 if TYPE_CHECKING:  # numpy, imported where a pulse is read
@@ -53,18 +52,23 @@ def build_all(out_dir: str | Path, backend: str = "python",
         from .fmu.native3 import build_natives3
 
         return build_natives3([name for name, e in MODELS.items() if e.c_file], out_dir)
-    systems = [load_system_source(source) for source in system_sources()]
     out = Path(out_dir)
     with ThreadPoolExecutor(max_workers=1) as aside:
+        runloop = None
+        if backend == "native":
+            # (Not through fmu.runloop: it imports numpy, which the systems import next.)
+            from .fmu.compiler_cache import runloop_library
+
+            # The C run loop that hosts the models is compiled by the same compiler, now
+            # rather than at the first run (it is cached by the version of its source),
+            # first, on the core that is free while the systems are read (a thread that
+            # waits on its compiler), then beside the models' compilers.
+            runloop = aside.submit(runloop_library)
+        systems = [load_system_source(source) for source in system_sources()]
         if backend == "native":
             from .fmu.native import build_natives_each
-            from .fmu.runloop import runloop_library
 
             names = [name for name, e in MODELS.items() if e.c_file]
-            # The C run loop that hosts them is compiled by the same compiler, now rather
-            # than at the first run (it is cached by the version of its source), beside
-            # the models' compilers (a thread that waits on its compiler).
-            runloop = aside.submit(runloop_library)
             # All at once: the compilers of every model run side by side, and each FMU
             # comes as soon as it is written, the models of the container FMUs first, so
             # that the systems are written while the compilers go on with the rest.
@@ -72,7 +76,6 @@ def build_all(out_dir: str | Path, backend: str = "python",
                 _wanted_first(names, systems), out)
         else:
             names = list(MODELS)
-            runloop = None
             built = ((name, build_fmu(name, out)) for name in names)
         # A system of a model that this backend does not build is left out.
         buildable = [s for s in systems if set(s.components.values()) <= set(names)]
@@ -107,6 +110,8 @@ def _system_archives(system: SystemDefinition, fmus: dict[str, Path], out: Path)
     asks for one."""
     paths = [write_ssp(system, fmus, out / f"{system.name}.ssp")]
     if system.container:
+        from .systems.container import build_container
+
         components = {c: fmus[m] for c, m in system.components.items()}
         paths.append(build_container(system, components, out / f"{system.name}.fmu"))
     return paths

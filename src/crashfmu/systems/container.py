@@ -12,16 +12,18 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import shutil
 import tempfile
 import uuid
-import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..archive import write_archive
+from ..errors import InputError
 from ..model.spec import UNITS
-from .master import record_columns
 from .ssp import SystemDefinition
+
+if TYPE_CHECKING:
+    from fmpy.container_fmu.config import Configuration
 
 __all__ = ["build_container"]
 
@@ -33,7 +35,6 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
     ``fmus`` maps each component to its .fmu; ``step`` [s] is the container's fixed
     internal step (default: the system's). Returns the path written.
     """
-    from fmpy.container_fmu.cli import create_container_fmu
     from fmpy.container_fmu.config import Component, Configuration, Connection
     from fmpy.model_description import (
         BaseUnit,
@@ -47,6 +48,7 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
 
     from ..archive import fmu_description
     from ..fmu.host import model_description_of
+    from .master import record_columns  # (numpy: imported when a container is built)
 
     h = system.step_size if step is None else step
     components, variables = {}, {}
@@ -118,38 +120,70 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
                                   components=list(components.values()),
                                   connections=connections, variableMappings=mappings)
     target = Path(target)
-    work = Path(tempfile.mkdtemp(prefix="crashfmu_container_"))
-    try:
-        create_container_fmu(configuration, work, work / "container.fmu")
-        _tidy(work / "container.fmu", target)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+    with tempfile.TemporaryDirectory(prefix="crashfmu_container_") as work:
+        members = _container_members(configuration, Path(work))
+    write_archive(members, target)
     return target
 
 
-def _tidy(built: Path, target: Path) -> None:
-    """Rewrite fmpy's container archive at ``target`` with what belongs in it alone.
+#: Where fmpy keeps its container binary for each FMI 2.0 platform folder, under
+#: ``fmpy/container_fmu/binaries/``. For darwin64, fmpy 0.3.32 copies its aarch64 build and
+#: then its x86_64 build over it, so its containers hold the x86_64 one.
+_CONTAINER_BINARIES = {"darwin64": "x86_64-darwin/container_fmu.dylib",
+                       "linux64": "x86_64-linux/container_fmu.so",
+                       "win64": "x86_64-windows/container_fmu.dll"}
 
-    fmpy 0.3.32 zips the folder it writes the archive into, so a truncated copy of the
-    archive (``Container.zip``) ends up inside; and it ships its container binary for
-    every platform, also where the components have no binary. Kept: the model description,
-    the resources, and ``binaries/<platform>/`` for each platform that every component has
-    a binary for. Fixed time stamps, as every archive of the project.
+
+def _container_members(configuration: Configuration, work: Path) -> dict[str, bytes]:
+    """The members of the container FMU of ``configuration``, by name: what fmpy's
+    ``create_container_fmu`` puts in it, less what does not belong there.
+
+    fmpy 0.3.32 unpacks the components into a folder and zips that folder, so a truncated
+    copy of the archive (``Container.zip``) ends up inside; and it ships its container
+    binary for every platform, also where the components have no binary. Repacking its
+    archive deflated about 5 MB twice per container (about 0.4 s of a 0.55 s container).
+    So the archive is assembled here instead: the model description and ``container.json``
+    by fmpy's own writers (written in ``work``), each component's members under
+    ``resources/<its file's stem>/``, where fmpy puts them and its configuration looks
+    for them, and ``binaries/<platform>/`` for each platform every component has a binary
+    for. Names in sorted order, for archives whose bytes follow their content.
     """
-    with zipfile.ZipFile(built) as archive:
-        members = {n: archive.read(n) for n in sorted(archive.namelist())
-                   if not n.endswith("/")}
+    import fmpy.container_fmu.cli
+    from fmpy.container_fmu import write_configuration
+    from fmpy.model_description import write_model_description
 
-    def platforms(prefix: str) -> set[str]:
-        return {n[len(prefix):].split("/")[0] for n in members
-                if n.startswith(prefix) and n.count("/") > prefix.count("/")}
+    from ..archive import check_member_name, open_archive, read_member, same_file_key
 
-    # Each component is a folder of resources/ with a model description of its own.
-    parts = [n.split("/")[1] for n in members
-             if n.count("/") == 2 and n.startswith("resources/")
-             and n.endswith("/modelDescription.xml")]
-    common = set.intersection(*(platforms(f"resources/{c}/binaries/") for c in parts))
-    kept = {n: data for n, data in members.items()
-            if n == "modelDescription.xml" or n.startswith("resources/")
-            or (n.startswith("binaries/") and n.split("/")[1] in common)}
-    write_archive(kept, target)
+    description = configuration.modelDescription
+    description.coSimulation.modelIdentifier = "container_fmu"  # the name of fmpy's binary
+    for number, variable in enumerate(description.modelVariables):
+        variable.valueReference = number  # numbered as fmpy's container binary reads them
+    write_model_description(description, work / "modelDescription.xml")
+    write_configuration(configuration, work / "container.json")
+    members = {"modelDescription.xml": (work / "modelDescription.xml").read_bytes(),
+               "resources/container.json": (work / "container.json").read_bytes()}
+    platforms = []
+    folders: dict[str, Path] = {}  # each component's folder, as macOS and Windows see it
+    for component in configuration.components:
+        where = str(component.filename)
+        path = Path(component.filename)
+        stem = path.stem
+        first = folders.setdefault(same_file_key(stem), path)
+        if first != path and first.read_bytes() != path.read_bytes():
+            raise InputError(f"{first} and {where}: the container puts each component's "
+                             f"FMU under resources/<its file's name>/, and these two are "
+                             f"different FMUs in one folder; give them different file "
+                             f"names")
+        with open_archive(component.filename, where) as archive:  # an attacker's archive
+            names = [i.filename for i in archive.infolist() if not i.is_dir()]
+            for name in names:
+                inside = check_member_name(f"resources/{stem}/{name}",
+                                           f"the container of {where}")
+                members[inside] = read_member(archive, name, where)
+        platforms.append({n.split("/")[1] for n in names
+                          if n.startswith("binaries/") and n.count("/") >= 2})
+    shipped = Path(fmpy.container_fmu.cli.__file__).parent / "binaries"
+    for platform in sorted(set.intersection(*platforms) & _CONTAINER_BINARIES.keys()):
+        binary = shipped / _CONTAINER_BINARIES[platform]
+        members[f"binaries/{platform}/{binary.name}"] = binary.read_bytes()
+    return dict(sorted(members.items()))
