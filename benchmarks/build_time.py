@@ -130,7 +130,7 @@ def where_child(backend: str, out: Path, started: float) -> None:
 
     timed(native, "_prepare", "model sources and descriptions")
     timed(native, "write_archive", "writing the FMUs (zip)")
-    timed(compiler_cache, "runloop_library", "the C run loop (a thread beside the models')")
+    timed(compiler_cache, "runloop_library", "the C run loop (a thread of its own)")
     timed(project, "build_fmu", "pythonfmu builds, their children included")
     timed(project, "write_ssp", "SSP archives")
     timed(container, "build_container", "container FMUs")

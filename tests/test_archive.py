@@ -12,6 +12,7 @@ loaded outside the archive's own folder.
 from __future__ import annotations
 
 import os
+import re
 import stat
 import struct
 import subprocess
@@ -261,23 +262,80 @@ def test_a_container_is_not_built_of_an_fmu_whose_identifier_is_no_c_name(
     assert not (tmp_path / "Container.fmu").exists()
 
 
-@pytest.mark.parametrize("name", ["Occupant.fmu", "occupant.fmu"])
-def test_a_container_of_two_fmus_of_one_file_name_is_refused(
-        native_dir: Path, tmp_path: Path, name: str) -> None:
+@pytest.mark.parametrize(("name", "bytes_of"), [
+    ("Occupant.fmu", "CrashPulse.fmu"),  # another FMU in the occupant's folder
+    ("occupant.fmu", "CrashPulse.fmu"),  # the same folder on macOS and Windows
+    ("Container.JSON.fmu", "CrashPulse.fmu"),  # a folder where the configuration is
+])
+def test_a_container_whose_parts_would_share_a_folder_is_refused(
+        native_dir: Path, tmp_path: Path, name: str, bytes_of: str) -> None:
     from crashfmu.systems.container import build_container
     from crashfmu.systems.master import system_fmus
 
-    # The container unpacks each component under resources/<its file's stem>/: the
-    # vehicle's FMU in a file named as the occupant's would land in the occupant's folder
-    # (on macOS and Windows, whatever the case). fmpy builds that container, broken.
+    # The container unpacks each part under resources/<its file's name without .fmu>/,
+    # beside its own resources/container.json. fmpy built the first two, broken (the
+    # second part unpacked over the first; on Linux, the second a folder that is the
+    # first on macOS and Windows), and crashed on the third (IsADirectoryError).
     other = tmp_path / "elsewhere" / name
     other.parent.mkdir()
-    other.write_bytes((native_dir / "CrashPulse.fmu").read_bytes())
+    other.write_bytes((native_dir / bytes_of).read_bytes())
     with system_fmus(native_dir / SSP) as (system, fmus), \
-            pytest.raises(InputError, match="different FMUs in one folder") as refused:
+            pytest.raises(InputError, match=re.escape(
+                "resources/<its file's name without .fmu>/")) \
+            as refused:
         build_container(system, {**fmus, "vehicle": other}, tmp_path / "Container.fmu")
     assert str(other) in str(refused.value)
     assert not (tmp_path / "Container.fmu").exists()
+
+
+def test_a_container_of_one_fmu_under_two_spellings_is_refused(native_dir: Path,
+                                                               tmp_path: Path) -> None:
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # The torso-pelvis system's two belts are one Belt.fmu: as Belt.fmu and belt.fmu the
+    # container would hold resources/Belt/ and resources/belt/, one folder on macOS and
+    # Windows, which crashfmu's own reader refuses.
+    spelt = tmp_path / "belt.fmu"
+    spelt.write_bytes((native_dir / "Belt.fmu").read_bytes())
+    with system_fmus(native_dir / "TorsoPelvisRestraintTwoWay.ssp") as (system, fmus), \
+            pytest.raises(InputError, match="share one folder") as refused:
+        build_container(system, {**fmus, "lap_belt": spelt}, tmp_path / "Container.fmu")
+    assert str(spelt) in str(refused.value)
+
+
+def test_a_container_of_the_wrong_fmu_for_a_part_names_it(native_dir: Path,
+                                                          tmp_path: Path) -> None:
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # The occupant's FMU given for the vehicle: the system binds vehicle.speed, which it
+    # has not. It was a KeyError.
+    with system_fmus(native_dir / SSP) as (system, fmus), \
+            pytest.raises(InputError, match=r"has no variable .* is it the FMU of vehicle"):
+        build_container(system, {**fmus, "vehicle": fmus["occupant"]},
+                        tmp_path / "Container.fmu")
+
+
+def test_a_container_takes_one_fmu_twice_and_a_copy_of_one_name(native_dir: Path,
+                                                                  tmp_path: Path) -> None:
+    from crashfmu.archive import open_archive
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # What the refusals above must let through: one file for two parts (the torso-pelvis
+    # system's two occupants' restraints are one Belt.fmu), and an identical copy of
+    # one name elsewhere (one folder, the same members).
+    copy = tmp_path / "elsewhere" / "Occupant.fmu"
+    copy.parent.mkdir()
+    copy.write_bytes((native_dir / "Occupant.fmu").read_bytes())
+    with system_fmus(native_dir / SSP) as (system, fmus):
+        built = build_container(system, {**fmus, "occupant": copy},
+                                tmp_path / "Container.fmu")
+        again = build_container(system, fmus, tmp_path / "Again.fmu")
+    assert built.read_bytes() == again.read_bytes()
+    with open_archive(built) as archive:  # and crashfmu's own reader takes it
+        assert "resources/Occupant/modelDescription.xml" in archive.namelist()
 
 
 def test_a_container_of_an_fmu_whose_file_name_is_no_folder_name_is_refused(
@@ -285,13 +343,14 @@ def test_a_container_of_an_fmu_whose_file_name_is_no_folder_name_is_refused(
     from crashfmu.systems.container import build_container
     from crashfmu.systems.master import system_fmus
 
-    # Its file's stem names its folder inside the container: a colon is a drive letter
+    # Its file's name names its folder inside the container: a colon is a drive letter
     # or a stream on Windows, where the container is unpacked too.
     odd = tmp_path / "vehicle:1.fmu"
     odd.write_bytes((native_dir / "CrashPulse.fmu").read_bytes())
     with system_fmus(native_dir / SSP) as (system, fmus), \
-            pytest.raises(InputError, match="contains a colon"):
+            pytest.raises(InputError, match=r"file name .* contains a colon") as refused:
         build_container(system, {**fmus, "vehicle": odd}, tmp_path / "Container.fmu")
+    assert str(odd) in str(refused.value)
     assert not (tmp_path / "Container.fmu").exists()
 
 

@@ -887,6 +887,61 @@ def test_the_container_has_a_guid_no_stray_files_and_only_real_platforms(
         assert own <= platforms(f"resources/{part}/binaries/"), part
 
 
+def _platforms_of(fmu: Path) -> set[str]:
+    with zipfile.ZipFile(fmu) as archive:
+        return {n.split("/")[1] for n in archive.namelist()
+                if n.startswith("binaries/") and n.count("/") >= 2}
+
+
+def _with_a_darwin_binary(fmu: Path, folder: Path) -> Path:
+    """A copy of ``fmu`` in ``folder`` that claims a darwin64 binary too (never run)."""
+    copy = folder / fmu.name
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(copy, "w") as target:
+        for info in source.infolist():
+            target.writestr(info, source.read(info))
+        target.writestr(f"binaries/darwin64/{fmu.stem}.dylib", b"not run here")
+    return copy
+
+
+@pytest.mark.parametrize(("folder", "darwin"), [("fmu_dir", False), ("native_dir", False),
+                                                ("native_dir", True)])
+def test_the_container_holds_what_fmpys_own_container_builder_writes(
+        request: pytest.FixtureRequest, folder: str, darwin: bool, tmp_path: Path) -> None:
+    from fmpy.container_fmu.cli import create_container_fmu
+
+    from crashfmu.systems.container import build_container, container_configuration
+    from crashfmu.systems.master import system_fmus
+
+    # crashfmu assembles the container from fmpy's parts; fmpy's create_container_fmu
+    # writes it through a folder that it zips. Less what does not belong there (the
+    # truncated copy of itself, Container.zip, and its binaries for the platforms not
+    # every part has), fmpy's archive must hold the same members, byte for byte: a
+    # release of fmpy that lays its containers out otherwise fails here. The project's
+    # FMUs have no darwin64 binary; parts that claim one show which of fmpy's two macOS
+    # builds its containers hold.
+    out = Path(request.getfixturevalue(folder))
+    with system_fmus(out / "BeltedOccupantTwoWay.ssp") as (system, fmus):
+        parts = dict(fmus)
+        if darwin:
+            (tmp_path / "parts").mkdir()
+            parts = {c: _with_a_darwin_binary(f, tmp_path / "parts") for c, f in fmus.items()}
+        ours = build_container(system, parts, tmp_path / "ours.fmu")
+        (tmp_path / "fmpy").mkdir()
+        create_container_fmu(container_configuration(system, parts), tmp_path / "fmpy",
+                             tmp_path / "fmpys.fmu")
+        common = set.intersection(*(_platforms_of(path) for path in parts.values()))
+    with zipfile.ZipFile(ours) as archive:
+        mine = {n: archive.read(n) for n in archive.namelist()}
+    with zipfile.ZipFile(tmp_path / "fmpys.fmu") as archive:
+        theirs = {n: archive.read(n) for n in archive.namelist()
+                  if not n.endswith("/") and n != "Container.zip"}
+    elsewhere = {n for n in theirs if n.startswith("binaries/") and n.split("/")[1] not in common}
+    assert ("binaries/darwin64/container_fmu.dylib" in mine) == darwin
+    assert bool(elsewhere) != darwin  # fmpy ships darwin64, linux64 and win64 for FMI 2.0
+    assert sorted(mine) == sorted(set(theirs) - elsewhere)
+    assert all(mine[n] == theirs[n] for n in mine), [n for n in mine if mine[n] != theirs[n]]
+
+
 def test_without_the_cross_compiler_the_build_says_so(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,
                                                       capfd: pytest.CaptureFixture[str],

@@ -44,10 +44,10 @@ __all__ = ["MAX_MEMBERS", "MAX_NAME_BYTES", "MAX_RATIO", "MAX_UNPACKED_BYTES",
            "read_member", "safe_member_path", "same_file_key", "write_archive"]
 
 #: The most an FMU or SSP may unpack to, all members together [bytes]: 512 MiB. The
-#: project's largest archive (the pythonfmu container of BeltAirbagOccupantTwoWay)
-#: unpacks to 5.3 MiB: a hundred times that leaves room for FMUs with large tables.
+#: project's largest archive (the pythonfmu container of TorsoPelvisRestraintTwoWay)
+#: unpacks to 6.3 MiB: eighty times that leaves room for FMUs with large tables.
 MAX_UNPACKED_BYTES = 512 * 1024**2
-#: The most members an archive may hold (the project's largest holds 120).
+#: The most members an archive may hold (the project's largest holds 153).
 MAX_MEMBERS = 10_000
 #: The most a member over ``RATIO_FLOOR_BYTES`` may unpack to, per byte packed. Deflate
 #: packs at most about 1032:1 (a run of zeros); the project's members pack at most 14:1

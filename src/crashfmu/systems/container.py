@@ -18,14 +18,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..archive import write_archive
-from ..errors import InputError
+from ..errors import BuildError, InputError
 from ..model.spec import UNITS
 from .ssp import SystemDefinition
 
 if TYPE_CHECKING:
     from fmpy.container_fmu.config import Configuration
 
-__all__ = ["build_container"]
+__all__ = ["build_container", "container_configuration"]
 
 
 def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str | Path,
@@ -35,6 +35,19 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
     ``fmus`` maps each component to its .fmu; ``step`` [s] is the container's fixed
     internal step (default: the system's). Returns the path written.
     """
+    configuration = container_configuration(system, fmus, step=step)
+    target = Path(target)
+    with tempfile.TemporaryDirectory(prefix="crashfmu_container_") as work:
+        members = _container_members(configuration, Path(work))
+    write_archive(members, target)
+    return target
+
+
+def container_configuration(system: SystemDefinition, fmus: dict[str, Path], *,
+                            step: float | None = None) -> Configuration:
+    """fmpy's configuration of the container FMU of ``system`` (``build_container``'s
+    arguments): its parts, connections, and its own description, whose variables are the
+    system's bound parameters and recorded columns."""
     from fmpy.container_fmu.config import Component, Configuration, Connection
     from fmpy.model_description import (
         BaseUnit,
@@ -58,12 +71,21 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
         md = model_description_of(fmus[name], name)
         components[name] = Component(name=name, filename=Path(fmus[name]), modelDescription=md)
         variables[name] = {v.name: v for v in md.modelVariables}
+
+    def variable(component: str, name: str, use: str) -> ModelVariable:
+        # A part given the wrong FMU: said with the FMU, not a KeyError.
+        if name not in variables[component]:
+            raise InputError(f"{fmus[component]}: has no variable {name!r}, which "
+                             f"{system.name} {use} as {component}.{name}; is it the FMU "
+                             f"of {component}?")
+        return variables[component][name]
+
     mappings: dict[ModelVariable, list[tuple[Component, ModelVariable]]] = {}
     exposed = [ModelVariable(type="Real", variability="continuous", causality="independent",
                              name="time")]
     for key, value in system.parameters.items():
         component, _, param = key.partition(".")
-        own = variables[component][param]
+        own = variable(component, param, "binds")
         var = ModelVariable(type="Real", variability="fixed", causality="parameter",
                             name=key, start=repr(float(value)), unit=own.unit,
                             description=own.description)
@@ -72,7 +94,7 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
     component_outputs = {c: [n for n, v in found.items() if v.causality == "output"]
                          for c, found in variables.items()}
     for column, (component, name) in record_columns(system, component_outputs).items():
-        own = variables[component][name]
+        own = variable(component, name, "records")
         # An Integer output (CrashPulse's phase, recorded where [record] lists none) keeps
         # its type: exposed as a Real, the container's fmi2GetReal on it fails.
         integer = own.type == "Integer"
@@ -113,17 +135,12 @@ def build_container(system: SystemDefinition, fmus: dict[str, Path], target: str
         twin.type = "Float64"
         return twin
 
-    connections = [Connection(components[a], [as_float64(variables[a][av])], components[b],
-                              [as_float64(variables[b][bv])])
+    connections = [Connection(components[a], [as_float64(variable(a, av, "connects"))],
+                              components[b], [as_float64(variable(b, bv, "connects"))])
                    for (a, av), (b, bv) in system.connections]
-    configuration = Configuration(parallelDoStep=False, modelDescription=description,
-                                  components=list(components.values()),
-                                  connections=connections, variableMappings=mappings)
-    target = Path(target)
-    with tempfile.TemporaryDirectory(prefix="crashfmu_container_") as work:
-        members = _container_members(configuration, Path(work))
-    write_archive(members, target)
-    return target
+    return Configuration(parallelDoStep=False, modelDescription=description,
+                         components=list(components.values()), connections=connections,
+                         variableMappings=mappings)
 
 
 #: Where fmpy keeps its container binary for each FMI 2.0 platform folder, under
@@ -141,14 +158,18 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
     fmpy 0.3.32 unpacks the components into a folder and zips that folder, so a truncated
     copy of the archive (``Container.zip``) ends up inside; and it ships its container
     binary for every platform, also where the components have no binary. Repacking its
-    archive deflated about 5 MB twice per container (about 0.4 s of a 0.55 s container).
-    So the archive is assembled here instead: the model description and ``container.json``
-    by fmpy's own writers (written in ``work``), each component's members under
-    ``resources/<its file's stem>/``, where fmpy puts them and its configuration looks
-    for them, and ``binaries/<platform>/`` for each platform every component has a binary
-    for. Names in sorted order, for archives whose bytes follow their content.
+    archive deflated about 5 MB twice per container (0.35-0.5 s of a 0.6-0.75 s container
+    of native parts). So the archive is assembled here instead: the model description and
+    ``container.json`` by fmpy's own writers (written in ``work``), each component's
+    members under ``resources/<its file's name without .fmu>/``, where fmpy puts them and
+    its configuration looks for them, and ``binaries/<platform>/`` for each platform every
+    component has a binary for. Names in sorted order, for archives whose bytes follow
+    their content. ``tests/test_conformance.py`` checks the members against what fmpy's
+    own ``create_container_fmu`` writes, so that a release of fmpy that changes it is
+    seen.
     """
-    import fmpy.container_fmu.cli
+    import fmpy
+    import fmpy.container_fmu
     from fmpy.container_fmu import write_configuration
     from fmpy.model_description import write_model_description
 
@@ -163,17 +184,25 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
     members = {"modelDescription.xml": (work / "modelDescription.xml").read_bytes(),
                "resources/container.json": (work / "container.json").read_bytes()}
     platforms = []
-    folders: dict[str, Path] = {}  # each component's folder, as macOS and Windows see it
+    # Each component's folder in resources/, by its name as macOS and Windows see it
+    # (case and Unicode form ignored), beside the one file there.
+    folders: dict[str, Path | None] = {same_file_key("container.json"): None}
     for component in configuration.components:
         where = str(component.filename)
         path = Path(component.filename)
-        stem = path.stem
+        stem = check_member_name(path.stem, where, "file name (without .fmu: the name of "
+                                                   "its folder inside the container)")
         first = folders.setdefault(same_file_key(stem), path)
-        if first != path and first.read_bytes() != path.read_bytes():
-            raise InputError(f"{first} and {where}: the container puts each component's "
-                             f"FMU under resources/<its file's name>/, and these two are "
-                             f"different FMUs in one folder; give them different file "
-                             f"names")
+        if first is None:
+            raise InputError(f"{where}: the container puts each part under resources/<its "
+                             f"file's name without .fmu>/, and resources/container.json is "
+                             f"the container's own configuration; rename the file")
+        if first != path and (first.stem != stem or first.read_bytes() != path.read_bytes()):
+            raise InputError(f"{first} and {where}: the container puts each part under "
+                             f"resources/<its file's name without .fmu>/, and these two "
+                             f"would share one folder (on macOS and Windows, names that "
+                             f"differ only in case are one) as different FMUs or under two "
+                             f"spellings; give them different file names")
         with open_archive(component.filename, where) as archive:  # an attacker's archive
             names = [i.filename for i in archive.infolist() if not i.is_dir()]
             for name in names:
@@ -182,8 +211,13 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
                 members[inside] = read_member(archive, name, where)
         platforms.append({n.split("/")[1] for n in names
                           if n.startswith("binaries/") and n.count("/") >= 2})
-    shipped = Path(fmpy.container_fmu.cli.__file__).parent / "binaries"
+    shipped = Path(fmpy.container_fmu.__file__).parent / "binaries"
     for platform in sorted(set.intersection(*platforms) & _CONTAINER_BINARIES.keys()):
         binary = shipped / _CONTAINER_BINARIES[platform]
-        members[f"binaries/{platform}/{binary.name}"] = binary.read_bytes()
+        try:
+            members[f"binaries/{platform}/{binary.name}"] = binary.read_bytes()
+        except OSError as error:
+            raise BuildError(f"fmpy {fmpy.__version__} has no container binary for "
+                             f"{platform} at {binary} ({error.strerror or error}); crashfmu "
+                             f"builds containers with fmpy 0.3.32's layout") from None
     return dict(sorted(members.items()))
