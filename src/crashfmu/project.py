@@ -56,7 +56,8 @@ def build_all(out_dir: str | Path, backend: str = "python",
     with ThreadPoolExecutor(max_workers=1) as aside:
         runloop = None
         if backend == "native":
-            # (Not through fmu.runloop: it imports numpy, which the systems import next.)
+            # (From compiler_cache, not fmu.runloop: that imports numpy, 0.1-0.2 s that
+            # would come before this compiler starts.)
             from .fmu.compiler_cache import runloop_library
 
             # The C run loop that hosts the models is compiled by the same compiler, now
