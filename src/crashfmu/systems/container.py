@@ -192,17 +192,23 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
         path = Path(component.filename)
         stem = check_member_name(path.stem, where, "file name (without .fmu: the name of "
                                                    "its folder inside the container)")
-        first = folders.setdefault(same_file_key(stem), path)
-        if first is None:
-            raise InputError(f"{where}: the container puts each part under resources/<its "
-                             f"file's name without .fmu>/, and resources/container.json is "
-                             f"the container's own configuration; rename the file")
-        if first != path and (first.stem != stem or first.read_bytes() != path.read_bytes()):
-            raise InputError(f"{first} and {where}: the container puts each part under "
-                             f"resources/<its file's name without .fmu>/, and these two "
-                             f"would share one folder (on macOS and Windows, names that "
-                             f"differ only in case are one) as different FMUs or under two "
-                             f"spellings; give them different file names")
+        key = same_file_key(stem)
+        if key in folders:
+            first = folders[key]
+            if first is None:
+                raise InputError(f"{where}: the container puts each part under resources/"
+                                 f"<its file's name without .fmu>/, and resources/"
+                                 f"container.json is the container's own configuration; "
+                                 f"rename the file")
+            if first != path and (first.stem != stem
+                                  or first.read_bytes() != path.read_bytes()):
+                raise InputError(f"{first} and {where}: the container puts each part under "
+                                 f"resources/<its file's name without .fmu>/, and these two "
+                                 f"would share one folder (on macOS and Windows, names that "
+                                 f"differ only in case are one) as different FMUs or under "
+                                 f"two spellings; give them different file names")
+            continue  # the same FMU for another part: its folder is there already
+        folders[key] = path
         with open_archive(component.filename, where) as archive:  # an attacker's archive
             names = [i.filename for i in archive.infolist() if not i.is_dir()]
             for name in names:
