@@ -354,6 +354,44 @@ def test_a_container_of_an_fmu_whose_file_name_is_no_folder_name_is_refused(
     assert not (tmp_path / "Container.fmu").exists()
 
 
+def _binaries_only_for(fmu: Path, platform: str, copy: Path) -> Path:
+    """``copy``: ``fmu`` with its binaries for ``platform`` alone (as one built without
+    mingw-w64 has linux64 alone)."""
+    copy.parent.mkdir(exist_ok=True)
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(copy, "w") as target:
+        for info in source.infolist():
+            if not info.filename.startswith("binaries/") \
+                    or info.filename.startswith(f"binaries/{platform}/"):
+                target.writestr(info, source.read(info))
+    return copy
+
+
+def test_a_container_of_parts_with_no_platform_in_common_is_refused(
+        native_dir: Path, tmp_path: Path) -> None:
+    from crashfmu.systems.container import build_container
+    from crashfmu.systems.master import system_fmus
+
+    # The vehicle built on Linux without mingw-w64 (linux64 alone), the occupant sent from
+    # a Windows machine (win64 alone): the container would have no binary of its own for
+    # any platform, and was written so, silently, to fail in every host that opens it.
+    with system_fmus(native_dir / SSP) as (system, fmus):
+        vehicle = _binaries_only_for(fmus["vehicle"], "linux64", tmp_path / "a" / "V.fmu")
+        occupant = _binaries_only_for(fmus["occupant"], "win64", tmp_path / "b" / "O.fmu")
+        with pytest.raises(InputError, match="none in common") as refused:
+            build_container(system, {**fmus, "vehicle": vehicle, "occupant": occupant},
+                            tmp_path / "Container.fmu")
+        # and what it says: each part with the platforms it has
+        assert f"{vehicle}: linux64;" in str(refused.value)
+        assert f"{occupant}: win64" in str(refused.value)
+        assert not (tmp_path / "Container.fmu").exists()
+        # One platform in common is enough: a container for linux64 alone.
+        built = build_container(system, {**fmus, "vehicle": vehicle},
+                                tmp_path / "Linux.fmu")
+    with zipfile.ZipFile(built) as archive:
+        own = {n for n in archive.namelist() if n.startswith("binaries/")}
+    assert own == {"binaries/linux64/container_fmu.so"}
+
+
 @pytest.mark.parametrize("identifier", ["../x", "/abs/evil", "a b", "9lives", "a.b", "",
                                         "evil\\..\\x", "C:evil"])
 def test_only_a_plain_c_name_is_a_model_identifier(native_crashpulse: Path,

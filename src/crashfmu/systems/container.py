@@ -183,7 +183,7 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
     write_configuration(configuration, work / "container.json")
     members = {"modelDescription.xml": (work / "modelDescription.xml").read_bytes(),
                "resources/container.json": (work / "container.json").read_bytes()}
-    platforms = []
+    platforms: dict[str, set[str]] = {}  # by the part's file
     # Each component's folder in resources/, by its name as macOS and Windows see it
     # (case and Unicode form ignored), beside the one file there.
     folders: dict[str, Path | None] = {same_file_key("container.json"): None}
@@ -215,10 +215,19 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
                 inside = check_member_name(f"resources/{stem}/{name}",
                                            f"the container of {where}")
                 members[inside] = read_member(archive, name, where)
-        platforms.append({n.split("/")[1] for n in names
-                          if n.startswith("binaries/") and n.count("/") >= 2})
+        platforms[where] = {n.split("/")[1] for n in names
+                            if n.startswith("binaries/") and n.count("/") >= 2}
+    common = set.intersection(*platforms.values()) & _CONTAINER_BINARIES.keys()
+    if not common:
+        # A container with no binary of its own runs nowhere, and no host says why.
+        has = "; ".join(f"{where}: {', '.join(sorted(p)) or 'no binary'}"
+                        for where, p in platforms.items())
+        raise InputError(f"the container FMU runs where every part has a binary of "
+                         f"{' or '.join(_CONTAINER_BINARIES)}, and these parts have "
+                         f"none in common ({has}); build every part for one of them "
+                         f"(a native build has linux64 and, with mingw-w64, win64)")
     shipped = Path(fmpy.container_fmu.__file__).parent / "binaries"
-    for platform in sorted(set.intersection(*platforms) & _CONTAINER_BINARIES.keys()):
+    for platform in sorted(common):
         binary = shipped / _CONTAINER_BINARIES[platform]
         try:
             members[f"binaries/{platform}/{binary.name}"] = binary.read_bytes()
