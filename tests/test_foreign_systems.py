@@ -141,6 +141,88 @@ def test_run_length_from_the_ssp_else_the_fmus_else_none(foreign_fmus: Fmus,
     assert none.stop_source == ""
 
 
+def _with_experiment(fmu: Path, target: Path, **experiment: str) -> Path:
+    """``target``: a copy of ``fmu`` whose model description's DefaultExperiment has
+    the attributes ``experiment`` alone."""
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    target.parent.mkdir(exist_ok=True)
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(target, "w") as copy:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename == "modelDescription.xml":
+                root = ET.fromstring(data)
+                for old in root.findall("DefaultExperiment"):
+                    root.remove(old)
+                # where FMI 2.0 puts it: before ModelVariables
+                at = list(root).index(root.find("ModelVariables"))
+                root.insert(at, ET.Element("DefaultExperiment", experiment))
+                data = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+            copy.writestr(info, data)
+    return target
+
+
+@pytest.mark.parametrize(("experiment", "said"), [
+    # A run from 0 s to 1.15 s, 7.7 times the 0.15 s the FMU asks for, without a word.
+    ({"startTime": "1", "stopTime": "1.15"}, "runs from 1 s to 1.15 s, and a system runs "
+                                             "from 0 s"),
+    # These were dropped without a word (the run then asked for --stop, or took another
+    # FMU's stop time).
+    ({"startTime": "0", "stopTime": "soon"}, "stopTime 'soon' is not a number"),
+    ({"startTime": "later", "stopTime": "0.1"}, "startTime 'later' is not a number"),
+    ({"stopTime": "0"}, "stopTime 0 s asks for no run"),
+])
+def test_an_fmus_experiment_that_gives_no_run_from_0_is_said_and_asks_for_the_stop(
+        foreign_fmus: Fmus, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        experiment: dict[str, str], said: str) -> None:
+    from crashfmu.systems.run import run_system
+
+    # The .ssp gives no DefaultExperiment, Typed none of its own: CrashPulse's would be
+    # the run's, and it gives none a run from 0 s can take.
+    fmus = {**foreign_fmus, "crashpulse": _with_experiment(
+        foreign_fmus["crashpulse"], tmp_path / "odd" / "CrashPulse.fmu", **experiment)}
+    ssp = write_foreign_ssp(mixed(fmus, stop_time=None), tmp_path / "odd.ssp")
+    system = read_ssp(ssp)
+    assert system.stop_source == ""
+    assert system.stop_unused == (
+        f"vehicle's FMU resources/CrashPulse.fmu: its DefaultExperiment {said}",)
+    with pytest.raises(InputError, match="give one with --stop") as refused:
+        run_system(ssp)
+    assert said in str(refused.value)
+    assert said in _one_line_refusal(capsys, "system", str(ssp))
+    if "not a number" in said:  # FMI's schema has them as xs:double: no FMU to run
+        with pytest.raises(InputError, match=r"is not a valid FMI 2\.0 FMU"):
+            run_system(ssp, stop=0.002, engine="fmpy")
+        return
+    # Given its stop, the system runs, and its FMU's experiment is not said again.
+    run = run_system(ssp, stop=0.002, engine="fmpy")
+    assert run.record["time"][-1] == pytest.approx(0.002)  # to the step's round-off
+    assert not [n for n in run.notes if "DefaultExperiment" in n]
+
+
+def test_a_foreign_fmus_step_that_is_no_step_is_said_and_not_taken(
+        foreign_fmus: Fmus, tmp_path: Path) -> None:
+    from crashfmu.systems.run import run_system
+
+    # Typed's own 2e-4 s step would be the run's (a foreign FMU's steps are taken); -2e-4
+    # s was dropped without a word.
+    typed = _with_experiment(foreign_fmus["typed"], tmp_path / "odd" / "Typed.fmu",
+                             startTime="0", stopTime="0.03", stepSize="-2e-4")
+    ssp = write_foreign_ssp(mixed({**foreign_fmus, "typed": typed}, stop_time=None),
+                            tmp_path / "odd.ssp")
+    system = read_ssp(ssp)
+    assert (system.stop_time, system.stop_source) == (0.03, "fmus")  # its stop is taken
+    assert (system.step_size, system.step_source) == (1e-4, "fmus")  # CrashPulse's own
+    said = "its DefaultExperiment stepSize -0.0002 s is no step"
+    assert system.step_unused == (f"typed's FMU resources/Belt.fmu: {said}",
+                                  f"second's FMU resources/Belt.fmu: {said}")
+    run = run_system(ssp, stop=0.002, engine="fmpy")
+    assert [n for n in run.notes if said in n] == list(system.step_unused)
+    assert not [n for n in run_system(ssp, stop=0.002, step=1e-4, engine="fmpy").notes
+                if said in n]  # a step given: Typed's is not wanted
+
+
 @pytest.mark.parametrize(("value", "said"), [
     (("Enumeration", "Medium"), "which typed's FMU does not declare for mode (its items: "
                                 "Low, High)"),

@@ -118,8 +118,10 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
                                            hold_stiffness=hold_stiffness)
     if stop is None and not system.stop_source:
         raise InputError(f"{ssp}: neither the system nor its FMUs give a stop time (no "
-                         f"DefaultExperiment in the .ssp, none in any FMU); give one with "
-                         f"--stop SECONDS (stop= in Python)")
+                         f"DefaultExperiment in the .ssp, "
+                         f"{'; '.join(system.stop_unused) or 'none in any FMU'}); give one "
+                         f"with --stop SECONDS (stop= in Python)")
+    notes += system.step_unused if step is None else ()  # (a stop's: refused above)
     h = system.step_size if step is None else step
     if step is None and system.step_source == "fmus":
         notes.append(f"step {h:g} s: the finest of the FMUs' own default experiments "

@@ -22,7 +22,7 @@ from xml.etree import ElementTree as ET
 from ..archive import check_member_name, open_archive, read_member
 from ..errors import InputError
 from .checked_values import check_fmi_integer, finite_number, item_value, xs_int
-from .experiment import default_stop
+from .experiment import FmuExperiment, default_stop, fmu_experiment
 from .follows import RULES, rule_value
 
 __all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source", "read_ssp",
@@ -87,6 +87,11 @@ class SystemDefinition:
     step_source: str = "system"
     #: What each component's FMU says it is (its model description), by component.
     models: dict[str, ModelIdentity] = field(default_factory=dict)
+    #: Why an FMU's own default experiment that has a stop time or step size gave the run
+    #: none (it starts other than at 0 s, a value is no number, ...), one line an FMU:
+    #: said by a run that takes its stop or step from the FMUs.
+    stop_unused: tuple[str, ...] = ()
+    step_unused: tuple[str, ...] = ()
 
     def with_parameters(self, values: dict[str, float]) -> SystemDefinition:
         """A copy with some bound values changed ("component.param" -> value).
@@ -279,7 +284,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     components: dict[str, str] = {}
     sources: dict[str, str] = {}
     models: dict[str, ModelIdentity] = {}
-    experiments: list[tuple[float | None, float | None]] = []
+    experiments: list[FmuExperiment] = []
     bindings = _Bindings(path)
     for comp in system.iterfind("ssd:Elements/ssd:Component", _NS):
         name = comp.get("name", "")
@@ -298,7 +303,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             identity = _identity(description)
             models[name] = identity
             components[name] = _model_key(identity)
-            experiments.append(_fmu_experiment(description))
+            experiments.append(fmu_experiment(description, f"{name}'s FMU {source}"))
         enumerations = _enumerations(description, f"{path}: {name}'s FMU {source}")
         units = {v: u for v, (*_, u) in models[name].variables.items()} if name in models else None
         for binding in comp.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", _NS):
@@ -331,15 +336,22 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     stop_source = step_source = "system"
     stop = default_stop(root.find("ssd:DefaultExperiment", _NS), str(path))
-    fmu_stops = [s for s, _ in experiments if s is not None]
-    fmu_steps = [h for _, h in experiments if h is not None]
+    fmu_stops = [e.stop for e in experiments if e.stop is not None]
+    fmu_steps = [e.step for e in experiments if e.step is not None]
+    stop_unused = tuple(e.stop_unused for e in experiments if e.stop_unused) if stop is None \
+        else ()
     if stop is None:
-        # The shortest run any FMU asks for: none of them is run past its own default end.
-        stop, stop_source = (min(fmu_stops), "fmus") if fmu_stops else (0.15, "")
+        # The shortest run any FMU asks for: none of them is run past its own default end
+        # (none, where one FMU's end is not known).
+        stop, stop_source = (min(fmu_stops), "fmus") if fmu_stops and not stop_unused \
+            else (0.15, "")
     step = 1e-4
-    if fmu_steps and not all(models[c].crashfmu for c in models):
+    step_unused: tuple[str, ...] = ()
+    if not all(models[c].crashfmu for c in models):
         # A foreign FMU's own step, the finest of them (crashfmu's are 1e-4 s anyway).
-        step, step_source = min(fmu_steps), "fmus"
+        step_unused = tuple(e.step_unused for e in experiments if e.step_unused)
+        if fmu_steps:
+            step, step_source = min(fmu_steps), "fmus"
     ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
     record: dict[str, tuple[str, str]] = {}
     follows: dict[str, str] = {}
@@ -367,7 +379,8 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                             description=root.get("description", ""), sources=sources,
                             record=record, follows=follows, occupant=occupant,
                             parameter_types=parameter_types, texts=texts,
-                            stop_source=stop_source, step_source=step_source, models=models)
+                            stop_source=stop_source, step_source=step_source, models=models,
+                            stop_unused=stop_unused, step_unused=step_unused)
 
 
 #: The SSV value types, each as the FMI type it binds.
@@ -493,20 +506,6 @@ def _model_key(identity: ModelIdentity) -> str:
     if identity.crashfmu or name not in MODELS:
         return name
     return f"{name} (foreign)"
-
-
-def _fmu_experiment(root: ET.Element) -> tuple[float | None, float | None]:
-    """The stop time and step size [s] of an FMU's own DefaultExperiment (None: none)."""
-    experiment = root.find("DefaultExperiment")
-
-    def number(key: str) -> float | None:
-        try:
-            value = float(experiment.get(key, "")) if experiment is not None else None
-        except ValueError:
-            return None
-        return value if value is not None and value > 0 else None
-
-    return number("stopTime"), number("stepSize")
 
 
 def _enumerations(root: ET.Element | None, where: str = "") -> dict[str, dict[str, int]]:
