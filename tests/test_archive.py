@@ -354,15 +354,17 @@ def test_a_container_of_an_fmu_whose_file_name_is_no_folder_name_is_refused(
     assert not (tmp_path / "Container.fmu").exists()
 
 
-def _binaries_only_for(fmu: Path, platform: str, copy: Path) -> Path:
+def _binaries_only_for(fmu: Path, platform: str, copy: Path, renamed: str = "") -> Path:
     """``copy``: ``fmu`` with its binaries for ``platform`` alone (as one built without
-    mingw-w64 has linux64 alone)."""
+    mingw-w64 has linux64 alone), in ``binaries/<renamed>/`` if given."""
     copy.parent.mkdir(exist_ok=True)
     with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(copy, "w") as target:
         for info in source.infolist():
-            if not info.filename.startswith("binaries/") \
-                    or info.filename.startswith(f"binaries/{platform}/"):
+            if not info.filename.startswith("binaries/"):
                 target.writestr(info, source.read(info))
+            elif info.filename.startswith(f"binaries/{platform}/"):
+                name = info.filename.replace(platform, renamed or platform, 1)
+                target.writestr(name, source.read(info))
     return copy
 
 
@@ -377,13 +379,20 @@ def test_a_container_of_parts_with_no_platform_in_common_is_refused(
     with system_fmus(native_dir / SSP) as (system, fmus):
         vehicle = _binaries_only_for(fmus["vehicle"], "linux64", tmp_path / "a" / "V.fmu")
         occupant = _binaries_only_for(fmus["occupant"], "win64", tmp_path / "b" / "O.fmu")
-        with pytest.raises(InputError, match="none in common") as refused:
+        with pytest.raises(InputError, match="they have none in common") as refused:
             build_container(system, {**fmus, "vehicle": vehicle, "occupant": occupant},
                             tmp_path / "Container.fmu")
         # and what it says: each part with the platforms it has
         assert f"{vehicle}: linux64;" in str(refused.value)
         assert f"{occupant}: win64" in str(refused.value)
         assert not (tmp_path / "Container.fmu").exists()
+        # A platform in common for which fmpy has no container binary is no better, and
+        # is said as such.
+        arm = {c: _binaries_only_for(f, "linux64", tmp_path / "arm" / f.name, "aarch64-linux")
+               for c, f in fmus.items()}
+        with pytest.raises(InputError, match="they have aarch64-linux in common, for which "
+                                             "fmpy has no container binary"):
+            build_container(system, arm, tmp_path / "Container.fmu")
         # One platform in common is enough: a container for linux64 alone.
         built = build_container(system, {**fmus, "vehicle": vehicle},
                                 tmp_path / "Linux.fmu")

@@ -156,7 +156,7 @@ def _with_experiment(fmu: Path, target: Path, **experiment: str) -> Path:
                 for old in root.findall("DefaultExperiment"):
                     root.remove(old)
                 # where FMI 2.0 puts it: before ModelVariables
-                at = list(root).index(root.find("ModelVariables"))
+                at = [child.tag for child in root].index("ModelVariables")
                 root.insert(at, ET.Element("DefaultExperiment", experiment))
                 data = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
             copy.writestr(info, data)
@@ -171,7 +171,10 @@ def _with_experiment(fmu: Path, target: Path, **experiment: str) -> Path:
     # FMU's stop time).
     ({"startTime": "0", "stopTime": "soon"}, "stopTime 'soon' is not a number"),
     ({"startTime": "later", "stopTime": "0.1"}, "startTime 'later' is not a number"),
-    ({"stopTime": "0"}, "stopTime 0 s asks for no run"),
+    ({"stopTime": "0"}, "stopTime '0' is not a time > 0 s"),
+    # xs:double's INF and NaN: an endless run, or one refused naming no FMU.
+    ({"startTime": "0", "stopTime": "INF"}, "stopTime 'INF' is not a finite number"),
+    ({"startTime": "NaN", "stopTime": "0.1"}, "startTime 'NaN' is not a finite number"),
 ])
 def test_an_fmus_experiment_that_gives_no_run_from_0_is_said_and_asks_for_the_stop(
         foreign_fmus: Fmus, tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -191,6 +194,14 @@ def test_an_fmus_experiment_that_gives_no_run_from_0_is_said_and_asks_for_the_st
         run_system(ssp)
     assert said in str(refused.value)
     assert said in _one_line_refusal(capsys, "system", str(ssp))
+    # A study of it that gives no stop is refused before any case, and says why.
+    study = tmp_path / "study.toml"
+    study.write_text('model = "odd.ssp"\nmetrics = ["max(vehicle.x)"]\n'
+                     '[vary]\n"vehicle.speed" = [10.0, 12.0]\n')
+    err = _one_line_refusal(capsys, "sweep", str(study), "--workers", "1", "--out",
+                            str(tmp_path / "out"))
+    assert "stop: not given" in err, err
+    assert said in err, err
     if "not a number" in said:  # FMI's schema has them as xs:double: no FMU to run
         with pytest.raises(InputError, match=r"is not a valid FMI 2\.0 FMU"):
             run_system(ssp, stop=0.002, engine="fmpy")
@@ -199,6 +210,42 @@ def test_an_fmus_experiment_that_gives_no_run_from_0_is_said_and_asks_for_the_st
     run = run_system(ssp, stop=0.002, engine="fmpy")
     assert run.record["time"][-1] == pytest.approx(0.002)  # to the step's round-off
     assert not [n for n in run.notes if "DefaultExperiment" in n]
+
+
+def test_another_fmus_stop_serves_beside_one_that_gives_none_and_both_are_said(
+        foreign_fmus: Fmus, tmp_path: Path) -> None:
+    from crashfmu.systems.run import run_system
+
+    # Typed's own 0.03 s serves; CrashPulse's, from 1 s to 1.15 s, is said not to.
+    fmus = {**foreign_fmus, "crashpulse": _with_experiment(
+        foreign_fmus["crashpulse"], tmp_path / "odd" / "CrashPulse.fmu", startTime="1",
+        stopTime="1.15")}
+    ssp = write_foreign_ssp(mixed(fmus, stop_time=None, typed="typed_de"),
+                            tmp_path / "odd.ssp")
+    system = read_ssp(ssp)
+    assert (system.stop_time, system.stop_source) == (0.03, "fmus")
+    run = run_system(ssp, engine="fmpy")
+    assert run.record["time"][-1] == pytest.approx(0.03)  # to the step's round-off
+    assert "vehicle's FMU resources/CrashPulse.fmu: its DefaultExperiment runs from 1 s " \
+           "to 1.15 s, and a system runs from 0 s" in run.notes
+    assert [n for n in run.notes if n.startswith("stop 0.03 s: the shortest of the FMUs'")]
+
+
+def test_a_system_of_no_stop_given_another_vehicle_takes_the_fmus_stop_and_says_so(
+        foreign_fmus: Fmus, tmp_path: Path) -> None:
+    from crashfmu.systems.run import run_system
+
+    # The system is rewritten with the new vehicle; the rewritten .ssp said stopTime 0.15,
+    # the stand-in of a system that gives none, and the run took it without a word.
+    fmus = {**foreign_fmus, "crashpulse": _with_experiment(
+        foreign_fmus["crashpulse"], tmp_path / "odd" / "CrashPulse.fmu", startTime="1",
+        stopTime="1.15")}
+    ssp = write_foreign_ssp(mixed(fmus, stop_time=None), tmp_path / "odd.ssp")
+    new = _with_experiment(foreign_fmus["crashpulse"], tmp_path / "new" / "CrashPulse.fmu",
+                           startTime="0", stopTime="0.004")
+    run = run_system(ssp, vehicle=new, engine="fmpy")
+    assert run.record["time"][-1] == pytest.approx(0.004)  # to the step's round-off
+    assert [n for n in run.notes if n.startswith("stop 0.004 s: the shortest of the FMUs'")]
 
 
 def test_a_foreign_fmus_step_that_is_no_step_is_said_and_not_taken(
@@ -214,7 +261,7 @@ def test_a_foreign_fmus_step_that_is_no_step_is_said_and_not_taken(
     system = read_ssp(ssp)
     assert (system.stop_time, system.stop_source) == (0.03, "fmus")  # its stop is taken
     assert (system.step_size, system.step_source) == (1e-4, "fmus")  # CrashPulse's own
-    said = "its DefaultExperiment stepSize -0.0002 s is no step"
+    said = "its DefaultExperiment stepSize '-2e-4' is not a time > 0 s"
     assert system.step_unused == (f"typed's FMU resources/Belt.fmu: {said}",
                                   f"second's FMU resources/Belt.fmu: {said}")
     run = run_system(ssp, stop=0.002, engine="fmpy")

@@ -365,7 +365,7 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
             raise read.fail(key, f"{value:g} s is not allowed: give a time > 0 s")
     if stop is not None and step > stop:
         raise read.fail("step", f"{step:g} s is longer than stop = {stop:g} s")
-    run_stop = stop if stop is not None else _system_stop(model)
+    run_stop = stop if stop is not None else _system_stop(model, read)
     if fmu and run_stop is not None and run_stop / step > MAX_STEPS_PER_RUN:
         said = "stop" if stop is not None else f"stop (the system's {run_stop:g} s)"
         raise read.fail("step", f"{said} / step = {run_stop:g} s / {step:g} s is "
@@ -523,14 +523,19 @@ def _human(size: float) -> str:
     return f"{size:.3g} TB"
 
 
-def _system_stop(model: str) -> float | None:
-    """The end of a run of a system the study does not set [s] (None: not a system)."""
+def _system_stop(model: str, read: _Reader) -> float | None:
+    """The end of a run of a system the study does not set [s] (None: not a system); a
+    StudyError where the system gives none."""
     if not model.endswith(".ssp"):
         return None
     from .system_file import is_system_path, read_system_file
 
     if is_system_path(model):
-        return read_system_file(Path(model)).stop
+        known = read_system_file(Path(model))
+        if known.stop is None:
+            raise read.fail("stop", f"not given, and {model} gives none ({known.stop_why}); "
+                                    f"give the runs' length, e.g. stop = \"150ms\"")
+        return known.stop
     from ..registry import system_sources
     from ..systems.ssp import load_system_source
 

@@ -32,14 +32,16 @@ __all__ = ["MetricUnits", "SystemFile", "check_output_metric", "is_system_path",
 class SystemFile:
     """A system file a study runs: where it is (absolute), the digest of its bytes, its
     parameters, its role metrics' units, what it records (``component.variable`` ->
-    unit) and its run's default length [s]."""
+    unit) and its run's default length [s] (None: the system and its FMUs give none,
+    ``stop_why`` says why)."""
 
     path: Path
     digest: str
     parameters: dict[str, Parameter]
     role_units: dict[str, str]
     outputs: dict[str, str]
-    stop: float
+    stop: float | None
+    stop_why: str = ""
 
     def metric_unit(self, name: str) -> str | None:
         """The unit of a metric a study of this file may ask for; None for none."""
@@ -134,8 +136,12 @@ def _read(path: Path, mtime: int, roles: tuple[tuple[str, str], ...]) -> SystemF
     # A String output is recorded as text: no metric (max, min, final, at) reads it.
     outputs = {name: unit for name, unit in recorded_outputs(system, models).items()
                if _variable_type(models, name) != "String"}
-    return SystemFile(path, digest_of(path), parameters, units, outputs,
-                      float(system.stop_time))
+    if system.stop_source:
+        return SystemFile(path, digest_of(path), parameters, units, outputs,
+                          float(system.stop_time))
+    why = "; ".join(system.stop_unused) or "none in any FMU"
+    return SystemFile(path, digest_of(path), parameters, units, outputs, None,
+                      f"no stopTime in a DefaultExperiment of the .ssp, and {why}")
 
 
 def _variable_type(models: dict[str, Any], name: str) -> str:

@@ -217,15 +217,20 @@ def _container_members(configuration: Configuration, work: Path) -> dict[str, by
                 members[inside] = read_member(archive, name, where)
         platforms[where] = {n.split("/")[1] for n in names
                             if n.startswith("binaries/") and n.count("/") >= 2}
-    common = set.intersection(*platforms.values()) & _CONTAINER_BINARIES.keys()
+    if not platforms:
+        raise InputError("a container FMU of no part: the system has no component")
+    shared = set.intersection(*platforms.values())
+    common = shared & _CONTAINER_BINARIES.keys()
     if not common:
         # A container with no binary of its own runs nowhere, and no host says why.
         has = "; ".join(f"{where}: {', '.join(sorted(p)) or 'no binary'}"
                         for where, p in platforms.items())
+        why = (f"they have {', '.join(sorted(shared))} in common, for which fmpy has no "
+               f"container binary" if shared else "they have none in common")
         raise InputError(f"the container FMU runs where every part has a binary of "
-                         f"{' or '.join(_CONTAINER_BINARIES)}, and these parts have "
-                         f"none in common ({has}); build every part for one of them "
-                         f"(a native build has linux64 and, with mingw-w64, win64)")
+                         f"{' or '.join(_CONTAINER_BINARIES)}, and {why} ({has}); build "
+                         f"every part for one of those (a native build has linux64 and, "
+                         f"with mingw-w64, win64)")
     shipped = Path(fmpy.container_fmu.__file__).parent / "binaries"
     for platform in sorted(common):
         binary = shipped / _CONTAINER_BINARIES[platform]

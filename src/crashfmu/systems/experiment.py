@@ -9,6 +9,7 @@ stop time of a run from 0 s either; that is said, and the run asks for its stop.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
@@ -60,34 +61,34 @@ class FmuExperiment:
 def fmu_experiment(root: ET.Element, where: str) -> FmuExperiment:
     """The stop time and step size [s] of the FMU model description ``root``'s
     DefaultExperiment, as a system run from 0 s takes them, with ``where`` (the FMU) in
-    what says why a value is not taken: a value that is no number, a run that starts
-    other than at 0 s or ends before it starts, a step that is not positive."""
+    what says why a value is not taken: a time that is no finite number, a run that
+    starts other than at 0 s, a stop or a step that is not > 0 s."""
     experiment = root.find("DefaultExperiment")
     if experiment is None:
         return FmuExperiment()
+    said = f"{where}: its DefaultExperiment"
 
     def number(key: str, default: str | None = None) -> tuple[float | None, str]:
         text = experiment.get(key, default)
         if text is None:
             return None, ""
         try:
-            return xs_double(text), ""
+            value = xs_double(text)
         except ValueError:
-            return None, f"{where}: its DefaultExperiment {key} {text!r} is not a number"
+            return None, f"{said} {key} {text!r} is not a number"
+        if not math.isfinite(value):  # xs:double's NaN and INF
+            return None, f"{said} {key} {text!r} is not a finite number"
+        if key != "startTime" and not value > 0.0:
+            return None, f"{said} {key} {text!r} is not a time > 0 s"
+        return value, ""
 
     start, start_wrong = number("startTime", "0")
     stop, stop_unused = number("stopTime")
     step, step_unused = number("stepSize")
-    if stop is not None:
-        if start_wrong:
-            stop, stop_unused = None, start_wrong
-        elif start != 0.0:
-            stop, stop_unused = None, (f"{where}: its DefaultExperiment runs from {start:g} s "
-                                       f"to {stop:g} s, and a system runs from 0 s")
-        elif stop <= 0.0:
-            stop, stop_unused = None, (f"{where}: its DefaultExperiment stopTime {stop:g} s "
-                                       f"asks for no run")
-    if step is not None and not step > 0.0:
-        step, step_unused = None, (f"{where}: its DefaultExperiment stepSize {step:g} s is "
-                                   f"no step")
+    if stop is not None and start_wrong:
+        stop, stop_unused = None, start_wrong
+    elif stop is not None and start != 0.0:
+        stop, stop_unused = None, (f"{said} runs from {experiment.get('startTime')} s to "
+                                   f"{experiment.get('stopTime')} s, and a system runs "
+                                   f"from 0 s")
     return FmuExperiment(stop, step, stop_unused, step_unused)

@@ -2,8 +2,7 @@
 
 ``run_system`` runs a .ssp with libcosim, the project's fmpy master, or the same master in
 C (``native``: the run loop, for systems of native FMUs) and returns the histories with
-their metrics; ``write_system_run`` writes them as CSV, JSON and (unless told not to) a
-figure.
+their metrics; ``write_system_run`` writes them as CSV, JSON and (unless told not) a figure.
 """
 
 from __future__ import annotations
@@ -95,9 +94,9 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
     ``default_scheme``, and ``SystemRun.scheme`` says so). ``overrides``:
     "component.param" -> value on top of the .ssp's bindings; a parameter that follows
     another (the occupant's speed follows the vehicle's) moves along with it unless it is
-    given too. A changed
-    vehicle speed or mass holds the bound x_max (and so changes the stiffness), or, with
-    ``hold_stiffness``, holds the stiffness (x_max follows): see ``held_structure``.
+    given too. A changed vehicle speed or mass holds the bound x_max (and so changes the
+    stiffness), or, with ``hold_stiffness``, holds the stiffness (x_max follows): see
+    ``held_structure``.
     """
     if vehicle is not None:
         if pulse is not None:
@@ -118,10 +117,11 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
                                            hold_stiffness=hold_stiffness)
     if stop is None and not system.stop_source:
         raise InputError(f"{ssp}: neither the system nor its FMUs give a stop time (no "
-                         f"DefaultExperiment in the .ssp, "
+                         f"stopTime in a DefaultExperiment of the .ssp, and "
                          f"{'; '.join(system.stop_unused) or 'none in any FMU'}); give one "
                          f"with --stop SECONDS (stop= in Python)")
-    notes += system.step_unused if step is None else ()  # (a stop's: refused above)
+    notes += [*(system.stop_unused if stop is None else ()),
+              *(system.step_unused if step is None else ())]
     h = system.step_size if step is None else step
     if step is None and system.step_source == "fmus":
         notes.append(f"step {h:g} s: the finest of the FMUs' own default experiments "

@@ -88,8 +88,8 @@ class SystemDefinition:
     #: What each component's FMU says it is (its model description), by component.
     models: dict[str, ModelIdentity] = field(default_factory=dict)
     #: Why an FMU's own default experiment that has a stop time or step size gave the run
-    #: none (it starts other than at 0 s, a value is no number, ...), one line an FMU:
-    #: said by a run that takes its stop or step from the FMUs.
+    #: none (it starts other than at 0 s, a value is no number, ...), one line a
+    #: component: said by a run whose stop or step the FMUs give (or would).
     stop_unused: tuple[str, ...] = ()
     step_unused: tuple[str, ...] = ()
 
@@ -222,8 +222,11 @@ def _ssd(system: SystemDefinition) -> bytes:
                           {"parameter": parameter, "source": source})
         if system.occupant:
             ET.SubElement(ours, f"{{{CRASHFMU}}}Metrics", {"occupant": system.occupant})
+    # (No stopTime where none is known: a system read from a file without one, rewritten
+    # with a measured pulse or another vehicle, does not become a run of the 0.15 s stand-in.)
     ET.SubElement(root, f"{{{SSD}}}DefaultExperiment",
-                  {"startTime": "0.0", "stopTime": repr(system.stop_time)})
+                  {"startTime": "0.0", "stopTime": repr(system.stop_time)}
+                  if system.stop_source else {"startTime": "0.0"})
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -342,9 +345,8 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         else ()
     if stop is None:
         # The shortest run any FMU asks for: none of them is run past its own default end
-        # (none, where one FMU's end is not known).
-        stop, stop_source = (min(fmu_stops), "fmus") if fmu_stops and not stop_unused \
-            else (0.15, "")
+        # (those whose experiment gives no stop time said in stop_unused).
+        stop, stop_source = (min(fmu_stops), "fmus") if fmu_stops else (0.15, "")
     step = 1e-4
     step_unused: tuple[str, ...] = ()
     if not all(models[c].crashfmu for c in models):
