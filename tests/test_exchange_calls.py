@@ -564,25 +564,10 @@ def _undeclared_dependencies(folder: Path, model: str) -> list[str]:
     return wrong
 
 
-def _dependency_cases() -> list[Any]:
-    # CrashPulse's a = (m g + F_ext - F) / m follows F_ext at once, but its spec declares
-    # no feedthrough (crashfmu.model.parameters.SPEC), so ModelStructure/Outputs lists x
-    # and v alone for a.
-    # The occupants' accelerations follow their restraint forces at once in the same way,
-    # and their specs declare no feedthrough either: known defects of the specs, left for
-    # a change that also checks the Co-Simulation descriptions and the coupled plans.
-    known = {"CrashPulse": "CrashPulse's spec declares no feedthrough of F_ext into a",
-             "LawCrash": "LawCrash's spec, CrashPulse's interface, declares no feedthrough "
-                         "of F_ext into a",
-             "Occupant": "Occupant's spec declares no feedthrough of F_belt, F_airbag "
-                         "into a",
-             "TorsoPelvisOccupant": "TorsoPelvisOccupant's spec declares no feedthrough "
-                                    "of its restraint forces into its accelerations"}
-    return [pytest.param(name, marks=[pytest.mark.xfail(strict=True, reason=known[name])]
-                         if name in known else [], id=name) for name in EXCHANGE_MODELS]
-
-
-@pytest.mark.parametrize("model", _dependency_cases())
+# CrashPulse's a = (m g + F_ext - F) / m follows F_ext at once, and so do the occupants'
+# accelerations their restraint forces: their specs declared no feedthrough, so
+# ModelStructure/Outputs listed x and v alone for a (four strict expected failures here).
+@pytest.mark.parametrize("model", EXCHANGE_MODELS)
 def test_an_output_that_follows_an_input_at_once_declares_it(fmi2_folders: dict[str, Path],
                                                              model: str) -> None:
     assert _undeclared_dependencies(fmi2_folders[model], model) == []
