@@ -564,10 +564,30 @@ def _undeclared_dependencies(folder: Path, model: str) -> list[str]:
     return wrong
 
 
-# CrashPulse's a = (m g + F_ext - F) / m follows F_ext at once, and so do the occupants'
-# accelerations their restraint forces: their specs declared no feedthrough, so
-# ModelStructure/Outputs listed x and v alone for a (four strict expected failures here).
-@pytest.mark.parametrize("model", EXCHANGE_MODELS)
+def _dependency_cases() -> list[Any]:
+    # CrashPulse's a = (m g + F_ext - F) / m follows F_ext at once, but its spec declares
+    # no feedthrough (crashfmu.model.parameters.SPEC), so ModelStructure/Outputs lists x
+    # and v alone for a.
+    # The occupants' accelerations follow their restraint forces at once in the same way,
+    # and their specs declare no feedthrough either: known defects of the Model Exchange
+    # descriptions. Declaring them (732ed4a, reverted) is false of Co-Simulation, where a
+    # is that of the force held over the last step, and FMI 2.0 has one ModelStructure
+    # for both: a vehicle-sensitive retractor (a belt whose F follows vehicle.a) in a
+    # two-way system became an algebraic loop (vehicle.F_ext -> a -> belt -> occupant ->
+    # F_ext) that no Co-Simulation master has, refused by crashfmu's own plan. The fix
+    # needs Model Exchange's dependencies apart from Co-Simulation's.
+    known = {"CrashPulse": "CrashPulse's spec declares no feedthrough of F_ext into a",
+             "LawCrash": "LawCrash's spec, CrashPulse's interface, declares no feedthrough "
+                         "of F_ext into a",
+             "Occupant": "Occupant's spec declares no feedthrough of F_belt, F_airbag "
+                         "into a",
+             "TorsoPelvisOccupant": "TorsoPelvisOccupant's spec declares no feedthrough "
+                                    "of its restraint forces into its accelerations"}
+    return [pytest.param(name, marks=[pytest.mark.xfail(strict=True, reason=known[name])]
+                         if name in known else [], id=name) for name in EXCHANGE_MODELS]
+
+
+@pytest.mark.parametrize("model", _dependency_cases())
 def test_an_output_that_follows_an_input_at_once_declares_it(fmi2_folders: dict[str, Path],
                                                              model: str) -> None:
     assert _undeclared_dependencies(fmi2_folders[model], model) == []

@@ -22,7 +22,7 @@ from crashfmu.errors import InputError
 from crashfmu.systems import fast, master, run
 from crashfmu.systems.fast import FastInstances, run_fast
 from crashfmu.systems.master import SystemInstances, run_python_master, system_fmus
-from crashfmu.systems.plan import DEFAULT_SCHEME, SCHEMES, SystemPlan, check_scheme, plan_run
+from crashfmu.systems.plan import DEFAULT_SCHEME, SCHEMES, check_scheme, plan_run
 from crashfmu.systems.ssp import SystemDefinition
 
 #: The four systems the project ships.
@@ -31,10 +31,7 @@ SYSTEMS = ("BeltedOccupantOneWay", "BeltedOccupantTwoWay", "BeltAirbagOccupantOn
 #: The components whose outputs follow a connected input directly (docs/systems.md): the
 #: restraints (the belt's tension and the bag's force follow the motion), and the occupant,
 #: whose F_restraint is the sum of the restraint forces it is given, so it comes after
-#: them. Belt and airbag do not feed each other: either may go first. In the two-way
-#: systems the masters' plan has the vehicle last in the chain too (its a follows F_ext,
-#: declared for Model Exchange); the loop here keeps it out, gives it F_ext before each
-#: step, and the same bits show that this changes nothing.
+#: them. Belt and airbag do not feed each other: either may go first.
 CHAINS = {"BeltedOccupantOneWay": ("belt", "occupant"),
           "BeltedOccupantTwoWay": ("belt", "occupant"),
           "BeltAirbagOccupantOneWay": ("belt", "airbag", "occupant"),
@@ -134,48 +131,30 @@ def test_both_masters_give_the_plain_loops_histories_to_the_bit(
     assert np.max(plain["belt_force"]) > 1e3
 
 
-def _plans(ssp: Path) -> tuple[SystemDefinition, SystemPlan, SystemPlan]:
-    with system_fmus(ssp) as (system, fmus):
+def test_the_plan_orders_and_exchanges_as_documented(native_dir: Path) -> None:
+    with system_fmus(native_dir / "BeltAirbagOccupantTwoWay.ssp") as (system, fmus):
         instances = SystemInstances(fmus)
         try:
             dependencies = instances.dependencies
         finally:
             instances.close()
     outputs: dict[str, list[str]] = {c: [] for c in system.components}
-    return (system, plan_run(system, dependencies, outputs, "jacobi"),
-            plan_run(system, dependencies, outputs, "resolved"))
-
-
-def test_the_plan_orders_and_exchanges_as_documented(native_dir: Path) -> None:
-    # Two-way: the vehicle's a follows F_ext at once (its description declares it, as
-    # Model Exchange has it), and F_ext is connected (the occupant's F_restraint), so
-    # every component is a feedthrough: the restraints (their forces follow the motion),
-    # then the occupant they feed, then the vehicle it feeds.
-    system, jacobi, resolved = _plans(native_dir / "BeltAirbagOccupantTwoWay.ssp")
     links = tuple(system.connections)
     into = {c: tuple(link for link in links if link[1][0] == c) for c in system.components}
+    rest = tuple(link for link in links if link[1][0] == "vehicle")
+    jacobi = plan_run(system, dependencies, outputs, "jacobi")
+    resolved = plan_run(system, dependencies, outputs, "resolved")
     for plan in (jacobi, resolved):
-        assert set(plan.feedthrough) == {"belt", "airbag", "occupant", "vehicle"}
-        assert plan.feedthrough[2:] == ("occupant", "vehicle")  # after what feeds each
-        assert plan.order == plan.feedthrough  # the feedthroughs step last: all of them
+        assert set(plan.feedthrough) == {"belt", "airbag", "occupant"}
+        assert plan.feedthrough[-1] == "occupant"  # after the restraints that feed it
+        # the feedthroughs step last, after what feeds them
+        assert plan.order == ("vehicle", *plan.feedthrough)
         assert plan.initial == tuple(into[c] for c in plan.feedthrough)
         assert plan.columns == dict(system.record)
     assert jacobi.before == (links,)
     assert jacobi.after == ()
-    assert resolved.before == ((),)  # every connection ends at a feedthrough: set after
-    assert resolved.after == tuple(into[c] for c in resolved.feedthrough)
-    # One-way: nothing drives the vehicle's F_ext, so the vehicle is no feedthrough; it
-    # steps first, with what it was given before the step.
-    system, jacobi, resolved = _plans(native_dir / "BeltAirbagOccupantOneWay.ssp")
-    links = tuple(system.connections)
-    into = {c: tuple(link for link in links if link[1][0] == c) for c in system.components}
-    rest = tuple(link for link in links if link[1][0] == "vehicle")
-    for plan in (jacobi, resolved):
-        assert set(plan.feedthrough) == {"belt", "airbag", "occupant"}
-        assert plan.feedthrough[-1] == "occupant"  # after the restraints that feed it
-        assert plan.order == ("vehicle", *plan.feedthrough)
     assert resolved.before == (rest,)
-    assert resolved.after == tuple(into[c] for c in resolved.feedthrough)
+    assert resolved.after == tuple(into[c] for c in plan.feedthrough)
 
 
 def test_one_default_scheme_everywhere() -> None:

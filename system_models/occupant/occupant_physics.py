@@ -78,7 +78,7 @@ SPEC = ModelSpec(
     locals={"F_applied": Signal("F_applied", "N",
                                 "F_belt + F_airbag held over the last step (behind the "
                                 "output a)")},
-    feedthrough={"F_restraint": ("F_belt", "F_airbag"), "a": ("F_belt", "F_airbag")},
+    feedthrough={"F_restraint": ("F_belt", "F_airbag")},
     stop_time=0.15, step_size=1e-4, role="occupant")
 
 

@@ -104,8 +104,7 @@ SPEC = ModelSpec(
             "F_pelvis_applied": Signal("F_pelvis_applied", "N",
                                        "F_lap + F_knee held over the last step (behind "
                                        "the output a_pelvis)")},
-    feedthrough={"F_restraint": tuple(TORSO_PELVIS_INPUTS),
-                 "a_torso": ("F_shoulder", "F_airbag"), "a_pelvis": ("F_lap", "F_knee")},
+    feedthrough={"F_restraint": tuple(TORSO_PELVIS_INPUTS)},
     stop_time=0.15, step_size=1e-4, role="occupant")
 
 

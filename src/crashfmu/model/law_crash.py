@@ -145,7 +145,7 @@ SPEC = ModelSpec(
                  "resources/): loading along straight pieces, unloading of its own "
                  "stiffness, hysteretic and stepped exactly (crashfmu)"),
     parameters=LAW_CRASH_PARAMETERS, inputs=_INPUTS, outputs=_OUTPUTS, locals=_STATE,
-    feedthrough={"a": ("F_ext",)}, stop_time=0.15, step_size=1e-4, role="vehicle")
+    stop_time=0.15, step_size=1e-4, role="vehicle")
 
 
 @dataclass(frozen=True)

@@ -125,8 +125,7 @@ SPEC = ModelSpec(
     description=("Spring-mass frontal crash pulse (Luo et al. 2023): bilinear hysteretic "
                  "contact stepped exactly; one free impact reproduces the closed form"),
     parameters=PARAMETERS, inputs=INPUTS, outputs=OUTPUTS, locals=STATE,
-    calculated=CALCULATED, feedthrough={"a": ("F_ext",)}, stop_time=0.12, step_size=1e-4,
-    role="vehicle")
+    calculated=CALCULATED, stop_time=0.12, step_size=1e-4, role="vehicle")
 
 
 def check_representable(mass: float, speed: float, x_max: float, e: float,
