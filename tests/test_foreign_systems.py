@@ -416,6 +416,39 @@ def plain_master(ssp: Path, system: SystemDefinition, scheme: str, *, step: floa
              else table[:, k + 1].astype(float) for k, col in enumerate(columns)})
 
 
+def test_two_fmus_that_feed_each_other_on_separate_paths_run_resolved_exactly(
+        numbers: Fmus, tmp_path: Path) -> None:
+    from crashfmu.systems.run import run_system
+
+    # typed's y feeds second's u (y follows u), second's n_out feeds typed's n_in (n_out
+    # follows n_in): each FMU feeds the other, no variable itself. It was refused as an
+    # algebraic loop; settled connection by connection, every record is of one instant.
+    system = Foreign(
+        "PathsCross",
+        {"vehicle": ("resources/CrashPulse.fmu", numbers["crashpulse"]),
+         "typed": ("resources/TypedN.fmu", numbers["numbers"]),
+         "second": ("resources/TypedN.fmu", numbers["numbers"])},
+        [("vehicle.x", "typed.u", "Real"), ("typed.y", "second.u", "Real"),
+         ("second.y", "vehicle.F_ext", "Real"), ("vehicle.phase", "second.n_in", "Integer"),
+         ("second.n_out", "typed.n_in", "Integer")],
+        inline={"typed": {"gain": ("Real", "2000.0"), "offset": ("Integer", "3")},
+                "second": {"gain": ("Real", "1.0"), "offset": ("Integer", "5")}},
+        stop_time=0.12)
+    ssp = write_foreign_ssp(system, tmp_path / "cross.ssp")
+    by_fmpy = run_system(ssp, engine="fmpy", scheme="resolved").record
+    by_c = run_system(ssp, engine="native", scheme="resolved").record
+    for column in by_fmpy.dtype.names or ():  # one plan, both masters: the same bits
+        np.testing.assert_array_equal(by_c[column], by_fmpy[column], err_msg=column)
+    r = by_fmpy
+    assert len(set(r["vehicle.phase"])) > 1  # the crash turned: the Integers moved too
+    # Typed's laws, y = -gain u and n_out = n_in + offset, at every record: each input is
+    # what feeds it at that instant (a component order would leave one a step late).
+    np.testing.assert_array_equal(r["typed.y"], -2000.0 * r["vehicle.x"])
+    np.testing.assert_array_equal(r["second.y"], -r["typed.y"])
+    np.testing.assert_array_equal(r["second.n_out"], r["vehicle.phase"] + 5)
+    np.testing.assert_array_equal(r["typed.n_out"], r["second.n_out"] + 3)
+
+
 @pytest.mark.parametrize(("engine", "scheme"), [
     ("native", "jacobi"), ("native", "resolved"), ("fmpy", "jacobi"), ("fmpy", "resolved"),
     ("libcosim", "jacobi")])

@@ -157,6 +157,64 @@ def test_the_plan_orders_and_exchanges_as_documented(native_dir: Path) -> None:
     assert resolved.after == tuple(into[c] for c in plan.feedthrough)
 
 
+def _system_of(name: str, links: list[tuple[str, str]]) -> SystemDefinition:
+    """A system of ``links`` ("component.variable" pairs), each component its own model
+    (the plan reads only the components, connections and the dependencies given)."""
+    def end(text: str) -> tuple[str, str]:
+        component, _, variable = text.partition(".")
+        return component, variable
+
+    connections = tuple((end(a), end(b)) for a, b in links)
+    components = {c: c for link in connections for c, _ in link}
+    return SystemDefinition(name, components, {}, connections)
+
+
+#: A vehicle whose a follows F_ext at once (as a Model Exchange FMU's does), a belt whose
+#: force follows the motion, and an occupant written in the vehicle's frame: its a_rel
+#: follows the vehicle's a it is given, its F_restraint the belt's force.
+_FRAME = {"vehicle": {"x": set(), "a": {"F_ext"}},
+          "belt": {"F": {"x_vehicle", "x_occupant"}},
+          "occupant": {"x": set(), "a_rel": {"a_vehicle", "F_belt"},
+                       "F_restraint": {"F_belt"}}}
+_FRAME_LINKS = [("vehicle.x", "belt.x_vehicle"), ("occupant.x", "belt.x_occupant"),
+                ("belt.F", "occupant.F_belt"), ("occupant.F_restraint", "vehicle.F_ext"),
+                ("vehicle.a", "occupant.a_vehicle")]
+
+
+def test_components_that_feed_each_other_on_separate_paths_are_settled_link_by_link(
+        ) -> None:
+    # Occupant and vehicle feed each other (F_restraint -> F_ext, a -> a_vehicle), but no
+    # variable follows itself: it was refused as an algebraic loop. Each connection is
+    # settled after those its source follows.
+    system = _system_of("Frame", _FRAME_LINKS)
+    for scheme in SCHEMES:
+        plan = plan_run(system, _FRAME, {c: [] for c in system.components}, scheme)
+        settled = [exchange[0] for exchange in plan.initial]
+        assert all(len(exchange) == 1 for exchange in plan.initial)
+        assert sorted(settled) == sorted(system.connections)  # each once: all end at a
+        at = {f"{a}.{av}->{b}.{bv}": n for n, ((a, av), (b, bv)) in enumerate(settled)}
+        assert at["belt.F->occupant.F_belt"] > max(at["vehicle.x->belt.x_vehicle"],
+                                                   at["occupant.x->belt.x_occupant"])
+        assert at["occupant.F_restraint->vehicle.F_ext"] > at["belt.F->occupant.F_belt"]
+        assert at["vehicle.a->occupant.a_vehicle"] > at["occupant.F_restraint->vehicle.F_ext"]
+        assert plan.after == (plan.initial if scheme == "resolved" else ())
+
+
+def test_a_loop_of_variables_is_refused_naming_them() -> None:
+    # A vehicle-sensitive retractor: the belt's force follows the vehicle's a, which
+    # follows F_ext, which the occupant's F_restraint (the belt's force) feeds.
+    deps = {**_FRAME, "belt": {"F": {"x_vehicle", "x_occupant", "a_vehicle"}}}
+    system = _system_of("Retractor", [*_FRAME_LINKS[:4], ("vehicle.a", "belt.a_vehicle")])
+    with pytest.raises(InputError, match=r"Retractor: the direct feedthroughs of belt, "
+                                         r"occupant, vehicle form a loop \(an algebraic "
+                                         r"loop: ") as refused:
+        plan_run(system, deps, {c: [] for c in system.components}, "resolved")
+    said = str(refused.value)
+    loop = said.partition("algebraic loop: ")[2].partition(")")[0].split(" -> ")
+    assert loop[0] == loop[-1]
+    assert set(loop) == {"belt.F", "occupant.F_restraint", "vehicle.a"}
+
+
 def test_one_default_scheme_everywhere() -> None:
     # The library's masters, the system runner (crashfmu system) and the CLI's option.
     defaults = {

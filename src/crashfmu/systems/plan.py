@@ -6,7 +6,9 @@ A plan says, by component and variable name:
 
 * ``order``: the components in the order they step (the feedthroughs last, in the order
   their feedthroughs chain);
-* ``initial``: the exchanges after initialisation, before the first record;
+* ``initial``: the exchanges after initialisation, before the first record (one a
+  feedthrough, or one a connection where two feedthroughs feed each other on separate
+  paths, ``Coupling.settle``);
 * ``before`` and ``after``: the exchanges before and after every step;
 * ``columns``: what is recorded after ``time``.
 
@@ -76,11 +78,16 @@ class Coupling:
     ``feedthrough``: the components with an output that depends directly on a connected
     input, in the order their feedthroughs chain (a component before those it feeds).
     ``into``: for each of them, the connections that end at it; ``rest``: all others.
+    ``settle``: the exchanges that give the feedthroughs what feeds them, in turn: one a
+    component (``into``, in ``feedthrough``'s order), or, where two components feed each
+    other on separate paths (no variable in a loop), one a connection, in the order
+    their variables chain.
     """
 
     feedthrough: tuple[str, ...]
     into: dict[str, Exchange]
     rest: Exchange
+    settle: tuple[Exchange, ...] = ()
 
 
 def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]]
@@ -88,13 +95,16 @@ def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str
     """The system's ``Coupling``; ``dependencies``: for each component, each output's
     direct inputs (``crashfmu.fmu.host.direct_dependencies``).
 
-    Raises InputError (a ValueError) for a loop of direct feedthroughs (an algebraic loop),
-    which a fixed order of evaluation cannot resolve.
+    Raises InputError (a ValueError) for a loop of direct feedthroughs (an algebraic loop:
+    an output that depends, through connections and other FMUs' feedthroughs, on itself),
+    which a fixed order of evaluation cannot resolve, naming the variables in it.
     """
     def drives_output(c: str, variable: str) -> bool:  # an input some output follows
         return any(variable in deps for deps in dependencies[c].values())
 
     through = {b for (_, _), (b, bv) in system.connections if drives_output(b, bv)}
+    settling = [link for link in system.connections if link[1][0] in through]
+    chained = _connection_chain(system, dependencies, settling)
     # A feeds B when a connection from an output of A that follows A's inputs ends at an
     # input of B that B's outputs follow: A must see its new inputs before B reads it.
     feeds = {(a, b) for (a, av), (b, bv) in system.connections
@@ -102,25 +112,65 @@ def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str
     order: list[str] = []
     visiting: set[str] = set()
 
-    def visit(c: str) -> None:
+    def visit(c: str) -> bool:  # False: c is in a loop of components
         if c in order:
-            return
+            return True
         if c in visiting:
-            raise InputError(f"{system.name}: the direct feedthroughs of "
-                             f"{', '.join(sorted(visiting))} form a loop (an algebraic "
-                             f"loop), which no order of evaluation resolves")
+            return False
         visiting.add(c)
         for upstream in sorted(a for a, b in feeds if b == c):
-            visit(upstream)
+            if not visit(upstream):
+                return False
         visiting.discard(c)
         order.append(c)
+        return True
 
-    for c in system.components:
-        if c in through:
-            visit(c)
-    into = {c: tuple(link for link in system.connections if link[1][0] == c) for c in order}
+    whole = all(visit(c) for c in system.components if c in through)
     rest = tuple(link for link in system.connections if link[1][0] not in through)
-    return Coupling(tuple(order), into, rest)
+    if not whole:
+        # Components that feed each other on separate paths (an occupant's a_rel follows
+        # the vehicle's a, and the vehicle's a its F_ext, which the occupant's F_restraint
+        # feeds): no order of components settles them, the order of connections does.
+        order = list(dict.fromkeys(link[1][0] for link in chained))
+        into = {c: tuple(link for link in settling if link[1][0] == c) for c in order}
+        return Coupling(tuple(order), into, rest, tuple((link,) for link in chained))
+    into = {c: tuple(link for link in settling if link[1][0] == c) for c in order}
+    return Coupling(tuple(order), into, rest, tuple(into[c] for c in order))
+
+
+def _connection_chain(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]],
+                      settling: list[Connection]) -> list[Connection]:
+    """``settling`` in an order where each connection comes after those that set an input
+    its source output follows, directly or through other feedthroughs; InputError naming
+    the variables of a loop where there is none."""
+    into_input = {end: link for link in system.connections for end in (link[1],)}
+    order: list[Connection] = []
+    state: dict[tuple[str, str], int] = {}  # an output: 1 being visited, 2 placed
+
+    def visit(output: tuple[str, str], path: list[tuple[str, str]]) -> None:
+        if state.get(output) == 2:
+            return
+        if state.get(output) == 1:
+            loop = [*path[path.index(output):], output]
+            raise InputError(f"{system.name}: the direct feedthroughs of "
+                             f"{', '.join(sorted({c for c, _ in loop}))} form a loop (an "
+                             f"algebraic loop: {' -> '.join(f'{c}.{v}' for c, v in loop)}), "
+                             f"which no order of evaluation resolves")
+        state[output] = 1
+        c, name = output
+        for variable in sorted(dependencies[c].get(name, ())):
+            link = into_input.get((c, variable))
+            if link is not None:  # a connected input this output follows
+                visit(link[0], [*path, output])
+                if link in settling and link not in order:
+                    order.append(link)
+        state[output] = 2
+
+    for link in settling:
+        visit(link[0], [])
+        if link not in order:
+            order.append(link)
+    return order
 
 
 @dataclass(frozen=True)
@@ -153,7 +203,7 @@ def plan_run(system: SystemDefinition, dependencies: dict[str, dict[str, set[str
     """
     check_scheme(scheme)
     flow = coupling(system, dependencies)
-    settle = tuple(flow.into[c] for c in flow.feedthrough)  # chain order
+    settle = flow.settle  # chain order
     if scheme == "jacobi":
         before: tuple[Exchange, ...] = (tuple(system.connections),)
         after: tuple[Exchange, ...] = ()
