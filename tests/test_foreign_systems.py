@@ -11,6 +11,7 @@ F_ext).
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -414,6 +415,21 @@ def plain_master(ssp: Path, system: SystemDefinition, scheme: str, *, step: floa
     return (table[:, 0].astype(float),
             {col: table[:, k + 1] if isinstance(rows[0][k + 1], str)
              else table[:, k + 1].astype(float) for k, col in enumerate(columns)})
+
+
+def test_an_input_connected_twice_is_refused_naming_both(
+        foreign_fmus: Fmus, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # typed.u from vehicle.x and from vehicle.v: each exchange set one over the other,
+    # and the plan ordered only by the last.
+    from dataclasses import replace
+
+    system = mixed(foreign_fmus)
+    twice = replace(system, connections=[*system.connections, ("vehicle.v", "typed.u", "Real")])
+    ssp = write_foreign_ssp(twice, tmp_path / "twice.ssp")
+    said = "typed.u is connected from vehicle.x and from vehicle.v; an input takes one"
+    with pytest.raises(InputError, match=re.escape(said)):
+        read_ssp(ssp)
+    assert said in _one_line_refusal(capsys, "system", str(ssp))
 
 
 def test_two_fmus_that_feed_each_other_on_separate_paths_run_resolved_exactly(

@@ -210,9 +210,16 @@ def test_a_loop_of_variables_is_refused_naming_them() -> None:
                                          r"loop: ") as refused:
         plan_run(system, deps, {c: [] for c in system.components}, "resolved")
     said = str(refused.value)
-    loop = said.partition("algebraic loop: ")[2].partition(")")[0].split(" -> ")
-    assert loop[0] == loop[-1]
-    assert set(loop) == {"belt.F", "occupant.F_restraint", "vehicle.a"}
+    flow = said.partition("algebraic loop: ")[2].partition(")")[0].split(" -> ")
+    # In the direction the values flow: an output, the input it is connected to, an
+    # output of that component that follows that input, ..., back to the first output.
+    assert flow[0] == flow[-1]
+    assert len(flow) == 7  # three outputs, three inputs, and back
+    links = {(f"{a}.{av}", f"{b}.{bv}") for (a, av), (b, bv) in system.connections}
+    for k in range(0, len(flow) - 1, 2):
+        assert (flow[k], flow[k + 1]) in links, said
+        component, _, variable = flow[k + 1].partition(".")
+        assert variable in deps[component][flow[k + 2].partition(".")[2]], said
 
 
 def test_one_default_scheme_everywhere() -> None:

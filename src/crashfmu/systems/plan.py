@@ -76,12 +76,12 @@ class Coupling:
     dependencies.
 
     ``feedthrough``: the components with an output that depends directly on a connected
-    input, in the order their feedthroughs chain (a component before those it feeds).
-    ``into``: for each of them, the connections that end at it; ``rest``: all others.
-    ``settle``: the exchanges that give the feedthroughs what feeds them, in turn: one a
-    component (``into``, in ``feedthrough``'s order), or, where two components feed each
-    other on separate paths (no variable in a loop), one a connection, in the order
-    their variables chain.
+    input, in the order their feedthroughs chain (a component before those it feeds,
+    where no two feed each other). ``into``: for each of them, the connections that end
+    at it; ``rest``: all others. ``settle``: the exchanges that give the feedthroughs what
+    feeds them, in turn: one a component (``into``, in ``feedthrough``'s order), or, where
+    any two components feed each other on separate paths (no variable in a loop), one a
+    connection for the whole system, in the order their variables chain.
     """
 
     feedthrough: tuple[str, ...]
@@ -142,26 +142,34 @@ def _connection_chain(system: SystemDefinition, dependencies: dict[str, dict[str
                       settling: list[Connection]) -> list[Connection]:
     """``settling`` in an order where each connection comes after those that set an input
     its source output follows, directly or through other feedthroughs; InputError naming
-    the variables of a loop where there is none."""
-    into_input = {end: link for link in system.connections for end in (link[1],)}
+    the variables of a loop where no such order exists."""
+    into_input = {link[1]: link for link in system.connections}  # (one an input: read_ssp)
     order: list[Connection] = []
     state: dict[tuple[str, str], int] = {}  # an output: 1 being visited, 2 placed
+    # The path of the search: each output and the input of its own it follows, fed by the
+    # next one's output.
+    Step = tuple[tuple[str, str], str]
 
-    def visit(output: tuple[str, str], path: list[tuple[str, str]]) -> None:
+    def visit(output: tuple[str, str], path: list[Step]) -> None:
         if state.get(output) == 2:
             return
         if state.get(output) == 1:
-            loop = [*path[path.index(output):], output]
+            loop = path[[out for out, _ in path].index(output):]
+            # In the direction the values flow: the output, the input it feeds, the
+            # output that follows that input, ..., back to the output.
+            flow = [f"{output[0]}.{output[1]}"]
+            for (c, name), variable in reversed(loop):
+                flow += [f"{c}.{variable}", f"{c}.{name}"]
             raise InputError(f"{system.name}: the direct feedthroughs of "
-                             f"{', '.join(sorted({c for c, _ in loop}))} form a loop (an "
-                             f"algebraic loop: {' -> '.join(f'{c}.{v}' for c, v in loop)}), "
-                             f"which no order of evaluation resolves")
+                             f"{', '.join(sorted({c for (c, _), _ in loop}))} form a loop "
+                             f"(an algebraic loop: {' -> '.join(flow)}), which no order of "
+                             f"evaluation resolves")
         state[output] = 1
         c, name = output
-        for variable in sorted(dependencies[c].get(name, ())):
+        for variable in sorted(dependencies.get(c, {}).get(name, ())):
             link = into_input.get((c, variable))
             if link is not None:  # a connected input this output follows
-                visit(link[0], [*path, output])
+                visit(link[0], [*path, (output, variable)])
                 if link in settling and link not in order:
                     order.append(link)
         state[output] = 2

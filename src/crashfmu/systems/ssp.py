@@ -337,6 +337,13 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         ((c.get("startElement", ""), c.get("startConnector", "")),
          (c.get("endElement", ""), c.get("endConnector", "")))
         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
+    fed: dict[tuple[str, str], tuple[str, str]] = {}  # each input: what feeds it
+    for start, end in connections:
+        if end in fed:  # one would be set over the other at every exchange, unsaid
+            raise InputError(f"{path}: {'.'.join(end)} is connected from {'.'.join(fed[end])} "
+                             f"and from {'.'.join(start)}; an input takes one connection "
+                             f"(sum the values in an FMU of their own)")
+        fed[end] = start
     stop_source = step_source = "system"
     stop = default_stop(root.find("ssd:DefaultExperiment", _NS), str(path))
     fmu_stops = [e.stop for e in experiments if e.stop is not None]
