@@ -430,6 +430,18 @@ def test_an_input_connected_twice_is_refused_naming_both(
     with pytest.raises(InputError, match=re.escape(said)):
         read_ssp(ssp)
     assert said in _one_line_refusal(capsys, "system", str(ssp))
+    # and in a system's TOML source, as a project's or a user's system is written
+    from crashfmu.registry import sources_root
+    from crashfmu.systems.ssp import load_system_source
+
+    source = sources_root("system_models") / "systems" / "BeltedOccupantOneWay.toml"
+    twice_toml = tmp_path / "BeltedOccupantOneWay.toml"
+    twice_toml.write_text(source.read_text(encoding="utf-8") + '[[connections]]\nfrom = '
+                          '"occupant.x"\nto = "occupant.F_belt"\n', encoding="utf-8")
+    with pytest.raises(InputError, match=re.escape(
+            f"{twice_toml}: BeltedOccupantOneWay: occupant.F_belt is connected from belt.F "
+            f"and from occupant.x; an input takes one")):
+        load_system_source(twice_toml)
 
 
 def test_two_fmus_that_feed_each_other_on_separate_paths_run_resolved_exactly(

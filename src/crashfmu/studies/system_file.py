@@ -139,9 +139,10 @@ def _read(path: Path, mtime: int, roles: tuple[tuple[str, str], ...]) -> SystemF
     if system.stop_source:
         return SystemFile(path, digest_of(path), parameters, units, outputs,
                           float(system.stop_time))
-    why = "; ".join(system.stop_unused) or "none in any FMU"
+    from ..systems.experiment import no_stop_said
+
     return SystemFile(path, digest_of(path), parameters, units, outputs, None,
-                      f"no stopTime in a DefaultExperiment of the .ssp, and {why}")
+                      no_stop_said(system.stop_unused))
 
 
 def _variable_type(models: dict[str, Any], name: str) -> str:

@@ -16,7 +16,8 @@ from xml.etree import ElementTree as ET
 from ..errors import InputError
 from .checked_values import xs_double
 
-__all__ = ["FmuExperiment", "default_stop", "fmu_experiment"]
+__all__ = ["FmuExperiment", "RunLength", "default_stop", "fmu_experiment", "no_stop_said",
+           "run_length"]
 
 
 def default_stop(experiment: ET.Element | None, where: str) -> float | None:
@@ -92,3 +93,46 @@ def fmu_experiment(root: ET.Element, where: str) -> FmuExperiment:
                                    f"{experiment.get('stopTime')} s, and a system runs "
                                    f"from 0 s")
     return FmuExperiment(stop, step, stop_unused, step_unused)
+
+
+def no_stop_said(stop_unused: tuple[str, ...]) -> str:
+    """Why a system read from an .ssp has no stop time, with ``stop_unused`` (its FMUs'
+    experiments that give none, ``SystemDefinition.stop_unused``): the words of each
+    refusal that asks for one."""
+    return (f"no stopTime in a DefaultExperiment of the .ssp, and "
+            f"{'; '.join(stop_unused) or 'none in any FMU'}")
+
+
+@dataclass(frozen=True)
+class RunLength:
+    """A system's run length: its stop time and step size [s], where each came from
+    (``"system"``: the .ssp's, or crashfmu's step; ``"fmus"``; ``""``: none known, 0.15 s
+    stands in), and why an FMU's experiment gave none (``SystemDefinition``'s fields of
+    those names)."""
+
+    stop_time: float
+    stop_source: str
+    stop_unused: tuple[str, ...]
+    step_size: float
+    step_source: str
+    step_unused: tuple[str, ...]
+
+
+def run_length(stop: float | None, experiments: list[FmuExperiment], *,
+               foreign: bool) -> RunLength:
+    """The ``RunLength`` of a system: ``stop``, the .ssp's own (None: none), else the
+    shortest of its FMUs' ``experiments`` (none is run past its own default end); the
+    finest of their steps where ``foreign`` (a component is not crashfmu's model;
+    crashfmu's steps are 1e-4 s)."""
+    stops = [e.stop for e in experiments if e.stop is not None]
+    steps = [e.step for e in experiments if e.step is not None] if foreign else []
+    stop_unused = tuple(e.stop_unused for e in experiments if e.stop_unused)
+    if stop is not None:  # (and what the FMUs say of theirs is not wanted)
+        stop_time, stop_source, stop_unused = stop, "system", ()
+    else:
+        stop_time, stop_source = (min(stops), "fmus") if stops else (0.15, "")
+    step_unused = tuple(e.step_unused for e in experiments if e.step_unused) if foreign \
+        else ()
+    step_size, step_source = (min(steps), "fmus") if steps else (1e-4, "system")
+    return RunLength(stop_time, stop_source, stop_unused, step_size, step_source,
+                     step_unused)

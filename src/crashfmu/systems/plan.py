@@ -143,7 +143,7 @@ def _connection_chain(system: SystemDefinition, dependencies: dict[str, dict[str
     """``settling`` in an order where each connection comes after those that set an input
     its source output follows, directly or through other feedthroughs; InputError naming
     the variables of a loop where no such order exists."""
-    # (read_ssp refuses a second connection into one input)
+    # (SystemDefinition refuses a second connection into one input)
     into_input = {link[1]: link for link in system.connections}
     order: list[Connection] = []
     state: dict[tuple[str, str], int] = {}  # an output: 1 being visited, 2 placed

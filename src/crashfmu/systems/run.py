@@ -21,6 +21,7 @@ from ..errors import InputError, MissingExtra, require_extra
 from ..fmu.choices import ENGINES, engine_named
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
+from .experiment import no_stop_said
 from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
 from .metrics import Metrics, role_metric_table, role_metrics
@@ -116,10 +117,9 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
     system, values, notes = with_overrides(read_ssp(ssp), overrides,
                                            hold_stiffness=hold_stiffness)
     if stop is None and not system.stop_source:
-        raise InputError(f"{ssp}: neither the system nor its FMUs give a stop time (no "
-                         f"stopTime in a DefaultExperiment of the .ssp, and "
-                         f"{'; '.join(system.stop_unused) or 'none in any FMU'}); give one "
-                         f"with --stop SECONDS (stop= in Python)")
+        raise InputError(f"{ssp}: neither the system nor its FMUs give a stop time "
+                         f"({no_stop_said(system.stop_unused)}); give one with --stop "
+                         f"SECONDS (stop= in Python)")
     notes += [*(system.stop_unused if stop is None else ()),
               *(system.step_unused if step is None else ())]
     h = system.step_size if step is None else step

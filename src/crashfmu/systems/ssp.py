@@ -22,7 +22,7 @@ from xml.etree import ElementTree as ET
 from ..archive import check_member_name, open_archive, read_member
 from ..errors import InputError
 from .checked_values import check_fmi_integer, finite_number, item_value, xs_int
-from .experiment import FmuExperiment, default_stop, fmu_experiment
+from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
 
 __all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source", "read_ssp",
@@ -92,6 +92,16 @@ class SystemDefinition:
     #: component: said by a run whose stop or step the FMUs give (or would).
     stop_unused: tuple[str, ...] = ()
     step_unused: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        # (From any file: a second connection into one input is set over the first, unsaid.)
+        fed: dict[tuple[str, str], tuple[str, str]] = {}
+        for start, end in self.connections:
+            if end in fed:
+                raise InputError(f"{self.name}: {'.'.join(end)} is connected from "
+                                 f"{'.'.join(fed[end])} and from {'.'.join(start)}; an input "
+                                 f"takes one connection (sum the values in an FMU of their own)")
+            fed[end] = start
 
     def with_parameters(self, values: dict[str, float]) -> SystemDefinition:
         """A copy with some bound values changed ("component.param" -> value).
@@ -222,8 +232,7 @@ def _ssd(system: SystemDefinition) -> bytes:
                           {"parameter": parameter, "source": source})
         if system.occupant:
             ET.SubElement(ours, f"{{{CRASHFMU}}}Metrics", {"occupant": system.occupant})
-    # (No stopTime where none is known: a system read from a file without one, rewritten
-    # with a measured pulse or another vehicle, does not become a run of the 0.15 s stand-in.)
+    # (No stopTime where none is known: a rewritten system does not run the 0.15 s stand-in.)
     ET.SubElement(root, f"{{{SSD}}}DefaultExperiment",
                   {"startTime": "0.0", "stopTime": repr(system.stop_time)}
                   if system.stop_source else {"startTime": "0.0"})
@@ -251,7 +260,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     relative path inside the archive (``check_member_name``): it is where its FMU is read
     from and unpacked to. Raises InputError (a ValueError) naming the file and what is
     wrong with it: also for two components of one name, a connection, record, follower or
-    metrics entry naming no component, and a parameter bound twice.
+    metrics entry naming no component, a parameter bound twice, an input connected twice.
 
     Bindings are read inline or from a ``.ssv`` file of the archive (a ParameterBinding's
     ``source``, checked as any member name), of every SSV type: Real, Integer, Boolean,
@@ -337,30 +346,8 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         ((c.get("startElement", ""), c.get("startConnector", "")),
          (c.get("endElement", ""), c.get("endConnector", "")))
         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
-    fed: dict[tuple[str, str], tuple[str, str]] = {}  # each input: what feeds it
-    for start, end in connections:
-        if end in fed:  # one would be set over the other at every exchange, unsaid
-            raise InputError(f"{path}: {'.'.join(end)} is connected from {'.'.join(fed[end])} "
-                             f"and from {'.'.join(start)}; an input takes one connection "
-                             f"(sum the values in an FMU of their own)")
-        fed[end] = start
-    stop_source = step_source = "system"
-    stop = default_stop(root.find("ssd:DefaultExperiment", _NS), str(path))
-    fmu_stops = [e.stop for e in experiments if e.stop is not None]
-    fmu_steps = [e.step for e in experiments if e.step is not None]
-    stop_unused = tuple(e.stop_unused for e in experiments if e.stop_unused) if stop is None \
-        else ()
-    if stop is None:
-        # The shortest run any FMU asks for: none of them is run past its own default end
-        # (those whose experiment gives no stop time said in stop_unused).
-        stop, stop_source = (min(fmu_stops), "fmus") if fmu_stops else (0.15, "")
-    step = 1e-4
-    step_unused: tuple[str, ...] = ()
-    if not all(models[c].crashfmu for c in models):
-        # A foreign FMU's own step, the finest of them (crashfmu's are 1e-4 s anyway).
-        step_unused = tuple(e.step_unused for e in experiments if e.step_unused)
-        if fmu_steps:
-            step, step_source = min(fmu_steps), "fmus"
+    length = run_length(default_stop(root.find("ssd:DefaultExperiment", _NS), str(path)),
+                        experiments, foreign=not all(models[c].crashfmu for c in models))
     ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
     record: dict[str, tuple[str, str]] = {}
     follows: dict[str, str] = {}
@@ -383,13 +370,16 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             raise InputError(f"{path}: {what} names the component {component!r}, which the "
                              f"system does not have (its components: "
                              f"{', '.join(components) or 'none'})")
-    return SystemDefinition(root.get("name", path.stem), components, parameters,
-                            connections, stop_time=stop, step_size=step,
-                            description=root.get("description", ""), sources=sources,
-                            record=record, follows=follows, occupant=occupant,
-                            parameter_types=parameter_types, texts=texts,
-                            stop_source=stop_source, step_source=step_source, models=models,
-                            stop_unused=stop_unused, step_unused=step_unused)
+    try:
+        return SystemDefinition(
+            root.get("name", path.stem), components, parameters, connections,
+            description=root.get("description", ""), sources=sources, record=record,
+            follows=follows, occupant=occupant, parameter_types=parameter_types, texts=texts,
+            models=models, stop_time=length.stop_time, stop_source=length.stop_source,
+            stop_unused=length.stop_unused, step_size=length.step_size,
+            step_source=length.step_source, step_unused=length.step_unused)
+    except InputError as error:  # (what the definition itself refuses: an input fed twice)
+        raise InputError(f"{path}: {error}") from None
 
 
 #: The SSV value types, each as the FMI type it binds.
