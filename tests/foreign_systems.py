@@ -295,21 +295,21 @@ _SSD = """<?xml version="1.0" encoding="UTF-8"?>
       </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
     </ssd:Component>
   </ssd:Elements></ssd:System>
-  <ssd:DefaultExperiment startTime="{start}" stopTime="0.1"/>
+  <ssd:DefaultExperiment startTime="{start}" stopTime="{stop}"/>
 </ssd:SystemStructureDescription>
 """
 
 
 def hostile_ssp(target: Path, *, item: str = "1", parameters: str = "",
-                start: str = "0.0") -> Path:
+                start: str = "0.0", stop: str = "0.1") -> Path:
     """An .ssp of one component ``t`` whose FMU (a model description only) gives its
     enumeration item the value ``item``; ``parameters``: ssv:Parameter elements bound;
-    ``start``: the DefaultExperiment's startTime."""
+    ``start``, ``stop``: the DefaultExperiment's startTime and stopTime."""
     fmu = io.BytesIO()
     with zipfile.ZipFile(fmu, "w") as archive:
         archive.writestr("modelDescription.xml", _DESCRIPTION.format(item=item))
     with zipfile.ZipFile(target, "w") as archive:
         archive.writestr("SystemStructure.ssd", _SSD.format(parameters=parameters,
-                                                            start=start))
+                                                            start=start, stop=stop))
         archive.writestr("resources/t.fmu", fmu.getvalue())
     return target

@@ -951,6 +951,20 @@ def test_a_default_experiment_not_starting_at_0_is_refused_not_run_from_0(
         assert read_ssp(hostile_ssp(tmp_path / "zero.ssp", start=zero)).stop_time == 0.1
 
 
+@pytest.mark.parametrize("stop", ["INF", "-INF", "NaN", "1e400", "0", "-0.1"])
+def test_a_default_experiment_stop_that_is_no_run_length_is_refused_naming_the_file(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], stop: str) -> None:
+    # xs:double has INF and NaN (and 1e400 reads as INF): the .ssp's stop was taken as it
+    # stood, and the run then refused "stop = inf s" without saying where it came from.
+    ssp = hostile_ssp(tmp_path / "S.ssp", stop=stop)
+    said = (f"S.ssp: DefaultExperiment stopTime {stop!r} is no run's length; it must be "
+            f"a finite time > 0 s")
+    with pytest.raises(InputError, match=re.escape(said)):
+        read_ssp(ssp)
+    assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
+    assert read_ssp(hostile_ssp(tmp_path / "ok.ssp", stop=" 1E-1 ")).stop_time == 0.1
+
+
 def test_a_real_binding_in_any_xs_double_form_is_read(tmp_path: Path) -> None:
     # The forms of XML Schema's double that other tools write, each read as its number.
     for text, number in [("1.5", 1.5), (" +2 ", 2.0), (".5", 0.5), ("5.", 5.0),

@@ -23,8 +23,9 @@ __all__ = ["FmuExperiment", "RunLength", "default_stop", "fmu_experiment", "no_s
 def default_stop(experiment: ET.Element | None, where: str) -> float | None:
     """The stop time [s] of the .ssd's ``DefaultExperiment`` (None where it gives none).
 
-    Raises InputError naming ``where`` for a stop or start time that is no number, and
-    for a start time other than 0 s."""
+    Raises InputError naming ``where`` for a stop or start time that is no number, for a
+    start time other than 0 s, and for a stop time that is no run (not finite, not > 0 s:
+    xs:double has INF and NaN, and 1e400 reads as INF)."""
     if experiment is None:
         return None
     start_text = experiment.get("startTime", "0")
@@ -41,10 +42,16 @@ def default_stop(experiment: ET.Element | None, where: str) -> float | None:
     if stop_text is None:
         return None
     try:
-        return xs_double(stop_text)
+        stop = xs_double(stop_text)
     except ValueError:
         raise InputError(f"{where}: DefaultExperiment stopTime {stop_text!r} is not a "
                          f"number") from None
+    # Refused here, where the file can be named: the run's own check said only
+    # "stop = inf s is not allowed", which did not say where the stop came from.
+    if not (math.isfinite(stop) and stop > 0.0):
+        raise InputError(f"{where}: DefaultExperiment stopTime {stop_text!r} is no run's "
+                         f"length; it must be a finite time > 0 s")
+    return stop
 
 
 @dataclass(frozen=True)
