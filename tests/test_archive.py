@@ -922,3 +922,22 @@ def test_a_special_file_member_is_refused(kind: int) -> None:
     with pytest.raises(InputError, match="special file"), \
             open_archive(packed.getvalue(), "Special.fmu"):
         pass
+
+
+def test_an_ssp_keeps_its_fmus_stored_and_deflates_the_rest(native_dir: Path) -> None:
+    # An FMU is a zip of deflated members: deflating it again inside the .ssp took
+    # 0.04-0.08 s an SSP for about 1 % less size. Stored, each is the built file's bytes.
+    with zipfile.ZipFile(native_dir / "BeltedOccupantTwoWay.ssp") as archive:
+        members = archive.infolist()
+        fmus = [m for m in members if m.filename.endswith(".fmu")]
+        assert {m.filename for m in fmus} == {"resources/CrashPulse.fmu",
+                                              "resources/Occupant.fmu", "resources/Belt.fmu"}
+        for member in fmus:
+            assert member.compress_type == zipfile.ZIP_STORED, member.filename
+            built = native_dir / Path(member.filename).name
+            assert archive.read(member) == built.read_bytes(), member.filename
+        rest = [m for m in members if m not in fmus]
+        assert rest and all(m.compress_type == zipfile.ZIP_DEFLATED for m in rest)
+    # and an FMU's own members are all deflated, as before
+    with zipfile.ZipFile(native_dir / "Belt.fmu") as archive:
+        assert all(m.compress_type == zipfile.ZIP_DEFLATED for m in archive.infolist())

@@ -39,9 +39,9 @@ from xml.etree import ElementTree as ET
 from .errors import InputError
 
 __all__ = ["MAX_MEMBERS", "MAX_NAME_BYTES", "MAX_RATIO", "MAX_UNPACKED_BYTES",
-           "RATIO_FLOOR_BYTES", "archive_description", "check_archive", "check_member_name",
-           "check_model_identifier", "extract_members", "fmu_description", "open_archive",
-           "read_member", "safe_member_path", "same_file_key", "write_archive"]
+           "RATIO_FLOOR_BYTES", "STORED_SUFFIXES", "archive_description", "check_archive",
+           "check_member_name", "check_model_identifier", "extract_members", "fmu_description",
+           "open_archive", "read_member", "safe_member_path", "same_file_key", "write_archive"]
 
 #: The most an FMU or SSP may unpack to, all members together [bytes]: 512 MiB. The
 #: project's largest archive (the pythonfmu container of TorsoPelvisRestraintTwoWay)
@@ -70,9 +70,17 @@ _ALLOWED_NAME = ("a relative path inside the archive, of parts separated by '/',
                  "COM1-9, LPT1-9)")
 
 
+#: Members that are zip archives themselves (an SSP's FMUs), kept with zip's method 0
+#: ("store"): their own members are deflated already, and deflating them again took
+#: 0.04-0.08 s an SSP for about 1 % less size. (The FMI standard allows exactly these two
+#: methods, 8 "deflate" and 0 "store", in an FMU; the SSP readers use the same zip code.)
+STORED_SUFFIXES = (".fmu", ".ssp", ".zip")
+
+
 def write_archive(members: dict[str, bytes], target: Path) -> Path:
     """Write a zip archive (an FMU or an SSP) whose bytes depend only on its content: fixed
-    time stamps, binaries executable; written beside and moved into place.
+    time stamps, binaries executable, every member deflated but those that are archives
+    themselves (``STORED_SUFFIXES``); written beside and moved into place.
 
     The file written beside (``<name>.part``) is made new, never opened through a symbolic
     link planted in its place (a stale one is removed first), and ``os.replace`` puts it
@@ -86,7 +94,8 @@ def write_archive(members: dict[str, bytes], target: Path) -> Path:
             zipfile.ZipFile(stream, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         for name, data in members.items():
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
+            info.compress_type = (zipfile.ZIP_STORED if name.lower().endswith(STORED_SUFFIXES)
+                                  else zipfile.ZIP_DEFLATED)
             info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             archive.writestr(info, data)
     os.replace(part, target)
