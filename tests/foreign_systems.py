@@ -58,7 +58,8 @@ MODE_ITEMS = {"Low": 1, "High": 2}
 
 
 def _typed_description(stop_time: float | None, step: float | None,
-                       kinds: tuple[str, ...], model_name: str = "Typed") -> bytes:
+                       kinds: tuple[str, ...], model_name: str = "Typed",
+                       unit_of: dict[str, str] | None = None) -> bytes:
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": model_name, "guid": TYPED_GUID,
         "generationTool": "a test's own tool", "numberOfEventIndicators": "0"})
@@ -91,8 +92,9 @@ def _typed_description(stop_time: float | None, step: float | None,
         typed = ET.SubElement(variable, kind)
         if start is not None:
             typed.set("start", start)
-        if unit:
-            typed.set("unit", unit)
+        declared_unit = (unit_of or {}).get(name, unit)
+        if declared_unit:
+            typed.set("unit", declared_unit)
         if kind == "Enumeration":
             typed.set("declaredType", "Mode")
     structure = ET.SubElement(root, "ModelStructure")
@@ -110,14 +112,15 @@ def _typed_description(stop_time: float | None, step: float | None,
 def build_typed_c(out: Path, *, stop_time: float | None = None,
                   step: float | None = None, name: str = "Typed.fmu",
                   types: tuple[str, ...] = FMI2_TYPES, chatty: bool = False,
-                  model_name: str = "Typed") -> Path:
+                  model_name: str = "Typed", units: dict[str, str] | None = None) -> Path:
     """Compile tests/foreign/typed.c into an FMU; ``stop_time`` and ``step`` [s] its own
     DefaultExperiment (none unless given); its description declares the variables of
     ``types`` only (without String, a system the C run loop, which records numbers, can
     run; without Enumeration too, one libcosim can); ``chatty``: it prints a line on the
     process's standard output when instantiated, as some exported FMUs do; ``model_name``
     the modelName its description gives (another tool's model may share a name with one
-    of crashfmu's)."""
+    of crashfmu's); ``units``: a unit other than Typed's own for some variables (a
+    connection joins variables of one unit)."""
     from crashfmu.fmu.native import fmi2_headers
 
     work = out / f"{name}.build"
@@ -131,7 +134,8 @@ def build_typed_c(out: Path, *, stop_time: float | None = None,
     target = out / name
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("modelDescription.xml", _typed_description(stop_time, step,
-                                                                      types, model_name))
+                                                                      types, model_name,
+                                                                      units))
         archive.write(binary, "binaries/linux64/typed.so")
         archive.writestr("sources/typed.c", (HERE / "typed.c").read_text())
     shutil.rmtree(work)

@@ -937,7 +937,8 @@ def test_an_ssp_keeps_its_fmus_stored_and_deflates_the_rest(native_dir: Path) ->
             built = native_dir / Path(member.filename).name
             assert archive.read(member) == built.read_bytes(), member.filename
         rest = [m for m in members if m not in fmus]
-        assert rest and all(m.compress_type == zipfile.ZIP_DEFLATED for m in rest)
+        assert rest
+        assert all(m.compress_type == zipfile.ZIP_DEFLATED for m in rest)
     # and an FMU's own members are all deflated, as before
     with zipfile.ZipFile(native_dir / "Belt.fmu") as archive:
         assert all(m.compress_type == zipfile.ZIP_DEFLATED for m in archive.infolist())

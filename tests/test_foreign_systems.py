@@ -10,8 +10,10 @@ F_ext).
 
 from __future__ import annotations
 
+import io
 import math
 import re
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -325,7 +327,10 @@ def numbers(foreign_fmus: Fmus, tmp_path_factory: pytest.TempPathFactory) -> Fmu
             "numbers": build_typed_c(out, types=("Real", "Integer", "Boolean", "Enumeration"),
                                      name="TypedN.fmu"),
             "plain": build_typed_c(out, types=("Real", "Integer", "Boolean"),
-                                   name="TypedRIB.fmu")}
+                                   name="TypedRIB.fmu"),
+            # Typed taking a force (u in N): what a Typed's y can feed.
+            "forces": build_typed_c(out, types=("Real", "Integer", "Boolean", "Enumeration"),
+                                    name="TypedF.fmu", units={"u": "N", "gain": ""})}
 
 
 def plain_master(ssp: Path, system: SystemDefinition, scheme: str, *, step: float,
@@ -419,14 +424,15 @@ def plain_master(ssp: Path, system: SystemDefinition, scheme: str, *, step: floa
 
 def test_an_input_connected_twice_is_refused_naming_both(
         foreign_fmus: Fmus, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # typed.u from vehicle.x and from vehicle.v: each exchange set one over the other,
-    # and the plan ordered only by the last.
+    # typed.u from vehicle.x and from vehicle.crush (both in m): each exchange set one
+    # over the other, and the plan ordered only by the last.
     from dataclasses import replace
 
     system = mixed(foreign_fmus)
-    twice = replace(system, connections=[*system.connections, ("vehicle.v", "typed.u", "Real")])
+    twice = replace(system, connections=[*system.connections,
+                                         ("vehicle.crush", "typed.u", "Real")])
     ssp = write_foreign_ssp(twice, tmp_path / "twice.ssp")
-    said = "typed.u is connected from vehicle.x and from vehicle.v; an input takes one"
+    said = "typed.u is connected from vehicle.x and from vehicle.crush; an input takes one"
     with pytest.raises(InputError, match=re.escape(said)):
         read_ssp(ssp)
     assert said in _one_line_refusal(capsys, "system", str(ssp))
@@ -455,7 +461,7 @@ def test_two_fmus_that_feed_each_other_on_separate_paths_run_resolved_exactly(
         "PathsCross",
         {"vehicle": ("resources/CrashPulse.fmu", numbers["crashpulse"]),
          "typed": ("resources/TypedN.fmu", numbers["numbers"]),
-         "second": ("resources/TypedN.fmu", numbers["numbers"])},
+         "second": ("resources/TypedF.fmu", numbers["forces"])},
         [("vehicle.x", "typed.u", "Real"), ("typed.y", "second.u", "Real"),
          ("second.y", "vehicle.F_ext", "Real"), ("vehicle.phase", "second.n_in", "Integer"),
          ("second.n_out", "typed.n_in", "Integer")],
@@ -1010,3 +1016,138 @@ def test_a_study_value_of_no_enumeration_item_is_refused(tmp_path: Path) -> None
                                          r"Enumeration of a \(1\)"):
         check_values(system, models, {"t.mode": 7.0})
     check_values(system, models, {"t.mode": 1.0})
+
+
+def _ssd_edited(native_dir: Path, target: Path, old: str, new: str,
+                fmus: dict[str, bytes] | None = None) -> Path:
+    """A copy of the native BeltedOccupantTwoWay.ssp whose SystemStructure.ssd has ``old``
+    replaced by ``new`` (which must be there once), its FMUs as built but ``fmus``
+    (member -> bytes)."""
+    with zipfile.ZipFile(native_dir / "BeltedOccupantTwoWay.ssp") as source:
+        members = {m: source.read(m) for m in source.namelist()}
+    text = members["SystemStructure.ssd"].decode()
+    assert text.count(old) == 1, old
+    members["SystemStructure.ssd"] = text.replace(old, new).encode()
+    members.update(fmus or {})
+    with zipfile.ZipFile(target, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return target
+
+
+_MASS = '<ssv:Parameter name="mass">\n                    <ssv:Real value="1400.0" />'
+_BELT_ON_CAR = ('<ssd:Connection startElement="belt" startConnector="F" endElement="vehicle" '
+                'endConnector="F_ext" />')
+_PAYOUT = '<cf:Record column="payout" element="belt" variable="payout" />'
+_FOLLOWS = '<cf:Follows parameter="occupant.speed" source="vehicle.speed" />'
+
+
+@pytest.mark.parametrize(("old", "new", "said"), [
+    # each ran on the native and fmpy engines with a value or a part of the file not
+    # applied, without a word (found by a reviewer, each run on both engines)
+    (_MASS, _MASS.replace('Real value="1400.0"', 'Boolean value="true"'),
+     "vehicle.mass is bound to an ssv:Boolean value, but vehicle's FMU declares mass a "
+     "Real; bind it as ssv:Real"),  # a vehicle of 1 kg
+    ('<ssv:Real value="0.12" />', '<ssv:Real value="0.12" unit="kg" />',
+     "vehicle.e is bound in the unit 'kg', but vehicle's FMU declares e in '1'"),
+    (_BELT_ON_CAR, _BELT_ON_CAR.replace(" />", "><ssc:LinearTransformation factor=\"0\" "
+                                               "offset=\"0\" /></ssd:Connection>"),
+     "the connection belt.F -> vehicle.F_ext has a LinearTransformation, which crashfmu "
+     "does not apply"),  # libcosim applied it: the engines disagreed
+    (_BELT_ON_CAR, _BELT_ON_CAR.replace('startElement="belt" startConnector="F"',
+                                        'startElement="belt" startConnector="slack"'),
+     "the connection belt.slack -> vehicle.F_ext joins 'm' to 'N'; no engine converts a "
+     "connected value"),
+    (_BELT_ON_CAR, _BELT_ON_CAR.replace('startConnector="F"', 'startConnector="x_vehicle"'),
+     "the connection belt.x_vehicle -> vehicle.F_ext starts at belt.x_vehicle, an input"),
+    (_PAYOUT, _PAYOUT.replace('column="payout"', 'column="crush"'),
+     "the recorded column 'crush' is given twice (vehicle.crush and belt.payout)"),
+    (_FOLLOWS, _FOLLOWS + '<cf:Follows parameter="occupant.speed" source="belt.slack" />',
+     "occupant.speed is given two sources to follow (vehicle.speed and belt.slack)"),
+    ("<ssd:Elements>", '<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>'
+                       '<ssv:ParameterSet version="1.0" name="s"><ssv:Parameters>'
+                       '<ssv:Parameter name="vehicle.x_max"><ssv:Real value="0.3"/>'
+                       '</ssv:Parameter></ssv:Parameters></ssv:ParameterSet>'
+                       '</ssd:ParameterValues></ssd:ParameterBinding>'
+                       '</ssd:ParameterBindings><ssd:Elements>',
+     "the system itself has ParameterBindings, which crashfmu does not apply"),
+    ("<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"><ssd:Elements/></ssd:System>',
+     "the system holds a system of its own"),
+])
+def test_what_no_engine_of_crashfmus_applies_is_refused_when_read(
+        native_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str,
+        new: str, said: str) -> None:
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new)
+    with pytest.raises(InputError, match=re.escape(said)):
+        read_ssp(ssp)
+    assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
+
+
+def test_a_unit_given_by_a_declared_type_is_the_variables_unit(
+        native_dir: Path, tmp_path: Path) -> None:
+    # A mass declared through a SimpleType of unit kg, bound in g: its unit was not seen,
+    # and every engine ran a vehicle of 1400 t.
+    with zipfile.ZipFile(native_dir / "CrashPulse.fmu") as fmu:
+        members = {m: fmu.read(m) for m in fmu.namelist()}
+    description = members["modelDescription.xml"].decode()
+    start = description.index('<ScalarVariable name="mass"')
+    real = description.index("<Real ", start)
+    end = description.index("/>", real)
+    declared = description[:real] + '<Real declaredType="Mass" start="1500.0" ' + \
+        description[end:]
+    # (TypeDefinitions come after UnitDefinitions, before LogCategories: FMI 2.0's order)
+    assert "<TypeDefinitions>" not in declared
+    assert declared.count("<LogCategories>") == 1
+    declared = declared.replace("<LogCategories>", '<TypeDefinitions><SimpleType name="Mass">'
+                                '<Real unit="kg"/></SimpleType></TypeDefinitions>'
+                                '<LogCategories>')
+    assert declared.count("declaredType") == 1
+    members["modelDescription.xml"] = declared.encode()
+    packed = io.BytesIO()
+    with zipfile.ZipFile(packed, "w") as out:
+        for name, data in members.items():
+            out.writestr(name, data)
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", _MASS,
+                      _MASS.replace('value="1400.0"', 'value="1400000" unit="g"'),
+                      fmus={"resources/CrashPulse.fmu": packed.getvalue()})
+    with pytest.raises(InputError, match=re.escape(
+            "vehicle.mass is bound in the unit 'g', but vehicle's FMU declares mass in 'kg'")):
+        read_ssp(ssp)
+
+
+def test_an_empty_system_is_refused_on_every_engine(tmp_path: Path) -> None:
+    # The native engine refused it ("RunPlan.units is empty"), the fmpy engine ran it and
+    # recorded only the time.
+    ssp = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(ssp, "w") as archive:
+        archive.writestr("SystemStructure.ssd", _EMPTY_SSD)
+    with pytest.raises(InputError, match=r"the system has no components; a system runs at "
+                                         r"least one FMU"):
+        read_ssp(ssp)
+
+
+_EMPTY_SSD = """<?xml version='1.0' encoding='UTF-8'?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+  version="1.0" name="Empty"><ssd:System name="Empty"><ssd:Elements/></ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="0.1"/></ssd:SystemStructureDescription>
+"""
+
+
+def test_a_rewritten_system_keeps_each_bindings_type_and_its_strings(
+        foreign_fmus: Fmus, tmp_path: Path) -> None:
+    # A system rewritten (another vehicle, a measured pulse) wrote every binding as
+    # ssv:Real and dropped its String bindings: second.label was lost without a word.
+    from crashfmu.systems.ssp import write_ssp
+
+    system = read_ssp(write_foreign_ssp(mixed(foreign_fmus), tmp_path / "mixed.ssp"))
+    assert system.texts == {"typed.label": "belt", "second.label": "second"}
+    assert {system.parameter_types[k] for k in system.parameter_types} >= {
+        "Integer", "Boolean", "Enumeration"}
+    fmus = {"CrashPulse": foreign_fmus["crashpulse"], "Typed": foreign_fmus["typed"]}
+    assert set(system.components.values()) == set(fmus)
+    again = read_ssp(write_ssp(system, fmus, tmp_path / "again.ssp"))
+    assert again.parameters == system.parameters
+    assert again.texts == system.texts
+    # (an Enumeration is written as its item's integer, and read back as one)
+    assert again.parameter_types == {k: "Integer" if v == "Enumeration" else v
+                                     for k, v in system.parameter_types.items()}

@@ -21,16 +21,15 @@ from xml.etree import ElementTree as ET
 
 from ..archive import check_member_name, open_archive, read_member
 from ..errors import InputError
-from .checked_values import check_fmi_integer, finite_number, item_value, xs_int
 from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
+from .ssv import SSV, SSV_TYPES, Bindings, enumerations, ssv_value
 
 __all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source", "read_ssp",
            "write_ssp"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 #: The namespace and annotation type of what crashfmu adds to a system (see above).
 CRASHFMU = "urn:crashfmu:system:1"
 ANNOTATION = "org.crashfmu.system"
@@ -204,7 +203,7 @@ def _ssd(system: SystemDefinition) -> bytes:
             connector = ET.SubElement(connectors, f"{{{SSD}}}Connector",
                                       {"name": variable, "kind": kind})
             ET.SubElement(connector, f"{{{SSC}}}Real")
-        values = system.bound(name)
+        values = system.bound_values(name)
         if values:
             bindings = ET.SubElement(comp, f"{{{SSD}}}ParameterBindings")
             binding = ET.SubElement(bindings, f"{{{SSD}}}ParameterBinding")
@@ -214,7 +213,9 @@ def _ssd(system: SystemDefinition) -> bytes:
             params = ET.SubElement(pset, f"{{{SSV}}}Parameters")
             for param, value in values.items():
                 p = ET.SubElement(params, f"{{{SSV}}}Parameter", {"name": param})
-                ET.SubElement(p, f"{{{SSV}}}Real", {"value": repr(float(value))})
+                kind, text = ssv_value(system.parameter_types.get(f"{name}.{param}", "Real"),
+                                        value)
+                ET.SubElement(p, f"{{{SSV}}}{kind}", {"value": text})
     connections = ET.SubElement(sys_el, f"{{{SSD}}}Connections")
     for (a, av), (b, bv) in system.connections:
         ET.SubElement(connections, f"{{{SSD}}}Connection", {
@@ -292,12 +293,13 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     system = root.find("ssd:System", _NS)
     if system is None:
         raise InputError(f"{path}: SystemStructure.ssd has no System element")
+    _refuse_what_no_engine_applies(system, path)
     members = _Members(path, archive_bytes)
     components: dict[str, str] = {}
     sources: dict[str, str] = {}
     models: dict[str, ModelIdentity] = {}
     experiments: list[FmuExperiment] = []
-    bindings = _Bindings(path)
+    bindings = Bindings(path)
     for comp in system.iterfind("ssd:Elements/ssd:Component", _NS):
         name = comp.get("name", "")
         if not name:
@@ -316,8 +318,8 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             models[name] = identity
             components[name] = _model_key(identity)
             experiments.append(fmu_experiment(description, f"{name}'s FMU {source}"))
-        enumerations = _enumerations(description, f"{path}: {name}'s FMU {source}")
-        units = {v: u for v, (*_, u) in models[name].variables.items()} if name in models else None
+        items_of = enumerations(description, f"{path}: {name}'s FMU {source}")
+        declared = models[name].variables if name in models else None
         for binding in comp.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", _NS):
             if binding.find("ssd:ParameterMapping", _NS) is not None:
                 raise InputError(f"{path}: component {name!r} has a ParameterMapping, which "
@@ -340,12 +342,13 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                     continue
                 held = inline
             for p in held.iterfind(".//ssv:Parameter", _NS):
-                bindings.add(name, prefix + p.get("name", ""), p, where, enumerations, units)
+                bindings.add(name, prefix + p.get("name", ""), p, where, items_of, declared)
+    if not components:
+        raise InputError(f"{path}: the system has no components; a system runs at least one "
+                         f"FMU (an ssd:Component in ssd:Elements)")
     parameters, parameter_types, texts = bindings.values, bindings.types, bindings.texts
-    connections = tuple(
-        ((c.get("startElement", ""), c.get("startConnector", "")),
-         (c.get("endElement", ""), c.get("endConnector", "")))
-        for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
+    connections = tuple(_connection(c, path, models)
+                        for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     length = run_length(default_stop(root.find("ssd:DefaultExperiment", _NS), str(path)),
                         experiments, foreign=not all(models[c].crashfmu for c in models))
     ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
@@ -353,10 +356,23 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     follows: dict[str, str] = {}
     occupant = ""
     if ours is not None:
-        record = {r.get("column", ""): (r.get("element", ""), r.get("variable", ""))
-                  for r in ours.iterfind("cf:Record", _NS)}
-        follows = {f.get("parameter", ""): f.get("source", "")
-                   for f in ours.iterfind("cf:Follows", _NS)}
+        # (A column or a follower given twice was one entry over the other, without a word:
+        # the CSV showed one variable's values under the other's name.)
+        for r in ours.iterfind("cf:Record", _NS):
+            column = r.get("column", "")
+            if column in record:
+                raise InputError(f"{path}: the recorded column {column!r} is given twice "
+                                 f"({'.'.join(record[column])} and {r.get('element', '')}."
+                                 f"{r.get('variable', '')}); each column needs a name of "
+                                 f"its own")
+            record[column] = (r.get("element", ""), r.get("variable", ""))
+        for f in ours.iterfind("cf:Follows", _NS):
+            follower = f.get("parameter", "")
+            if follower in follows:
+                raise InputError(f"{path}: {follower} is given two sources to follow "
+                                 f"({follows[follower]} and {f.get('source', '')}); a "
+                                 f"parameter follows one")
+            follows[follower] = f.get("source", "")
         metrics = ours.find("cf:Metrics", _NS)
         occupant = "" if metrics is None else metrics.get("occupant", "")
     named = [("a connection", c) for link in connections for c, _ in link]
@@ -382,8 +398,48 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         raise InputError(f"{path}: {error}") from None
 
 
-#: The SSV value types, each as the FMI type it binds.
-SSV_TYPES = ("Real", "Integer", "Boolean", "Enumeration", "String")
+def _refuse_what_no_engine_applies(system: ET.Element, path: Path) -> None:
+    """Refuse parts of an SSP system that crashfmu's engines do not apply (each was
+    passed over without a word): bindings of the system itself, and systems within it."""
+    if system.find("ssd:ParameterBindings", _NS) is not None:
+        raise InputError(f"{path}: the system itself has ParameterBindings, which crashfmu "
+                         f"does not apply; bind each parameter in its component's "
+                         f"ParameterBindings")
+    if system.find("ssd:Elements/ssd:System", _NS) is not None:
+        raise InputError(f"{path}: the system holds a system of its own (an ssd:System in "
+                         f"ssd:Elements), which crashfmu does not run; give every FMU as an "
+                         f"ssd:Component of the one system")
+
+
+_Connection = tuple[tuple[str, str], tuple[str, str]]
+
+
+def _connection(element: ET.Element, path: Path, models: dict[str, ModelIdentity]
+                ) -> _Connection:
+    """One ssd:Connection, checked where its components' FMUs are known: it starts at no
+    input, joins variables of one unit where both declare one, and transforms nothing
+    (no engine of crashfmu's applies a LinearTransformation or a mapping; libcosim does,
+    so the engines would disagree without a word)."""
+    start = (element.get("startElement", ""), element.get("startConnector", ""))
+    end = (element.get("endElement", ""), element.get("endConnector", ""))
+    said = f"{path}: the connection {'.'.join(start)} -> {'.'.join(end)}"
+    changes = sorted({child.tag.partition("}")[2] for child in element
+                      if child.tag.endswith("Transformation")})
+    if changes:
+        raise InputError(f"{said} has a {', '.join(changes)}, which crashfmu does not "
+                         f"apply; connect the variables as they are (a scale or an offset "
+                         f"belongs in an FMU)")
+    (a, av), (b, bv) = start, end
+    first = models[a].variables.get(av) if a in models else None
+    second = models[b].variables.get(bv) if b in models else None
+    if first is not None and first[1] == "input":
+        raise InputError(f"{said} starts at {a}.{av}, an input; a connection starts at an "
+                         f"output")
+    if first is not None and second is not None and first[2] and second[2] \
+            and first[2] != second[2]:
+        raise InputError(f"{said} joins {first[2]!r} to {second[2]!r}; no engine converts "
+                         f"a connected value, so a connection joins variables of one unit")
+    return start, end
 
 
 def _plain_source(source: str, path: Path, what: str) -> str:
@@ -473,10 +529,14 @@ def _identity(root: ET.Element) -> ModelIdentity:
     registered model's and its variables are exactly that model's (a foreign FMU that is
     named like one of crashfmu's models is not that model, whatever its file is called)."""
     variables: dict[str, tuple[str, str, str]] = {}
+    # A variable's unit may be its declared type's (FMI 2.0: a SimpleType's Real unit).
+    type_units = {t.get("name", ""): next((c.get("unit") or "" for c in t), "")
+                  for t in root.iterfind("TypeDefinitions/SimpleType")}
     for v in root.iterfind("ModelVariables/ScalarVariable"):
-        typed = next((child for child in v if child.tag in (*SSV_TYPES, "String")), None)
+        typed = next((child for child in v if child.tag in SSV_TYPES), None)
         kind = typed.tag if typed is not None else ""
-        unit = (typed.get("unit") or "") if typed is not None else ""
+        unit = ((typed.get("unit") or type_units.get(typed.get("declaredType", ""), ""))
+                if typed is not None else "")
         variables[v.get("name", "")] = (kind, v.get("causality", "local"), unit)
     name = root.get("modelName", "")
     return ModelIdentity(name, root.get("guid", ""),
@@ -505,85 +565,3 @@ def _model_key(identity: ModelIdentity) -> str:
     if identity.crashfmu or name not in MODELS:
         return name
     return f"{name} (foreign)"
-
-
-def _enumerations(root: ET.Element | None, where: str = "") -> dict[str, dict[str, int]]:
-    """Each Enumeration variable's items by name -> value, from its declared type."""
-    if root is None:
-        return {}
-    types = {t.get("name", ""): {item.get("name", ""): item_value(item, where)
-                                 for item in t.iterfind("Enumeration/Item")}
-             for t in root.iterfind("TypeDefinitions/SimpleType")}
-    return {v.get("name", ""): types.get(typed.get("declaredType", ""), {})
-            for v in root.iterfind("ModelVariables/ScalarVariable")
-            if (typed := v.find("Enumeration")) is not None}
-
-
-class _Bindings:
-    """The bound values of a system as they are read, each checked once."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.values: dict[str, float] = {}
-        self.types: dict[str, str] = {}
-        self.texts: dict[str, str] = {}
-
-    def add(self, component: str, name: str, parameter: ET.Element, where: str,
-            enumerations: dict[str, dict[str, int]],
-            declared_units: dict[str, str] | None = None) -> None:
-        """Bind ``component.name`` to ``parameter``; ``declared_units``: its FMU's units."""
-        key = f"{component}.{name}"
-        typed = next((child for child in parameter
-                      if child.tag.startswith(f"{{{SSV}}}")), None)
-        kind = typed.tag.partition("}")[2] if typed is not None else ""
-        if typed is None or kind not in SSV_TYPES:
-            raise InputError(f"{where}: {key} is bound to a value of type {kind or 'none'}; "
-                             f"an SSV value is one of {', '.join(SSV_TYPES)}")
-        if key in self.values or key in self.texts:
-            raise InputError(f"{where}: {key} is bound twice; bind each parameter once")
-        text = typed.get("value")
-        if text is None:
-            raise InputError(f"{where}: {key} ({kind}) has no value attribute")
-        if kind == "String":
-            self.texts[key] = text
-            self.types[key] = kind
-            return
-        if kind == "Enumeration":
-            items = enumerations.get(name)
-            if items is None or text not in items:
-                raise InputError(f"{where}: {key} is bound to the enumeration item "
-                                 f"{text!r}, which {component}'s FMU does not declare for "
-                                 f"{name}" + (f" (its items: {', '.join(items)})"
-                                              if items else ""))
-            self.values[key] = float(items[text])
-        elif kind == "Boolean":
-            if text not in ("true", "false", "1", "0"):
-                raise InputError(f"{where}: {key} is bound to {text!r}, which is not a "
-                                 f"Boolean (true, false, 1 or 0)")
-            self.values[key] = 1.0 if text in ("true", "1") else 0.0
-        else:
-            try:
-                number = xs_int(text) if kind == "Integer" else finite_number(text)
-            except ValueError:
-                raise InputError(f"{where}: {key} is bound to {text!r}, which is not "
-                                 f"{'an integer' if kind == 'Integer' else 'a finite number'}"
-                                 ) from None
-            self.values[key] = float(number)
-            if kind == "Integer":
-                check_fmi_integer(number, f"{where}: {key}")
-        if kind == "Real":
-            _check_binding_unit(typed.get("unit"), declared_units, component, name, key, where)
-        if kind != "Real":
-            self.types[key] = kind
-
-
-def _check_binding_unit(given: str | None, declared_units: dict[str, str] | None,
-                        component: str, name: str, key: str, where: str) -> None:
-    """A Real binding's ``unit`` must be the FMU's where the FMU declares one: no engine
-    converts a bound value, and an SSV unit is the file's own ssc:Unit, so it is refused."""
-    declared = (declared_units or {}).get(name, "")
-    if not given or declared in ("", "1") or given == declared:
-        return
-    raise InputError(f"{where}: {key} is bound in the unit {given!r}, but {component}'s FMU "
-                     f"declares {name} in {declared!r}; a bound value is handed to the FMU "
-                     f"as it stands, so bind it in {declared!r}")
