@@ -132,6 +132,15 @@ CASES = [
     (["system", "{system.ssp}", "--engine", "native"], "are not native builds (crashfmu build"),
     (["system", "{system.ssp}", "--step", "1e-10"], "whole nanoseconds"),
     (["system", "{system.ssp}", "--step", "0"], "step = 0.0 s is not allowed"),
+    # (150 ms at 0.7 ms ended at 149.8 ms, at 40 ms at 160 ms, without a word)
+    (["system", "{system.ssp}", "--step", "0.7ms"],
+     "stop = 150 ms is not a whole number of steps of 0.7 ms (214.286 steps), and every "
+     "engine takes whole steps: give a step that divides the stop, or a stop of 149.8 ms "
+     "or 150.5 ms"),
+    (["system", "{system.ssp}", "--step", "40ms"], "or a stop of 120 ms or 160 ms"),
+    (["system", "{system.ssp}", "--set", "belt.slack=40mm", "--set", "belt.slack=1cm"],
+     "--set belt.slack is given twice (belt.slack=40mm and belt.slack=1cm); set each "
+     "parameter once"),
     (["system", "{system.ssp}", "--out", "{plain.txt}"], "is a file; give a folder"),
 ]
 

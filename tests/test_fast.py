@@ -525,3 +525,20 @@ def test_engine_fmpy_runs_fmpy_not_the_run_loop(native_crashpulse: Path, tmp_pat
                           env={**os.environ, "CRASHFMU_CACHE": str(tmp_path / "cache")})
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == expected.split()
+
+
+def test_a_runs_json_and_first_line_say_where_it_ended(native_dir: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    # The JSON gave the step and no stop: a run of --stop 50ms could not be told from one
+    # of the system's 150 ms by its own record of what was run.
+    from crashfmu.cli import main
+
+    ssp = str(native_dir / "BeltedOccupantTwoWay.ssp")
+    assert main(["system", ssp, "--stop", "50ms", "--json", "--out", str(tmp_path / "j")]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    # (the last record is at n h in binary: 0.05 s to its round-off, far inside 1e-12)
+    assert (payload["step_s"], payload["stop_s"]) == (1e-4, pytest.approx(0.05, rel=1e-12))
+    assert main(["system", ssp, "--stop", "50ms", "--out", str(tmp_path / "t")]) == 0
+    assert capsys.readouterr().out.splitlines()[0].endswith(
+        "native, resolved coupling, step 0.1 ms, to 50 ms")

@@ -108,6 +108,14 @@ def _refused(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str) -> s
     (PULSE.replace("[fixed]", 'backend = "pyhton"\n[fixed]'),
      'backend: "pyhton" is not known; did you mean python?'),
     ("model = [", "not a valid TOML study file"),
+    # A system takes whole steps: each case ended short of the stop (or past it) without
+    # a word; the study's own stop, then the system's.
+    (SYSTEM.replace("[vary]", 'step = "0.7ms"\nstop = "150ms"\n[vary]'),
+     "stop: stop = 150 ms is not a whole number of steps of 0.7 ms (214.286 steps), and "
+     "every engine takes whole steps: give a step that divides the stop, or a stop of "
+     "149.8 ms or 150.5 ms"),
+    (SYSTEM.replace("[vary]", 'step = "0.7ms"\n[vary]'),
+     "step: stop = 150 ms is not a whole number of steps of 0.7 ms"),
 ])
 def test_a_mistake_in_a_study_file_is_one_line_naming_the_key(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str, said: str) -> None:

@@ -135,7 +135,8 @@ def _system(args: argparse.Namespace) -> int:
         return 0
     about = f" ({run.system.description})" if run.system.description else ""
     print(f"crashfmu system: {run.system.name}{about}; {run.engine}, "
-          f"{run.scheme} coupling, step {run.step * 1e3:g} ms")
+          f"{run.scheme} coupling, step {run.step * 1e3:g} ms, "
+          f"to {run.record['time'][-1] * 1e3:g} ms")
     from ..systems.variables import parameter_types, parameter_units
 
     for line in _set_values(overrides, parameter_units(models), parameter_types(models)):

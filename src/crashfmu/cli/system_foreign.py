@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..errors import InputError
 from ..systems.generic_metrics import GenericMetric, generic_values, metric_unit, parse_metric
 from ..systems.ssp import SystemDefinition
 from ..systems.variables import (
@@ -48,13 +49,17 @@ def settings(ssp: str | Path, system: SystemDefinition, texts: list[str],
         read = read_description(fmu_description(vehicle.data, f"--vehicle {vehicle.source}"))
         models[the_vehicle(system)] = ComponentModel(read.model_name, read.guid,
                                                      read.variables, vehicle.model_name)
-    overrides = {}
+    overrides: dict[str, float] = {}
+    given_as: dict[str, str] = {}  # each name's --set text, to say a second one
     for text in texts:
         heard = len(given)
         name, value = parse_setting(text, system, models, given)
         for warning in given[heard:]:
             print(f"crashfmu: warning: {warning}", file=sys.stderr)
-        overrides[name] = value
+        if name in overrides:  # (the last one was taken without a word)
+            raise InputError(f"--set {name} is given twice ({given_as[name]} and {text}); "
+                             f"set each parameter once")
+        overrides[name], given_as[name] = value, text
     return overrides, models
 
 

@@ -48,7 +48,7 @@ import numpy as np
 from ..errors import BuildError
 from ..fmu.choices import BACKENDS  # which build of the FMUs a study runs: the one list
 from ..model.spec import Parameter, close_match
-from ..systems.master import MAX_STEPS_PER_RUN
+from ..systems.master import MAX_STEPS_PER_RUN, not_whole_steps
 from ..systems.metrics import metric_named
 from . import MAX_CASES
 from .errors import StudyError
@@ -372,6 +372,12 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
                                 f"{run_stop / step:,.0f} steps a run, more than the "
                                 f"{MAX_STEPS_PER_RUN:,} a run may take; give a larger "
                                 f"step or a shorter stop")
+    # A system takes whole steps (a single FMU's run on fmpy ends with a shorter one):
+    # refused here, before any case, rather than as every case's failure.
+    short = (not_whole_steps(run_stop, step)
+             if model.endswith(".ssp") and run_stop is not None else "")
+    if short:
+        raise read.fail("step" if stop is None else "stop", short)
 
     if "backend" in data and not fmu:
         raise read.fail("backend", f"{_toml(data['backend'])} does not apply: the closed "

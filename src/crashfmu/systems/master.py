@@ -47,6 +47,7 @@ __all__ = [
     "SystemInstances",
     "coupling",
     "libcosim_problem",
+    "not_whole_steps",
     "record_columns",
     "record_dtype",
     "run_fmpy",
@@ -71,7 +72,28 @@ def _steps(step: float, stop: float) -> int:
     if n < 1 or n > MAX_STEPS_PER_RUN:
         raise InputError(f"stop / step = {stop / step:.3g} steps: between 1 and "
                          f"{MAX_STEPS_PER_RUN:,}, please")
+    short = not_whole_steps(stop, step)
+    if short:
+        raise InputError(short)
     return n
+
+
+def not_whole_steps(stop: float, step: float) -> str:
+    """Why a coupled run cannot end at ``stop`` [s] in whole steps of ``step`` [s] ("" when
+    it can). Every engine takes whole communication steps: 150 ms at 0.7 ms ended at
+    149.8 ms, and 150 ms at 40 ms at 160 ms, without a word. A decimal stop and step are
+    each rounded to binary, so their quotient is off a whole number by about 1e-16 of it;
+    1e-9 of the stop is far above that, and far below the shortest step a run may take
+    (1 / MAX_STEPS_PER_RUN of it)."""
+    n = round(stop / step)
+    if abs(n * step - stop) <= 1e-9 * stop:
+        return ""
+    lower, upper = math.floor(stop / step), math.ceil(stop / step)
+    near = [f"{k * step * 1e3:.6g} ms" for k in (lower, upper) if k >= 1]
+    return (f"stop = {stop * 1e3:.6g} ms is not a whole number of steps of "
+            f"{step * 1e3:.6g} ms ({stop / step:.6g} steps), and every engine takes whole "
+            f"steps: give a step that divides the stop, or a stop of "
+            f"{' or '.join(near)}")
 
 
 @contextmanager

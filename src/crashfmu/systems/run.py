@@ -461,11 +461,11 @@ def record_units(system: SystemDefinition, columns: tuple[str, ...]) -> dict[str
 
 
 def metrics_payload(run: SystemRun) -> dict[str, Any]:
-    """The run's metrics as ``crashfmu metrics`` gives them, with what was run (and
-    the measured pulse's own, under ``pulse``, where one drove the vehicle)."""
+    """The run's metrics, with what was run, where it ended and its ``pulse``'s own."""
     payload: dict[str, Any] = {
         "system": run.system.name, "engine": run.engine, "scheme": run.scheme,
-        "step_s": run.step, "parameters": run.system.parameters, "notes": run.notes,
+        "step_s": run.step, "stop_s": float(run.record["time"][-1]),  # where it ended
+        "parameters": run.system.parameters, "notes": run.notes,
         "metrics": {name: {"value": run.metrics[name], "unit": unit, "meaning": meaning}
                     for name, (unit, meaning) in metric_table(run.system).items()}}
     payload["metrics"].update(run.asked)
