@@ -22,7 +22,7 @@ from crashfmu.errors import InputError
 from crashfmu.systems import fast, master, run
 from crashfmu.systems.fast import FastInstances, run_fast
 from crashfmu.systems.master import SystemInstances, run_python_master, system_fmus
-from crashfmu.systems.plan import DEFAULT_SCHEME, SCHEMES, check_scheme, plan_run
+from crashfmu.systems.plan import DEFAULT_SCHEME, SCHEMES, check_scheme, coupling, plan_run
 from crashfmu.systems.ssp import SystemDefinition
 
 #: The four systems the project ships.
@@ -269,3 +269,23 @@ def test_the_scheme_is_checked_and_the_plan_made_in_one_place() -> None:
     derives = {p.relative_to(src).as_posix() for p in src.rglob("*.py")
                if "coupling(system" in p.read_text(encoding="utf-8")}
     assert derives == {"systems/plan.py"}
+
+
+@pytest.mark.parametrize("given", ["in chain order", "reversed"])
+def test_a_chain_of_thousands_of_feedthroughs_is_planned_not_a_recursion_error(
+        given: str) -> None:
+    # The searches went one Python call deeper per component: 1200 chained components
+    # (an .ssp a reviewer wrote) ended in a RecursionError traceback.
+    n = 3000
+    links = [(f"c{i}.y", f"c{i + 1}.u") for i in range(n)]
+    system = _system_of("Chain", links if given == "in chain order" else links[::-1])
+    dependencies = {f"c{i}": {"y": {"u"}} for i in range(n + 1)}
+    planned = coupling(system, dependencies)
+    assert planned.feedthrough == tuple(f"c{i}" for i in range(1, n + 1))
+    assert [link for exchange in planned.settle for link in exchange] == [
+        ((f"c{i}", "y"), (f"c{i + 1}", "u")) for i in range(n)]
+    # and closed into a loop, it is refused naming it, not a traceback
+    loop = _system_of("Ring", [*links, (f"c{n}.y", "c0.u")])
+    with pytest.raises(InputError, match=r"Ring: the direct feedthroughs of c0, c1, .* form "
+                                         r"a loop \(an algebraic loop: c0\.y -> c1\.u -> "):
+        coupling(loop, {**dependencies, "c0": {"y": {"u"}}})

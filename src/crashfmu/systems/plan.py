@@ -33,7 +33,9 @@ first record (t = 0) is of a consistent state.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import InputError
 from .ssp import SystemDefinition
@@ -109,20 +111,37 @@ def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str
     # input of B that B's outputs follow: A must see its new inputs before B reads it.
     feeds = {(a, b) for (a, av), (b, bv) in system.connections
              if a in through and dependencies[a].get(av) and drives_output(b, bv)}
+    # Each component's upstream ones, in name order. The searches below keep their own
+    # stacks: a chain of a thousand components went a thousand calls deep, past Python's
+    # recursion limit (a RecursionError, not a refusal).
+    upstream: dict[str, list[str]] = {}
+    for a, b in sorted(feeds):
+        upstream.setdefault(b, []).append(a)
     order: list[str] = []
+    placed: set[str] = set()
     visiting: set[str] = set()
 
-    def visit(c: str) -> bool:  # False: c is in a loop of components
-        if c in order:
+    def visit(start: str) -> bool:  # False: start is in a loop of components
+        """Place ``start`` after every component upstream of it, depth first."""
+        if start in placed:
             return True
-        if c in visiting:
-            return False
-        visiting.add(c)
-        for upstream in sorted(a for a, b in feeds if b == c):
-            if not visit(upstream):
-                return False
-        visiting.discard(c)
-        order.append(c)
+        visiting.add(start)
+        stack = [(start, iter(upstream.get(start, ())))]
+        while stack:
+            c, ups = stack[-1]
+            for up in ups:
+                if up in placed:
+                    continue
+                if up in visiting:
+                    return False
+                visiting.add(up)
+                stack.append((up, iter(upstream.get(up, ()))))
+                break
+            else:  # every one upstream of c placed: c comes next
+                stack.pop()
+                visiting.discard(c)
+                placed.add(c)
+                order.append(c)
         return True
 
     whole = all(visit(c) for c in system.components if c in through)
@@ -138,6 +157,22 @@ def coupling(system: SystemDefinition, dependencies: dict[str, dict[str, set[str
     return Coupling(tuple(order), into, rest, tuple(into[c] for c in order))
 
 
+def _loop(system: SystemDefinition, output: tuple[str, str],
+          path: list[tuple[tuple[str, str], str]]) -> InputError:
+    """The refusal of an algebraic loop: ``output`` met again on the search's ``path``
+    (each output and the input of its own it follows, fed by the next one's output)."""
+    loop = path[[out for out, _ in path].index(output):]
+    # In the direction the values flow: the output, the input it feeds, the output that
+    # follows that input, ..., back to the output.
+    flow = [f"{output[0]}.{output[1]}"]
+    for (c, name), variable in reversed(loop):
+        flow += [f"{c}.{variable}", f"{c}.{name}"]
+    return InputError(f"{system.name}: the direct feedthroughs of "
+                      f"{', '.join(sorted({c for (c, _), _ in loop}))} form a loop (an "
+                      f"algebraic loop: {' -> '.join(flow)}), which no order of "
+                      f"evaluation resolves")
+
+
 def _connection_chain(system: SystemDefinition, dependencies: dict[str, dict[str, set[str]]],
                       settling: list[Connection]) -> list[Connection]:
     """``settling`` in an order where each connection comes after those that set an input
@@ -151,33 +186,53 @@ def _connection_chain(system: SystemDefinition, dependencies: dict[str, dict[str
     # next one's output.
     Step = tuple[tuple[str, str], str]
 
-    def visit(output: tuple[str, str], path: list[Step]) -> None:
-        if state.get(output) == 2:
+    placed: set[Connection] = set()
+
+    def place(link: Connection) -> None:
+        if link in settling and link not in placed:
+            placed.add(link)
+            order.append(link)
+
+    def follows(output: tuple[str, str]) -> Iterator[str]:
+        return iter(sorted(dependencies.get(output[0], {}).get(output[1], ())))
+
+    def visit(start: tuple[str, str]) -> None:
+        """Place, depth first, every settling connection into an input ``start`` follows,
+        before ``start``'s own (a stack of its own: see ``coupling``)."""
+        if state.get(start) == 2:
             return
-        if state.get(output) == 1:
-            loop = path[[out for out, _ in path].index(output):]
-            # In the direction the values flow: the output, the input it feeds, the
-            # output that follows that input, ..., back to the output.
-            flow = [f"{output[0]}.{output[1]}"]
-            for (c, name), variable in reversed(loop):
-                flow += [f"{c}.{variable}", f"{c}.{name}"]
-            raise InputError(f"{system.name}: the direct feedthroughs of "
-                             f"{', '.join(sorted({c for (c, _), _ in loop}))} form a loop "
-                             f"(an algebraic loop: {' -> '.join(flow)}), which no order of "
-                             f"evaluation resolves")
-        state[output] = 1
-        c, name = output
-        for variable in sorted(dependencies.get(c, {}).get(name, ())):
-            link = into_input.get((c, variable))
-            if link is not None:  # a connected input this output follows
-                visit(link[0], [*path, (output, variable)])
-                if link in settling and link not in order:
-                    order.append(link)
-        state[output] = 2
+        state[start] = 1
+        # Each frame: an output, the inputs it follows still to look at, and the input
+        # looked at now (the path of the search, for a loop's message).
+        stack: list[list[Any]] = [[start, follows(start), "", None]]
+        while stack:
+            frame = stack[-1]
+            output = frame[0]
+            for variable in frame[1]:
+                link = into_input.get((output[0], variable))
+                if link is None:  # an input nothing feeds
+                    continue
+                frame[2], frame[3] = variable, link
+                source = link[0]
+                if state.get(source) == 2:
+                    place(link)
+                    continue
+                if state.get(source) == 1:
+                    path: list[Step] = [(f[0], f[2]) for f in stack]
+                    raise _loop(system, source, path)
+                state[source] = 1
+                stack.append([source, follows(source), "", None])
+                break
+            else:  # every input it follows settled: so is the output
+                stack.pop()
+                state[output] = 2
+                if stack:
+                    place(stack[-1][3])
 
     for link in settling:
-        visit(link[0], [])
-        if link not in order:
+        visit(link[0])
+        if link not in placed:
+            placed.add(link)
             order.append(link)
     return order
 
