@@ -71,6 +71,9 @@ def _refused(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str) -> s
     (CLOSED.replace("[10.0, 12.0]", '["12.5", 14.0]'),
      '[vary] speed[0]: "12.5" is a string; write the number without quotes (12.5)'),
     (CLOSED.replace("1500.0", "true"), "[fixed] mass: true is not a number"),
+    # (the hint "write the number without quotes (inf)" led to the next refusal)
+    (CLOSED.replace("1500.0", '"inf"'), '[fixed] mass: "inf" is not allowed: give a finite '
+                                        'number'),
     (CLOSED.replace("[10.0, 12.0]", '["fast"]'), "[vary] speed[0]: speed = 'fast' is not "
                                                  "understood"),
     (CLOSED.replace("[10.0, 12.0]", "[10.0, 10.0]"), "[vary] speed: 10 is listed twice"),
@@ -108,6 +111,9 @@ def _refused(tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str) -> s
     (PULSE.replace("[fixed]", 'backend = "pyhton"\n[fixed]'),
      'backend: "pyhton" is not known; did you mean python?'),
     ("model = [", "not a valid TOML study file"),
+    # (the close match that a model's name gets; a system's name got none)
+    (SYSTEM.replace("BeltedOccupantOneWay.ssp", "BeltedOccupantOneWya.ssp"),
+     "relative to the study file; did you mean BeltedOccupantOneWay.ssp?"),
     # A system takes whole steps: each case ended short of the stop (or past it) without
     # a word; the study's own stop, then the system's.
     (SYSTEM.replace("[vary]", 'step = "0.7ms"\nstop = "150ms"\n[vary]'),

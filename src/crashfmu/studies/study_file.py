@@ -154,10 +154,13 @@ class _Reader:
                                  f"(SI) or a string with its unit, e.g. {_example(kind)}")
         if isinstance(value, str):
             try:
-                float(value)
+                quoted = float(value)
             except ValueError:
                 pass
             else:  # "12.5": a number in quotes is most likely a slip, not a unit
+                if not math.isfinite(quoted):  # ("inf" unquoted is refused too)
+                    raise self.fail(key, f"{_toml(value)} is not allowed: give a finite "
+                                         f"number")
                 raise self.fail(key, f"{_toml(value)} is a string; write the number "
                                      f"without quotes ({value.strip()}), or with its unit")
             try:
