@@ -57,6 +57,9 @@ def files(tmp_path: Path, crashpulse: Path, fmu_dir: Path) -> dict[str, str]:
     paths["build"] = str(fmu_dir)  # what crashfmu build wrote: .fmu and .ssp files
     paths["sample"] = str(Path(__file__).parents[1] / "examples" / "pulses" / "SYNTH56")
     paths["system.ssp"] = str(fmu_dir / "BeltedOccupantOneWay.ssp")
+    with zipfile.ZipFile(paths["system.ssp"]) as ssp:  # an unpacked SSP folder
+        ssp.extractall(tmp_path / "unpacked")
+    paths["unpacked"] = str(tmp_path / "unpacked")
     return paths
 
 
@@ -116,9 +119,13 @@ CASES = [
     # systems
     (["system", "{plain.txt}"], "is not an SSP archive"),
     (["system", "{folder}/missing.ssp"], "no such file or folder"),
-    (["system", "{build}"], "is a folder, not a system (an .ssp file, or an unpacked one with "
-                            "a SystemStructure.ssd); give one of its .ssp files: "
-                            "{build}/BeltAirbagOccupantOneWay.ssp, "),
+    (["system", "{build}"], "is a folder, not a system (an .ssp file; an unpacked one, with "
+                            "its SystemStructure.ssd, is read by --help-system); give one of "
+                            "its .ssp files: {build}/BeltAirbagOccupantOneWay.ssp, "),
+    # (the messages said an unpacked folder runs; it is read, and its run was refused
+    # as "not an SSP archive")
+    (["system", "{unpacked}"], "{unpacked}: is an unpacked SSP folder, which crashfmu reads "
+                               "(--help-system) but does not run; run the .ssp archive"),
     (["system", "{folder}"], "it holds no .ssp file"),
     # a misspelt option, in any subcommand
     (["invert", "--speeed", "50km/h"], "unrecognized arguments: --speeed 50km/h; did you "

@@ -95,8 +95,8 @@ def _check_system_path(path: str) -> None:
     found = sorted(str(folder / f.name) for f in folder.glob("*.ssp") if f.is_file())
     listing = (f"give one of its .ssp files: {', '.join(found)}" if found else
                "it holds no .ssp file (crashfmu build writes them)")
-    raise InputError(f"{path}: is a folder, not a system (an .ssp file, or an unpacked one "
-                     f"with a SystemStructure.ssd); {listing}")
+    raise InputError(f"{path}: is a folder, not a system (an .ssp file; an unpacked one, "
+                     f"with its SystemStructure.ssd, is read by --help-system); {listing}")
 
 
 def _system(args: argparse.Namespace) -> int:

@@ -33,7 +33,7 @@ from ..fmu.runloop import (
 )
 from .master import _steps
 from .plan import DEFAULT_SCHEME, SCHEMES, Exchange, SystemPlan, check_scheme, plan_run
-from .ssp import SystemDefinition, fmu_member
+from .ssp import SystemDefinition, fmu_member, not_an_archive
 
 __all__ = ["SCHEMES", "FastInstances", "fast_problem", "run_fast", "ssp_fmus"]
 
@@ -63,8 +63,7 @@ def ssp_fmus(ssp: str | Path, system: SystemDefinition) -> dict[str, NativeFmu]:
         return dict(known)
     data = Path(ssp).read_bytes()
     if not zipfile.is_zipfile(io.BytesIO(data)):
-        raise InputError(f"{ssp}: is not an SSP archive; a system runs from a .ssp (a zip "
-                         f"of SystemStructure.ssd and the FMUs its components name)")
+        raise not_an_archive(ssp)
     key = (hashlib.sha256(data).hexdigest(), sources)
     _SSP_DIGEST[seen] = key[0]
     known = _SSP.get(key)

@@ -36,7 +36,7 @@ from .plan import (
     plan_run,
     record_columns,
 )
-from .ssp import SystemDefinition, read_ssp
+from .ssp import SystemDefinition, not_an_archive, read_ssp
 from .values import CALLS, as_recorded, ended_its_simulation, record_dtype
 
 __all__ = [
@@ -110,8 +110,7 @@ def system_fmus(ssp: str | Path) -> Iterator[tuple[SystemDefinition, dict[str, P
 
     system = read_ssp(ssp)
     if not zipfile.is_zipfile(ssp):
-        raise InputError(f"{ssp}: is not an SSP archive; a system runs from a .ssp (a zip "
-                         f"of SystemStructure.ssd and the FMUs its components name)")
+        raise not_an_archive(ssp)
     folder = Path(tempfile.mkdtemp(prefix="crashfmu_ssp_"))
     try:
         with open_archive(ssp, str(ssp)) as archive:

@@ -25,8 +25,8 @@ from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
 from .ssv import SSV, SSV_TYPES, Bindings, enumerations, ssv_value
 
-__all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source", "read_ssp",
-           "write_ssp"]
+__all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source",
+           "not_an_archive", "read_ssp", "write_ssp"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -251,6 +251,17 @@ def write_ssp(system: SystemDefinition, fmus: dict[str, Path], target: str | Pat
     from ..archive import write_archive
 
     return write_archive(members, target)
+
+
+def not_an_archive(ssp: str | Path) -> InputError:
+    """The refusal to run ``ssp``, which is no SSP archive: an unpacked one is read
+    (``read_ssp``, ``--help-system``), but a run takes its FMUs from the archive."""
+    if Path(ssp).is_dir():
+        return InputError(f"{ssp}: is an unpacked SSP folder, which crashfmu reads (--help-"
+                          f"system) but does not run; run the .ssp archive (a zip of the "
+                          f"folder's contents, SystemStructure.ssd at its top)")
+    return InputError(f"{ssp}: is not an SSP archive; a system runs from a .ssp (a zip of "
+                      f"SystemStructure.ssd and the FMUs its components name)")
 
 
 def read_ssp(path: str | Path) -> SystemDefinition:
