@@ -140,6 +140,10 @@ CASES = [
     (["system", "{system.ssp}", "--step", "1e-10"], "whole nanoseconds"),
     (["system", "{system.ssp}", "--step", "0"], "step = 0.0 s is not allowed"),
     # (150 ms at 0.7 ms ended at 149.8 ms, at 40 ms at 160 ms, without a word)
+    # (a role declared for crashfmu's own model was passed over without a word)
+    (["system", "{system.ssp}", "--role", "vehicle=belt"],
+     "--role vehicle: belt is crashfmu's Belt, whose role is its model's (restraint); a "
+     "declared role is for a component of another tool's model"),
     (["system", "{system.ssp}", "--step", "0.7ms"],
      "stop = 150 ms is not a whole number of steps of 0.7 ms (214.286 steps), and every "
      "engine takes whole steps: give a step that divides the stop, or a stop of 149.8 ms "

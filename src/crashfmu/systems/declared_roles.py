@@ -88,8 +88,24 @@ def check_roles(table: Any, system: SystemDefinition) -> dict[str, str]:
             if name in found:
                 raise InputError(f"[roles] {role}: {name} has a role already "
                                  f"({found[name]})")
+            own = _own_role(system, name)
+            if own and own != role:  # (it was passed over: the model's own role applied)
+                raise InputError(f"[roles] {role}: {name} is crashfmu's "
+                                 f"{system.components[name]}, whose role is its model's "
+                                 f"({own}); a declared role is for a component of another "
+                                 f"tool's model")
             found[name] = role
     return found
+
+
+def _own_role(system: SystemDefinition, component: str) -> str:
+    """The role of a component that is crashfmu's own model ("" for another's)."""
+    from ..registry import MODELS
+
+    identity = system.models.get(component)
+    if identity is None or not identity.crashfmu or identity.model_name not in MODELS:
+        return ""
+    return MODELS[identity.model_name].spec.role or ""
 
 
 def annotated_roles(ssp: str | Path) -> dict[str, str]:
