@@ -542,3 +542,17 @@ def test_a_runs_json_and_first_line_say_where_it_ended(native_dir: Path, tmp_pat
     assert main(["system", ssp, "--stop", "50ms", "--out", str(tmp_path / "t")]) == 0
     assert capsys.readouterr().out.splitlines()[0].endswith(
         "native, resolved coupling, step 0.1 ms, to 50 ms")
+
+
+def test_an_occupant_at_rest_is_said_to_have_no_kinetic_energy_not_no_mass(
+        native_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The note said the occupant "has no mass and initial speed": crashfmu's occupant has
+    # its 77.7 kg; its speed of 0 gives it no energy for the restraints to take.
+    from crashfmu.cli import main
+
+    assert main(["system", str(native_dir / "BeltedOccupantTwoWay.ssp"), "--json",
+                 "--set", "occupant.speed=0", "--out", str(tmp_path)]) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert ("restraint_work_error, ride_down_efficiency: none, the occupant (occupant) "
+            "starts with no kinetic energy (mass 77.7 kg, initial speed 0 m/s): there is "
+            "no energy to share out") in notes, notes

@@ -349,7 +349,8 @@ def test_roles_given_to_crashfmu_system_or_in_its_annotation_give_role_metrics(
     assert metrics["strap_peak_force"]["unit"] == "N"
     # No mass and speed of the occupant's own: its energy split is none, and says why.
     assert metrics["ride_down_efficiency"]["value"] is None
-    assert any("has no mass and initial speed" in n for n in payload["notes"])
+    assert any("(dummy) gives no mass and initial speed: there is no energy to share out" in n
+               for n in payload["notes"])
     assert not any("no occupant or restraint metrics apply" in n for n in payload["notes"])
     # The same roles in the crashfmu annotation of the .ssp: the same metrics.
     annotated = tmp_path / "Annotated.ssp"

@@ -237,9 +237,14 @@ def _energy_split(layout: Layout, run: np.ndarray, occupant: tuple[float, float]
     names = ("restraint_work_error", "ride_down_efficiency")
     forces = [r.force for r in layout.restraints]
     if occupant is None or not 0.5 * occupant[0] * occupant[1] ** 2 > 0.0:
+        # (Said as it is: an occupant at rest has its mass, and a zero speed gives it no
+        # kinetic energy to share out; "no mass and initial speed" was said of both.)
+        why = (f"the occupant ({layout.occupant}) gives no mass and initial speed"
+               if occupant is None else
+               f"the occupant ({layout.occupant}) starts with no kinetic energy (mass "
+               f"{occupant[0]:g} kg, initial speed {occupant[1]:g} m/s)")
         for name in names:
-            reasons[name] = (f"the occupant ({layout.occupant}) has no mass and initial "
-                             f"speed to give its kinetic energy")
+            reasons[name] = f"{why}: there is no energy to share out"
         return
     if body.v not in has or any(f not in has for f in forces):
         for name in names:
