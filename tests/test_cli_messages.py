@@ -168,6 +168,17 @@ def test_a_time_axis_no_crash_record_has_is_refused_with_the_likely_unit(
     assert "say so with --time-unit s" in err
     good = _pulse_csv(tmp_path / "c.csv", "time [ms]", 1e3, "a [m/s2]", 1.0)
     assert main(["metrics", str(good), "--speed", "56km/h"]) == 0
+    capsys.readouterr()
+    # A record in the unit its header states, too short in any unit: the hint to state
+    # 's' (in a header that said 's') gave a length of "2.9 s" that no file had.
+    short = tmp_path / "short.csv"
+    short.write_text("time [s],acc [g]\n0,0\n0.001,-5\n0.002,-10\n0.0029,-3\n")
+    assert main(["metrics", str(short), "--speed", "56km/h"]) == 2
+    err = capsys.readouterr().err
+    assert "the record lasts 0.0029 s (from 0 s to 0.0029 s), and a crash record lasts " \
+           "between 5 ms and 10 s; read in the unit it states (s), it is no whole crash " \
+           "record: give the record from before the impact to after the pulse" in err, err
+    assert "likely" not in err
     assert "warning" not in capsys.readouterr().err
 
 

@@ -62,8 +62,9 @@ def _acceleration_column(header: list[str]) -> int | None:
 RECORD_DURATION = (5e-3, 10.0)
 
 
-def _check_duration(path: Path, t: np.ndarray, unit_from: str) -> None:
-    """Refuse a time axis no crash record has, with the unit it was likely written in."""
+def _check_duration(path: Path, t: np.ndarray, unit_from: str, stated: float) -> None:
+    """Refuse a time axis no crash record has, with the unit it was likely written in
+    (``stated``: the factor to seconds of the unit the time was read in)."""
     if t.size < 2:
         return
     duration = float(t[-1] - t[0])
@@ -71,12 +72,21 @@ def _check_duration(path: Path, t: np.ndarray, unit_from: str) -> None:
     if shortest <= duration <= longest:
         return
     likely, factor = ("ms", 1e-3) if duration > longest else ("s", 1e3)
+    said = (f"{path}: the record lasts {duration:.4g} s (from {t[0]:.4g} s to {t[-1]:.4g} "
+            f"s), and a crash record lasts between {shortest * 1e3:g} ms and {longest:g} s")
+    if {"ms": 1e-3, "s": 1.0}[likely] == stated or not (
+            shortest <= duration * factor <= longest):
+        # Read in the unit the hint would name, or no crash record in that one either:
+        # the record itself is too short or too long (a hint to state 's' for a file
+        # whose header says 's' misled).
+        raise PulseFileError(f"{said}; read in the unit it states "
+                             f"({'s' if stated == 1.0 else 'ms'}), it is no whole crash "
+                             f"record: give the record from before the impact to after "
+                             f"the pulse")
     fix = (f"--time-unit {likely}" if unit_from == "--time-unit" else
            f"a header such as 'time [{likely}]'")
-    raise PulseFileError(
-        f"{path}: the record lasts {duration:.4g} s (from {t[0]:.4g} s to {t[-1]:.4g} s), "
-        f"and a crash record lasts between {shortest * 1e3:g} ms and {longest:g} s: the time "
-        f"is likely in {likely} ({duration * factor:.4g} s long then); say so with {fix}")
+    raise PulseFileError(f"{said}: the time is likely in {likely} ({duration * factor:.4g} s "
+                         f"long then); say so with {fix}")
 
 
 _DECIMAL_COMMA = re.compile(r"\s*[+-]?\d+,\d+(?:[eE][+-]?\d+)?\s*")
@@ -180,7 +190,7 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                 f"'time [ms]' and 'acceleration [g]'")
         units[what] = unit_factor(name, table, what, str(path))
     t = np.asarray(times) * units["time"]
-    _check_duration(path, t, "--time-unit" if time_unit else "the header")
+    _check_duration(path, t, "--time-unit" if time_unit else "the header", units["time"])
     if np.any(np.diff(t) <= 0):
         bad = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise PulseFileError(f"{path} line {rows[bad][0]}: time {times[bad]!r} does not "
