@@ -520,3 +520,22 @@ def test_pulse_options_refused_in_one_line(fmu_dir: Path, tmp_path: Path, args: 
     assert len(lines) == 1
     assert lines[0].startswith(f"crashfmu system: {message}")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_run_past_the_records_end_says_what_it_takes_there(fmu_dir: Path,
+                                                               tmp_path: Path) -> None:
+    # From the record's last sample to the stop, MeasuredPulse takes a = 0; a run to 1 s
+    # on a record of 250 ms said nothing of it.
+    from crashfmu.systems.run import run_measured
+    from crashfmu.systems.sled import PulseSpec
+
+    csv = Path(__file__).parents[1] / "examples" / "pulses" / "synthetic_56kmh.csv"
+    spec = PulseSpec(file=str(csv), speed=56 / 3.6)
+    run = run_measured(fmu_dir / "BeltedOccupantOneWay.ssp", spec, engine="fmpy", stop=0.4)
+    said = [n for n in run.notes if "the record ends at" in n]
+    assert said == ["vehicle: the record ends at 250 ms; from there to the run's end (400 ms) "
+                    "the vehicle's acceleration is taken as 0 (its velocity held at its last "
+                    "value)"], run.notes
+    within = run_measured(fmu_dir / "BeltedOccupantOneWay.ssp", spec, engine="fmpy",
+                          stop=0.15)
+    assert not [n for n in within.notes if "the record ends at" in n]

@@ -564,12 +564,10 @@ def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
                  engine: str | None = "auto", scheme: str | None = None,
                  step: float | None = None, stop: float | None = None,
                  overrides: dict[str, float] | None = None) -> SystemRun:
-    """``run_system`` with the system's vehicle replaced by a
-    measured pulse (``measured_system``): the occupant starts at the pulse's impact speed;
-    ``scale`` multiplies the record's acceleration, or ``delta_v`` [m/s] scales it to that
-    velocity change (not both). The ``SystemRun`` carries the pulse's own metrics
-    (``pulse_rows``) in ``pulse``.
-    """
+    """``run_system`` with the system's vehicle a measured pulse (``measured_system``),
+    the occupant at its impact speed; ``scale`` multiplies the record's acceleration, or
+    ``delta_v`` [m/s] scales it to that velocity change; the pulse's own metrics in
+    ``pulse``."""
     import tempfile
 
     if scale is not None and delta_v is not None:
@@ -583,7 +581,9 @@ def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
                                                 overrides=overrides)
         run = run_system(target, engine=engine, scheme=scheme, step=step, stop=stop,
                          overrides=values)
-    run.notes[:0] = notes
+    from .sled import past_the_record
+    past = past_the_record(record, float(run.record["time"][-1]))
+    run.notes[:0] = [*notes, past] if past else notes
     if delta_v is not None:
         run.notes.insert(1, f"scale {factor:.6g}: the record's delta-V "
                             f"{delta_v / factor:.5g} m/s scaled to {delta_v:.5g} m/s")

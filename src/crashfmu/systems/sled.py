@@ -273,3 +273,14 @@ def pulse_rows(record: MeasuredRecord, scale: float = 1.0
     (times ``scale``); decelerations in g, as ``crashfmu metrics`` gives them."""
     rows = record.metrics(scale).rows()
     return [row for name in PULSE_METRICS for row in rows if row[0] == name]
+
+
+def past_the_record(record: MeasuredRecord, end: float) -> str:
+    """The note of a run that goes on past the record's last sample (MeasuredPulse takes
+    a = 0 there: the vehicle's velocity stays at its last value); "" when it does not."""
+    last = float(record.time[-1])
+    if not end > last:
+        return ""
+    return (f"vehicle: the record ends at {last * 1e3:.4g} ms; from there to the run's end "
+            f"({end * 1e3:.4g} ms) the vehicle's acceleration is taken as 0 (its velocity "
+            f"held at its last value)")
