@@ -312,3 +312,30 @@ def test_a_key_of_a_hundred_thousand_characters_is_cut_in_the_message(
     err = _refused(tmp_path, capsys, CLOSED.replace("speed =", f'"{name}" ='))
     assert f"[vary] {'s' * 113}...: no such parameter of closed-form" in err, err
     assert len(err) < 500, len(err)  # the path, 120 characters of key and the names
+
+
+def test_a_system_study_over_speed_says_its_structures_stiffness_follows(
+        tmp_path: Path) -> None:
+    # crashfmu system says it for one run; a study said nothing, and its figure's "impact
+    # speed" axis read as one car at several speeds.
+    from crashfmu.studies.study import structure_notes
+
+    path = tmp_path / "speeds.toml"
+    body = ('model = "BeltedOccupantTwoWay.ssp"\nmetrics = ["occupant_peak_deceleration"]\n'
+            '[fixed]\n"vehicle.mass" = 1400.0\n[vary]\n"vehicle.speed" = ["48km/h", '
+            '"64km/h"]\n')
+    path.write_text(body)
+    # Eq 5 of the paper, written here: k = m v^2 / x_max^2, x_max the system's 0.6 m
+    low, high = (1400.0 * (kmh / 3.6) ** 2 / 0.6**2 for kmh in (48.0, 64.0))
+    assert structure_notes(load_study(path)) == [
+        f"vehicle.x_max stays at 0.6 m while vehicle.speed varies: x_max, not the "
+        f"stiffness, is CrashPulse's parameter, so each case's structure has a stiffness of "
+        f"its own (k = m v^2 / x_max^2: {low:.4g} to {high:.4g} N/m over the study); to "
+        f"hold one, add [derive] \"vehicle.x_max\" = {{ stiffness = K }}"]
+    for held in ('[derive]\n"vehicle.x_max" = { stiffness = 9.42e5 }\n',
+                 '[fixed]\n"vehicle.x_max" = 0.7\n'):
+        path.write_text(body.replace("[vary]", held.partition("\n")[2] + "[vary]")
+                        if held.startswith("[fixed]") else body + held)
+        assert structure_notes(load_study(path)) == [], held
+    path.write_text(CLOSED)
+    assert structure_notes(load_study(path)) == []

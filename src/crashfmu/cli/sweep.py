@@ -144,6 +144,11 @@ def _sweep(args: argparse.Namespace) -> int:
     def warn(message: str) -> None:
         print(f"crashfmu sweep: warning: {message}", file=sys.stderr, flush=True)
 
+    from ..studies.study import structure_notes
+
+    for note in structure_notes(study):  # (said before any case: the figures cannot)
+        print(f"crashfmu sweep: note: {note}", file=sys.stderr, flush=True)
+
     result, failed = guarded_run("sweep", lambda: run_study(
         study, out, workers=args.workers, scheduler=args.scheduler,
         progress=progress_bar(not quiet), max_cases=args.max_cases or MAX_CASES,

@@ -16,7 +16,7 @@ from typing import Any
 from ..model.spec import Parameter
 from .errors import StudyError
 
-__all__ = ["PULSE", "check_scaled_rules", "study_pulses", "with_measured_vehicle"]
+__all__ = ["PULSE", "check_scaled_rules", "study_pulses", "system_of", "with_measured_vehicle"]
 
 
 def _toml(value: Any, width: int = 60) -> str:
@@ -42,7 +42,7 @@ def study_pulses(read: Any, model: str, entries: Any, design: bool
         raise read.fail(key, f"varies the measured pulse that drives a system's vehicle, "
                              f"and {model} is no system; name a one-way system, e.g. "
                              f"model = \"BeltedOccupantOneWay.ssp\"")
-    system = _system_of(model)
+    system = system_of(model)
     refusal = two_way_refusal(system) if system is not None else None
     if refusal:
         raise read.fail(key, refusal)
@@ -105,7 +105,7 @@ def check_scaled_rules(read: Any, model: str, given: set[str]) -> None:
     rule's value for the pulse as measured, which a scaled pulse changes."""
     from ..systems.follows import RULES
 
-    system = _system_of(model)
+    system = system_of(model)
     ruled = [] if system is None else [f for f, r in system.follows.items()
                                        if r in RULES and f not in given]
     if ruled:
@@ -114,7 +114,7 @@ def check_scaled_rules(read: Any, model: str, given: set[str]) -> None:
                                                 f"changes; give it in [fixed] or [vary]")
 
 
-def _system_of(model: str) -> Any:
+def system_of(model: str) -> Any:
     """The project's system a study names (``BeltedOccupantOneWay.ssp``), or None."""
     from ..registry import system_sources
     from ..systems.ssp import load_system_source

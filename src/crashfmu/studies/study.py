@@ -36,8 +36,8 @@ from .study_file import (
 )
 
 __all__ = ["BACKENDS", "CLOSED_FORM", "MAX_STUDY_BYTES", "Study", "StudyError", "case_id",
-           "case_ids", "default_backend", "load_study", "results_bytes", "study_models",
-           "too_many_cases"]
+           "case_ids", "default_backend", "load_study", "results_bytes", "structure_notes",
+           "study_models", "too_many_cases"]
 
 
 @dataclass(frozen=True)
@@ -273,3 +273,49 @@ def case_id(case: dict[str, Any]) -> int:
     """The id of one case (see ``case_ids``)."""
     clean = {k: np.array([float(v)]) for k, v in case.items() if not k.startswith("__")}
     return int(case_ids(clean)[0])
+
+
+def structure_notes(study: Study) -> list[str]:
+    """What a system study that varies a crash pulse's speed or mass, and leaves its x_max
+    as bound, does to the vehicle's structure: x_max, not the stiffness, is the model's
+    parameter (the paper's Eq 5, k = m v^2 / x_max^2), so every case's structure has a
+    stiffness of its own. ``crashfmu system`` says so for one run; a study said nothing,
+    and its figures read as one car at several speeds."""
+    if not study.is_system:
+        return []
+    from ..registry import MODELS
+    from ..systems.ssp import read_ssp
+    from .pulse_axis import system_of
+
+    system = system_of(study.model)
+    if system is None and Path(study.model).is_file():
+        system = read_ssp(study.model)
+    notes = []
+    for component, model in (system.components.items() if system is not None else ()):
+        entry = MODELS.get(model)
+        if entry is None or "k" not in entry.spec.calculated or not {
+                "mass", "speed", "x_max"} <= set(entry.spec.parameters):
+            continue
+        name = {p: f"{component}.{p}" for p in ("mass", "speed", "x_max")}
+        varied = [name[p] for p in ("speed", "mass") if name[p] in study.vary]
+        if not varied or any(name["x_max"] in given
+                             for given in (study.fixed, study.vary, study.derive)):
+            continue
+        table = entry.spec.parameters
+        bound = {p: system.parameters.get(n, table[p].default) for p, n in name.items()}
+        defaults = {p: t.default for p, t in table.items()}
+
+        ends = []  # the stiffness at the study's least and greatest speed and mass
+        for pick in (min, max):
+            values = {p: pick(study.vary[n]) if n in study.vary else study.fixed.get(
+                n, bound[p]) for p, n in name.items()}
+            ends.append(float(entry.spec.calculate({**defaults, **values})["k"]))
+
+        notes.append(f"{name['x_max']} stays at {bound['x_max']:g} m while "
+                     f"{' and '.join(varied)} {'vary' if len(varied) > 1 else 'varies'}: "
+                     f"x_max, not the stiffness, is {model}'s "
+                     f"parameter, so each case's structure has a stiffness of its own "
+                     f"(k = m v^2 / x_max^2: {ends[0]:.4g} to {ends[1]:.4g} "
+                     f"N/m over the study); to hold one, add [derive] "
+                     f"\"{name['x_max']}\" = {{ stiffness = K }}")
+    return notes
