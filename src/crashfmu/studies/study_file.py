@@ -54,7 +54,12 @@ from . import MAX_CASES
 from .errors import StudyError
 from .evaluate import CLOSED_FORM, metric_units
 from .pulse_axis import PULSE, check_scaled_rules, study_pulses, with_measured_vehicle
-from .system_file import check_output_metric, output_metric_name, study_system_file
+from .system_file import (
+    check_output_metric,
+    output_metric_name,
+    study_system_file,
+    system_stop,
+)
 
 __all__ = ["BACKENDS", "DEFAULT_MODEL", "MAX_STUDY_BYTES", "StudyFields", "default_backend",
            "parse_study_file", "read_study_data", "read_study_file", "results_bytes",
@@ -368,7 +373,7 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
             raise read.fail(key, f"{value:g} s is not allowed: give a time > 0 s")
     if stop is not None and step > stop:
         raise read.fail("step", f"{step:g} s is longer than stop = {stop:g} s")
-    run_stop = stop if stop is not None else _system_stop(model, read)
+    run_stop = stop if stop is not None else system_stop(model, read.fail)
     if fmu and run_stop is not None and run_stop / step > MAX_STEPS_PER_RUN:
         said = "stop" if stop is not None else f"stop (the system's {run_stop:g} s)"
         raise read.fail("step", f"{said} / step = {run_stop:g} s / {step:g} s is "
@@ -530,29 +535,6 @@ def _human(size: float) -> str:
             return f"{size:.3g} {unit}"
         size /= 1000
     return f"{size:.3g} TB"
-
-
-def _system_stop(model: str, read: _Reader) -> float | None:
-    """The end of a run of a system the study does not set [s] (None: not a system); a
-    StudyError where the system gives none."""
-    if not model.endswith(".ssp"):
-        return None
-    from .system_file import is_system_path, read_system_file
-
-    if is_system_path(model):
-        known = read_system_file(Path(model))
-        if known.stop is None:
-            raise read.fail("stop", f"not given, and {model} gives none ({known.stop_why}); "
-                                    f"give the runs' length, e.g. stop = \"150ms\"")
-        return known.stop
-    from ..registry import system_sources
-    from ..systems.ssp import load_system_source
-
-    for source in system_sources():
-        system = load_system_source(source)
-        if f"{system.name}.ssp" == model:
-            return float(system.stop_time)
-    return None
 
 
 def _vary_values(read: _Reader, key: str, name: str, spec: Any,

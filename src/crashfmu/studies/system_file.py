@@ -25,7 +25,7 @@ from ..model.spec import Parameter, close_match
 __all__ = ["MetricUnits", "SystemFile", "check_output_metric", "is_system_path",
            "metric_units_of", "output_metric_name", "read_system_file",
            "resolve_system_path", "shipped_metric_units", "study_system_file",
-           "system_roles"]
+           "system_roles", "system_stop"]
 
 
 @dataclass(frozen=True)
@@ -255,3 +255,20 @@ def check_output_metric(found: SystemFile, metric: str, fail: Fail) -> None:
                               f"metrics: {roles}; and max(C.V), min(...), final(...), "
                               f"at(TIME, ...) of what it records: "
                               f"{', '.join(found.outputs) or 'nothing'})")
+
+
+def system_stop(model: str, fail: Fail) -> float | None:
+    """The end of a run of the system a study names and does not set the stop of [s]
+    (None: ``model`` is no system); refused with ``fail`` where the system gives none."""
+    if not model.endswith(".ssp"):
+        return None
+    if is_system_path(model):
+        known = read_system_file(Path(model))
+        if known.stop is None:
+            raise fail("stop", f"not given, and {model} gives none ({known.stop_why}); "
+                               f"give the runs' length, e.g. stop = \"150ms\"")
+        return known.stop
+    from .pulse_axis import system_of
+
+    system = system_of(model)
+    return None if system is None else float(system.stop_time)
