@@ -1151,3 +1151,26 @@ def test_a_rewritten_system_keeps_each_bindings_type_and_its_strings(
     # (an Enumeration is written as its item's integer, and read back as one)
     assert again.parameter_types == {k: "Integer" if v == "Enumeration" else v
                                      for k, v in system.parameter_types.items()}
+
+
+def test_a_unit_spelled_another_way_or_defined_alike_is_the_same_unit(tmp_path: Path) -> None:
+    # The connection check compares what a unit is, not only its name: a foreign FMU's
+    # "m/s^2" or a unit of another name with the same BaseUnit takes vehicle.a (m/s2).
+    from xml.etree import ElementTree as ET
+
+    from crashfmu.systems.ssd_checks import checked_connection
+    from crashfmu.systems.ssp import ModelIdentity
+
+    element = ET.Element("Connection", {"startElement": "car", "startConnector": "a",
+                                        "endElement": "box", "endConnector": "u"})
+    car = ModelIdentity("Car", "", False, {"a": ("Real", "output", "m/s2")},
+                        {"m/s2": (0, 1, -2, 0, 0, 0, 0, 0, 1.0, 0.0)})
+    for unit, bases in [("m/s^2", {}), ("m/s**2", {}), ("m/s²", {}),
+                        ("acc", {"acc": (0, 1, -2, 0, 0, 0, 0, 0, 1.0, 0.0)})]:
+        box = ModelIdentity("Box", "", False, {"u": ("Real", "input", unit)}, bases)
+        assert checked_connection(element, tmp_path, {"car": car, "box": box}) == (
+            ("car", "a"), ("box", "u")), unit
+    for unit, bases in [("g", {"g": (0, 1, -2, 0, 0, 0, 0, 0, 9.80665, 0.0)}), ("N", {})]:
+        box = ModelIdentity("Box", "", False, {"u": ("Real", "input", unit)}, bases)
+        with pytest.raises(InputError, match=f"joins 'm/s2' to '{unit}'"):
+            checked_connection(element, tmp_path, {"car": car, "box": box})

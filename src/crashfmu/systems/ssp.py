@@ -23,6 +23,7 @@ from ..archive import check_member_name, open_archive, read_member
 from ..errors import InputError
 from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
+from .ssd_checks import checked_connection, refuse_what_no_engine_applies, unit_bases
 from .ssv import SSV, SSV_TYPES, Bindings, enumerations, ssv_value
 
 __all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source",
@@ -47,6 +48,9 @@ class ModelIdentity:
     guid: str
     crashfmu: bool
     variables: dict[str, tuple[str, str, str]] = field(default_factory=dict)
+    #: Each unit its UnitDefinitions give a BaseUnit: name -> (kg, m, s, A, K, mol, cd,
+    #: rad exponents, factor, offset), what the unit is whatever it is called.
+    unit_bases: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -304,7 +308,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     system = root.find("ssd:System", _NS)
     if system is None:
         raise InputError(f"{path}: SystemStructure.ssd has no System element")
-    _refuse_what_no_engine_applies(system, path)
+    refuse_what_no_engine_applies(system, path, _NS)
     members = _Members(path, archive_bytes)
     components: dict[str, str] = {}
     sources: dict[str, str] = {}
@@ -358,7 +362,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         raise InputError(f"{path}: the system has no components; a system runs at least one "
                          f"FMU (an ssd:Component in ssd:Elements)")
     parameters, parameter_types, texts = bindings.values, bindings.types, bindings.texts
-    connections = tuple(_connection(c, path, models)
+    connections = tuple(checked_connection(c, path, models)
                         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     length = run_length(default_stop(root.find("ssd:DefaultExperiment", _NS), str(path)),
                         experiments, foreign=not all(models[c].crashfmu for c in models))
@@ -407,50 +411,6 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             step_source=length.step_source, step_unused=length.step_unused)
     except InputError as error:  # (what the definition itself refuses: an input fed twice)
         raise InputError(f"{path}: {error}") from None
-
-
-def _refuse_what_no_engine_applies(system: ET.Element, path: Path) -> None:
-    """Refuse parts of an SSP system that crashfmu's engines do not apply (each was
-    passed over without a word): bindings of the system itself, and systems within it."""
-    if system.find("ssd:ParameterBindings", _NS) is not None:
-        raise InputError(f"{path}: the system itself has ParameterBindings, which crashfmu "
-                         f"does not apply; bind each parameter in its component's "
-                         f"ParameterBindings")
-    if system.find("ssd:Elements/ssd:System", _NS) is not None:
-        raise InputError(f"{path}: the system holds a system of its own (an ssd:System in "
-                         f"ssd:Elements), which crashfmu does not run; give every FMU as an "
-                         f"ssd:Component of the one system")
-
-
-_Connection = tuple[tuple[str, str], tuple[str, str]]
-
-
-def _connection(element: ET.Element, path: Path, models: dict[str, ModelIdentity]
-                ) -> _Connection:
-    """One ssd:Connection, checked where its components' FMUs are known: it starts at no
-    input, joins variables of one unit where both declare one, and transforms nothing
-    (no engine of crashfmu's applies a LinearTransformation or a mapping; libcosim does,
-    so the engines would disagree without a word)."""
-    start = (element.get("startElement", ""), element.get("startConnector", ""))
-    end = (element.get("endElement", ""), element.get("endConnector", ""))
-    said = f"{path}: the connection {'.'.join(start)} -> {'.'.join(end)}"
-    changes = sorted({child.tag.partition("}")[2] for child in element
-                      if child.tag.endswith("Transformation")})
-    if changes:
-        raise InputError(f"{said} has a {', '.join(changes)}, which crashfmu does not "
-                         f"apply; connect the variables as they are (a scale or an offset "
-                         f"belongs in an FMU)")
-    (a, av), (b, bv) = start, end
-    first = models[a].variables.get(av) if a in models else None
-    second = models[b].variables.get(bv) if b in models else None
-    if first is not None and first[1] == "input":
-        raise InputError(f"{said} starts at {a}.{av}, an input; a connection starts at an "
-                         f"output")
-    if first is not None and second is not None and first[2] and second[2] \
-            and first[2] != second[2]:
-        raise InputError(f"{said} joins {first[2]!r} to {second[2]!r}; no engine converts "
-                         f"a connected value, so a connection joins variables of one unit")
-    return start, end
 
 
 def _plain_source(source: str, path: Path, what: str) -> str:
@@ -551,7 +511,8 @@ def _identity(root: ET.Element) -> ModelIdentity:
         variables[v.get("name", "")] = (kind, v.get("causality", "local"), unit)
     name = root.get("modelName", "")
     return ModelIdentity(name, root.get("guid", ""),
-                         frozenset(variables) in _registered_variables(name), variables)
+                         frozenset(variables) in _registered_variables(name), variables,
+                         unit_bases(root))
 
 
 def _registered_variables(model: str) -> tuple[frozenset[str], ...]:
