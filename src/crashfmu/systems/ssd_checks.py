@@ -8,19 +8,28 @@ masters.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 from xml.etree import ElementTree as ET
 
 from ..errors import InputError
-
-if TYPE_CHECKING:  # (ssp imports this module)
-    from .ssp import ModelIdentity
 
 __all__ = ["Connection", "checked_connection", "refuse_what_no_engine_applies", "unit_bases"]
 
 
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+class Identity(Protocol):
+    """What these checks read of ``crashfmu.systems.ssp.ModelIdentity`` (which imports
+    this module)."""
+
+    @property
+    def variables(self) -> dict[str, tuple[str, str, str]]: ...
+
+    @property
+    def unit_bases(self) -> dict[str, tuple[float, ...]]: ...
 
 
 def unit_bases(root: ET.Element) -> dict[str, tuple[float, ...]]:
@@ -40,7 +49,7 @@ def unit_bases(root: ET.Element) -> dict[str, tuple[float, ...]]:
     return bases
 
 
-def _same_unit(a: str, first: ModelIdentity, b: str, second: ModelIdentity) -> bool:
+def _same_unit(a: str, first: Identity, b: str, second: Identity) -> bool:
     """Whether the unit ``a`` of ``first``'s FMU is ``b`` of ``second``'s: the same name,
     or the same BaseUnit where both FMUs define one, or names that differ only in how a
     power is written ("m/s2", "m/s^2", "m/s**2", "m/s²")."""
@@ -75,7 +84,7 @@ Connection = tuple[tuple[str, str], tuple[str, str]]
 
 
 def checked_connection(element: ET.Element, path: Path,
-                       models: dict[str, ModelIdentity]) -> Connection:
+                       models: Mapping[str, Identity]) -> Connection:
     """One ssd:Connection, checked where its components' FMUs are known: it starts at no
     input, joins variables of one unit where both declare one, and transforms nothing
     (no engine of crashfmu's applies a LinearTransformation or a mapping; libcosim does,
