@@ -11,6 +11,7 @@ F_ext).
 from __future__ import annotations
 
 import io
+import json
 import math
 import re
 import zipfile
@@ -958,16 +959,32 @@ def test_a_default_experiment_not_starting_at_0_is_refused_not_run_from_0(
 
 
 @pytest.mark.parametrize("stop", ["INF", "-INF", "NaN", "1e400", "0", "-0.1"])
-def test_a_default_experiment_stop_that_is_no_run_length_is_refused_naming_the_file(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str], stop: str) -> None:
+def test_a_default_experiment_stop_that_is_no_run_length_is_said_and_not_taken(
+        native_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], stop: str) -> None:
     # xs:double has INF and NaN (and 1e400 reads as INF): the .ssp's stop was taken as it
     # stood, and the run then refused "stop = inf s" without saying where it came from.
-    ssp = hostile_ssp(tmp_path / "S.ssp", stop=stop)
-    said = (f"S.ssp: DefaultExperiment stopTime {stop!r} is no run's length; it must be "
-            f"a finite time > 0 s")
-    with pytest.raises(InputError, match=re.escape(said)):
-        read_ssp(ssp)
-    assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
+    # It is left as an FMU's experiment that gives no stop is: a run given its stop runs.
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", 'stopTime="0.15"', f'stopTime="{stop}"')
+    said = (f"the .ssp's DefaultExperiment stopTime {stop!r} ({ssp}) is no run's length, "
+            f"which is a finite time > 0 s")
+    system = read_ssp(ssp)
+    assert (system.stop_source, system.stop_unused[0]) == ("fmus", said)
+    from crashfmu.cli import main
+
+    assert main(["system", str(ssp), "--stop", "10ms", "--json", "--out",
+                 str(tmp_path / "given")]) == 0
+    assert json.loads(capsys.readouterr().out)["stop_s"] == pytest.approx(0.01, rel=1e-12)
+    # without --stop: the FMUs' own (CrashPulse's 0.12 s, the shortest), and the notes say so
+    assert main(["system", str(ssp), "--json", "--out", str(tmp_path / "own")]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["stop_s"] == pytest.approx(0.12, rel=1e-12)
+    assert said in payload["notes"]
+    # and where no FMU gives one either, the refusal says why the .ssp's is not taken
+    bare = hostile_ssp(tmp_path / "bare.ssp", stop=stop)
+    from crashfmu.systems.experiment import no_stop_said
+
+    assert no_stop_said(read_ssp(bare).stop_unused).startswith(
+        f"the .ssp's DefaultExperiment stopTime {stop!r} ({bare}) is no run's length")
     assert read_ssp(hostile_ssp(tmp_path / "ok.ssp", stop=" 1E-1 ")).stop_time == 0.1
 
 

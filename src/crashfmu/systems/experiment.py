@@ -16,18 +16,25 @@ from xml.etree import ElementTree as ET
 from ..errors import InputError
 from .checked_values import xs_double
 
-__all__ = ["FmuExperiment", "RunLength", "default_stop", "fmu_experiment", "no_stop_said",
-           "run_length"]
+__all__ = ["SSP_STOP", "FmuExperiment", "RunLength", "default_stop", "fmu_experiment",
+           "no_stop_said", "run_length"]
 
 
-def default_stop(experiment: ET.Element | None, where: str) -> float | None:
-    """The stop time [s] of the .ssd's ``DefaultExperiment`` (None where it gives none).
+#: How the reason an .ssp's own stop time is not taken begins (``no_stop_said``).
+SSP_STOP = "the .ssp's DefaultExperiment stopTime"
 
-    Raises InputError naming ``where`` for a stop or start time that is no number, for a
-    start time other than 0 s, and for a stop time that is no run (not finite, not > 0 s:
-    xs:double has INF and NaN, and 1e400 reads as INF)."""
+
+def default_stop(experiment: ET.Element | None, where: str) -> tuple[float | None, str]:
+    """The stop time [s] of the .ssd's ``DefaultExperiment`` (None where it gives none),
+    and why it is not taken where it gives one that is no run's length (not finite, not
+    > 0 s: xs:double has INF and NaN, and 1e400 reads as INF; ``""`` otherwise). Such a
+    stop is left as the FMUs' experiments' are, so that a run given its stop (--stop, a
+    study's stop) runs; one that is not is refused saying why (``no_stop_said``).
+
+    Raises InputError naming ``where`` for a stop or start time that is no number, and
+    for a start time other than 0 s."""
     if experiment is None:
-        return None
+        return None, ""
     start_text = experiment.get("startTime", "0")
     try:
         start = xs_double(start_text)
@@ -40,18 +47,18 @@ def default_stop(experiment: ET.Element | None, where: str) -> float | None:
                          f"as its stopTime")
     stop_text = experiment.get("stopTime")
     if stop_text is None:
-        return None
+        return None, ""
     try:
         stop = xs_double(stop_text)
     except ValueError:
         raise InputError(f"{where}: DefaultExperiment stopTime {stop_text!r} is not a "
                          f"number") from None
-    # Refused here, where the file can be named: the run's own check said only
-    # "stop = inf s is not allowed", which did not say where the stop came from.
+    # (It was taken: the run's own check said only "stop = inf s is not allowed", which did
+    # not say where the stop came from.)
     if not (math.isfinite(stop) and stop > 0.0):
-        raise InputError(f"{where}: DefaultExperiment stopTime {stop_text!r} is no run's "
-                         f"length; it must be a finite time > 0 s")
-    return stop
+        return None, (f"{SSP_STOP} {stop_text!r} ({where}) is no run's length, which is a "
+                      f"finite time > 0 s")
+    return stop, ""
 
 
 @dataclass(frozen=True)
@@ -106,8 +113,10 @@ def no_stop_said(stop_unused: tuple[str, ...]) -> str:
     """Why a system read from an .ssp has no stop time, with ``stop_unused`` (its FMUs'
     experiments that give none, ``SystemDefinition.stop_unused``): the words of each
     refusal that asks for one."""
-    return (f"no stopTime in a DefaultExperiment of the .ssp, and "
-            f"{'; '.join(stop_unused) or 'none in any FMU'}")
+    own = [why for why in stop_unused if why.startswith(SSP_STOP)]
+    theirs = [why for why in stop_unused if not why.startswith(SSP_STOP)]
+    return (f"{own[0] if own else 'no stopTime in a DefaultExperiment of the .ssp'}, and "
+            f"{'; '.join(theirs) or 'none in any FMU'}")
 
 
 @dataclass(frozen=True)
@@ -126,14 +135,15 @@ class RunLength:
 
 
 def run_length(stop: float | None, experiments: list[FmuExperiment], *,
-               foreign: bool) -> RunLength:
+               foreign: bool, unused: str = "") -> RunLength:
     """The ``RunLength`` of a system: ``stop``, the .ssp's own (None: none), else the
     shortest of its FMUs' ``experiments`` (none is run past its own default end); the
     finest of their steps where ``foreign`` (a component is not crashfmu's model;
-    crashfmu's steps are 1e-4 s)."""
+    crashfmu's steps are 1e-4 s); ``unused``: why the .ssp's own stop is not taken."""
     stops = [e.stop for e in experiments if e.stop is not None]
     steps = [e.step for e in experiments if e.step is not None] if foreign else []
-    stop_unused = tuple(e.stop_unused for e in experiments if e.stop_unused)
+    stop_unused = (*filter(None, [unused]),
+                   *(e.stop_unused for e in experiments if e.stop_unused))
     if stop is not None:  # (and what the FMUs say of theirs is not wanted)
         stop_time, stop_source, stop_unused = stop, "system", ()
     else:

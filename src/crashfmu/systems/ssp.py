@@ -364,8 +364,9 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     parameters, parameter_types, texts = bindings.values, bindings.types, bindings.texts
     connections = tuple(checked_connection(c, path, models)
                         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
-    length = run_length(default_stop(root.find("ssd:DefaultExperiment", _NS), str(path)),
-                        experiments, foreign=not all(models[c].crashfmu for c in models))
+    own_stop, unused = default_stop(root.find("ssd:DefaultExperiment", _NS), str(path))
+    length = run_length(own_stop, experiments, unused=unused,
+                        foreign=not all(models[c].crashfmu for c in models))
     ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
     record: dict[str, tuple[str, str]] = {}
     follows: dict[str, str] = {}
