@@ -179,6 +179,11 @@ def test_a_time_axis_no_crash_record_has_is_refused_with_the_likely_unit(
            "between 5 ms and 10 s; read in the unit it states (s), it is no whole crash " \
            "record: give the record from before the impact to after the pulse" in err, err
     assert "likely" not in err
+    given = tmp_path / "given.csv"  # the unit from --time-unit: said as that, not "states"
+    given.write_text("time,acc [g]\n0,0\n0.001,-5\n0.002,-10\n0.0029,-3\n")
+    assert main(["metrics", str(given), "--speed", "56km/h", "--time-unit", "s"]) == 2
+    assert "; read in --time-unit's unit (s), it is no whole crash record" in \
+        capsys.readouterr().err
     assert "warning" not in capsys.readouterr().err
 
 

@@ -1191,3 +1191,28 @@ def test_a_unit_spelled_another_way_or_defined_alike_is_the_same_unit(tmp_path: 
         box = ModelIdentity("Box", "", False, {"u": ("Real", "input", unit)}, bases)
         with pytest.raises(InputError, match=f"joins 'm/s2' to '{unit}'"):
             checked_connection(element, tmp_path, {"car": car, "box": box})
+
+
+def test_an_empty_system_binding_list_and_a_unit_with_its_power_spelled_otherwise_are_read(
+        native_dir: Path, tmp_path: Path) -> None:
+    # (a reviewer: both were refused, though the one binds nothing and the other is the
+    # FMU's own unit)
+    from xml.etree import ElementTree as ET
+
+    from crashfmu.systems.ssv import SSV, Bindings
+
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", "<ssd:Elements>",
+                      "<ssd:ParameterBindings/><ssd:Elements>")
+    assert read_ssp(ssp).parameters["vehicle.mass"] == 1400.0
+    bindings = Bindings(tmp_path / "S.ssp")
+    for n, unit in enumerate(("m/s^2", "m/s**2", "m/s²")):
+        parameter = ET.fromstring(f'<ssv:Parameter xmlns:ssv="{SSV}" name="a{n}"><ssv:Real '
+                                  f'value="9.8" unit="{unit}"/></ssv:Parameter>')
+        bindings.add("box", f"a{n}", parameter, "S.ssp", {},
+                     {f"a{n}": ("Real", "parameter", "m/s2")})
+    assert bindings.values == {"box.a0": 9.8, "box.a1": 9.8, "box.a2": 9.8}
+    wrong = ET.fromstring(f'<ssv:Parameter xmlns:ssv="{SSV}" name="b"><ssv:Real value="1" '
+                          f'unit="g"/></ssv:Parameter>')
+    with pytest.raises(InputError, match=re.escape("box.b is bound in the unit 'g', but "
+                                                   "box's FMU declares b in 'm/s2'")):
+        bindings.add("box", "b", wrong, "S.ssp", {}, {"b": ("Real", "parameter", "m/s2")})

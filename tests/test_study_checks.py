@@ -339,3 +339,22 @@ def test_a_system_study_over_speed_says_its_structures_stiffness_follows(
         assert structure_notes(load_study(path)) == [], held
     path.write_text(CLOSED)
     assert structure_notes(load_study(path)) == []
+
+
+def test_a_pulse_study_has_no_structure_note_and_a_close_match_keeps_its_folder(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a reviewer: the note advised a [derive] of vehicle.x_max in a study whose vehicle
+    # is a measured pulse, and the close match of systems/MyCra.ssp was MyCar.ssp)
+    from crashfmu.studies.study import structure_notes
+
+    csv = Path(__file__).parents[1] / "examples" / "pulses" / "synthetic_56kmh.csv"
+    path = tmp_path / "pulses.toml"
+    path.write_text('model = "BeltedOccupantOneWay.ssp"\nmetrics = ["occupant_peak_'
+                    'deceleration"]\n[vary]\n"vehicle.speed" = [10.0, 15.0]\n'
+                    f'pulse = [{{ file = "{csv.as_posix()}", speed = "56km/h" }}]\n')
+    assert structure_notes(load_study(path)) == []
+    (tmp_path / "systems").mkdir()
+    (tmp_path / "systems" / "MyCar.ssp").write_bytes(b"")
+    err = _refused(tmp_path, capsys, SYSTEM.replace("BeltedOccupantOneWay.ssp",
+                                                    "systems/MyCra.ssp"))
+    assert "; did you mean systems/MyCar.ssp?" in err, err

@@ -79,7 +79,8 @@ def _check_duration(path: Path, t: np.ndarray, unit_from: str, stated: float) ->
         # Read in the unit the hint would name, or no crash record in that one either:
         # the record itself is too short or too long (a hint to state 's' for a file
         # whose header says 's' misled).
-        raise PulseFileError(f"{said}; read in the unit it states "
+        stated_by = "the unit it states" if unit_from == "the header" else f"{unit_from}'s unit"
+        raise PulseFileError(f"{said}; read in {stated_by} "
                              f"({'s' if stated == 1.0 else 'ms'}), it is no whole crash "
                              f"record: give the record from before the impact to after "
                              f"the pulse")

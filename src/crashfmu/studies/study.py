@@ -281,7 +281,7 @@ def structure_notes(study: Study) -> list[str]:
     parameter (the paper's Eq 5, k = m v^2 / x_max^2), so every case's structure has a
     stiffness of its own. ``crashfmu system`` says so for one run; a study said nothing,
     and its figures read as one car at several speeds."""
-    if not study.is_system:
+    if not study.is_system or study.pulses:  # (a measured pulse is the vehicle then)
         return []
     from ..registry import MODELS
     from ..systems.ssp import read_ssp

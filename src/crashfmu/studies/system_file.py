@@ -200,13 +200,16 @@ def metric_units_of(path: Path) -> MetricUnits:
     return MetricUnits(read_system_file(path))
 
 
-def _models_near(path: Path) -> list[str]:
+def _models_near(path: Path, model: str) -> list[str]:
     """What a study's ``model`` that names no file may have meant: the project's models
     and systems (``BeltedOccupantTwoWay.ssp``), and the .ssp files beside ``path``."""
     from ..registry import MODELS, system_sources
     from ..systems.ssp import load_system_source
 
-    beside = sorted(f.name for f in path.parent.glob("*.ssp")) if path.parent.is_dir() else []
+    # (each as the study names it: a folder given stays in the name)
+    folder = Path(model).parent
+    beside = sorted((folder / f.name).as_posix() for f in path.parent.glob("*.ssp")
+                    ) if path.parent.is_dir() else []
     return [*MODELS, *(f"{load_system_source(s).name}.ssp" for s in system_sources()),
             *beside]
 
@@ -224,7 +227,7 @@ def study_system_file(study_path: Path, model: str, fail: Fail,
     if not path.is_file():
         raise fail("model", f"{json.dumps(model)}: no such system file ({path}); name one "
                             f"of the project's models, or the path of an .ssp relative "
-                            f"to the study file{close_match(model, _models_near(path))}")
+                            f"to the study file{close_match(model, _models_near(path, model))}")
     try:
         read_system_file(path, {})  # refused as a file before its roles are read
     except InputError as error:

@@ -15,7 +15,8 @@ from xml.etree import ElementTree as ET
 
 from ..errors import InputError
 
-__all__ = ["Connection", "checked_connection", "refuse_what_no_engine_applies", "unit_bases"]
+__all__ = ["Connection", "checked_connection", "plain_unit", "refuse_what_no_engine_applies",
+           "unit_bases"]
 
 
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -57,10 +58,10 @@ def _same_unit(a: str, first: Identity, b: str, second: Identity) -> bool:
         return True
     if a in first.unit_bases and b in second.unit_bases:
         return first.unit_bases[a] == second.unit_bases[b]
-    return _plain(a) == _plain(b)
+    return plain_unit(a) == plain_unit(b)
 
 
-def _plain(unit: str) -> str:
+def plain_unit(unit: str) -> str:
     """A unit's name with its powers written one way ("m/s^2", "m/s**2", "m/s²": "m/s2")."""
     return (unit.replace(" ", "").replace("**", "").replace("^", "").replace("²", "2")
             .replace("³", "3"))
@@ -70,7 +71,7 @@ def refuse_what_no_engine_applies(system: ET.Element, path: Path,
                                   ns: dict[str, str]) -> None:
     """Refuse parts of an SSP system that crashfmu's engines do not apply (each was
     passed over without a word): bindings of the system itself, and systems within it."""
-    if system.find("ssd:ParameterBindings", ns) is not None:
+    if system.find("ssd:ParameterBindings/ssd:ParameterBinding", ns) is not None:
         raise InputError(f"{path}: the system itself has ParameterBindings, which crashfmu "
                          f"does not apply; bind each parameter in its component's "
                          f"ParameterBindings")

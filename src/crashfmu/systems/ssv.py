@@ -12,6 +12,7 @@ from xml.etree import ElementTree as ET
 
 from ..errors import InputError
 from .checked_values import check_fmi_integer, finite_number, item_value, xs_int
+from .ssd_checks import plain_unit
 
 __all__ = ["SSV", "SSV_TYPES", "Bindings", "enumerations", "ssv_value"]
 
@@ -127,7 +128,7 @@ def _check_binding_unit(given: str | None, declared_units: dict[str, str] | None
     converts a bound value, and an SSV unit is the file's own ssc:Unit, so it is refused."""
     declared = (declared_units or {}).get(name, "")
     # (A dimensionless variable, unit "1", takes no other unit either: e in kg ran.)
-    if not given or not declared or given == declared:
+    if not given or not declared or plain_unit(given) == plain_unit(declared):
         return
     raise InputError(f"{where}: {key} is bound in the unit {given!r}, but {component}'s FMU "
                      f"declares {name} in {declared!r}; a bound value is handed to the FMU "
