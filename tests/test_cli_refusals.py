@@ -134,7 +134,8 @@ CASES = [
     (["system", "{system.ssp}", "--set", "belt.slack"], "write COMPONENT.PARAMETER=VALUE"),
     (["system", "{system.ssp}", "--set", "belt.colour=red"], "has no such parameter"),
     (["system", "{system.ssp}", "--set", "airbag.vent=1"], "has no such parameter"),
-    (["system", "{system.ssp}", "--set", "belt.slack=-1"], "slack = -1.0 m is not allowed"),
+    (["system", "{system.ssp}", "--set", "belt.slack=-1"],
+     "--set belt.slack: slack = -1.0 m is not allowed"),  # (the component named)
     (["system", "{system.ssp}", "--scheme", "resolved"], "needs --engine fmpy"),
     (["system", "{system.ssp}", "--engine", "native"], "are not native builds (crashfmu build"),
     (["system", "{system.ssp}", "--step", "1e-10"], "whole nanoseconds"),

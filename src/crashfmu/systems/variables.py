@@ -340,7 +340,10 @@ def parse_setting(text: str, system: SystemDefinition, models: dict[str, Compone
     if model.own:
         entry = MODELS[model.own]
         number = _quantity(value, entry.kinds()[param], name, warnings)
-        check_parameter(param, number, entry.spec.parameters)  # refused here, not mid-run
+        try:  # refused here, not mid-run, naming the component (a belt and an airbag
+            check_parameter(param, number, entry.spec.parameters)  # each have fire_time)
+        except InputError as error:
+            raise InputError(f"--set {name}: {error}") from None
         return name, number
     return name, parse_value(name, value, model.variables[param], warnings)
 
