@@ -1180,14 +1180,15 @@ def test_a_unit_spelled_another_way_or_defined_alike_is_the_same_unit(tmp_path: 
 
     element = ET.Element("Connection", {"startElement": "car", "startConnector": "a",
                                         "endElement": "box", "endConnector": "u"})
-    car = ModelIdentity("Car", "", False, {"a": ("Real", "output", "m/s2")},
-                        {"m/s2": (0, 1, -2, 0, 0, 0, 0, 0, 1.0, 0.0)})
-    for unit, bases in [("m/s^2", {}), ("m/s**2", {}), ("m/s²", {}),
-                        ("acc", {"acc": (0, 1, -2, 0, 0, 0, 0, 0, 1.0, 0.0)})]:
+    # BaseUnit: exponents of kg, m, s, A, K, mol, cd, rad, then factor and offset
+    accel: tuple[float, ...] = (0.0, 1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    g: tuple[float, ...] = (*accel[:8], 9.80665, 0.0)
+    car = ModelIdentity("Car", "", False, {"a": ("Real", "output", "m/s2")}, {"m/s2": accel})
+    for unit, bases in [("m/s^2", {}), ("m/s**2", {}), ("m/s²", {}), ("acc", {"acc": accel})]:
         box = ModelIdentity("Box", "", False, {"u": ("Real", "input", unit)}, bases)
         assert checked_connection(element, tmp_path, {"car": car, "box": box}) == (
             ("car", "a"), ("box", "u")), unit
-    for unit, bases in [("g", {"g": (0, 1, -2, 0, 0, 0, 0, 0, 9.80665, 0.0)}), ("N", {})]:
+    for unit, bases in [("g", {"g": g}), ("N", {})]:
         box = ModelIdentity("Box", "", False, {"u": ("Real", "input", unit)}, bases)
         with pytest.raises(InputError, match=f"joins 'm/s2' to '{unit}'"):
             checked_connection(element, tmp_path, {"car": car, "box": box})
