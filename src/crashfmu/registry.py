@@ -105,6 +105,14 @@ class ModelEntry:
     time_events: bool = False
 
     @property
+    def stiffness_from_crush(self) -> bool:
+        """Its spec derives the stiffness ``k`` from mass, speed and ``x_max`` (the paper's
+        Eq 5, k = m v^2 / x_max^2): a changed speed or mass changes its structure unless
+        x_max follows (``systems.run.held_structure``, ``studies.study.structure_notes``)."""
+        return "k" in self.spec.calculated and {"mass", "speed", "x_max"} <= set(
+            self.spec.parameters)
+
+    @property
     def name(self) -> str:
         return self.spec.name
 

@@ -293,8 +293,7 @@ def structure_notes(study: Study) -> list[str]:
     notes = []
     for component, model in (system.components.items() if system is not None else ()):
         entry = MODELS.get(model)
-        if entry is None or "k" not in entry.spec.calculated or not {
-                "mass", "speed", "x_max"} <= set(entry.spec.parameters):
+        if entry is None or not entry.stiffness_from_crush:
             continue
         name = {p: f"{component}.{p}" for p in ("mass", "speed", "x_max")}
         varied = [name[p] for p in ("speed", "mass") if name[p] in study.vary]

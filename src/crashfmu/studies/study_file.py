@@ -305,7 +305,7 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
     if isinstance(model, str) and model not in models and model.endswith(".ssp"):
         # Not one of the project's systems: a system file, by its path.
         system_file, roles = study_system_file(read.path, model, read.fail,
-                                               data.get("roles"))
+                                               data.get("roles"), known=models)
         model = str(system_file.path)
         models = {**models, model: system_file.parameters}
     if not isinstance(model, str) or model not in models:

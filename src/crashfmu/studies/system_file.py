@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -200,34 +200,31 @@ def metric_units_of(path: Path) -> MetricUnits:
     return MetricUnits(read_system_file(path))
 
 
-def _models_near(path: Path, model: str) -> list[str]:
-    """What a study's ``model`` that names no file may have meant: the project's models
-    and systems (``BeltedOccupantTwoWay.ssp``), and the .ssp files beside ``path``."""
-    from ..registry import MODELS, system_sources
-    from ..systems.ssp import load_system_source
-
-    # (each as the study names it: a folder given stays in the name)
+def _ssp_beside(path: Path, model: str) -> list[str]:
+    """The .ssp files beside ``path`` (where ``model`` names no file), each as the study
+    would name it: a folder ``model`` gives stays in the name."""
+    if not path.parent.is_dir():
+        return []
     folder = Path(model).parent
-    beside = sorted((folder / f.name).as_posix() for f in path.parent.glob("*.ssp")
-                    ) if path.parent.is_dir() else []
-    return [*MODELS, *(f"{load_system_source(s).name}.ssp" for s in system_sources()),
-            *beside]
+    return sorted((folder / f.name).as_posix() for f in path.parent.glob("*.ssp"))
 
 
 #: How a study file's reader refuses: (key, message) -> the error to raise.
 Fail = Callable[[str, str], Exception]
 
 
-def study_system_file(study_path: Path, model: str, fail: Fail,
-                      roles: object = None) -> tuple[SystemFile, dict[str, str]]:
+def study_system_file(study_path: Path, model: str, fail: Fail, roles: object = None,
+                      known: Iterable[str] = ()) -> tuple[SystemFile, dict[str, str]]:
     """The ``SystemFile`` a study's ``model`` names by its path (relative to the study
     file), laid out by its ``[roles]`` table (None: it has none), and those roles; each
-    refusal naming the key."""
+    refusal naming the key (a file that is not there with its close match among ``known``,
+    the models the study could name, and the .ssp files beside it)."""
     path = resolve_system_path(study_path, model)
     if not path.is_file():
+        near = close_match(model, [*known, *_ssp_beside(path, model)])
         raise fail("model", f"{json.dumps(model)}: no such system file ({path}); name one "
                             f"of the project's models, or the path of an .ssp relative "
-                            f"to the study file{close_match(model, _models_near(path, model))}")
+                            f"to the study file{near}")
     try:
         read_system_file(path, {})  # refused as a file before its roles are read
     except InputError as error:

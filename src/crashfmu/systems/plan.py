@@ -187,9 +187,10 @@ def _connection_chain(system: SystemDefinition, dependencies: dict[str, dict[str
     Step = tuple[tuple[str, str], str]
 
     placed: set[Connection] = set()
+    settles = set(settling)  # (a list's membership is a search: a long chain's square)
 
     def place(link: Connection) -> None:
-        if link in settling and link not in placed:
+        if link in settles and link not in placed:
             placed.add(link)
             order.append(link)
 

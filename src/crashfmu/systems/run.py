@@ -276,8 +276,7 @@ def held_structure(system: SystemDefinition, values: dict[str, float],
     notes = []
     for component, model in system.components.items():
         entry = MODELS.get(model)
-        if entry is None or "k" not in entry.spec.calculated or not {
-                "mass", "speed", "x_max"} <= set(entry.spec.parameters):
+        if entry is None or not entry.stiffness_from_crush:
             continue
         names = {p: f"{component}.{p}" for p in ("mass", "speed", "x_max")}
         if names["x_max"] in values or not (names["speed"] in values
