@@ -358,3 +358,34 @@ def test_a_pulse_study_has_no_structure_note_and_a_close_match_keeps_its_folder(
     err = _refused(tmp_path, capsys, SYSTEM.replace("BeltedOccupantOneWay.ssp",
                                                     "systems/MyCra.ssp"))
     assert "; did you mean systems/MyCar.ssp?" in err, err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("command", "body"), [
+    ("sensitivity", '[vary]\n"vehicle.speed" = { from = "48km/h", to = "64km/h" }\n'
+                    '"belt.load_limit" = { from = "4kN", to = "6kN" }\n'),
+    ("optimize", '[vary]\n"vehicle.speed" = { from = "48km/h", to = "64km/h" }\n'
+                 '[objective]\nminimize = "occupant_peak_deceleration"\n'
+                 '[optimizer]\nbudget = 10\npopsize = 5\n'),
+    ("sweep", '[vary]\n"vehicle.speed" = ["48km/h", "64km/h"]\n')])
+def test_each_study_command_says_the_structure_note_before_its_cases(
+        tmp_path: Path, native_dir: Path, capsys: pytest.CaptureFixture[str],
+        command: str, body: str) -> None:
+    # Only crashfmu sweep said it: an optimum or a Sobol index over the vehicle's speed
+    # read as one car's, though every case's structure had a stiffness of its own.
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(native_dir, out / "fmus-native",
+                    ignore=lambda _, names: [n for n in names
+                                             if not n.endswith((".fmu", ".ssp"))])
+    study = tmp_path / f"{command}.toml"
+    study.write_text('model = "BeltedOccupantTwoWay.ssp"\nbackend = "native"\nstep = 1e-4\n'
+                     'metrics = ["occupant_peak_deceleration"]\n' + body)
+    extra = ["--samples", "2"] if command == "sensitivity" else []
+    assert main([command, str(study), "--out", str(out), "--workers", "1", "--json",
+                 *extra]) == 0
+    err = capsys.readouterr().err
+    assert (f"crashfmu {command}: note: vehicle.x_max stays at 0.6 m while vehicle.speed "
+            f"varies: x_max, not the stiffness, is CrashPulse's parameter") in err, err
+

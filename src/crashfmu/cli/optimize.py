@@ -23,6 +23,7 @@ from .sweep import (
     check_workers,
     guarded_run,
     progress_bar,
+    say_structure_notes,
 )
 
 __all__ = ["EXIT_INFEASIBLE", "add_parsers"]
@@ -53,6 +54,8 @@ def _optimize(args: argparse.Namespace) -> int:
 
     def warn(message: str) -> None:
         print(f"crashfmu optimize: warning: {message}", file=sys.stderr, flush=True)
+
+    say_structure_notes("optimize", study)
 
     if not args.json:
         print(f"crashfmu optimize: {args.study} ({study.model}, {build_name(study)}): "

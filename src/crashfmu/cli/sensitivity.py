@@ -23,6 +23,7 @@ from .sweep import (
     check_workers,
     guarded_run,
     progress_bar,
+    say_structure_notes,
 )
 
 __all__ = ["add_parsers"]
@@ -55,6 +56,8 @@ def _sensitivity(args: argparse.Namespace) -> int:
 
     def warn(message: str) -> None:
         print(f"crashfmu sensitivity: warning: {message}", file=sys.stderr, flush=True)
+
+    say_structure_notes("sensitivity", study)
 
     result, failed = guarded_run("sensitivity", lambda: run_study(
         study, out, workers=args.workers, scheduler=args.scheduler,

@@ -22,7 +22,7 @@ from ..errors import InputError, require_extra
 from .common import output_folder
 
 __all__ = ["EXIT_CASES_FAILED", "add_cluster_options", "add_parsers", "check_workers",
-           "guarded_run", "progress_bar"]
+           "guarded_run", "progress_bar", "say_structure_notes"]
 
 #: Exit status of a study that ran to its end with some cases failed.
 EXIT_CASES_FAILED = 3
@@ -91,6 +91,16 @@ def guarded_run(command: str, run: Callable[[], Any]) -> tuple[Any, int | None]:
             silence_dask_logs()
 
 
+def say_structure_notes(command: str, study: Any) -> None:
+    """Say on stderr, before any case runs, what a system study that varies the vehicle's
+    speed or mass does to its structure (``studies.study.structure_notes``): the figures,
+    the summary and the best point of a search cannot show it."""
+    from ..studies.study import structure_notes
+
+    for note in structure_notes(study):
+        print(f"crashfmu {command}: note: {note}", file=sys.stderr, flush=True)
+
+
 def add_cluster_options(parser: argparse.ArgumentParser) -> None:
     """``--workers`` and ``--scheduler``: where a study's cases run, declared once for the
     commands that run studies on Dask (sweep, optimize, sensitivity; ``check_workers``
@@ -144,11 +154,7 @@ def _sweep(args: argparse.Namespace) -> int:
     def warn(message: str) -> None:
         print(f"crashfmu sweep: warning: {message}", file=sys.stderr, flush=True)
 
-    from ..studies.study import structure_notes
-
-    for note in structure_notes(study):  # (said before any case: the figures cannot)
-        print(f"crashfmu sweep: note: {note}", file=sys.stderr, flush=True)
-
+    say_structure_notes("sweep", study)
     result, failed = guarded_run("sweep", lambda: run_study(
         study, out, workers=args.workers, scheduler=args.scheduler,
         progress=progress_bar(not quiet), max_cases=args.max_cases or MAX_CASES,
