@@ -389,3 +389,24 @@ def test_each_study_command_says_the_structure_note_before_its_cases(
     assert (f"crashfmu {command}: note: vehicle.x_max stays at 0.6 m while vehicle.speed "
             f"varies: x_max, not the stiffness, is CrashPulse's parameter") in err, err
 
+
+def test_a_line_figure_says_when_its_axis_is_zoomed_far_from_zero() -> None:
+    # The chest-clip study's figure filled its height with 45.9 to 48.8 g, which read as a
+    # large effect of the load limit; it now says the spread: 2.9 g, 5.9 % of 48.8 g.
+    import numpy as np
+
+    from crashfmu.studies.output import ZOOMED_SPREAD, zoomed_axis_note
+
+    note = zoomed_axis_note(np.array([45.9, np.nan, 47.0, 48.8]), "g")
+    assert note == "axis not from 0: the values span 2.9 g, 5.9 % of the largest (48.8 g)"
+    # Forces of -4 to -5 kN: the same, of the magnitudes; a share has no unit shown.
+    assert zoomed_axis_note(np.array([-4000.0, -5000.0]), "N") == (
+        "axis not from 0: the values span 1e+03 N, 20 % of the largest (5000 N)")
+    assert zoomed_axis_note(np.array([0.5, 0.55]), "1") == (
+        "axis not from 0: the values span 0.05, 9.1 % of the largest (0.55)")
+    # A spread of a quarter or more, values of both signs or a zero among them (the axis
+    # takes in 0 then), or one value: the axis speaks for itself.
+    assert zoomed_axis_note(np.array([3.0, 3.0 / (1 - ZOOMED_SPREAD)]), "g") is None
+    assert zoomed_axis_note(np.array([-1.0, 1.0]), "m") is None
+    assert zoomed_axis_note(np.array([0.0, 1.0]), "m") is None
+    assert zoomed_axis_note(np.array([46.0, np.nan]), "g") is None

@@ -16,8 +16,8 @@ if TYPE_CHECKING:
     from .runner import StudyResult
     from .study import Study
 
-__all__ = ["build_name", "column_header", "label", "readable",
-           "study_figures", "summary_lines", "write_csv"]
+__all__ = ["ZOOMED_SPREAD", "build_name", "column_header", "label", "readable",
+           "study_figures", "summary_lines", "write_csv", "zoomed_axis_note"]
 
 #: Names people read, for the metrics of studies (the rest: the name with its underscores
 #: as spaces, which is how a system's metrics by role read: ``belt_peak_force`` is "Belt
@@ -157,6 +157,31 @@ def _short(label_text: str, width: int = 40) -> str:
     return text if len(text) <= width else text[:width - 3] + "..."
 
 
+#: A marker per line of a line figure, so that lines drawn over each other (two fire
+#: times the same to the bit) both show.
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+#: A metric's axis is said to be zoomed when its values span less than this share of the
+#: largest: then an autoscaled axis that starts near the smallest value makes a 6 %
+#: spread (46 to 49 g) fill the height, and reads as a large one.
+ZOOMED_SPREAD = 0.25
+
+
+def zoomed_axis_note(values: np.ndarray, unit: str) -> str | None:
+    """What a line figure of a metric says under its axis when the axis does not start at
+    0 and its values, all of one sign, span less than ``ZOOMED_SPREAD`` of the largest
+    magnitude: the spread, in the metric's unit and as a share; None otherwise."""
+    finite = values[np.isfinite(values)]
+    if finite.size < 2 or not (np.all(finite > 0) or np.all(finite < 0)):
+        return None
+    largest = float(np.max(np.abs(finite)))
+    spread = float(np.max(finite) - np.min(finite))
+    if spread >= ZOOMED_SPREAD * largest:
+        return None
+    shown = f" {unit}" if unit not in ("", "1") else ""
+    return (f"axis not from 0: the values span {spread:.3g}{shown}, "
+            f"{100 * spread / largest:.2g} % of the largest ({largest:.4g}{shown})")
+
+
 def _is_speed(study: Study, name: str) -> bool:
     return study.parameters[name].unit == "m/s"
 
@@ -209,8 +234,9 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             else:
                 unit = units[second]
                 text = f"{level:,.6g} {unit}" if unit not in ("", "1") else f"{level:,.6g}"
-            ax.plot(x, y, "o-", color=f"C{j}", lw=1.4, ms=4, label=text)
-            ax.plot(x[held], y[held], "o", mfc="white", mec=f"C{j}", ms=6)
+            marker = _MARKERS[j % len(_MARKERS)]
+            ax.plot(x, y, f"{marker}-", color=f"C{j}", lw=1.4, ms=4, label=text)
+            ax.plot(x[held], y[held], marker, mfc="white", mec=f"C{j}", ms=6)
         if clamped[good].any():
             from ..paper.restitution import PAPER_FIT_RANGE_KMH
 
@@ -224,6 +250,10 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
                       title_fontsize=8)
         ax.set_ylabel(label(metric, units[metric]))
         ax.grid(True, alpha=0.3)
+        zoomed = zoomed_axis_note(values[good], units[metric])
+        if zoomed is not None:
+            ax.text(0.99, 0.01, zoomed, transform=ax.transAxes, ha="right", va="bottom",
+                    fontsize=8, color="0.35")
     else:
         xs = np.unique(columns[first][good])
         grid = np.full((len(levels), len(xs)), np.nan)
