@@ -102,7 +102,10 @@ def test_the_address_follows_nhtsa_s_layout() -> None:
     assert archive_url(7504, "http://mirror/") == "http://mirror/v00000/v07500/v07504.zip"
     assert archive_url(123456, "http://m") == "http://m/v120000/v123400/v123456.zip"
     assert nhtsa_test_number(" 10146 ") == 10146
-    for bad in ("abc", "0", "-5", "10146.0", "1e4", "1000000"):
+    # A superscript two is a digit to str.isdigit and none to int (a traceback); an
+    # Arabic-Indic or a full-width digit is one to int as well: none is a test number.
+    for bad in ("abc", "0", "-5", "10146.0", "1e4", "1000000", "\u00b2", "\u0661\u0662",
+                "\uff11\uff12"):
         with pytest.raises(FetchError, match="a whole number from 1 to 999999"):
             nhtsa_test_number(bad)
 

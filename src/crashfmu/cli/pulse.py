@@ -124,7 +124,7 @@ def _column(text: str | None) -> str | int | None:
     """A CSV column by 0-based number, or by its header name (None: the reader's choice)."""
     if text is None:
         return None
-    return int(text) if text.isdigit() else text
+    return int(text) if text.isascii() and text.isdigit() else text
 
 
 def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool,

@@ -86,7 +86,7 @@ class FetchedTest:
 def nhtsa_test_number(text: str | int) -> int:
     """The test number in ``text`` ("10146"), or a FetchError saying what is allowed."""
     value = str(text).strip()
-    if not value.isdigit() or not 1 <= int(value) <= LARGEST_TEST:
+    if not (value.isascii() and value.isdigit()) or not 1 <= int(value) <= LARGEST_TEST:
         raise FetchError(f"NHTSA test {value!r}: a test is named by its number in NHTSA's "
                          f"Vehicle Crash Test Database, a whole number from 1 to "
                          f"{LARGEST_TEST}, e.g. 10146 (nhtsa:10146)")
@@ -210,7 +210,7 @@ def _download(url: str, part: Path, *, deadline: float, max_bytes: int,
     with requests.get(url, stream=True, timeout=(TIMEOUT, TIMEOUT)) as response:
         response.raise_for_status()
         stated = response.headers.get("Content-Length", "")
-        if stated.isdigit() and int(stated) > max_bytes:
+        if stated.isascii() and stated.isdigit() and int(stated) > max_bytes:
             raise _TooLargeError(int(stated))
         received = 0
         shown_at = 0.0

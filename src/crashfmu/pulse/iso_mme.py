@@ -154,7 +154,8 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         raise PulseFileError(f"{path}: no Channel folder beside it (ISO-MME keeps the "
                              f"channel files in <test>/Channel/)")
     files = sorted(p for p in folder.iterdir()
-                   if p.suffix[1:].isdigit() and p.stem.lower() == path.stem.lower())
+                   if p.suffix[1:].isascii() and p.suffix[1:].isdigit()
+                   and p.stem.lower() == path.stem.lower())
     if not files:
         raise PulseFileError(f"{folder}: no channel files {path.stem}.001, .002, ...")
     codes = {}
