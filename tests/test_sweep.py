@@ -297,11 +297,13 @@ def test_a_system_study_with_a_bad_value_fails_that_case_alone(tmp_path: Path,
 model = "BeltedOccupantOneWay.ssp"
 metrics = ["occupant_peak_deceleration", "occupant_excursion"]
 step = 5e-4
-stop = 0.1
+stop = 0.15
 [vary]
 "vehicle.speed" = [12.0, 15.0]
 "belt.slack" = [-0.01, 0.02, 0.03]
 """
+    # (To 150 ms: at 100 ms the occupant of 12 m/s still moves forward, and its largest
+    # excursion lies beyond the run: none.)
     study = load_study(_study(tmp_path, body))
     rows = run_study(study, tmp_path / "out", batch_size=6,
                      scheduler=cluster.scheduler_address).table().to_pylist()  # type: ignore[attr-defined]

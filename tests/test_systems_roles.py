@@ -511,3 +511,37 @@ def test_a_restraint_left_out_of_the_layout_is_said_not_dropped(native_dir: Path
     # The shipped system, connected, has no such note.
     assert not any(n.startswith("belt: a restraint") for n in
                    run_system(source, engine="fmpy").notes)
+
+
+def test_a_largest_excursion_the_run_ends_before_is_none_and_says_why(
+        native_dir: Path) -> None:
+    # (an engineer's 5 kN limiter at 56 km/h) The "largest" excursion was the one at the
+    # run's end, 1.35 m at 150 ms, with the occupant still moving forward at 8.9 m/s;
+    # the run to 400 ms finds 1.94 m. Now it is none, with the reason, as the energy
+    # metrics of a body that does not come to rest are.
+    ssp = native_dir / "BeltedOccupantTwoWay.ssp"
+    limited = {"belt.load_limit": 5e3, "belt.fire_time": 0.012}
+    short = run_system(ssp, engine="native", stop=0.15, overrides=limited)
+    assert short.metrics["occupant_excursion"] is None
+    note = next(n for n in short.notes if n.startswith("occupant_excursion"))
+    assert "the occupant still moves forward relative to the vehicle at the run's end" in note
+    assert "at 150 ms" in note
+    assert "--stop" in note
+    record = short.record
+    at_end = float(record["x_occupant"][-1] - record["x_vehicle"][-1])
+    longer = run_system(ssp, engine="native", stop=0.4, overrides=limited)
+    largest = longer.metrics["occupant_excursion"]
+    assert largest is not None
+    assert largest > at_end + 0.1  # beyond the run's end by more than 100 mm (1.94 m
+    #                                against 1.35 m when it was found)
+    # The default belt holds the occupant within 150 ms: its largest is found there, and
+    # it is the largest of the record (the occupant comes back from it).
+    held = run_system(ssp, engine="native", stop=0.15)
+    excursion = np.asarray(held.record["x_occupant"] - held.record["x_vehicle"])
+    assert held.metrics["occupant_excursion"] == float(np.max(excursion))
+    assert int(np.argmax(excursion)) < excursion.size - 1
+    # The vehicle's crush alike: at 56 km/h and x_max 0.6 m it grows until about 70 ms.
+    early = run_system(ssp, engine="native", stop=0.05)
+    assert early.metrics["vehicle_max_crush"] is None
+    assert any(n.startswith("vehicle_max_crush: none, the vehicle still crushes at the "
+                            "run's end") for n in early.notes), early.notes

@@ -187,7 +187,9 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
                 reasons[clip] = "the run is shorter than 3 ms"
         excursion = f"{body.name}_excursion"
         if need(excursion) and body.x in has and x_vehicle is not None:
-            found[excursion] = float(np.max(np.asarray(run[body.x]) - x_vehicle))
+            found[excursion] = _largest(np.asarray(run[body.x]) - x_vehicle, t, reasons,
+                                        excursion, f"the {body.name} still moves forward "
+                                        f"relative to the vehicle")
     shares = any(need(f"{r.component}_energy_share") for r in layout.restraints)
     works: dict[str, float | None] = {}
     for r in layout.restraints:
@@ -218,7 +220,9 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
     if need("ride_down_efficiency") or need("restraint_work_error"):
         _energy_split(layout, run, occupant, found, reasons)
     if need("vehicle_max_crush") and layout.crush is not None and layout.crush in has:
-        found["vehicle_max_crush"] = float(np.max(run[layout.crush]))
+        found["vehicle_max_crush"] = _largest(np.asarray(run[layout.crush]), t, reasons,
+                                              "vehicle_max_crush",
+                                              "the vehicle still crushes")
     kept = Metrics({name: found[name] for name in keep})
     for name, got in kept.items():
         if got is None and name not in reasons:
@@ -226,6 +230,22 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
     if why is not None:
         why.update({name: reason for name, reason in reasons.items() if name in kept})
     return kept
+
+
+def _largest(values: np.ndarray, t: np.ndarray, reasons: dict[str, str], name: str,
+             still: str) -> float | None:
+    """The largest of a displacement's ``values``, or None (and ``reasons[name]``) when
+    the run ends before it: the largest is the last sample and the values still grow
+    there, so the run's end, not the motion, set it (a 5 kN belt at 56 km/h holds the
+    occupant beyond 150 ms, and its excursion at 150 ms is no largest). A largest held
+    flat to the end (a body at rest against its restraint) is one."""
+    largest = float(np.max(values))
+    if values.size >= 2 and values[-1] == largest and values[-1] > values[-2]:
+        rate = (values[-1] - values[-2]) / (t[-1] - t[-2])
+        reasons[name] = (f"{still} at the run's end ({rate:.3g} m/s at {t[-1] * 1e3:g} ms): "
+                         f"the largest lies beyond the run (run longer: --stop)")
+        return None
+    return largest
 
 
 def _energy_split(layout: Layout, run: np.ndarray, occupant: tuple[float, float] | None,
