@@ -208,6 +208,39 @@ def test_a_bare_number_that_looks_like_a_unit_left_out_warns(capsys: pytest.Capt
         assert ("warning" in err) == (argv == ["--speed", "150"]), (argv, err)
 
 
+
+def test_a_bare_force_or_mass_too_small_for_a_crash_warns(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        caplog: pytest.LogCaptureFixture) -> None:
+    # (an engineer) --set belt.load_limit=5 ran a 5 N limiter, and a study's bare
+    # "belt.load_limit" = [4, 5, 6, 8] four of them, without a word; a bare speed, time or
+    # length said so. A force under 100 N or a mass under 10 kg, written bare, now warns.
+    from crashfmu.studies.study import load_study
+
+    assert main(["invert", "--mass", "1.5"]) == 0
+    err = capsys.readouterr().err
+    assert ("mass = 1.5 has no unit, so it is taken as 1.5 kg; under 10 kg is unusual for "
+            "a crash test's bodies. If you meant 1.5 t, write 1.5t") in err
+    for argv in (["--mass", "1.5t"], ["--mass", "1500"], ["--mass", "0.5t"]):
+        assert main(["invert", *argv]) == 0
+        assert "warning" not in capsys.readouterr().err, argv
+    # A study file: once a parameter, on the crashfmu logger (the command prints it); a
+    # bare 1400 kg, a force with its unit and a bare stiffness say nothing.
+    study = tmp_path / "bare.toml"
+    study.write_text('model = "BeltedOccupantTwoWay.ssp"\nmetrics = ["occupant_peak_'
+                     'deceleration"]\n[fixed]\n"belt.fire_time" = 12\n"vehicle.mass" = '
+                     '1400.0\n"belt.stiffness" = 2.0\n[vary]\n"belt.load_limit" = '
+                     '[4, 5, 6, 8]\n"airbag.vent_force" = ["5kN", "6kN"]\n'
+                     .replace("BeltedOccupantTwoWay", "BeltAirbagOccupantTwoWay"))
+    with caplog.at_level("WARNING", logger="crashfmu"):
+        load_study(study)
+    assert [r.getMessage() for r in caplog.records] == [
+        f"{study}: belt.fire_time = 12 has no unit, so it is taken as 12 s; over 1 s is "
+        f"unusual for a crash test. If you meant 12 ms, write 12ms",
+        f"{study}: belt.load_limit = 4 has no unit, so it is taken as 4 N; under 100 N is "
+        f"unusual for a crash test's restraints. If you meant 4 kN, write 4kN"]
+
+
 @pytest.mark.slow
 def test_version_and_a_nan_that_fails_tol(crashpulse: Path, tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "--version"],

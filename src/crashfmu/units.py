@@ -8,9 +8,9 @@ import re
 from .errors import InputError
 from .model.spec import G_STANDARD
 
-__all__ = ["FASTEST_STANDARD_TEST", "KMH", "PLAUSIBLE_BARE", "bare_number_warning",
-           "delta_v_warning", "for_people", "is_unit", "kind_of_unit", "parse_quantity",
-           "significant"]
+__all__ = ["FASTEST_STANDARD_TEST", "KMH", "PLAUSIBLE_BARE", "PLAUSIBLE_BARE_LEAST",
+           "bare_number_warning", "delta_v_warning", "for_people", "is_unit", "kind_of_unit",
+           "parse_quantity", "significant"]
 
 #: One km/h in m/s.
 KMH = 1.0 / 3.6
@@ -60,6 +60,14 @@ FASTEST_STANDARD_TEST = 80.0 * KMH
 #: paper's own slip was a crush of 0.636 m printed as 0.636 mm.
 PLAUSIBLE_BARE = {"length": 2.0, "speed": 25.0, "time": 1.0}
 _BARE_HINT = {"length": "mm", "speed": "km/h", "time": "ms"}
+#: Below these (and above 0) a bare number is more likely a unit left out the other way: a
+#: force or a mass a crash test's restraints and bodies plausibly have [N, kg]. Restraint
+#: forces are kilonewtons (a belt's load limiter 3 to 10 kN, an airbag's vent force some 5
+#: kN), so a bare 5 meant as 5 kN ran a 5 N limiter; the bodies weigh tens of kilograms
+#: (an occupant, its torso or pelvis) to tonnes (a vehicle), so a bare 1.5 meant as 1.5 t
+#: ran a 1.5 kg car.
+PLAUSIBLE_BARE_LEAST = {"force": 100.0, "mass": 10.0}
+_BARE_LEAST_HINT = {"force": "kN", "mass": "t"}
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
@@ -103,13 +111,22 @@ def bare_number_warning(text: str | float, kind: str, name: str) -> str | None:
 
     A written unit never warns: the user said what they meant.
     """
-    limit = PLAUSIBLE_BARE.get(kind)
-    if limit is None:
+    limit, least = PLAUSIBLE_BARE.get(kind), PLAUSIBLE_BARE_LEAST.get(kind)
+    if limit is None and least is None:
         return None
     match = _NUMBER.match(str(text))
     if match is None or match.group(2) != "":
         return None
     value = float(match.group(1))
+    if least is not None:  # (0 is no slip of a unit: a limiter or a body left out)
+        if not 0.0 < abs(value) < least:
+            return None
+        hint = _BARE_LEAST_HINT[kind]
+        return (f"{name} = {text} has no unit, so it is taken as {value:g} {_SI[kind]}; "
+                f"under {least:g} {_SI[kind]} is unusual for a crash test's "
+                f"{'restraints' if kind == 'force' else 'bodies'}. If you meant "
+                f"{value:g} {hint}, write {value:g}{hint}")
+    assert limit is not None
     if not (math.isfinite(value) and abs(value) > limit):
         return None  # an infinite one is refused, not warned about
     if kind == "speed":

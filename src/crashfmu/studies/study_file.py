@@ -37,6 +37,7 @@ and is stored with the model's message.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import tomllib
 from dataclasses import dataclass
@@ -143,6 +144,7 @@ class _Reader:
 
     def __init__(self, path: Path, kinds: dict[str, str]) -> None:
         self.path, self.kinds = path, kinds
+        self.warned: set[str] = set()  # the names whose bare number was warned about
 
     def fail(self, key: str, message: str) -> StudyError:
         # A key is the file's (a name may be 100,000 characters): cut to a line's worth.
@@ -152,7 +154,7 @@ class _Reader:
     def number(self, key: str, value: Any, kind: str, name: str = "") -> float:
         """A float from a TOML number, or from a string with its unit ("50km/h");
         ``name`` is the quantity's name in the messages (default: the key)."""
-        from ..units import parse_quantity
+        from ..units import bare_number_warning, parse_quantity
 
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
             raise self.fail(key, f"{_toml(value)} is not a number; write a number "
@@ -174,6 +176,12 @@ class _Reader:
                 raise self.fail(key, str(error)) from None
         else:
             number = float(value)
+            # A bare number that looks like a unit left out (5 N meant as 5 kN), said once
+            # a key on the crashfmu logger (the command line prints it), as --set does.
+            warning = bare_number_warning(repr(value), kind, name or key)
+            if warning is not None and (name or key) not in self.warned:
+                self.warned.add(name or key)
+                logging.getLogger(__name__).warning("%s: %s", self.path, warning)
         if not math.isfinite(number):
             raise self.fail(key, f"{_toml(value)} is not allowed: give a finite number")
         return number
