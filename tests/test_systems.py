@@ -21,9 +21,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from crashfmu import CrashParameters, Inversion
+from crashfmu.errors import InputError
 from crashfmu.fmu.host import FmuInstance
 from crashfmu.registry import physics_module
 from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
+from crashfmu.systems.run import run_system
 from crashfmu.systems.ssp import read_ssp
 from crashfmu.verify.monolithic import integrate
 
@@ -471,3 +473,14 @@ def test_a_binding_libcosim_does_not_apply_is_refused_naming_the_component(
     assert str(error).startswith(f"vehicle: mass reads {PARAMETERS['mass'].default!r} in "
                                  f"libcosim, not the bound {bound!r}: the binding did not "
                                  f"take"), str(error)
+
+
+@pytest.mark.parametrize("engine", ["native", "fmpy", "libcosim"])
+def test_a_misspelt_override_in_python_gets_its_close_match_on_every_engine(
+        native_dir: Path, engine: str) -> None:
+    # (an engineer) run_system(overrides={"belt.load_limt": ...}) named the variables
+    # but no likely one, where the command line's --set does.
+    with pytest.raises(InputError, match=r"^belt has no variable 'load_limt'; did you mean "
+                                         r"load_limit\?; it has: slack, "):
+        run_system(native_dir / "BeltedOccupantTwoWay.ssp", engine=engine,
+                   overrides={"belt.load_limt": 5e3})

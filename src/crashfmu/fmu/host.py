@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import FmuRefused, InputError
+from ..model.spec import close_match
 
 if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
@@ -153,8 +154,9 @@ class FmuInstance:
         try:
             return [self.variables[n].valueReference for n in names]
         except KeyError as missing:
-            raise InputError(f"{self.name} has no variable {missing}; it has: "
-                             f"{', '.join(self.variables)}") from None
+            raise InputError(f"{self.name} has no variable {missing}"
+                             f"{close_match(str(missing.args[0]), self.variables)}; it "
+                             f"has: {', '.join(self.variables)}") from None
 
     def ref(self, name: str) -> int:
         """The value reference of a variable by name (ValueError naming what it has)."""

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FmuRefused, InputError
+from ..model.spec import close_match
 from .compiler_cache import runloop_library, runloop_problem
 from .content_cache import NativeFmu, Variable, binary_of, is_native, read_fmu
 from .runplan import CompiledPlan, Link, RunPlan
@@ -113,7 +114,8 @@ class NativeUnit:
         try:
             return self.variables[name]
         except KeyError:
-            raise InputError(f"{self.name} has no variable {name!r}; it has: "
+            raise InputError(f"{self.name} has no variable {name!r}"
+                             f"{close_match(name, self.variables)}; it has: "
                              f"{', '.join(self.variables)}") from None
 
     def outputs(self) -> list[str]:

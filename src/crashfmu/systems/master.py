@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import FmuRefused, InputError, require_extra
 from ..fmu.host import refused_call
+from ..model.spec import close_match
 from .libcosim import check_bound, libcosim_problem, refusing_component, stdout_to_stderr
 from .plan import (
     DEFAULT_SCHEME,
@@ -395,7 +396,8 @@ def _run_libcosim(ssp: str | Path, step: float | None, stop: float | None,
 
     def kind_of(component: str, name: str) -> str:
         if name not in refs[component]:
-            raise InputError(f"{component} has no variable {name!r}; it has: "
+            raise InputError(f"{component} has no variable {name!r}"
+                             f"{close_match(name, refs[component])}; it has: "
                              f"{', '.join(refs[component])}")
         return kinds.get(component, {}).get(name) or "Real"
 
