@@ -61,7 +61,9 @@ BELT_PARAMETERS: dict[str, Parameter] = {
                   "restraint damping on the excursion rate",
                   label="Belt damping"),
         Parameter("load_limit", "N", 2.0e4, 0.0, _INF, True, True,
-                  "load limiter: the belt pays out rather than exceed this tension",
+                  "load limiter: the belt pays out rather than exceed this tension (on "
+                  "the one-mass Occupant, the sum of every load path the belt stands for: "
+                  "shoulder, lap and knees)",
                   label="Belt load limit"),
         Parameter("fire_time", "s", 0.012, 0.0, _INF, False, True,
                   "time the pretensioner fires, from first contact",
