@@ -410,3 +410,34 @@ def test_a_line_figure_says_when_its_axis_is_zoomed_far_from_zero() -> None:
     assert zoomed_axis_note(np.array([-1.0, 1.0]), "m") is None
     assert zoomed_axis_note(np.array([0.0, 1.0]), "m") is None
     assert zoomed_axis_note(np.array([46.0, np.nan]), "g") is None
+
+
+def test_a_study_figure_shows_times_lengths_and_forces_as_people_read_them(
+        tmp_path: Path) -> None:
+    # (an engineer) The axes read 4000 to 8000 N and "0.0126 s": a study's figure now
+    # shows ms, mm and kN (kN/m), its results staying in SI. Written as SVG with its text
+    # kept as text, so that the labels can be read back.
+    import matplotlib
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.output import study_figure
+
+    study = tmp_path / "crush.toml"
+    study.write_text('model = "closed-form"\nmetrics = ["t_m", "k"]\n[fixed]\nmass = 1500.0\n'
+                     'e = 0.1\n[vary]\nx_max = [0.5, 0.6, 0.7]\nspeed = [10.0, 15.0]\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    loaded = load_study(study)
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert table.schema.field("t_m").metadata == {b"unit": b"s"}  # the results: SI
+    columns = {n: table.column(n).to_numpy() for n in loaded.cases_columns()}
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        for metric in ("t_m", "k"):
+            study_figure(loaded, columns, table.column(metric).to_numpy(), ok,
+                         loaded.clamped(columns), metric, tmp_path / f"{metric}.svg")
+    time_figure = (tmp_path / "t_m.svg").read_text()
+    assert "[ms]" in time_figure  # t_m, the y axis
+    assert "[mm]" in time_figure  # x_max, the x axis
+    assert "[s]" not in time_figure
+    assert "[m]" not in time_figure
+    assert "[kN/m]" in (tmp_path / "k.svg").read_text()
