@@ -263,7 +263,8 @@ def role_figure(run: Any, layout: Any, path: str | Path, *, title: str) -> Path:
     panels["excursion"].set_ylabel("excursion relative\nto the vehicle [mm]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right", frameon=False)
+        # (where the lines leave room: upper right lay over a load limiter's flat top)
+        ax.legend(fontsize=8, loc="best", frameon=False)
     panels["excursion"].set_xlabel("time since first contact [ms]")
     fig.suptitle(title, fontsize=11)
     path = Path(path)
