@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import BuildError
+from .cache_trust import own_file, own_folder
 
 __all__ = ["cache_folder", "host_platform", "runloop_library", "runloop_problem"]
 
@@ -74,10 +75,10 @@ def _compile() -> Path:
     source = _SOURCE.read_bytes()
     digest = hashlib.sha256(source + compiler.encode() + sys.platform.encode()
                             + (headers / "fmi2FunctionTypes.h").read_bytes()).hexdigest()[:16]
-    target = cache_folder() / f"runloop-{digest}{host_platform()[1]}"
-    if target.is_file():
+    folder = own_folder(cache_folder(), "the compiled C run loop")
+    target = folder / f"runloop-{digest}{host_platform()[1]}"
+    if own_file(target):  # (one that is not, a link or another's, is compiled anew)
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
     # Compiled beside the target and renamed into place: workers that start together
     # each compile, and whichever finishes last replaces an identical file.
     fd, tmp = tempfile.mkstemp(prefix=".runloop-", suffix=host_platform()[1],

@@ -29,6 +29,7 @@ from ..archive import (
     open_archive,
     safe_member_path,
 )
+from .cache_trust import own_folder
 from .compiler_cache import cache_folder, host_platform
 
 __all__ = ["TYPE_CODES", "NativeFmu", "Variable", "binary_of", "is_native", "read_fmu"]
@@ -207,6 +208,7 @@ def _unzip(archive: zipfile.ZipFile, fmu: NativeFmu) -> None:
     where ``safe_member_path`` puts them, never outside the entry."""
     folder = fmu.folder
     assert folder is not None
+    own_folder(folder.parent, "unpacked native FMUs")  # (their binaries are loaded)
     if (folder / _MANIFEST).is_file():
         if _intact(folder, fmu.binary):
             return

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BuildError
+from .cache_trust import own_file, own_folder
 
 __all__ = ["CFLAGS", "LDFLAGS", "WINDOWS_LDFLAGS", "CompilerRun", "NativeBuild", "Target",
            "binary_cache", "compile_each"]
@@ -279,7 +280,8 @@ def compile_each(builds: list[NativeBuild]
     are cached all the same. Each command's CPU and wall time go to the
     ``crashfmu.fmu.native_compile`` logger at DEBUG (``CompilerRun``).
     """
-    cache = binary_cache()
+    cache = own_folder(binary_cache(), "compiled FMU binaries")
+    own_folder(cache / "objects", "compiled objects of FMU binaries")
     found: list[dict[str, bytes]] = [{} for _ in builds]
     # Each object to compile: its cache file -> where it is compiled, and how.
     objects: dict[Path, tuple[Path, list[str]]] = {}
@@ -301,14 +303,14 @@ def compile_each(builds: list[NativeBuild]
                 cached = cache / (_digest(tool, linked, "\0".join(compiled).encode(),
                                           *everything)
                                   + Path(target.member).suffix)
-                if cached.is_file():
+                if own_file(cached):  # (a link or another's is compiled anew, replaced)
                     found[index][target.member] = cached.read_bytes()
                     continue
                 parts = []
                 for name in compiled:
                     key = _digest(tool, " ".join(flags).encode(), *units[name])
                     part = cache / "objects" / f"{key}.o"
-                    if not part.is_file() and part not in objects:
+                    if not own_file(part) and part not in objects:
                         built = Path(tmp) / f"{len(objects)}.o"
                         objects[part] = (built, [target.compiler, *flags, "-c", "-I",
                                                  str(src), str(src / name), "-o", str(built)])

@@ -1,0 +1,115 @@
+"""crashfmu.fmu.cache_trust: compiled code in the cache folder is taken only from folders
+and files of the user's own that nobody else may write. A reviewer planted a library at
+the run loop's name (a link, then a file of another user's) and it was loaded; planted
+FMU binaries were shipped in the next native build."""
+
+from __future__ import annotations
+
+import os
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from crashfmu.errors import BuildError
+from crashfmu.fmu import compiler_cache
+from crashfmu.fmu.native import build_natives_each
+
+#: What an attacker leaves in the cache: not a library at all, so that loading it fails
+#: loudly should it ever be loaded.
+PLANTED = b"planted: not crashfmu's"
+#: A user other than this one (the "nobody" of Debian), for files root can hand over.
+NOBODY = 65534
+
+
+def _replace_with(entry: Path, how: str, tmp_path: Path) -> None:
+    """Put PLANTED at ``entry``: through a link, as a file others may write, or (as root)
+    as a file of another user's."""
+    entry.unlink()
+    if how == "link":
+        elsewhere = tmp_path / "elsewhere.so"
+        elsewhere.write_bytes(PLANTED)
+        entry.symlink_to(elsewhere)
+    else:
+        entry.write_bytes(PLANTED)
+        if how == "writable by others":
+            entry.chmod(0o666)
+        else:
+            os.chown(entry, NOBODY, NOBODY)
+
+
+def _ways() -> list[str]:
+    ways = ["link", "writable by others"]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:  # only root can give a file away
+        ways.append("another user's")
+    return ways
+
+
+@pytest.mark.parametrize("how", _ways())
+def test_a_planted_run_loop_is_compiled_anew_never_loaded(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, how: str) -> None:
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    target = compiler_cache._compile()
+    assert target.read_bytes()[:4] == b"\x7fELF"
+    _replace_with(target, how, tmp_path)
+    again = compiler_cache._compile()
+    assert again == target
+    assert not again.is_symlink()
+    assert again.read_bytes()[:4] == b"\x7fELF"  # compiled anew, the planted one replaced
+    info = again.stat()
+    assert info.st_uid == os.getuid()
+    assert not info.st_mode & 0o002
+
+
+def test_a_cache_folder_others_may_write_is_refused_naming_it(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "cache" / "runloop"
+    folder.mkdir(parents=True)
+    folder.chmod(0o777)
+    with pytest.raises(BuildError) as refused:
+        compiler_cache._compile()
+    assert str(refused.value).startswith(
+        f"{folder}: crashfmu keeps the compiled C run loop there and loads compiled code "
+        f"from it, so it must be a folder of your own that nobody else may write; it is "
+        f"owned by uid {os.getuid()} with mode drwxrwxrwx.")
+    assert "set CRASHFMU_CACHE to a folder of your own" in str(refused.value)
+    binaries = tmp_path / "cache" / "binaries"
+    binaries.mkdir()
+    binaries.chmod(0o757)  # writable by others alone
+    with pytest.raises(BuildError, match="compiled FMU binaries there"):
+        list(build_natives_each(["Occupant"], tmp_path / "out"))
+    assert not list((tmp_path / "out").glob("*.fmu"))  # refused before any FMU was written
+
+
+def test_a_new_cache_folder_is_the_users_alone(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    # (made with mode 0700, whatever the umask: a umask of 0 gave 0777 before)
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    old = os.umask(0)
+    try:
+        compiler_cache._compile()
+    finally:
+        os.umask(old)
+    assert (tmp_path / "cache" / "runloop").stat().st_mode & 0o777 == 0o700
+
+
+@pytest.mark.slow  # two native builds of a model, from an empty cache and from a planted one
+@pytest.mark.parametrize("how", _ways())
+def test_a_planted_fmu_binary_is_not_shipped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                             how: str) -> None:
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    [(_, first)] = list(build_natives_each(["Occupant"], tmp_path / "first"))
+    member = "binaries/linux64/Occupant.so"
+    with zipfile.ZipFile(first) as archive:
+        built = archive.read(member)
+    # Every cached binary and object planted over: a build from them would ship PLANTED.
+    entries = [p for p in (tmp_path / "cache" / "binaries").rglob("*") if p.is_file()]
+    assert entries
+    for entry in entries:
+        _replace_with(entry, how, tmp_path)
+    [(_, second)] = list(build_natives_each(["Occupant"], tmp_path / "second"))
+    with zipfile.ZipFile(second) as archive:
+        shipped = archive.read(member)
+    assert PLANTED not in shipped
+    assert shipped == built  # compiled anew: the same bytes as the first build
