@@ -118,8 +118,8 @@ def bare_number_warning(text: str | float, kind: str, name: str) -> str | None:
     if match is None or match.group(2) != "":
         return None
     value = float(match.group(1))
-    if least is not None:  # (0 is no slip of a unit: a limiter or a body left out)
-        if not 0.0 < abs(value) < least:
+    if least is not None:  # (0 is no slip of a unit, and a value <= 0 is refused anyway)
+        if not 0.0 < value < least:
             return None
         hint = _BARE_LEAST_HINT[kind]
         return (f"{name} = {text} has no unit, so it is taken as {value:g} {_SI[kind]}; "
