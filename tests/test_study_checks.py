@@ -225,8 +225,9 @@ def test_a_run_of_more_steps_than_crashfmu_system_allows_is_refused_naming_the_k
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from crashfmu.systems.master import MAX_STEPS_PER_RUN, _steps
 
-    # stop = 100 s at 1e-5 s: 1e7 steps, 2.7 GB a case; it was accepted.
-    err = _refused(tmp_path, capsys, PULSE.replace("[fixed]", "stop = 100.0\nstep = 1e-5\n"
+    # stop = 100 s at 1e-5 s: 1e7 steps, 2.7 GB a case; it was accepted. (With its unit:
+    # a bare 100.0 is also noted as unusual for a crash, which this test is not about.)
+    err = _refused(tmp_path, capsys, PULSE.replace("[fixed]", 'stop = "100s"\nstep = 1e-5\n'
                                                               "[fixed]"))
     assert "step: stop / step = 100 s / 1e-05 s is 10,000,000 steps a run, more than the " \
            "5,000,000 a run may take; give a larger step or a shorter stop" in err, err
