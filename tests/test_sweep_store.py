@@ -378,6 +378,52 @@ def test_a_link_planted_under_out_is_not_written_through(
     assert sorted(p.name for p in out.iterdir()) == [name]
 
 
+@pytest.mark.slow
+def test_a_link_planted_as_pulses_or_inside_it_is_not_written_through(
+        tmp_path: Path, native_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a reviewer) With study.json there, a link at --out/pulses was followed: a rerun of
+    # a study over measured pulses wrote its systems into the link's target, exit 0.
+    import shutil
+
+    csv = ROOT / "examples" / "pulses" / "synthetic_56kmh.csv"
+    path = _write(tmp_path, 'model = "BeltedOccupantOneWay.ssp"\nbackend = "native"\n'
+                            'metrics = ["occupant_peak_deceleration"]\n[vary]\n'
+                            f'pulse = [{{ file = "{csv.as_posix()}", speed = "56km/h" }}]\n'
+                            '"belt.slack" = [0.02, 0.05]\n')
+    out = tmp_path / "sledout"
+    shutil.copytree(native_dir, out / "fmus-native",
+                    ignore=lambda _, names: [n for n in names
+                                             if not n.endswith((".fmu", ".ssp"))])
+    command = ["sweep", str(path), "--workers", "1", "--out", str(out)]
+    assert main(command) == 0
+    stored = sorted(p.name for p in (out / "parts").iterdir())
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    shutil.rmtree(out / "pulses")
+    (out / "results.parquet").unlink()
+    (out / "pulses").symlink_to(victim)
+    capsys.readouterr()
+    assert main(command) == 2
+    assert capsys.readouterr().err == (
+        f"crashfmu sweep: {out / 'pulses'}: is a symbolic link; crashfmu writes only inside "
+        f"--out (remove the link, or give another --out)\n")
+    # A link one folder down (the system of pulse 0) is refused as well.
+    (out / "pulses").unlink()
+    (out / "pulses").mkdir()
+    (out / "pulses" / "0").symlink_to(victim)
+    assert main(command) == 2
+    assert capsys.readouterr().err == (
+        f"crashfmu sweep: {out / 'pulses' / '0'}: is a symbolic link; crashfmu writes only "
+        f"inside --out (remove the link: crashfmu writes {out / 'pulses'} anew at each "
+        f"run; or give another --out)\n")
+    assert list(victim.iterdir()) == []
+    # Nothing stored was lost: with the link removed, the rerun computes nothing.
+    assert sorted(p.name for p in (out / "parts").iterdir()) == stored
+    (out / "pulses" / "0").unlink()
+    assert main(command) == 0
+    assert "2 cases, 2 stored, 0 to compute" in capsys.readouterr().err
+
+
 def _flip_last_bytes_of(path: Path, column: str, count: int = 8) -> None:
     """Invert the last ``count`` bytes of a column's data in a Parquet file: inside its
     page's values, past the page header (the values of a 4-row float page are stored

@@ -59,7 +59,7 @@ _PART = re.compile(r"part-[0-9]+\.parquet")
 _PART_TMP = re.compile(r"part-[0-9]+\.tmp")
 _OWN_TMP = ("study.json.tmp", "results.parquet.tmp", "results.csv.tmp")
 _OWN = (".lock", "study.json", "results.parquet", "results.csv", "parts", "fmus",
-        "fmus-native", *_OWN_TMP,
+        "fmus-native", "pulses", *_OWN_TMP,
         # what crashfmu optimize and crashfmu sensitivity write beside them
         "optimize.json", "optimize.png", "pareto.png", "sensitivity.json",
         "sensitivity.png")
@@ -209,6 +209,13 @@ def check_out(out: Path) -> None:
         if name in names and names[name].is_symlink():
             raise StudyError(f"{out / name}: is a symbolic link; crashfmu writes only inside "
                              f"--out (remove the link, or give another --out)")
+    # The systems of a study over measured pulses are written anew under pulses/ at each
+    # run, folders and all: a link anywhere in it would have them written through it.
+    linked = _link_under(out / "pulses")
+    if linked is not None:
+        raise StudyError(f"{linked}: is a symbolic link; crashfmu writes only inside "
+                         f"--out (remove the link: crashfmu writes {out / 'pulses'} anew at "
+                         f"each run; or give another --out)")
     # The study's FMU folders alone are crashfmu's too (built before a run, as a benchmark
     # does, or left by a run stopped while it built): they hold nothing but what
     # crashfmu build writes, .fmu and .ssp files.
@@ -220,6 +227,17 @@ def check_out(out: Path) -> None:
         raise StudyError(f"{out}: holds files that are no study of crashfmu's ({shown}) and "
                          f"no study.json; give --out a new or empty folder, or the folder "
                          f"of an earlier run of this study")
+
+
+def _link_under(folder: Path) -> Path | None:
+    """The first symbolic link inside ``folder`` (never followed), or None."""
+    if folder.is_symlink() or not folder.is_dir():
+        return None
+    for top, folders, files in os.walk(folder):
+        for name in sorted(folders) + sorted(files):
+            if (Path(top) / name).is_symlink():
+                return Path(top) / name
+    return None
 
 
 def _holds_only_builds(folder: Path) -> bool:
