@@ -156,6 +156,37 @@ def test_a_part_with_flipped_bytes_is_set_aside_and_its_cases_computed_again(
     assert again.best == first.best
 
 
+def test_a_part_of_another_search_is_set_aside_not_read(tmp_path: Path) -> None:
+    """(a reviewer) Stored parts were taken by their case ids alone: the evaluations of
+    another search (here another tol, so another fingerprint) copied under --out were
+    read as this one's. Each is now set aside (``*.foreign``, moved, said through
+    ``warn``) and its cases computed again: the search ends where it does alone."""
+    import shutil
+
+    small = CLOSED_FORM_STUDY.replace("budget = 400", "budget = 40")  # a short search
+    other = load_optimize_study(_write(tmp_path, small.replace("tol = 1e-4", "tol = 1e-3"),
+                                       "other.toml"))
+    run_optimize(other, tmp_path / "other", workers=1)
+    study = load_optimize_study(_write(tmp_path, small))
+    alone = run_optimize(study, tmp_path / "alone", workers=1)
+    out = tmp_path / "out"
+    out.mkdir()
+    shutil.copy(tmp_path / "alone" / "study.json", out / "study.json")
+    shutil.copytree(tmp_path / "other" / "parts", out / "parts")
+    copied = sorted((out / "parts").glob("part-*.parquet"))
+    said: list[str] = []
+    again = run_optimize(study, out, workers=1, warn=said.append)
+    assert len(said) == len(copied)
+    for part, warning in zip(copied, said, strict=True):
+        assert warning == (f"{part}: it holds the results of another study (its study "
+                           f"fingerprint is not study.toml's); set aside as "
+                           f"{part.with_suffix('.foreign').name}, its cases are computed "
+                           f"again")
+        assert part.with_suffix(".foreign").is_file()
+    assert again.computed == alone.computed
+    assert again.best == alone.best
+
+
 def test_sigint_mid_search_exits_130_and_a_rerun_resumes(tmp_path: Path) -> None:
     """Ctrl-C mid-search keeps what finished: the chunks held by the test's gate
     (``HOLD_ENV``) let exactly two chunks through, the SIGINT lands while the third

@@ -154,6 +154,52 @@ def test_the_warning_of_a_corrupt_part(tmp_path: Path,
            f"again" in err
 
 
+TWO_METRICS = """
+model = "closed-form"
+metrics = ["olc", "{metric}"]
+[fixed]
+mass = 1500.0
+x_max = 0.6
+e = 0.1
+[vary]
+speed = {{ from = 10.0, to = 15.0, steps = 3 }}
+"""
+
+
+def test_a_part_of_another_study_is_set_aside_and_its_cases_computed_again(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a reviewer) The parts of a study of delta_v, copied under a study of
+    # peak_deceleration, were taken by their case ids alone: "3 already stored", exit 0,
+    # peak_deceleration null in every row of status ok.
+    a = _write(tmp_path, TWO_METRICS.format(metric="peak_deceleration"), "a.toml")
+    b = _write(tmp_path, TWO_METRICS.format(metric="delta_v"), "b.toml")
+    expected = run_study(load_study(a), tmp_path / "outA", workers=1).table()
+    run_study(load_study(b), tmp_path / "outB", workers=1)
+    out = tmp_path / "outA2"
+    out.mkdir()
+    (out / "study.json").write_bytes((tmp_path / "outA" / "study.json").read_bytes())
+    (out / "parts").mkdir()
+    foreign = []
+    for part in sorted((tmp_path / "outB" / "parts").iterdir()):
+        foreign.append(out / "parts" / part.name)
+        foreign[-1].write_bytes(part.read_bytes())
+    assert main(["sweep", str(a), "--workers", "1", "--out", str(out), "--json"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert (summary["computed"], summary["skipped"], summary["failed"]) == (3, 0, 0)
+    for part in foreign:  # moved, not deleted, each named
+        aside = part.with_suffix(".foreign")
+        assert aside.read_bytes() == (tmp_path / "outB" / "parts" / part.name).read_bytes()
+        assert (f"crashfmu sweep: warning: {part}: it holds the results of another study "
+                f"(its study fingerprint is not a.toml's); set aside as {aside.name}, its "
+                f"cases are computed again") in captured.err, captured.err
+    # The results are a.toml's as computed in a folder of its own, to the bit (the same
+    # closed form on the same values: tolerance 0).
+    again = pq.read_table(out / "results.parquet").drop_columns(["seconds"])
+    assert again.to_pylist() == expected.drop_columns(["seconds"]).to_pylist()
+    assert None not in again.column("peak_deceleration").to_pylist()
+
+
 def test_a_complete_study_is_read_without_writing(tmp_path: Path) -> None:
     path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
     out = tmp_path / "o"

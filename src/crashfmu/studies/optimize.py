@@ -30,10 +30,12 @@ import numpy as np
 from .execute import StudyCluster
 from .optimize_file import Constraint, OptimizeStudy
 from .store import (
+    FOREIGN,
     VERIFIED_READ,
     Lock,
     check_out,
     chunk_table,
+    foreign_part,
     part_files,
     remove_temporaries,
     results_schema,
@@ -107,6 +109,12 @@ class _Evaluations:
                 if f.is_symlink():
                     raise OSError("a symbolic link, not a part crashfmu wrote")
                 table = pq.read_table(f, **VERIFIED_READ)
+                why = foreign_part(self.study, self.schema, table)
+                if why is not None:
+                    aside = set_aside(f, FOREIGN)
+                    self.warn(f"{f}: {why}; set aside as {aside.name}, its cases are "
+                              f"computed again")
+                    continue
                 ids = table.column("case_id").to_numpy()
                 values = np.column_stack([table.column(m).to_numpy(zero_copy_only=False)
                                           for m in self.metrics])

@@ -236,7 +236,7 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
             warn(f"{path} cannot be read ({damaged}); set aside as {aside.name}, the "
                  f"results are written again")
         source, parts = claim_out(study, out, "results")
-        files, done = stored_ids(parts, warn)
+        files, done = stored_ids(study, parts, warn)
         stored = int(np.unique(done).size)
         if announce:
             announce(study.size, stored)

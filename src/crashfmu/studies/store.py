@@ -36,11 +36,11 @@ from .errors import StudyError, StudyRunError
 from .evaluate import metric_units
 from .study import Study, case_ids
 
-__all__ = ["PARQUET_WRITE", "VERIFIED_READ", "Lock", "check_out", "chunk_table",
-           "count_failures", "fresh_path", "is_complete", "merge_parts", "part_files",
-           "pending_cases", "read_results", "recorded_fingerprint", "remove_temporaries",
-           "results_schema", "set_aside", "store_part", "stored_ids", "units_of",
-           "write_atomically"]
+__all__ = ["FOREIGN", "PARQUET_WRITE", "VERIFIED_READ", "Lock", "check_out", "chunk_table",
+           "count_failures", "foreign_part", "fresh_path", "is_complete", "merge_parts",
+           "part_files", "pending_cases", "read_results", "recorded_fingerprint",
+           "remove_temporaries", "results_schema", "set_aside", "store_part", "stored_ids",
+           "units_of", "write_atomically"]
 
 # The store is Parquet, by pyarrow (the studies extra): a library call without it stops here.
 require_extra("studies", "crashfmu.studies (the study store)", ("pyarrow",))
@@ -77,12 +77,32 @@ def read_results(path: str | Path, columns: list[str] | None = None) -> Any:
     return pq.read_table(path, columns=columns, **VERIFIED_READ)
 
 
-def set_aside(path: Path) -> Path:
-    """Move a damaged file of crashfmu's out of the way (``*.corrupt``), so that what it
-    held is computed again; returns where it went."""
-    aside = path.with_suffix(".corrupt")
+def set_aside(path: Path, suffix: str = ".corrupt") -> Path:
+    """Move a damaged file of crashfmu's out of the way (``*.corrupt``; ``suffix``), so
+    that what it held is computed again; returns where it went. Nothing is replaced there:
+    a name already taken (a file set aside before, a folder) gives ``*.1.corrupt``, ..."""
+    aside, n = path.with_suffix(suffix), 0
+    while aside.exists() or aside.is_symlink():
+        n += 1
+        aside = path.with_suffix(f".{n}{suffix}")
     path.replace(aside)
     return aside
+
+
+#: The suffix of a part set aside because another study wrote it.
+FOREIGN = ".foreign"
+
+
+def foreign_part(study: Study, schema: Any, table: Any) -> str | None:
+    """Why a stored part's ``table`` is not one of ``study`` (None: it is): a part carries
+    the fingerprint of the study that wrote it and the columns of its results."""
+    recorded = (table.schema.metadata or {}).get(_STUDY_KEY)
+    if recorded != study.fingerprint().encode():
+        return (f"it holds the results of another study (its study fingerprint is not "
+                f"{study.path.name}'s)")
+    if not table.schema.equals(schema, check_metadata=False):
+        return f"its columns are not those of {study.path.name}'s results"
+    return None
 
 
 #: The column of a study over measured pulses that names each row's pulse.
@@ -276,20 +296,30 @@ def is_complete(study: Study, out: Path) -> bool:
     return recorded == study.fingerprint().encode() and meta.num_rows == study.size
 
 
-def stored_ids(parts: Path, warn: Callable[[str], None]) -> tuple[list[Path], np.ndarray]:
+def stored_ids(study: Study, parts: Path, warn: Callable[[str], None]
+               ) -> tuple[list[Path], np.ndarray]:
     """The parts and the ids they hold (each part read whole, every page checked against
     its CRC); a part that cannot be read, or fails a check, is set aside (``*.corrupt``),
-    said, and its cases computed again."""
+    said, and its cases computed again; so is a part of another study (``*.foreign``:
+    another fingerprint or other columns)."""
     import pyarrow.parquet as pq
 
     files, ids = [], []
+    schema = results_schema(study)
     for f in part_files(parts):
         try:
             if f.is_symlink():  # not a part this study wrote: its target is not read
                 raise OSError("a symbolic link, not a part crashfmu wrote")
             # Read whole, so that every page is checked against its CRC: a flipped byte
             # anywhere (a metric's page too) sets the part aside.
-            ids.append(pq.read_table(f, **VERIFIED_READ).column("case_id").to_numpy())
+            table = pq.read_table(f, **VERIFIED_READ)
+            why = foreign_part(study, schema, table)
+            if why is not None:
+                aside = set_aside(f, FOREIGN)
+                warn(f"{f}: {why}; set aside as {aside.name}, its cases are computed "
+                     f"again")
+                continue
+            ids.append(table.column("case_id").to_numpy())
         except (OSError, ValueError, KeyError) as error:  # ArrowInvalid is a ValueError
             aside = set_aside(f)
             warn(f"{f} cannot be read ({str(error).splitlines()[0]}); set aside as "
