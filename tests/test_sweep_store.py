@@ -470,6 +470,57 @@ def test_a_link_planted_as_pulses_or_inside_it_is_not_written_through(
     assert "2 cases, 2 stored, 0 to compute" in capsys.readouterr().err
 
 
+def test_what_is_wrong_in_out_is_named_with_what_to_do_and_nothing_is_lost(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a reviewer) A truncated study.json said "remove the folder o1 to start again",
+    # which throws the intact parts away; a folder at results.parquet said
+    # "results.parquet.tmp: Is a directory" (another file), a file at parts "parts: File
+    # exists", and a folder at parts/part-N.corrupt "part-N.parquet: Is a directory".
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o1"
+    command = ["sweep", str(path), "--workers", "1", "--out", str(out)]
+    assert main(command) == 0
+    (out / "results.parquet").unlink()
+    record = (out / "study.json").read_bytes()
+    (out / "study.json").write_bytes(record[:40])
+    before = _files(out)
+    capsys.readouterr()
+    assert main(command) == 2
+    assert capsys.readouterr().err == (
+        f"crashfmu sweep: {out / 'study.json'}: cannot be read as a study's record "
+        f"(truncated, or not crashfmu's); it says whose results {out} holds, so nothing "
+        f"there is written or changed: put back a copy of it to resume there, or give "
+        f"another --out\n")
+    assert _files(out) == before
+    (out / "study.json").write_bytes(record)
+    for name, kind in (("results.parquet", "file"), ("parts", "folder")):
+        moved = tmp_path / name
+        if kind == "file":
+            (out / name).mkdir()
+        else:
+            (out / name).rename(moved)
+            (out / name).write_text("not a folder")
+        before = _files(out)
+        assert main(command) == 2
+        assert capsys.readouterr().err == (
+            f"crashfmu sweep: {out / name}: is not a {kind}, and crashfmu writes a {kind} "
+            f"there; move it out of {out} (crashfmu did not write it), or give another "
+            f"--out\n")
+        assert _files(out) == before
+        if kind == "file":
+            (out / name).rmdir()
+        else:
+            (out / name).unlink()
+            moved.rename(out / name)
+    # A damaged part is set aside beside a folder that has its .corrupt name.
+    part = sorted((out / "parts").glob("part-*.parquet"))[0]
+    part.write_bytes(b"not parquet")
+    part.with_suffix(".corrupt").mkdir()
+    assert main(command) == 0
+    assert part.with_suffix(".1.corrupt").read_bytes() == b"not parquet"
+    assert f"set aside as {part.with_suffix('.1.corrupt').name}" in capsys.readouterr().err
+
+
 def _flip_last_bytes_of(path: Path, column: str, count: int = 8) -> None:
     """Invert the last ``count`` bytes of a column's data in a Parquet file: inside its
     page's values, past the page header (the values of a 4-row float page are stored

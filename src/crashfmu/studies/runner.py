@@ -117,7 +117,8 @@ def claim_out(study: Study, out: Path, what: str
     recorded = recorded_fingerprint(stamp)
     if recorded is not None and recorded != study.fingerprint():
         raise StudyError(f"{out} holds the {what} of another study (its study file has "
-                         f"changed); give a new --out, or remove {out} to start again")
+                         f"changed); give a new --out (the {what} there are left as "
+                         f"they are)")
     if recorded is None:
         write_atomically(stamp, json.dumps(
             {"fingerprint": study.fingerprint(), "study": study.text,

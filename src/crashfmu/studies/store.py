@@ -63,6 +63,8 @@ _OWN = (".lock", "study.json", "results.parquet", "results.csv", "parts", "fmus"
         # what crashfmu optimize and crashfmu sensitivity write beside them
         "optimize.json", "optimize.png", "pareto.png", "sensitivity.json",
         "sensitivity.png")
+#: Those of them that are folders (the others are files).
+_OWN_FOLDERS = ("parts", "fmus", "fmus-native", "pulses")
 _UNITS_KEY = b"crashfmu.units"
 _STUDY_KEY = b"crashfmu.study"
 
@@ -229,6 +231,11 @@ def check_out(out: Path) -> None:
         if name in names and names[name].is_symlink():
             raise StudyError(f"{out / name}: is a symbolic link; crashfmu writes only inside "
                              f"--out (remove the link, or give another --out)")
+        if name in names and names[name].is_dir() != (name in _OWN_FOLDERS):
+            kind = "folder" if name in _OWN_FOLDERS else "file"
+            raise StudyError(f"{out / name}: is not a {kind}, and crashfmu writes a {kind} "
+                             f"there; move it out of {out} (crashfmu did not write it), or "
+                             f"give another --out")
     # The systems of a study over measured pulses are written anew under pulses/ at each
     # run, folders and all: a link anywhere in it would have them written through it.
     linked = _link_under(out / "pulses")
@@ -276,8 +283,10 @@ def recorded_fingerprint(stamp: Path) -> str | None:
     except FileNotFoundError:
         return None
     except (OSError, ValueError, KeyError, TypeError):
-        raise StudyError(f"{stamp}: cannot be read as a study's record; remove the folder "
-                         f"{stamp.parent} to start again") from None
+        raise StudyError(f"{stamp}: cannot be read as a study's record (truncated, or not "
+                         f"crashfmu's); it says whose results {stamp.parent} holds, so "
+                         f"nothing there is written or changed: put back a copy of it to "
+                         f"resume there, or give another --out") from None
 
 
 def is_complete(study: Study, out: Path) -> bool:
