@@ -442,3 +442,29 @@ def test_a_study_figure_shows_times_lengths_and_forces_as_people_read_them(
     assert "[s]" not in time_figure
     assert "[m]" not in time_figure
     assert "[kN/m]" in (tmp_path / "k.svg").read_text()
+
+
+def test_a_system_studys_values_outside_their_range_are_refused_when_read(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a reviewer) "belt.load_limit" = [-1000.0, 4000.0] ran, its negative cases failed
+    # and the sweep exited 3, while crashfmu system --set belt.load_limit=-1kN refuses it
+    # up front: each value, [fixed] or [vary] (a list's every value, a range's ends), is
+    # now checked against the component's parameter table when the file is read.
+    two_way = SYSTEM.replace("OneWay", "TwoWay")
+    limit = ("belt.load_limit = -1000.0 N is not allowed: belt.load_limit (load limiter: "
+             "the belt pays out rather than exceed this tension (on the one-mass Occupant, "
+             "the sum of every load path the belt stands for: shoulder, lap and knees)) "
+             "must be a finite number in (0, inf) N")
+    for key, body in (
+            ("[vary] belt.load_limit", '"belt.load_limit" = [-1000.0, 4000.0]\n'),
+            ("[vary] belt.load_limit", '"belt.load_limit" = { from = "-1kN", to = "4kN", '
+                                       'steps = 3 }\n'),
+            ("[fixed] belt.load_limit", '[fixed]\n"belt.load_limit" = "-1kN"\n')):
+        text = (two_way.replace("[vary]", body + "[vary]") if key.startswith("[fixed]")
+                else two_way + body)
+        err = _refused(tmp_path, capsys, text)
+        assert err == f"crashfmu sweep: {tmp_path / 'study.toml'}: {key}: {limit}\n", err
+    # Values in range are read as they were (SI).
+    path = tmp_path / "study.toml"
+    path.write_text(two_way + '"belt.load_limit" = ["1kN", 4000.0]\n')
+    assert load_study(path).vary["belt.load_limit"] == [1000.0, 4000.0]

@@ -300,11 +300,17 @@ step = 5e-4
 stop = 0.15
 [vary]
 "vehicle.speed" = [12.0, 15.0]
-"belt.slack" = [-0.01, 0.02, 0.03]
+"belt.slack" = [0.02, 0.03]
 """
     # (To 150 ms: at 100 ms the occupant of 12 m/s still moves forward, and its largest
     # excursion lies beyond the run: none.)
-    study = load_study(_study(tmp_path, body))
+    # A study file with belt.slack = -0.01 is refused when read (test_study_checks.py): the
+    # bad value is put in here, as a library caller could, for the model to refuse it in
+    # its worker, alone.
+    import dataclasses
+
+    read = load_study(_study(tmp_path, body))
+    study = dataclasses.replace(read, vary={**read.vary, "belt.slack": [-0.01, 0.02, 0.03]})
     rows = run_study(study, tmp_path / "out", batch_size=6,
                      scheduler=cluster.scheduler_address).table().to_pylist()  # type: ignore[attr-defined]
     failed = [r for r in rows if r["status"] == "failed"]

@@ -57,6 +57,7 @@ from .evaluate import CLOSED_FORM, metric_units
 from .pulse_axis import PULSE, check_scaled_rules, study_pulses, with_measured_vehicle
 from .system_file import (
     check_output_metric,
+    check_ranges,
     output_metric_name,
     study_system_file,
     system_stop,
@@ -440,6 +441,8 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
                            _vary_values(read, key, name, spec,
                                         ranges_for or ("a [design]" if design else "")))
 
+    if model.endswith(".ssp"):  # in range now, as crashfmu system --set checks them
+        check_ranges(read.fail, parameters, fixed, vary_read)
     if pulses and "vehicle.scale" in vary_read:
         check_scaled_rules(read, model, {*fixed, *vary_read})
     derive: dict[str, Any] = {}

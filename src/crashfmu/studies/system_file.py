@@ -20,9 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..model.spec import Parameter, close_match
+from ..model.spec import Parameter, close_match, out_of_range_message
 
-__all__ = ["MetricUnits", "SystemFile", "check_output_metric", "is_system_path",
+__all__ = ["MetricUnits", "SystemFile", "check_output_metric", "check_ranges", "is_system_path",
            "metric_units_of", "output_metric_name", "read_system_file",
            "resolve_system_path", "shipped_metric_units", "study_system_file",
            "system_roles", "system_stop"]
@@ -211,6 +211,22 @@ def _ssp_beside(path: Path, model: str) -> list[str]:
 
 #: How a study file's reader refuses: (key, message) -> the error to raise.
 Fail = Callable[[str, str], Exception]
+
+
+def check_ranges(fail: Fail, parameters: dict[str, Parameter], fixed: dict[str, float],
+                 vary: dict[str, Any]) -> None:
+    """Refuse a system study's ``[fixed]`` or ``[vary]`` value outside its parameter's
+    range (a component's table, or its model description's min and max), now rather than
+    as failed cases, in the words of ``crashfmu system --set``: a list's every value, a
+    range's ends (``{ from, to }``)."""
+    given = [("fixed", name, [value]) for name, value in fixed.items()]
+    given += [("vary", name, [values.low, values.high] if hasattr(values, "low")
+               else values) for name, values in vary.items()]
+    for section, name, values in given:
+        for value in values:
+            if not parameters[name].contains(value):
+                raise fail(f"[{section}] {name}", out_of_range_message(name, value,
+                                                                       parameters))
 
 
 def study_system_file(study_path: Path, model: str, fail: Fail, roles: object = None,
