@@ -468,3 +468,23 @@ def test_a_system_studys_values_outside_their_range_are_refused_when_read(
     path = tmp_path / "study.toml"
     path.write_text(two_way + '"belt.load_limit" = ["1kN", 4000.0]\n')
     assert load_study(path).vary["belt.load_limit"] == [1000.0, 4000.0]
+
+
+def test_an_at_metric_past_the_end_of_the_runs_is_refused_when_read(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a reviewer) metrics = ["at(1e308s,belt.F)"] was accepted, then every case failed
+    # at run time (exit 3), though the runs' end is known when the file is read.
+    two_way = SYSTEM.replace("OneWay", "TwoWay")
+    body = two_way.replace('["occupant_peak_deceleration"]', '["at(1e308s, belt.F)"]')
+    err = _refused(tmp_path, capsys, body)
+    assert err == (f"crashfmu sweep: {tmp_path / 'study.toml'}: metrics: at(1e308s,belt.F): "
+                   f"the time 1e+308 s is after the end of the runs (the system's stop, "
+                   f"0.15 s); give a time in [0, 0.15] s, or a longer stop\n"), err
+    err = _refused(tmp_path, capsys, body.replace("1e308s", "120ms")
+                   .replace("[vary]", 'stop = "100ms"\n[vary]'))
+    assert "at(120ms,belt.F): the time 0.12 s is after the end of the runs (stop, " \
+           "0.1 s); give a time in [0, 0.1] s, or a longer stop" in err, err
+    # The end itself is a recorded point of every run: allowed.
+    path = tmp_path / "study.toml"
+    path.write_text(body.replace("1e308s", "150ms"))
+    assert load_study(path).metrics == ("at(150ms,belt.F)",)

@@ -56,6 +56,7 @@ from .errors import StudyError
 from .evaluate import CLOSED_FORM, metric_units
 from .pulse_axis import PULSE, check_scaled_rules, study_pulses, with_measured_vehicle
 from .system_file import (
+    check_at_times,
     check_output_metric,
     check_ranges,
     output_metric_name,
@@ -383,6 +384,8 @@ def read_study_data(path: Path, text: str, data: dict[str, Any],
     if stop is not None and step > stop:
         raise read.fail("step", f"{step:g} s is longer than stop = {stop:g} s")
     run_stop = stop if stop is not None else system_stop(model, read.fail)
+    if run_stop is not None:
+        check_at_times(metrics, run_stop, stop is not None, read.fail)
     if fmu and run_stop is not None and run_stop / step > MAX_STEPS_PER_RUN:
         said = "stop" if stop is not None else f"stop (the system's {run_stop:g} s)"
         raise read.fail("step", f"{said} / step = {run_stop:g} s / {step:g} s is "

@@ -22,7 +22,8 @@ from typing import Any
 from ..errors import InputError
 from ..model.spec import Parameter, close_match, out_of_range_message
 
-__all__ = ["MetricUnits", "SystemFile", "check_output_metric", "check_ranges", "is_system_path",
+__all__ = ["MetricUnits", "SystemFile", "check_at_times", "check_output_metric",
+           "check_ranges", "is_system_path",
            "metric_units_of", "output_metric_name", "read_system_file",
            "resolve_system_path", "shipped_metric_units", "study_system_file",
            "system_roles", "system_stop"]
@@ -271,6 +272,20 @@ def check_output_metric(found: SystemFile, metric: str, fail: Fail) -> None:
                               f"metrics: {roles}; and max(C.V), min(...), final(...), "
                               f"at(TIME, ...) of what it records: "
                               f"{', '.join(found.outputs) or 'nothing'})")
+
+
+def check_at_times(metrics: Iterable[str], stop: float, own: bool, fail: Fail) -> None:
+    """Refuse an ``at(TIME, ...)`` metric whose time is past the end of the runs, ``stop``
+    (the study's own if ``own``, else the system's), rather than fail every case."""
+    from ..systems.generic_metrics import is_generic, parse_metric
+
+    for metric in metrics:
+        when = parse_metric(metric).time if is_generic(metric) else None
+        if when is not None and when > stop:
+            said = "stop" if own else "the system's stop"
+            raise fail("metrics", f"{metric}: the time {when:g} s is after the end of the "
+                                  f"runs ({said}, {stop:g} s); give a time in [0, "
+                                  f"{stop:g}] s, or a longer stop")
 
 
 def system_stop(model: str, fail: Fail) -> float | None:
