@@ -83,6 +83,13 @@ def test_sobol_indices_of_the_peak_deceleration_against_monte_carlo(
     (["--samples", "1000"], STUDY,
      "--samples 1000: give a power of 2 from 2 to 1,048,576 (a Sobol' sequence is "
      "balanced only at 2^n), e.g. 512 or 1024"),
+    # (a reviewer) above the largest, it suggested 1073741824 or 2147483648: the allowed
+    # values are suggested only.
+    (["--samples", "1073741824"], STUDY,
+     "--samples 1073741824: give a power of 2 from 2 to 1,048,576 (a Sobol' sequence is "
+     "balanced only at 2^n), e.g. 524288 or 1048576"),
+    (["--samples", "1048575"], STUDY, "2^n), e.g. 524288 or 1048576"),
+    (["--samples", "0"], STUDY, "2^n), e.g. 2 or 4"),
     (["--seed", "-1"], STUDY, "--seed -1: give a whole number from 0"),
     ([], STUDY.replace('e = { from = 0.05, to = 0.3 }', 'e = [0.1, 0.2]'),
      "[vary] e: crashfmu sensitivity takes ranges: write { from = ..., to = ... }"),

@@ -45,7 +45,8 @@ def load_sensitivity_study(path: str | Path, samples: int = DEFAULT_SAMPLES,
     """
     if isinstance(samples, bool) or not 2 <= samples <= MAX_SAMPLES \
             or samples & (samples - 1):
-        below = 2 ** max(1, int(math.log2(max(samples, 2))))
+        # The allowed powers of 2 around it (the largest two, above the largest).
+        below = min(2 ** max(1, int(math.log2(max(samples, 2)))), MAX_SAMPLES // 2)
         raise StudyError(f"--samples {samples}: give a power of 2 from 2 to {MAX_SAMPLES:,} "
                          f"(a Sobol' sequence is balanced only at 2^n), e.g. {below} or "
                          f"{2 * below}")
