@@ -200,6 +200,29 @@ def test_a_part_of_another_study_is_set_aside_and_its_cases_computed_again(
     assert None not in again.column("peak_deceleration").to_pylist()
 
 
+def test_the_results_of_another_study_are_set_aside_not_overwritten(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A results.parquet of another study under this study's --out was overwritten by
+    # this study's merge: the other study's results were lost.
+    a = _write(tmp_path, TWO_METRICS.format(metric="peak_deceleration"), "a.toml")
+    b = _write(tmp_path, TWO_METRICS.format(metric="delta_v"), "b.toml")
+    out = tmp_path / "outA"
+    expected = run_study(load_study(a), out, workers=1).table()
+    run_study(load_study(b), tmp_path / "outB", workers=1)
+    theirs = (tmp_path / "outB" / "results.parquet").read_bytes()
+    (out / "results.parquet").write_bytes(theirs)
+    assert main(["sweep", str(a), "--workers", "1", "--out", str(out), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["computed"] == 0  # the parts are a.toml's
+    assert (out / "results.foreign").read_bytes() == theirs
+    assert (f"crashfmu sweep: warning: {out / 'results.parquet'}: it holds the results of "
+            f"another study (its study fingerprint is not a.toml's); set aside as "
+            f"results.foreign, this study's results are written in its place"
+            ) in captured.err, captured.err
+    again = pq.read_table(out / "results.parquet").drop_columns(["seconds"])
+    assert again.to_pylist() == expected.drop_columns(["seconds"]).to_pylist()  # exact
+
+
 def test_a_complete_study_is_read_without_writing(tmp_path: Path) -> None:
     path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
     out = tmp_path / "o"

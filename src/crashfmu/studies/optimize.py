@@ -109,7 +109,7 @@ class _Evaluations:
                 if f.is_symlink():
                     raise OSError("a symbolic link, not a part crashfmu wrote")
                 table = pq.read_table(f, **VERIFIED_READ)
-                why = foreign_part(self.study, self.schema, table)
+                why = foreign_part(self.study, self.schema, table.schema)
                 if why is not None:
                     aside = set_aside(f, FOREIGN)
                     self.warn(f"{f}: {why}; set aside as {aside.name}, its cases are "

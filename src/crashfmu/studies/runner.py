@@ -32,12 +32,14 @@ from .errors import StudyError, StudyRunError
 from .evaluate import DIRECT_METRICS, Payload
 from .execute import run_chunks, silence_dask_logs
 from .store import (
+    FOREIGN,
     PARQUET_WRITE,
     VERIFIED_READ,
     Lock,
     check_out,
     chunk_table,
     count_failures,
+    foreign_results,
     fresh_path,
     is_complete,
     merge_parts,
@@ -237,6 +239,11 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
             warn(f"{path} cannot be read ({damaged}); set aside as {aside.name}, the "
                  f"results are written again")
         source, parts = claim_out(study, out, "results")
+        foreign = foreign_results(study, path)
+        if foreign is not None:  # not overwritten by this study's
+            aside = set_aside(path, FOREIGN)
+            warn(f"{path}: {foreign}; set aside as {aside.name}, this study's results are "
+                 f"written in its place")
         files, done = stored_ids(study, parts, warn)
         stored = int(np.unique(done).size)
         if announce:

@@ -37,10 +37,10 @@ from .evaluate import metric_units
 from .study import Study, case_ids
 
 __all__ = ["FOREIGN", "PARQUET_WRITE", "VERIFIED_READ", "Lock", "check_out", "chunk_table",
-           "count_failures", "foreign_part", "fresh_path", "is_complete", "merge_parts",
-           "part_files", "pending_cases", "read_results", "recorded_fingerprint",
-           "remove_temporaries", "results_schema", "set_aside", "store_part", "stored_ids",
-           "units_of", "write_atomically"]
+           "count_failures", "foreign_part", "foreign_results", "fresh_path", "is_complete",
+           "merge_parts", "part_files", "pending_cases", "read_results",
+           "recorded_fingerprint", "remove_temporaries", "results_schema", "set_aside",
+           "store_part", "stored_ids", "units_of", "write_atomically"]
 
 # The store is Parquet, by pyarrow (the studies extra): a library call without it stops here.
 require_extra("studies", "crashfmu.studies (the study store)", ("pyarrow",))
@@ -95,16 +95,29 @@ def set_aside(path: Path, suffix: str = ".corrupt") -> Path:
 FOREIGN = ".foreign"
 
 
-def foreign_part(study: Study, schema: Any, table: Any) -> str | None:
-    """Why a stored part's ``table`` is not one of ``study`` (None: it is): a part carries
-    the fingerprint of the study that wrote it and the columns of its results."""
-    recorded = (table.schema.metadata or {}).get(_STUDY_KEY)
+def foreign_part(study: Study, schema: Any, found: Any) -> str | None:
+    """Why a stored file of ``schema`` ``found`` (a part's, results.parquet's) is not one
+    of ``study`` (None: it is): each carries the fingerprint of the study that wrote it
+    and the columns of its results."""
+    recorded = (found.metadata or {}).get(_STUDY_KEY)
     if recorded != study.fingerprint().encode():
         return (f"it holds the results of another study (its study fingerprint is not "
                 f"{study.path.name}'s)")
-    if not table.schema.equals(schema, check_metadata=False):
+    if not found.equals(schema, check_metadata=False):
         return f"its columns are not those of {study.path.name}'s results"
     return None
+
+
+def foreign_results(study: Study, path: Path) -> str | None:
+    """Why ``results.parquet`` at ``path`` is another study's (None: it is this study's,
+    is not there, or cannot be read: then it is crashfmu's to write again)."""
+    import pyarrow.parquet as pq
+
+    try:
+        found = pq.read_schema(path)
+    except (OSError, ValueError):
+        return None
+    return foreign_part(study, results_schema(study), found)
 
 
 #: The column of a study over measured pulses that names each row's pulse.
@@ -322,7 +335,7 @@ def stored_ids(study: Study, parts: Path, warn: Callable[[str], None]
             # Read whole, so that every page is checked against its CRC: a flipped byte
             # anywhere (a metric's page too) sets the part aside.
             table = pq.read_table(f, **VERIFIED_READ)
-            why = foreign_part(study, schema, table)
+            why = foreign_part(study, schema, table.schema)
             if why is not None:
                 aside = set_aside(f, FOREIGN)
                 warn(f"{f}: {why}; set aside as {aside.name}, its cases are computed "
