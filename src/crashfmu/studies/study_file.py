@@ -13,25 +13,22 @@ mass = 1300.0
 [vary]                          # a full grid over the listed values ...
 speed = ["30km/h", "40km/h", "50km/h"]
 e = { from = 0.05, to = 0.5, steps = 10 }
-# [design]                      # ... or a Latin-hypercube / random design over ranges:
-# kind = "lhs"                  #   "lhs" or "random"
-# samples = 500
-# seed = 1
+# [design]                      # ... or a Latin-hypercube ("lhs") or "random" design
+# kind = "lhs"                  #   over ranges: kind, samples = 500, seed = 1
 [derive]                        # parameters that follow from others (optional)
 x_max = { stiffness = 8.0e5 }   # x_max = v sqrt(m / k): one stiffness at every speed
 e = "paper"                     # the paper's e(v) fit at each case's speed; outside its
                                 # 10-50 km/h a case fails ("paper-clamped": the nearest end)
 ```
 
-A bare number is SI (kg, m/s, m, s); a string carries its unit as on the command line
-("50km/h", "636mm", "120kN/m"). Parameters of a system are named ``component.param``.
+A bare number is SI; a string carries its unit ("50km/h", "636mm", "120kN/m"). A system's
+parameters are named ``component.param``.
 
 ``read_study_file`` (behind ``study.load_study``) checks the whole file before anything
 runs: every key, every name against the model's spec, every type and range, and the
-conflicts between sections. It raises
-``StudyError``, one line naming the file and the key. A value the model itself refuses
-(``e = 1.5`` in part of a grid) is not an error of the file: that case fails when it runs
-and is stored with the model's message.
+conflicts between sections; it raises ``StudyError``, one line naming the file and the
+key. A value the closed form refuses (``e = 1.5`` in part of a grid) fails that case
+when it runs, stored with the model's message.
 """
 
 from __future__ import annotations
@@ -178,8 +175,7 @@ class _Reader:
                 raise self.fail(key, str(error)) from None
         else:
             number = float(value)
-            # A bare number that looks like a unit left out (5 N meant as 5 kN), said once
-            # a key on the crashfmu logger (the command line prints it), as --set does.
+            # A unit left out (5 N meant as 5 kN): once a name, on the crashfmu logger
             warning = bare_number_warning(repr(value), kind, name or key)
             if warning is not None and (name or key) not in self.warned:
                 self.warned.add(name or key)
