@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import struct
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -453,3 +455,131 @@ def test_a_native_state_holds_no_pointer_and_moves_between_instances(native_fmu:
         instance.step(3e-4)  # and it steps on, on its own table
         x, _, bound = independent(_T, _A, _V0, np.array([78 * 3e-4]))
         assert instance.get("x")["x"] == pytest.approx(float(x[0]), abs=2 * bound + 1e-10)
+
+
+# ------------------------------------------------------- out of floating-point range
+_STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal"}
+
+
+def _drive(fmu: Path, folder: Path, h: float, n: int, **values: float
+           ) -> tuple[bool, list[tuple[str, float, float, float]], list[tuple[str, str]]]:
+    """Instantiate ``fmu`` (FMI 2.0 or 3.0) through fmpy, set ``values``, initialise and
+    take up to ``n`` steps of ``h`` [s] (communication points i h), stopping at the first
+    step that is not OK or Warning. Returns whether initialisation was refused (its call
+    failed, or the FMU logged an ERROR there: the pythonfmu build's way), each step's
+    status with x, v and a after it, and the (status, text) of every message logged."""
+    import fmpy
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    folder = Path(fmpy.extract(str(fmu), str(folder)))
+    md = fmpy.read_model_description(str(folder))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    out = [refs["x"], refs["v"], refs["a"]]
+    messages: list[tuple[str, str]] = []
+    statuses: list[str] = []  # of every call, from fmpy's call logger ("... -> WARNING")
+    three = md.fmiVersion.startswith("3")
+    if three:
+        def log3(_env: object, status: int, _category: bytes, text: bytes) -> None:
+            messages.append((_STATUS.get(status, str(status)).upper(), text.decode()))
+
+        slave: Any = FMU3Slave(guid=md.instantiationToken, unzipDirectory=str(folder),
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName="m")
+        slave.instantiate(loggingOn=True, logMessage=log3)
+        setter, getter = slave.setFloat64, slave.getFloat64
+    else:
+        def log2(_env: object, _name: bytes, status: int, _category: bytes,
+                 text: bytes) -> None:
+            messages.append((_STATUS.get(status, str(status)).upper(), text.decode()))
+
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName="m")
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        callbacks = fmpy.fmi2.fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log2)
+        callbacks.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        callbacks.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        slave.instantiate(loggingOn=True, callbacks=callbacks)
+        setter, getter = slave.setReal, slave.getReal
+    slave.fmiCallLogger = statuses.append
+    steps: list[tuple[str, float, float, float]] = []
+    refused = False
+    try:
+        if three:
+            slave.enterInitializationMode(startTime=0.0)
+        else:
+            slave.setupExperiment(startTime=0.0)
+            slave.enterInitializationMode()
+        setter([refs[k] for k in values], list(values.values()))
+        heard = len(messages)
+        slave.exitInitializationMode()
+        refused = any(s == "ERROR" for s, _ in messages[heard:])
+    except FMICallException:
+        refused = True
+    for i in range(0 if refused else n):
+        try:
+            slave.doStep(i * h, h)
+            status = statuses[-1].rsplit(" -> ", 1)[-1].capitalize()
+        except FMICallException as error:
+            status = _STATUS[error.status]
+        x, v, a = getter(out)
+        steps.append((status, x, v, a))
+        if status not in ("Ok", "Warning"):
+            break
+    slave.freeInstance()
+    return refused, steps, messages
+
+
+def _expected_refusal(fmu: Path, **values: float) -> str:
+    """What the Python model says of ``values`` on the record inside ``fmu``."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as archive:
+        table = decode_table(archive.read(f"resources/{TABLE_RESOURCE}"))
+    assert table.speed is not None
+    assert table.mass is not None  # the synthetic pulse states both
+    given = {"speed": table.speed, "mass": table.mass, **values}
+    with pytest.raises(InputError) as caught:
+        MeasuredPulseModel(MeasuredPulseParameters(**given), table)
+    return str(caught.value)
+
+
+def test_a_scale_the_record_overflows_with_is_refused_at_initialisation(
+        any_fmu: Path, tmp_path: Path) -> None:
+    # The vendor's case (mp_scale.py): scale = 1e308 on a record of |a| up to 330 m/s2
+    # gave OK and then a = -inf and v = -inf at OK steps.
+    said = _expected_refusal(any_fmu, scale=1e308)
+    assert said.startswith("scale = 1e+308 is not allowed: the record scaled by it leaves "
+                           "floating-point range (its largest |a| is 330.0 m/s2")
+    assert said.endswith("scale must be a finite number >= 0 below about 5.45e+305")
+    refused, steps, messages = _drive(any_fmu, tmp_path, 1e-3, 5, scale=1e308)
+    assert refused
+    assert steps == []
+    # The same words from every build (the kit adds that every step will be refused).
+    assert any(status == "ERROR" and said in text for status, text in messages), messages
+
+
+def test_a_step_whose_outputs_would_not_be_finite_is_refused(any_fmu: Path,
+                                                             tmp_path: Path) -> None:
+    # speed = 1.7e308 m/s is allowed and finite over the record's 0.08 s; x = speed t
+    # passes DBL_MAX = 1.797e308 m at t = 1.057 s, the 106th step of 10 ms. Below 1e305
+    # the scale keeps a, v and x finite (refused above, see the test before).
+    refused, steps, messages = _drive(any_fmu, tmp_path, 1e-2, 200, speed=1.7e308,
+                                      scale=1e305)
+    assert not refused
+    *taken, (last, x, v, a) = steps
+    assert all(math.isfinite(q) for _, *values in taken for q in values)
+    assert all(status in ("Ok", "Warning") for status, *_ in taken)
+    assert len(taken) == 105
+    pythonfmu = "python" in any_fmu.parent.name
+    assert last == ("Discard" if pythonfmu else "Error")  # pythonfmu has no fmi2Error
+    assert all(map(math.isfinite, (x, v, a)))  # the state before the refused step
+    said = [text for status, text in messages if status == "ERROR"]
+    assert len(said) == 1
+    # The time as each build adds it up: the native one from the host's points, the
+    # Python one by its own sum of steps (1.0600000000000007 s or so).
+    assert re.search(r"a step of 0\.01 s to t = 1\.0[56]\d* s drives the vehicle beyond "
+                     r"floating-point range \(x = inf m", said[0]), said

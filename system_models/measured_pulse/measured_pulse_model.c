@@ -6,6 +6,7 @@
  * model's state is its time; x, v and a are computed from it when read. */
 
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -53,6 +54,39 @@ void model_defaults(void *model) {
     m->v = m->p[PARAM_speed];
 }
 
+/* As _check_scaled of measured_pulse.py, in its words: a scale (or speed) that takes the
+ * record or its integrals over the record (at its samples) out of floating-point range,
+ * where x, v or a would be inf or NaN. */
+static int check_scaled(const MeasuredPulse *m, char *why, size_t size) {
+    const Table *tb = m->table;
+    double peak_a = 0.0, peak_v = 0.0, peak_x = 0.0, end = tb->t[tb->n - 1];
+    for (size_t i = 0; i < tb->n; i++) {
+        peak_a = fmax(peak_a, fabs(tb->a[i]));
+        peak_v = fmax(peak_v, fabs(tb->gain_v[i]));
+        peak_x = fmax(peak_x, fabs(tb->gain_x[i]));
+    }
+    double scale = m->p[PARAM_scale], speed = m->p[PARAM_speed];
+    char one[40], two[40], three[40], four[40], five[40], six[40];
+    if (!isfinite(speed * end)) {
+        snprintf(why, size, "speed = %s m/s is not allowed: over the record's %s s the "
+                 "vehicle would travel beyond floating-point range; speed must be below "
+                 "about %.3g m/s", crashfmu_repr(speed, one), crashfmu_repr(end, two),
+                 DBL_MAX / end);
+        return 1;
+    }
+    if (isfinite(scale * peak_a) && isfinite(speed + scale * peak_v)
+        && isfinite(speed * end + scale * peak_x))
+        return 0;
+    snprintf(why, size, "scale = %s is not allowed: the record scaled by it leaves "
+             "floating-point range (its largest |a| is %s m/s2, its integrals over its %s s "
+             "reach %s m/s and %s m, at speed = %s m/s); scale must be a finite number >= 0 "
+             "below about %.3g", crashfmu_repr(scale, one), crashfmu_repr(peak_a, two),
+             crashfmu_repr(end, three), crashfmu_repr(peak_v, four),
+             crashfmu_repr(peak_x, five), crashfmu_repr(speed, six),
+             DBL_MAX / fmax(peak_a, fmax(peak_v, peak_x)));
+    return 1;
+}
+
 int model_initialize(void *model, char *why, size_t size) {
     MeasuredPulse *m = (MeasuredPulse *)model;
     if (crashfmu_check_parameters(PARAMETERS, N_PARAMETERS, m->p, why, size)) return 1;
@@ -60,6 +94,7 @@ int model_initialize(void *model, char *why, size_t size) {
         snprintf(why, size, "the model has no pulse table");
         return 1;
     }
+    if (check_scaled(m, why, size)) return 1;
     m->time = 0.0;
     m->noted = 0;
     m->x = 0.0;
@@ -90,10 +125,22 @@ static void integrals(const Table *tb, double t, double *a, double *gv, double *
     *gx = tb->gain_x[lo] + tau * (g + tau * (ai / 2.0 + slope * tau / 6.0));
 }
 
+/* The core has checked h; refused is a step whose outputs would not be finite (as
+ * MeasuredPulseModel.advance, in its words), the time unchanged. */
 int model_do_step(void *model, double h, char *why, size_t size) {
     MeasuredPulse *m = (MeasuredPulse *)model;
-    (void)why; (void)size;  /* the core has checked h; nothing else can be refused */
-    m->time += h;
+    double start = m->time, x = 0.0, v = 0.0, a = 0.0;
+    m->time = start + h;
+    if (model_get_real(m, VR_x, &x) || model_get_real(m, VR_v, &v)
+        || model_get_real(m, VR_a, &a) || !(isfinite(x) && isfinite(v) && isfinite(a))) {
+        char t[40], one[40], two[40], three[40];
+        snprintf(why, size, "a step of %g s to t = %s s drives the vehicle beyond "
+                 "floating-point range (x = %s m, v = %s m/s, a = %s m/s2); the model "
+                 "cannot represent it", h, crashfmu_repr(start + h, t), crashfmu_repr(x, one),
+                 crashfmu_repr(v, two), crashfmu_repr(a, three));
+        m->time = start;
+        return 1;
+    }
     return 0;
 }
 

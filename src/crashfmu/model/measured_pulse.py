@@ -29,6 +29,7 @@ from __future__ import annotations
 import bisect
 import math
 import struct
+import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 
@@ -303,12 +304,37 @@ class MeasuredPulseParameters:
         check_fields(self, MEASURED_PULSE_PARAMETERS)
 
 
+def _check_scaled(params: MeasuredPulseParameters, table: PulseTable) -> None:
+    """Refuse, in one line, a scale that takes the record or its integrals over the
+    record (at its samples) out of floating-point range: the FMU would give inf and NaN
+    for x, v or a. The same check, in the same words, as measured_pulse_model.c's."""
+    peak_a = max(abs(a) for a in table.accelerations)
+    peak_v = max(abs(v) for v in table.velocity_gain)
+    peak_x = max(abs(x) for x in table.travel_gain)
+    scale, speed = params.scale, params.speed
+    if not math.isfinite(speed * table.end):
+        raise InputError(f"speed = {speed!r} m/s is not allowed: over the record's "
+                         f"{table.end!r} s the vehicle would travel beyond floating-point "
+                         f"range; speed must be below about "
+                         f"{sys.float_info.max / table.end:.3g} m/s")
+    if (math.isfinite(scale * peak_a) and math.isfinite(speed + scale * peak_v)
+            and math.isfinite(speed * table.end + scale * peak_x)):
+        return
+    limit = sys.float_info.max / max(peak_a, peak_v, peak_x)
+    raise InputError(f"scale = {scale!r} is not allowed: the record scaled by it leaves "
+                     f"floating-point range (its largest |a| is {peak_a!r} m/s2, its "
+                     f"integrals over its {table.end!r} s reach {peak_v!r} m/s and "
+                     f"{peak_x!r} m, at speed = {speed!r} m/s); scale must be a finite "
+                     f"number >= 0 below about {limit:.3g}")
+
+
 class MeasuredPulseModel:
     """The vehicle moved by a record: its clock ``time`` [s] and, at that time, ``x`` [m],
     ``v`` [m/s], ``a`` [m/s^2] and ``crush`` [m]. The record is not state: a saved state
     is the time alone, the table comes with the model."""
 
     def __init__(self, params: MeasuredPulseParameters, table: PulseTable) -> None:
+        _check_scaled(params, table)
         self.params = params
         self.table = table
         self.reset()
@@ -346,4 +372,11 @@ class MeasuredPulseModel:
         if not (h > 0.0 and math.isfinite(h)):
             raise InputError(f"step size = {h!r} s is not allowed: the communication "
                              f"step must be a finite number > 0 s")
-        self.at(self._time + h)
+        start = self._time
+        self.at(start + h)
+        if not (math.isfinite(self.x) and math.isfinite(self.v) and math.isfinite(self.a)):
+            x, v, a = self.x, self.v, self.a
+            self.at(start)
+            raise InputError(f"a step of {h:g} s to t = {start + h!r} s drives the vehicle "
+                             f"beyond floating-point range (x = {x!r} m, v = {v!r} m/s, "
+                             f"a = {a!r} m/s2); the model cannot represent it")
