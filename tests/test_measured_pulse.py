@@ -583,3 +583,19 @@ def test_a_step_whose_outputs_would_not_be_finite_is_refused(any_fmu: Path,
     # Python one by its own sum of steps (1.0600000000000007 s or so).
     assert re.search(r"a step of 0\.01 s to t = 1\.0[56]\d* s drives the vehicle beyond "
                      r"floating-point range \(x = inf m", said[0]), said
+
+
+def test_the_step_that_warns_of_the_records_end_returns_warning(any_fmu: Path,
+                                                                 tmp_path: Path) -> None:
+    # The record ends at t = 0.08 s; the 9th step of 10 ms (to 0.09 s) is the first past
+    # it, and the only one that logs the warning. FMI: a call that logs a warning returns
+    # fmi2Warning (fmi3Warning). pythonfmu's do_step can only say OK or Discard, so its
+    # build logs the warning with OK (docs/fmu.md, "The pythonfmu build's own deviations").
+    _, steps, messages = _drive(any_fmu, tmp_path, 1e-2, 12)
+    warned = [text for status, text in messages if status == "WARNING"]
+    assert len(warned) == 1
+    assert "the record ends at t = 0.08 s" in warned[0]
+    statuses = [status for status, *_ in steps]
+    assert len(statuses) == 12  # every step taken
+    noted = "Ok" if "python" in any_fmu.parent.name else "Warning"
+    assert statuses == ["Ok"] * 8 + [noted] + ["Ok"] * 3

@@ -165,7 +165,11 @@ int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
     *used = advanced;
     if (crashfmu_model_data != NULL && crashfmu_model_data->note != NULL) {
         const char *note = crashfmu_model_data->note(in->model);
-        if (note != NULL) core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s", note);
+        if (note != NULL) {
+            /* FMI: a call that logs a warning returns the status Warning. */
+            core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s", note);
+            return CORE_STEP_TAKEN_WARNED;
+        }
     }
     return CORE_STEP_TAKEN;
 }

@@ -154,8 +154,11 @@ CRASHFMU_INTERNAL int core_on_clock(double time, double t, double h);
  * the time advanced (h unless it ended early at an event); otherwise why it was refused,
  * the instance unchanged (its time, its model): a step size that is no finite number > 0,
  * a communication point off the FMU's clock, or the model's refusal (its reason in why).
+ * CORE_STEP_TAKEN_WARNED: taken, as CORE_STEP_TAKEN, and the model's note was logged as a
+ * warning (the layers then return the status Warning).
  * Each layer words the refusal in its own messages. */
-enum { CORE_STEP_TAKEN, CORE_STEP_BAD_SIZE, CORE_STEP_OFF_CLOCK, CORE_STEP_MODEL_REFUSED };
+enum { CORE_STEP_TAKEN, CORE_STEP_BAD_SIZE, CORE_STEP_OFF_CLOCK, CORE_STEP_MODEL_REFUSED,
+       CORE_STEP_TAKEN_WARNED };
 CRASHFMU_INTERNAL int core_do_step(CoreInstance *in, double t, double h, double *used,
                                    char *why, size_t size);
 

@@ -611,6 +611,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     case CORE_STEP_MODEL_REFUSED:
         return fail(in, "%s refused the step at t = %.17g s: %s; the state is unchanged",
                     MODEL_NAME, currentCommunicationPoint, why);
+    case CORE_STEP_TAKEN_WARNED:
+        return fmi2Warning;  /* the step is taken; its warning was logged */
     default:
         return fmi2OK;
     }

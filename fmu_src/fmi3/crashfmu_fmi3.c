@@ -646,7 +646,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     *lastSuccessfulTime = in->core->time;
     char why[512], text[768], number[40];
     double t = currentCommunicationPoint, h = communicationStepSize, used;
-    switch (core_do_step(in->core, t, h, &used, why, sizeof why)) {
+    int taken = core_do_step(in->core, t, h, &used, why, sizeof why);
+    switch (taken) {
     case CORE_STEP_BAD_SIZE:
         snprintf(text, sizeof text, "the step at t = %.17g s: step size = %s s is not "
                  "allowed: the communication step must be a finite number > 0 s", t,
@@ -671,7 +672,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                     in->core->name, in->core->time, h, t);
     }
     *lastSuccessfulTime = in->core->time;
-    return fmi3OK;
+    /* The step is taken either way; a warning logged for it makes it fmi3Warning. */
+    return taken == CORE_STEP_TAKEN_WARNED ? fmi3Warning : fmi3OK;
 }
 
 /* ------------------------------------------------------------------ not offered */

@@ -8,7 +8,8 @@
  * STEP seconds, terminate, free), and writes time and the outputs REALS and INTEGERS
  * (comma-separated value references) to OUT.csv after every step. With OUT.csv given as
  * "-time", it writes nothing and prints the nanoseconds per step (doStep, one getReal of
- * REALS, one getInteger of INTEGERS). Exit status 1 on any non-OK status.
+ * REALS, one getInteger of INTEGERS). Exit status 1 on any non-OK status, but for a
+ * doStep's Warning: the step is taken, its warning logged (MeasuredPulse past its record).
  *
  * The same file builds with gcc on Linux and with mingw-w64 for Windows (run under wine in
  * the tests). */
@@ -38,6 +39,9 @@ static double now_ns(void) {
 
 #define CHECK(call) do { if ((call) != fmi2OK) { fprintf(stderr, "%s failed\n", #call); \
                          return 1; } } while (0)
+/* A step may return fmi2Warning: taken, with a warning logged for it. */
+#define CHECK_STEP(call) do { fmi2Status step_ = (call); if (step_ != fmi2OK && \
+    step_ != fmi2Warning) { fprintf(stderr, "%s failed\n", #call); return 1; } } while (0)
 
 int main(int argc, char **argv) {
     if (argc < 8) { fprintf(stderr, "usage: see the comment at the top\n"); return 2; }
@@ -80,7 +84,7 @@ int main(int argc, char **argv) {
     fmi2Integer ints[16];
     double t0 = now_ns();
     for (long i = 0; i < steps; i++) {
-        CHECK(do_step(c, i * h, h, fmi2True));
+        CHECK_STEP(do_step(c, i * h, h, fmi2True));
         CHECK(get_real(c, reals, n_reals, values));
         CHECK(get_integer(c, integers, n_integers, ints));
         if (out) {

@@ -9,7 +9,8 @@
  * reached, 1 if it returned early there (else 0), the Float64 outputs FLOAT64S and the
  * Int32 outputs INT32S (comma-separated value references). EARLY = 1 instantiates with
  * earlyReturnAllowed: a step that returns early is followed by one from the returned
- * time to the same communication point. Exit status 1 on any status but fmi3OK, or on an
+ * time to the same communication point. Exit status 1 on any status but fmi3OK (or a
+ * doStep's fmi3Warning: taken, with a warning logged for it), or on an
  * early return that was not allowed or does not lie inside its step. */
 
 #define _POSIX_C_SOURCE 200809L
@@ -44,6 +45,8 @@ static size_t parse_refs(const char *text, fmi3ValueReference *refs, size_t max)
 
 #define CHECK(call) do { if ((call) != fmi3OK) { fprintf(stderr, "%s failed\n", #call); \
                          return 1; } } while (0)
+#define CHECK_STEP(call) do { fmi3Status step_ = (call); if (step_ != fmi3OK && \
+    step_ != fmi3Warning) { fprintf(stderr, "%s failed\n", #call); return 1; } } while (0)
 
 int main(int argc, char **argv) {
     if (argc < 9) { fprintf(stderr, "usage: see the comment at the top\n"); return 2; }
@@ -89,7 +92,7 @@ int main(int argc, char **argv) {
         while (time < target) {
             fmi3Boolean event_needed, stop, early;
             fmi3Float64 reached;
-            CHECK(do_step(fmu, time, target - time, fmi3True, &event_needed, &stop, &early,
+            CHECK_STEP(do_step(fmu, time, target - time, fmi3True, &event_needed, &stop, &early,
                           &reached));
             if (early && !early_allowed) { fprintf(stderr, "early return not allowed\n");
                                            return 1; }
