@@ -3,7 +3,11 @@ spec, refusals that never raise into pythonfmu, fast getters, and guarded state 
 
 pythonfmu 0.7.0 turns a Python exception in a slave method into fmi2Fatal and releases the
 instance twice (a later segfault of the host), so nothing here raises: problems are logged
-at ERROR and answered with a refused step (fmi2Discard). Bundled into each FMU under this
+at ERROR and answered with a refused step (fmi2Discard). Calls out of FMI 2.0's calling
+sequence (a step before initialisation ends or off the FMU's clock, a value read before
+initialisation, an output set, anything but a read after fmi2Terminate) are logged at ERROR
+in the native build's words and do nothing (docs/fmu.md says what a host sees of each,
+since pythonfmu answers most with fmi2OK whatever the slave does). Bundled into each FMU under this
 name of its own (crashfmu_<model>_kit); it imports only the standard library and pythonfmu.
 
 A slave is then a few lines: its spec, how to build its physics from parameter values, and
@@ -30,6 +34,14 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 _UNREADABLE = "__crashfmu_unreadable_state__"
 _MODEL_KEY = "__crashfmu_model__"
+_CLOCK_KEY = "__crashfmu_clock__"
+
+#: The instance's state in FMI 2.0's co-simulation calling sequence, as the native
+#: build's adapter names it in its messages (pythonfmu keeps none the slave can read).
+_INSTANTIATED = "instantiated"
+_INITIALIZATION_MODE = "in initialisation mode"
+_STEP_COMPLETE = "running (step complete)"
+_TERMINATED = "terminated"
 
 
 #: The pythonfmu binaries whose interpreter state is released at exit, by their dlopen handle.
@@ -117,6 +129,8 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self.refusal_reason = ""  # the same, as a refused step tells it
         self.initialized = False  # fixed parameters are frozen once initialised ...
         self.restoring = False    # ... except while a saved state is put back
+        self.fmi_state = _INSTANTIATED  # where the calling sequence is (as the native's)
+        self.clock: float | None = 0.0  # the instance's time (None: not known)
         for name, p in spec.parameters.items():
             setattr(self, name, p.default)
             self.register_variable(Real(
@@ -193,7 +207,30 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         return lambda: getattr(self.model.params, name)
 
     # --------------------------------------------------------------------- FMI calls
+    def _out_of_turn(self, call: str, allowed: tuple[str, ...]) -> bool:
+        """Whether ``call`` is out of FMI 2.0's calling sequence now; if so, logged at
+        ERROR in the native build's words (which answers it fmi2Error; pythonfmu cannot)."""
+        if self.fmi_state in allowed:
+            return False
+        self.log(f"{self.model_label}: {call} is not allowed while the instance is "
+                 f"{self.fmi_state}", Fmi2Status.error)
+        return True
+
+    def setup_experiment(self, start_time: float, stop_time: float | None,
+                         tolerance: float | None) -> None:
+        if self._out_of_turn("fmi2SetupExperiment", (_INSTANTIATED,)):
+            return
+        if math.isfinite(start_time):
+            self.clock = float(start_time)
+
+    def enter_initialization_mode(self) -> None:
+        if not self._out_of_turn("fmi2EnterInitializationMode", (_INSTANTIATED,)):
+            self.fmi_state = _INITIALIZATION_MODE
+
     def exit_initialization_mode(self) -> None:
+        if self._out_of_turn("fmi2ExitInitializationMode", (_INITIALIZATION_MODE,)):
+            return
+        self.fmi_state = _STEP_COMPLETE
         try:
             model = self.build(self._values())
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
@@ -206,9 +243,15 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self.initialized = True
 
     def terminate(self) -> None:
+        if self._out_of_turn("fmi2Terminate", (_STEP_COMPLETE,)):
+            return
         self.terminated = True
+        self.fmi_state = _TERMINATED
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self.fmi_state in (_INSTANTIATED, _INITIALIZATION_MODE):
+            self._out_of_turn("fmi2DoStep", (_STEP_COMPLETE,))
+            return False
         if self.terminated:
             self.log(f"{self.model_label} refused the step at t = {current_time!r} s: the "
                      f"instance was terminated (fmi2Reset it to run again)", Fmi2Status.error)
@@ -219,12 +262,23 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             self.log(f"{self.model_label} refused the step at t = {current_time!r} s, as "
                      f"it refuses every step: {self.refusal_reason}", Fmi2Status.error)
             return False
+        clock = self.clock
+        if clock is not None and math.isfinite(step_size) and step_size > 0.0 and not (
+                abs(current_time - clock) <= min(1e-9 * max(abs(clock), step_size),
+                                                 1e-3 * step_size)):
+            # The native core's core_on_clock and message: a step starts where the last
+            # one ended, to the rounding of t = i h against a sum of steps.
+            self.log(f"{self.model_label} refused the step at t = {current_time:.17g} s: "
+                     f"the instance is at t = {clock:.17g} s; a step starts where the last "
+                     f"one ended (restore a saved FMU state to go back)", Fmi2Status.error)
+            return False
         try:
             self.step(current_time, step_size)
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.log(f"{self.model_label} refused the step at t = {current_time!r} s: "
                      f"{error}; the state is unchanged", Fmi2Status.error)
             return False
+        self.clock = current_time + step_size
         return True
 
     def step(self, current_time: float, step_size: float) -> None:
@@ -239,12 +293,19 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
     def _set(self, kind: Any, vrs: list[int], values: list[Any]) -> None:
         # pythonfmu's own set_* raise on a reference they do not know, which it turns
         # into fmi2Fatal; here the value is refused with a message and the rest is set.
+        # A host may set parameters and inputs only (outputs and locals have setters for
+        # restoring a saved state), and nothing once terminated.
+        if self._out_of_turn(f"fmi2Set{kind.__name__}",
+                             (_INSTANTIATED, _INITIALIZATION_MODE, _STEP_COMPLETE)):
+            return
         for vr, value in zip(vrs, values, strict=False):
             variable = self.vars.get(vr)
-            if not isinstance(variable, kind) or variable.setter is None:
+            if (not isinstance(variable, kind) or variable.setter is None
+                    or variable.causality not in (Fmi2Causality.parameter,
+                                                  Fmi2Causality.input)):
                 self.log(f"{self.model_label} has no {kind.__name__} variable with value "
-                         f"reference {vr} that a host may set; {value!r} was ignored",
-                         Fmi2Status.error)
+                         f"reference {vr} that a host may set (only parameters and "
+                         f"inputs); {value!r} was ignored", Fmi2Status.error)
                 continue
             variable.setter(value)
 
@@ -256,6 +317,11 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
 
     def _get(self, kind: Any, vrs: list[int], missing: Any) -> list[Any]:
         getters: list[Any] = self._getters[kind]
+        if self.fmi_state == _INSTANTIATED and vrs:
+            # FMI 2.0 has no values before initialisation; the native build answers
+            # fmi2Error, and pythonfmu can only say OK: no value, and why.
+            self._out_of_turn(f"fmi2Get{kind.__name__}", (_INITIALIZATION_MODE,))
+            return [missing for _ in vrs]
         try:
             return [getters[vr]() for vr in vrs]
         except (IndexError, TypeError):  # a reference that is not of this type
@@ -267,6 +333,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
     def _get_fmu_state(self) -> dict[str, Any]:
         state = super()._get_fmu_state()
         state[_MODEL_KEY] = self.model_label  # so that no other model's state is taken
+        state[_CLOCK_KEY] = self.clock  # where the next step starts
         return state
 
     @staticmethod
@@ -290,7 +357,10 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             for name in self._table:
                 self.vars_by_name()[name].setter(state[name])
             super()._set_fmu_state({k: v for k, v in state.items()
-                                    if k not in self._table and k != _MODEL_KEY})
+                                    if k not in self._table and k not in (_MODEL_KEY,
+                                                                          _CLOCK_KEY)})
+            clock = state.get(_CLOCK_KEY)  # None (a state without it): not known
+            self.clock = float(clock) if isinstance(clock, (int, float)) else None
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.log(f"{self.model_label} could not restore the state: {error}",
                      Fmi2Status.error)
