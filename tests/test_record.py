@@ -348,3 +348,65 @@ def test_broken_archives_are_refused(tmp_path: Path) -> None:
     (other / "readme.txt").write_text("no test here\n")
     with pytest.raises(PulseFileError, match=r"holds no \.EV5 file \(NHTSA\) and no \.mme"):
         read_pulse(_zip(other, tmp_path / "other.zip"))
+
+
+# -- what read_text reads -------------------------------------------------------------------
+
+def test_read_text_refuses_a_named_pipe_without_waiting_on_it(tmp_path: Path) -> None:
+    """A FIFO with no writer: opened blocking, the read waits forever; it is refused at
+    once, saying what the path is. The read runs in a thread given 5 s (it takes well under
+    a millisecond; 5 s is room for a loaded machine), so that a hang fails the test."""
+    import os
+    import threading
+
+    from crashfmu.pulse.record import read_text
+
+    fifo = tmp_path / "pulse.csv"
+    os.mkfifo(fifo)
+    outcome: list[BaseException | str] = []
+
+    def read() -> None:
+        try:
+            outcome.append(read_text(fifo))
+        except BaseException as error:  # noqa: BLE001 (handed to the test's thread)
+            outcome.append(error)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(5.0)
+    if reader.is_alive():  # a writer that closes at once lets the blocked read end
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        reader.join(5.0)
+        pytest.fail("read_text waited on a named pipe")
+    assert isinstance(outcome[0], PulseFileError)
+    assert str(outcome[0]) == (f"{fifo} is a named pipe (FIFO), not a file: a pulse, a "
+                               f"test file and a channel must be regular files")
+
+
+def test_read_text_refuses_a_link_to_a_device(tmp_path: Path) -> None:
+    """A device behind a link (/dev/zero would fill the memory if read whole; /dev/null
+    stands for it here, empty, so the old code returns "" rather than running away) is
+    refused, naming the path as given (the link) and what it is."""
+    from crashfmu.pulse.record import read_text
+
+    link = tmp_path / "pulse.csv"
+    link.symlink_to("/dev/null")
+    with pytest.raises(PulseFileError, match=rf"^{link} is a character device"):
+        read_text(link)
+
+
+def test_read_text_refuses_a_file_over_its_cap_and_reads_a_header_of_one(
+        tmp_path: Path) -> None:
+    """A file one byte over ``TEXT_BYTES`` (sparse: it takes no disk) is refused by its
+    size, before anything is read; its first lines can still be read as a header."""
+    from crashfmu.pulse import record
+    from crashfmu.pulse.record import read_text
+
+    big = tmp_path / "big.csv"
+    with big.open("wb") as out:
+        out.write(b"time [ms],acceleration [g]\n0,-1\n")
+        out.truncate(64 * 1024 ** 2 + 1)  # the cap, TEXT_BYTES, and one byte
+    with pytest.raises(PulseFileError, match=r"big\.csv is larger than 64 MiB .*"
+                                             r"\(67108865 bytes\)"):
+        read_text(big)
+    assert read_text(big, head=getattr(record, "HEADER_BYTES", 0)).startswith("time [ms]")

@@ -16,7 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from .channel_codes import ChannelCode, ChannelCodeError, parse_channel_code
-from .record import ACCELERATION_UNITS, Pulse, PulseFileError, finite_number, read_text, unit_factor
+from .record import (
+    ACCELERATION_UNITS,
+    HEADER_BYTES,
+    Pulse,
+    PulseFileError,
+    finite_number,
+    read_text,
+    unit_factor,
+)
 
 __all__ = ["read_mme_pulse"]
 
@@ -160,7 +168,9 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         raise PulseFileError(f"{folder}: no channel files {path.stem}.001, .002, ...")
     codes = {}
     for file in files:
-        head, _ = _header(file, read_text(file).splitlines()[:60], stop_at_data=True)
+        # Only the header is needed here: the first lines of the file, not its samples.
+        text = read_text(file, head=HEADER_BYTES)
+        head, _ = _header(file, text.splitlines()[:60], stop_at_data=True)
         codes[file] = _channel_code(head)
     note = ""
     if channel is not None:

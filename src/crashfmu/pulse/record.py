@@ -11,6 +11,8 @@ show the sensor's offset. Time zero is t = 0 of the record's own time axis.
 
 from __future__ import annotations
 
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +23,8 @@ from ..paper.closed_form import G_STANDARD
 
 __all__ = [
     "ACCELERATION_UNITS",
+    "HEADER_BYTES",
+    "TEXT_BYTES",
     "TIME_UNITS",
     "Pulse",
     "PulseFileError",
@@ -66,14 +70,66 @@ class Pulse:
     info: dict[str, str] = field(default_factory=dict)
 
 
-def read_text(path: Path) -> str:
-    """The text of the file at ``path`` (UTF-8, with or without a BOM, else Latin-1, as
-    older test files are written); a file that cannot be read, or holds NUL bytes (a
-    binary file), is refused."""
+#: The largest file a reader reads [bytes]. A real crash record is far smaller: NHTSA's
+#: channel files of 10146 (about 3000 samples, 0.3 s at 10 kHz) are some 66 kB, its EV5
+#: file 86 kB; a channel of a million samples (100 s at 10 kHz, longer than any crash
+#: record) at some 20 bytes a line is 20 MB. 64 MiB keeps that with room, and stops a
+#: runaway file (or a link to one) before it fills the memory.
+TEXT_BYTES = 64 * 1024 ** 2
+#: How much of a channel file the header is looked for in [bytes], where only its header
+#: is needed: an ISO-MME header is some 20 to 60 lines of under 100 characters.
+HEADER_BYTES = 64 * 1024
+
+#: What a path that is no regular file is, for a refusal.
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+          (stat.S_ISCHR, "a character device (such as /dev/zero)"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _read_regular_file(path: Path, head: int | None) -> bytes:
+    """The bytes of the regular file at ``path`` (only the first ``head`` of them, if
+    given); anything else, or a file over ``TEXT_BYTES``, is refused. It is opened
+    non-blocking, so a named pipe with no writer is seen for what it is, not waited on."""
     try:
-        data = path.read_bytes()
+        handle = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)
+                         | getattr(os, "O_BINARY", 0))
     except OSError as error:
         raise PulseFileError(f"{path}: cannot be read ({error.strerror})") from None
+    with os.fdopen(handle, "rb", buffering=0) as stream:
+        status = os.fstat(handle)
+        if not stat.S_ISREG(status.st_mode):
+            kind = next((what for test, what in _KINDS if test(status.st_mode)),
+                        "no regular file")
+            raise PulseFileError(f"{path} is {kind}, not a file: a pulse, a test file and "
+                                 f"a channel must be regular files")
+        most = TEXT_BYTES if head is None else min(head, TEXT_BYTES)
+        too_large = (f"{path} is larger than {TEXT_BYTES // 1024 ** 2} MiB "
+                     f"(TEXT_BYTES), far larger than any crash record: a pulse, a test file "
+                     f"and a channel are read only up to that size")
+        if head is None and status.st_size > TEXT_BYTES:
+            raise PulseFileError(f"{too_large} ({status.st_size} bytes)")
+        chunks, size = [], 0
+        while size <= most:  # read(n) may return less than n; a file may grow meanwhile
+            chunk = stream.read(most + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    data = b"".join(chunks)
+    if head is None and len(data) > TEXT_BYTES:
+        raise PulseFileError(f"{too_large} (it grew while read)")
+    if len(data) > most:  # the head only: up to the last whole line in it
+        data = data[:data.rfind(b"\n", 0, most) + 1]
+    return data
+
+
+def read_text(path: Path, *, head: int | None = None) -> str:
+    """The text of the file at ``path`` (UTF-8, with or without a BOM, else Latin-1, as
+    older test files are written); a file that cannot be read, is no regular file (a
+    folder, a pipe, a device), is larger than ``TEXT_BYTES``, or holds NUL bytes (a binary
+    file), is refused. With ``head`` (bytes), only the whole lines in the first ``head``
+    bytes are read, for a header."""
+    data = _read_regular_file(path, head)
     nul = data.find(b"\x00")
     if nul >= 0:
         raise PulseFileError(f"{path} is not a text file (it holds NUL bytes, from byte "
