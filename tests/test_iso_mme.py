@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from records import A, write_mme
 
-from crashfmu.pulse.readers import read_pulse
+from crashfmu.pulse.readers import PulseFileError, read_pulse
 
 
 def test_the_channel_listing_reads_only_the_header_of_each_channel(tmp_path: Path) -> None:
@@ -22,3 +23,34 @@ def test_the_channel_listing_reads_only_the_header_of_each_channel(tmp_path: Pat
     assert pulse.source.endswith("TEST01.001")
     # Tolerance: the file holds the samples to 12 significant digits, in g.
     np.testing.assert_allclose(pulse.acceleration, A, rtol=1e-11, atol=1e-9)
+
+
+def test_a_channel_file_linked_outside_the_test_is_refused(tmp_path: Path) -> None:
+    """The vehicle channel a link to a file outside the test: refused, saying the link,
+    where it points and to copy the file in; a link inside the test is read."""
+    test = write_mme(tmp_path / "test")
+    channel = test / "Channel" / "TEST01.001"
+    outside = tmp_path / "elsewhere.txt"
+    channel.replace(outside)
+    channel.symlink_to(outside)
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(test)
+    assert str(refused.value) == (
+        f"{channel} is a link to '{outside}' ({outside}), outside the test's folder {test}: "
+        f"a test's channels are read only from its own folder; copy the file (or folder) "
+        f"into the test in place of the link")
+    kept = test / "Channel" / "kept.txt"
+    outside.replace(kept)
+    channel.unlink()
+    channel.symlink_to("kept.txt")
+    assert read_pulse(test).source == str(channel)
+
+
+def test_a_channel_folder_linked_outside_the_test_is_refused(tmp_path: Path) -> None:
+    test = write_mme(tmp_path / "test")
+    outside = tmp_path / "channels"
+    (test / "Channel").replace(outside)
+    (test / "Channel").symlink_to(outside)
+    with pytest.raises(PulseFileError, match=rf"^{test / 'Channel'} is a link to "
+                                             rf"'{outside}' .* outside the test's folder"):
+        read_pulse(test)

@@ -11,6 +11,7 @@ m/s) and the mass (``Mass test object 1``, kg).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -143,6 +144,26 @@ def _stated(info: dict[str, str], key: str, unit: str, path: Path) -> tuple[floa
         raise PulseFileError(f"{path}: {key} {text!r} is not a number [{unit}]") from None
 
 
+def _inside_test(item: Path, root: Path, test: Path) -> None:
+    """Refuse ``item`` (the Channel folder or a channel file) if it resolves outside the
+    test's folder ``root`` (resolved; ``test`` as given, for the message): a link out of
+    the test reads another file than the test's, silently."""
+    try:
+        target = item.resolve()
+    except (OSError, RuntimeError):  # a loop of links
+        raise PulseFileError(f"{item} is a link that resolves to no file (a loop of links); "
+                             f"copy the test's file in its place") from None
+    if target == root or root in target.parents:
+        return
+    link = item if item.is_symlink() else next(
+        (p for p in item.parents if p.is_symlink()), item)
+    said = os.readlink(link) if link.is_symlink() else str(target)
+    raise PulseFileError(f"{link} is a link to {said!r} ({target}), outside the test's "
+                         f"folder {test}: a test's channels are read only from its own "
+                         f"folder; copy the file (or folder) into the test in place of the "
+                         f"link")
+
+
 def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
     """Read the vehicle acceleration (or ``channel``) of an ISO-MME test.
 
@@ -161,6 +182,8 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
     if folder is None:
         raise PulseFileError(f"{path}: no Channel folder beside it (ISO-MME keeps the "
                              f"channel files in <test>/Channel/)")
+    root = path.parent.resolve()
+    _inside_test(folder, root, path.parent)
     files = sorted(p for p in folder.iterdir()
                    if p.suffix[1:].isascii() and p.suffix[1:].isdigit()
                    and p.stem.lower() == path.stem.lower())
@@ -168,6 +191,7 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         raise PulseFileError(f"{folder}: no channel files {path.stem}.001, .002, ...")
     codes = {}
     for file in files:
+        _inside_test(file, root, path.parent)
         # Only the header is needed here: the first lines of the file, not its samples.
         text = read_text(file, head=HEADER_BYTES)
         head, _ = _header(file, text.splitlines()[:60], stop_at_data=True)
