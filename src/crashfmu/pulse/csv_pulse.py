@@ -119,6 +119,18 @@ def _decimal_comma_hint(header: list[str] | None, rows: list[tuple[int, list[str
             f"point (0.5, not 0,5), e.g. export the CSV in an English locale")
 
 
+def _fields(path: Path, number: int, line: str, delimiter: str) -> list[str]:
+    """The fields of line ``number``; a line the csv module refuses (a field over its
+    limit of ``csv.field_size_limit()`` characters) is refused naming the file and line."""
+    try:
+        return next(csv.reader(io.StringIO(line), delimiter=delimiter))
+    except csv.Error as error:
+        what = (f"a field is longer than {csv.field_size_limit()} characters, the most the "
+                f"CSV reader takes; a pulse's fields are numbers and column titles"
+                if "field limit" in str(error) else f"not CSV ({error})")
+        raise PulseFileError(f"{path} line {number}: {what}") from None
+
+
 def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                    accel_unit: str | None = None, time_column: str | int = 0,
                    accel_column: str | int | None = None) -> Pulse:
@@ -132,7 +144,7 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
         raise PulseFileError(f"{path}: no data (the file is empty or only comments)")
     first = lines[0][1]
     delimiter = max((",", ";", "\t"), key=first.count)
-    rows = [(n, next(csv.reader(io.StringIO(line), delimiter=delimiter))) for n, line in lines]
+    rows = [(n, _fields(path, n, line, delimiter)) for n, line in lines]
     header: list[str] | None = None
     try:
         [finite_number(c) for c in rows[0][1][:2]]
