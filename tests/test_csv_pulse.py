@@ -21,3 +21,35 @@ def test_a_field_over_the_csv_module_s_limit_is_refused_naming_the_line(
     assert str(refused.value) == (f"{path} line 3: a field is longer than 131072 "
                                   f"characters, the most the CSV reader takes; a pulse's "
                                   f"fields are numbers and column titles")
+
+
+def _pulse_csv(path: Path, bad_row: int, bad_value: str) -> Path:
+    """100 ms of -20 g at 0.1 ms (a plausible frontal pulse's size), one row replaced."""
+    rows = [f"{i * 0.1:.1f},-20" for i in range(1001)]
+    rows[bad_row] = f"{bad_row * 0.1:.1f},{bad_value}"
+    path.write_text("time [ms],acceleration [g]\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_an_acceleration_that_overflows_in_si_units_is_refused_naming_the_line(
+        tmp_path: Path) -> None:
+    """1e308 g is a finite number as written and infinite in m/s2: refused by the reader,
+    naming the line and the value as written, not later with a RuntimeWarning and a hint
+    about the sign."""
+    path = _pulse_csv(tmp_path / "f.csv", 0, "1e308")
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(path)
+    assert str(refused.value) == (
+        f"{path} line 2: acceleration 1e308 g overflows in SI units (m/s2): it is no finite "
+        f"number there, and no crash record's acceleration is near that size")
+
+
+def test_an_acceleration_no_crash_record_holds_is_refused_naming_the_line(
+        tmp_path: Path) -> None:
+    """-1e300 g stays finite in m/s2 but gave a delta-V of 1e297 m/s with a warning only:
+    beyond ACCELERATION_LIMIT (1e5 g) it is refused."""
+    path = _pulse_csv(tmp_path / "f.csv", 500, "-1e300")
+    with pytest.raises(PulseFileError, match=rf"^{path} line 502: acceleration -1e300 g "
+                                             rf"is -9\.807e\+300 m/s2 \(-1e\+300 g\), more "
+                                             rf"than any crash record holds"):
+        read_pulse(path)

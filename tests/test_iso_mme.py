@@ -54,3 +54,35 @@ def test_a_channel_folder_linked_outside_the_test_is_refused(tmp_path: Path) -> 
     with pytest.raises(PulseFileError, match=rf"^{test / 'Channel'} is a link to "
                                              rf"'{outside}' .* outside the test's folder"):
         read_pulse(test)
+
+
+def _edited(channel: Path, line: int, text: str) -> None:
+    lines = channel.read_text().splitlines()
+    lines[line - 1] = text
+    channel.write_text("\n".join(lines) + "\n")
+
+
+def test_a_sampling_interval_whose_times_overflow_is_refused_naming_the_file(
+        tmp_path: Path) -> None:
+    """Sampling interval 1e308 s: the times overflow from the third sample on; refused in
+    one line naming the channel file and the header values, not RuntimeWarnings and a
+    message naming no file."""
+    test = write_mme(tmp_path)
+    channel = test / "Channel" / "TEST01.001"
+    _edited(channel, 6, "Sampling interval           :1e308")
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(test)
+    assert str(refused.value) == (
+        f"{channel}: sample 3's time, from Time of first sample and Sampling interval: "
+        f"time 0.000000 + 2 x 1e308 s overflows in SI units (s): it is no finite number "
+        f"there, and no crash record's time is near that size")
+
+
+def test_a_sample_that_overflows_in_si_units_is_refused_naming_the_line(
+        tmp_path: Path) -> None:
+    test = write_mme(tmp_path)
+    channel = test / "Channel" / "TEST01.001"
+    _edited(channel, 20, "1e308")  # header lines 1-7, so the 13th sample
+    with pytest.raises(PulseFileError, match=rf"^{channel} line 20 \(sample 13\): "
+                                             rf"acceleration 1e308 g overflows in SI units"):
+        read_pulse(test)

@@ -410,3 +410,19 @@ def test_read_text_refuses_a_file_over_its_cap_and_reads_a_header_of_one(
                                              r"\(67108865 bytes\)"):
         read_text(big)
     assert read_text(big, head=getattr(record, "HEADER_BYTES", 0)).startswith("time [ms]")
+
+
+def test_an_nhtsa_sample_that_overflows_in_si_units_is_refused_naming_the_line(
+        tmp_path: Path) -> None:
+    """1e308 G is finite as written and infinite in m/s2: refused naming the channel file's
+    line and the value as written."""
+    test = write_nhtsa(tmp_path / "test")
+    channel = test / "v99999.093"
+    lines = channel.read_text().splitlines()
+    lines[600] = lines[600].split("\t")[0] + "\t1e308"
+    channel.write_text("\n".join(lines) + "\n")
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(test, channel="93")
+    assert str(refused.value) == (
+        f"{channel} line 601: acceleration 1e308 G'S overflows in SI units (m/s2): it is no "
+        f"finite number there, and no crash record's acceleration is near that size")

@@ -18,10 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from .record import (
+    ACCELERATION_LIMIT,
     ACCELERATION_UNITS,
     TIME_UNITS,
     Pulse,
     PulseFileError,
+    check_in_si,
     finite_number,
     read_text,
     unit_factor,
@@ -184,7 +186,7 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
         except ValueError:
             raise PulseFileError(f"{path} line {n}: {row[ti]!r}, {row[ai]!r} are not two "
                                  f"finite numbers (time, acceleration){hint}") from None
-    units = {}
+    units, names = {}, {}
     for what, given, column, table in (("time", time_unit, ti, TIME_UNITS),
                                        ("acceleration", accel_unit, ai, ACCELERATION_UNITS)):
         title = header[column] if header else ""
@@ -201,13 +203,21 @@ def read_csv_pulse(path: str | Path, *, time_unit: str | None = None,
                 f"{path}: the {what} unit is not stated. Give it as an option "
                 f"(--time-unit s|ms, --accel-unit g|m/s2) or in the header, e.g. "
                 f"'time [ms]' and 'acceleration [g]'")
-        units[what] = unit_factor(name, table, what, str(path))
-    t = np.asarray(times) * units["time"]
+        units[what], names[what] = unit_factor(name, table, what, str(path)), name
+    with np.errstate(over="ignore"):  # an overflow is refused below, naming the line
+        t = np.asarray(times) * units["time"]
+        a = np.asarray(accels) * units["acceleration"]
+    def line(i: int) -> str:
+        return f"{path} line {rows[i][0]}"
+
+    check_in_si(t, "time", names["time"], line, lambda i: rows[i][1][ti].strip())
+    check_in_si(a, "acceleration", names["acceleration"], line,
+                lambda i: rows[i][1][ai].strip(), ACCELERATION_LIMIT)
     _check_duration(path, t, "--time-unit" if time_unit else "the header", units["time"])
     if np.any(np.diff(t) <= 0):
         bad = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise PulseFileError(f"{path} line {rows[bad][0]}: time {times[bad]!r} does not "
                              f"increase on the row before it{hint}")
-    return Pulse(t, np.asarray(accels) * units["acceleration"], str(path),
+    return Pulse(t, a, str(path),
                  channel=header[ai] if header else f"column {ai}", choice_note=choice_note,
                  info={"columns": ", ".join(header)} if header and len(header) > 2 else {})

@@ -18,10 +18,12 @@ import numpy as np
 
 from .channel_codes import ChannelCode, ChannelCodeError, parse_channel_code
 from .record import (
+    ACCELERATION_LIMIT,
     ACCELERATION_UNITS,
     HEADER_BYTES,
     Pulse,
     PulseFileError,
+    check_in_si,
     finite_number,
     read_text,
     unit_factor,
@@ -64,7 +66,10 @@ def _parsed(code: str) -> ChannelCode | None:
         return None
 
 
-def _read_channel(path: Path) -> tuple[dict[str, str], np.ndarray, np.ndarray]:
+def _read_channel(path: Path
+                  ) -> tuple[dict[str, str], np.ndarray, np.ndarray, list[tuple[int, str]]]:
+    """A channel's header, its times [s] and samples (in its unit), and each sample's line
+    (from 1) and text, for messages."""
     lines = read_text(path).splitlines()
     info, start = _header(path, lines, stop_at_data=True)
     missing = [k for k in ("Number of samples", "Sampling interval", "Time of first sample",
@@ -79,13 +84,14 @@ def _read_channel(path: Path) -> tuple[dict[str, str], np.ndarray, np.ndarray]:
     except ValueError:
         raise PulseFileError(f"{path}: Number of samples, Sampling interval and Time of "
                              f"first sample must be numbers") from None
-    values = []
+    values, written = [], []
     for i in range(start, len(lines)):
         text = lines[i].strip()
         if not text:
             continue
         try:
             values.append(finite_number(text))
+            written.append((i + 1, text))
         except ValueError:
             raise PulseFileError(f"{path} line {i + 1}: {text[:40]!r} is not a finite "
                                  f"sample value") from None
@@ -95,7 +101,14 @@ def _read_channel(path: Path) -> tuple[dict[str, str], np.ndarray, np.ndarray]:
                              f"truncated or padded")
     if not dt > 0:
         raise PulseFileError(f"{path}: Sampling interval {dt!r} s must be > 0")
-    return info, t0 + dt * np.arange(count), np.asarray(values)
+    with np.errstate(over="ignore", invalid="ignore"):  # refused below, with the values
+        t = t0 + dt * np.arange(count)
+    check_in_si(t, "time", "s",
+                lambda i: (f"{path}: sample {i + 1}'s time, from Time of first sample "
+                           f"and Sampling interval"),
+                lambda i: (f"{info['Time of first sample']} + {i} x "
+                           f"{info['Sampling interval']}"))
+    return info, t, np.asarray(values), written
 
 
 def _choose_vehicle_channel(codes: dict[Path, str]) -> tuple[Path | None, str]:
@@ -212,8 +225,13 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         wanted = f"channel {channel!r}" if channel else \
             "a vehicle longitudinal acceleration channel (code ..VEHC......AC X or 1 .)"
         raise PulseFileError(f"{path}: {wanted} not found; {_listing(codes)}")
-    head, t, values = _read_channel(chosen)
+    head, t, values, written = _read_channel(chosen)
     factor = unit_factor(head["Unit"], ACCELERATION_UNITS, "acceleration", str(chosen))
+    with np.errstate(over="ignore"):  # refused below, naming the line
+        values = values * factor
+    check_in_si(values, "acceleration", head["Unit"],
+                lambda i: f"{chosen} line {written[i][0]} (sample {i + 1})",
+                lambda i: written[i][1], ACCELERATION_LIMIT)
     v0, v0_source = _stated(info, "Velocity test object 1", "m/s", path)
     mass, mass_source = _stated(info, "Mass test object 1", "kg", path)
     code = _parsed(codes[chosen])
@@ -229,7 +247,7 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
             note = (note + "; " if note else "") + (
                 f"its direction {code.direction!r} means {code.axis} with a sign "
                 f"convention other than SAE J211's: check the sign (--flip-sign)")
-    return Pulse(t, values * factor, str(chosen), channel=codes[chosen], v0=v0,
+    return Pulse(t, values, str(chosen), channel=codes[chosen], v0=v0,
                  v0_source=v0_source, mass=mass, mass_source=mass_source, cfc=cfc,
                  filtered=filtered, filter_note=filter_note, choice_note=note,
                  info={**info, **{f"channel: {k}": v for k, v in head.items()}})

@@ -21,7 +21,14 @@ import numpy as np
 
 from ..paper.closed_form import G_STANDARD
 from ..units import KMH
-from .record import Pulse, PulseFileError, finite_number, read_text
+from .record import (
+    ACCELERATION_LIMIT,
+    Pulse,
+    PulseFileError,
+    check_in_si,
+    finite_number,
+    read_text,
+)
 
 __all__ = ["EV5_FIELDS", "Ev5Field", "describe_ev5", "read_nhtsa_pulse"]
 
@@ -127,8 +134,11 @@ def _nhtsa_listing(channels: list[_NhtsaChannel], most: int = 12) -> str:
         f" ({len(channels)} curve{'s' if len(channels) != 1 else ''} in all)"
 
 
-def _read_nhtsa_channel(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    times, values = [], []
+def _read_nhtsa_channel(path: Path
+                        ) -> tuple[np.ndarray, np.ndarray, list[tuple[int, str]]]:
+    """A channel file's times [s] and values (in the curve's unit), and each sample's line
+    (from 1) and value as written, for messages."""
+    times, values, written = [], [], []
     for number, line in enumerate(read_text(path).splitlines(), start=1):
         if not line.strip():
             continue
@@ -142,6 +152,7 @@ def _read_nhtsa_channel(path: Path) -> tuple[np.ndarray, np.ndarray]:
                                  f"time [s] and a value, separated by a tab")
         times.append(sample[0])
         values.append(sample[1])
+        written.append((number, fields[1]))
     if len(times) < 3:
         raise PulseFileError(f"{path}: {len(times)} sample(s); a pulse needs at least 3")
     t = np.asarray(times)
@@ -149,7 +160,7 @@ def _read_nhtsa_channel(path: Path) -> tuple[np.ndarray, np.ndarray]:
         bad = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise PulseFileError(f"{path}: time {times[bad]!r} s (sample {bad + 1}) does not "
                              f"increase on the sample before it")
-    return t, np.asarray(values)
+    return t, np.asarray(values), written
 
 
 @dataclass(frozen=True)
@@ -375,9 +386,13 @@ def _nhtsa_samples(path: Path, chosen: _NhtsaChannel) -> tuple[np.ndarray, np.nd
     if not data.exists():
         raise PulseFileError(f"{data}: no such file; {path.name} lists curve "
                              f"{chosen.curve}, whose samples NHTSA ships in {data.name}")
-    t, values = _read_nhtsa_channel(data)
+    t, values, written = _read_nhtsa_channel(data)
     _check_against_row(path, chosen, data, t)
-    return t, values * _NHTSA_ACCELERATION_UNITS[units]
+    with np.errstate(over="ignore"):  # refused below, naming the line
+        values = values * _NHTSA_ACCELERATION_UNITS[units]
+    check_in_si(values, "acceleration", chosen.units, lambda i: f"{data} line {written[i][0]}",
+                lambda i: written[i][1], ACCELERATION_LIMIT)
+    return t, values
 
 
 def _check_against_row(path: Path, chosen: _NhtsaChannel, data: Path, t: np.ndarray) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import stat
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,12 +23,14 @@ from ..errors import InputError
 from ..paper.closed_form import G_STANDARD
 
 __all__ = [
+    "ACCELERATION_LIMIT",
     "ACCELERATION_UNITS",
     "HEADER_BYTES",
     "TEXT_BYTES",
     "TIME_UNITS",
     "Pulse",
     "PulseFileError",
+    "check_in_si",
     "finite_number",
     "read_text",
     "unit_factor",
@@ -38,6 +41,12 @@ TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "msec": 1e-3}
 #: Acceleration units a file or an option may state, to m/s^2.
 ACCELERATION_UNITS = {"m/s2": 1.0, "m/s^2": 1.0, "m/s**2": 1.0, "m/s²": 1.0, "mps2": 1.0,
                       "g": G_STANDARD}
+
+#: The largest acceleration a reader takes, in magnitude [m/s^2]: 100 000 g. The
+#: accelerometers of crash tests read up to some thousands of g (a vehicle's to 2000 g or
+#: so, 10 000 g at the most); a sample beyond this is a broken number or a wrong unit, and
+#: the metrics would carry it into a delta-V of any size with only a warning.
+ACCELERATION_LIMIT = 1e5 * G_STANDARD
 
 
 class PulseFileError(InputError):
@@ -162,3 +171,26 @@ def finite_number(text: str) -> float:
     if not np.isfinite(value):
         raise InputError(f"{text!r} is not a finite number")
     return value
+
+
+def check_in_si(si: np.ndarray, what: str, unit: str, place: Callable[[int], str],
+                written: Callable[[int], str], limit: float | None = None) -> None:
+    """Refuse the first of ``si`` (the values of ``what`` converted to SI from ``unit``)
+    that is no finite number (it overflowed in the conversion) or, with ``limit``, is larger
+    than that in magnitude. ``place(i)`` names the file and the line (or sample) of value
+    ``i``, ``written(i)`` is it as the file writes it."""
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(si) if limit is None else ~(np.abs(si) <= limit)
+    if not np.any(bad):
+        return
+    i = int(np.flatnonzero(bad)[0])
+    value = float(si[i])
+    si_unit = "s" if what == "time" else "m/s2"
+    if not np.isfinite(value):
+        why = (f"overflows in SI units ({si_unit}): it is no finite number there, and no "
+               f"crash record's {what} is near that size")
+    else:
+        why = (f"is {value:.4g} {si_unit} ({value / G_STANDARD:.4g} g), more than any crash "
+               f"record holds (at most {limit / G_STANDARD if limit else 0:g} g, far above "
+               f"what crash test accelerometers read): a broken number or a wrong unit")
+    raise PulseFileError(f"{place(i)}: {what} {written(i)} {unit} {why}")
