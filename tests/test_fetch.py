@@ -343,3 +343,48 @@ def test_a_stalled_server_is_given_up_at_the_deadline(tmp_path: Path) -> None:
         process.wait(timeout=10)
         if process.stdout is not None:
             process.stdout.close()
+
+
+def _archive_of(test: Path, archive: Path) -> Path:
+    archive.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(archive, "w") as z:
+        for file in sorted(test.iterdir()):
+            z.write(file, file.name)
+    return archive
+
+
+def test_a_cached_archive_of_another_test_is_refused_and_left_alone(tmp_path: Path) -> None:
+    """v99998.zip in the cache holding test 99999 was read as test 99998. It is checked
+    as a download is, refused saying to delete it, and left where it is."""
+    test = write_nhtsa(tmp_path / "synthetic")
+    cached = _archive_of(test, tmp_path / "cache" / "nhtsa" / "v99998.zip")
+    with pytest.raises(FetchError) as refused:
+        fetch_nhtsa_test(99998, progress=False)
+    assert str(refused.value) == (
+        f"NHTSA test 99998: the cached archive {cached} ({cached.stat().st_size} bytes, "
+        f"4 members) holds not the test's v99998.EV5 nor any channel file (v99998.001, "
+        f"...), so no pulse can be read from it; it is left as it is: delete {cached}, and "
+        f"crashfmu fetch nhtsa 99998 (or nhtsa:99998) downloads the test again")
+    assert cached.is_file()
+    done = _cli("metrics", "nhtsa:99998")
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [f"crashfmu metrics: {refused.value}"]
+    good = _archive_of(test, tmp_path / "cache" / "nhtsa" / "v99999.zip")
+    assert fetch_nhtsa_test(99999, progress=False).path == good  # a sound one is used
+
+
+def test_a_cached_archive_that_is_a_link_is_refused(tmp_path: Path) -> None:
+    """A link in the cache was followed to whatever it names; even a link to a sound
+    archive is refused, as crashfmu never puts one there."""
+    test = write_nhtsa(tmp_path / "synthetic")
+    elsewhere = _archive_of(test, tmp_path / "elsewhere" / "v99999.zip")
+    link = tmp_path / "cache" / "nhtsa" / "v99999.zip"
+    link.parent.mkdir(parents=True)
+    link.symlink_to(elsewhere)
+    with pytest.raises(FetchError) as refused:
+        fetch_nhtsa_test(99999, progress=False)
+    assert str(refused.value) == (
+        f"NHTSA test 99999: the cached archive {link} is a link (to '{elsewhere}'), not an "
+        f"archive crashfmu downloaded; it is left as it is: delete the link, and crashfmu "
+        f"fetch nhtsa 99999 (or nhtsa:99999) downloads the test again")
+    assert link.is_symlink()

@@ -14,9 +14,11 @@ archives in ``nhtsa/``. An empty or relative ``$HOME`` is refused there, saying 
 ``CRASHFMU_CACHE``, rather than a cache in ``/.cache``. A test is downloaded once; delete
 the archive to download it again.
 
-Only an archive crashfmu can use is kept. It is downloaded to a temporary file beside its
-place in the cache (``.vNNNNN.zip.<random>.part``), at most ``ARCHIVE_BYTES`` of it and
-within ``DEADLINE`` seconds in all (a server that sends a byte every few seconds never
+Only an archive crashfmu can use is kept, and one found in the cache is checked again as a
+download is (and refused if it is a link, or fails: the message says to delete it). It is
+downloaded to a temporary file beside its place in the cache
+(``.vNNNNN.zip.<random>.part``), at most ``ARCHIVE_BYTES`` of it and within ``DEADLINE``
+seconds in all (a server that sends a byte every few seconds never
 trips a timeout between reads), then checked (``check_fetched_archive``: a zip whose
 member names and sizes pass ``crashfmu.pulse.zipped.check_test_archive``, every member's CRC
 right, the test's EV5 file and at least one channel file of the test in it), and only then
@@ -133,47 +135,53 @@ def cache_folder() -> Path:
     return Path(pooch.os_cache("crashfmu")) / "nhtsa"
 
 
-def check_fetched_archive(path: Path, number: int, url: str = "") -> None:
+def check_fetched_archive(path: Path, number: int, url: str = "", *,
+                          cached: bool = False) -> None:
     """Refuse a file that is not a usable archive of NHTSA test ``number``: not a zip (a
     server can answer 200 with an error page), members that may not be unpacked
     (``zipped.check_test_archive``), a member whose CRC does not match, or no EV5 file or no
     channel file of the test. Raises FetchError saying which (and that ``url`` sent it);
-    the caller removes the file.
+    the caller removes the file. With ``cached``, ``path`` is the archive in the cache,
+    which is left where it is: the message names it and says how to download it again.
     """
     from .record import PulseFileError
     from .zipped import check_test_archive
 
     size = path.stat().st_size
     ev5 = f"v{number:05d}.EV5"
+    kept = (f"it is left as it is: delete {path}, and crashfmu fetch nhtsa {number} (or "
+            f"nhtsa:{number}) downloads the test again" if cached else "nothing was kept")
+    what_it = f"the cached archive {path}" if cached else "the archive"
     channel = re.compile(rf"v{number:05d}\.\d{{3}}", re.IGNORECASE)
     try:
         with zipfile.ZipFile(path) as archive:
             try:
                 check_test_archive(archive, "the archive")
             except PulseFileError as refused:
-                raise FetchError(f"NHTSA test {number}: the archive ({size} bytes) may not be "
-                                 f"unpacked: {refused}; nothing was kept") from None
+                raise FetchError(f"NHTSA test {number}: {what_it} ({size} bytes) may not be "
+                                 f"unpacked: {refused}; {kept}") from None
             bad = archive.testzip()  # reads every member, checking its CRC
             names = [PurePosixPath(n).name for n in archive.namelist()]
     except zipfile.BadZipFile as error:
         what = "not a zip archive" if "not a zip file" in str(error) else \
             f"a damaged zip archive ({error})"
-        raise FetchError(f"NHTSA test {number}: {url or path.name} answered with {what} "
-                         f"({size} bytes), not the test's archive; nothing was kept"
-                         ) from None
+        sent = f"{what_it} is" if cached else f"{url or path.name} answered with"
+        raise FetchError(f"NHTSA test {number}: {sent} {what} ({size} bytes), not the "
+                         f"test's archive; {kept}") from None
     if bad is not None:
-        raise FetchError(f"NHTSA test {number}: member {bad[:60]!r} of the archive ({size} "
-                         f"bytes) fails its CRC check: the download is damaged; nothing was "
-                         f"kept, so the next try downloads it again")
+        raise FetchError(f"NHTSA test {number}: member {bad[:60]!r} of {what_it} ({size} "
+                         f"bytes) fails its CRC check: the download is damaged; "
+                         + (kept if cached else
+                            "nothing was kept, so the next try downloads it again"))
     missing = []
     if ev5.upper() not in (n.upper() for n in names):
         missing.append(f"the test's {ev5}")
     if not any(channel.fullmatch(n) for n in names):
         missing.append(f"any channel file (v{number:05d}.001, ...)")
     if missing:
-        raise FetchError(f"NHTSA test {number}: the archive ({size} bytes, {len(names)} "
+        raise FetchError(f"NHTSA test {number}: {what_it} ({size} bytes, {len(names)} "
                          f"members) holds not {' nor '.join(missing)}, so no pulse can be "
-                         f"read from it; nothing was kept")
+                         f"read from it; {kept}")
 
 
 def _download_error(error: Exception, number: int, url: str, source: str) -> FetchError:
@@ -260,7 +268,19 @@ def fetch_nhtsa_test(number: int, *, base_url: str | None = None,
     url = archive_url(number, base)
     folder = cache_folder()
     path = folder / f"v{number:05d}.zip"
+    if path.is_symlink():
+        raise FetchError(f"NHTSA test {number}: the cached archive {path} is a link (to "
+                         f"{os.readlink(path)!r}), not an archive crashfmu downloaded; it is "
+                         f"left as it is: delete the link, and crashfmu fetch nhtsa {number} "
+                         f"(or nhtsa:{number}) downloads the test again")
     if path.is_file():
+        # Checked as a download is: a file put there by hand, or another test's, or one
+        # damaged since, would otherwise be read as this test.
+        try:
+            check_fetched_archive(path, number, url, cached=True)
+        except OSError as error:
+            raise FetchError(f"NHTSA test {number}: the cached archive {path} cannot be "
+                             f"read ({error.strerror or error})") from None
         return FetchedTest(number, path, url, downloaded=False)
     if urlsplit(base).scheme not in ("http", "https"):
         raise FetchError(f"base address {base!r} ({source}): give an http:// or https:// "
