@@ -152,3 +152,21 @@ def test_cli_metrics_and_pulse_inversion(tmp_path: Path) -> None:
         assert done.returncode == 2
         assert message in done.stderr
         assert "Traceback" not in done.stderr
+
+
+def test_a_channel_asked_of_a_csv_file_is_refused_not_dropped(tmp_path: Path) -> None:
+    """A CSV has columns, not channels: ``channel`` was dropped silently, so crashfmu
+    system --pulse FILE.csv --channel 93 ran the CSV's acceleration column under a label
+    naming channel 93. Refused in one line, by read_pulse, which every command reads
+    through."""
+    path = write_csv(tmp_path / "two.csv", "time [ms],accel_x [g],accel_y [g]",
+                     [f"{r},0" for r in csv_rows()])
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(path, channel="93")
+    assert str(refused.value) == (
+        f"{path}: channel '93' is asked of a CSV file, which has columns, not channels (a "
+        f"channel is an ISO-MME channel code or an NHTSA curve number); leave the channel "
+        f"out: a CSV's acceleration is the column its header names a, acc, accel, "
+        f"acceleration, ..., else the second (crashfmu metrics --accel-column chooses "
+        f"another)")
+    assert read_pulse(path).channel == "accel_x [g]"

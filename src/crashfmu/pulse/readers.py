@@ -57,7 +57,8 @@ def read_pulse(path: str | Path, *, time_unit: str | None = None,
     ``nhtsa:NUMBER``, NHTSA's test of that number, downloaded once into the cache.
 
     ``time_column`` and ``accel_column`` pick CSV columns by header name or 0-based index
-    (``accel_column`` None: see ``read_csv_pulse``).
+    (``accel_column`` None: see ``read_csv_pulse``); ``channel`` is for an ISO-MME or
+    NHTSA test, and refused for a CSV file.
     """
     if str(path).lower().startswith(NHTSA_SCHEME):
         from .fetch import fetch_nhtsa_test, nhtsa_test_number
@@ -76,6 +77,13 @@ def read_pulse(path: str | Path, *, time_unit: str | None = None,
         return read_nhtsa_pulse(path, channel=channel)
     if path.suffix.lower() == ".mme":
         return read_mme_pulse(path, channel=channel)
+    if channel is not None:  # never dropped silently: a run would name a channel not read
+        raise PulseFileError(
+            f"{path}: channel {channel!r} is asked of a CSV file, which has columns, not "
+            f"channels (a channel is an ISO-MME channel code or an NHTSA curve number); "
+            f"leave the channel out: a CSV's acceleration is the column its header names "
+            f"{', '.join(ACCELERATION_NAMES[:4])}, ..., else the second (crashfmu metrics "
+            f"--accel-column chooses another)")
     return read_csv_pulse(path, time_unit=time_unit, accel_unit=accel_unit,
                           time_column=time_column, accel_column=accel_column)
 
