@@ -119,7 +119,10 @@ def _read_regular_file(path: Path, head: int | None) -> bytes:
             raise PulseFileError(f"{too_large} ({status.st_size} bytes)")
         chunks, size = [], 0
         while size <= most:  # read(n) may return less than n; a file may grow meanwhile
-            chunk = stream.read(most + 1 - size)
+            try:
+                chunk = stream.read(most + 1 - size)
+            except OSError as error:  # /proc/self/mem: a regular file that reading fails
+                raise PulseFileError(f"{path}: cannot be read ({error.strerror})") from None
             if not chunk:
                 break
             chunks.append(chunk)
