@@ -17,7 +17,7 @@ if TYPE_CHECKING:  # numpy is imported where it is used: crashfmu --version star
     import numpy as np
 
 __all__ = ["add_parsers", "add_pulse_options", "invert_pulse", "measured_label",
-           "read_pulse_args"]
+           "read_pulse_args", "record_warnings"]
 
 
 def add_pulse_options(parser: argparse.ArgumentParser, required: bool) -> None:
@@ -148,12 +148,18 @@ def _check_sign(time: np.ndarray, acceleration: np.ndarray, flipped: bool,
                          f"and is negative forward-positive; {hint}")
 
 
+def record_warnings(metrics: Any) -> list[str]:
+    """The warnings a record's metrics (``crashfmu.pulse.metrics.PulseMetrics``) call for,
+    in crashfmu metrics and crashfmu system --pulse alike: an offset before impact, and a
+    delta-V no crash at the impact speed has (a unit slip, or a wrong --scale)."""
+    return [w for w in (metrics.offset_warning(),
+                        delta_v_warning(metrics.delta_v, metrics.v0)) if w]
+
+
 def _offset_warning(metrics: Any) -> None:
-    """The warnings a record's metrics call for: an offset before impact, and a delta-V no
-    crash at the impact speed has (a unit slip)."""
-    for warning in (metrics.offset_warning(), delta_v_warning(metrics.delta_v, metrics.v0)):
-        if warning:
-            print(f"crashfmu: warning: {warning}", file=sys.stderr)
+    """Print the warnings a record's metrics call for (``record_warnings``)."""
+    for warning in record_warnings(metrics):
+        print(f"crashfmu: warning: {warning}", file=sys.stderr)
 
 
 def _static_crush_rows(pulse: Any, metrics: Any, models: dict[str, Any]

@@ -118,12 +118,18 @@ def _system(args: argparse.Namespace) -> int:
     step = quantity(args.step, "time", "step", given) if args.step is not None else None
     stop = quantity(args.stop, "time", "stop", given) if args.stop is not None else None
     pulse, scale, delta_v = _pulse_args(args, given)
+    record = _measured(system, pulse)
     with writing_into(args.out, "--out") as out:
         run = run_system(args.ssp, engine=args.engine, scheme=args.scheme, step=step,
                          stop=stop, overrides=overrides, hold_stiffness=args.hold_stiffness,
-                         pulse=pulse, scale=scale, delta_v=delta_v, vehicle=vehicle)
+                         pulse=record, scale=scale, delta_v=delta_v, vehicle=vehicle)
         run.asked = asked.values_of(run)
         warnings = _warnings(run)
+        if record is not None and run.pulse is not None:
+            # crashfmu metrics' warnings, on the record as the run took it (scaled)
+            from .pulse import record_warnings
+
+            warnings[:0] = record_warnings(record.metrics(run.pulse["scale"]))
         # Every warning printed goes into the JSON too (those on the values, printed
         # already as they were read, first).
         run.notes += [f"warning: {warning}" for warning in (*given, *warnings)]
@@ -159,6 +165,19 @@ def _system(args: argparse.Namespace) -> int:
     for kind, path in paths.items():
         print(f"  {kind:<4} {path}")
     return 0
+
+
+def _measured(system: Any, pulse: Any) -> Any:
+    """The record ``pulse`` (a ``PulseSpec``) names, read (a ``MeasuredRecord``); None
+    without one. A two-way system is refused first, as the run would refuse it."""
+    if pulse is None:
+        return None
+    from ..systems.sled import read_measured, two_way_refusal
+
+    refusal = two_way_refusal(system)
+    if refusal is not None:
+        raise InputError(refusal)
+    return read_measured(pulse)
 
 
 def _vehicle_arg(args: argparse.Namespace, system: Any) -> tuple[dict[str, str], Any]:
