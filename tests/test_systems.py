@@ -484,3 +484,31 @@ def test_a_misspelt_override_in_python_gets_its_close_match_on_every_engine(
                                          r"load_limit\?; it has: slack, "):
         run_system(native_dir / "BeltedOccupantTwoWay.ssp", engine=engine,
                    overrides={"belt.load_limt": 5e3})
+
+
+def test_a_value_with_a_unit_given_to_run_system_is_refused_naming_it(
+        native_dir: Path) -> None:
+    # (an engineer) "5kN" was a ValueError naming no parameter, stop="150ms" a TypeError
+    # from a comparison deep in the run, and True ran a 1 N load limit.
+    ssp = native_dir / "BeltedOccupantTwoWay.ssp"
+    refusals = {
+        "overrides['belt.load_limit'] = '5kN': give a number in SI":
+            {"overrides": {"belt.load_limit": "5kN"}},
+        "overrides['belt.load_limit'] = True: give a number in SI":
+            {"overrides": {"belt.load_limit": True}},
+        "stop='150ms': give a number of seconds (SI), e.g. stop=0.15":
+            {"stop": "150ms"},
+        "step='0.1ms': give a number of seconds (SI), e.g. step=1e-4":
+            {"step": "0.1ms"},
+        "overrides=[('belt.slack', 0.02)]: give a dict":
+            {"overrides": [("belt.slack", 0.02)]},
+    }
+    for message, given in refusals.items():
+        with pytest.raises(InputError) as refused:
+            run_system(ssp, engine="native", **given)
+        assert str(refused.value).startswith(message), refused.value
+    # numpy's numbers are numbers (a study's cases come as numpy values).
+    run = run_system(ssp, engine="native", stop=np.float64(0.01),
+                     overrides={"belt.load_limit": np.int64(5000)})
+    # (the record's times are i h: 100 steps of 1e-4 s end at 0.01 s to round-off)
+    assert run.record["time"][-1] == pytest.approx(0.01, abs=1e-12)

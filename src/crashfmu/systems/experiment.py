@@ -10,14 +10,15 @@ stop time of a run from 0 s either; that is said, and the run asks for its stop.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
 from ..errors import InputError
 from .checked_values import xs_double
 
-__all__ = ["SSP_STOP", "FmuExperiment", "RunLength", "default_stop", "fmu_experiment",
-           "no_stop_said", "run_length"]
+__all__ = ["SSP_STOP", "FmuExperiment", "RunLength", "checked_run_values", "default_stop",
+           "fmu_experiment", "no_stop_said", "run_length"]
 
 
 #: How the reason an .ssp's own stop time is not taken begins (``no_stop_said``).
@@ -107,6 +108,33 @@ def fmu_experiment(root: ET.Element, where: str) -> FmuExperiment:
                                    f"{experiment.get('stopTime')} s, and a system runs "
                                    f"from 0 s")
     return FmuExperiment(stop, step, stop_unused, step_unused)
+
+
+def checked_run_values(overrides: object, step: object, stop: object) -> None:
+    """A library call's ``overrides``, ``step`` and ``stop`` are numbers in SI (a mapping of
+    names to numbers): InputError naming the one that is not. ``"5kN"`` or ``"150ms"``
+    was a ValueError or TypeError from deep in a run, naming no parameter; ``True``
+    ran a 1 N load limit."""
+    examples = {"step": ("1e-4", "0.1ms"), "stop": ("0.15", "150ms")}
+    for name, value in (("step", step), ("stop", stop)):
+        if value is not None and not _number(value):
+            number, written = examples[name]
+            raise InputError(f"{name}={value!r}: give a number of seconds (SI), e.g. "
+                             f"{name}={number}; a value with its unit is the command "
+                             f"line's (--{name} {written}) or crashfmu.units.parse_quantity's")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise InputError(f"overrides={overrides!r}: give a dict of \"component.parameter\" "
+                         f"to a number in SI, e.g. {{\"belt.load_limit\": 5e3}}")
+    for name, value in (overrides or {}).items():
+        if not _number(value):
+            raise InputError(f"overrides[{name!r}] = {value!r}: give a number in SI (a "
+                             f"Boolean parameter takes 1.0 or 0.0); a value with its unit "
+                             f"is the command line's (--set {name}=VALUE) or "
+                             f"crashfmu.units.parse_quantity's")
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def no_stop_said(stop_unused: tuple[str, ...]) -> str:

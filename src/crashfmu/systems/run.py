@@ -21,7 +21,7 @@ from ..errors import InputError, MissingExtra, require_extra
 from ..fmu.choices import ENGINES, engine_named
 from ..model.spec import Parameter, check_parameter, close_match
 from ..registry import MODELS
-from .experiment import no_stop_said
+from .experiment import checked_run_values, no_stop_said
 from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
 from .metrics import Metrics, role_metric_table, role_metrics
@@ -99,6 +99,7 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
     stiffness), or, with ``hold_stiffness``, holds the stiffness (x_max follows): see
     ``held_structure``.
     """
+    checked_run_values(overrides, step, stop)
     if vehicle is not None:
         if pulse is not None:
             raise InputError("a measured pulse and a vehicle FMU both replace the "
