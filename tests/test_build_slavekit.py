@@ -167,3 +167,21 @@ def test_nothing_is_set_or_terminated_after_terminate(any_crashpulse: Path) -> N
         assert inst.get("F_ext", "x") == before  # values stay readable, and unchanged
         _refused(inst, inst.slave.terminate, "OK",
                  "CrashPulse: fmi2Terminate is not allowed while the instance is terminated")
+
+
+def test_a_saved_state_given_to_a_fresh_instance_steps_on(any_crashpulse: Path) -> None:
+    # (a reviewer) A host that restores a state saved at t = 0.01 s into an instance only
+    # instantiated, and steps on from there: the native build takes it, and so did the
+    # pythonfmu build until its calling-sequence checks refused the step as "instantiated".
+    with FmuInstance(any_crashpulse, "saved") as first:
+        first.initialize()
+        for i in range(100):
+            first.slave.doStep(i * 1e-4, 1e-4)
+        saved = first.slave.serializeFMUstate(first.slave.getFMUstate())
+        first.slave.doStep(0.01, 1e-4)
+        expected = first.get("x", "v")
+    with FmuInstance(any_crashpulse, "fresh") as fresh:
+        fresh.slave.setFMUstate(fresh.slave.deSerializeFMUstate(saved))
+        status, errors, _ = _attempt(fresh, lambda: fresh.slave.doStep(0.01, 1e-4))
+        assert (status, errors) == ("OK", [])
+        assert fresh.get("x", "v") == expected  # the same step from the same state

@@ -35,6 +35,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 _UNREADABLE = "__crashfmu_unreadable_state__"
 _MODEL_KEY = "__crashfmu_model__"
 _CLOCK_KEY = "__crashfmu_clock__"
+_SEQUENCE_KEY = "__crashfmu_sequence__"
 
 #: The instance's state in FMI 2.0's co-simulation calling sequence, as the native
 #: build's adapter names it in its messages (pythonfmu keeps none the slave can read).
@@ -334,6 +335,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         state = super()._get_fmu_state()
         state[_MODEL_KEY] = self.model_label  # so that no other model's state is taken
         state[_CLOCK_KEY] = self.clock  # where the next step starts
+        state[_SEQUENCE_KEY] = self.fmi_state  # where the calling sequence was
         return state
 
     @staticmethod
@@ -357,10 +359,14 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             for name in self._table:
                 self.vars_by_name()[name].setter(state[name])
             super()._set_fmu_state({k: v for k, v in state.items()
-                                    if k not in self._table and k not in (_MODEL_KEY,
-                                                                          _CLOCK_KEY)})
+                                    if k not in self._table and k not in (
+                                        _MODEL_KEY, _CLOCK_KEY, _SEQUENCE_KEY)})
             clock = state.get(_CLOCK_KEY)  # None (a state without it): not known
             self.clock = float(clock) if isinstance(clock, (int, float)) else None
+            # A state saved while running puts the instance back to running, whatever
+            # it was (a fresh instance given a saved state steps on, as the native does).
+            if state.get(_SEQUENCE_KEY) == _STEP_COMPLETE:
+                self.fmi_state, self.initialized, self.terminated = _STEP_COMPLETE, True, False
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
             self.log(f"{self.model_label} could not restore the state: {error}",
                      Fmi2Status.error)
