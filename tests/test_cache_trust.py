@@ -69,11 +69,11 @@ def test_a_cache_folder_others_may_write_is_refused_naming_it(
     folder.chmod(0o777)
     with pytest.raises(BuildError) as refused:
         compiler_cache._compile()
-    assert str(refused.value).startswith(
+    assert str(refused.value) == (
         f"{folder}: crashfmu keeps the compiled C run loop there and loads compiled code "
-        f"from it, so it must be a folder of your own that nobody else may write; it is "
-        f"owned by uid {os.getuid()} with mode drwxrwxrwx.")
-    assert "set CRASHFMU_CACHE to a folder of your own" in str(refused.value)
+        f"from it, so it must be a folder that nobody but you (or root) may write; anyone "
+        f"may write it (mode drwxrwxrwx). Set CRASHFMU_CACHE to a folder of your own (or "
+        f"make this one yours: chown, chmod go-w)")
     binaries = tmp_path / "cache" / "binaries"
     binaries.mkdir()
     binaries.chmod(0o757)  # writable by others alone
@@ -113,3 +113,30 @@ def test_a_planted_fmu_binary_is_not_shipped(tmp_path: Path, monkeypatch: pytest
         shipped = archive.read(member)
     assert PLANTED not in shipped
     assert shipped == built  # compiled anew: the same bytes as the first build
+
+
+@pytest.mark.parametrize("how", _ways()[1:])  # (a link in an entry fails its manifest)
+def test_a_planted_unpacked_fmu_is_unpacked_anew_never_loaded(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, native_dir: Path, how: str) -> None:
+    # (a reviewer) An unpacked FMU's entry carries its own manifest: whoever could write
+    # the entry could rewrite both, and its binary, another user's and writable by all,
+    # was loaded. The entry must be the user's own, as every cache folder.
+    from crashfmu.fmu import content_cache
+    from crashfmu.fmu.cache_trust import own_file
+
+    monkeypatch.setenv("CRASHFMU_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(content_cache, "_READ", {})  # (this process's memo: a new run)
+    fmu = content_cache.read_fmu(native_dir / "Belt.fmu")
+    assert fmu.folder is not None
+    binary = fmu.folder / fmu.binary
+    built = binary.read_bytes()
+    if how == "writable by others":
+        binary.chmod(0o666)
+    else:
+        os.chown(binary, NOBODY, NOBODY)
+    assert not own_file(binary)
+    monkeypatch.setattr(content_cache, "_READ", {})
+    again = content_cache.read_fmu(native_dir / "Belt.fmu")
+    assert again.folder == fmu.folder
+    assert own_file(binary)  # unpacked anew, of the same bytes
+    assert binary.read_bytes() == built

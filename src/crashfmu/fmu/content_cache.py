@@ -29,7 +29,7 @@ from ..archive import (
     open_archive,
     safe_member_path,
 )
-from .cache_trust import own_folder
+from .cache_trust import own_folder, own_tree
 from .compiler_cache import cache_folder, host_platform
 
 __all__ = ["TYPE_CODES", "NativeFmu", "Variable", "binary_of", "is_native", "read_fmu"]
@@ -210,7 +210,9 @@ def _unzip(archive: zipfile.ZipFile, fmu: NativeFmu) -> None:
     assert folder is not None
     own_folder(folder.parent, "unpacked native FMUs")  # (their binaries are loaded)
     if (folder / _MANIFEST).is_file():
-        if _intact(folder, fmu.binary):
+        # (Its manifest is in it: whoever may write the entry may write both, so the
+        # entry must be the user's own too.)
+        if own_tree(folder) and _intact(folder, fmu.binary):
             return
         aside = Path(tempfile.mkdtemp(prefix=".damaged-", dir=folder.parent))
         with contextlib.suppress(OSError):  # another process may have set it aside first
