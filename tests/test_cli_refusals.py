@@ -220,8 +220,10 @@ def test_a_bare_force_or_mass_too_small_for_a_crash_warns(
     assert main(["invert", "--mass", "1.5"]) == 0
     err = capsys.readouterr().err
     assert ("mass = 1.5 has no unit, so it is taken as 1.5 kg; under 10 kg is unusual for "
-            "a crash test's bodies. If you meant 1.5 t, write 1.5t") in err
-    for argv in (["--mass", "1.5t"], ["--mass", "1500"], ["--mass", "0.5t"]):
+            "a crash test's bodies. If you meant 1.5 t (a vehicle), write 1.5t; 1.5kg keeps "
+            "1.5 kg without this note") in err
+    for argv in (["--mass", "1.5t"], ["--mass", "1500"], ["--mass", "0.5t"],
+                 ["--mass", "1.5kg"]):
         assert main(["invert", *argv]) == 0
         assert "warning" not in capsys.readouterr().err, argv
     # A study file: once a parameter, on the crashfmu logger (the command prints it); a

@@ -540,8 +540,3 @@ def test_a_largest_excursion_the_run_ends_before_is_none_and_says_why(
     excursion = np.asarray(held.record["x_occupant"] - held.record["x_vehicle"])
     assert held.metrics["occupant_excursion"] == float(np.max(excursion))
     assert int(np.argmax(excursion)) < excursion.size - 1
-    # The vehicle's crush alike: at 56 km/h and x_max 0.6 m it grows until about 70 ms.
-    early = run_system(ssp, engine="native", stop=0.05)
-    assert early.metrics["vehicle_max_crush"] is None
-    assert any(n.startswith("vehicle_max_crush: none, the vehicle still crushes at the "
-                            "run's end") for n in early.notes), early.notes

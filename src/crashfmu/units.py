@@ -67,7 +67,6 @@ _BARE_HINT = {"length": "mm", "speed": "km/h", "time": "ms"}
 #: (an occupant, its torso or pelvis) to tonnes (a vehicle), so a bare 1.5 meant as 1.5 t
 #: ran a 1.5 kg car.
 PLAUSIBLE_BARE_LEAST = {"force": 100.0, "mass": 10.0}
-_BARE_LEAST_HINT = {"force": "kN", "mass": "t"}
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
@@ -121,11 +120,12 @@ def bare_number_warning(text: str | float, kind: str, name: str) -> str | None:
     if least is not None:  # (0 is no slip of a unit, and a value <= 0 is refused anyway)
         if not 0.0 < value < least:
             return None
-        hint = _BARE_LEAST_HINT[kind]
+        meant = (f"If you meant {value:g} kN, write {value:g}kN" if kind == "force" else
+                 f"If you meant {value:g} t (a vehicle), write {value:g}t; {value:g}kg "
+                 f"keeps {value:g} kg without this note")
         return (f"{name} = {text} has no unit, so it is taken as {value:g} {_SI[kind]}; "
                 f"under {least:g} {_SI[kind]} is unusual for a crash test's "
-                f"{'restraints' if kind == 'force' else 'bodies'}. If you meant "
-                f"{value:g} {hint}, write {value:g}{hint}")
+                f"{'restraints' if kind == 'force' else 'bodies'}. {meant}")
     assert limit is not None
     if not (math.isfinite(value) and abs(value) > limit):
         return None  # an infinite one is refused, not warned about

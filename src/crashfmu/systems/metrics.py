@@ -220,9 +220,10 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
     if need("ride_down_efficiency") or need("restraint_work_error"):
         _energy_split(layout, run, occupant, found, reasons)
     if need("vehicle_max_crush") and layout.crush is not None and layout.crush in has:
-        found["vehicle_max_crush"] = _largest(np.asarray(run[layout.crush]), t, reasons,
-                                              "vehicle_max_crush",
-                                              "the vehicle still crushes")
+        # (The largest over the run, as it is: a measured pulse's vehicle moves on at its
+        # record's last speed past its end, so its crush may grow to any stop, and the
+        # rule of the excursion would give none at every one.)
+        found["vehicle_max_crush"] = float(np.max(run[layout.crush]))
     kept = Metrics({name: found[name] for name in keep})
     for name, got in kept.items():
         if got is None and name not in reasons:
@@ -234,7 +235,7 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
 
 def _largest(values: np.ndarray, t: np.ndarray, reasons: dict[str, str], name: str,
              still: str) -> float | None:
-    """The largest of a displacement's ``values``, or None (and ``reasons[name]``) when
+    """The largest of an excursion's ``values``, or None (and ``reasons[name]``) when
     the run ends before it: the largest is the last sample and the values still grow
     there, so the run's end, not the motion, set it (a 5 kN belt at 56 km/h holds the
     occupant beyond 150 ms, and its excursion at 150 ms is no largest). A largest held
