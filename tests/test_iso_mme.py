@@ -25,35 +25,41 @@ def test_the_channel_listing_reads_only_the_header_of_each_channel(tmp_path: Pat
     np.testing.assert_allclose(pulse.acceleration, A, rtol=1e-11, atol=1e-9)
 
 
-def test_a_channel_file_linked_outside_the_test_is_refused(tmp_path: Path) -> None:
-    """The vehicle channel a link to a file outside the test: refused, saying the link,
-    where it points and to copy the file in; a link inside the test is read."""
+def test_a_channel_file_linked_outside_the_test_is_read_and_said(tmp_path: Path) -> None:
+    """The vehicle channel a link to a file outside the test: read, and the pulse's note
+    says so, the link and where it points (refusing it, as for a while, refused every
+    git-annex or DataLad dataset, whose files all link into its object store); a link
+    inside the test is read without a note; a loop of links is refused."""
     test = write_mme(tmp_path / "test")
     channel = test / "Channel" / "TEST01.001"
+    inside = read_pulse(test)
     outside = tmp_path / "elsewhere.txt"
     channel.replace(outside)
     channel.symlink_to(outside)
-    with pytest.raises(PulseFileError) as refused:
-        read_pulse(test)
-    assert str(refused.value) == (
-        f"{channel} is a link to '{outside}' ({outside}), outside the test's folder {test}: "
-        f"a test's channels are read only from its own folder; copy the file (or folder) "
-        f"into the test in place of the link")
+    linked = read_pulse(test)
+    assert linked.choice_note.endswith(
+        f"{channel} is read through a link to '{outside}' ({outside}), outside the test's "
+        f"folder {test}")
+    assert (linked.acceleration == inside.acceleration).all()
     kept = test / "Channel" / "kept.txt"
     outside.replace(kept)
     channel.unlink()
     channel.symlink_to("kept.txt")
-    assert read_pulse(test).source == str(channel)
+    assert read_pulse(test).choice_note == inside.choice_note
+    channel.unlink()
+    channel.symlink_to(channel.name)  # a link to itself
+    with pytest.raises(PulseFileError, match="is a link that resolves to no file"):
+        read_pulse(test)
 
 
-def test_a_channel_folder_linked_outside_the_test_is_refused(tmp_path: Path) -> None:
+def test_a_channel_folder_linked_outside_the_test_is_read_and_said(tmp_path: Path) -> None:
     test = write_mme(tmp_path / "test")
     outside = tmp_path / "channels"
     (test / "Channel").replace(outside)
     (test / "Channel").symlink_to(outside)
-    with pytest.raises(PulseFileError, match=rf"^{test / 'Channel'} is a link to "
-                                             rf"'{outside}' .* outside the test's folder"):
-        read_pulse(test)
+    assert read_pulse(test).choice_note.endswith(
+        f"{test / 'Channel'} is read through a link to '{outside}' ({outside}), outside "
+        f"the test's folder {test}")
 
 
 def _edited(channel: Path, line: int, text: str) -> None:

@@ -157,24 +157,24 @@ def _stated(info: dict[str, str], key: str, unit: str, path: Path) -> tuple[floa
         raise PulseFileError(f"{path}: {key} {text!r} is not a number [{unit}]") from None
 
 
-def _inside_test(item: Path, root: Path, test: Path) -> None:
-    """Refuse ``item`` (the Channel folder or a channel file) if it resolves outside the
-    test's folder ``root`` (resolved; ``test`` as given, for the message): a link out of
-    the test reads another file than the test's, silently."""
+def _outside_test(item: Path, root: Path, test: Path) -> str:
+    """Where ``item`` (the Channel folder or a channel file) is read from when it resolves
+    outside the test's folder ``root`` (resolved; ``test`` as given, for the message), as
+    a note for the pulse ("" when inside): a link out of the test reads another file than
+    the test's own, which is said, not refused (a git-annex or DataLad dataset links
+    every file into its object store). A loop of links is refused."""
     try:
         target = item.resolve()
     except (OSError, RuntimeError):  # a loop of links
         raise PulseFileError(f"{item} is a link that resolves to no file (a loop of links); "
                              f"copy the test's file in its place") from None
     if target == root or root in target.parents:
-        return
+        return ""
     link = item if item.is_symlink() else next(
         (p for p in item.parents if p.is_symlink()), item)
     said = os.readlink(link) if link.is_symlink() else str(target)
-    raise PulseFileError(f"{link} is a link to {said!r} ({target}), outside the test's "
-                         f"folder {test}: a test's channels are read only from its own "
-                         f"folder; copy the file (or folder) into the test in place of the "
-                         f"link")
+    return (f"{link} is read through a link to {said!r} ({target}), outside the test's "
+            f"folder {test}")
 
 
 def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
@@ -196,7 +196,7 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         raise PulseFileError(f"{path}: no Channel folder beside it (ISO-MME keeps the "
                              f"channel files in <test>/Channel/)")
     root = path.parent.resolve()
-    _inside_test(folder, root, path.parent)
+    linked = _outside_test(folder, root, path.parent)
     files = sorted(p for p in folder.iterdir()
                    if p.suffix[1:].isascii() and p.suffix[1:].isdigit()
                    and p.stem.lower() == path.stem.lower())
@@ -204,7 +204,7 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         raise PulseFileError(f"{folder}: no channel files {path.stem}.001, .002, ...")
     codes = {}
     for file in files:
-        _inside_test(file, root, path.parent)
+        _outside_test(file, root, path.parent)  # (a loop of links is refused)
         # Only the header is needed here: the first lines of the file, not its samples.
         text = read_text(file, head=HEADER_BYTES)
         head, _ = _header(file, text.splitlines()[:60], stop_at_data=True)
@@ -247,6 +247,8 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
             note = (note + "; " if note else "") + (
                 f"its direction {code.direction!r} means {code.axis} with a sign "
                 f"convention other than SAE J211's: check the sign (--flip-sign)")
+    for through in (linked, "" if linked else _outside_test(chosen, root, path.parent)):
+        note = "; ".join(n for n in (note, through) if n)
     return Pulse(t, values, str(chosen), channel=codes[chosen], v0=v0,
                  v0_source=v0_source, mass=mass, mass_source=mass_source, cfc=cfc,
                  filtered=filtered, filter_note=filter_note, choice_note=note,
