@@ -491,7 +491,7 @@ def test_a_value_with_a_unit_given_to_run_system_is_refused_naming_it(
     # (an engineer) "5kN" was a ValueError naming no parameter, stop="150ms" a TypeError
     # from a comparison deep in the run, and True ran a 1 N load limit.
     ssp = native_dir / "BeltedOccupantTwoWay.ssp"
-    refusals = {
+    refusals: dict[str, dict[str, Any]] = {  # (what a caller without type checks passes)
         "overrides['belt.load_limit'] = '5kN': give a number in SI":
             {"overrides": {"belt.load_limit": "5kN"}},
         "overrides['belt.load_limit'] = True: give a number in SI":
@@ -508,7 +508,7 @@ def test_a_value_with_a_unit_given_to_run_system_is_refused_naming_it(
             run_system(ssp, engine="native", **given)
         assert str(refused.value).startswith(message), refused.value
     # numpy's numbers are numbers (a study's cases come as numpy values).
-    run = run_system(ssp, engine="native", stop=np.float64(0.01),
-                     overrides={"belt.load_limit": np.int64(5000)})
+    numpy_values: dict[str, Any] = {"belt.load_limit": np.int64(5000)}
+    run = run_system(ssp, engine="native", stop=np.float64(0.01), overrides=numpy_values)
     # (the record's times are i h: 100 steps of 1e-4 s end at 0.01 s to round-off)
     assert run.record["time"][-1] == pytest.approx(0.01, abs=1e-12)
