@@ -125,22 +125,31 @@ static void integrals(const Table *tb, double t, double *a, double *gv, double *
     *gx = tb->gain_x[lo] + tau * (g + tau * (ai / 2.0 + slope * tau / 6.0));
 }
 
+/* The vehicle's x, v and a at time t of the record scaled and at the impact speed. */
+static void motion(const MeasuredPulse *m, double t, double *x, double *v, double *a) {
+    double acc = 0.0, gv = 0.0, gx = 0.0;
+    if (m->table != NULL) integrals(m->table, t, &acc, &gv, &gx);
+    double speed = m->p[PARAM_speed], scale = m->p[PARAM_scale];
+    *a = scale * acc;
+    *v = speed + scale * gv;
+    *x = speed * t + scale * gx;
+}
+
 /* The core has checked h; refused is a step whose outputs would not be finite (as
  * MeasuredPulseModel.advance, in its words), the time unchanged. */
 int model_do_step(void *model, double h, char *why, size_t size) {
     MeasuredPulse *m = (MeasuredPulse *)model;
-    double start = m->time, x = 0.0, v = 0.0, a = 0.0;
-    m->time = start + h;
-    if (model_get_real(m, VR_x, &x) || model_get_real(m, VR_v, &v)
-        || model_get_real(m, VR_a, &a) || !(isfinite(x) && isfinite(v) && isfinite(a))) {
+    double end = m->time + h, x, v, a;
+    motion(m, end, &x, &v, &a);  /* (one look-up of the table a step, as a read costs) */
+    if (!(isfinite(x) && isfinite(v) && isfinite(a))) {
         char t[40], one[40], two[40], three[40];
         snprintf(why, size, "a step of %g s to t = %s s drives the vehicle beyond "
                  "floating-point range (x = %s m, v = %s m/s, a = %s m/s2); the model "
-                 "cannot represent it", h, crashfmu_repr(start + h, t), crashfmu_repr(x, one),
+                 "cannot represent it", h, crashfmu_repr(end, t), crashfmu_repr(x, one),
                  crashfmu_repr(v, two), crashfmu_repr(a, three));
-        m->time = start;
         return 1;
     }
+    m->time = end;
     return 0;
 }
 
@@ -163,18 +172,14 @@ int model_get_real(const void *model, unsigned int vr, double *value) {
     if (i >= 0) { *value = m->p[i]; return 0; }
     if (vr == VR_time) { *value = m->time; return 0; }
     if (vr != VR_x && vr != VR_v && vr != VR_a && vr != VR_crush) return 1;
-    double a = 0.0, gv = 0.0, gx = 0.0;
-    if (m->table != NULL) integrals(m->table, m->time, &a, &gv, &gx);
-    double speed = m->p[PARAM_speed], scale = m->p[PARAM_scale];
+    double x, v, a;
+    motion(m, m->time, &x, &v, &a);
     if (m->exchange && vr != VR_a) {  /* the solver's states */
         *value = vr == VR_v ? m->v : m->x;
         return 0;
     }
-    switch (vr) {
-    case VR_a: *value = scale * a; return 0;
-    case VR_v: *value = speed + scale * gv; return 0;
-    default: *value = speed * m->time + scale * gx; return 0;  /* x and crush */
-    }
+    *value = vr == VR_a ? a : vr == VR_v ? v : x;  /* (crush is x) */
+    return 0;
 }
 
 int model_set_real(void *model, unsigned int vr, double value, int initialized,
