@@ -86,9 +86,8 @@ class AskedMetrics:
         """The occupant and restraint metrics of the declared roles, where the system's
         own models lay out none."""
         from ..systems.declared_roles import declared_specs
-        from ..systems.metrics import role_metric_table
+        from ..systems.metrics import NO_LAYOUT, metrics_of, role_metric_table
         from ..systems.roles import layout_of
-        from ..systems.run import NO_LAYOUT, metrics_of
 
         if not self.roles or layout_of(run.system) is not None:
             return {}

@@ -10,7 +10,9 @@ vehicle's crush. No table of record columns or model names: a restraint model ad
 system gets its metrics from its spec and the system's connections.
 
 Every function takes the record of a system run: ``time`` [s] and the columns the system
-records, in SI units; a metric whose columns a run does not record is None.
+records, in SI units; a metric whose columns a run does not record is None. ``metrics_of``
+gives a system's metrics from its record (its layout found by role, its occupant's bound
+mass and speed), ``metric_table`` their names, units and meanings.
 
 Ride-down efficiency follows the energy split of Huang, *Vehicle Crash Mechanics* (CRC
 Press 2002): the restraints' force F does the work ``int F v_occupant dt`` on the occupant,
@@ -43,10 +45,12 @@ import numpy as np
 
 from ..model.spec import G_STANDARD
 from ..pulse.metrics import clip_3ms
-from .roles import Layout
+from ..registry import MODELS
+from .roles import Layout, layout_of
+from .ssp import SystemDefinition
 
-__all__ = ["OLD_METRIC_NAMES", "Metrics", "metric_named", "role_metric_table",
-           "role_metrics"]
+__all__ = ["NO_LAYOUT", "OLD_METRIC_NAMES", "Metrics", "metric_named", "metric_table",
+           "metrics_of", "occupant_of", "role_metric_table", "role_metrics"]
 
 #: The lumped occupant's metric names before 0.2 that are still accepted, with a
 #: DeprecationWarning, until 0.3: old name -> name. The others kept their names
@@ -299,3 +303,72 @@ def _work_to_stop(t: np.ndarray, power: np.ndarray, v: np.ndarray) -> float | No
         share = v[end - 1] / (v[end - 1] - v[end])
         work -= (1.0 - share) * 0.5 * (power[end - 1] + power[end]) * (t[end] - t[end - 1])
     return float(work)
+
+
+def occupant_of(system: SystemDefinition) -> str:
+    """The component of a system whose registered model's role is ``occupant``; "" if
+    there is none, or more than one (then the system must name it in ``[metrics]``)."""
+    found = [c for c, m in system.components.items()
+             if m in MODELS and MODELS[m].spec.role == "occupant"]
+    return found[0] if len(found) == 1 else ""
+
+
+def metrics_of(system: SystemDefinition, record: np.ndarray,
+               notes: list[str] | None = None, *, wanted: Collection[str] | None = None,
+               layout: Layout | None = None) -> Metrics:
+    """The system metrics of a run, found by role (``crashfmu.systems.roles.layout_of``,
+    ``crashfmu.systems.metrics.role_metrics``); for a one-body occupant also its energy
+    split, with its bound mass and initial speed (its model's defaults where nothing is
+    bound). The occupant is the component ``[metrics] occupant`` names, else the one
+    component whose model's role is ``occupant``. ``notes``, when given, gains why each
+    metric that is None is, one note per reason, and why a system has none at all.
+
+    ``wanted``: only these metrics (``role_metrics``; the same values to the bit).
+    ``layout``: the system's ``layout_of``, where the caller has it already (the cases of
+    a study share one: the layout follows the components and connections, which a case's
+    values do not change)."""
+    if layout is None:
+        layout = layout_of(system)
+    why: dict[str, str] = {}
+    if layout is None:
+        if notes is not None:
+            notes.append(NO_LAYOUT)
+        return Metrics()
+    energy = None
+    model = MODELS.get(system.components.get(layout.occupant, ""))
+    table = model.spec.parameters if model is not None else {}
+    if len(layout.bodies) == 1 and "mass" in table and "speed" in table:
+        bound = system.bound(layout.occupant)
+        energy = (bound.get("mass", table["mass"].default),
+                  bound.get("speed", table["speed"].default))
+    found = role_metrics(layout, record, why, energy, wanted)
+    _add_notes(notes, why)
+    if notes is not None:
+        notes += [f"{c}: a restraint, but {reason}, so it has no metrics and no line in the "
+                  f"figure" for c, reason in layout.left_out]
+    return found
+
+
+#: Why a system has no metrics and no figure.
+NO_LAYOUT = ("no metrics and no figure: the system has no one vehicle (role vehicle) and "
+             "one occupant (role occupant, outputs tagged with their body) with a "
+             "restraint (role restraint) between them, so no occupant or restraint "
+             "metrics apply; --metric 'max(COMPONENT.OUTPUT)' (min, final, at(TIME, ...)) "
+             "reports any recorded output")
+
+
+def _add_notes(notes: list[str] | None, why: dict[str, str]) -> None:
+    """One note per reason why metrics are None, naming them."""
+    if notes is not None:
+        by_reason: dict[str, list[str]] = {}
+        for name, reason in why.items():
+            by_reason.setdefault(reason, []).append(name)
+        notes += [f"{', '.join(names)}: none, {reason}" for reason, names in by_reason.items()]
+
+
+def metric_table(system: SystemDefinition) -> dict[str, tuple[str, str]]:
+    """Name -> (unit, meaning) of every metric a run of ``system`` reports, in order:
+    those of its layout by role (``crashfmu.systems.roles``); none where it has no
+    layout."""
+    layout = layout_of(system)
+    return {} if layout is None else role_metric_table(layout)

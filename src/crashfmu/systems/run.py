@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,9 +23,9 @@ from ..registry import MODELS
 from .experiment import checked_run_values, no_stop_said
 from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
-from .metrics import Metrics, role_metric_table, role_metrics
+from .metrics import Metrics, metric_table, metrics_of, occupant_of
 from .plan import DEFAULT_SCHEME, check_scheme
-from .roles import Layout, layout_of
+from .roles import layout_of
 from .sled import MeasuredRecord, PulseSpec, pulse_of, pulse_rows, read_measured, two_way_refusal
 from .ssp import SystemDefinition, read_ssp
 
@@ -333,74 +332,6 @@ def check_overrides(system: SystemDefinition, overrides: dict[str, float]) -> No
 
 def _keys(tables: dict[str, dict[str, Parameter]]) -> list[str]:
     return [f"{c}.{p}" for c, table in tables.items() for p in table]
-
-
-def occupant_of(system: SystemDefinition) -> str:
-    """The component of a system whose registered model's role is ``occupant``; "" if
-    there is none, or more than one (then the system must name it in ``[metrics]``)."""
-    found = [c for c, m in system.components.items()
-             if m in MODELS and MODELS[m].spec.role == "occupant"]
-    return found[0] if len(found) == 1 else ""
-
-
-def metrics_of(system: SystemDefinition, record: np.ndarray,
-               notes: list[str] | None = None, *, wanted: Collection[str] | None = None,
-               layout: Layout | None = None) -> Metrics:
-    """The system metrics of a run, found by role (``crashfmu.systems.roles.layout_of``,
-    ``crashfmu.systems.metrics.role_metrics``); for a one-body occupant also its energy
-    split, with its bound mass and initial speed (its model's defaults where nothing is
-    bound). The occupant is the component ``[metrics] occupant`` names, else the one
-    component whose model's role is ``occupant``. ``notes``, when given, gains why each
-    metric that is None is, one note per reason, and why a system has none at all.
-
-    ``wanted``: only these metrics (``role_metrics``; the same values to the bit).
-    ``layout``: the system's ``layout_of``, where the caller has it already (the cases of
-    a study share one: the layout follows the components and connections, which a case's
-    values do not change)."""
-    if layout is None:
-        layout = layout_of(system)
-    why: dict[str, str] = {}
-    if layout is None:
-        if notes is not None:
-            notes.append(NO_LAYOUT)
-        return Metrics()
-    energy = None
-    table = parameter_tables(system).get(layout.occupant, {})
-    if len(layout.bodies) == 1 and "mass" in table and "speed" in table:
-        bound = system.bound(layout.occupant)
-        energy = (bound.get("mass", table["mass"].default),
-                  bound.get("speed", table["speed"].default))
-    found = role_metrics(layout, record, why, energy, wanted)
-    _add_notes(notes, why)
-    if notes is not None:
-        notes += [f"{c}: a restraint, but {reason}, so it has no metrics and no line in the "
-                  f"figure" for c, reason in layout.left_out]
-    return found
-
-
-#: Why a system has no metrics and no figure.
-NO_LAYOUT = ("no metrics and no figure: the system has no one vehicle (role vehicle) and "
-             "one occupant (role occupant, outputs tagged with their body) with a "
-             "restraint (role restraint) between them, so no occupant or restraint "
-             "metrics apply; --metric 'max(COMPONENT.OUTPUT)' (min, final, at(TIME, ...)) "
-             "reports any recorded output")
-
-
-def _add_notes(notes: list[str] | None, why: dict[str, str]) -> None:
-    """One note per reason why metrics are None, naming them."""
-    if notes is not None:
-        by_reason: dict[str, list[str]] = {}
-        for name, reason in why.items():
-            by_reason.setdefault(reason, []).append(name)
-        notes += [f"{', '.join(names)}: none, {reason}" for reason, names in by_reason.items()]
-
-
-def metric_table(system: SystemDefinition) -> dict[str, tuple[str, str]]:
-    """Name -> (unit, meaning) of every metric a run of ``system`` reports, in order:
-    those of its layout by role (``crashfmu.systems.roles``); none where it has no
-    layout."""
-    layout = layout_of(system)
-    return {} if layout is None else role_metric_table(layout)
 
 
 def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = None, *,
