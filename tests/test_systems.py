@@ -512,3 +512,32 @@ def test_a_value_with_a_unit_given_to_run_system_is_refused_naming_it(
     run = run_system(ssp, engine="native", stop=np.float64(0.01), overrides=numpy_values)
     # (the record's times are i h: 100 steps of 1e-4 s end at 0.01 s to round-off)
     assert run.record["time"][-1] == pytest.approx(0.01, abs=1e-12)
+
+
+def test_run_measured_refuses_overrides_run_system_refuses(native_dir: Path) -> None:
+    # (an engineer) run_measured(overrides=[("belt.slack", 0.02)]) ran, the pairs made a
+    # dict inside, where run_system refuses them; a string was a bare ValueError.
+    from crashfmu.systems.run import run_measured
+    from crashfmu.systems.sled import PulseSpec
+
+    ssp = native_dir / "BeltedOccupantOneWay.ssp"
+    csv = Path(__file__).parents[1] / "examples" / "pulses" / "synthetic_56kmh.csv"
+    spec = PulseSpec(file=str(csv), speed=56 / 3.6)
+    refusals: dict[str, dict[str, Any]] = {  # (what a caller without type checks passes)
+        "overrides=[('belt.slack', 0.02)]: give a dict of \"component.parameter\" to a "
+        "number in SI": {"overrides": [("belt.slack", 0.02)]},
+        "overrides='belt.slack=0.02': give a dict": {"overrides": "belt.slack=0.02"},
+        "overrides['belt.slack'] = '20mm': give a number in SI":
+            {"overrides": {"belt.slack": "20mm"}},
+        "stop='150ms': give a number of seconds (SI), e.g. stop=0.15": {"stop": "150ms"},
+    }
+    for message, given in refusals.items():
+        with pytest.raises(InputError) as refused:
+            run_measured(ssp, spec, engine="native", **given)
+        assert str(refused.value).startswith(message), refused.value
+    # The same values as a dict run, and the system as run has them.
+    slack: dict[str, Any] = {"belt.slack": np.float64(0.02)}
+    run = run_measured(ssp, spec, engine="native", stop=0.01, overrides=slack)
+    assert run.system.parameters["belt.slack"] == 0.02
+    # (the record's times are i h: 100 steps of 1e-4 s end at 0.01 s to round-off)
+    assert run.record["time"][-1] == pytest.approx(0.01, abs=1e-12)

@@ -422,8 +422,9 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
     (``measured_pulse.five_thirty_fire_time``, the pulse metrics' ``time_to_fire``),
     unless ``overrides`` gives it.
 
-    Raises InputError for a two-way system (naming its one-way twin, ``two_way_refusal``)
-    and one without a vehicle.
+    Raises InputError for a two-way system (naming its one-way twin, ``two_way_refusal``),
+    one without a vehicle, and ``overrides`` that are not a dict of names to numbers
+    (``experiment.checked_run_values``).
     """
     from dataclasses import replace
 
@@ -433,6 +434,7 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
     from .measured_pulse import five_thirty_fire_time, vehicle_component
     from .ssp import write_ssp
 
+    checked_run_values(overrides, None, None)  # a list of pairs was made a dict below
     system = read_ssp(ssp)
     refusal = two_way_refusal(system)
     if refusal:
@@ -498,9 +500,11 @@ def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
     """``run_system`` with the system's vehicle a measured pulse (``measured_system``),
     the occupant at its impact speed; ``scale`` multiplies the record's acceleration, or
     ``delta_v`` [m/s] scales it to that velocity change; the pulse's own metrics in
-    ``pulse``."""
+    ``pulse``. ``overrides``, ``step`` and ``stop`` are refused as ``run_system`` refuses
+    them (``experiment.checked_run_values``), before the record is read."""
     import tempfile
 
+    checked_run_values(overrides, step, stop)
     if scale is not None and delta_v is not None:
         raise InputError("give --scale or --delta-v, not both: each sets the pulse's "
                          "scale")
