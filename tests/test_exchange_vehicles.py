@@ -19,6 +19,7 @@ from __future__ import annotations
 import zipfile
 from ctypes import byref, c_double, c_size_t
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree as ET
 
 import fmpy
@@ -26,6 +27,7 @@ import numpy as np
 import pytest
 from fmi2_raw import ERROR, OK, Fmu, extract
 from fmi2_types import EventInfo
+from fmpy.fmi1 import FMICallException
 
 from crashfmu.fmu.exchange import model_exchange_of
 from crashfmu.fmu.measured_pulse import build_measured_pulse
@@ -377,6 +379,96 @@ def test_euler_converges_at_first_order_on_the_record(pulse_fmus: dict[str, Path
         errors.append(float(np.max(np.abs(result["x"] - x))))
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(1.6 < r < 2.4 for r in ratios), (errors, ratios)
+
+
+def _host(fmu: Path, folder: Path, messages: list[str]) -> tuple[Any, dict[str, int]]:
+    """A Model Exchange instance of ``fmu`` in fmpy (FMU2Model or FMU3Model), in
+    Initialization Mode, its log messages into ``messages``; and its value references."""
+    model = fmpy.read_model_description(str(fmu))
+    fmpy.extract(str(fmu), str(folder))
+    common = {"guid": model.guid, "unzipDirectory": str(folder), "instanceName": "host",
+              "modelIdentifier": model.modelExchange.modelIdentifier}
+    refs = {v.name: v.valueReference for v in model.modelVariables}
+    instance: Any
+    if model.fmiVersion == "2.0":
+        def log2(environment: object, name: bytes, status: int, category: bytes,
+                 message: bytes) -> None:
+            messages.append(message.decode())
+        callbacks = fmpy.fmi2.fmi2CallbackFunctions()
+        callbacks.logger = fmpy.fmi2.fmi2CallbackLoggerTYPE(log2)
+        callbacks.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.fmi2.calloc)
+        callbacks.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.fmi2.free)
+        instance = fmpy.fmi2.FMU2Model(**common)
+        instance.instantiate(callbacks=callbacks, loggingOn=True)
+        instance.setupExperiment(startTime=0.0)
+        instance.enterInitializationMode()
+    else:
+        def log3(environment: object, status: int, category: bytes, message: bytes) -> None:
+            messages.append(message.decode())
+        instance = fmpy.fmi3.FMU3Model(**common)
+        instance.instantiate(loggingOn=True, logMessage=log3)
+        instance.enterInitializationMode(startTime=0.0)
+    return instance, refs
+
+
+_SPEED = "speed (impact speed, toward the barrier: the velocity at t = 0 (56 km/h, the NCAP "
+_SCALE = "scale (factor on the recorded acceleration (pulse scaling; 1: as measured)) "
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize(("name", "value", "call", "said"), [
+    ("scale", 1e308, "derivatives", "der(v) = -inf m/s2 is not a finite number: scale = "
+     "1e+308 is not allowed: the record scaled by it leaves floating-point range (its "
+     "largest |a| is "),
+    ("scale", float("nan"), "derivatives", f"der(v) = nan m/s2 is not a finite number: "
+     f"scale = nan is not allowed: {_SCALE}must be a finite number in [0, inf)"),
+    ("speed", float("inf"), "derivatives", f"der(x) = inf m/s is not a finite number: "
+     f"speed = inf m/s is not allowed: {_SPEED}"),
+    ("speed", float("inf"), "states", "the continuous state v = inf is not a finite "
+     "number: the values set take it out of floating-point range"),
+], ids=["huge-scale", "nan-scale", "inf-speed", "inf-speed-states"])
+def test_a_derivative_or_state_that_is_no_number_is_refused_naming_it(
+        pulse_fmus: dict[str, Path], tmp_path: Path, version: str, name: str, value: float,
+        call: str, said: str) -> None:
+    # In Initialization Mode a host may read the derivatives and the states before
+    # leaving it checks the values set: a huge scale gave der(v) = -inf, an inf speed
+    # v = inf, with fmi2OK and no word. Refused as CrashPulse refuses an F_ext of nan:
+    # the error status, in one line that names the variable and its value.
+    messages: list[str] = []
+    instance, refs = _host(pulse_fmus[f"record {version}"], tmp_path, messages)
+    fmi3 = version == "3.0"
+    (instance.setFloat64 if fmi3 else instance.setReal)([refs[name]], [value])
+    values = (c_double * 2)()
+    read = {"derivatives": instance.getContinuousStateDerivatives if fmi3
+            else instance.getDerivatives, "states": instance.getContinuousStates}[call]
+    function = {"derivatives": "fmi3GetContinuousStateDerivatives" if fmi3
+                else "fmi2GetDerivatives",
+                "states": f"fmi{version[0]}GetContinuousStates"}[call]
+    with pytest.raises(FMICallException) as refused:
+        read(values, 2)
+    assert refused.value.status == 3  # fmi2Error, fmi3Error: as the other models refuse
+    instance.freeInstance()
+    head = f"MeasuredPulse{' (host)' if fmi3 else ''}: {function} refused: "
+    assert messages[-1].startswith(head + said), messages
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_scale_inside_floating_point_range_gives_its_derivatives(
+        pulse_fmus: dict[str, Path], tmp_path: Path, version: str) -> None:
+    # The refusal above is of inf and NaN only: a scale of 1e300 (|a| of the record up to
+    # some 320 m/s2, so its integrals stay near 1e302) gives finite derivatives.
+    _, accelerations, speed, _ = _record("record")
+    messages: list[str] = []
+    instance, refs = _host(pulse_fmus[f"record {version}"], tmp_path, messages)
+    fmi3 = version == "3.0"
+    (instance.setFloat64 if fmi3 else instance.setReal)([refs["scale"]], [1e300])
+    values = (c_double * 2)()
+    (instance.getContinuousStateDerivatives if fmi3 else instance.getDerivatives)(values, 2)
+    instance.freeInstance()
+    # der(x) is the start speed exactly; der(v) = scale a(0), with a(0) interpolated from
+    # the samples on either side of 0 in C here and in numpy in _record: a few ulp apart.
+    assert values[0] == speed
+    assert values[1] == pytest.approx(1e300 * accelerations[0], rel=1e-12)
 
 
 # ------------------------------------------------------------------ LawCrash by hand

@@ -209,9 +209,20 @@ int core_set_states(CoreInstance *in, const double states[], size_t n, const cha
 
 int core_get_states(const CoreInstance *in, double states[], size_t n, const char *model,
                     char *why, size_t size) {
-    if (!counted(n, crashfmu_model_exchange->n_states, "continuous states", model, why,
-                 size)) return 1;
-    crashfmu_model_exchange->get_states(in->model, states);
+    const ModelExchange *me = crashfmu_model_exchange;
+    if (!counted(n, me->n_states, "continuous states", model, why, size)) return 1;
+    me->get_states(in->model, states);
+    /* As a derivative that is no number is refused (the models' derivatives hooks): a
+     * state the values set take out of range (a speed of inf before initialisation
+     * checks it is the start of v) is not handed to a solver. */
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(states[i])) {
+            char number[40];
+            snprintf(why, size, "the continuous state %s = %s is not a finite number: the "
+                     "values set take it out of floating-point range",
+                     me->state_names[i], crashfmu_repr(states[i], number));
+            return 1;
+        }
     return 0;
 }
 

@@ -194,11 +194,14 @@ CRASHFMU_INTERNAL int core_set_time(CoreInstance *in, double time);
  * number (nothing set). */
 CRASHFMU_INTERNAL int core_set_states(CoreInstance *in, const double states[], size_t n,
                                       const char *model, char *why, size_t size);
+/* 1 with why for a wrong count or a state that is no finite number (named by the
+ * model's state_names). */
 CRASHFMU_INTERNAL int core_get_states(const CoreInstance *in, double states[], size_t n,
                                       const char *model, char *why, size_t size);
 CRASHFMU_INTERNAL int core_nominals(const CoreInstance *in, double nominals[], size_t n,
                                     const char *model, char *why, size_t size);
-/* Also 1 with why when the model refuses its inputs (a non-finite F_ext). */
+/* Also 1 with why when the model refuses its inputs (a non-finite F_ext) or has no
+ * finite derivative to give (MeasuredPulse's scale before initialisation checks it). */
 CRASHFMU_INTERNAL int core_derivatives(const CoreInstance *in, double derivatives[],
                                        size_t n, const char *model, char *why, size_t size);
 CRASHFMU_INTERNAL int core_indicators(const CoreInstance *in, double indicators[], size_t n,

@@ -128,11 +128,16 @@ CRASHFMU_INTERNAL const char *model_note(void *model);
  * model between events, and what changes at an event. A model without them builds Co-Simulation only.
  * The generated model_identity.c sets crashfmu_model_exchange to these, or to NULL.
  *   n_states, n_indicators: how many continuous states and event indicators;
+ *   state_names: the states' variable names, n_states of them (NULL for none): the
+ *         core's messages name a state by them;
  *   get_states, set_states: the continuous states, in the order of the registry entry's
  *         states (the host's solver sets them; nothing else changes with them);
  *   nominals: the states' nominal sizes (the solver's absolute tolerances scale by them);
  *   derivatives: the states' time derivatives at the present time, states and inputs;
- *         1 with why when the inputs admit none (a non-finite F_ext);
+ *         1 with why when the inputs admit none (a non-finite F_ext), or when one would
+ *         not be a finite number (MeasuredPulse: a scale set that takes scale a(t) out
+ *         of floating-point range, before initialisation refuses it), naming it and its
+ *         value;
  *   indicators: the event indicators, each changing sign where the law that governs
  *         the model changes (the solver finds the time of that crossing);
  *   event_update: the discrete state's change at an event (the phase, x_peak), *changed
@@ -149,6 +154,7 @@ CRASHFMU_INTERNAL const char *model_note(void *model);
  * compares the states before and after the update: no hook says so. */
 typedef struct {
     int n_states, n_indicators;
+    const char *const *state_names;
     void (*get_states)(const void *model, double states[]);
     void (*set_states)(void *model, const double states[]);
     void (*nominals)(const void *model, double nominals[]);

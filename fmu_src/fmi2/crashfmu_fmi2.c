@@ -740,7 +740,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
     CHECK_ME(c, GetDerivatives);
     if (nx > 0 && derivatives == NULL) return refuse(IN(c), CALL_GetDerivatives, "NULL");
-    char why[256];
+    char why[512];  /* (the model's words of its check: MeasuredPulse's scale) */
     if (core_derivatives(IN(c)->core, derivatives, nx, MODEL_NAME, why, sizeof why))
         return refuse(IN(c), CALL_GetDerivatives, why);
     return fmi2OK;

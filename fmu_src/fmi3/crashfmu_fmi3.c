@@ -905,7 +905,7 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
                                              size_t nContinuousStates) {
     CHECK_ME(instance, CALL_GetContinuousStateDerivatives,
              "fmi3GetContinuousStateDerivatives");
-    char why[256];
+    char why[512];  /* (the model's words of its check: MeasuredPulse's scale) */
     if (nContinuousStates > 0 && derivatives == NULL)
         return fail(IN(instance), "fmi3GetContinuousStateDerivatives", "NULL");
     if (core_derivatives(IN(instance)->core, derivatives, nContinuousStates, MODEL_NAME, why,

@@ -219,13 +219,31 @@ void model_nominals(const void *model, double nominals[]) {
     nominals[1] = speed > 0.0 ? speed : 1.0;
 }
 
+/* No input can be refused; what is, as the other models refuse theirs (CrashPulse's
+ * F_ext), is a derivative that is no finite number: before initialisation checks them,
+ * a speed (the start of v, so der(x)) or a scale (der(v) = scale a(t)) set can take one
+ * out of floating-point range. Why, in the words of that check (model_initialize). */
 int model_derivatives(const void *model, double derivatives[], char *why, size_t size) {
     const MeasuredPulse *m = (const MeasuredPulse *)model;
     double a = 0.0, gv = 0.0, gx = 0.0;
-    (void)why; (void)size;  /* no input: nothing can be refused */
     if (m->table != NULL) integrals(m->table, m->time, &a, &gv, &gx);
-    derivatives[0] = m->v;
-    derivatives[1] = m->p[PARAM_scale] * a;
+    const double der[2] = {m->v, m->p[PARAM_scale] * a};
+    static const char *const NAMES[2] = {"der(x)", "der(v)"}, *const UNITS[2] = {"m/s",
+                                                                                 "m/s2"};
+    static const int CAUSES[2] = {PARAM_speed, PARAM_scale};
+    for (int i = 0; i < 2; i++) {
+        if (isfinite(der[i])) continue;
+        char value[40], cause[400];
+        int k = CAUSES[i];
+        if (!crashfmu_check_parameters(&PARAMETERS[k], 1, &m->p[k], cause, sizeof cause)
+            && !(m->table != NULL && check_scaled(m, cause, sizeof cause)))
+            snprintf(cause, sizeof cause, "the model cannot represent it");
+        snprintf(why, size, "%s = %s %s is not a finite number: %s", NAMES[i],
+                 crashfmu_repr(der[i], value), UNITS[i], cause);
+        return 1;
+    }
+    derivatives[0] = der[0];
+    derivatives[1] = der[1];
     return 0;
 }
 

@@ -106,13 +106,19 @@ def first_derivative_line(exchange: ModelExchange | None, first_derivative: int)
 
 def model_exchange_line(exchange: ModelExchange | None) -> str:
     """The identity's ``crashfmu_model_exchange``: the model's hooks (crashfmu_model.h),
-    with its counts, or NULL for a model with Co-Simulation only. The time-event hook is
-    named only for a model that has time events; for any other it is NULL (none)."""
+    with its counts and its states' names (the core's messages name a state by them;
+    NULL for a model with none), or NULL for a model with Co-Simulation only. The
+    time-event hook is named only for a model that has time events; for any other it is
+    NULL (none)."""
     if exchange is None:
         return "const ModelExchange *const crashfmu_model_exchange = NULL;"
     hooks = ("model_get_states, model_set_states, model_nominals, model_derivatives, "
              "model_event_indicators, model_event_update, model_refresh, "
              + ("model_next_time_event" if exchange.time_events else "NULL"))
-    return (f"static const ModelExchange EXCHANGE = {{{len(exchange.states)}, "
-            f"{exchange.event_indicators}, {hooks}}};\n"
+    # (a state is a variable of the spec, its name a C identifier: no escape is needed)
+    names = ", ".join(f'"{name}"' for name in exchange.states)
+    table = f"static const char *const STATE_NAMES[] = {{{names}}};\n" if names else ""
+    return (f"{table}static const ModelExchange EXCHANGE = {{{len(exchange.states)}, "
+            f"{exchange.event_indicators}, {'STATE_NAMES' if names else 'NULL'}, "
+            f"{hooks}}};\n"
             "const ModelExchange *const crashfmu_model_exchange = &EXCHANGE;")
