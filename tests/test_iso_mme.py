@@ -52,6 +52,37 @@ def test_a_channel_file_linked_outside_the_test_is_read_and_said(tmp_path: Path)
         read_pulse(test)
 
 
+def test_an_mme_file_linked_outside_the_test_is_read_and_said(tmp_path: Path) -> None:
+    """The test's .mme file a link to a file outside the test, given by its folder or by
+    itself: read as its channel files are, and the pulse's note says so; a link inside
+    the test is read without a note; a loop of links is refused in their words (it was
+    read with no word, and a loop was "cannot be read" or "no such file or folder")."""
+    test = write_mme(tmp_path / "test")
+    mme = test / "TEST01.mme"
+    inside = read_pulse(test)
+    outside = tmp_path / "elsewhere.mme"
+    mme.replace(outside)
+    mme.symlink_to(outside)
+    for given in (test, mme):
+        linked = read_pulse(given)
+        assert linked.choice_note.endswith(
+            f"{mme} is read through a link to '{outside}' ({outside}), outside the "
+            f"test's folder {test}"), linked.choice_note
+        assert linked.v0 == inside.v0
+        assert (linked.acceleration == inside.acceleration).all()
+    kept = test / "kept.txt"
+    outside.replace(kept)
+    mme.unlink()
+    mme.symlink_to(kept.name)
+    assert read_pulse(test).choice_note == inside.choice_note
+    mme.unlink()
+    mme.symlink_to(mme.name)  # a link to itself
+    for given in (test, mme):
+        with pytest.raises(PulseFileError, match=rf"^{mme} is a link that resolves to no "
+                                                 rf"file \(a loop of links\)"):
+            read_pulse(given)
+
+
 def test_a_channel_folder_linked_outside_the_test_is_read_and_said(tmp_path: Path) -> None:
     test = write_mme(tmp_path / "test")
     outside = tmp_path / "channels"

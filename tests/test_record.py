@@ -254,6 +254,53 @@ def test_nhtsa_test_is_read_from_its_own_files(tmp_path: Path) -> None:
     assert "rear seat crossmember" in read_pulse(no_cg).choice_note
 
 
+def test_nhtsa_files_linked_outside_the_test_are_read_and_said(tmp_path: Path) -> None:
+    """As an ISO-MME test's files (record.outside_test): a channel file or the EV5 file
+    that links outside the test's folder is read, and the pulse's note says so, the link
+    and where it points; a link inside the test is read without a note; a loop of links
+    is refused. A channel file linked out was read with no word, and a loop was "no such
+    file"."""
+    test = write_nhtsa(tmp_path / "test")
+    inside = read_pulse(test)
+    channel = test / "v99999.093"
+    outside = tmp_path / "elsewhere.093"
+    channel.replace(outside)
+    channel.symlink_to(outside)
+    said = (f"{channel} is read through a link to '{outside}' ({outside}), outside the "
+            f"test's folder {test}")
+    linked = read_pulse(test)
+    assert linked.choice_note == f"{inside.choice_note}; {said}"
+    assert (linked.acceleration == inside.acceleration).all()
+    # Two curves averaged: the one linked out is said, the other not.
+    assert read_pulse(test, channel="1+93").choice_note == said
+    ev5 = test / "v99999.EV5"
+    elsewhere = tmp_path / "other" / "v99999.EV5"
+    elsewhere.parent.mkdir()
+    ev5.replace(elsewhere)
+    ev5.symlink_to(elsewhere)
+    assert read_pulse(ev5).choice_note == (
+        f"{inside.choice_note}; {ev5} is read through a link to '{elsewhere}' "
+        f"({elsewhere}), outside the test's folder {test}; {said}")
+    kept = test / "kept.093"
+    outside.replace(kept)
+    channel.unlink()
+    channel.symlink_to(kept.name)  # inside the test
+    elsewhere.replace(ev5)
+    assert read_pulse(test).choice_note == inside.choice_note
+    channel.unlink()
+    channel.symlink_to(channel.name)  # a link to itself
+    with pytest.raises(PulseFileError, match=rf"^{channel} is a link that resolves to no "
+                                             rf"file \(a loop of links\)"):
+        read_pulse(test)
+    channel.unlink()
+    kept.replace(channel)
+    ev5.unlink()
+    ev5.symlink_to(ev5.name)
+    with pytest.raises(PulseFileError, match=rf"^{ev5} is a link that resolves to no "
+                                             rf"file \(a loop of links\)"):
+        read_pulse(ev5)
+
+
 def test_cli_on_an_nhtsa_test(tmp_path: Path) -> None:
     test = write_nhtsa(tmp_path / "v99999")
     done = _cli("metrics", str(test / "v99999.EV5"), "--channel", "93", "--speed",

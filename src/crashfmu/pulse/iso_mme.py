@@ -11,7 +11,6 @@ m/s) and the mass (``Mass test object 1``, kg).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ from .record import (
     PulseFileError,
     check_in_si,
     finite_number,
+    outside_test,
     read_text,
     unit_factor,
 )
@@ -157,26 +157,6 @@ def _stated(info: dict[str, str], key: str, unit: str, path: Path) -> tuple[floa
         raise PulseFileError(f"{path}: {key} {text!r} is not a number [{unit}]") from None
 
 
-def _outside_test(item: Path, root: Path, test: Path) -> str:
-    """Where ``item`` (the Channel folder or a channel file) is read from when it resolves
-    outside the test's folder ``root`` (resolved; ``test`` as given, for the message), as
-    a note for the pulse ("" when inside): a link out of the test reads another file than
-    the test's own, which is said, not refused (a git-annex or DataLad dataset links
-    every file into its object store). A loop of links is refused."""
-    try:
-        target = item.resolve()
-    except (OSError, RuntimeError):  # a loop of links
-        raise PulseFileError(f"{item} is a link that resolves to no file (a loop of links); "
-                             f"copy the test's file in its place") from None
-    if target == root or root in target.parents:
-        return ""
-    link = item if item.is_symlink() else next(
-        (p for p in item.parents if p.is_symlink()), item)
-    said = os.readlink(link) if link.is_symlink() else str(target)
-    return (f"{link} is read through a link to {said!r} ({target}), outside the test's "
-            f"folder {test}")
-
-
 def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
     """Read the vehicle acceleration (or ``channel``) of an ISO-MME test.
 
@@ -189,14 +169,16 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
             raise PulseFileError(f"{path}: no .mme file (ISO-MME) or .EV5 file (NHTSA) in "
                                  f"this folder")
         path = found[0]
+    root = path.parent.resolve()
+    # The .mme file itself as its channel files: said when it links out, a loop refused.
+    linked_mme = outside_test(path, root, path.parent)
     info, _ = _header(path, read_text(path).splitlines(), stop_at_data=False)
     folder = next((p for p in path.parent.iterdir() if p.is_dir()
                    and p.name.lower() == "channel"), None)
     if folder is None:
         raise PulseFileError(f"{path}: no Channel folder beside it (ISO-MME keeps the "
                              f"channel files in <test>/Channel/)")
-    root = path.parent.resolve()
-    linked = _outside_test(folder, root, path.parent)
+    linked = outside_test(folder, root, path.parent)
     files = sorted(p for p in folder.iterdir()
                    if p.suffix[1:].isascii() and p.suffix[1:].isdigit()
                    and p.stem.lower() == path.stem.lower())
@@ -204,7 +186,7 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
         raise PulseFileError(f"{folder}: no channel files {path.stem}.001, .002, ...")
     codes = {}
     for file in files:
-        _outside_test(file, root, path.parent)  # (a loop of links is refused)
+        outside_test(file, root, path.parent)  # (a loop of links is refused)
         # Only the header is needed here: the first lines of the file, not its samples.
         text = read_text(file, head=HEADER_BYTES)
         head, _ = _header(file, text.splitlines()[:60], stop_at_data=True)
@@ -247,8 +229,8 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
             note = (note + "; " if note else "") + (
                 f"its direction {code.direction!r} means {code.axis} with a sign "
                 f"convention other than SAE J211's: check the sign (--flip-sign)")
-    for through in (linked, "" if linked else _outside_test(chosen, root, path.parent)):
-        note = "; ".join(n for n in (note, through) if n)
+    through = (linked_mme, linked or outside_test(chosen, root, path.parent))
+    note = "; ".join(n for n in (note, *through) if n)
     return Pulse(t, values, str(chosen), channel=codes[chosen], v0=v0,
                  v0_source=v0_source, mass=mass, mass_source=mass_source, cfc=cfc,
                  filtered=filtered, filter_note=filter_note, choice_note=note,

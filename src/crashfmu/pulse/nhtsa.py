@@ -27,6 +27,7 @@ from .record import (
     PulseFileError,
     check_in_si,
     finite_number,
+    outside_test,
     read_text,
 )
 
@@ -330,6 +331,11 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
         if not found:
             raise PulseFileError(f"{path}: no .EV5 file in this folder")
         path = found[0]
+    # The EV5 file and the channel files read as the ISO-MME reader reads a test's files
+    # (record.outside_test): each that links out of the test's folder is said in the
+    # pulse's note, a loop of links refused.
+    root = path.parent.resolve()
+    linked = [outside_test(path, root, path.parent)]
     sections = _nhtsa_sections(path, read_text(path).splitlines())
     channels = _nhtsa_channels(path, sections["INSTRUMENTATION"])
     note = ""
@@ -352,6 +358,8 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
     if len(vehicles) > 1:
         raise PulseFileError(f"{path}: curves {channel} belong to different vehicles "
                              f"({', '.join(sorted(vehicles))}); average one vehicle's")
+    files = [path.with_suffix(f".{c.curve:03d}") for c in picked]
+    linked += [outside_test(file, root, path.parent) for file in files]
     records = [_nhtsa_samples(path, c) for c in picked]
     t, values = records[0]
     for other, (t_other, values_other) in zip(picked[1:], records[1:], strict=True):
@@ -363,7 +371,7 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
         values = values + values_other
     values = values / len(records)
     meta = _nhtsa_metadata(path, sections, picked[0].vehicle)
-    files = [path.with_suffix(f".{c.curve:03d}") for c in picked]
+    note = "; ".join(n for n in (note, *linked) if n)
     label = (f"curve {picked[0].curve}: {picked[0].description}" if len(picked) == 1 else
              "mean of " + " and ".join(f"curve {c.curve} ({c.description})" for c in picked))
     return Pulse(t, values, " + ".join(str(f) for f in files), channel=label,

@@ -65,7 +65,10 @@ def read_pulse(path: str | Path, *, time_unit: str | None = None,
 
         path = fetch_nhtsa_test(nhtsa_test_number(str(path)[len(NHTSA_SCHEME):])).path
     path = Path(path)
-    if not path.exists():
+    # (a test's .mme or .EV5 file that is a link to nowhere, a loop, is its reader's to
+    # refuse, in the words it has for a test's files: record.outside_test)
+    if not path.exists() and not (path.is_symlink()
+                                  and path.suffix.lower() in (".mme", ".ev5")):
         raise PulseFileError(f"{path}: no such file or folder")
     if path.suffix.lower() == ".zip":
         return read_zipped_test(path, channel)

@@ -32,6 +32,7 @@ __all__ = [
     "PulseFileError",
     "check_in_si",
     "finite_number",
+    "outside_test",
     "read_text",
     "unit_factor",
 ]
@@ -133,6 +134,28 @@ def _read_regular_file(path: Path, head: int | None) -> bytes:
     if len(data) > most:  # the head only: up to the last whole line in it
         data = data[:data.rfind(b"\n", 0, most) + 1]
     return data
+
+
+def outside_test(item: Path, root: Path, test: Path) -> str:
+    """Where ``item`` (a test's own file, such as its ``.mme`` or ``.EV5`` file, a channel
+    file or the Channel folder) is read from when it resolves outside the test's folder
+    ``root`` (resolved; ``test`` as given, for the message), as a note for the pulse (""
+    when inside): a link out of the test reads another file than the test's own, which is
+    said, not refused (a git-annex or DataLad dataset links every file into its object
+    store). A loop of links is refused. Every reader of a test of files holds its files
+    to this one rule."""
+    try:
+        target = item.resolve()
+    except (OSError, RuntimeError):  # a loop of links
+        raise PulseFileError(f"{item} is a link that resolves to no file (a loop of links); "
+                             f"copy the test's file in its place") from None
+    if target == root or root in target.parents:
+        return ""
+    link = item if item.is_symlink() else next(
+        (p for p in item.parents if p.is_symlink()), item)
+    said = os.readlink(link) if link.is_symlink() else str(target)
+    return (f"{link} is read through a link to {said!r} ({target}), outside the test's "
+            f"folder {test}")
 
 
 def read_text(path: Path, *, head: int | None = None) -> str:
