@@ -1100,6 +1100,110 @@ def test_what_no_engine_of_crashfmus_applies_is_refused_when_read(
     assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
 
 
+_BELT_F_OUT = '<ssd:Connector name="F" kind="output">\n            <ssc:Real />'
+#: The .ssd's ssd:Units, of one unit of N's BaseUnit (but ``m``; ``rest``: more of its
+#: attributes), where SSP 1.0's schema has them: after the System, before the
+#: DefaultExperiment.
+_NEWTON = ('<ssd:Units><ssc:Unit name="{name}"><ssc:BaseUnit kg="1" m="{m}" s="-2"{rest} />'
+           '</ssc:Unit></ssd:Units><ssd:DefaultExperiment')
+
+
+def _with_units(unit: str) -> tuple[str, str]:
+    """(old, new) of ``_ssd_edited``: the belt's connector F in ``unit``."""
+    return _BELT_F_OUT, _BELT_F_OUT.replace("<ssc:Real />", f'<ssc:Real unit="{unit}" />')
+
+
+@pytest.mark.parametrize(("unit", "units", "said"), [
+    # Each ran with the belt's force taken as N whatever the .ssd said of its connector
+    # (a tool that honours the connector's unit would scale it by 1000, or refuse).
+    ("kN", "", "the connector belt.F is in 'kN' in the .ssd, but belt's FMU declares F in "
+               "'N'; no engine converts a value, so a connector is in its variable's unit "
+               "or gives none (or define 'kN' in the .ssd's ssd:Units by its BaseUnit)"),
+    # defined, as a thousand newtons: still not the FMU's N
+    ("kN", _NEWTON.format(name="kN", m=1, rest=' factor="1000"'),
+     "the connector belt.F is in 'kN' in the .ssd, but belt's FMU declares F in 'N'; no "
+     "engine converts a value, so a connector is in its variable's unit or gives none"),
+    # a definition that cannot be read is said, not passed over as no definition
+    ("newton", _NEWTON.format(name="newton", m=1.5, rest=""),
+     "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's m = '1.5' is not a whole "
+     "number (an xs:int)"),
+    ("newton", _NEWTON.format(name="newton", m=1, rest=' factor="INF"'),
+     "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's factor (inf) and offset (0) "
+     "must be finite numbers, the factor not 0"),
+    ("newton", _NEWTON.format(name="newton", m=1, rest="").replace(
+        "</ssd:Units>", '<ssc:Unit name="newton"><ssc:BaseUnit kg="1" /></ssc:Unit>'
+                        '</ssd:Units>'),
+     "the unit 'newton' of the .ssd's ssd:Units is defined twice"),
+])
+def test_a_connectors_unit_in_the_ssd_is_checked_against_its_fmu(
+        native_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], unit: str,
+        units: str, said: str) -> None:
+    old, new = _with_units(unit)
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new)
+    if units:
+        ssp = _ssd_edited_again(ssp, "<ssd:DefaultExperiment", units)
+    with pytest.raises(InputError, match=re.escape(said)):
+        read_ssp(ssp)
+    assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
+
+
+def test_a_connectors_unit_the_ssd_defines_as_the_fmus_is_its_unit(
+        native_dir: Path, tmp_path: Path) -> None:
+    # "newton", defined by the .ssd with N's BaseUnit, is the FMU's N (its UnitDefinitions
+    # give N kg m s-2): the same unit under another name is no mismatch.
+    old, new = _with_units("newton")
+    ssp = _ssd_edited_again(_ssd_edited(native_dir, tmp_path / "S.ssp", old, new),
+                            "<ssd:DefaultExperiment",
+                            _NEWTON.format(name="newton", m=1, rest=""))
+    assert read_ssp(ssp).components["belt"] == "Belt"
+
+
+def test_a_connection_takes_the_ssds_unit_where_the_fmu_gives_none(
+        native_dir: Path, tmp_path: Path) -> None:
+    # The belt's F without a unit in its FMU, and in m by its connector in the .ssd: the
+    # connection to the occupant's F_belt (N) joined m to N without a word, since only an
+    # FMU's units were compared.
+    with zipfile.ZipFile(native_dir / "Belt.fmu") as fmu:
+        members = {m: fmu.read(m) for m in fmu.namelist()}
+    description = members["modelDescription.xml"].decode()
+    start = description.index('<ScalarVariable name="F"')
+    real = description.index("<Real", start)
+    end = description.index("/>", real)
+    assert description[real:end].count('unit="N"') == 1
+    members["modelDescription.xml"] = (description[:real] + description[real:end].replace(
+        ' unit="N"', "") + description[end:]).encode()
+    packed = io.BytesIO()
+    with zipfile.ZipFile(packed, "w") as out:
+        for name, data in members.items():
+            out.writestr(name, data)
+    old, new = _with_units("m")
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new,
+                      fmus={"resources/Belt.fmu": packed.getvalue()})
+    with pytest.raises(InputError, match=re.escape(
+            "the connection belt.F -> occupant.F_belt joins 'm' (the .ssd's connector) to "
+            "'N'; no engine converts a connected value")):
+        read_ssp(ssp)
+    # and in N by its connector, it is the same unit: the system is read
+    old, new = _with_units("N")
+    fine = _ssd_edited(native_dir, tmp_path / "fine.ssp", old, new,
+                       fmus={"resources/Belt.fmu": packed.getvalue()})
+    assert read_ssp(fine).connections == read_ssp(native_dir / "BeltedOccupantTwoWay.ssp"
+                                                  ).connections
+
+
+def _ssd_edited_again(ssp: Path, old: str, new: str) -> Path:
+    """``ssp`` with ``old`` (there once) in its SystemStructure.ssd replaced by ``new``."""
+    with zipfile.ZipFile(ssp) as source:
+        members = {m: source.read(m) for m in source.namelist()}
+    text = members["SystemStructure.ssd"].decode()
+    assert text.count(old) == 1, old
+    members["SystemStructure.ssd"] = text.replace(old, new).encode()
+    with zipfile.ZipFile(ssp, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return ssp
+
+
 def test_a_unit_given_by_a_declared_type_is_the_variables_unit(
         native_dir: Path, tmp_path: Path) -> None:
     # A mass declared through a SimpleType of unit kg, bound in g: its unit was not seen,

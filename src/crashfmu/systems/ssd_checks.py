@@ -1,6 +1,7 @@
 """What an .ssd may not ask of crashfmu's engines, checked as ``crashfmu.systems.ssp``
 reads it: bindings of the system itself and systems within it (which no engine applies),
-and each connection against its FMUs (no transformation, from no input, of one unit).
+each connector's unit against its FMU's variable, and each connection against its FMUs (no
+transformation, from no input, of one unit).
 
 Each was run before without a word, or run otherwise by libcosim than by crashfmu's
 masters.
@@ -8,15 +9,18 @@ masters.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 from xml.etree import ElementTree as ET
 
 from ..errors import InputError
+from .checked_values import xs_double, xs_int
 
-__all__ = ["Connection", "checked_connection", "plain_unit", "refuse_what_no_engine_applies",
-           "unit_bases"]
+__all__ = ["Connection", "SsdUnits", "check_connector_units", "checked_connection",
+           "plain_unit", "refuse_what_no_engine_applies", "ssd_units", "unit_bases"]
 
 
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -50,15 +54,84 @@ def unit_bases(root: ET.Element) -> dict[str, tuple[float, ...]]:
     return bases
 
 
-def _same_unit(a: str, first: Identity, b: str, second: Identity) -> bool:
-    """Whether the unit ``a`` of ``first``'s FMU is ``b`` of ``second``'s: the same name,
-    or the same BaseUnit where both FMUs define one, or names that differ only in how a
-    power is written ("m/s2", "m/s^2", "m/s**2", "m/s²")."""
+Bases = Mapping[str, tuple[float, ...]]
+
+
+def _same_unit(a: str, a_bases: Bases, b: str, b_bases: Bases) -> bool:
+    """Whether the unit ``a`` (defined, if at all, in ``a_bases``: its FMU's or the .ssd's
+    definitions) is ``b`` (of ``b_bases``): the same name, or the same BaseUnit where both
+    are defined, or names that differ only in how a power is written ("m/s2", "m/s^2",
+    "m/s**2", "m/s²")."""
     if a == b:
         return True
-    if a in first.unit_bases and b in second.unit_bases:
-        return first.unit_bases[a] == second.unit_bases[b]
+    if a in a_bases and b in b_bases:
+        return a_bases[a] == b_bases[b]
     return plain_unit(a) == plain_unit(b)
+
+
+@dataclass(frozen=True)
+class SsdUnits:
+    """The units an .ssd gives of its own: its ``ssd:Units`` definitions (name -> bases,
+    as ``unit_bases``), and each component's connectors' units (component -> connector ->
+    the ``unit`` of its ``ssc:Real``)."""
+
+    bases: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    connectors: dict[str, dict[str, str]] = field(default_factory=dict)
+
+
+def ssd_units(root: ET.Element, path: Path, ns: dict[str, str]) -> SsdUnits:
+    """The .ssd's own ``SsdUnits``. A unit defined twice, without its BaseUnit, or with an
+    exponent that is no whole number or a factor or offset that is no finite number is
+    refused (InputError naming the unit): a unit that cannot be read would let a
+    connection of two units pass unseen."""
+    bases: dict[str, tuple[float, ...]] = {}
+    for unit in root.iterfind("ssd:Units/ssc:Unit", ns):
+        name = unit.get("name", "")
+        said = f"{path}: the unit {name!r} of the .ssd's ssd:Units"
+        if name in bases:
+            raise InputError(f"{said} is defined twice; a unit's name is defined once")
+        base = unit.find("ssc:BaseUnit", ns)
+        if base is None:
+            raise InputError(f"{said} has no ssc:BaseUnit, which every unit has (SSP 1.0)")
+        numbers = []
+        for attribute in (*_BASE_UNITS, "factor", "offset"):
+            text = base.get(attribute, {"factor": "1"}.get(attribute, "0"))
+            try:
+                numbers.append(float(xs_int(text)) if attribute in _BASE_UNITS
+                               else xs_double(text))
+            except InputError as error:
+                raise InputError(f"{said}: its BaseUnit's {attribute} = {error}") from None
+        *exponents, factor, offset = numbers
+        if not (math.isfinite(factor) and math.isfinite(offset)) or factor == 0.0:
+            raise InputError(f"{said}: its BaseUnit's factor ({factor:g}) and offset "
+                             f"({offset:g}) must be finite numbers, the factor not 0")
+        bases[name] = (*exponents, factor, offset)
+    connectors: dict[str, dict[str, str]] = {}
+    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", ns):
+        units = {c.get("name", ""): real.get("unit", "")
+                 for c in component.iterfind("ssd:Connectors/ssd:Connector", ns)
+                 for real in c.iterfind("ssc:Real", ns)}
+        connectors[component.get("name", "")] = {c: u for c, u in units.items() if u}
+    return SsdUnits(bases, connectors)
+
+
+def check_connector_units(component: str, model: Identity, units: SsdUnits,
+                          path: Path) -> None:
+    """Refuse a connector of ``component`` whose unit in the .ssd is not its FMU's
+    variable's (where the FMU gives one): no engine converts a value between them, and
+    another tool would (SSP leaves a connector's unit to mean one)."""
+    for connector, unit in units.connectors.get(component, {}).items():
+        declared = model.variables.get(connector)
+        if declared is None or not declared[2]:
+            continue
+        if not _same_unit(unit, units.bases, declared[2], model.unit_bases):
+            # (A name the .ssd does not define can only be compared by its spelling.)
+            hint = ("" if unit in units.bases else
+                    f" (or define {unit!r} in the .ssd's ssd:Units by its BaseUnit)")
+            raise InputError(f"{path}: the connector {component}.{connector} is in "
+                             f"{unit!r} in the .ssd, but {component}'s FMU declares "
+                             f"{connector} in {declared[2]!r}; no engine converts a value, "
+                             f"so a connector is in its variable's unit or gives none{hint}")
 
 
 def plain_unit(unit: str) -> str:
@@ -84,12 +157,26 @@ def refuse_what_no_engine_applies(system: ET.Element, path: Path,
 Connection = tuple[tuple[str, str], tuple[str, str]]
 
 
-def checked_connection(element: ET.Element, path: Path,
-                       models: Mapping[str, Identity]) -> Connection:
+def _end_unit(component: str, connector: str, models: Mapping[str, Identity],
+              units: SsdUnits) -> tuple[str, Bases, str]:
+    """The unit of one end of a connection, where it is given, and its definitions:
+    its FMU's variable's, else its connector's in the .ssd ("" where neither gives one),
+    and who gives it (for a refusal)."""
+    declared = models[component].variables.get(connector) if component in models else None
+    if declared is not None and declared[2]:
+        return declared[2], models[component].unit_bases, ""
+    unit = units.connectors.get(component, {}).get(connector, "")
+    return unit, units.bases, " (the .ssd's connector)" if unit else ""
+
+
+def checked_connection(element: ET.Element, path: Path, models: Mapping[str, Identity],
+                       units: SsdUnits | None = None) -> Connection:
     """One ssd:Connection, checked where its components' FMUs are known: it starts at no
-    input, joins variables of one unit where both declare one, and transforms nothing
-    (no engine of crashfmu's applies a LinearTransformation or a mapping; libcosim does,
-    so the engines would disagree without a word)."""
+    input, joins variables of one unit where both ends give one (an FMU's variable, else
+    its connector in the .ssd, ``units``), and transforms nothing (no engine of crashfmu's
+    applies a LinearTransformation or a mapping; libcosim does, so the engines would
+    disagree without a word)."""
+    units = units or SsdUnits()
     start = (element.get("startElement", ""), element.get("startConnector", ""))
     end = (element.get("endElement", ""), element.get("endConnector", ""))
     said = f"{path}: the connection {'.'.join(start)} -> {'.'.join(end)}"
@@ -99,14 +186,15 @@ def checked_connection(element: ET.Element, path: Path,
         raise InputError(f"{said} has a {', '.join(changes)}, which crashfmu does not "
                          f"apply; connect the variables as they are (a scale or an offset "
                          f"belongs in an FMU)")
-    (a, av), (b, bv) = start, end
+    a, av = start
     first = models[a].variables.get(av) if a in models else None
-    second = models[b].variables.get(bv) if b in models else None
     if first is not None and first[1] == "input":
         raise InputError(f"{said} starts at {a}.{av}, an input; a connection starts at an "
                          f"output")
-    if first is not None and second is not None and first[2] and second[2] \
-            and not _same_unit(first[2], models[a], second[2], models[b]):
-        raise InputError(f"{said} joins {first[2]!r} to {second[2]!r}; no engine converts "
-                         f"a connected value, so a connection joins variables of one unit")
+    (a_unit, a_bases, a_by), (b_unit, b_bases, b_by) = (_end_unit(*end_, models, units)
+                                                        for end_ in (start, end))
+    if a_unit and b_unit and not _same_unit(a_unit, a_bases, b_unit, b_bases):
+        raise InputError(f"{said} joins {a_unit!r}{a_by} to {b_unit!r}{b_by}; no engine "
+                         f"converts a connected value, so a connection joins variables of "
+                         f"one unit")
     return start, end

@@ -23,7 +23,13 @@ from ..archive import check_member_name, open_archive, read_member
 from ..errors import InputError
 from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
-from .ssd_checks import checked_connection, refuse_what_no_engine_applies, unit_bases
+from .ssd_checks import (
+    check_connector_units,
+    checked_connection,
+    refuse_what_no_engine_applies,
+    ssd_units,
+    unit_bases,
+)
 from .ssv import SSV, SSV_TYPES, Bindings, enumerations, ssv_value
 
 __all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source",
@@ -309,6 +315,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     if system is None:
         raise InputError(f"{path}: SystemStructure.ssd has no System element")
     refuse_what_no_engine_applies(system, path, _NS)
+    units = ssd_units(root, path, _NS)  # the .ssd's own unit definitions and connectors'
     members = _Members(path, archive_bytes)
     components: dict[str, str] = {}
     sources: dict[str, str] = {}
@@ -330,6 +337,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             components[name] = PurePosixPath(source).stem
         else:
             identity = _identity(description)
+            check_connector_units(name, identity, units, path)
             models[name] = identity
             components[name] = _model_key(identity)
             experiments.append(fmu_experiment(description, f"{name}'s FMU {source}"))
@@ -362,7 +370,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         raise InputError(f"{path}: the system has no components; a system runs at least one "
                          f"FMU (an ssd:Component in ssd:Elements)")
     parameters, parameter_types, texts = bindings.values, bindings.types, bindings.texts
-    connections = tuple(checked_connection(c, path, models)
+    connections = tuple(checked_connection(c, path, models, units)
                         for c in system.iterfind("ssd:Connections/ssd:Connection", _NS))
     own_stop, unused = default_stop(root.find("ssd:DefaultExperiment", _NS), str(path))
     length = run_length(own_stop, experiments, unused=unused,
