@@ -1100,17 +1100,16 @@ def test_what_no_engine_of_crashfmus_applies_is_refused_when_read(
     assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
 
 
-_BELT_F_OUT = '<ssd:Connector name="F" kind="output">\n            <ssc:Real />'
-#: The .ssd's ssd:Units, of one unit of N's BaseUnit (but ``m``; ``rest``: more of its
-#: attributes), where SSP 1.0's schema has them: after the System, before the
-#: DefaultExperiment.
+_BELT_F_OUT = '<ssd:Connector name="F" kind="output">\n            <ssc:Real unit="N" />'
+#: One unit of N's BaseUnit (but ``m``; ``rest``: more of its attributes), put into the
+#: .ssd's ssd:Units, which crashfmu writes with the units of its FMUs.
 _NEWTON = ('<ssd:Units><ssc:Unit name="{name}"><ssc:BaseUnit kg="1" m="{m}" s="-2"{rest} />'
-           '</ssc:Unit></ssd:Units><ssd:DefaultExperiment')
+           '</ssc:Unit>')
 
 
 def _with_units(unit: str) -> tuple[str, str]:
     """(old, new) of ``_ssd_edited``: the belt's connector F in ``unit``."""
-    return _BELT_F_OUT, _BELT_F_OUT.replace("<ssc:Real />", f'<ssc:Real unit="{unit}" />')
+    return _BELT_F_OUT, _BELT_F_OUT.replace('unit="N"', f'unit="{unit}"')
 
 
 @pytest.mark.parametrize(("unit", "units", "said"), [
@@ -1131,8 +1130,8 @@ def _with_units(unit: str) -> tuple[str, str]:
      "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's factor (inf) and offset (0) "
      "must be finite numbers, the factor not 0"),
     ("newton", _NEWTON.format(name="newton", m=1, rest="").replace(
-        "</ssd:Units>", '<ssc:Unit name="newton"><ssc:BaseUnit kg="1" /></ssc:Unit>'
-                        '</ssd:Units>'),
+        "</ssc:Unit>", '</ssc:Unit><ssc:Unit name="newton"><ssc:BaseUnit kg="1" />'
+                       '</ssc:Unit>'),
      "the unit 'newton' of the .ssd's ssd:Units is defined twice"),
 ])
 def test_a_connectors_unit_in_the_ssd_is_checked_against_its_fmu(
@@ -1141,7 +1140,7 @@ def test_a_connectors_unit_in_the_ssd_is_checked_against_its_fmu(
     old, new = _with_units(unit)
     ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new)
     if units:
-        ssp = _ssd_edited_again(ssp, "<ssd:DefaultExperiment", units)
+        ssp = _ssd_edited_again(ssp, "<ssd:Units>", units)
     with pytest.raises(InputError, match=re.escape(said)):
         read_ssp(ssp)
     assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
@@ -1153,8 +1152,7 @@ def test_a_connectors_unit_the_ssd_defines_as_the_fmus_is_its_unit(
     # give N kg m s-2): the same unit under another name is no mismatch.
     old, new = _with_units("newton")
     ssp = _ssd_edited_again(_ssd_edited(native_dir, tmp_path / "S.ssp", old, new),
-                            "<ssd:DefaultExperiment",
-                            _NEWTON.format(name="newton", m=1, rest=""))
+                            "<ssd:Units>", _NEWTON.format(name="newton", m=1, rest=""))
     assert read_ssp(ssp).components["belt"] == "Belt"
 
 

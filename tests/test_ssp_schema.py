@@ -48,3 +48,45 @@ def test_the_schema_refuses_an_annotation_in_the_wrong_namespace(fmu_dir: Path) 
     assert wrong != text
     with pytest.raises(xmlschema.XMLSchemaValidationError):
         _schema().validate(wrong)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("source", system_sources(), ids=lambda p: p.stem)
+def test_each_connector_carries_its_fmus_unit_and_its_definition(
+        fmu_dir: Path, source: Path) -> None:
+    # A foreign SSP tool sees the units without opening the FMUs: each connector's unit and
+    # each ssd:Units definition, against the FMU's own description as fmpy reads it.
+    from xml.etree import ElementTree as ET
+
+    from fmpy import read_model_description
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    system = load_system_source(source)
+    ssp = fmu_dir / f"{system.name}.ssp"
+    with zipfile.ZipFile(ssp) as archive:
+        root = ET.fromstring(archive.read("SystemStructure.ssd"))
+    defined = {u.get("name"): u.find("ssc:BaseUnit", ns)
+               for u in root.iterfind("ssd:Units/ssc:Unit", ns)}
+    seen = set()
+    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", ns):
+        description = read_model_description(str(fmu_dir / Path(component.get("source",
+                                                                              "")).name))
+        units = {v.name: v.unit or (v.declaredType.unit if v.declaredType else None)
+                 for v in description.modelVariables}
+        bases = {u.name: u.baseUnit for u in description.unitDefinitions}
+        for connector in component.iterfind("ssd:Connectors/ssd:Connector", ns):
+            real = connector.find("ssc:Real", ns)
+            assert real is not None
+            name = connector.get("name")
+            assert real.get("unit") == units[name], (component.get("name"), name)
+            unit = units[name]
+            if unit is not None:
+                seen.add(unit)
+                base, written = bases[unit], defined[unit]
+                assert written is not None
+                for attribute in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+                    assert int(written.get(attribute, "0")) == getattr(base, attribute)
+                assert float(written.get("factor", "1")) == base.factor
+                assert float(written.get("offset", "0")) == base.offset
+    assert seen
+    assert set(defined) == seen  # no unit defined that no connector uses

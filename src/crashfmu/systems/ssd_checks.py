@@ -19,11 +19,12 @@ from xml.etree import ElementTree as ET
 from ..errors import InputError
 from .checked_values import xs_double, xs_int
 
-__all__ = ["Connection", "SsdUnits", "check_connector_units", "checked_connection",
+__all__ = ["BASE_UNITS", "Connection", "SsdUnits", "check_connector_units", "checked_connection",
            "plain_unit", "refuse_what_no_engine_applies", "ssd_units", "unit_bases"]
 
 
-_BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+#: The base units of a BaseUnit, in the order of its exponents in a unit's bases.
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 class Identity(Protocol):
@@ -47,7 +48,7 @@ def unit_bases(root: ET.Element) -> dict[str, tuple[float, ...]]:
             continue
         try:
             bases[unit.get("name", "")] = (
-                *(float(base.get(b, "0")) for b in _BASE_UNITS),
+                *(float(base.get(b, "0")) for b in BASE_UNITS),
                 float(base.get("factor", "1")), float(base.get("offset", "0")))
         except ValueError:
             continue
@@ -94,10 +95,10 @@ def ssd_units(root: ET.Element, path: Path, ns: dict[str, str]) -> SsdUnits:
         if base is None:
             raise InputError(f"{said} has no ssc:BaseUnit, which every unit has (SSP 1.0)")
         numbers = []
-        for attribute in (*_BASE_UNITS, "factor", "offset"):
+        for attribute in (*BASE_UNITS, "factor", "offset"):
             text = base.get(attribute, {"factor": "1"}.get(attribute, "0"))
             try:
-                numbers.append(float(xs_int(text)) if attribute in _BASE_UNITS
+                numbers.append(float(xs_int(text)) if attribute in BASE_UNITS
                                else xs_double(text))
             except InputError as error:
                 raise InputError(f"{said}: its BaseUnit's {attribute} = {error}") from None

@@ -14,7 +14,9 @@ and the component whose energy the restraint metrics share out.
 
 from __future__ import annotations
 
+import io
 import tomllib
+import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
@@ -24,6 +26,7 @@ from ..errors import InputError
 from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
 from .ssd_checks import (
+    BASE_UNITS,
     check_connector_units,
     checked_connection,
     refuse_what_no_engine_applies,
@@ -189,7 +192,12 @@ def load_system_source(path: str | Path) -> SystemDefinition:
     return system.with_parameters(ruled) if ruled else system
 
 
-def _ssd(system: SystemDefinition) -> bytes:
+def _ssd(system: SystemDefinition, identities: dict[str, ModelIdentity] | None = None
+         ) -> bytes:
+    """The .ssd of ``system``; with its FMUs' ``identities`` (by model name), each
+    connector carries its variable's unit, and ``ssd:Units`` defines each unit that its
+    FMUs define alike, so that another SSP tool sees them without opening the FMUs."""
+    identities = identities or {}
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("ssv", SSV)
@@ -201,6 +209,7 @@ def _ssd(system: SystemDefinition) -> bytes:
     sys_el = ET.SubElement(root, f"{{{SSD}}}System", {"name": system.name})
     elements = ET.SubElement(sys_el, f"{{{SSD}}}Elements")
     used: dict[str, dict[str, str]] = {c: {} for c in system.components}
+    units_used: set[str] = set()
     for (a, av), (b, bv) in system.connections:
         used[a][av] = "output"
         used[b][bv] = "input"
@@ -209,10 +218,14 @@ def _ssd(system: SystemDefinition) -> bytes:
             "name": name, "type": "application/x-fmu-sharedlibrary",
             "source": f"resources/{model}.fmu"})
         connectors = ET.SubElement(comp, f"{{{SSD}}}Connectors")
+        declared = identities[model].variables if model in identities else {}
         for variable, kind in used[name].items():
             connector = ET.SubElement(connectors, f"{{{SSD}}}Connector",
                                       {"name": variable, "kind": kind})
-            ET.SubElement(connector, f"{{{SSC}}}Real")
+            unit = declared.get(variable, ("", "", ""))[2]
+            ET.SubElement(connector, f"{{{SSC}}}Real", {"unit": unit} if unit else {})
+            if unit:
+                units_used.add(unit)
         values = system.bound_values(name)
         if values:
             bindings = ET.SubElement(comp, f"{{{SSD}}}ParameterBindings")
@@ -243,6 +256,7 @@ def _ssd(system: SystemDefinition) -> bytes:
                           {"parameter": parameter, "source": source})
         if system.occupant:
             ET.SubElement(ours, f"{{{CRASHFMU}}}Metrics", {"occupant": system.occupant})
+    _write_units(root, units_used, identities)
     # (No stopTime where none is known: a rewritten system does not run the 0.15 s stand-in.)
     ET.SubElement(root, f"{{{SSD}}}DefaultExperiment",
                   {"startTime": "0.0", "stopTime": repr(system.stop_time)}
@@ -251,13 +265,41 @@ def _ssd(system: SystemDefinition) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+def _write_units(root: ET.Element, units: set[str],
+                 identities: dict[str, ModelIdentity]) -> None:
+    """``ssd:Units`` (after the System, as SSP 1.0's schema orders them) of each of
+    ``units`` that the FMUs define, and define alike (one that two FMUs define otherwise
+    is left to its name, as the reader compares it)."""
+    definitions: dict[str, set[tuple[float, ...]]] = {}
+    for identity in identities.values():
+        for unit, bases in identity.unit_bases.items():
+            if unit in units:
+                definitions.setdefault(unit, set()).add(bases)
+    alike = {unit: next(iter(b)) for unit, b in sorted(definitions.items()) if len(b) == 1}
+    if not alike:
+        return
+    holder = ET.SubElement(root, f"{{{SSD}}}Units")
+    for unit, (*exponents, factor, offset) in alike.items():
+        given = {b: f"{e:g}" for b, e in zip(BASE_UNITS, exponents, strict=True) if e}
+        given |= {"factor": repr(factor)} if factor != 1.0 else {}
+        given |= {"offset": repr(offset)} if offset != 0.0 else {}
+        ET.SubElement(ET.SubElement(holder, f"{{{SSC}}}Unit", {"name": unit}),
+                      f"{{{SSC}}}BaseUnit", given)
+
+
 def write_ssp(system: SystemDefinition, fmus: dict[str, Path], target: str | Path) -> Path:
     """Write the system as an SSP 1.0 archive with its FMUs; ``fmus`` maps model name to
     a built .fmu. The archive's bytes depend only on its content (fixed time stamps)."""
     target = Path(target)
-    members = {"SystemStructure.ssd": _ssd(system)}
-    for model in sorted(set(system.components.values())):
-        members[f"resources/{model}.fmu"] = Path(fmus[model]).read_bytes()
+    payloads = {model: Path(fmus[model]).read_bytes()
+                for model in sorted(set(system.components.values()))}
+    identities = {}
+    for model, payload in payloads.items():
+        with zipfile.ZipFile(io.BytesIO(payload)) as fmu:
+            identities[model] = _identity(ET.fromstring(fmu.read("modelDescription.xml")))
+    members = {"SystemStructure.ssd": _ssd(system, identities)}
+    for model, payload in payloads.items():
+        members[f"resources/{model}.fmu"] = payload
     from ..archive import write_archive
 
     return write_archive(members, target)
