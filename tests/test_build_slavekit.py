@@ -1,20 +1,25 @@
 """The pythonfmu build's deviations from FMI 2.0 that the slave kit can close (the others
 are listed in docs/fmu.md): a step after fmi2Terminate, an unknown value reference given
-to fmi2SetReal, another model's serialised state, and calls out of FMI 2.0's calling
-sequence (an output set, a step in Initialization Mode or off the FMU's clock, a value read
-before initialisation, a set or a second fmi2Terminate after terminate), each refused in
-the native build's words."""
+to fmi2SetReal, calls out of FMI 2.0's calling sequence (an output set, a step in
+Initialization Mode or off the FMU's clock, a value read before initialisation, a set or a
+second fmi2Terminate after terminate), each refused in the native build's words; and FMU
+states that are not this model's intact state (a changed digit, a missing variable, an
+unknown format version, another model's, bytes cut short), refused with the native build's
+verdict while the instance steps on as if it had never been given them."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from crashfmu.fmu.host import FmuInstance
+from crashfmu.fmu.host import FmuInstance, model_description_of
 
 
 def test_a_step_after_terminate_is_refused(fmu_dir: Path) -> None:
@@ -43,25 +48,6 @@ def test_an_unknown_value_reference_is_refused_not_fatal(fmu_dir: Path) -> None:
         inst.slave.exitInitializationMode()
         assert inst.get("mass") == {"mass": 1234.0}
         inst.step(1e-4)
-
-
-def test_another_models_state_restores_nothing(fmu_dir: Path) -> None:
-    with FmuInstance(fmu_dir / "CrashPulse.fmu", "vehicle") as vehicle:
-        vehicle.initialize(speed=20.0)
-        vehicle.step(1e-3)
-        foreign = vehicle.serialize(vehicle.get_state())
-    with FmuInstance(fmu_dir / "Occupant.fmu", "occupant") as occupant:
-        occupant.initialize(speed=5.0)  # CrashPulse's state has an Occupant's mass, speed
-        before = occupant.get("x", "v", "speed")
-        # (At its own time: the host's clock stays where the FMU's is, which restores
-        # nothing, so that the steps below start on the FMU's clock.)
-        occupant.set_state((occupant.deserialize(foreign)[0], occupant.time))
-        assert "a state that is not one of its own" in occupant.messages[-1].text
-        assert occupant.get("x", "v", "speed") == before
-        own = occupant.serialize(occupant.get_state())  # its own still restores
-        occupant.step(1e-3)
-        occupant.set_state(occupant.deserialize(own))
-        assert occupant.get("x", "v", "speed") == before
 
 
 # ------------------------------------------------- calls out of FMI 2.0's sequence
@@ -185,3 +171,296 @@ def test_a_saved_state_given_to_a_fresh_instance_steps_on(any_crashpulse: Path) 
         status, errors, _ = _attempt(fresh, lambda: fresh.slave.doStep(0.01, 1e-4))
         assert (status, errors) == ("OK", [])
         assert fresh.get("x", "v") == expected  # the same step from the same state
+
+
+# ----------------------------------------------------------------------- FMU states
+#: CrashPulse at its default parameters, stepped at 1 ms: saved at 40 ms (loading), given
+#: states while at 60 ms, stepped to 120 ms (past its peak, 72 ms, and its separation, 83 ms).
+H, SAVED_AT, GIVEN_AT, END = 1e-3, 40, 60, 120
+#: The host's clock at SAVED_AT, as it sums its steps.
+SAVED_TIME = sum([H] * SAVED_AT)
+#: The bytes of the pythonfmu build's serialised state after its JSON: a newline and the
+#: SHA-256 of the JSON in 64 hex digits (format version 1, docs/fmu.md).
+DIGEST_BYTES = 65
+
+
+def _steps(inst: FmuInstance, n: int) -> list[dict[str, float]]:
+    """Every variable after each of ``n`` steps of ``H`` from the instance's time."""
+    names = list(inst.variables)
+    rows = []
+    for _ in range(n):
+        inst.step(H)
+        rows.append(inst.get(*names))
+    return rows
+
+
+def _uninterrupted(fmu: Path) -> list[dict[str, float]]:
+    """The run the tests compare with: END steps, no state saved or given."""
+    with FmuInstance(fmu, "uninterrupted") as inst:
+        inst.initialize()
+        return _steps(inst, END)
+
+
+def _serialized(inst: FmuInstance) -> bytes:
+    return inst.serialize(inst.get_state())[0]
+
+
+def _read(data: bytes) -> dict[str, object]:
+    """The state in the pythonfmu build's serialised ``data``, its format checked: the
+    canonical JSON of a dict (keys sorted, no spaces), a newline, and its SHA-256."""
+    body, digest = data[:-DIGEST_BYTES], data[-DIGEST_BYTES:]
+    assert digest == b"\n" + hashlib.sha256(body).hexdigest().encode(), data[-80:]
+    state = json.loads(body)
+    assert isinstance(state, dict)
+    assert _written(state) == data  # the canonical form: one text for one state
+    return state
+
+
+def _written(state: dict[str, object]) -> bytes:
+    """``state`` serialised as the pythonfmu build writes it (format version 1), its
+    checksum right: what a buggy or other build would write, not damage in transit."""
+    body = json.dumps(state, sort_keys=True, separators=(",", ":")).encode()
+    return body + b"\n" + hashlib.sha256(body).hexdigest().encode()
+
+
+def _given(inst: FmuInstance, data: bytes, said: str) -> None:
+    """Give ``inst`` the serialised state ``data`` (deserialised, then set): refused with
+    one ERROR message saying ``said``, every variable as it was. The host's clock stays
+    where it is, so the steps after it are taken only if the FMU's clock stayed too."""
+    before = inst.get(*inst.variables)
+    heard = len(inst.messages)
+    inst.set_state((inst.deserialize((data, 0.0))[0], inst.time))
+    errors = inst.errors_since(heard)
+    assert len(errors) == 1, (errors, data[:60])
+    assert said in errors[0], errors
+    assert "nothing was restored (the instance is as it was)" in errors[0]
+    assert inst.get(*inst.variables) == before
+
+
+def _at_given_time(inst: FmuInstance) -> bytes:
+    """Initialise ``inst``, step to SAVED_AT, serialise there, step on to GIVEN_AT."""
+    inst.initialize()
+    _steps(inst, SAVED_AT)
+    data = _serialized(inst)
+    _steps(inst, GIVEN_AT - SAVED_AT)
+    return data
+
+
+def test_an_intact_state_restores_bit_for_bit(crashpulse: Path) -> None:
+    # The state carries its format's version, its model's name and its checksum; given
+    # back, in the instance that saved it (after 20 more steps) or in a fresh one, the run
+    # goes on as the uninterrupted run does, every variable to the bit: JSON writes each
+    # double as its shortest repr, which reads back as the same double, so the stepper
+    # gets the same numbers (no tolerance).
+    expected = _uninterrupted(crashpulse)
+    with FmuInstance(crashpulse, "saved") as inst:
+        data = _at_given_time(inst)
+        state = _read(data)
+        assert state["__crashfmu_state_format__"] == 1
+        assert state["__crashfmu_model__"] == "CrashPulse"
+        heard = len(inst.messages)
+        inst.set_state(inst.deserialize((data, SAVED_TIME)))
+        assert inst.errors_since(heard) == []
+        assert _steps(inst, END - SAVED_AT) == expected[SAVED_AT:]
+    with FmuInstance(crashpulse, "fresh") as fresh:
+        fresh.set_state(fresh.deserialize((data, SAVED_TIME)))
+        assert _steps(fresh, END - SAVED_AT) == expected[SAVED_AT:]
+        assert fresh.errors_since(0) == []
+
+
+def test_any_changed_digit_is_refused_and_the_instance_steps_on(crashpulse: Path) -> None:
+    # One digit of a number changed (x = 0.1... read as 0.2..., the phase 1 as 2, a digit
+    # of the checksum) was restored before without a word, and the run went on from that
+    # state. Now each is refused as damaged, and the instance steps on from where it was,
+    # as the uninterrupted run does, to the bit.
+    expected = _uninterrupted(crashpulse)
+    with FmuInstance(crashpulse, "damaged") as inst:
+        data = _at_given_time(inst)
+        digits = [k for k, byte in enumerate(data) if chr(byte).isdigit()]
+        assert len(digits) > 200  # every number's digits (and the checksum's)
+        for k in digits:
+            changed = bytes([ord("0") + (data[k] - ord("0") + 1) % 10])
+            _given(inst, data[:k] + changed + data[k + 1:],
+                   "the bytes given to fmi2DeSerializeFMUstate are damaged: they end in "
+                   "the SHA-256 checksum")
+        assert _steps(inst, END - GIVEN_AT) == expected[GIVEN_AT:]
+
+
+def test_a_state_without_a_variable_is_refused(crashpulse: Path) -> None:
+    # A key missing: cut out of the bytes, "x_peak" was left as it was and the rest
+    # restored (the largest crush of one run with the motion of another); a parameter
+    # missing rebuilt the model from the parameters before it and left it at rest. Cut
+    # out, the checksum refuses it; written by a build that forgot it (the checksum
+    # right), the state is refused naming it.
+    expected = _uninterrupted(crashpulse)
+    with FmuInstance(crashpulse, "missing") as inst:
+        data = _at_given_time(inst)
+        cut = re.sub(rb',\s*"x_peak":\s*[^,}]+', b"", data)  # still JSON before its checksum
+        assert len(cut) < len(data) - len('"x_peak":0.4')
+        _given(inst, cut, "are damaged")
+        state = _read(data)
+        for name in ("x_peak", "mass", "__crashfmu_clock__"):
+            lacking = {k: v for k, v in state.items() if k != name}
+            _given(inst, _written(lacking), f"the state lacks {name}; a state of "
+                   f"CrashPulse holds every variable of it")
+        _given(inst, _written({**state, "x_peek": 0.0}),
+               "the state holds x_peek, which CrashPulse has no variable of")
+        _given(inst, _written({**state, "phase": 1.5}),
+               "the state's phase = 1.5 is no whole number (Integer)")
+        _given(inst, _written({**state, "mass": -1.0}),
+               "CrashPulse refuses the state's parameters: mass = -1.0")
+        assert _steps(inst, END - GIVEN_AT) == expected[GIVEN_AT:]
+
+
+def test_a_state_of_an_unknown_format_version_is_refused(crashpulse: Path) -> None:
+    with FmuInstance(crashpulse, "version") as inst:
+        data = _at_given_time(inst)
+        state = _read(data)
+        _given(inst, _written({**state, "__crashfmu_state_format__": 2}),
+               "the state is of format version 2; this build reads version 1 only")
+        unversioned = {k: v for k, v in state.items() if k != "__crashfmu_state_format__"}
+        _given(inst, _written(unversioned),
+               "the state names no format version; this build reads version 1 only")
+        # The bytes of the build before the format: pythonfmu's JSON, with no checksum.
+        _given(inst, json.dumps(unversioned).encode(),
+               "they do not end in such a checksum")
+
+
+def test_another_models_state_is_refused(fmu_dir: Path) -> None:
+    # Another model's state, serialised or as it is in memory (two FMUs in one process
+    # share Python's objects), is refused naming both models; each instance then steps
+    # on as its uninterrupted run does.
+    expected = _uninterrupted(fmu_dir / "CrashPulse.fmu")
+    with FmuInstance(fmu_dir / "CrashPulse.fmu", "vehicle") as vehicle, \
+            FmuInstance(fmu_dir / "Occupant.fmu", "occupant") as occupant:
+        data = _at_given_time(vehicle)
+        occupant.initialize(speed=5.0)  # CrashPulse's state has an Occupant's mass, speed
+        _steps(occupant, 10)
+        own, at = occupant.serialize(occupant.get_state())
+        after = _steps(occupant, 10)
+        occupant.set_state(occupant.deserialize((own, at)))  # its own still restores
+        _given(occupant, data, "it is a state of 'CrashPulse', not of 'Occupant'")
+        _given(vehicle, own, "it is a state of 'Occupant', not of 'CrashPulse'")
+        heard = len(vehicle.messages)
+        vehicle.slave.setFMUstate(occupant.get_state()[0])
+        assert "it is a state of 'Occupant', not of 'CrashPulse'" in \
+            vehicle.errors_since(heard)[0]
+        assert _steps(vehicle, END - GIVEN_AT) == expected[GIVEN_AT:]
+        assert _steps(occupant, 10) == after
+
+
+def test_a_state_cut_short_is_refused(crashpulse: Path) -> None:
+    expected = _uninterrupted(crashpulse)
+    with FmuInstance(crashpulse, "cut") as inst:
+        data = _at_given_time(inst)
+        for length in (len(data) - 1, len(data) - 63, len(data) - 64,
+                       len(data) - DIGEST_BYTES, len(data) // 2, 1, 0):
+            _given(inst, data[:length], "they do not end in such a checksum (cut short")
+        assert _steps(inst, END - GIVEN_AT) == expected[GIVEN_AT:]
+
+
+def _verdict(inst: FmuInstance, data: bytes) -> str:
+    """Whether ``inst`` takes the serialised state ``data`` ("ok") or refuses it: the
+    native build with fmi2Error at fmi2DeSerializeFMUstate, the pythonfmu build with an
+    ERROR message at fmi2SetFMUstate (its wrapper answers both calls fmi2OK)."""
+    heard = len(inst.messages)
+    try:
+        state = inst.deserialize((data, 0.0))[0]
+        inst.slave.setFMUstate(state)
+    except FMICallException as error:
+        return "refused" if error.status == 3 else f"status {error.status}"  # fmi2Error
+    return "refused" if inst.errors_since(heard) else "ok"
+
+
+def _each_byte_raised(data: bytes) -> list[bytes]:
+    """``data`` with one byte raised by one, for each byte in turn: in JSON a digit stays
+    a digit (0.13 read as 0.14), which XOR-flipping a bit mostly turns into a syntax
+    error that any parser refuses."""
+    return [data[:k] + bytes([(data[k] + 1) % 256]) + data[k + 1:] for k in range(len(data))]
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_both_builds_give_the_same_verdict_on_a_state(backend: str,
+                                                      request: pytest.FixtureRequest) -> None:
+    # The native build's verdicts (tests/test_conformance.py), on the same cases, each
+    # given to an instance of its own: an intact state taken, any damage refused.
+    folder = Path(request.getfixturevalue("fmu_dir" if backend == "python" else
+                                          "native_dir"))
+    with FmuInstance(folder / "Occupant.fmu", "occupant") as occupant:
+        occupant.initialize()
+        foreign = _serialized(occupant)
+
+    def flip(k: int) -> Callable[[bytes], list[bytes]]:
+        return lambda d: [d[:k] + bytes([d[k] ^ 0x10]) + d[k + 1:]]
+
+    cases: dict[str, Callable[[bytes], list[bytes]]] = {
+        "intact": lambda d: [d], "its first byte flipped": flip(0),
+        "a byte in the middle flipped": lambda d: flip(len(d) // 2)(d),
+        "its last byte flipped": lambda d: flip(len(d) - 1)(d),
+        "any one byte raised by one": _each_byte_raised,
+        "cut short by one byte": lambda d: [d[:-1]],
+        "cut in half": lambda d: [d[:len(d) // 2]], "another model's": lambda _d: [foreign]}
+    verdicts = {}
+    for case, damage in cases.items():
+        with FmuInstance(folder / "CrashPulse.fmu", "vehicle") as inst:
+            data = _at_given_time(inst)
+            verdicts[case] = sorted({_verdict(inst, each) for each in damage(data)})
+    assert verdicts == {case: ["ok" if case == "intact" else "refused"] for case in cases}
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_with_logging_off_a_damaged_state_is_still_refused(
+        backend: str, request: pytest.FixtureRequest, tmp_path: Path) -> None:
+    # loggingOn false at fmi2Instantiate: the native build still sends its refusal
+    # (errors are no debug output) with fmi2Error. pythonfmu 0.7.0's wrapper drops every
+    # message of the slave while logging is off (its PyLogger), and the slave cannot
+    # send one past it or see the flag: the state is refused all the same, without a
+    # message (docs/fmu.md lists it). If pythonfmu passes it on one day, this says so.
+    from fmpy import calloc, extract, free
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+
+    fmu = Path(request.getfixturevalue("crashpulse" if backend == "python"
+                                       else "native_crashpulse"))
+    with FmuInstance(fmu, "saver") as saver:
+        data = _at_given_time(saver)
+    heard: list[tuple[int, str]] = []
+
+    def log(_env: object, _name: bytes, status: int, _category: bytes, text: bytes) -> None:
+        heard.append((status, text.decode()))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    description = model_description_of(fmu, "quiet")
+    slave = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(fmu), str(tmp_path)),
+                      modelIdentifier="CrashPulse", instanceName="quiet")
+    slave.instantiate(callbacks=callbacks, loggingOn=False)
+    try:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        for i in range(GIVEN_AT):
+            slave.doStep(i * H, H)
+        refs = [v.valueReference for v in description.modelVariables if v.type == "Real"]
+        before = slave.getReal(refs)
+        damaged = data[:20] + bytes([data[20] ^ 0x10]) + data[21:]
+        if backend == "native":
+            with pytest.raises(FMICallException) as refused:
+                slave.deSerializeFMUstate(damaged)
+            assert refused.value.status == 3  # fmi2Error
+            assert [status for status, _ in heard] == [3]  # fmi2Error
+            assert "the serialised state is damaged" in heard[0][1]
+        else:
+            slave.setFMUstate(slave.deSerializeFMUstate(damaged))
+            assert heard == []  # pythonfmu's wrapper kept the message back
+            assert slave.getReal(refs) == before
+            slave.doStep(GIVEN_AT * H, H)  # it steps on from where it was
+    finally:
+        slave.freeInstance()

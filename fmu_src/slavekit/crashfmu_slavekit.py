@@ -1,5 +1,6 @@
 """What every crashfmu pythonfmu slave shares: its variables registered from the model's
-spec, refusals that never raise into pythonfmu, fast getters, and guarded state restore.
+spec, refusals that never raise into pythonfmu, fast getters, and an FMU state that is
+checked before anything is restored.
 
 pythonfmu 0.7.0 turns a Python exception in a slave method into fmi2Fatal and releases the
 instance twice (a later segfault of the host), so nothing here raises: problems are logged
@@ -9,6 +10,14 @@ initialisation, an output set, anything but a read after fmi2Terminate) are logg
 in the native build's words and do nothing (docs/fmu.md says what a host sees of each,
 since pythonfmu answers most with fmi2OK whatever the slave does). Bundled into each FMU under this
 name of its own (crashfmu_<model>_kit); it imports only the standard library and pythonfmu.
+
+The FMU state is a dict of every variable and the kit's own keys (the state format's
+version, the model's name, the clock, where the calling sequence was); serialised, it is
+that dict as canonical JSON, a newline and the SHA-256 of the JSON. fmi2SetFMUstate
+restores nothing from a state that fails any check (damaged bytes, an unknown version,
+another model's, a variable missing or of the wrong type): it logs what is wrong and what
+was expected, and the instance is as it was (docs/fmu.md, "State, reset, several
+instances").
 
 A slave is then a few lines: its spec, how to build its physics from parameter values, and
 its step (see ``SpecSlave``).
@@ -21,6 +30,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import hashlib
 import json
 import math
 import os
@@ -32,10 +42,21 @@ from typing import Any
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-_UNREADABLE = "__crashfmu_unreadable_state__"
+#: The FMU state's own keys beside the variables: its format's version, the model's name,
+#: the instance's time and where its calling sequence was.
+_FORMAT_KEY = "__crashfmu_state_format__"
 _MODEL_KEY = "__crashfmu_model__"
 _CLOCK_KEY = "__crashfmu_clock__"
 _SEQUENCE_KEY = "__crashfmu_sequence__"
+#: The version of the state's format this kit writes and reads: a state of any other is
+#: refused, not misread. Version 1: the serialised state is the state as canonical JSON
+#: (keys sorted, no spaces, ASCII), a newline, and the SHA-256 of that JSON in 64
+#: lowercase hex digits. (Before it, states were pythonfmu's plain JSON, unchecked.)
+STATE_FORMAT = 1
+#: What ``_fmu_state_from_bytes`` gives for bytes it refuses: why, for fmi2SetFMUstate to
+#: log (pythonfmu deserialises on the class, with no instance to log through).
+_REFUSED_KEY = "__crashfmu_refused_state__"
+_HEX_DIGITS = frozenset(b"0123456789abcdef")
 
 #: The instance's state in FMI 2.0's co-simulation calling sequence, as the native
 #: build's adapter names it in its messages (pythonfmu keeps none the slave can read).
@@ -43,6 +64,7 @@ _INSTANTIATED = "instantiated"
 _INITIALIZATION_MODE = "in initialisation mode"
 _STEP_COMPLETE = "running (step complete)"
 _TERMINATED = "terminated"
+_SEQUENCE = (_INSTANTIATED, _INITIALIZATION_MODE, _STEP_COMPLETE, _TERMINATED)
 
 
 #: The pythonfmu binaries whose interpreter state is released at exit, by their dlopen handle.
@@ -128,8 +150,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self.refusal: str | None = None  # why this instance refuses to step, if it does
         self.terminated = False  # no step after fmi2Terminate (until a reset)
         self.refusal_reason = ""  # the same, as a refused step tells it
-        self.initialized = False  # fixed parameters are frozen once initialised ...
-        self.restoring = False    # ... except while a saved state is put back
+        self.initialized = False  # fixed parameters are frozen once initialised
         self.fmi_state = _INSTANTIATED  # where the calling sequence is (as the native's)
         self.clock: float | None = 0.0  # the instance's time (None: not known)
         for name, p in spec.parameters.items():
@@ -172,6 +193,9 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         # Getters by value reference, for the hot get_real / get_integer below.
         self._getters = {kind: [v.getter if isinstance(v, kind) else None
                                 for v in self.vars.values()] for kind in (Real, Integer)}
+        #: Every key a state of this instance holds, in the order they are checked.
+        self._state_keys = (*(v.name for v in self.vars.values()), _FORMAT_KEY, _MODEL_KEY,
+                            _CLOCK_KEY, _SEQUENCE_KEY)
 
     def build(self, values: dict[str, float]) -> Any:
         raise NotImplementedError
@@ -185,7 +209,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
 
     def _parameter_setter(self, name: str) -> Callable[[float], None]:
         def set_parameter(value: float) -> None:
-            if self.initialized and not self.restoring:
+            if self.initialized:
                 self.log(f"{name} is a fixed parameter and cannot change after "
                          f"initialisation; {name} = {value!r} was ignored", Fmi2Status.error)
                 return
@@ -331,47 +355,127 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             return [getters[vr]() if 0 <= vr < len(getters) and getters[vr] else missing
                     for vr in vrs]
 
+    # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
-        state = super()._get_fmu_state()
+        state = super()._get_fmu_state()  # every variable, by name
+        state[_FORMAT_KEY] = STATE_FORMAT
         state[_MODEL_KEY] = self.model_label  # so that no other model's state is taken
         state[_CLOCK_KEY] = self.clock  # where the next step starts
         state[_SEQUENCE_KEY] = self.fmi_state  # where the calling sequence was
         return state
 
     @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        body = json.dumps(state, sort_keys=True, separators=(",", ":")).encode("ascii")
+        return body + b"\n" + hashlib.sha256(body).hexdigest().encode("ascii")
+
+    @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        """The state in serialised bytes, or, for bytes that are none, a dict that says
+        why, which fmi2SetFMUstate logs and restores nothing from. (pythonfmu 0.7.0 calls
+        this on the class: there is no instance to log through, and it answers
+        fmi2DeSerializeFMUstate with fmi2OK unless this raises, which is fmi2Fatal.)"""
+        body, newline, digest = bytes(state).rpartition(b"\n")
+        if not newline or len(digest) != 64 or not _HEX_DIGITS.issuperset(digest):
+            return {_REFUSED_KEY: (
+                f"the bytes given to fmi2DeSerializeFMUstate are no serialised state of "
+                f"format version {STATE_FORMAT} (canonical JSON, a newline and the SHA-256 "
+                f"of the JSON in 64 hex digits): they do not end in such a checksum (cut "
+                f"short, or of another format)")}
+        found = hashlib.sha256(body).hexdigest()
+        if found != digest.decode("ascii"):
+            return {_REFUSED_KEY: (
+                f"the bytes given to fmi2DeSerializeFMUstate are damaged: they end in the "
+                f"SHA-256 checksum {digest[:12].decode()}..., but the bytes before it give "
+                f"{found[:12]}...")}
         try:
-            restored = json.loads(state.decode("utf-8"))
-            if isinstance(restored, dict):
-                return restored
-        except (UnicodeDecodeError, ValueError):
-            pass
-        return {_UNREADABLE: True}
+            restored = json.loads(body.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError):  # made so on purpose
+            restored = None
+        if not isinstance(restored, dict):
+            return {_REFUSED_KEY: "the bytes given to fmi2DeSerializeFMUstate match their "
+                                  "checksum but hold no JSON object (no state of crashfmu's)"}
+        return restored
+
+    def _misfit(self, state: Any) -> str | None:
+        """Why ``state`` is no state this instance can restore, or None when it is one: of
+        this format's version and this model, with every key it saves and no other, each
+        variable's value of its type."""
+        label = self.model_label
+        if not isinstance(state, dict):
+            return "it is no FMU state of crashfmu's"
+        if _REFUSED_KEY in state:
+            return str(state[_REFUSED_KEY])
+        version = state.get(_FORMAT_KEY)
+        if type(version) is not int or version != STATE_FORMAT:
+            named = "names no format version" if version is None else \
+                f"is of format version {version!r}"
+            return f"the state {named}; this build reads version {STATE_FORMAT} only"
+        model = state.get(_MODEL_KEY)
+        if model != label:
+            return (f"it is a state of {model!r}, not of {label!r}" if model is not None
+                    else f"the state names no model; it must be {label}'s")
+        missing = [key for key in self._state_keys if key not in state]
+        if missing:
+            return (f"the state lacks {', '.join(missing)}; a state of {label} holds every "
+                    f"variable of it and the kit's own keys ({', '.join(self._state_keys)})")
+        known = set(self._state_keys)
+        extra = sorted(key for key in state if key not in known)
+        if extra:
+            return (f"the state holds {', '.join(extra)}, which {label} has no variable "
+                    f"of (a state of another build?)")
+        for variable in self.vars.values():
+            value = state[variable.name]
+            whole = isinstance(variable, Integer)
+            if type(value) is not int and (whole or type(value) is not float):
+                return (f"the state's {variable.name} = {value!r} is no "
+                        f"{'whole number (Integer)' if whole else 'number (Real)'}")
+        clock = state[_CLOCK_KEY]
+        if clock is not None and type(clock) not in (int, float):
+            return f"the state's time {clock!r} is no number"
+        if state[_SEQUENCE_KEY] not in _SEQUENCE:
+            return (f"the state's place in the calling sequence, "
+                    f"{state[_SEQUENCE_KEY]!r}, is none of {', '.join(_SEQUENCE)}")
+        return None
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        if _UNREADABLE in state or state.get(_MODEL_KEY) != self.model_label:
-            self.log(f"{self.model_label} was given a state that is not one of its own; "
-                     f"nothing was restored", Fmi2Status.error)
-            return
-        self.restoring = True
-        try:
-            # Parameters first: they rebuild the model, which the state then fills in.
-            for name in self._table:
-                self.vars_by_name()[name].setter(state[name])
-            super()._set_fmu_state({k: v for k, v in state.items()
-                                    if k not in self._table and k not in (
-                                        _MODEL_KEY, _CLOCK_KEY, _SEQUENCE_KEY)})
-            clock = state.get(_CLOCK_KEY)  # None (a state without it): not known
-            self.clock = float(clock) if isinstance(clock, (int, float)) else None
-            # A state saved while running puts the instance back to running, whatever
-            # it was (a fresh instance given a saved state steps on, as the native does).
-            if state.get(_SEQUENCE_KEY) == _STEP_COMPLETE:
-                self.fmi_state, self.initialized, self.terminated = _STEP_COMPLETE, True, False
+        # Nothing changes until the whole state is checked and its model is built: a
+        # state refused leaves the instance as it was, to step on from where it is.
+        why = self._misfit(state)
+        if why is None:
+            why = self._restore(state)
+        if why is not None:
+            self.log(f"{self.model_label}: fmi2SetFMUstate refused: {why}; nothing was "
+                     f"restored (the instance is as it was)", Fmi2Status.error)
+
+    def _restore(self, state: dict[str, Any]) -> str | None:
+        """Put a checked state back; None, or why not (and then nothing has changed)."""
+        values = {name: state[name] for name in self._table}
+        try:  # parameters first: the state's model, built from them, takes the rest
+            model = self.build(values)
         except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
-            self.log(f"{self.model_label} could not restore the state: {error}",
-                     Fmi2Status.error)
-        finally:
-            self.restoring = False
+            return f"{self.model_label} refuses the state's parameters: {error}"
+        kept = {name: getattr(self, name) for name in (*self._table, *self.spec.inputs)}
+        kept_model = self.model
+        try:
+            for name, value in values.items():
+                setattr(self, name, value)
+            self.model = model
+            for variable in self.vars.values():  # inputs, outputs and locals
+                if variable.name not in self._table and variable.setter is not None:
+                    variable.setter(state[variable.name])
+        except Exception as error:  # noqa: BLE001 - never raise into pythonfmu
+            for name, value in kept.items():
+                setattr(self, name, value)
+            self.model = kept_model
+            return f"it could not be restored ({error})"
+        clock = state[_CLOCK_KEY]  # None: not known
+        self.clock = None if clock is None else float(clock)
+        # A state saved while running puts the instance back to running, whatever it
+        # was (a fresh instance given a saved state steps on, as the native does).
+        if state[_SEQUENCE_KEY] == _STEP_COMPLETE:
+            self.fmi_state, self.initialized, self.terminated = _STEP_COMPLETE, True, False
+        return None
 
     def vars_by_name(self) -> dict[str, Any]:
         return {v.name: v for v in self.vars.values()}
