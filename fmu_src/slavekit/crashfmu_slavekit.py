@@ -476,6 +476,3 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         if state[_SEQUENCE_KEY] == _STEP_COMPLETE:
             self.fmi_state, self.initialized, self.terminated = _STEP_COMPLETE, True, False
         return None
-
-    def vars_by_name(self) -> dict[str, Any]:
-        return {v.name: v for v in self.vars.values()}
