@@ -10,6 +10,7 @@ back, so that an ignored binding cannot pass.
 from __future__ import annotations
 
 import math
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -530,11 +531,25 @@ def test_run_measured_refuses_overrides_run_system_refuses(native_dir: Path) -> 
         "overrides['belt.slack'] = '20mm': give a number in SI":
             {"overrides": {"belt.slack": "20mm"}},
         "stop='150ms': give a number of seconds (SI), e.g. stop=0.15": {"stop": "150ms"},
+        # a string was a TypeError from math.isfinite; True ran the record as it is
+        "scale='1.2': give a number in SI, e.g. scale=1.2": {"scale": "1.2"},
+        "scale=True: give a number in SI": {"scale": True},
+        "delta_v='56km/h': give a number in SI, e.g. delta_v=15.6 (m/s)":
+            {"delta_v": "56km/h"},
     }
     for message, given in refusals.items():
         with pytest.raises(InputError) as refused:
             run_measured(ssp, spec, engine="native", **given)
         assert str(refused.value).startswith(message), refused.value
+    # run_with_vehicle checks them the same way, before it reads the vehicle: a list of
+    # pairs was an AttributeError from its override check of the vehicle.
+    from crashfmu.systems.run import run_with_vehicle
+
+    with pytest.raises(InputError, match=re.escape(
+            "overrides=[('belt.slack', 0.02)]: give a dict")):
+        run_with_vehicle(native_dir / "BeltedOccupantTwoWay.ssp",
+                         native_dir / "CrashPulse.fmu", overrides=[("belt.slack", 0.02)],
+                         engine="native")
     # The same values as a dict run, and the system as run has them.
     slack: dict[str, Any] = {"belt.slack": np.float64(0.02)}
     run = run_measured(ssp, spec, engine="native", stop=0.01, overrides=slack)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -50,7 +51,7 @@ class SystemRun:
     metrics: Metrics
     notes: list[str]
     #: The measured pulse that drove the vehicle, and its own metrics
-    #: (``crashfmu.systems.sled.run_measured``); None: the system's own vehicle.
+    #: (``crashfmu.systems.run.run_measured``); None: the system's own vehicle.
     pulse: dict[str, Any] | None = None
     #: The FMU given as the vehicle (``crashfmu.systems.vehicle_swap``): its file,
     #: modelName and guid; None: the system's own vehicle.
@@ -81,7 +82,7 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
 
     ``pulse`` (a ``crashfmu.systems.sled.PulseSpec`` or ``MeasuredRecord``): the
     system's ``vehicle`` is replaced by that measured pulse, scaled by ``scale`` or to the
-    velocity change ``delta_v`` [m/s] (``crashfmu.systems.sled.run_measured``); a
+    velocity change ``delta_v`` [m/s] (``crashfmu.systems.run.run_measured``); a
     two-way system is refused, naming its one-way twin.
 
     ``engine`` (``crashfmu.fmu.choices.ENGINES``): ``auto`` (the default; None says the
@@ -175,6 +176,9 @@ def run_with_vehicle(ssp: str | Path, vehicle: Any, *, overrides: dict[str, floa
 
     from .vehicle_swap import VehicleFmu, read_vehicle_fmu, vehicle_system
 
+    # (Checked before the vehicle is, as run_system checks them: a list of pairs was an
+    # AttributeError from the vehicle's override check.)
+    checked_run_values(overrides, options.get("step"), options.get("stop"))
     fmu = vehicle if isinstance(vehicle, VehicleFmu) else read_vehicle_fmu(vehicle)
     with tempfile.TemporaryDirectory(prefix="crashfmu_vehicle_") as folder:
         target, _, notes = vehicle_system(ssp, fmu, folder, overrides)
@@ -505,6 +509,13 @@ def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
     import tempfile
 
     checked_run_values(overrides, step, stop)
+    for name, value, example in (("scale", scale, "scale=1.2 (a factor)"),
+                                 ("delta_v", delta_v, "delta_v=15.6 (m/s)")):
+        # (a string was a TypeError from math.isfinite, True a scale of 1)
+        if value is not None and (not isinstance(value, numbers.Real)
+                                  or isinstance(value, bool)):
+            raise InputError(f"{name}={value!r}: give a number in SI, e.g. {example}; a "
+                             f"value with its unit is the command line's")
     if scale is not None and delta_v is not None:
         raise InputError("give --scale or --delta-v, not both: each sets the pulse's "
                          "scale")
