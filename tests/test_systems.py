@@ -545,11 +545,11 @@ def test_run_measured_refuses_overrides_run_system_refuses(native_dir: Path) -> 
     # pairs was an AttributeError from its override check of the vehicle.
     from crashfmu.systems.run import run_with_vehicle
 
+    pairs: Any = [("belt.slack", 0.02)]  # (as a caller without type checks passes them)
     with pytest.raises(InputError, match=re.escape(
             "overrides=[('belt.slack', 0.02)]: give a dict")):
         run_with_vehicle(native_dir / "BeltedOccupantTwoWay.ssp",
-                         native_dir / "CrashPulse.fmu", overrides=[("belt.slack", 0.02)],
-                         engine="native")
+                         native_dir / "CrashPulse.fmu", overrides=pairs, engine="native")
     # The same values as a dict run, and the system as run has them.
     slack: dict[str, Any] = {"belt.slack": np.float64(0.02)}
     run = run_measured(ssp, spec, engine="native", stop=0.01, overrides=slack)
