@@ -6,6 +6,7 @@ full-frontal test; parameters by component.name."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -168,6 +169,43 @@ def test_the_figure_draws_the_bodies_and_forces(tmp_path: Path, native_dir: Path
     assert done.returncode == 0, done.stderr
     assert (out / f"{ONE_WAY}.png").stat().st_size > 20_000
     assert "no figure" not in done.stdout
+
+
+_BEHIND = re.compile(r"the (\w+) goes (\d+) mm behind its seated position \(from (\d+) "
+                     r"ms, deepest at (\d+) ms\): the occupant model has no seat back")
+
+
+def test_a_body_that_goes_behind_its_seated_position_is_said(native_dir: Path) -> None:
+    # (a restraint engineer) In the default 150 ms run the chest ended 82 mm behind where
+    # it sat, through a seat back the models do not have, and nothing said so: the
+    # figure's excursion went below zero as if that were a motion an occupant makes.
+    run = run_system(native_dir / f"{TWO_WAY}.ssp", engine="native")
+    said = {m[1]: (int(m[2]), int(m[3])) for n in run.notes if (m := _BEHIND.match(n))}
+    assert set(said) == {"chest", "pelvis"}, run.notes
+    # Against the monolithic model (one ODE of the same laws, solve_ivp): the note's depth
+    # [mm] within 1.5 mm (its rounding to a mm, and twice the 0.6 mm the coupled run at
+    # 0.1 ms and the monolithic model differ by, measured), its first time [ms] within
+    # 1 ms (its rounding, one 0.1 ms step, and the 0.2 ms measured between the two).
+    from crashfmu.systems.roles import layout_of
+    from crashfmu.verify.monolithic import integrate
+
+    layout = layout_of(run.system)
+    assert layout is not None
+    reference = integrate(run.system, run.record["time"])
+    for body in layout.bodies:
+        relative = reference[body.x] - reference[layout.x_vehicle]
+        behind = np.flatnonzero(relative < -1e-3)
+        depth, start = said[body.name]
+        assert abs(depth - (-relative.min() * 1e3)) < 1.5, body.name
+        assert abs(start - reference["time"][behind[0]] * 1e3) < 1.0, body.name
+    # A run whose bodies stay in front of where they sat says nothing of it: the one-way
+    # system's 100 ms (its excursions are at their largest; the reference agrees).
+    early = run_system(native_dir / f"{ONE_WAY}.ssp", engine="native", stop=0.1)
+    assert not [n for n in early.notes if "behind its seated position" in n]
+    mono = integrate(early.system, early.record["time"])
+    one_way = layout_of(early.system)
+    assert one_way is not None
+    assert all(np.min(mono[b.x] - mono[one_way.x_vehicle]) > -1e-3 for b in one_way.bodies)
 
 
 def test_a_record_without_what_the_figure_draws_says_so_and_draws_none(

@@ -49,8 +49,9 @@ from ..registry import MODELS
 from .roles import Layout, layout_of
 from .ssp import SystemDefinition
 
-__all__ = ["NO_LAYOUT", "OLD_METRIC_NAMES", "Metrics", "metric_named", "metric_table",
-           "metrics_of", "occupant_of", "role_metric_table", "role_metrics"]
+__all__ = ["BEHIND_SEAT_NOTED", "NO_LAYOUT", "OLD_METRIC_NAMES", "Metrics", "behind_the_seat",
+           "metric_named", "metric_table", "metrics_of", "occupant_of", "role_metric_table",
+           "role_metrics"]
 
 #: The lumped occupant's metric names before 0.2 that are still accepted, with a
 #: DeprecationWarning, until 0.3: old name -> name. The others kept their names
@@ -346,7 +347,43 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
     if notes is not None:
         notes += [f"{c}: a restraint, but {reason}, so it has no metrics and no line in the "
                   f"figure" for c, reason in layout.left_out]
+        notes += behind_the_seat(layout, record)
     return found
+
+
+#: How far behind its seated position [m] a body may go before a run says so: 1 mm,
+#: above the round-off of a relative displacement of metres, and well under the tens of
+#: mm of a seat back's padding (so a run that says nothing has no body in the seat back).
+BEHIND_SEAT_NOTED = 1e-3
+
+
+def behind_the_seat(layout: Layout, record: np.ndarray) -> list[str]:
+    """A note for each body that goes more than ``BEHIND_SEAT_NOTED`` behind its seated
+    position (its displacement relative to the vehicle below its start): how deep, when,
+    and from when. The occupant models have no seat back, so a body that rebounds off its
+    restraints moves on through where the seat back would stop it; from then on, its
+    motion is of an occupant with no seat, and a figure or a metric of it past that time
+    is no real occupant's."""
+    has = set(record.dtype.names or ())
+    if layout.x_vehicle not in has or not record.size:
+        return []
+    t, x_vehicle = np.asarray(record["time"]), np.asarray(record[layout.x_vehicle])
+    notes = []
+    for body in layout.bodies:
+        if body.x not in has:
+            continue
+        relative = np.asarray(record[body.x]) - x_vehicle
+        relative = relative - relative[0]
+        behind = np.flatnonzero(relative < -BEHIND_SEAT_NOTED)
+        if behind.size:
+            deepest = int(np.argmin(relative))
+            notes.append(
+                f"the {body.name} goes {-relative[deepest] * 1e3:.0f} mm behind its seated "
+                f"position (from {t[behind[0]] * 1e3:.0f} ms, deepest at "
+                f"{t[deepest] * 1e3:.0f} ms): the occupant model has no seat back, which "
+                f"would stop it there, so from {t[behind[0]] * 1e3:.0f} ms on it moves as "
+                f"an occupant with no seat")
+    return notes
 
 
 #: Why a system has no metrics and no figure.
