@@ -235,29 +235,15 @@ def role_lines(layout: Any) -> list[tuple[str, str, str]]:
             *(("excursion", body.name, body.x) for body in layout.bodies)]
 
 
-def _shade_behind_the_seat(ax: Any, run: Any, layout: Any) -> None:
-    """Where a body goes behind its seated position (``systems.metrics.behind_the_seat``,
-    which the run's notes say), the excursion panel's band below it, greyed and named:
-    the models have no seat back, so what is drawn there is of an occupant with none."""
-    from .systems.metrics import BEHIND_SEAT_NOTED
-
-    relative = [_column(run, b.x) - _column(run, layout.x_vehicle) for b in layout.bodies]
-    # (the seated position: where each body starts, relative to the vehicle)
-    depth, seated = min(((float(np.min(r - r[0])), float(r[0])) for r in relative
-                         if r.size), default=(0.0, 0.0))
-    if depth < -BEHIND_SEAT_NOTED:
-        low, high = ax.get_ylim()
-        ax.axhspan(low, seated * 1000.0, color="0.85", alpha=0.6, lw=0, zorder=0,
-                   label="behind the seated position\n(no seat back in the model)")
-        ax.set_ylim(low, high)
-
-
-def role_figure(run: Any, layout: Any, path: str | Path, *, title: str) -> Path:
+def role_figure(run: Any, layout: Any, path: str | Path, *, title: str,
+                seated: float | None = None) -> Path:
     """A coupled run laid out by role (``crashfmu.systems.roles.Layout``): the vehicle's
     and each body's deceleration [g], each restraint's force [kN], and each body's
     excursion relative to the vehicle [mm], over time [ms]: the lines of
     ``role_lines(layout)``. Every system's figure: a restraint added to a system gets its
-    line from its role and connections alone."""
+    line from its role and connections alone. ``seated``: the seated position [m,
+    relative to the vehicle] that a body goes behind (``systems.metrics.behind_the_seat``),
+    whose band below is greyed and named (the models have no seat back); None: none."""
     t_ms = _column(run, "time") * 1000.0
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8.5, 8.5), layout="constrained")
     panels = dict(zip(("deceleration", "restraint force", "excursion"), axes, strict=True))
@@ -275,7 +261,12 @@ def role_figure(run: Any, layout: Any, path: str | Path, *, title: str) -> Path:
         else:
             ax.plot(t_ms, (_column(run, column) - _column(run, layout.x_vehicle)) * 1000.0,
                     color=f"C{3 + i}", lw=1.4, label=label)
-    _shade_behind_the_seat(panels["excursion"], run, layout)
+    if seated is not None:  # (after the lines: the band spans the panel's lower part)
+        low, high = panels["excursion"].get_ylim()
+        panels["excursion"].axhspan(low, seated * 1000.0, color="0.85", alpha=0.6, lw=0,
+                                    zorder=0, label="behind the seated position\n"
+                                                    "(no seat back in the model)")
+        panels["excursion"].set_ylim(low, high)
     panels["deceleration"].set_ylabel("deceleration [g]")
     panels["restraint force"].set_ylabel("restraint force [kN]")
     panels["excursion"].set_ylabel("excursion relative\nto the vehicle [mm]")

@@ -40,6 +40,7 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Collection, Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,9 +50,9 @@ from ..registry import MODELS
 from .roles import Layout, layout_of
 from .ssp import SystemDefinition
 
-__all__ = ["BEHIND_SEAT_NOTED", "NO_LAYOUT", "OLD_METRIC_NAMES", "Metrics", "behind_the_seat",
-           "metric_named", "metric_table", "metrics_of", "occupant_of", "role_metric_table",
-           "role_metrics"]
+__all__ = ["BEHIND_SEAT_NOTED", "NO_LAYOUT", "OLD_METRIC_NAMES", "BehindTheSeat", "Metrics",
+           "behind_the_seat", "metric_named", "metric_table", "metrics_of", "occupant_of",
+           "role_metric_table", "role_metrics"]
 
 #: The lumped occupant's metric names before 0.2 that are still accepted, with a
 #: DeprecationWarning, until 0.3: old name -> name. The others kept their names
@@ -347,7 +348,6 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
     if notes is not None:
         notes += [f"{c}: a restraint, but {reason}, so it has no metrics and no line in the "
                   f"figure" for c, reason in layout.left_out]
-        notes += behind_the_seat(layout, record)
     return found
 
 
@@ -357,33 +357,49 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
 BEHIND_SEAT_NOTED = 1e-3
 
 
-def behind_the_seat(layout: Layout, record: np.ndarray) -> list[str]:
-    """A note for each body that goes more than ``BEHIND_SEAT_NOTED`` behind its seated
-    position (its displacement relative to the vehicle below its start): how deep, when,
-    and from when. The occupant models have no seat back, so a body that rebounds off its
-    restraints moves on through where the seat back would stop it; from then on, its
-    motion is of an occupant with no seat, and a figure or a metric of it past that time
-    is no real occupant's."""
+@dataclass(frozen=True)
+class BehindTheSeat:
+    """A body that goes more than ``BEHIND_SEAT_NOTED`` behind its seated position (its
+    displacement relative to the vehicle below where it started): how deep [m], from
+    when and when deepest [s], and the seated position itself (relative to the vehicle
+    [m], where the figure's band starts)."""
+
+    body: str
+    depth: float
+    start: float
+    deepest: float
+    seated: float
+
+    def note(self) -> str:
+        return (f"the {self.body} goes {self.depth * 1e3:.0f} mm behind its seated position "
+                f"(from {self.start * 1e3:.0f} ms, deepest at {self.deepest * 1e3:.0f} ms): "
+                f"the occupant model has no seat back, which would stop it there, so from "
+                f"{self.start * 1e3:.0f} ms on it moves as an occupant with no seat")
+
+
+def behind_the_seat(layout: Layout, record: np.ndarray) -> list[BehindTheSeat]:
+    """Each body of the run that goes behind its seated position (``BehindTheSeat``). The
+    occupant models have no seat back, so a body that rebounds off its restraints moves
+    on through where the seat back would stop it; from then on its motion is of an
+    occupant with no seat, and a figure or a metric of it past that time is no real
+    occupant's (a run says so in a note, and its figure greys the band)."""
     has = set(record.dtype.names or ())
     if layout.x_vehicle not in has or not record.size:
         return []
     t, x_vehicle = np.asarray(record["time"]), np.asarray(record[layout.x_vehicle])
-    notes = []
+    found = []
     for body in layout.bodies:
         if body.x not in has:
             continue
         relative = np.asarray(record[body.x]) - x_vehicle
-        relative = relative - relative[0]
-        behind = np.flatnonzero(relative < -BEHIND_SEAT_NOTED)
+        moved = relative - relative[0]
+        behind = np.flatnonzero(moved < -BEHIND_SEAT_NOTED)
         if behind.size:
-            deepest = int(np.argmin(relative))
-            notes.append(
-                f"the {body.name} goes {-relative[deepest] * 1e3:.0f} mm behind its seated "
-                f"position (from {t[behind[0]] * 1e3:.0f} ms, deepest at "
-                f"{t[deepest] * 1e3:.0f} ms): the occupant model has no seat back, which "
-                f"would stop it there, so from {t[behind[0]] * 1e3:.0f} ms on it moves as "
-                f"an occupant with no seat")
-    return notes
+            deepest = int(np.argmin(moved))
+            found.append(BehindTheSeat(body.name, float(-moved[deepest]),
+                                       float(t[behind[0]]), float(t[deepest]),
+                                       float(relative[0])))
+    return found
 
 
 #: Why a system has no metrics and no figure.

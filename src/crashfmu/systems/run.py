@@ -24,7 +24,7 @@ from ..registry import MODELS
 from .experiment import checked_run_values, no_stop_said
 from .follows import RULES, rule_value
 from .master import run_libcosim, run_python_master, system_fmus
-from .metrics import Metrics, metric_table, metrics_of, occupant_of
+from .metrics import Metrics, behind_the_seat, metric_table, metrics_of, occupant_of
 from .plan import DEFAULT_SCHEME, check_scheme
 from .roles import layout_of
 from .sled import MeasuredRecord, PulseSpec, pulse_of, pulse_rows, read_measured, two_way_refusal
@@ -140,8 +140,7 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
         if engine == "native":
             scheme = scheme or default_scheme(engine)
             record = run_fast(system, native, step=h, stop=stop, scheme=scheme, notes=notes)
-            return SystemRun(system, engine, scheme, h, record,
-                             metrics_of(system, record, notes), notes)
+            return _system_run(system, engine, scheme, h, record, notes)
     with system_fmus(ssp) as (_, fmus):
         if engine in (None, "native"):
             engine = _native_or(engine, fmus, notes, system, ssp)
@@ -162,8 +161,19 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
         else:
             record = run_python_master(system, fmus, step=h, stop=stop, scheme=scheme,
                                        notes=notes)
-    return SystemRun(system, engine, scheme, h, record, metrics_of(system, record, notes),
-                     notes)
+    return _system_run(system, engine, scheme, h, record, notes)
+
+
+def _system_run(system: SystemDefinition, engine: str, scheme: str, h: float,
+                record: np.ndarray, notes: list[str]) -> SystemRun:
+    """The ``SystemRun`` of a record: its metrics (why one is None in ``notes``), and a
+    note for each body that goes behind its seated position (``metrics.behind_the_seat``:
+    the occupant models have no seat back)."""
+    metrics = metrics_of(system, record, notes)
+    layout = layout_of(system)
+    if layout is not None:
+        notes += [found.note() for found in behind_the_seat(layout, record)]
+    return SystemRun(system, engine, scheme, h, record, metrics, notes)
 
 
 def run_with_vehicle(ssp: str | Path, vehicle: Any, *, overrides: dict[str, float] | None = None,
@@ -371,7 +381,10 @@ def write_system_run(run: SystemRun, out_dir: str | Path, stem: str | None = Non
         from ..figures import role_figure
 
         paths["png"] = out / f"{stem}.png"
-        role_figure(run.record, layout, paths["png"], title=title)
+        # (the band behind the seated position greyed: the models have no seat back)
+        behind = behind_the_seat(layout, run.record)
+        role_figure(run.record, layout, paths["png"], title=title,
+                    seated=max((b.seated for b in behind), default=None))
     return paths
 
 
