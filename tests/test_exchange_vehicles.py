@@ -471,6 +471,39 @@ def test_a_scale_inside_floating_point_range_gives_its_derivatives(
     assert values[1] == pytest.approx(1e300 * accelerations[0], rel=1e-12)
 
 
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize(("model", "name", "value", "said"), [
+    ("CrashPulse", "mass", 0.0, "der(v) = nan is not a finite number"),
+    ("LawCrash", "g", float("inf"), "der(v) = inf is not a finite number"),
+    ("Occupant", "speed", float("inf"), "der(x) = inf is not a finite number"),
+    ("TorsoPelvisOccupant", "spine_damping", float("inf"),
+     "der(v_torso) = nan is not a finite number"),
+], ids=["crashpulse-mass-0", "lawcrash-g-inf", "occupant-speed-inf", "torso-damping-inf"])
+def test_every_models_derivative_that_is_no_number_is_refused(
+        tmp_path: Path, version: str, model: str, name: str, value: float,
+        said: str) -> None:
+    # MeasuredPulse's own hook names the cause (above); the other models' hooks check
+    # their inputs only, so a value set in Initialization Mode and not yet checked (a
+    # mass of 0, a speed of inf) gave NaN or inf derivatives with fmi2OK/fmi3OK. The core
+    # refuses them for every model, naming the derivative, as it does a state.
+    fmu = (build_native if version == "2.0" else build_native3)(model, tmp_path / "fmu")
+    messages: list[str] = []
+    instance, refs = _host(fmu, tmp_path / "unzipped", messages)
+    fmi3 = version == "3.0"
+    (instance.setFloat64 if fmi3 else instance.setReal)([refs[name]], [value])
+    n = len(model_exchange_of(MODELS[model]).states)  # type: ignore[union-attr]
+    values = (c_double * n)()
+    with pytest.raises(FMICallException) as refused:
+        (instance.getContinuousStateDerivatives if fmi3 else instance.getDerivatives)(
+            values, n)
+    assert refused.value.status == 3  # fmi2Error, fmi3Error
+    instance.freeInstance()
+    function = "fmi3GetContinuousStateDerivatives" if fmi3 else "fmi2GetDerivatives"
+    assert f"{function} refused: {said}: the values set take it out of floating-point " \
+           f"range (they are checked on leaving Initialization Mode)" in messages[-1], \
+        messages
+
+
 # ------------------------------------------------------------------ LawCrash by hand
 @pytest.fixture(scope="module")
 def law_library(law_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFactory

@@ -212,7 +212,7 @@ int core_get_states(const CoreInstance *in, double states[], size_t n, const cha
     const ModelExchange *me = crashfmu_model_exchange;
     if (!counted(n, me->n_states, "continuous states", model, why, size)) return 1;
     me->get_states(in->model, states);
-    /* As a derivative that is no number is refused (the models' derivatives hooks): a
+    /* As a derivative that is no number is refused (core_derivatives): a
      * state the values set take out of range (a speed of inf before initialisation
      * checks it is the start of v) is not handed to a solver. */
     for (size_t i = 0; i < n; i++)
@@ -236,9 +236,22 @@ int core_nominals(const CoreInstance *in, double nominals[], size_t n, const cha
 
 int core_derivatives(const CoreInstance *in, double derivatives[], size_t n,
                      const char *model, char *why, size_t size) {
-    if (!counted(n, crashfmu_model_exchange->n_states, "derivatives", model, why, size))
-        return 1;
-    return crashfmu_model_exchange->derivatives(in->model, derivatives, why, size);
+    const ModelExchange *me = crashfmu_model_exchange;
+    if (!counted(n, me->n_states, "derivatives", model, why, size)) return 1;
+    if (me->derivatives(in->model, derivatives, why, size)) return 1;
+    /* Whatever the model's hook checks (MeasuredPulse names the cause), no derivative
+     * that is no number is handed to a solver: values set in Initialization Mode, not yet
+     * checked (a mass of 0, a speed of inf), can give one. */
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(derivatives[i])) {
+            char number[40];
+            snprintf(why, size, "der(%s) = %s is not a finite number: the values set take "
+                     "it out of floating-point range (they are checked on leaving "
+                     "Initialization Mode)", me->state_names[i],
+                     crashfmu_repr(derivatives[i], number));
+            return 1;
+        }
+    return 0;
 }
 
 int core_indicators(const CoreInstance *in, double indicators[], size_t n,

@@ -201,7 +201,8 @@ CRASHFMU_INTERNAL int core_get_states(const CoreInstance *in, double states[], s
 CRASHFMU_INTERNAL int core_nominals(const CoreInstance *in, double nominals[], size_t n,
                                     const char *model, char *why, size_t size);
 /* Also 1 with why when the model refuses its inputs (a non-finite F_ext) or has no
- * finite derivative to give (MeasuredPulse's scale before initialisation checks it). */
+ * finite derivative to give (MeasuredPulse's scale before initialisation checks it,
+ * named by the model; any model's, named der(state), e.g. a mass of 0 set). */
 CRASHFMU_INTERNAL int core_derivatives(const CoreInstance *in, double derivatives[],
                                        size_t n, const char *model, char *why, size_t size);
 CRASHFMU_INTERNAL int core_indicators(const CoreInstance *in, double indicators[], size_t n,
