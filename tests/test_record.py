@@ -9,6 +9,7 @@ are not in this repository yet (docs/pulse.md, "Real tests", says why).
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -299,6 +300,30 @@ def test_nhtsa_files_linked_outside_the_test_are_read_and_said(tmp_path: Path) -
     with pytest.raises(PulseFileError, match=rf"^{ev5} is a link that resolves to no "
                                              rf"file \(a loop of links\)"):
         read_pulse(ev5)
+
+
+def test_a_test_file_linked_to_no_file_is_refused_naming_the_link(tmp_path: Path) -> None:
+    """A test's file that is a link to a file not there (a git-annex dataset whose content
+    was not fetched, a file moved away): the .mme, an ISO-MME channel file, the EV5 file,
+    an NHTSA channel file. It was "cannot be read (No such file or directory)" of a path
+    that the folder lists, with no word of the link or where it points."""
+    mme_test, nhtsa_test = write_mme(tmp_path / "mme"), write_nhtsa(tmp_path / "nhtsa")
+    for file, given in ((mme_test / "TEST01.mme", mme_test),
+                        (mme_test / "Channel" / "TEST01.002", mme_test),
+                        (nhtsa_test / "v99999.EV5", nhtsa_test / "v99999.EV5"),
+                        (nhtsa_test / "v99999.093", nhtsa_test)):
+        kept = file.with_name(file.name + ".kept")
+        file.replace(kept)
+        gone = tmp_path / "annex" / file.name
+        file.symlink_to(gone)
+        with pytest.raises(PulseFileError, match=(
+                rf"^{re.escape(str(file))} is a link to {re.escape(repr(str(gone)))} "
+                rf"\({re.escape(str(gone))}\), which is no file: copy the test's file in its "
+                rf"place \(in a git-annex or DataLad dataset, get its content first")):
+            read_pulse(given)
+        file.unlink()
+        kept.replace(file)
+        read_pulse(given)  # (as it was, the test reads)
 
 
 def test_cli_on_an_nhtsa_test(tmp_path: Path) -> None:

@@ -142,13 +142,19 @@ def outside_test(item: Path, root: Path, test: Path) -> str:
     ``root`` (resolved; ``test`` as given, for the message), as a note for the pulse (""
     when inside): a link out of the test reads another file than the test's own, which is
     said, not refused (a git-annex or DataLad dataset links every file into its object
-    store). A loop of links is refused. Every reader of a test of files holds its files
-    to this one rule."""
+    store). A loop of links is refused, and so is a link to a file that is not there (a
+    git-annex file whose content was not fetched). Every reader of a test of files holds
+    its files to this one rule."""
     try:
         target = item.resolve()
     except (OSError, RuntimeError):  # a loop of links
         raise PulseFileError(f"{item} is a link that resolves to no file (a loop of links); "
                              f"copy the test's file in its place") from None
+    if item.is_symlink() and not item.exists():  # (a link to a file not there)
+        raise PulseFileError(f"{item} is a link to {os.readlink(item)!r} ({target}), which "
+                             f"is no file: copy the test's file in its place (in a git-annex "
+                             f"or DataLad dataset, get its content first: git annex get, "
+                             f"datalad get)")
     if target == root or root in target.parents:
         return ""
     link = item if item.is_symlink() else next(
