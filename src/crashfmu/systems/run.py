@@ -529,6 +529,10 @@ def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
                                   or isinstance(value, bool)):
             raise InputError(f"{name}={value!r}: give a number in SI, e.g. {example}; a "
                              f"value with its unit is the command line's")
+    if not isinstance(pulse, (PulseSpec, MeasuredRecord)):  # (a path: an AttributeError)
+        raise InputError(f"pulse={pulse!r}: give a crashfmu.systems.sled.PulseSpec, e.g. "
+                         f"PulseSpec(file=\"test.csv\", speed=15.56), or a MeasuredRecord "
+                         f"(read_measured's)")
     if scale is not None and delta_v is not None:
         raise InputError("give --scale or --delta-v, not both: each sets the pulse's "
                          "scale")
