@@ -543,12 +543,13 @@ def test_run_measured_refuses_overrides_run_system_refuses(native_dir: Path) -> 
         assert str(refused.value).startswith(message), refused.value
     # The pulse given as its file's path was an AttributeError ('str' object has no
     # attribute 'file'), from run_measured and from run_system(pulse=...) alike.
-    for run in (lambda: run_measured(ssp, str(csv), engine="native"),
-                lambda: run_system(ssp, pulse=str(csv), engine="native")):
-        with pytest.raises(InputError, match=re.escape(
-                f"pulse={str(csv)!r}: give a crashfmu.systems.sled.PulseSpec, e.g. "
-                f"PulseSpec(file=\"test.csv\", speed=15.56), or a MeasuredRecord")):
-            run()
+    path: Any = str(csv)  # (as a caller without type checks passes it)
+    said = re.escape(f"pulse={path!r}: give a crashfmu.systems.sled.PulseSpec, e.g. "
+                     f"PulseSpec(file=\"test.csv\", speed=15.56), or a MeasuredRecord")
+    with pytest.raises(InputError, match=said):
+        run_measured(ssp, path, engine="native")
+    with pytest.raises(InputError, match=said):
+        run_system(ssp, pulse=path, engine="native")
     # run_with_vehicle checks them the same way, before it reads the vehicle: a list of
     # pairs was an AttributeError from its override check of the vehicle.
     from crashfmu.systems.run import run_with_vehicle
