@@ -1126,6 +1126,10 @@ def _with_units(unit: str) -> tuple[str, str]:
     ("newton", _NEWTON.format(name="newton", m=1.5, rest=""),
      "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's m = '1.5' is not a whole "
      "number (an xs:int)"),
+    # more digits than Python converts to an int (4300): a traceback (a bare ValueError)
+    ("newton", _NEWTON.format(name="newton", m="1" * 5000, rest=""),
+     "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's m = '111111111111'... "
+     "(5000 digits) is not a whole number an xs:int holds (-2147483648 to 2147483647)"),
     ("newton", _NEWTON.format(name="newton", m=1, rest=' factor="INF"'),
      "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's factor (inf) and offset (0) "
      "must be finite numbers, the factor not 0"),

@@ -52,7 +52,12 @@ def xs_int(text: str) -> int:
     that is none (its range is ``check_fmi_integer``'s)."""
     if not _XS_INT.fullmatch(text.strip(" \t\n\r")):
         raise InputError(f"{text!r} is not a whole number (an xs:int)")
-    return int(text)
+    try:
+        return int(text)
+    except ValueError:  # more digits than Python converts (4300), far past any xs:int
+        raise InputError(f"{text.strip()[:12]!r}... ({len(text.strip())} digits) is not a "
+                         f"whole number an xs:int holds (-2147483648 to 2147483647)"
+                         ) from None
 
 
 def finite_number(text: str) -> float:
