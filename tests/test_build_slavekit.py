@@ -173,6 +173,29 @@ def test_a_saved_state_given_to_a_fresh_instance_steps_on(any_crashpulse: Path) 
         assert fresh.get("x", "v") == expected  # the same step from the same state
 
 
+def test_a_saved_state_given_to_an_instance_that_refused_its_parameters_steps_on(
+        any_crashpulse: Path) -> None:
+    # An instance whose parameters were refused at initialisation (mass = -1 kg), given
+    # a state saved with valid ones: the native build steps on from it; the pythonfmu
+    # build took the state without a word and went on refusing every step "as it refuses
+    # every step: its parameters were refused".
+    with FmuInstance(any_crashpulse, "saved") as first:
+        first.initialize()
+        for i in range(100):
+            first.slave.doStep(i * 1e-4, 1e-4)
+        saved = first.slave.serializeFMUstate(first.slave.getFMUstate())
+        first.slave.doStep(0.01, 1e-4)
+        expected = first.get("x", "v")
+    with FmuInstance(any_crashpulse, "refused") as refused:
+        status, errors, _ = _attempt(refused, lambda: refused.initialize(mass=-1.0))
+        assert errors, status
+        assert "mass = -1" in errors[0], (status, errors)
+        refused.slave.setFMUstate(refused.slave.deSerializeFMUstate(saved))
+        status, errors, _ = _attempt(refused, lambda: refused.slave.doStep(0.01, 1e-4))
+        assert (status, errors) == ("OK", [])
+        assert refused.get("x", "v") == expected  # the same step from the same state
+
+
 # ----------------------------------------------------------------------- FMU states
 #: CrashPulse at its default parameters, stepped at 1 ms: saved at 40 ms (loading), given
 #: states while at 60 ms, stepped to 120 ms (past its peak, 72 ms, and its separation, 83 ms).

@@ -471,6 +471,9 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             return f"it could not be restored ({error})"
         clock = state[_CLOCK_KEY]  # None: not known
         self.clock = None if clock is None else float(clock)
+        # The model is built from the state's parameters: a refusal of the parameters the
+        # instance was initialised with no longer holds (the native build steps on too).
+        self.refusal, self.refusal_reason = None, ""
         # A state saved while running puts the instance back to running, whatever it
         # was (a fresh instance given a saved state steps on, as the native does).
         if state[_SEQUENCE_KEY] == _STEP_COMPLETE:
