@@ -227,7 +227,8 @@ def test_crashfmu_system_says_a_refusal_of_the_fmu_in_one_line(native_dir: Path,
     import sys
 
     from crashfmu.registry import system_sources
-    from crashfmu.systems.ssp import load_system_source, write_ssp
+    from crashfmu.systems.ssp import load_system_source
+    from crashfmu.systems.ssp_writer import write_ssp
 
     source = next(p for p in system_sources() if p.stem == "BeltedOccupantTwoWay")
     system = load_system_source(source).with_parameters(_BAD_SLACK)

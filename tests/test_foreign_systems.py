@@ -1130,6 +1130,9 @@ def _with_units(unit: str) -> tuple[str, str]:
     ("newton", _NEWTON.format(name="newton", m="1" * 5000, rest=""),
      "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's m = '111111111111'... "
      "(5000 digits) is not a whole number an xs:int holds (-2147483648 to 2147483647)"),
+    ("newton", _NEWTON.format(name="newton", m=99999999999, rest=""),
+     "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's m = 99999999999 is outside "
+     "an xs:int's range [-2147483648, 2147483647]"),
     ("newton", _NEWTON.format(name="newton", m=1, rest=' factor="INF"'),
      "the unit 'newton' of the .ssd's ssd:Units: its BaseUnit's factor (inf) and offset (0) "
      "must be finite numbers, the factor not 0"),
@@ -1260,7 +1263,7 @@ def test_a_rewritten_system_keeps_each_bindings_type_and_its_strings(
         foreign_fmus: Fmus, tmp_path: Path) -> None:
     # A system rewritten (another vehicle, a measured pulse) wrote every binding as
     # ssv:Real and dropped its String bindings: second.label was lost without a word.
-    from crashfmu.systems.ssp import write_ssp
+    from crashfmu.systems.ssp_writer import write_ssp
 
     system = read_ssp(write_foreign_ssp(mixed(foreign_fmus), tmp_path / "mixed.ssp"))
     assert system.texts == {"typed.label": "belt", "second.label": "second"}

@@ -799,7 +799,8 @@ def test_a_new_model_is_one_folder_and_one_entry(spring: ModelEntry, tmp_path: P
     OCCUPANT_PARAMETERS = MODELS["Occupant"].spec.parameters
     from crashfmu.model.parameters import PARAMETERS
     from crashfmu.systems.master import run_libcosim, run_python_master, system_fmus
-    from crashfmu.systems.ssp import load_system_source, write_ssp
+    from crashfmu.systems.ssp import load_system_source
+    from crashfmu.systems.ssp_writer import write_ssp
 
     out = tmp_path / "build"
     fmus = {name: build_fmu(name, out) for name in ("CrashPulse", "Occupant", "Spring")}
@@ -851,7 +852,8 @@ def test_a_new_model_s_c_file_builds_for_fmi2_and_fmi3_and_runs_in_a_system(
     from crashfmu.model.parameters import PARAMETERS
     from crashfmu.systems.fast import run_fast, ssp_fmus
     from crashfmu.systems.master import run_python_master, system_fmus
-    from crashfmu.systems.ssp import load_system_source, write_ssp
+    from crashfmu.systems.ssp import load_system_source
+    from crashfmu.systems.ssp_writer import write_ssp
 
     out = tmp_path / "native"
     fmus = {name: build_native(name, out) for name in ("CrashPulse", "Occupant", "Spring")}
@@ -1003,7 +1005,8 @@ def test_a_system_of_other_columns_runs_and_says_why_it_has_no_figure(
     # throwaway spring's, a user's) still runs, writes its CSV and JSON, and says so.
     from crashfmu.cli import main
     from crashfmu.fmu.build import build_fmu
-    from crashfmu.systems.ssp import load_system_source, write_ssp
+    from crashfmu.systems.ssp import load_system_source
+    from crashfmu.systems.ssp_writer import write_ssp
 
     out = tmp_path / "build"
     fmus = {name: build_fmu(name, out) for name in ("CrashPulse", "Occupant", "Spring")}

@@ -90,3 +90,48 @@ def test_each_connector_carries_its_fmus_unit_and_its_definition(
                 assert float(written.get("offset", "0")) == base.offset
     assert seen
     assert set(defined) == seen  # no unit defined that no connector uses
+
+
+@pytest.mark.parametrize(("edited", "base"), [
+    # the belt's N otherwise than the vehicle's and occupant's: no one definition to write
+    (("Belt",), '<BaseUnit kg="1" m="2" s="-2"/>'),
+    # every FMU's N with a factor of 0, which no ssc:BaseUnit may hold (crashfmu's reader
+    # refuses it): written, the archive would be one crashfmu itself refuses
+    (("Belt", "CrashPulse", "Occupant"), '<BaseUnit kg="1" m="1" s="-2" factor="0"/>'),
+])
+def test_a_unit_with_no_one_writable_definition_is_left_off_its_connectors(
+        native_dir: Path, tmp_path: Path, edited: tuple[str, ...], base: str) -> None:
+    # SSP's connector unit names a definition of the .ssd's ssd:Units: a connector in N
+    # with no N defined (the connectors were given the unit whatever was defined) is no
+    # valid SSP, and another tool could not tell what N is.
+    from xml.etree import ElementTree as ET
+
+    from crashfmu.systems.ssp_writer import write_ssp
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    system = read_ssp(native_dir / "BeltedOccupantTwoWay.ssp")
+    fmus = {}
+    for model in set(system.components.values()):
+        fmus[model] = native_dir / f"{model}.fmu"
+        if model in edited:
+            with zipfile.ZipFile(fmus[model]) as fmu:
+                members = {m: fmu.read(m) for m in fmu.namelist()}
+            text = members["modelDescription.xml"].decode()
+            n = text.index('<Unit name="N">')
+            old = text[text.index("<BaseUnit", n):text.index("/>", n) + 2]
+            members["modelDescription.xml"] = text.replace(old, base, 1).encode()
+            fmus[model] = tmp_path / f"{model}.fmu"
+            with zipfile.ZipFile(fmus[model], "w") as out:
+                for name, data in members.items():
+                    out.writestr(name, data)
+    written = write_ssp(system, fmus, tmp_path / "S.ssp")
+    with zipfile.ZipFile(written) as archive:
+        text = archive.read("SystemStructure.ssd")
+    _schema().validate(text.decode())  # type: ignore[attr-defined]
+    root = ET.fromstring(text)
+    reals = root.findall(".//ssd:Connector/ssc:Real", ns)
+    assert "N" not in {r.get("unit") for r in reals}
+    assert "N" not in {u.get("name") for u in root.iterfind("ssd:Units/ssc:Unit", ns)}
+    assert {"m", "m/s"} <= {r.get("unit") for r in reals}  # the others are still given
+    assert read_ssp(written).connections == system.connections

@@ -559,6 +559,18 @@ def test_run_measured_refuses_overrides_run_system_refuses(native_dir: Path) -> 
             "overrides=[('belt.slack', 0.02)]: give a dict")):
         run_with_vehicle(native_dir / "BeltedOccupantTwoWay.ssp",
                          native_dir / "CrashPulse.fmu", overrides=pairs, engine="native")
+    # The pulse's scale given twice, as scale and as the vehicle's override: the run
+    # took the override's 2.0 while its note said "scaled by 1.5". Given once as an
+    # override, the note and the run's pulse say that scale.
+    with pytest.raises(InputError, match=re.escape(
+            "the pulse's scale is given twice: 1.5 (scale or delta_v) and vehicle.scale = "
+            "2 (an override); give it once")):
+        run_measured(ssp, spec, engine="native", scale=1.5, overrides={"vehicle.scale": 2.0})
+    once = run_measured(ssp, spec, engine="native", stop=0.01,
+                        overrides={"vehicle.scale": 2.0})
+    assert "; scaled by 2" in once.notes[0]
+    assert once.pulse is not None
+    assert once.pulse["scale"] == 2.0
     # The same values as a dict run, and the system as run has them.
     slack: dict[str, Any] = {"belt.slack": np.float64(0.02)}
     run = run_measured(ssp, spec, engine="native", stop=0.01, overrides=slack)

@@ -215,7 +215,7 @@ def test_a_record_without_what_the_figure_draws_says_so_and_draws_none(
     # "no field of name" out of the command before.
     import dataclasses
 
-    from crashfmu.systems.ssp import write_ssp
+    from crashfmu.systems.ssp_writer import write_ssp
 
     bound = read_ssp(native_dir / f"{ONE_WAY}.ssp")
     narrow = dataclasses.replace(bound, name="NarrowRecord", record={
@@ -530,7 +530,7 @@ def test_a_restraint_left_out_of_the_layout_is_said_not_dropped(native_dir: Path
     lost the belt from its metrics and figure without a word."""
     import dataclasses
 
-    from crashfmu.systems.ssp import write_ssp
+    from crashfmu.systems.ssp_writer import write_ssp
 
     source = native_dir / "BeltedOccupantOneWay.ssp"
     system = read_ssp(source)

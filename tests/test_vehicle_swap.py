@@ -244,7 +244,8 @@ def test_a_vehicle_packed_under_another_name_is_known_by_its_model_description(
     """CrashPulse's FMU packed as ``SomeonesCar.fmu``, as another tool might pack it, is
     still CrashPulse (a model is known by its model description, never its file name), so
     it is the component an FMU given with --vehicle replaces."""
-    from crashfmu.systems.ssp import read_ssp, write_ssp
+    from crashfmu.systems.ssp import read_ssp
+    from crashfmu.systems.ssp_writer import write_ssp
     from crashfmu.systems.vehicle_swap import the_vehicle
 
     system = read_ssp(native_dir / "BeltedOccupantOneWay.ssp")
@@ -260,7 +261,8 @@ def test_a_system_with_no_vehicle_of_a_known_role_is_refused(native_dir: Path,
                                                              tmp_path: Path) -> None:
     """A system with no component of a vehicle's model (here the belted occupant with its
     vehicle taken out) has no component to replace."""
-    from crashfmu.systems.ssp import read_ssp, write_ssp
+    from crashfmu.systems.ssp import read_ssp
+    from crashfmu.systems.ssp_writer import write_ssp
 
     system = read_ssp(native_dir / "BeltedOccupantOneWay.ssp")
 

@@ -16,7 +16,8 @@ from .errors import InputError
 from .fmu.build import build_fmu
 from .fmu.choices import BACKENDS, OLD_BACKEND_NAMES, backend_named
 from .registry import MODELS, sources_root, system_sources
-from .systems.ssp import SystemDefinition, load_system_source, write_ssp
+from .systems.ssp import SystemDefinition, load_system_source
+from .systems.ssp_writer import write_ssp
 
 if TYPE_CHECKING:  # numpy, imported where a pulse is read
     from .pulse.record import Pulse

@@ -449,16 +449,24 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
     from ..fmu.measured_pulse import build_measured_pulse
     from ..model.measured_pulse import SPEC, table_from_samples
     from .measured_pulse import five_thirty_fire_time, vehicle_component
-    from .ssp import write_ssp
+    from .ssp_writer import write_ssp
 
     checked_run_values(overrides, None, None)  # a list of pairs was made a dict below
     system = read_ssp(ssp)
     refusal = two_way_refusal(system)
     if refusal:
         raise InputError(refusal)
+    vehicle = vehicle_component(system)  # the component of role vehicle
+    given = dict(overrides or {})
+    # (The scale as an override too: the run took the override's, the note said this one.)
+    if f"{vehicle}.scale" in given:
+        if scale != 1.0 and given[f"{vehicle}.scale"] != scale:
+            raise InputError(f"the pulse's scale is given twice: {scale:g} (scale or "
+                             f"delta_v) and {vehicle}.scale = "
+                             f"{given[f'{vehicle}.scale']:g} (an override); give it once")
+        scale = given[f"{vehicle}.scale"]
     if not (math.isfinite(scale) and scale > 0):
         raise InputError(f"scale {scale:g} is not allowed: give a factor > 0")
-    vehicle = vehicle_component(system)  # the component of role vehicle
     folder = Path(folder)
     values: dict[str, float] = {f"{vehicle}.speed": record.speed,
                                 f"{vehicle}.scale": scale}
@@ -470,7 +478,6 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
              + (f"{record.mass:g} kg from {record.mass_source}" if record.mass is not None
                 else "not stated (reported only: the record does not depend on it)")
              + (f"; scaled by {scale:.6g}" if scale != 1.0 else "")]
-    given = dict(overrides or {})
     follows = dict(system.follows)
     for follower, rule in system.follows.items():
         if rule not in RULES:

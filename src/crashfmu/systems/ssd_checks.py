@@ -102,6 +102,9 @@ def ssd_units(root: ET.Element, path: Path, ns: dict[str, str]) -> SsdUnits:
                                else xs_double(text))
             except InputError as error:
                 raise InputError(f"{said}: its BaseUnit's {attribute} = {error}") from None
+            if attribute in BASE_UNITS and not -(2**31) <= numbers[-1] < 2**31:
+                raise InputError(f"{said}: its BaseUnit's {attribute} = {text.strip()} is "
+                                 f"outside an xs:int's range [-2147483648, 2147483647]")
         *exponents, factor, offset = numbers
         if not (math.isfinite(factor) and math.isfinite(offset)) or factor == 0.0:
             raise InputError(f"{said}: its BaseUnit's factor ({factor:g}) and offset "

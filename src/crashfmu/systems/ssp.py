@@ -14,9 +14,7 @@ and the component whose energy the restraint metrics share out.
 
 from __future__ import annotations
 
-import io
 import tomllib
-import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
@@ -26,17 +24,23 @@ from ..errors import InputError
 from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
 from .ssd_checks import (
-    BASE_UNITS,
     check_connector_units,
     checked_connection,
     refuse_what_no_engine_applies,
     ssd_units,
     unit_bases,
 )
-from .ssv import SSV, SSV_TYPES, Bindings, enumerations, ssv_value
+from .ssv import SSV, SSV_TYPES, Bindings, enumerations
 
-__all__ = ["ModelIdentity", "SystemDefinition", "fmu_member", "load_system_source",
-           "not_an_archive", "read_ssp", "write_ssp"]
+__all__ = [
+    "ModelIdentity",
+    "SystemDefinition",
+    "fmu_member",
+    "identity_of",
+    "load_system_source",
+    "not_an_archive",
+    "read_ssp",
+]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -192,119 +196,6 @@ def load_system_source(path: str | Path) -> SystemDefinition:
     return system.with_parameters(ruled) if ruled else system
 
 
-def _ssd(system: SystemDefinition, identities: dict[str, ModelIdentity] | None = None
-         ) -> bytes:
-    """The .ssd of ``system``; with its FMUs' ``identities`` (by model name), each
-    connector carries its variable's unit, and ``ssd:Units`` defines each unit that its
-    FMUs define alike, so that another SSP tool sees them without opening the FMUs."""
-    identities = identities or {}
-    ET.register_namespace("ssd", SSD)
-    ET.register_namespace("ssc", SSC)
-    ET.register_namespace("ssv", SSV)
-    ET.register_namespace("cf", CRASHFMU)
-    root = ET.Element(f"{{{SSD}}}SystemStructureDescription",
-                      {"version": "1.0", "name": system.name})
-    if system.description:
-        root.set("description", system.description)
-    sys_el = ET.SubElement(root, f"{{{SSD}}}System", {"name": system.name})
-    elements = ET.SubElement(sys_el, f"{{{SSD}}}Elements")
-    used: dict[str, dict[str, str]] = {c: {} for c in system.components}
-    units_used: set[str] = set()
-    for (a, av), (b, bv) in system.connections:
-        used[a][av] = "output"
-        used[b][bv] = "input"
-    for name, model in system.components.items():
-        comp = ET.SubElement(elements, f"{{{SSD}}}Component", {
-            "name": name, "type": "application/x-fmu-sharedlibrary",
-            "source": f"resources/{model}.fmu"})
-        connectors = ET.SubElement(comp, f"{{{SSD}}}Connectors")
-        declared = identities[model].variables if model in identities else {}
-        for variable, kind in used[name].items():
-            connector = ET.SubElement(connectors, f"{{{SSD}}}Connector",
-                                      {"name": variable, "kind": kind})
-            unit = declared.get(variable, ("", "", ""))[2]
-            ET.SubElement(connector, f"{{{SSC}}}Real", {"unit": unit} if unit else {})
-            if unit:
-                units_used.add(unit)
-        values = system.bound_values(name)
-        if values:
-            bindings = ET.SubElement(comp, f"{{{SSD}}}ParameterBindings")
-            binding = ET.SubElement(bindings, f"{{{SSD}}}ParameterBinding")
-            holder = ET.SubElement(binding, f"{{{SSD}}}ParameterValues")
-            pset = ET.SubElement(holder, f"{{{SSV}}}ParameterSet",
-                                 {"version": "1.0", "name": name})
-            params = ET.SubElement(pset, f"{{{SSV}}}Parameters")
-            for param, value in values.items():
-                p = ET.SubElement(params, f"{{{SSV}}}Parameter", {"name": param})
-                kind, text = ssv_value(system.parameter_types.get(f"{name}.{param}", "Real"),
-                                        value)
-                ET.SubElement(p, f"{{{SSV}}}{kind}", {"value": text})
-    connections = ET.SubElement(sys_el, f"{{{SSD}}}Connections")
-    for (a, av), (b, bv) in system.connections:
-        ET.SubElement(connections, f"{{{SSD}}}Connection", {
-            "startElement": a, "startConnector": av, "endElement": b, "endConnector": bv})
-    if system.record or system.follows or system.occupant:
-        # The System's own Annotations element is of SSD's namespace, its entries of SSC's.
-        annotations = ET.SubElement(sys_el, f"{{{SSD}}}Annotations")
-        annotation = ET.SubElement(annotations, f"{{{SSC}}}Annotation", {"type": ANNOTATION})
-        ours = ET.SubElement(annotation, f"{{{CRASHFMU}}}System")
-        for column, (component, variable) in system.record.items():
-            ET.SubElement(ours, f"{{{CRASHFMU}}}Record",
-                          {"column": column, "element": component, "variable": variable})
-        for parameter, source in system.follows.items():
-            ET.SubElement(ours, f"{{{CRASHFMU}}}Follows",
-                          {"parameter": parameter, "source": source})
-        if system.occupant:
-            ET.SubElement(ours, f"{{{CRASHFMU}}}Metrics", {"occupant": system.occupant})
-    _write_units(root, units_used, identities)
-    # (No stopTime where none is known: a rewritten system does not run the 0.15 s stand-in.)
-    ET.SubElement(root, f"{{{SSD}}}DefaultExperiment",
-                  {"startTime": "0.0", "stopTime": repr(system.stop_time)}
-                  if system.stop_source else {"startTime": "0.0"})
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def _write_units(root: ET.Element, units: set[str],
-                 identities: dict[str, ModelIdentity]) -> None:
-    """``ssd:Units`` (after the System, as SSP 1.0's schema orders them) of each of
-    ``units`` that the FMUs define, and define alike (one that two FMUs define otherwise
-    is left to its name, as the reader compares it)."""
-    definitions: dict[str, set[tuple[float, ...]]] = {}
-    for identity in identities.values():
-        for unit, bases in identity.unit_bases.items():
-            if unit in units:
-                definitions.setdefault(unit, set()).add(bases)
-    alike = {unit: next(iter(b)) for unit, b in sorted(definitions.items()) if len(b) == 1}
-    if not alike:
-        return
-    holder = ET.SubElement(root, f"{{{SSD}}}Units")
-    for unit, (*exponents, factor, offset) in alike.items():
-        given = {b: f"{e:g}" for b, e in zip(BASE_UNITS, exponents, strict=True) if e}
-        given |= {"factor": repr(factor)} if factor != 1.0 else {}
-        given |= {"offset": repr(offset)} if offset != 0.0 else {}
-        ET.SubElement(ET.SubElement(holder, f"{{{SSC}}}Unit", {"name": unit}),
-                      f"{{{SSC}}}BaseUnit", given)
-
-
-def write_ssp(system: SystemDefinition, fmus: dict[str, Path], target: str | Path) -> Path:
-    """Write the system as an SSP 1.0 archive with its FMUs; ``fmus`` maps model name to
-    a built .fmu. The archive's bytes depend only on its content (fixed time stamps)."""
-    target = Path(target)
-    payloads = {model: Path(fmus[model]).read_bytes()
-                for model in sorted(set(system.components.values()))}
-    identities = {}
-    for model, payload in payloads.items():
-        with zipfile.ZipFile(io.BytesIO(payload)) as fmu:
-            identities[model] = _identity(ET.fromstring(fmu.read("modelDescription.xml")))
-    members = {"SystemStructure.ssd": _ssd(system, identities)}
-    for model, payload in payloads.items():
-        members[f"resources/{model}.fmu"] = payload
-    from ..archive import write_archive
-
-    return write_archive(members, target)
-
-
 def not_an_archive(ssp: str | Path) -> InputError:
     """The refusal to run ``ssp``, which is no SSP archive: an unpacked one is read
     (``read_ssp``, ``--help-system``), but a run takes its FMUs from the archive."""
@@ -378,7 +269,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         if description is None:  # a bare .ssd without its FMUs beside it
             components[name] = PurePosixPath(source).stem
         else:
-            identity = _identity(description)
+            identity = identity_of(description)
             check_connector_units(name, identity, units, path)
             models[name] = identity
             components[name] = _model_key(identity)
@@ -546,7 +437,7 @@ class _Members:
         return root
 
 
-def _identity(root: ET.Element) -> ModelIdentity:
+def identity_of(root: ET.Element) -> ModelIdentity:
     """``ModelIdentity`` of a model description: crashfmu's own when its modelName is a
     registered model's and its variables are exactly that model's (a foreign FMU that is
     named like one of crashfmu's models is not that model, whatever its file is called)."""

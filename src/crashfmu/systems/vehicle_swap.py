@@ -37,7 +37,8 @@ from ..errors import InputError
 from ..registry import MODELS
 from .follows import RULES, vehicle_of
 from .measured_pulse import one_way_twin
-from .ssp import SystemDefinition, read_ssp, write_ssp
+from .ssp import SystemDefinition, read_ssp
+from .ssp_writer import write_ssp
 
 __all__ = ["VehicleFmu", "check_vehicle", "check_vehicle_overrides", "read_vehicle_fmu",
            "the_vehicle", "vehicle_components", "vehicle_system"]
