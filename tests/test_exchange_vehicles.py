@@ -504,6 +504,24 @@ def test_every_models_derivative_that_is_no_number_is_refused(
         messages
 
 
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_derivative_read_by_its_value_reference_is_refused_as_by_get_derivatives(
+        tmp_path: Path, version: str) -> None:
+    # der(v) read as a variable (fmi2GetReal, fmi3GetFloat64) gave the NaN of a mass of 0
+    # with OK, where GetDerivatives refuses it (found by a review): the same check.
+    fmu = (build_native if version == "2.0" else build_native3)("CrashPulse",
+                                                                tmp_path / "fmu")
+    messages: list[str] = []
+    instance, refs = _host(fmu, tmp_path / "unzipped", messages)
+    fmi3 = version == "3.0"
+    (instance.setFloat64 if fmi3 else instance.setReal)([refs["mass"]], [0.0])
+    with pytest.raises(FMICallException) as refused:
+        (instance.getFloat64 if fmi3 else instance.getReal)([refs["der(v)"]])
+    assert refused.value.status == 3  # fmi2Error, fmi3Error
+    instance.freeInstance()
+    assert "der(v) = nan is not a finite number" in messages[-1], messages
+
+
 # ------------------------------------------------------------------ LawCrash by hand
 @pytest.fixture(scope="module")
 def law_library(law_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFactory

@@ -234,24 +234,32 @@ int core_nominals(const CoreInstance *in, double nominals[], size_t n, const cha
     return 0;
 }
 
-int core_derivatives(const CoreInstance *in, double derivatives[], size_t n,
-                     const char *model, char *why, size_t size) {
+/* The model's derivatives, all of them, into values[]; 1 with why when its hook refuses
+ * them or one is no finite number. Whatever the hook checks (MeasuredPulse names the
+ * cause), no derivative that is no number is handed to a host, by GetDerivatives or a
+ * get of der(x): values set in Initialization Mode, not yet checked (a mass of 0, a speed
+ * of inf), can give one. */
+static int finite_derivatives(const CoreInstance *in, double values[], char *why,
+                              size_t size) {
     const ModelExchange *me = crashfmu_model_exchange;
-    if (!counted(n, me->n_states, "derivatives", model, why, size)) return 1;
-    if (me->derivatives(in->model, derivatives, why, size)) return 1;
-    /* Whatever the model's hook checks (MeasuredPulse names the cause), no derivative
-     * that is no number is handed to a solver: values set in Initialization Mode, not yet
-     * checked (a mass of 0, a speed of inf), can give one. */
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(derivatives[i])) {
+    if (me->derivatives(in->model, values, why, size)) return 1;
+    for (int i = 0; i < me->n_states; i++)
+        if (!isfinite(values[i])) {
             char number[40];
             snprintf(why, size, "der(%s) = %s is not a finite number: the values set take "
                      "it out of floating-point range (they are checked on leaving "
                      "Initialization Mode)", me->state_names[i],
-                     crashfmu_repr(derivatives[i], number));
+                     crashfmu_repr(values[i], number));
             return 1;
         }
     return 0;
+}
+
+int core_derivatives(const CoreInstance *in, double derivatives[], size_t n,
+                     const char *model, char *why, size_t size) {
+    const ModelExchange *me = crashfmu_model_exchange;
+    if (!counted(n, me->n_states, "derivatives", model, why, size)) return 1;
+    return finite_derivatives(in, derivatives, why, size);
 }
 
 int core_indicators(const CoreInstance *in, double indicators[], size_t n,
@@ -268,7 +276,7 @@ int core_exchange_value(const CoreInstance *in, unsigned int offset, int indicat
     if (me == NULL) return 0;
     unsigned int n_states = (unsigned int)me->n_states;
     if (offset < n_states) {  /* a derivative: the model gives them all at once */
-        *refused = me->derivatives(in->model, in->exchange_values, why, size);
+        *refused = finite_derivatives(in, in->exchange_values, why, size);
         if (!*refused) *value = in->exchange_values[offset];
         return 1;
     }
