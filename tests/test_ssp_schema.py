@@ -117,10 +117,10 @@ def test_a_unit_with_no_one_writable_definition_is_left_off_its_connectors(
         if model in edited:
             with zipfile.ZipFile(fmus[model]) as fmu:
                 members = {m: fmu.read(m) for m in fmu.namelist()}
-            text = members["modelDescription.xml"].decode()
-            n = text.index('<Unit name="N">')
-            old = text[text.index("<BaseUnit", n):text.index("/>", n) + 2]
-            members["modelDescription.xml"] = text.replace(old, base, 1).encode()
+            description = members["modelDescription.xml"].decode()
+            n = description.index('<Unit name="N">')
+            old = description[description.index("<BaseUnit", n):description.index("/>", n) + 2]
+            members["modelDescription.xml"] = description.replace(old, base, 1).encode()
             fmus[model] = tmp_path / f"{model}.fmu"
             with zipfile.ZipFile(fmus[model], "w") as out:
                 for name, data in members.items():
