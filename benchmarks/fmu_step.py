@@ -46,12 +46,35 @@ def build_trivial(out: Path) -> Path:
     return out / "Trivial.fmu"
 
 
+def release_at_exit(unzipped: str, identifier: str) -> None:
+    """For the trivial FMU, plain pythonfmu 0.7.0, what crashfmu's slave kit does for its
+    own (``release_interpreter_state_at_exit``): its binary's interpreter state released
+    from a Python exit handler, before the C runtime's, which otherwise free it twice and
+    now and then abort this process after its work ("corrupted double-linked list"). At
+    exit only: the steps timed are pythonfmu's as they are."""
+    import importlib.util
+
+    from crashfmu.fmu.build import SLAVE_KIT
+    from crashfmu.registry import sources_root
+
+    spec = importlib.util.spec_from_file_location(
+        "benchmark_slavekit", sources_root("fmu_src") / "slavekit" / SLAVE_KIT)
+    assert spec is not None
+    assert spec.loader is not None
+    kit = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kit)
+    kit.release_interpreter_state_at_exit(str(Path(unzipped) / "resources"), identifier)
+
+
 def open_slave(fmu: Path, reals: list[str], integers: list[str]
                ) -> tuple[FMU2Slave, list[int], list[int]]:
     md = read_model_description(str(fmu))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+    unzipped = extract(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
     slave.instantiate()
+    if md.modelName == "Trivial":
+        release_at_exit(unzipped, md.coSimulation.modelIdentifier)
     refs = {v.name: v.valueReference for v in md.modelVariables}
     return slave, [refs[n] for n in reals], [refs[n] for n in integers]
 
