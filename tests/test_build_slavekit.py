@@ -155,17 +155,23 @@ def test_nothing_is_set_or_terminated_after_terminate(any_crashpulse: Path) -> N
                  "CrashPulse: fmi2Terminate is not allowed while the instance is terminated")
 
 
-def test_a_saved_state_given_to_a_fresh_instance_steps_on(any_crashpulse: Path) -> None:
-    # (a reviewer) A host that restores a state saved at t = 0.01 s into an instance only
-    # instantiated, and steps on from there: the native build takes it, and so did the
-    # pythonfmu build until its calling-sequence checks refused the step as "instantiated".
-    with FmuInstance(any_crashpulse, "saved") as first:
+def _saved_at_10ms(fmu: Path) -> tuple[bytes, dict[str, float]]:
+    """A state of ``fmu`` saved (serialised) at t = 0.01 s, after 100 steps of 0.1 ms, and
+    its x and v after one more step from there: what a restored instance must give."""
+    with FmuInstance(fmu, "saved") as first:
         first.initialize()
         for i in range(100):
             first.slave.doStep(i * 1e-4, 1e-4)
         saved = first.slave.serializeFMUstate(first.slave.getFMUstate())
         first.slave.doStep(0.01, 1e-4)
-        expected = first.get("x", "v")
+        return saved, first.get("x", "v")
+
+
+def test_a_saved_state_given_to_a_fresh_instance_steps_on(any_crashpulse: Path) -> None:
+    # (a reviewer) A host that restores a state saved at t = 0.01 s into an instance only
+    # instantiated, and steps on from there: the native build takes it, and so did the
+    # pythonfmu build until its calling-sequence checks refused the step as "instantiated".
+    saved, expected = _saved_at_10ms(any_crashpulse)
     with FmuInstance(any_crashpulse, "fresh") as fresh:
         fresh.slave.setFMUstate(fresh.slave.deSerializeFMUstate(saved))
         status, errors, _ = _attempt(fresh, lambda: fresh.slave.doStep(0.01, 1e-4))
@@ -179,13 +185,7 @@ def test_a_saved_state_given_to_an_instance_that_refused_its_parameters_steps_on
     # a state saved with valid ones: the native build steps on from it; the pythonfmu
     # build took the state without a word and went on refusing every step "as it refuses
     # every step: its parameters were refused".
-    with FmuInstance(any_crashpulse, "saved") as first:
-        first.initialize()
-        for i in range(100):
-            first.slave.doStep(i * 1e-4, 1e-4)
-        saved = first.slave.serializeFMUstate(first.slave.getFMUstate())
-        first.slave.doStep(0.01, 1e-4)
-        expected = first.get("x", "v")
+    saved, expected = _saved_at_10ms(any_crashpulse)
     with FmuInstance(any_crashpulse, "refused") as refused:
         status, errors, _ = _attempt(refused, lambda: refused.initialize(mass=-1.0))
         assert errors, status

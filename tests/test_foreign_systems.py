@@ -1035,20 +1035,43 @@ def test_a_study_value_of_no_enumeration_item_is_refused(tmp_path: Path) -> None
     check_values(system, models, {"t.mode": 1.0})
 
 
-def _ssd_edited(native_dir: Path, target: Path, old: str, new: str,
-                fmus: dict[str, bytes] | None = None) -> Path:
-    """A copy of the native BeltedOccupantTwoWay.ssp whose SystemStructure.ssd has ``old``
-    replaced by ``new`` (which must be there once), its FMUs as built but ``fmus``
-    (member -> bytes)."""
-    with zipfile.ZipFile(native_dir / "BeltedOccupantTwoWay.ssp") as source:
-        members = {m: source.read(m) for m in source.namelist()}
-    text = members["SystemStructure.ssd"].decode()
-    assert text.count(old) == 1, old
-    members["SystemStructure.ssd"] = text.replace(old, new).encode()
-    members.update(fmus or {})
-    with zipfile.ZipFile(target, "w") as archive:
+def _rezipped(source: Path, member: str, edit: Any) -> dict[str, bytes]:
+    """The members of the zip ``source`` (an .ssp, an .fmu), the text of ``member``
+    edited by ``edit`` (text -> text)."""
+    with zipfile.ZipFile(source) as archive:
+        members = {m: archive.read(m) for m in archive.namelist()}
+    members[member] = edit(members[member].decode()).encode()
+    return members
+
+
+def _zipped(members: dict[str, bytes], target: Path | None = None) -> bytes:
+    """``members`` as a zip's bytes, written to ``target`` too when given."""
+    packed = io.BytesIO()
+    with zipfile.ZipFile(packed, "w") as archive:
         for name, data in members.items():
             archive.writestr(name, data)
+    if target is not None:
+        target.write_bytes(packed.getvalue())
+    return packed.getvalue()
+
+
+def _replaced_once(old: str, new: str) -> Any:
+    """An ``edit`` of ``_rezipped``: ``old`` (which must be there once) replaced by
+    ``new``."""
+    def edit(text: str) -> str:
+        assert text.count(old) == 1, old
+        return text.replace(old, new)
+    return edit
+
+
+def _ssd_edited(native_dir: Path, target: Path, old: str, new: str,
+                fmus: dict[str, bytes] | None = None, source: Path | None = None) -> Path:
+    """A copy of ``source`` (by default the native BeltedOccupantTwoWay.ssp; it may be
+    ``target`` itself) whose SystemStructure.ssd has ``old`` replaced by ``new`` (which
+    must be there once), its FMUs as built but ``fmus`` (member -> bytes)."""
+    members = _rezipped(source or native_dir / "BeltedOccupantTwoWay.ssp",
+                        "SystemStructure.ssd", _replaced_once(old, new))
+    _zipped({**members, **(fmus or {})}, target)
     return target
 
 
@@ -1147,7 +1170,7 @@ def test_a_connectors_unit_in_the_ssd_is_checked_against_its_fmu(
     old, new = _with_units(unit)
     ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new)
     if units:
-        ssp = _ssd_edited_again(ssp, "<ssd:Units>", units)
+        ssp = _ssd_edited(native_dir, ssp, "<ssd:Units>", units, source=ssp)
     with pytest.raises(InputError, match=re.escape(said)):
         read_ssp(ssp)
     assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
@@ -1158,8 +1181,9 @@ def test_a_connectors_unit_the_ssd_defines_as_the_fmus_is_its_unit(
     # "newton", defined by the .ssd with N's BaseUnit, is the FMU's N (its UnitDefinitions
     # give N kg m s-2): the same unit under another name is no mismatch.
     old, new = _with_units("newton")
-    ssp = _ssd_edited_again(_ssd_edited(native_dir, tmp_path / "S.ssp", old, new),
-                            "<ssd:Units>", _NEWTON.format(name="newton", m=1, rest=""))
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new)
+    ssp = _ssd_edited(native_dir, ssp, "<ssd:Units>", _NEWTON.format(name="newton", m=1,
+                                                                       rest=""), source=ssp)
     assert read_ssp(ssp).components["belt"] == "Belt"
 
 
@@ -1168,22 +1192,18 @@ def test_a_connection_takes_the_ssds_unit_where_the_fmu_gives_none(
     # The belt's F without a unit in its FMU, and in m by its connector in the .ssd: the
     # connection to the occupant's F_belt (N) joined m to N without a word, since only an
     # FMU's units were compared.
-    with zipfile.ZipFile(native_dir / "Belt.fmu") as fmu:
-        members = {m: fmu.read(m) for m in fmu.namelist()}
-    description = members["modelDescription.xml"].decode()
-    start = description.index('<ScalarVariable name="F"')
-    real = description.index("<Real", start)
-    end = description.index("/>", real)
-    assert description[real:end].count('unit="N"') == 1
-    members["modelDescription.xml"] = (description[:real] + description[real:end].replace(
-        ' unit="N"', "") + description[end:]).encode()
-    packed = io.BytesIO()
-    with zipfile.ZipFile(packed, "w") as out:
-        for name, data in members.items():
-            out.writestr(name, data)
+    def without_unit(description: str) -> str:
+        start = description.index('<ScalarVariable name="F"')
+        real = description.index("<Real", start)
+        end = description.index("/>", real)
+        assert description[real:end].count('unit="N"') == 1
+        return (description[:real] + description[real:end].replace(' unit="N"', "")
+                + description[end:])
+
+    belt = _zipped(_rezipped(native_dir / "Belt.fmu", "modelDescription.xml", without_unit))
     old, new = _with_units("m")
     ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", old, new,
-                      fmus={"resources/Belt.fmu": packed.getvalue()})
+                      fmus={"resources/Belt.fmu": belt})
     with pytest.raises(InputError, match=re.escape(
             "the connection belt.F -> occupant.F_belt joins 'm' (the .ssd's connector) to "
             "'N'; no engine converts a connected value")):
@@ -1191,22 +1211,9 @@ def test_a_connection_takes_the_ssds_unit_where_the_fmu_gives_none(
     # and in N by its connector, it is the same unit: the system is read
     old, new = _with_units("N")
     fine = _ssd_edited(native_dir, tmp_path / "fine.ssp", old, new,
-                       fmus={"resources/Belt.fmu": packed.getvalue()})
+                       fmus={"resources/Belt.fmu": belt})
     assert read_ssp(fine).connections == read_ssp(native_dir / "BeltedOccupantTwoWay.ssp"
                                                   ).connections
-
-
-def _ssd_edited_again(ssp: Path, old: str, new: str) -> Path:
-    """``ssp`` with ``old`` (there once) in its SystemStructure.ssd replaced by ``new``."""
-    with zipfile.ZipFile(ssp) as source:
-        members = {m: source.read(m) for m in source.namelist()}
-    text = members["SystemStructure.ssd"].decode()
-    assert text.count(old) == 1, old
-    members["SystemStructure.ssd"] = text.replace(old, new).encode()
-    with zipfile.ZipFile(ssp, "w") as archive:
-        for name, data in members.items():
-            archive.writestr(name, data)
-    return ssp
 
 
 def test_a_unit_given_by_a_declared_type_is_the_variables_unit(

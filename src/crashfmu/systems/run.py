@@ -169,8 +169,8 @@ def _system_run(system: SystemDefinition, engine: str, scheme: str, h: float,
     """The ``SystemRun`` of a record: its metrics (why one is None in ``notes``), and a
     note for each body that goes behind its seated position (``metrics.behind_the_seat``:
     the occupant models have no seat back)."""
-    metrics = metrics_of(system, record, notes)
     layout = layout_of(system)
+    metrics = metrics_of(system, record, notes, layout=layout)
     if layout is not None:
         notes += [found.note() for found in behind_the_seat(layout, record)]
     return SystemRun(system, engine, scheme, h, record, metrics, notes)
