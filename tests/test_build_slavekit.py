@@ -487,3 +487,42 @@ def test_with_logging_off_a_damaged_state_is_still_refused(
             slave.doStep(GIVEN_AT * H, H)  # it steps on from where it was
     finally:
         slave.freeInstance()
+
+
+# ------------------------------------------------- the experiment: start and stop time
+def test_a_step_past_the_stop_time_is_refused(any_crashpulse: Path) -> None:
+    # FMI 2.0: "if the environment tries to compute past stopTime the FMU has to return
+    # fmi2Error" (the pythonfmu build can say Discard). Both builds took the step.
+    with FmuInstance(any_crashpulse, "stop") as inst:
+        inst.slave.setupExperiment(startTime=0.0, stopTime=0.01)
+        inst.slave.enterInitializationMode()
+        inst.slave.exitInitializationMode()
+        for i in range(10):  # t = i h: the last ends at 0.01 s to rounding, and is taken
+            inst.slave.doStep(i * 1e-3, 1e-3)
+        x = inst.get("x")
+        _refused(inst, lambda: inst.slave.doStep(0.01, 1e-3), "Discard",
+                 "CrashPulse refused the step at t = 0.01 s: the step of 0.001 s from "
+                 "t = 0.01 s would end at t = 0.011 s, past the stop time 0.01 s the host "
+                 "set at initialisation; a step may end at the stop time at the latest")
+        assert inst.get("x") == x  # nothing was computed
+
+
+def test_fmpy_runs_to_the_stop_time_it_sets(any_crashpulse: Path) -> None:
+    # fmpy passes its stop time by default (set_stop_time) and ends its last step on it
+    # to its own rounding: that step is taken, and the run ends at the stop time.
+    from fmpy import simulate_fmu
+
+    rows = simulate_fmu(str(any_crashpulse), stop_time=0.0123, output_interval=1e-4,
+                        output=["x"])
+    assert rows["time"][-1] == pytest.approx(0.0123, abs=1e-12)  # 1e-12: far below a step
+    assert len(rows) == 124
+
+
+def test_a_start_time_other_than_0_is_said(any_crashpulse: Path) -> None:
+    # The start time is taken as first contact; the native build logged that at WARNING
+    # (and now returns fmi2Warning), the pythonfmu build took it without a word.
+    with FmuInstance(any_crashpulse, "late start") as inst:
+        inst.slave.setupExperiment(startTime=1.0)
+        assert [(m.status, m.text) for m in inst.messages] == [
+            ("WARNING", "CrashPulse counts time from first contact; the start time 1 s is "
+                        "taken as that moment")]

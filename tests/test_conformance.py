@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fmi2_raw import DISCARD, ERROR, OK, Fmu, Instance, extract
+from fmi2_raw import DISCARD, ERROR, OK, WARNING, Fmu, Instance, extract
 from fmu_state import CHECKSUM_BYTES, HEADER_BYTES, StateHeader, parse_header
 from model_tables import model_tables, tables_file
 from source_builds import (
@@ -368,11 +368,11 @@ def test_set_debug_logging_switches_categories(unpacked: dict[str, Path]) -> Non
     inst = fmu.instantiate()
     names = (ctypes.c_char_p * 1)(b"logStatusWarning")
     assert inst.call("fmi2SetDebugLogging", 0, c_size_t(1), names) == OK
-    assert inst.setup(start=1.0) == OK  # a start time that is not 0 is a warning ...
-    assert inst.messages == []          # ... silenced
+    assert inst.setup(start=1.0) == WARNING  # a start time that is not 0 is a warning ...
+    assert inst.messages == []               # ... silenced (the status still says so)
     inst.free()
     inst = fmu.instantiate()
-    assert inst.setup(start=1.0) == OK
+    assert inst.setup(start=1.0) == WARNING
     assert [m[:2] for m in inst.messages] == [(1, "logStatusWarning")]
     for name in declared:  # every declared category is known ...
         one = (ctypes.c_char_p * 1)(name.encode())

@@ -70,6 +70,13 @@ class Fmi2:
             statuses += [inst.set_real(**{k: v}) for k, v in values.items()]
             statuses.append(inst.call("fmi2ExitInitializationMode"))
             return "ok" if all(_verdict(s) == "ok" for s in statuses) else "refused"
+        if name == "experiment":  # a start and a stop time, then initialisation
+            start, stop = args
+            statuses = [inst.call("fmi2SetupExperiment", 0, c_double(0.0), c_double(start),
+                                  1, c_double(stop)),
+                        inst.call("fmi2EnterInitializationMode"),
+                        inst.call("fmi2ExitInitializationMode")]
+            return "ok" if all(_verdict(s) == "ok" for s in statuses) else "refused"
         if name == "enter":  # FMI 2.0 says the start time before entering
             if _verdict(inst.setup(args[0])) != "ok":
                 return "refused"
@@ -146,6 +153,12 @@ class Fmi3:
                                                         c_double(start), 0, c_double(0.0))]
             statuses += [self._set(k, v) for k, v in values.items()]
             statuses.append(lib.fmi3ExitInitializationMode(inst))
+            return "ok" if all(_verdict(s) == "ok" for s in statuses) else "refused"
+        if name == "experiment":
+            start, stop = args
+            statuses = [lib.fmi3EnterInitializationMode(inst, 0, c_double(0.0),
+                                                        c_double(start), 1, c_double(stop)),
+                        lib.fmi3ExitInitializationMode(inst)]
             return "ok" if all(_verdict(s) == "ok" for s in statuses) else "refused"
         if name == "enter":
             return _verdict(lib.fmi3EnterInitializationMode(inst, 0, c_double(0.0),
@@ -256,6 +269,13 @@ CASES: dict[str, list[Call]] = {
     "a serialised state, its magic flipped": [INIT, ("save",), ("deserialize", _flip(0))],
     "an unknown log category, then a step": [INIT, ("log", "logNoSuchThing"),
                                              ("step", 0.0, H)],
+    # The stop time: ten steps of H end at their sum, 0.01 s to rounding (taken, to the
+    # clock's tolerance), and one more would compute past it (refused: FMI 2.0 and 3.0
+    # ask for an error there).
+    "a stop time, stepped to and past": [("experiment", 0.0, 0.01), *TEN,
+                                         ("step", 0.01, H)],
+    "a stop time before the start": [("experiment", 1.0, 0.5)],
+    "a stop time of nan": [("experiment", 0.0, math.nan)],
 }
 
 
@@ -315,3 +335,50 @@ def test_one_core_and_one_list_of_log_categories(crashpulse2: Path, crashpulse3:
         text = adapter.read_text()
         assert '#include "crashfmu_core.h"' in text
         assert other not in text  # each adapter knows its own version only
+
+
+def test_a_step_past_the_stop_time_is_an_error(crashpulse2: Path, crashpulse3: Path) -> None:
+    # FMI 2.0 (fmi2SetupExperiment) and 3.0 (fmi3EnterInitializationMode): "if the
+    # environment tries to compute past stopTime the FMU has to return" an error. Both
+    # builds took every step past it.
+    for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
+        verdicts = [driver.run(c) for c in CASES["a stop time, stepped to and past"]]
+        assert verdicts == ["ok"] * 11 + ["refused"], type(driver).__name__
+        messages = [m[2] for m in driver.inst.messages] if isinstance(driver, Fmi2) \
+            else driver.messages
+        assert "would end at t = 0.011" in messages[-1], messages
+        assert "past the stop time 0.01 s the host set at initialisation; a step may end " \
+               "at the stop time at the latest" in messages[-1], messages
+        driver.close()
+    for case in ("a stop time before the start", "a stop time of nan"):
+        for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
+            assert [driver.run(c) for c in CASES[case]] == ["refused"], case
+            messages = [m[2] for m in driver.inst.messages] \
+                if isinstance(driver, Fmi2) else driver.messages
+            assert "a stop time must be a finite number no earlier than the start time" \
+                in messages[0], messages
+            driver.close()
+
+
+def test_a_start_time_other_than_0_is_a_warning(crashpulse2: Path, crashpulse3: Path
+                                                ) -> None:
+    # The start time is taken as first contact, and said so at WARNING: the call that
+    # logs it returns the status Warning (1), as FMI 2.0 and 3.0 define it ("the logger
+    # was called"). Both builds logged the warning and returned OK.
+    said = "CrashPulse counts time from first contact; the start time 1 s is taken as " \
+           "that moment"
+    fmi2 = Fmi2(crashpulse2)
+    assert fmi2.inst.setup(1.0) == 1
+    assert [m[:2] for m in fmi2.inst.messages] == [(1, "logStatusWarning")]
+    assert said in fmi2.inst.messages[0][2]
+    fmi2.close()
+    fmi3 = Fmi3(crashpulse3)
+    assert fmi3.lib.fmi3EnterInitializationMode(fmi3.inst, 0, c_double(0.0), c_double(1.0),
+                                                0, c_double(0.0)) == 1
+    assert len(fmi3.messages) == 1
+    assert said in fmi3.messages[0]
+    fmi3.close()
+    for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):  # a start of 0: OK, no word
+        assert [driver.run(c) for c in (INIT, ("step", 0.0, H))] == ["ok", "ok"]
+        assert (driver.inst.messages if isinstance(driver, Fmi2) else driver.messages) == []
+        driver.close()

@@ -116,16 +116,35 @@ void core_reset(CoreInstance *in) {
     model_defaults(in->model);
     bind_data(in->model, in->data);
     in->time = 0.0;
+    in->start = 0.0;
+    in->stop_defined = 0;
+    in->stop = 0.0;
     in->state = CORE_INSTANTIATED;
 }
 
-int core_start_time(CoreInstance *in, double start, const char *model) {
-    if (!isfinite(start)) return 1;
-    if (start != 0.0)
-        core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s counts time from first contact; the "
-                 "start time %g s is taken as that moment", model, start);
+CoreStatus core_experiment(CoreInstance *in, double start, int stop_defined, double stop,
+                           const char *model, char *why, size_t size) {
+    char one[40], two[40];
+    if (!isfinite(start)) {
+        snprintf(why, size, "startTime = %s s is not allowed: the start time must be a "
+                 "finite number", crashfmu_repr(start, one));
+        return CORE_ERROR_STATUS;
+    }
+    if (stop_defined && !(isfinite(stop) && stop >= start)) {
+        snprintf(why, size, "stopTime = %s s is not allowed: a stop time must be a finite "
+                 "number no earlier than the start time, %s s", crashfmu_repr(stop, one),
+                 crashfmu_repr(start, two));
+        return CORE_ERROR_STATUS;
+    }
     in->time = start;
-    return 0;
+    in->start = start;
+    in->stop_defined = stop_defined != 0;
+    in->stop = stop_defined ? stop : 0.0;
+    if (start == 0.0) return CORE_OK;
+    /* FMI: a call that logs a warning returns the status Warning. */
+    core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s counts time from first contact; the "
+             "start time %g s is taken as that moment", model, start);
+    return CORE_WARNING;
 }
 
 int core_exit_initialization(CoreInstance *in, char *why, size_t size) {
@@ -156,6 +175,18 @@ int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
     *used = 0.0;
     if (!(h > 0.0 && isfinite(h))) return CORE_STEP_BAD_SIZE;
     if (!core_on_clock(in->time, t, h)) return CORE_STEP_OFF_CLOCK;
+    /* FMI 2.0 (fmi2SetupExperiment) and 3.0 (fmi3EnterInitializationMode): a host that
+     * computes past the stop time it set gets an error. A last step that ends on it to
+     * the clock's rounding (t + h against the stop, as core_on_clock takes a point) is
+     * taken. */
+    if (in->stop_defined && t + h > in->stop && !core_on_clock(in->stop, t + h, h)) {
+        char step[40], end[40], stop[40];
+        snprintf(why, size, "the step of %s s from t = %.17g s would end at t = %s s, past "
+                 "the stop time %s s the host set at initialisation; a step may end at the "
+                 "stop time at the latest", crashfmu_repr(h, step), t,
+                 crashfmu_repr(t + h, end), crashfmu_repr(in->stop, stop));
+        return CORE_STEP_PAST_STOP;
+    }
     double advanced = h;
     int refused = in->early_return_allowed && in->step_to_event != NULL
                   ? in->step_to_event(in->model, h, &advanced, why, size)

@@ -31,7 +31,7 @@
 #define core_category CRASHFMU_NAME(core_category)
 #define core_set_logging CRASHFMU_NAME(core_set_logging)
 #define core_reset CRASHFMU_NAME(core_reset)
-#define core_start_time CRASHFMU_NAME(core_start_time)
+#define core_experiment CRASHFMU_NAME(core_experiment)
 #define core_exit_initialization CRASHFMU_NAME(core_exit_initialization)
 #define core_do_step CRASHFMU_NAME(core_do_step)
 #define core_on_clock CRASHFMU_NAME(core_on_clock)
@@ -93,6 +93,10 @@ typedef struct {
     int model_exchange;           /* a Model Exchange instance (crashfmu_model_exchange) */
     CoreState state;
     double time;                  /* the FMU's time [s]: the start plus the steps taken */
+    double start;                 /* the start time the host set [s]: the model's time 0
+                                   * (first contact) */
+    int stop_defined;             /* the host set a stop time: no step ends past it */
+    double stop;                  /* that stop time [s] */
     void *model;
     void *data;                   /* the model's data from resources/ (crashfmu_model_data),
                                    * never part of an FMU state; NULL for none */
@@ -134,9 +138,15 @@ CRASHFMU_INTERNAL int core_set_logging(CoreInstance *in, int on, size_t n,
 /* Back to CORE_INSTANTIATED with the model's defaults and the time 0. */
 CRASHFMU_INTERNAL void core_reset(CoreInstance *in);
 
-/* The start time of a run: 1 for one that is not a finite number (nothing changes); one
- * other than 0 is taken, with a warning (time counts from first contact). */
-CRASHFMU_INTERNAL int core_start_time(CoreInstance *in, double start, const char *model);
+/* The run's experiment, as fmi2SetupExperiment and fmi3EnterInitializationMode give it.
+ * CORE_ERROR_STATUS with why (nothing changes) for a start time that is no finite number
+ * or a stop time (when defined) that is none or lies before the start. A start other than
+ * 0 is taken as the model's time 0 (time counts from first contact), logged as a warning: CORE_WARNING, which
+ * the layers return as their status Warning. A stop time defined: no step may end past it
+ * (core_do_step). */
+CRASHFMU_INTERNAL CoreStatus core_experiment(CoreInstance *in, double start, int stop_defined,
+                                             double stop, const char *model, char *why,
+                                             size_t size);
 
 /* Leave initialisation: the model checks its parameters (1 and why when it refuses); a
  * Co-Simulation instance goes to CORE_STEP_MODE, a Model Exchange one to CORE_EVENT_MODE. */
@@ -153,12 +163,15 @@ CRASHFMU_INTERNAL int core_on_clock(double time, double t, double h);
  * event where the importer allows it and the model has events. CORE_STEP_TAKEN with *used
  * the time advanced (h unless it ended early at an event); otherwise why it was refused,
  * the instance unchanged (its time, its model): a step size that is no finite number > 0,
- * a communication point off the FMU's clock, or the model's refusal (its reason in why).
+ * a communication point off the FMU's clock, a step that would end past the stop time
+ * the host set (CORE_STEP_PAST_STOP, its reason in why: FMI 2.0 and 3.0 ask for an error
+ * there; to the clock's tolerance, core_on_clock, so that a last step that lands on the
+ * stop time to rounding is taken), or the model's refusal (its reason in why).
  * CORE_STEP_TAKEN_WARNED: taken, as CORE_STEP_TAKEN, and the model's note was logged as a
  * warning (the layers then return the status Warning).
  * Each layer words the refusal in its own messages. */
 enum { CORE_STEP_TAKEN, CORE_STEP_BAD_SIZE, CORE_STEP_OFF_CLOCK, CORE_STEP_MODEL_REFUSED,
-       CORE_STEP_TAKEN_WARNED };
+       CORE_STEP_TAKEN_WARNED, CORE_STEP_PAST_STOP };
 CRASHFMU_INTERNAL int core_do_step(CoreInstance *in, double t, double h, double *used,
                                    char *why, size_t size);
 

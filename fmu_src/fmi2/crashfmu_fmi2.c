@@ -334,11 +334,13 @@ void fmi2FreeInstance(fmi2Component c) {
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)toleranceDefined; (void)tolerance;
     CHECK_STATE(c, SetupExperiment);
-    if (core_start_time(IN(c)->core, startTime, MODEL_NAME))
-        return refuse(IN(c), CALL_SetupExperiment, "the start time must be a finite number");
-    return fmi2OK;
+    char why[256];
+    CoreStatus status = core_experiment(IN(c)->core, startTime, stopTimeDefined != fmi2False,
+                                        stopTime, MODEL_NAME, why, sizeof why);
+    if (status == CORE_ERROR_STATUS) return refuse(IN(c), CALL_SetupExperiment, why);
+    return STATUS[status];  /* fmi2Warning for a start time other than 0 (logged) */
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -611,6 +613,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     case CORE_STEP_MODEL_REFUSED:
         return fail(in, "%s refused the step at t = %.17g s: %s; the state is unchanged",
                     MODEL_NAME, currentCommunicationPoint, why);
+    case CORE_STEP_PAST_STOP:
+        return fail(in, "%s refused the step at t = %.17g s: %s", MODEL_NAME,
+                    currentCommunicationPoint, why);
     case CORE_STEP_TAKEN_WARNED:
         return fmi2Warning;  /* the step is taken; its warning was logged */
     default:

@@ -302,17 +302,15 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     Instance *in = IN(instance);
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)toleranceDefined; (void)tolerance;
     if (!allowed(in, CALL_EnterInitializationMode, "fmi3EnterInitializationMode"))
         return fmi3Error;
-    if (core_start_time(in->core, startTime, MODEL_NAME)) {
-        char why[128], number[40];
-        snprintf(why, sizeof why, "startTime = %s s is not allowed: it must be a finite "
-                 "number", crashfmu_repr(startTime, number));
-        return fail(in, "fmi3EnterInitializationMode", why);
-    }
+    char why[256];
+    CoreStatus status = core_experiment(in->core, startTime, stopTimeDefined != fmi3False,
+                                        stopTime, MODEL_NAME, why, sizeof why);
+    if (status == CORE_ERROR_STATUS) return fail(in, "fmi3EnterInitializationMode", why);
     in->core->state = CORE_INITIALIZATION_MODE;
-    return fmi3OK;
+    return STATUS[status];  /* fmi3Warning for a start time other than 0 (logged) */
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
@@ -661,6 +659,9 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     case CORE_STEP_MODEL_REFUSED:
         snprintf(text, sizeof text, "the step at t = %.17g s: %s; the model's state is as "
                  "it was before the step", t, why);
+        return fail(in, "fmi3DoStep", text);
+    case CORE_STEP_PAST_STOP:
+        snprintf(text, sizeof text, "the step at t = %.17g s: %s", t, why);
         return fail(in, "fmi3DoStep", text);
     default:
         break;

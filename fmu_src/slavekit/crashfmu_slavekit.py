@@ -153,6 +153,7 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self.initialized = False  # fixed parameters are frozen once initialised
         self.fmi_state = _INSTANTIATED  # where the calling sequence is (as the native's)
         self.clock: float | None = 0.0  # the instance's time (None: not known)
+        self.stop: float | None = None  # the stop time the host set, if it did
         for name, p in spec.parameters.items():
             setattr(self, name, p.default)
             self.register_variable(Real(
@@ -245,8 +246,25 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                          tolerance: float | None) -> None:
         if self._out_of_turn("fmi2SetupExperiment", (_INSTANTIATED,)):
             return
-        if math.isfinite(start_time):
-            self.clock = float(start_time)
+        # The native core's core_experiment, in its words: pythonfmu answers fmi2OK
+        # whatever is logged (the native build says fmi2Error, and fmi2Warning for the
+        # warning).
+        if not math.isfinite(start_time):
+            self.log(f"{self.model_label}: fmi2SetupExperiment refused: startTime = "
+                     f"{start_time!r} s is not allowed: the start time must be a finite "
+                     f"number", Fmi2Status.error)
+            return
+        if stop_time is not None and not (math.isfinite(stop_time)
+                                          and stop_time >= start_time):
+            self.log(f"{self.model_label}: fmi2SetupExperiment refused: stopTime = "
+                     f"{stop_time!r} s is not allowed: a stop time must be a finite number "
+                     f"no earlier than the start time, {start_time!r} s", Fmi2Status.error)
+            return
+        self.clock = float(start_time)
+        self.stop = None if stop_time is None else float(stop_time)
+        if start_time != 0.0:
+            self.log(f"{self.model_label} counts time from first contact; the start time "
+                     f"{start_time:g} s is taken as that moment", Fmi2Status.warning)
 
     def enter_initialization_mode(self) -> None:
         if not self._out_of_turn("fmi2EnterInitializationMode", (_INSTANTIATED,)):
@@ -296,6 +314,18 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             self.log(f"{self.model_label} refused the step at t = {current_time:.17g} s: "
                      f"the instance is at t = {clock:.17g} s; a step starts where the last "
                      f"one ended (restore a saved FMU state to go back)", Fmi2Status.error)
+            return False
+        end = current_time + step_size
+        stop = self.stop
+        if stop is not None and math.isfinite(step_size) and step_size > 0.0 and end > stop \
+                and not abs(end - stop) <= min(1e-9 * max(abs(stop), step_size),
+                                               1e-3 * step_size):
+            # The native core's check and message: FMI 2.0 asks for an error there.
+            self.log(f"{self.model_label} refused the step at t = {current_time:.17g} s: "
+                     f"the step of {step_size!r} s from t = {current_time:.17g} s would end "
+                     f"at t = {end!r} s, past the stop time {stop!r} s the host set "
+                     f"at initialisation; a step may end at the stop time at the latest",
+                     Fmi2Status.error)
             return False
         try:
             self.step(current_time, step_size)
