@@ -462,10 +462,10 @@ def test_a_damaged_serialised_state_is_refused(unpacked: dict[str, Path]) -> Non
         assert inst.step(i * 1e-3, 1e-3) == OK
     saved = inst.get_real("x", "v", "F")
     data = _serialized(inst)
-    header = parse_header(data, fmu.guid)  # the version-2 layout, each field checked
+    header = parse_header(data, fmu.guid)  # the version-3 layout, each field checked
     # The same header written afresh from its fields: the layout here is the FMU's.
     rebuilt = bytes(StateHeader(header.magic, header.format, header.state, header.identity,
-                                header.model_size, header.time))
+                                header.model_size, header.time, header.start))
     assert rebuilt == data[:HEADER_BYTES]
     body = np.random.default_rng(7).bytes(header.model_size)
     # Only the body is random and the checksum is the intact state's: the checksum alone

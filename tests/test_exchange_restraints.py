@@ -334,6 +334,75 @@ def test_the_pretensioner_fires_as_a_time_event(belt: Path) -> None:
     assert np.max(np.abs(result["payout"] - exact)) < 1e-8
 
 
+def test_a_start_time_other_than_0_is_first_contact_as_in_co_simulation(belt: Path
+                                                                         ) -> None:
+    # The model counts time from first contact, the start time (docs/fmu.md): a
+    # co-simulation run from t = 1 s fires the pretensioner at 1.012 s and says
+    # engage_time = 12 ms. Under Model Exchange the Belt took the host's time as its own,
+    # so it fired at once, at t = 1 s (1 s >= fire_time), and engaged "at 1 s". The run
+    # of the test above, started at 1 s, must be that run moved by 1 s: the firing at
+    # 1 s + fire_time (as the FMU schedules it: 1e-12 s allows for the rounding of the
+    # sum), engage_time 12 ms to the bit of that test's (1e-12 s), the payout the same
+    # closed form in the time since the firing (1e-8 m, as there).
+    limit, d0, start = 2000.0, 0.02, 1.0
+    common = {"relative_tolerance": 1e-10, "output": ["payout", "F", "engage_time"],
+              "start_values": {"load_limit": limit, "x_occupant": d0}}
+    result = fmpy.simulate_fmu(str(belt), fmi_type="ModelExchange", start_time=start,
+                               stop_time=start + 0.03, record_events=True, **common)
+    cosim = fmpy.simulate_fmu(str(belt), fmi_type="CoSimulation", start_time=start,
+                              stop_time=start + 0.03, output_interval=1e-3, **common)
+    time = result["time"]
+    fired = time[np.flatnonzero(np.diff(result["F"]) > 0)[0] + 1]
+    assert abs(fired - (start + FIRE_TIME)) < 1e-12
+    assert np.all(result["F"][time < start + FIRE_TIME - 1e-12] == 0.0)
+    assert abs(result["engage_time"][-1] - FIRE_TIME) < 1e-12
+    assert abs(cosim["engage_time"][-1] - FIRE_TIME) < 1e-12
+    g0 = STIFFNESS * (d0 - (SLACK - PRETENSION)) - limit
+    after = np.maximum(time - start - FIRE_TIME, 0.0)
+    exact = g0 / STIFFNESS * -np.expm1(-after / TAU)
+    assert np.max(np.abs(result["payout"] - exact)) < 1e-8
+
+
+def test_a_saved_state_carries_the_start_time_its_model_counts_from(belt: Path) -> None:
+    # A Model Exchange state saved at t = 1.005 s in a run from t = 1 s, restored into an
+    # instance started at 0: the model counts from the start of the run the state came
+    # from, so at 1.005 s it is 5 ms after first contact and has not fired: the event
+    # update schedules the firing at 1.012 s (counted from 0 it would fire at once, and
+    # schedule nothing).
+    md = fmpy.read_model_description(str(belt))
+    fmi3 = md.fmiVersion.startswith("3")
+    folder = fmpy.extract(str(belt))
+    try:
+        models: list[Any] = []
+        for start in (1.0, 0.0):
+            model: Any = (FMU3Model if fmi3 else FMU2Model)(
+                guid=md.guid, unzipDirectory=folder, instanceName=f"from {start}",
+                modelIdentifier=md.modelExchange.modelIdentifier)
+            model.instantiate()
+            if fmi3:
+                model.enterInitializationMode(startTime=start)
+            else:
+                model.setupExperiment(startTime=start)
+                model.enterInitializationMode()
+            model.exitInitializationMode()
+            (model.updateDiscreteStates if fmi3 else model.newDiscreteStates)()
+            model.enterContinuousTimeMode()
+            models.append(model)
+        first, second = models
+        first.setTime(1.005)
+        second.setFMUState(first.getFMUState()) if fmi3 else \
+            second.setFMUstate(first.getFMUstate())
+        second.setTime(1.005)
+        second.enterEventMode()
+        info = (second.updateDiscreteStates if fmi3 else second.newDiscreteStates)()
+        assert (bool(info[4]), float(info[5])) == (True, 1.0 + FIRE_TIME)
+        for model in models:
+            model.terminate()
+            model.freeInstance()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def test_the_event_updates_schedule_the_firing_and_report_a_jump(belt: Path) -> None:
     # Without a damper the yielding payout is algebraic (k s = limit): at the firing it
     # jumps, and the update says so (valuesOfContinuousStatesChanged), so that a solver

@@ -393,7 +393,7 @@ def test_state_save_restore_and_serialisation(fmi3_dir: Path, tmp_path: Path) ->
 
 def test_a_damaged_serialised_state_is_refused(fmi3_dir: Path, tmp_path: Path) -> None:
     # The bytes carry a checksum: a random body behind a header valid in every field (the
-    # version-2 layout, 80 bytes), and each single flipped byte after the magic, are
+    # version-3 layout, 88 bytes), and each single flipped byte after the magic, are
     # refused with fmi3Error and a message; the intact bytes still restore the very state.
     slave, refs, _ = _slave(fmi3_dir / "CrashPulse.fmu", tmp_path / "a")
     slave.enterInitializationMode(startTime=0.0)
@@ -405,11 +405,11 @@ def test_a_damaged_serialised_state_is_refused(fmi3_dir: Path, tmp_path: Path) -
     data = slave.serializeFMUState(slave.getFMUState())
     token = ET.parse(tmp_path / "a" / "modelDescription.xml").getroot().get(
         "instantiationToken", "")
-    header = parse_header(data, token)  # the version-2 layout, each field checked
+    header = parse_header(data, token)  # the version-3 layout, each field checked
     # The same header written afresh from its fields, a random body, the intact state's
     # checksum: only the checksum can refuse it.
     rebuilt = bytes(StateHeader(header.magic, header.format, header.state, header.identity,
-                                header.model_size, header.time))
+                                header.model_size, header.time, header.start))
     assert rebuilt == data[:HEADER_BYTES]
     random_body = (rebuilt + np.random.default_rng(7).bytes(header.model_size)
                    + data[-CHECKSUM_BYTES:])

@@ -16,6 +16,13 @@ static void bind_data(void *model, const void *data) {
     if (crashfmu_model_data != NULL) crashfmu_model_data->bind(model, data);
 }
 
+/* The model's time [s]: from first contact, the start time the host set (core_experiment),
+ * exactly the model's own time of a time event handed out when the host is at it. */
+static double model_time(const CoreInstance *in) {
+    if (in->event_known && in->time == in->event_at) return in->event_model_time;
+    return in->time - in->start;
+}
+
 CoreInstance *core_instantiate(const char *name, CoreLogger logger, void *environment,
                                int logging_on, CoreStepToEvent step_to_event,
                                const char *resources) {
@@ -119,6 +126,7 @@ void core_reset(CoreInstance *in) {
     in->start = 0.0;
     in->stop_defined = 0;
     in->stop = 0.0;
+    in->event_known = 0;
     in->state = CORE_INSTANTIATED;
 }
 
@@ -138,6 +146,7 @@ CoreStatus core_experiment(CoreInstance *in, double start, int stop_defined, dou
     }
     in->time = start;
     in->start = start;
+    in->event_known = 0;
     in->stop_defined = stop_defined != 0;
     in->stop = stop_defined ? stop : 0.0;
     if (start == 0.0) return CORE_OK;
@@ -154,7 +163,7 @@ int core_exit_initialization(CoreInstance *in, char *why, size_t size) {
     }
     if (model_initialize(in->model, why, size)) return 1;
     if (in->model_exchange) {
-        crashfmu_model_exchange->refresh(in->model, in->time);
+        crashfmu_model_exchange->refresh(in->model, model_time(in));
         in->state = CORE_EVENT_MODE;
     } else
         in->state = CORE_STEP_MODE;
@@ -218,7 +227,7 @@ static int counted(size_t n, int expected, const char *what, const char *model, 
 int core_set_time(CoreInstance *in, double time) {
     if (!isfinite(time)) return 1;
     in->time = time;
-    crashfmu_model_exchange->refresh(in->model, time);
+    crashfmu_model_exchange->refresh(in->model, model_time(in));
     return 0;
 }
 
@@ -234,7 +243,7 @@ int core_set_states(CoreInstance *in, const double states[], size_t n, const cha
             return 1;
         }
     me->set_states(in->model, states);
-    me->refresh(in->model, in->time);
+    me->refresh(in->model, model_time(in));
     return 0;
 }
 
@@ -332,7 +341,7 @@ int core_event_update(CoreInstance *in, int *changed, int *states_changed, char 
     *states_changed = 0;
     if (compared) me->get_states(in->model, before);
     if (me->event_update(in->model, changed, why, size)) return 1;
-    me->refresh(in->model, in->time);
+    me->refresh(in->model, model_time(in));
     if (!compared) {
         *states_changed = *changed;
         return 0;
@@ -343,26 +352,30 @@ int core_event_update(CoreInstance *in, int *changed, int *states_changed, char 
     return 0;
 }
 
-int core_next_time_event(const CoreInstance *in, double *time) {
+int core_next_time_event(CoreInstance *in, double *time) {
     *time = 0.0;
     const ModelExchange *me = crashfmu_model_exchange;
     if (me == NULL || me->next_time_event == NULL) return 0;
     double next;
     if (!me->next_time_event(in->model, &next) || !isfinite(next)) return 0;
-    *time = next;
+    *time = next + in->start;  /* the model's time from first contact, as the host's */
+    in->event_known = 1;
+    in->event_at = *time;
+    in->event_model_time = next;
     return 1;
 }
 
 void core_inputs_changed(CoreInstance *in) {
-    if (in->model_exchange) crashfmu_model_exchange->refresh(in->model, in->time);
+    if (in->model_exchange) crashfmu_model_exchange->refresh(in->model, model_time(in));
 }
 
 /* ------------------------------------------------------------------ the FMU state */
 
 /* The format's name and version: a state of another layout is refused, not misread.
- * Version 2: one format for FMI 2.0 and 3.0 (version 1 were the layers' own). */
+ * Version 2: one format for FMI 2.0 and 3.0 (version 1 were the layers' own); version 3
+ * adds the start time, from which a Model Exchange model counts its time. */
 static const char MAGIC[8] = {'c', 'r', 'a', 's', 'h', 'f', 'm', 'u'};
-#define FORMAT 2u
+#define FORMAT 3u
 #define IDENTITY_BYTES 48
 
 typedef struct {
@@ -372,6 +385,7 @@ typedef struct {
     char identity[IDENTITY_BYTES];  /* the build's GUID or instantiation token */
     uint64_t model_size;
     double time;
+    double start;                   /* the start time: the model's time 0 */
 } StateHeader;
 
 #define CHECKSUM_BYTES sizeof(uint64_t)
@@ -403,6 +417,7 @@ void core_save_state(const CoreInstance *in, const char *identity, void *state) 
     snprintf(header.identity, sizeof header.identity, "%s", identity);
     header.model_size = model_size();
     header.time = in->time;
+    header.start = in->start;
     memcpy(state, &header, sizeof header);
     memcpy((char *)state + sizeof header, in->model, model_size());
     bind_data((char *)state + sizeof header, NULL);  /* a state holds no pointer */
@@ -417,7 +432,8 @@ static const char *misfit(const StateHeader *header, const char *identity) {
     if (memcmp(header->identity, expected, IDENTITY_BYTES) != 0
         || header->model_size != model_size())
         return "it is another model's or another build's";
-    if (header->state < 0 || header->state >= CORE_N_STATES || !isfinite(header->time))
+    if (header->state < 0 || header->state >= CORE_N_STATES || !isfinite(header->time)
+        || !isfinite(header->start))
         return "it holds no state an instance can be in";
     return NULL;
 }
@@ -443,6 +459,8 @@ int core_restore_state(CoreInstance *in, const char *identity, const void *state
     }
     in->state = (CoreState)header.state;
     in->time = header.time;
+    in->start = header.start;  /* a Model Exchange model's time counts from it */
+    in->event_known = 0;
     memcpy(in->model, (const char *)state + sizeof header, model_size());
     bind_data(in->model, in->data);  /* the data is this instance's, not the state's */
     return 0;

@@ -94,9 +94,12 @@ typedef struct {
     CoreState state;
     double time;                  /* the FMU's time [s]: the start plus the steps taken */
     double start;                 /* the start time the host set [s]: the model's time 0
-                                   * (first contact) */
+                                   * (first contact); part of an FMU state */
     int stop_defined;             /* the host set a stop time: no step ends past it */
     double stop;                  /* that stop time [s] */
+    int event_known;              /* Model Exchange: the last time event handed out */
+    double event_at;              /* was at this time of the host's [s], */
+    double event_model_time;      /* this time of the model's [s] exactly */
     void *model;
     void *data;                   /* the model's data from resources/ (crashfmu_model_data),
                                    * never part of an FMU state; NULL for none */
@@ -141,7 +144,8 @@ CRASHFMU_INTERNAL void core_reset(CoreInstance *in);
 /* The run's experiment, as fmi2SetupExperiment and fmi3EnterInitializationMode give it.
  * CORE_ERROR_STATUS with why (nothing changes) for a start time that is no finite number
  * or a stop time (when defined) that is none or lies before the start. A start other than
- * 0 is taken as the model's time 0 (time counts from first contact), logged as a warning: CORE_WARNING, which
+ * 0 is taken as the model's time 0 (time counts from first contact: a Model Exchange
+ * model is given the host's time less the start), logged as a warning: CORE_WARNING, which
  * the layers return as their status Warning. A stop time defined: no step may end past it
  * (core_do_step). */
 CRASHFMU_INTERNAL CoreStatus core_experiment(CoreInstance *in, double start, int stop_defined,
@@ -177,7 +181,7 @@ CRASHFMU_INTERNAL int core_do_step(CoreInstance *in, double t, double h, double 
 
 /* The FMU state, in one format for both versions: a header (the format's magic and
  * version, the instance's state, the identity of the build: its GUID or instantiation
- * token, the model's size, the instance's time) and a copy of the model. Serialised, the same
+ * token, the model's size, the instance's time and start time) and a copy of the model. Serialised, the same
  * bytes and then their checksum. */
 CRASHFMU_INTERNAL size_t core_state_size(void);
 /* Save the instance into state (core_state_size() bytes). */
@@ -235,10 +239,14 @@ CRASHFMU_INTERNAL int core_exchange_value(const CoreInstance *in, unsigned int o
  * then restart from the new values: FMI's valuesOfContinuousStatesChanged). */
 CRASHFMU_INTERNAL int core_event_update(CoreInstance *in, int *changed, int *states_changed,
                                         char *why, size_t size);
-/* The model's next time event [s] into *time: 1 when it has one still to come, 0 when not
- * (a model without time events never has one). FMI 2.0's eventInfo.nextEventTime and FMI
- * 3.0's nextEventTime of the event update. */
-CRASHFMU_INTERNAL int core_next_time_event(const CoreInstance *in, double *time);
+/* The model's next time event [s, the host's time] into *time: 1 when it has one still to
+ * come, 0 when not (a model without time events never has one). FMI 2.0's
+ * eventInfo.nextEventTime and FMI 3.0's nextEventTime of the event update. The model
+ * counts from first contact, the start time (core_experiment): it is given the host's
+ * time less the start, and a host that sets exactly the time handed out here gives the
+ * model exactly its event's time (the start added and taken away again may miss it by a
+ * rounding, and a firing compared with >= would then wait). */
+CRASHFMU_INTERNAL int core_next_time_event(CoreInstance *in, double *time);
 /* After the host set an input: the outputs of a Model Exchange instance follow it (a
  * Co-Simulation instance holds its outputs until the next step). */
 CRASHFMU_INTERNAL void core_inputs_changed(CoreInstance *in);
