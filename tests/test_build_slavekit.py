@@ -526,3 +526,25 @@ def test_a_start_time_other_than_0_is_said(any_crashpulse: Path) -> None:
         assert [(m.status, m.text) for m in inst.messages] == [
             ("WARNING", "CrashPulse counts time from first contact; the start time 1 s is "
                         "taken as that moment")]
+
+
+@pytest.mark.parametrize("call", ["getBoolean", "getString", "setBoolean", "setString"])
+def test_a_boolean_or_string_call_on_a_real_is_refused_not_fatal(any_crashpulse: Path,
+                                                                 call: str) -> None:
+    # pythonfmu's own get_boolean (and the other three) raised a TypeError for a Real,
+    # which its wrapper answered with fmi2Fatal, a message with no category, and the
+    # double release docs/fmu.md tells of. The kit refuses it in the native build's words
+    # (the native build says fmi2Error); the instance steps on.
+    with FmuInstance(any_crashpulse, call) as inst:
+        inst.initialize()
+        inst.step(1e-3)
+        ref = inst.ref("F_ext")
+        method = getattr(inst.slave, call)
+        _refused(inst, (lambda: method([ref])) if call.startswith("get")
+                 else (lambda: method([ref], [True if call == "setBoolean" else "x"])),
+                 "OK", f"CrashPulse: fmi2{call[0].upper()}{call[1:]} refused: the model has "
+                       f"no {'Boolean' if 'Boolean' in call else 'String'}")
+        if _native(inst):
+            return  # in the error state now
+        assert inst.get("F_ext") == {"F_ext": 0.0}  # nothing was set
+        inst.step(1e-3)

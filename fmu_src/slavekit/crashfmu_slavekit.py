@@ -39,7 +39,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import (
+    Boolean,
+    DefaultExperiment,
+    Fmi2Causality,
+    Fmi2Slave,
+    Fmi2Variability,
+    Integer,
+    Real,
+    String,
+)
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 #: The FMU state's own keys beside the variables: its format's version, the model's name,
@@ -384,6 +393,35 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                      f"reference in {list(vrs)!r}", Fmi2Status.error)
             return [getters[vr]() if 0 <= vr < len(getters) and getters[vr] else missing
                     for vr in vrs]
+
+    # pythonfmu's own get_boolean, get_string, set_boolean and set_string raise a TypeError
+    # for a variable of another type (every variable of the kit's models is a Real or an
+    # Integer), which its wrapper turns into fmi2Fatal and the double release of the
+    # instance's objects "When something is wrong" in docs/fmu.md tells of; here the call
+    # is refused in the native build's words, nothing is set and what is read is False
+    # or "" (pythonfmu answers fmi2OK: it has no fmi2Error short of the fatal path).
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._typed(Boolean, vrs, False, super().get_boolean)
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._typed(String, vrs, "", super().get_string)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._typed(Boolean, vrs, None, lambda v: super(SpecSlave, self).set_boolean(v, values))
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._typed(String, vrs, None, lambda v: super(SpecSlave, self).set_string(v, values))
+
+    def _typed(self, kind: Any, vrs: list[int], missing: Any,
+               call: Callable[[list[int]], Any]) -> Any:
+        """``call(vrs)`` when every reference is a variable of ``kind``; else the refusal
+        logged at ERROR, and ``missing`` for each (a set: nothing)."""
+        if all(isinstance(self.vars.get(vr), kind) for vr in vrs):
+            return call(vrs)
+        direction = "Set" if missing is None else "Get"
+        self.log(f"{self.model_label}: fmi2{direction}{kind.__name__} refused: the model has "
+                 f"no {kind.__name__} (value references {list(vrs)!r})", Fmi2Status.error)
+        return None if missing is None else [missing for _ in vrs]
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
