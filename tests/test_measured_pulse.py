@@ -342,6 +342,35 @@ def test_the_fmu_state_restores_the_time_not_the_table(
         assert instance.get("x", "v", "a") == before
 
 
+@pytest.mark.parametrize("build", ["python_fmu", "native_fmu"])
+def test_a_host_that_rolls_back_hears_of_the_records_end_as_it_was(
+        build: str, request: pytest.FixtureRequest) -> None:
+    # Whether the end of the record (t = 0.08 s) has been noted is part of the state: a
+    # host that rolls back from past the end to 0.05 s and steps past it again hears the
+    # warning again, and an instance given a state saved past the end does not hear it a
+    # second time. The pythonfmu build kept that flag outside its state: silent after the
+    # roll-back, and a fresh instance warned again.
+    fmu = request.getfixturevalue(build)
+
+    def ends(instance: FmuInstance, steps: int) -> int:
+        heard = len(instance.messages)
+        for _ in range(steps):
+            instance.step(1e-2)
+        return sum("the record ends" in m.text for m in instance.messages[heard:])
+
+    with FmuInstance(fmu, "rolled back") as instance, FmuInstance(fmu, "fresh") as fresh:
+        instance.initialize()
+        assert ends(instance, 5) == 0
+        saved = instance.get_state()
+        assert ends(instance, 5) == 1  # to 0.1 s: past the end
+        past = instance.serialize(instance.get_state())
+        instance.set_state(saved)
+        assert ends(instance, 5) == 1  # heard again
+        fresh.initialize()
+        fresh.set_state(fresh.deserialize(past))
+        assert ends(fresh, 3) == 0  # that state had heard it
+
+
 def test_a_speed_is_needed_when_the_test_states_none(tmp_path: Path) -> None:
     pulse = Pulse(time=_T, acceleration=_A, source="nospeed.csv")
     with pytest.raises(InputError, match=r"nospeed\.csv does not state the impact speed"):

@@ -141,6 +141,11 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
 
     spec: Any = None
     author = "crashfmu"
+    #: Attributes of the slave itself (not of the physics object, not variables) that a
+    #: step changes and an FMU state must carry, so that a host that rolls back gets what
+    #: the model did then (MeasuredPulse: whether the record's end has been noted). Each
+    #: is saved under ``__crashfmu_slave_<name>__`` and must keep its type.
+    state_attributes: tuple[str, ...] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -204,8 +209,10 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         self._getters = {kind: [v.getter if isinstance(v, kind) else None
                                 for v in self.vars.values()] for kind in (Real, Integer)}
         #: Every key a state of this instance holds, in the order they are checked.
+        self._slave_keys = {f"__crashfmu_slave_{name}__": name
+                            for name in self.state_attributes}
         self._state_keys = (*(v.name for v in self.vars.values()), _FORMAT_KEY, _MODEL_KEY,
-                            _CLOCK_KEY, _SEQUENCE_KEY)
+                            _CLOCK_KEY, _SEQUENCE_KEY, *self._slave_keys)
 
     def build(self, values: dict[str, float]) -> Any:
         raise NotImplementedError
@@ -430,6 +437,8 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         state[_MODEL_KEY] = self.model_label  # so that no other model's state is taken
         state[_CLOCK_KEY] = self.clock  # where the next step starts
         state[_SEQUENCE_KEY] = self.fmi_state  # where the calling sequence was
+        for key, name in self._slave_keys.items():
+            state[key] = getattr(self, name)
         return state
 
     @staticmethod
@@ -498,6 +507,11 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
             if type(value) is not int and (whole or type(value) is not float):
                 return (f"the state's {variable.name} = {value!r} is no "
                         f"{'whole number (Integer)' if whole else 'number (Real)'}")
+        for key, name in self._slave_keys.items():
+            kind = type(getattr(self, name))
+            if type(state[key]) is not kind:
+                return (f"the state's {key} = {state[key]!r} is no {kind.__name__}, as "
+                        f"{label}'s {name} is")
         clock = state[_CLOCK_KEY]
         if clock is not None and type(clock) not in (int, float):
             return f"the state's time {clock!r} is no number"
@@ -537,6 +551,8 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                 setattr(self, name, value)
             self.model = kept_model
             return f"it could not be restored ({error})"
+        for key, name in self._slave_keys.items():
+            setattr(self, name, state[key])
         clock = state[_CLOCK_KEY]  # None: not known
         self.clock = None if clock is None else float(clock)
         # The model is built from the state's parameters: a refusal of the parameters the

@@ -49,6 +49,10 @@ class MeasuredPulse(SpecSlave):  # type: ignore[misc]  # the kit by its in-FMU n
 
     spec = SPEC
     version = __version__
+    # The end of the record is noted once per run: a state carries whether it was, so
+    # that a host that rolls back to before the end hears it again, as the native build
+    # (its model's noted flag is part of its state) says it again.
+    state_attributes = ("end_noted",)
 
     def __init__(self, **kwargs: Any) -> None:
         # Read before the kit builds the model: its first build needs the table.
