@@ -548,3 +548,53 @@ def test_a_boolean_or_string_call_on_a_real_is_refused_not_fatal(any_crashpulse:
             return  # in the error state now
         assert inst.get("F_ext") == {"F_ext": 0.0}  # nothing was set
         inst.step(1e-3)
+
+
+def _saved_in(fmu: Path, place: str) -> bytes:
+    """A state of ``fmu`` serialised while ``place``: instantiated (mass set to 2000 kg),
+    in initialisation mode, or terminated (after a step)."""
+    with FmuInstance(fmu, place) as inst:
+        if place == "instantiated":
+            inst.set(mass=2000.0)
+        elif place == "in initialisation mode":
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+        else:
+            inst.initialize()
+            inst.step(1e-3)
+            inst.slave.terminate()
+        return bytes(inst.slave.serializeFMUstate(inst.slave.getFMUstate()))
+
+
+def test_a_state_saved_before_or_after_the_run_puts_the_instance_there(any_crashpulse: Path
+                                                                       ) -> None:
+    # The native build restores where the calling sequence was; the pythonfmu build kept
+    # a running instance running whatever the state's place: given a state saved while
+    # instantiated it stepped on (from that state's time 0, its mass never checked) and
+    # refused the mass as fixed, and given a terminated one it stepped on.
+    for place, said in (("instantiated", "is not allowed while the instance is "
+                                         "instantiated"),
+                        ("terminated", "terminated")):
+        with FmuInstance(any_crashpulse, "running") as inst:
+            inst.initialize()
+            inst.step(1e-3)
+            inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(
+                _saved_in(any_crashpulse, place)))
+            _refused(inst, lambda: inst.slave.doStep(0.0, 1e-3), "Discard", said)
+    with FmuInstance(any_crashpulse, "running") as inst:  # instantiated: set, initialise
+        inst.initialize()
+        inst.step(1e-3)
+        inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(
+            _saved_in(any_crashpulse, "instantiated")))
+        inst.initialize(speed=12.0)
+        assert inst.get("mass", "speed") == {"mass": 2000.0, "speed": 12.0}
+        inst.step(1e-3)
+        assert inst.errors_since(0) == []
+    with FmuInstance(any_crashpulse, "running") as inst:  # in initialisation: leave it
+        inst.initialize()
+        inst.step(1e-3)
+        inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(
+            _saved_in(any_crashpulse, "in initialisation mode")))
+        inst.slave.exitInitializationMode()
+        inst.slave.doStep(0.0, 1e-3)
+        assert inst.errors_since(0) == []

@@ -558,8 +558,14 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
         # The model is built from the state's parameters: a refusal of the parameters the
         # instance was initialised with no longer holds (the native build steps on too).
         self.refusal, self.refusal_reason = None, ""
-        # A state saved while running puts the instance back to running, whatever it
-        # was (a fresh instance given a saved state steps on, as the native does).
-        if state[_SEQUENCE_KEY] == _STEP_COMPLETE:
-            self.fmi_state, self.initialized, self.terminated = _STEP_COMPLETE, True, False
+        # The instance goes back to where the state's calling sequence was, whatever it
+        # was, as the native build's does: a state saved while running makes it run (a
+        # fresh instance given one steps on), one saved before initialisation ended takes
+        # parameters again and no step, one saved terminated takes no step. (Before, only
+        # a running state moved it: one saved while instantiated left a running instance
+        # running, at that state's time 0 with its parameters unchecked.)
+        sequence = state[_SEQUENCE_KEY]
+        self.fmi_state = sequence
+        self.initialized = sequence in (_STEP_COMPLETE, _TERMINATED)
+        self.terminated = sequence == _TERMINATED
         return None
