@@ -377,10 +377,22 @@ def test_set_debug_logging_switches_categories(unpacked: dict[str, Path]) -> Non
     for name in declared:  # every declared category is known ...
         one = (ctypes.c_char_p * 1)(name.encode())
         assert inst.call("fmi2SetDebugLogging", 1, c_size_t(1), one) == OK, inst.messages
-    unknown = (ctypes.c_char_p * 1)(b"logEverything")
-    assert inst.call("fmi2SetDebugLogging", 1, c_size_t(1), unknown) == ERROR  # ... others not
-    assert "logEverything is no log category of CrashPulse" in inst.messages[-1][2]
+    # ... others not: passed over with a warning that names them and the declared ones,
+    # the known ones of the same call switched, and the instance runs on (it was put in
+    # the error state, fmi2Error: unusable for a name of a category).
+    names = (ctypes.c_char_p * 2)(b"logEverything", b"logStatusWarning")
+    assert inst.call("fmi2SetDebugLogging", 0, c_size_t(2), names) == WARNING
+    assert inst.messages[-1][:2] == (WARNING, "logStatusWarning")  # heard, though silenced
+    assert "logEverything is no log category of CrashPulse and was passed over" \
+        in inst.messages[-1][2]
     assert all(name in inst.messages[-1][2] for name in declared)
+    heard = len(inst.messages)
+    inst.call("fmi2EnterInitializationMode")
+    inst.call("fmi2ExitInitializationMode")
+    assert inst.step(1.0, 1e-3) == OK
+    assert inst.call("fmi2Reset") == OK
+    assert inst.setup(start=1.0) == WARNING
+    assert len(inst.messages) == heard  # logStatusWarning was switched off
     inst.free()
 
 

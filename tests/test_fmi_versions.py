@@ -382,3 +382,30 @@ def test_a_start_time_other_than_0_is_a_warning(crashpulse2: Path, crashpulse3: 
         assert [driver.run(c) for c in (INIT, ("step", 0.0, H))] == ["ok", "ok"]
         assert (driver.inst.messages if isinstance(driver, Fmi2) else driver.messages) == []
         driver.close()
+
+
+def test_an_unknown_log_category_is_a_warning_not_the_error_state(crashpulse2: Path,
+                                                                  crashpulse3: Path) -> None:
+    # A name that is no log category is passed over with a warning (status Warning) that
+    # names it and the categories there are; the instance runs on. Both builds answered
+    # it with an error and FMI's error state, where no step is taken: a host that asks
+    # for a category another tool's FMUs have could not run the FMU at all.
+    for driver in (Fmi2(crashpulse2), Fmi3(crashpulse3)):
+        verdicts = [driver.run(c) for c in CASES["an unknown log category, then a step"]]
+        assert verdicts == ["ok", "ok", "ok"], type(driver).__name__
+        messages = [m[2] for m in driver.inst.messages] if isinstance(driver, Fmi2) \
+            else driver.messages
+        assert len(messages) == 1
+        assert "CrashPulse: logNoSuchThing is no log category of CrashPulse and was passed " \
+               "over (the others named were switched); its categories are " \
+               "logStatusWarning, logStatusDiscard" in messages[0], messages
+        driver.close()
+    fmi2, fmi3 = Fmi2(crashpulse2), Fmi3(crashpulse3)  # the status itself: Warning (1)
+    names = (ctypes.c_char_p * 1)(b"logNoSuchThing")
+    assert fmi2.inst.call("fmi2SetDebugLogging", 1, c_size_t(1), names) == 1
+    assert fmi3.lib.fmi3SetDebugLogging(fmi3.inst, 1, c_size_t(1), names) == 1
+    nothing = (ctypes.c_char_p * 1)(None)  # a NULL name is a malformed call: an error
+    assert fmi2.inst.call("fmi2SetDebugLogging", 1, c_size_t(1), nothing) == 3
+    assert fmi3.lib.fmi3SetDebugLogging(fmi3.inst, 1, c_size_t(1), nothing) == 3
+    fmi2.close()
+    fmi3.close()

@@ -95,28 +95,51 @@ int core_category(const char *name) {
     return -1;
 }
 
-int core_set_logging(CoreInstance *in, int on, size_t n, const char *const names[],
-                     const char *model, char *why, size_t size) {
+CoreStatus core_set_logging(CoreInstance *in, int on, size_t n, const char *const names[],
+                            const char *model, char *why, size_t size) {
     int chosen[N_LOG_CATEGORIES];
     for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = n == 0;
+    for (size_t i = 0; i < n; i++)
+        if (names[i] == NULL) {
+            snprintf(why, size, "category %zu is NULL (nothing was switched)", i);
+            return CORE_ERROR_STATUS;
+        }
+    char unknown[400] = "";
+    size_t used = 0;
     for (size_t i = 0; i < n; i++) {
         int found = core_category(names[i]);
         if (found < 0) {
-            int used = snprintf(why, size, "%s is no log category of %s; its categories "
-                                "are", names[i] ? names[i] : "(NULL)", model);
-            for (int k = 0; k < N_LOG_CATEGORIES && used > 0 && (size_t)used < size; k++)
-                used += snprintf(why + used, size - (size_t)used, "%s %s", k ? "," : "",
-                                 CATEGORY_NAMES[k]);
-            return 1;
-        }
-        if (found == LOG_ALL)
+            if (used < sizeof unknown) {
+                int wrote = snprintf(unknown + used, sizeof unknown - used, "%s%s",
+                                     used ? ", " : "", names[i]);
+                if (wrote > 0) used += (size_t)wrote;
+            }
+        } else if (found == LOG_ALL)
             for (int k = 0; k < N_LOG_CATEGORIES; k++) chosen[k] = 1;
         else
             chosen[found] = 1;
     }
+    int warnings_were_on = in->category_on[LOG_STATUS_WARNING];
     for (int k = 0; k < N_LOG_CATEGORIES; k++)
         if (chosen[k]) in->category_on[k] = on != 0;
-    return 0;
+    if (unknown[0] == '\0') return CORE_OK;
+    char known[300] = "";
+    size_t at = 0;
+    for (int k = 0; k < N_LOG_CATEGORIES && at < sizeof known; k++) {
+        int wrote = snprintf(known + at, sizeof known - at, "%s%s", k ? ", " : "",
+                             CATEGORY_NAMES[k]);
+        if (wrote > 0) at += (size_t)wrote;
+    }
+    /* FMI: a call that logs a warning returns the status Warning. It is heard if warnings
+     * were on before the call or are after it (a host that switches them off in the same
+     * call still learns of the name it got wrong). */
+    int warnings_are_on = in->category_on[LOG_STATUS_WARNING];
+    in->category_on[LOG_STATUS_WARNING] = warnings_were_on || warnings_are_on;
+    core_log(in, CORE_WARNING, CORE_BY_STATUS, "%s: %s is no log category of %s and was "
+             "passed over (the others named were switched); its categories are %s",
+             model, unknown, model, known);
+    in->category_on[LOG_STATUS_WARNING] = warnings_are_on;
+    return CORE_WARNING;
 }
 
 void core_reset(CoreInstance *in) {

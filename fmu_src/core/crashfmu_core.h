@@ -133,10 +133,13 @@ CRASHFMU_INTERNAL void core_log(const CoreInstance *in, CoreStatus status, int c
 CRASHFMU_INTERNAL int core_category(const char *name);
 
 /* fmiXSetDebugLogging: switch the named categories (all for none named; logAll switches
- * every one). 1 with the reason in why for a name that is no category: nothing changes. */
-CRASHFMU_INTERNAL int core_set_logging(CoreInstance *in, int on, size_t n,
-                                       const char *const names[], const char *model,
-                                       char *why, size_t size);
+ * every one). A name that is no category is passed over, the others switched: the call
+ * logs a warning naming it and the categories there are and returns CORE_WARNING (the
+ * computation can go on: no reason for FMI's error state). CORE_ERROR_STATUS with why
+ * (nothing changes) for a name that is NULL. */
+CRASHFMU_INTERNAL CoreStatus core_set_logging(CoreInstance *in, int on, size_t n,
+                                              const char *const names[], const char *model,
+                                              char *why, size_t size);
 
 /* Back to CORE_INSTANTIATED with the model's defaults and the time 0. */
 CRASHFMU_INTERNAL void core_reset(CoreInstance *in);

@@ -244,10 +244,10 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     if (nCategories > 0 && categories == NULL)
         return refuse(in, CALL_SetDebugLogging, "no categories were given (NULL)");
     char why[512];
-    if (core_set_logging(in->core, loggingOn != fmi2False, nCategories, categories,
-                         MODEL_NAME, why, sizeof why))
-        return refuse(in, CALL_SetDebugLogging, why);
-    return fmi2OK;
+    CoreStatus status = core_set_logging(in->core, loggingOn != fmi2False, nCategories,
+                                         categories, MODEL_NAME, why, sizeof why);
+    if (status == CORE_ERROR_STATUS) return refuse(in, CALL_SetDebugLogging, why);
+    return STATUS[status];  /* fmi2Warning for a name that is no category (logged) */
 }
 
 /* The resources folder as a path, from the file:// URI FMI 2.0 gives (file:///a/b,

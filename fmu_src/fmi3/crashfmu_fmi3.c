@@ -191,10 +191,10 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn,
     if (nCategories > 0 && categories == NULL)
         return fail(in, "fmi3SetDebugLogging", "categories is NULL");
     char why[512];
-    if (core_set_logging(in->core, loggingOn ? 1 : 0, nCategories, categories, MODEL_NAME,
-                         why, sizeof why))
-        return fail(in, "fmi3SetDebugLogging", why);
-    return fmi3OK;
+    CoreStatus status = core_set_logging(in->core, loggingOn ? 1 : 0, nCategories,
+                                         categories, MODEL_NAME, why, sizeof why);
+    if (status == CORE_ERROR_STATUS) return fail(in, "fmi3SetDebugLogging", why);
+    return STATUS[status];  /* fmi3Warning for a name that is no category (logged) */
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName,
