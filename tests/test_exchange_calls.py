@@ -546,17 +546,39 @@ def _undeclared_dependencies(folder: Path, model: str) -> list[str]:
     assert structure is not None
     declared = {names[int(u.get("index", "0"))]: {
         names[int(d)] for d in (u.get("dependencies") or "").split()} for u in structure}
-    inputs = [v.get("name", "") for v in variables
-              if v.get("causality") == "input" and v.find("Real") is not None]
-    outputs = [n for n in declared
-               if me.fmu.variables[n].find("Real") is not None]
+    # Every input and output of each type the models have: Real and Integer (a phase);
+    # none has a Boolean or a String. (Real ones alone were tried before.)
+    def of(v: ET.Element) -> str:
+        return "Integer" if v.find("Integer") is not None else \
+            "Real" if v.find("Real") is not None else "other"
+
+    inputs = [(v.get("name", ""), of(v)) for v in variables
+              if v.get("causality") == "input"]
+    outputs = list(declared)
+    assert all(kind != "other" for _, kind in inputs), inputs
+    assert all(of(me.fmu.variables[n]) != "other" for n in outputs), outputs
+
+    def read(inst: Instance) -> dict[str, float]:
+        got: dict[str, float] = {}
+        for name in outputs:
+            if of(me.fmu.variables[name]) == "Real":
+                got.update(inst.get_real(name))
+            else:
+                out = (c_int * 1)()
+                assert inst.call("fmi2GetInteger", inst.refs([name]), c_size_t(1),
+                                 out) == OK, inst.messages
+                got[name] = out[0]
+        return got
+
     wrong = []
-    for name in inputs:
+    for name, kind in inputs:
         inst = me.new("continuousTimeMode")
         seen = []
         for value in (0.0, 1000.0):  # 1 kN (or 1000 of its unit): far above rounding
-            assert inst.set_real(**{name: value}) == OK, inst.messages
-            seen.append(inst.get_real(*outputs))
+            status = inst.set_real(**{name: value}) if kind == "Real" else inst.call(
+                "fmi2SetInteger", inst.refs([name]), c_size_t(1), (c_int * 1)(int(value)))
+            assert status == OK, inst.messages
+            seen.append(read(inst))
         inst.free()
         wrong += [f"{model}.{out} moves with {name} but lists {sorted(declared[out])}"
                   for out in outputs
