@@ -989,3 +989,32 @@ def test_the_command_line_shows_the_librarys_note_on_stderr(
     notes = [line for line in capsys.readouterr().err.splitlines() if "win64" in line]
     assert len(notes) == 1, notes
     assert notes[0].startswith("crashfmu build: note: no win64 binary"), notes
+
+
+def test_another_models_state_is_not_overwritten(unpacked: dict[str, Path]) -> None:
+    # fmi2GetFMUstate and fmi2DeSerializeFMUstate overwrite a state the host passes in
+    # (*FMUstate not NULL). Given an Occupant's state, MeasuredPulse wrote its longer
+    # state into it, past its end (valgrind: invalid writes; the process aborted with
+    # "corrupted size vs. prev_size"), and said OK. A state to overwrite must be one this
+    # FMU returned: refused with fmi2Error, naming what it is, the state left as it was.
+    occupant = Fmu(unpacked["Occupant"]).instantiate()
+    occupant.initialize()
+    state = c_void_p()
+    assert occupant.call("fmi2GetFMUstate", byref(state)) == OK
+    pulse = Fmu(unpacked["MeasuredPulse"]).instantiate()
+    pulse.initialize()
+    data = _serialized(pulse)
+    assert pulse.call("fmi2GetFMUstate", byref(state)) == ERROR
+    assert "fmi2GetFMUstate refused: the state given to be overwritten is none this model " \
+           "and build returned: it is another model's or another build's" \
+           in pulse.messages[-1][2]
+    assert pulse.call("fmi2Reset") == OK
+    buffer = (c_char * len(data)).from_buffer_copy(data)
+    assert pulse.call("fmi2DeSerializeFMUstate", buffer, c_size_t(len(data)),
+                      byref(state)) == ERROR
+    assert "fmi2DeSerializeFMUstate refused: the state given to be overwritten" \
+        in pulse.messages[-1][2]
+    assert occupant.call("fmi2SetFMUstate", state) == OK  # the Occupant's, intact
+    assert occupant.call("fmi2FreeFMUstate", byref(state)) == OK
+    pulse.free()
+    occupant.free()

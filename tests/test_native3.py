@@ -918,3 +918,33 @@ def test_the_fmi3_schema_when_given(request: pytest.FixtureRequest) -> None:
                 (name, model.error_log)
             assert build.validate(etree.fromstring(
                 archive.read("sources/buildDescription.xml"))), (name, build.error_log)
+
+
+def test_another_models_state_is_not_overwritten(fmi3_dir: Path, tmp_path: Path) -> None:
+    # As in FMI 2.0 (tests/test_conformance.py): given an Occupant's state to overwrite,
+    # MeasuredPulse's fmi3GetFMUState and fmi3DeserializeFMUState wrote past its end and
+    # said OK. Refused with fmi3Error, the Occupant's state intact.
+    occupant, _, _ = _slave(fmi3_dir / "Occupant.fmu", tmp_path / "occupant")
+    occupant.enterInitializationMode(startTime=0.0)
+    occupant.exitInitializationMode()
+    state = ctypes.c_void_p()
+    occupant.fmi3GetFMUState(occupant.component, ctypes.byref(state))
+    pulse, _, messages = _slave(fmi3_dir / "MeasuredPulse.fmu", tmp_path / "pulse")
+    pulse.enterInitializationMode(startTime=0.0)
+    pulse.exitInitializationMode()
+    data = pulse.serializeFMUState(pulse.getFMUState())
+    with pytest.raises(FMICallException, match="status 3"):
+        pulse.fmi3GetFMUState(pulse.component, ctypes.byref(state))
+    assert "fmi3GetFMUState refused: the state given to be overwritten is none this " \
+           "model and build returned: it is another model's or another build's" \
+           in messages[-1], messages
+    pulse.reset()
+    buffer = (ctypes.c_uint8 * len(data)).from_buffer_copy(data)
+    with pytest.raises(FMICallException, match="status 3"):
+        pulse.fmi3DeserializeFMUState(pulse.component, buffer, len(data),
+                                      ctypes.byref(state))
+    assert "the state given to be overwritten" in messages[-1], messages
+    occupant.setFMUState(state)  # the Occupant's, intact (fmpy raises on an error)
+    occupant.terminate()
+    occupant.freeInstance()
+    pulse.freeInstance()

@@ -489,6 +489,18 @@ int core_restore_state(CoreInstance *in, const char *identity, const void *state
     return 0;
 }
 
+int core_state_to_overwrite(const void *state, const char *identity, char *why,
+                            size_t size) {
+    StateHeader header;
+    memcpy(&header, state, sizeof header);  /* a crashfmu state has at least its header */
+    const char *wrong = misfit(&header, identity);
+    if (wrong == NULL) return 1;
+    snprintf(why, size, "the state given to be overwritten is none this model and build "
+             "returned: %s (a state to overwrite must be one of this FMU's; NULL asks for "
+             "a new one)", wrong);
+    return 0;
+}
+
 void core_serialize(const void *state, unsigned char *bytes) {
     memcpy(bytes, state, core_state_size());
     uint64_t sum = checksum(bytes, core_state_size());

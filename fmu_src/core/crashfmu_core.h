@@ -38,6 +38,7 @@
 #define core_state_size CRASHFMU_NAME(core_state_size)
 #define core_save_state CRASHFMU_NAME(core_save_state)
 #define core_restore_state CRASHFMU_NAME(core_restore_state)
+#define core_state_to_overwrite CRASHFMU_NAME(core_state_to_overwrite)
 #define core_serialized_size CRASHFMU_NAME(core_serialized_size)
 #define core_serialize CRASHFMU_NAME(core_serialize)
 #define core_deserialize CRASHFMU_NAME(core_deserialize)
@@ -194,6 +195,12 @@ CRASHFMU_INTERNAL void core_save_state(const CoreInstance *in, const char *ident
  * model's and build's. */
 CRASHFMU_INTERNAL int core_restore_state(CoreInstance *in, const char *identity,
                                          const void *state, char *why, size_t size);
+/* Whether a state the host hands in to be overwritten (fmiXGetFMUstate or
+ * fmiXDeSerializeFMUstate with *state not NULL) is one this model and build returned, with
+ * room for its state: 1 when it is, else 0 with why (it must not be written: another
+ * model's is of another size, and writing a longer state into it overran it). */
+CRASHFMU_INTERNAL int core_state_to_overwrite(const void *state, const char *identity,
+                                              char *why, size_t size);
 CRASHFMU_INTERNAL size_t core_serialized_size(void);
 /* state (core_state_size() bytes) into bytes (core_serialized_size() bytes). */
 CRASHFMU_INTERNAL void core_serialize(const void *state, unsigned char *bytes);

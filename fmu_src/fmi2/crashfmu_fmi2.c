@@ -506,6 +506,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *in = IN(c);
     CHECK_STATE(c, GetFMUstate);
     if (state == NULL) return refuse(in, CALL_GetFMUstate, "NULL");
+    char why[320];
+    if (*state != NULL && !core_state_to_overwrite(*state, MODEL_GUID, why, sizeof why))
+        return refuse(in, CALL_GetFMUstate, why);
     char *copy = *state != NULL ? (char *)*state : calloc(1, core_state_size());
     if (copy == NULL) return refuse(in, CALL_GetFMUstate, "out of memory");
     core_save_state(in->core, MODEL_GUID, copy);
@@ -550,6 +553,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
                                    fmi2FMUstate *state) {
     CHECK_STATE(c, DeSerializeFMUstate);
     if (state == NULL) return refuse(IN(c), CALL_DeSerializeFMUstate, "NULL");
+    char misfit_why[320];
+    if (*state != NULL && !core_state_to_overwrite(*state, MODEL_GUID, misfit_why,
+                                                   sizeof misfit_why))
+        return refuse(IN(c), CALL_DeSerializeFMUstate, misfit_why);
     /* A state the host passes in is reused (FMI 2.0: *FMUstate may be a state to
      * overwrite); only NULL gets a new one, freed again if the bytes are refused. */
     char *copy = *state != NULL ? (char *)*state : calloc(1, core_state_size());

@@ -562,6 +562,10 @@ fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     Instance *in = IN(instance);
     if (!allowed(in, CALL_GetFMUState, "fmi3GetFMUState")) return fmi3Error;
     if (FMUState == NULL) return fail(in, "fmi3GetFMUState", "FMUState is NULL");
+    char why[320];
+    if (*FMUState != NULL && !core_state_to_overwrite(*FMUState, MODEL_TOKEN, why,
+                                                      sizeof why))
+        return fail(in, "fmi3GetFMUState", why);
     char *copy = *FMUState != NULL ? (char *)*FMUState : calloc(1, core_state_size());
     if (copy == NULL) return fail(in, "fmi3GetFMUState", "out of memory");
     core_save_state(in->core, MODEL_TOKEN, copy);
@@ -613,6 +617,10 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     Instance *in = IN(instance);
     if (!allowed(in, CALL_DeserializeFMUState, "fmi3DeserializeFMUState")) return fmi3Error;
     if (FMUState == NULL) return fail(in, "fmi3DeserializeFMUState", "FMUState is NULL");
+    char misfit_why[320];
+    if (*FMUState != NULL && !core_state_to_overwrite(*FMUState, MODEL_TOKEN, misfit_why,
+                                                      sizeof misfit_why))
+        return fail(in, "fmi3DeserializeFMUState", misfit_why);
     char *copy = *FMUState != NULL ? (char *)*FMUState : calloc(1, core_state_size());
     if (copy == NULL) return fail(in, "fmi3DeserializeFMUState", "out of memory");
     char why[256];
