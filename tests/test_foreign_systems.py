@@ -1080,6 +1080,12 @@ _BELT_ON_CAR = ('<ssd:Connection startElement="belt" startConnector="F" endEleme
                 'endConnector="F_ext" />')
 _PAYOUT = '<cf:Record column="payout" element="belt" variable="payout" />'
 _FOLLOWS = '<cf:Follows parameter="occupant.speed" source="vehicle.speed" />'
+_VEHICLE_SET = '<ssv:ParameterSet version="1.0" name="vehicle">'
+_VEHICLE_BINDING = ('<ssd:ParameterBinding>\n            <ssd:ParameterValues>\n'
+                    '              ' + _VEHICLE_SET)
+_SECOND_SET = ('<ssv:ParameterSet version="1.0" name="more"><ssv:Parameters><ssv:Parameter '
+               'name="x_max"><ssv:Real value="0.3"/></ssv:Parameter></ssv:Parameters>'
+               '</ssv:ParameterSet>')
 
 
 @pytest.mark.parametrize(("old", "new", "said"), [
@@ -1113,6 +1119,22 @@ _FOLLOWS = '<cf:Follows parameter="occupant.speed" source="vehicle.speed" />'
      "the system itself has ParameterBindings, which crashfmu does not apply"),
     ("<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"><ssd:Elements/></ssd:System>',
      "the system holds a system of its own"),
+    # Only the first parameter set of a binding's ParameterValues was read, the others
+    # dropped (a second set's x_max of 0.3 m ran as 0.6 m; here the vehicle's own set is
+    # the second). Inline values beside a source were dropped for the .ssv's (0.3 m ran as
+    # the .ssv's 0.636 m), and a binding of another type was read as SSV.
+    (_VEHICLE_SET, _SECOND_SET + _VEHICLE_SET,
+     "component 'vehicle' has 1 inline ParameterValues in one ParameterBinding, holding 2 "
+     "element(s) (ParameterSet, ParameterSet); they must hold one ssv:ParameterSet"),
+    (_VEHICLE_BINDING, _VEHICLE_BINDING.replace("<ssd:ParameterBinding>",
+                                                '<ssd:ParameterBinding source="v.ssv">'),
+     "component 'vehicle' has a ParameterBinding with both a source ('v.ssv') and inline "
+     "ParameterValues; SSP takes one or the other"),
+    (_VEHICLE_BINDING, _VEHICLE_BINDING.replace("<ssd:ParameterBinding>",
+                                                '<ssd:ParameterBinding type="text/x-x">'),
+     "component 'vehicle' has a ParameterBinding of type 'text/x-x', which crashfmu does "
+     "not read; a binding must be an SSV parameter set (type "
+     "'application/x-ssp-parameter-set', or no type)"),
 ])
 def test_what_no_engine_of_crashfmus_applies_is_refused_when_read(
         native_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str,

@@ -283,6 +283,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                                  f"name (inline or in a .ssv file)")
             prefix = binding.get("prefix", "")
             ssv_source = binding.get("source")
+            inline_sets = _inline_sets(binding, path, name, bool(ssv_source))
             if ssv_source:
                 member = _plain_source(ssv_source, path, f"ParameterBinding source of "
                                                          f"component {name!r}")
@@ -292,11 +293,10 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                 except ET.ParseError as error:
                     raise InputError(f"{where} is not valid XML ({error})") from None
             else:
-                inline = binding.find("ssd:ParameterValues/ssv:ParameterSet", _NS)
                 where = f"{path}"
-                if inline is None:
+                if not inline_sets:
                     continue
-                held = inline
+                held = inline_sets[0]
             for p in held.iterfind(".//ssv:Parameter", _NS):
                 bindings.add(name, prefix + p.get("name", ""), p, where, items_of, declared)
     if not components:
@@ -353,6 +353,39 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             step_source=length.step_source, step_unused=length.step_unused)
     except InputError as error:  # (what the definition itself refuses: an input fed twice)
         raise InputError(f"{path}: {error}") from None
+
+
+#: The one type of ParameterBinding crashfmu reads (SSP 1.0's default for ``type``).
+_PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
+
+
+def _inline_sets(binding: ET.Element, path: Path, component: str,
+                 has_source: bool) -> list[ET.Element]:
+    """The inline ssv:ParameterSet of a ParameterBinding of ``component`` (none or one),
+    after refusing what would leave bound values unread: a binding of another type than
+    an SSV parameter set, inline values beside a ``source`` (SSP 1.0: the source must then
+    be empty; the inline values were dropped without a word), and a ParameterValues that
+    holds anything but one ssv:ParameterSet (a second set was dropped without a word)."""
+    kind = binding.get("type", _PARAMETER_SET_TYPE)
+    if kind != _PARAMETER_SET_TYPE:
+        raise InputError(f"{path}: component {component!r} has a ParameterBinding of type "
+                         f"{kind!r}, which crashfmu does not read; a binding must be an SSV "
+                         f"parameter set (type {_PARAMETER_SET_TYPE!r}, or no type)")
+    values = binding.findall("ssd:ParameterValues", _NS)
+    held = [child for v in values for child in v]
+    if has_source and values:
+        raise InputError(f"{path}: component {component!r} has a ParameterBinding with both "
+                         f"a source ({binding.get('source')!r}) and inline ParameterValues; "
+                         f"SSP takes one or the other: put the values in the .ssv file, or "
+                         f"inline with no source")
+    if len(values) > 1 or len(held) > 1 or any(child.tag != f"{{{SSV}}}ParameterSet"
+                                               for child in held):
+        found = ", ".join(child.tag.rpartition("}")[2] for child in held)
+        raise InputError(f"{path}: component {component!r} has {len(values)} inline "
+                         f"ParameterValues in one ParameterBinding, holding {len(held)} "
+                         f"element(s) ({found}); they must hold one ssv:ParameterSet (give every "
+                         f"value of the binding in it, or give another ParameterBinding)")
+    return held
 
 
 def _plain_source(source: str, path: Path, what: str) -> str:
