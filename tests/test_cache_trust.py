@@ -140,3 +140,36 @@ def test_a_planted_unpacked_fmu_is_unpacked_anew_never_loaded(
     assert again.folder == fmu.folder
     assert own_file(binary)  # unpacked anew, of the same bytes
     assert binary.read_bytes() == built
+
+
+@pytest.mark.parametrize("cache", ["relative/cache", "a file"])
+def test_a_cache_variable_that_names_no_absolute_folder_is_refused_naming_it(
+        tmp_path: Path, native_dir: Path, cache: str) -> None:
+    # CRASHFMU_CACHE=relative/cache ran the compiler into the working folder and then was
+    # a ValueError's traceback from the run loop (a relative path has no file URI for the
+    # FMUs' resources); a file there was "<file>/runloop/fmus Not a directory".
+    import subprocess
+    import sys
+
+    given = cache
+    if cache == "a file":
+        given = str(tmp_path / "cache.txt")
+        Path(given).write_text("not a folder\n")
+    work = tmp_path / "work"
+    work.mkdir()
+    env = {**os.environ, "CRASHFMU_CACHE": given}
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system",
+                           str(native_dir / "BeltedOccupantOneWay.ssp"), "--engine", "native",
+                           "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, check=False, cwd=work, env=env)
+    why = "not an absolute path" if cache == "relative/cache" else "which is not a folder"
+    assert done.stderr.splitlines() == [
+        f"crashfmu system: $CRASHFMU_CACHE is {given!r}, {why}; set it to "
+        + ("the absolute path of a folder of your own (or unset it for ~/.cache/crashfmu)"
+           if cache == "relative/cache" else
+           "a folder of your own (one that does not exist is made), or unset it for "
+           "~/.cache/crashfmu")]
+    assert done.returncode == 1  # a BuildError, as a cache folder others may write
+    assert list(work.iterdir()) == []  # nothing compiled into the working folder
+    if cache == "a file":
+        assert Path(given).read_text() == "not a folder\n"

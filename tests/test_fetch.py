@@ -230,6 +230,21 @@ def test_an_empty_or_relative_home_is_refused_not_a_cache_in_root(
     assert cache_folder() == tmp_path / "xdg" / "crashfmu" / "nhtsa"
 
 
+def test_a_relative_cache_variable_is_refused_naming_it(monkeypatch: pytest.MonkeyPatch,
+                                                       tmp_path: Path) -> None:
+    """A relative ``$CRASHFMU_CACHE`` put each download below the working folder of the
+    moment, where a run from another folder did not find it: refused as the FMU cache
+    refuses it."""
+    monkeypatch.setenv(CACHE_VARIABLE, "relative/cache")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FetchError) as refused:
+        cache_folder()
+    assert str(refused.value) == (
+        f"${CACHE_VARIABLE} is 'relative/cache', not an absolute path; set it to the "
+        f"absolute path of a folder of your own (or unset it)")
+    assert list(tmp_path.iterdir()) == []
+
+
 # -- Only a usable archive is kept -----------------------------------------------------------
 
 def _serve_synthetic(server: Server, tmp_path: Path, *, members: str = "all",

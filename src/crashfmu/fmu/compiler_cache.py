@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import BuildError
-from .cache_trust import own_file, own_folder
+from .cache_trust import cache_root, own_file, own_folder
 
 __all__ = ["cache_folder", "host_platform", "runloop_library", "runloop_problem"]
 
@@ -41,11 +41,9 @@ def host_platform() -> tuple[str, str]:
 
 def cache_folder() -> Path:
     """``runloop/`` in crashfmu's cache folder: the one ``$CRASHFMU_CACHE`` names (as for
-    the downloaded crash tests, ``crashfmu.pulse.fetch``), else ``~/.cache/crashfmu``."""
-    if os.environ.get("CRASHFMU_CACHE"):
-        return Path(os.environ["CRASHFMU_CACHE"]) / "runloop"
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "crashfmu" / "runloop"
+    the downloaded crash tests, ``crashfmu.pulse.fetch``), else ``~/.cache/crashfmu``
+    (``cache_trust.cache_root``)."""
+    return cache_root() / "runloop"
 
 
 _LIBRARY: list[Any] = []  # the loaded run loop, once per process

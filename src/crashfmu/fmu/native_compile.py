@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BuildError
-from .cache_trust import own_file, own_folder
+from .cache_trust import cache_root, own_file, own_folder
 
 __all__ = ["CFLAGS", "LDFLAGS", "WINDOWS_LDFLAGS", "CompilerRun", "NativeBuild", "Target",
            "binary_cache", "compile_each"]
@@ -60,11 +60,8 @@ def _compiler_identity(compiler: str) -> bytes:
 def binary_cache() -> Path:
     """``binaries/`` in crashfmu's cache folder (``$CRASHFMU_CACHE``, else
     ``~/.cache/crashfmu``, as for the run loop): compiled FMU binaries by the digest of
-    everything that went into them."""
-    if os.environ.get("CRASHFMU_CACHE"):
-        return Path(os.environ["CRASHFMU_CACHE"]) / "binaries"
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "crashfmu" / "binaries"
+    everything that went into them (``cache_trust.cache_root``)."""
+    return cache_root() / "binaries"
 
 
 @dataclass(frozen=True)

@@ -119,8 +119,12 @@ def cache_folder() -> Path:
     service's environment) would put the cache in ``/.cache`` or below the working folder:
     it is refused, naming the variable to set, rather than guessed.
     """
-    if os.environ.get(CACHE_VARIABLE):
-        return Path(os.environ[CACHE_VARIABLE]) / "nhtsa"
+    given = os.environ.get(CACHE_VARIABLE)
+    if given:
+        if not os.path.isabs(given):  # (the fmu package's cache refuses it alike)
+            raise FetchError(f"${CACHE_VARIABLE} is {given!r}, not an absolute path; set it "
+                             f"to the absolute path of a folder of your own (or unset it)")
+        return Path(given) / "nhtsa"
     xdg = os.environ.get("XDG_CACHE_HOME", "")
     home = os.environ.get("HOME")
     given_by_xdg = sys.platform.startswith("linux") and os.path.isabs(xdg)
