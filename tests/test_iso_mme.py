@@ -123,3 +123,39 @@ def test_a_sample_that_overflows_in_si_units_is_refused_naming_the_line(
     with pytest.raises(PulseFileError, match=rf"^{channel} line 20 \(sample 13\): "
                                              rf"acceleration 1e308 g overflows in SI units"):
         read_pulse(test)
+
+
+def _inserted(file: Path, after: int, text: str) -> None:
+    lines = file.read_text().splitlines()
+    lines.insert(after, text)
+    file.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize(("member", "after", "text", "said"), [
+    # The last was taken without a word: the samples read in m/s2 (delta-V 9.81 times
+    # smaller), v0 of 90 km/h for the test's 50.
+    ("Channel/TEST01.001", 4, "Unit                        :m/s2",
+     "Channel/TEST01.001 line 5: Unit is 'm/s2', and line 4 gave it as 'g'; a header "
+     "states Unit once"),
+    ("TEST01.mme", 5, "Velocity test object 1      :25",
+     "TEST01.mme line 6: Velocity test object 1 is '25', and line 5 gave it as "
+     "'13.888889'; a header states Velocity test object 1 once"),
+])
+def test_a_header_value_given_twice_with_two_values_is_refused_naming_both_lines(
+        tmp_path: Path, member: str, after: int, text: str, said: str) -> None:
+    test = write_mme(tmp_path)
+    _inserted(test / member, after, text)
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(test)
+    assert str(refused.value) == f"{test}/{said}"
+
+
+def test_a_header_line_repeated_alike_or_one_not_read_is_kept(tmp_path: Path) -> None:
+    test = write_mme(tmp_path)
+    _inserted(test / "Channel" / "TEST01.001", 4, "Unit                        :g")
+    _inserted(test / "TEST01.mme", 5, "Comments                    :first")
+    _inserted(test / "TEST01.mme", 6, "Comments                    :second")
+    pulse = read_pulse(test)
+    assert pulse.v0 == pytest.approx(50 / 3.6, rel=1e-7)  # the file's 6 decimals
+    # Tolerance: the file holds the samples to 12 significant digits, in g.
+    np.testing.assert_allclose(pulse.acceleration, A, rtol=1e-11, atol=1e-9)

@@ -32,9 +32,20 @@ from .record import (
 __all__ = ["read_mme_pulse"]
 
 
+#: The header names the reader takes a value from: one given twice with two values is
+#: refused (the last was taken without a word: a channel's ``Unit`` of g then m/s2 read the
+#: samples in m/s2, a second ``Velocity test object 1`` changed v0). Others (comments, a
+#: laboratory's own lines) may repeat; the last is kept in the pulse's info.
+_READ_NAMES = ("Number of samples", "Sampling interval", "Time of first sample", "Unit",
+               "Channel code", "Name of the channel", "Velocity test object 1",
+               "Mass test object 1")
+
+
 def _header(path: Path, lines: list[str], stop_at_data: bool) -> tuple[dict[str, str], int]:
-    """``Name : value`` lines into a dict; with ``stop_at_data``, up to the first number."""
+    """``Name : value`` lines into a dict; with ``stop_at_data``, up to the first number.
+    PulseFileError for a name of ``_READ_NAMES`` given twice with two values."""
     info: dict[str, str] = {}
+    first_line: dict[str, int] = {}
     for i, line in enumerate(lines):
         if not line.strip():
             continue
@@ -47,8 +58,13 @@ def _header(path: Path, lines: list[str], stop_at_data: bool) -> tuple[dict[str,
         if ":" not in line:
             raise PulseFileError(f"{path} line {i + 1}: {line.strip()[:60]!r} is neither a "
                                  f"'Name : value' header line nor a sample value")
-        name, value = line.split(":", 1)
-        info[name.strip()] = value.strip()
+        name, value = (part.strip() for part in line.split(":", 1))
+        if name in _READ_NAMES and name in info and info[name] != value:
+            raise PulseFileError(f"{path} line {i + 1}: {name} is {value[:40]!r}, and line "
+                                 f"{first_line[name] + 1} gave it as {info[name][:40]!r}; "
+                                 f"a header states {name} once")
+        first_line.setdefault(name, i)
+        info[name] = value
     return info, len(lines)
 
 
