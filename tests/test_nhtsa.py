@@ -396,3 +396,30 @@ def test_the_docs_figure_script_runs(tmp_path: Path, capsys: pytest.CaptureFixtu
     r2 = results["93"]["r2_read_off"]
     assert f"| R² acceleration, read-off model | {r2['acceleration'] * 100:.2f} %" in table
     assert set(results) == {"93", "94", "93+94"}
+
+
+@pytest.mark.parametrize("first", ["as given", "in m/s2"])
+def test_a_curve_listed_twice_unlike_is_refused_naming_both_lines(tmp_path: Path,
+                                                                  first: str) -> None:
+    """Curve 93's INSTRUMENTATION row given again in M/S**2: whichever row came first was
+    taken without a word (the m/s2 row first gave delta-V 1.87 m/s instead of 18.36, with
+    exit 0). A row repeated as it stands is one row."""
+    copy = _copy_of_the_test(tmp_path)
+    ev5 = copy / "v10146.EV5"
+    lines = ev5.read_text(encoding="latin-1").splitlines()
+    row = lines[112]  # line 113, curve 93
+    assert row.startswith("1|93|AC|")
+    other = row.replace("|G'S|", "|M/S**2|")
+    lines[112:113] = [row, other] if first == "as given" else [other, row]
+    ev5.write_text("\n".join(lines) + "\n", encoding="latin-1")
+    said = (f"{ev5} line 114: curve 93 is listed again, unlike line 113; an INSTRUMENTATION "
+            f"row describes its curve's file (v10146.093), so each curve is listed once")
+    for channel in ("93", None):  # asked for, and the default choice
+        with pytest.raises(PulseFileError) as refused:
+            read_pulse(copy, channel=channel)
+        assert str(refused.value) == said
+    lines[112:114] = [row, row]
+    ev5.write_text("\n".join(lines) + "\n", encoding="latin-1")
+    # Tolerance: the same file read the same way, bit for bit.
+    np.testing.assert_array_equal(read_pulse(copy, channel="93").acceleration,
+                                  read_pulse(DATA, channel="93").acceleration)

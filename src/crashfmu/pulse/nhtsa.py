@@ -79,6 +79,7 @@ def _nhtsa_sections(path: Path, lines: list[str]) -> dict[str, list[tuple[int, s
 
 def _nhtsa_channels(path: Path, rows: list[tuple[int, str]]) -> list[_NhtsaChannel]:
     channels = []
+    listed: dict[int, _NhtsaChannel] = {}  # each curve's row, by its number
     for number, line in rows:
         fields = [f.strip() for f in line.split("|")]
         if len(fields) < 8:
@@ -90,11 +91,21 @@ def _nhtsa_channels(path: Path, rows: list[tuple[int, str]]) -> list[_NhtsaChann
         except ValueError:
             raise PulseFileError(f"{path} line {number}: curve number {fields[1]!r} is "
                                  f"not a whole number") from None
+        twice = listed.get(curve)
+        if twice is not None and twice.fields != tuple(fields):
+            # (The first row was taken without a word, its units over the other's.)
+            raise PulseFileError(f"{path} line {number}: curve {curve} is listed again, "
+                                 f"unlike line {twice.line}; an INSTRUMENTATION row "
+                                 f"describes its curve's file ({path.stem}.{curve:03d}), "
+                                 f"so each curve is listed once")
+        if twice is not None:
+            continue
         description = next((f for f in reversed(fields[8:]) if f), "")
         channels.append(_NhtsaChannel(fields[0], curve, fields[2].upper(),
                                       fields[3].upper(), fields[5].upper(),
                                       fields[7].upper(), description, number,
                                       tuple(fields)))
+        listed[curve] = channels[-1]
     return channels
 
 
