@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from records import VEHICLE_CODE, A, G, T, write_mme
+from records import VEHICLE_CODE, A, G, T, write_mme, write_nhtsa
 
 from crashfmu.pulse.readers import PulseFileError, read_pulse
 
@@ -170,3 +170,32 @@ def test_a_channel_asked_of_a_csv_file_is_refused_not_dropped(tmp_path: Path) ->
         f"acceleration, ..., else the second (crashfmu metrics --accel-column chooses "
         f"another)")
     assert read_pulse(path).channel == "accel_x [g]"
+
+
+@pytest.mark.parametrize("second", ["another ISO-MME test", "an NHTSA test"])
+def test_a_folder_of_two_tests_is_refused_naming_both(tmp_path: Path, second: str) -> None:
+    """Two tests' files in one folder: the first in the order of the file system was read
+    without a word (AAA.mme's test over TEST01.mme's; an NHTSA test's EV5 over an ISO-MME
+    test's .mme). Refused naming both; each is read when named."""
+    test = write_mme(tmp_path)
+    if second == "another ISO-MME test":
+        (test / "AAA.mme").write_text((test / "TEST01.mme").read_text())
+        names = "AAA.mme, TEST01.mme"
+    else:
+        nhtsa = write_nhtsa(tmp_path / "nhtsa")
+        (test / "v99999.EV5").write_bytes((nhtsa / "v99999.EV5").read_bytes())
+        names = "TEST01.mme, v99999.EV5"
+    said = (f"{test}: holds 2 test files ({names}); a folder is read as one test: name its "
+            f".mme or .EV5 file")
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(test)
+    assert str(refused.value) == said
+    if second == "another ISO-MME test":
+        from crashfmu.pulse.readers import read_mme_pulse
+
+        with pytest.raises(PulseFileError) as refused:
+            read_mme_pulse(test)
+        assert str(refused.value) == said
+    # Tolerance: the file holds the samples to 12 significant digits, in g.
+    np.testing.assert_allclose(read_pulse(test / "TEST01.mme").acceleration, A, rtol=1e-11,
+                               atol=1e-9)

@@ -24,6 +24,7 @@ from .record import (
     PulseFileError,
     check_in_si,
     finite_number,
+    one_test_file,
     outside_test,
     read_text,
     unit_factor,
@@ -180,11 +181,11 @@ def read_mme_pulse(path: str | Path, *, channel: str | None = None) -> Pulse:
     """
     path = Path(path)
     if path.is_dir():
-        found = sorted(path.glob("*.mme")) + sorted(path.glob("*.MME"))
-        if not found:
+        found = one_test_file(path, (".mme",))
+        if found is None:
             raise PulseFileError(f"{path}: no .mme file (ISO-MME) or .EV5 file (NHTSA) in "
                                  f"this folder")
-        path = found[0]
+        path = found
     root = path.parent.resolve()
     # The .mme file itself as its channel files: said when it links out, a loop refused.
     linked_mme = outside_test(path, root, path.parent)

@@ -27,6 +27,7 @@ from .record import (
     PulseFileError,
     check_in_si,
     finite_number,
+    one_test_file,
     outside_test,
     read_text,
 )
@@ -338,10 +339,10 @@ def read_nhtsa_pulse(path: str | Path, *, channel: str | int | None = None) -> P
     """
     path = Path(path)
     if path.is_dir():
-        found = sorted(p for p in path.iterdir() if p.suffix.upper() == ".EV5")
-        if not found:
+        found = one_test_file(path, (".ev5",))
+        if found is None:
             raise PulseFileError(f"{path}: no .EV5 file in this folder")
-        path = found[0]
+        path = found
     # The EV5 file and the channel files read as the ISO-MME reader reads a test's files
     # (record.outside_test): each that links out of the test's folder is said in the
     # pulse's note, a loop of links refused.

@@ -26,7 +26,14 @@ from pathlib import Path
 from .csv_pulse import ACCELERATION_NAMES, read_csv_pulse
 from .iso_mme import read_mme_pulse
 from .nhtsa import EV5_FIELDS, Ev5Field, describe_ev5, read_nhtsa_pulse
-from .record import ACCELERATION_UNITS, TIME_UNITS, Pulse, PulseFileError, read_text
+from .record import (
+    ACCELERATION_UNITS,
+    TIME_UNITS,
+    Pulse,
+    PulseFileError,
+    one_test_file,
+    read_text,
+)
 from .zipped import ev5_in_archive, read_zipped_test
 
 __all__ = [
@@ -73,7 +80,8 @@ def read_pulse(path: str | Path, *, time_unit: str | None = None,
     if path.suffix.lower() == ".zip":
         return read_zipped_test(path, channel)
     if path.is_dir():
-        if any(p.suffix.upper() == ".EV5" for p in path.iterdir()):
+        found = one_test_file(path)  # (a folder of two tests is refused, naming them)
+        if found is not None and found.suffix.upper() == ".EV5":
             return read_nhtsa_pulse(path, channel=channel)
         return read_mme_pulse(path, channel=channel)
     if path.suffix.upper() == ".EV5":

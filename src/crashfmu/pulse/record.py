@@ -32,6 +32,7 @@ __all__ = [
     "PulseFileError",
     "check_in_si",
     "finite_number",
+    "one_test_file",
     "outside_test",
     "read_text",
     "unit_factor",
@@ -134,6 +135,23 @@ def _read_regular_file(path: Path, head: int | None) -> bytes:
     if len(data) > most:  # the head only: up to the last whole line in it
         data = data[:data.rfind(b"\n", 0, most) + 1]
     return data
+
+
+#: The suffixes of a test's own file, ISO-MME's and NHTSA's (in any case).
+TEST_SUFFIXES = (".mme", ".ev5")
+
+
+def one_test_file(folder: Path, suffixes: tuple[str, ...] = TEST_SUFFIXES) -> Path | None:
+    """The one test file (of ``suffixes``, in any case) in ``folder``: None when it holds
+    none, PulseFileError naming them when it holds more than one (the first in the order of
+    the file system was read without a word, another test's file of the same folder left
+    out, an NHTSA test's over an ISO-MME test's)."""
+    found = sorted(p for p in folder.iterdir() if p.suffix.lower() in suffixes)
+    if len(found) > 1:
+        names = ", ".join(p.name for p in found[:6]) + (" ..." if len(found) > 6 else "")
+        raise PulseFileError(f"{folder}: holds {len(found)} test files ({names}); a folder "
+                             f"is read as one test: name its .mme or .EV5 file")
+    return found[0] if found else None
 
 
 def outside_test(item: Path, root: Path, test: Path) -> str:
