@@ -1355,3 +1355,48 @@ def test_an_empty_system_binding_list_and_a_unit_with_its_power_spelled_otherwis
     with pytest.raises(InputError, match=re.escape("box.b is bound in the unit 'g', but "
                                                    "box's FMU declares b in 'm/s2'")):
         bindings.add("box", "b", wrong, "S.ssp", {}, {"b": ("Real", "parameter", "m/s2")})
+
+
+_BELT_F_UNKNOWN = '<Unknown index="11" dependencies="7 8 9 10 13"'
+_X_OCCUPANT = ('name="x_occupant" valueReference="8" description="occupant displacement, '
+               'toward the barrier [m]" causality="input"')
+_STRUCTURE = ("Belt: its ModelStructure/Outputs has {what}, which is no variable's index; an "
+              "index is a whole number from 1 to 16 (its ScalarVariables, counted from 1)")
+_FMPY_INDEX = ("belt: Belt.fmu is not a valid FMI 2.0 FMU: fmpy cannot read it (IndexError: "
+               "list index out of range)")
+#: (engine, old, new, said): a belt FMU whose description lies about itself. Each was a
+#: traceback (IndexError, ValueError, fmpy's bare Exception) on one engine or both, or, for
+#: index "0", read the last variable as the belt's force without a word.
+_LYING_BELTS = [
+    *((engine, _BELT_F_UNKNOWN, _BELT_F_UNKNOWN.replace('index="11"', 'index="999"'), said)
+      for engine, said in (("native", _STRUCTURE.format(what="an Unknown of index '999'")),
+                           ("fmpy", _FMPY_INDEX))),
+    *((engine, _BELT_F_UNKNOWN, _BELT_F_UNKNOWN.replace('index="11"', 'index="0"'),
+       _STRUCTURE.format(what="an Unknown of index '0'")) for engine in ("native", "fmpy")),
+    *((engine, _BELT_F_UNKNOWN, _BELT_F_UNKNOWN.replace('"7 8 9 10 13"', '"7 8 9 10 99"'),
+       said)
+      for engine, said in (("native", _STRUCTURE.format(what="a dependency of F '99'")),
+                           ("fmpy", _FMPY_INDEX))),
+    # (the native engine reads no causality of a connected input: it runs this one)
+    ("fmpy", _X_OCCUPANT, _X_OCCUPANT.replace('"input"', '"parameter"'),
+     'belt: Belt.fmu is not a valid FMI 2.0 FMU: Variable "x_occupant" (line 75) has an '
+     'illegal combination of causality="parameter" and variability="continuous".'),
+    *((engine, 'guid="{', 'guid="{0', "belt: fmi2Instantiate failed: Belt: the GUID {0")
+      for engine in ("native", "fmpy")),
+]
+
+
+@pytest.mark.parametrize(("engine", "old", "new", "said"), _LYING_BELTS)
+def test_an_fmu_whose_description_lies_is_refused_in_one_line_on_every_engine(
+        native_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], engine: str,
+        old: str, new: str, said: str) -> None:
+    belt = _zipped(_rezipped(native_dir / "Belt.fmu", "modelDescription.xml",
+                             _replaced_once(old, new)))
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", "<ssd:Elements>", "<ssd:Elements>",
+                      fmus={"resources/Belt.fmu": belt})
+    status = 1 if "fmi2Instantiate" in said else 2  # an FMU's refusal, or the input's
+    assert main(["system", str(ssp), "--engine", engine, "--out", str(tmp_path / "out")]
+                ) == status
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err, err
+    assert err.startswith(f"crashfmu system: {said}"), err

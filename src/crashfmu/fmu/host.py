@@ -45,6 +45,12 @@ def model_description_of(fmu: str | Path, who: str) -> Any:
         return read_model_description(io.BytesIO(Path(fmu).read_bytes()))
     except ValidationError as error:
         problems = [str(p).strip() for p in error.problems] or ["(no detail)"]
+    except (IndexError, KeyError, ValueError, TypeError, AttributeError) as error:
+        # fmpy indexes and converts what its schema check let through (an Unknown's
+        # index past the last variable, a dependency of no variable): a traceback before
+        problems = [f"fmpy cannot read it ({type(error).__name__}: {error})"]
+    except Exception as error:  # noqa: BLE001 (fmpy refuses a description in a bare Exception)
+        problems = [str(error).strip() or type(error).__name__]
     from ..archive import fmu_description
 
     version = fmu_description(Path(fmu), str(fmu)).get("fmiVersion", "")
@@ -101,7 +107,19 @@ class FmuInstance:
             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
             instanceName=instance_name)
         self._callbacks = self._make_callbacks()
-        self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        try:
+            self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception:  # noqa: BLE001 (fmpy: a bare Exception, "Failed to instantiate model")
+            # (a GUID that is not the binary's was that Exception's traceback, where the C
+            # run loop says the FMU's own words)
+            with contextlib.suppress(Exception):
+                self._slave.freeLibrary()
+            if self._owns_directory:
+                shutil.rmtree(self.unzip_directory, ignore_errors=True)
+            said = self.errors_since(0)
+            raise FmuRefused(f"{instance_name}: fmi2Instantiate failed"
+                             + (f": {said[-1]}" if said else " (the FMU logged no reason)"),
+                             component=instance_name, call="fmi2Instantiate") from None
         self.time = 0.0
 
     def _check_binary(self, fmu: str | Path, instance_name: str) -> None:
@@ -314,13 +332,24 @@ def dependencies_in(root: Element) -> dict[str, set[str]]:
     """``direct_dependencies`` of a model description already parsed (its root element)."""
     variables = root.findall("ModelVariables/ScalarVariable")
     inputs = {v.get("name", "") for v in variables if v.get("causality") == "input"}
+
+    def named(index: str, what: str) -> str:
+        # An index counts the ScalarVariables from 1 (xs:unsignedInt): one past the last
+        # was an IndexError's traceback, "0" read the last variable without a word.
+        if not (index.isascii() and index.isdigit() and 1 <= int(index) <= len(variables)):
+            raise InputError(f"{root.get('modelName') or 'the FMU'}: its ModelStructure/"
+                             f"Outputs has {what} {index!r}, which is no variable's index; "
+                             f"an index is a whole number from 1 to {len(variables)} (its "
+                             f"ScalarVariables, counted from 1)")
+        return variables[int(index) - 1].get("name", "")
+
     found: dict[str, set[str]] = {}
     for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
-        output = variables[int(unknown.get("index", "0")) - 1].get("name", "")
+        output = named(unknown.get("index", ""), "an Unknown of index")
         listed = unknown.get("dependencies")
         if listed is None:
             found[output] = set(inputs)
         else:
-            found[output] = {variables[int(i) - 1].get("name", "") for i in listed.split()}
+            found[output] = {named(i, f"a dependency of {output}") for i in listed.split()}
             found[output] &= inputs  # a state or parameter is no direct feedthrough
     return found
