@@ -1383,6 +1383,15 @@ _LYING_BELTS = [
      'illegal combination of causality="parameter" and variability="continuous".'),
     *((engine, 'guid="{', 'guid="{0', "belt: fmi2Instantiate failed: Belt: the GUID {0")
       for engine in ("native", "fmpy")),
+    # A second load_limit of the stiffness's value reference: --set belt.load_limit=5kN
+    # set the stiffness on the native engine (fmpy refused the FMU).
+    *((engine, '<ScalarVariable name="fire_time"',
+       '<ScalarVariable name="load_limit" valueReference="1" causality="parameter" '
+       'variability="fixed"><Real start="1000"/></ScalarVariable>\n    '
+       '<ScalarVariable name="fire_time"',
+       "belt's FMU resources/Belt.fmu: its modelDescription.xml names two variables "
+       "'load_limit' (variables 4 and 5); each variable's name must be its own")
+      for engine in ("native", "fmpy")),
 ]
 
 
@@ -1395,8 +1404,9 @@ def test_an_fmu_whose_description_lies_is_refused_in_one_line_on_every_engine(
     ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", "<ssd:Elements>", "<ssd:Elements>",
                       fmus={"resources/Belt.fmu": belt})
     status = 1 if "fmi2Instantiate" in said else 2  # an FMU's refusal, or the input's
-    assert main(["system", str(ssp), "--engine", engine, "--out", str(tmp_path / "out")]
-                ) == status
+    assert main(["system", str(ssp), "--engine", engine, "--out", str(tmp_path / "out"),
+                 "--set", "belt.load_limit=5kN"]) == status
     err = capsys.readouterr().err.strip()
     assert "\n" not in err, err
-    assert err.startswith(f"crashfmu system: {said}"), err
+    assert err.startswith("crashfmu system: ")
+    assert said in err, err

@@ -16,7 +16,8 @@ An archive read here is someone else's file. Its member names, an SSP component'
   ``MAX_MEMBERS`` members, and a member over ``RATIO_FLOOR_BYTES`` may unpack to at most
   ``MAX_RATIO`` times its packed size (a zip bomb is refused before anything is unpacked);
 - a model identifier must be a plain C name (``check_model_identifier``): it names the
-  binary that is loaded.
+  binary that is loaded; a model description may not name two variables alike
+  (``archive_description``).
 
 Each refusal is an ``InputError`` of one line naming the archive, what is wrong and what is
 allowed.
@@ -319,4 +320,17 @@ def archive_description(archive: zipfile.ZipFile, where: str) -> ET.Element:
     for kind in root:  # CoSimulation, ModelExchange, ScheduledExecution
         if "modelIdentifier" in kind.attrib:
             check_model_identifier(kind.attrib["modelIdentifier"], where)
+    # A variable's name is its key everywhere (--set, bindings, connections): a name given
+    # twice set the value reference of one or the other as the reader took it (the run
+    # loop set a duplicate load_limit's, the stiffness's; fmpy refuses the FMU).
+    seen: dict[str, int] = {}
+    for number, variable in enumerate(root.iterfind("ModelVariables/*"), start=1):
+        name = variable.get("name")
+        if name is None:
+            continue
+        if name in seen:
+            raise InputError(f"{where}: its modelDescription.xml names two variables "
+                             f"{_shown(name)} (variables {seen[name]} and {number}); each "
+                             f"variable's name must be its own")
+        seen[name] = number
     return root
