@@ -1080,6 +1080,7 @@ _BELT_ON_CAR = ('<ssd:Connection startElement="belt" startConnector="F" endEleme
                 'endConnector="F_ext" />')
 _PAYOUT = '<cf:Record column="payout" element="belt" variable="payout" />'
 _FOLLOWS = '<cf:Follows parameter="occupant.speed" source="vehicle.speed" />'
+_BELT_F_OUT = '<ssd:Connector name="F" kind="output">\n            <ssc:Real unit="N" />'
 _VEHICLE_SET = '<ssv:ParameterSet version="1.0" name="vehicle">'
 _VEHICLE_BINDING = ('<ssd:ParameterBinding>\n            <ssd:ParameterValues>\n'
                     '              ' + _VEHICLE_SET)
@@ -1119,6 +1120,19 @@ _SECOND_SET = ('<ssv:ParameterSet version="1.0" name="more"><ssv:Parameters><ssv
      "the system itself has ParameterBindings, which crashfmu does not apply"),
     ("<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"><ssd:Elements/></ssd:System>',
      "the system holds a system of its own"),
+    # Connectors crashfmu's engines pass over (they take each variable as its FMU declares
+    # it) and another tool reads as written: each ran without a word.
+    (_BELT_F_OUT, _BELT_F_OUT.replace('kind="output"', 'kind="input"'),
+     "the connector belt.F is of kind 'input', but belt's FMU declares F of causality "
+     "'output'"),
+    (_BELT_F_OUT, _BELT_F_OUT.replace("ssc:Real unit=\"N\"", "ssc:Integer"),
+     "the connector belt.F is an ssc:Integer, but belt's FMU declares F a Real; give the "
+     "connector its variable's type (ssc:Real)"),
+    (_BELT_F_OUT, _BELT_F_OUT.replace('name="F"', 'name="F_nope"'),
+     "the connector belt.F_nope names no variable of belt's FMU"),
+    (_BELT_F_OUT, _BELT_F_OUT + '</ssd:Connector>\n          <ssd:Connector name="F" '
+                                'kind="output">\n            <ssc:Real unit="kN" />',
+     "the connector belt.F is declared twice; declare each connector once"),
     # Only the first parameter set of a binding's ParameterValues was read, the others
     # dropped (a second set's x_max of 0.3 m ran as 0.6 m; here the vehicle's own set is
     # the second). Inline values beside a source were dropped for the .ssv's (0.3 m ran as
@@ -1145,7 +1159,6 @@ def test_what_no_engine_of_crashfmus_applies_is_refused_when_read(
     assert said in _one_line_refusal(capsys, "system", str(ssp), "--help-system")
 
 
-_BELT_F_OUT = '<ssd:Connector name="F" kind="output">\n            <ssc:Real unit="N" />'
 #: One unit of N's BaseUnit (but ``m``; ``rest``: more of its attributes), put into the
 #: .ssd's ssd:Units, which crashfmu writes with the units of its FMUs.
 _NEWTON = ('<ssd:Units><ssc:Unit name="{name}"><ssc:BaseUnit kg="1" m="{m}" s="-2"{rest} />'
@@ -1306,6 +1319,20 @@ def test_a_rewritten_system_keeps_each_bindings_type_and_its_strings(
     # (an Enumeration is written as its item's integer, and read back as one)
     assert again.parameter_types == {k: "Integer" if v == "Enumeration" else v
                                      for k, v in system.parameter_types.items()}
+    # Each connector of its variable's type: vehicle.phase, an Integer, was an ssc:Real
+    # (which the reader now refuses, as another tool would read it as written).
+    from xml.etree import ElementTree as ET
+
+    with zipfile.ZipFile(tmp_path / "again.ssp") as archive:
+        ssd = ET.fromstring(archive.read("SystemStructure.ssd"))
+    written = {(component.get("name"), connector.get("name")): connector[0].tag.rpartition(
+                   "}")[2]
+               for component in ssd.iter("{http://ssp-standard.org/SSP1/"
+                                         "SystemStructureDescription}Component")
+               for connector in component.iter("{http://ssp-standard.org/SSP1/"
+                                               "SystemStructureDescription}Connector")}
+    assert written[("vehicle", "phase")] == "Integer"
+    assert set(written.values()) >= {"Real", "Integer"}
 
 
 def test_a_unit_spelled_another_way_or_defined_alike_is_the_same_unit(tmp_path: Path) -> None:
@@ -1360,6 +1387,8 @@ def test_an_empty_system_binding_list_and_a_unit_with_its_power_spelled_otherwis
 _BELT_F_UNKNOWN = '<Unknown index="11" dependencies="7 8 9 10 13"'
 _X_OCCUPANT = ('name="x_occupant" valueReference="8" description="occupant displacement, '
                'toward the barrier [m]" causality="input"')
+_SLACK = ('name="slack" valueReference="0" description="free belt length before it takes '
+          'load (excursion at first tension) [m]" causality="parameter" variability="fixed"')
 _STRUCTURE = ("Belt: its ModelStructure/Outputs has {what}, which is no variable's index; an "
               "index is a whole number from 1 to 16 (its ScalarVariables, counted from 1)")
 _FMPY_INDEX = ("belt: Belt.fmu is not a valid FMI 2.0 FMU: fmpy cannot read it (IndexError: "
@@ -1377,10 +1406,15 @@ _LYING_BELTS = [
        said)
       for engine, said in (("native", _STRUCTURE.format(what="a dependency of F '99'")),
                            ("fmpy", _FMPY_INDEX))),
-    # (the native engine reads no causality of a connected input: it runs this one)
-    ("fmpy", _X_OCCUPANT, _X_OCCUPANT.replace('"input"', '"parameter"'),
-     'belt: Belt.fmu is not a valid FMI 2.0 FMU: Variable "x_occupant" (line 75) has an '
-     'illegal combination of causality="parameter" and variability="continuous".'),
+    # (fmpy refuses the FMU itself; the .ssd's connector says "input", which it no longer
+    # is: the native engine ran it, reading no causality of a connected input)
+    *((engine, _X_OCCUPANT, _X_OCCUPANT.replace('"input"', '"parameter"'),
+       "the connector belt.x_occupant is of kind 'input', but belt's FMU declares "
+       "x_occupant of causality 'parameter'") for engine in ("native", "fmpy")),
+    # (a bare Exception of fmpy's; the native engine reads no variability and runs it)
+    ("fmpy", _SLACK, _SLACK.replace('variability="fixed"', 'variability="continuous"'),
+     'belt: Belt.fmu is not a valid FMI 2.0 FMU: Variable "slack" (line 51) has an illegal '
+     'combination of causality="parameter" and variability="continuous".'),
     *((engine, 'guid="{', 'guid="{0', "belt: fmi2Instantiate failed: Belt: the GUID {0")
       for engine in ("native", "fmpy")),
     # A second load_limit of the stiffness's value reference: --set belt.load_limit=5kN

@@ -19,8 +19,9 @@ from xml.etree import ElementTree as ET
 from ..errors import InputError
 from .checked_values import xs_double, xs_int
 
-__all__ = ["BASE_UNITS", "Connection", "SsdUnits", "check_connector_units", "checked_connection",
-           "plain_unit", "refuse_what_no_engine_applies", "ssd_units", "unit_bases"]
+__all__ = ["BASE_UNITS", "Connection", "SsdUnits", "check_connector_units", "check_connectors",
+           "checked_connection", "plain_unit", "refuse_what_no_engine_applies", "ssd_units",
+           "unit_bases"]
 
 
 #: The base units of a BaseUnit, in the order of its exponents in a unit's bases.
@@ -136,6 +137,46 @@ def check_connector_units(component: str, model: Identity, units: SsdUnits,
                              f"{unit!r} in the .ssd, but {component}'s FMU declares "
                              f"{connector} in {declared[2]!r}; no engine converts a value, "
                              f"so a connector is in its variable's unit or gives none{hint}")
+
+
+#: The connector kinds that say an FMI causality (SSP 1.0); ``inout`` and ``unspecified``
+#: say none, and are taken for any variable.
+_CAUSAL_KINDS = ("input", "output", "parameter", "calculatedParameter")
+
+
+def check_connectors(component: ET.Element, name: str, model: Identity | None, path: Path,
+                     ns: dict[str, str]) -> None:
+    """Refuse the connectors of ``component`` (named ``name``; ``model``: its FMU, None
+    where the .ssp has no FMU for it) that say what no engine does: a connector named
+    twice (the second's unit was the one checked), and, against the FMU, a connector of
+    no variable, of a kind that is not its variable's causality, or of another type.
+    crashfmu's engines take each variable as its FMU declares it, so such a connector
+    was passed over without a word, where another tool reads it as written."""
+    seen: set[str] = set()
+    for connector in component.iterfind("ssd:Connectors/ssd:Connector", ns):
+        called = connector.get("name", "")
+        said = f"{path}: the connector {name}.{called}"
+        if called in seen:
+            raise InputError(f"{said} is declared twice; declare each connector once")
+        seen.add(called)
+        if model is None:
+            continue
+        declared = model.variables.get(called)
+        if declared is None:
+            raise InputError(f"{said} names no variable of {name}'s FMU; a connector is "
+                             f"one of its variables ({', '.join(model.variables) or 'none'})")
+        kind, causality = connector.get("kind", ""), declared[1]
+        if kind in _CAUSAL_KINDS and kind != causality:
+            raise InputError(f"{said} is of kind {kind!r}, but {name}'s FMU declares "
+                             f"{called} of causality {causality!r}; give the connector its "
+                             f"variable's causality (or kind 'inout' or 'unspecified')")
+        typed = next((child.tag.rpartition("}")[2] for child in connector
+                      if child.tag.startswith(f"{{{ns['ssc']}}}")), None)
+        if typed is not None and declared[0] and typed != declared[0] and (
+                declared[0], typed) != ("Enumeration", "Integer"):
+            raise InputError(f"{said} is an ssc:{typed}, but {name}'s FMU declares {called} "
+                             f"a {declared[0]}; give the connector its variable's type "
+                             f"(ssc:{declared[0]})")
 
 
 def plain_unit(unit: str) -> str:

@@ -25,6 +25,7 @@ from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
 from .ssd_checks import (
     check_connector_units,
+    check_connectors,
     checked_connection,
     refuse_what_no_engine_applies,
     ssd_units,
@@ -268,8 +269,10 @@ def read_ssp(path: str | Path) -> SystemDefinition:
         description = members.fmu_description(source, f"{path}: {name}'s FMU {source}")
         if description is None:  # a bare .ssd without its FMUs beside it
             components[name] = PurePosixPath(source).stem
+            check_connectors(comp, name, None, path, _NS)
         else:
             identity = identity_of(description)
+            check_connectors(comp, name, identity, path, _NS)
             check_connector_units(name, identity, units, path)
             models[name] = identity
             components[name] = _model_key(identity)

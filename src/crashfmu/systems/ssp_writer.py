@@ -51,10 +51,14 @@ def ssd_bytes(system: SystemDefinition,
         for variable, kind in used[name].items():
             connector = ET.SubElement(connectors, f"{{{SSD}}}Connector",
                                       {"name": variable, "kind": kind})
-            real = ET.SubElement(connector, f"{{{SSC}}}Real")
-            unit = declared.get(variable, ("", "", ""))[2]
-            if unit:
-                units_used.setdefault(unit, []).append(real)
+            fmi_type, _, unit = declared.get(variable, ("", "", ""))
+            fmi_type = fmi_type or "Real"
+            # Each connector of its variable's type (an Enumeration as its integer, which
+            # needs no ssc:Enumerations): an Integer phase was written as an ssc:Real.
+            typed = ET.SubElement(connector, f"{{{SSC}}}"
+                                  + ("Integer" if fmi_type == "Enumeration" else fmi_type))
+            if unit and fmi_type == "Real":
+                units_used.setdefault(unit, []).append(typed)
         values = system.bound_values(name)
         if values:
             bindings = ET.SubElement(comp, f"{{{SSD}}}ParameterBindings")
