@@ -1120,6 +1120,14 @@ _SECOND_SET = ('<ssv:ParameterSet version="1.0" name="more"><ssv:Parameters><ssv
      "the system itself has ParameterBindings, which crashfmu does not apply"),
     ("<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"><ssd:Elements/></ssd:System>',
      "the system holds a system of its own"),
+    # A follower takes its source's number as it stands: an occupant's mass following the
+    # vehicle's speed ran an occupant of 10 kg at --set vehicle.speed=10 (with a note);
+    # a follower of no variable was refused only by a run that changed its source.
+    (_FOLLOWS, _FOLLOWS.replace("occupant.speed", "occupant.mass"),
+     "occupant.mass follows vehicle.speed, but occupant.mass is in 'kg' and vehicle.speed "
+     "in 'm/s'; a parameter follows one of its own unit"),
+    (_FOLLOWS, _FOLLOWS.replace("occupant.speed", "occupant.speedy"),
+     "Follows 'occupant.speedy' names no variable of occupant's FMU"),
     # Connectors crashfmu's engines pass over (they take each variable as its FMU declares
     # it) and another tool reads as written: each ran without a word.
     (_BELT_F_OUT, _BELT_F_OUT.replace('kind="output"', 'kind="input"'),

@@ -27,6 +27,7 @@ from .ssd_checks import (
     check_connector_units,
     check_connectors,
     checked_connection,
+    plain_unit,
     refuse_what_no_engine_applies,
     ssd_units,
     unit_bases,
@@ -346,6 +347,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             raise InputError(f"{path}: {what} names the component {component!r}, which the "
                              f"system does not have (its components: "
                              f"{', '.join(components) or 'none'})")
+    _check_follows(follows, models, path)
     try:
         return SystemDefinition(
             root.get("name", path.stem), components, parameters, connections,
@@ -356,6 +358,32 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             step_source=length.step_source, step_unused=length.step_unused)
     except InputError as error:  # (what the definition itself refuses: an input fed twice)
         raise InputError(f"{path}: {error}") from None
+
+
+def _check_follows(follows: dict[str, str], models: dict[str, ModelIdentity],
+                   path: Path) -> None:
+    """Refuse a Follows whose parameter or source is no variable of its component's FMU,
+    or whose two are not of one unit (where the FMUs are in the archive): a follower takes
+    its source's number as it stands, so an occupant's mass that followed the vehicle's
+    speed ran an occupant of 10 kg at 10 m/s, with only a note."""
+    for follower, source in follows.items():
+        if source in RULES:
+            continue
+        declared = []
+        for key in (follower, source):
+            component, _, variable = key.partition(".")
+            if component not in models:
+                break
+            found = models[component].variables.get(variable)
+            if found is None:
+                raise InputError(f"{path}: Follows {key!r} names no variable of {component}'s "
+                                 f"FMU (its variables: {', '.join(models[component].variables)})")
+            declared.append(found)
+        if len(declared) == 2 and plain_unit(declared[0][2]) != plain_unit(declared[1][2]):
+            raise InputError(f"{path}: {follower} follows {source}, but {follower} is in "
+                             f"{declared[0][2] or 'no unit'!r} and {source} in "
+                             f"{declared[1][2] or 'no unit'!r}; a parameter follows one of "
+                             f"its own unit (its value is taken as it stands)")
 
 
 #: The one type of ParameterBinding crashfmu reads (SSP 1.0's default for ``type``).
