@@ -670,3 +670,44 @@ def test_a_library_run_warns_of_a_corrupt_part_through_warnings(
         again = run_study(load_study(path), out, workers=1, batch_size=2)
     assert (again.computed, again.skipped) == (2, 2)
     assert capfd.readouterr().err == ""
+
+
+def _rewritten(path: Path, speed: float) -> None:
+    """``path`` (a part or the results) written anew, as a tool that edits it would, with
+    every row's speed replaced and fresh page CRCs."""
+    import pyarrow as pa
+
+    table = pq.read_table(path)
+    rows = table.to_pydict()
+    rows["speed"] = [speed] * table.num_rows
+    pq.write_table(pa.Table.from_pydict(rows, schema=table.schema), path,
+                   write_page_checksum=True)
+
+
+@pytest.mark.parametrize("rewritten", ["a part", "the results", "both"])
+def test_stored_rows_whose_values_are_not_their_cases_are_not_taken(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], rewritten: str) -> None:
+    # A part or results.parquet rewritten with other speeds under the cases' ids (its CRCs
+    # written anew, so the check of the pages passed): a rerun took them as the cases'
+    # results, a speed of 99 m/s in a study of 10 and 14, with exit 0.
+    path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
+    out = tmp_path / "o"
+    first = run_study(load_study(path), out, workers=1, batch_size=2)
+    expected = first.table().drop_columns(["seconds"]).to_pylist()  # (read before the edit)
+    assert {row["speed"] for row in expected} == {10.0, 14.0}
+    parts = sorted((out / "parts").glob("*.parquet"))
+    if rewritten in ("a part", "both"):
+        _rewritten(parts[0], 99.0)
+    if rewritten in ("the results", "both"):
+        _rewritten(out / "results.parquet", 99.0)
+    if rewritten == "a part":
+        (out / "results.parquet").unlink()  # as if that run had not finished
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    again = pq.read_table(out / "results.parquet").drop_columns(["seconds"])
+    # The cases as first computed: the same numbers, bit for bit.
+    assert again.to_pylist() == expected
+    if rewritten != "the results":  # (the results alone are merged again from the parts)
+        assert f"crashfmu sweep: warning: {parts[0]}: holds parameter values that are not " \
+               f"those of the cases its ids name" in err, err
+        assert parts[0].with_suffix(".corrupt").is_file()

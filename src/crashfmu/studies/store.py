@@ -37,8 +37,8 @@ from .evaluate import metric_units
 from .study import Study, case_ids
 
 __all__ = ["FOREIGN", "PARQUET_WRITE", "VERIFIED_READ", "Lock", "check_out", "chunk_table",
-           "count_failures", "foreign_part", "foreign_results", "fresh_path", "is_complete",
-           "merge_parts", "part_files", "pending_cases", "read_results",
+           "count_failures", "foreign_part", "foreign_results", "fresh_path", "ids_match",
+           "is_complete", "merge_parts", "part_files", "pending_cases", "read_results",
            "recorded_fingerprint", "remove_temporaries", "results_schema", "set_aside",
            "store_part", "stored_ids", "units_of", "write_atomically"]
 
@@ -302,9 +302,28 @@ def recorded_fingerprint(stamp: Path) -> str | None:
                          f"resume there, or give another --out") from None
 
 
+def _parameter_names(study: Study) -> list[str]:
+    """The columns a case's id is made of (``study.case_ids``): its parameters' values."""
+    return sorted({*study.fixed, *study.vary, *study.derive})
+
+
+def ids_match(study: Study, table: Any) -> bool:
+    """Whether every row of ``table`` (a part, or a batch of results) holds the parameter
+    values its ``case_id`` is made of: a file rewritten since crashfmu wrote it (its CRCs
+    are written anew with it) holds other values under a case's id, which a rerun took as
+    that case's results."""
+    names = _parameter_names(study)
+    if not names or table.num_rows == 0:
+        return True
+    made = case_ids({n: table.column(n).to_numpy() for n in names})
+    return bool(np.array_equal(made, table.column("case_id").to_numpy()))
+
+
 def is_complete(study: Study, out: Path) -> bool:
     """True when ``out`` holds this study's finished results (read only: a complete study
-    is readable from a read-only disk)."""
+    is readable from a read-only disk), each row's parameters those of its case's id
+    (``ids_match``; else the results are merged again from the parts)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     path = out / "results.parquet"
@@ -312,10 +331,15 @@ def is_complete(study: Study, out: Path) -> bool:
         if recorded_fingerprint(out / "study.json") != study.fingerprint():
             return False
         meta = pq.read_metadata(path)
-    except (OSError, StudyError, ValueError):
+        recorded = (meta.metadata or {}).get(_STUDY_KEY)
+        if recorded != study.fingerprint().encode() or meta.num_rows != study.size:
+            return False
+        with pq.ParquetFile(path, **VERIFIED_READ) as results:
+            return all(ids_match(study, pa.Table.from_batches([batch]))
+                       for batch in results.iter_batches(
+                           MERGE_ROWS, columns=["case_id", *_parameter_names(study)]))
+    except (OSError, StudyError, ValueError, KeyError):
         return False
-    recorded = (meta.metadata or {}).get(_STUDY_KEY)
-    return recorded == study.fingerprint().encode() and meta.num_rows == study.size
 
 
 def stored_ids(study: Study, parts: Path, warn: Callable[[str], None]
@@ -340,6 +364,12 @@ def stored_ids(study: Study, parts: Path, warn: Callable[[str], None]
                 aside = set_aside(f, FOREIGN)
                 warn(f"{f}: {why}; set aside as {aside.name}, its cases are computed "
                      f"again")
+                continue
+            if not ids_match(study, table):
+                aside = set_aside(f)
+                warn(f"{f}: holds parameter values that are not those of the cases its ids "
+                     f"name (it was rewritten since crashfmu wrote it); set aside as "
+                     f"{aside.name}, its cases are computed again")
                 continue
             ids.append(table.column("case_id").to_numpy())
         except (OSError, ValueError, KeyError) as error:  # ArrowInvalid is a ValueError
