@@ -1452,3 +1452,33 @@ def test_an_fmu_whose_description_lies_is_refused_in_one_line_on_every_engine(
     assert "\n" not in err, err
     assert err.startswith("crashfmu system: ")
     assert said in err, err
+
+
+_SSV_NS = 'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+_VEHICLE_FROM_SSV = '<ssd:ParameterBinding source="resources/v.ssv"/>\n          ' + \
+    _VEHICLE_BINDING.replace(_VEHICLE_SET, "").removesuffix("              ")
+
+
+@pytest.mark.parametrize(("ssv", "said"), [
+    # An .ssd named as the source: its ssv:Parameter elements were bound.
+    (f'<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/'
+     f'SystemStructureDescription" {_SSV_NS}><ssv:Parameter name="x_max"><ssv:Real '
+     f'value="0.3"/></ssv:Parameter></ssd:SystemStructureDescription>',
+     "resources/v.ssv: its root is 'SystemStructureDescription', not an ssv:ParameterSet"),
+    # An ssv:Parameter inside the set's annotation was bound as one of its parameters.
+    (f'<ssv:ParameterSet {_SSV_NS} xmlns:ssc="http://ssp-standard.org/SSP1/'
+     f'SystemStructureCommon" version="1.0" name="v"><ssv:Parameters/><ssv:Annotations>'
+     f'<ssc:Annotation type="org.example"><ssv:Parameter name="x_max"><ssv:Real '
+     f'value="0.3"/></ssv:Parameter></ssc:Annotation></ssv:Annotations></ssv:ParameterSet>',
+     ""),
+])
+def test_only_an_ssv_parameter_sets_own_parameters_are_bound(
+        native_dir: Path, tmp_path: Path, ssv: str, said: str) -> None:
+    ssp = _ssd_edited(native_dir, tmp_path / "S.ssp", _VEHICLE_BINDING,
+                      _VEHICLE_FROM_SSV + _VEHICLE_SET,
+                      fmus={"resources/v.ssv": ssv.encode()})
+    if said:
+        with pytest.raises(InputError, match=re.escape(said)):
+            read_ssp(ssp)
+    else:
+        assert read_ssp(ssp).parameters["vehicle.x_max"] == 0.6  # the inline set's, alone

@@ -296,12 +296,18 @@ def read_ssp(path: str | Path) -> SystemDefinition:
                     held = ET.fromstring(members.read(member, where))
                 except ET.ParseError as error:
                     raise InputError(f"{where} is not valid XML ({error})") from None
+                if held.tag != f"{{{SSV}}}ParameterSet":
+                    # (an .ssd named as the source had its ssv:Parameter elements bound)
+                    raise InputError(f"{where}: its root is {held.tag.rpartition('}')[2]!r}, "
+                                     f"not an ssv:ParameterSet; a ParameterBinding's source "
+                                     f"is an SSV file")
             else:
                 where = f"{path}"
                 if not inline_sets:
                     continue
                 held = inline_sets[0]
-            for p in held.iterfind(".//ssv:Parameter", _NS):
+            # (the set's own parameters: an ssv:Parameter inside an annotation was bound)
+            for p in held.iterfind("ssv:Parameters/ssv:Parameter", _NS):
                 bindings.add(name, prefix + p.get("name", ""), p, where, items_of, declared)
     if not components:
         raise InputError(f"{path}: the system has no components; a system runs at least one "
