@@ -1120,6 +1120,25 @@ _SECOND_SET = ('<ssv:ParameterSet version="1.0" name="more"><ssv:Parameters><ssv
      "the system itself has ParameterBindings, which crashfmu does not apply"),
     ("<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"><ssd:Elements/></ssd:System>',
      "the system holds a system of its own"),
+    # Parts of crashfmu's annotation passed over without a word: a misspelt cf:Record
+    # (its column left out of the CSV), a misspelt attribute, a second cf:Metrics.
+    (_PAYOUT, _PAYOUT.replace("cf:Record", "cf:Recrd"),
+     "in crashfmu's annotation, the element 'cf:Recrd' is not crashfmu's; its annotation "
+     "may hold cf:Record (column, element, variable), cf:Follows (parameter, source), "
+     "cf:Metrics (occupant), cf:Role (role, element)"),
+    (_PAYOUT, _PAYOUT.replace('column="payout"', 'colum="payout"'),
+     "in crashfmu's annotation, cf:Record has the attribute 'colum', which is not "
+     "crashfmu's"),
+    ("</ssc:Annotation>", '</ssc:Annotation><ssc:Annotation type="org.crashfmu.system">'
+                          '<cf:System><cf:Metrics occupant="belt" /></cf:System>'
+                          '</ssc:Annotation>',
+     "the system has 2 annotations of type 'org.crashfmu.system'; give crashfmu's "
+     "annotation once"),
+    (_PAYOUT, _PAYOUT + '<cf:Metrics occupant="belt" />',
+     "crashfmu's annotation has 2 cf:Metrics; give it once"),
+    (_PAYOUT, _PAYOUT + '<cf:Role element="belt" role="restraint" /><cf:Role element="belt" '
+                        'role="occupant" />',
+     "'belt' is given two roles ('restraint' and 'occupant'); a component has one"),
     # A follower takes its source's number as it stands: an occupant's mass following the
     # vehicle's speed ran an occupant of 10 kg at --set vehicle.speed=10 (with a note);
     # a follower of no variable was refused only by a run that changed its source.

@@ -19,7 +19,8 @@ from xml.etree import ElementTree as ET
 from ..errors import InputError
 from .checked_values import xs_double, xs_int
 
-__all__ = ["BASE_UNITS", "Connection", "SsdUnits", "check_connector_units", "check_connectors",
+__all__ = ["BASE_UNITS", "Connection", "SsdUnits", "check_annotation", "check_connector_units",
+           "check_connectors",
            "checked_connection", "plain_unit", "refuse_what_no_engine_applies", "ssd_units",
            "unit_bases"]
 
@@ -177,6 +178,50 @@ def check_connectors(component: ET.Element, name: str, model: Identity | None, p
             raise InputError(f"{said} is an ssc:{typed}, but {name}'s FMU declares {called} "
                              f"a {declared[0]}; give the connector its variable's type "
                              f"(ssc:{declared[0]})")
+
+
+#: What crashfmu's annotation (``cf:System``) may hold: each element and its attributes.
+_ANNOTATED = {"Record": ("column", "element", "variable"), "Follows": ("parameter", "source"),
+              "Metrics": ("occupant",), "Role": ("role", "element")}
+
+
+def check_annotation(system: ET.Element, path: Path, ns: dict[str, str],
+                     annotation: str) -> None:
+    """Refuse crashfmu's annotation of ``system`` (of type ``annotation``) where a part of
+    it would be passed over: the annotation twice (the second was not read), an element
+    or attribute it does not know (a ``cf:Recrd`` left its column out of the CSV without
+    a word), ``cf:Metrics`` twice, or a component given two roles (the last one stood)."""
+    found = system.findall(f"ssd:Annotations/ssc:Annotation[@type='{annotation}']", ns)
+    if len(found) > 1:
+        raise InputError(f"{path}: the system has {len(found)} annotations of type "
+                         f"{annotation!r}; give crashfmu's annotation once")
+    ours = [held for a in found for held in a]
+    allowed = ", ".join(f"cf:{name} ({', '.join(attributes)})"
+                        for name, attributes in _ANNOTATED.items())
+    if len(ours) > 1 or any(held.tag != f"{{{ns['cf']}}}System" for held in ours):
+        raise InputError(f"{path}: the {annotation} annotation must hold one cf:System, "
+                         f"which may hold {allowed}")
+    roles: dict[str, str] = {}
+    metrics = 0
+    for entry in ours[0] if ours else []:
+        name = entry.tag.rpartition("}")[2]
+        known = _ANNOTATED.get(name) if entry.tag == f"{{{ns['cf']}}}{name}" else None
+        unknown = [a for a in entry.attrib if known is not None and a not in known]
+        if known is None or unknown:
+            shown = (f"cf:{name}" if entry.tag == f"{{{ns['cf']}}}{name}" else entry.tag)
+            what = (f"the element {shown!r}" if known is None else
+                    f"cf:{name} has the attribute {unknown[0]!r}, which")
+            raise InputError(f"{path}: in crashfmu's annotation, {what} is not crashfmu's; "
+                             f"its annotation may hold {allowed}")
+        metrics += name == "Metrics"
+        element = entry.get("element", "")
+        if name == "Role" and roles.setdefault(element, entry.get("role", "")) != entry.get(
+                "role", ""):
+            raise InputError(f"{path}: {element!r} is given two roles ({roles[element]!r} "
+                             f"and {entry.get('role', '')!r}); a component has one")
+    if metrics > 1:
+        raise InputError(f"{path}: crashfmu's annotation has {metrics} cf:Metrics; give "
+                         f"it once")
 
 
 def plain_unit(unit: str) -> str:

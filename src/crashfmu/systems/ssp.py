@@ -24,6 +24,7 @@ from ..errors import InputError
 from .experiment import FmuExperiment, default_stop, fmu_experiment, run_length
 from .follows import RULES, rule_value
 from .ssd_checks import (
+    check_annotation,
     check_connector_units,
     check_connectors,
     checked_connection,
@@ -318,6 +319,7 @@ def read_ssp(path: str | Path) -> SystemDefinition:
     own_stop, unused = default_stop(root.find("ssd:DefaultExperiment", _NS), str(path))
     length = run_length(own_stop, experiments, unused=unused,
                         foreign=not all(models[c].crashfmu for c in models))
+    check_annotation(system, path, _NS, ANNOTATION)
     ours = system.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION}']/cf:System", _NS)
     record: dict[str, tuple[str, str]] = {}
     follows: dict[str, str] = {}
