@@ -159,3 +159,26 @@ def test_a_header_line_repeated_alike_or_one_not_read_is_kept(tmp_path: Path) ->
     assert pulse.v0 == pytest.approx(50 / 3.6, rel=1e-7)  # the file's 6 decimals
     # Tolerance: the file holds the samples to 12 significant digits, in g.
     np.testing.assert_allclose(pulse.acceleration, A, rtol=1e-11, atol=1e-9)
+
+
+@pytest.mark.parametrize(("edits", "said"), [
+    ({5: "Time of first sample        :1e17"},
+     "Time of first sample 1e17 s and Sampling interval 0.000100 s put sample 2 at the time "
+     "of sample 1 (1e+17 s)"),
+    ({5: "Time of first sample        :-0.05", 6: "Sampling interval           :1e-300"},
+     "Time of first sample -0.05 s and Sampling interval 1e-300 s put sample 2 at the time "
+     "of sample 1 (-0.050000000000000003 s)"),
+])
+def test_sample_times_that_do_not_increase_are_refused_naming_the_header(
+        tmp_path: Path, edits: dict[int, str], said: str) -> None:
+    # Each was "the record: time must increase from sample to sample", naming no file
+    # nor the header values that gave those times.
+    test = write_mme(tmp_path)
+    channel = test / "Channel" / "TEST01.001"
+    for line, text in edits.items():
+        _edited(channel, line, text)
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(test)
+    assert str(refused.value) == (f"{channel}: {said}: the interval is below what a number "
+                                  f"resolves at that time; a channel's samples are at "
+                                  f"increasing times")

@@ -125,6 +125,14 @@ def _read_channel(path: Path
                            f"and Sampling interval"),
                 lambda i: (f"{info['Time of first sample']} + {i} x "
                            f"{info['Sampling interval']}"))
+    still = np.flatnonzero(np.diff(t) <= 0)
+    if still.size:  # (it was "the record: time must increase", naming no file)
+        i = int(still[0]) + 1
+        raise PulseFileError(f"{path}: Time of first sample {info['Time of first sample']} s "
+                             f"and Sampling interval {info['Sampling interval']} s put sample "
+                             f"{i + 1} at the time of sample {i} ({t[i]:.17g} s): the "
+                             f"interval is below what a number resolves at that time; a "
+                             f"channel's samples are at increasing times")
     return info, t, np.asarray(values), written
 
 
