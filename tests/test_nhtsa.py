@@ -423,3 +423,30 @@ def test_a_curve_listed_twice_unlike_is_refused_naming_both_lines(tmp_path: Path
     # Tolerance: the same file read the same way, bit for bit.
     np.testing.assert_array_equal(read_pulse(copy, channel="93").acceleration,
                                   read_pulse(DATA, channel="93").acceleration)
+
+
+@pytest.mark.parametrize("section", ["VEHICLE", "TEST"])
+def test_a_second_row_unlike_the_first_is_refused_naming_both_lines(tmp_path: Path,
+                                                                    section: str) -> None:
+    """The test's VEHICLE row (or its TEST row) given again with another test weight (a
+    title): the first row was read without a word, whatever the second said. A row
+    repeated as it stands is one row."""
+    copy = _copy_of_the_test(tmp_path)
+    ev5 = copy / "v10146.EV5"
+    lines = ev5.read_text(encoding="latin-1").splitlines()
+    at = next(i for i, line in enumerate(lines) if line.strip("- ") == section) + 1
+    row = lines[at]
+    other = row.replace("|1719|", "|2719|") if section == "VEHICLE" else row.replace(
+        "CAMRY", "COROLLA")
+    assert other != row
+    lines[at:at + 1] = [row, other]
+    ev5.write_text("\n".join(lines) + "\n", encoding="latin-1")
+    said = "VEHICLE (vehicle 1)" if section == "VEHICLE" else "TEST"
+    with pytest.raises(PulseFileError) as refused:
+        read_pulse(copy, channel="93")
+    assert str(refused.value) == (f"{ev5} line {at + 2}: a second {said} row, unlike line "
+                                  f"{at + 1}; the test's speed, weight and crush are read "
+                                  f"from one row")
+    lines[at:at + 2] = [row, row]
+    ev5.write_text("\n".join(lines) + "\n", encoding="latin-1")
+    assert read_pulse(copy, channel="93").mass == 1719.0  # the README's test weight

@@ -265,7 +265,15 @@ def _nhtsa_metadata(path: Path, sections: dict[str, list[tuple[int, str]]],
             meta.title = fields[EV5_FIELDS["title"].number - 1]
         closing, closing_text = _ev5_value(path, tests[0], "closing_speed")
     vehicles = rows("VEHICLE")
-    mine = next((r for r in vehicles if r[1][0].lstrip("0") == vehicle.lstrip("0")), None)
+    ours = [r for r in vehicles if r[1][0].lstrip("0") == vehicle.lstrip("0")]
+    # (the first row was read without a word: its speed and weight over the other's)
+    for section, found in (("TEST", tests), (f"VEHICLE (vehicle {vehicle})", ours)):
+        other = next((r for r in found[1:] if r[1] != found[0][1]), None)
+        if other is not None:
+            raise PulseFileError(f"{path} line {other[0]}: a second {section} row, unlike "
+                                 f"line {found[0][0]}; the test's speed, weight and crush are "
+                                 f"read from one row")
+    mine = ours[0] if ours else None
     if mine is None:
         meta.notes["EV5 vehicle"] = (f"no VEHICLE row for vehicle {vehicle!r} in "
                                      f"{path.name}: its speed, weight and crush not read")
