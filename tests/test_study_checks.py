@@ -444,6 +444,82 @@ def test_a_study_figure_shows_times_lengths_and_forces_as_people_read_them(
     assert "[kN/m]" in (tmp_path / "k.svg").read_text()
 
 
+def test_a_grid_over_three_parameters_draws_a_panel_per_value_of_the_third(
+        tmp_path: Path) -> None:
+    # (an engineer) A sweep over speed, crush and load limit drew the metric over speed,
+    # a line per crush, and ran each line through every load limit in turn: a zigzag
+    # that named the load limit nowhere. Each value of the third parameter now has a
+    # panel of its own, titled with it, and the lines of a panel hold its cases only.
+    import matplotlib
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.output import figure_panels, study_figure
+
+    study = tmp_path / "three.toml"
+    study.write_text('model = "closed-form"\nmetrics = ["k"]\n[fixed]\ne = 0.1\n[vary]\n'
+                     'x_max = [0.5, 0.6, 0.7]\nspeed = [10.0, 15.0]\n'
+                     'mass = [1000.0, 1500.0, 2000.0]\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    loaded = load_study(study)
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    columns = {n: table.column(n).to_numpy() for n in loaded.cases_columns()}
+    k = table.column("k").to_numpy()
+    panels = figure_panels(loaded, columns)
+    assert [at for _, at in panels] == [{"mass": 1000.0}, {"mass": 1500.0}, {"mass": 2000.0}]
+    assert sum(cases for cases, _ in panels).tolist() == [1] * 18  # each case in one panel
+    for cases, at in panels:
+        assert cases.sum() == 6  # 3 crushes x 2 speeds
+        # The paper's Eq 5 by hand, k = m v^2 / x_max^2, at the panel's own mass: 1e-12
+        # relative is a few roundings of the same three products.
+        hand = at["mass"] * columns["speed"][cases] ** 2 / columns["x_max"][cases] ** 2
+        assert np.allclose(k[cases], hand, rtol=1e-12, atol=0.0)
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        study_figure(loaded, columns, k, ok, loaded.clamped(columns), "k",
+                     tmp_path / "k.svg")
+    figure = (tmp_path / "k.svg").read_text()
+    assert figure.count('<g id="axes_') == 3, "one panel per mass"
+    for mass in ("1,000 kg", "1,500 kg", "2,000 kg"):
+        assert mass in figure, mass
+
+
+def test_a_long_figure_title_is_wrapped_not_cut_at_the_figures_edges(
+        tmp_path: Path) -> None:
+    # (an engineer) "Airbag share of the restraints' work: chest_clip_over_load_limit_and_
+    # fire_time (TorsoPelvisRestraintTwoWay.ssp)" ran past both edges of the 8-inch figure
+    # and lost its ends. A line of 10-point text of about 110 characters fills the
+    # figure's 8 inches (880 px at 110 dpi, some 8 px a character): each line of the title
+    # must now be shorter than that, and the whole title still reads as before.
+    import re
+
+    import matplotlib
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.output import study_figure
+
+    stem = "equivalent_square_wave_over_speed_of_one_front_structure_of_a_long_name"
+    study = tmp_path / f"{stem}.toml"
+    study.write_text('model = "closed-form"\nmetrics = ["equivalent_square_wave"]\n'
+                     '[fixed]\nmass = 1500.0\ne = 0.1\nx_max = 0.6\n[vary]\n'
+                     'speed = [10.0, 15.0]\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    loaded = load_study(study)
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    columns = {n: table.column(n).to_numpy() for n in loaded.cases_columns()}
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        study_figure(loaded, columns, table.column("equivalent_square_wave").to_numpy(),
+                     ok, loaded.clamped(columns), "equivalent_square_wave",
+                     tmp_path / "esw.svg")
+    texts = [t.strip() for t in re.findall(r"<text[^>]*>([^<]*)</text>",
+                                           (tmp_path / "esw.svg").read_text())]
+    title = [t for t in texts if "Equivalent square wave (ESW):" in t or stem[-20:] in t]
+    assert title, texts
+    assert all(len(line) < 100 for line in title), title
+    assert " ".join(title) == f"Equivalent square wave (ESW): {stem} (closed-form)"
+
+
 def test_a_system_studys_values_outside_their_range_are_refused_when_read(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # (a reviewer) "belt.load_limit" = [-1000.0, 4000.0] ran, its negative cases failed

@@ -16,8 +16,8 @@ if TYPE_CHECKING:
     from .runner import StudyResult
     from .study import Study
 
-__all__ = ["ZOOMED_SPREAD", "build_name", "column_header", "label", "readable",
-           "study_figures", "summary_lines", "write_csv", "zoomed_axis_note"]
+__all__ = ["MAX_PANELS", "ZOOMED_SPREAD", "build_name", "column_header", "figure_panels",
+           "label", "readable", "study_figures", "summary_lines", "write_csv", "zoomed_axis_note"]
 
 #: Names people read, for the metrics of studies (the rest: the name with its underscores
 #: as spaces, which is how a system's metrics by role read: ``belt_peak_force`` is "Belt
@@ -189,11 +189,45 @@ def _is_speed(study: Study, name: str) -> bool:
     return study.parameters[name].unit == "m/s"
 
 
+def _panel_text(study: Study, parameter: str, level: float, unit: str) -> str:
+    """A value of a varied parameter as a legend entry or a panel's title names it."""
+    if parameter == PULSE:  # a categorical axis: the pulse's name
+        return _short(study.pulse_labels()[int(level)], 60)
+    if _is_speed(study, parameter):
+        return f"{level * _KMH:.4g} km/h ({level:.4g} m/s)"
+    return f"{level:,.6g} {unit}" if unit not in ("", "1") else f"{level:,.6g}"
+
+
+#: A grid over more than two parameters draws a panel per combination of the third and
+#: further ones, up to this many; the title says how many it leaves out.
+MAX_PANELS = 12
+
+
+def figure_panels(study: Study, columns: dict[str, np.ndarray]
+                  ) -> list[tuple[np.ndarray, dict[str, float]]]:
+    """The panels of a grid study's figure: one (cases, values) per combination of the
+    varied parameters after the first two, in the order of their values; one panel of
+    every case when the study varies two or fewer (or is a design: its dots are drawn
+    over the first two ranges, coloured by the metric). A third parameter is never
+    drawn into the lines of the first two: its cases would join up across its values."""
+    varied = study.varied()
+    extra = [] if study.design else varied[2:]
+    size = len(columns[varied[0]]) if varied else 0
+    if not extra:
+        return [(np.ones(size, dtype=bool), {})]
+    stacked = np.column_stack([columns[n] for n in extra])
+    combos = np.unique(stacked, axis=0)
+    return [(np.all(stacked == combo, axis=1), dict(zip(extra, map(float, combo),
+                                                        strict=True)))
+            for combo in combos]
+
+
 def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarray,
                  ok: np.ndarray, clamped: np.ndarray, metric: str, path: Path) -> Path:
     """One metric over the varied parameters: a line over one (one line per value of a
-    second, up to eight), or a heat map over two (a design: a dot per case); a speed axis
-    also in km/h; cases that took a clamped e(v) drawn hollow and named in the legend."""
+    second, up to eight), or a heat map over two (a design: a dot per case); a grid over
+    more gets a panel per combination of the rest (``figure_panels``); a speed axis also
+    in km/h; cases that took a clamped e(v) drawn hollow and named in the legend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -202,6 +236,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
     # Axes in the units people read a crash in (ms, mm, kN), the results staying in SI.
     units = units_of(study)
     shown = {n: _DISPLAY.get(u, (1.0, u)) for n, u in units.items()}
+    panels = figure_panels(study, columns)  # from the values in SI, before the scaling
     columns = {n: v * shown[n][0] if n in shown else v for n, v in columns.items()}
     values = values * shown[metric][0]
     units = {n: unit for n, (_, unit) in shown.items()}
@@ -215,8 +250,70 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
     first = varied[0]
     second = varied[1] if len(varied) > 1 else None
     good = ok & np.isfinite(values)
-    fig, ax = plt.subplots(figsize=(8.0, 5.2), layout="constrained")
+    drawn = panels[:MAX_PANELS]
+    across = min(len(drawn), 3)
+    down = -(-len(drawn) // across)
+    size = (8.0, 5.2) if len(drawn) == 1 else (4.2 * across, 3.4 * down + 0.8)
+    fig, grid_axes = plt.subplots(down, across, figsize=size, layout="constrained",
+                                  sharex=True, sharey=True, squeeze=False)
+    for ax in grid_axes.flat[len(drawn):]:
+        ax.set_visible(False)
     levels = np.unique(columns[second][good]) if second else np.array([np.nan])
+    finite = values[good]
+    scale = ((float(finite.min()), float(finite.max())) if finite.size else (None, None))
+    # The legend goes on the first panel with a case to draw (an empty one has no line).
+    keyed = next((n for n, (cases, _) in enumerate(drawn) if (good & cases).any()), 0)
+    for number, (ax, (cases, at)) in enumerate(zip(grid_axes.flat, drawn, strict=False)):
+        mine_all = good & cases
+        if at:
+            ax.set_title("; ".join(
+                f"{readable(n, study.parameters.get(n))} "
+                f"{_panel_text(study, n, v * shown.get(n, (1.0, ''))[0], units.get(n, ''))}"
+                for n, v in at.items()), fontsize=8)
+        _draw_panel(study, ax, fig, columns, values, mine_all, clamped, metric, units,
+                    name, first, second, levels, scale, legend=number == keyed)
+        if _is_speed(study, first) and number < across:
+            top = ax.secondary_xaxis("top", functions=(_to_kmh, _to_ms))
+            top.set_xlabel(label(first, "km/h", study.parameters[first]))
+    failed = int((~ok).sum())
+    undefined = int((ok & ~np.isfinite(values)).sum())  # ok, but the metric has no value
+    note = f"; {failed:,} case(s) failed, not drawn" if failed else ""
+    if undefined:
+        note += f"; {undefined:,} case(s) with no value of {metric} (NaN), not drawn"
+    if len(panels) > len(drawn):
+        note += (f"; the first {len(drawn)} of {len(panels)} panels drawn, "
+                 f"{len(panels) - len(drawn)} left out")
+    if study.design and len(varied) > 2:
+        note += f"; over {first} and {second} only ({', '.join(varied[2:])} not shown)"
+    title = f"{readable(metric)}: {study.path.stem} ({study.model}){note}"
+    if len(drawn) == 1:
+        grid_axes[0, 0].set_title(_wrapped(title, 95), fontsize=10)
+    else:
+        fig.suptitle(_wrapped(title, 50 * across), fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_symlink():  # a link planted there is replaced, never written through
+        path.unlink()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _wrapped(text: str, width: int) -> str:
+    """A title broken into lines of at most ``width`` characters at "; " or spaces, so
+    that a long one (a long study name, a note of the cases not drawn) is not cut off at
+    the figure's edges."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width, break_long_words=False)) or text
+
+
+def _draw_panel(study: Study, ax: Any, fig: Any, columns: dict[str, np.ndarray],
+                values: np.ndarray, good: np.ndarray, clamped: np.ndarray, metric: str,
+                units: dict[str, str], name: Any, first: str, second: str | None,
+                levels: np.ndarray, scale: tuple[float | None, float | None],
+                legend: bool) -> None:
+    """One panel of a study's figure: the metric of the cases ``good`` over ``first``
+    (a line per level of ``second``, or a heat map over both)."""
     if study.design:  # scattered points: each case a dot, coloured by the metric if 2-D
         if second is None:
             ax.plot(columns[first][good], values[good], "o", ms=3, color="C0")
@@ -233,15 +330,8 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             order = np.argsort(columns[first][mine])
             x, y = columns[first][mine][order], values[mine][order]
             held = clamped[mine][order]
-            if second is None:
-                text = None
-            elif second == PULSE:  # a categorical axis: the pulse's name
-                text = _short(study.pulse_labels()[int(level)], 60)
-            elif _is_speed(study, second):
-                text = f"{level * _KMH:.4g} km/h ({level:.4g} m/s)"
-            else:
-                unit = units[second]
-                text = f"{level:,.6g} {unit}" if unit not in ("", "1") else f"{level:,.6g}"
+            text = None if second is None else _panel_text(study, second, level,
+                                                            units[second])
             marker = _MARKERS[j % len(_MARKERS)]
             ax.plot(x, y, f"{marker}-", color=f"C{j}", lw=1.4, ms=4, label=text)
             ax.plot(x[held], y[held], marker, mfc="white", mec=f"C{j}", ms=6)
@@ -252,7 +342,7 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
             ax.plot([], [], "o", mfc="white", mec="0.3", ms=6,
                     label=f"e(v) held at its end value (speed outside the fit's "
                           f"{low:g}-{high:g} km/h)")
-        if second is not None or clamped[good].any():
+        if legend and ((second is not None and good.any()) or clamped[good].any()):
             ax.legend(fontsize=8, frameon=False, alignment="left",
                       title=name(second) if second else None,
                       title_fontsize=8)
@@ -267,7 +357,8 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
         grid = np.full((len(levels), len(xs)), np.nan)
         grid[np.searchsorted(levels, columns[second][good]),
              np.searchsorted(xs, columns[first][good])] = values[good]
-        mesh = ax.pcolormesh(xs, levels, grid, shading="nearest", cmap="viridis")
+        mesh = ax.pcolormesh(xs, levels, grid, shading="nearest", cmap="viridis",
+                             vmin=scale[0], vmax=scale[1])
         fig.colorbar(mesh, ax=ax, label=label(metric, units[metric]))
         ax.set_ylabel(name(second))
         if second == PULSE:
@@ -281,19 +372,3 @@ def study_figure(study: Study, columns: dict[str, np.ndarray], values: np.ndarra
         ticks = np.arange(len(study.pulses))
         ax.set_xticks(ticks, [_short(text) for text in study.pulse_labels()], fontsize=7,
                       rotation=10)
-    if _is_speed(study, first):
-        top = ax.secondary_xaxis("top", functions=(_to_kmh, _to_ms))
-        top.set_xlabel(label(first, "km/h", study.parameters[first]))
-    failed = int((~ok).sum())
-    undefined = int((ok & ~np.isfinite(values)).sum())  # ok, but the metric has no value
-    note = f"; {failed:,} case(s) failed, not drawn" if failed else ""
-    if undefined:
-        note += f"; {undefined:,} case(s) with no value of {metric} (NaN), not drawn"
-    title = f"{readable(metric)}: {study.path.stem} ({study.model}){note}"
-    ax.set_title(title, fontsize=10)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.is_symlink():  # a link planted there is replaced, never written through
-        path.unlink()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
