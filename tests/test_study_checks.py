@@ -520,6 +520,39 @@ def test_a_long_figure_title_is_wrapped_not_cut_at_the_figures_edges(
     assert " ".join(title) == f"Equivalent square wave (ESW): {stem} (closed-form)"
 
 
+def test_a_metric_with_no_value_is_counted_in_the_summary_with_its_runs_reason(
+        tmp_path: Path, native_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (an engineer) A sweep over the belt's load limit said "27 computed now, 0 failed",
+    # and occupant_excursion was NaN in every row, with an empty message and an empty
+    # figure: nothing said why. crashfmu system says it: a 4 kN limit holds the 77.7 kg
+    # occupant at no more than 4000 / 77.7 = 51.5 m/s2, so from 15.56 m/s it still moves
+    # forward at 15.56 - 51.5 x 0.15 = 7.8 m/s or more at the run's 150 ms, and its
+    # largest excursion lies beyond the run. An 18 kN limit (232 m/s2) stops it within
+    # 70 ms of engaging: that case has its value. The summary now counts the first, and
+    # the case's message keeps the run's reason.
+    import csv
+    import json
+
+    study = tmp_path / "limit.toml"
+    study.write_text(f'model = "{native_dir / "BeltedOccupantTwoWay.ssp"}"\n'
+                     'metrics = ["occupant_excursion", "belt_peak_force"]\n'
+                     '[vary]\n"belt.load_limit" = ["4kN", "18kN"]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--csv"]) == 0
+    printed = capsys.readouterr().out
+    assert ("  note: occupant_excursion has no value (NaN) in 1 of the 2 cases that ran; "
+            "the first: occupant_excursion: none, the occupant still moves forward "
+            "relative to the vehicle at the run's end") in printed, printed
+    assert "(run longer: the study's stop)" in printed  # a study has no --stop
+    assert "belt_peak_force has no value" not in printed
+    with (out / "results.csv").open() as rows:
+        message = {float(r["belt.load_limit [N]"]): r["message"] for r in csv.DictReader(rows)}
+    assert message[4000.0].startswith("occupant_excursion: none, the occupant still moves")
+    assert message[18000.0] == ""
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["undefined"] == {"occupant_excursion": 1}
+
+
 def test_a_system_studys_values_outside_their_range_are_refused_when_read(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # (a reviewer) "belt.load_limit" = [-1000.0, 4000.0] ran, its negative cases failed

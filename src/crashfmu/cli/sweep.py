@@ -176,7 +176,7 @@ def _sweep(args: argparse.Namespace) -> int:
         from ..studies.runner import units_of
 
         units = units_of(study)
-        from ..studies.output import build_name
+        from ..studies.output import build_name, undefined_metrics
 
         print(json.dumps({"study": str(args.study), "backend": build_name(study),
                           "cases": result.cases,
@@ -184,6 +184,8 @@ def _sweep(args: argparse.Namespace) -> int:
                           "failed": result.failed, "first_failures": result.failures,
                           "seconds": result.seconds,
                           "units": {m: units[m] for m in study.metrics},
+                          "undefined": {m: count for m, (count, _, _) in
+                                        undefined_metrics(study, result.path).items()},
                           "files": written, "exit_status": status}, indent=2))
         return status
     from ..studies.output import summary_lines

@@ -43,6 +43,8 @@ _OPENED: dict[str, Any] = {}  # "system PATH" -> its FMUs' extraction (a context
 _IN_USE: dict[str, int] = {}  # the study's file -> chunks running on it now
 _ROLES: dict[str, dict[str, str]] = {}  # the study's file -> its declared roles
 _GUARD = threading.RLock()  # a worker's tasks and release_payload run in other threads
+#: The key of a case's row that carries why a metric of it has no value (not a metric).
+UNDEFINED = "__undefined__"
 
 
 @dataclass(frozen=True)
@@ -217,10 +219,20 @@ def _system_metrics(system: Any, record: np.ndarray, metrics: list[str],
     from ..systems.run import metrics_of
 
     by_role = [m for m in metrics if not is_generic(m)]
-    found = metrics_of(system, record, wanted=by_role, layout=layout)
+    why: list[str] = []
+    found = metrics_of(system, record, why, wanted=by_role, layout=layout)
     row: dict[str, Any] = {m: found[m] for m in by_role if m in found}
     row.update(generic_values([parse_metric(m) for m in metrics if is_generic(m)], system,
                               record))
+    # Why a metric the study asks for has no value (NaN in its row): the run's own note
+    # ("occupant_excursion: none, the occupant still moves forward ..."), kept as the
+    # case's message, as crashfmu system prints it.
+    undefined = [note for note in why if ": none, " in note and any(
+        row.get(name) is None and name in metrics
+        for name in note.partition(": none, ")[0].split(", "))]
+    if undefined:  # a study's run is as long as its stop key says, not --stop
+        row[UNDEFINED] = "; ".join(undefined).replace("(run longer: --stop)",
+                                                      "(run longer: the study's stop)")
     return row
 
 
@@ -394,6 +406,8 @@ def _run_cases(model: str, path: str, columns: dict[str, np.ndarray], out: dict[
             for m in metrics:  # None: the metric is undefined for the case (NaN)
                 value = found.get(m)
                 out[m][i] = math.nan if value is None else value
+            if found.get(UNDEFINED):  # an ok case's message: why a metric has no value
+                out["messages"][int(i)] = str(found[UNDEFINED])
         out["seconds"][i] = time.perf_counter() - began
     return out
 

@@ -17,7 +17,8 @@ if TYPE_CHECKING:
     from .study import Study
 
 __all__ = ["MAX_PANELS", "ZOOMED_SPREAD", "build_name", "column_header", "figure_panels",
-           "label", "readable", "study_figures", "summary_lines", "write_csv", "zoomed_axis_note"]
+           "label", "readable", "study_figures", "summary_lines", "undefined_metrics",
+           "write_csv", "zoomed_axis_note"]
 
 #: Names people read, for the metrics of studies (the rest: the name with its underscores
 #: as spaces, which is how a system's metrics by role read: ``belt_peak_force`` is "Belt
@@ -120,9 +121,37 @@ def summary_lines(study_path: str, study: Study, result: StudyResult,
         lines.append(f"  {result.failed:,} cases failed (stored with their messages; exit "
                      f"status 3); the first:")
         lines += [f"    {message}" for message in result.failures]
+    for metric, (count, ok, why) in undefined_metrics(study, result.path).items():
+        lines.append(f"  note: {metric} has no value (NaN) in {count:,} of the {ok:,} cases "
+                     f"that ran" + (f"; the first: {why}" if why else ""))
     width = max(len(k) for k in written)
     lines += [f"  {kind:<{width}}  {path}" for kind, path in written.items()]
     return lines
+
+
+def undefined_metrics(study: Study, results: Path) -> dict[str, tuple[int, int, str]]:
+    """Metric -> (cases that ran but have no value of it, cases that ran, the first such
+    case's message: why, where the run said) for each metric of the study that is NaN in
+    a case whose status is ok; read a row group at a time."""
+    import pyarrow.parquet as pq
+
+    source = pq.ParquetFile(results, **VERIFIED_READ)
+    counts = dict.fromkeys(study.metrics, 0)
+    first = dict.fromkeys(study.metrics, "")
+    ran = 0
+    for batch in source.iter_batches(columns=[*dict.fromkeys(study.metrics), "status",
+                                              "message"]):
+        ok = batch.column("status").to_numpy(zero_copy_only=False) == "ok"
+        ran += int(ok.sum())
+        for metric in counts:
+            none = ok & ~np.isfinite(
+                batch.column(metric).to_numpy(zero_copy_only=False).astype(float))
+            counts[metric] += int(none.sum())
+            if none.any() and not first[metric]:
+                messages = batch.column("message").to_pylist()
+                first[metric] = next((str(messages[i]) for i in np.flatnonzero(none)
+                                      if metric in str(messages[i] or "")), "")
+    return {m: (n, ran, first[m]) for m, n in counts.items() if n}
 
 
 #: Above this many cases a figure draws a sample of them (a figure shows no more).
