@@ -502,6 +502,50 @@ def test_delta_v_and_scale_scale_the_run(fmu_dir: Path, tmp_path: Path) -> None:
     assert peak["half"] == pytest.approx(peak["plain"] / 2, rel=1e-12)
 
 
+def test_a_pulse_scaled_below_its_impact_speed_says_the_vehicle_never_stops(
+        native_dir: Path) -> None:
+    # (an engineer) --delta-v 56km/h on NHTSA 10146 (57.09 km/h, delta-V 66 km/h with its
+    # rebound) kept the test's impact speed: the scaled record took 15.56 of 15.86 m/s off
+    # the vehicle, which then never stopped, and the run reported a vehicle crush of
+    # 860 mm (750 mm measured) and a ride-down of 0.54 (0.35) without a word. The sample
+    # record is the closed form of 56 km/h, x_max 700 mm, e 0.12 with noise: its delta-V
+    # is 15.556 x 1.12 = 17.42 m/s, so --delta-v 12 m/s leaves the vehicle at
+    # 15.556 - 12 = 3.556 m/s, never at rest.
+    import re
+
+    from crashfmu.systems.run import run_measured
+
+    csv = Path(__file__).parents[1] / "examples" / "pulses" / "synthetic_56kmh.csv"
+    ssp = native_dir / "BeltedOccupantOneWay.ssp"
+    slow = run_measured(ssp, PulseSpec(file=str(csv), speed=56 / 3.6), delta_v=12.0,
+                        engine="native")
+    said = [n for n in slow.notes if "never comes to rest" in n]
+    assert len(said) == 1, slow.notes
+    assert ("takes 12 m/s off the impact speed of 15.56 m/s, so the vehicle never comes to "
+            "rest (its lowest velocity 3.56 m/s): it still moves into the barrier at the "
+            "record's end, and vehicle_max_crush and ride_down_efficiency are of no crash"
+            ) in said[0]
+    # The speed that keeps the record's motion: 56 km/h x 12 / 17.42; 1 % covers what the
+    # noise and the 400 Hz ringing of the sample move its delta-V by (0.1 of 17.4 m/s).
+    shown = re.search(r"--speed ([0-9.]+)km/h", said[0])
+    assert shown is not None, said[0]
+    assert float(shown.group(1)) == pytest.approx(56 * 12 / (56 / 3.6 * 1.12), rel=0.01)
+    # At the impact speed scaled alike the whole motion scales: the vehicle comes to rest
+    # (no note), and x(t) = v0 t + the double integral of a, linear in both, gives a crush
+    # of scale times the record's own, on the same samples (round-off: 1e-9).
+    scale = slow.pulse["scale"]
+    whole = run_measured(ssp, PulseSpec(file=str(csv), speed=scale * 56 / 3.6),
+                         delta_v=12.0, engine="native")
+    assert not [n for n in whole.notes if "never comes to rest" in n], whole.notes
+    plain = run_measured(ssp, PulseSpec(file=str(csv), speed=56 / 3.6), engine="native")
+    assert not [n for n in plain.notes if "never comes to rest" in n], plain.notes
+    assert whole.metrics["vehicle_max_crush"] == pytest.approx(
+        scale * plain.metrics["vehicle_max_crush"], rel=1e-9)
+    # The occupant's motion relative to the vehicle does not depend on the speed.
+    assert whole.metrics["occupant_excursion"] == pytest.approx(
+        slow.metrics["occupant_excursion"], rel=1e-9)
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (["--channel", "93"], "--channel without --pulse: they say how to read and scale a "
                           "measured pulse; give --pulse FILE|nhtsa:N"),
