@@ -502,6 +502,17 @@ def test_delta_v_and_scale_scale_the_run(fmu_dir: Path, tmp_path: Path) -> None:
     assert peak["half"] == pytest.approx(peak["plain"] / 2, rel=1e-12)
 
 
+def test_a_speed_and_mass_given_are_said_as_given(native_dir: Path) -> None:
+    # (an engineer) The note read "speed 15.583 m/s from given; mass 1377 kg from given".
+    from crashfmu.systems.run import run_measured
+
+    csv = Path(__file__).parents[1] / "examples" / "pulses" / "synthetic_56kmh.csv"
+    run = run_measured(native_dir / "BeltedOccupantOneWay.ssp",
+                       PulseSpec(file=str(csv), speed=56 / 3.6, mass=1650.0), engine="native")
+    assert "; speed 15.556 m/s as given; mass 1650 kg as given" in run.notes[0], run.notes[0]
+    assert "from given" not in " ".join(run.notes)
+
+
 def test_a_pulse_scaled_below_its_impact_speed_says_the_vehicle_never_stops(
         native_dir: Path) -> None:
     # (an engineer) --delta-v 56km/h on NHTSA 10146 (57.09 km/h, delta-V 66 km/h with its

@@ -425,6 +425,13 @@ def metrics_payload(run: SystemRun) -> dict[str, Any]:
     return payload
 
 
+def _source(source: str) -> str:
+    """Where a measured pulse's speed or mass came from, as a note says it: "as given"
+    (--speed, --mass or a study's pulse table; "from given" read as a slip), else "from"
+    the test's own field."""
+    return "as given" if source == "given" else f"from {source}"
+
+
 def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path, *,
                     scale: float = 1.0,
                     overrides: dict[str, float] | None = None
@@ -474,9 +481,9 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
     if record.mass is not None:
         values[f"{vehicle}.mass"] = record.mass
     notes = [f"{vehicle}: the measured pulse {record.source} [{record.channel}], filter "
-             f"{record.filter_note}; speed {record.speed:.5g} m/s from "
-             f"{record.speed_source}; mass "
-             + (f"{record.mass:g} kg from {record.mass_source}" if record.mass is not None
+             f"{record.filter_note}; speed {record.speed:.5g} m/s "
+             f"{_source(record.speed_source)}; mass "
+             + (f"{record.mass:g} kg {_source(record.mass_source)}" if record.mass is not None
                 else "not stated (reported only: the record does not depend on it)")
              + (f"; scaled by {scale:.6g}" if scale != 1.0 else "")]
     follows = dict(system.follows)
