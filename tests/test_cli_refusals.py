@@ -118,6 +118,15 @@ CASES = [
     (["metrics", "{empty.fmu}"], "empty.fmu is not a text file"),  # a zip by another name
     # systems
     (["system", "{plain.txt}"], "is not an SSP archive"),
+    # (an FMU, the container of a system too, was "has no member 'SystemStructure.ssd'")
+    (["system", "{build}/BeltedOccupantTwoWay.fmu"],
+     "{build}/BeltedOccupantTwoWay.fmu: is an FMU (it has a modelDescription.xml), not an "
+     "SSP system (a zip with a SystemStructure.ssd); the system's .ssp is "
+     "{build}/BeltedOccupantTwoWay.ssp; an FMU takes the vehicle's place with crashfmu "
+     "system SYSTEM.ssp --vehicle FILE.fmu"),
+    (["system", "{build}/Occupant.fmu"], "{build}/Occupant.fmu: is an FMU (it has a "
+     "modelDescription.xml), not an SSP system (a zip with a SystemStructure.ssd); an FMU "
+     "takes the vehicle's place"),
     (["system", "{folder}/missing.ssp"], "no such file or folder"),
     (["system", "{build}"], "is a folder, not a system (an .ssp file; an unpacked one, with "
                             "its SystemStructure.ssd, is read by --help-system); give one of "

@@ -210,6 +210,17 @@ def not_an_archive(ssp: str | Path) -> InputError:
                       f"SystemStructure.ssd and the FMUs its components name)")
 
 
+def _an_fmu(path: Path) -> str:
+    """Why an FMU given as a system is refused, and what to give (its .ssp beside it, as
+    crashfmu build writes a container FMU's; an FMU in the vehicle's place)."""
+    twin = path.with_suffix(".ssp")
+    return (f"{path}: is an FMU (it has a modelDescription.xml), not an SSP system (a zip "
+            f"with a SystemStructure.ssd)"
+            + (f"; the system's .ssp is {twin}" if twin.is_file() else "")
+            + "; an FMU takes the vehicle's place with crashfmu system SYSTEM.ssp --vehicle "
+              "FILE.fmu")
+
+
 def read_ssp(path: str | Path) -> SystemDefinition:
     """The system of an SSP 1.0 archive, an unpacked folder, or its .ssd file.
 
@@ -240,6 +251,9 @@ def read_ssp(path: str | Path) -> SystemDefinition:
             archive_bytes = path.read_bytes()
             with open_archive(archive_bytes, str(path),
                               "an SSP archive, a zip with a SystemStructure.ssd") as archive:
+                names = set(archive.namelist())
+                if "SystemStructure.ssd" not in names and "modelDescription.xml" in names:
+                    raise InputError(_an_fmu(path))
                 text = read_member(archive, "SystemStructure.ssd", str(path),
                                    "an SSP archive is a zip with a SystemStructure.ssd")
         root = ET.fromstring(text)
