@@ -544,6 +544,7 @@ def test_a_pulse_scaled_below_its_impact_speed_says_the_vehicle_never_stops(
     # At the impact speed scaled alike the whole motion scales: the vehicle comes to rest
     # (no note), and x(t) = v0 t + the double integral of a, linear in both, gives a crush
     # of scale times the record's own, on the same samples (round-off: 1e-9).
+    assert slow.pulse is not None
     scale = slow.pulse["scale"]
     whole = run_measured(ssp, PulseSpec(file=str(csv), speed=scale * 56 / 3.6),
                          delta_v=12.0, engine="native")

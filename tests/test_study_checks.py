@@ -467,7 +467,8 @@ def test_a_grid_over_three_parameters_draws_a_panel_per_value_of_the_third(
     k = table.column("k").to_numpy()
     panels = figure_panels(loaded, columns)
     assert [at for _, at in panels] == [{"mass": 1000.0}, {"mass": 1500.0}, {"mass": 2000.0}]
-    assert sum(cases for cases, _ in panels).tolist() == [1] * 18  # each case in one panel
+    covered = np.sum([cases for cases, _ in panels], axis=0)
+    assert covered.tolist() == [1] * 18  # each case in one panel, once
     for cases, at in panels:
         assert cases.sum() == 6  # 3 crushes x 2 speeds
         # The paper's Eq 5 by hand, k = m v^2 / x_max^2, at the panel's own mass: 1e-12

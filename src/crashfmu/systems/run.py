@@ -33,9 +33,8 @@ from .ssp import SystemDefinition, read_ssp
 if TYPE_CHECKING:
     from .fast import Fmus
 
-__all__ = ["ENGINES", "VEHICLE_MOTION_METRICS", "SystemRun", "check_overrides",
-           "default_scheme", "held_structure", "measured_system", "metric_table",
-           "metrics_of", "never_at_rest", "occupant_of", "parameter_tables",
+__all__ = ["ENGINES", "SystemRun", "check_overrides", "default_scheme", "held_structure",
+           "measured_system", "metric_table", "metrics_of", "occupant_of", "parameter_tables",
            "record_units", "run_measured", "run_system", "run_with_vehicle",
            "with_overrides", "write_system_run"]
 
@@ -524,35 +523,6 @@ def measured_system(ssp: str | Path, record: MeasuredRecord, folder: str | Path,
     return target, {**values, **given}, notes
 
 
-#: The metrics of a sled run that follow the vehicle's motion against the barrier, not
-#: the occupant's relative to the vehicle: of no crash when the vehicle never stops.
-VEHICLE_MOTION_METRICS = ("vehicle_max_crush", "ride_down_efficiency")
-
-
-def never_at_rest(record: MeasuredRecord, scale: float, metrics: Any) -> str:
-    """The note of a sled run whose vehicle never comes to rest: the record, times
-    ``scale``, takes less than its impact speed off the vehicle (a pulse scaled down to a
-    smaller delta-V at the test's own speed), so that the vehicle still moves into the
-    barrier at the record's end and the metrics of its motion (``VEHICLE_MOTION_METRICS``,
-    those of ``metrics`` the run has) are of no crash; "" when it comes to rest. The
-    occupant's metrics relative to the vehicle do not depend on the speed."""
-    scaled = record.metrics(scale)
-    if scaled.t_zero_velocity is not None:
-        return ""
-    lowest = scaled.v0 - scaled.delta_v
-    named = [m for m in VEHICLE_MOTION_METRICS if m in metrics]
-    text = (f"vehicle: the record{f' scaled by {scale:.6g}' if scale != 1.0 else ''} takes "
-            f"{scaled.delta_v:.4g} m/s off the impact speed of {scaled.v0:.4g} m/s, so the "
-            f"vehicle never comes to rest (its lowest velocity {lowest:.3g} m/s): it still "
-            f"moves into the barrier at the record's end")
-    if named:
-        text += f", and {' and '.join(named)} are of no crash"
-    if scale != 1.0 and record.metrics().t_zero_velocity is not None:
-        text += (f"; to scale the record's motion as a whole, scale the impact speed alike "
-                 f"(--speed {scale * scaled.v0 * 3.6:.4g}km/h)")
-    return text
-
-
 def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
                  scale: float | None = None, delta_v: float | None = None,
                  engine: str | None = "auto", scheme: str | None = None,
@@ -588,7 +558,7 @@ def run_measured(ssp: str | Path, pulse: PulseSpec | MeasuredRecord, *,
                                                 overrides=overrides)
         run = run_system(target, engine=engine, scheme=scheme, step=step, stop=stop,
                          overrides=values)
-    from .sled import past_the_record
+    from .sled import never_at_rest, past_the_record
     past = past_the_record(record, float(run.record["time"][-1]))
     run.notes[:0] = [*notes, past] if past else notes
     if delta_v is not None:

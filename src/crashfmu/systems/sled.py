@@ -28,8 +28,10 @@ __all__ = [
     "CFC_CLASSES",
     "PULSE_KEYS",
     "PULSE_METRICS",
+    "VEHICLE_MOTION_METRICS",
     "MeasuredRecord",
     "PulseSpec",
+    "never_at_rest",
     "pulse_of",
     "pulse_rows",
     "pulse_spec",
@@ -273,6 +275,35 @@ def pulse_rows(record: MeasuredRecord, scale: float = 1.0
     (times ``scale``); decelerations in g, as ``crashfmu metrics`` gives them."""
     rows = record.metrics(scale).rows()
     return [row for name in PULSE_METRICS for row in rows if row[0] == name]
+
+
+#: The metrics of a sled run that follow the vehicle's motion against the barrier, not
+#: the occupant's relative to the vehicle: of no crash when the vehicle never stops.
+VEHICLE_MOTION_METRICS = ("vehicle_max_crush", "ride_down_efficiency")
+
+
+def never_at_rest(record: MeasuredRecord, scale: float, metrics: Any) -> str:
+    """The note of a sled run whose vehicle never comes to rest: the record, times
+    ``scale``, takes less than its impact speed off the vehicle (a pulse scaled down to a
+    smaller delta-V at the test's own speed), so that the vehicle still moves into the
+    barrier at the record's end and the metrics of its motion (``VEHICLE_MOTION_METRICS``,
+    those of ``metrics`` the run has) are of no crash; "" when it comes to rest. The
+    occupant's metrics relative to the vehicle do not depend on the speed."""
+    scaled = record.metrics(scale)
+    if scaled.t_zero_velocity is not None:
+        return ""
+    lowest = scaled.v0 - scaled.delta_v
+    named = [m for m in VEHICLE_MOTION_METRICS if m in metrics]
+    text = (f"vehicle: the record{f' scaled by {scale:.6g}' if scale != 1.0 else ''} takes "
+            f"{scaled.delta_v:.4g} m/s off the impact speed of {scaled.v0:.4g} m/s, so the "
+            f"vehicle never comes to rest (its lowest velocity {lowest:.3g} m/s): it still "
+            f"moves into the barrier at the record's end")
+    if named:
+        text += f", and {' and '.join(named)} are of no crash"
+    if scale != 1.0 and record.metrics().t_zero_velocity is not None:
+        text += (f"; to scale the record's motion as a whole, scale the impact speed alike "
+                 f"(--speed {scale * scaled.v0 * 3.6:.4g}km/h)")
+    return text
 
 
 def past_the_record(record: MeasuredRecord, end: float) -> str:
