@@ -163,6 +163,20 @@ CASES = [
      "--set belt.slack is given twice (belt.slack=40mm and belt.slack=1cm); set each "
      "parameter once"),
     (["system", "{system.ssp}", "--out", "{plain.txt}"], "is a file; give a folder"),
+    # (--hold-stiffness was passed over without a word where it holds nothing)
+    (["system", "{build}/BeltedOccupantOneWay.ssp", "--hold-stiffness", "--set",
+      "vehicle.x_max=0.7", "--set", "vehicle.speed=60km/h"],
+     "--hold-stiffness derives vehicle.x_max from the bound stiffness (x_max = v sqrt(m / "
+     "k)), and --set vehicle.x_max=0.7 sets it too: give one"),
+    (["system", "{build}/BeltedOccupantLawOneWay.ssp", "--hold-stiffness", "--set",
+      "vehicle.speed=60km/h"],
+     "--hold-stiffness holds the stiffness of a vehicle whose stiffness follows from its "
+     "x_max (CrashPulse's, Eq 5), and BeltedOccupantLawOneWay has none (its vehicle is "
+     "LawCrash, whose stiffnesses are its parameters: --set them); leave it out"),
+    (["system", "{build}/BeltedOccupantOneWay.ssp", "--hold-stiffness", "--pulse",
+      "{pulse.csv}", "--speed", "10"],
+     "--hold-stiffness holds the stiffness of the system's crash-pulse vehicle, and a "
+     "measured pulse has none to hold (the record is the vehicle's motion): leave it out"),
 ]
 
 

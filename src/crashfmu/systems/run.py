@@ -108,6 +108,10 @@ def run_system(ssp: str | Path, *, engine: str | None = "auto", scheme: str | No
                                 stop=stop, overrides=overrides,
                                 hold_stiffness=hold_stiffness)
     if pulse is not None:
+        if hold_stiffness:
+            raise InputError("--hold-stiffness holds the stiffness of the system's "
+                             "crash-pulse vehicle, and a measured pulse has none to hold "
+                             "(the record is the vehicle's motion): leave it out")
         return run_measured(ssp, pulse, scale=scale, delta_v=delta_v, engine=engine,
                             scheme=scheme, step=step, stop=stop, overrides=overrides)
     if scale is not None or delta_v is not None:
@@ -288,11 +292,24 @@ def held_structure(system: SystemDefinition, values: dict[str, float],
     distance: a stiffer structure, which a study of one vehicle rarely means.
     """
     notes = []
-    for component, model in system.components.items():
-        entry = MODELS.get(model)
-        if entry is None or not entry.stiffness_from_crush:
-            continue
+    held = [c for c, m in system.components.items()
+            if m in MODELS and MODELS[m].stiffness_from_crush]
+    if hold_stiffness and not held:
+        vehicle = system.components.get("vehicle")
+        raise InputError(f"--hold-stiffness holds the stiffness of a vehicle whose "
+                         f"stiffness follows from its x_max (CrashPulse's, Eq 5), and "
+                         f"{system.name} has none"
+                         + (f" (its vehicle is {vehicle}, whose stiffnesses are its "
+                            f"parameters: --set them)" if vehicle else "")
+                         + "; leave it out")
+    for component in held:
+        entry = MODELS[system.components[component]]
         names = {p: f"{component}.{p}" for p in ("mass", "speed", "x_max")}
+        if hold_stiffness and names["x_max"] in values:
+            raise InputError(f"--hold-stiffness derives {names['x_max']} from the bound "
+                             f"stiffness (x_max = v sqrt(m / k)), and --set "
+                             f"{names['x_max']}={values[names['x_max']]:g} sets it too: "
+                             f"give one")
         if names["x_max"] in values or not (names["speed"] in values
                                             or names["mass"] in values):
             continue
