@@ -554,6 +554,36 @@ def test_a_metric_with_no_value_is_counted_in_the_summary_with_its_runs_reason(
     assert json.loads(capsys.readouterr().out)["undefined"] == {"occupant_excursion": 1}
 
 
+def test_a_stiffness_derived_in_a_system_study_uses_the_systems_bound_mass(
+        tmp_path: Path) -> None:
+    # (an engineer) [derive] "vehicle.x_max" = { stiffness = "900kN/m" } over the speed of
+    # BeltedOccupantTwoWay gave x_max = v sqrt(1500 / 9e5), CrashPulse's default mass,
+    # while every case ran the system's bound 1400 kg vehicle: a stiffness of
+    # 1400 / 1500 x 900 = 840 kN/m, not the 900 asked. x_max now follows from the mass the
+    # cases run with.
+    import math
+    import tomllib
+
+    import numpy as np
+
+    toml = (Path(__file__).parents[1] / "system_models" / "systems" /
+            "BeltedOccupantTwoWay.toml")
+    mass = tomllib.loads(toml.read_text())["parameters"]["vehicle.mass"]
+    assert mass == 1400.0  # the bound value this test is about, not CrashPulse's 1500
+    study = tmp_path / "derive.toml"
+    study.write_text('model = "BeltedOccupantTwoWay.ssp"\nmetrics = ["vehicle_max_crush"]\n'
+                     '[vary]\n"vehicle.speed" = [11.0, 15.5, 17.5]\n'
+                     '[derive]\n"vehicle.x_max" = { stiffness = 9.0e5 }\n')
+    columns, why = load_study(study).columns()
+    assert list(why) == ["", "", ""]
+    # Eq 5 by hand, x_max = v sqrt(m / k): 1e-12 relative is the round-off of a square
+    # root and two products.
+    hand = [v * math.sqrt(mass / 9.0e5) for v in (11.0, 15.5, 17.5)]
+    assert np.allclose(columns["vehicle.x_max"], hand, rtol=1e-12, atol=0.0)
+    stiffness = mass * columns["vehicle.speed"] ** 2 / columns["vehicle.x_max"] ** 2
+    assert np.allclose(stiffness, 9.0e5, rtol=1e-12, atol=0.0)
+
+
 def test_a_system_studys_values_outside_their_range_are_refused_when_read(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # (a reviewer) "belt.load_limit" = [-1000.0, 4000.0] ran, its negative cases failed

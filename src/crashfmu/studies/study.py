@@ -179,7 +179,7 @@ class Study:
             def value(param: str, prefix: str = prefix) -> np.ndarray:
                 key = prefix + param
                 got = columns.get(key)
-                return np.full(size, self.parameters[key].default) if got is None else got
+                return np.full(size, self.unset(key)) if got is None else got
 
             if isinstance(rule, dict):
                 columns[name] = value("speed") * np.sqrt(value("mass") / rule["stiffness"])
@@ -198,6 +198,28 @@ class Study:
                               f"{name} = \"paper-clamped\" holds its end values")
         return columns, why
 
+    @cached_property
+    def bound(self) -> dict[str, float]:
+        """The values a system study's .ssp binds ("component.param" -> SI): what its
+        cases run with where the study sets nothing; {} for CrashPulse and the closed
+        form."""
+        if not self.is_system:
+            return {}
+        from ..systems.ssp import read_ssp
+        from .pulse_axis import system_of
+
+        system = system_of(self.model)
+        if system is None and Path(self.model).is_file():
+            system = read_ssp(self.model)
+        return {} if system is None else {k: float(v) for k, v in system.parameters.items()}
+
+    def unset(self, name: str) -> float:
+        """The value a case takes for a parameter the study does not set: the system's
+        bound one (1400 kg for the shipped systems' vehicle), else the model's default.
+        (A stiffness derived from the model's 1500 kg ran a 1400 kg vehicle at a
+        stiffness 7 % under the one asked.)"""
+        return self.bound.get(name, self.parameters[name].default)
+
     def clamped(self, columns: dict[str, np.ndarray]) -> np.ndarray:
         """Which cases (of ``columns``, results or a chunk) took a clamped e(v): an e
         derived ``"paper-clamped"`` at a speed outside the fit's range."""
@@ -210,7 +232,7 @@ class Study:
             if rule == "paper-clamped":
                 prefix = name.rpartition(".")[0] + "." if "." in name else ""
                 speed = columns.get(prefix + "speed")
-                kmh = (np.full(size, self.parameters[prefix + "speed"].default)
+                kmh = (np.full(size, self.unset(prefix + "speed"))
                        if speed is None else np.asarray(speed)) * 3.6
                 mask |= (kmh < low) | (kmh > high)
         return mask
