@@ -485,6 +485,35 @@ def test_a_grid_over_three_parameters_draws_a_panel_per_value_of_the_third(
         assert mass in figure, mass
 
 
+def test_a_design_over_three_ranges_names_the_one_its_figure_leaves_out(
+        tmp_path: Path) -> None:
+    # (an engineer) A Latin hypercube over speed, crush and mass is drawn as dots over the
+    # first two, coloured by the metric: the third was nowhere in the figure.
+    import re
+
+    import matplotlib
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.output import study_figure
+
+    study = tmp_path / "lhs.toml"
+    study.write_text('model = "closed-form"\nmetrics = ["k"]\n[fixed]\ne = 0.1\n[vary]\n'
+                     'speed = { from = 10.0, to = 15.0 }\nx_max = { from = 0.5, to = 0.7 }\n'
+                     'mass = { from = 1000.0, to = 2000.0 }\n'
+                     '[design]\nkind = "lhs"\nsamples = 8\nseed = 1\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    loaded = load_study(study)
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    columns = {n: table.column(n).to_numpy() for n in loaded.cases_columns()}
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        study_figure(loaded, columns, table.column("k").to_numpy(), ok,
+                     loaded.clamped(columns), "k", tmp_path / "k.svg")
+    texts = " ".join(t.strip() for t in re.findall(r"<text[^>]*>([^<]*)</text>",
+                                                   (tmp_path / "k.svg").read_text()))
+    assert "over speed and x_max only (mass not shown)" in texts, texts
+
+
 def test_a_long_figure_title_is_wrapped_not_cut_at_the_figures_edges(
         tmp_path: Path) -> None:
     # (an engineer) "Airbag share of the restraints' work: chest_clip_over_load_limit_and_
