@@ -611,6 +611,16 @@ def test_a_stiffness_derived_in_a_system_study_uses_the_systems_bound_mass(
     assert np.allclose(columns["vehicle.x_max"], hand, rtol=1e-12, atol=0.0)
     stiffness = mass * columns["vehicle.speed"] ** 2 / columns["vehicle.x_max"] ** 2
     assert np.allclose(stiffness, 9.0e5, rtol=1e-12, atol=0.0)
+    # The bound mass read is part of what the study is: results made from another mass
+    # (the model's 1500 kg, before) are another study's, refused as such under the same
+    # --out rather than resumed as stored.
+    import dataclasses
+
+    read = load_study(study)
+    assert read._derive_reads() == {"vehicle.mass": 1400.0}  # the speed is varied
+    other = dataclasses.replace(read)
+    other.__dict__["bound"] = {**read.bound, "vehicle.mass": 1500.0}
+    assert other.fingerprint() != read.fingerprint()
 
 
 def test_a_system_studys_values_outside_their_range_are_refused_when_read(

@@ -90,6 +90,9 @@ class Study:
             content["model_digest"] = self.model_digest
         if self.roles:  # they choose the metrics' columns
             content["roles"] = self.roles
+        read = self._derive_reads()
+        if read:  # the bound values a derive rule reads: results made from other ones
+            content["derive_reads"] = read  # (the model's defaults, before) are not resumed
         if self.pulses:  # the records' content: a changed file is another study
             content["pulses"] = [{**spec.as_dict(), "digest": digest} for spec, digest
                                  in zip(self.pulses, self.pulse_digests, strict=True)]
@@ -212,6 +215,16 @@ class Study:
         if system is None and Path(self.model).is_file():
             system = read_ssp(self.model)
         return {} if system is None else {k: float(v) for k, v in system.parameters.items()}
+
+    def _derive_reads(self) -> dict[str, float]:
+        """The bound values of a system study that its ``[derive]`` rules read (the
+        speed and mass of the component they derive for, where the study sets none)."""
+        if not (self.derive and self.is_system):
+            return {}
+        given = {*self.fixed, *self.vary, *self.derive}
+        names = {name.rpartition(".")[0] + "." + param for name in self.derive
+                 for param in ("speed", "mass")}
+        return {n: self.bound[n] for n in sorted(names) if n not in given and n in self.bound}
 
     def unset(self, name: str) -> float:
         """The value a case takes for a parameter the study does not set: the system's
