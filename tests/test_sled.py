@@ -533,8 +533,9 @@ def test_a_pulse_scaled_below_its_impact_speed_says_the_vehicle_never_stops(
     said = [n for n in slow.notes if "never comes to rest" in n]
     assert len(said) == 1, slow.notes
     assert ("takes 12 m/s off the impact speed of 15.56 m/s, so the vehicle never comes to "
-            "rest (its lowest velocity 3.56 m/s): it still moves into the barrier at the "
-            "record's end, and vehicle_max_crush and ride_down_efficiency are of no crash"
+            "rest (its lowest velocity 3.56 m/s): it still moves forward at the record's "
+            "end, and vehicle_max_crush and ride_down_efficiency are not those of a barrier "
+            "crash"
             ) in said[0]
     # The speed that keeps the record's motion: 56 km/h x 12 / 17.42; 1 % covers what the
     # noise and the 400 Hz ringing of the sample move its delta-V by (0.1 of 17.4 m/s).

@@ -278,7 +278,8 @@ def pulse_rows(record: MeasuredRecord, scale: float = 1.0
 
 
 #: The metrics of a sled run that follow the vehicle's motion against the barrier, not
-#: the occupant's relative to the vehicle: of no crash when the vehicle never stops.
+#: the occupant's relative to the vehicle: not a barrier crash's when the vehicle never
+#: stops.
 VEHICLE_MOTION_METRICS = ("vehicle_max_crush", "ride_down_efficiency")
 
 
@@ -287,7 +288,9 @@ def never_at_rest(record: MeasuredRecord, scale: float, metrics: Any) -> str:
     ``scale``, takes less than its impact speed off the vehicle (a pulse scaled down to a
     smaller delta-V at the test's own speed), so that the vehicle still moves into the
     barrier at the record's end and the metrics of its motion (``VEHICLE_MOTION_METRICS``,
-    those of ``metrics`` the run has) are of no crash; "" when it comes to rest. The
+    those of ``metrics`` the run has) are not a barrier crash's (a car-to-car record
+    leaves the vehicle moving too; its "crush" is then its displacement); "" when it comes
+    to rest. The
     occupant's metrics relative to the vehicle do not depend on the speed."""
     scaled = record.metrics(scale)
     if scaled.t_zero_velocity is not None:
@@ -297,9 +300,9 @@ def never_at_rest(record: MeasuredRecord, scale: float, metrics: Any) -> str:
     text = (f"vehicle: the record{f' scaled by {scale:.6g}' if scale != 1.0 else ''} takes "
             f"{scaled.delta_v:.4g} m/s off the impact speed of {scaled.v0:.4g} m/s, so the "
             f"vehicle never comes to rest (its lowest velocity {lowest:.3g} m/s): it still "
-            f"moves into the barrier at the record's end")
+            f"moves forward at the record's end")
     if named:
-        text += f", and {' and '.join(named)} are of no crash"
+        text += f", and {' and '.join(named)} are not those of a barrier crash"
     if scale != 1.0 and record.metrics().t_zero_velocity is not None:
         text += (f"; to scale the record's motion as a whole, scale the impact speed alike "
                  f"(--speed {scale * scaled.v0 * 3.6:.4g}km/h)")
