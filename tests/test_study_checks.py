@@ -514,6 +514,32 @@ def test_a_design_over_three_ranges_names_the_one_its_figure_leaves_out(
     assert "over speed and x_max only (mass not shown)" in texts, texts
 
 
+def test_a_figure_of_a_metric_with_no_value_draws_no_empty_legend(tmp_path: Path) -> None:
+    # (an engineer) A metric NaN in every case (an excursion whose largest lies beyond the
+    # run) printed matplotlib's "UserWarning: No artists with labels found to put in
+    # legend" into the sweep's output: the figure asked for a legend of no line.
+    import warnings
+
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from crashfmu.studies.output import study_figure
+
+    study = tmp_path / "crush.toml"
+    study.write_text('model = "closed-form"\nmetrics = ["t_m"]\n[fixed]\nmass = 1500.0\n'
+                     'e = 0.1\n[vary]\nx_max = [0.5, 0.6, 0.7]\nspeed = [10.0, 15.0]\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    loaded = load_study(study)
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    columns = {n: table.column(n).to_numpy() for n in loaded.cases_columns()}
+    ok = np.ones(table.num_rows, dtype=bool)  # every case ran, none has a value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        study_figure(loaded, columns, np.full(table.num_rows, np.nan), ok,
+                     loaded.clamped(columns), "t_m", tmp_path / "t_m.png")
+    assert (tmp_path / "t_m.png").stat().st_size > 0
+
+
 def test_a_long_figure_title_is_wrapped_not_cut_at_the_figures_edges(
         tmp_path: Path) -> None:
     # (an engineer) "Airbag share of the restraints' work: chest_clip_over_load_limit_and_
