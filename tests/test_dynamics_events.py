@@ -24,7 +24,8 @@ from hypothesis import strategies as st
 from crashfmu import CrashParameters, CrashPulseModel, Inversion
 from crashfmu.fmu import simulate_crashpulse
 from crashfmu.fmu.host import FmuInstance
-from crashfmu.model.dynamics import FREE, LOADING, UNLOADING, _angle_to_crossing
+from crashfmu.model.dynamics import FREE, LOADING, UNLOADING
+from crashfmu.model.hysteresis import _angle_to_crossing
 from crashfmu.verify.reference import integrate
 
 VEHICLE = CrashParameters()  # the FMU's defaults: the paper's vehicle

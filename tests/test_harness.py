@@ -47,7 +47,7 @@ def _faulty_fmu(good: Path, target: Path) -> Path:
     with zipfile.ZipFile(good) as src, zipfile.ZipFile(target, "w") as dst:
         for item in src.infolist():
             data = src.read(item.filename)
-            if item.filename == "resources/crashfmu_crashpulse_model/dynamics.py":
+            if item.filename == "resources/crashfmu_crashpulse_model/hysteresis.py":
                 text = data.decode()
                 line = "self.a = (self.weight + self.f_ext - force) / self.mass"
                 assert line in text  # the plant must really be planted

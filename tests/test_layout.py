@@ -228,9 +228,10 @@ def test_nothing_outside_the_registry_and_the_models_names_a_model() -> None:
 LIBRARY_PHYSICS = {"CrashPulse": {"parameters", "dynamics"}, "MeasuredPulse": {"measured_pulse"},
                    "LawCrash": {"law_crash"}}
 #: What crashfmu.model holds besides those: what every model's physics shares (the spec
-#: classes, the refusals, the restraints' inputs and first pull) and the vehicle laws of
-#: crashfmu invert --law, which are no FMU's.
-SHARED_PHYSICS = {"__init__", "spec", "errors", "restraint", "vehicle_laws"}
+#: classes, the refusals, the restraints' inputs and first pull), the hysteretic stepping
+#: the two vehicles stepped exactly share (CrashPulse's and LawCrash's) and the vehicle
+#: laws of crashfmu invert --law, which are no FMU's.
+SHARED_PHYSICS = {"__init__", "spec", "errors", "restraint", "hysteresis", "vehicle_laws"}
 
 
 def _imported_modules(path: Path) -> set[str]:

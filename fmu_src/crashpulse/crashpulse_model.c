@@ -1,8 +1,9 @@
-/* CrashPulse in C: the exact piecewise stepper of crashfmu.model.dynamics, ported.
+/* CrashPulse in C: the exact piecewise stepper of crashfmu.model.dynamics (with the
+ * hysteresis.HystereticMass it stands on), ported.
  *
  * The Python stepper is the reference; this file follows it function by function
- * (_fast, _settle, _oscillate, _fly, _angle_to_crossing) so that the two builds agree to
- * rounding. The equations are in the model's README. Variable references come from the
+ * (_fast, _settle, _load and _unload as one oscillate, _fly, _angle_to_crossing) so that
+ * the two builds agree to rounding. The equations are in the model's README. Variable references come from the
  * generated header, made from the same model description as the pythonfmu build's. */
 
 #include <math.h>

@@ -14,6 +14,9 @@ With the applied force ``f = m g + F_ext`` held constant over a communication st
 phase is a linear oscillator (or free flight) with an exact solution. ``advance`` therefore
 steps exactly and finds every phase change inside the step in closed form, so results do
 not depend on the step size. Standard library only: this module is bundled into the FMU.
+This module gives the linear law, its turn and the fast path of a step with no event;
+the unloading branch, free flight, the phase changes and the atomic step are
+``hysteresis.HystereticMass``'s, which LawCrash's fitted law shares.
 
 Three numerical choices keep "exact" true at the edges (issue [events]):
 
@@ -30,9 +33,10 @@ Three numerical choices keep "exact" true at the edges (issue [events]):
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
-from .errors import InputError
-from .parameters import CrashParameters, check_finite
+from .hysteresis import FREE, LOADING, PHASE_NAMES, UNLOADING, HystereticMass, _angle_to_crossing
+from .parameters import CrashParameters
 
 __all__ = [
     "FREE",
@@ -43,18 +47,12 @@ __all__ = [
     "CrashPulseModel",
 ]
 
-FREE, LOADING, UNLOADING = 0, 1, 2
-PHASE_NAMES = {FREE: "free (separated)", LOADING: "loading",
-               UNLOADING: "unloading / reloading"}
-
 #: A step with more phase changes than this is refused: it can only come from a force that
 #: chatters the mass against the structure, and the caller should take smaller steps.
 MAX_EVENTS_PER_STEP = 1000
 
-_TWO_PI = 2.0 * math.pi
 
-
-class CrashPulseModel:
+class CrashPulseModel(HystereticMass):
     """State and exact time stepping of one mass against a crushable structure.
 
     Parameters
@@ -77,6 +75,8 @@ class CrashPulseModel:
         for the applied force of the last step.
     """
 
+    max_events: ClassVar[int] = MAX_EVENTS_PER_STEP
+
     def __init__(self, params: CrashParameters) -> None:
         self.params = params
         self.mass = params.mass
@@ -93,20 +93,15 @@ class CrashPulseModel:
         self._trig_unloading = (math.nan, 0.0, 0.0)
         self.reset()
 
-    def reset(self) -> None:
-        """Go back to first contact: x = 0, v = impact speed, nothing crushed yet."""
-        self.time = 0.0
-        self.x = 0.0
-        self.v = self.params.speed
-        self.x_peak = 0.0
-        self.phase = LOADING
-        self.f_ext = 0.0
-        self.update_outputs()
-
     # ------------------------------------------------------------------ outputs
-    def permanent_set(self) -> float:
-        """Crush the structure keeps once unloaded from ``x_peak``: x_peak (1 - e^2) [m]."""
-        return self.x_peak - self.x_peak * self.e2
+    def loading_force(self, x: float) -> float:
+        """The virgin loading law k x [N]."""
+        return self.k * x
+
+    def depth(self) -> float:
+        """The unloading branch's depth below ``x_peak``, x_peak e^2 [m] (so that the
+        permanent set is x_peak (1 - e^2))."""
+        return self.x_peak * self.e2
 
     def contact_force(self) -> float:
         """Contact force of the present state [N], >= 0."""
@@ -117,64 +112,7 @@ class CrashPulseModel:
             return force if force > 0.0 else 0.0
         return 0.0
 
-    def update_outputs(self) -> None:
-        """Recompute ``F``, ``a`` and ``crush`` from the state (after a state change)."""
-        force = self.F = self.contact_force()
-        self.a = (self.weight + self.f_ext - force) / self.mass
-        self.crush = self.x if self.phase != FREE else self.permanent_set()
-
     # ------------------------------------------------------------------ stepping
-    def advance(self, h: float, f_ext: float = 0.0) -> None:
-        """Step the state exactly by ``h`` seconds with ``F_ext`` held at ``f_ext``.
-
-        The step is atomic: if it raises, the state is what it was before the call.
-
-        Raises
-        ------
-        InputError (a ValueError)
-            for a step that is not a positive finite number, or a non-finite force, and
-            when more than ``MAX_EVENTS_PER_STEP`` phase changes fall into one step (a
-            step too long for the contact: smaller steps pass).
-        """
-        if not (h > 0.0 and math.isfinite(h)):
-            raise InputError(f"step size = {h!r} s is not allowed: the communication "
-                             f"step must be a finite number > 0 s")
-        if not math.isfinite(f_ext):
-            check_finite("F_ext", f_ext, "N")
-        f = self.weight + f_ext
-        # A failed step leaves the state as it was: nothing computed so far is lost.
-        start = self.x, self.v, self.x_peak, self.phase, self.f_ext
-        if not self._fast(h, f):
-            self.f_ext = f_ext
-            try:
-                self._exact(h, f)
-            except BaseException:
-                self.x, self.v, self.x_peak, self.phase, self.f_ext = start
-                raise
-        self.f_ext = f_ext
-        self.update_outputs()
-        if not math.isfinite(self.x + self.v + self.a + self.F):
-            # The state may still be finite while its force is not (k x past 1e308).
-            self.x, self.v, self.x_peak, self.phase, self.f_ext = start
-            self.update_outputs()
-            raise InputError(
-                f"F_ext = {f_ext!r} N over a step of {h:g} s drives the state beyond "
-                f"floating-point range; the model cannot represent it")
-        self.time += h
-
-    def _exact(self, h: float, f: float) -> None:
-        """The step through every phase change in it, each located in closed form."""
-        remaining = h
-        for _ in range(MAX_EVENTS_PER_STEP):
-            self._settle(f)
-            remaining -= (self._fly(f, remaining) if self.phase == FREE
-                          else self._oscillate(f, remaining))
-            if remaining <= 0.0:
-                return
-        raise InputError(
-            f"more than {MAX_EVENTS_PER_STEP} contact phase changes within one step "
-            f"of {h:g} s at t = {self.time:g} s: take smaller communication steps")
-
     def _fast(self, h: float, f: float) -> bool:
         """Take the step at once if no phase change can fall inside it (the common case).
 
@@ -230,145 +168,34 @@ class CrashPulseModel:
         self.v = v1
         return True
 
-    def _settle(self, f: float) -> None:
-        """Put the phase in line with where the mass is and where it is heading.
+    def _load(self, f: float, remaining: float) -> float:
+        """Advance on the virgin spring to the end of the step or to the turn, where the
+        velocity falls through 0 at x_peak (then unloading); return the time used
+        (``remaining`` if it does not turn).
 
-        After an event, or after the applied force changed, the mass can sit exactly on a
-        boundary; the direction of motion (or, at rest, of the net force) decides the side.
-        """
-        for _ in range(3):
-            x, v = self.x, self.v
-            if self.phase == LOADING:
-                if v < 0.0 or (v == 0.0 and f <= self.k * x):
-                    self.x_peak = max(self.x_peak, x)
-                    self.phase = UNLOADING
-                    continue
-            elif self.phase == UNLOADING:
-                if x >= self.x_peak and (v > 0.0 or (v == 0.0 and f > self.k * x)):
-                    self.phase = LOADING
-                    continue
-                if ((x - self.x_peak) + self.x_peak * self.e2 <= 0.0
-                        and (v < 0.0 or (v == 0.0 and f <= 0.0))):
-                    self.phase = FREE
-                    continue
-            else:
-                s = self.permanent_set()
-                if x >= s and (v > 0.0 or (v == 0.0 and f > 0.0)):
-                    self.phase = UNLOADING if self.x_peak > s else LOADING
-                    continue
-            return
-
-    def _oscillate(self, f: float, remaining: float) -> float:
-        """Advance exactly in a spring phase to the end of the step or to its next event;
-        return the time used (``remaining`` if no event).
-
-        A spring phase under the constant load ``f`` is an oscillator about its
-        equilibrium ``xe``. With ``y = x - xe`` and ``u = v / w``, the point (y, u) turns
-        clockwise through the angle ``w t``. Its events:
-
-        * loading: the turn, where u falls through 0 (x_peak is reached, then unloading);
-        * unloading: separation, y down through the permanent set (then free flight), or
-          back onto the virgin curve, y up through x_peak (then loading again).
+        Under the constant load ``f`` the spring is an oscillator about its equilibrium
+        ``xe``. With ``y = x - xe`` and ``u = v / w``, the point (y, u) turns clockwise
+        through the angle ``w t``.
         """
         x, v, x_peak = self.x, self.v, self.x_peak
-        if self.phase == LOADING:
-            w = self.omega
-            y0 = x - f / self.k
-            u0 = v / w
-            # The turn, in the frame (u, -y) that turns the same way: u reaches 0 moving
-            # down, where y = +R. Every other exit from loading is ruled out by _settle.
-            angle, _ = _angle_to_crossing(u0, -y0, -u0, 0.0, -1.0)
-            event = UNLOADING
-        else:
-            w = self.omega_unload
-            depth = x_peak * self.e2  # x_peak minus the permanent set, without cancelling
-            rebound = x - x_peak      # <= 0 on the branch; exact near x_peak
-            load = f / self.k_unload  # the equilibrium's offset above the permanent set
-            y0 = rebound + (depth - load)
-            u0 = v / w
-            angle, root = _angle_to_crossing(y0, u0, -(rebound + depth), -load, -1.0)
-            event = FREE
-            back, root_back = _angle_to_crossing(y0, u0, -rebound, depth - load, 1.0)
-            if back < angle:
-                angle, root, event = back, root_back, LOADING
-
+        w = self.omega
+        y0 = x - f / self.k
+        u0 = v / w
+        # The turn, in the frame (u, -y) that turns the same way: u reaches 0 moving
+        # down, where y = +R. Every other exit from loading is ruled out by _settle.
+        angle, _ = _angle_to_crossing(u0, -y0, -u0, 0.0, -1.0)
         used = angle / w
         if used >= remaining:
             wt = w * remaining
             sn, cm = math.sin(wt), 2.0 * math.sin(0.5 * wt) ** 2
             self.x = x + (u0 * sn - y0 * cm)
             self.v = v - w * (y0 * sn + u0 * cm)
-            if self.phase == LOADING:
-                self.x_peak = max(x_peak, self.x)
+            self.x_peak = max(x_peak, self.x)
             return remaining
-        # Land exactly on the event's boundary, so that the next phase starts there.
-        if event == UNLOADING:
-            radius = math.hypot(y0, u0)
-            # x_peak = xe + R, as an increment on x: R - y0 without cancelling when y0 > 0.
-            self.x = self.x_peak = x + (u0 * u0 / (radius + y0) if y0 > 0.0 else radius - y0)
-            self.v = 0.0
-        elif event == FREE:
-            self.x = self.permanent_set()
-            self.v = -w * root
-        else:
-            self.x = x_peak
-            self.v = w * root
-        self.phase = event
+        # Land exactly on the turn, so that unloading starts there.
+        radius = math.hypot(y0, u0)
+        # x_peak = xe + R, as an increment on x: R - y0 without cancelling when y0 > 0.
+        self.x = self.x_peak = x + (u0 * u0 / (radius + y0) if y0 > 0.0 else radius - y0)
+        self.v = 0.0
+        self.phase = UNLOADING
         return used
-
-    def _fly(self, f: float, remaining: float) -> float:
-        """Advance in free flight; return the time used (``remaining`` if no re-contact)."""
-        accel = f / self.mass
-        s = self.permanent_set()
-        gap = s - self.x  # >= 0 while free
-        v = self.v
-        disc = v * v + 2.0 * accel * gap
-        used = math.inf
-        if v > 0.0 and disc >= 0.0:  # heading for the structure: the near root, no
-            used = 2.0 * gap / (v + math.sqrt(disc))  # cancellation, >= 0 for gap >= 0
-        elif v <= 0.0 and accel > 0.0:  # moving away, and pulled back
-            used = (math.sqrt(max(disc, 0.0)) - v) / accel
-        if used >= remaining:
-            self.x += remaining * (v + 0.5 * accel * remaining)
-            self.v = v + accel * remaining
-            return remaining
-        self.x = s
-        self.v = math.sqrt(max(disc, 0.0))
-        self.phase = UNLOADING if self.x_peak > s else LOADING
-        return max(used, 0.0)
-
-
-def _angle_to_crossing(y0: float, u0: float, gap: float, target: float,
-                       direction: float) -> tuple[float, float]:
-    """How far an oscillator turns before it crosses a level in a given direction.
-
-    The point ``(y, u)`` starts at ``(y0, u0)`` and turns clockwise through ``phi``:
-    ``y = y0 cos(phi) + u0 sin(phi)``, ``u = u0 cos(phi) - y0 sin(phi)``. Returns
-    ``(phi, root)`` for the first ``phi`` in [0, 2 pi) where ``y = target`` with ``u``
-    of the sign of ``direction`` (+1 or -1); there ``|u| = root``. ``phi`` is inf when
-    the level is never crossed (the circle misses it or only touches it).
-
-    ``gap = target - y0`` is passed in, taken by the caller straight from the state, so
-    that a state a hair from the boundary gets a hair of angle.
-    """
-    # Work in units of the state's size: a restitution of 1e-100 makes the unloading
-    # branch 1e-200 m deep, whose square would underflow to 0.
-    scale = max(abs(y0), abs(u0))
-    if not scale > 0.0:
-        return math.inf, 0.0
-    y0, u0, gap, target = y0 / scale, u0 / scale, gap / scale, target / scale
-    # u^2 at the crossing: R^2 - target^2, written with the gap so as not to cancel.
-    d = u0 * u0 - gap * (target + y0)
-    if not d > 0.0:
-        return math.inf, 0.0
-    root = math.sqrt(d)
-    signed = root if direction > 0.0 else -root
-    if u0 * direction > 0.0:
-        # Heading for the crossing: tan(phi / 2) = gap / (u0 + u) has no cancellation,
-        # and its sign is the gap's, >= 0 inside the region; a state already past the
-        # boundary (only rounding puts one there) crosses now.
-        t = gap / (u0 + signed)
-        return (2.0 * math.atan(t) if t > 0.0 else 0.0), root * scale
-    # Heading away: the crossing is on the far side, tan(phi / 2) = (u0 - u) / (target + y0).
-    phi = 2.0 * math.atan2(u0 - signed, target + y0)
-    return (phi + _TWO_PI if phi < 0.0 else phi), root * scale

@@ -21,9 +21,9 @@ a sinusoid for K > 0, hyperbolic for K < 0, a parabola for K = 0) or free flight
 with a closed form. ``advance`` steps along them and lands exactly on every piece end and
 phase change: a piece end is crossed at the time the closed form gives from the velocity
 the energy leaves there (as ``vehicle_laws.Impact`` does for one free impact); the
-unloading's ends by the angle of the oscillator (``dynamics._angle_to_crossing``, as
-CrashPulse's). So one free impact reproduces ``vehicle_laws.Impact`` to rounding, whatever
-the step.
+unloading line, free flight and the phase changes are CrashPulse's
+(``hysteresis.HystereticMass``, which both vehicles share). So one free impact reproduces
+``vehicle_laws.Impact`` to rounding, whatever the step.
 
 A table comes in the FMU's ``resources/`` as bytes in the format of ``encode_table``
 (``decode_table`` checks them as an attacker's), with the starts of the parameters of the
@@ -37,11 +37,12 @@ import bisect
 import math
 import struct
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
-from .dynamics import _angle_to_crossing
 from .errors import InputError
+from .hysteresis import FREE, LOADING, UNLOADING, HystereticMass
 from .measured_pulse import table_checksum as _fnv1a  # the same 64-bit FNV-1a
-from .spec import ModelSpec, Parameter, Signal, check_fields, check_finite, check_parameter
+from .spec import ModelSpec, Parameter, Signal, check_fields, check_parameter
 
 __all__ = [
     "CURVE_RESOURCE",
@@ -63,7 +64,6 @@ __all__ = [
     "starting_at",
 ]
 
-FREE, LOADING, UNLOADING = 0, 1, 2
 _INF = math.inf
 
 #: A step with more piece ends and phase changes than this is refused: only a force that
@@ -307,7 +307,7 @@ def starting_at(table: LawTable) -> ModelSpec:
     return replace(SPEC, parameters=parameters)
 
 
-class LawCrashModel:
+class LawCrashModel(HystereticMass):
     """State and exact stepping of one mass against a structure of a fitted law.
 
     Parameters
@@ -331,6 +331,9 @@ class LawCrashModel:
         Acceleration [m/s^2], contact force [N] and deformation [m] at ``time``.
     """
 
+    max_events: ClassVar[int] = MAX_EVENTS_PER_STEP
+    events_counted: ClassVar[str] = "piece ends and contact phase changes"
+
     def __init__(self, params: LawCrashParameters, curve: Curve | None = None) -> None:
         self.params = params
         self.curve = curve if curve is not None else bilinear_curve(
@@ -341,24 +344,15 @@ class LawCrashModel:
         self.weight = params.mass * params.g
         self.reset()
 
-    def reset(self) -> None:
-        """Back to first contact: x = 0, v = impact speed, nothing crushed."""
-        self.time = 0.0
-        self.x = 0.0
-        self.v = self.params.speed
-        self.x_peak = 0.0
-        self.phase = LOADING
-        self.f_ext = 0.0
-        self.update_outputs()
-
     # ------------------------------------------------------------------ outputs
-    def depth(self) -> float:
-        """How far below ``x_peak`` the unloading line reaches zero force [m]."""
-        return self.curve(self.x_peak) / self.k_unload
+    def loading_force(self, x: float) -> float:
+        """The loading curve at the crush ``x`` [N]."""
+        return self.curve(x)
 
-    def permanent_set(self) -> float:
-        """The crush the structure keeps once unloaded from ``x_peak`` [m]."""
-        return self.x_peak - self.depth()
+    def depth(self) -> float:
+        """How far below ``x_peak`` the unloading line reaches zero force [m]:
+        L(x_peak) / k_unload."""
+        return self.curve(self.x_peak) / self.k_unload
 
     def contact_force(self) -> float:
         """Contact force of the present state [N], >= 0."""
@@ -369,89 +363,7 @@ class LawCrashModel:
             return force if force > 0.0 else 0.0
         return 0.0
 
-    def update_outputs(self) -> None:
-        """Recompute ``F``, ``a`` and ``crush`` from the state."""
-        force = self.F = self.contact_force()
-        self.a = (self.weight + self.f_ext - force) / self.mass
-        self.crush = self.x if self.phase != FREE else self.permanent_set()
-
     # ------------------------------------------------------------------ stepping
-    def advance(self, h: float, f_ext: float = 0.0) -> None:
-        """Step the state exactly by ``h`` seconds with ``F_ext`` held at ``f_ext``.
-
-        The step is atomic: if it raises, the state is what it was before the call.
-
-        Raises
-        ------
-        InputError (a ValueError)
-            for a step that is not a finite number > 0, a non-finite force, a state driven
-            beyond floating-point range, and more than ``MAX_EVENTS_PER_STEP`` piece ends
-            and phase changes in one step.
-        """
-        if not (h > 0.0 and math.isfinite(h)):
-            raise InputError(f"step size = {h!r} s is not allowed: the communication "
-                             f"step must be a finite number > 0 s")
-        if not math.isfinite(f_ext):
-            check_finite("F_ext", f_ext, "N")
-        f = self.weight + f_ext
-        start = self.x, self.v, self.x_peak, self.phase, self.f_ext
-        try:
-            self._exact(h, f)
-        except BaseException:
-            self.x, self.v, self.x_peak, self.phase, self.f_ext = start
-            raise
-        self.f_ext = f_ext
-        self.update_outputs()
-        if not math.isfinite(self.x + self.v + self.a + self.F):
-            self.x, self.v, self.x_peak, self.phase, self.f_ext = start
-            self.update_outputs()
-            raise InputError(f"F_ext = {f_ext!r} N over a step of {h:g} s drives the "
-                             f"state beyond floating-point range; the model cannot "
-                             f"represent it")
-        self.time += h
-
-    def _exact(self, h: float, f: float) -> None:
-        remaining = h
-        for _ in range(MAX_EVENTS_PER_STEP):
-            self._settle(f)
-            if self.phase == LOADING:
-                used = self._load(f, remaining)
-            elif self.phase == UNLOADING:
-                used = self._unload(f, remaining)
-            else:
-                used = self._fly(f, remaining)
-            remaining -= used
-            if remaining <= 0.0:
-                return
-        raise InputError(
-            f"more than {MAX_EVENTS_PER_STEP} piece ends and contact phase changes within "
-            f"one step of {h:g} s at t = {self.time:g} s: take smaller communication steps")
-
-    def _settle(self, f: float) -> None:
-        """Put the phase in line with where the mass is and where it is heading (on a
-        boundary, the direction of motion, or at rest the net force, decides)."""
-        for _ in range(3):
-            x, v = self.x, self.v
-            if self.phase == LOADING:
-                if v < 0.0 or (v == 0.0 and f <= self.curve(x)):
-                    self.x_peak = max(self.x_peak, x)
-                    self.phase = UNLOADING
-                    continue
-            elif self.phase == UNLOADING:
-                if x >= self.x_peak and (v > 0.0 or (v == 0.0 and f > self.curve(x))):
-                    self.phase = LOADING
-                    continue
-                if ((x - self.x_peak) + self.depth() <= 0.0
-                        and (v < 0.0 or (v == 0.0 and f <= 0.0))):
-                    self.phase = FREE
-                    continue
-            else:
-                s = self.permanent_set()
-                if x >= s and (v > 0.0 or (v == 0.0 and f > 0.0)):
-                    self.phase = UNLOADING if self.x_peak > s else LOADING
-                    continue
-            return
-
     def _load(self, f: float, remaining: float) -> float:
         """Advance along the loading curve to the end of the step, the piece's end or the
         turn (v = 0); return the time used. The mass moves toward the barrier (v >= 0),
@@ -483,59 +395,6 @@ class LawCrashModel:
             self.v = 0.0
             self.phase = UNLOADING
         return used
-
-    def _unload(self, f: float, remaining: float) -> float:
-        """Advance on the unloading line to the end of the step, separation or the peak;
-        return the time used (as CrashPulse's unloading branch, its depth F(x_peak) / k_u)."""
-        x, v, x_peak = self.x, self.v, self.x_peak
-        w = self.omega_unload
-        depth = self.depth()
-        rebound = x - x_peak
-        load = f / self.k_unload
-        y0 = rebound + (depth - load)
-        u0 = v / w
-        angle, root = _angle_to_crossing(y0, u0, -(rebound + depth), -load, -1.0)
-        event = FREE
-        back, root_back = _angle_to_crossing(y0, u0, -rebound, depth - load, 1.0)
-        if back < angle:
-            angle, root, event = back, root_back, LOADING
-        used = angle / w
-        if used >= remaining:
-            wt = w * remaining
-            sn, cm = math.sin(wt), 2.0 * math.sin(0.5 * wt) ** 2
-            self.x = x + (u0 * sn - y0 * cm)
-            self.v = v - w * (y0 * sn + u0 * cm)
-            return remaining
-        if event == FREE:
-            self.x = x_peak - depth
-            self.v = -w * root
-        else:
-            self.x = x_peak
-            self.v = w * root
-        self.phase = event
-        return used
-
-    def _fly(self, f: float, remaining: float) -> float:
-        """Advance in free flight; return the time used (``remaining`` if no re-contact)."""
-        accel = f / self.mass
-        s = self.permanent_set()
-        gap = s - self.x
-        v = self.v
-        disc = v * v + 2.0 * accel * gap
-        used = math.inf
-        if v > 0.0 and disc >= 0.0:
-            used = 2.0 * gap / (v + math.sqrt(disc))
-        elif v <= 0.0 and accel > 0.0:
-            used = (math.sqrt(max(disc, 0.0)) - v) / accel
-        if used >= remaining:
-            self.x += remaining * (v + 0.5 * accel * remaining)
-            self.v = v + accel * remaining
-            return remaining
-        self.x = s
-        self.v = math.sqrt(max(disc, 0.0))
-        self.phase = UNLOADING if self.x_peak > s else LOADING
-        return max(used, 0.0)
-
 
 def _move(net: float, slope: float, v: float, m: float, tau: float) -> tuple[float, float]:
     """(dx [m], v [m/s]) after ``tau`` [s] on a piece entered at ``v`` with the resisting
