@@ -38,6 +38,8 @@
 #define crashfmu_check_parameters CRASHFMU_NAME(crashfmu_check_parameters)
 #define crashfmu_set_parameter_at CRASHFMU_NAME(crashfmu_set_parameter_at)
 #define crashfmu_repr CRASHFMU_NAME(crashfmu_repr)
+#define crashfmu_read_table CRASHFMU_NAME(crashfmu_read_table)
+#define crashfmu_le_double CRASHFMU_NAME(crashfmu_le_double)
 #define crashfmu_model_data CRASHFMU_NAME(crashfmu_model_data)
 #define model_load_data CRASHFMU_NAME(model_load_data)
 #define model_bind_data CRASHFMU_NAME(model_bind_data)
@@ -200,5 +202,29 @@ CRASHFMU_INTERNAL int crashfmu_set_parameter_at(double *values, int index, unsig
 /* Given by fmu_src/modelkit/: a number written as Python's repr writes it (the shortest
  * digits that read back the same, "0.0" not "0"), so that both builds say the same in messages. */
 CRASHFMU_INTERNAL const char *crashfmu_repr(double value, char text[40]);
+
+/* A table file in a model's resources/, as its Python codec writes it: the format's name
+ * (8 bytes), the count (64-bit little-endian), the model's own header fields, then the
+ * values (two doubles per item, little-endian), then the 64-bit FNV-1a of every byte
+ * before it. */
+typedef struct {
+    const char *file;    /* its name in resources/: "measured_pulse.bin" */
+    const char *what;    /* what it holds, in messages: "pulse table" */
+    const char *items;   /* what it counts, in messages: "samples" */
+    char magic[8];       /* the format's name: "CFMUPLS1" */
+    size_t header_bytes; /* the name, the count and the model's fields */
+    unsigned long long fewest, most;  /* the counts allowed */
+} TableFormat;
+
+/* Given by fmu_src/modelkit/: the bytes of the table file `format->file` in folder, read
+ * whole and checked against its format (its name, its count, its length for that count,
+ * its checksum), and its count; NULL with the refusal in why (in the words of the Python
+ * codec) otherwise. The caller frees them. */
+CRASHFMU_INTERNAL unsigned char *crashfmu_read_table(const char *folder,
+                                                     const TableFormat *format,
+                                                     size_t *count, char *why, size_t size);
+
+/* Given by fmu_src/modelkit/: the little-endian double at bytes. */
+CRASHFMU_INTERNAL double crashfmu_le_double(const unsigned char *bytes);
 
 #endif

@@ -1,8 +1,11 @@
 /* What every model file of crashfmu's native FMUs is given, whichever FMI layer (2.0 or
- * 3.0) it is built with: the range check of its parameters, setting a parameter, and
- * numbers written as the Python build writes them, so that both builds say the same. */
+ * 3.0) it is built with: the range check of its parameters, setting a parameter, numbers
+ * written as the Python build writes them, so that both builds say the same, and the
+ * checked reading of a table file from resources/. */
 
+#include <errno.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -72,4 +75,95 @@ int crashfmu_set_parameter_at(double *values, int index, unsigned int vr, double
     }
     values[index] = value;
     return 0;
+}
+
+/* ------------------------------------------------------------------ table files */
+
+static uint64_t le64(const unsigned char *bytes) {
+    uint64_t value = 0;
+    for (int k = 7; k >= 0; k--) value = (value << 8) | bytes[k];
+    return value;
+}
+
+double crashfmu_le_double(const unsigned char *bytes) {
+    uint64_t bits = le64(bytes);
+    double value;
+    memcpy(&value, &bits, sizeof value);
+    return value;
+}
+
+/* 64-bit FNV-1a, as table_checksum of measured_pulse.py. */
+static uint64_t checksum(const unsigned char *bytes, size_t n) {
+    uint64_t hash = UINT64_C(14695981039346656037);
+    for (size_t i = 0; i < n; i++) {
+        hash ^= bytes[i];
+        hash *= UINT64_C(1099511628211);
+    }
+    return hash;
+}
+
+unsigned char *crashfmu_read_table(const char *folder, const TableFormat *format,
+                                   size_t *count, char *why, size_t size) {
+    char path[4200];
+    size_t length = strlen(folder);
+    int separated = length > 0 && (folder[length - 1] == '/' || folder[length - 1] == '\\');
+    if (snprintf(path, sizeof path, "%s%s%s", folder, separated ? "" : "/", format->file)
+        >= (int)sizeof path) {
+        snprintf(why, size, "the %s %s cannot be read (its path is too long)", format->what,
+                 format->file);
+        return NULL;
+    }
+    FILE *file = fopen(path, "rb");
+    if (file == NULL) {
+        snprintf(why, size, "the %s %s cannot be read (%s)", format->what, format->file,
+                 strerror(errno));
+        return NULL;
+    }
+    /* The name and the count, then the count against the length, before anything else
+     * is read or allocated. */
+    unsigned char head[16];
+    long end = -1;
+    size_t got = fread(head, 1, sizeof head, file);
+    if (fseek(file, 0, SEEK_END) == 0) end = ftell(file);
+    if (end < 0 || got < sizeof head || (size_t)end < format->header_bytes + 8u
+        || memcmp(head, format->magic, sizeof format->magic) != 0) {
+        fclose(file);
+        snprintf(why, size, "%s is not a crashfmu %s (format %.8s): it does not start with "
+                 "that name", format->file, format->what, format->magic);
+        return NULL;
+    }
+    uint64_t n = le64(head + 8);
+    if (n < format->fewest || n > format->most) {
+        fclose(file);
+        snprintf(why, size, "%s says it holds %llu %s: %llu to %llu are allowed",
+                 format->file, (unsigned long long)n, format->items, format->fewest,
+                 format->most);
+        return NULL;
+    }
+    size_t expected = format->header_bytes + 16u * (size_t)n + 8u;
+    if ((size_t)end != expected) {
+        fclose(file);
+        snprintf(why, size, "%s is %ld bytes long, but %llu %s take %zu: it is truncated or "
+                 "has bytes added", format->file, end, (unsigned long long)n, format->items,
+                 expected);
+        return NULL;
+    }
+    unsigned char *bytes = malloc(expected);
+    int read_all = bytes != NULL && fseek(file, 0, SEEK_SET) == 0
+                   && fread(bytes, 1, expected, file) == expected;
+    fclose(file);
+    if (!read_all) {
+        snprintf(why, size, "the %s %s cannot be read (%s)", format->what, format->file,
+                 bytes == NULL ? "out of memory" : "a read failed");
+        free(bytes);
+        return NULL;
+    }
+    if (le64(bytes + expected - 8u) != checksum(bytes, expected - 8u)) {
+        free(bytes);
+        snprintf(why, size, "%s is damaged: its checksum does not match its bytes",
+                 format->file);
+        return NULL;
+    }
+    *count = (size_t)n;
+    return bytes;
 }

@@ -5,9 +5,7 @@
  * ModelData): read once, checked as an attacker's file, held by a pointer that is never
  * part of an FMU state. The equations are in the model's README. */
 
-#include <errno.h>
 #include <math.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,11 +22,13 @@
 #endif
 #define TWO_PI (2.0 * M_PI)
 
-/* As CURVE_RESOURCE, MAGIC and MAX_POINTS of law_crash.py. */
+/* As CURVE_RESOURCE, MAGIC and MAX_POINTS of law_crash.py; the model kit reads and checks
+ * the file. */
 #define CURVE_RESOURCE "law_crash.bin"
-static const char MAGIC[8] = {'C', 'F', 'M', 'U', 'L', 'A', 'W', '1'};
-#define MAX_POINTS 100000ull
-#define HEADER_BYTES (24u + 8u * N_PARAMETERS)  /* magic, count, final slope, starts */
+static const TableFormat CURVE_FORMAT = {
+    CURVE_RESOURCE, "loading table", "points", {'C', 'F', 'M', 'U', 'L', 'A', 'W', '1'},
+    24u + 8u * N_PARAMETERS,  /* the header: magic, count, final slope, starts */
+    0u, 100000u};
 
 #define P(m, name) ((m)->p[PARAM_##name])
 
@@ -159,7 +159,7 @@ static double length2(double a, double b) {  /* hypot, without glibc 2.35's symb
     return sqrt(a * a + b * b);
 }
 
-/* dynamics._angle_to_crossing, as crashpulse_model.c has it. */
+/* hysteresis._angle_to_crossing, as crashpulse_model.c has it. */
 static double angle_to_crossing(double y0, double u0, double gap, double target,
                                 double direction, double *root) {
     double scale = fmax(fabs(y0), fabs(u0));
@@ -540,28 +540,6 @@ void model_refresh(void *model, double time) {
 
 /* ------------------------------------------------------------------ the table file */
 
-static uint64_t le64(const unsigned char *b) {
-    uint64_t v = 0;
-    for (int k = 7; k >= 0; k--) v = (v << 8) | b[k];
-    return v;
-}
-
-static double le_double(const unsigned char *b) {
-    uint64_t bits = le64(b);
-    double v;
-    memcpy(&v, &bits, sizeof v);
-    return v;
-}
-
-static uint64_t checksum(const unsigned char *bytes, size_t n) {
-    uint64_t hash = UINT64_C(14695981039346656037);
-    for (size_t i = 0; i < n; i++) {
-        hash ^= bytes[i];
-        hash *= UINT64_C(1099511628211);
-    }
-    return hash;
-}
-
 void model_free_data(void *data) {
     Table *tb = (Table *)data;
     if (tb == NULL) return;
@@ -636,75 +614,27 @@ static int check_starts(const double *starts, char *why, size_t size) {
 
 int model_load_data(const char *folder, void **data, char *why, size_t size) {
     *data = NULL;
-    char path[4200];
-    size_t flen = strlen(folder);
-    int separated = flen > 0 && (folder[flen - 1] == '/' || folder[flen - 1] == '\\');
-    if (snprintf(path, sizeof path, "%s%s" CURVE_RESOURCE, folder, separated ? "" : "/")
-        >= (int)sizeof path) {
-        snprintf(why, size, "the loading table " CURVE_RESOURCE " cannot be read (its path "
-                 "is too long)");
-        return 1;
-    }
-    FILE *file = fopen(path, "rb");
-    if (file == NULL) {
-        snprintf(why, size, "the loading table " CURVE_RESOURCE " cannot be read (%s)",
-                 strerror(errno));
-        return 1;
-    }
-    unsigned char header[HEADER_BYTES];
-    long end = -1;
-    size_t got = fread(header, 1, sizeof header, file);
-    if (fseek(file, 0, SEEK_END) == 0) end = ftell(file);
-    if (end < 0 || got < sizeof header || (size_t)end < HEADER_BYTES + 8u
-        || memcmp(header, MAGIC, sizeof MAGIC) != 0) {
-        fclose(file);
-        snprintf(why, size, CURVE_RESOURCE " is not a crashfmu loading table (format "
-                 "CFMULAW1): it does not start with that name");
-        return 1;
-    }
-    uint64_t n = le64(header + 8);
-    if (n > MAX_POINTS) {
-        fclose(file);
-        snprintf(why, size, CURVE_RESOURCE " says it holds %llu points: 0 to %llu are "
-                 "allowed", (unsigned long long)n, MAX_POINTS);
-        return 1;
-    }
-    size_t expected = HEADER_BYTES + 16u * (size_t)n + 8u;
-    if ((size_t)end != expected) {
-        fclose(file);
-        snprintf(why, size, CURVE_RESOURCE " is %ld bytes long, but %llu points take %zu: "
-                 "it is truncated or has bytes added", end, (unsigned long long)n,
-                 expected);
-        return 1;
-    }
-    unsigned char *bytes = malloc(expected);
+    size_t n = 0;
+    unsigned char *bytes = crashfmu_read_table(folder, &CURVE_FORMAT, &n, why, size);
+    if (bytes == NULL) return 1;
     Table *tb = calloc(1, sizeof *tb);
-    double *values = malloc((2u * (size_t)n + 1u) * sizeof *values);
-    int read_all = bytes != NULL && fseek(file, 0, SEEK_SET) == 0
-                   && fread(bytes, 1, expected, file) == expected;
-    fclose(file);
-    if (!read_all || tb == NULL || values == NULL) {
+    double *values = malloc((2u * n + 1u) * sizeof *values);
+    if (tb == NULL || values == NULL) {
         free(bytes); free(tb); free(values);
-        snprintf(why, size, "the loading table " CURVE_RESOURCE " cannot be read (%s)",
-                 read_all ? "out of memory" : "a read failed");
+        snprintf(why, size, "the loading table " CURVE_RESOURCE " cannot be read (out of "
+                 "memory)");
         return 1;
     }
-    if (le64(bytes + expected - 8u) != checksum(bytes, expected - 8u)) {
-        free(bytes); free(tb); free(values);
-        snprintf(why, size, CURVE_RESOURCE " is damaged: its checksum does not match its "
-                 "bytes");
-        return 1;
-    }
-    tb->n = (size_t)n;
+    tb->n = n;
     tb->crush = values;
     tb->force = values + n;
-    tb->final_stiffness = le_double(bytes + 16);
+    tb->final_stiffness = crashfmu_le_double(bytes + 16);
     for (size_t i = 0; i < tb->n; i++) {
-        tb->crush[i] = le_double(bytes + HEADER_BYTES + 8u * i);
-        tb->force[i] = le_double(bytes + HEADER_BYTES + 8u * (tb->n + i));
+        tb->crush[i] = crashfmu_le_double(bytes + CURVE_FORMAT.header_bytes + 8u * i);
+        tb->force[i] = crashfmu_le_double(bytes + CURVE_FORMAT.header_bytes + 8u * (tb->n + i));
     }
     double starts[N_PARAMETERS];
-    for (int k = 0; k < N_PARAMETERS; k++) starts[k] = le_double(bytes + 24u + 8u * k);
+    for (int k = 0; k < N_PARAMETERS; k++) starts[k] = crashfmu_le_double(bytes + 24u + 8u * k);
     free(bytes);
     if ((tb->n > 0 && check_values(tb, why, size)) || check_starts(starts, why, size)) {
         model_free_data(tb);

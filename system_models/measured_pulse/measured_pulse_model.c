@@ -5,10 +5,8 @@
  * as an attacker's file, held by a pointer that is never part of an FMU state. The
  * model's state is its time; x, v and a are computed from it when read. */
 
-#include <errno.h>
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,13 +14,14 @@
 #include "crashfmu_model.h"
 #include "measured_pulse_variables.h"
 
-/* The table file's name in resources/, its format's name and its largest count: as
+/* The table file's name in resources/, its format's name and its counts: as
  * TABLE_RESOURCE, MAGIC and MAX_SAMPLES of measured_pulse.py (the tests give both builds
- * the same files and hold them to the same words). */
+ * the same files and hold them to the same words). The model kit reads and checks it. */
 #define TABLE_RESOURCE "measured_pulse.bin"
-static const char MAGIC[8] = {'C', 'F', 'M', 'U', 'P', 'L', 'S', '1'};
-#define MAX_SAMPLES 1000000ull
-#define HEADER_BYTES 32u  /* magic, count, speed, mass */
+static const TableFormat TABLE_FORMAT = {
+    TABLE_RESOURCE, "pulse table", "samples", {'C', 'F', 'M', 'U', 'P', 'L', 'S', '1'},
+    32u,  /* the header: magic, count, speed, mass */
+    2u, 1000000u};
 
 typedef struct {
     size_t n;
@@ -291,29 +290,6 @@ int model_get_integer(const void *model, unsigned int vr, int *value) {
 
 /* ------------------------------------------------------------------ the table file */
 
-static uint64_t le64(const unsigned char *b) {
-    uint64_t v = 0;
-    for (int k = 7; k >= 0; k--) v = (v << 8) | b[k];
-    return v;
-}
-
-static double le_double(const unsigned char *b) {
-    uint64_t bits = le64(b);
-    double v;
-    memcpy(&v, &bits, sizeof v);
-    return v;
-}
-
-/* 64-bit FNV-1a, as table_checksum of measured_pulse.py. */
-static uint64_t checksum(const unsigned char *bytes, size_t n) {
-    uint64_t hash = UINT64_C(14695981039346656037);
-    for (size_t i = 0; i < n; i++) {
-        hash ^= bytes[i];
-        hash *= UINT64_C(1099511628211);
-    }
-    return hash;
-}
-
 void model_free_data(void *data) {
     Table *tb = (Table *)data;
     if (tb == NULL) return;
@@ -363,76 +339,27 @@ static int check_values(const Table *tb, const double starts[2], char *why, size
 
 int model_load_data(const char *folder, void **data, char *why, size_t size) {
     *data = NULL;
-    char path[4200];
-    size_t length = strlen(folder);
-    int separated = length > 0 && (folder[length - 1] == '/' || folder[length - 1] == '\\');
-    if (snprintf(path, sizeof path, "%s%s" TABLE_RESOURCE, folder, separated ? "" : "/")
-        >= (int)sizeof path) {
-        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (its path "
-                 "is too long)");
-        return 1;
-    }
-    FILE *file = fopen(path, "rb");
-    if (file == NULL) {
-        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (%s)",
-                 strerror(errno));
-        return 1;
-    }
-    unsigned char header[HEADER_BYTES];
-    long end = -1;
-    size_t got = fread(header, 1, sizeof header, file);
-    if (fseek(file, 0, SEEK_END) == 0) end = ftell(file);
-    if (end < 0 || got < sizeof header || (size_t)end < HEADER_BYTES + 8u
-        || memcmp(header, MAGIC, sizeof MAGIC) != 0) {
-        fclose(file);
-        snprintf(why, size, TABLE_RESOURCE " is not a crashfmu pulse table (format "
-                 "CFMUPLS1): it does not start with that name");
-        return 1;
-    }
-    uint64_t n = le64(header + 8);
-    if (n < 2 || n > MAX_SAMPLES) {
-        fclose(file);
-        snprintf(why, size, TABLE_RESOURCE " says it holds %llu samples: 2 to %llu are "
-                 "allowed", (unsigned long long)n, MAX_SAMPLES);
-        return 1;
-    }
-    /* The count against the length before anything else is read or allocated. */
-    size_t expected = HEADER_BYTES + 16u * (size_t)n + 8u;
-    if ((size_t)end != expected) {
-        fclose(file);
-        snprintf(why, size, TABLE_RESOURCE " is %ld bytes long, but %llu samples take %zu: "
-                 "it is truncated or has bytes added", end, (unsigned long long)n,
-                 expected);
-        return 1;
-    }
-    unsigned char *bytes = malloc(expected);
+    size_t n = 0;
+    unsigned char *bytes = crashfmu_read_table(folder, &TABLE_FORMAT, &n, why, size);
+    if (bytes == NULL) return 1;
     Table *tb = calloc(1, sizeof *tb);
-    double *values = malloc(4u * (size_t)n * sizeof *values);
-    int read_all = bytes != NULL && fseek(file, 0, SEEK_SET) == 0
-                   && fread(bytes, 1, expected, file) == expected;
-    fclose(file);
-    if (!read_all || tb == NULL || values == NULL) {
+    double *values = malloc(4u * n * sizeof *values);
+    if (tb == NULL || values == NULL) {
         free(bytes); free(tb); free(values);
-        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (%s)",
-                 read_all ? "out of memory" : "a read failed");
+        snprintf(why, size, "the pulse table " TABLE_RESOURCE " cannot be read (out of "
+                 "memory)");
         return 1;
     }
-    if (le64(bytes + expected - 8u) != checksum(bytes, expected - 8u)) {
-        free(bytes); free(tb); free(values);
-        snprintf(why, size, TABLE_RESOURCE " is damaged: its checksum does not match its "
-                 "bytes");
-        return 1;
-    }
-    tb->n = (size_t)n;
+    tb->n = n;
     tb->t = values;
     tb->a = values + n;
     tb->gain_v = values + 2u * n;
     tb->gain_x = values + 3u * n;
     for (size_t i = 0; i < tb->n; i++) {
-        tb->t[i] = le_double(bytes + HEADER_BYTES + 8u * i);
-        tb->a[i] = le_double(bytes + HEADER_BYTES + 8u * (tb->n + i));
+        tb->t[i] = crashfmu_le_double(bytes + TABLE_FORMAT.header_bytes + 8u * i);
+        tb->a[i] = crashfmu_le_double(bytes + TABLE_FORMAT.header_bytes + 8u * (tb->n + i));
     }
-    const double starts[2] = {le_double(bytes + 16), le_double(bytes + 24)};
+    const double starts[2] = {crashfmu_le_double(bytes + 16), crashfmu_le_double(bytes + 24)};
     free(bytes);
     if (check_values(tb, starts, why, size)) {
         model_free_data(tb);
