@@ -6,6 +6,8 @@ FMU binaries were shipped in the next native build."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -173,3 +175,63 @@ def test_a_cache_variable_that_names_no_absolute_folder_is_refused_naming_it(
     assert list(work.iterdir()) == []  # nothing compiled into the working folder
     if cache == "a file":
         assert Path(given).read_text() == "not a folder\n"
+
+
+def _crashfmu(*argv: str, cwd: Path, **env: str | None) -> subprocess.CompletedProcess[str]:
+    """The real CLI in a subprocess, in ``cwd``, with ``env`` set over this environment
+    (None: unset), matplotlib's own cache kept out of ``cwd``."""
+    full = {k: v for k, v in os.environ.items() if k != "CRASHFMU_CACHE"}
+    full["MPLCONFIGDIR"] = str(cwd.parent / "mpl")
+    for name, value in env.items():
+        if value is None:
+            full.pop(name, None)
+        else:
+            full[name] = value
+    return subprocess.run([sys.executable, "-m", "crashfmu.cli", *argv], capture_output=True,
+                          text=True, check=False, cwd=cwd, env=full)
+
+
+def _commands(native_dir: Path, out: Path) -> dict[str, list[str]]:
+    """A system and CrashPulse alone, each on the default engine (auto)."""
+    return {"system": ["system", str(native_dir / "BeltedOccupantOneWay.ssp"), "--out",
+                       str(out / "system")],
+            "compare": ["compare", "--fmu", str(native_dir / "CrashPulse.fmu"),
+                        "--stop-time", "0.1", "--out", str(out / "compare")]}
+
+
+@pytest.mark.parametrize("command", ["system", "compare"])
+def test_a_relative_xdg_cache_home_is_ignored_for_the_home_folders_cache(
+        tmp_path: Path, native_dir: Path, command: str) -> None:
+    # XDG_CACHE_HOME=rel gave the cache rel/crashfmu: the run loop compiled into the
+    # working folder, then a ValueError's traceback (no file URI for a relative path). The
+    # XDG spec says a relative one is to be ignored: ~/.cache, as the downloads' cache did.
+    work = tmp_path / "work"
+    work.mkdir()
+    home = tmp_path / "home"
+    done = _crashfmu(*_commands(native_dir, tmp_path / "out")[command], cwd=work,
+                     XDG_CACHE_HOME="rel", HOME=str(home))
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    assert list(work.iterdir()) == []  # nothing compiled into the working folder
+    assert (home / ".cache" / "crashfmu" / "runloop" / "fmus").is_dir()  # it ran in C
+
+
+@pytest.mark.parametrize("command", ["system", "compare"])
+@pytest.mark.parametrize("home", ["", "relative/home"])
+def test_an_empty_or_relative_home_is_refused_on_the_default_engine(
+        tmp_path: Path, native_dir: Path, command: str, home: str) -> None:
+    # HOME="" (a service's environment) made the cache the relative .cache/crashfmu, of the
+    # working folder: refused in one line naming the variable to set, as fetch refuses it.
+    work = tmp_path / "work"
+    work.mkdir()
+    done = _crashfmu(*_commands(native_dir, tmp_path / "out")[command], cwd=work,
+                     XDG_CACHE_HOME=None, HOME=home)
+    shown = "empty" if not home else f"{home!r}, not an absolute path"
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"crashfmu {command}: no cache folder for crashfmu: $HOME is "
+                               f"{shown}, and the cache would land in ")
+    assert lines[0].endswith("; set $CRASHFMU_CACHE to the absolute path of a folder of your "
+                             "own (or set $HOME)")
+    assert done.returncode == 1
+    assert list(work.iterdir()) == []

@@ -215,8 +215,8 @@ def test_an_empty_or_relative_home_is_refused_not_a_cache_in_root(
     monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
     monkeypatch.setenv("HOME", home)
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(FetchError, match=rf"no cache folder for downloaded tests: \$HOME is "
-                                         rf".*; set \${CACHE_VARIABLE} to a folder"):
+    with pytest.raises(FetchError, match=rf"no cache folder for crashfmu: \$HOME is "
+                                         rf".*; set \${CACHE_VARIABLE} to the absolute path"):
         cache_folder()
     env = {k: v for k, v in os.environ.items() if k != CACHE_VARIABLE}
     done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "fetch", "nhtsa", "10146"],
@@ -241,8 +241,53 @@ def test_a_relative_cache_variable_is_refused_naming_it(monkeypatch: pytest.Monk
         cache_folder()
     assert str(refused.value) == (
         f"${CACHE_VARIABLE} is 'relative/cache', not an absolute path; set it to the "
-        f"absolute path of a folder of your own (or unset it)")
+        f"absolute path of a folder of your own (or unset it for ~/.cache/crashfmu)")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_cache_variable_that_names_a_file_is_refused_naming_it(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """``$CRASHFMU_CACHE`` naming a file was taken (``<file>/nhtsa``), and the download then
+    failed with "Not a directory" of a folder below it: refused as the run loop's and the
+    native builds' cache refuse it, the same words, the file left as it is."""
+    given = tmp_path / "cache.txt"
+    given.write_text("not a folder\n")
+    monkeypatch.setenv(CACHE_VARIABLE, str(given))
+    with pytest.raises(FetchError) as refused:
+        cache_folder()
+    assert str(refused.value) == (
+        f"${CACHE_VARIABLE} is {str(given)!r}, which is not a folder; set it to a folder of "
+        f"your own (one that does not exist is made), or unset it for ~/.cache/crashfmu")
+    done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "fetch", "nhtsa", "10146"],
+                          capture_output=True, text=True, check=False, cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [f"crashfmu fetch: {refused.value}"]
+    assert given.read_text() == "not a folder\n"
+
+
+@pytest.mark.parametrize("xdg", ["absolute", "relative", "unset"])
+def test_the_downloads_are_in_the_cache_folder_of_the_run_loop_and_the_builds(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, xdg: str) -> None:
+    """One cache folder, read from the variables one way: the downloads' ``nhtsa/`` beside
+    the run loop's ``runloop/`` and the native builds' ``binaries/``. A relative
+    ``$XDG_CACHE_HOME`` is ignored (the XDG spec), for ~/.cache: the run loop's cache took
+    it as it was, below the working folder, while the downloads' did not."""
+    from crashfmu.fmu.compiler_cache import cache_folder as runloop_folder
+    from crashfmu.fmu.native_compile import binary_cache
+
+    monkeypatch.delenv(CACHE_VARIABLE)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    if xdg == "absolute":
+        monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    elif xdg == "relative":
+        monkeypatch.setenv("XDG_CACHE_HOME", "relative/xdg")
+    else:
+        monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.chdir(tmp_path)
+    root = tmp_path / ("xdg" if xdg == "absolute" else "home/.cache") / "crashfmu"
+    assert cache_folder() == root / "nhtsa"
+    assert runloop_folder() == root / "runloop"
+    assert binary_cache() == root / "binaries"
 
 
 # -- Only a usable archive is kept -----------------------------------------------------------

@@ -26,7 +26,7 @@ SRC = Path(__file__).parents[1] / "src" / "crashfmu"
 #: below it, never one above (the root package is the public facade of layer 2).
 LAYERS = [
     {"model"},
-    {"units", "verify", "verify.comparison", "archive", "errors"},
+    {"units", "verify", "verify.comparison", "archive", "errors", "cache"},
     {"registry", "paper", "verify.reference", "pulse", "figures", "(root)"},
     {"fmu"},
     {"systems", "verify.harness", "verify.monolithic"},
@@ -36,7 +36,7 @@ LAYERS = [
 ]
 #: The flat modules of the package's top: what is neither physics, nor the paper, nor a
 #: check, nor a layer's package. Anything else belongs in a folder that says what it is.
-TOP_LEVEL_MODULES = {"__init__", "archive", "demo", "errors", "figures", "project",
+TOP_LEVEL_MODULES = {"__init__", "archive", "cache", "demo", "errors", "figures", "project",
                      "registry", "units"}
 
 

@@ -14,35 +14,11 @@ import os
 import stat
 from pathlib import Path
 
+from ..cache import CACHE_VARIABLE, cache_root
 from ..errors import BuildError
 
 __all__ = ["CACHE_VARIABLE", "cache_root", "own_file", "own_folder", "own_tree"]
 
-#: The environment variable that names crashfmu's cache folder.
-CACHE_VARIABLE = "CRASHFMU_CACHE"
-
-
-def cache_root() -> Path:
-    """crashfmu's cache folder: the one ``$CRASHFMU_CACHE`` names, else ``crashfmu`` in
-    ``$XDG_CACHE_HOME`` or ``~/.cache``. BuildError, naming the variable, when
-    ``$CRASHFMU_CACHE`` is no absolute path (a relative one is another folder from each
-    working folder, and the run loop's resources are handed to the FMUs as a file URI,
-    which a relative path has none of: it was a ValueError's traceback) or names
-    something that is not a folder (it was "Not a directory" of a folder below it)."""
-    given = os.environ.get(CACHE_VARIABLE)
-    if not given:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-        return base / "crashfmu"
-    folder = Path(given)
-    if not folder.is_absolute():
-        raise BuildError(f"${CACHE_VARIABLE} is {given!r}, not an absolute path; set it to "
-                         f"the absolute path of a folder of your own (or unset it for "
-                         f"~/.cache/crashfmu)")
-    if folder.exists() and not folder.is_dir():
-        raise BuildError(f"${CACHE_VARIABLE} is {given!r}, which is not a folder; set it to "
-                         f"a folder of your own (one that does not exist is made), or unset "
-                         f"it for ~/.cache/crashfmu")
-    return folder
 
 def _who_else_may_write(info: os.stat_result) -> str | None:
     """Who, other than this user (and root, who may write anything anyway), owns or may

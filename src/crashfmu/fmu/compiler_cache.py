@@ -42,7 +42,7 @@ def host_platform() -> tuple[str, str]:
 def cache_folder() -> Path:
     """``runloop/`` in crashfmu's cache folder: the one ``$CRASHFMU_CACHE`` names (as for
     the downloaded crash tests, ``crashfmu.pulse.fetch``), else ``~/.cache/crashfmu``
-    (``cache_trust.cache_root``)."""
+    (``crashfmu.cache.cache_root``)."""
     return cache_root() / "runloop"
 
 

@@ -60,7 +60,7 @@ def _compiler_identity(compiler: str) -> bytes:
 def binary_cache() -> Path:
     """``binaries/`` in crashfmu's cache folder (``$CRASHFMU_CACHE``, else
     ``~/.cache/crashfmu``, as for the run loop): compiled FMU binaries by the digest of
-    everything that went into them (``cache_trust.cache_root``)."""
+    everything that went into them (``crashfmu.cache.cache_root``)."""
     return cache_root() / "binaries"
 
 

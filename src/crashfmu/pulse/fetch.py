@@ -8,10 +8,12 @@ folder by ten thousands and one by hundreds of the number: test 10146 is
 base address is NHTSA's (``NHTSA_BASE_URL``) unless ``base_url`` or the environment
 variable ``CRASHFMU_NHTSA_URL`` names another: a mirror, or a local server in the tests.
 
-The cache is the folder ``CRASHFMU_CACHE`` names, else the platform's cache folder for
-crashfmu (``~/.cache/crashfmu`` on Linux, or ``$XDG_CACHE_HOME/crashfmu``), with the
-archives in ``nhtsa/``. An empty or relative ``$HOME`` is refused there, saying to set
-``CRASHFMU_CACHE``, rather than a cache in ``/.cache``. A test is downloaded once; delete
+The cache is crashfmu's cache folder (``crashfmu.cache.cache_root``, the run loop's and
+the native builds' too): the folder ``CRASHFMU_CACHE`` names, else ``crashfmu`` in an
+absolute ``$XDG_CACHE_HOME`` or in ``~/.cache``, with the archives in ``nhtsa/``. A
+relative or file ``$CRASHFMU_CACHE`` is refused, and so is an empty or relative ``$HOME``
+where it would say where, saying to set ``CRASHFMU_CACHE``, rather than a cache in
+``/.cache`` or below the working folder. A test is downloaded once; delete
 the archive to download it again.
 
 Only an archive crashfmu can use is kept, and one found in the cache is checked again as a
@@ -38,7 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from urllib.parse import urlsplit
 
-from ..errors import InputError, require_extra
+from ..cache import CACHE_VARIABLE, cache_root
+from ..errors import BuildError, InputError
 
 __all__ = [
     "BASE_URL_VARIABLE",
@@ -58,8 +61,6 @@ __all__ = [
 NHTSA_BASE_URL = "https://nrd-static.nhtsa.dot.gov/compress/ev/vehdb"
 #: Environment variable for another base address (a mirror, a local server).
 BASE_URL_VARIABLE = "CRASHFMU_NHTSA_URL"
-#: Environment variable for another cache folder.
-CACHE_VARIABLE = "CRASHFMU_CACHE"
 #: Seconds to wait for the server to connect or to send anything, before giving up.
 TIMEOUT = 60.0
 #: Seconds a whole download may take [s]: a test of some hundred MB at 1 MB/s, twice over.
@@ -111,32 +112,15 @@ def base_url_in_force(base_url: str | None = None) -> tuple[str, str]:
 
 
 def cache_folder() -> Path:
-    """The folder the archives are kept in (see the module's notes).
-
-    Outside Windows the platform's cache folder is under the home folder, so ``$HOME``
-    must be an absolute path (unless ``$CRASHFMU_CACHE``, or on Linux an absolute
-    ``$XDG_CACHE_HOME``, says where). An empty or relative ``$HOME`` (``HOME=""`` in a
-    service's environment) would put the cache in ``/.cache`` or below the working folder:
-    it is refused, naming the variable to set, rather than guessed.
+    """The folder the archives are kept in: ``nhtsa/`` in crashfmu's cache folder
+    (``crashfmu.cache.cache_root``, the same as the run loop's and the native builds'),
+    its refusals (a relative ``$CRASHFMU_CACHE`` or one that names a file, an empty or
+    relative ``$HOME`` where the home folder would say where) a FetchError in one line.
     """
-    given = os.environ.get(CACHE_VARIABLE)
-    if given:
-        if not os.path.isabs(given):  # (the fmu package's cache refuses it alike)
-            raise FetchError(f"${CACHE_VARIABLE} is {given!r}, not an absolute path; set it "
-                             f"to the absolute path of a folder of your own (or unset it)")
-        return Path(given) / "nhtsa"
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    home = os.environ.get("HOME")
-    given_by_xdg = sys.platform.startswith("linux") and os.path.isabs(xdg)
-    if os.name != "nt" and not given_by_xdg and home is not None and not os.path.isabs(home):
-        shown = "empty" if not home else f"{home!r}, not an absolute path"
-        raise FetchError(f"no cache folder for downloaded tests: $HOME is {shown}, and the "
-                         f"cache would land in {os.path.expanduser('~/.cache') or '.cache'}; "
-                         f"set ${CACHE_VARIABLE} to a folder to keep them in (or set $HOME)")
-    require_extra("fetch", "crashfmu fetch (and an nhtsa:NUMBER pulse)")
-    import pooch
-
-    return Path(pooch.os_cache("crashfmu")) / "nhtsa"
+    try:
+        return cache_root() / "nhtsa"
+    except BuildError as error:
+        raise FetchError(str(error)) from None
 
 
 def check_fetched_archive(path: Path, number: int, url: str = "", *,
