@@ -144,9 +144,10 @@ def test_a_planted_unpacked_fmu_is_unpacked_anew_never_loaded(
     assert binary.read_bytes() == built
 
 
+@pytest.mark.parametrize("engine", [["--engine", "native"], []])  # (and the default, auto)
 @pytest.mark.parametrize("cache", ["relative/cache", "a file"])
 def test_a_cache_variable_that_names_no_absolute_folder_is_refused_naming_it(
-        tmp_path: Path, native_dir: Path, cache: str) -> None:
+        tmp_path: Path, native_dir: Path, cache: str, engine: list[str]) -> None:
     # CRASHFMU_CACHE=relative/cache ran the compiler into the working folder and then was
     # a ValueError's traceback from the run loop (a relative path has no file URI for the
     # FMUs' resources); a file there was "<file>/runloop/fmus Not a directory".
@@ -161,7 +162,7 @@ def test_a_cache_variable_that_names_no_absolute_folder_is_refused_naming_it(
     work.mkdir()
     env = {**os.environ, "CRASHFMU_CACHE": given}
     done = subprocess.run([sys.executable, "-m", "crashfmu.cli", "system",
-                           str(native_dir / "BeltedOccupantOneWay.ssp"), "--engine", "native",
+                           str(native_dir / "BeltedOccupantOneWay.ssp"), *engine,
                            "--out", str(tmp_path / "out")],
                           capture_output=True, text=True, check=False, cwd=work, env=env)
     why = "not an absolute path" if cache == "relative/cache" else "which is not a folder"
@@ -234,4 +235,38 @@ def test_an_empty_or_relative_home_is_refused_on_the_default_engine(
     assert lines[0].endswith("; set $CRASHFMU_CACHE to the absolute path of a folder of your "
                              "own (or set $HOME)")
     assert done.returncode == 1
+    assert list(work.iterdir()) == []
+
+
+@pytest.mark.parametrize("cache", ["relative/cache", "a file"])
+def test_a_bad_cache_variable_is_no_reason_to_fall_back_but_a_refusal(
+        tmp_path: Path, cache: str) -> None:
+    # runloop_problem() turned the cache's BuildError into a reason the run loop could not
+    # be used, so the default engine ran on fmpy with a note, and the process kept it as
+    # the run loop's problem: fixed, the variable, the run loop stayed unavailable. Only a
+    # missing compiler or platform is such a reason; a bad variable is refused.
+    given = cache
+    if cache == "a file":
+        given = str(tmp_path / "cache.txt")
+        Path(given).write_text("not a folder\n")
+    script = "\n".join([
+        "import os",
+        "from crashfmu.errors import BuildError",
+        "from crashfmu.fmu.compiler_cache import runloop_problem",
+        "try:",
+        "    print('reason:', runloop_problem())",
+        "except BuildError as error:",
+        "    print('refused:', error)",
+        f"os.environ['CRASHFMU_CACHE'] = {str(tmp_path / 'cache')!r}",
+        "print('then:', runloop_problem())",
+    ])
+    work = tmp_path / "work"
+    work.mkdir()
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          check=False, cwd=work, env={**os.environ, "CRASHFMU_CACHE": given})
+    assert done.returncode == 0, done.stderr
+    first, then = done.stdout.splitlines()
+    why = "not an absolute path" if cache == "relative/cache" else "which is not a folder"
+    assert first.startswith(f"refused: $CRASHFMU_CACHE is {given!r}, {why}; set it to ")
+    assert then == "then: None"  # the run loop, once the variable names a folder
     assert list(work.iterdir()) == []

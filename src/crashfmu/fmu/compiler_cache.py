@@ -100,6 +100,7 @@ def runloop_library() -> Any:
         return _LIBRARY[0]
     if _PROBLEM:
         raise BuildError(_PROBLEM[0])
+    cache_root()  # (a bad cache variable raised as itself, never kept as the run loop's problem)
     try:
         library = ctypes.CDLL(str(_compile()), mode=os.RTLD_LOCAL)
     except (BuildError, OSError) as error:
@@ -117,7 +118,11 @@ def runloop_library() -> Any:
 
 
 def runloop_problem() -> str | None:
-    """Why the run loop cannot be used here (None: it can)."""
+    """Why the run loop cannot be used here (None: it can): no compiler, no dlopen (Windows),
+    a failed compilation. A ``$CRASHFMU_CACHE`` that names no absolute folder is no such
+    reason but a refusal: its BuildError (``cache_root``) is raised, on every engine, rather
+    than a run on fmpy with a note (it was refused with ``--engine native`` only)."""
+    cache_root()
     try:
         runloop_library()
     except BuildError as error:
