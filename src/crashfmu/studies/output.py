@@ -135,22 +135,23 @@ def undefined_metrics(study: Study, results: Path) -> dict[str, tuple[int, int, 
     a case whose status is ok; read a row group at a time."""
     import pyarrow.parquet as pq
 
-    source = pq.ParquetFile(results, **VERIFIED_READ)
     counts = dict.fromkeys(study.metrics, 0)
     first = dict.fromkeys(study.metrics, "")
     ran = 0
-    for batch in source.iter_batches(columns=[*dict.fromkeys(study.metrics), "status",
-                                              "message"]):
-        ok = batch.column("status").to_numpy(zero_copy_only=False) == "ok"
-        ran += int(ok.sum())
-        for metric in counts:
-            none = ok & ~np.isfinite(
-                batch.column(metric).to_numpy(zero_copy_only=False).astype(float))
-            counts[metric] += int(none.sum())
-            if none.any() and not first[metric]:
-                messages = batch.column("message").to_pylist()
-                first[metric] = next((str(messages[i]) for i in np.flatnonzero(none)
-                                      if metric in str(messages[i] or "")), "")
+    # (Closed when read: an open file stays locked on Windows.)
+    with pq.ParquetFile(results, **VERIFIED_READ) as source:
+        for batch in source.iter_batches(columns=[*dict.fromkeys(study.metrics), "status",
+                                                  "message"]):
+            ok = batch.column("status").to_numpy(zero_copy_only=False) == "ok"
+            ran += int(ok.sum())
+            for metric in counts:
+                none = ok & ~np.isfinite(
+                    batch.column(metric).to_numpy(zero_copy_only=False).astype(float))
+                counts[metric] += int(none.sum())
+                if none.any() and not first[metric]:
+                    messages = batch.column("message").to_pylist()
+                    first[metric] = next((str(messages[i]) for i in np.flatnonzero(none)
+                                          if metric in str(messages[i] or "")), "")
     return {m: (n, ran, first[m]) for m, n in counts.items() if n}
 
 
