@@ -693,3 +693,44 @@ def test_an_at_metric_past_the_end_of_the_runs_is_refused_when_read(
     path = tmp_path / "study.toml"
     path.write_text(body.replace("1e308s", "150ms"))
     assert load_study(path).metrics == ("at(150ms,belt.F)",)
+
+
+def test_a_system_cases_message_does_not_hang_on_the_wording_of_the_runs_notes(
+        native_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # (a review) A system case's message, why a metric it asks for has no value, was
+    # parsed back out of the notes crashfmu system prints (split on ": none, ", with
+    # "(run longer: --stop)" replaced): any rewording of those notes dropped it, or left
+    # --stop in it, silently. It is now worded from metrics_of's reasons by metric. Here
+    # the notes are reworded (as a change to crashfmu system's text would): the case's
+    # message is still there, whole. A 20 ms run of the belt and airbag: a reason for two
+    # metrics at once, and an excursion that names the study's stop.
+    import crashfmu.systems.run as system_run
+    from crashfmu.studies.fmu_cases import UNDEFINED, _system_metrics
+    from crashfmu.systems.roles import layout_of
+
+    run = system_run.run_system(native_dir / "BeltAirbagOccupantTwoWay.ssp",
+                                engine="native", stop=0.02)
+    real = system_run.metrics_of
+
+    def reworded(*args: object, **kwargs: object) -> object:
+        found = real(*args, **kwargs)  # type: ignore[arg-type]
+        notes = args[2] if len(args) > 2 else kwargs.get("notes")
+        if isinstance(notes, list):
+            notes[:] = [n.replace(": none, ", " has no value: ").replace(
+                "(run longer: --stop)", "(a longer --stop finds it)") for n in notes]
+        return found
+
+    monkeypatch.setattr(system_run, "metrics_of", reworded)
+    asked = ["belt_energy_share", "airbag_energy_share", "occupant_excursion",
+             "belt_peak_force"]
+    row = _system_metrics(run.system, run.record, asked, layout_of(run.system))
+    assert row["belt_energy_share"] is None
+    assert row["occupant_excursion"] is None
+    message = row[UNDEFINED]
+    assert message.startswith("occupant_excursion: none, the occupant still moves forward "
+                              "relative to the vehicle at the run's end"), message
+    assert message.endswith("the largest lies beyond the run (run longer: the study's "
+                            "stop); belt_energy_share, airbag_energy_share: none, a body "
+                            "does not come to rest within the run"), message
+    assert "--stop" not in message
+    assert "peak_force" not in message

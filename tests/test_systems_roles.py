@@ -578,3 +578,33 @@ def test_a_largest_excursion_the_run_ends_before_is_none_and_says_why(
     excursion = np.asarray(held.record["x_occupant"] - held.record["x_vehicle"])
     assert held.metrics["occupant_excursion"] == float(np.max(excursion))
     assert int(np.argmax(excursion)) < excursion.size - 1
+
+
+def test_the_reasons_metrics_of_gives_are_the_notes_own_and_name_the_callers_stop(
+        native_dir: Path) -> None:
+    # (a review) A study's case took why a metric has no value from the run's printed
+    # notes, parsed back apart: a rewording of the notes would have dropped it silently.
+    # metrics_of now gives the reasons by metric (``reasons``), the same ones the notes
+    # word; a reason a longer run removes names what sets the run's end (``stop``),
+    # --stop unless the caller says otherwise. A 20 ms run of the belt and airbag: two
+    # reasons for two metrics each, and an excursion the run ends before.
+    from crashfmu.systems.metrics import reason_notes
+    from crashfmu.systems.run import metrics_of
+
+    run = run_system(native_dir / "BeltAirbagOccupantTwoWay.ssp", engine="native",
+                     stop=0.02)
+    notes: list[str] = []
+    reasons: dict[str, str] = {}
+    found = metrics_of(run.system, run.record, notes, reasons=reasons)
+    assert set(reasons) == {m for m, v in found.items() if v is None}
+    assert notes == reason_notes(reasons)
+    assert ("belt_energy_share, airbag_energy_share: none, a body does not come to rest "
+            "within the run") in notes
+    assert reasons["occupant_excursion"].endswith(
+        "the largest lies beyond the run (run longer: --stop)")
+    theirs: dict[str, str] = {}
+    assert metrics_of(run.system, run.record, reasons=theirs, stop="the study's stop") == found
+    assert theirs["occupant_excursion"] == reasons["occupant_excursion"].replace(
+        "--stop", "the study's stop")
+    assert {m: r for m, r in theirs.items() if m != "occupant_excursion"} == {
+        m: r for m, r in reasons.items() if m != "occupant_excursion"}

@@ -45,6 +45,9 @@ _ROLES: dict[str, dict[str, str]] = {}  # the study's file -> its declared roles
 _GUARD = threading.RLock()  # a worker's tasks and release_payload run in other threads
 #: The key of a case's row that carries why a metric of it has no value (not a metric).
 UNDEFINED = "__undefined__"
+#: What sets a study's case's end, named in the remedy of a reason a longer run would
+#: remove ("(run longer: the study's stop)"; crashfmu system's is --stop).
+_STUDY_STOP = "the study's stop"
 
 
 @dataclass(frozen=True)
@@ -216,23 +219,24 @@ def _system_metrics(system: Any, record: np.ndarray, metrics: list[str],
     """A system case's metrics: those by role (``metrics_of``) and those of its recorded
     outputs (``max(occ.x)``, ``crashfmu.systems.generic_metrics``)."""
     from ..systems.generic_metrics import generic_values, is_generic, parse_metric
+    from ..systems.metrics import reason_notes
     from ..systems.run import metrics_of
 
     by_role = [m for m in metrics if not is_generic(m)]
-    why: list[str] = []
-    found = metrics_of(system, record, why, wanted=by_role, layout=layout)
+    why: dict[str, str] = {}
+    # (A study's run is as long as its stop key says: a reason a longer run would remove
+    # names the study's stop, not crashfmu system's --stop.)
+    found = metrics_of(system, record, wanted=by_role, layout=layout, reasons=why,
+                       stop=_STUDY_STOP)
     row: dict[str, Any] = {m: found[m] for m in by_role if m in found}
     row.update(generic_values([parse_metric(m) for m in metrics if is_generic(m)], system,
                               record))
-    # Why a metric the study asks for has no value (NaN in its row): the run's own note
-    # ("occupant_excursion: none, the occupant still moves forward ..."), kept as the
-    # case's message, as crashfmu system prints it.
-    undefined = [note for note in why if ": none, " in note and any(
-        row.get(name) is None and name in metrics
-        for name in note.partition(": none, ")[0].split(", "))]
-    if undefined:  # a study's run is as long as its stop key says, not --stop
-        row[UNDEFINED] = "; ".join(undefined).replace("(run longer: --stop)",
-                                                      "(run longer: the study's stop)")
+    # Why a metric the study asks for has no value (NaN in its row), worded as crashfmu
+    # system's note ("occupant_excursion: none, the occupant still moves forward ..."),
+    # from metrics_of's reasons by metric: the case's message.
+    undefined = reason_notes({m: r for m, r in why.items() if m in by_role and row.get(m) is None})
+    if undefined:
+        row[UNDEFINED] = "; ".join(undefined)
     return row
 
 

@@ -50,9 +50,9 @@ from ..registry import MODELS
 from .roles import Layout, layout_of
 from .ssp import SystemDefinition
 
-__all__ = ["BEHIND_SEAT_NOTED", "NO_LAYOUT", "OLD_METRIC_NAMES", "BehindTheSeat", "Metrics",
-           "behind_the_seat", "metric_named", "metric_table", "metrics_of", "occupant_of",
-           "role_metric_table", "role_metrics"]
+__all__ = ["BEHIND_SEAT_NOTED", "NO_LAYOUT", "OLD_METRIC_NAMES", "STOP", "BehindTheSeat",
+           "Metrics", "behind_the_seat", "metric_named", "metric_table", "metrics_of",
+           "occupant_of", "reason_notes", "role_metric_table", "role_metrics"]
 
 #: The lumped occupant's metric names before 0.2 that are still accepted, with a
 #: DeprecationWarning, until 0.3: old name -> name. The others kept their names
@@ -60,6 +60,10 @@ __all__ = ["BEHIND_SEAT_NOTED", "NO_LAYOUT", "OLD_METRIC_NAMES", "BehindTheSeat"
 OLD_METRIC_NAMES = {"max_excursion": "occupant_excursion",
                     "peak_belt_force": "belt_peak_force",
                     "peak_airbag_force": "airbag_peak_force"}
+
+#: What sets a run's end to ``crashfmu system``, named in the remedy of a reason a longer
+#: run would remove ("(run longer: --stop)"); a study's case names its own (``stop=``).
+STOP = "--stop"
 
 
 def _renamed(old: str, stacklevel: int) -> str:
@@ -155,9 +159,11 @@ def role_metric_table(layout: Layout) -> dict[str, tuple[str, str]]:
 
 def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = None,
                  occupant: tuple[float, float] | None = None,
-                 wanted: Collection[str] | None = None) -> Metrics:
+                 wanted: Collection[str] | None = None, *, stop: str = STOP) -> Metrics:
     """Every metric of ``role_metric_table(layout)`` for one run (None: it cannot be
-    computed, and ``why``, when given, gains the reason by metric name). ``occupant`` is
+    computed, and ``why``, when given, gains the reason by metric name; a reason that a
+    longer run would remove says so, naming ``stop``, what sets the run's end to its
+    caller: ``--stop`` for ``crashfmu system``). ``occupant`` is
     a one-body occupant's mass [kg] and initial speed [m/s], for its initial kinetic
     energy (None: the ride-down and the work error are None).
 
@@ -195,7 +201,7 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
         if need(excursion) and body.x in has and x_vehicle is not None:
             found[excursion] = _largest(np.asarray(run[body.x]) - x_vehicle, t, reasons,
                                         excursion, f"the {body.name} still moves forward "
-                                        f"relative to the vehicle")
+                                        f"relative to the vehicle", stop)
     shares = any(need(f"{r.component}_energy_share") for r in layout.restraints)
     works: dict[str, float | None] = {}
     for r in layout.restraints:
@@ -240,7 +246,7 @@ def role_metrics(layout: Layout, run: np.ndarray, why: dict[str, str] | None = N
 
 
 def _largest(values: np.ndarray, t: np.ndarray, reasons: dict[str, str], name: str,
-             still: str) -> float | None:
+             still: str, stop: str) -> float | None:
     """The largest of an excursion's ``values``, or None (and ``reasons[name]``) when
     the run ends before it: the largest is the last sample and the values still grow
     there, so the run's end, not the motion, set it (a 5 kN belt at 56 km/h holds the
@@ -250,7 +256,7 @@ def _largest(values: np.ndarray, t: np.ndarray, reasons: dict[str, str], name: s
     if values.size >= 2 and values[-1] == largest and values[-1] > values[-2]:
         rate = (values[-1] - values[-2]) / (t[-1] - t[-2])
         reasons[name] = (f"{still} at the run's end ({rate:.3g} m/s at {t[-1] * 1e3:g} ms): "
-                         f"the largest lies beyond the run (run longer: --stop)")
+                         f"the largest lies beyond the run (run longer: {stop})")
         return None
     return largest
 
@@ -317,7 +323,8 @@ def occupant_of(system: SystemDefinition) -> str:
 
 def metrics_of(system: SystemDefinition, record: np.ndarray,
                notes: list[str] | None = None, *, wanted: Collection[str] | None = None,
-               layout: Layout | None = None) -> Metrics:
+               layout: Layout | None = None, reasons: dict[str, str] | None = None,
+               stop: str = STOP) -> Metrics:
     """The system metrics of a run, found by role (``crashfmu.systems.roles.layout_of``,
     ``crashfmu.systems.metrics.role_metrics``); for a one-body occupant also its energy
     split, with its bound mass and initial speed (its model's defaults where nothing is
@@ -328,7 +335,12 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
     ``wanted``: only these metrics (``role_metrics``; the same values to the bit).
     ``layout``: the system's ``layout_of``, where the caller has it already (the cases of
     a study share one: the layout follows the components and connections, which a case's
-    values do not change)."""
+    values do not change).
+    ``reasons``, when given, gains metric -> why it is None (``role_metrics``), the same
+    reasons as the notes, unworded into notes: a caller that words its own message (a
+    study's case) takes them from here, never parses the notes apart.
+    ``stop``: what sets the run's end, named in a reason a longer run would remove (``--stop``
+    for ``crashfmu system``; a study's case names the study's stop)."""
     if layout is None:
         layout = layout_of(system)
     why: dict[str, str] = {}
@@ -343,8 +355,11 @@ def metrics_of(system: SystemDefinition, record: np.ndarray,
         bound = system.bound(layout.occupant)
         energy = (bound.get("mass", table["mass"].default),
                   bound.get("speed", table["speed"].default))
-    found = role_metrics(layout, record, why, energy, wanted)
-    _add_notes(notes, why)
+    found = role_metrics(layout, record, why, energy, wanted, stop=stop)
+    if reasons is not None:
+        reasons.update(why)
+    if notes is not None:
+        notes += reason_notes(why)
     if notes is not None:
         notes += [f"{c}: a restraint, but {reason}, so it has no metrics and no line in the "
                   f"figure" for c, reason in layout.left_out]
@@ -410,13 +425,13 @@ NO_LAYOUT = ("no metrics and no figure: the system has no one vehicle (role vehi
              "reports any recorded output")
 
 
-def _add_notes(notes: list[str] | None, why: dict[str, str]) -> None:
-    """One note per reason why metrics are None, naming them."""
-    if notes is not None:
-        by_reason: dict[str, list[str]] = {}
-        for name, reason in why.items():
-            by_reason.setdefault(reason, []).append(name)
-        notes += [f"{', '.join(names)}: none, {reason}" for reason, names in by_reason.items()]
+def reason_notes(why: dict[str, str]) -> list[str]:
+    """One note per reason why metrics are None (``why``: metric -> reason), naming them
+    ("a_energy_share, b_energy_share: none, a body does not come to rest ...")."""
+    by_reason: dict[str, list[str]] = {}
+    for name, reason in why.items():
+        by_reason.setdefault(reason, []).append(name)
+    return [f"{', '.join(names)}: none, {reason}" for reason, names in by_reason.items()]
 
 
 def metric_table(system: SystemDefinition) -> dict[str, tuple[str, str]]:
