@@ -202,6 +202,17 @@ int core_on_clock(double time, double t, double h) {
     return fabs(t - time) <= fmin(1e-9 * fmax(fabs(time), h), 1e-3 * h);
 }
 
+/* Whether a step of h that ends at end ends by the stop time: before it, or past it by no
+ * more than 1e-9 max(|stop|, h). That is fmpy's rule (math.isclose, rel_tol 1e-9: a last
+ * point within 1e-9 of the stop time is not shortened to it), with h in the max so that a
+ * stop time at 0 has a tolerance. Unlike core_on_clock it has no cap at 1e-3 h: that cap
+ * keeps a communication point from being taken a step off, but here the step is the
+ * host's and only its end is checked, and an end past the stop by rounding is harmless,
+ * while with h < 1e-6 |stop| the cap would refuse fmpy's last step. */
+static int ends_by_stop(double stop, double end, double h) {
+    return end <= stop || end - stop <= 1e-9 * fmax(fabs(stop), h);
+}
+
 int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
                  size_t size) {
     *used = 0.0;
@@ -209,9 +220,8 @@ int core_do_step(CoreInstance *in, double t, double h, double *used, char *why,
     if (!core_on_clock(in->time, t, h)) return CORE_STEP_OFF_CLOCK;
     /* FMI 2.0 (fmi2SetupExperiment) and 3.0 (fmi3EnterInitializationMode): a host that
      * computes past the stop time it set gets an error. A last step that ends on it to
-     * the clock's rounding (t + h against the stop, as core_on_clock takes a point) is
-     * taken. */
-    if (in->stop_defined && t + h > in->stop && !core_on_clock(in->stop, t + h, h)) {
+     * rounding, as fmpy's does, is taken (ends_by_stop). */
+    if (in->stop_defined && !ends_by_stop(in->stop, t + h, h)) {
         char step[40], end[40], stop[40];
         snprintf(why, size, "the step of %s s from t = %.17g s would end at t = %s s, past "
                  "the stop time %s s the host set at initialisation; a step may end at the "

@@ -173,8 +173,8 @@ CRASHFMU_INTERNAL int core_on_clock(double time, double t, double h);
  * the instance unchanged (its time, its model): a step size that is no finite number > 0,
  * a communication point off the FMU's clock, a step that would end past the stop time
  * the host set (CORE_STEP_PAST_STOP, its reason in why: FMI 2.0 and 3.0 ask for an error
- * there; to the clock's tolerance, core_on_clock, so that a last step that lands on the
- * stop time to rounding is taken), or the model's refusal (its reason in why).
+ * there; a last step that ends past it by no more than 1e-9 max(|stop|, h), fmpy's
+ * rounding, is taken), or the model's refusal (its reason in why).
  * CORE_STEP_TAKEN_WARNED: taken, as CORE_STEP_TAKEN, and the model's note was logged as a
  * warning (the layers then return the status Warning).
  * Each layer words the refusal in its own messages. */

@@ -125,6 +125,18 @@ def described(table: dict[str, Any], name: str) -> str:
     return f"{entry.description} [{entry.unit}]" if entry.unit else entry.description
 
 
+def ends_past_stop(stop: float | None, end: float, step_size: float) -> bool:
+    """Whether a step of ``step_size`` that ends at ``end`` ends past the stop time
+    ``stop`` (None: the host set none) by more than 1e-9 max(|stop|, step_size): the
+    native core's ends_by_stop. That is fmpy's rule (math.isclose, rel_tol 1e-9: a last
+    point within 1e-9 of the stop time is not shortened to it), with no cap at 1e-3 of the
+    step as the clock's check has: an end past the stop by rounding is harmless, and with
+    steps below 1e-6 of the stop time the cap refused fmpy's last step. A step size that
+    is no finite number > 0 is not refused here (NaN and infinities compare False, a step
+    back ends before the stop) but by the model, as it was before this check."""
+    return stop is not None and end - stop > 1e-9 * max(abs(stop), step_size)
+
+
 class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annotations
     """A slave whose variables all come from its model's spec (``crashfmu.model.spec``).
 
@@ -332,14 +344,11 @@ class SpecSlave(Fmi2Slave):  # type: ignore[misc]  # pythonfmu carries no annota
                      f"one ended (restore a saved FMU state to go back)", Fmi2Status.error)
             return False
         end = current_time + step_size
-        stop = self.stop
-        if stop is not None and math.isfinite(step_size) and step_size > 0.0 and end > stop \
-                and not abs(end - stop) <= min(1e-9 * max(abs(stop), step_size),
-                                               1e-3 * step_size):
+        if ends_past_stop(self.stop, end, step_size):
             # The native core's check and message: FMI 2.0 asks for an error there.
             self.log(f"{self.model_label} refused the step at t = {current_time:.17g} s: "
                      f"the step of {step_size!r} s from t = {current_time:.17g} s would end "
-                     f"at t = {end!r} s, past the stop time {stop!r} s the host set "
+                     f"at t = {end!r} s, past the stop time {self.stop!r} s the host set "
                      f"at initialisation; a step may end at the stop time at the latest",
                      Fmi2Status.error)
             return False
