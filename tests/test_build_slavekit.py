@@ -518,6 +518,45 @@ def test_fmpy_runs_to_the_stop_time_it_sets(any_crashpulse: Path) -> None:
     assert len(rows) == 124
 
 
+def test_fmpy_shortens_a_last_step_that_would_pass_the_stop_time(any_crashpulse: Path
+                                                                  ) -> None:
+    # 0.01235 s is no whole number of 1e-4 s steps: after t = 123e-4 fmpy's next point,
+    # 0.0124 s, is past the stop and not isclose to it, so it shortens that step to end on
+    # the stop time itself (the FMU can handle a variable step size). It records every
+    # point: t = 0, the 123 whole steps, and the stop time, 125 rows.
+    from fmpy import simulate_fmu
+
+    rows = simulate_fmu(str(any_crashpulse), stop_time=0.01235, output_interval=1e-4,
+                        output=["x"])
+    assert rows["time"][-1] == 0.01235  # exactly: fmpy's last point is its stop time
+    assert rows["time"][-2] == pytest.approx(0.0123, abs=1e-12)
+    assert len(rows) == 125
+
+
+def test_a_last_step_of_fmpy_within_its_rounding_of_the_stop_is_taken(any_crashpulse: Path
+                                                                      ) -> None:
+    # With steps below 1e-6 of the stop time, fmpy's last point can pass the stop by more
+    # than 1e-3 of a step yet be isclose to it (within 1e-9 of it), so fmpy does not
+    # shorten it: here the 1000th step of 1.000005e-7 s from 0.9999 s ends at
+    # 1.0000000005 s, 5e-10 s past the stop time 1 s (more than 1e-3 h = 1e-10 s). Both
+    # builds refused that step (fmi2Error, fmi2Discard), ending fmpy's run.
+    from fmpy import simulate_fmu
+
+    start, h = 0.9999, 1.000005e-7
+    rows = simulate_fmu(str(any_crashpulse), start_time=start, stop_time=1.0,
+                        output_interval=h, output=["x"])
+    assert rows["time"][-1] == start + 1000 * h
+    assert 0.0 < rows["time"][-1] - 1.0 < 1e-9
+    assert len(rows) == 1001
+    # A step past the stop by more than that rounding is still refused.
+    with FmuInstance(any_crashpulse, "just past") as inst:
+        inst.slave.setupExperiment(startTime=1.0 - 1e-7, stopTime=1.0)
+        inst.slave.enterInitializationMode()
+        inst.slave.exitInitializationMode()
+        _refused(inst, lambda: inst.slave.doStep(1.0 - 1e-7, 1e-7 + 2e-9), "Discard",
+                 "past the stop time 1.0 s the host set at initialisation")
+
+
 def test_a_start_time_other_than_0_is_said(any_crashpulse: Path) -> None:
     # The start time is taken as first contact; the native build logged that at WARNING
     # (and now returns fmi2Warning), the pythonfmu build took it without a word.
