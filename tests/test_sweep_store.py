@@ -575,15 +575,18 @@ def test_a_part_with_flipped_bytes_is_set_aside_and_computed_again(
     assert again == expected  # the numbers first computed, bit for bit
 
 
+@pytest.mark.parametrize("column", ["olc", "speed"])  # a metric's page, a parameter's
 def test_results_with_flipped_bytes_are_found_on_a_rerun_and_written_again(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], column: str) -> None:
+    # A parameter's page too: the check of the rows' ids once read those pages first and
+    # took a failed CRC there as results to merge again, without a word.
     from crashfmu.studies.runner import read_results
 
     path = _write(tmp_path, HISTORY.format(masses="[1500.0]"))
     out = tmp_path / "o"
     assert main(["sweep", str(path), "--workers", "1", "--out", str(out)]) == 0
     expected = read_results(out / "results.parquet").drop_columns(["seconds"]).to_pylist()
-    _flip_last_bytes_of(out / "results.parquet", "olc")
+    _flip_last_bytes_of(out / "results.parquet", column)
     with pytest.raises(OSError, match="CRC checksum verification failed"):
         read_results(out / "results.parquet")  # never read as numbers
     capsys.readouterr()
@@ -707,7 +710,11 @@ def test_stored_rows_whose_values_are_not_their_cases_are_not_taken(
     again = pq.read_table(out / "results.parquet").drop_columns(["seconds"])
     # The cases as first computed: the same numbers, bit for bit.
     assert again.to_pylist() == expected
-    if rewritten != "the results":  # (the results alone are merged again from the parts)
+    if rewritten != "the results":
         assert f"crashfmu sweep: warning: {parts[0]}: holds parameter values that are not " \
                f"those of the cases its ids name" in err, err
         assert parts[0].with_suffix(".corrupt").is_file()
+    if rewritten != "a part":  # set aside and said as a part is, then merged again
+        assert f"crashfmu sweep: warning: {out / 'results.parquet'} cannot be read (holds " \
+               f"parameter values that are not those of the cases its ids name" in err, err
+        assert (out / "results.corrupt").is_file()

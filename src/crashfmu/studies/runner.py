@@ -223,7 +223,7 @@ def run_study(study: Study, out_dir: str | Path, *, workers: int | None = None,
     damaged = ""
     if is_complete(study, out):  # nothing to do, nothing written
         try:
-            failed, failures = count_failures(path)
+            failed, failures = count_failures(study, path)
         except (OSError, ValueError) as error:  # a page fails its CRC: written again
             damaged = str(error).splitlines()[0] if str(error) else type(error).__name__
         else:

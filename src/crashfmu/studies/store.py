@@ -302,9 +302,9 @@ def recorded_fingerprint(stamp: Path) -> str | None:
                          f"resume there, or give another --out") from None
 
 
-def _parameter_names(study: Study) -> list[str]:
-    """The columns a case's id is made of (``study.case_ids``): its parameters' values."""
-    return sorted({*study.fixed, *study.vary, *study.derive})
+#: Why a part or the results are not taken when their rows fail ``ids_match``.
+_REWRITTEN = ("holds parameter values that are not those of the cases its ids name (it "
+              "was rewritten since crashfmu wrote it)")
 
 
 def ids_match(study: Study, table: Any) -> bool:
@@ -312,7 +312,7 @@ def ids_match(study: Study, table: Any) -> bool:
     values its ``case_id`` is made of: a file rewritten since crashfmu wrote it (its CRCs
     are written anew with it) holds other values under a case's id, which a rerun took as
     that case's results."""
-    names = _parameter_names(study)
+    names = study.cases_columns()
     if not names or table.num_rows == 0:
         return True
     made = case_ids({n: table.column(n).to_numpy() for n in names})
@@ -320,10 +320,9 @@ def ids_match(study: Study, table: Any) -> bool:
 
 
 def is_complete(study: Study, out: Path) -> bool:
-    """True when ``out`` holds this study's finished results (read only: a complete study
-    is readable from a read-only disk), each row's parameters those of its case's id
-    (``ids_match``; else the results are merged again from the parts)."""
-    import pyarrow as pa
+    """True when ``out`` holds this study's finished results by their records (read only,
+    the metadata alone: a complete study is readable from a read-only disk);
+    ``count_failures`` then reads every row and checks it."""
     import pyarrow.parquet as pq
 
     path = out / "results.parquet"
@@ -331,15 +330,10 @@ def is_complete(study: Study, out: Path) -> bool:
         if recorded_fingerprint(out / "study.json") != study.fingerprint():
             return False
         meta = pq.read_metadata(path)
-        recorded = (meta.metadata or {}).get(_STUDY_KEY)
-        if recorded != study.fingerprint().encode() or meta.num_rows != study.size:
-            return False
-        with pq.ParquetFile(path, **VERIFIED_READ) as results:
-            return all(ids_match(study, pa.Table.from_batches([batch]))
-                       for batch in results.iter_batches(
-                           MERGE_ROWS, columns=["case_id", *_parameter_names(study)]))
-    except (OSError, StudyError, ValueError, KeyError):
+    except (OSError, StudyError, ValueError):
         return False
+    recorded = (meta.metadata or {}).get(_STUDY_KEY)
+    return recorded == study.fingerprint().encode() and meta.num_rows == study.size
 
 
 def stored_ids(study: Study, parts: Path, warn: Callable[[str], None]
@@ -367,9 +361,8 @@ def stored_ids(study: Study, parts: Path, warn: Callable[[str], None]
                 continue
             if not ids_match(study, table):
                 aside = set_aside(f)
-                warn(f"{f}: holds parameter values that are not those of the cases its ids "
-                     f"name (it was rewritten since crashfmu wrote it); set aside as "
-                     f"{aside.name}, its cases are computed again")
+                warn(f"{f}: {_REWRITTEN}; set aside as {aside.name}, its cases are "
+                     f"computed again")
                 continue
             ids.append(table.column("case_id").to_numpy())
         except (OSError, ValueError, KeyError) as error:  # ArrowInvalid is a ValueError
@@ -490,20 +483,23 @@ def merge_parts(study: Study, parts: Path, path: Path, failed: int,
     return failed, failures
 
 
-def count_failures(path: Path) -> tuple[int, list[str]]:
-    """The failed cases of stored results, read a row group at a time: every column, so
-    that each page is checked against its CRC (OSError if one fails)."""
+def count_failures(study: Study, path: Path) -> tuple[int, list[str]]:
+    """The failed cases of the study's stored results, read a row group at a time: every
+    column, so that each page is checked against its CRC (OSError if one fails), and each
+    row's parameters against its case's id (ValueError if one is not its: ``ids_match``)."""
     import pyarrow.parquet as pq
 
     failed, failures = 0, list[str]()
-    source = pq.ParquetFile(path, read_dictionary=["status"],  # codes: no string per row
-                            **VERIFIED_READ)
-    for batch in source.iter_batches():
-        status = batch.column("status")
-        codes = status.indices.to_numpy(zero_copy_only=False)
-        ok_code = status.dictionary.index("ok").as_py()
-        bad = np.flatnonzero(codes != ok_code)
-        failed += int(bad.size)
-        for i in bad[:max(0, 5 - len(failures))]:
-            failures.append(str(batch.column("message")[int(i)].as_py()))
+    with pq.ParquetFile(path, read_dictionary=["status"],  # codes: no string per row
+                        **VERIFIED_READ) as source:
+        for batch in source.iter_batches():
+            if not ids_match(study, batch):
+                raise ValueError(_REWRITTEN)
+            status = batch.column("status")
+            codes = status.indices.to_numpy(zero_copy_only=False)
+            ok_code = status.dictionary.index("ok").as_py()
+            bad = np.flatnonzero(codes != ok_code)
+            failed += int(bad.size)
+            for i in bad[:max(0, 5 - len(failures))]:
+                failures.append(str(batch.column("message")[int(i)].as_py()))
     return failed, failures
