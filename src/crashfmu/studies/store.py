@@ -486,15 +486,16 @@ def merge_parts(study: Study, parts: Path, path: Path, failed: int,
 def count_failures(study: Study, path: Path) -> tuple[int, list[str]]:
     """The failed cases of the study's stored results, read a row group at a time: every
     column, so that each page is checked against its CRC (OSError if one fails), and each
-    row's parameters against its case's id (ValueError if one is not its: ``ids_match``)."""
+    row's parameters against its case's id (OSError too if one is not its:
+    ``ids_match``)."""
     import pyarrow.parquet as pq
 
     failed, failures = 0, list[str]()
     with pq.ParquetFile(path, read_dictionary=["status"],  # codes: no string per row
                         **VERIFIED_READ) as source:
         for batch in source.iter_batches():
-            if not ids_match(study, batch):
-                raise ValueError(_REWRITTEN)
+            if not ids_match(study, batch):  # as a failed CRC: the file is not as written
+                raise OSError(_REWRITTEN)
             status = batch.column("status")
             codes = status.indices.to_numpy(zero_copy_only=False)
             ok_code = status.dictionary.index("ok").as_py()

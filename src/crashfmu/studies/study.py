@@ -202,18 +202,25 @@ class Study:
         return columns, why
 
     @cached_property
-    def bound(self) -> dict[str, float]:
-        """The values a system study's .ssp binds ("component.param" -> SI): what its
-        cases run with where the study sets nothing; {} for CrashPulse and the closed
-        form."""
+    def system(self) -> Any:
+        """A system study's system (``SystemDefinition``, read once); None for CrashPulse
+        and the closed form."""
         if not self.is_system:
-            return {}
+            return None
         from ..systems.ssp import read_ssp
         from .pulse_axis import system_of
 
         system = system_of(self.model)
         if system is None and Path(self.model).is_file():
             system = read_ssp(self.model)
+        return system
+
+    @cached_property
+    def bound(self) -> dict[str, float]:
+        """The values a system study's .ssp binds ("component.param" -> SI): what its
+        cases run with where the study sets nothing; {} for CrashPulse and the closed
+        form."""
+        system = self.system
         return {} if system is None else {k: float(v) for k, v in system.parameters.items()}
 
     def _derive_reads(self) -> dict[str, float]:
@@ -319,12 +326,8 @@ def structure_notes(study: Study) -> list[str]:
     if not study.is_system or study.pulses:  # (a measured pulse is the vehicle then)
         return []
     from ..registry import MODELS
-    from ..systems.ssp import read_ssp
-    from .pulse_axis import system_of
 
-    system = system_of(study.model)
-    if system is None and Path(study.model).is_file():
-        system = read_ssp(study.model)
+    system = study.system
     notes = []
     for component, model in (system.components.items() if system is not None else ()):
         entry = MODELS.get(model)
