@@ -28,8 +28,6 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "studies": ("dask", "distributed", "pyarrow", "tqdm", "SALib"),
     # the libcosim engine of crashfmu system and crashfmu.systems.run_system
     "libcosim": ("libcosimpy",),
-    # crashfmu fetch and nhtsa:NUMBER pulses: the platform's cache folder
-    "fetch": ("pooch",),
 }
 
 
