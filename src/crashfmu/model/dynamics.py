@@ -60,19 +60,8 @@ class CrashPulseModel(HystereticMass):
     params : CrashParameters
         Mass, impact speed, maximum crush, restitution and gravity.
 
-    Attributes
-    ----------
-    time : float
-        Time since first contact [s].
-    x, v : float
-        Displacement from first contact [m] and velocity [m/s], both toward the barrier.
-    x_peak : float
-        Largest crush so far [m]; the unloading branch starts there.
-    phase : int
-        ``FREE``, ``LOADING`` or ``UNLOADING`` (unloading or reloading).
-    a, F, crush : float
-        Acceleration [m/s^2], contact force [N] and structural deformation [m] at ``time``,
-        for the applied force of the last step.
+    The state and outputs (``time``, ``x``, ``v``, ``x_peak``, ``phase``, ``a``, ``F``,
+    ``crush``) are ``HystereticMass``'s.
     """
 
     max_events: ClassVar[int] = MAX_EVENTS_PER_STEP

@@ -317,18 +317,8 @@ class LawCrashModel(HystereticMass):
     curve : Curve or None
         The loading curve of a table; None: the bilinear curve of ``params``.
 
-    Attributes
-    ----------
-    time : float
-        Time since first contact [s].
-    x, v : float
-        Displacement from first contact [m] and velocity [m/s], toward the barrier.
-    x_peak : float
-        Largest crush so far [m].
-    phase : int
-        ``FREE``, ``LOADING`` or ``UNLOADING`` (unloading or reloading).
-    a, F, crush : float
-        Acceleration [m/s^2], contact force [N] and deformation [m] at ``time``.
+    The state and outputs (``time``, ``x``, ``v``, ``x_peak``, ``phase``, ``a``, ``F``,
+    ``crush``) are ``HystereticMass``'s.
     """
 
     max_events: ClassVar[int] = MAX_EVENTS_PER_STEP
