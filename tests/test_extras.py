@@ -120,6 +120,11 @@ def test_sweep_without_the_studies_extra_says_so(tmp_path: Path, module: str) ->
     assert not (tmp_path / "study").exists()  # stopped before it started
 
 
+def test_fetch_without_the_fetch_extra_says_so(tmp_path: Path) -> None:
+    done = _without(("requests",), "fetch", "nhtsa", "10146", "--base-url", "http://127.0.0.1:9/")
+    _refused(done, "fetch", "fetch")
+
+
 def test_demo_without_the_libcosim_extra_says_so_before_building(tmp_path: Path) -> None:
     done = _without(("libcosimpy",), "demo", "--out", str(tmp_path / "demo"))
     _refused(done, "demo", "libcosim")
@@ -188,7 +193,7 @@ def test_require_extra_passes_what_is_installed_and_names_what_is_not() -> None:
     for extra in EXTRAS:  # the suite installs .[test], so every extra is here
         require_extra(extra, "this test")
     with pytest.raises(MissingExtra, match=r"^x needs no_such_module_here, which is not "
-                                           r"installed; .*pip install 'crashfmu\[libcosim\]'$"):
-        require_extra("libcosim", "x", ("no_such_module_here",))
+                                           r"installed; .*pip install 'crashfmu\[fetch\]'$"):
+        require_extra("fetch", "x", ("no_such_module_here",))
     assert issubclass(MissingExtra, CrashfmuError)
     assert issubclass(MissingExtra, ImportError)

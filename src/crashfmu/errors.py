@@ -28,6 +28,8 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "studies": ("dask", "distributed", "pyarrow", "tqdm", "SALib"),
     # the libcosim engine of crashfmu system and crashfmu.systems.run_system
     "libcosim": ("libcosimpy",),
+    # crashfmu fetch and nhtsa:NUMBER pulses: the downloads
+    "fetch": ("requests",),
 }
 
 

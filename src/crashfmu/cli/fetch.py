@@ -7,12 +7,14 @@ import argparse
 import shutil
 from typing import Any
 
+from ..errors import require_extra
 from .common import output_folder
 
 __all__ = ["add_parsers"]
 
 
 def _fetch(args: argparse.Namespace) -> int:
+    require_extra("fetch", "crashfmu fetch")
     from ..pulse.fetch import fetch_nhtsa_test, nhtsa_test_number
     from ..pulse.readers import describe_nhtsa_test
 
